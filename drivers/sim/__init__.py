@@ -1,0 +1,1 @@
+"""The virtual bench: a plant built on `models`, and simulated instruments sharing it."""

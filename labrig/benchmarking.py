@@ -1,0 +1,74 @@
+"""The benchmark harness behind `labrig bench`.
+
+Benchmarks live as files in `benchmarks/` (not tests: timings on a shared machine are
+noisy, so claims are ratios measured in one run, written into docs/performance.md). Each
+file defines functions named `bench_*` that return one `BenchResult` or a list of them.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import time
+import timeit
+from collections.abc import Callable, Iterable
+from dataclasses import dataclass
+from pathlib import Path
+
+
+@dataclass(frozen=True)
+class BenchResult:
+    """One measured figure and the target it is held to."""
+
+    name: str
+    value: float
+    unit: str
+    target: str = ""
+    ok: bool | None = None  # None: no pass/fail target
+
+    @property
+    def verdict(self) -> str:
+        return {True: "ok", False: "MISSED", None: ""}[self.ok]
+
+
+def per_call_seconds(fn: Callable[[], object], repeat: int = 5, min_time_s: float = 0.2) -> float:
+    """Best-of-`repeat` time of one call, each repeat long enough to time reliably."""
+    timer = timeit.Timer(fn)
+    number, _ = timer.autorange()
+    number = max(number, int(number * min_time_s / 0.2))
+    return min(timer.repeat(repeat=repeat, number=number)) / number
+
+
+def wall_seconds(fn: Callable[[], object]) -> tuple[float, object]:
+    """Wall time of one call, and what it returned (for long, single runs)."""
+    start = time.perf_counter()
+    out = fn()
+    return time.perf_counter() - start, out
+
+
+def default_directory() -> Path:
+    """`benchmarks/` beside the packages (the checkout)."""
+    return Path(__file__).resolve().parent.parent / "benchmarks"
+
+
+def discover(directory: Path) -> list[tuple[str, Callable[[], object]]]:
+    """All `bench_*` functions of `directory/*.py`, in file and definition order."""
+    found: list[tuple[str, Callable[[], object]]] = []
+    for path in sorted(directory.glob("*.py")):
+        if path.name.startswith("_"):
+            continue
+        spec = importlib.util.spec_from_file_location(f"benchmarks.{path.stem}", path)
+        assert spec is not None and spec.loader is not None
+        module = importlib.util.module_from_spec(spec)
+        spec.loader.exec_module(module)
+        for name, fn in vars(module).items():
+            if name.startswith("bench_") and callable(fn):
+                found.append((f"{path.stem}.{name}", fn))
+    return found
+
+
+def run(benches: Iterable[tuple[str, Callable[[], object]]]) -> list[BenchResult]:
+    results: list[BenchResult] = []
+    for _, fn in benches:
+        out = fn()
+        results.extend(out if isinstance(out, list) else [out])  # type: ignore[arg-type]
+    return results

@@ -1,0 +1,1 @@
+"""Subcommands of the `labrig` CLI: each module exposes `register(subparsers)`."""

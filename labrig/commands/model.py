@@ -1,0 +1,184 @@
+"""`labrig model …`: equilibria and resonances of an actuator, from its TOML."""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import time
+
+from labrig.cli_support import finite_float, positive_float, print_json, print_table
+from models import ActuatorModel, FullModel, expand_cubic, load_actuator, published_cubic
+from models.methods import RESONANCE_METHODS, OperatingPoint, resonance
+from models.statics import equilibrium
+
+#: Modules that add more `labrig model` subcommands and methods (dynamics, comparison).
+EXTENSIONS = ("labrig.commands.model_dynamics",)
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    model = sub.add_parser("model", help="actuator model: equilibria and resonances")
+    msub = model.add_subparsers(dest="model_command", metavar="WHAT", parser_class=type(model))
+    msub.required = True
+
+    eq = msub.add_parser("equilibrium", help="static equilibrium stretch at a DC voltage")
+    add_model_arguments(eq)
+    eq.set_defaults(handler=run_equilibrium)
+
+    res = msub.add_parser("resonance", help="resonance frequency and stiffness at a DC voltage")
+    add_model_arguments(res)
+    _load_extensions()
+    res.add_argument(
+        "--method",
+        default="small-signal",
+        choices=sorted(RESONANCE_METHODS),
+        help="resonance method (default: small-signal)",
+    )
+    res.add_argument(
+        "--amplitude",
+        type=finite_float,
+        default=None,
+        help="stretch amplitude: elm's a (default 0), elm-paper's A (default λ1p)",
+    )
+    res.add_argument(
+        "--s",
+        type=positive_float,
+        default=2.0,
+        help="weight parameter of the paper's phase average (default 2)",
+    )
+    res.add_argument(
+        "--ac", type=finite_float, default=0.0, help="AC amplitude, V (dynamic methods)"
+    )
+    res.add_argument(
+        "--damping",
+        type=finite_float,
+        default=0.0,
+        help="added viscous damping ratio (dynamic methods)",
+    )
+    res.set_defaults(handler=run_resonance)
+
+    for name in EXTENSIONS:
+        module = _optional(name)
+        if module is not None:
+            module.register(msub)
+
+
+def add_model_arguments(parser: argparse.ArgumentParser) -> None:
+    """--actuator, --model, --cubic, --dc and --json: shared by the model commands."""
+    parser.add_argument(
+        "--actuator",
+        default=None,
+        metavar="FILE",
+        help="actuator TOML (default: the shipped li2021 preset)",
+    )
+    parser.add_argument(
+        "--model",
+        choices=("full", "cubic"),
+        default="full",
+        help="full nonlinear model or Taylor cubic (default: full)",
+    )
+    parser.add_argument(
+        "--cubic",
+        choices=("published", "computed"),
+        default="published",
+        help="cubic coefficients: the paper's, or the full model's expansion",
+    )
+    parser.add_argument(
+        "--dc", type=finite_float, default=0.0, metavar="VOLTS", help="DC voltage, V (default 0)"
+    )
+    parser.add_argument("--json", action="store_true", help="print JSON")
+
+
+def build_model(args: argparse.Namespace) -> ActuatorModel:
+    """The model the arguments name, built from the actuator TOML."""
+    params = load_actuator(args.actuator)
+    if args.model == "full":
+        return FullModel(params)
+    if args.cubic == "computed":
+        return expand_cubic(FullModel(params))
+    return published_cubic(params)
+
+
+def run_equilibrium(args: argparse.Namespace) -> int:
+    model = build_model(args)
+    eq = equilibrium(model, args.dc)
+    if args.json:
+        print_json(
+            {
+                "dc_V": eq.dc_V,
+                "stretch": eq.stretch,
+                "stable": eq.stable,
+                "model": eq.model,
+                "warnings": list(eq.warnings),
+            }
+        )
+        return 0
+    rows = [
+        ("model", _model_label(model)),
+        ("DC voltage", f"{eq.dc_V:g} V"),
+        ("stretch λ1", f"{eq.stretch:.5f}"),
+        ("stable", "yes" if eq.stable else "no"),
+        ("true field", f"{eq.true_field_V_per_m / 1e6:.2f} MV/m"),
+    ]
+    print_table(rows + [("warning", w) for w in eq.warnings], title="Equilibrium")
+    return 0
+
+
+def run_resonance(args: argparse.Namespace) -> int:
+    model = build_model(args)
+    op = OperatingPoint(
+        dc_V=args.dc, ac_V=args.ac, damping=args.damping, amplitude=args.amplitude, s=args.s
+    )
+    start = time.perf_counter()
+    res = resonance(args.method, model, op)
+    elapsed = time.perf_counter() - start
+    if args.json:
+        print_json(
+            {
+                "dc_V": res.dc_V,
+                "method": res.method,
+                "model": res.model,
+                "frequency_Hz": res.frequency_hz,
+                "stiffness_N_per_m": res.stiffness_N_per_m,
+                "stiffness_paper_N_per_m": res.stiffness_paper_N_per_m,
+                "elapsed_s": elapsed,
+                "warnings": list(res.warnings),
+            }
+        )
+        return 0
+    rows = [
+        ("model", _model_label(model)),
+        ("method", res.method),
+        ("DC voltage", f"{res.dc_V:g} V"),
+        ("resonance", f"{res.frequency_hz:.2f} Hz"),
+        ("stiffness k_end", f"{res.stiffness_N_per_m:.1f} N/m  (free end, (ρΩ/3)·ω²)"),
+        (
+            "stiffness m·ω²",
+            f"{res.stiffness_paper_N_per_m:.0f} N/m  (paper's convention, m = "
+            f"{model.params.actuator_mass_kg * 1e3:g} g)",
+        ),
+        ("computed in", f"{elapsed * 1e3:.3f} ms"),
+    ]
+    if res.stretch is not None:
+        rows.insert(3, ("about stretch", f"{res.stretch:.5f}"))
+    print_table(rows + [("warning", w) for w in res.warnings], title="Resonance")
+    return 0
+
+
+def _model_label(model: ActuatorModel) -> str:
+    origin = getattr(model, "origin", None)
+    label = model.name if origin is None else f"{model.name} ({origin})"
+    return f"{label}: {model.params.name}"
+
+
+def _load_extensions() -> None:
+    for name in EXTENSIONS:
+        _optional(name)
+
+
+def _optional(name: str) -> object | None:
+    try:
+        return importlib.import_module(name)
+    except ModuleNotFoundError as exc:
+        if exc.name != name:
+            raise
+        return None

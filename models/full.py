@@ -1,0 +1,126 @@
+"""The full first-principles model (2-9) with the viscoelastic dashpot (2-10), model.md §2.
+
+Coordinates: λ = λ1 (axial stretch) and the dashpot stretch ζ = ζ1; λ2 = ζ2 = λ2p is held by
+the spring, λ3 = 1/(λ1 λ2). The equation of motion divided by the generalised mass reads
+λ̈ + g(λ, Φ, ζ) = 0 with
+
+g = 3/(ρL1²)·[f_α(λ) + f_β(λ, ζ) − ε(Φ/L3)² λ λ2²] + 3K/(ρΩ)·(λ − L0/L1) − 3P1/(ρΩL1)
+
+where f_α, f_β are the nominal stresses of the two Gent branches. Everything is written in
+plain arithmetic so that floats, numpy arrays and `models.taylor.Taylor` series all pass.
+"""
+
+from __future__ import annotations
+
+import math
+
+from models.parameters import ActuatorParams
+from models.protocol import Float
+
+
+class FullModel:
+    """Two-branch Gent model with a Newtonian dashpot (the paper's equation 2-9)."""
+
+    name = "full"
+
+    def __init__(self, params: ActuatorParams) -> None:
+        self.params = params
+        p = params
+        self.zeta_default = p.lambda1_pre
+        self._membrane = 3.0 / (p.density_kg_per_m3 * p.L1_m**2)  # s⁻² per Pa
+        self._electric = p.permittivity_F_per_m * p.lambda2_pre**2 / p.L3_m**2  # Pa per V²
+        self._spring = 3.0 * p.spring_stiffness_N_per_m / (p.density_kg_per_m3 * p.volume_m3)
+        self._spring_rest = p.spring_free_length_m / p.L1_m
+        self._preload = 3.0 * p.prestretch_force_N / (p.density_kg_per_m3 * p.volume_m3 * p.L1_m)
+        self._b = 1.0 / p.lambda2_pre**2
+        self._l2sq = p.lambda2_pre**2
+        # Gent locking of branch α: λ² + λ2² + λ⁻²λ2⁻² − 3 = Jα, a quadratic in u = λ².
+        s = p.J_alpha + 3.0 - self._l2sq
+        disc = math.sqrt(s * s - 4.0 * self._b)
+        self._domain = (math.sqrt((s - disc) / 2.0), math.sqrt((s + disc) / 2.0))
+        # Gent locking of branch β: r² + r⁻² − 2 = Jβ with r = λ/ζ, a quadratic in r².
+        sb = p.J_beta + 2.0
+        disc_b = math.sqrt(sb * sb - 4.0)
+        self._ratio_domain = (math.sqrt((sb - disc_b) / 2.0), math.sqrt((sb + disc_b) / 2.0))
+
+    # -- the restoring acceleration and its derivative ----------------------------------
+    def _alpha(self, lam: Float) -> tuple[Float, Float]:
+        """(N, D) of branch α: stress μα·N/D."""
+        p = self.params
+        numerator = lam - self._b * lam**-3
+        invariant = lam * lam + self._l2sq + self._b * lam**-2
+        return numerator, 1.0 - (invariant - 3.0) / p.J_alpha
+
+    def _beta(self, lam: Float, zeta: Float) -> tuple[Float, Float]:
+        """(N, D) of branch β (λ2 = ζ2, so its in-plane term is 1)."""
+        p = self.params
+        r = lam / zeta
+        numerator = lam / (zeta * zeta) - zeta * zeta * lam**-3
+        invariant = r * r + 1.0 + 1.0 / (r * r)
+        return numerator, 1.0 - (invariant - 3.0) / p.J_beta
+
+    def accel(self, lam: Float, phi_V: Float, zeta: Float | None = None) -> Float:
+        p = self.params
+        if zeta is None:
+            zeta = self.zeta_default
+        na, da = self._alpha(lam)
+        nb, db = self._beta(lam, zeta)
+        stress = p.mu_alpha_Pa * na / da + p.mu_beta_Pa * nb / db
+        stress = stress - self._electric * phi_V * phi_V * lam
+        return self._membrane * stress + self._spring * (lam - self._spring_rest) - self._preload
+
+    def daccel(self, lam: Float, phi_V: Float, zeta: Float | None = None) -> Float:
+        """∂g/∂λ in closed form: for each branch d(μN/D)/dλ = μ(N'/D + 2N²/(J D²)).
+
+        Both branches have dI/dλ = 2N, which gives the compact second term.
+        """
+        p = self.params
+        if zeta is None:
+            zeta = self.zeta_default
+        na, da = self._alpha(lam)
+        nb, db = self._beta(lam, zeta)
+        dna = 1.0 + 3.0 * self._b * lam**-4
+        dnb = 1.0 / (zeta * zeta) + 3.0 * zeta * zeta * lam**-4
+        dstress = p.mu_alpha_Pa * (dna / da + 2.0 * na * na / (p.J_alpha * da * da))
+        dstress = dstress + p.mu_beta_Pa * (dnb / db + 2.0 * nb * nb / (p.J_beta * db * db))
+        dstress = dstress - self._electric * phi_V * phi_V
+        return self._membrane * dstress + self._spring
+
+    def dashpot_rate(self, lam: Float, zeta: Float) -> Float:
+        """dζ/dt = ζ/(6τv) · Jβ(2λ²/ζ² − 1 − ζ²/λ²) / (Jβ − (λ²/ζ² + ζ²/λ² − 2))."""
+        p = self.params
+        r2 = (lam / zeta) ** 2
+        return (
+            zeta
+            / (6.0 * p.tau_v_s)
+            * p.J_beta
+            * (2.0 * r2 - 1.0 - 1.0 / r2)
+            / (p.J_beta - (r2 + 1.0 / r2 - 2.0))
+        )
+
+    @property
+    def electric_coefficient(self) -> float:
+        """−∂²g/∂λ∂(Φ²): the voltage term of g is −this·Φ²·λ (s⁻² V⁻²)."""
+        return self._membrane * self._electric
+
+    def stretch_domain(self, zeta: float | None = None) -> tuple[float, float]:
+        """Where both Gent denominators are positive (λ_hi ≈ 8.246 for the paper).
+
+        Branch α locks at fixed stretches; branch β at fixed ratios λ/ζ, so its bounds
+        move with the dashpot.
+        """
+        zeta = self.zeta_default if zeta is None else zeta
+        lo = max(self._domain[0], self._ratio_domain[0] * zeta)
+        hi = min(self._domain[1], self._ratio_domain[1] * zeta)
+        return (lo, hi)
+
+    def valid_range(self) -> tuple[float, float]:
+        return self.stretch_domain()
+
+    @property
+    def stretch_limit(self) -> float:
+        """The upper locking stretch at the default ζ."""
+        return self.stretch_domain()[1]
+
+    def __repr__(self) -> str:
+        return f"FullModel({self.params.name!r})"

@@ -1,0 +1,47 @@
+"""The one small protocol every actuator model satisfies.
+
+A model gives the normalised restoring acceleration g(λ, Φ, ζ) (s⁻²) of the equation of
+motion λ̈ + g = 0 and its analytic λ-derivative; the statics, resonance and dynamics methods
+take any model through this protocol, so the full model and the cubic are interchangeable.
+"""
+
+from __future__ import annotations
+
+from typing import Protocol, runtime_checkable
+
+import numpy as np
+
+from models.parameters import ActuatorParams
+
+Float = float | np.ndarray
+
+
+@runtime_checkable
+class ActuatorModel(Protocol):
+    """What every method needs from a model."""
+
+    #: "full" or "cubic": the label results carry.
+    name: str
+    params: ActuatorParams
+    #: ζ used when the caller gives none (the relaxed dashpot at the pre-stretch).
+    zeta_default: float
+
+    def accel(self, lam: Float, phi_V: Float, zeta: Float | None = None) -> Float:
+        """g(λ, Φ, ζ): restoring acceleration divided by the generalised mass, s⁻²."""
+        ...
+
+    def daccel(self, lam: Float, phi_V: Float, zeta: Float | None = None) -> Float:
+        """∂g/∂λ (analytic), s⁻²."""
+        ...
+
+    def dashpot_rate(self, lam: Float, zeta: Float) -> Float:
+        """dζ/dt of the viscous branch, s⁻¹ (zero for models without one)."""
+        ...
+
+    def stretch_domain(self, zeta: float | None = None) -> tuple[float, float]:
+        """Open interval of λ where the model can be evaluated at all (for a given ζ)."""
+        ...
+
+    def valid_range(self) -> tuple[float, float]:
+        """Interval of λ where the model is trusted; outside it results carry a warning."""
+        ...

@@ -1,0 +1,30 @@
+"""The benchmark harness: discovery, results and the `labrig bench` table."""
+
+from __future__ import annotations
+
+from labrig.benchmarking import BenchResult, discover, per_call_seconds, run
+from labrig.cli import main
+
+
+def test_discovers_and_runs_bench_functions(tmp_path, capsys) -> None:
+    (tmp_path / "demo.py").write_text(
+        "from labrig.benchmarking import BenchResult\n"
+        "def bench_one():\n    return BenchResult('one', 1.5, 'ms', '< 2 ms', True)\n"
+        "def bench_two():\n    return [BenchResult('two', 3.0, 'x', '>= 4', False)]\n"
+        "def helper():\n    raise AssertionError('not a benchmark')\n"
+    )
+    (tmp_path / "_private.py").write_text("raise AssertionError('skipped')\n")
+    found = discover(tmp_path)
+    assert [name for name, _ in found] == ["demo.bench_one", "demo.bench_two"]
+    results = run(found)
+    assert [r.verdict for r in results] == ["ok", "MISSED"]
+    assert main(["bench", "--dir", str(tmp_path), "--only", "two"]) == 0
+    out = capsys.readouterr().out
+    assert "two" in out and "MISSED" in out and "one" not in out.split("\n", 1)[1]
+    assert main(["bench", "--dir", str(tmp_path), "--only", "zzz"]) == 2
+
+
+def test_per_call_seconds_is_positive_and_small_for_a_cheap_call() -> None:
+    seconds = per_call_seconds(lambda: sum(range(10)), repeat=2, min_time_s=0.01)
+    assert 0 < seconds < 0.01
+    assert BenchResult("x", 1.0, "s").verdict == ""

@@ -1,0 +1,68 @@
+"""Actuator TOML loading, derived quantities and validation."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import pytest
+
+from models import ConfigError, load_actuator
+from models.parameters import preset_path
+
+PRESET = preset_path().read_text()
+
+
+def test_derived_quantities_match_model_md(li2021) -> None:
+    assert li2021.L2_m == pytest.approx(15.2 * math.pi * 1e-3, rel=1e-12)
+    assert li2021.volume_m3 == pytest.approx(1.33706e-6, rel=1e-5)
+    assert li2021.film_mass_kg == pytest.approx(1.6045e-3, rel=1e-4)
+    assert li2021.prestretch_force_N == pytest.approx(24.03, abs=0.005)
+    assert li2021.spring_precompression == pytest.approx(0.6)
+    assert li2021.generalised_mass_kg_m2 == pytest.approx(
+        li2021.density_kg_per_m3 * li2021.volume_m3 * li2021.L1_m**2 / 3
+    )
+
+
+def test_given_L2_overrides_the_winding(other) -> None:
+    assert other.L2_m == 0.030
+    assert other.published_cubic is None
+
+
+def _write(tmp_path: Path, text: str) -> Path:
+    path = tmp_path / "actuator.toml"
+    path.write_text(text)
+    return path
+
+
+@pytest.mark.parametrize(
+    ("old", "new", "expected"),
+    [
+        ("L1_m = 0.014", "", "geometry.L1_m is missing"),
+        ("L1_m = 0.014", "L1_m = 0.014\nL1_mm = 14", "geometry.L1_mm: unknown key"),
+        ("L1_m = 0.014", 'L1_m = "fourteen"', "geometry.L1_m = 'fourteen': must be a finite"),
+        ("L3_m = 0.001", "L3_m = -0.001", "geometry.L3_m = -0.001: must be a finite number > 0"),
+        ("lambda1 = 3.0", "lambda1 = 1.0", "prestretch.lambda1 = 1.0: must be a finite number > 1"),
+        ("lambda1 = 3.0", "lambda1 = 9.0", "exceeds the Gent limit"),
+        ("J_alpha = 90", "J_alpha = 0", "material.J_alpha = 0: must be a finite number > 0"),
+        ("turns = 6", "turns = 2.5", "geometry.turns = 2.5: must be a whole number >= 1"),
+        ("turns = 6", "turns = true", "geometry.turns = True: must be a whole number"),
+        ("[mass]", "[masses]", "table [mass] is missing"),
+    ],
+)
+def test_bad_values_give_one_line_naming_file_key_value(tmp_path, old, new, expected) -> None:
+    assert old in PRESET
+    path = _write(tmp_path, PRESET.replace(old, new, 1))
+    with pytest.raises(ConfigError) as info:
+        load_actuator(path)
+    message = str(info.value)
+    assert expected in message
+    assert str(path) in message
+    assert "\n" not in message
+
+
+def test_syntax_error_and_missing_file(tmp_path) -> None:
+    with pytest.raises(ConfigError, match="not valid TOML"):
+        load_actuator(_write(tmp_path, "name = "))
+    with pytest.raises(ConfigError, match="cannot read the file"):
+        load_actuator(tmp_path / "nope.toml")
