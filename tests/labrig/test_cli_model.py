@@ -25,9 +25,7 @@ def run_json(capsys, *argv: str) -> dict:
     return json.loads(out)
 
 
-@pytest.mark.parametrize(
-    ("model", "expected"), [("full", 3.5693), ("cubic", 3.5764)]
-)
+@pytest.mark.parametrize(("model", "expected"), [("full", 3.5693), ("cubic", 3.5764)])
 def test_equilibrium_json(capsys, model, expected) -> None:
     data = run_json(capsys, "model", "equilibrium", "--dc", "2150", "--model", model)
     assert set(data) >= {"dc_V", "stretch", "stable", "model"}
@@ -45,22 +43,32 @@ def test_equilibrium_json(capsys, model, expected) -> None:
 )
 def test_resonance_json(capsys, extra, expected, tol) -> None:
     data = run_json(capsys, "model", "resonance", "--dc", "2150", *extra)
-    keys = {"dc_V", "method", "model", "frequency_Hz", "stiffness_N_per_m",
-            "stiffness_paper_N_per_m", "elapsed_s"}
+    keys = {
+        "dc_V",
+        "method",
+        "model",
+        "frequency_Hz",
+        "stiffness_N_per_m",
+        "stiffness_paper_N_per_m",
+        "elapsed_s",
+    }
     assert keys <= set(data)
     assert data["frequency_Hz"] == pytest.approx(expected, abs=tol)
     assert 0 < data["elapsed_s"] < 5
 
 
 def test_computed_cubic_and_elm_amplitude(capsys) -> None:
-    computed = run_json(capsys, "model", "resonance", "--dc", "2150", "--model", "cubic",
-                        "--cubic", "computed")
+    computed = run_json(
+        capsys, "model", "resonance", "--dc", "2150", "--model", "cubic", "--cubic", "computed"
+    )
     published = run_json(capsys, "model", "resonance", "--dc", "2150", "--model", "cubic")
     assert computed["frequency_Hz"] != pytest.approx(published["frequency_Hz"], abs=1e-3)
-    small = run_json(capsys, "model", "resonance", "--dc", "2150", "--method", "elm",
-                     "--amplitude", "0")
-    wide = run_json(capsys, "model", "resonance", "--dc", "2150", "--method", "elm",
-                    "--amplitude", "0.2")
+    small = run_json(
+        capsys, "model", "resonance", "--dc", "2150", "--method", "elm", "--amplitude", "0"
+    )
+    wide = run_json(
+        capsys, "model", "resonance", "--dc", "2150", "--method", "elm", "--amplitude", "0.2"
+    )
     assert small["frequency_Hz"] == pytest.approx(242.00, abs=0.05)
     assert wide["frequency_Hz"] != pytest.approx(small["frequency_Hz"], abs=0.1)
 
@@ -128,7 +136,10 @@ def test_bad_cli_values_exit_2_with_one_line(capsys, argv) -> None:
 def test_console_script_entry_point() -> None:
     proc = subprocess.run(
         [sys.executable, "-m", "labrig.cli", "model", "resonance", "--dc", "2150", "--json"],
-        capture_output=True, text=True, timeout=60, check=False,
+        capture_output=True,
+        text=True,
+        timeout=60,
+        check=False,
     )
     assert proc.returncode == 0, proc.stderr
     assert json.loads(proc.stdout)["frequency_Hz"] == pytest.approx(242.0, abs=0.05)

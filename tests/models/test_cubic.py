@@ -18,9 +18,12 @@ def test_published_coefficients_come_from_the_toml(cubic) -> None:
 def test_computed_expansion_about_the_pre_stretch_vs_published(full, cubic) -> None:
     computed = expand_cubic(full)
     # model.md §3: published/computed ≈ 0.978 (C3), 0.979 (C4), 0.982 (voltage term) [open]
-    assert cubic.C3 / computed.C3 == pytest.approx(0.978, abs=0.001)
-    assert cubic.C4 / computed.C4 == pytest.approx(0.979, abs=0.001)
-    assert cubic.C2_voltage / computed.C2_voltage == pytest.approx(0.982, abs=0.001)
+    ratios = (
+        cubic.C3 / computed.C3,
+        cubic.C4 / computed.C4,
+        cubic.C2_voltage / computed.C2_voltage,
+    )
+    assert ratios == pytest.approx((0.978, 0.979, 0.982), abs=0.001)
 
 
 def test_computed_cubic_is_exact_to_third_order(full) -> None:

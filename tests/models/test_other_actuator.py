@@ -20,11 +20,17 @@ def _potential(p, lam: float, phi: float) -> float:
     """U(λ) with ζ = λ1p frozen, in joules, from model.md §2 (independent of models.full)."""
     l2 = p.lambda2_pre
     z = p.lambda1_pre
-    w_a = -p.mu_alpha_Pa * p.J_alpha / 2 * math.log(
-        1 - (lam**2 + l2**2 + lam**-2 * l2**-2 - 3) / p.J_alpha
+    w_a = (
+        -p.mu_alpha_Pa
+        * p.J_alpha
+        / 2
+        * math.log(1 - (lam**2 + l2**2 + lam**-2 * l2**-2 - 3) / p.J_alpha)
     )
-    w_b = -p.mu_beta_Pa * p.J_beta / 2 * math.log(
-        1 - (lam**2 / z**2 + 1 + z**2 / lam**2 - 3) / p.J_beta
+    w_b = (
+        -p.mu_beta_Pa
+        * p.J_beta
+        / 2
+        * math.log(1 - (lam**2 / z**2 + 1 + z**2 / lam**2 - 3) / p.J_beta)
     )
     electric = p.permittivity_F_per_m / 2 * (phi / p.L3_m) ** 2 * lam**2 * l2**2
     omega = p.films * p.L1_m * p.L2_m * p.L3_m
@@ -44,7 +50,9 @@ def _potential(p, lam: float, phi: float) -> float:
 def test_equilibrium_and_frequency_from_the_potential(other, phi) -> None:
     model = FullModel(other)
     found = minimize_scalar(
-        lambda x: _potential(other, x, phi), bounds=(1.5, 6.0), method="bounded",
+        lambda x: _potential(other, x, phi),
+        bounds=(1.5, 6.0),
+        method="bounded",
         options={"xatol": 1e-10},
     )
     eq = equilibrium(model, phi)
@@ -52,7 +60,8 @@ def test_equilibrium_and_frequency_from_the_potential(other, phi) -> None:
 
     lam, h = eq.stretch, 1e-4
     curvature = (
-        _potential(other, lam + h, phi) - 2 * _potential(other, lam, phi)
+        _potential(other, lam + h, phi)
+        - 2 * _potential(other, lam, phi)
         + _potential(other, lam - h, phi)
     ) / h**2
     mass = other.density_kg_per_m3 * other.films * other.L1_m * other.L2_m * other.L3_m
