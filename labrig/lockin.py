@@ -1,0 +1,132 @@
+"""Lock-in analysis of one stepped-sine point: amplitudes at f, 2f and f/2 with uncertainty.
+
+The record is cut to whole periods of f/2 (so that all three components complete whole
+cycles) and the components are found jointly by linear least squares on
+{1, cos, sin} at f, 2f and f/2: a digital lock-in whose reference is the sample clock, exact
+for any number of samples per period (no leakage between the three when whole cycles are
+used). The uncertainty comes from the spread of the same fit over sub-blocks, so it reflects
+the noise actually present, not a model of it.
+
+Phases refer to absolute sample indices (t = index / fs), so the phase of the displacement
+relative to the *measured* HV monitor is the ratio of two analyses of the same span.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+#: Components: (name, multiple of the drive frequency)
+COMPONENTS = (("f", 1.0), ("2f", 2.0), ("f/2", 0.5))
+
+
+class LockinError(ValueError):
+    """The record is too short to demodulate at the requested frequency."""
+
+
+@dataclass(frozen=True)
+class Harmonics:
+    """Complex amplitudes c such that x(t) ≈ dc + Re(c·e^{iωt}) per component."""
+
+    freq_hz: float
+    dc: float
+    fundamental: complex
+    second: complex
+    half: complex
+    stderr: float  # standard error of |fundamental|
+    stderr_second: float
+    stderr_half: float
+    n_samples: int
+    n_blocks: int
+
+    @property
+    def amplitude(self) -> float:
+        return abs(self.fundamental)
+
+    @property
+    def phase_rad(self) -> float:
+        return math.atan2(self.fundamental.imag, self.fundamental.real)
+
+    @property
+    def relative_stderr(self) -> float:
+        return self.stderr / self.amplitude if self.amplitude > 0 else math.inf
+
+
+def whole_cycle_samples(n: int, sample_rate_Hz: float, freq_hz: float) -> int:
+    """The largest sample count ≤ n spanning a whole number of periods of f/2."""
+    period = 2.0 * sample_rate_Hz / freq_hz  # samples per period of f/2
+    cycles = math.floor(n / period)
+    return round(cycles * period) if cycles >= 1 else 0
+
+
+def _fit(x: np.ndarray, start_index: int, sample_rate_Hz: float, freq_hz: float) -> np.ndarray:
+    """Least-squares [dc, c_f, c_2f, c_f/2] (complex) of one span."""
+    n = len(x)
+    t = (start_index + np.arange(n)) / sample_rate_Hz
+    columns = [np.ones(n)]
+    for _, multiple in COMPONENTS:
+        phase = 2.0 * math.pi * multiple * freq_hz * t
+        columns += [np.cos(phase), np.sin(phase)]
+    design = np.column_stack(columns)
+    coef, *_ = np.linalg.lstsq(design, x, rcond=None)
+    # x = a cos + b sin = Re((a − i b) e^{iωt})
+    return np.array(
+        [coef[0], coef[1] - 1j * coef[2], coef[3] - 1j * coef[4], coef[5] - 1j * coef[6]]
+    )
+
+
+def analyse(
+    x: np.ndarray,
+    sample_rate_Hz: float,
+    freq_hz: float,
+    start_index: int = 0,
+    n_blocks: int = 4,
+) -> Harmonics:
+    """Demodulate `x` (samples from absolute index `start_index`) at f, 2f and f/2."""
+    if not (freq_hz > 0 and sample_rate_Hz > 0):
+        raise LockinError(f"frequency {freq_hz!r} Hz and sample rate must be > 0")
+    if freq_hz * 2.0 > sample_rate_Hz / 2.0:
+        raise LockinError(f"2f = {2 * freq_hz:g} Hz is above the Nyquist frequency")
+    x = np.asarray(x, dtype=float)
+    n = whole_cycle_samples(len(x), sample_rate_Hz, freq_hz)
+    if n == 0:
+        raise LockinError(
+            f"{len(x)} samples at {sample_rate_Hz:g} S/s hold less than two periods of "
+            f"{freq_hz:g} Hz"
+        )
+    whole = _fit(x[:n], start_index, sample_rate_Hz, freq_hz)
+    period = 2.0 * sample_rate_Hz / freq_hz
+    blocks = min(n_blocks, int(n // period + 1e-9))
+    if blocks >= 2:
+        edges = [round(i * (n / blocks) / period) * period for i in range(blocks + 1)]
+        parts = np.array(
+            [
+                _fit(x[round(a) : round(b)], start_index + round(a), sample_rate_Hz, freq_hz)
+                for a, b in itertools.pairwise(edges)
+            ]
+        )
+        spread = np.std(np.abs(parts[:, 1:]), axis=0, ddof=1) / math.sqrt(blocks)
+    else:
+        spread = np.full(3, math.inf)  # one block: no honest estimate
+    return Harmonics(
+        freq_hz=freq_hz,
+        dc=float(whole[0].real),
+        fundamental=complex(whole[1]),
+        second=complex(whole[2]),
+        half=complex(whole[3]),
+        stderr=float(spread[0]),
+        stderr_second=float(spread[1]),
+        stderr_half=float(spread[2]),
+        n_samples=n,
+        n_blocks=max(blocks, 1),
+    )
+
+
+def transfer(response: Harmonics, drive: Harmonics) -> complex:
+    """Response per unit drive at f (e.g. metres per volt of the measured HV)."""
+    if drive.amplitude == 0:
+        raise LockinError("the drive has no component at f: no transfer function")
+    return response.fundamental / drive.fundamental
