@@ -1,0 +1,205 @@
+"""The high-voltage guard: every AO block passes here before the DAQ sees it.
+
+`Guard.command(hv_V)` checks a block of planned amplifier *output* volts against the bench
+limits (max |HV|, unipolar, max dV/dt, max current C·dV/dt into the load capacitance, and
+the max true field through the model's equilibrium) and returns the AO volts (HV / gain).
+A violation is refused whole — nothing of the block reaches the DAQ — with one line saying
+which limit, by how much, and where. DC changes go through `ramp`. The monitors are compared
+with the command block by block in `MonitorCheck`. `SafeState` writes 0 V on demand and
+stops the DAQ; `exit_guard` runs it from `finally`, `atexit`, SIGINT and SIGTERM.
+"""
+
+from __future__ import annotations
+
+import atexit
+import contextlib
+import logging
+import math
+import signal
+import threading
+from collections.abc import Callable, Iterator
+from dataclasses import dataclass
+from types import FrameType
+
+import numpy as np
+
+from drivers.daq import Daq, DaqState
+
+log = logging.getLogger(__name__)
+
+
+class GuardViolation(ValueError):
+    """A planned block would break a bench limit; nothing of it was written."""
+
+
+class MonitorMismatch(RuntimeError):
+    """The amplifier's monitors disagree with the command (wiring, interlock, breakdown)."""
+
+
+@dataclass(frozen=True)
+class Limits:
+    """Bench limits on the amplifier output, from the bench configuration."""
+
+    max_hv_V: float
+    max_slew_V_per_s: float
+    max_current_A: float
+    load_capacitance_F: float
+    dc_ramp_V_per_s: float
+    unipolar: bool = True
+    max_field_V_per_m: float | None = None
+
+
+class Guard:
+    """Checks planned HV blocks and turns them into AO volts (the only path to the DAQ)."""
+
+    def __init__(
+        self,
+        limits: Limits,
+        gain_V_per_V: float,
+        sample_rate_Hz: float,
+        field_limit_hv_V: float | None = None,
+    ) -> None:
+        """`field_limit_hv_V`: the DC voltage at which the equilibrium reaches the field limit
+        (from `models.max_dc_for_field`); the effective |HV| limit is the lower of the two."""
+        self.limits = limits
+        self.gain = gain_V_per_V
+        self.sample_rate_Hz = sample_rate_Hz
+        self.max_hv_V = min(limits.max_hv_V, field_limit_hv_V or math.inf)
+        self._why_max = (
+            "the true-field limit" if self.max_hv_V < limits.max_hv_V else "the bench limit"
+        )
+        self.last_hv_V = 0.0  # the last sample accepted: continuity across blocks
+
+    def command(self, hv_V: np.ndarray) -> np.ndarray:
+        """Check one block of HV samples and return it as AO volts."""
+        hv = np.asarray(hv_V, dtype=float)
+        if hv.ndim != 1 or hv.size == 0:
+            raise GuardViolation(f"an HV block must be a non-empty 1-D array, got {hv.shape}")
+        if not np.all(np.isfinite(hv)):
+            raise GuardViolation("the HV block holds NaN or inf")
+        lim = self.limits
+        peak = float(np.max(np.abs(hv)))
+        if peak > self.max_hv_V * (1 + 1e-12):
+            i = int(np.argmax(np.abs(hv)))
+            raise GuardViolation(
+                f"|HV| {peak:.1f} V at sample {i} exceeds {self._why_max} {self.max_hv_V:.1f} V "
+                f"by {peak - self.max_hv_V:.1f} V"
+            )
+        low = float(hv.min())
+        if lim.unipolar and low < 0:
+            raise GuardViolation(f"HV {low:.1f} V is negative; the bench is unipolar")
+        steps = np.diff(hv, prepend=self.last_hv_V)
+        slew = float(np.max(np.abs(steps))) * self.sample_rate_Hz
+        if slew > lim.max_slew_V_per_s * (1 + 1e-9):
+            raise GuardViolation(
+                f"dV/dt {slew:.4g} V/s exceeds the limit {lim.max_slew_V_per_s:.4g} V/s "
+                f"(×{slew / lim.max_slew_V_per_s:.2f}); ramp the change"
+            )
+        current = lim.load_capacitance_F * slew
+        if current > lim.max_current_A * (1 + 1e-9):
+            raise GuardViolation(
+                f"current C·dV/dt = {current * 1e3:.3g} mA into {lim.load_capacitance_F * 1e12:.0f}"
+                f" pF exceeds the limit {lim.max_current_A * 1e3:.3g} mA "
+                f"(×{current / lim.max_current_A:.2f})"
+            )
+        self.last_hv_V = float(hv[-1])
+        return hv / self.gain
+
+    def ramp(self, from_V: float, to_V: float) -> np.ndarray:
+        """HV samples that move from one DC level to another at the configured ramp rate."""
+        rate = self.limits.dc_ramp_V_per_s
+        n = max(1, math.ceil(abs(to_V - from_V) / rate * self.sample_rate_Hz))
+        return np.linspace(from_V, to_V, n + 1)[1:]
+
+    def max_ac_V(self, dc_V: float) -> float:
+        """The largest AC amplitude allowed on top of `dc_V` (range and unipolarity)."""
+        room = self.max_hv_V - dc_V
+        return max(0.0, min(room, dc_V) if self.limits.unipolar else room)
+
+
+@dataclass(frozen=True)
+class MonitorCheck:
+    """Compares the amplifier monitors with the command, block by block.
+
+    The monitor lags the command by `delay_samples` (amplifier and filter delay, from
+    configuration); the HV may differ by `hv_tolerance_V` + `hv_tolerance_fraction`·|HV|.
+    The current may not exceed `current_limit_A` (a spike means breakdown).
+    """
+
+    hv_tolerance_V: float
+    hv_tolerance_fraction: float
+    delay_samples: int
+    current_limit_A: float
+
+    def check(
+        self, command_hv_V: np.ndarray, monitor_hv_V: np.ndarray, current_A: np.ndarray
+    ) -> None:
+        d = self.delay_samples
+        cmd = command_hv_V[: len(command_hv_V) - d] if d else command_hv_V
+        mon = monitor_hv_V[d:]
+        error = np.abs(mon - cmd)
+        allowed = self.hv_tolerance_V + self.hv_tolerance_fraction * np.abs(cmd)
+        bad = error > allowed
+        if np.any(bad):
+            i = int(np.argmax(error - allowed))
+            raise MonitorMismatch(
+                f"HV monitor reads {mon[i]:.0f} V where {cmd[i]:.0f} V was commanded "
+                f"(off by {error[i]:.0f} V, tolerance {allowed[i]:.0f} V): interlock open, "
+                "amplifier disabled or wiring fault"
+            )
+        peak = float(np.max(np.abs(current_A)))
+        if peak > self.current_limit_A:
+            raise MonitorMismatch(
+                f"amplifier current {peak * 1e3:.2f} mA exceeds {self.current_limit_A * 1e3:.2f} "
+                "mA: overcurrent (possible breakdown of the actuator)"
+            )
+
+
+class SafeState:
+    """Brings the amplifier input to 0 V and stops the DAQ; safe to call many times."""
+
+    def __init__(self, daq: Daq) -> None:
+        self.daq = daq
+        self._lock = threading.Lock()
+
+    def __call__(self) -> None:
+        with self._lock:
+            if self.daq.state is DaqState.CLOSED or self.daq.config is None:
+                return
+            try:
+                self.daq.stop()
+            except Exception as exc:  # the 0 V write below must still happen
+                log.warning("stopping the DAQ failed: %s", exc)
+            n_ao = len(self.daq.config.ao)
+            self.daq.write_now([0.0] * n_ao)
+
+
+@contextlib.contextmanager
+def exit_guard(safe_state: Callable[[], None]) -> Iterator[None]:
+    """Run `safe_state` on leaving the block however it is left, at exit, and on signals.
+
+    SIGINT becomes KeyboardInterrupt and SIGTERM SystemExit(143) after the output is at
+    0 V, so `finally` blocks further up still run. Handlers are restored afterwards.
+    """
+    previous: dict[int, object] = {}
+
+    def on_signal(signum: int, frame: FrameType | None) -> None:
+        safe_state()
+        if signum == signal.SIGINT:
+            raise KeyboardInterrupt
+        raise SystemExit(128 + signum)
+
+    in_main = threading.current_thread() is threading.main_thread()
+    if in_main:
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            previous[sig] = signal.signal(sig, on_signal)
+    atexit.register(safe_state)
+    try:
+        yield
+    finally:
+        try:
+            safe_state()
+        finally:
+            atexit.unregister(safe_state)
+            for sig, handler in previous.items():
+                signal.signal(sig, handler)  # type: ignore[arg-type]
