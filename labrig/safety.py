@@ -111,6 +111,36 @@ class Guard:
         n = max(1, math.ceil(abs(to_V - from_V) / rate * self.sample_rate_Hz))
         return np.linspace(from_V, to_V, n + 1)[1:]
 
+    def check_setpoint(self, dc_V: float, ac_V: float, freq_hz: float) -> None:
+        """Refuse a drive Φ_DC + Φ_AC sin 2πft before it starts (one line saying why).
+
+        The sine's peak slew is 2πf·Φ_AC and its current C·2πf·Φ_AC; the DC level itself is
+        reached through a ramp, so only the range and the sine count here.
+        """
+        lim = self.limits
+        if dc_V + ac_V > self.max_hv_V:
+            raise GuardViolation(
+                f"DC {dc_V:g} V + AC {ac_V:g} V = {dc_V + ac_V:g} V exceeds {self._why_max} "
+                f"{self.max_hv_V:.0f} V"
+            )
+        if lim.unipolar and ac_V > dc_V:
+            raise GuardViolation(
+                f"AC {ac_V:g} V above DC {dc_V:g} V would go negative; the bench is unipolar"
+            )
+        slew = 2.0 * math.pi * freq_hz * ac_V
+        if slew > lim.max_slew_V_per_s:
+            raise GuardViolation(
+                f"{ac_V:g} V at {freq_hz:g} Hz slews {slew:.3g} V/s, above the limit "
+                f"{lim.max_slew_V_per_s:.3g} V/s"
+            )
+        current = lim.load_capacitance_F * slew
+        if current > lim.max_current_A:
+            raise GuardViolation(
+                f"{ac_V:g} V at {freq_hz:g} Hz draws {current * 1e3:.3g} mA into "
+                f"{lim.load_capacitance_F * 1e9:.3g} nF, above the limit "
+                f"{lim.max_current_A * 1e3:.3g} mA"
+            )
+
     def max_ac_V(self, dc_V: float) -> float:
         """The largest AC amplitude allowed on top of `dc_V` (range and unipolarity)."""
         room = self.max_hv_V - dc_V

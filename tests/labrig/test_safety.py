@@ -106,6 +106,21 @@ def test_field_limit_lowers_the_voltage_limit() -> None:
     assert guard.max_ac_V(3000.0) == 1000.0 and guard.max_ac_V(100.0) == 100.0
 
 
+def test_setpoints_beyond_the_limits_are_refused_before_they_start() -> None:
+    guard = Guard(LIMITS, 2000.0, FS)
+    guard.check_setpoint(2150.0, 150.0, 500.0)
+    with pytest.raises(GuardViolation, match="= 5100 V exceeds the bench limit 5000 V"):
+        guard.check_setpoint(4950.0, 150.0, 10.0)
+    with pytest.raises(GuardViolation, match="would go negative"):
+        guard.check_setpoint(100.0, 150.0, 10.0)
+    with pytest.raises(GuardViolation, match="slews"):
+        guard.check_setpoint(2150.0, 1000.0, 500.0)
+    with pytest.raises(GuardViolation, match="draws"):
+        Guard(Limits(5000.0, 1e9, 1e-3, 25e-9, 5000.0), 2000.0, FS).check_setpoint(
+            2150.0, 150.0, 500.0
+        )
+
+
 def test_monitor_check_with_delay_tolerance_and_current() -> None:
     check = MonitorCheck(
         hv_tolerance_V=20.0, hv_tolerance_fraction=0.02, delay_samples=3, current_limit_A=5e-3
