@@ -1,0 +1,324 @@
+"""A simulated DAQ in front of the virtual bench's plant, implementing the `Daq` protocol.
+
+Two clocks. Virtual (`paced=False`, tests and scripted runs): the clock advances exactly as
+fast as the reader reads, so a run is deterministic and as fast as the plant. Paced
+(`paced=True`, the GUI): the clock follows the wall clock from `start()`; a read waits for
+its block, and a reader that falls behind by more than the input buffer gets
+`BufferOverrunError`, as on the real card.
+
+Like the PXIe-6361 (hardware.md §1.4), the AO holds the last value it generated after
+`stop()` and after `close()`: nothing here returns it to 0 V, so tests can prove that the
+software does. `ao_history` keeps every value the AO ever produced (clocked samples as they
+are generated, `write_now` values as they are written), in order.
+
+AO channel 0 drives the amplifier; further AO channels are generated and recorded only.
+While the task is stopped the virtual physics is frozen: the plant resumes where it was.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import math
+import time
+from collections.abc import Callable, Mapping
+
+import numpy as np
+
+from drivers.daq import (
+    BufferOverrunError,
+    DaqBase,
+    DaqConfig,
+    DaqFault,
+    DaqState,
+    DaqStateError,
+    DeviceMissingError,
+    DriverMissingError,
+    OutputUnderrunError,
+)
+from drivers.sim.plant import Plant
+
+#: NI-DAQmx codes the real card reports for the same conditions.
+CODE_OVERRUN = -200279
+CODE_UNDERRUN = -200290
+CODE_DEVICE_MISSING = -200220
+CODE_TIMEOUT = -200284
+
+
+class SimDaq(DaqBase):
+    """The virtual bench's DAQ card.
+
+    `ai_map` maps an AI channel's physical name (e.g. "Sim1/ai0") or logical name to a plant
+    output ("laser", "hv_monitor", "current_monitor"); without an entry, a channel whose
+    logical name is a plant output reads that output.
+    """
+
+    def __init__(
+        self,
+        plant: Plant,
+        paced: bool = False,
+        ai_map: Mapping[str, str] | None = None,
+        *,
+        clock: Callable[[], float] = time.monotonic,
+        sleep: Callable[[float], None] = time.sleep,
+    ) -> None:
+        super().__init__()
+        self.plant = plant
+        self.paced = paced
+        self._ai_map = dict(ai_map or {})
+        for key, output in self._ai_map.items():
+            if output not in plant.outputs:
+                raise ValueError(
+                    f"ai_map[{key!r}] = {output!r}: not a plant output ({', '.join(plant.outputs)})"
+                )
+        self._clock = clock
+        self._sleep = sleep
+        self._history: list[np.ndarray] = []
+        self._last = np.zeros(1)  # the DAC's power-on value (ideal 0 V)
+        self._reset_run()
+
+    # -- what tests look at -------------------------------------------------------------
+    @property
+    def ao_history_all(self) -> np.ndarray:
+        """Every AO value produced, shape (n_ao, n), in order (write_now values included)."""
+        if not self._history:
+            return np.zeros((self._last.size, 0))
+        width = max(h.shape[0] for h in self._history)
+        return np.concatenate([_pad_rows(h, width) for h in self._history], axis=1)
+
+    @property
+    def ao_history(self) -> np.ndarray:
+        """Every value AO0 (the amplifier's input) produced, in order."""
+        return self.ao_history_all[0]
+
+    @property
+    def last_ao_V(self) -> float:
+        """The value AO0 holds now (it holds after stop and close, like the real DAC)."""
+        return float(self._last[0])
+
+    @property
+    def last_ao_all_V(self) -> np.ndarray:
+        return self._last.copy()
+
+    # -- internals -----------------------------------------------------------------------
+    def _reset_run(self) -> None:
+        self._queue: list[np.ndarray] = []
+        self._queued = 0
+        self._generated = 0  # samples per channel generated (= acquired) in this run
+        self._acquired: list[np.ndarray] = []
+        self._acquired_n = 0
+        self._fault: DaqFault | None = None
+        self._hold: np.ndarray | None = None  # set by write_now while running
+        self._t0 = 0.0
+        self._ai_rows = np.zeros(0, dtype=int)
+
+    def _check_device(self, where: str, device: str, t_s: float) -> None:
+        fault = self.plant.pending_daq_fault(t_s, ("driver-missing", "device-missing"))
+        if fault == "driver-missing":
+            raise DriverMissingError(
+                f"sim DAQ ({where}): the NI-DAQmx driver is not installed (injected fault); "
+                'install NI-DAQmx or choose backend = "sim"'
+            )
+        if fault == "device-missing":
+            raise DeviceMissingError(
+                f"sim DAQ ({where}): device {device!r} not found (injected fault); check the "
+                "device name in NI MAX and the cabling",
+                CODE_DEVICE_MISSING,
+            )
+
+    def _take(self, n: int) -> np.ndarray:
+        """Pop n queued AO samples (padded with the held value after write_now)."""
+        cfg = self._config
+        assert cfg is not None
+        parts: list[np.ndarray] = []
+        need = n
+        while need and self._queue:
+            head = self._queue[0]
+            if head.shape[1] <= need:
+                parts.append(head)
+                need -= head.shape[1]
+                self._queue.pop(0)
+            else:
+                parts.append(head[:, :need])
+                self._queue[0] = head[:, need:]
+                need = 0
+        if need:
+            assert self._hold is not None
+            parts.append(np.repeat(self._hold[:, None], need, axis=1))
+        self._queued -= n - need
+        return np.concatenate(parts, axis=1)
+
+    def _generate(self, n: int) -> None:
+        """Run the clock n samples on: generate AO through the plant, acquire AI."""
+        if n <= 0:
+            return
+        cfg = self._config
+        assert cfg is not None
+        ao = self._take(n)
+        ai = self.plant.process(ao[0])[self._ai_rows]
+        for i, ch in enumerate(cfg.ai):
+            np.clip(ai[i], ch.min_V, ch.max_V, out=ai[i])
+        self._acquired.append(ai)
+        self._acquired_n += n
+        self._generated += n
+        self._history.append(ao)
+        self._last = ao[:, -1].copy()
+
+    def _available_output(self) -> int:
+        return np.iinfo(np.int64).max if self._hold is not None else self._queued
+
+    def _clock_position(self) -> int:
+        """Samples the clock has produced since start (paced mode)."""
+        cfg = self._config
+        assert cfg is not None
+        return math.floor((self._clock() - self._t0) * cfg.sample_rate_Hz + 1e-6)
+
+    def _advance_to(self, position: int) -> None:
+        """Generate up to `position`, or until the written output runs dry (underrun)."""
+        want = position - self._generated
+        have = self._available_output()
+        self._generate(min(want, have))
+        if want > have:
+            self._fault = OutputUnderrunError(
+                f"sim DAQ: output underrun at sample {self._generated}: the AO ran out of written "
+                "samples; write blocks ahead of the read position",
+                CODE_UNDERRUN,
+            )
+            raise self._fault
+
+    def _pop_acquired(self, out: np.ndarray) -> None:
+        n = out.shape[1]
+        data = np.concatenate(self._acquired, axis=1) if len(self._acquired) > 1 else None
+        if data is None:
+            data = self._acquired[0]
+        out[:] = data[:, :n]
+        rest = data[:, n:]
+        self._acquired = [rest] if rest.shape[1] else []
+        self._acquired_n -= n
+
+    # -- DaqBase hooks ---------------------------------------------------------------------
+    def _do_configure(self, config: DaqConfig) -> None:
+        self._check_device("configure", config.device, self.plant.time_s)
+        rate = self.plant.sample_rate_Hz
+        if abs(config.sample_rate_Hz - rate) > 1e-9 * rate:
+            raise ValueError(
+                f"sim DAQ: sample rate {config.sample_rate_Hz:g} Hz differs from the virtual "
+                f"bench's {rate:g} Hz; build the plant at the configured rate"
+            )
+        rows = []
+        for ch in config.ai:
+            output = self._ai_map.get(ch.physical) or self._ai_map.get(ch.name)
+            if output is None and ch.name in self.plant.outputs:
+                output = ch.name
+            if output is None:
+                raise DeviceMissingError(
+                    f"sim DAQ: AI channel {ch.name!r} ({ch.physical}) is not wired to the virtual "
+                    f"bench; name it or map it (ai_map) to one of {', '.join(self.plant.outputs)}",
+                    CODE_DEVICE_MISSING,
+                )
+            rows.append(self.plant.outputs.index(output))
+        self._reset_run()
+        self._ai_rows = np.array(rows, dtype=int)
+        if self._last.size != len(config.ao):
+            self._last = _pad_rows(self._last[:, None], len(config.ao))[:, 0]
+
+    def _do_write(self, block: np.ndarray) -> None:
+        if self._hold is not None:
+            raise DaqStateError("write_now ended the output stream; stop and configure again")
+        self._queue.append(block.copy())
+        self._queued += block.shape[1]
+
+    def _do_start(self) -> None:
+        if self._state is DaqState.STOPPED:
+            raise DaqStateError("configure again before restarting a stopped DAQ")
+        assert self._config is not None
+        self._check_device("start", self._config.device, self.plant.time_s)
+        self._t0 = self._clock()
+
+    def _do_read(self, out: np.ndarray, timeout_s: float) -> int:
+        cfg = self._config
+        assert cfg is not None
+        if self._fault is not None:
+            raise type(self._fault)(self._fault.device_message, self._fault.code)
+        n = cfg.block_size
+        end = self._generated - self._acquired_n + n  # the read position after this block
+        block_end_s = self.plant.time_s + n / cfg.sample_rate_Hz
+        self._check_device("read", cfg.device, block_end_s)
+        injected = self.plant.pending_daq_fault(block_end_s, ("buffer-overrun", "output-underrun"))
+        if injected == "buffer-overrun":
+            self._fault = BufferOverrunError(
+                "sim DAQ: input buffer overrun (injected): the reader fell behind the sample "
+                "clock; read larger blocks or do less per block",
+                CODE_OVERRUN,
+            )
+            raise self._fault
+        if injected == "output-underrun":
+            self._fault = OutputUnderrunError(
+                "sim DAQ: output underrun (injected): the AO ran out of written samples; "
+                "write blocks ahead of the read position",
+                CODE_UNDERRUN,
+            )
+            raise self._fault
+        if self.paced:
+            position = self._clock_position()
+            backlog = position - (end - n)
+            if backlog > cfg.input_buffer_samples:
+                self._advance_to(min(position, self._generated + self._available_output()))
+                self._fault = BufferOverrunError(
+                    f"sim DAQ: input buffer overrun: {backlog} samples waiting, buffer holds "
+                    f"{cfg.input_buffer_samples}; read faster or enlarge input_buffer_s",
+                    CODE_OVERRUN,
+                )
+                raise self._fault
+            if position < end:
+                wait_s = (end - position) / cfg.sample_rate_Hz
+                if wait_s > timeout_s:
+                    self._sleep(timeout_s)
+                    raise DaqFault(
+                        f"sim DAQ: read timed out after {timeout_s:g} s waiting for {n} samples; "
+                        "raise the timeout or read smaller blocks",
+                        CODE_TIMEOUT,
+                    )
+                self._sleep(wait_s)
+                position = end
+            self._advance_to(position)
+        else:
+            self._advance_to(end)
+        self._pop_acquired(out)
+        return n
+
+    def _do_write_now(self, values: np.ndarray) -> None:
+        if self._state is DaqState.RUNNING:
+            if self.paced and self._fault is None:
+                with contextlib.suppress(OutputUnderrunError):
+                    self._advance_to(self._clock_position())
+            # The clocked output ends; the AO holds this value while AI keeps acquiring.
+            self._queue.clear()
+            self._queued = 0
+            self._hold = values.copy()
+        self._history.append(values[:, None].copy())
+        self._last = values.copy()
+
+    def _do_stop(self) -> None:
+        if self.paced and self._fault is None:
+            # Samples the clock generated before the stop reached the amplifier.
+            with contextlib.suppress(OutputUnderrunError):
+                self._advance_to(self._clock_position())
+        self._queue.clear()
+        self._queued = 0
+        self._acquired.clear()
+        self._acquired_n = 0
+
+    def _do_close(self) -> None:
+        self._queue.clear()
+        self._queued = 0
+        self._acquired.clear()
+        self._acquired_n = 0
+
+
+def _pad_rows(block: np.ndarray, rows: int) -> np.ndarray:
+    """Pad or cut a (k, n) block to `rows` rows (new rows hold 0 V)."""
+    if block.shape[0] == rows:
+        return block
+    if block.shape[0] > rows:
+        return block[:rows]
+    return np.vstack([block, np.zeros((rows - block.shape[0], block.shape[1]))])

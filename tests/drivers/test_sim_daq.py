@@ -1,0 +1,236 @@
+"""The simulated DAQ: the shared `Daq` contract, plus what only the simulation offers."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from drivers.daq import (
+    AiChannel,
+    AoChannel,
+    BufferOverrunError,
+    Daq,
+    DaqConfig,
+    DaqFault,
+    DaqStateError,
+    DeviceMissingError,
+    DriverMissingError,
+    OutputUnderrunError,
+)
+from drivers.sim.daq import SimDaq
+from drivers.sim.plant import Plant, PlantConfig
+from models import load_actuator
+from tests.drivers.daq_contract import DaqContract, Loopback
+
+PARAMS = load_actuator()
+FS = 10_000.0
+QUIET = PlantConfig(laser_noise_m=0.0, monitor_noise_V=0.0, amplifier_bandwidth=False)
+CONFIG = DaqConfig(
+    device="Sim1",
+    sample_rate_Hz=FS,
+    ai=(
+        AiChannel("laser", "Sim1/ai0"),
+        AiChannel("hv_monitor", "Sim1/ai1"),
+        AiChannel("current_monitor", "Sim1/ai2"),
+    ),
+    ao=(AoChannel("drive", "Sim1/ao0", 0.0, 5.0),),
+    block_size=100,
+)
+
+
+def make(paced: bool = False, config: PlantConfig = QUIET, **kwargs: object) -> SimDaq:
+    return SimDaq(Plant(config, PARAMS, FS), paced=paced, **kwargs)  # type: ignore[arg-type]
+
+
+class TestSimDaqContract(DaqContract):
+    @pytest.fixture
+    def daq_factory(self) -> Callable[..., tuple[Daq, DaqConfig]]:
+        return lambda paced=False: (make(paced), CONFIG)
+
+    @pytest.fixture
+    def loopback(self) -> Loopback:
+        # hv_monitor = gain × AO × monitor scale = 2000 × AO / 2000; 16-bit AI steps.
+        return Loopback("hv_monitor", 1.0, 1e-3)
+
+    @pytest.fixture
+    def held_ao(self) -> Callable[[Daq], float]:
+        return lambda daq: daq.last_ao_V  # type: ignore[attr-defined]
+
+
+class FakeClock:
+    """A wall clock the test moves: sleeping advances it, nothing waits."""
+
+    def __init__(self) -> None:
+        self.now = 100.0
+        self.slept: list[float] = []
+
+    def __call__(self) -> float:
+        return self.now
+
+    def sleep(self, seconds: float) -> None:
+        self.slept.append(seconds)
+        self.now += seconds
+
+
+def _run(daq: SimDaq, ao: np.ndarray, blocks: int, config: DaqConfig = CONFIG) -> np.ndarray:
+    daq.configure(config)
+    daq.write(ao[None, :])
+    daq.start()
+    buf = np.empty((len(config.ai), config.block_size))
+    out = []
+    for _ in range(blocks):
+        daq.read(buf)
+        out.append(buf.copy())
+    return np.concatenate(out, axis=1)
+
+
+def test_history_keeps_generated_and_on_demand_values_in_order() -> None:
+    daq = make()
+    ramp = np.linspace(0, 1, 300)
+    daq.configure(CONFIG)
+    daq.write_now([0.1])
+    daq.write(ramp[None, :])
+    daq.start()
+    buf = np.empty((3, 100))
+    daq.read(buf)
+    daq.read(buf)
+    daq.stop()  # the third block was written but never generated
+    daq.write_now([0.0])
+    np.testing.assert_array_equal(daq.ao_history, np.concatenate([[0.1], ramp[:200], [0.0]]))
+    assert daq.last_ao_V == 0.0
+    daq.close()
+    assert daq.last_ao_V == 0.0
+
+
+def test_ai_channels_map_by_physical_or_logical_name() -> None:
+    config = replace(
+        CONFIG,
+        ai=(AiChannel("displacement", "Sim1/ai0"), AiChannel("hv", "Sim1/ai1")),
+    )
+    daq = make(ai_map={"Sim1/ai0": "laser", "hv": "hv_monitor"})
+    out = _run(daq, np.full(200, 0.5), 2, config)
+    np.testing.assert_allclose(out[1, -50:], 0.5, atol=1e-3)  # the HV monitor
+    assert np.all(out[0, -50:] > 0.01)  # the laser sees the actuator stretch
+    with pytest.raises(DeviceMissingError, match="not wired to the virtual bench"):
+        make().configure(config)
+    with pytest.raises(ValueError, match="not a plant output"):
+        make(ai_map={"Sim1/ai0": "thermometer"})
+
+
+def test_the_plant_rate_must_match() -> None:
+    with pytest.raises(ValueError, match="differs from the virtual bench"):
+        make().configure(replace(CONFIG, sample_rate_Hz=20_000.0))
+
+
+def test_ai_saturates_at_the_channel_range() -> None:
+    config = replace(CONFIG, ai=(AiChannel("hv_monitor", "Sim1/ai1", -1.0, 1.0), *CONFIG.ai[:1]))
+    out = _run(make(), np.full(300, 2.0), 3, config)
+    assert out[0, -1] == 1.0
+
+
+def test_laser_channel_reads_displacement_through_the_daq() -> None:
+    plant = Plant(QUIET, PARAMS, FS)
+    daq = SimDaq(plant)
+    out = _run(daq, np.full(3000, 1.0), 30)  # 2 kV
+    disp, valid = QUIET.laser.to_displacement_m(out[0, -100:])
+    assert valid.all()
+    expected = PARAMS.L1_m * (plant.state.stretch - plant.zero_stretch)
+    assert np.mean(disp) == pytest.approx(expected, rel=0.02)
+
+
+def test_paced_reads_wait_for_the_clock() -> None:
+    clock = FakeClock()
+    daq = make(paced=True, clock=clock, sleep=clock.sleep)
+    daq.configure(CONFIG)
+    daq.write(np.zeros((1, 1000)))
+    daq.start()
+    buf = np.empty((3, 100))
+    daq.read(buf)
+    assert clock.slept == [pytest.approx(0.01)]  # one block at 10 kS/s
+    clock.now += 0.025  # the reader is late by 2.5 blocks: data are waiting
+    daq.read(buf)
+    assert len(clock.slept) == 1
+    with pytest.raises(DaqFault, match="timed out"):
+        clock.now -= 0.0  # the next block needs no wait; ask for one that does
+        daq.read(buf)
+        daq.read(buf)
+        daq.read(buf, timeout_s=1e-4)
+
+
+def test_paced_overrun_and_generation_continue_on_the_clock() -> None:
+    clock = FakeClock()
+    daq = make(paced=True, clock=clock, sleep=clock.sleep)
+    config = replace(CONFIG, input_buffer_s=0.02)  # 200 samples
+    daq.configure(config)
+    daq.write(np.full((1, 2000), 0.3))
+    daq.start()
+    clock.now += 0.05
+    with pytest.raises(BufferOverrunError, match="200"):
+        daq.read(np.empty((3, 100)))
+    assert daq.ao_history.size == 500  # the AO kept generating at the clock
+    with pytest.raises(BufferOverrunError):  # the task stays faulted
+        daq.read(np.empty((3, 100)))
+    daq.stop()
+    assert daq.last_ao_V == 0.3
+
+
+@pytest.mark.parametrize(
+    ("fault", "error", "code"),
+    [
+        ("buffer-overrun", BufferOverrunError, -200279),
+        ("output-underrun", OutputUnderrunError, -200290),
+        ("device-missing", DeviceMissingError, -200220),
+    ],
+)
+def test_injected_faults_raise_typed_errors_on_time(
+    fault: str, error: type[DaqFault], code: int
+) -> None:
+    daq = make()
+    daq.plant.inject(fault, at_s=0.025)
+    daq.configure(CONFIG)
+    daq.write(np.zeros((1, 1000)))
+    daq.start()
+    buf = np.empty((3, 100))
+    daq.read(buf)  # 0 .. 10 ms
+    with pytest.raises(error) as info:
+        for _ in range(3):
+            daq.read(buf)
+    assert info.value.code == code
+    assert daq.samples_read == 200  # the block that reached 25 ms failed
+    daq.write_now([0.0])
+    daq.close()
+
+
+def test_missing_device_or_driver_at_configure() -> None:
+    daq = make()
+    daq.plant.inject("driver-missing", at_s=0.0)
+    with pytest.raises(DriverMissingError, match="NI-DAQmx driver is not installed"):
+        daq.configure(CONFIG)
+    daq = make()
+    daq.plant.inject("device-missing", at_s=0.0)
+    with pytest.raises(DeviceMissingError, match="'Sim1' not found"):
+        daq.configure(CONFIG)
+
+
+def test_interlock_fault_shows_on_the_monitor_through_the_daq() -> None:
+    daq = make()
+    daq.plant.inject("interlock-open", at_s=0.05)
+    out = _run(daq, np.full(1000, 1.0), 10)
+    assert out[1, 400] == pytest.approx(1.0, abs=1e-3)
+    assert np.all(out[1, 800:] == 0.0)
+    assert daq.last_ao_V == 1.0  # the DAQ still drives: only the amplifier is disabled
+
+
+def test_restart_after_stop_needs_a_new_configure() -> None:
+    daq = make()
+    _run(daq, np.zeros(200), 1)
+    daq.stop()
+    with pytest.raises(DaqStateError, match="configure again"):
+        daq.start()
+    daq.configure(CONFIG)
+    daq.write(np.zeros((1, 100)))
+    daq.start()
+    daq.close()
