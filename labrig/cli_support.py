@@ -59,3 +59,40 @@ def print_table(rows: list[tuple[str, str]], title: str | None = None) -> None:
     width = max(len(k) for k, _ in rows)
     for key, value in rows:
         print(f"  {key:<{width}}  {value}")
+
+
+def add_bench_arguments(parser: argparse.ArgumentParser, faults: bool = True) -> None:
+    """--config FILE | --sim, and --fault KIND@SECONDS for the virtual bench."""
+    group = parser.add_mutually_exclusive_group()
+    group.add_argument("--config", metavar="FILE", help="bench TOML (e.g. configs/bench.toml)")
+    group.add_argument(
+        "--sim",
+        action="store_true",
+        help="the virtual bench (configs/sim.toml): no hardware needed",
+    )
+    if faults:
+        parser.add_argument(
+            "--fault",
+            action="append",
+            default=[],
+            type=fault_argument,
+            metavar="KIND@SECONDS",
+            help="virtual bench only: inject a fault (laser-alarm, interlock-open, overcurrent, "
+            "monitor-offset, buffer-overrun, output-underrun, …) at that time",
+        )
+
+
+def fault_argument(text: str) -> tuple[str, float]:
+    from drivers.sim.faults import parse_fault
+
+    try:
+        return parse_fault(text)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+
+
+def bench_config_path(args: argparse.Namespace) -> str:
+    """The bench file the arguments name (the virtual bench unless --config is given)."""
+    from labrig.config import shipped_config
+
+    return args.config if args.config else str(shipped_config("sim.toml"))

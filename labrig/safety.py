@@ -164,24 +164,37 @@ class MonitorCheck:
     def check(
         self, command_hv_V: np.ndarray, monitor_hv_V: np.ndarray, current_A: np.ndarray
     ) -> None:
+        """Raise `MonitorMismatch` with what the monitors show, in one line.
+
+        A breakdown and an opened interlock both collapse the HV and both can drive the
+        current to its limit (the film discharges), so when both symptoms appear the
+        message states both rather than guessing one cause.
+        """
+        peak = float(np.max(np.abs(current_A)))
+        over = peak > self.current_limit_A
+        current_text = (
+            f"amplifier current {peak * 1e3:.2f} mA exceeds {self.current_limit_A * 1e3:.2f} mA"
+        )
         d = self.delay_samples
         cmd = command_hv_V[: len(command_hv_V) - d] if d else command_hv_V
         mon = monitor_hv_V[d:]
         error = np.abs(mon - cmd)
         allowed = self.hv_tolerance_V + self.hv_tolerance_fraction * np.abs(cmd)
-        bad = error > allowed
-        if np.any(bad):
+        if np.any(error > allowed):
             i = int(np.argmax(error - allowed))
-            raise MonitorMismatch(
+            hv_text = (
                 f"HV monitor reads {mon[i]:.0f} V where {cmd[i]:.0f} V was commanded "
-                f"(off by {error[i]:.0f} V, tolerance {allowed[i]:.0f} V): interlock open, "
-                "amplifier disabled or wiring fault"
+                f"(off by {error[i]:.0f} V, tolerance {allowed[i]:.0f} V)"
             )
-        peak = float(np.max(np.abs(current_A)))
-        if peak > self.current_limit_A:
+            if over:
+                raise MonitorMismatch(
+                    f"{hv_text} and {current_text}: overcurrent — breakdown of the actuator "
+                    "or interlock opened under load"
+                )
+            raise MonitorMismatch(f"{hv_text}: interlock open, amplifier disabled or wiring fault")
+        if over:
             raise MonitorMismatch(
-                f"amplifier current {peak * 1e3:.2f} mA exceeds {self.current_limit_A * 1e3:.2f} "
-                "mA: overcurrent (possible breakdown of the actuator)"
+                f"{current_text}: overcurrent (possible breakdown of the actuator)"
             )
 
 

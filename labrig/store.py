@@ -45,6 +45,7 @@ class SessionWriter:
         backend: str,
         config_text: str,
         sample_rate_Hz: float,
+        actuator_text: str = "",
         t0: str | None = None,
         flush_interval_s: float = 0.5,
     ) -> None:
@@ -207,4 +208,3 @@ def _plain(value: Any) -> Any:
     if isinstance(value, np.generic):
         return value.item()
     return value
-

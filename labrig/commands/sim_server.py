@@ -1,0 +1,113 @@
+"""`labrig sim-server`: the virtual PXIe-6361, served as an NI gRPC Device Server.
+
+The production backend (`backend = "nidaqmx"`, `grpc = "127.0.0.1:31763"`) then runs
+unchanged, through NI's own client, against the virtual bench. Binds to loopback unless
+`--allow-remote` is given: the server has no authentication and drives the (virtual) HV.
+"""
+
+from __future__ import annotations
+
+import argparse
+import signal
+import sys
+import threading
+from pathlib import Path
+from typing import Any
+
+from labrig.cli_support import EXIT_BAD_INPUT, EXIT_FAILED, EXIT_OK
+from labrig.config import BenchConfig, load_bench, shipped_config
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "sim-server",
+        help="serve the virtual PXIe-6361 as an NI gRPC Device Server (for backend nidaqmx)",
+    )
+    p.add_argument(
+        "--config",
+        type=Path,
+        default=None,
+        help="virtual bench to serve (default configs/sim.toml): device, wiring, plant, port",
+    )
+    p.add_argument("--host", default="127.0.0.1", help="address to bind (default 127.0.0.1)")
+    p.add_argument(
+        "--port", type=_port, default=None, help="port (default: [sim_server] port, 31763; 0: any)"
+    )
+    p.add_argument(
+        "--allow-remote",
+        action="store_true",
+        help="allow binding to a non-loopback address (no authentication: trusted networks only)",
+    )
+    p.set_defaults(handler=run_sim_server)
+
+
+def _port(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a port number") from None
+    if not 0 <= value <= 65535:
+        raise argparse.ArgumentTypeError(f"port {value} must be in 0..65535")
+    return value
+
+
+def bench_source(config: BenchConfig) -> Any:
+    """The configured virtual bench's plant, wired to the AI pins as in [daq.ai]."""
+    from drivers.sim.daqmx_device import PlantSource
+    from drivers.sim.plant import Plant, PlantConfig
+
+    plant_config = config.plant or PlantConfig(amplifier=config.amplifier, laser=config.laser)
+    ai_map = {ch.physical: ch.name for ch in config.daq.ai}
+    return PlantSource(lambda rate_Hz: Plant(plant_config, config.actuator, rate_Hz), ai_map)
+
+
+def run_sim_server(args: argparse.Namespace, source: Any = None) -> int:
+    from drivers.sim.daqmx_device import VirtualDevice
+    from drivers.sim.daqmx_server import RemoteBindRefused, serve
+
+    config = load_bench(args.config or shipped_config("sim.toml"))
+    port = args.port if args.port is not None else config.sim_server_port
+    device = VirtualDevice(
+        config.daq.device, source if source is not None else bench_source(config)
+    )
+    try:
+        server = serve(device, args.host, port, allow_remote=args.allow_remote)
+    except RemoteBindRefused as exc:
+        print(f"labrig: error: {exc}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    except OSError as exc:
+        print(f"labrig: error: {exc}", file=sys.stderr)
+        return EXIT_FAILED
+    stop = threading.Event()
+    previous = {}
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        previous[sig] = signal.signal(sig, lambda *_: stop.set())
+    try:
+        print(
+            f"labrig sim-server: virtual {device.spec.product_type} {device.name!r} on "
+            f"{server.address} (Ctrl-C to stop)",
+            flush=True,
+        )
+        while not stop.wait(0.5):
+            pass
+    finally:
+        server.stop(grace_s=1.0)
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
+        print("labrig sim-server: stopped", file=sys.stderr, flush=True)
+    return EXIT_OK
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run the command without the full CLI (`python -m labrig.commands.sim_server`)."""
+    from labrig.cli_support import OneLineParser
+
+    parser = OneLineParser(prog="labrig")
+    sub = parser.add_subparsers(dest="command", parser_class=OneLineParser)
+    register(sub)
+    args = parser.parse_args(["sim-server", *(argv if argv is not None else sys.argv[1:])])
+    return int(args.handler(args))
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())
