@@ -16,7 +16,13 @@ from models.errors import ConfigError, ModelError
 
 #: Subcommand modules, each with `register(subparsers)`; imported lazily so that a command
 #: needing Qt or h5py does not slow or break the others.
-COMMAND_MODULES = ("labrig.commands.model", "labrig.commands.bench")
+COMMAND_MODULES = (
+    "labrig.commands.model",
+    "labrig.commands.doctor",
+    "labrig.commands.sweep",
+    "labrig.commands.sim_server",
+    "labrig.commands.bench",
+)
 
 
 def build_parser() -> OneLineParser:

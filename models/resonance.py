@@ -57,7 +57,7 @@ def _result(
 
 
 def small_signal(model: ActuatorModel, dc_V: float, zeta: float | None = None) -> Resonance:
-    """Linear vibration about the stable equilibrium."""
+    """Linear vibration about the stable equilibrium (dashpot held at `zeta`)."""
     eq = equilibrium(model, dc_V, zeta)
     return _result(
         model, dc_V, "small-signal", eq.stiffness_per_s2, stretch=eq.stretch, warnings=eq.warnings

@@ -1,0 +1,114 @@
+"""The acquisition loop's core: write drive blocks ahead, read blocks, scale, pair them.
+
+AO sample k and AI sample k share one clock edge, so the command that produced a read block
+is the block written that many samples earlier: a queue of commanded blocks pairs them.
+`read()` does only that: read into a preallocated array, queue the next drive block through
+the guard, scale to SI units. Analysis happens elsewhere.
+"""
+
+from __future__ import annotations
+
+from collections import deque
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from labrig.bench import Bench
+from labrig.drive import DriveGenerator
+
+
+@dataclass(frozen=True)
+class Block:
+    """One read block with the HV that was commanded for the same samples."""
+
+    start_index: int
+    drive_V: np.ndarray
+    hv_V: np.ndarray
+    current_A: np.ndarray
+    displacement_m: np.ndarray
+    laser_valid: np.ndarray
+
+    @property
+    def stop_index(self) -> int:
+        return self.start_index + len(self.drive_V)
+
+
+class Acquisition:
+    """Streams a `DriveGenerator` out and blocks in, on one bench (one owner thread)."""
+
+    def __init__(
+        self,
+        bench: Bench,
+        drive: DriveGenerator,
+        write_ahead_blocks: int = 2,
+        read_timeout_s: float = 10.0,
+    ) -> None:
+        if write_ahead_blocks < 1:
+            raise ValueError("write ahead at least one block")
+        self.bench = bench
+        self.drive = drive
+        self.write_ahead_blocks = write_ahead_blocks
+        self.read_timeout_s = read_timeout_s
+        n_ai = len(bench.config.daq.ai)
+        self._raw = np.empty((n_ai, bench.block_size))
+        self._commanded: deque[np.ndarray] = deque()
+        self.samples_read = 0
+        self.running = False
+
+    def _queue_block(self) -> None:
+        hv = self.drive.block(self.bench.block_size)
+        ao = self.bench.guard.command(hv)
+        self.bench.daq.write(ao[np.newaxis, :])
+        self._commanded.append(hv)
+
+    def start(self) -> None:
+        for _ in range(self.write_ahead_blocks + 1):
+            self._queue_block()
+        self.bench.daq.start()
+        self.running = True
+
+    def read(self) -> Block:
+        """The next block (waits for it), after queueing one more drive block."""
+        self.bench.daq.read(self._raw, self.read_timeout_s)
+        self._queue_block()
+        scaled = self.bench.scale(self._raw)
+        start = self.samples_read
+        self.samples_read += self.bench.block_size
+        return Block(
+            start,
+            self._commanded.popleft(),
+            scaled.hv_V.copy(),
+            scaled.current_A.copy(),
+            scaled.displacement_m.copy(),
+            scaled.laser_valid.copy(),
+        )
+
+    @property
+    def latency_blocks(self) -> int:
+        """Blocks between a drive change and the first read block that contains it."""
+        return len(self._commanded)
+
+    def ramp_to_zero(self, on_block: Callable[[Block], None] | None = None) -> None:
+        """Ramp the drive to 0 V and keep streaming until the ramp's last queued sample
+        has been generated, so that stopping afterwards does not cut the ramp (the card
+        would hold the level it had reached, and the 0 V write would then be a step)."""
+        self.drive.zero()
+        step_V = self.bench.config.limits.dc_ramp_V_per_s * self.bench.block_size
+        step_V /= self.bench.sample_rate_Hz
+        level = self.drive.dc_V + self.drive.ac_V
+        for _ in range(2 + int(level / step_V)):
+            if self.drive.settled:
+                break
+            block = self.read()
+            if on_block is not None:
+                on_block(block)
+        for _ in range(self.latency_blocks):
+            block = self.read()
+            if on_block is not None:
+                on_block(block)
+
+    def stop(self) -> None:
+        """0 V and stop (the bench stays open)."""
+        self.running = False
+        self.bench.safe_state()

@@ -1,0 +1,110 @@
+"""Opening a bench: the configured backend, the guard, the model, and SI scaling.
+
+`open_bench(config)` is the one place that turns a `BenchConfig` into live objects; the
+hardware-free mode is the same code with `backend = "sim"` (the virtual bench) instead of
+`"nidaqmx"`. The caller owns the returned bench and closes it (`close()` ends at 0 V).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from drivers.daq import Daq
+from drivers.sim.daq import SimDaq
+from drivers.sim.plant import Plant
+from labrig.config import BenchConfig
+from labrig.safety import Guard, SafeState
+from models import ActuatorModel, ConfigError, FullModel, max_dc_for_field
+
+
+@dataclass(frozen=True)
+class Scaled:
+    """One block of AI samples in SI units."""
+
+    displacement_m: np.ndarray  # NaN where the laser reading is invalid
+    laser_valid: np.ndarray  # bool per sample
+    hv_V: np.ndarray
+    current_A: np.ndarray
+
+
+class Bench:
+    """A configured DAQ with its guard and model; one owner thread uses it at a time."""
+
+    def __init__(self, config: BenchConfig, daq: Daq, plant: Plant | None) -> None:
+        self.config = config
+        self.daq = daq
+        self.plant = plant
+        self.model: ActuatorModel = FullModel(config.actuator)
+        field_limit = None
+        if config.limits.max_field_V_per_m is not None:
+            field_limit, _ = max_dc_for_field(self.model, config.limits.max_field_V_per_m)
+        self.guard = Guard(
+            config.limits,
+            config.amplifier.spec.gain_V_per_V,
+            config.daq.sample_rate_Hz,
+            field_limit_hv_V=field_limit,
+        )
+        self.safe_state = SafeState(daq)
+        self._rows = [
+            config.daq.ai_index(name) for name in ("laser", "hv_monitor", "current_monitor")
+        ]
+
+    @property
+    def sample_rate_Hz(self) -> float:
+        return self.config.daq.sample_rate_Hz
+
+    @property
+    def block_size(self) -> int:
+        return self.config.daq.block_size
+
+    def scale(self, raw: np.ndarray) -> Scaled:
+        """AI volts (n_ai, n) → displacement, validity, HV and current."""
+        laser, hv, current = (raw[i] for i in self._rows)
+        displacement, valid = self.config.laser.to_displacement_m(laser)
+        amp = self.config.amplifier
+        return Scaled(
+            displacement, valid, amp.hv_from_monitor(hv), amp.current_from_monitor(current)
+        )
+
+    def close(self) -> None:
+        """0 V at the amplifier input, then release the DAQ."""
+        try:
+            self.safe_state()
+        finally:
+            self.daq.close()
+
+
+def open_bench(
+    config: BenchConfig,
+    *,
+    faults: Sequence[tuple[str, float]] = (),
+    paced: bool | None = None,
+) -> Bench:
+    """Build and configure the backend the file names. DAQ faults propagate as raised."""
+    plant: Plant | None = None
+    if config.backend == "sim":
+        assert config.plant is not None
+        plant = Plant(config.plant, config.actuator, config.daq.sample_rate_Hz)
+        for name, at_s in faults:
+            plant.inject(name, at_s)
+        daq: Daq = SimDaq(plant, paced=config.paced if paced is None else paced)
+    elif faults:
+        raise ConfigError(f"{config.source}: faults can only be injected on the virtual bench")
+    elif config.backend == "nidaqmx":
+        from drivers.nidaq import NidaqDaq  # nidaqmx is imported only there
+
+        daq = NidaqDaq(grpc_address=config.grpc)
+    else:
+        raise ConfigError(
+            f"{config.source}: daq.backend = 'replay' is opened by `labrig replay FILE`"
+        )
+    bench = Bench(config, daq, plant)
+    try:
+        daq.configure(config.daq)
+    except BaseException:
+        bench.close()
+        raise
+    return bench

@@ -1,0 +1,148 @@
+"""`labrig sweep`: measure one frequency response and fit its resonance."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from datetime import datetime
+from pathlib import Path
+
+from labrig.cli_support import (
+    EXIT_BAD_INPUT,
+    EXIT_FAILED,
+    add_bench_arguments,
+    bench_config_path,
+    finite_float,
+    positive_float,
+    print_json,
+    print_table,
+)
+from labrig.config import load_bench
+from labrig.progress import ProgressBar
+from labrig.safety import GuardViolation, exit_guard
+from labrig.sweep import SweepSettings
+from models import ConfigError
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("sweep", help="measure a stepped-sine frequency response")
+    add_bench_arguments(p)
+    p.add_argument("--dc", type=finite_float, required=True, metavar="VOLTS", help="DC voltage")
+    p.add_argument("--ac", type=finite_float, required=True, metavar="VOLTS", help="AC amplitude")
+    p.add_argument("--start", type=positive_float, required=True, metavar="HZ")
+    p.add_argument("--stop", type=positive_float, required=True, metavar="HZ")
+    p.add_argument("--points", type=int, default=50, help="grid points (uniform mode)")
+    p.add_argument("--spacing", choices=("linear", "log"), default="linear")
+    p.add_argument("--mode", choices=("uniform", "adaptive"), default="uniform")
+    p.add_argument(
+        "--out",
+        type=Path,
+        default=None,
+        metavar="FILE",
+        help="session file (default: recordings/sweep-<time>-<dc>V.h5)",
+    )
+    p.add_argument("--json", action="store_true", help="print JSON")
+    p.set_defaults(handler=run)
+
+
+def settings_from(args: argparse.Namespace, sample_rate_Hz: float) -> SweepSettings:
+    """Sweep settings from the command line; a bad value is a one-line ConfigError."""
+
+    def bad(flag: str, value: object, allowed: str) -> ConfigError:
+        return ConfigError(f"labrig sweep: {flag} {value}: {allowed}")
+
+    if args.dc < 0:
+        raise bad("--dc", args.dc, "must be >= 0 V")
+    if args.ac <= 0:
+        raise bad("--ac", args.ac, "must be > 0 V")
+    if args.start >= args.stop:
+        raise bad("--stop", args.stop, f"must be above --start {args.start:g} Hz")
+    if args.stop > sample_rate_Hz / 8:
+        raise bad(
+            "--stop",
+            args.stop,
+            f"must be <= {sample_rate_Hz / 8:g} Hz "
+            f"(2f well below Nyquist at {sample_rate_Hz:g} S/s)",
+        )
+    if not 2 <= args.points <= 100_000:
+        raise bad("--points", args.points, "must be 2 … 100000")
+    return SweepSettings(
+        dc_V=args.dc,
+        ac_V=args.ac,
+        start_hz=args.start,
+        stop_hz=args.stop,
+        points=args.points,
+        spacing=args.spacing,
+        mode=args.mode,
+    )
+
+
+def default_path(dc_V: float) -> Path:
+    stamp = datetime.now().strftime("%Y%m%d-%H%M%S")
+    return Path("recordings") / f"sweep-{stamp}-{dc_V:g}V.h5"
+
+
+def run(args: argparse.Namespace) -> int:
+    from labrig.bench import open_bench
+    from labrig.measurement import run_sweep
+
+    config = load_bench(bench_config_path(args))
+    settings = settings_from(args, config.daq.sample_rate_Hz)
+    path = args.out or default_path(settings.dc_V)
+    if path.exists():
+        raise ConfigError(
+            f"labrig sweep: --out {path}: exists already (sessions are never overwritten)"
+        )
+    bench = open_bench(config, faults=args.fault)
+    progress = ProgressBar()
+    try:
+        with exit_guard(bench.safe_state):
+            outcome = run_sweep(bench, settings, path, record_sinks=[progress])
+    except GuardViolation as exc:
+        print(f"labrig: error: {exc}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    finally:
+        progress.close()
+        bench.close()
+    fit, pred, result = outcome.fit, outcome.prediction, outcome.result
+    if args.json:
+        print_json(
+            {
+                "file": str(path),
+                "resonance_Hz": fit.resonance_Hz if fit else None,
+                "resonance_stderr_Hz": fit.resonance_stderr_Hz if fit else None,
+                "q": fit.q if fit else None,
+                "stiffness_N_per_m": fit.stiffness_N_per_m if fit else None,
+                "model_resonance_Hz": pred.resonance_Hz if pred else None,
+                "model_method": pred.method if pred else None,
+                "points": len(result.points),
+                "duration_s": result.duration_s,
+                "exit_status": result.exit_status,
+                "reason": result.reason,
+                "fit_status": "ok" if fit else outcome.fit_error,
+            }
+        )
+    else:
+        rows = [
+            ("file", str(path)),
+            ("exit status", result.exit_status + (f" ({result.reason})" if result.reason else "")),
+            ("points", str(len(result.points))),
+            ("duration", f"{result.duration_s:.1f} s"),
+        ]
+        if fit:
+            rows += [
+                ("resonance", f"{fit.resonance_Hz:.3f} ± {fit.resonance_stderr_Hz:.3f} Hz"),
+                ("Q", f"{fit.q:.1f} ± {fit.q_stderr:.1f}"),
+                (
+                    "stiffness k_end",
+                    f"{fit.stiffness_N_per_m:.1f} ± {fit.stiffness_stderr_N_per_m:.1f} N/m",
+                ),
+            ]
+        else:
+            rows.append(("fit", str(outcome.fit_error)))
+        if pred:
+            rows.append(("model", f"{pred.resonance_Hz:.3f} Hz ({pred.method})"))
+            if fit:
+                rows.append(("measured − model", f"{fit.resonance_Hz - pred.resonance_Hz:+.3f} Hz"))
+        print_table(rows, title="Sweep")
+    return 0 if result.exit_status == "success" else EXIT_FAILED

@@ -1,0 +1,241 @@
+"""One measured sweep: plan, engine, session file and fit, closed properly on every path.
+
+`run_sweep` predicts the resonance with the model (it seeds the plan's settle times and the
+adaptive search), streams everything into one session file, fits the points at the end and
+writes the fit beside the model's prediction into `/analysis`. Whatever ends the run —
+the last point, an abort, a fault, an exception, Ctrl-C — the output is at 0 V and the file
+is complete with its exit status.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from labrig.acquisition import Block
+from labrig.bench import Bench
+from labrig.engine import RunEngine, RunResult
+from labrig.fit import FitError, ResonanceFit, fit_resonance
+from labrig.records import Event, Point, Record, SessionStart, SessionStop
+from labrig.store import SessionWriter
+from labrig.sweep import (
+    Plan,
+    Resonator,
+    SweepSettings,
+    adaptive_plan,
+    estimate_duration,
+    grid,
+    uniform_plan,
+)
+from models import ModelError, small_signal
+from models.creep import resonance_after
+
+#: Q assumed for planning when nothing better is known (the real bench is heavily damped).
+DEFAULT_Q = 20.0
+
+
+@dataclass(frozen=True)
+class Prediction:
+    resonance_Hz: float
+    method: str
+    q: float
+    fresh_resonance_Hz: float | None = None  # before any creep (ζ = λ1p)
+    creep_time_s: float | None = None  # time after the DC step the prediction is for
+
+
+@dataclass(frozen=True)
+class SweepOutcome:
+    path: Path
+    result: RunResult
+    fit: ResonanceFit | None
+    fit_error: str | None
+    prediction: Prediction | None
+    estimated_s: float
+
+
+def predict(bench: Bench, dc_V: float) -> Prediction | None:
+    """The model's resonance at this DC voltage and the Q to plan with."""
+    plant = bench.config.plant
+    q = 1.0 / (2.0 * plant.damping_ratio) if plant and plant.damping_ratio > 0 else DEFAULT_Q
+    try:
+        res = small_signal(bench.model, dc_V)
+    except ModelError:
+        return None
+    return Prediction(res.frequency_hz, "small-signal", q)
+
+
+def make_plan(settings: SweepSettings, resonator: Resonator) -> Plan:
+    if settings.mode == "adaptive":
+        return adaptive_plan(settings, resonator)
+    return uniform_plan(settings, resonator)
+
+
+def sweep_text(settings: SweepSettings) -> str:
+    """The sweep settings as TOML, stored with the session for provenance."""
+    lines = ["[sweep]"]
+    for key in (
+        "dc_V",
+        "ac_V",
+        "start_hz",
+        "stop_hz",
+        "points",
+        "spacing",
+        "mode",
+        "resolution_hz",
+        "max_points",
+    ):
+        value = getattr(settings, key)
+        lines.append(f"{key} = {value!r}" if isinstance(value, str) else f"{key} = {value}")
+    for table in ("settle", "integrate"):
+        lines.append(f"[sweep.{table}]")
+        rules = getattr(settings, table)
+        lines += [f"{k} = {v}" for k, v in vars(rules).items()]
+    return "\n".join(lines).replace("'", '"') + "\n"
+
+
+def run_sweep(
+    bench: Bench,
+    settings: SweepSettings,
+    path: Path,
+    record_sinks: Sequence[Callable[[Record], None]] = (),
+    block_sinks: Sequence[Callable[[Block], None]] = (),
+    engine_hook: Callable[[RunEngine], None] | None = None,
+    on_laser_invalid: str = "abort",
+) -> SweepOutcome:
+    """Measure one sweep into a new session file at `path`."""
+    bench.guard.check_setpoint(settings.dc_V, settings.ac_V, settings.stop_hz)  # before any file
+    prediction = predict(bench, settings.dc_V)
+    resonator = Resonator(
+        prediction.resonance_Hz if prediction else float(np.median(grid(settings))),
+        prediction.q if prediction else DEFAULT_Q,
+    )
+    estimated = estimate_duration(settings, resonator)
+    planned = settings.points if settings.mode == "uniform" else 45
+    writer = SessionWriter(
+        path,
+        backend=bench.config.backend,
+        config_text=bench.config.text + "\n" + sweep_text(settings),
+        sample_rate_Hz=bench.sample_rate_Hz,
+        actuator_text=bench.config.actuator_path.read_text(encoding="utf-8")
+        if bench.config.actuator_path.is_file()
+        else "",
+    )
+
+    def record(rec: Record) -> None:
+        if isinstance(rec, Point):
+            writer.append_point(rec)
+        elif isinstance(rec, Event):
+            writer.append_event(rec.time_s, rec.kind, rec.message)
+        elif isinstance(rec, SessionStop):
+            writer.close(rec.exit_status, rec.reason, rec.analysis)
+
+    def raw(block: Block) -> None:
+        writer.append_raw(block.drive_V, block.hv_V, block.current_A, block.displacement_m)
+
+    engine = RunEngine(
+        bench, [record, *record_sinks], [raw, *block_sinks], on_laser_invalid=on_laser_invalid
+    )
+    if engine_hook is not None:
+        engine_hook(engine)
+    start = SessionStart(
+        backend=bench.config.backend,
+        sample_rate_Hz=bench.sample_rate_Hz,
+        config_text=bench.config.text,
+        planned_points=planned,
+        estimated_s=estimated,
+        model_resonance_Hz=prediction.resonance_Hz if prediction else None,
+        model_method=prediction.method if prediction else None,
+    )
+    try:
+        result = engine.run(make_plan(settings, resonator), start)
+    except KeyboardInterrupt:
+        writer.close("aborted", "interrupted (Ctrl-C)", _analysis(None, "not fitted", prediction))
+        raise
+    except SystemExit as exc:  # SIGTERM through labrig.safety.exit_guard
+        writer.close(
+            "aborted", f"terminated (exit {exc.code})", _analysis(None, "not fitted", prediction)
+        )
+        raise
+    except BaseException as exc:
+        writer.close(
+            "failed", f"{type(exc).__name__}: {exc}", _analysis(None, "not fitted", prediction)
+        )
+        raise
+    fit, fit_error = _fit(bench, result.points, settings.ac_V)
+    if fit is not None and prediction is not None:
+        prediction = _with_creep(bench, settings.dc_V, result.points, fit, prediction)
+    engine.finish(_analysis(fit, fit_error, prediction))
+    writer.close(result.exit_status, result.reason)  # no-op when the stop record closed it
+    return SweepOutcome(path, result, fit, fit_error, prediction, estimated)
+
+
+def _with_creep(
+    bench: Bench, dc_V: float, points: list[Point], fit: ResonanceFit, prediction: Prediction
+) -> Prediction:
+    """The prediction at the moment the sweep passed the resonance, after creep.
+
+    The DC is applied as the session starts, to a film relaxed at the pre-stretch (the
+    virtual bench's start state and model.md's ζ(0) = λ1p); the resonance then drifts.
+    """
+    nearest = min(points, key=lambda p: abs(p.frequency_Hz - fit.resonance_Hz))
+    t_s = nearest.start_index / bench.sample_rate_Hz
+    try:
+        res = resonance_after(bench.model, dc_V, t_s)
+    except ModelError:
+        return prediction
+    return Prediction(
+        res.frequency_hz,
+        f"{prediction.method} + creep",
+        prediction.q,
+        fresh_resonance_Hz=prediction.resonance_Hz,
+        creep_time_s=t_s,
+    )
+
+
+def _fit(bench: Bench, points: list[Point], ac_V: float) -> tuple[ResonanceFit | None, str | None]:
+    if len(points) < 5:
+        return None, f"{len(points)} points: too few to fit"
+    f = np.array([p.frequency_Hz for p in points])
+    h = np.array([p.amplitude_m * np.exp(1j * p.phase_rad) for p in points]) / ac_V
+    s = np.array([p.stderr_m for p in points]) / ac_V
+    params = bench.config.actuator
+    try:
+        return fit_resonance(f, h, s, params.end_mass_kg, params.actuator_mass_kg), None
+    except FitError as exc:
+        return None, str(exc)
+
+
+def _analysis(
+    fit: ResonanceFit | None, fit_error: str | None, prediction: Prediction | None
+) -> dict[str, Any]:
+    out: dict[str, Any] = {"fit_status": "ok" if fit else f"refused: {fit_error}"}
+    if fit is not None:
+        out.update(
+            {
+                "resonance_Hz": fit.resonance_Hz,
+                "resonance_stderr_Hz": fit.resonance_stderr_Hz,
+                "q": fit.q,
+                "q_stderr": fit.q_stderr,
+                "stiffness_N_per_m": fit.stiffness_N_per_m,
+                "stiffness_stderr_N_per_m": fit.stiffness_stderr_N_per_m,
+                "stiffness_paper_N_per_m": fit.stiffness_paper_N_per_m,
+                "chi2_reduced": fit.chi2_reduced,
+            }
+        )
+    if prediction is not None:
+        out.update(
+            {
+                "model_resonance_Hz": prediction.resonance_Hz,
+                "model_method": prediction.method,
+                "model_q": prediction.q,
+            }
+        )
+        if prediction.fresh_resonance_Hz is not None:
+            out["model_resonance_fresh_Hz"] = prediction.fresh_resonance_Hz
+            out["model_creep_time_s"] = prediction.creep_time_s
+    return {k: v for k, v in out.items() if not (isinstance(v, float) and not math.isfinite(v))}

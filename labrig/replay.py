@@ -1,0 +1,147 @@
+"""Replay: a recorded session as a `Daq` backend, and re-analysis of its points.
+
+`ReplayDaq` plays the recorded samples back as AI volts (through the recorded scaling, so
+the whole pipeline — bench, acquisition, engine, GUI — runs on it as on a live card), at
+any speed or as fast as it is read, with seek. What is written to it is the drive the
+pipeline would send; it is accepted and checked against the recording's length only, since
+a recording cannot respond to a different drive. `reanalyse` repeats each point's lock-in
+over its recorded samples, which reproduces the recorded points to float precision.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+
+from drivers.daq import DaqBase, DaqConfig, DaqFault
+from labrig.bench import Bench
+from labrig.config import BenchConfig, load_bench_text
+from labrig.lockin import analyse
+from labrig.records import Point
+from labrig.store import Session, SessionFileError, open_session
+
+
+class EndOfRecording(DaqFault):
+    """The replay reached the end of the recorded samples."""
+
+
+class ReplayDaq(DaqBase):
+    """Recorded AI samples served block by block; `speed` 0 means as fast as read."""
+
+    def __init__(self, session: Session, ai_volts: np.ndarray, speed: float = 0.0) -> None:
+        super().__init__()
+        self.session = session
+        self._ai = ai_volts  # (3, n) in the configured AI order
+        self.speed = speed
+        self.position = 0
+        self._t_start = 0.0
+        self._pos_start = 0
+
+    @property
+    def length(self) -> int:
+        return self._ai.shape[1]
+
+    def seek(self, sample_index: int) -> None:
+        """Continue playing from `sample_index` (clamped to the recording)."""
+        self.position = int(np.clip(sample_index, 0, self.length))
+        self._t_start, self._pos_start = time.monotonic(), self.position
+
+    def _do_configure(self, config: DaqConfig) -> None:
+        if len(config.ai) != self._ai.shape[0]:
+            raise DaqFault(
+                f"replay: the recording has {self._ai.shape[0]} AI channels, the "
+                f"configuration {len(config.ai)}"
+            )
+
+    def _do_write(self, block: np.ndarray) -> None:
+        pass  # the recording is what was played; see the module docstring
+
+    def _do_start(self) -> None:
+        self.seek(self.position)
+
+    def _do_read(self, out: np.ndarray, timeout_s: float) -> int:
+        n = out.shape[1]
+        if self.position + n > self.length:
+            raise EndOfRecording(
+                f"end of recording {self.session.path.name} at sample "
+                f"{self.position} of {self.length}"
+            )
+        if self.speed > 0:
+            due = self._t_start + (self.position + n - self._pos_start) / (
+                self.config.sample_rate_Hz * self.speed
+            )  # type: ignore[union-attr]
+            delay = due - time.monotonic()
+            if delay > 0:
+                time.sleep(delay)
+        out[:] = self._ai[:, self.position : self.position + n]
+        self.position += n
+        return n
+
+    def _do_write_now(self, values: np.ndarray) -> None:
+        pass  # nothing is connected to a recording
+
+    def _do_stop(self) -> None:
+        pass
+
+    def _do_close(self) -> None:
+        pass
+
+
+def session_config(session: Session) -> BenchConfig:
+    """The bench configuration recorded with the session, as a replay backend."""
+    text = session.attrs.get("config", "")
+    bench_text = text.split("\n[sweep]", 1)[0]
+    if not session.attrs.get("actuator"):
+        raise SessionFileError(f"{session.path}: no actuator recorded; cannot replay")
+    config = load_bench_text(bench_text, session.path, session.attrs["actuator"])
+    return replace(config, backend="replay")
+
+
+def open_replay(path: str | Path, speed: float = 0.0) -> Bench:
+    """A bench whose DAQ plays the session back (the GUI and `labrig replay` use it)."""
+    session = open_session(path)
+    config = session_config(session)
+    amp, laser = config.amplifier, config.laser
+    disp = session.raw["displacement_m"]
+    laser_V = np.where(
+        np.isfinite(disp), laser.volts_for_displacement(np.nan_to_num(disp)), laser.alarm_V + 0.3
+    )
+    by_role = {
+        "laser": laser_V,
+        "hv_monitor": amp.monitor_for_hv(session.raw["hv_monitor_V"]),
+        "current_monitor": amp.monitor_for_current(session.raw["current_monitor_A"]),
+    }
+    ai = np.vstack([by_role[ch.name] for ch in config.daq.ai])
+    daq = ReplayDaq(session, ai, speed)
+    bench = Bench(config, daq, None)
+    daq.configure(config.daq)
+    return bench
+
+
+def reanalyse(session: Session) -> list[Point]:
+    """Each recorded point's lock-in, repeated over its recorded samples."""
+    fs = session.sample_rate_Hz
+    disp, hv = session.raw["displacement_m"], session.raw["hv_monitor_V"]
+    out = []
+    for p in session.point_records():
+        if p.stop_index > len(disp):
+            raise SessionFileError(
+                f"{session.path}: point at {p.frequency_Hz:g} Hz refers to "
+                f"samples beyond the recording"
+            )
+        d = analyse(disp[p.start_index : p.stop_index], fs, p.frequency_Hz, p.start_index)
+        v = analyse(hv[p.start_index : p.stop_index], fs, p.frequency_Hz, p.start_index)
+        out.append(
+            replace(
+                p,
+                amplitude_m=d.amplitude,
+                phase_rad=float(np.angle(d.fundamental / v.fundamental)),
+                amplitude_2f_m=abs(d.second),
+                amplitude_half_f_m=abs(d.half),
+                stderr_m=d.stderr,
+            )
+        )
+    return out
