@@ -20,6 +20,9 @@ COMMAND_MODULES = (
     "labrig.commands.model",
     "labrig.commands.doctor",
     "labrig.commands.sweep",
+    "labrig.commands.campaign",
+    "labrig.commands.replay",
+    "labrig.commands.check_config",
     "labrig.commands.sim_server",
     "labrig.commands.bench",
 )

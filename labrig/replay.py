@@ -19,9 +19,14 @@ import numpy as np
 from drivers.daq import DaqBase, DaqConfig, DaqFault
 from labrig.bench import Bench
 from labrig.config import BenchConfig, load_bench_text
+from labrig.engine import RunEngine
 from labrig.lockin import analyse
-from labrig.records import Point
+from labrig.measurement import DEFAULT_Q, make_plan, predict
+from labrig.records import Point, SessionStart
 from labrig.store import Session, SessionFileError, open_session
+from labrig.sweep import Resonator, SweepSettings
+from labrig.sweep_config import read_sweep
+from models.config_reader import ConfigReader
 
 
 class EndOfRecording(DaqFault):
@@ -145,3 +150,31 @@ def reanalyse(session: Session) -> list[Point]:
             )
         )
     return out
+
+
+def recorded_sweep(session: Session) -> SweepSettings:
+    """The sweep settings stored with the session (its [sweep] table)."""
+    text = session.attrs.get("config", "")
+    if "\n[sweep]" not in text:
+        raise SessionFileError(f"{session.path}: no [sweep] settings recorded; cannot re-run")
+    doc = ConfigReader.parse(text[text.index("\n[sweep]") :], f"{session.path} [sweep]")
+    return read_sweep(doc.table("sweep"))
+
+
+def rerun(path: str | Path, speed: float = 0.0) -> list[Point]:
+    """Re-run the recorded sweep through the engine on the replay backend; its points."""
+    session = open_session(path)
+    settings = recorded_sweep(session)
+    bench = open_replay(path, speed)
+    try:
+        prediction = predict(bench, settings.dc_V)
+        resonator = (
+            Resonator(prediction.resonance_Hz, prediction.q)
+            if prediction
+            else Resonator((settings.start_hz + settings.stop_hz) / 2, DEFAULT_Q)
+        )
+        start = SessionStart("replay", bench.sample_rate_Hz, "", 0, 0.0)
+        result = RunEngine(bench).run(make_plan(settings, resonator), start)
+    finally:
+        bench.close()
+    return result.points

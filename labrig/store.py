@@ -22,6 +22,7 @@ import numpy as np
 
 from labrig import __version__
 from labrig.records import POINT_FIELDS, ExitStatus, Point
+from models.errors import ConfigError
 
 FORMAT = "labrig-session"
 FORMAT_VERSION = 1
@@ -31,8 +32,8 @@ EVENT_DTYPE = np.dtype([("time_s", "f8"), ("kind", "S16"), ("message", "S240")])
 _CHUNK = 16384
 
 
-class SessionFileError(ValueError):
-    """A file is not a readable labrig session (the message says why)."""
+class SessionFileError(ConfigError):
+    """A file is not a readable labrig session (the message says why): bad input, exit 2."""
 
 
 class SessionWriter:
@@ -64,6 +65,7 @@ class SessionWriter:
             "labrig_version": __version__,
             "backend": backend,
             "config": config_text,
+            "actuator": actuator_text,
             "complete": False,
             "exit_status": "",
             "reason": "",

@@ -155,6 +155,19 @@ class ConfigReader:
             raise self.fail(key, value, "must be a table")
         return ConfigReader(self.source, value, f"{self.dotted(key)}.")
 
+    def mapping(self, key: str) -> dict[str, Any]:
+        """A sub-table's raw contents (empty if absent), for merging before validation."""
+        self._used.add(key)
+        value = self._data.get(key, {})
+        if not isinstance(value, Mapping):
+            raise self.fail(key, value, "must be a table")
+        return dict(value)
+
+    def mapping_all(self) -> dict[str, Any]:
+        """This whole table's raw contents (every key counts as used)."""
+        self._used.update(self._data)
+        return dict(self._data)
+
     def tables(self, key: str) -> list[ConfigReader]:
         """An array of tables (`[[key]]`)."""
         value = self._take(key, _MISSING)

@@ -94,7 +94,7 @@ def test_unknown_keys_are_refused_in_every_table(tmp_path, name) -> None:
         ('model = "20/20C"', 'model = "10/10B"', "amplifier.model = '10/10B'"),
         ("ac_V = 100", "ac_V = 300", "doctor.ac_V = 300.0: must be <= doctor.dc_V"),
         ('file = "actuators/li2021.toml"', 'file = "nope.toml"', "actuator.file = 'nope.toml'"),
-        ("damping_ratio = 0.02", "damping_ratio = 1.5", "damping ratio 1.5 must be in [0, 1)"),
+        ("damping_ratio = 0.05", "damping_ratio = 1.5", "damping ratio 1.5 must be in [0, 1)"),
         ("alarm_V = 10.5", "alarm_V = 5", "need 0 < out_of_range_V"),
     ],
 )

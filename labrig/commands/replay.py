@@ -1,0 +1,79 @@
+"""`labrig replay FILE`: re-analyse a recorded session, or re-run its sweep on the recording."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+import numpy as np
+
+from labrig.cli_support import EXIT_FAILED, positive_float, print_json, print_table
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("replay", help="re-analyse a recorded session and reproduce its points")
+    p.add_argument("file", type=Path, help="session file (.h5)")
+    p.add_argument(
+        "--rerun",
+        action="store_true",
+        help="re-run the recorded sweep through the engine on the replay backend",
+    )
+    p.add_argument(
+        "--speed",
+        type=positive_float,
+        default=None,
+        metavar="X",
+        help="with --rerun: play at X times real time (default: as fast as read)",
+    )
+    p.add_argument("--json", action="store_true", help="print JSON")
+    p.set_defaults(handler=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from labrig.replay import reanalyse, rerun
+    from labrig.store import open_session
+
+    session = open_session(args.file)
+    recorded = session.point_records()
+    points = rerun(args.file, args.speed or 0.0) if args.rerun else reanalyse(session)
+    diff = _max_relative_difference(recorded, points)
+    fit = session.analysis
+    summary = {
+        "file": str(args.file),
+        "complete": session.complete,
+        "exit_status": session.attrs.get("exit_status") or "incomplete (not closed cleanly)",
+        "backend": session.attrs.get("backend"),
+        "samples": len(session.raw["drive_V"]),
+        "points": len(points),
+        "recorded_points": len(recorded),
+        "max_relative_difference": diff,
+        "reproduced": len(points) == len(recorded) and diff <= 1e-9,
+        "resonance_Hz": fit.get("resonance_Hz"),
+        "resonance_stderr_Hz": fit.get("resonance_stderr_Hz"),
+        "model_resonance_Hz": fit.get("model_resonance_Hz"),
+        "mode": "rerun" if args.rerun else "reanalyse",
+    }
+    if args.json:
+        print_json(summary)
+    else:
+        rows = [
+            (
+                k.replace("_", " "),
+                "–" if v is None else (f"{v:.6g}" if isinstance(v, float) else str(v)),
+            )
+            for k, v in summary.items()
+        ]
+        print_table(rows, title="Replay")
+    return 0 if summary["reproduced"] else EXIT_FAILED
+
+
+def _max_relative_difference(a: list, b: list) -> float:
+    if len(a) != len(b) or not a:
+        return float("inf") if len(a) != len(b) else 0.0
+    fields = ("frequency_Hz", "amplitude_m", "phase_rad", "amplitude_2f_m", "stderr_m")
+    worst = 0.0
+    for p, q in zip(a, b, strict=True):
+        for f in fields:
+            x, y = getattr(p, f), getattr(q, f)
+            worst = max(worst, abs(x - y) / max(abs(x), 1e-30))
+    return float(np.nan_to_num(worst, nan=np.inf))
