@@ -25,7 +25,7 @@ from drivers.daq import DaqFault, DaqStateError
 from labrig.acquisition import Acquisition, Block
 from labrig.bench import Bench
 from labrig.drive import DriveGenerator
-from labrig.lockin import Harmonics, analyse
+from labrig.lockin import Harmonics, analyse_many
 from labrig.records import Event, ExitStatus, Point, Record, SessionStart, SessionStop
 from labrig.safety import GuardViolation, MonitorMismatch
 from labrig.sweep import Plan, PointRequest
@@ -287,9 +287,15 @@ class RunEngine:
 
 def _lockin(blocks: list[Block], fs: float, freq_hz: float) -> tuple[Harmonics, Harmonics]:
     """Lock-in of the displacement and the measured HV over the same whole-cycle span."""
-    start = blocks[0].start_index
-    disp = analyse(np.concatenate([b.displacement_m for b in blocks]), fs, freq_hz, start)
-    hv = analyse(np.concatenate([b.hv_V for b in blocks]), fs, freq_hz, start)
+    disp, hv = analyse_many(
+        [
+            np.concatenate([b.displacement_m for b in blocks]),
+            np.concatenate([b.hv_V for b in blocks]),
+        ],
+        fs,
+        freq_hz,
+        blocks[0].start_index,
+    )
     return disp, hv
 
 

@@ -62,20 +62,73 @@ def whole_cycle_samples(n: int, sample_rate_Hz: float, freq_hz: float) -> int:
     return round(cycles * period) if cycles >= 1 else 0
 
 
-def _fit(x: np.ndarray, start_index: int, sample_rate_Hz: float, freq_hz: float) -> np.ndarray:
-    """Least-squares [dc, c_f, c_2f, c_f/2] (complex) of one span."""
-    n = len(x)
+def _design(n: int, start_index: int, sample_rate_Hz: float, freq_hz: float) -> np.ndarray:
+    """Columns {1, cos, sin} at f, 2f and f/2 over n samples from `start_index`."""
     t = (start_index + np.arange(n)) / sample_rate_Hz
-    columns = [np.ones(n)]
-    for _, multiple in COMPONENTS:
-        phase = 2.0 * math.pi * multiple * freq_hz * t
-        columns += [np.cos(phase), np.sin(phase)]
-    design = np.column_stack(columns)
-    coef, *_ = np.linalg.lstsq(design, x, rcond=None)
-    # x = a cos + b sin = Re((a − i b) e^{iωt})
-    return np.array(
-        [coef[0], coef[1] - 1j * coef[2], coef[3] - 1j * coef[4], coef[5] - 1j * coef[6]]
+    half = np.exp(1j * math.pi * freq_hz * t)  # e^{iωt/2}
+    one = half * half
+    two = one * one
+    return np.column_stack(
+        [np.ones(n), one.real, one.imag, two.real, two.imag, half.real, half.imag]
     )
+
+
+def _solve(design: np.ndarray, x: np.ndarray) -> np.ndarray:
+    """Least squares by the normal equations: with whole cycles the columns are nearly
+    orthogonal, so the 7×7 Gram matrix is well conditioned and this is ~10× cheaper than
+    an SVD. Returns complex [dc, c_f, c_2f, c_f/2] per column of x."""
+    coef = np.linalg.solve(design.T @ design, design.T @ x)
+    # x = a cos + b sin = Re((a − i b) e^{iωt})
+    return np.stack(
+        [coef[0] + 0j, coef[1] - 1j * coef[2], coef[3] - 1j * coef[4], coef[5] - 1j * coef[6]]
+    )
+
+
+def analyse_many(
+    signals: list[np.ndarray],
+    sample_rate_Hz: float,
+    freq_hz: float,
+    start_index: int = 0,
+    n_blocks: int = 4,
+) -> list[Harmonics]:
+    """Demodulate several signals of the same span at f, 2f and f/2 (one shared design)."""
+    if not (freq_hz > 0 and sample_rate_Hz > 0):
+        raise LockinError(f"frequency {freq_hz!r} Hz and sample rate must be > 0")
+    if freq_hz * 2.0 > sample_rate_Hz / 2.0:
+        raise LockinError(f"2f = {2 * freq_hz:g} Hz is above the Nyquist frequency")
+    length = min(len(x) for x in signals)
+    n = whole_cycle_samples(length, sample_rate_Hz, freq_hz)
+    if n == 0:
+        raise LockinError(
+            f"{length} samples at {sample_rate_Hz:g} S/s hold less than two periods of "
+            f"{freq_hz:g} Hz"
+        )
+    x = np.column_stack([np.asarray(s[:n], dtype=float) for s in signals])
+    design = _design(n, start_index, sample_rate_Hz, freq_hz)
+    whole = _solve(design, x)  # (4, k)
+    period = 2.0 * sample_rate_Hz / freq_hz
+    blocks = min(n_blocks, int(n // period + 1e-9))
+    if blocks >= 2:
+        edges = [round(round(i * (n / blocks) / period) * period) for i in range(blocks + 1)]
+        parts = np.array([_solve(design[a:b], x[a:b]) for a, b in itertools.pairwise(edges)])
+        spread = np.std(np.abs(parts[:, 1:, :]), axis=0, ddof=1) / math.sqrt(blocks)  # (3, k)
+    else:
+        spread = np.full((3, x.shape[1]), math.inf)  # one block: no honest estimate
+    return [
+        Harmonics(
+            freq_hz=freq_hz,
+            dc=float(whole[0, j].real),
+            fundamental=complex(whole[1, j]),
+            second=complex(whole[2, j]),
+            half=complex(whole[3, j]),
+            stderr=float(spread[0, j]),
+            stderr_second=float(spread[1, j]),
+            stderr_half=float(spread[2, j]),
+            n_samples=n,
+            n_blocks=max(blocks, 1),
+        )
+        for j in range(x.shape[1])
+    ]
 
 
 def analyse(
@@ -86,43 +139,7 @@ def analyse(
     n_blocks: int = 4,
 ) -> Harmonics:
     """Demodulate `x` (samples from absolute index `start_index`) at f, 2f and f/2."""
-    if not (freq_hz > 0 and sample_rate_Hz > 0):
-        raise LockinError(f"frequency {freq_hz!r} Hz and sample rate must be > 0")
-    if freq_hz * 2.0 > sample_rate_Hz / 2.0:
-        raise LockinError(f"2f = {2 * freq_hz:g} Hz is above the Nyquist frequency")
-    x = np.asarray(x, dtype=float)
-    n = whole_cycle_samples(len(x), sample_rate_Hz, freq_hz)
-    if n == 0:
-        raise LockinError(
-            f"{len(x)} samples at {sample_rate_Hz:g} S/s hold less than two periods of "
-            f"{freq_hz:g} Hz"
-        )
-    whole = _fit(x[:n], start_index, sample_rate_Hz, freq_hz)
-    period = 2.0 * sample_rate_Hz / freq_hz
-    blocks = min(n_blocks, int(n // period + 1e-9))
-    if blocks >= 2:
-        edges = [round(i * (n / blocks) / period) * period for i in range(blocks + 1)]
-        parts = np.array(
-            [
-                _fit(x[round(a) : round(b)], start_index + round(a), sample_rate_Hz, freq_hz)
-                for a, b in itertools.pairwise(edges)
-            ]
-        )
-        spread = np.std(np.abs(parts[:, 1:]), axis=0, ddof=1) / math.sqrt(blocks)
-    else:
-        spread = np.full(3, math.inf)  # one block: no honest estimate
-    return Harmonics(
-        freq_hz=freq_hz,
-        dc=float(whole[0].real),
-        fundamental=complex(whole[1]),
-        second=complex(whole[2]),
-        half=complex(whole[3]),
-        stderr=float(spread[0]),
-        stderr_second=float(spread[1]),
-        stderr_half=float(spread[2]),
-        n_samples=n,
-        n_blocks=max(blocks, 1),
-    )
+    return analyse_many([x], sample_rate_Hz, freq_hz, start_index, n_blocks)[0]
 
 
 def transfer(response: Harmonics, drive: Harmonics) -> complex:

@@ -20,7 +20,7 @@ from drivers.daq import DaqBase, DaqConfig, DaqFault
 from labrig.bench import Bench
 from labrig.config import BenchConfig, load_bench_text
 from labrig.engine import RunEngine
-from labrig.lockin import analyse
+from labrig.lockin import analyse_many
 from labrig.measurement import DEFAULT_Q, make_plan, predict
 from labrig.records import Point, SessionStart
 from labrig.store import Session, SessionFileError, open_session
@@ -137,8 +137,8 @@ def reanalyse(session: Session) -> list[Point]:
                 f"{session.path}: point at {p.frequency_Hz:g} Hz refers to "
                 f"samples beyond the recording"
             )
-        d = analyse(disp[p.start_index : p.stop_index], fs, p.frequency_Hz, p.start_index)
-        v = analyse(hv[p.start_index : p.stop_index], fs, p.frequency_Hz, p.start_index)
+        span = slice(p.start_index, p.stop_index)
+        d, v = analyse_many([disp[span], hv[span]], fs, p.frequency_Hz, p.start_index)
         out.append(
             replace(
                 p,

@@ -83,6 +83,7 @@ class SessionWriter:
         f.swmr_mode = True
         self._raw = [raw[name] for name in RAW_CHANNELS]
         self._last_flush = time.monotonic()
+        self._pending: list[tuple[np.ndarray, ...]] = []
         self.samples = 0
         self.closed = False
 
@@ -93,16 +94,29 @@ class SessionWriter:
         current_monitor_A: np.ndarray,
         displacement_m: np.ndarray,
     ) -> None:
-        """One block of the four raw channels (all the same length)."""
+        """One block of the four raw channels (all the same length).
+
+        Blocks are held in memory and written at the next flush (at least every
+        `flush_interval_s`): one HDF5 write per channel per flush instead of per block, and
+        the same guarantee, since only flushed data survive a kill anyway.
+        """
         blocks = (drive_V, hv_monitor_V, current_monitor_A, displacement_m)
         n = len(drive_V)
         if any(len(b) != n for b in blocks):
             raise ValueError("raw blocks differ in length")
-        for ds, block in zip(self._raw, blocks, strict=True):
-            ds.resize((self.samples + n,))
-            ds[self.samples :] = block
+        self._pending.append(tuple(np.array(b, dtype=float) for b in blocks))
         self.samples += n
         self._maybe_flush()
+
+    def _write_pending(self) -> None:
+        if not self._pending:
+            return
+        start = self._raw[0].shape[0]
+        columns = [np.concatenate(col) for col in zip(*self._pending, strict=True)]
+        for ds, data in zip(self._raw, columns, strict=True):
+            ds.resize((start + len(data),))
+            ds[start:] = data
+        self._pending.clear()
 
     def append_point(self, point: Point) -> None:
         ds = self._h5["points"]
@@ -119,6 +133,7 @@ class SessionWriter:
         self.flush()
 
     def flush(self) -> None:
+        self._write_pending()
         self._h5.flush()
         self._last_flush = time.monotonic()
 
@@ -133,6 +148,7 @@ class SessionWriter:
         if self.closed:
             return
         self.closed = True
+        self.flush()
         self._h5.close()
         with h5py.File(self.path, "r+") as f:
             if analysis:

@@ -1,0 +1,103 @@
+"""Acquisition pipeline throughput, and adaptive against uniform sweeps on the virtual bench.
+
+1. Throughput: the engine runs a recorded sweep again on the replay backend (so the
+   samples cost nothing to produce, as on the real card) with recording to HDF5 and the
+   lock-in; AI samples per second (3 channels) against the PXIe-6361's 1 MS/s aggregate
+   maximum. Target ≥ 4×. The same run on the virtual bench's plant is given for reference
+   (it includes simulating the physics).
+2. Locating the resonance to 0.2 Hz: the uniform 1–500 Hz sweep in 1 Hz steps against the
+   adaptive sweep, with the virtual bench's noise; the figure is the measurement time (DAQ
+   time, what the bench would spend), and the ratio. Target: adaptive ≤ a tenth.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import tempfile
+from pathlib import Path
+
+from labrig.bench import open_bench
+from labrig.benchmarking import BenchResult, wall_seconds
+from labrig.config import load_bench, shipped_config
+from labrig.measurement import SweepOutcome, run_sweep
+from labrig.replay import open_replay
+from labrig.store import open_session
+from labrig.sweep import IntegrateRules, SettleRules, SweepSettings
+
+CARD_AGGREGATE_S_PER_S = 1e6
+
+
+def _sweep(config, settings: SweepSettings, path: Path) -> tuple[float, SweepOutcome]:
+    bench = open_bench(config)
+    try:
+        return wall_seconds(lambda: run_sweep(bench, settings, path))  # type: ignore[return-value]
+    finally:
+        bench.close()
+
+
+def bench_pipeline_throughput() -> list[BenchResult]:
+    config = load_bench(shipped_config("sim.toml"))
+    settings = SweepSettings(2150.0, 20.0, 200.0, 280.0, points=30)
+    with tempfile.TemporaryDirectory() as tmp:
+        recorded = Path(tmp) / "recorded.h5"
+        plant_wall, _ = _sweep(config, settings, recorded)
+        samples = len(open_session(recorded).raw["drive_V"])
+        n_ai = len(config.daq.ai)
+        bench = open_replay(recorded)
+        try:
+            replay_wall, _ = wall_seconds(
+                lambda: run_sweep(bench, settings, Path(tmp) / "again.h5")
+            )
+        finally:
+            bench.close()
+    replay_rate = samples * n_ai / replay_wall
+    plant_rate = samples * n_ai / plant_wall
+    return [
+        BenchResult(
+            "pipeline (replay source) + HDF5 + lock-in",
+            replay_rate / CARD_AGGREGATE_S_PER_S,
+            "× 1 MS/s",
+            ">= 4×",
+            replay_rate >= 4 * CARD_AGGREGATE_S_PER_S,
+        ),
+        BenchResult(
+            "pipeline on the virtual bench (incl. plant)",
+            plant_rate / CARD_AGGREGATE_S_PER_S,
+            "× 1 MS/s",
+            "reference",
+        ),
+    ]
+
+
+def bench_adaptive_vs_uniform() -> list[BenchResult]:
+    config = load_bench(shipped_config("sim.toml"))
+    config = dataclasses.replace(config, plant=dataclasses.replace(config.plant, seed=7))
+    common = dict(settle=SettleRules(), integrate=IntegrateRules())
+    uniform = SweepSettings(2150.0, 150.0, 1.0, 500.0, points=500, **common)
+    adaptive = SweepSettings(
+        2150.0, 150.0, 1.0, 500.0, mode="adaptive", resolution_hz=0.05, **common
+    )
+    out = []
+    times = {}
+    with tempfile.TemporaryDirectory() as tmp:
+        for name, settings in (("uniform 1 Hz steps", uniform), ("adaptive", adaptive)):
+            _, outcome = _sweep(config, settings, Path(tmp) / f"{name}.h5")
+            fit, pred = outcome.fit, outcome.prediction
+            t = outcome.result.samples / config.daq.sample_rate_Hz
+            located = (
+                fit is not None
+                and pred is not None
+                and (
+                    abs(fit.resonance_Hz - pred.resonance_Hz) <= 0.2
+                    and fit.resonance_stderr_Hz <= 0.2
+                )
+            )
+            times[name] = t
+            out.append(
+                BenchResult(f"{name}: DAQ time to locate f_r", t, "s", "within 0.2 Hz", located)
+            )
+    ratio = times["adaptive"] / times["uniform 1 Hz steps"]
+    out.append(
+        BenchResult("adaptive / uniform measurement time", ratio, "ratio", "<= 0.1", ratio <= 0.1)
+    )
+    return out
