@@ -20,6 +20,7 @@ from collections.abc import Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass
 from enum import Enum
+from pathlib import Path
 from typing import Protocol
 
 import numpy as np
@@ -245,6 +246,15 @@ class Lkg3001:
         self.timeout_s = timeout_s
         self.commands = commands or Lkg3001Commands()
         self._lock = threading.Lock()
+
+    @classmethod
+    def open_simulated(cls, resource_name: str = "ASRL1::INSTR", timeout_s: float = 1.0) -> Lkg3001:
+        """The virtual bench's controller: pyvisa-sim on the shipped `drivers/sim/lkg3001.yaml`
+        (its resources are ASRL1::INSTR and, with special values, ASRL2::INSTR)."""
+        import pyvisa
+
+        yaml = Path(__file__).resolve().parent / "sim" / "lkg3001.yaml"
+        return cls.open(resource_name, pyvisa.ResourceManager(f"{yaml}@sim"), timeout_s)
 
     @classmethod
     def open(

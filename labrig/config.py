@@ -55,6 +55,7 @@ class BenchConfig:
     laser: LaserAnalog
     serial_resource: str | None
     serial_timeout_s: float
+    serial_backend: str  # "visa" (the real port) or "sim" (pyvisa-sim, drivers/sim/lkg3001.yaml)
     limits: Limits
     monitor_check: MonitorCheck
     actuator: ActuatorParams
@@ -151,6 +152,7 @@ def _read_bench(doc: ConfigReader, path: Path, text: str, actuator_text: str | N
     )
     serial = laser_t.string("serial_resource", default=None)
     serial_timeout = laser_t.number("serial_timeout_s", default=1.0, gt=0, le=60)
+    serial_backend = laser_t.string("serial_backend", default="visa", choices=("visa", "sim"))
     laser_t.done()
 
     mon_t = doc.table("monitor_check")
@@ -209,6 +211,7 @@ def _read_bench(doc: ConfigReader, path: Path, text: str, actuator_text: str | N
         laser=laser,
         serial_resource=serial,
         serial_timeout_s=serial_timeout,
+        serial_backend=serial_backend,
         limits=limits,
         monitor_check=monitor,
         actuator=actuator,

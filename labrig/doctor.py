@@ -188,5 +188,12 @@ def _probe_keyence(config: BenchConfig) -> str:
     from drivers.keyence import Lkg3001
 
     assert config.serial_resource is not None
-    with Lkg3001.open(config.serial_resource, timeout_s=config.serial_timeout_s) as laser:
-        return f"M0: {laser.measure()}"
+    opener = Lkg3001.open_simulated if config.serial_backend == "sim" else Lkg3001.open
+    with opener(config.serial_resource, timeout_s=config.serial_timeout_s) as laser:
+        out1, out2 = laser.measure()
+    return f"OUT1 {_reading(out1)}, OUT2 {_reading(out2)}"
+
+
+def _reading(r: object) -> str:
+    value = getattr(r, "value_mm", None)
+    return f"{value:+.4f} mm" if value is not None else str(getattr(r, "status", r))
