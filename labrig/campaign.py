@@ -17,7 +17,7 @@ from pathlib import Path
 
 from labrig.bench import Bench, open_bench
 from labrig.config import BenchConfig
-from labrig.measurement import Prediction, SweepOutcome, predict, run_sweep
+from labrig.measurement import SweepOutcome, predict, run_sweep
 from labrig.records import Record
 from labrig.safety import GuardViolation
 from labrig.sweep import Resonator, SweepSettings, estimate_duration
@@ -154,28 +154,9 @@ SUMMARY_COLUMNS = (
 def summary_rows(result: CampaignResult) -> list[dict[str, object]]:
     rows = []
     for o in result.outcomes:
-        fit, pred = o.fit, o.prediction or Prediction(float("nan"), "none", float("nan"))
-        first = o.result.points[0] if o.result.points else None
-        rows.append(
-            {
-                "dc_V": first.dc_V if first else None,
-                "ac_V": first.ac_V if first else None,
-                "resonance_Hz": fit.resonance_Hz if fit else None,
-                "resonance_stderr_Hz": fit.resonance_stderr_Hz if fit else None,
-                "q": fit.q if fit else None,
-                "q_stderr": fit.q_stderr if fit else None,
-                "stiffness_N_per_m": fit.stiffness_N_per_m if fit else None,
-                "stiffness_stderr_N_per_m": fit.stiffness_stderr_N_per_m if fit else None,
-                "stiffness_paper_N_per_m": fit.stiffness_paper_N_per_m if fit else None,
-                "model_resonance_Hz": pred.resonance_Hz,
-                "model_method": pred.method,
-                "model_resonance_fresh_Hz": pred.fresh_resonance_Hz,
-                "points": len(o.result.points),
-                "duration_s": o.result.duration_s,
-                "exit_status": o.result.exit_status,
-                "file": o.path.name,
-            }
-        )
+        row = o.summary()
+        row["file"] = o.path.name
+        rows.append({k: row[k] for k in SUMMARY_COLUMNS})
     return rows
 
 

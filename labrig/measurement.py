@@ -56,6 +56,31 @@ class SweepOutcome:
     fit_error: str | None
     prediction: Prediction | None
     estimated_s: float
+    settings: SweepSettings
+
+    def summary(self) -> dict[str, Any]:
+        """The outcome as plain values: the CLI's JSON and a campaign's summary row."""
+        fit, pred, result = self.fit, self.prediction, self.result
+        return {
+            "file": str(self.path),
+            "dc_V": self.settings.dc_V,
+            "ac_V": self.settings.ac_V,
+            "resonance_Hz": fit.resonance_Hz if fit else None,
+            "resonance_stderr_Hz": fit.resonance_stderr_Hz if fit else None,
+            "q": fit.q if fit else None,
+            "q_stderr": fit.q_stderr if fit else None,
+            "stiffness_N_per_m": fit.stiffness_N_per_m if fit else None,
+            "stiffness_stderr_N_per_m": fit.stiffness_stderr_N_per_m if fit else None,
+            "stiffness_paper_N_per_m": fit.stiffness_paper_N_per_m if fit else None,
+            "model_resonance_Hz": pred.resonance_Hz if pred else None,
+            "model_method": pred.method if pred else None,
+            "model_resonance_fresh_Hz": pred.fresh_resonance_Hz if pred else None,
+            "points": len(result.points),
+            "duration_s": result.duration_s,
+            "exit_status": result.exit_status,
+            "reason": result.reason,
+            "fit_status": "ok" if fit else self.fit_error,
+        }
 
 
 def predict(bench: Bench, dc_V: float) -> Prediction | None:
@@ -171,7 +196,7 @@ def run_sweep(
         prediction = _with_creep(bench, settings.dc_V, result.points, fit, prediction)
     engine.finish(_analysis(fit, fit_error, prediction))
     writer.close(result.exit_status, result.reason)  # no-op when the stop record closed it
-    return SweepOutcome(path, result, fit, fit_error, prediction, estimated)
+    return SweepOutcome(path, result, fit, fit_error, prediction, estimated, settings)
 
 
 def _with_creep(

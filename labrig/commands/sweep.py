@@ -106,22 +106,7 @@ def run(args: argparse.Namespace) -> int:
         bench.close()
     fit, pred, result = outcome.fit, outcome.prediction, outcome.result
     if args.json:
-        print_json(
-            {
-                "file": str(path),
-                "resonance_Hz": fit.resonance_Hz if fit else None,
-                "resonance_stderr_Hz": fit.resonance_stderr_Hz if fit else None,
-                "q": fit.q if fit else None,
-                "stiffness_N_per_m": fit.stiffness_N_per_m if fit else None,
-                "model_resonance_Hz": pred.resonance_Hz if pred else None,
-                "model_method": pred.method if pred else None,
-                "points": len(result.points),
-                "duration_s": result.duration_s,
-                "exit_status": result.exit_status,
-                "reason": result.reason,
-                "fit_status": "ok" if fit else outcome.fit_error,
-            }
-        )
+        print_json(outcome.summary())
     else:
         rows = [
             ("file", str(path)),
