@@ -24,6 +24,7 @@ COMMAND_MODULES = (
     "labrig.commands.replay",
     "labrig.commands.check_config",
     "labrig.commands.sim_server",
+    "labrig.commands.gui",
     "labrig.commands.bench",
 )
 

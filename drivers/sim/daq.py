@@ -13,14 +13,22 @@ are generated, `write_now` values as they are written), in order.
 
 AO channel 0 drives the amplifier; further AO channels are generated and recorded only.
 While the task is stopped the virtual physics is frozen: the plant resumes where it was.
+
+Threads: one owner thread reads and writes, but `stop`, `write_now` and `close` (the safe
+state) may come from any other thread at any time, e.g. a GUI's emergency stop while the
+reader waits for its block. One lock serialises every public call; a paced read releases it
+while it waits for the clock, and a stop wakes it: the read then raises `DaqStateError`
+instead of generating more output after the 0 V. So the safe state's 0 V is always the last
+value the AO produced, and the waiting reader returns at once.
 """
 
 from __future__ import annotations
 
 import contextlib
 import math
+import threading
 import time
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 
 import numpy as np
 
@@ -72,9 +80,43 @@ class SimDaq(DaqBase):
                 )
         self._clock = clock
         self._sleep = sleep
+        # Serialises the public calls across threads; `_wake` lets stop/close end a wait.
+        self._lock = threading.RLock()
+        self._wake = threading.Condition(self._lock)
         self._history: list[np.ndarray] = []
         self._last = np.zeros(1)  # the DAC's power-on value (ideal 0 V)
         self._reset_run()
+
+    # -- public calls, serialised (see the module docstring) -------------------------------
+    def configure(self, config: DaqConfig) -> None:
+        with self._lock:
+            super().configure(config)
+
+    def write(self, block: np.ndarray) -> None:
+        with self._lock:
+            super().write(block)
+
+    def start(self) -> None:
+        with self._lock:
+            super().start()
+
+    def read(self, out: np.ndarray, timeout_s: float = 10.0) -> int:
+        with self._lock:
+            return super().read(out, timeout_s)
+
+    def write_now(self, values: Sequence[float]) -> None:
+        with self._lock:
+            super().write_now(values)
+
+    def stop(self) -> None:
+        with self._lock:
+            super().stop()
+            self._wake.notify_all()
+
+    def close(self) -> None:
+        with self._lock:
+            super().close()
+            self._wake.notify_all()
 
     # -- what tests look at -------------------------------------------------------------
     @property
@@ -272,19 +314,39 @@ class SimDaq(DaqBase):
             if position < end:
                 wait_s = (end - position) / cfg.sample_rate_Hz
                 if wait_s > timeout_s:
-                    self._sleep(timeout_s)
+                    self._wait(timeout_s)
                     raise DaqFault(
                         f"sim DAQ: read timed out after {timeout_s:g} s waiting for {n} samples; "
                         "raise the timeout or read smaller blocks",
                         CODE_TIMEOUT,
                     )
-                self._sleep(wait_s)
+                self._wait(wait_s)
                 position = end
             self._advance_to(position)
         else:
             self._advance_to(end)
         self._pop_acquired(out)
         return n
+
+    def _wait(self, seconds: float) -> None:
+        """Wait for the clock with the lock released; after a stop or close meanwhile, raise.
+
+        The default sleep waits on the condition, so a stop from another thread ends the
+        wait at once; an injected sleep (a test's fake clock) is called with the lock
+        released.
+        """
+        if self._sleep is time.sleep:
+            self._wake.wait(seconds)
+        else:
+            self._lock.release()  # held once: by `read`, which called us
+            try:
+                self._sleep(seconds)
+            finally:
+                self._lock.acquire()
+        if self._state is not DaqState.RUNNING:
+            raise DaqStateError(
+                f"sim DAQ: {self._state.value} while a read was waiting for its samples"
+            )
 
     def _do_write_now(self, values: np.ndarray) -> None:
         if self._state is DaqState.RUNNING:

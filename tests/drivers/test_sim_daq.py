@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import threading
+import time
 from collections.abc import Callable
 from dataclasses import replace
 
@@ -233,4 +235,65 @@ def test_restart_after_stop_needs_a_new_configure() -> None:
     daq.configure(CONFIG)
     daq.write(np.zeros((1, 100)))
     daq.start()
+    daq.close()
+
+
+# -- the safe state from another thread (the GUI's emergency stop) ----------------------------
+def test_stop_from_another_thread_ends_a_waiting_paced_read_at_once() -> None:
+    config = replace(CONFIG, block_size=50_000)  # a 5 s block: the reader waits for it
+    daq = make(paced=True)
+    daq.configure(config)
+    daq.write(np.full((1, 100_000), 0.5))
+    daq.start()
+    errors: list[BaseException] = []
+
+    def reader() -> None:
+        try:
+            daq.read(np.empty((3, config.block_size)))
+        except BaseException as exc:  # handed to the test thread
+            errors.append(exc)
+
+    thread = threading.Thread(target=reader)
+    thread.start()
+    time.sleep(0.05)  # the reader is waiting for the clock now
+    daq.stop()
+    daq.write_now([0.0])
+    thread.join(timeout=2.0)  # far less than the 5 s the block needs
+    assert not thread.is_alive()
+    assert len(errors) == 1 and isinstance(errors[0], DaqStateError)
+    assert daq.last_ao_V == 0.0
+    assert daq.ao_history[-1] == 0.0
+    daq.close()
+
+
+def test_the_safe_state_stays_the_last_output_while_a_read_is_generating() -> None:
+    daq = make()
+    inside, go = threading.Event(), threading.Event()
+    process = daq.plant.process
+
+    def slow_process(ao: np.ndarray) -> np.ndarray:
+        inside.set()
+        go.wait(2.0)
+        return process(ao)
+
+    daq.plant.process = slow_process  # type: ignore[method-assign]
+    daq.configure(CONFIG)
+    daq.write(np.full((1, 300), 0.5))
+    daq.start()
+    reader = threading.Thread(target=lambda: daq.read(np.empty((3, CONFIG.block_size))))
+    reader.start()
+    assert inside.wait(2.0)  # the reader is generating output through the plant
+
+    def safe_state() -> None:
+        daq.stop()
+        daq.write_now([0.0])
+
+    stopper = threading.Thread(target=safe_state)
+    stopper.start()
+    time.sleep(0.05)  # the stopper waits for the read to finish its block
+    go.set()
+    reader.join(2.0)
+    stopper.join(2.0)
+    assert daq.ao_history[-1] == 0.0  # nothing was generated after the 0 V
+    assert daq.last_ao_V == 0.0
     daq.close()

@@ -1,0 +1,58 @@
+"""`labrig gui`: the desktop program (live bench, virtual bench, or a replay).
+
+Qt is imported only when the command runs (inside `labrig.gui`), so the rest of the CLI
+never loads it.
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from labrig.cli_support import add_bench_arguments, positive_float
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "gui", help="the desktop program: live spectrum with the model, sweeps, Fig. 3, replay"
+    )
+    add_bench_arguments(p)
+    p.add_argument("--replay", type=Path, default=None, metavar="FILE", help="play a session")
+    p.add_argument(
+        "--speed",
+        type=positive_float,
+        default=None,
+        metavar="X",
+        help="virtual bench: run its clock at X times real time (default 1; 2.5 with "
+        "--screenshot); replay: the play speed",
+    )
+    p.add_argument(
+        "--recordings",
+        type=Path,
+        default=None,
+        metavar="DIR",
+        help="folder for session files (default: recordings/; a temporary one with --screenshot)",
+    )
+    p.add_argument(
+        "--load",
+        type=Path,
+        action="append",
+        default=[],
+        metavar="FILE",
+        help="add a recorded session's resonance to the Fig. 3 view (repeatable)",
+    )
+    p.add_argument(
+        "--screenshot",
+        type=Path,
+        default=None,
+        metavar="PNG",
+        help="run a sweep for --run-for seconds, save the window as a PNG, exit",
+    )
+    p.add_argument("--run-for", type=positive_float, default=None, metavar="SECONDS")
+    p.set_defaults(handler=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from labrig.gui.launch import main
+
+    return main(args)

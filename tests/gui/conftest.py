@@ -1,0 +1,78 @@
+"""GUI tests run offscreen, on the virtual bench, with settings kept in a temporary file."""
+
+from __future__ import annotations
+
+import os
+
+os.environ.setdefault("QT_QPA_PLATFORM", "offscreen")
+
+from collections.abc import Callable, Iterator
+from dataclasses import replace
+from pathlib import Path
+
+import pytest
+
+from labrig.config import BenchConfig, load_bench, shipped_config
+from labrig.sweep import IntegrateRules, SettleRules, SweepSettings
+
+#: A short sweep across the resonance (≈ 242 Hz at 1000 V): 7 points, ≈ 3 s on the bench.
+SHORT = SweepSettings(
+    dc_V=1000.0,
+    ac_V=100.0,
+    start_hz=225.0,
+    stop_hz=260.0,
+    points=7,
+    settle=SettleRules(min_s=0.05, max_s=1.0),
+    integrate=IntegrateRules(min_s=0.1, max_s=0.3),
+)
+
+
+@pytest.fixture
+def sim_config() -> BenchConfig:
+    config = load_bench(shipped_config("sim.toml"))
+    return replace(config, plant=replace(config.plant, seed=1))
+
+
+@pytest.fixture
+def settings_file(tmp_path: Path) -> Path:
+    return tmp_path / "gui.ini"
+
+
+@pytest.fixture
+def make_window(
+    qtbot, sim_config: BenchConfig, tmp_path: Path, settings_file: Path
+) -> Iterator[Callable[..., object]]:
+    """A main window on a fresh virtual bench: make_window(speed=None | 1.0 | …)."""
+    from PySide6.QtCore import QSettings
+
+    from labrig.gui.app import application
+    from labrig.gui.main_window import MainWindow
+    from labrig.gui.worker import LiveRunner, open_gui_bench
+
+    application()
+    windows = []
+
+    def make(speed: float | None = None, replay=None, live: bool = True) -> MainWindow:
+        runner = None
+        if live:
+            bench = open_gui_bench(sim_config, speed=speed)
+            runner = LiveRunner(bench, tmp_path / "recordings", speed=speed)
+        store = QSettings(str(settings_file), QSettings.Format.IniFormat)
+        window = MainWindow(runner, store, replay)
+        qtbot.addWidget(window)
+        window.show()
+        windows.append(window)
+        return window
+
+    yield make
+    for w in windows:
+        if w.live is not None and w.live.busy:
+            w.live.emergency_stop()
+            w.live.join(10)
+        w.close()
+        if w.live is not None:
+            w.live.close()
+
+
+def set_controls(window, s: SweepSettings) -> None:
+    window.controls.set_settings(s)

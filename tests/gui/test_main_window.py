@@ -1,0 +1,154 @@
+"""The window on the virtual bench: sweeps, the model line, emergency stop, closing, replay."""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+from PySide6.QtCore import QSettings, Qt
+
+from labrig.store import open_session
+from models import small_signal
+from tests.gui.conftest import SHORT
+
+
+def _wait_finished(qtbot, window, timeout_ms: int = 30_000) -> None:
+    qtbot.waitUntil(lambda: not window.live.busy, timeout=timeout_ms)
+    window.tick()  # handle the last records
+
+
+def test_a_sweep_started_from_the_controls_shows_its_points_and_fit(qtbot, make_window) -> None:
+    window = make_window(speed=None)
+    window.controls.set_settings(SHORT)
+    qtbot.mouseClick(window.controls.start_button, Qt.MouseButton.LeftButton)
+    assert window.live.busy
+    _wait_finished(qtbot, window)
+    assert len(window.sweep.points) == SHORT.points
+    x, y = window.sweep.amp_pts.getData()
+    assert len(x) == SHORT.points and np.all(y > 0)
+    assert window.sweep.final is not None and window.sweep.final["fit_status"] == "ok"
+    fr, err = window.sweep.measured()
+    assert SHORT.start_hz < fr < SHORT.stop_hz and err > 0
+    assert "measured f<sub>r</sub>" in window.sweep.readout.text()
+    assert "difference" in window.sweep.readout.text()
+    assert [m.source for m in window.drift.measured] == ["session"]
+    session = open_session(window.live.path)
+    assert session.complete and session.attrs["exit_status"] == "success"
+    assert window.live.bench.daq.last_ao_V == 0.0
+
+
+def test_the_model_line_sits_at_the_model_resonance_and_follows_the_dc(make_window) -> None:
+    window = make_window(speed=None)
+    model = window.model
+    for dc in (500.0, 3000.0):
+        window.controls.dc.setValue(dc)
+        window.tick()
+        expected = small_signal(model, dc).frequency_hz
+        assert window.spectrum.model_frequency_Hz == pytest.approx(expected, abs=0.1)
+        assert "small-signal" in window.spectrum.header.text()
+        assert f"{expected:.2f} Hz" in window.spectrum.header.text()
+    assert small_signal(model, 500.0).frequency_hz - small_signal(model, 3000.0).frequency_hz > 1
+    window.spectrum.set_log(True, True)  # on log axes the line is still at the same frequency
+    assert window.spectrum.model_frequency_Hz == pytest.approx(expected, abs=0.1)
+
+
+def test_emergency_stop_writes_0_V_within_50_ms_of_the_press(qtbot, make_window) -> None:
+    window = make_window(speed=1.0)
+    window.controls.set_settings(SHORT)
+    window.start_sweep()
+    daq = window.live.bench.daq
+    qtbot.waitUntil(lambda: daq.last_ao_V * 2000 > 500, timeout=5000)  # the DC is ramping up
+    assert window.hv_label.text() in ("HV ON", "HV off")
+    window.tick()
+    t0 = time.monotonic()
+    qtbot.mousePress(window.estop_button, Qt.MouseButton.LeftButton)
+    elapsed = time.monotonic() - t0
+    assert daq.last_ao_V == 0.0 and daq.ao_history[-1] == 0.0
+    assert elapsed < 0.050
+    qtbot.mouseRelease(window.estop_button, Qt.MouseButton.LeftButton)
+    _wait_finished(qtbot, window)
+    assert daq.ao_history[-1] == 0.0  # nothing was generated after the 0 V
+    session = open_session(window.live.path)
+    assert session.complete and session.attrs["exit_status"] == "aborted"
+    assert window.error_label.isVisible() and "EMERGENCY STOP" in window.error_label.text()
+    assert window.hv_label.text() == "HV off"
+
+
+def test_the_escape_key_is_an_emergency_stop(qtbot, make_window) -> None:
+    window = make_window(speed=1.0)
+    window.controls.set_settings(SHORT)
+    window.start_sweep()
+    daq = window.live.bench.daq
+    qtbot.waitUntil(lambda: daq.last_ao_V > 0.05, timeout=5000)
+    qtbot.keyClick(window.controls.dc, Qt.Key.Key_Escape)
+    assert daq.last_ao_V == 0.0
+    _wait_finished(qtbot, window)
+    assert open_session(window.live.path).attrs["exit_status"] == "aborted"
+
+
+def test_closing_the_window_mid_sweep_leaves_a_complete_aborted_file(qtbot, make_window) -> None:
+    window = make_window(speed=2.0)
+    window.controls.set_settings(SHORT)
+    window.start_sweep()
+    qtbot.waitUntil(lambda: len(window.sweep.points) >= 2 or not window.live.busy, timeout=20_000)
+    assert len(window.sweep.points) >= 2, window.log_view.toPlainText()
+    path, daq = window.live.path, window.live.bench.daq
+    window.close()
+    qtbot.waitUntil(lambda: not window.isVisible(), timeout=20_000)
+    session = open_session(path)
+    assert session.complete
+    assert session.attrs["exit_status"] == "aborted"
+    assert "closed" in session.attrs["reason"]
+    assert 2 <= len(session.points) < SHORT.points
+    assert daq.last_ao_V == 0.0
+
+
+def test_settings_and_layout_persist(qtbot, make_window, settings_file: Path) -> None:
+    window = make_window(speed=None)
+    window.controls.dc.setValue(1234.0)
+    window.controls.mode.setCurrentText("adaptive")
+    window.spectrum.set_log(True, False)
+    window.main_split.setSizes([300, 700])
+    window.close()
+    again = make_window(speed=None)
+    assert again.controls.dc.value() == 1234.0
+    assert again.controls.mode.currentText() == "adaptive"
+    assert (again.spectrum.log_x, again.spectrum.log_y) == (True, False)
+    assert QSettings(str(settings_file), QSettings.Format.IniFormat).contains("window/geometry")
+
+
+def test_a_refused_setpoint_is_shown_in_plain_words(make_window) -> None:
+    window = make_window(speed=None)
+    window.controls.dc.setValue(100.0)
+    window.controls.ac.setValue(500.0)  # below 0 V on a unipolar amplifier
+    window.start_sweep()
+    assert not window.live.busy
+    assert window.error_label.isVisible()
+    assert "unipolar" in window.error_label.text()
+    assert "Traceback" not in window.error_label.text()
+
+
+def test_replay_of_a_session_shows_its_points(qtbot, make_window, tmp_path: Path) -> None:
+    from labrig.gui.worker import ReplayRunner
+
+    window = make_window(speed=None)
+    window.controls.set_settings(SHORT)
+    window.start_sweep()
+    _wait_finished(qtbot, window)
+    recorded = open_session(window.live.path)
+    replay = ReplayRunner(window.live.path, speed=20.0)
+    shown = make_window(live=False, replay=replay)
+    assert shown.replay_bar.isVisible() and not shown.controls.start_button.isEnabled()
+    qtbot.waitUntil(lambda: len(shown.sweep.points) == len(recorded.points), timeout=20_000)
+    x, _ = shown.sweep.amp_pts.getData()
+    np.testing.assert_allclose(np.sort(x), np.sort(recorded.points["frequency_Hz"]))
+    shown.tick()
+    assert shown.sweep.final is not None
+    assert shown.sweep.measured()[0] == pytest.approx(recorded.analysis["resonance_Hz"])
+    assert shown.spectrum.curve.getData()[0] is not None  # the spectrum is fed by the replay
+    shown.replay.pause()
+    shown.replay_bar.seek_requested.emit(0)  # seek back: the points go again
+    assert shown.sweep.points == []
+    assert [m.source for m in shown.drift.measured] == ["loaded"]
