@@ -17,10 +17,10 @@ from pathlib import Path
 
 from labrig.bench import Bench, open_bench
 from labrig.config import BenchConfig
-from labrig.measurement import SweepOutcome, predict, run_sweep
+from labrig.measurement import SweepOutcome, estimate_for, predict, run_sweep
 from labrig.records import Record
 from labrig.safety import GuardViolation
-from labrig.sweep import Resonator, SweepSettings, estimate_duration
+from labrig.sweep import Resonator, SweepSettings
 from labrig.sweep_config import merged, read_sweep, refuse_bench_tables
 from models.config_reader import ConfigReader
 
@@ -78,7 +78,7 @@ def dry_run(campaign: Campaign, bench: Bench) -> list[PlannedSweep]:
             if pred
             else Resonator((s.start_hz + s.stop_hz) / 2, 20.0)
         )
-        out.append(PlannedSweep(s, estimate_duration(s, resonator), problem))
+        out.append(PlannedSweep(s, estimate_for(bench, s, resonator), problem))
     return out
 
 

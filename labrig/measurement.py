@@ -35,6 +35,8 @@ from labrig.sweep import (
 from models import ModelError, small_signal
 from models.creep import resonance_after
 
+#: Blocks between setting the drive and reading it back (Acquisition's write-ahead + 1).
+WRITE_AHEAD_BLOCKS_LATENCY = 3
 #: Q assumed for planning when nothing better is known (the real bench is heavily damped).
 DEFAULT_Q = 20.0
 
@@ -94,6 +96,18 @@ def predict(bench: Bench, dc_V: float) -> Prediction | None:
     return Prediction(res.frequency_hz, "small-signal", q)
 
 
+def estimate_for(bench: Bench, settings: SweepSettings, resonator: Resonator) -> float:
+    """The plan's expected DAQ time on this bench (its block size, latency and ramp rate)."""
+    block_s = bench.block_size / bench.sample_rate_Hz
+    return estimate_duration(
+        settings,
+        resonator,
+        block_s=block_s,
+        latency_s=WRITE_AHEAD_BLOCKS_LATENCY * block_s,
+        ramp_V_per_s=bench.config.limits.dc_ramp_V_per_s,
+    )
+
+
 def make_plan(settings: SweepSettings, resonator: Resonator) -> Plan:
     if settings.mode == "adaptive":
         return adaptive_plan(settings, resonator)
@@ -139,7 +153,7 @@ def run_sweep(
         prediction.resonance_Hz if prediction else float(np.median(grid(settings))),
         prediction.q if prediction else DEFAULT_Q,
     )
-    estimated = estimate_duration(settings, resonator)
+    estimated = estimate_for(bench, settings, resonator)
     planned = settings.points if settings.mode == "uniform" else 45
     writer = SessionWriter(
         path,

@@ -189,9 +189,20 @@ def adaptive_plan(settings: SweepSettings, resonator: Resonator) -> Plan:
 
 
 def estimate_duration(
-    settings: SweepSettings, resonator: Resonator, overhead_s: float = 0.02
+    settings: SweepSettings,
+    resonator: Resonator,
+    block_s: float = 0.1,
+    latency_s: float = 0.3,
+    ramp_V_per_s: float | None = None,
 ) -> float:
-    """Seconds the plan is expected to take (minimum settle and integrate per point)."""
+    """Seconds of DAQ time the plan is expected to take, as the engine measures a point.
+
+    Per point: the write-ahead latency before the new drive reaches the read side, the
+    settle time, then at least two integration windows (the data-driven settling check
+    compares two estimates; the second starts the integration), each rounded up to whole
+    blocks; plus the DC ramp up and down. A minimum: points that do not settle at once, or
+    need longer to meet the uncertainty target, take more.
+    """
     if settings.mode == "uniform":
         freqs: Iterable[float] = grid(settings)
     else:
@@ -200,8 +211,14 @@ def estimate_duration(
     total = 0.0
     for f in freqs:
         r = request(settings, f, resonator, "estimate")
-        total += r.settle_s + r.min_integrate_s + overhead_s
+        total += latency_s + _blocks(r.settle_s, block_s) + 2 * _blocks(r.min_integrate_s, block_s)
+    if ramp_V_per_s:
+        total += 2 * settings.dc_V / ramp_V_per_s
     return total
+
+
+def _blocks(seconds: float, block_s: float) -> float:
+    return math.ceil(seconds / block_s - 1e-9) * block_s
 
 
 def _cluster(

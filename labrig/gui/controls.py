@@ -234,10 +234,9 @@ class ControlPanel(QWidget):
         self.int_max.setValue(s.integrate.max_s)
 
     def estimated_s(self) -> float:
-        """The plan's estimate plus the DC ramp up and down."""
+        """The plan's estimate, DC ramp up and down included."""
         s = self.settings()
-        ramp = 2.0 * s.dc_V / self._ramp
-        return estimate_duration(s, self._resonator(s.dc_V)) + ramp
+        return estimate_duration(s, self._resonator(s.dc_V), ramp_V_per_s=self._ramp)
 
     def _changed(self, *_: object) -> None:
         s = self.settings()
@@ -248,7 +247,7 @@ class ControlPanel(QWidget):
             self.estimate.setText(
                 f"estimated duration <b>≥ {format_duration(self.estimated_s())}</b> "
                 f"(the rules' minimum settle and integrate times, and the DC ramp at "
-                f"{self._ramp:g} V/s: {ramp:.1f} s up and down; the settle check adds more)"
+                f"{self._ramp:g} V/s: {ramp:.1f} s up and down; slow settling adds more)"
             )
         self.settings_changed.emit()
 

@@ -111,7 +111,12 @@ def test_estimated_duration_adds_settle_and_integrate() -> None:
         settle=SettleRules(min_s=1.0, max_s=1.0),
         integrate=IntegrateRules(min_s=0.5, max_s=0.5),
     )
-    assert estimate_duration(s, TRUE, overhead_s=0.0) == pytest.approx(3 * 1.5)
+    # per point: latency 0.3 s + settle 1.0 s + two windows of 0.5 s; ramps 2 × 2150/2000 s
+    per_point = 0.3 + 1.0 + 2 * 0.5
+    assert estimate_duration(s, TRUE) == pytest.approx(3 * per_point)
+    assert estimate_duration(s, TRUE, ramp_V_per_s=2000.0) == pytest.approx(
+        3 * per_point + 2 * 2150 / 2000
+    )
     adaptive = SweepSettings(2150, 150, 1, 500, mode="adaptive")
     assert (
         estimate_duration(adaptive, TRUE)
