@@ -12,6 +12,7 @@ from labrig.campaign import dry_run, load_campaign, run_campaign
 from labrig.cli import main
 from labrig.config import shipped_config
 from models import ConfigError
+from tests.toml_cases import leaf_keys, replace_line, wrong_kind
 
 SHIPPED = shipped_config("campaigns/li2021.toml")
 
@@ -133,3 +134,21 @@ def test_check_config(capsys, tmp_path) -> None:
     out = capsys.readouterr().out
     assert len(out.strip().splitlines()) == 1 and "sweep[0].points = 1" in out
     assert main(["check-config", str(write(tmp_path, "x = 1\n"))]) == 2
+
+
+SHIPPED_KEYS = leaf_keys(SHIPPED.read_text())
+
+
+@pytest.mark.parametrize(
+    ("line", "dotted", "key", "value"), SHIPPED_KEYS, ids=[k[1] for k in SHIPPED_KEYS]
+)
+def test_every_campaign_key_refuses_a_value_of_the_wrong_kind(
+    tmp_path, line, dotted, key, value
+) -> None:
+    text = replace_line(SHIPPED.read_text(), line, f"{key} = {wrong_kind(value)}")
+    with pytest.raises(ConfigError) as info:
+        load_campaign(write(tmp_path, text))
+    message = str(info.value)
+    # a [defaults] value is reported where it is used: in the first sweep that takes it
+    where = dotted.replace("defaults.", "sweep[0].")
+    assert f"{where} = " in message and "\n" not in message

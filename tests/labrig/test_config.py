@@ -9,29 +9,10 @@ import pytest
 
 from labrig.config import load_bench
 from models import ConfigError
+from tests.toml_cases import leaf_keys, replace_line, wrong_kind
 
 CONFIGS = Path(__file__).parents[2] / "configs"
 SHIPPED = ["sim.toml", "bench.toml"]
-
-
-def leaf_keys(text: str) -> list[tuple[int, str, str, str]]:
-    """(line number, dotted key, key, value) of every `key = value` line."""
-    table, out = "", []
-    for i, line in enumerate(text.splitlines()):
-        head = re.match(r"^\[([^\]]+)\]", line)
-        if head:
-            table = head.group(1) + "."
-            continue
-        m = re.match(r"^([A-Za-z_0-9]+)\s*=\s*([^#]+?)\s*(#.*)?$", line)
-        if m:
-            out.append((i, table + m.group(1), m.group(1), m.group(2)))
-    return out
-
-
-def replace_line(text: str, index: int, new: str) -> str:
-    lines = text.splitlines()
-    lines[index] = new
-    return "\n".join(lines) + "\n"
 
 
 def copy_config(tmp_path: Path, name: str, text: str) -> Path:
@@ -63,8 +44,7 @@ def test_every_key_refuses_a_value_of_the_wrong_kind(
     tmp_path, name, line, dotted, key, value
 ) -> None:
     text = (CONFIGS / name).read_text()
-    bad = "42" if value.startswith('"') else '"bogus"'
-    path = copy_config(tmp_path, name, replace_line(text, line, f"{key} = {bad}"))
+    path = copy_config(tmp_path, name, replace_line(text, line, f"{key} = {wrong_kind(value)}"))
     with pytest.raises(ConfigError) as info:
         load_bench(path)
     message = str(info.value)

@@ -9,6 +9,7 @@ import pytest
 
 from models import ConfigError, load_actuator
 from models.parameters import preset_path
+from tests.toml_cases import leaf_keys, replace_line, wrong_kind
 
 PRESET = preset_path().read_text()
 
@@ -66,3 +67,18 @@ def test_syntax_error_and_missing_file(tmp_path) -> None:
         load_actuator(_write(tmp_path, "name = "))
     with pytest.raises(ConfigError, match="cannot read the file"):
         load_actuator(tmp_path / "nope.toml")
+
+
+ACTUATOR_KEYS = leaf_keys(PRESET)
+
+
+@pytest.mark.parametrize(
+    ("line", "dotted", "key", "value"), ACTUATOR_KEYS, ids=[k[1] for k in ACTUATOR_KEYS]
+)
+def test_every_actuator_key_refuses_a_value_of_the_wrong_kind(
+    tmp_path, line, dotted, key, value
+) -> None:
+    path = _write(tmp_path, replace_line(PRESET, line, f"{key} = {wrong_kind(value)}"))
+    with pytest.raises(ConfigError) as info:
+        load_actuator(path)
+    assert f"{dotted} = " in str(info.value) and str(path) in str(info.value)
