@@ -1,0 +1,52 @@
+"""Harmonic balance against the ODE sweep, and the cost of the whole comparison.
+
+Both methods must reach the resonance within 0.05 Hz of the reference (the full model's
+sweep at tight tolerance) on 2150 V DC, 150 V AC, ζ_d = 0.02; the figure is the ratio of
+their times measured in the same run (target: harmonic balance at least 100× faster).
+"""
+
+from __future__ import annotations
+
+import tempfile
+from pathlib import Path
+
+from labrig.benchmarking import BenchResult, per_call_seconds, wall_seconds
+from models import FullModel, load_actuator
+from models.frequency_sweep import REFERENCE_SETTINGS, SweepSettings, find_resonance
+from models.harmonic_balance import find_peak
+
+_PARAMS = load_actuator()
+_FULL = FullModel(_PARAMS)
+_DC_V, _AC_V, _DAMPING = 2150.0, 150.0, 0.02
+_WITHIN_HZ = 0.05
+
+
+def bench_hb_against_ode_sweep() -> list[BenchResult]:
+    ref_s, ref = wall_seconds(lambda: find_resonance(_FULL, _DC_V, _AC_V, _DAMPING,
+                                                     REFERENCE_SETTINGS))
+    ode_s, ode = wall_seconds(lambda: find_resonance(_FULL, _DC_V, _AC_V, _DAMPING,
+                                                     SweepSettings()))
+    hb = find_peak(_FULL, _DC_V, _AC_V, _DAMPING)
+    hb_s = per_call_seconds(lambda: find_peak(_FULL, _DC_V, _AC_V, _DAMPING), repeat=5)
+    ode_err = abs(ode.freq_hz - ref.freq_hz)  # type: ignore[attr-defined]
+    hb_err = abs(hb.freq_hz - ref.freq_hz)  # type: ignore[attr-defined]
+    case = f"{_DC_V:g} V + {_AC_V:g} V, ζ_d {_DAMPING:g}"
+    return [
+        BenchResult(f"reference sweep (tight), {case}", ref_s, "s"),
+        BenchResult(f"ODE sweep, |error| {ode_err:.4f} Hz", ode_s, "s",
+                    f"|error| < {_WITHIN_HZ} Hz", ode_err < _WITHIN_HZ),
+        BenchResult(f"harmonic balance, |error| {hb_err:.4f} Hz", hb_s * 1e3, "ms",
+                    f"|error| < {_WITHIN_HZ} Hz", hb_err < _WITHIN_HZ),
+        BenchResult("ODE sweep time / harmonic balance time", ode_s / hb_s, "x", ">= 100",
+                    ode_s / hb_s >= 100 and ode_err < _WITHIN_HZ and hb_err < _WITHIN_HZ),
+    ]
+
+
+def bench_compare_run() -> BenchResult:
+    """The whole `labrig model compare --dc 1150,2150,3150 --ac 150 --damping 0.02` run."""
+    from labrig.compare_report import write_report
+
+    with tempfile.TemporaryDirectory() as tmp:
+        seconds, _ = wall_seconds(lambda: write_report(
+            _PARAMS, Path(tmp), (1150.0, 2150.0, 3150.0), _AC_V, _DAMPING))
+    return BenchResult("compare run (3 voltages + stability grid)", seconds, "s")

@@ -1,0 +1,218 @@
+"""`labrig model response | compare | scene`: the actuator's dynamic response.
+
+Importing this module registers the `ode-sweep` and `harmonic-balance` resonance methods,
+so `labrig model resonance --method` offers them.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import logging
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+import models.frequency_sweep as frequency_sweep
+import models.harmonic_balance as harmonic_balance
+from labrig.cli_support import (
+    EXIT_FAILED,
+    finite_float,
+    float_list,
+    positive_float,
+    print_json,
+    print_table,
+)
+from labrig.commands.model import add_model_arguments, build_model
+from models import load_actuator
+from models.errors import ModelError
+from models.methods import OperatingPoint
+from models.scenes import SCENES, choose, measurements_for
+
+log = logging.getLogger(__name__)
+
+
+def register(msub: argparse._SubParsersAction) -> None:
+    resp = msub.add_parser("response", help="steady response over a frequency range (ODE or HB)")
+    add_model_arguments(resp)
+    resp.add_argument("--ac", type=positive_float, required=True, metavar="VOLTS",
+                      help="AC amplitude, V")
+    resp.add_argument("--start", type=positive_float, required=True, metavar="HZ")
+    resp.add_argument("--stop", type=positive_float, required=True, metavar="HZ")
+    resp.add_argument("--points", type=_points, default=51, help="frequencies (default 51)")
+    resp.add_argument("--method", choices=("ode", "hb"), default="hb",
+                      help="ode: numerical stepped sweep; hb: harmonic balance (default)")
+    resp.add_argument("--damping", type=_damping, default=0.02,
+                      help="added viscous damping ratio ζ_d (default 0.02)")
+    resp.add_argument("--csv", type=Path, default=None, metavar="FILE", help="write a CSV")
+    resp.set_defaults(handler=run_response)
+
+    cmp_ = msub.add_parser("compare", help="every resonance method against the reference")
+    cmp_.add_argument("--actuator", default=None, metavar="FILE",
+                      help="actuator TOML (default: the shipped li2021 preset)")
+    cmp_.add_argument("--dc", type=_voltages, default=(1150.0, 2150.0, 3150.0), metavar="LIST",
+                      help="DC voltages, V (default 1150,2150,3150)")
+    cmp_.add_argument("--ac", type=positive_float, default=150.0, help="AC amplitude, V")
+    cmp_.add_argument("--damping", type=_damping, default=0.02, help="damping ratio ζ_d")
+    cmp_.add_argument("--grid-dc", type=_voltages, default=None, metavar="LIST",
+                      help="stability grid DC voltages (default 0,5000,10000,15000,20000)")
+    cmp_.add_argument("--grid-ac", type=_voltages, default=None, metavar="LIST",
+                      help="stability grid AC amplitudes (default 0,500,1000,2000)")
+    cmp_.add_argument("--out", type=Path, required=True, metavar="DIR", help="output folder")
+    cmp_.set_defaults(handler=run_compare)
+
+    sc = msub.add_parser("scene", help="the cheapest method within a scene's budgets")
+    sc.add_argument("--scene", choices=sorted(SCENES), required=True)
+    sc.add_argument("--actuator", default=None, metavar="FILE")
+    sc.add_argument("--dc", type=finite_float, required=True, metavar="VOLTS")
+    sc.add_argument("--ac", type=finite_float, default=150.0, metavar="VOLTS")
+    sc.add_argument("--damping", type=_damping, default=0.02)
+    sc.add_argument("--measurements", type=Path, default=None, metavar="DIR",
+                    help="a `model compare` output folder (default: measure now)")
+    sc.add_argument("--json", action="store_true", help="print JSON")
+    sc.set_defaults(handler=run_scene)
+
+
+def _points(text: str) -> int:
+    try:
+        n = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a whole number") from None
+    if not 2 <= n <= 100000:
+        raise argparse.ArgumentTypeError(f"{text!r} must be between 2 and 100000")
+    return n
+
+
+def _damping(text: str) -> float:
+    value = finite_float(text)
+    if not 0.0 <= value < 1.0:
+        raise argparse.ArgumentTypeError(f"{text!r} must be a damping ratio in [0, 1)")
+    return value
+
+
+def _voltages(text: str) -> tuple[float, ...]:
+    values = float_list(text)
+    if not values or any(v < 0 for v in values):
+        raise argparse.ArgumentTypeError(f"{text!r} must be voltages >= 0 separated by commas")
+    return values
+
+
+# -- response ---------------------------------------------------------------------------------
+RESPONSE_COLUMNS = ("freq_Hz", "amplitude", "harmonic_f", "harmonic_2f", "harmonic_half",
+                    "mean_stretch", "min_stretch", "max_stretch", "stable", "status")
+
+
+def run_response(args: argparse.Namespace) -> int:
+    if args.stop <= args.start:
+        raise ModelError(f"--stop {args.stop:g} Hz must be above --start {args.start:g} Hz")
+    model = build_model(args)
+    freqs = np.linspace(args.start, args.stop, args.points)
+    t0 = time.perf_counter()
+    rows: list[dict[str, object]] = []
+    if args.method == "ode":
+        result = frequency_sweep.sweep(model, args.dc, args.ac, freqs, args.damping)
+        warnings = list(result.warnings)
+        for p in result.points:
+            rows.append({"freq_Hz": p.freq_hz, "amplitude": p.amplitude,
+                         "harmonic_f": p.harmonic_f, "harmonic_2f": p.harmonic_2f,
+                         "harmonic_half": p.harmonic_half, "mean_stretch": p.mean_stretch,
+                         "min_stretch": p.min_stretch, "max_stretch": p.max_stretch,
+                         "stable": None, "status": "ok" if p.converged else "no-convergence"})
+        extra = {"settle_s_max": max(p.settle_s for p in result.points),
+                 "workers": result.workers_used}
+    else:
+        curve, samples = harmonic_balance.response_at(model, args.dc, args.ac, freqs,
+                                                      args.damping)
+        warnings = list(curve.warnings) + ([curve.message] if curve.message else [])
+        for s in samples:
+            if not s.points:
+                rows.append({"freq_Hz": s.freq_hz, "status": s.status} |
+                            dict.fromkeys(RESPONSE_COLUMNS[1:-1]))
+            for p in s.points:
+                rows.append({"freq_Hz": p.freq_hz, "amplitude": p.amplitude,
+                             "harmonic_f": p.harmonic_f, "harmonic_2f": p.harmonic_2f,
+                             "harmonic_half": None, "mean_stretch": p.mean_stretch,
+                             "min_stretch": p.min_stretch, "max_stretch": p.max_stretch,
+                             "stable": p.stable, "status": "ok"})
+        extra = {"folds_Hz": list(curve.folds_hz), "curve_status": curve.status}
+    elapsed = time.perf_counter() - t0
+    meta = {"model": model.name, "method": args.method, "dc_V": args.dc, "ac_V": args.ac,
+            "damping": args.damping, "elapsed_s": elapsed, "warnings": warnings} | extra
+    if args.csv is not None:
+        _write_response_csv(args.csv, rows)
+    if args.json:
+        print_json(meta | {"points": rows})
+    elif args.csv is None:
+        print(f"{args.method} response, {model.name} model, {args.dc:g} V DC + {args.ac:g} V "
+              f"AC, ζ_d = {args.damping:g}: {len(rows)} rows in {elapsed:.3g} s")
+        print(f"{'f [Hz]':>10} {'amplitude':>11} {'|f|':>10} {'|2f|':>10}  status")
+        for r in rows:
+            amp = "" if r["amplitude"] is None else f"{r['amplitude']:.5f}"
+            h1 = "" if r["harmonic_f"] is None else f"{r['harmonic_f']:.5f}"
+            h2 = "" if r["harmonic_2f"] is None else f"{r['harmonic_2f']:.5f}"
+            note = "" if r["stable"] is not False else " (unstable branch)"
+            print(f"{r['freq_Hz']:>10.3f} {amp:>11} {h1:>10} {h2:>10}  {r['status']}{note}")
+        for w in warnings:
+            print(f"warning: {w}")
+    else:
+        print(f"wrote {len(rows)} rows to {args.csv} ({elapsed:.3g} s)", file=sys.stderr)
+    bad = any(r["status"] != "ok" for r in rows)
+    return EXIT_FAILED if bad else 0
+
+
+def _write_response_csv(path: Path, rows: list[dict[str, object]]) -> None:
+    try:
+        with path.open("w", newline="", encoding="utf-8") as fh:
+            writer = csv.writer(fh)
+            writer.writerow(RESPONSE_COLUMNS)
+            for r in rows:
+                writer.writerow(["" if r.get(c) is None else r[c] for c in RESPONSE_COLUMNS])
+    except OSError as exc:
+        raise ModelError(f"cannot write {path}: {exc.strerror}") from None
+
+
+# -- compare ----------------------------------------------------------------------------------
+def run_compare(args: argparse.Namespace) -> int:
+    from labrig.compare_report import write_report
+    from models.comparison import STABILITY_AC_V, STABILITY_DC_V
+
+    params = load_actuator(args.actuator)
+    try:
+        args.out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise ModelError(f"cannot create {args.out}: {exc.strerror}") from None
+    times = write_report(params, args.out, args.dc, args.ac, args.damping,
+                         args.grid_dc or STABILITY_DC_V, args.grid_ac or STABILITY_AC_V)
+    print(f"wrote compare.csv, compare.png, stability.csv, stability.png, summary.md to "
+          f"{args.out} in {times.total_s:.1f} s (comparison {times.compare_s:.1f} s, "
+          f"stability grid {times.stability_s:.1f} s)")
+    return 0
+
+
+# -- scene ------------------------------------------------------------------------------------
+def run_scene(args: argparse.Namespace) -> int:
+    from labrig.compare_report import read_measurements
+
+    op = OperatingPoint(dc_V=args.dc, ac_V=args.ac, damping=args.damping)
+    if args.measurements is not None:
+        rows = read_measurements(args.measurements)
+    else:
+        rows = measurements_for(load_actuator(args.actuator), op)
+    choice = choose(args.scene, op, rows)
+    log.info("scene choice: %s", choice.reason)
+    if args.json:
+        print_json(choice.as_dict())
+    else:
+        print_table([
+            ("scene", choice.scene),
+            ("method", f"{choice.method} ({choice.model})" if choice.method else "none"),
+            ("within budget", "yes" if choice.within_budget else "no"),
+            ("estimated error", "–" if choice.estimated_error_Hz is None
+             else f"{choice.estimated_error_Hz:+.3g} Hz"),
+            ("estimated time", "–" if choice.estimated_time_s is None
+             else f"{choice.estimated_time_s * 1e3:.3g} ms"),
+            ("why", choice.reason),
+        ], title="Scene choice")
+    return 0 if choice.method else EXIT_FAILED

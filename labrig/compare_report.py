@@ -1,0 +1,423 @@
+"""The comparison report: CSV tables, the two charts and a summary in words.
+
+`write_report` runs `models.comparison` (compare at the given DC voltages, then the
+stability grid) and writes into a folder:
+
+- compare.csv, compare.png: every method and model at each voltage, compute time against
+  |error| on log axes;
+- stability.csv, stability.png: the Φ_DC × Φ_AC grid, per method and model: the error, or why
+  it failed;
+- summary.md: the comparison in words, the paper's printed values beside ours.
+
+matplotlib lives here, in the application layer (models/ is numpy + scipy only).
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+from models.comparison import (
+    GRID_REFERENCE_SETTINGS,
+    METHODS,
+    MODELS,
+    STABILITY_AC_V,
+    STABILITY_DC_V,
+    CompareSettings,
+    MethodRow,
+    Reference,
+    compare,
+    stability,
+)
+from models.errors import ConfigError
+from models.frequency_sweep import SweepSettings
+from models.parameters import ActuatorParams
+
+COLUMNS = ("method", "model", "dc_V", "ac_V", "damping", "frequency_Hz", "reference_Hz",
+           "error_Hz", "elapsed_s", "status")
+STABILITY_COLUMNS = (*COLUMNS, "reason")
+
+#: The paper's printed values (Li et al. 2021, §4), shown beside ours; never used as results.
+PAPER_SWEEP_HZ = {1150.0: 239.2, 2150.0: 237.7, 3150.0: 236.7}  # its (2-9) sweep, 150 V AC
+PAPER_ELM_HZ = {1150.0: 278.9, 2150.0: 277.4, 3150.0: 275.1}  # its (3-16)
+PAPER_MEASURED_HZ = {2150.0: 246.0}  # experiment, 2150 + 150 sin 2πft
+
+METHOD_MARKERS = {"small-signal": "o", "elm-paper": "X", "elm": "s", "ode-sweep": "^",
+                  "harmonic-balance": "D"}
+STATUS_COLOURS = {
+    "stretch-limit": "#3b3b3b", "outside-valid-range": "#4a90d9", "no-convergence": "#9467bd",
+    "linearisation-invalid": "#8c564b", "no-drive": "#bdbdbd", "no-reference": "#e0e0e0",
+    "model-error": "#7f7f7f",
+}
+STATUS_CODES = {
+    "stretch-limit": "SL", "outside-valid-range": "VR", "no-convergence": "NC",
+    "linearisation-invalid": "LI", "no-drive": "ND", "no-reference": "NR", "model-error": "ME",
+}
+
+
+@dataclass(frozen=True)
+class ReportTimes:
+    compare_s: float
+    stability_s: float
+
+    @property
+    def total_s(self) -> float:
+        return self.compare_s + self.stability_s
+
+
+# -- CSV ------------------------------------------------------------------------------------
+def _cell(value: object) -> str:
+    if value is None:
+        return ""
+    if isinstance(value, float):
+        if not math.isfinite(value):
+            raise ValueError("refusing to write a non-finite number")
+        return repr(value)
+    return str(value)
+
+
+def write_rows(path: Path, rows: Sequence[MethodRow], with_reason: bool) -> None:
+    columns = STABILITY_COLUMNS if with_reason else COLUMNS
+    with path.open("w", newline="", encoding="utf-8") as fh:
+        writer = csv.writer(fh)
+        writer.writerow(columns)
+        for r in rows:
+            writer.writerow([_cell(getattr(r, c)) for c in columns])
+
+
+def read_rows(path: Path) -> list[MethodRow]:
+    """Rows of a compare.csv or stability.csv (the scene choice's measurements)."""
+    try:
+        with path.open(newline="", encoding="utf-8") as fh:
+            data = list(csv.DictReader(fh))
+    except OSError as exc:
+        raise ConfigError(f"{path}: cannot read measurements ({exc.strerror})") from None
+    rows = []
+    for i, d in enumerate(data, start=2):
+        try:
+            rows.append(MethodRow(
+                method=d["method"], model=d["model"], dc_V=float(d["dc_V"]),
+                ac_V=float(d["ac_V"]), damping=float(d["damping"]),
+                frequency_Hz=_opt(d["frequency_Hz"]), reference_Hz=_opt(d["reference_Hz"]),
+                error_Hz=_opt(d["error_Hz"]), elapsed_s=float(d["elapsed_s"]),
+                status=d["status"], reason=d.get("reason", "") or "",
+            ))
+        except (KeyError, ValueError, TypeError) as exc:
+            raise ConfigError(f"{path}: line {i}: not a measurement row ({exc})") from None
+    return rows
+
+
+def _opt(text: str) -> float | None:
+    return None if text == "" else float(text)
+
+
+def read_measurements(folder: Path) -> list[MethodRow]:
+    """compare.csv and, if present, stability.csv of a report folder."""
+    rows = read_rows(folder / "compare.csv")
+    if (folder / "stability.csv").is_file():
+        rows += read_rows(folder / "stability.csv")
+    return rows
+
+
+# -- charts ---------------------------------------------------------------------------------
+def plot_compare(rows: Sequence[MethodRow], refs: Sequence[Reference], path: Path) -> None:
+    """Compute time (log) against |error| (log): speed against accuracy at a glance."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    voltages = sorted({r.dc_V for r in rows})
+    cmap = plt.get_cmap("viridis")
+    colours = {v: cmap(0.15 + 0.7 * i / max(1, len(voltages) - 1)) for i, v in enumerate(voltages)}
+    fig, ax = plt.subplots(figsize=(11, 7.5), constrained_layout=True)
+    floor = 1e-4
+    groups: dict[tuple[str, str], list[tuple[float, float]]] = {}
+    for r in rows:
+        if r.error_Hz is None:
+            continue
+        y = max(abs(r.error_Hz), floor)
+        filled = r.model == "full"
+        ax.scatter(r.elapsed_s, y, s=90, marker=METHOD_MARKERS.get(r.method, "o"),
+                   facecolors=colours[r.dc_V] if filled else "none",
+                   edgecolors=colours[r.dc_V], linewidths=1.8, zorder=3)
+        groups.setdefault((r.method, r.model), []).append((r.elapsed_s, y))
+    for (method, model), pts in groups.items():
+        x = math.exp(sum(math.log(p[0]) for p in pts) / len(pts))
+        y = max(p[1] for p in pts)
+        offset = (10, -16) if model == "full" else (8, 8)  # keep the two models' labels apart
+        ax.annotate(f"{method} ({model})", (x, y), xytext=offset, textcoords="offset points",
+                    fontsize=9, bbox={"boxstyle": "round,pad=0.2", "fc": "white", "alpha": 0.8})
+    ax.axhline(0.05, color="0.4", ls="--", lw=1)
+    ax.text(2e-6, 0.05, " 0.05 Hz (offline budget)",
+            va="bottom", fontsize=8, color="0.3")
+    ax.axvline(1e-3, color="0.4", ls=":", lw=1)
+    live_label = ax.text(1e-3, 1.0, " 1 ms (live overlay)", rotation=90, va="bottom",
+                         fontsize=8, color="0.3")
+    ax.set_xscale("log")
+    ax.set_yscale("log")
+    ax.set_xlim(1e-6, max(100.0, max(r.elapsed_s for r in rows) * 3))
+    errors = [abs(r.error_Hz) for r in rows if r.error_Hz is not None]
+    ax.set_ylim(max(floor, min(errors, default=floor)) / 4,
+                max(200.0, max(errors, default=1.0) * 3))
+    live_label.set_y(ax.get_ylim()[0] * 1.3)
+    ax.set_xlabel("compute time per answer [s]  (log)")
+    ax.set_ylabel("|resonance error| against the reference [Hz]  (log)")
+    ac = rows[0].ac_V if rows else 0.0
+    damping = rows[0].damping if rows else 0.0
+    ax.set_title(f"Resonance methods: speed against accuracy (Φ_AC = {ac:g} V, ζ_d = {damping:g})"
+                 "\nreference: ODE sweep of the full model at tight tolerance; lower left is "
+                 "better", fontsize=11)
+    ax.grid(True, which="major", alpha=0.3)
+    from matplotlib.lines import Line2D
+
+    handles = [Line2D([], [], marker=METHOD_MARKERS[m], ls="", color="0.3", markersize=9,
+                      label=m) for m in METHODS]
+    handles += [Line2D([], [], marker="o", ls="", markerfacecolor=colours[v],
+                       markeredgecolor=colours[v], markersize=9, label=f"{v:g} V DC")
+                for v in voltages]
+    handles += [Line2D([], [], marker="o", ls="", markerfacecolor="0.3", color="0.3",
+                       label="full model (filled)"),
+                Line2D([], [], marker="o", ls="", markerfacecolor="none", color="0.3",
+                       label="cubic model (hollow)")]
+    ax.legend(handles=handles, loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=9,
+              title="marker = method, colour = voltage", title_fontsize=9)
+    failed = [r for r in rows if r.error_Hz is None]
+    if failed:
+        ax.text(0.01, 0.01, "no answer: " + "; ".join(
+            f"{r.method} ({r.model}) {r.dc_V:g} V: {r.status}" for r in failed),
+            transform=ax.transAxes, fontsize=8, color="#d62728", va="bottom")
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def plot_stability(rows: Sequence[MethodRow], path: Path) -> None:
+    """One panel per method and model over Φ_DC × Φ_AC: |error|, or a coded failure."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from matplotlib.colors import LogNorm
+    from matplotlib.patches import Patch
+
+    dcs = sorted({r.dc_V for r in rows})
+    acs = sorted({r.ac_V for r in rows})
+    methods = [m for m in METHODS if any(r.method == m for r in rows)]
+    models = [m for m in MODELS if any(r.model == m for r in rows)]
+    norm = LogNorm(vmin=1e-2, vmax=1e2)
+    cmap = plt.get_cmap("RdYlGn_r")
+    fig, axes = plt.subplots(len(models), len(methods), figsize=(3.3 * len(methods) + 1.5,
+                             3.2 * len(models) + 1.6), squeeze=False, constrained_layout=True)
+    index = {(r.method, r.model, r.dc_V, r.ac_V): r for r in rows}
+    for i, model in enumerate(models):
+        for j, method in enumerate(methods):
+            ax = axes[i][j]
+            for xi, dc in enumerate(dcs):
+                for yi, ac in enumerate(acs):
+                    r = index.get((method, model, dc, ac))
+                    if r is None:
+                        continue
+                    if r.error_Hz is not None and r.status == "ok":
+                        colour = cmap(norm(min(max(abs(r.error_Hz), 1e-2), 1e2)))
+                        text = _short(abs(r.error_Hz))
+                        txt_colour = "black"
+                    else:
+                        colour = STATUS_COLOURS.get(r.status, "#7f7f7f")
+                        text = STATUS_CODES.get(r.status, "?")
+                        if r.error_Hz is not None:
+                            text += f"\n{_short(abs(r.error_Hz))}"
+                        txt_colour = "white" if r.status in ("stretch-limit",
+                                                             "linearisation-invalid") else "black"
+                    ax.add_patch(plt.Rectangle((xi - 0.5, yi - 0.5), 1, 1, color=colour,
+                                               ec="white"))
+                    ax.text(xi, yi, text, ha="center", va="center", fontsize=8, color=txt_colour)
+            ax.set_xlim(-0.5, len(dcs) - 0.5)
+            ax.set_ylim(-0.5, len(acs) - 0.5)
+            ax.set_xticks(range(len(dcs)), [f"{d / 1e3:g}" for d in dcs])
+            ax.set_yticks(range(len(acs)), [f"{a / 1e3:g}" for a in acs])
+            ax.set_title(f"{method} ({model})", fontsize=10)
+            if i == len(models) - 1:
+                ax.set_xlabel("Φ_DC [kV]")
+            if j == 0:
+                ax.set_ylabel("Φ_AC [kV]")
+    sm = plt.cm.ScalarMappable(norm=norm, cmap=cmap)
+    fig.colorbar(sm, ax=axes, shrink=0.6, label="|error| against the reference [Hz]  "
+                 "(number in the cell)")
+    legend = [Patch(color=STATUS_COLOURS[s], label=f"{STATUS_CODES[s]}: {s}")
+              for s in STATUS_COLOURS]
+    fig.legend(handles=legend, loc="outside lower center", ncol=4, fontsize=9,
+               title="no trusted answer (code in the cell; a number below it is the error "
+                     "of the untrusted answer)", title_fontsize=9)
+    damping = rows[0].damping if rows else 0.0
+    fig.suptitle(f"Where each method works: |error| in Hz, or why it failed (ζ_d = {damping:g};"
+                 " reference: ODE sweep of the full model)", fontsize=12)
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+
+
+def _short(value: float) -> str:
+    """A cell label without exponents: <0.01, 0.012, 0.34, 13, 210."""
+    if value >= 10:
+        return f"{value:.0f}"
+    return f"{value:.2g}" if value >= 0.01 else "<0.01"
+
+
+# -- summary ----------------------------------------------------------------------------------
+def write_summary(path: Path, rows: Sequence[MethodRow], refs: Sequence[Reference],
+                  grid_rows: Sequence[MethodRow], times: ReportTimes,
+                  settings: CompareSettings) -> None:
+    ref_s = settings.reference
+    lines = [
+        "# Resonance methods compared",
+        "",
+        f"Drive Φ_DC + {rows[0].ac_V:g} V·sin 2πft, added damping ratio ζ_d = "
+        f"{rows[0].damping:g} (term 2ζ_d ω_n λ̇, ω_n the small-signal frequency at Φ_DC).",
+        "",
+        "**Reference**: the numerical stepped sweep of the full model (dashpot live, each "
+        f"frequency started from the equilibrium), DOP853 at rtol {ref_s.rtol:g}, amplitude "
+        f"converged to {ref_s.amplitude_rtol:g}, peak refined to {ref_s.freq_tol_hz:g} Hz. "
+        "Errors are method − reference.",
+        "",
+        "| Φ_DC | reference | method | model | ours [Hz] | error [Hz] | time | status |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    by_dc = {r.dc_V: r for r in refs}
+    for r in rows:
+        ref = by_dc[r.dc_V]
+        lines.append(
+            f"| {r.dc_V:g} V | {_hz(ref.frequency_Hz)} | {r.method} | {r.model} | "
+            f"{_hz(r.frequency_Hz)} | {_err(r.error_Hz)} | {_time(r.elapsed_s)} | {r.status} |")
+    lines += ["", "## In words", ""]
+    for dc in sorted(by_dc):
+        got = [r for r in rows if r.dc_V == dc]
+        ref = by_dc[dc]
+        if ref.frequency_Hz is None:
+            lines.append(f"- **{dc:g} V**: no reference ({ref.status}: {ref.reason}).")
+            continue
+        ok = [r for r in got if r.error_Hz is not None]
+        best = min(ok, key=lambda r: abs(r.error_Hz or 0.0)) if ok else None
+        fastest = [r for r in ok if abs(r.error_Hz or 0.0) <= 0.05]
+        fastest.sort(key=lambda r: r.elapsed_s)
+        text = f"- **{dc:g} V**: reference {ref.frequency_Hz:.3f} Hz ({ref.elapsed_s:.1f} s)."
+        if best:
+            text += (f" Closest: {best.method} ({best.model}), {best.error_Hz:+.3f} Hz.")
+        if fastest:
+            f = fastest[0]
+            text += (f" Cheapest within 0.05 Hz: {f.method} ({f.model}) in {_time(f.elapsed_s)}.")
+        far = [r for r in ok if abs(r.error_Hz or 0.0) > 10]
+        if far:
+            text += " Off by more than 10 Hz: " + ", ".join(
+                f"{r.method} ({r.model}) {r.error_Hz:+.1f} Hz" for r in far) + "."
+        failed = [r for r in got if r.error_Hz is None]
+        if failed:
+            text += " No answer: " + ", ".join(f"{r.method} ({r.model}): {r.status}"
+                                                for r in failed) + "."
+        lines.append(text)
+    ode = {r.dc_V: r for r in rows if r.method == "ode-sweep" and r.model == "full"}
+    hb = {r.dc_V: r for r in rows if r.method == "harmonic-balance" and r.model == "full"}
+    ratios = [ode[d].elapsed_s / hb[d].elapsed_s for d in ode if d in hb and hb[d].elapsed_s > 0]
+    if ratios:
+        lines += ["", f"Harmonic balance is {min(ratios):.0f}–{max(ratios):.0f}× faster than "
+                  "the ODE sweep of the same model in this run."]
+    lines += [
+        "", "## The paper's printed values beside ours", "",
+        "| Φ_DC | paper sweep (2-9) | our reference | Δ | paper ELM (3-16) | our elm-paper "
+        "(full, cubic) | paper measured |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for dc in sorted(by_dc):
+        ref = by_dc[dc]
+        elm = {r.model: r.frequency_Hz for r in rows if r.dc_V == dc and r.method == "elm-paper"}
+        paper = PAPER_SWEEP_HZ.get(dc)
+        delta = ("" if paper is None or ref.frequency_Hz is None
+                 else f"{ref.frequency_Hz - paper:+.2f}")
+        lines.append(
+            f"| {dc:g} V | {_hz(paper)} | {_hz(ref.frequency_Hz)} | {delta} | "
+            f"{_hz(PAPER_ELM_HZ.get(dc))} | {_hz(elm.get('full'))}, {_hz(elm.get('cubic'))} | "
+            f"{_hz(PAPER_MEASURED_HZ.get(dc))} |")
+    lines += [
+        "",
+        "Why they differ (model.md §4): our reconstruction of (2-9) resonates 3–5 Hz above "
+        "the paper's sweep at these voltages, already in the small-signal limit (model.md "
+        "§4 item 4, [open]); the gap is in the model, not the numerics, since every method on "
+        "the full model shares it. The paper's sweep ran without a "
+        "stated damping (the result then depends on run length), ours at the damping above. "
+        "The published equivalent linearisation (3-16) linearises about λ = 0 with A = λ1p, "
+        "not about the equilibrium: ours reproduces that formula (≈ 300 Hz), and the paper's "
+        "printed ≈ 277 Hz is not reproducible from its own C2 [open]; both are ~60 Hz from "
+        "every numerical resonance, a method failure the chart shows. The experiment (246 Hz) "
+        "is a different, heavily damped specimen.",
+        "",
+        "## Stability grid",
+        "",
+        f"Φ_DC ∈ {{{', '.join(f'{v / 1e3:g}' for v in sorted({r.dc_V for r in grid_rows}))}}} kV "
+        f"× Φ_AC ∈ {{{', '.join(f'{v / 1e3:g}' for v in sorted({r.ac_V for r in grid_rows}))}}} "
+        f"kV; reference at rtol {GRID_REFERENCE_SETTINGS.rtol:g}, amplitude "
+        f"{GRID_REFERENCE_SETTINGS.amplitude_rtol:g}, peak {GRID_REFERENCE_SETTINGS.freq_tol_hz:g}"
+        " Hz (at Φ_AC = 0: its Φ_AC → 0 limit, computed at 1 V).",
+        "",
+        "| method | model | ok | outside valid range | stretch limit | no convergence | "
+        "linearisation invalid | no drive | no reference |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
+    for method in METHODS:
+        for model in MODELS:
+            sel = [r for r in grid_rows if r.method == method and r.model == model]
+            if not sel:
+                continue
+            counts = [sum(r.status == s for r in sel) for s in (
+                "ok", "outside-valid-range", "stretch-limit", "no-convergence",
+                "linearisation-invalid", "no-drive", "no-reference")]
+            lines.append(f"| {method} | {model} | " + " | ".join(map(str, counts)) + " |")
+    lines += ["", f"Run time: comparison {times.compare_s:.1f} s, stability grid "
+              f"{times.stability_s:.1f} s, total {times.total_s:.1f} s.", ""]
+    path.write_text("\n".join(lines), encoding="utf-8")
+
+
+def _hz(v: float | None) -> str:
+    return "–" if v is None else f"{v:.2f}"
+
+
+def _err(v: float | None) -> str:
+    return "–" if v is None else f"{v:+.3f}"
+
+
+def _time(s: float) -> str:
+    return f"{s * 1e6:.0f} µs" if s < 1e-3 else f"{s * 1e3:.3g} ms" if s < 1 else f"{s:.2f} s"
+
+
+# -- the whole report -----------------------------------------------------------------------
+def write_report(
+    params: ActuatorParams,
+    out: Path,
+    dc_V: Sequence[float],
+    ac_V: float,
+    damping: float,
+    grid_dc_V: Sequence[float] = STABILITY_DC_V,
+    grid_ac_V: Sequence[float] = STABILITY_AC_V,
+    settings: CompareSettings | None = None,
+    grid_reference: SweepSettings = GRID_REFERENCE_SETTINGS,
+) -> ReportTimes:
+    """Run the comparison and the stability grid and write the five files into `out`."""
+    settings = settings or CompareSettings()
+    out.mkdir(parents=True, exist_ok=True)
+    t0 = time.perf_counter()
+    refs, rows = compare(params, dc_V, ac_V, damping, settings)
+    t1 = time.perf_counter()
+    grid_settings = CompareSettings(reference=grid_reference, sweep=settings.sweep,
+                                    hb=settings.hb, methods=settings.methods,
+                                    models=settings.models,
+                                    static_repeats=settings.static_repeats)
+    _, grid_rows = stability(params, damping, grid_dc_V, grid_ac_V, grid_settings)
+    t2 = time.perf_counter()
+    times = ReportTimes(t1 - t0, t2 - t1)
+    write_rows(out / "compare.csv", rows, with_reason=False)
+    write_rows(out / "stability.csv", grid_rows, with_reason=True)
+    plot_compare(rows, refs, out / "compare.png")
+    plot_stability(grid_rows, out / "stability.png")
+    write_summary(out / "summary.md", rows, refs, grid_rows, times, settings)
+    return times

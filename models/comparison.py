@@ -1,0 +1,277 @@
+"""Every resonance method against one reference, and where each one fails.
+
+`compare` runs every method (small-signal, elm-paper, elm, ode-sweep, harmonic-balance) on
+both models at given operating points and measures its compute time and its error against
+the reference: the numerical sweep of the **full model at tight tolerance**
+(`frequency_sweep.REFERENCE_SETTINGS`: DOP853 at rtol 1e-10, amplitude converged to 1e-6,
+peak refined to 0.005 Hz), with the dashpot live, each frequency started from the
+equilibrium, at the same Φ_AC and damping.
+
+`stability` does the same over a grid of Φ_DC × Φ_AC and records, per method, whether it gave
+an answer, how far off it was, or why it failed. The rows of both are the measurements the
+scene choice (`models.scenes`) works from.
+
+The elm method is given the amplitude the operating point drives: the linear resonant
+amplitude |F_f|/(2 ζ_d ω_n²), F_f the drive's force at f at the equilibrium (so elm
+evaluates its backbone where the forced peak lies). elm-paper keeps its published A = λ1p.
+No plotting here (numpy + scipy only); the report is `labrig.compare_report`.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import time
+from collections.abc import Callable, Iterable, Sequence
+from dataclasses import dataclass, field, replace
+
+from models.cubic import published_cubic
+from models.dynamics import start_state
+from models.errors import (
+    LinearisationError,
+    ModelError,
+    NoConvergenceError,
+    StretchLimitError,
+)
+from models.frequency_sweep import REFERENCE_SETTINGS, SweepSettings, find_resonance
+from models.full import FullModel
+from models.harmonic_balance import HBSettings, hb_resonance
+from models.methods import OperatingPoint, resonance
+from models.parameters import ActuatorParams
+from models.protocol import ActuatorModel
+from models.resonance import Resonance
+
+log = logging.getLogger(__name__)
+
+METHODS = ("small-signal", "elm-paper", "elm", "ode-sweep", "harmonic-balance")
+MODELS = ("full", "cubic")
+#: Methods cheap enough to time as the best of repeated calls (the others: one call).
+STATIC_METHODS = ("small-signal", "elm-paper", "elm")
+#: At Φ_AC = 0 nothing drives a sweep; the reference there is its Φ_AC → 0 limit,
+#: computed at this drive.
+REFERENCE_AC_FLOOR_V = 1.0
+
+#: Statuses of a row. "ok": an answer inside the model's valid range.
+STATUSES = ("ok", "outside-valid-range", "stretch-limit", "no-convergence",
+            "linearisation-invalid", "no-drive", "model-error", "no-reference")
+
+STABILITY_DC_V = (0.0, 5000.0, 10000.0, 15000.0, 20000.0)
+STABILITY_AC_V = (0.0, 500.0, 1000.0, 2000.0)
+#: The stability grid's reference: one decade looser than the comparison's (the grid maps
+#: failures and Hz-scale errors; at 10 kV and 2 kV the tight reference costs minutes).
+GRID_REFERENCE_SETTINGS = SweepSettings(rtol=1e-9, atol=1e-11, amplitude_rtol=1e-5,
+                                        freq_tol_hz=0.02)
+
+
+@dataclass(frozen=True)
+class CompareSettings:
+    """Accuracy of the reference and of the methods under test."""
+
+    reference: SweepSettings = REFERENCE_SETTINGS
+    sweep: SweepSettings = field(default_factory=SweepSettings)
+    hb: HBSettings = field(default_factory=HBSettings)
+    methods: tuple[str, ...] = METHODS
+    models: tuple[str, ...] = MODELS
+    static_repeats: int = 5
+
+
+@dataclass(frozen=True)
+class MethodRow:
+    """One method on one model at one operating point: answer, error, cost, status."""
+
+    method: str
+    model: str
+    dc_V: float
+    ac_V: float
+    damping: float
+    frequency_Hz: float | None
+    reference_Hz: float | None
+    error_Hz: float | None
+    elapsed_s: float
+    status: str
+    reason: str = ""
+
+    @property
+    def answered(self) -> bool:
+        return self.frequency_Hz is not None
+
+
+@dataclass(frozen=True)
+class Reference:
+    """The reference resonance at one operating point, or why there is none."""
+
+    dc_V: float
+    ac_V: float
+    damping: float
+    frequency_Hz: float | None
+    elapsed_s: float
+    status: str
+    reason: str
+    settings: SweepSettings
+
+
+def build_models(params: ActuatorParams, names: Sequence[str] = MODELS) -> dict[str, ActuatorModel]:
+    """The full model and the published cubic (with its measured valid range)."""
+    out: dict[str, ActuatorModel] = {}
+    for name in names:
+        if name == "full":
+            out[name] = FullModel(params)
+        elif name == "cubic":
+            out[name] = published_cubic(params)
+        else:
+            raise ModelError(f"unknown model {name!r} (known: {', '.join(MODELS)})")
+    return out
+
+
+def forced_amplitude(model: ActuatorModel, op: OperatingPoint) -> float:
+    """|F_f|/(2 ζ_d ω_n²): the linear resonant stretch amplitude the drive produces.
+
+    g is quadratic in Φ, so the f-component of g(λ_eq, Φ_DC + Φ_AC sin τ) is exactly
+    (g(λ_eq, Φ_DC + Φ_AC) − g(λ_eq, Φ_DC − Φ_AC))/2.
+    """
+    start = start_state(model, op.dc_V)
+    if op.damping <= 0:
+        raise LinearisationError("elm: without damping the forced amplitude is unbounded; "
+                                 "give an amplitude or a damping ratio")
+    lam = start.stretch
+    force = 0.5 * abs(float(model.accel(lam, op.dc_V + op.ac_V, start.zeta))
+                      - float(model.accel(lam, op.dc_V - op.ac_V, start.zeta)))
+    return force / (2.0 * op.damping * start.omega_n_rad_s**2)
+
+
+def reference(params: ActuatorParams, op: OperatingPoint,
+              settings: SweepSettings = REFERENCE_SETTINGS) -> Reference:
+    """The tight numerical sweep of the full model (never raises: failures are a status)."""
+    drive = op.ac_V if op.ac_V != 0 else REFERENCE_AC_FLOOR_V
+    start = time.perf_counter()
+    try:
+        found = find_resonance(FullModel(params), op.dc_V, drive, op.damping, settings)
+    except ModelError as exc:
+        status, reason = classify_error(exc)
+        return Reference(op.dc_V, op.ac_V, op.damping, None, time.perf_counter() - start,
+                         status, reason, settings)
+    note = "" if op.ac_V != 0 else f"Φ_AC → 0 limit, computed at {drive:g} V"
+    return Reference(op.dc_V, op.ac_V, op.damping, found.freq_hz, time.perf_counter() - start,
+                     "ok", note, settings)
+
+
+def classify_error(exc: Exception) -> tuple[str, str]:
+    """(status, reason) of a failed method."""
+    text = str(exc)
+    if isinstance(exc, StretchLimitError):
+        return "stretch-limit", text
+    if isinstance(exc, LinearisationError):
+        return "linearisation-invalid", text
+    if isinstance(exc, NoConvergenceError):
+        return "no-convergence", text
+    if "Φ_AC = 0" in text:
+        return "no-drive", text
+    return "model-error", text
+
+
+def _method_call(method: str, model: ActuatorModel, op: OperatingPoint,
+                 settings: CompareSettings) -> Callable[[], Resonance]:
+    if method == "ode-sweep":
+        from models.frequency_sweep import sweep_resonance
+
+        return lambda: sweep_resonance(model, op, settings.sweep)
+    if method == "harmonic-balance":
+        return lambda: hb_resonance(model, op, settings.hb)
+    if method == "elm":
+        amp = op.amplitude if op.amplitude is not None else forced_amplitude(model, op)
+        elm_op = replace(op, amplitude=amp)
+        return lambda: resonance("elm", model, elm_op)
+    return lambda: resonance(method, model, op)
+
+
+def _timed(method: str, call: Callable[[], Resonance], repeats: int) -> tuple[Resonance, float]:
+    """The result and its compute time: best of `repeats` batches for the cheap methods."""
+    start = time.perf_counter()
+    result = call()
+    elapsed = time.perf_counter() - start
+    if method in STATIC_METHODS and repeats > 1:
+        number = max(1, int(0.02 / max(elapsed, 1e-7)))
+        for _ in range(repeats):
+            t0 = time.perf_counter()
+            for _ in range(number):
+                call()
+            elapsed = min(elapsed, (time.perf_counter() - t0) / number)
+    return result, elapsed
+
+
+def run_method(method: str, model: ActuatorModel, op: OperatingPoint, ref: Reference,
+               settings: CompareSettings) -> MethodRow:
+    """One row: the method's answer, its error against `ref`, cost and status."""
+    start = time.perf_counter()
+    try:
+        result, elapsed = _timed(method, _method_call(method, model, op, settings),
+                                 settings.static_repeats)
+    except ModelError as exc:
+        status, reason = classify_error(exc)
+        return MethodRow(method, model.name, op.dc_V, op.ac_V, op.damping, None,
+                         ref.frequency_Hz, None, time.perf_counter() - start, status, reason)
+    freq = result.frequency_hz
+    if not math.isfinite(freq):  # never let a non-finite value through
+        return MethodRow(method, model.name, op.dc_V, op.ac_V, op.damping, None,
+                         ref.frequency_Hz, None, elapsed, "model-error",
+                         "the method returned a non-finite frequency")
+    outside = [w for w in result.warnings if "valid range" in w]
+    jumps = [w for w in result.warnings if "jump" in w]
+    status, reason = ("outside-valid-range", outside[0]) if outside else (
+        "ok", jumps[0] if jumps else "")
+    if ref.frequency_Hz is None:
+        if status == "ok":
+            status = "no-reference"
+        reason = f"reference failed ({ref.status}): {ref.reason}" + (
+            f"; {reason}" if reason else "")
+        return MethodRow(method, model.name, op.dc_V, op.ac_V, op.damping, freq, None, None,
+                         elapsed, status, reason)
+    return MethodRow(method, model.name, op.dc_V, op.ac_V, op.damping, freq,
+                     ref.frequency_Hz, freq - ref.frequency_Hz, elapsed, status, reason)
+
+
+def measure(params: ActuatorParams, op: OperatingPoint,
+            settings: CompareSettings | None = None,
+            ref: Reference | None = None) -> tuple[Reference, list[MethodRow]]:
+    """Every method and model at one operating point, against the reference."""
+    settings = settings or CompareSettings()
+    ref = ref or reference(params, op, settings.reference)
+    models = build_models(params, settings.models)
+    rows = []
+    for method in settings.methods:
+        for name in settings.models:
+            row = run_method(method, models[name], op, ref, settings)
+            log.info("%s/%s at %g V DC, %g V AC: %s %s", method, name, op.dc_V, op.ac_V,
+                     row.status, "" if row.error_Hz is None else f"error {row.error_Hz:+.3g} Hz")
+            rows.append(row)
+    return ref, rows
+
+
+def compare(params: ActuatorParams, dc_V: Iterable[float], ac_V: float, damping: float,
+            settings: CompareSettings | None = None) -> tuple[list[Reference], list[MethodRow]]:
+    """`measure` at each DC voltage."""
+    refs, rows = [], []
+    for dc in dc_V:
+        ref, got = measure(params, OperatingPoint(dc_V=float(dc), ac_V=float(ac_V),
+                                                  damping=float(damping)), settings)
+        refs.append(ref)
+        rows.extend(got)
+    return refs, rows
+
+
+def stability(params: ActuatorParams, damping: float,
+              dc_V: Sequence[float] = STABILITY_DC_V, ac_V: Sequence[float] = STABILITY_AC_V,
+              settings: CompareSettings | None = None) -> tuple[list[Reference], list[MethodRow]]:
+    """`measure` over the Φ_DC × Φ_AC grid: answers, errors and reasons for failures.
+
+    Unless `settings` say otherwise the reference is `GRID_REFERENCE_SETTINGS`.
+    """
+    settings = settings or CompareSettings(reference=GRID_REFERENCE_SETTINGS)
+    refs, rows = [], []
+    for dc in dc_V:
+        for ac in ac_V:
+            ref, got = measure(params, OperatingPoint(dc_V=float(dc), ac_V=float(ac),
+                                                      damping=float(damping)), settings)
+            refs.append(ref)
+            rows.extend(got)
+    return refs, rows

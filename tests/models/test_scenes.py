@@ -1,0 +1,70 @@
+"""Scene choice: cheapest method within budget, from measured errors and costs."""
+
+from __future__ import annotations
+
+import pytest
+
+from models import ModelError, load_actuator
+from models.comparison import CompareSettings, MethodRow, measure
+from models.frequency_sweep import SweepSettings
+from models.methods import OperatingPoint
+from models.scenes import SCENES, choose, nearest_rows
+
+OP = OperatingPoint(dc_V=2150.0, ac_V=150.0, damping=0.02)
+#: A reduced comparison (same code path): a looser reference, no ODE sweep under test.
+REDUCED = CompareSettings(
+    reference=SweepSettings(rtol=1e-9, atol=1e-11, amplitude_rtol=1e-5, freq_tol_hz=0.02),
+    methods=("small-signal", "elm-paper", "elm", "harmonic-balance"),
+    static_repeats=3,
+)
+
+
+@pytest.fixture(scope="module")
+def rows() -> list[MethodRow]:
+    return measure(load_actuator(), OP, REDUCED)[1]
+
+
+def test_live_overlay_at_2150_V_picks_a_sub_millisecond_method(rows):
+    choice = choose("live-overlay", OP, rows)
+    assert choice.within_budget and choice.method is not None
+    assert choice.estimated_time_s is not None and choice.estimated_time_s < 1e-3
+    picked = next(r for r in rows if (r.method, r.model) == (choice.method, choice.model))
+    assert abs(picked.error_Hz) <= SCENES["live-overlay"].error_budget_Hz
+    assert "cheapest" in choice.reason and "2150 V DC" in choice.reason
+
+
+def test_offline_analysis_picks_a_method_within_0p05_hz(rows):
+    choice = choose("offline-analysis", OP, rows)
+    assert choice.within_budget
+    assert choice.estimated_error_Hz is not None and abs(choice.estimated_error_Hz) <= 0.05
+    # The cheaper methods were rejected for their error, and the choice says so.
+    assert "rejected" in choice.reason
+    assert choice.as_dict()["method"] == choice.method
+
+
+def test_outside_valid_range_and_failures_are_never_picked():
+    def row(method: str, err: float | None, t: float, status: str = "ok") -> MethodRow:
+        return MethodRow(method, "cubic", 20000.0, 0.0, 0.02, None if err is None else 1.0,
+                         1.0, err, t, status)
+
+    measured = [row("small-signal", 0.01, 1e-5, "outside-valid-range"),
+                row("elm-paper", None, 1e-6, "linearisation-invalid"),
+                row("elm", 0.02, 2e-4)]
+    choice = choose("safety-limits", OperatingPoint(20000.0, 0.0, 0.02), measured)
+    assert choice.method == "elm"
+    verdicts = {c.method: c.verdict for c in choice.candidates}
+    assert verdicts["small-signal"] == "outside the model's valid range"
+    assert "linearisation-invalid" in verdicts["elm-paper"]
+
+
+def test_no_fit_is_said_plainly_and_nearest_point_is_used():
+    measured = [MethodRow("small-signal", "full", 5000.0, 500.0, 0.02, 250.0, 255.0, -5.0, 1e-4,
+                          "ok"),
+                MethodRow("small-signal", "full", 1150.0, 150.0, 0.02, 242.0, 242.1, -0.1, 1e-4,
+                          "ok")]
+    choice = choose("offline-analysis", OperatingPoint(4800.0, 450.0, 0.02), measured)
+    assert not choice.within_budget and choice.measured_at == (5000.0, 500.0, 0.02)
+    assert "no method meets both budgets" in choice.reason
+    assert len(nearest_rows(measured, OperatingPoint(1000.0, 150.0, 0.02))) == 1
+    with pytest.raises(ModelError, match="unknown scene"):
+        choose("nowhere", OP, measured)
