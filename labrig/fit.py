@@ -36,6 +36,14 @@ class ResonanceFit:
     chi2_reduced: float
     n_points: int
 
+    @property
+    def peak_Hz(self) -> float | None:
+        """Where the fitted amplitude is largest, f_r·√(1 − 1/2Q²) (None for Q ≤ 1/√2):
+        what a stepped sweep's amplitude curve, and the paper's numerical sweep, call the
+        resonance."""
+        x = 1.0 - 1.0 / (2.0 * self.q * self.q)
+        return self.resonance_Hz * math.sqrt(x) if x > 0 else None
+
     def response(self, freq_hz: np.ndarray) -> np.ndarray:
         """The fitted complex transfer function at `freq_hz`."""
         return sdof(

@@ -21,6 +21,7 @@ from labrig.acquisition import Block
 from labrig.bench import Bench
 from labrig.engine import RunEngine, RunResult
 from labrig.fit import FitError, ResonanceFit, fit_resonance
+from labrig.method_choice import predict_for
 from labrig.records import Event, Point, Record, SessionStart, SessionStop
 from labrig.store import SessionWriter
 from labrig.sweep import (
@@ -34,6 +35,7 @@ from labrig.sweep import (
 )
 from models import ModelError, small_signal
 from models.creep import resonance_after
+from models.methods import OperatingPoint, resonance
 
 #: Blocks between setting the drive and reading it back (Acquisition's write-ahead + 1).
 WRITE_AHEAD_BLOCKS_LATENCY = 3
@@ -48,6 +50,8 @@ class Prediction:
     q: float
     fresh_resonance_Hz: float | None = None  # before any creep (ζ = λ1p)
     creep_time_s: float | None = None  # time after the DC step the prediction is for
+    peak_Hz: float | None = None  # peak of the response curve (HB at the drive) + creep
+    peak_method: str | None = None
 
 
 @dataclass(frozen=True)
@@ -85,15 +89,26 @@ class SweepOutcome:
         }
 
 
-def predict(bench: Bench, dc_V: float) -> Prediction | None:
-    """The model's resonance at this DC voltage and the Q to plan with."""
+def planning_damping(bench: Bench, fit: ResonanceFit | None = None) -> float:
+    """The damping ratio to predict with: the virtual bench's own, else the fit's, else
+    the planning default."""
     plant = bench.config.plant
-    q = 1.0 / (2.0 * plant.damping_ratio) if plant and plant.damping_ratio > 0 else DEFAULT_Q
+    if plant is not None and plant.damping_ratio > 0:
+        return plant.damping_ratio
+    if fit is not None and fit.q > 0:
+        return 1.0 / (2.0 * fit.q)
+    return 1.0 / (2.0 * DEFAULT_Q)
+
+
+def predict(bench: Bench, dc_V: float, ac_V: float = 0.0) -> Prediction | None:
+    """The model's resonance for planning (the sweep-planning scene) and the Q to plan with."""
+    damping = planning_damping(bench)
+    op = OperatingPoint(dc_V=dc_V, ac_V=ac_V, damping=damping)
     try:
-        res = small_signal(bench.model, dc_V)
+        res, _why = predict_for("sweep-planning", bench.model, op)
     except ModelError:
         return None
-    return Prediction(res.frequency_hz, "small-signal", q)
+    return Prediction(res.frequency_hz, res.method, 1.0 / (2.0 * damping))
 
 
 def estimate_for(bench: Bench, settings: SweepSettings, resonator: Resonator) -> float:
@@ -148,7 +163,7 @@ def run_sweep(
 ) -> SweepOutcome:
     """Measure one sweep into a new session file at `path`."""
     bench.guard.check_setpoint(settings.dc_V, settings.ac_V, settings.stop_hz)  # before any file
-    prediction = predict(bench, settings.dc_V)
+    prediction = predict(bench, settings.dc_V, settings.ac_V)
     resonator = Resonator(
         prediction.resonance_Hz if prediction else float(np.median(grid(settings))),
         prediction.q if prediction else DEFAULT_Q,
@@ -207,32 +222,54 @@ def run_sweep(
         raise
     fit, fit_error = _fit(bench, result.points, settings.ac_V)
     if fit is not None and prediction is not None:
-        prediction = _with_creep(bench, settings.dc_V, result.points, fit, prediction)
+        prediction = _offline_prediction(bench, settings, result.points, fit, prediction)
     engine.finish(_analysis(fit, fit_error, prediction))
     writer.close(result.exit_status, result.reason)  # no-op when the stop record closed it
     return SweepOutcome(path, result, fit, fit_error, prediction, estimated, settings)
 
 
-def _with_creep(
-    bench: Bench, dc_V: float, points: list[Point], fit: ResonanceFit, prediction: Prediction
+def _offline_prediction(
+    bench: Bench,
+    settings: SweepSettings,
+    points: list[Point],
+    fit: ResonanceFit,
+    planned: Prediction,
 ) -> Prediction:
-    """The prediction at the moment the sweep passed the resonance, after creep.
+    """The model values the measured resonance is compared with, like with like.
 
-    The DC is applied as the session starts, to a film relaxed at the pre-stretch (the
-    virtual bench's start state and model.md's ζ(0) = λ1p); the resonance then drifts.
+    The fit's f_r is the SDOF *natural* frequency: it is compared with the small-signal
+    frequency after the film's creep up to the moment the sweep passed the resonance. The
+    fit's *peak* frequency (where the amplitude is largest, lower by √(1 − 1/2Q²)) is
+    compared with harmonic balance at the sweep's drive and damping (a peak is a property
+    of the forced response, which only harmonic balance and the ODE sweep compute; harmonic
+    balance is the offline-analysis scene's choice), shifted by the same creep. The DC is
+    applied as the session starts, to a film relaxed at the pre-stretch (the virtual
+    bench's start state and model.md's ζ(0) = λ1p).
     """
     nearest = min(points, key=lambda p: abs(p.frequency_Hz - fit.resonance_Hz))
     t_s = nearest.start_index / bench.sample_rate_Hz
     try:
-        res = resonance_after(bench.model, dc_V, t_s)
+        crept = resonance_after(bench.model, settings.dc_V, t_s).frequency_hz
     except ModelError:
-        return prediction
+        return planned
+    fresh = small_signal(bench.model, settings.dc_V).frequency_hz
+    op = OperatingPoint(
+        dc_V=settings.dc_V, ac_V=settings.ac_V, damping=planning_damping(bench, fit)
+    )
+    try:
+        peak = resonance("harmonic-balance", bench.model, op)
+        peak_Hz: float | None = peak.frequency_hz + (crept - fresh)
+        peak_method: str | None = "harmonic-balance + creep"
+    except ModelError:  # e.g. no convergence at a large drive: no peak prediction
+        peak_Hz = peak_method = None
     return Prediction(
-        res.frequency_hz,
-        f"{prediction.method} + creep",
-        prediction.q,
-        fresh_resonance_Hz=prediction.resonance_Hz,
+        crept,
+        "small-signal + creep",
+        planned.q,
+        fresh_resonance_Hz=fresh,
         creep_time_s=t_s,
+        peak_Hz=peak_Hz,
+        peak_method=peak_method,
     )
 
 
@@ -277,4 +314,9 @@ def _analysis(
         if prediction.fresh_resonance_Hz is not None:
             out["model_resonance_fresh_Hz"] = prediction.fresh_resonance_Hz
             out["model_creep_time_s"] = prediction.creep_time_s
+        if prediction.peak_Hz is not None:
+            out["model_peak_Hz"] = prediction.peak_Hz
+            out["model_peak_method"] = prediction.peak_method
+    if fit is not None and fit.peak_Hz is not None:
+        out["peak_Hz"] = fit.peak_Hz
     return {k: v for k, v in out.items() if not (isinstance(v, float) and not math.isfinite(v))}

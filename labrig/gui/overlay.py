@@ -1,12 +1,10 @@
 """What the model says, for the views: the live-overlay resonance, response curves, Fig. 3.
 
 The live overlay needs an answer within the GUI's frame (the "live-overlay" scene of
-`models.scenes`: under 1 ms, within 1 Hz). `overlay_method` is the one place that decides
-the method: the scene choice in `models.scenes` works from measured comparison rows, and
-measuring them runs the reference ODE sweep (seconds to minutes, in worker processes), so
-until such rows are shipped with the actuator this is small-signal, which is what the
-scene's budget admits (≈ 0.15 ms a call). Switching is one line here; every label shows
-the method by name.
+`models.scenes`: under 1 ms, within 1 Hz). `overlay_method` asks the scene choice, fed by
+the measured method table shipped beside the actuator file (`labrig.method_choice`); for
+the paper's actuator that is small-signal on the full model (≈ 0.1 ms, −0.18 Hz). Every
+label shows the method by name.
 """
 
 from __future__ import annotations
@@ -17,6 +15,7 @@ from functools import lru_cache
 
 import numpy as np
 
+from labrig.method_choice import scene_method
 from models import ActuatorModel, ModelError, small_signal
 from models.linear_response import displacement_per_volt
 from models.methods import OperatingPoint, resonance
@@ -25,9 +24,9 @@ from models.methods import OperatingPoint, resonance
 OVERLAY_SCENE = "live-overlay"
 
 
-def overlay_method(op: OperatingPoint) -> str:
-    """The resonance method for the live overlay at `op` (see the module docstring)."""
-    return "small-signal"
+def overlay_method(model: ActuatorModel, op: OperatingPoint) -> str:
+    """The live-overlay scene's method for `model` at `op` (labrig.method_choice)."""
+    return scene_method(OVERLAY_SCENE, model, op)[0]
 
 
 @dataclass(frozen=True)
@@ -54,7 +53,7 @@ def overlay_resonance(model: ActuatorModel, dc_V: float, ac_V: float = 0.0) -> O
 @lru_cache(maxsize=512)
 def _cached_line(model: ActuatorModel, dc_V: float, ac_V: float) -> OverlayLine:
     op = OperatingPoint(dc_V=dc_V, ac_V=ac_V)
-    method = overlay_method(op)
+    method = overlay_method(model, op)
     try:
         res = resonance(method, model, op)
     except ModelError as exc:
