@@ -7,6 +7,8 @@ hardware-free mode is the same code with `backend = "sim"` (the virtual bench) i
 
 from __future__ import annotations
 
+import math
+import time
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -82,15 +84,23 @@ def open_bench(
     *,
     faults: Sequence[tuple[str, float]] = (),
     paced: bool | None = None,
+    speed: float = 1.0,
 ) -> Bench:
-    """Build and configure the backend the file names. DAQ faults propagate as raised."""
+    """Build and configure the backend the file names. DAQ faults propagate as raised.
+
+    On the virtual bench, `paced` runs the clock in real time (default: the file's
+    `[sim] paced`), and `speed` makes paced time run that many times faster (screenshots,
+    tests); hardware ignores both.
+    """
     plant: Plant | None = None
     if config.backend == "sim":
         assert config.plant is not None
+        if not (speed > 0 and math.isfinite(speed)):
+            raise ConfigError(f"virtual bench speed {speed!r}: must be > 0")
         plant = Plant(config.plant, config.actuator, config.daq.sample_rate_Hz)
         for name, at_s in faults:
             plant.inject(name, at_s)
-        daq: Daq = SimDaq(plant, paced=config.paced if paced is None else paced)
+        daq: Daq = _sim_daq(plant, config.paced if paced is None else paced, speed)
     elif faults:
         raise ConfigError(f"{config.source}: faults can only be injected on the virtual bench")
     elif config.backend == "nidaqmx":
@@ -108,3 +118,18 @@ def open_bench(
         bench.close()
         raise
     return bench
+
+
+def _sim_daq(plant: Plant, paced: bool, speed: float) -> SimDaq:
+    """The simulated DAQ, its paced clock running `speed` times real time."""
+    if not paced or speed == 1.0:
+        return SimDaq(plant, paced=paced)
+    origin = time.monotonic()
+
+    def clock() -> float:
+        return origin + (time.monotonic() - origin) * speed
+
+    def sleep(seconds: float) -> None:
+        time.sleep(seconds / speed)
+
+    return SimDaq(plant, paced=True, clock=clock, sleep=sleep)

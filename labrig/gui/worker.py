@@ -25,8 +25,7 @@ from pathlib import Path
 import numpy as np
 
 from drivers.daq import DaqFault, DaqState, DaqStateError
-from drivers.sim.daq import SimDaq
-from drivers.sim.plant import Plant, PlantError
+from drivers.sim.plant import PlantError
 from labrig.acquisition import Block
 from labrig.bench import Bench, open_bench
 from labrig.config import BenchConfig
@@ -70,32 +69,9 @@ def open_gui_bench(
     faster (screenshots, tests); None runs it as fast as the reader reads. A hardware
     backend ignores `speed`.
     """
-    if config.backend != "sim":
-        return open_bench(config, faults=faults)
-    if speed is None or speed == 1.0:
-        return open_bench(config, faults=faults, paced=speed is not None)
-    if not speed > 0:
-        raise ConfigError(f"virtual bench speed {speed!r}: must be > 0")
-    assert config.plant is not None
-    plant = Plant(config.plant, config.actuator, config.daq.sample_rate_Hz)
-    for name, at_s in faults:
-        plant.inject(name, at_s)
-    origin = time.monotonic()
-
-    def clock() -> float:
-        return origin + (time.monotonic() - origin) * speed
-
-    def sleep(seconds: float) -> None:
-        time.sleep(seconds / speed)
-
-    daq = SimDaq(plant, paced=True, clock=clock, sleep=sleep)
-    bench = Bench(config, daq, plant)
-    try:
-        daq.configure(config.daq)
-    except BaseException:
-        bench.close()
-        raise
-    return bench
+    if config.backend != "sim" or speed is None:
+        return open_bench(config, faults=faults, paced=False if speed is None else None)
+    return open_bench(config, faults=faults, paced=True, speed=speed)
 
 
 def plain_error(exc: BaseException) -> str:
