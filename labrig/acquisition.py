@@ -16,6 +16,7 @@ import numpy as np
 
 from labrig.bench import Bench
 from labrig.drive import DriveGenerator
+from labrig.safety import GuardViolation, MonitorMismatch
 
 
 @dataclass(frozen=True)
@@ -57,8 +58,15 @@ class Acquisition:
         self.running = False
 
     def _queue_block(self) -> None:
+        """Generate, check and write the next drive block, all or nothing: a block the
+        guard refuses leaves the generator where it was."""
+        before = self.drive.snapshot()
         hv = self.drive.block(self.bench.block_size)
-        ao = self.bench.guard.command(hv)
+        try:
+            ao = self.bench.guard.command(hv)
+        except GuardViolation:
+            self.drive.restore(before)
+            raise
         self.bench.daq.write(ao[np.newaxis, :])
         self._commanded.append(hv)
 
@@ -92,21 +100,27 @@ class Acquisition:
     def ramp_to_zero(self, on_block: Callable[[Block], None] | None = None) -> None:
         """Ramp the drive to 0 V and keep streaming until the ramp's last queued sample
         has been generated, so that stopping afterwards does not cut the ramp (the card
-        would hold the level it had reached, and the 0 V write would then be a step)."""
+        would hold the level it had reached, and the 0 V write would then be a step).
+
+        The current is watched all the way down: an overcurrent raises `MonitorMismatch`
+        at once, so the caller drops the output instead of ramping into a breakdown.
+        """
         self.drive.zero()
         step_V = self.bench.config.limits.dc_ramp_V_per_s * self.bench.block_size
         step_V /= self.bench.sample_rate_Hz
         level = self.drive.dc_V + self.drive.ac_V
-        for _ in range(2 + int(level / step_V)):
-            if self.drive.settled:
-                break
+        blocks = 2 + int(level / step_V)
+        for i in range(blocks + self.latency_blocks):
+            if i < blocks and self.drive.settled:
+                continue
             block = self.read()
             if on_block is not None:
                 on_block(block)
-        for _ in range(self.latency_blocks):
-            block = self.read()
-            if on_block is not None:
-                on_block(block)
+            try:
+                self.bench.config.monitor_check.check(block.drive_V, block.hv_V, block.current_A)
+            except MonitorMismatch as exc:
+                if exc.overcurrent:
+                    raise
 
     def stop(self) -> None:
         """0 V and stop (the bench stays open)."""

@@ -41,6 +41,30 @@ class DriveGenerator:
         """True once DC and AC have reached their targets."""
         return self.dc_V == self._target_dc and self.ac_V == self._target_ac
 
+    def snapshot(self) -> tuple[float, ...]:
+        """The generator's state, so that a block the guard refuses can be taken back."""
+        return (
+            self.dc_V,
+            self.ac_V,
+            self.freq_hz,
+            self._target_dc,
+            self._target_ac,
+            self._phase,
+            float(self.samples),
+        )
+
+    def restore(self, state: tuple[float, ...]) -> None:
+        (
+            self.dc_V,
+            self.ac_V,
+            self.freq_hz,
+            self._target_dc,
+            self._target_ac,
+            self._phase,
+            samples,
+        ) = state
+        self.samples = int(samples)
+
     @property
     def phase_rad(self) -> float:
         return self._phase

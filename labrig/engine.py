@@ -47,10 +47,11 @@ class EngineState(Enum):
 class _Stop(Exception):
     """Internal: end the run with this status and reason."""
 
-    def __init__(self, status: ExitStatus, reason: str) -> None:
+    def __init__(self, status: ExitStatus, reason: str, immediate: bool = False) -> None:
         super().__init__(reason)
         self.status = status
         self.reason = reason
+        self.immediate = immediate  # drop the output at once (overcurrent), no ramp
 
 
 class _Repeat(Exception):
@@ -133,6 +134,10 @@ class RunEngine:
             self._ramp_down(acq, drive)
         except _Stop as stop:
             status, reason = stop.status, stop.reason
+            if not stop.immediate:
+                self._ramp_down(acq, drive, quiet=True)
+        except GuardViolation as exc:  # a block the guard refused: nothing of it was written
+            status, reason = "failed", f"refused by the safety guard: {exc}"
             self._ramp_down(acq, drive, quiet=True)
         except (DaqFault, DaqStateError) as exc:
             if self._emergency:
@@ -145,6 +150,7 @@ class RunEngine:
         except Exception as exc:
             status, reason = "failed", f"{type(exc).__name__}: {exc}"
             log.exception("run failed")
+            self._ramp_down(acq, drive, quiet=True)
             raise
         finally:
             self.bench.safe_state()
@@ -175,7 +181,6 @@ class RunEngine:
             if block.start_index >= settle_from + req.settle_s * fs:
                 blocks.append(block)
                 break
-        settle_s = (blocks[0].start_index - changed_at) / fs
         # data-driven settling: two successive windows agree
         window = max(1, round(req.min_integrate_s * fs / self.bench.block_size))
         previous = None
@@ -231,7 +236,7 @@ class RunEngine:
         try:
             self.bench.config.monitor_check.check(block.drive_V, block.hv_V, block.current_A)
         except MonitorMismatch as exc:
-            raise _Stop("failed", str(exc)) from None
+            raise _Stop("failed", str(exc), immediate=exc.overcurrent) from None
         if not block.laser_valid.all():
             bad = int((~block.laser_valid).sum())
             message = f"laser reading invalid ({bad} of {len(block.laser_valid)} samples)"
@@ -261,13 +266,19 @@ class RunEngine:
         self._emit(Event(acq.samples_read / fs, "resume", "resumed: repeating the point"))
 
     def _ramp_down(self, acq: Acquisition, drive: DriveGenerator, quiet: bool = False) -> None:
-        """Ramp to 0 V while streaming; after a fault, errors only shorten the ramp
-        (`safe_state` follows in any case)."""
+        """Ramp to 0 V while streaming. An overcurrent on the way ends the run as failed
+        (the output then drops at once in `safe_state`); after another fault (`quiet`),
+        any error only shortens the ramp."""
         if not acq.running or self._emergency:
             return
         try:
             acq.ramp_to_zero(self._forward)
-        except (DaqFault, DaqStateError, GuardViolation, MonitorMismatch) as exc:
+        except MonitorMismatch as exc:
+            if quiet:
+                log.warning("ramp-down cut short: %s", exc)
+                return
+            raise _Stop("failed", str(exc), immediate=True) from None
+        except (DaqFault, DaqStateError, GuardViolation) as exc:
             if not quiet:
                 raise
             log.warning("ramp-down cut short: %s", exc)

@@ -63,7 +63,7 @@ class Point:
 @dataclass(frozen=True)
 class Event:
     time_s: float
-    kind: str  # "info", "pause", "resume", "fault", "abort", "warning"
+    kind: str  # "info", "warning", "fault", "pause", "resume", "stop"
     message: str
 
 

@@ -33,7 +33,15 @@ class GuardViolation(ValueError):
 
 
 class MonitorMismatch(RuntimeError):
-    """The amplifier's monitors disagree with the command (wiring, interlock, breakdown)."""
+    """The amplifier's monitors disagree with the command (wiring, interlock, breakdown).
+
+    `overcurrent` is set when the current limit was exceeded: the output must then drop at
+    once, not ramp.
+    """
+
+    def __init__(self, message: str, overcurrent: bool = False) -> None:
+        super().__init__(message)
+        self.overcurrent = overcurrent
 
 
 @dataclass(frozen=True)
@@ -93,14 +101,14 @@ class Guard:
         if slew > lim.max_slew_V_per_s * (1 + 1e-9):
             raise GuardViolation(
                 f"dV/dt {slew:.4g} V/s exceeds the limit {lim.max_slew_V_per_s:.4g} V/s "
-                f"(×{slew / lim.max_slew_V_per_s:.2f}); ramp the change"
+                f"(×{slew / lim.max_slew_V_per_s:.4g}); ramp the change"
             )
         current = lim.load_capacitance_F * slew
         if current > lim.max_current_A * (1 + 1e-9):
             raise GuardViolation(
                 f"current C·dV/dt = {current * 1e3:.3g} mA into {lim.load_capacitance_F * 1e12:.0f}"
                 f" pF exceeds the limit {lim.max_current_A * 1e3:.3g} mA "
-                f"(×{current / lim.max_current_A:.2f})"
+                f"(×{current / lim.max_current_A:.4g})"
             )
         self.last_hv_V = float(hv[-1])
         return hv / self.gain
@@ -114,8 +122,8 @@ class Guard:
     def check_setpoint(self, dc_V: float, ac_V: float, freq_hz: float) -> None:
         """Refuse a drive Φ_DC + Φ_AC sin 2πft before it starts (one line saying why).
 
-        The sine's peak slew is 2πf·Φ_AC and its current C·2πf·Φ_AC; the DC level itself is
-        reached through a ramp, so only the range and the sine count here.
+        The peak slew is the sine's 2πf·Φ_AC plus the DC and AC ramps that run with it on
+        start and resume; the current is C times that.
         """
         lim = self.limits
         if dc_V + ac_V > self.max_hv_V:
@@ -127,7 +135,8 @@ class Guard:
             raise GuardViolation(
                 f"AC {ac_V:g} V above DC {dc_V:g} V would go negative; the bench is unipolar"
             )
-        slew = 2.0 * math.pi * freq_hz * ac_V
+        # the sine's slew, plus the DC and AC ramps (they run together on start and resume)
+        slew = 2.0 * math.pi * freq_hz * ac_V + 2.0 * lim.dc_ramp_V_per_s
         if slew > lim.max_slew_V_per_s:
             raise GuardViolation(
                 f"{ac_V:g} V at {freq_hz:g} Hz slews {slew:.3g} V/s, above the limit "
@@ -189,12 +198,14 @@ class MonitorCheck:
             if over:
                 raise MonitorMismatch(
                     f"{hv_text} and {current_text}: overcurrent — breakdown of the actuator "
-                    "or interlock opened under load"
+                    "or interlock opened under load",
+                    overcurrent=True,
                 )
             raise MonitorMismatch(f"{hv_text}: interlock open, amplifier disabled or wiring fault")
         if over:
             raise MonitorMismatch(
-                f"{current_text}: overcurrent (possible breakdown of the actuator)"
+                f"{current_text}: overcurrent (possible breakdown of the actuator)",
+                overcurrent=True,
             )
 
 
@@ -203,7 +214,9 @@ class SafeState:
 
     def __init__(self, daq: Daq) -> None:
         self.daq = daq
-        self._lock = threading.Lock()
+        # Re-entrant: a signal handler may call it while this thread is already inside it
+        # (a second Ctrl-C during the ramp-down); a plain lock would deadlock there.
+        self._lock = threading.RLock()
 
     def __call__(self) -> None:
         with self._lock:
@@ -227,10 +240,12 @@ def exit_guard(safe_state: Callable[[], None]) -> Iterator[None]:
     previous: dict[int, object] = {}
 
     def on_signal(signum: int, frame: FrameType | None) -> None:
-        safe_state()
-        if signum == signal.SIGINT:
-            raise KeyboardInterrupt
-        raise SystemExit(128 + signum)
+        try:
+            safe_state()
+        finally:  # the interrupt is never lost, even if the 0 V write itself failed
+            if signum == signal.SIGINT:
+                raise KeyboardInterrupt
+            raise SystemExit(128 + signum)
 
     in_main = threading.current_thread() is threading.main_thread()
     if in_main:

@@ -151,3 +151,53 @@ def test_emergency_stop_from_another_consumer(sim_bench, session_path) -> None:
     assert outcome.result.exit_status == "aborted"
     finish_checks(bench, session_path, "aborted")
     assert isinstance(Event(0, "x", "y"), Event)
+
+
+def test_a_block_the_guard_refuses_mid_run_ends_it_failed_and_ramped(
+    sim_bench, session_path
+) -> None:
+    from labrig.safety import GuardViolation
+
+    bench = sim_bench()
+    real = bench.guard.command
+    state = {"armed": False, "refused": 0}
+
+    def refuse_once(hv):
+        if state["armed"]:
+            state["armed"] = False
+            state["refused"] += 1
+            raise GuardViolation("test: this block is refused")
+        return real(hv)
+
+    bench.guard.command = refuse_once
+
+    def arm(rec) -> None:
+        if isinstance(rec, Point) and not state["refused"]:
+            state["armed"] = True
+
+    outcome = run_sweep(bench, quick_sweep(), session_path, record_sinks=[arm])
+    assert outcome.result.exit_status == "failed"
+    assert "refused by the safety guard: test" in outcome.result.reason
+    s = finish_checks(bench, session_path, "failed")
+    drive = s.raw["drive_V"]
+    # the refused block left no trace in the generator: the ramp continues from where the
+    # output was, down to 0 V, never stepping
+    assert drive[-1] == 0.0
+    assert np.max(np.abs(np.diff(drive))) * bench.sample_rate_Hz < 2.1e5
+
+
+def test_a_setpoint_at_the_current_limit_is_refused_before_it_starts(sim_bench) -> None:
+    from labrig.safety import GuardViolation
+
+    # the sine alone stays under 18 mA, but not with the DC and AC ramps on top
+    with pytest.raises(GuardViolation, match="draws"):
+        sim_bench().guard.check_setpoint(1000.0, 458.3, 250.0)
+
+
+def test_an_overcurrent_drops_the_output_at_once(sim_bench, session_path) -> None:
+    at_s = 1.5
+    bench = sim_bench(faults=(("overcurrent", at_s),))
+    run_sweep(bench, quick_sweep(), session_path)
+    s = finish_checks(bench, session_path, "failed")
+    recorded_after = len(s.raw["drive_V"]) / bench.sample_rate_Hz - at_s
+    assert recorded_after <= 0.25  # the block with the fault, then 0 V: no 1 s ramp

@@ -93,7 +93,7 @@ def test_each_limit_refuses_the_whole_block(block, needle) -> None:
 
 def test_current_limit_for_the_load_capacitance() -> None:
     tight = Limits(5000.0, 1e9, 1e-3, 2e-9, 5000.0)  # 2 nF: 50 V/sample → 2 mA
-    with pytest.raises(GuardViolation, match=r"current C·dV/dt = 2 mA .* \(×2.00\)"):
+    with pytest.raises(GuardViolation, match=r"current C·dV/dt = 2 mA .* \(×2\)"):
         Guard(tight, 2000.0, FS).command(np.array([0.0, 50.0]))
 
 
@@ -176,3 +176,39 @@ def test_exit_guard_runs_on_signals(tmp_path, sig, code) -> None:
     proc.send_signal(sig)
     assert proc.wait(timeout=20) == code
     assert marker.read_text().count("0V") >= 1
+
+
+def test_a_second_interrupt_during_the_safe_state_does_not_deadlock(tmp_path) -> None:
+    marker = tmp_path / "zero"
+    script = textwrap.dedent(f"""
+        import os, signal, threading, time
+        import numpy as np
+        from drivers.daq import AiChannel, AoChannel, DaqBase, DaqConfig
+        from labrig.safety import SafeState, exit_guard
+
+        class SlowStopDaq(DaqBase):
+            def _do_configure(self, config): pass
+            def _do_write(self, block): pass
+            def _do_start(self): pass
+            def _do_read(self, out, timeout_s): return out.shape[1]
+            def _do_write_now(self, values):
+                with open({str(marker)!r}, "a") as fh:
+                    fh.write(f"{{values[0]}}\\n")
+            def _do_stop(self): time.sleep(0.6)
+            def _do_close(self): pass
+
+        daq = SlowStopDaq()
+        daq.configure(DaqConfig("D", 1000.0, (AiChannel("laser", "D/ai0"),),
+                                (AoChannel("drive", "D/ao0"),), 10))
+        daq.write(np.ones((1, 10)))
+        daq.start()
+        safe = SafeState(daq)
+        threading.Timer(0.2, lambda: os.kill(os.getpid(), signal.SIGINT)).start()
+        with exit_guard(safe):
+            safe()  # the interrupt arrives while this call is inside stop()
+    """)
+    proc = subprocess.run(
+        [sys.executable, "-c", script], timeout=20, capture_output=True, text=True, check=False
+    )
+    assert proc.returncode == -signal.SIGINT, proc.stderr
+    assert marker.read_text().split() and set(marker.read_text().split()) == {"0.0"}
