@@ -156,10 +156,12 @@ def _read_bench(doc: ConfigReader, path: Path, text: str, actuator_text: str | N
     laser_t.done()
 
     mon_t = doc.table("monitor_check")
+    # the check compares within one block, so the monitor's delay must be well inside one
+    max_delay_s = block / rate / 4
     monitor = MonitorCheck(
         hv_tolerance_V=mon_t.number("hv_tolerance_V", ge=0),
         hv_tolerance_fraction=mon_t.number("hv_tolerance_fraction", ge=0, lt=1),
-        delay_samples=round(mon_t.number("delay_s", ge=0, le=1) * rate),
+        delay_samples=round(mon_t.number("delay_s", ge=0, le=max_delay_s) * rate),
         current_limit_A=mon_t.number("current_limit_A", gt=0, le=spec.current_peak_A),
     )
     mon_t.done()

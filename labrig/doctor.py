@@ -21,6 +21,7 @@ from labrig.config import BenchConfig
 from labrig.drive import DriveGenerator
 from labrig.lockin import analyse
 from labrig.safety import GuardViolation, MonitorMismatch, exit_guard
+from models import ConfigError
 from models.linear_response import displacement_per_volt
 
 ZERO_S = 0.2
@@ -50,6 +51,14 @@ def run_doctor(
         bench = open_bench(config, faults=faults)
     except DaqFault as exc:
         return [Check("daq", False, "", "device and channels present", str(exc))]
+    doc = config.doctor
+    try:  # the loop check's drive must be within the bench's limits before anything runs
+        bench.guard.check_setpoint(doc.dc_V, doc.ac_V, doc.frequency_Hz)
+    except GuardViolation as exc:
+        bench.close()
+        raise ConfigError(
+            f"{config.source}: [doctor] loop check refused by the guard: {exc}"
+        ) from None
     daq = config.daq
     checks.append(
         Check(

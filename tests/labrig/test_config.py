@@ -95,3 +95,9 @@ def test_grpc_only_with_nidaqmx(tmp_path) -> None:
     )
     with pytest.raises(ConfigError, match='only with backend = "nidaqmx"'):
         load_bench(copy_config(tmp_path, "sim.toml", text))
+
+
+def test_the_monitor_delay_must_sit_well_inside_one_block(tmp_path) -> None:
+    text = (CONFIGS / "sim.toml").read_text().replace("delay_s = 0.0001", "delay_s = 0.1")
+    with pytest.raises(ConfigError, match=r"monitor_check.delay_s = 0.1: must be a finite number"):
+        load_bench(copy_config(tmp_path, "sim.toml", text))
