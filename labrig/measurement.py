@@ -194,8 +194,6 @@ def run_sweep(
     engine = RunEngine(
         bench, [record, *record_sinks], [raw, *block_sinks], on_laser_invalid=on_laser_invalid
     )
-    if engine_hook is not None:
-        engine_hook(engine)
     start = SessionStart(
         backend=bench.config.backend,
         sample_rate_Hz=bench.sample_rate_Hz,
@@ -205,8 +203,16 @@ def run_sweep(
         model_resonance_Hz=prediction.resonance_Hz if prediction else None,
         model_method=prediction.method if prediction else None,
     )
+    # From here on the file exists: whatever ends this function, it is closed and marked.
     try:
+        if engine_hook is not None:
+            engine_hook(engine)
         result = engine.run(make_plan(settings, resonator), start)
+        fit, fit_error = _fit(bench, result.points, settings.ac_V)
+        if fit is not None and prediction is not None:
+            prediction = _offline_prediction(bench, settings, result.points, fit, prediction)
+        engine.finish(_analysis(fit, fit_error, prediction))
+        writer.close(result.exit_status, result.reason)  # no-op when the stop record closed it
     except KeyboardInterrupt:
         writer.close("aborted", "interrupted (Ctrl-C)", _analysis(None, "not fitted", prediction))
         raise
@@ -220,11 +226,6 @@ def run_sweep(
             "failed", f"{type(exc).__name__}: {exc}", _analysis(None, "not fitted", prediction)
         )
         raise
-    fit, fit_error = _fit(bench, result.points, settings.ac_V)
-    if fit is not None and prediction is not None:
-        prediction = _offline_prediction(bench, settings, result.points, fit, prediction)
-    engine.finish(_analysis(fit, fit_error, prediction))
-    writer.close(result.exit_status, result.reason)  # no-op when the stop record closed it
     return SweepOutcome(path, result, fit, fit_error, prediction, estimated, settings)
 
 

@@ -53,9 +53,13 @@ class SessionWriter:
         self.path = Path(path)
         if self.path.exists():
             raise SessionFileError(f"{self.path}: exists already; sessions are never overwritten")
-        self.path.parent.mkdir(parents=True, exist_ok=True)
         self.flush_interval_s = flush_interval_s
-        self._h5 = h5py.File(self.path, "w", libver="latest")
+        try:
+            self.path.parent.mkdir(parents=True, exist_ok=True)
+            # "w-": fail if the file appeared meanwhile (never overwrite, atomically)
+            self._h5 = h5py.File(self.path, "w-", libver="latest", locking=False)
+        except OSError as exc:
+            raise SessionFileError(f"{self.path}: cannot create the session file ({exc})") from None
         f = self._h5
         created = datetime.now(UTC).isoformat(timespec="seconds")
         for key, value in {
@@ -144,20 +148,48 @@ class SessionWriter:
     def close(
         self, exit_status: ExitStatus, reason: str = "", analysis: dict[str, Any] | None = None
     ) -> None:
-        """Close the SWMR file, then mark it complete with its exit status and analysis."""
+        """Close the SWMR file, then mark it complete with its exit status and analysis.
+
+        The HDF5 file is closed even if the last flush fails; the marking is retried without
+        file locking, so a reader following the file does not keep it incomplete; `closed`
+        is set only once the file is marked.
+        """
         if self.closed:
             return
-        self.closed = True
-        self.flush()
-        self._h5.close()
-        with h5py.File(self.path, "r+") as f:
-            if analysis:
-                group = f.require_group("analysis")
-                for key, value in analysis.items():
-                    group.attrs[key] = value if value is not None else "none"
-            f.attrs["exit_status"] = exit_status
-            f.attrs["reason"] = reason
-            f.attrs["complete"] = True
+        flush_error: OSError | None = None
+        if self._h5.id.valid:
+            try:
+                self.flush()
+            except OSError as exc:  # e.g. disk full: the file is still marked, as failed
+                flush_error = exc
+            finally:
+                self._h5.close()
+        if flush_error is not None:
+            exit_status = "failed"
+            reason = f"{reason}; the last data could not be written ({flush_error})".lstrip("; ")
+        last: Exception | None = None
+        for _ in range(20):
+            try:
+                with h5py.File(self.path, "r+", locking=False) as f:
+                    if analysis:
+                        group = f.require_group("analysis")
+                        for key, value in analysis.items():
+                            group.attrs[key] = value if value is not None else "none"
+                    f.attrs["exit_status"] = exit_status
+                    f.attrs["reason"] = reason
+                    f.attrs["complete"] = True
+                self.closed = True
+                if flush_error is not None:
+                    raise SessionFileError(
+                        f"{self.path}: the last data could not be written ({flush_error})"
+                    )
+                return
+            except SessionFileError:
+                raise
+            except OSError as exc:
+                last = exc
+                time.sleep(0.05)
+        raise SessionFileError(f"{self.path}: could not mark the session complete ({last})")
 
     def __enter__(self) -> SessionWriter:
         return self
@@ -195,7 +227,8 @@ def open_session(path: str | Path) -> Session:
     """Read a session file (also one still being written, or left by a killed process)."""
     path = Path(path)
     try:
-        f = h5py.File(path, "r", libver="latest", swmr=True)
+        # read-only SWMR without file locking: never blocks the writer's final marking
+        f = h5py.File(path, "r", libver="latest", swmr=True, locking=False)
     except (OSError, ValueError) as exc:
         raise SessionFileError(f"{path}: not a readable HDF5 file ({exc})") from None
     with f:

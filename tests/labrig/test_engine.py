@@ -201,3 +201,19 @@ def test_an_overcurrent_drops_the_output_at_once(sim_bench, session_path) -> Non
     s = finish_checks(bench, session_path, "failed")
     recorded_after = len(s.raw["drive_V"]) / bench.sample_rate_Hz - at_s
     assert recorded_after <= 0.25  # the block with the fault, then 0 V: no 1 s ramp
+
+
+def test_ctrl_c_during_the_fit_still_closes_the_file_aborted(
+    sim_bench, session_path, monkeypatch
+) -> None:
+    import labrig.measurement as measurement
+
+    def interrupted(*args, **kwargs):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(measurement, "_fit", interrupted)
+    bench = sim_bench()
+    with pytest.raises(KeyboardInterrupt):
+        run_sweep(bench, quick_sweep(), session_path)
+    s = finish_checks(bench, session_path, "aborted")
+    assert len(s.points) == 6

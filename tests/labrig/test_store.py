@@ -127,3 +127,52 @@ def test_sigkill_mid_session_leaves_a_readable_file(tmp_path) -> None:
     blocks = data[: len(data) // 2000 * 2000].reshape(-1, 2000)
     np.testing.assert_array_equal(blocks[:, 0], np.arange(len(blocks)))
     assert np.all(blocks == blocks[:, :1])
+
+
+def test_a_reader_following_the_file_does_not_keep_it_incomplete(tmp_path) -> None:
+    path = tmp_path / "s.h5"
+    w = writer(path, flush_interval_s=0.0)
+    w.append_raw(*(np.ones(100),) * 4)
+    follower = subprocess.Popen(
+        [
+            sys.executable,
+            "-c",
+            textwrap.dedent(f"""
+            import time, h5py
+            with h5py.File({str(path)!r}, "r", libver="latest", swmr=True) as f:
+                print(len(f["raw/drive_V"]), flush=True)
+                time.sleep(3)
+        """),
+        ],
+        stdout=subprocess.PIPE,
+        text=True,
+    )
+    assert follower.stdout is not None and follower.stdout.readline().strip() == "100"
+    w.close("success")  # while the other process still has the file open
+    assert follower.poll() is None
+    follower.wait(timeout=10)
+    assert open_session(path).complete
+
+
+def test_a_failed_last_write_still_marks_the_file_failed(tmp_path, monkeypatch) -> None:
+    path = tmp_path / "s.h5"
+    w = writer(path)
+    w.append_point(point(1))
+    w.append_raw(*(np.ones(100),) * 4)
+
+    def disk_full() -> None:
+        raise OSError(28, "No space left on device")
+
+    monkeypatch.setattr(w, "_write_pending", disk_full)
+    with pytest.raises(SessionFileError, match="No space left"):
+        w.close("success")
+    s = open_session(path)
+    assert s.complete and s.attrs["exit_status"] == "failed"
+    assert "No space left" in s.attrs["reason"] and len(s.points) == 1
+
+
+def test_an_unwritable_location_is_one_clear_error(tmp_path) -> None:
+    blocker = tmp_path / "file"
+    blocker.write_text("x")
+    with pytest.raises(SessionFileError, match="cannot create the session file"):
+        writer(blocker / "s.h5")
