@@ -19,7 +19,7 @@ from labrig.bench import Bench, open_bench
 from labrig.config import BenchConfig
 from labrig.measurement import SweepOutcome, estimate_for, predict, run_sweep
 from labrig.records import Record
-from labrig.safety import GuardViolation
+from labrig.safety import GuardViolation, exit_guard
 from labrig.sweep import Resonator, SweepSettings
 from labrig.sweep_config import merged, read_sweep, refuse_bench_tables
 from models.config_reader import ConfigReader
@@ -105,30 +105,46 @@ def run_campaign(
     folder.mkdir(parents=True, exist_ok=False)
     (folder / "campaign.toml").write_text(campaign.text, encoding="utf-8")
     outcomes: list[SweepOutcome] = []
-    stopped = None
+    stopped: str | None = "interrupted before the first sweep finished"
+    try:
+        stopped = _run_sweeps(campaign, config, folder, faults, record_sinks, on_sweep, outcomes)
+    finally:  # whatever ended the campaign, the sessions so far are summarised
+        result = CampaignResult(folder, tuple(outcomes), stopped)
+        write_summary(result, config)
+    return result
+
+
+def _run_sweeps(
+    campaign: Campaign,
+    config: BenchConfig,
+    folder: Path,
+    faults: Sequence[tuple[str, float]],
+    record_sinks: Sequence[Callable[[Record], None]],
+    on_sweep: Callable[[int, SweepSettings], None] | None,
+    outcomes: list[SweepOutcome],
+) -> str | None:
+    """Each sweep on a freshly opened bench, under its own exit guard (0 V on signals)."""
     for i, settings in enumerate(campaign.sweeps):
         if on_sweep is not None:
             on_sweep(i, settings)
         bench = open_bench(config, faults=faults)
         try:
-            outcome = run_sweep(
-                bench,
-                settings,
-                folder / f"sweep-{i + 1:02d}-{settings.dc_V:g}V.h5",
-                record_sinks=record_sinks,
-            )
+            with exit_guard(bench.safe_state):
+                outcome = run_sweep(
+                    bench,
+                    settings,
+                    folder / f"sweep-{i + 1:02d}-{settings.dc_V:g}V.h5",
+                    record_sinks=record_sinks,
+                )
         finally:
             bench.close()
         outcomes.append(outcome)
         if outcome.result.exit_status != "success":
-            stopped = (
+            return (
                 f"sweep {i + 1} ({settings.dc_V:g} V) {outcome.result.exit_status}: "
                 f"{outcome.result.reason}"
             )
-            break
-    result = CampaignResult(folder, tuple(outcomes), stopped)
-    write_summary(result, config)
-    return result
+    return None
 
 
 SUMMARY_COLUMNS = (

@@ -167,6 +167,11 @@ def adaptive_plan(settings: SweepSettings, resonator: Resonator) -> Plan:
     # 2. dense cluster around the model's prediction
     for f in cluster:
         yield from measure(f, "model")
+    # a range beside the prediction (inside its guard band, outside the cluster) has had no
+    # point yet: give it a plain coarse grid, so the refinement has something to start from
+    if not measured:
+        for f in np.linspace(lo, hi, 12):
+            yield from measure(float(f), "coarse")
     # 3. refine around the fitted peak until it is located well enough
     #    (the first round always runs: real data need not follow the SDOF shape)
     for round_ in range(4):

@@ -33,7 +33,6 @@ def run(args: argparse.Namespace) -> int:
     from labrig.bench import open_bench
     from labrig.campaign import campaign_folder, dry_run, load_campaign, run_campaign
     from labrig.progress import ProgressBar
-    from labrig.safety import exit_guard
 
     campaign = load_campaign(args.file)
     config = load_bench(bench_config_path(args))
@@ -68,13 +67,14 @@ def run(args: argparse.Namespace) -> int:
     progress = ProgressBar()
 
     def announce(i: int, s: object) -> None:
-        progress.close() if i else None
+        if i:
+            progress.close()
         print(f"sweep {i + 1}/{len(planned)}: {planned[i].settings.dc_V:g} V DC", file=sys.stderr)
 
-    with exit_guard(lambda: None):  # each sweep's bench has its own safe state in finally
-        result = run_campaign(
-            campaign, config, folder, faults=args.fault, record_sinks=[progress], on_sweep=announce
-        )
+    # each sweep runs under its own exit guard, with its own bench's safe state
+    result = run_campaign(
+        campaign, config, folder, faults=args.fault, record_sinks=[progress], on_sweep=announce
+    )
     progress.close()
     print((folder / "summary.md").read_text(encoding="utf-8"))
     print(f"sessions and summary in {folder}")

@@ -152,3 +152,24 @@ def test_every_campaign_key_refuses_a_value_of_the_wrong_kind(
     # a [defaults] value is reported where it is used: in the first sweep that takes it
     where = dotted.replace("defaults.", "sweep[0].")
     assert f"{where} = " in message and "\n" not in message
+
+
+def test_an_interrupted_campaign_still_writes_its_summary(sim_config, tmp_path,
+                                                          monkeypatch) -> None:
+    import labrig.campaign as campaign_module
+
+    real = campaign_module.run_sweep
+    calls = {"n": 0}
+
+    def second_sweep_interrupted(*args, **kwargs):
+        calls["n"] += 1
+        if calls["n"] == 2:
+            raise KeyboardInterrupt
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(campaign_module, "run_sweep", second_sweep_interrupted)
+    folder = tmp_path / "interrupted"
+    with pytest.raises(KeyboardInterrupt):
+        run_campaign(load_campaign(write(tmp_path, QUICK)), sim_config, folder)
+    text = (folder / "summary.md").read_text()
+    assert "| 1150 |" in text and "Stopped early" in text

@@ -122,3 +122,11 @@ def test_estimated_duration_adds_settle_and_integrate() -> None:
         estimate_duration(adaptive, TRUE)
         < estimate_duration(SweepSettings(2150, 150, 1, 500, points=500), TRUE) / 5
     )
+
+
+def test_adaptive_plan_over_a_range_just_beside_the_prediction() -> None:
+    # the range lies inside the coarse pass's guard band but outside the model cluster
+    s = SweepSettings(2150, 150, 322.0, 336.0, mode="adaptive")
+    points = run(adaptive_plan(s, Resonator(241.7, 10.0)))
+    assert len(points) >= 12
+    assert all(322.0 <= p.frequency_Hz <= 336.0 for p in points)
