@@ -23,7 +23,8 @@ from __future__ import annotations
 import itertools
 import logging
 import os
-from collections.abc import Callable, Iterator
+import threading
+from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
 from typing import Any, Literal
 
@@ -192,6 +193,34 @@ class NidaqDaq(DaqBase):
         self._writer: Any = None
         self._ao_stream_ended = False  # write_now cleared the streaming AO task
         self._failed = False  # an error has already been reported to the caller
+        # One lock for every call that changes the tasks: the GUI's emergency stop calls
+        # write_now/stop from the Qt thread while the worker writes. `read` does not take
+        # it (it blocks in DAQmx for up to a block): a stop makes the pending read fail.
+        self._lock = threading.RLock()
+
+    def configure(self, config: DaqConfig) -> None:
+        with self._lock:
+            super().configure(config)
+
+    def write(self, block: np.ndarray) -> None:
+        with self._lock:
+            super().write(block)
+
+    def start(self) -> None:
+        with self._lock:
+            super().start()
+
+    def write_now(self, values: Sequence[float]) -> None:
+        with self._lock:
+            super().write_now(values)
+
+    def stop(self) -> None:
+        with self._lock:
+            super().stop()
+
+    def close(self) -> None:
+        with self._lock:
+            super().close()
 
     # -- task factory ----------------------------------------------------------------------
     def _new_task(self, role: str) -> Any:

@@ -362,3 +362,41 @@ def test_close_can_leave_the_output_to_the_safety_layer(virtual_card: VirtualCar
     daq.write_now([0.75])
     daq.close()
     assert virtual_card.device.ao_pin_V[0] == 0.75  # the DAC holds, as on the card
+
+
+def test_emergency_stop_from_another_thread_while_streaming(virtual_card: VirtualCard) -> None:
+    """The GUI's path: the worker writes ahead and reads; the Qt thread writes 0 V and stops."""
+    import threading
+
+    from drivers.daq import DaqFault, DaqStateError
+
+    daq = NidaqDaq(virtual_card.address, zero_on_close=False)
+    cfg = bench_config()
+    daq.configure(cfg)
+    block = np.full((1, cfg.block_size), 2.0)
+    daq.write(block)
+    daq.write(block)
+    daq.start()
+    outcome: dict[str, BaseException] = {}
+
+    def worker() -> None:
+        out = np.empty((len(cfg.ai), cfg.block_size))
+        try:
+            while True:
+                daq.write(block)
+                daq.read(out, 5.0)
+        except BaseException as exc:  # the stop must end the loop with a DAQ error
+            outcome["error"] = exc
+
+    thread = threading.Thread(target=worker)
+    thread.start()
+    import time
+
+    time.sleep(0.3)
+    daq.write_now([0.0])
+    daq.stop()
+    thread.join(timeout=15)
+    assert not thread.is_alive()
+    assert isinstance(outcome["error"], DaqStateError | DaqFault), repr(outcome["error"])
+    assert virtual_card.device.ao_pin_V[0] == 0.0
+    daq.close()
