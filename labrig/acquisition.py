@@ -38,11 +38,14 @@ class Block:
 class Acquisition:
     """Streams a `DriveGenerator` out and blocks in, on one bench (one owner thread)."""
 
+    #: Blocks written ahead of the read position (besides the one being read).
+    WRITE_AHEAD_BLOCKS = 2
+
     def __init__(
         self,
         bench: Bench,
         drive: DriveGenerator,
-        write_ahead_blocks: int = 2,
+        write_ahead_blocks: int = WRITE_AHEAD_BLOCKS,
         read_timeout_s: float = 10.0,
     ) -> None:
         if write_ahead_blocks < 1:

@@ -17,10 +17,16 @@ from pathlib import Path
 
 from labrig.bench import Bench, open_bench
 from labrig.config import BenchConfig
-from labrig.measurement import SweepOutcome, estimate_for, predict, run_sweep
+from labrig.measurement import (
+    SweepOutcome,
+    estimate_for,
+    planning_resonator,
+    predict,
+    run_sweep,
+)
 from labrig.records import Record
 from labrig.safety import GuardViolation, exit_guard
-from labrig.sweep import Resonator, SweepSettings
+from labrig.sweep import SweepSettings
 from labrig.sweep_config import merged, read_sweep, refuse_bench_tables
 from models.config_reader import ConfigReader
 
@@ -72,12 +78,7 @@ def dry_run(campaign: Campaign, bench: Bench) -> list[PlannedSweep]:
             problem = str(exc)
         if s.stop_hz > bench.sample_rate_Hz / 8:
             problem = f"stop_hz {s.stop_hz:g} Hz is above {bench.sample_rate_Hz / 8:g} Hz"
-        pred = predict(bench, s.dc_V)
-        resonator = (
-            Resonator(pred.resonance_Hz, pred.q)
-            if pred
-            else Resonator((s.start_hz + s.stop_hz) / 2, 20.0)
-        )
+        resonator = planning_resonator(s, predict(bench, s.dc_V, s.ac_V))
         out.append(PlannedSweep(s, estimate_for(bench, s, resonator), problem))
     return out
 

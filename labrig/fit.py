@@ -10,10 +10,13 @@ effective mass: k = m·(2πf_r)², for the free-end mass ρΩ/3 and for the pape
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
 from scipy.optimize import least_squares
+
+from labrig.records import Point
 
 MIN_POINTS = 5
 
@@ -132,3 +135,15 @@ def fit_resonance(
         chi2_reduced=chi2,
         n_points=len(f),
     )
+
+
+def fit_points(
+    points: Sequence[Point], ac_V: float, end_mass_kg: float, paper_mass_kg: float
+) -> ResonanceFit:
+    """Fit measured sweep points: their transfer function per volt of AC drive."""
+    if len(points) < MIN_POINTS:
+        raise FitError(f"{len(points)} points: a resonance fit needs at least {MIN_POINTS}")
+    f = np.array([p.frequency_Hz for p in points])
+    h = np.array([p.amplitude_m * np.exp(1j * p.phase_rad) for p in points]) / ac_V
+    s = np.array([p.stderr_m for p in points]) / ac_V
+    return fit_resonance(f, h, s, end_mass_kg, paper_mass_kg)

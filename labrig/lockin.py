@@ -107,7 +107,7 @@ def analyse_many(
     design = _design(n, start_index, sample_rate_Hz, freq_hz)
     whole = _solve(design, x)  # (4, k)
     period = 2.0 * sample_rate_Hz / freq_hz
-    blocks = min(n_blocks, int(n // period + 1e-9))
+    blocks = min(n_blocks, round(n / period))  # n holds a whole number of periods
     if blocks >= 2:
         edges = [round(round(i * (n / blocks) / period) * period) for i in range(blocks + 1)]
         parts = np.array([_solve(design[a:b], x[a:b]) for a, b in itertools.pairwise(edges)])

@@ -17,10 +17,10 @@ from typing import Any
 
 import numpy as np
 
-from labrig.acquisition import Block
+from labrig.acquisition import Acquisition, Block
 from labrig.bench import Bench
 from labrig.engine import RunEngine, RunResult
-from labrig.fit import FitError, ResonanceFit, fit_resonance
+from labrig.fit import FitError, ResonanceFit, fit_points
 from labrig.method_choice import predict_for
 from labrig.records import Event, Point, Record, SessionStart, SessionStop
 from labrig.store import SessionWriter
@@ -31,14 +31,13 @@ from labrig.sweep import (
     adaptive_plan,
     estimate_duration,
     grid,
+    planned_points,
     uniform_plan,
 )
 from models import ModelError, small_signal
 from models.creep import resonance_after
 from models.methods import OperatingPoint, resonance
 
-#: Blocks between setting the drive and reading it back (Acquisition's write-ahead + 1).
-WRITE_AHEAD_BLOCKS_LATENCY = 3
 #: Q assumed for planning when nothing better is known (the real bench is heavily damped).
 DEFAULT_Q = 20.0
 
@@ -111,6 +110,15 @@ def predict(bench: Bench, dc_V: float, ac_V: float = 0.0) -> Prediction | None:
     return Prediction(res.frequency_hz, res.method, 1.0 / (2.0 * damping))
 
 
+def planning_resonator(settings: SweepSettings, prediction: Prediction | None) -> Resonator:
+    """What the plan assumes: the prediction, or mid-range with the default Q without one.
+
+    One function for the sweep, its dry run and its replay, so that all plan alike."""
+    if prediction is not None:
+        return Resonator(prediction.resonance_Hz, prediction.q)
+    return Resonator(float(np.median(grid(settings))), DEFAULT_Q)
+
+
 def estimate_for(bench: Bench, settings: SweepSettings, resonator: Resonator) -> float:
     """The plan's expected DAQ time on this bench (its block size, latency and ramp rate)."""
     block_s = bench.block_size / bench.sample_rate_Hz
@@ -118,7 +126,7 @@ def estimate_for(bench: Bench, settings: SweepSettings, resonator: Resonator) ->
         settings,
         resonator,
         block_s=block_s,
-        latency_s=WRITE_AHEAD_BLOCKS_LATENCY * block_s,
+        latency_s=(Acquisition.WRITE_AHEAD_BLOCKS + 1) * block_s,
         ramp_V_per_s=bench.config.limits.dc_ramp_V_per_s,
     )
 
@@ -164,12 +172,9 @@ def run_sweep(
     """Measure one sweep into a new session file at `path`."""
     bench.guard.check_setpoint(settings.dc_V, settings.ac_V, settings.stop_hz)  # before any file
     prediction = predict(bench, settings.dc_V, settings.ac_V)
-    resonator = Resonator(
-        prediction.resonance_Hz if prediction else float(np.median(grid(settings))),
-        prediction.q if prediction else DEFAULT_Q,
-    )
+    resonator = planning_resonator(settings, prediction)
     estimated = estimate_for(bench, settings, resonator)
-    planned = settings.points if settings.mode == "uniform" else 45
+    planned = planned_points(settings)
     writer = SessionWriter(
         path,
         backend=bench.config.backend,
@@ -275,16 +280,12 @@ def _offline_prediction(
 
 
 def _fit(bench: Bench, points: list[Point], ac_V: float) -> tuple[ResonanceFit | None, str | None]:
-    if len(points) < 5:
-        return None, f"{len(points)} points: too few to fit"
-    f = np.array([p.frequency_Hz for p in points])
-    h = np.array([p.amplitude_m * np.exp(1j * p.phase_rad) for p in points]) / ac_V
-    s = np.array([p.stderr_m for p in points]) / ac_V
     params = bench.config.actuator
     try:
-        return fit_resonance(f, h, s, params.end_mass_kg, params.actuator_mass_kg), None
+        fit = fit_points(points, ac_V, params.end_mass_kg, params.actuator_mass_kg)
     except FitError as exc:
         return None, str(exc)
+    return fit, None
 
 
 def _analysis(

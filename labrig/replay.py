@@ -21,10 +21,10 @@ from labrig.bench import Bench
 from labrig.config import BenchConfig, load_bench_text
 from labrig.engine import RunEngine
 from labrig.lockin import analyse_many
-from labrig.measurement import DEFAULT_Q, make_plan, predict
+from labrig.measurement import make_plan, planning_resonator, predict
 from labrig.records import Point, SessionStart
 from labrig.store import Session, SessionFileError, open_session
-from labrig.sweep import Resonator, SweepSettings
+from labrig.sweep import SweepSettings
 from labrig.sweep_config import read_sweep
 from models.config_reader import ConfigReader
 
@@ -167,12 +167,7 @@ def rerun(path: str | Path, speed: float = 0.0) -> list[Point]:
     settings = recorded_sweep(session)
     bench = open_replay(path, speed)
     try:
-        prediction = predict(bench, settings.dc_V)
-        resonator = (
-            Resonator(prediction.resonance_Hz, prediction.q)
-            if prediction
-            else Resonator((settings.start_hz + settings.stop_hz) / 2, DEFAULT_Q)
-        )
+        resonator = planning_resonator(settings, predict(bench, settings.dc_V, settings.ac_V))
         start = SessionStart("replay", bench.sample_rate_Hz, "", 0, 0.0)
         result = RunEngine(bench).run(make_plan(settings, resonator), start)
     finally:

@@ -23,7 +23,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from labrig.fit import FitError, ResonanceFit, fit_resonance
+from labrig.fit import FitError, ResonanceFit, fit_points
 from labrig.records import Point
 
 
@@ -193,6 +193,18 @@ def adaptive_plan(settings: SweepSettings, resonator: Resonator) -> Plan:
             return
 
 
+#: Points an adaptive plan is planned with: its coarse pass and the clusters near f_r.
+ADAPTIVE_COARSE_POINTS = 25
+ADAPTIVE_CLUSTER_POINTS = 20
+
+
+def planned_points(settings: SweepSettings) -> int:
+    """How many points the plan is expected to measure (exact for a uniform grid)."""
+    if settings.mode == "uniform":
+        return settings.points
+    return ADAPTIVE_COARSE_POINTS + ADAPTIVE_CLUSTER_POINTS
+
+
 def estimate_duration(
     settings: SweepSettings,
     resonator: Resonator,
@@ -211,8 +223,8 @@ def estimate_duration(
     if settings.mode == "uniform":
         freqs: Iterable[float] = grid(settings)
     else:
-        coarse = np.linspace(settings.start_hz, settings.stop_hz, 25)
-        freqs = list(coarse) + [resonator.resonance_hz] * 20
+        coarse = np.linspace(settings.start_hz, settings.stop_hz, ADAPTIVE_COARSE_POINTS)
+        freqs = list(coarse) + [resonator.resonance_hz] * ADAPTIVE_CLUSTER_POINTS
     total = 0.0
     for f in freqs:
         r = request(settings, f, resonator, "estimate")
@@ -237,12 +249,7 @@ def _near(f: float, points: list[Point], tol: float) -> bool:
 
 
 def _try_fit(points: list[Point], ac_V: float) -> ResonanceFit | None:
-    if len(points) < 5:
-        return None
-    f = np.array([p.frequency_Hz for p in points])
-    h = np.array([p.amplitude_m * np.exp(1j * p.phase_rad) for p in points]) / ac_V
-    s = np.array([p.stderr_m for p in points]) / ac_V
     try:
-        return fit_resonance(f, h, s, end_mass_kg=1.0, paper_mass_kg=1.0)
+        return fit_points(points, ac_V, end_mass_kg=1.0, paper_mass_kg=1.0)
     except FitError:
         return None

@@ -36,6 +36,8 @@ class ConfigReader:
             text = path.read_text(encoding="utf-8")
         except OSError as exc:
             raise ConfigError(f"{path}: cannot read the file ({exc.strerror})") from None
+        except UnicodeDecodeError:
+            raise ConfigError(f"{path}: not a text file (TOML must be UTF-8)") from None
         return cls.parse(text, str(path))
 
     @classmethod

@@ -82,3 +82,10 @@ def test_every_actuator_key_refuses_a_value_of_the_wrong_kind(
     with pytest.raises(ConfigError) as info:
         load_actuator(path)
     assert f"{dotted} = " in str(info.value) and str(path) in str(info.value)
+
+
+def test_a_binary_file_is_one_clear_error(tmp_path) -> None:
+    path = tmp_path / "session.h5"
+    path.write_bytes(b"\x89HDF\r\n\x1a\n\xff\xfe")
+    with pytest.raises(ConfigError, match="not a text file"):
+        load_actuator(path)
