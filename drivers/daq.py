@@ -13,6 +13,7 @@ python-microscope pattern: validation in the base class, device work in `_do_*`)
 
 from __future__ import annotations
 
+import threading
 from abc import ABC, abstractmethod
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -292,3 +293,47 @@ class DaqBase(ABC):
 
     @abstractmethod
     def _do_close(self) -> None: ...
+
+
+class SerializedDaq(DaqBase):
+    """A `DaqBase` whose task-changing calls take one re-entrant lock.
+
+    The GUI's emergency stop calls `write_now` and `stop` from the Qt thread while the
+    worker thread writes; without the lock a stop could land between a write's state check
+    and its work. `read` is not locked here (a hardware read blocks for up to a block and
+    must not delay a stop; the stop makes it fail instead); a backend whose read can be
+    made interruptible may lock it too. `_on_stopped` lets a backend wake a waiting read.
+    """
+
+    def __init__(self) -> None:
+        super().__init__()
+        self._lock = threading.RLock()
+
+    def configure(self, config: DaqConfig) -> None:
+        with self._lock:
+            super().configure(config)
+
+    def write(self, block: np.ndarray) -> None:
+        with self._lock:
+            super().write(block)
+
+    def start(self) -> None:
+        with self._lock:
+            super().start()
+
+    def write_now(self, values: Sequence[float]) -> None:
+        with self._lock:
+            super().write_now(values)
+
+    def stop(self) -> None:
+        with self._lock:
+            super().stop()
+            self._on_stopped()
+
+    def close(self) -> None:
+        with self._lock:
+            super().close()
+            self._on_stopped()
+
+    def _on_stopped(self) -> None:
+        """Called under the lock after stop and close (e.g. to wake a waiting reader)."""

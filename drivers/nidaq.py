@@ -23,8 +23,7 @@ from __future__ import annotations
 import itertools
 import logging
 import os
-import threading
-from collections.abc import Callable, Iterator, Sequence
+from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from typing import Any, Literal
 
@@ -32,7 +31,6 @@ import numpy as np
 
 from drivers.daq import (
     BufferOverrunError,
-    DaqBase,
     DaqConfig,
     DaqFault,
     DaqState,
@@ -40,6 +38,7 @@ from drivers.daq import (
     DeviceMissingError,
     DriverMissingError,
     OutputUnderrunError,
+    SerializedDaq,
 )
 
 _log = logging.getLogger(__name__)
@@ -159,7 +158,7 @@ def _physical(device: str, name: str) -> str:
     return name if "/" in name else f"{device}/{name}"
 
 
-class NidaqDaq(DaqBase):
+class NidaqDaq(SerializedDaq):
     """The PXIe-6361 (real, remote or virtual) through nidaqmx.
 
     `grpc_address` ("host:port") selects an NI gRPC Device Server; None uses the local
@@ -193,34 +192,6 @@ class NidaqDaq(DaqBase):
         self._writer: Any = None
         self._ao_stream_ended = False  # write_now cleared the streaming AO task
         self._failed = False  # an error has already been reported to the caller
-        # One lock for every call that changes the tasks: the GUI's emergency stop calls
-        # write_now/stop from the Qt thread while the worker writes. `read` does not take
-        # it (it blocks in DAQmx for up to a block): a stop makes the pending read fail.
-        self._lock = threading.RLock()
-
-    def configure(self, config: DaqConfig) -> None:
-        with self._lock:
-            super().configure(config)
-
-    def write(self, block: np.ndarray) -> None:
-        with self._lock:
-            super().write(block)
-
-    def start(self) -> None:
-        with self._lock:
-            super().start()
-
-    def write_now(self, values: Sequence[float]) -> None:
-        with self._lock:
-            super().write_now(values)
-
-    def stop(self) -> None:
-        with self._lock:
-            super().stop()
-
-    def close(self) -> None:
-        with self._lock:
-            super().close()
 
     # -- task factory ----------------------------------------------------------------------
     def _new_task(self, role: str) -> Any:

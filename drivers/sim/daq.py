@@ -28,13 +28,12 @@ import contextlib
 import math
 import threading
 import time
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Callable, Mapping
 
 import numpy as np
 
 from drivers.daq import (
     BufferOverrunError,
-    DaqBase,
     DaqConfig,
     DaqFault,
     DaqState,
@@ -42,6 +41,7 @@ from drivers.daq import (
     DeviceMissingError,
     DriverMissingError,
     OutputUnderrunError,
+    SerializedDaq,
 )
 from drivers.sim.plant import Plant
 
@@ -52,7 +52,7 @@ CODE_DEVICE_MISSING = -200220
 CODE_TIMEOUT = -200284
 
 
-class SimDaq(DaqBase):
+class SimDaq(SerializedDaq):
     """The virtual bench's DAQ card.
 
     `ai_map` maps an AI channel's physical name (e.g. "Sim1/ai0") or logical name to a plant
@@ -80,43 +80,20 @@ class SimDaq(DaqBase):
                 )
         self._clock = clock
         self._sleep = sleep
-        # Serialises the public calls across threads; `_wake` lets stop/close end a wait.
-        self._lock = threading.RLock()
+        # `_wake` lets stop/close end a paced wait (on SerializedDaq's lock)
         self._wake = threading.Condition(self._lock)
         self._history: list[np.ndarray] = []
         self._last = np.zeros(1)  # the DAC's power-on value (ideal 0 V)
         self._reset_run()
 
-    # -- public calls, serialised (see the module docstring) -------------------------------
-    def configure(self, config: DaqConfig) -> None:
-        with self._lock:
-            super().configure(config)
-
-    def write(self, block: np.ndarray) -> None:
-        with self._lock:
-            super().write(block)
-
-    def start(self) -> None:
-        with self._lock:
-            super().start()
-
+    # -- serialised calls (SerializedDaq); the read is locked too: its paced wait releases
+    # the lock, and a stop or close wakes it (see the module docstring)
     def read(self, out: np.ndarray, timeout_s: float = 10.0) -> int:
         with self._lock:
             return super().read(out, timeout_s)
 
-    def write_now(self, values: Sequence[float]) -> None:
-        with self._lock:
-            super().write_now(values)
-
-    def stop(self) -> None:
-        with self._lock:
-            super().stop()
-            self._wake.notify_all()
-
-    def close(self) -> None:
-        with self._lock:
-            super().close()
-            self._wake.notify_all()
+    def _on_stopped(self) -> None:
+        self._wake.notify_all()
 
     # -- what tests look at -------------------------------------------------------------
     @property
