@@ -92,6 +92,27 @@ def open_bench(
     `[sim] paced`), and `speed` makes paced time run that many times faster (screenshots,
     tests); hardware ignores both.
     """
+    bench = plan_bench(config, faults=faults, paced=paced, speed=speed)
+    try:
+        bench.daq.configure(config.daq)
+    except BaseException:
+        bench.close()
+        raise
+    return bench
+
+
+def plan_bench(
+    config: BenchConfig,
+    *,
+    faults: Sequence[tuple[str, float]] = (),
+    paced: bool | None = None,
+    speed: float = 1.0,
+) -> Bench:
+    """The bench with its backend built but not configured: no hardware is touched.
+
+    Enough for planning (guard, model, limits, estimates), e.g. a campaign's dry run on a
+    machine without the NI driver; `open_bench` configures it for a run.
+    """
     plant: Plant | None = None
     if config.backend == "sim":
         assert config.plant is not None
@@ -111,13 +132,7 @@ def open_bench(
         raise ConfigError(
             f"{config.source}: daq.backend = 'replay' is opened by `labrig replay FILE`"
         )
-    bench = Bench(config, daq, plant)
-    try:
-        daq.configure(config.daq)
-    except BaseException:
-        bench.close()
-        raise
-    return bench
+    return Bench(config, daq, plant)
 
 
 def _sim_daq(plant: Plant, paced: bool, speed: float) -> SimDaq:

@@ -10,8 +10,9 @@ import importlib
 import sys
 from collections.abc import Sequence
 
+from drivers.daq import DaqFault
 from labrig import __version__
-from labrig.cli_support import EXIT_BAD_INPUT, OneLineParser
+from labrig.cli_support import EXIT_BAD_INPUT, EXIT_FAILED, OneLineParser
 from models.errors import ConfigError, ModelError
 
 #: Subcommand modules, each with `register(subparsers)`; imported lazily so that a command
@@ -50,6 +51,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     except (ConfigError, ModelError) as exc:
         print(f"labrig: error: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
+    except DaqFault as exc:  # the hardware could not do it: a failed run, in one line
+        print(f"labrig: error: {exc}", file=sys.stderr)
+        return EXIT_FAILED
     except KeyboardInterrupt:
         print("labrig: interrupted", file=sys.stderr)
         return 130

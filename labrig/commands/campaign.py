@@ -30,13 +30,13 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from labrig.bench import open_bench
+    from labrig.bench import plan_bench
     from labrig.campaign import campaign_folder, dry_run, load_campaign, run_campaign
     from labrig.progress import ProgressBar
 
     campaign = load_campaign(args.file)
     config = load_bench(bench_config_path(args))
-    bench = open_bench(config)
+    bench = plan_bench(config)  # planning touches no hardware
     try:
         planned = dry_run(campaign, bench)
     finally:

@@ -154,8 +154,9 @@ def test_every_campaign_key_refuses_a_value_of_the_wrong_kind(
     assert f"{where} = " in message and "\n" not in message
 
 
-def test_an_interrupted_campaign_still_writes_its_summary(sim_config, tmp_path,
-                                                          monkeypatch) -> None:
+def test_an_interrupted_campaign_still_writes_its_summary(
+    sim_config, tmp_path, monkeypatch
+) -> None:
     import labrig.campaign as campaign_module
 
     real = campaign_module.run_sweep
@@ -173,3 +174,13 @@ def test_an_interrupted_campaign_still_writes_its_summary(sim_config, tmp_path,
         run_campaign(load_campaign(write(tmp_path, QUICK)), sim_config, folder)
     text = (folder / "summary.md").read_text()
     assert "| 1150 |" in text and "Stopped early" in text
+
+
+def test_the_dry_run_plans_the_real_bench_without_touching_hardware(capsys) -> None:
+    # configs/bench.toml names the nidaqmx backend; this machine has no NI driver
+    assert (
+        main(["campaign", str(SHIPPED), "--config", str(shipped_config("bench.toml")), "--dry-run"])
+        == 0
+    )
+    out = capsys.readouterr().out
+    assert "3 sweeps" in out and out.count("  ok") == 3

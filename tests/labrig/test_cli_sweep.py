@@ -190,3 +190,29 @@ def test_sigkill_leaves_a_readable_file(tmp_path) -> None:
     s = open_session(out)
     assert not s.complete
     assert len(s.raw["drive_V"]) >= seen  # everything up to the last flush (≤ 0.5 s lost)
+
+
+def test_a_missing_driver_is_one_line_exit_1_and_writes_nothing(capsys, tmp_path) -> None:
+    out = tmp_path / "s.h5"
+    bench_toml = str(shipped_config("bench.toml"))  # backend nidaqmx; no NI driver here
+    code = main(
+        [
+            "sweep",
+            "--config",
+            bench_toml,
+            "--dc",
+            "100",
+            "--ac",
+            "50",
+            "--start",
+            "10",
+            "--stop",
+            "100",
+            "--out",
+            str(out),
+        ]
+    )
+    err = capsys.readouterr().err
+    assert code == 1 and len(err.strip().splitlines()) == 1
+    assert "NI-DAQmx driver missing" in err and "labrig sim-server" in err
+    assert not out.exists()
