@@ -157,7 +157,12 @@ def test_write_now_is_the_safe_state_in_every_state(
     assert pins[0] == 0.0
     with pytest.raises(DaqStateError, match="write_now"):
         daq.write(_ramp(BLOCK))
-    daq.read(out)  # AI still runs, and sees the 0 V
+    # AI still runs and sees the 0 V: the next block may still hold samples acquired before
+    # the write (a reader behind the paced card), so look a few blocks on
+    for _ in range(5):
+        daq.read(out)
+        if np.allclose(out[0, -10:], 0.0, atol=1e-12):
+            break
     np.testing.assert_allclose(out[0, -10:], 0.0, atol=1e-12)
     daq.stop()
     daq.write_now([0.5])
