@@ -89,7 +89,7 @@ def test_the_escape_key_is_an_emergency_stop(qtbot, make_window) -> None:
 
 
 def test_closing_the_window_mid_sweep_leaves_a_complete_aborted_file(qtbot, make_window) -> None:
-    window = make_window(speed=2.0)
+    window = make_window(speed=1.0)  # real time: the write-ahead keeps 200 ms of margin
     window.controls.set_settings(SHORT)
     window.start_sweep()
     qtbot.waitUntil(lambda: len(window.sweep.points) >= 2 or not window.live.busy, timeout=20_000)
