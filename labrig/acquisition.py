@@ -89,10 +89,10 @@ class Acquisition:
         return Block(
             start,
             self._commanded.popleft(),
-            scaled.hv_V.copy(),
-            scaled.current_A.copy(),
-            scaled.displacement_m.copy(),
-            scaled.laser_valid.copy(),
+            scaled.hv_V,  # Bench.scale returns new arrays: nothing to copy
+            scaled.current_A,
+            scaled.displacement_m,
+            scaled.laser_valid,
         )
 
     @property

@@ -41,29 +41,12 @@ class DriveGenerator:
         """True once DC and AC have reached their targets."""
         return self.dc_V == self._target_dc and self.ac_V == self._target_ac
 
-    def snapshot(self) -> tuple[float, ...]:
+    def snapshot(self) -> dict[str, float]:
         """The generator's state, so that a block the guard refuses can be taken back."""
-        return (
-            self.dc_V,
-            self.ac_V,
-            self.freq_hz,
-            self._target_dc,
-            self._target_ac,
-            self._phase,
-            float(self.samples),
-        )
+        return dict(vars(self))
 
-    def restore(self, state: tuple[float, ...]) -> None:
-        (
-            self.dc_V,
-            self.ac_V,
-            self.freq_hz,
-            self._target_dc,
-            self._target_ac,
-            self._phase,
-            samples,
-        ) = state
-        self.samples = int(samples)
+    def restore(self, state: dict[str, float]) -> None:
+        vars(self).update(state)
 
     @property
     def phase_rad(self) -> float:
