@@ -23,6 +23,7 @@ from __future__ import annotations
 import os
 import tempfile
 import time
+from collections.abc import Iterable
 from pathlib import Path
 
 import numpy as np
@@ -40,10 +41,10 @@ def _rss_bytes() -> float:
 
 
 def _sim_record_bytes(daq: object) -> float:
-    """Bytes the virtual DAQ holds in its record of every AO sample (`ao_history`), which
-    grows with run time by design of the simulator (issue 10 bounds it); 0 without one."""
+    """Bytes the virtual DAQ holds in its record of the newest AO samples (`ao_history`,
+    bounded by `history_samples`: it fills in the first minute, then stays); 0 without one."""
     history = getattr(daq, "_history", None)
-    return float(sum(h.nbytes for h in history)) if isinstance(history, list) else 0.0
+    return float(sum(h.nbytes for h in history)) if isinstance(history, Iterable) else 0.0
 
 
 def soak(duration_s: float) -> dict[str, object]:

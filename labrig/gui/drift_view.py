@@ -28,7 +28,7 @@ from PySide6.QtWidgets import QCheckBox, QHBoxLayout, QVBoxLayout, QWidget
 
 from .overlay import DriftCurves, ModelValue
 from .published import Published
-from .style import C, history_pen, pen, title
+from .style import C, history_pen, pen, symbols, title
 
 PAPER_SYMBOLS = ("d", "t", "star", "s", "p", "h")
 
@@ -107,7 +107,7 @@ class DriftView(QWidget):
         self.legend.addItem(self.relaxed_f, f"model ({relaxed.method}), film relaxed")
         self.legend.addItem(self.now_f, "model at the film's present creep state")
         self.value_f = self.f_plot.plot(
-            pen=None, symbol="star", symbolSize=16, symbolBrush=C.model, symbolPen=None
+            pen=None, symbol="star", symbolSize=16, **symbols(C.model)
         )
         self.legend.addItem(self.value_f, "the model value now (header, readout)")
         self._set_curve(self.relaxed_f, self.relaxed_k, relaxed)
@@ -126,8 +126,7 @@ class DriftView(QWidget):
                 "pen": None,
                 "symbol": symbol,
                 "symbolSize": 9,
-                "symbolBrush": colour if filled else None,
-                "symbolPen": pg.mkPen(colour, width=1.5),
+                **symbols(colour if filled else None, pg.mkPen(colour, width=1.5)),
             }
             fp = self.f_plot.plot(**kw)
             kp = self.k_plot.plot(**kw)
@@ -145,8 +144,7 @@ class DriftView(QWidget):
                 "pen": None,
                 "symbol": PAPER_SYMBOLS[i % len(PAPER_SYMBOLS)],
                 "symbolSize": 11,
-                "symbolBrush": C.paper,
-                "symbolPen": pg.mkPen(C.foreground, width=0.8),
+                **symbols(C.paper, pg.mkPen(C.foreground, width=0.8)),
             }
             fp = self.f_plot.plot([p.dc_V for p in rows], [p.resonance_Hz for p in rows], **kw)
             kp = self.k_plot.plot([p.dc_V for p in rows], [p.stiffness_N_per_m for p in rows], **kw)

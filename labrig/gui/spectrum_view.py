@@ -23,7 +23,7 @@ from .overlay import ModelValue
 from .ranges import StickyYRange
 from .ring_buffer import RingBuffer
 from .spectrum import AmplitudeSpectrum
-from .style import C, pen, title
+from .style import C, pen, symbols, title
 
 MARKERS = (("f", 1.0), ("2f", 2.0), ("f/2", 0.5))
 UM = 1e6  # metres → µm (the amplitude axis' fixed unit)
@@ -80,11 +80,11 @@ class SpectrumView(QWidget):
             pen=None,
             symbol="x",
             symbolSize=14,
-            symbolPen=pg.mkPen(C.model, width=2),
+            **symbols(None, pg.mkPen(C.model, width=2)),
             name="model at the drive frequency",
         )
         self.marker_curve = self.plot.plot(
-            pen=None, symbol="t", symbolSize=11, symbolBrush=C.marker, symbolPen=None
+            pen=None, symbol="t", symbolSize=11, **symbols(C.marker)
         )
         self.model_line = pg.InfiniteLine(
             angle=90,

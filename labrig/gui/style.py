@@ -131,6 +131,18 @@ def pen(colour: str, width: float = 1.0, dashed: bool = False) -> pg.QtGui.QPen:
     return p
 
 
+def symbols(fill: str | None, outline: pg.QtGui.QPen | None = None) -> dict[str, object]:
+    """A scatter's symbol fill and outline as Qt objects made once, for `plot(**...)`.
+
+    pyqtgraph's symbol atlas keys each rendered symbol on the identity of its pen and brush
+    objects. Given a colour string (or None), every `setData` makes a new QPen/QBrush, so the
+    atlas gains an entry per redraw: about 200 kB per sweep of growth in the window until
+    its periodic rebuild (the GUI soak, docs/performance.md). The same objects every time
+    keep one entry per style."""
+    brush = pg.mkBrush(fill) if fill is not None else pg.mkBrush(None)
+    return {"symbolBrush": brush, "symbolPen": outline if outline is not None else pg.mkPen(None)}
+
+
 def history_pen() -> pg.QtGui.QPen:
     """The model along a tracking run's voltage history (the track view and Fig. 3 alike):
     the model's colour, dash-dotted, apart from Fig. 3's relaxed (dashed) and present-state

@@ -26,7 +26,7 @@ from labrig.session.records import Point
 from models import ActuatorModel
 
 from .overlay import ModelValue, response_complex
-from .style import C, pen, title
+from .style import C, pen, symbols, title
 
 UM = 1e6  # metres → µm
 #: Colours of overlaid sweeps, in turn (readable on light and dark backgrounds).
@@ -81,14 +81,13 @@ class SweepView(QWidget):
             pen=None,
             symbol="o",
             symbolSize=7,
-            symbolBrush=C.measured,
-            symbolPen=None,
+            **symbols(C.measured),
             name="measured ± 1σ",
         )
         self.model_phase = self.phase_plot.plot(pen=pen(C.model, 1.5, dashed=True))
         self.fit_phase = self.phase_plot.plot(pen=pen(C.fit, 2.0))
         self.phase_pts = self.phase_plot.plot(
-            pen=None, symbol="o", symbolSize=6, symbolBrush=C.measured, symbolPen=None
+            pen=None, symbol="o", symbolSize=6, **symbols(C.measured)
         )
         self.fr_line = pg.InfiniteLine(angle=90, pen=pen(C.fit, 1.0, dashed=True))
         self.model_fr_line = pg.InfiniteLine(angle=90, pen=pen(C.model, 1.0, dashed=True))
@@ -180,12 +179,11 @@ class SweepView(QWidget):
                 pen=pen(colour, 1.0),
                 symbol="s",
                 symbolSize=5,
-                symbolBrush=colour,
-                symbolPen=None,
+                **symbols(colour),
                 name=name,
             )
             phase = self.phase_plot.plot(
-                f, ph, pen=pen(colour, 1.0), symbol="s", symbolSize=4, symbolBrush=colour
+                f, ph, pen=pen(colour, 1.0), symbol="s", symbolSize=4, **symbols(colour)
             )
             self._overlays[name] = (amp, phase)
 

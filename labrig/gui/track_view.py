@@ -28,7 +28,7 @@ from labrig.session.store import TRACK_DTYPE
 
 from .lock_state import LockStatus
 from .ranges import StickyYRange
-from .style import LOCK_STYLES, C, history_pen, pen, title
+from .style import LOCK_STYLES, C, history_pen, pen, symbols, title
 
 
 class TrackSeries:
@@ -120,8 +120,7 @@ class TrackView(QWidget):
         self.canvas.addItem(self.legend, row=2, col=0, colspan=2)
 
         tracked = {"pen": pen(C.measured, 2.0), "connect": "finite"}
-        unlocked = {"pen": None, "symbol": "o", "symbolSize": 4, "symbolBrush": C.failed,
-                    "symbolPen": None}
+        unlocked = {"pen": None, "symbol": "o", "symbolSize": 4, **symbols(C.failed)}
         self.tracked_curve = self.f_plot.plot(**tracked)
         self.model_curve = self.f_plot.plot(pen=history_pen(), connect="finite")
         self.unlocked_points = self.f_plot.plot(**unlocked)
