@@ -89,7 +89,10 @@ class SessionBrowser(QWidget):
         files: list[Path] = []
         if folder is not None and folder.is_dir():
             files = sorted(folder.glob("*.h5"), key=lambda p: p.stat().st_mtime, reverse=True)
-        for path in files[:MAX_ROWS]:
+        shown_files = files[:MAX_ROWS]
+        for gone in self._cache.keys() - set(shown_files):  # memory stays with the rows
+            del self._cache[gone]
+        for path in shown_files:
             mtime = path.stat().st_mtime
             cached = self._cache.get(path)
             if cached is None or cached[0] != mtime:  # read only what is new or changed
