@@ -21,6 +21,7 @@ import time
 from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass, replace
 from pathlib import Path
+from typing import Any
 
 from labrig.result_cache import ResultCache
 from labrig.task_runner import SERIAL, Task, TaskRunner
@@ -206,7 +207,10 @@ def plot_compare(rows: Sequence[MethodRow], refs: Sequence[Reference], path: Pat
     voltages = sorted({r.dc_V for r in rows})
     cmap = plt.get_cmap("viridis")
     colours = {v: cmap(0.15 + 0.7 * i / max(1, len(voltages) - 1)) for i, v in enumerate(voltages)}
-    fig, ax = plt.subplots(figsize=(11, 7.5), constrained_layout=True)
+    # A fixed layout: a layout engine would measure every tick of both log axes and draw
+    # the figure twice (most of this chart's time); the legend gets a fixed right margin.
+    fig, ax = plt.subplots(figsize=(11, 7.5))
+    fig.subplots_adjust(left=0.8 / 11, right=1 - 2.75 / 11, bottom=0.65 / 7.5, top=1 - 0.6 / 7.5)
     floor = 1e-4
     groups: dict[tuple[str, str], list[tuple[float, float]]] = {}
     for r in rows:
@@ -273,8 +277,26 @@ def plot_stability(rows: Sequence[MethodRow], path: Path) -> None:
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+
+    fig = stability_figure(rows)
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+
+
+def stability_figure(rows: Sequence[MethodRow]) -> Any:
+    """The stability chart (a pyplot figure: close it after use).
+
+    Each panel's cells are one `pcolormesh` of RGBA colours (not one patch per cell), its
+    labels one collection of outlines (`CellLabels`), and the figure has a fixed layout
+    (`_stability_axes`): on the 9 × 6 map these three made drawing about 3× cheaper.
+    """
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import numpy as np
     from matplotlib.collections import LineCollection
-    from matplotlib.colors import LogNorm
+    from matplotlib.colors import LogNorm, to_rgba
     from matplotlib.lines import Line2D
     from matplotlib.patches import Patch
 
@@ -284,31 +306,35 @@ def plot_stability(rows: Sequence[MethodRow], path: Path) -> None:
     models = [m for m in MODELS if any(r.model == m for r in rows)]
     norm = LogNorm(vmin=1e-2, vmax=1e2)
     cmap = plt.get_cmap("RdYlGn_r")
-    fig, axes = plt.subplots(len(models), len(methods), figsize=(3.3 * len(methods) + 1.5,
-                             3.2 * len(models) + 1.6), squeeze=False, constrained_layout=True)
+    fig, axes, cax = _stability_axes(plt, len(models), len(methods))
     index = {(r.method, r.model, r.dc_V, r.ac_V): r for r in rows}
+    labels = CellLabels(size_pt=8.0)
+    x_edges = np.arange(len(dcs) + 1) - 0.5
+    y_edges = np.arange(len(acs) + 1) - 0.5
     for i, model in enumerate(models):
         for j, method in enumerate(methods):
             ax = axes[i][j]
+            colours = np.zeros((len(acs), len(dcs), 4))  # transparent where no row
+            cell_labels = []
             for xi, dc in enumerate(dcs):
                 for yi, ac in enumerate(acs):
                     r = index.get((method, model, dc, ac))
                     if r is None:
                         continue
                     if r.error_Hz is not None and r.status == "ok":
-                        colour = cmap(norm(min(max(abs(r.error_Hz), 1e-2), 1e2)))
+                        colours[yi, xi] = cmap(norm(min(max(abs(r.error_Hz), 1e-2), 1e2)))
                         text = _short(abs(r.error_Hz))
                         txt_colour = "black"
                     else:
-                        colour = STATUS_COLOURS.get(r.status, "#7f7f7f")
+                        colours[yi, xi] = to_rgba(STATUS_COLOURS.get(r.status, "#7f7f7f"))
                         text = STATUS_CODES.get(r.status, "?")
                         if r.error_Hz is not None:
                             text += f"\n{_short(abs(r.error_Hz))}"
                         txt_colour = "white" if r.status in ("stretch-limit",
                                                              "linearisation-invalid") else "black"
-                    ax.add_patch(plt.Rectangle((xi - 0.5, yi - 0.5), 1, 1, color=colour,
-                                               ec="white"))
-                    ax.text(xi, yi, text, ha="center", va="center", fontsize=8, color=txt_colour)
+                    cell_labels.append((xi, yi, text, txt_colour))
+            ax.pcolormesh(x_edges, y_edges, colours, edgecolors="white", linewidth=0.7)
+            labels.draw(ax, cell_labels)
             for limit, style in ((VALID_ERROR_HZ, "-"), (LOOSE_VALID_ERROR_HZ, "--")):
                 valid = [[_valid(index.get((method, model, dc, ac)), limit) for ac in acs]
                          for dc in dcs]
@@ -326,22 +352,110 @@ def plot_stability(rows: Sequence[MethodRow], path: Path) -> None:
             if j == 0:
                 ax.set_ylabel("Φ_AC [kV]")
     sm = plt.cm.ScalarMappable(norm=norm, cmap=cmap)
-    fig.colorbar(sm, ax=axes, shrink=0.6, label="|error| against the reference [Hz]  "
-                 "(number in the cell)")
+    fig.colorbar(sm, cax=cax, label="|error| against the reference [Hz]  (number in the cell)")
     legend = [Patch(color=STATUS_COLOURS[s], label=f"{STATUS_CODES[s]}: {s}")
               for s in STATUS_COLOURS]
     legend += [Line2D([], [], color="black", lw=2.2, ls="-",
                       label=f"validity boundary: ok within {VALID_ERROR_HZ:g} Hz"),
                Line2D([], [], color="black", lw=2.2, ls="--",
                       label=f"validity boundary: ok within {LOOSE_VALID_ERROR_HZ:g} Hz")]
-    fig.legend(handles=legend, loc="outside lower center", ncol=4, fontsize=9,
+    fig.legend(handles=legend, loc="lower center", bbox_to_anchor=(0.5, 0.0), ncol=4,
+               fontsize=9,
                title="no trusted answer (code in the cell; a number below it is the error "
                      "of the untrusted answer)", title_fontsize=9)
     damping = rows[0].damping if rows else 0.0
     fig.suptitle(f"Where each method works: |error| in Hz, or why it failed (ζ_d = {damping:g};"
                  " reference: ODE sweep of the full model)", fontsize=12)
-    fig.savefig(path, dpi=100)
-    plt.close(fig)
+    return fig
+
+
+class CellLabels:
+    """Centred cell labels drawn as one collection of glyph outlines per panel.
+
+    One `Text` per cell (540 on the 9 × 6 map) made text layout most of the chart's time.
+    The labels repeat ("NC", "<0.01", "0.012"), so each distinct label becomes a path once
+    (`TextPath`, the same font as text) and each panel draws all its labels in one
+    `PathCollection`. The offsets place the lines as `ax.text(..., ha="center",
+    va="center")` does with matplotlib's default font (checked against it to a pixel).
+    """
+
+    LINE_STEP = 1.275  # baseline to baseline, in font sizes (line spacing 1.2)
+    BASELINE = -0.3625  # a single line's baseline below the centre, in font sizes
+    MULTILINE_RAISE = 0.0875  # several lines sit this much higher, in font sizes
+
+    def __init__(self, size_pt: float) -> None:
+        from matplotlib.font_manager import FontProperties
+
+        self.size_pt = size_pt
+        self._font = FontProperties(size=size_pt)
+        self._paths: dict[str, Any] = {}
+
+    def path(self, text: str) -> Any:
+        """The label's outline in points, centred on (0, 0)."""
+        if text not in self._paths:
+            import numpy as np
+            from matplotlib.path import Path as MplPath
+            from matplotlib.textpath import TextPath
+
+            lines = text.split("\n")
+            size = self.size_pt
+            raise_ = self.MULTILINE_RAISE * size if len(lines) > 1 else 0.0
+            vertices, codes = [], []
+            for k, line in enumerate(lines):
+                glyphs = TextPath((0, 0), line, prop=self._font)
+                xs = glyphs.vertices[:, 0]  # (`get_extents` is exact but 10× slower)
+                dy = ((len(lines) - 1) / 2 - k) * self.LINE_STEP * size + self.BASELINE * size
+                shift = np.array([-(xs.min() + xs.max()) / 2 if len(xs) else 0.0, dy + raise_])
+                vertices.append(glyphs.vertices + shift)
+                codes.append(glyphs.codes)
+            self._paths[text] = MplPath(np.concatenate(vertices), np.concatenate(codes))
+        return self._paths[text]
+
+    def draw(self, ax: Any, items: Sequence[tuple[float, float, str, str]]) -> None:
+        """(x, y, text, colour) labels centred at data points of `ax`."""
+        if not items:
+            return
+        from matplotlib.collections import PathCollection
+        from matplotlib.transforms import Affine2D
+
+        fig = ax.get_figure(root=True)
+        ax.add_collection(PathCollection(
+            [self.path(text) for _, _, text, _ in items],
+            offsets=[(x, y) for x, y, _, _ in items], offset_transform=ax.transData,
+            transform=Affine2D().scale(1 / 72) + fig.dpi_scale_trans,
+            facecolors=[colour for *_, colour in items], edgecolors="none", zorder=3),
+            autolim=False)
+
+
+#: The stability chart's fixed layout, inches: margins, gaps between panels, colour bar.
+_MAP_LEFT_IN, _MAP_RIGHT_IN, _MAP_TOP_IN, _MAP_BOTTOM_IN = 0.7, 1.35, 0.65, 1.5
+_MAP_WSPACE_IN, _MAP_HSPACE_IN = 0.45, 0.6
+_MAP_CBAR_GAP_IN, _MAP_CBAR_WIDTH_IN = 0.35, 0.17
+
+
+def _stability_axes(plt: Any, rows: int, cols: int) -> tuple[Any, list[list[Any]], Any]:
+    """The figure, its panels and the colour bar's axes, placed at fixed inches.
+
+    A layout engine (constrained or tight) measures every tick label and then draws the whole
+    figure once more before saving; with ten panels of 54 cells that was most of a warm
+    `model compare`. The chart's parts have fixed sizes (fonts, labels of at most a few
+    characters), so fixed margins hold them.
+    """
+    width = 3.3 * cols + 1.5
+    height = 3.2 * rows + 1.6
+    fig = plt.figure(figsize=(width, height))
+    panel_w = (width - _MAP_LEFT_IN - _MAP_RIGHT_IN - (cols - 1) * _MAP_WSPACE_IN) / cols
+    panel_h = (height - _MAP_TOP_IN - _MAP_BOTTOM_IN - (rows - 1) * _MAP_HSPACE_IN) / rows
+    grid = fig.add_gridspec(rows, cols, left=_MAP_LEFT_IN / width,
+                            right=1 - _MAP_RIGHT_IN / width, bottom=_MAP_BOTTOM_IN / height,
+                            top=1 - _MAP_TOP_IN / height, wspace=_MAP_WSPACE_IN / panel_w,
+                            hspace=_MAP_HSPACE_IN / panel_h)
+    axes = [[fig.add_subplot(grid[i, j]) for j in range(cols)] for i in range(rows)]
+    block_h = 1 - (_MAP_TOP_IN + _MAP_BOTTOM_IN) / height
+    cax = fig.add_axes((1 - (_MAP_RIGHT_IN - _MAP_CBAR_GAP_IN) / width,
+                        _MAP_BOTTOM_IN / height + 0.2 * block_h,
+                        _MAP_CBAR_WIDTH_IN / width, 0.6 * block_h))
+    return fig, axes, cax
 
 
 def _valid(row: MethodRow | None, limit_Hz: float) -> bool:
@@ -633,6 +747,20 @@ def write_report(
         _, grid_rows = measure_all(params, cells, grid_settings, runner, "stability map tasks")
     t2 = time.perf_counter()
     times = ReportTimes(t1 - t0, t2 - t1)
+    written = write_files(out, rows, refs, grid_rows if grid is not None else None, times,
+                          settings)
+    return times, written
+
+
+def write_files(out: Path, rows: Sequence[MethodRow], refs: Sequence[Reference],
+                grid_rows: Sequence[MethodRow] | None, times: ReportTimes,
+                settings: CompareSettings) -> list[str]:
+    """The report's files from measured rows (`grid_rows` None: no map); their names.
+
+    This is all a warm run does after reading the cache; the first damping in `rows` is
+    the one compare.png shows.
+    """
+    dampings = tuple(dict.fromkeys(r.damping for r in rows))
     written = ["compare.csv", "compare.png"]
     write_rows(out / "compare.csv", rows, with_reason=False)
     first = [r for r in rows if r.damping == dampings[0]]
@@ -640,10 +768,10 @@ def write_report(
     if len(dampings) > 1:
         plot_damping(rows, out / "damping.png")
         written.append("damping.png")
-    if grid is not None:
+    if grid_rows is not None:
         write_rows(out / "stability.csv", grid_rows, with_reason=True)
         plot_stability(grid_rows, out / "stability.png")
         written += ["stability.csv", "stability.png"]
-    write_summary(out / "summary.md", rows, refs, grid_rows, times, settings)
+    write_summary(out / "summary.md", rows, refs, grid_rows or [], times, settings)
     written.append("summary.md")
-    return times, written
+    return written

@@ -1,9 +1,12 @@
-"""The stability map's validity boundary: the cell edges between valid and invalid cells."""
+"""The stability map: its validity boundary (the cell edges between valid and invalid
+cells) and its chart (cell colours, a layout whose parts do not collide)."""
 
 from __future__ import annotations
 
-from labrig.reports.compare import boundary_segments
-from models.comparison import STABILITY_AC_V, STABILITY_DC_V
+import numpy as np
+
+from labrig.reports.compare import STATUS_COLOURS, boundary_segments, stability_figure
+from models.comparison import METHODS, MODELS, STABILITY_AC_V, STABILITY_DC_V, MethodRow
 
 
 def test_the_default_map_is_at_least_9_by_6_over_0_to_20_kv_and_0_to_2_kv() -> None:
@@ -22,3 +25,72 @@ def test_boundary_segments_separate_valid_from_invalid_cells() -> None:
         ((1.5, -0.5), (1.5, 0.5)),  # right of (1, 0)
     }
     assert boundary_segments([[True, True], [True, True]]) == []  # map edges are no boundary
+
+
+# -- the chart ------------------------------------------------------------------------------
+def _row(method: str, model: str, dc: float, ac: float, status: str,
+         error: float | None) -> MethodRow:
+    f = None if error is None else 240.0 + error
+    return MethodRow(method, model, dc, ac, 0.02, f, 240.0, error, 1e-3, status)
+
+
+def _pixel(fig, ax, x: float, y: float) -> tuple[float, ...]:
+    """The RGBA colour (0–1) drawn at data point (x, y) of `ax`."""
+    buf = np.asarray(fig.canvas.buffer_rgba())
+    px, py = ax.transData.transform((x, y))
+    return tuple(buf[buf.shape[0] - 1 - round(float(py)), round(float(px))] / 255.0)
+
+
+def test_each_cell_is_drawn_in_its_colour_and_a_missing_cell_is_left_blank() -> None:
+    """The cells are one mesh per panel: a cell's colour at its corner (away from its label)
+    is its status colour or the |error| colour; a cell without a row shows the background."""
+    import matplotlib.pyplot as plt
+    from matplotlib.colors import LogNorm, to_rgba
+
+    rows = [_row("small-signal", "full", 0.0, 0.0, "ok", 0.02),
+            _row("small-signal", "full", 10000.0, 0.0, "stretch-limit", None),
+            _row("small-signal", "full", 0.0, 400.0, "no-convergence", 3.0)]
+    # (10 kV, 400 V) has no row
+    fig = stability_figure(rows)
+    try:
+        fig.canvas.draw()
+        (ax,) = [a for a in fig.axes if a.get_title() == "small-signal (full)"]
+        expected_ok = plt.get_cmap("RdYlGn_r")(LogNorm(1e-2, 1e2)(0.02))
+        for (x, y), colour in (((0, 0), expected_ok),
+                               ((1, 0), to_rgba(STATUS_COLOURS["stretch-limit"])),
+                               ((0, 1), to_rgba(STATUS_COLOURS["no-convergence"])),
+                               ((1, 1), to_rgba(ax.get_facecolor()))):
+            got = _pixel(fig, ax, x + 0.3, y - 0.3)
+            assert np.allclose(got[:3], colour[:3], atol=2 / 255), (x, y, got, colour)
+    finally:
+        plt.close(fig)
+
+
+def test_the_fixed_layout_keeps_panels_legend_and_colour_bar_apart_on_the_full_map() -> None:
+    """Ten panels over the default 9 × 6 map: no panel's ticks, labels or title run into
+    another's, the legend and the suptitle clear every panel, all inside the figure."""
+    import matplotlib.pyplot as plt
+
+    rows = [_row("harmonic-balance", "full", dc, ac, "ok", 0.5)
+            for dc in STABILITY_DC_V for ac in STABILITY_AC_V]
+    rows += [_row(m, mo, 0.0, 0.0, "no-convergence", None) for m in METHODS for mo in MODELS]
+    fig = stability_figure(rows)
+    try:
+        fig.canvas.draw()
+        renderer = fig.canvas.get_renderer()
+        panels = [a for a in fig.axes if a.get_title()]
+        assert len(panels) == len(METHODS) * len(MODELS)
+        boxes = [a.get_tightbbox(renderer) for a in panels]
+        colour_bar = next(a for a in fig.axes if not a.get_title()).get_tightbbox(renderer)
+        legend = fig.legends[0].get_window_extent(renderer)
+        title = fig._suptitle.get_window_extent(renderer)
+        whole = fig.bbox
+        for i, box in enumerate(boxes):
+            assert all(not box.overlaps(other) for other in boxes[i + 1:])
+            assert not box.overlaps(legend) and not box.overlaps(title)
+            assert not box.overlaps(colour_bar)
+        for box in [*boxes, colour_bar, legend, title]:
+            assert whole.x0 <= box.x0 and box.x1 <= whole.x1
+            assert whole.y0 <= box.y0 and box.y1 <= whole.y1
+    finally:
+        plt.close(fig)
