@@ -6,6 +6,12 @@ and "warm" repeats the same command on the cache the cold run filled. Targets on
 (issue 14): ≤ 15 min cold, ≤ 30 s warm. The serial-to-Dask speed-up is measured on one
 row of the map (Φ_AC = 400 V, nine DC voltages, no comparison points beyond 2150 V) with
 --no-cache, serial then on the default local cluster, in the same run.
+
+`bench_compare_report_full_map` times only what a warm run does after reading the cache:
+the report's files (CSVs, compare.png, stability.png, summary.md) from rows of the full
+9 × 6 map's size, made up here (each status and a spread of errors: a chart's cost is its
+cells and labels, not their values). It runs in seconds, so it can be repeated where the
+cold run cannot.
 """
 
 from __future__ import annotations
@@ -13,12 +19,24 @@ from __future__ import annotations
 import contextlib
 import io
 import os
+import random
 import tempfile
 import time
 from pathlib import Path
 
 from labrig.benchmarking import BenchResult
 from labrig.cli import main
+from labrig.reports.compare import ReportTimes, write_files
+from models.comparison import (
+    GRID_REFERENCE_SETTINGS,
+    METHODS,
+    MODELS,
+    STABILITY_AC_V,
+    STABILITY_DC_V,
+    CompareSettings,
+    MethodRow,
+    Reference,
+)
 
 COMPARE = ["model", "compare", "--dc", "2150", "--ac", "150", "--damping", "0.02"]
 COLD_TARGET_S = 15 * 60.0
@@ -70,6 +88,41 @@ def bench_serial_to_dask_speedup() -> list[BenchResult]:
         BenchResult("serial time / Dask time (same row)", serial / dask, "x",
                     f"> 1 on {os.cpu_count()} cores", serial / dask > 1.0),
     ]
+
+
+#: Statuses drawn on the made-up map, "ok" weighted as on a real one.
+_STATUSES = ("ok",) * 6 + ("stretch-limit", "outside-valid-range", "no-convergence",
+                           "linearisation-invalid", "no-drive", "no-reference")
+
+
+def _made_up_row(rnd: random.Random, method: str, model: str, dc: float, ac: float,
+                 status: str) -> MethodRow:
+    error = rnd.choice((-1, 1)) * 10 ** rnd.uniform(-3, 2.5)
+    if status not in ("ok", "outside-valid-range") and rnd.random() < 0.7:
+        error = None  # most failures have no answer at all
+    return MethodRow(method, model, dc, ac, 0.02, None if error is None else 240.0 + error,
+                     240.0, error, 10 ** rnd.uniform(-6, 2), status,
+                     "" if status == "ok" else "made up for the benchmark")
+
+
+def bench_compare_report_full_map() -> list[BenchResult]:
+    """The report files of `model compare --dc 2150` with the 9 × 6 map (540 map rows, 10
+    comparison rows), from made-up rows: the part of a warm run after the cache reads."""
+    rnd = random.Random(14)
+    grid = [_made_up_row(rnd, m, mo, dc, ac, rnd.choice(_STATUSES))
+            for dc in STABILITY_DC_V for ac in STABILITY_AC_V for m in METHODS for mo in MODELS]
+    rows = [_made_up_row(rnd, m, mo, 2150.0, 150.0, "ok") for m in METHODS for mo in MODELS]
+    refs = [Reference(2150.0, 150.0, 0.02, 240.0, 5.0, "ok", "", GRID_REFERENCE_SETTINGS)]
+    with tempfile.TemporaryDirectory() as tmp:
+        write_files(Path(tmp), rows, refs, grid, ReportTimes(0.0, 0.0),
+                    CompareSettings())  # once first: imports matplotlib, loads the fonts
+        start = time.perf_counter()
+        written = write_files(Path(tmp), rows, refs, grid, ReportTimes(0.0, 0.0),
+                              CompareSettings())
+        elapsed = time.perf_counter() - start
+    return [BenchResult(f"model compare report files, 9 × 6 map ({len(written)} files)",
+                        elapsed, "s", f"well inside the {WARM_TARGET_S:g} s warm run",
+                        elapsed <= WARM_TARGET_S / 2)]
 
 
 STUDY_HB = """[study]
