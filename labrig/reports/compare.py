@@ -418,7 +418,7 @@ class CellLabels:
         from matplotlib.collections import PathCollection
         from matplotlib.transforms import Affine2D
 
-        fig = ax.get_figure(root=True)
+        fig = ax.figure  # (get_figure(root=True) needs matplotlib 3.10; >= 3.8 is allowed)
         ax.add_collection(PathCollection(
             [self.path(text) for _, _, text, _ in items],
             offsets=[(x, y) for x, y, _, _ in items], offset_transform=ax.transData,
