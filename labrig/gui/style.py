@@ -136,9 +136,9 @@ def symbols(fill: str | None, outline: pg.QtGui.QPen | None = None) -> dict[str,
 
     pyqtgraph's symbol atlas keys each rendered symbol on the identity of its pen and brush
     objects. Given a colour string (or None), every `setData` makes a new QPen/QBrush, so the
-    atlas gains an entry per redraw: about 200 kB per sweep of growth in the window until
-    its periodic rebuild (the GUI soak, docs/performance.md). The same objects every time
-    keep one entry per style."""
+    atlas gains an entry (and pixels) per redraw, and the window's memory grew with every
+    sweep (the GUI soak, docs/performance.md). The same objects every time keep one entry
+    per style."""
     brush = pg.mkBrush(fill) if fill is not None else pg.mkBrush(None)
     return {"symbolBrush": brush, "symbolPen": outline if outline is not None else pg.mkPen(None)}
 
