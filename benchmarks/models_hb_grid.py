@@ -8,6 +8,12 @@ Issue 14's must-shows, measured in one run:
   the default `SweepSettings`, the `ode-sweep` method) and harmonic balance (`find_peak`).
   Target: harmonic balance within 0.05 Hz of the reference at ≥ 11 of the cells where the
   reference converges, each ≥ 100× faster than the ODE sweep there.
+- **Against a branch-following sweep** (`bench_hb_grid_branch_reference`). At the same 12
+  cells, harmonic balance's peak against the peak a stepped ODE sweep reaches by following
+  its branch to its end (`models.hysteresis.branch_peak`: each step from the last one's
+  state, jumps bisected to 0.01 Hz, dashpot frozen as harmonic balance has it), the
+  like-with-like oracle at folded cells, where the from-rest reference measures a basin
+  boundary instead. Same targets: within 0.05 Hz and ≥ 100× faster.
 - **Stability.** 2150 V DC + 800 V AC: the folds harmonic balance predicts (Floquet
   multiplier through +1) against stepped ODE sweeps up and down at 0.05 Hz steps through
   the fold band (dashpot frozen, as harmonic balance has it). Target: each sweep jumps
@@ -34,7 +40,7 @@ from models.comparison import (
 from models.errors import ModelError
 from models.frequency_sweep import SweepSettings, find_resonance
 from models.harmonic_balance import HBPeak, find_peak, response_at
-from models.hysteresis import updown_sweep
+from models.hysteresis import BranchPeak, branch_peak, updown_sweep
 from models.methods import OperatingPoint
 
 _PARAMS = load_actuator()
@@ -133,3 +139,49 @@ def bench_hb_grid_updown_jumps() -> list[BenchResult]:
                                f"{jump.amplitude_after:.3f})", diff, "Hz", "|.| < 0.2 Hz",
                                abs(diff) < 0.2))
     return out
+
+
+#: The 12 cells with AC drive, cheapest first (the order a run short of time measures them).
+BRANCH_CELLS: tuple[tuple[float, float], ...] = (
+    (5000.0, 500.0), (15000.0, 500.0), (20000.0, 500.0), (10000.0, 500.0),
+    (5000.0, 1000.0), (15000.0, 1000.0), (20000.0, 1000.0), (10000.0, 1000.0),
+    (5000.0, 2000.0), (10000.0, 2000.0), (15000.0, 2000.0), (20000.0, 2000.0),
+)
+
+
+def branch_reference_cell(dc_V: float, ac_V: float) -> BenchResult:
+    """One cell: harmonic balance's peak against the branch-following ODE sweep's."""
+    case = f"{dc_V / 1000:g} kV + {ac_V:g} V"
+    target = f"|HB - branch| <= {_WITHIN_HZ} Hz and >= {_SPEED_RATIO:g}x"
+    peak, why, hb_s = _hb(dc_V, ac_V)
+    try:
+        ode_s, ref = wall_seconds(lambda: branch_peak(_FULL, dc_V, ac_V, _DAMPING))
+    except ModelError as exc:
+        hb_text = "HB failed: " + why if peak is None else f"HB {peak.freq_hz:.3f} Hz"
+        return BenchResult(f"{case}: branch sweep failed: {str(exc)[:100]}; {hb_text}",
+                           math.nan, "Hz", target, False)
+    assert isinstance(ref, BranchPeak)
+    kind = (f"fold, jump to {ref.jump_to_hz:.3f} Hz" if ref.jumped
+            else "maximum" + (f" (jumps at {', '.join(f'{j.freq_hz:.2f}' for j in ref.jumps)}"
+                              " Hz)" if ref.jumps else ""))
+    branch = (f"branch {ref.freq_hz:.3f} ± {ref.resolution_hz:.3f} Hz ({ref.direction}, {kind},"
+              f" {ref.steps} steps, {ref.unsettled} unsettled) in {ode_s:.0f} s")
+    if peak is None:
+        return BenchResult(f"{case}: {branch}; HB failed: {why}", math.nan, "Hz", target, False)
+    error = peak.freq_hz - ref.freq_hz
+    ratio = ode_s / hb_s
+    ok = abs(error) <= _WITHIN_HZ and ratio >= _SPEED_RATIO
+    folds = ", ".join(f"{f:.2f}" for f in sorted(peak.curve.folds_hz)) or "none"
+    return BenchResult(f"{case}: {branch}; HB {peak.freq_hz:.3f} Hz in {hb_s:.3g} s "
+                       f"({peak.curve.max_harmonics_used} harmonics, folds {folds}); "
+                       f"branch/HB time {ratio:.0f}x; HB - branch", error, "Hz", target, ok)
+
+
+def bench_hb_grid_branch_reference() -> list[BenchResult]:
+    """The 12 cells with AC drive: HB's peak against the branch-following ODE sweep."""
+    results = [branch_reference_cell(dc_V, ac_V) for dc_V, ac_V in BRANCH_CELLS]
+    met = sum(bool(r.ok) for r in results)
+    results.append(BenchResult(f"cells within {_WITHIN_HZ} Hz of the branch sweep and "
+                               f">= {_SPEED_RATIO:g}x faster, of {len(BRANCH_CELLS)}",
+                               met, "cells", f">= {_NEEDED}", met >= _NEEDED))
+    return results
