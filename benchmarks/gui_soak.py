@@ -44,7 +44,11 @@ def _sim_record_bytes(daq: object) -> float:
     """Bytes the virtual DAQ holds in its record of the newest AO samples (`ao_history`,
     bounded by `history_samples`: it fills in the first minute, then stays); 0 without one."""
     history = getattr(daq, "_history", None)
-    return float(sum(h.nbytes for h in history)) if isinstance(history, Iterable) else 0.0
+    if not isinstance(history, Iterable):
+        return 0.0
+    # list() copies the deque in one C call, under the interpreter lock: the acquisition
+    # thread cannot append or pop in between (a generator over the deque itself can race)
+    return float(sum(h.nbytes for h in list(history)))
 
 
 def soak(duration_s: float) -> dict[str, object]:
