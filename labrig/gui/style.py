@@ -139,8 +139,8 @@ def symbols(fill: str | None, outline: pg.QtGui.QPen | None = None) -> dict[str,
     atlas gains an entry (and pixels) per redraw, and the window's memory grew with every
     sweep (the GUI soak, docs/performance.md). The same objects every time keep one entry
     per style."""
-    brush = pg.mkBrush(fill) if fill is not None else pg.mkBrush(None)
-    return {"symbolBrush": brush, "symbolPen": outline if outline is not None else pg.mkPen(None)}
+    outline = outline if outline is not None else pg.mkPen(None)
+    return {"symbolBrush": pg.mkBrush(fill), "symbolPen": outline}  # mkBrush(None): no fill
 
 
 def history_pen() -> pg.QtGui.QPen:
