@@ -23,7 +23,6 @@ from __future__ import annotations
 import os
 import tempfile
 import time
-from collections.abc import Iterable
 from pathlib import Path
 
 import numpy as np
@@ -42,13 +41,16 @@ def _rss_bytes() -> float:
 
 def _sim_record_bytes(daq: object) -> float:
     """Bytes the virtual DAQ holds in its record of the newest AO samples (`ao_history`,
-    bounded by `history_samples`: it fills in the first minute, then stays); 0 without one."""
-    history = getattr(daq, "_history", None)
-    if not isinstance(history, Iterable):
+    bounded by `history_samples`: it fills in the first minute, then stays); 0 without one.
+
+    From the record's public extent (read under the DAQ's lock), not by walking the record,
+    which the acquisition thread changes meanwhile."""
+    start = getattr(daq, "ao_history_start", None)
+    config = getattr(daq, "config", None)
+    if start is None or config is None:
         return 0.0
-    # list() copies the deque in one C call, under the interpreter lock: the acquisition
-    # thread cannot append or pop in between (a generator over the deque itself can race)
-    return float(sum(h.nbytes for h in list(history)))
+    held = daq.ao_values_produced - start  # type: ignore[attr-defined]
+    return float(held * len(config.ao) * np.dtype(float).itemsize)
 
 
 def soak(duration_s: float) -> dict[str, object]:

@@ -273,12 +273,9 @@ def plot_compare(rows: Sequence[MethodRow], refs: Sequence[Reference], path: Pat
 
 def plot_stability(rows: Sequence[MethodRow], path: Path) -> None:
     """One panel per method and model over Φ_DC × Φ_AC: |error|, or a coded failure."""
-    import matplotlib
-
-    matplotlib.use("Agg")
+    fig = stability_figure(rows)  # (selects the Agg backend)
     import matplotlib.pyplot as plt
 
-    fig = stability_figure(rows)
     fig.savefig(path, dpi=100)
     plt.close(fig)
 
