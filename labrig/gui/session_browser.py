@@ -5,21 +5,26 @@ it ended. Ticking "overlay" draws that sweep's points in the sweep view beside t
 one; the buttons replay the selected session, add its resonance to Fig. 3, or export its
 points. Only the small parts of each file are read (`labrig.session.summary`), so a folder
 of many long sessions lists quickly.
+
+Memory follows what is shown, not how long the program has run: the table is a model over
+one small `SessionRow` per file (no Qt item per cell: a `QTableWidget` of 300 rows cost
+about 50 kB of resident memory per row in the window), and the points of a session are
+read again only when its overlay is ticked, and kept only while it stays ticked.
 """
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from pathlib import Path
 
-from PySide6.QtCore import Qt, Signal
+from PySide6.QtCore import QAbstractTableModel, QItemSelectionModel, QModelIndex, Qt, Signal
 from PySide6.QtWidgets import (
     QAbstractItemView,
     QHBoxLayout,
     QHeaderView,
     QLabel,
     QPushButton,
-    QTableWidget,
-    QTableWidgetItem,
+    QTableView,
     QVBoxLayout,
     QWidget,
 )
@@ -33,6 +38,107 @@ COLUMNS = ("overlay", "file", "created", "DC (V)", "AC (V)", "points", "f_r (Hz)
 MAX_ROWS = 300
 
 
+@dataclass(frozen=True)
+class SessionRow:
+    """What the browser lists of one session file: its table cells, not its points."""
+
+    path: Path
+    created: str
+    dc_V: float | None
+    ac_V: float | None
+    points: int
+    resonance_Hz: float | None
+    ended: str
+
+    @classmethod
+    def of(cls, s: SessionSummary) -> SessionRow:
+        ended = s.exit_status if s.complete else "incomplete"
+        return cls(
+            s.path,
+            s.created.replace("T", " ")[:19],
+            s.dc_V,
+            s.ac_V,
+            len(s.points),
+            s.resonance_Hz,
+            ended + (f" ({s.reason})" if s.reason else ""),
+        )
+
+    def cells(self) -> tuple[str, ...]:
+        f_r = self.resonance_Hz
+        return (
+            "",
+            self.path.name,
+            self.created,
+            _num(self.dc_V),
+            _num(self.ac_V),
+            str(self.points),
+            f"{f_r:.3f}" if f_r is not None else "–",
+            self.ended,
+        )
+
+
+class SessionTable(QAbstractTableModel):
+    """The rows, and which of them are ticked for an overlay."""
+
+    ticks_changed = Signal()
+
+    def __init__(self, parent=None) -> None:
+        super().__init__(parent)
+        self.rows: list[SessionRow] = []
+        self.ticked: set[Path] = set()
+
+    def set_rows(self, rows: list[SessionRow]) -> None:
+        """Show these rows; ticks of files no longer listed are dropped."""
+        self.beginResetModel()
+        self.rows = rows
+        self.ticked &= {r.path for r in rows}
+        self.endResetModel()
+
+    def set_ticked(self, path: Path, on: bool) -> None:
+        for row, r in enumerate(self.rows):
+            if r.path == path and (path in self.ticked) != on:
+                (self.ticked.add if on else self.ticked.discard)(path)
+                index = self.index(row, 0)
+                self.dataChanged.emit(index, index, [Qt.ItemDataRole.CheckStateRole])
+                self.ticks_changed.emit()
+
+    # -- QAbstractTableModel ----------------------------------------------------------------
+    def rowCount(self, parent: QModelIndex = QModelIndex()) -> int:  # noqa: B008
+        return 0 if parent.isValid() else len(self.rows)
+
+    def columnCount(self, parent: QModelIndex = QModelIndex()) -> int:  # noqa: B008
+        return 0 if parent.isValid() else len(COLUMNS)
+
+    def headerData(self, section, orientation, role=Qt.ItemDataRole.DisplayRole):
+        if orientation == Qt.Orientation.Horizontal and role == Qt.ItemDataRole.DisplayRole:
+            return COLUMNS[section]
+        return None
+
+    def flags(self, index: QModelIndex) -> Qt.ItemFlag:
+        base = Qt.ItemFlag.ItemIsEnabled | Qt.ItemFlag.ItemIsSelectable
+        return base | Qt.ItemFlag.ItemIsUserCheckable if index.column() == 0 else base
+
+    def data(self, index: QModelIndex, role=Qt.ItemDataRole.DisplayRole):
+        if not index.isValid():
+            return None
+        r = self.rows[index.row()]
+        col = index.column()
+        if role == Qt.ItemDataRole.CheckStateRole and col == 0:
+            return Qt.CheckState.Checked if r.path in self.ticked else Qt.CheckState.Unchecked
+        if role == Qt.ItemDataRole.DisplayRole and col > 0:
+            return r.cells()[col]
+        if role == Qt.ItemDataRole.ToolTipRole and col > 0:
+            return str(r.path) if col == 1 else r.cells()[col]
+        return None
+
+    def setData(self, index: QModelIndex, value, role=Qt.ItemDataRole.EditRole) -> bool:
+        if not index.isValid() or index.column() != 0 or role != Qt.ItemDataRole.CheckStateRole:
+            return False
+        on = Qt.CheckState(value) == Qt.CheckState.Checked
+        self.set_ticked(self.rows[index.row()].path, on)
+        return True
+
+
 class SessionBrowser(QWidget):
     """Lists a folder's sessions; emits what the user asks for."""
 
@@ -44,13 +150,15 @@ class SessionBrowser(QWidget):
     def __init__(self, parent=None) -> None:
         super().__init__(parent)
         self.folder: Path | None = None
-        self.summaries: list[SessionSummary] = []
         self.skipped: list[str] = []
-        self._cache: dict[Path, tuple[float, SessionSummary | str]] = {}
+        self._cache: dict[Path, tuple[float, SessionRow | str]] = {}
+        self._points: dict[Path, list[Point]] = {}  # of the ticked sessions only
+        self.model = SessionTable(self)
+        self.model.ticks_changed.connect(self.overlays_changed)
         self.folder_label = QLabel("–")
         self.folder_label.setWordWrap(True)
-        self.table = QTableWidget(0, len(COLUMNS))
-        self.table.setHorizontalHeaderLabels(COLUMNS)
+        self.table = QTableView()
+        self.table.setModel(self.model)
         self.table.setSelectionBehavior(QAbstractItemView.SelectionBehavior.SelectRows)
         self.table.setSelectionMode(QAbstractItemView.SelectionMode.SingleSelection)
         self.table.setEditTriggers(QAbstractItemView.EditTrigger.NoEditTriggers)
@@ -58,7 +166,6 @@ class SessionBrowser(QWidget):
         header = self.table.horizontalHeader()
         header.setSectionResizeMode(QHeaderView.ResizeMode.ResizeToContents)
         header.setStretchLastSection(True)
-        self.table.itemChanged.connect(self._item_changed)
         self.refresh_button = QPushButton("Refresh")
         self.replay_button = QPushButton("Replay")
         self.fig3_button = QPushButton("Add to Fig. 3")
@@ -77,14 +184,18 @@ class SessionBrowser(QWidget):
         layout.addWidget(self.table, 1)
         layout.addLayout(buttons)
 
+    @property
+    def rows(self) -> list[SessionRow]:
+        return self.model.rows
+
     def set_folder(self, folder: Path) -> None:
         self.folder = Path(folder)
         self.refresh()
 
     def refresh(self) -> None:
-        """Read the folder again (keeping the ticked overlays that are still there)."""
-        ticked = set(self.overlay_paths())
-        self.summaries, self.skipped = [], []
+        """Read the folder again (keeping the ticks and the selection that are still there)."""
+        rows: list[SessionRow] = []
+        self.skipped = []
         folder = self.folder
         files: list[Path] = []
         if folder is not None and folder.is_dir():
@@ -97,76 +208,63 @@ class SessionBrowser(QWidget):
             cached = self._cache.get(path)
             if cached is None or cached[0] != mtime:  # read only what is new or changed
                 try:
-                    cached = (mtime, read_summary(path))
+                    cached = (mtime, SessionRow.of(read_summary(path)))
                 except SessionFileError as exc:
                     cached = (mtime, str(exc))
                 self._cache[path] = cached
+                self._points.pop(path, None)  # a changed file's points are read again
             if isinstance(cached[1], str):
                 self.skipped.append(cached[1])
             else:
-                self.summaries.append(cached[1])
+                rows.append(cached[1])
         shown = f"{folder}" if folder is not None else "–"
         note = f" ({len(self.skipped)} unreadable file(s) left out)" if self.skipped else ""
-        self.folder_label.setText(f"recordings in {shown}: {len(self.summaries)}{note}")
-        self.table.blockSignals(True)
-        self.table.setRowCount(len(self.summaries))
-        for row, s in enumerate(self.summaries):
-            tick = QTableWidgetItem()
-            tick.setFlags(Qt.ItemFlag.ItemIsUserCheckable | Qt.ItemFlag.ItemIsEnabled)
-            tick.setCheckState(
-                Qt.CheckState.Checked if s.path in ticked else Qt.CheckState.Unchecked
-            )
-            self.table.setItem(row, 0, tick)
-            f_r = s.resonance_Hz
-            ended = s.exit_status if s.complete else "incomplete"
-            for col, text in enumerate(
-                (
-                    s.path.name,
-                    s.created.replace("T", " ")[:19],
-                    _num(s.dc_V),
-                    _num(s.ac_V),
-                    str(len(s.points)),
-                    f"{f_r:.3f}" if f_r is not None else "–",
-                    ended + (f" ({s.reason})" if s.reason else ""),
-                ),
-                start=1,
-            ):
-                item = QTableWidgetItem(text)
-                item.setToolTip(str(s.path) if col == 1 else text)
-                self.table.setItem(row, col, item)
-        self.table.blockSignals(False)
+        self.folder_label.setText(f"recordings in {shown}: {len(rows)}{note}")
+        if rows != self.model.rows:
+            selected = self.selected()
+            self.model.set_rows(rows)
+            if selected is not None:
+                self._select(selected)
         self.overlays_changed.emit()
-
-    def _item_changed(self, item: QTableWidgetItem) -> None:
-        if item.column() == 0:
-            self.overlays_changed.emit()
 
     def set_overlay(self, path: Path, on: bool) -> None:
         """Tick or untick a session's overlay (as a click on its box does)."""
-        for row, s in enumerate(self.summaries):
-            if s.path == Path(path):
-                self.table.item(row, 0).setCheckState(
-                    Qt.CheckState.Checked if on else Qt.CheckState.Unchecked
-                )
+        self.model.set_ticked(Path(path), on)
 
     def overlay_paths(self) -> list[Path]:
-        out = []
-        for row, s in enumerate(self.summaries):
-            item = self.table.item(row, 0)
-            if item is not None and item.checkState() == Qt.CheckState.Checked:
-                out.append(s.path)
-        return out
+        return [r.path for r in self.model.rows if r.path in self.model.ticked]
 
     def overlays(self) -> dict[str, list[Point]]:
-        """name → points of every ticked session."""
-        wanted = set(self.overlay_paths())
-        return {s.path.name: s.points for s in self.summaries if s.path in wanted}
+        """name → points of every ticked session (read from its file when first ticked)."""
+        wanted = self.overlay_paths()
+        for path in self._points.keys() - set(wanted):
+            del self._points[path]
+        out: dict[str, list[Point]] = {}
+        for path in wanted:
+            if path not in self._points:
+                try:
+                    self._points[path] = read_summary(path).points
+                except SessionFileError as exc:
+                    self.skipped.append(str(exc))
+                    continue
+            out[path.name] = self._points[path]
+        return out
 
     def selected(self) -> Path | None:
         rows = self.table.selectionModel().selectedRows()
         if not rows:
             return None
-        return self.summaries[rows[0].row()].path
+        return self.model.rows[rows[0].row()].path
+
+    def _select(self, path: Path) -> None:
+        for row, r in enumerate(self.model.rows):
+            if r.path == path:
+                flags = (
+                    QItemSelectionModel.SelectionFlag.ClearAndSelect
+                    | QItemSelectionModel.SelectionFlag.Rows
+                )
+                self.table.selectionModel().select(self.model.index(row, 0), flags)
+                return
 
     def _emit(self, signal: Signal) -> None:  # type: ignore[type-arg]
         path = self.selected()

@@ -160,7 +160,7 @@ def test_export_the_points_and_the_fit_and_overlay_in_the_browser(
     assert fit["resonance_Hz"]["unit"] == "Hz" and fit["resonance_Hz"]["stderr"]
     # the browser lists the session; ticking it overlays its points on the sweep view
     window.browser.refresh()
-    assert path in [s.path for s in window.browser.summaries]
+    assert path in [r.path for r in window.browser.rows]
     window.browser.set_overlay(path, True)
     assert window.sweep.overlay_names == [path.name]
 
