@@ -27,6 +27,7 @@ import pyqtgraph as pg
 from PySide6.QtWidgets import QCheckBox, QHBoxLayout, QVBoxLayout, QWidget
 
 from .overlay import DriftCurves, ModelValue
+from .point_labels import PointLabels
 from .published import Published
 from .style import C, history_pen, pen, symbols, title
 
@@ -106,15 +107,16 @@ class DriftView(QWidget):
         self.now_k = self.k_plot.plot(pen=pen(C.model, 2.0))
         self.legend.addItem(self.relaxed_f, f"model ({relaxed.method}), film relaxed")
         self.legend.addItem(self.now_f, "model at the film's present creep state")
-        self.value_f = self.f_plot.plot(
-            pen=None, symbol="star", symbolSize=16, **symbols(C.model)
-        )
+        self.value_f = self.f_plot.plot(pen=None, symbol="star", symbolSize=16, **symbols(C.model))
         self.legend.addItem(self.value_f, "the model value now (header, readout)")
         self._set_curve(self.relaxed_f, self.relaxed_k, relaxed)
         self._track: tuple[pg.PlotDataItem, ...] | None = None  # made at the first run
 
-        self._items: dict[str, tuple[pg.PlotDataItem, pg.ErrorBarItem, pg.PlotDataItem, pg.ErrorBarItem]] = {}  # noqa: E501
-        self._labels: list[pg.TextItem] = []
+        self._items: dict[
+            str, tuple[pg.PlotDataItem, pg.ErrorBarItem, pg.PlotDataItem, pg.ErrorBarItem]
+        ] = {}
+        self.labels = PointLabels()  # one item draws every run's "#n"
+        self.f_plot.addItem(self.labels, ignoreBounds=True)
         for group, (name, colour_name, filled) in GROUPS.items():
             colour = getattr(C, colour_name)
             fe = pg.ErrorBarItem(pen=pen(colour), beam=0.0)
@@ -215,10 +217,8 @@ class DriftView(QWidget):
             return
         self.measured.append(m)
         self._redraw(m.group)
-        text = pg.TextItem(m.label, color=getattr(C, GROUPS[m.group][1]), anchor=(-0.15, 0.5))
-        text.setPos(m.dc_V, m.resonance_Hz)
-        self.f_plot.addItem(text, ignoreBounds=True)
-        self._labels.append(text)
+        if m.label:
+            self.labels.add(m.dc_V, m.resonance_Hz, m.label, getattr(C, GROUPS[m.group][1]))
 
     def _redraw(self, group: str) -> None:
         rows = [m for m in self.measured if m.group == group]
@@ -238,6 +238,4 @@ class DriftView(QWidget):
         self.measured.clear()
         for group in self._items:
             self._redraw(group)
-        for text in self._labels:
-            self.f_plot.removeItem(text)
-        self._labels.clear()
+        self.labels.clear()

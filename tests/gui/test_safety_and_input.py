@@ -171,6 +171,7 @@ def test_fig3_labels_each_run_and_keeps_failed_runs_apart(qtbot, make_window) ->
     _run(qtbot, window)
     labels = [m.label for m in window.drift.measured]
     assert labels == ["#1", "#2"]
+    assert window.drift.labels.texts == labels  # drawn beside the points, by one item
     assert {m.group for m in window.drift.measured} == {"session"}
     assert window.drift.published  # the paper's values, read from the data file
     assert any(p.resonance_Hz == 246.0 for p in window.drift.published)
