@@ -74,19 +74,24 @@ class TaskProgress:
 
     The time left is the mean time per finished task times the tasks left (tasks of one
     batch cost alike to within a few times); it says "?" until the first task is done.
-    Redraws one line on a terminal; prints nothing when the stream is not a terminal.
+    On a terminal it redraws one line. Into a file or a pipe (a scripted campaign's log) it
+    writes a plain line at most every `log_every_s` and one when the last task ends, so a
+    long run's log shows where it is without growing by a line per task.
     """
 
     def __init__(self, total: int, label: str = "tasks", stream: TextIO | None = None,
-                 width: int = 30, clock: Callable[[], float] = time.monotonic) -> None:
+                 width: int = 30, clock: Callable[[], float] = time.monotonic,
+                 log_every_s: float = 30.0) -> None:
         self.stream = stream or sys.stderr
         self.width = width
-        self.enabled = self.stream.isatty()
+        self.tty = self.stream.isatty()
         self.total = int(total)
         self.label = label
         self.done = 0
+        self.log_every_s = float(log_every_s)
         self._clock = clock
         self._t0 = clock()
+        self._logged_at: float | None = None
         self._drawn = False
 
     def eta_s(self) -> float | None:
@@ -110,14 +115,28 @@ class TaskProgress:
         self.draw(note)
 
     def draw(self, note: str = "") -> None:
-        if self.enabled:
+        if self.tty:
             self.stream.write("\r" + self.line(note)[:150].ljust(150))
             self.stream.flush()
             self._drawn = True
+            return
+        now = self._clock()
+        last = self.done >= self.total > 0
+        due = self._logged_at is None or now - self._logged_at >= self.log_every_s
+        if self.total > 0 and (due or last):
+            self.stream.write(self._log_line(note) + "\n")
+            self.stream.flush()
+            self._logged_at = now
+
+    def _log_line(self, note: str) -> str:
+        eta = self.eta_s()
+        left = "time left unknown yet" if eta is None else f"~{_duration(eta)} left"
+        return (f"{self.done}/{self.total} {self.label}, {_duration(self._clock() - self._t0)} "
+                f"elapsed, {left}" + (f" ({note})" if note else ""))
 
     def close(self) -> None:
         """End the line (nothing if the bar was never drawn)."""
-        if self.enabled and self._drawn:
+        if self.tty and self._drawn:
             self.stream.write("\n")
             self.stream.flush()
 
