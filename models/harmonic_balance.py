@@ -68,6 +68,9 @@ PEAK_SEARCH_DFREQ = 0.05
 PAST_PEAK_FRACTION = 0.5
 #: Fine-grid factor of the residual estimate.
 ESTIMATE_REFINEMENT = 2
+#: H is lowered (by 1.5) only where the truncated solution's estimate is below this
+#: fraction of the tolerance: a margin against growing and shrinking on alternate nodes.
+SHRINK_MARGIN = 0.25
 
 
 @dataclass(frozen=True)
@@ -85,6 +88,7 @@ class HBSettings:
     max_dfreq: float = 0.002  # largest Ω change per step (output resolution, ≈ 0.5 Hz)
     max_points: int = 5000
     peak_xtol: float = 1e-6  # arclength (Ω units): ≈ 2e-4 Hz
+    shrink: bool = True  # lower H again where the error estimate allows
     floquet_steps: int = 256  # sub-intervals of the period for the monodromy (≥ 4 N)
 
     def __post_init__(self) -> None:
@@ -201,8 +205,46 @@ def _size_for(h: int) -> int:
     return max(64, 1 << math.ceil(math.log2(4 * (2 * h + 1))))
 
 
+def _tables_for(h: int) -> dict[str, object]:
+    """The size-dependent attributes of `HarmonicBalance` at H = h harmonics."""
+    n = 2 * h + 1
+    N = _size_for(h)
+    tau = 2.0 * math.pi * np.arange(N) / N
+    k = np.arange(1, h + 1, dtype=float)
+    j = np.arange(h + 1)[:, None]
+    kk = np.arange(1, h + 1)[None, :]
+    minus = j - kk  # harmonic indices of the products (j − k may be negative)
+    m = n + 1  # row stride of the bordered matrix
+    rows_a, rows_b = 2 * np.arange(1, h + 1) - 1, 2 * np.arange(1, h + 1)
+    return {
+        "h": h, "n": n, "N": N, "tau": tau, "_sin": np.sin(tau),
+        "_k": k, "_k2": -k * k,  # d/dτ and d²/dτ² of harmonic k
+        "_minus_abs": np.abs(minus), "_minus_sign": np.sign(minus).astype(float),
+        "_plus": j + kk,
+        # where the linear part Ω²D² + 2ζ_dΩD sits in the bordered matrix (flat indices)
+        "_diag_a": rows_a * (m + 1), "_diag_b": rows_b * (m + 1),
+        "_upper": rows_a * m + rows_b, "_lower": rows_b * m + rows_a,
+    }
+
+
 class HarmonicBalance:
     """The discretised periodic problem of one model at one drive and damping."""
+
+    # set by `resize` (see `_tables_for`)
+    h: int
+    n: int
+    N: int
+    tau: np.ndarray
+    _sin: np.ndarray
+    _k: np.ndarray
+    _k2: np.ndarray
+    _minus_abs: np.ndarray
+    _minus_sign: np.ndarray
+    _plus: np.ndarray
+    _diag_a: np.ndarray
+    _diag_b: np.ndarray
+    _upper: np.ndarray
+    _lower: np.ndarray
 
     def __init__(self, model: ActuatorModel, dc_V: float, ac_V: float, damping: float,
                  settings: HBSettings | None = None, start: StartState | None = None,
@@ -215,23 +257,17 @@ class HarmonicBalance:
         self.zeta = self.start.zeta
         self.scale = 1.0 / self.omega_n**2
         self.drive = 1.0  # fraction of Φ_AC applied (the start-up homotopy lowers it)
+        self._tables: dict[int, dict[str, object]] = {}  # resize's tables, by H
         self.resize(harmonics or self.settings.harmonics)
 
     # -- sizes ----------------------------------------------------------------------------
     def resize(self, h: int) -> None:
-        """Work with H = h harmonics (FFT length, operators and index tables follow)."""
-        self.h, self.n = h, 2 * h + 1
-        self.N = _size_for(h)
-        self.tau = 2.0 * math.pi * np.arange(self.N) / self.N
-        self._sin = np.sin(self.tau)
-        k = np.arange(1, h + 1, dtype=float)
-        d = np.zeros((self.n, self.n))
-        d[2 * k.astype(int) - 1, 2 * k.astype(int)] = k  # (a cos + b sin)' = k b cos − k a sin
-        d[2 * k.astype(int), 2 * k.astype(int) - 1] = -k
-        self.d1, self.d2 = d, d @ d
-        j = np.arange(h + 1)[:, None]
-        kk = np.arange(1, h + 1)[None, :]
-        self._minus, self._plus = j - kk, j + kk  # harmonic indices of the products
+        """Work with H = h harmonics (FFT length, operators and index tables follow;
+        built once per H and kept, since a curve changes H back and forth)."""
+        tables = self._tables.get(h)
+        if tables is None:
+            tables = self._tables[h] = _tables_for(h)
+        self.__dict__.update(tables)
 
     def fit(self, x: np.ndarray) -> np.ndarray:
         """Coefficients `x` of any size, padded with zeros or truncated to this size."""
@@ -281,44 +317,91 @@ class HarmonicBalance:
             g, dg = self.model.accel(lam, phi, self.zeta), self.model.daccel(lam, phi, self.zeta)
         return g * self.scale, dg * self.scale
 
+    def deriv1(self, x: np.ndarray) -> np.ndarray:
+        """Coefficients of dλ/dτ: (a cos kτ + b sin kτ)' = k b cos kτ − k a sin kτ."""
+        out = np.empty_like(x)
+        out[0] = 0.0
+        out[1::2], out[2::2] = self._k * x[2::2], -self._k * x[1::2]
+        return out
+
+    def deriv2(self, x: np.ndarray) -> np.ndarray:
+        """Coefficients of d²λ/dτ²: −k² times each harmonic."""
+        out = np.empty_like(x)
+        out[0] = 0.0
+        out[1::2], out[2::2] = self._k2 * x[1::2], self._k2 * x[2::2]
+        return out
+
     def residual(self, x: np.ndarray, om: float) -> np.ndarray:
         g = self.model.accel(self.samples(x), self.phi, self.zeta) * self.scale
-        return (om * om) * (self.d2 @ x) + 2.0 * self.damping * om * (self.d1 @ x) + self.project(g)
+        return ((om * om) * self.deriv2(x) + 2.0 * self.damping * om * self.deriv1(x)
+                + self.project(g))
 
-    def _multiplication(self, dg: np.ndarray) -> np.ndarray:
-        """The Galerkin matrix of multiplication by dg (real basis), from dg's spectrum."""
+    def _multiplication(self, dg: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
+        """The Galerkin matrix of multiplication by dg (real basis), from dg's spectrum.
+
+        With the spectrum c_m of dg (c_{−m} = conj c_m), cos jτ·cos kτ etc. give a
+        Toeplitz part (index j − k) plus a Hankel part (j + k); both are read from c by
+        index tables, in real arithmetic. `out` (at least n × n) receives it in place.
+        """
         spec = np.fft.rfft(dg) / dg.size
-
-        def d(m: np.ndarray) -> np.ndarray:
-            return np.where(m >= 0, spec[np.abs(m)], np.conj(spec[np.abs(m)]))
-
+        re, im = spec.real, spec.imag
+        a_re, a_im = re[self._minus_abs], self._minus_sign * im[self._minus_abs]
+        b_re, b_im = re[self._plus], im[self._plus]
         h, n = self.h, self.n
-        a, b = d(self._minus), d(self._plus)  # (H+1, H)
-        col_a, col_b = 0.5 * (a + b), 0.5j * (b - a)
-        col_0 = spec[: h + 1]
-        out = np.empty((n, n))
-        out[0, 0] = col_0[0].real
-        out[0, 1::2], out[0, 2::2] = col_a[0].real, col_b[0].real
-        out[1::2, 0], out[2::2, 0] = 2.0 * col_0[1:].real, -2.0 * col_0[1:].imag
-        out[1::2, 1::2], out[1::2, 2::2] = 2.0 * col_a[1:].real, 2.0 * col_b[1:].real
-        out[2::2, 1::2], out[2::2, 2::2] = -2.0 * col_a[1:].imag, -2.0 * col_b[1:].imag
+        if out is None:
+            out = np.empty((n, n))
+        out[0, 0] = re[0]
+        out[0, 1:n:2] = 0.5 * (a_re[0] + b_re[0])
+        out[0, 2:n:2] = 0.5 * (a_im[0] - b_im[0])
+        out[1:n:2, 0], out[2:n:2, 0] = 2.0 * re[1 : h + 1], -2.0 * im[1 : h + 1]
+        out[1:n:2, 1:n:2] = a_re[1:] + b_re[1:]
+        out[1:n:2, 2:n:2] = a_im[1:] - b_im[1:]
+        out[2:n:2, 1:n:2] = -(a_im[1:] + b_im[1:])
+        out[2:n:2, 2:n:2] = a_re[1:] - b_re[1:]
         return out
+
+    def bordered(self, x: np.ndarray, om: float, border: np.ndarray
+                 ) -> tuple[np.ndarray, np.ndarray]:
+        """(R, [[∂R/∂X, ∂R/∂Ω], [borderᵀ]]): the residual and the bordered Jacobian.
+
+        The Jacobian is analytic: the linear part Ω²D² + 2ζ_dΩD (2 × 2 blocks per
+        harmonic) plus the Galerkin matrix of ∂g/∂λ, written straight into the bordered
+        matrix.
+        """
+        n = self.n
+        lam = self.samples(x)
+        g, dg = self._both(lam, self.phi)
+        d1x, d2x = self.deriv1(x), self.deriv2(x)
+        r = (om * om) * d2x + (2.0 * self.damping * om) * d1x + self.project(g)
+        big = np.empty((n + 1, n + 1))
+        self._multiplication(dg, big)
+        flat = big.reshape(-1)
+        lin_diag, lin_off = (om * om) * self._k2, (2.0 * self.damping * om) * self._k
+        flat[self._diag_a] += lin_diag
+        flat[self._diag_b] += lin_diag
+        flat[self._upper] += lin_off
+        flat[self._lower] -= lin_off
+        big[:n, n] = 2.0 * om * d2x + 2.0 * self.damping * d1x
+        big[n] = border
+        return r, big
 
     def jacobian(self, x: np.ndarray, om: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(R, ∂R/∂X, ∂R/∂Ω)."""
-        lam = self.samples(x)
-        g, dg = self._both(lam, self.phi)
-        lin = (om * om) * self.d2 + (2.0 * self.damping * om) * self.d1
-        r = lin @ x + self.project(g)
-        jx = lin + self._multiplication(dg)
-        jo = 2.0 * om * (self.d2 @ x) + 2.0 * self.damping * (self.d1 @ x)
-        return r, jx, jo
+        r, big = self.bordered(x, om, np.zeros(self.n + 1))
+        return r, big[: self.n, : self.n], big[: self.n, self.n]
 
     # -- error estimate and stability -------------------------------------------------------
-    def estimate(self, x: np.ndarray, om: float) -> float:
-        """Max of the time-domain residual on a finer grid, relative to the amplitude."""
-        m = ESTIMATE_REFINEMENT * self.N
-        dx, ddx = self.d1 @ x, self.d2 @ x
+    def estimate(self, x: np.ndarray, om: float, harmonics: int | None = None) -> float:
+        """Max of the time-domain residual on a finer grid, relative to the amplitude.
+
+        With `harmonics` < H: the estimate of x truncated to that many harmonics, on the
+        grid that size would use (what `resize(harmonics)` and `estimate` would give).
+        """
+        m = ESTIMATE_REFINEMENT * (self.N if harmonics is None else _size_for(harmonics))
+        if harmonics is not None and harmonics < self.h:
+            x = x.copy()
+            x[2 * harmonics + 1 :] = 0.0
+        dx, ddx = self.deriv1(x), self.deriv2(x)
         lam = self.synth(x, m)
         low, high = self.start.limits
         if not (lam.min() > low and lam.max() < high):
@@ -370,42 +453,36 @@ class HarmonicBalance:
                 ) -> tuple[np.ndarray, int, np.ndarray]:
         """Newton on R = 0 within the hyperplane through y_pred normal to the tangent.
 
-        Returns the solution, the iterations and the last bordered Jacobian (which also
-        gives the new tangent, see `tangent_from`).
+        Returns the solution, the iterations and the new unit tangent, oriented along
+        `tangent`: each bordered system is solved for the Newton step and for the tangent
+        at once (one factorisation, two right-hand sides), and the last iteration's
+        tangent is the curve's at (nearly) the solution.
         """
         y = y_pred.copy()
         n = self.n
         last = math.inf
+        rhs = np.zeros((n + 1, 2))
+        rhs[n, 1] = 1.0
         for it in range(1, self.settings.max_iter + 1):
-            r, jx, jo = self.jacobian(y[:n], y[n])
-            big = np.empty((n + 1, n + 1))
-            big[:n, :n], big[:n, n], big[n] = jx, jo, tangent
-            rhs = np.concatenate([-r, [-(tangent @ (y - y_pred))]])
-            dy = _solve(big, rhs)
+            r, big = self.bordered(y[:n], y[n], tangent)
+            rhs[:n, 0], rhs[n, 0] = -r, -(tangent @ (y - y_pred))
+            both = _solve(big, rhs)
+            dy = both[:, 0]
             y += dy
             size = float(np.abs(dy).max())
             if _converged(size, last, self.settings.tol):
                 self.samples(y[:n])
-                return y, it, big
+                return y, it, _oriented(both[:, 1], tangent)
             last = size
         raise _Failed("Newton did not converge on the arclength step")
-
-    @staticmethod
-    def tangent_from(big: np.ndarray, previous: np.ndarray) -> np.ndarray:
-        """Unit tangent from a bordered Jacobian [[J_X, J_Ω], [tᵀ]] at (nearly) the point."""
-        rhs = np.zeros(big.shape[0])
-        rhs[-1] = 1.0
-        t = _solve(big, rhs)
-        t /= np.linalg.norm(t)
-        return t if t @ previous >= 0 else -t
 
     def tangent(self, y: np.ndarray, previous: np.ndarray) -> np.ndarray:
         """Unit tangent of the curve at y, oriented along `previous`."""
         n = self.n
-        _, jx, jo = self.jacobian(y[:n], y[n])
-        big = np.empty((n + 1, n + 1))
-        big[:n, :n], big[:n, n], big[n] = jx, jo, previous
-        return self.tangent_from(big, previous)
+        _, big = self.bordered(y[:n], y[n], previous)
+        rhs = np.zeros(n + 1)
+        rhs[n] = 1.0
+        return _oriented(_solve(big, rhs), previous)
 
     def extend(self, y: np.ndarray) -> np.ndarray:
         """(X, Ω) of another size, fitted to this one (Ω stays last)."""
@@ -486,13 +563,16 @@ class HarmonicBalance:
         return x
 
     def converge_harmonics(self, y: np.ndarray) -> tuple[np.ndarray, float]:
-        """Grow H until the fine-grid residual at this point is below `residual_tol`.
+        """Fit H to this point: grow it until the fine-grid residual is below
+        `residual_tol`, or lower it where fewer harmonics meet the tolerance too.
 
         Returns the point (at the new size) and its estimate; `_Failed` if the largest H
         allowed is not enough.
         """
         s = self.settings
         err = self.estimate(y[: self.n], float(y[self.n]))
+        if err <= s.residual_tol:
+            return self._shrink(y, err)
         while err > s.residual_tol:
             if self.h >= s.max_harmonics:
                 raise _Failed(f"{s.max_harmonics} harmonics leave a residual of {err:.2g} "
@@ -502,6 +582,30 @@ class HarmonicBalance:
             y = np.concatenate([self.solve_at(om, y[:-1]), [om]])
             err = self.estimate(y[: self.n], om)
         return y, err
+
+    def _shrink(self, y: np.ndarray, err: float) -> tuple[np.ndarray, float]:
+        """One size down (H/1.5) where the truncated solution's estimate is below
+        SHRINK_MARGIN × `residual_tol` and the solution at that size meets the tolerance;
+        else the point unchanged. Past a peak the waveform needs far fewer harmonics.
+        """
+        s = self.settings
+        if not s.shrink:
+            return y, err
+        h = max(s.harmonics, math.floor(self.h / 1.5))
+        om = float(y[self.n])
+        if h >= self.h or self.estimate(y[: self.n], om, h) > SHRINK_MARGIN * s.residual_tol:
+            return y, err
+        h_before = self.h
+        self.resize(h)
+        try:
+            x = self.solve_at(om, y[: self.n])
+            small = self.estimate(x, om)
+        except _Failed:
+            small = math.inf
+        if small > s.residual_tol:
+            self.resize(h_before)
+            return y, err
+        return np.concatenate([x, [om]]), small
 
 
 def _converged(step: float, previous: float, tol: float) -> bool:
@@ -522,6 +626,12 @@ def _solve(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     if not np.all(np.isfinite(out)):
         raise _Failed("non-finite Newton step")
     return out
+
+
+def _oriented(t: np.ndarray, previous: np.ndarray) -> np.ndarray:
+    """t normalised and pointing along `previous`."""
+    t = t / np.linalg.norm(t)
+    return t if t @ previous >= 0 else -t
 
 
 def _extremum(wave: np.ndarray, maximum: bool) -> float:
@@ -606,8 +716,7 @@ def _continue(hb: HarmonicBalance, start_hz: float, stop_hz: float,
         n = hb.n
         step = min(ds, s.max_dfreq / max(abs(t[n]), 1e-12))
         try:
-            y_new, iterations, big = hb.correct(y + step * t, t)
-            t_new = hb.tangent_from(big, t)
+            y_new, iterations, t_new = hb.correct(y + step * t, t)
             h_before = hb.h
             y_new, err = hb.converge_harmonics(y_new)
             if hb.h != h_before:  # resized: the tangent in the new size
