@@ -43,7 +43,7 @@ from __future__ import annotations
 
 import itertools
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field, replace
 
 import numpy as np
@@ -64,10 +64,18 @@ SEARCH_STARTS = (0.85, SEARCH_LIMITS[0])
 #: Largest Ω step while searching the peak: the nodes only have to bracket it, the
 #: refinement along the arclength does the rest.
 PEAK_SEARCH_DFREQ = 0.05
+#: Largest arclength step while searching the peak (the curve's own default is 0.05): the
+#: search follows the curve well past its peak, through every fold, and only needs nodes
+#: that bracket the maximum and the folds, both refined along the arclength afterwards.
+#: Measured at the grid cells: the same peaks to 1e-6 Hz with a quarter of the nodes.
+PEAK_SEARCH_STEP = 0.3
 #: Past the peak, the curve is followed until the amplitude is below this fraction of it.
 PAST_PEAK_FRACTION = 0.5
 #: Fine-grid factor of the residual estimate.
 ESTIMATE_REFINEMENT = 2
+#: Arclength tolerance of a fold's refinement: Ω is stationary there, so its error is
+#: quadratic in this (≈ ½|Ω''|·1e-6 ≈ 1e-6 Ω, 3e-4 Hz at 300 Hz).
+FOLD_XTOL = 1e-3
 #: H is lowered (by 1.5) only where the truncated solution's estimate is below this
 #: fraction of the tolerance: a margin against growing and shrinking on alternate nodes.
 SHRINK_MARGIN = 0.25
@@ -89,6 +97,7 @@ class HBSettings:
     max_points: int = 5000
     peak_xtol: float = 1e-6  # arclength (Ω units): ≈ 2e-4 Hz
     shrink: bool = True  # lower H again where the error estimate allows
+    refine_folds: bool = True  # a fold at the extremum of Ω, not between two nodes
     floquet_steps: int = 256  # sub-intervals of the period for the monodromy (≥ 4 N)
 
     def __post_init__(self) -> None:
@@ -709,14 +718,18 @@ def _continue(hb: HarmonicBalance, start_hz: float, stop_hz: float,
     t = hb.tangent(y, previous)
     trace.nodes.append(hb.node(y, err))
     ds = s.step
+    bend: np.ndarray | None = None  # d²y/ds² from the last two tangents
     while not (_past_peak(hb, trace.nodes) if past_peak else (y[hb.n] - om1) * direction >= 0):
         if len(trace.nodes) >= s.max_points:
             trace.status, trace.message = "no-convergence", f"stopped after {s.max_points} points"
             break
         n = hb.n
         step = min(ds, s.max_dfreq / max(abs(t[n]), 1e-12))
+        predicted = y + step * t
+        if bend is not None:  # second order: the curve bends on as it did
+            predicted += (0.5 * step * step) * bend
         try:
-            y_new, iterations, t_new = hb.correct(y + step * t, t)
+            y_new, iterations, t_new = hb.correct(predicted, t)
             h_before = hb.h
             y_new, err = hb.converge_harmonics(y_new)
             if hb.h != h_before:  # resized: the tangent in the new size
@@ -731,6 +744,9 @@ def _continue(hb: HarmonicBalance, start_hz: float, stop_hz: float,
                                  f"(step below {s.step_min:g})")
                 break
             continue
+        y_old, t_old = hb.extend(y), hb.extend(t)
+        chord = float(np.linalg.norm(y_new - y_old))
+        bend = (t_new - t_old) / chord if chord > 0 else None
         y, t = y_new, t_new
         trace.nodes.append(hb.node(y, err))
         ds = min(s.step_max, step * (1.5 if iterations <= 3 else 0.7 if iterations > 6 else 1.0))
@@ -757,13 +773,15 @@ def _curve(hb: HarmonicBalance, trace: _Trace) -> HBCurve:
     """The curve, with its bifurcations where a multiplier leaves the unit circle."""
     points = hb.points(trace.nodes)
     bifurcations = []
-    for a, b in itertools.pairwise(points):
+    for q, (a, b) in enumerate(itertools.pairwise(points)):
         if a.stable == b.stable:
             continue
         unstable = b if a.stable else a
         kind = unstable.floquet.crossing() or "fold"
-        bifurcations.append(Bifurcation(kind, 0.5 * (a.freq_hz + b.freq_hz),
-                                        0.5 * (a.amplitude + b.amplitude)))
+        at = (_refine_fold(hb, points, q) if kind == "fold" and hb.settings.refine_folds
+              else None)
+        freq, amp = at or (0.5 * (a.freq_hz + b.freq_hz), 0.5 * (a.amplitude + b.amplitude))
+        bifurcations.append(Bifurcation(kind, freq, amp))
     warnings = []
     if points:
         vlo, vhi = hb.model.valid_range()
@@ -853,7 +871,8 @@ def find_peak(
     """
     _check_drive(model, ac_V)
     settings = settings or HBSettings()
-    settings = replace(settings, max_dfreq=max(settings.max_dfreq, PEAK_SEARCH_DFREQ))
+    settings = replace(settings, max_dfreq=max(settings.max_dfreq, PEAK_SEARCH_DFREQ),
+                       step_max=max(settings.step_max, PEAK_SEARCH_STEP))
     hb = HarmonicBalance(model, dc_V, ac_V, damping, settings)
     f_n = hb.omega_n / (2.0 * math.pi)
     for start in SEARCH_STARTS:
@@ -883,9 +902,27 @@ def _raise_for(curve: HBCurve) -> None:
 
 def _refine_peak(hb: HarmonicBalance, curve: HBCurve, i: int) -> tuple[float, float, float]:
     """Maximise the amplitude along the arclength between the nodes around node i."""
-    pts = curve.points
-    hb.resize(max(p.harmonics for p in pts[i - 1 : i + 2]))
+    try:
+        y = _maximise_along(hb, curve.points, i, lambda y: hb.amplitude(y[: hb.n]),
+                            hb.settings.peak_xtol)
+    except _Failed as exc:
+        raise NoConvergenceError(f"harmonic balance: peak refinement failed ({exc})") from None
     n = hb.n
+    return float(y[n] * hb.omega_n / (2.0 * math.pi)), hb.amplitude(y[:n]), float(y[0])
+
+
+def _maximise_along(hb: HarmonicBalance, pts: Sequence[HBPoint], i: int,
+                    value: Callable[[np.ndarray], float], xtol: float,
+                    failed: float = 0.0) -> np.ndarray:
+    """The solution (X, Ω) maximising `value` on the curve between nodes i − 1 and i + 1.
+
+    Parametrised by the chord between the two nodes: each trial point is corrected onto
+    the curve within the hyperplane normal to the chord (Brent's bounded search, to
+    `xtol` in arclength units); a trial that does not converge counts as `failed`
+    (below any value).
+    `_Failed` if the best one does not converge.
+    """
+    hb.resize(max(p.harmonics for p in pts[i - 1 : i + 2]))
 
     def node(j: int) -> np.ndarray:
         p = pts[j]
@@ -906,19 +943,36 @@ def _refine_peak(hb: HarmonicBalance, curve: HBCurve, i: int) -> tuple[float, fl
             cache[s] = hb.correct(guess, t)[0]
         return cache[s]
 
-    def negative_amplitude(s: float) -> float:
+    def negative(s: float) -> float:
         try:
-            return -hb.amplitude(on_curve(s)[:n])
+            return -value(on_curve(s))
         except _Failed:
-            return 0.0
+            return -failed
 
-    best = minimize_scalar(negative_amplitude, bounds=(0.0, length), method="bounded",
-                           options={"xatol": hb.settings.peak_xtol})
-    try:
-        y = on_curve(float(best.x))
-    except _Failed as exc:
-        raise NoConvergenceError(f"harmonic balance: peak refinement failed ({exc})") from None
-    return float(y[n] * hb.omega_n / (2.0 * math.pi)), hb.amplitude(y[:n]), float(y[0])
+    best = minimize_scalar(negative, bounds=(0.0, length), method="bounded",
+                           options={"xatol": xtol})
+    return on_curve(float(best.x))
+
+
+def _refine_fold(hb: HarmonicBalance, points: Sequence[HBPoint], q: int
+                 ) -> tuple[float, float] | None:
+    """(frequency, amplitude) of the fold between points q and q + 1: the extremum of Ω
+    along the curve around the node where the frequency turns; None where no node next
+    to the stability change is a turning point of the frequency (then the midpoint
+    stands).
+    """
+    f = [p.freq_hz for p in points]
+    for j in sorted(range(max(1, q - 1), min(len(points) - 1, q + 3)),
+                    key=lambda j: abs(j - q - 0.5)):
+        if (f[j] - f[j - 1]) * (f[j + 1] - f[j]) < 0:
+            sign = 1.0 if f[j] > f[j - 1] else -1.0  # a maximum of Ω, or a minimum
+            try:
+                y = _maximise_along(hb, points, j, lambda y, sign=sign: sign * float(y[-1]),
+                                    FOLD_XTOL, failed=0.0 if sign > 0 else -1e3)  # Ω ~ 1
+            except _Failed:
+                return None
+            return float(y[-1] * hb.omega_n / (2.0 * math.pi)), hb.amplitude(y[: hb.n])
+    return None
 
 
 def hb_resonance(model: ActuatorModel, op: OperatingPoint,
