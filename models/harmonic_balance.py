@@ -47,6 +47,7 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field, replace
 
 import numpy as np
+from scipy.linalg import get_lapack_funcs
 from scipy.optimize import minimize_scalar
 
 from models.dynamics import StartState, check_damping, start_state
@@ -64,15 +65,12 @@ SEARCH_STARTS = (0.85, SEARCH_LIMITS[0])
 #: Largest Ω step while searching the peak: the nodes only have to bracket it, the
 #: refinement along the arclength does the rest.
 PEAK_SEARCH_DFREQ = 0.05
-#: Largest arclength step while searching the peak (the curve's own default is 0.05): the
-#: search follows the curve well past its peak, through every fold, and only needs nodes
-#: that bracket the maximum and the folds, both refined along the arclength afterwards.
-#: Measured at the grid cells: the same peaks to 1e-6 Hz with a quarter of the nodes.
-PEAK_SEARCH_STEP = 0.3
 #: Past the peak, the curve is followed until the amplitude is below this fraction of it.
 PAST_PEAK_FRACTION = 0.5
 #: Fine-grid factor of the residual estimate.
 ESTIMATE_REFINEMENT = 2
+#: Newton keeps its factorisation once a step's max-norm is below this.
+REUSE_BELOW = 1e-4
 #: Arclength tolerance of a fold's refinement: Ω is stationary there, so its error is
 #: quadratic in this (≈ ½|Ω''|·1e-6 ≈ 1e-6 Ω, 3e-4 Hz at 300 Hz).
 FOLD_XTOL = 1e-3
@@ -93,6 +91,11 @@ class HBSettings:
     step: float = 0.02  # initial arclength step (Ω and stretch units)
     step_min: float = 1e-7
     step_max: float = 0.05
+    # Largest arclength step while searching the peak: the search follows the curve well
+    # past its peak and through every fold, and only needs nodes that bracket the maximum
+    # and the folds, both refined along the arclength afterwards (measured at the grid
+    # cells: the same peaks to 1e-6 Hz as at 0.05, with a quarter of the nodes).
+    peak_step_max: float = 0.3
     max_dfreq: float = 0.002  # largest Ω change per step (output resolution, ≈ 0.5 Hz)
     max_points: int = 5000
     peak_xtol: float = 1e-6  # arclength (Ω units): ≈ 2e-4 Hz
@@ -444,17 +447,24 @@ class HarmonicBalance:
 
     # -- Newton solves ----------------------------------------------------------------------
     def solve_at(self, om: float, x0: np.ndarray) -> np.ndarray:
-        """Newton at fixed Ω (natural parameter)."""
+        """Newton at fixed Ω (natural parameter); see `correct` for the reused factors."""
         x = self.fit(x0).copy()
         last = math.inf
+        lu: _Factors | None = None
         for _ in range(self.settings.max_iter):
-            r, jx, _ = self.jacobian(x, om)
-            dx = _solve(jx, -r)
+            if lu is None:
+                r, big = self.bordered(x, om, np.zeros(self.n + 1))
+                lu = _factor(big[: self.n, : self.n])
+            else:
+                r = self.residual(x, om)
+            dx = _back(lu, -r)
             x += dx
             size = float(np.abs(dx).max())
             if _converged(size, last, self.settings.tol):
                 self.samples(x)
                 return x
+            if size >= REUSE_BELOW:
+                lu = None
             last = size
         raise _Failed(f"Newton did not converge at Ω = {om:.6g}")
 
@@ -464,24 +474,33 @@ class HarmonicBalance:
 
         Returns the solution, the iterations and the new unit tangent, oriented along
         `tangent`: each bordered system is solved for the Newton step and for the tangent
-        at once (one factorisation, two right-hand sides), and the last iteration's
-        tangent is the curve's at (nearly) the solution.
+        at once (one factorisation, two right-hand sides), and the last factorisation's
+        tangent is the curve's at (nearly) the solution. Once a step is below
+        REUSE_BELOW the factors are kept for the remaining steps (a chord step then
+        shrinks the error by about as much as a full one, for a residual's cost).
         """
         y = y_pred.copy()
         n = self.n
         last = math.inf
         rhs = np.zeros((n + 1, 2))
         rhs[n, 1] = 1.0
+        lu: _Factors | None = None
         for it in range(1, self.settings.max_iter + 1):
-            r, big = self.bordered(y[:n], y[n], tangent)
+            if lu is None:
+                r, big = self.bordered(y[:n], y[n], tangent)
+                lu = _factor(big)
+            else:
+                r = self.residual(y[:n], y[n])
             rhs[:n, 0], rhs[n, 0] = -r, -(tangent @ (y - y_pred))
-            both = _solve(big, rhs)
+            both = _back(lu, rhs)
             dy = both[:, 0]
             y += dy
             size = float(np.abs(dy).max())
             if _converged(size, last, self.settings.tol):
                 self.samples(y[:n])
                 return y, it, _oriented(both[:, 1], tangent)
+            if size >= REUSE_BELOW:
+                lu = None
             last = size
         raise _Failed("Newton did not converge on the arclength step")
 
@@ -625,6 +644,28 @@ def _converged(step: float, previous: float, tol: float) -> bool:
     """
     return step < tol or (math.isfinite(previous) and step < 1e-4
                           and step * step / previous < tol)
+
+
+#: LU factors and pivots of a matrix's transpose (LAPACK getrf on the C-ordered matrix).
+_Factors = tuple[np.ndarray, np.ndarray]
+_GETRF, _GETRS = get_lapack_funcs(("getrf", "getrs"), (np.zeros(1),))
+
+
+def _factor(a: np.ndarray) -> _Factors:
+    """LU factors of a (C-ordered): its transpose is Fortran-ordered, so no copy; `a`
+    is overwritten."""
+    lu, piv, info = _GETRF(a.T, overwrite_a=True)
+    if info != 0:
+        raise _Failed("singular Jacobian")
+    return lu, piv
+
+
+def _back(lu: _Factors, b: np.ndarray) -> np.ndarray:
+    """x with a x = b from `_factor(a)`."""
+    out, info = _GETRS(lu[0], lu[1], b, trans=1)
+    if info != 0 or not np.all(np.isfinite(out)):
+        raise _Failed("non-finite Newton step")
+    return out
 
 
 def _solve(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -872,7 +913,7 @@ def find_peak(
     _check_drive(model, ac_V)
     settings = settings or HBSettings()
     settings = replace(settings, max_dfreq=max(settings.max_dfreq, PEAK_SEARCH_DFREQ),
-                       step_max=max(settings.step_max, PEAK_SEARCH_STEP))
+                       step_max=settings.peak_step_max)
     hb = HarmonicBalance(model, dc_V, ac_V, damping, settings)
     f_n = hb.omega_n / (2.0 * math.pi)
     for start in SEARCH_STARTS:
