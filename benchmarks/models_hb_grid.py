@@ -14,6 +14,12 @@ Issue 14's must-shows, measured in one run:
   state, jumps bisected to 0.01 Hz, dashpot frozen as harmonic balance has it), the
   like-with-like oracle at folded cells, where the from-rest reference measures a basin
   boundary instead. Same targets: within 0.05 Hz and ≥ 100× faster.
+- **Speed of the peak search** (`bench_hb_grid_peak_speed`). At the four cells measured
+  against the branch-following sweep, `find_peak` against a baseline in one process,
+  alternately (best of two each): by default the same code with the fine search of before
+  (steps of 0.05, no lowering of H, folds at node midpoints); with
+  `LABRIG_HB_BASELINE=<git revision>` that revision's `models/harmonic_balance.py`.
+  Target: the same peak within 0.005 Hz.
 - **Stability.** 2150 V DC + 800 V AC: the folds harmonic balance predicts (Floquet
   multiplier through +1) against stepped ODE sweeps up and down at 0.05 Hz steps through
   the fold band (dashpot frozen, as harmonic balance has it). Target: each sweep jumps
@@ -25,7 +31,16 @@ a shared 2-core machine): run it alone, `labrig bench --only hb_grid`.
 
 from __future__ import annotations
 
+import importlib.util
 import math
+import os
+import subprocess
+import sys
+import tempfile
+import time
+from collections.abc import Callable
+from pathlib import Path
+from types import ModuleType
 
 import numpy as np
 
@@ -39,7 +54,7 @@ from models.comparison import (
 )
 from models.errors import ModelError
 from models.frequency_sweep import SweepSettings, find_resonance
-from models.harmonic_balance import HBPeak, find_peak, response_at
+from models.harmonic_balance import HBPeak, HBSettings, find_peak, response_at
 from models.hysteresis import BranchPeak, branch_peak, updown_sweep
 from models.methods import OperatingPoint
 
@@ -185,3 +200,74 @@ def bench_hb_grid_branch_reference() -> list[BenchResult]:
                                f">= {_SPEED_RATIO:g}x faster, of {len(BRANCH_CELLS)}",
                                met, "cells", f">= {_NEEDED}", met >= _NEEDED))
     return results
+
+
+#: The cells of the branch-following table (docs/performance.md), cheapest first.
+SPEED_CELLS: tuple[tuple[float, float], ...] = (
+    (5000.0, 500.0), (10000.0, 500.0), (15000.0, 500.0), (5000.0, 1000.0))
+#: The peak search before the fast path: small steps, H never lowered, fold midpoints.
+FINE_SEARCH = HBSettings(peak_step_max=0.05, shrink=False, refine_folds=False)
+
+
+def _baseline_module(revision: str) -> ModuleType:
+    """`models/harmonic_balance.py` as it was at a git revision, imported under another
+    name (it imports the rest of `models` from this checkout)."""
+    root = Path(__file__).resolve().parent.parent
+    shown = subprocess.run(["git", "show", f"{revision}:models/harmonic_balance.py"], cwd=root,
+                           capture_output=True, text=True, check=False)
+    if shown.returncode != 0:
+        raise ValueError(f"LABRIG_HB_BASELINE={revision!r}: no models/harmonic_balance.py at "
+                         f"that revision ({shown.stderr.strip()})")
+    text = shown.stdout
+    path = Path(tempfile.mkdtemp()) / "harmonic_balance_baseline.py"
+    path.write_text(text, encoding="utf-8")
+    spec = importlib.util.spec_from_file_location("models.harmonic_balance_baseline", path)
+    assert spec is not None and spec.loader is not None
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = module
+    spec.loader.exec_module(module)
+    return module
+
+
+def _best_of_two(baseline: Callable[[], HBPeak], candidate: Callable[[], HBPeak]
+                 ) -> tuple[tuple[float, HBPeak], tuple[float, HBPeak]]:
+    """(seconds, peak) of the faster of two runs of each, the two calls alternating."""
+    runs: tuple[list[tuple[float, HBPeak]], list[tuple[float, HBPeak]]] = ([], [])
+    for _ in range(2):
+        for runs_of, fn in zip(runs, (baseline, candidate), strict=True):
+            start = time.perf_counter()
+            peak = fn()
+            runs_of.append((time.perf_counter() - start, peak))
+    return min(runs[0], key=lambda r: r[0]), min(runs[1], key=lambda r: r[0])
+
+
+def bench_hb_grid_peak_speed() -> list[BenchResult]:
+    """find_peak at the four measured cells against a baseline, in one process."""
+    revision = os.environ.get("LABRIG_HB_BASELINE", "")
+    if revision:
+        old = _baseline_module(revision)
+        label = f"revision {revision}"
+
+        def baseline(dc_V: float, ac_V: float) -> HBPeak:
+            return old.find_peak(_FULL, dc_V, ac_V, _DAMPING)
+    else:
+        label = "fine search"
+
+        def baseline(dc_V: float, ac_V: float) -> HBPeak:
+            return find_peak(_FULL, dc_V, ac_V, _DAMPING, FINE_SEARCH)
+    threads = os.environ.get("OPENBLAS_NUM_THREADS", "unset")
+    out = []
+    for dc_V, ac_V in SPEED_CELLS:
+        (old_s, old_peak), (new_s, new_peak) = _best_of_two(
+            lambda d=dc_V, a=ac_V: baseline(d, a),
+            lambda d=dc_V, a=ac_V: find_peak(_FULL, d, a, _DAMPING))
+        diff = new_peak.freq_hz - old_peak.freq_hz
+        out.append(BenchResult(
+            f"{dc_V / 1000:g} kV + {ac_V:g} V: {label} {old_peak.freq_hz:.4f} Hz in "
+            f"{old_s:.2f} s ({len(old_peak.curve.points)} nodes, H "
+            f"{old_peak.curve.max_harmonics_used}), default {new_peak.freq_hz:.4f} Hz in "
+            f"{new_s:.2f} s ({len(new_peak.curve.points)} nodes), {old_s / new_s:.1f}x faster "
+            f"(OPENBLAS_NUM_THREADS={threads}, load "
+            f"{os.getloadavg()[0]:.1f}); peak difference", diff, "Hz", "|.| <= 0.005 Hz",
+            abs(diff) <= 0.005))
+    return out
