@@ -9,30 +9,39 @@ the nonlinearity feeds every harmonic, and near the Gent lock it feeds them stro
 
 **Discretisation.** Alternating frequency/time by FFT: coefficients → N samples (N a power
 of two ≥ 4(2H + 1)) → g → coefficients. The Jacobian P·diag(∂g/∂λ)·Γ is assembled from the
-Fourier coefficients of ∂g/∂λ (a Toeplitz-plus-Hankel matrix in the real basis), O(H²)
-rather than O(H²N); Newton solves R = 0.
+Fourier coefficients of ∂g/∂λ (a Toeplitz-plus-Hankel matrix in the real basis, read by
+index tables), O(H²) rather than O(H²N), written straight into the bordered matrix with
+the linear part on its 2 × 2 blocks; Newton solves R = 0, one LU factorisation giving the
+step and the curve's tangent, and keeps the factors once the steps are small (chord steps
+at the cost of a residual).
 
 **Number of harmonics from an error estimate.** After every converged solution the
 residual of the *time-domain* equation is evaluated on a grid twice as fine as the
 one the balance was solved on; relative to the solution's amplitude it measures what the
 truncation (and aliasing) leaves out. Above `residual_tol` the number of harmonics grows by
-half and the point is solved again; so H follows the Gent stiffening along the curve (8 at
-small drive, a hundred and more near the lock).
+half and the point is solved again; where the solution truncated to H/1.5 harmonics is
+below a quarter of the tolerance, H is lowered again (past a peak). So H follows the Gent
+stiffening along the curve both ways (8 at small drive, a hundred and more near the lock).
 
 **Continuation** in frequency is pseudo-arclength: the unknowns are (X, Ω), the tangent
-comes from the bordered Jacobian, the corrector stays on the hyperplane normal to it, so the
-curve is followed through folds. A curve starts well below the resonance (0.6 f_n), where
-the response is small and unique: Newton from the equilibrium, else a homotopy raising
-Φ_AC from zero, each solve starting from its neighbour.
+comes from the bordered Jacobian, the predictor is of second order (the bend from the last
+two tangents), the corrector stays on the hyperplane normal to the tangent, so the curve is
+followed through folds. A curve starts below the resonance (0.85 f_n, else 0.6 f_n), where
+the response is small: Newton from the equilibrium, else a homotopy raising Φ_AC from zero,
+each solve starting from its neighbour, H grown to the error estimate on the way.
 
 **Stability** of every solution from its Floquet multipliers (`models.floquet`, the
 monodromy matrix of the variational equation); branches are labelled stable/unstable, and
 a real multiplier leaving the unit circle names the bifurcation: through +1 a fold, through
 −1 period doubling (the period-1 branch then loses stability to an f/2 response, which
-this method does not follow).
+this method does not follow). A fold is then located at the extremum of Ω along the
+arclength around the node where the frequency turns (not between two nodes), so its
+frequency does not depend on the node spacing.
 
 The resonance is the largest amplitude (½(max − min) of λ, as in the sweep) along the
-curve, refined between nodes by maximising along the arclength. The dashpot is frozen at
+curve, refined between nodes by maximising along the arclength; its search takes
+arclength steps up to `peak_step_max` (0.3, the curve's own 0.05), since the nodes only
+have to bracket the maximum and the folds (docs/decisions/0020). The dashpot is frozen at
 ζ0 (the relaxed state a run starts from): over the milliseconds of a period it creeps by
 ~1e-5 and its own damping (ratio ≈ 6.5e-7) is negligible beside ζ_d. A failed Newton or
 continuation is a `NoConvergenceError` (or a status on the curve), a solution reaching the
@@ -561,7 +570,10 @@ class HarmonicBalance:
         """The periodic solution at Ω: Newton from the equilibrium, else a homotopy in Φ_AC.
 
         A large drive defeats Newton from rest; the drive is then raised from zero in steps
-        (halved on failure), each solve starting from the previous one.
+        (halved on failure), each solve starting from the previous one, with H grown to the
+        error estimate after each (near the Gent lock the waveform needs far more harmonics
+        than the start's: solved at too few, the homotopy stalls). Returns X at the size
+        the object is left at.
         """
         x0 = np.zeros(self.n)
         x0[0] = self.start.stretch
@@ -575,9 +587,11 @@ class HarmonicBalance:
                 trial = min(1.0, done + step)
                 self.drive = trial
                 try:
-                    x = self.solve_at(om, x)
+                    solved = self.solve_at(om, x)
+                    x = self.converge_harmonics(np.concatenate([solved, [om]]))[0][:-1]
                     done, step = trial, min(0.25, step * 1.5)
                 except _Failed as exc:
+                    self.resize((x.size - 1) // 2)  # back to the last solution's size
                     step /= 2.0
                     if step < 1e-3:
                         raise NoConvergenceError(
