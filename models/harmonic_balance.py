@@ -406,11 +406,6 @@ class HarmonicBalance:
         big[n] = border
         return r, big
 
-    def jacobian(self, x: np.ndarray, om: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """(R, ∂R/∂X, ∂R/∂Ω)."""
-        r, big = self.bordered(x, om, np.zeros(self.n + 1))
-        return r, big[: self.n, : self.n], big[: self.n, self.n]
-
     # -- error estimate and stability -------------------------------------------------------
     def estimate(self, x: np.ndarray, om: float, harmonics: int | None = None) -> float:
         """Max of the time-domain residual on a finer grid, relative to the amplitude.
