@@ -9,30 +9,39 @@ the nonlinearity feeds every harmonic, and near the Gent lock it feeds them stro
 
 **Discretisation.** Alternating frequency/time by FFT: coefficients → N samples (N a power
 of two ≥ 4(2H + 1)) → g → coefficients. The Jacobian P·diag(∂g/∂λ)·Γ is assembled from the
-Fourier coefficients of ∂g/∂λ (a Toeplitz-plus-Hankel matrix in the real basis), O(H²)
-rather than O(H²N); Newton solves R = 0.
+Fourier coefficients of ∂g/∂λ (a Toeplitz-plus-Hankel matrix in the real basis, read by
+index tables), O(H²) rather than O(H²N), written straight into the bordered matrix with
+the linear part on its 2 × 2 blocks; Newton solves R = 0, one LU factorisation giving the
+step and the curve's tangent, and keeps the factors once the steps are small (chord steps
+at the cost of a residual).
 
 **Number of harmonics from an error estimate.** After every converged solution the
 residual of the *time-domain* equation is evaluated on a grid twice as fine as the
 one the balance was solved on; relative to the solution's amplitude it measures what the
 truncation (and aliasing) leaves out. Above `residual_tol` the number of harmonics grows by
-half and the point is solved again; so H follows the Gent stiffening along the curve (8 at
-small drive, a hundred and more near the lock).
+half and the point is solved again; where the solution truncated to H/1.5 harmonics is
+below a quarter of the tolerance, H is lowered again (past a peak). So H follows the Gent
+stiffening along the curve both ways (8 at small drive, a hundred and more near the lock).
 
 **Continuation** in frequency is pseudo-arclength: the unknowns are (X, Ω), the tangent
-comes from the bordered Jacobian, the corrector stays on the hyperplane normal to it, so the
-curve is followed through folds. A curve starts well below the resonance (0.6 f_n), where
-the response is small and unique: Newton from the equilibrium, else a homotopy raising
-Φ_AC from zero, each solve starting from its neighbour.
+comes from the bordered Jacobian, the predictor is of second order (the bend from the last
+two tangents), the corrector stays on the hyperplane normal to the tangent, so the curve is
+followed through folds. A curve starts below the resonance (0.85 f_n, else 0.6 f_n), where
+the response is small: Newton from the equilibrium, else a homotopy raising Φ_AC from zero,
+each solve starting from its neighbour, H grown to the error estimate on the way.
 
 **Stability** of every solution from its Floquet multipliers (`models.floquet`, the
 monodromy matrix of the variational equation); branches are labelled stable/unstable, and
 a real multiplier leaving the unit circle names the bifurcation: through +1 a fold, through
 −1 period doubling (the period-1 branch then loses stability to an f/2 response, which
-this method does not follow).
+this method does not follow). A fold is then located at the extremum of Ω along the
+arclength around the node where the frequency turns (not between two nodes), so its
+frequency does not depend on the node spacing.
 
 The resonance is the largest amplitude (½(max − min) of λ, as in the sweep) along the
-curve, refined between nodes by maximising along the arclength. The dashpot is frozen at
+curve, refined between nodes by maximising along the arclength; its search takes
+arclength steps up to `peak_step_max` (0.3, the curve's own 0.05), since the nodes only
+have to bracket the maximum and the folds (docs/decisions/0020). The dashpot is frozen at
 ζ0 (the relaxed state a run starts from): over the milliseconds of a period it creeps by
 ~1e-5 and its own damping (ratio ≈ 6.5e-7) is negligible beside ζ_d. A failed Newton or
 continuation is a `NoConvergenceError` (or a status on the curve), a solution reaching the
@@ -43,10 +52,11 @@ from __future__ import annotations
 
 import itertools
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field, replace
 
 import numpy as np
+from scipy.linalg import get_lapack_funcs
 from scipy.optimize import minimize_scalar
 
 from models.dynamics import StartState, check_damping, start_state
@@ -68,6 +78,14 @@ PEAK_SEARCH_DFREQ = 0.05
 PAST_PEAK_FRACTION = 0.5
 #: Fine-grid factor of the residual estimate.
 ESTIMATE_REFINEMENT = 2
+#: Newton keeps its factorisation once a step's max-norm is below this.
+REUSE_BELOW = 1e-4
+#: Arclength tolerance of a fold's refinement: Ω is stationary there, so its error is
+#: quadratic in this (≈ ½|Ω''|·1e-6 ≈ 1e-6 Ω, 3e-4 Hz at 300 Hz).
+FOLD_XTOL = 1e-3
+#: H is lowered (by 1.5) only where the truncated solution's estimate is below this
+#: fraction of the tolerance: a margin against growing and shrinking on alternate nodes.
+SHRINK_MARGIN = 0.25
 
 
 @dataclass(frozen=True)
@@ -82,9 +100,16 @@ class HBSettings:
     step: float = 0.02  # initial arclength step (Ω and stretch units)
     step_min: float = 1e-7
     step_max: float = 0.05
+    # Largest arclength step while searching the peak: the search follows the curve well
+    # past its peak and through every fold, and only needs nodes that bracket the maximum
+    # and the folds, both refined along the arclength afterwards (measured at the grid
+    # cells: the same peaks to 1e-6 Hz as at 0.05, with a quarter of the nodes).
+    peak_step_max: float = 0.3
     max_dfreq: float = 0.002  # largest Ω change per step (output resolution, ≈ 0.5 Hz)
     max_points: int = 5000
     peak_xtol: float = 1e-6  # arclength (Ω units): ≈ 2e-4 Hz
+    shrink: bool = True  # lower H again where the error estimate allows
+    refine_folds: bool = True  # a fold at the extremum of Ω, not between two nodes
     floquet_steps: int = 256  # sub-intervals of the period for the monodromy (≥ 4 N)
 
     def __post_init__(self) -> None:
@@ -201,8 +226,46 @@ def _size_for(h: int) -> int:
     return max(64, 1 << math.ceil(math.log2(4 * (2 * h + 1))))
 
 
+def _tables_for(h: int) -> dict[str, object]:
+    """The size-dependent attributes of `HarmonicBalance` at H = h harmonics."""
+    n = 2 * h + 1
+    N = _size_for(h)
+    tau = 2.0 * math.pi * np.arange(N) / N
+    k = np.arange(1, h + 1, dtype=float)
+    j = np.arange(h + 1)[:, None]
+    kk = np.arange(1, h + 1)[None, :]
+    minus = j - kk  # harmonic indices of the products (j − k may be negative)
+    m = n + 1  # row stride of the bordered matrix
+    rows_a, rows_b = 2 * np.arange(1, h + 1) - 1, 2 * np.arange(1, h + 1)
+    return {
+        "h": h, "n": n, "N": N, "tau": tau, "_sin": np.sin(tau),
+        "_k": k, "_k2": -k * k,  # d/dτ and d²/dτ² of harmonic k
+        "_minus_abs": np.abs(minus), "_minus_sign": np.sign(minus).astype(float),
+        "_plus": j + kk,
+        # where the linear part Ω²D² + 2ζ_dΩD sits in the bordered matrix (flat indices)
+        "_diag_a": rows_a * (m + 1), "_diag_b": rows_b * (m + 1),
+        "_upper": rows_a * m + rows_b, "_lower": rows_b * m + rows_a,
+    }
+
+
 class HarmonicBalance:
     """The discretised periodic problem of one model at one drive and damping."""
+
+    # set by `resize` (see `_tables_for`)
+    h: int
+    n: int
+    N: int
+    tau: np.ndarray
+    _sin: np.ndarray
+    _k: np.ndarray
+    _k2: np.ndarray
+    _minus_abs: np.ndarray
+    _minus_sign: np.ndarray
+    _plus: np.ndarray
+    _diag_a: np.ndarray
+    _diag_b: np.ndarray
+    _upper: np.ndarray
+    _lower: np.ndarray
 
     def __init__(self, model: ActuatorModel, dc_V: float, ac_V: float, damping: float,
                  settings: HBSettings | None = None, start: StartState | None = None,
@@ -215,23 +278,17 @@ class HarmonicBalance:
         self.zeta = self.start.zeta
         self.scale = 1.0 / self.omega_n**2
         self.drive = 1.0  # fraction of Φ_AC applied (the start-up homotopy lowers it)
+        self._tables: dict[int, dict[str, object]] = {}  # resize's tables, by H
         self.resize(harmonics or self.settings.harmonics)
 
     # -- sizes ----------------------------------------------------------------------------
     def resize(self, h: int) -> None:
-        """Work with H = h harmonics (FFT length, operators and index tables follow)."""
-        self.h, self.n = h, 2 * h + 1
-        self.N = _size_for(h)
-        self.tau = 2.0 * math.pi * np.arange(self.N) / self.N
-        self._sin = np.sin(self.tau)
-        k = np.arange(1, h + 1, dtype=float)
-        d = np.zeros((self.n, self.n))
-        d[2 * k.astype(int) - 1, 2 * k.astype(int)] = k  # (a cos + b sin)' = k b cos − k a sin
-        d[2 * k.astype(int), 2 * k.astype(int) - 1] = -k
-        self.d1, self.d2 = d, d @ d
-        j = np.arange(h + 1)[:, None]
-        kk = np.arange(1, h + 1)[None, :]
-        self._minus, self._plus = j - kk, j + kk  # harmonic indices of the products
+        """Work with H = h harmonics (FFT length, operators and index tables follow;
+        built once per H and kept, since a curve changes H back and forth)."""
+        tables = self._tables.get(h)
+        if tables is None:
+            tables = self._tables[h] = _tables_for(h)
+        self.__dict__.update(tables)
 
     def fit(self, x: np.ndarray) -> np.ndarray:
         """Coefficients `x` of any size, padded with zeros or truncated to this size."""
@@ -281,44 +338,86 @@ class HarmonicBalance:
             g, dg = self.model.accel(lam, phi, self.zeta), self.model.daccel(lam, phi, self.zeta)
         return g * self.scale, dg * self.scale
 
-    def residual(self, x: np.ndarray, om: float) -> np.ndarray:
-        g = self.model.accel(self.samples(x), self.phi, self.zeta) * self.scale
-        return (om * om) * (self.d2 @ x) + 2.0 * self.damping * om * (self.d1 @ x) + self.project(g)
-
-    def _multiplication(self, dg: np.ndarray) -> np.ndarray:
-        """The Galerkin matrix of multiplication by dg (real basis), from dg's spectrum."""
-        spec = np.fft.rfft(dg) / dg.size
-
-        def d(m: np.ndarray) -> np.ndarray:
-            return np.where(m >= 0, spec[np.abs(m)], np.conj(spec[np.abs(m)]))
-
-        h, n = self.h, self.n
-        a, b = d(self._minus), d(self._plus)  # (H+1, H)
-        col_a, col_b = 0.5 * (a + b), 0.5j * (b - a)
-        col_0 = spec[: h + 1]
-        out = np.empty((n, n))
-        out[0, 0] = col_0[0].real
-        out[0, 1::2], out[0, 2::2] = col_a[0].real, col_b[0].real
-        out[1::2, 0], out[2::2, 0] = 2.0 * col_0[1:].real, -2.0 * col_0[1:].imag
-        out[1::2, 1::2], out[1::2, 2::2] = 2.0 * col_a[1:].real, 2.0 * col_b[1:].real
-        out[2::2, 1::2], out[2::2, 2::2] = -2.0 * col_a[1:].imag, -2.0 * col_b[1:].imag
+    def deriv1(self, x: np.ndarray) -> np.ndarray:
+        """Coefficients of dλ/dτ: (a cos kτ + b sin kτ)' = k b cos kτ − k a sin kτ."""
+        out = np.empty_like(x)
+        out[0] = 0.0
+        out[1::2], out[2::2] = self._k * x[2::2], -self._k * x[1::2]
         return out
 
-    def jacobian(self, x: np.ndarray, om: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """(R, ∂R/∂X, ∂R/∂Ω)."""
+    def deriv2(self, x: np.ndarray) -> np.ndarray:
+        """Coefficients of d²λ/dτ²: −k² times each harmonic."""
+        out = np.empty_like(x)
+        out[0] = 0.0
+        out[1::2], out[2::2] = self._k2 * x[1::2], self._k2 * x[2::2]
+        return out
+
+    def residual(self, x: np.ndarray, om: float) -> np.ndarray:
+        g = self.model.accel(self.samples(x), self.phi, self.zeta) * self.scale
+        return ((om * om) * self.deriv2(x) + 2.0 * self.damping * om * self.deriv1(x)
+                + self.project(g))
+
+    def _multiplication(self, dg: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
+        """The Galerkin matrix of multiplication by dg (real basis), from dg's spectrum.
+
+        With the spectrum c_m of dg (c_{−m} = conj c_m), cos jτ·cos kτ etc. give a
+        Toeplitz part (index j − k) plus a Hankel part (j + k); both are read from c by
+        index tables, in real arithmetic. `out` (at least n × n) receives it in place.
+        """
+        spec = np.fft.rfft(dg) / dg.size
+        re, im = spec.real, spec.imag
+        a_re, a_im = re[self._minus_abs], self._minus_sign * im[self._minus_abs]
+        b_re, b_im = re[self._plus], im[self._plus]
+        h, n = self.h, self.n
+        if out is None:
+            out = np.empty((n, n))
+        out[0, 0] = re[0]
+        out[0, 1:n:2] = 0.5 * (a_re[0] + b_re[0])
+        out[0, 2:n:2] = 0.5 * (a_im[0] - b_im[0])
+        out[1:n:2, 0], out[2:n:2, 0] = 2.0 * re[1 : h + 1], -2.0 * im[1 : h + 1]
+        out[1:n:2, 1:n:2] = a_re[1:] + b_re[1:]
+        out[1:n:2, 2:n:2] = a_im[1:] - b_im[1:]
+        out[2:n:2, 1:n:2] = -(a_im[1:] + b_im[1:])
+        out[2:n:2, 2:n:2] = a_re[1:] - b_re[1:]
+        return out
+
+    def bordered(self, x: np.ndarray, om: float, border: np.ndarray
+                 ) -> tuple[np.ndarray, np.ndarray]:
+        """(R, [[∂R/∂X, ∂R/∂Ω], [borderᵀ]]): the residual and the bordered Jacobian.
+
+        The Jacobian is analytic: the linear part Ω²D² + 2ζ_dΩD (2 × 2 blocks per
+        harmonic) plus the Galerkin matrix of ∂g/∂λ, written straight into the bordered
+        matrix.
+        """
+        n = self.n
         lam = self.samples(x)
         g, dg = self._both(lam, self.phi)
-        lin = (om * om) * self.d2 + (2.0 * self.damping * om) * self.d1
-        r = lin @ x + self.project(g)
-        jx = lin + self._multiplication(dg)
-        jo = 2.0 * om * (self.d2 @ x) + 2.0 * self.damping * (self.d1 @ x)
-        return r, jx, jo
+        d1x, d2x = self.deriv1(x), self.deriv2(x)
+        r = (om * om) * d2x + (2.0 * self.damping * om) * d1x + self.project(g)
+        big = np.empty((n + 1, n + 1))
+        self._multiplication(dg, big)
+        flat = big.reshape(-1)
+        lin_diag, lin_off = (om * om) * self._k2, (2.0 * self.damping * om) * self._k
+        flat[self._diag_a] += lin_diag
+        flat[self._diag_b] += lin_diag
+        flat[self._upper] += lin_off
+        flat[self._lower] -= lin_off
+        big[:n, n] = 2.0 * om * d2x + 2.0 * self.damping * d1x
+        big[n] = border
+        return r, big
 
     # -- error estimate and stability -------------------------------------------------------
-    def estimate(self, x: np.ndarray, om: float) -> float:
-        """Max of the time-domain residual on a finer grid, relative to the amplitude."""
-        m = ESTIMATE_REFINEMENT * self.N
-        dx, ddx = self.d1 @ x, self.d2 @ x
+    def estimate(self, x: np.ndarray, om: float, harmonics: int | None = None) -> float:
+        """Max of the time-domain residual on a finer grid, relative to the amplitude.
+
+        With `harmonics` < H: the estimate of x truncated to that many harmonics, on the
+        grid that size would use (what `resize(harmonics)` and `estimate` would give).
+        """
+        m = ESTIMATE_REFINEMENT * (self.N if harmonics is None else _size_for(harmonics))
+        if harmonics is not None and harmonics < self.h:
+            x = x.copy()
+            x[2 * harmonics + 1 :] = 0.0
+        dx, ddx = self.deriv1(x), self.deriv2(x)
         lam = self.synth(x, m)
         low, high = self.start.limits
         if not (lam.min() > low and lam.max() < high):
@@ -352,17 +451,24 @@ class HarmonicBalance:
 
     # -- Newton solves ----------------------------------------------------------------------
     def solve_at(self, om: float, x0: np.ndarray) -> np.ndarray:
-        """Newton at fixed Ω (natural parameter)."""
+        """Newton at fixed Ω (natural parameter); see `correct` for the reused factors."""
         x = self.fit(x0).copy()
         last = math.inf
+        lu: _Factors | None = None
         for _ in range(self.settings.max_iter):
-            r, jx, _ = self.jacobian(x, om)
-            dx = _solve(jx, -r)
+            if lu is None:
+                r, big = self.bordered(x, om, np.zeros(self.n + 1))
+                lu = _factor(big[: self.n, : self.n])
+            else:
+                r = self.residual(x, om)
+            dx = _back(lu, -r)
             x += dx
             size = float(np.abs(dx).max())
             if _converged(size, last, self.settings.tol):
                 self.samples(x)
                 return x
+            if size >= REUSE_BELOW:
+                lu = None
             last = size
         raise _Failed(f"Newton did not converge at Ω = {om:.6g}")
 
@@ -370,42 +476,45 @@ class HarmonicBalance:
                 ) -> tuple[np.ndarray, int, np.ndarray]:
         """Newton on R = 0 within the hyperplane through y_pred normal to the tangent.
 
-        Returns the solution, the iterations and the last bordered Jacobian (which also
-        gives the new tangent, see `tangent_from`).
+        Returns the solution, the iterations and the new unit tangent, oriented along
+        `tangent`: each bordered system is solved for the Newton step and for the tangent
+        at once (one factorisation, two right-hand sides), and the last factorisation's
+        tangent is the curve's at (nearly) the solution. Once a step is below
+        REUSE_BELOW the factors are kept for the remaining steps (a chord step then
+        shrinks the error by about as much as a full one, for a residual's cost).
         """
         y = y_pred.copy()
         n = self.n
         last = math.inf
+        rhs = np.zeros((n + 1, 2))
+        rhs[n, 1] = 1.0
+        lu: _Factors | None = None
         for it in range(1, self.settings.max_iter + 1):
-            r, jx, jo = self.jacobian(y[:n], y[n])
-            big = np.empty((n + 1, n + 1))
-            big[:n, :n], big[:n, n], big[n] = jx, jo, tangent
-            rhs = np.concatenate([-r, [-(tangent @ (y - y_pred))]])
-            dy = _solve(big, rhs)
+            if lu is None:
+                r, big = self.bordered(y[:n], y[n], tangent)
+                lu = _factor(big)
+            else:
+                r = self.residual(y[:n], y[n])
+            rhs[:n, 0], rhs[n, 0] = -r, -(tangent @ (y - y_pred))
+            both = _back(lu, rhs)
+            dy = both[:, 0]
             y += dy
             size = float(np.abs(dy).max())
             if _converged(size, last, self.settings.tol):
                 self.samples(y[:n])
-                return y, it, big
+                return y, it, _oriented(both[:, 1], tangent)
+            if size >= REUSE_BELOW:
+                lu = None
             last = size
         raise _Failed("Newton did not converge on the arclength step")
-
-    @staticmethod
-    def tangent_from(big: np.ndarray, previous: np.ndarray) -> np.ndarray:
-        """Unit tangent from a bordered Jacobian [[J_X, J_Ω], [tᵀ]] at (nearly) the point."""
-        rhs = np.zeros(big.shape[0])
-        rhs[-1] = 1.0
-        t = _solve(big, rhs)
-        t /= np.linalg.norm(t)
-        return t if t @ previous >= 0 else -t
 
     def tangent(self, y: np.ndarray, previous: np.ndarray) -> np.ndarray:
         """Unit tangent of the curve at y, oriented along `previous`."""
         n = self.n
-        _, jx, jo = self.jacobian(y[:n], y[n])
-        big = np.empty((n + 1, n + 1))
-        big[:n, :n], big[:n, n], big[n] = jx, jo, previous
-        return self.tangent_from(big, previous)
+        _, big = self.bordered(y[:n], y[n], previous)
+        rhs = np.zeros(n + 1)
+        rhs[n] = 1.0
+        return _oriented(_solve(big, rhs), previous)
 
     def extend(self, y: np.ndarray) -> np.ndarray:
         """(X, Ω) of another size, fitted to this one (Ω stays last)."""
@@ -456,7 +565,10 @@ class HarmonicBalance:
         """The periodic solution at Ω: Newton from the equilibrium, else a homotopy in Φ_AC.
 
         A large drive defeats Newton from rest; the drive is then raised from zero in steps
-        (halved on failure), each solve starting from the previous one.
+        (halved on failure), each solve starting from the previous one, with H grown to the
+        error estimate after each (near the Gent lock the waveform needs far more harmonics
+        than the start's: solved at too few, the homotopy stalls). Returns X at the size
+        the object is left at.
         """
         x0 = np.zeros(self.n)
         x0[0] = self.start.stretch
@@ -470,9 +582,11 @@ class HarmonicBalance:
                 trial = min(1.0, done + step)
                 self.drive = trial
                 try:
-                    x = self.solve_at(om, x)
+                    solved = self.solve_at(om, x)
+                    x = self.converge_harmonics(np.concatenate([solved, [om]]))[0][:-1]
                     done, step = trial, min(0.25, step * 1.5)
                 except _Failed as exc:
+                    self.resize((x.size - 1) // 2)  # back to the last solution's size
                     step /= 2.0
                     if step < 1e-3:
                         raise NoConvergenceError(
@@ -486,13 +600,16 @@ class HarmonicBalance:
         return x
 
     def converge_harmonics(self, y: np.ndarray) -> tuple[np.ndarray, float]:
-        """Grow H until the fine-grid residual at this point is below `residual_tol`.
+        """Fit H to this point: grow it until the fine-grid residual is below
+        `residual_tol`, or lower it where fewer harmonics meet the tolerance too.
 
         Returns the point (at the new size) and its estimate; `_Failed` if the largest H
         allowed is not enough.
         """
         s = self.settings
         err = self.estimate(y[: self.n], float(y[self.n]))
+        if err <= s.residual_tol:
+            return self._shrink(y, err)
         while err > s.residual_tol:
             if self.h >= s.max_harmonics:
                 raise _Failed(f"{s.max_harmonics} harmonics leave a residual of {err:.2g} "
@@ -502,6 +619,30 @@ class HarmonicBalance:
             y = np.concatenate([self.solve_at(om, y[:-1]), [om]])
             err = self.estimate(y[: self.n], om)
         return y, err
+
+    def _shrink(self, y: np.ndarray, err: float) -> tuple[np.ndarray, float]:
+        """One size down (H/1.5) where the truncated solution's estimate is below
+        SHRINK_MARGIN × `residual_tol` and the solution at that size meets the tolerance;
+        else the point unchanged. Past a peak the waveform needs far fewer harmonics.
+        """
+        s = self.settings
+        if not s.shrink:
+            return y, err
+        h = max(s.harmonics, math.floor(self.h / 1.5))
+        om = float(y[self.n])
+        if h >= self.h or self.estimate(y[: self.n], om, h) > SHRINK_MARGIN * s.residual_tol:
+            return y, err
+        h_before = self.h
+        self.resize(h)
+        try:
+            x = self.solve_at(om, y[: self.n])
+            small = self.estimate(x, om)
+        except _Failed:
+            small = math.inf
+        if small > s.residual_tol:
+            self.resize(h_before)
+            return y, err
+        return np.concatenate([x, [om]]), small
 
 
 def _converged(step: float, previous: float, tol: float) -> bool:
@@ -514,6 +655,28 @@ def _converged(step: float, previous: float, tol: float) -> bool:
                           and step * step / previous < tol)
 
 
+#: LU factors and pivots of a matrix's transpose (LAPACK getrf on the C-ordered matrix).
+_Factors = tuple[np.ndarray, np.ndarray]
+_GETRF, _GETRS = get_lapack_funcs(("getrf", "getrs"), (np.zeros(1),))
+
+
+def _factor(a: np.ndarray) -> _Factors:
+    """LU factors of a (C-ordered): its transpose is Fortran-ordered, so no copy; `a`
+    is overwritten."""
+    lu, piv, info = _GETRF(a.T, overwrite_a=True)
+    if info != 0:
+        raise _Failed("singular Jacobian")
+    return lu, piv
+
+
+def _back(lu: _Factors, b: np.ndarray) -> np.ndarray:
+    """x with a x = b from `_factor(a)`."""
+    out, info = _GETRS(lu[0], lu[1], b, trans=1)
+    if info != 0 or not np.all(np.isfinite(out)):
+        raise _Failed("non-finite Newton step")
+    return out
+
+
 def _solve(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     try:
         out = np.linalg.solve(a, b)
@@ -522,6 +685,12 @@ def _solve(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     if not np.all(np.isfinite(out)):
         raise _Failed("non-finite Newton step")
     return out
+
+
+def _oriented(t: np.ndarray, previous: np.ndarray) -> np.ndarray:
+    """t normalised and pointing along `previous`."""
+    t = t / np.linalg.norm(t)
+    return t if t @ previous >= 0 else -t
 
 
 def _extremum(wave: np.ndarray, maximum: bool) -> float:
@@ -599,15 +768,18 @@ def _continue(hb: HarmonicBalance, start_hz: float, stop_hz: float,
     t = hb.tangent(y, previous)
     trace.nodes.append(hb.node(y, err))
     ds = s.step
+    bend: np.ndarray | None = None  # d²y/ds² from the last two tangents
     while not (_past_peak(hb, trace.nodes) if past_peak else (y[hb.n] - om1) * direction >= 0):
         if len(trace.nodes) >= s.max_points:
             trace.status, trace.message = "no-convergence", f"stopped after {s.max_points} points"
             break
         n = hb.n
         step = min(ds, s.max_dfreq / max(abs(t[n]), 1e-12))
+        predicted = y + step * t
+        if bend is not None:  # second order: the curve bends on as it did
+            predicted += (0.5 * step * step) * bend
         try:
-            y_new, iterations, big = hb.correct(y + step * t, t)
-            t_new = hb.tangent_from(big, t)
+            y_new, iterations, t_new = hb.correct(predicted, t)
             h_before = hb.h
             y_new, err = hb.converge_harmonics(y_new)
             if hb.h != h_before:  # resized: the tangent in the new size
@@ -622,6 +794,9 @@ def _continue(hb: HarmonicBalance, start_hz: float, stop_hz: float,
                                  f"(step below {s.step_min:g})")
                 break
             continue
+        y_old, t_old = hb.extend(y), hb.extend(t)
+        chord = float(np.linalg.norm(y_new - y_old))
+        bend = (t_new - t_old) / chord if chord > 0 else None
         y, t = y_new, t_new
         trace.nodes.append(hb.node(y, err))
         ds = min(s.step_max, step * (1.5 if iterations <= 3 else 0.7 if iterations > 6 else 1.0))
@@ -648,13 +823,15 @@ def _curve(hb: HarmonicBalance, trace: _Trace) -> HBCurve:
     """The curve, with its bifurcations where a multiplier leaves the unit circle."""
     points = hb.points(trace.nodes)
     bifurcations = []
-    for a, b in itertools.pairwise(points):
+    for q, (a, b) in enumerate(itertools.pairwise(points)):
         if a.stable == b.stable:
             continue
         unstable = b if a.stable else a
         kind = unstable.floquet.crossing() or "fold"
-        bifurcations.append(Bifurcation(kind, 0.5 * (a.freq_hz + b.freq_hz),
-                                        0.5 * (a.amplitude + b.amplitude)))
+        at = (_refine_fold(hb, points, q) if kind == "fold" and hb.settings.refine_folds
+              else None)
+        freq, amp = at or (0.5 * (a.freq_hz + b.freq_hz), 0.5 * (a.amplitude + b.amplitude))
+        bifurcations.append(Bifurcation(kind, freq, amp))
     warnings = []
     if points:
         vlo, vhi = hb.model.valid_range()
@@ -744,7 +921,8 @@ def find_peak(
     """
     _check_drive(model, ac_V)
     settings = settings or HBSettings()
-    settings = replace(settings, max_dfreq=max(settings.max_dfreq, PEAK_SEARCH_DFREQ))
+    settings = replace(settings, max_dfreq=max(settings.max_dfreq, PEAK_SEARCH_DFREQ),
+                       step_max=settings.peak_step_max)
     hb = HarmonicBalance(model, dc_V, ac_V, damping, settings)
     f_n = hb.omega_n / (2.0 * math.pi)
     for start in SEARCH_STARTS:
@@ -774,9 +952,27 @@ def _raise_for(curve: HBCurve) -> None:
 
 def _refine_peak(hb: HarmonicBalance, curve: HBCurve, i: int) -> tuple[float, float, float]:
     """Maximise the amplitude along the arclength between the nodes around node i."""
-    pts = curve.points
-    hb.resize(max(p.harmonics for p in pts[i - 1 : i + 2]))
+    try:
+        y = _maximise_along(hb, curve.points, i, lambda y: hb.amplitude(y[: hb.n]),
+                            hb.settings.peak_xtol)
+    except _Failed as exc:
+        raise NoConvergenceError(f"harmonic balance: peak refinement failed ({exc})") from None
     n = hb.n
+    return float(y[n] * hb.omega_n / (2.0 * math.pi)), hb.amplitude(y[:n]), float(y[0])
+
+
+def _maximise_along(hb: HarmonicBalance, pts: Sequence[HBPoint], i: int,
+                    value: Callable[[np.ndarray], float], xtol: float,
+                    failed: float = 0.0) -> np.ndarray:
+    """The solution (X, Ω) maximising `value` on the curve between nodes i − 1 and i + 1.
+
+    Parametrised by the chord between the two nodes: each trial point is corrected onto
+    the curve within the hyperplane normal to the chord (Brent's bounded search, to
+    `xtol` in arclength units); a trial that does not converge counts as `failed`
+    (below any value).
+    `_Failed` if the best one does not converge.
+    """
+    hb.resize(max(p.harmonics for p in pts[i - 1 : i + 2]))
 
     def node(j: int) -> np.ndarray:
         p = pts[j]
@@ -797,19 +993,36 @@ def _refine_peak(hb: HarmonicBalance, curve: HBCurve, i: int) -> tuple[float, fl
             cache[s] = hb.correct(guess, t)[0]
         return cache[s]
 
-    def negative_amplitude(s: float) -> float:
+    def negative(s: float) -> float:
         try:
-            return -hb.amplitude(on_curve(s)[:n])
+            return -value(on_curve(s))
         except _Failed:
-            return 0.0
+            return -failed
 
-    best = minimize_scalar(negative_amplitude, bounds=(0.0, length), method="bounded",
-                           options={"xatol": hb.settings.peak_xtol})
-    try:
-        y = on_curve(float(best.x))
-    except _Failed as exc:
-        raise NoConvergenceError(f"harmonic balance: peak refinement failed ({exc})") from None
-    return float(y[n] * hb.omega_n / (2.0 * math.pi)), hb.amplitude(y[:n]), float(y[0])
+    best = minimize_scalar(negative, bounds=(0.0, length), method="bounded",
+                           options={"xatol": xtol})
+    return on_curve(float(best.x))
+
+
+def _refine_fold(hb: HarmonicBalance, points: Sequence[HBPoint], q: int
+                 ) -> tuple[float, float] | None:
+    """(frequency, amplitude) of the fold between points q and q + 1: the extremum of Ω
+    along the curve around the node where the frequency turns; None where no node next
+    to the stability change is a turning point of the frequency (then the midpoint
+    stands).
+    """
+    f = [p.freq_hz for p in points]
+    for j in sorted(range(max(1, q - 1), min(len(points) - 1, q + 3)),
+                    key=lambda j: abs(j - q - 0.5)):
+        if (f[j] - f[j - 1]) * (f[j + 1] - f[j]) < 0:
+            sign = 1.0 if f[j] > f[j - 1] else -1.0  # a maximum of Ω, or a minimum
+            try:
+                y = _maximise_along(hb, points, j, lambda y, sign=sign: sign * float(y[-1]),
+                                    FOLD_XTOL, failed=0.0 if sign > 0 else -1e3)  # Ω ~ 1
+            except _Failed:
+                return None
+            return float(y[-1] * hb.omega_n / (2.0 * math.pi)), hb.amplitude(y[: hb.n])
+    return None
 
 
 def hb_resonance(model: ActuatorModel, op: OperatingPoint,
