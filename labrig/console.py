@@ -1,0 +1,31 @@
+"""The `labrig` console command: one BLAS thread per process, then the command line.
+
+labrig computes in parallel with processes (a Dask worker per core), never with threads
+inside a numerical library. OpenBLAS, left to itself, starts a thread per core for every
+matrix operation; on the bench PC's two cores, with another job running, that made harmonic
+balance's peak search 34× slower (45.7 s against 1.33 s at 10 kV + 500 V AC,
+docs/performance.md) and would compete with the acquisition thread in the GUI. The limit
+has to be in the environment before numpy is first imported, so it is set here, before
+`labrig.cli` (which imports numpy) is; a value the user set is kept. Dask's worker
+processes inherit it.
+"""
+
+from __future__ import annotations
+
+import os
+
+#: The thread-count variables of the BLAS and OpenMP builds numpy and scipy may use.
+BLAS_THREAD_VARIABLES = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
+
+
+def one_blas_thread() -> None:
+    """Set every unset BLAS thread count to 1 (effective only before numpy is imported)."""
+    for name in BLAS_THREAD_VARIABLES:
+        os.environ.setdefault(name, "1")
+
+
+def main() -> int:
+    one_blas_thread()
+    from labrig.cli import main as cli_main
+
+    return cli_main()
