@@ -80,6 +80,7 @@ from .controls import ABORT_KEY, PAUSE_KEY, START_KEY, ControlPanel, format_dura
 from .drift_view import DriftView, Measured
 from .estop import EmergencyStopKeys, LatchBanner
 from .film import FilmHistory
+from .free_heap import release_free_heap
 from .lock_state import LockWatch
 from .overlay import ModelValue, drift_curves, model_value, response_complex
 from .published import published_values
@@ -851,6 +852,7 @@ class MainWindow(QMainWindow):
             self._add_live_measurement(msg)
         elif isinstance(msg, RunFinished):
             self._finished(msg)
+            release_free_heap()  # between runs: the heap's free pages back to the system
 
     def _value_for_run(self) -> ModelValue | None:
         """The model value the run is compared with: at the film's state when the sweep
