@@ -28,6 +28,7 @@ STAGES: dict[str, int] = {
     "labrig.task_runner": 5,
     "labrig.commands": 6,
     "labrig.cli": 6,
+    "labrig.console": 6,  # the command's start: one BLAS thread, then labrig.cli
     "labrig.cli_support": 6,
     "labrig.benchmarking": 6,
     "labrig.gui": 7,
