@@ -67,8 +67,12 @@ from models.protocol import ActuatorModel
 from models.resonance import Resonance
 
 #: The resonance search starts its curve at the lower limit (multiples of the small-signal
-#: frequency) and follows it past the peak, at most to the upper limit.
+#: frequency) and follows it past the peak; the usual band ends at the upper limit. A curve
+#: still climbing there (hardening towards the Gent lock) is followed on, up to
+#: `HBSettings.peak_band_max` (docs/performance.md, "the band's upper end").
 SEARCH_LIMITS = (0.6, 1.8)
+#: The furthest the peak search follows a climbing curve (× f_n): see `HBSettings`.
+PEAK_BAND_MAX = 3.0
 #: Where the curve starts (× f_n): near the peak first; lower if it starts too close to it.
 SEARCH_STARTS = (0.85, SEARCH_LIMITS[0])
 #: Largest Ω step while searching the peak: the nodes only have to bracket it, the
@@ -105,6 +109,11 @@ class HBSettings:
     # and the folds, both refined along the arclength afterwards (measured at the grid
     # cells: the same peaks to 1e-6 Hz as at 0.05, with a quarter of the nodes).
     peak_step_max: float = 0.3
+    # Where the peak search gives up on a curve still climbing (× f_n). Past 1.8 f_n only a
+    # curve that has not yet turned over goes on; below the stretch limit (the Gent lock,
+    # checked at every solution) a hardening resonance can lie there. 3 f_n is a stated
+    # bound, not a physical one: it keeps the search finite where the lock is far.
+    peak_band_max: float = PEAK_BAND_MAX
     max_dfreq: float = 0.002  # largest Ω change per step (output resolution, ≈ 0.5 Hz)
     max_points: int = 5000
     peak_xtol: float = 1e-6  # arclength (Ω units): ≈ 2e-4 Hz
@@ -118,6 +127,9 @@ class HBSettings:
                              f"{self.harmonics}, {self.max_harmonics})")
         if not (self.residual_tol > 0 and self.tol > 0 and self.max_iter >= 1):
             raise ModelError("harmonic balance: tolerances must be > 0 and max_iter >= 1")
+        if not (math.isfinite(self.peak_band_max) and self.peak_band_max >= SEARCH_LIMITS[1]):
+            raise ModelError(f"harmonic balance: peak_band_max {self.peak_band_max!r} (× f_n) "
+                             f"must be a finite number >= {SEARCH_LIMITS[1]:g}")
 
 
 @dataclass(frozen=True)
@@ -741,12 +753,12 @@ class _Trace:
 
 
 def _continue(hb: HarmonicBalance, start_hz: float, stop_hz: float,
-              past_peak: bool = False) -> HBCurve:
+              past_peak: bool = False, limit: float = SEARCH_LIMITS[1]) -> HBCurve:
     """Arclength continuation from `start_hz` towards `stop_hz`.
 
     With `past_peak` the curve instead stops once it has passed its amplitude maximum and
-    come down below PAST_PEAK_FRACTION of it on a stable branch, or beyond
-    SEARCH_LIMITS[1]·f_n (the resonance search).
+    come down below PAST_PEAK_FRACTION of it on a stable branch, or beyond `limit`·f_n
+    (the resonance search).
     """
     s = hb.settings
     if not (math.isfinite(start_hz) and math.isfinite(stop_hz) and start_hz > 0 and stop_hz > 0
@@ -800,7 +812,7 @@ def _continue(hb: HarmonicBalance, start_hz: float, stop_hz: float,
         y, t = y_new, t_new
         trace.nodes.append(hb.node(y, err))
         ds = min(s.step_max, step * (1.5 if iterations <= 3 else 0.7 if iterations > 6 else 1.0))
-        if past_peak and y[hb.n] > SEARCH_LIMITS[1]:  # Ω = f/f_n: beyond the search
+        if past_peak and y[hb.n] > limit:  # Ω = f/f_n: beyond the search
             break
     return _curve(hb, trace)
 
@@ -918,6 +930,10 @@ def find_peak(
 
     The curve starts below the peak (0.85 f_n, else 0.6 f_n if that is not well below it)
     and is followed up through every fold until it has come down well past its maximum.
+    A curve still climbing at the usual band's end (1.8 f_n) is followed on, at most to
+    `settings.peak_band_max`·f_n; the stretch limit (Gent lock) stops it earlier. A peak
+    beyond 1.8 f_n carries a warning saying so, with its largest stretch; where none is
+    found, the error names the largest amplitude the curve reached and why it stopped.
     """
     _check_drive(model, ac_V)
     settings = settings or HBSettings()
@@ -927,9 +943,10 @@ def find_peak(
     f_n = hb.omega_n / (2.0 * math.pi)
     for start in SEARCH_STARTS:
         hb.resize(settings.harmonics)
-        curve = _continue(hb, start * f_n, SEARCH_LIMITS[1] * f_n, past_peak=True)
+        curve = _continue(hb, start * f_n, SEARCH_LIMITS[1] * f_n, past_peak=True,
+                          limit=settings.peak_band_max)
         if curve.status != "ok":
-            _raise_for(curve)
+            _raise_for(curve, f_n)
         amps = curve.amplitude
         i = int(np.argmax(amps))
         if amps[0] < PAST_PEAK_FRACTION * amps[i]:  # the curve starts well below the peak
@@ -937,17 +954,39 @@ def find_peak(
     if not (0 < i < len(amps) - 1 and _beyond(amps, curve.freq_hz) and curve.points[-1].stable):
         raise NoConvergenceError(
             f"harmonic balance ({model.name}): no resonance peak between "
-            f"{SEARCH_LIMITS[0] * f_n:.4g} and {SEARCH_LIMITS[1] * f_n:.4g} Hz"
+            f"{SEARCH_LIMITS[0] * f_n:.4g} and {settings.peak_band_max * f_n:.4g} Hz "
+            f"({SEARCH_LIMITS[0]:g}–{settings.peak_band_max:g} f_n); {_so_far(curve, f_n)}"
         )
     freq, amp, mean = _refine_peak(hb, curve, i)
+    if freq > SEARCH_LIMITS[1] * f_n:
+        top = max(p.max_stretch for p in curve.points[max(0, i - 1) : i + 2])
+        curve = replace(curve, warnings=(*curve.warnings, (
+            f"the peak lies at {freq / f_n:.3g} f_n, beyond the usual search band's end "
+            f"{SEARCH_LIMITS[1]:g} f_n (a curve hardening towards the lock); stretch up to "
+            f"{top:.4g} there, the run's limit {hb.start.limits[1]:.4g}")))
     return HBPeak(freq, amp, mean, curve)
 
 
-def _raise_for(curve: HBCurve) -> None:
+def _so_far(curve: HBCurve, f_n: float) -> str:
+    """Where the curve got: its largest amplitude, its end, and its largest stretch."""
+    if not curve.points:
+        return "no solution on the curve"
+    i = int(np.argmax(curve.amplitude))
+    top, end = curve.points[i], curve.points[-1]
+    where = "at the curve's end, still climbing" if i == len(curve.points) - 1 else (
+        f"at {top.freq_hz / f_n:.3g} f_n")
+    return (f"largest amplitude {top.amplitude:.4g} at {top.freq_hz:.5g} Hz ({where}); the "
+            f"curve ends at {end.freq_hz:.5g} Hz ({end.freq_hz / f_n:.3g} f_n) with stretch up "
+            f"to {max(p.max_stretch for p in curve.points):.4g}")
+
+
+def _raise_for(curve: HBCurve, f_n: float | None = None) -> None:
     text = f"harmonic balance ({curve.model}) at {curve.dc_V:g} V DC, {curve.ac_V:g} V AC: "
+    tail = "" if f_n is None else "; " + _so_far(curve, f_n)
     if curve.status == "stretch-limit":
-        raise StretchLimitError(text + "the response reaches the stretch limit; " + curve.message)
-    raise NoConvergenceError(text + curve.message)
+        raise StretchLimitError(text + "the response reaches the stretch limit; " + curve.message
+                                + tail)
+    raise NoConvergenceError(text + curve.message + tail)
 
 
 def _refine_peak(hb: HarmonicBalance, curve: HBCurve, i: int) -> tuple[float, float, float]:

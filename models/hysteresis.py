@@ -180,6 +180,10 @@ def _stepped(direction: str, freqs: np.ndarray, amps: np.ndarray,
 #: sweep starts (from rest, below the resonance), the band it may not leave, the coarse step.
 BRANCH_START = 0.9
 BRANCH_BAND = (0.6, 1.8)
+#: An up leg still climbing at the band's upper end goes on, at most to this (× f_n), as
+#: harmonic balance's peak search does (`models.harmonic_balance.PEAK_BAND_MAX`); the
+#: stretch limit (the Gent lock) stops the integration before it, with an error.
+BRANCH_BAND_MAX = 3.0
 BRANCH_STEP = 0.01
 #: Width the jump interval (or the zoom around an ordinary peak) is bisected down to.
 BRANCH_RESOLUTION_HZ = 0.01
@@ -261,21 +265,28 @@ class _Stepper:
 
 
 def _leg(stepper: _Stepper, first: _Point, sign: float, step_hz: float,
-         band_hz: tuple[float, float], resolution_hz: float) -> _Leg:
+         band_hz: tuple[float, float], resolution_hz: float,
+         beyond_hz: float | None = None) -> _Leg:
     """Step from `first` in one direction until the amplitude has fallen past its peak.
 
     A step that jumps to a smaller amplitude, or does not settle, is retried from the last
     stable state at half the step until the step is at most `resolution_hz`; then the jump
     is recorded and the sweep goes on from where it landed. A jump to a larger amplitude is
-    a step like any other (the peak lies further along the branch it lands on).
+    a step like any other (the peak lies further along the branch it lands on). An up leg
+    whose largest amplitude is its last step when it reaches the band's upper end (still
+    climbing) goes on up to `beyond_hz`.
     """
     direction = "up" if sign > 0 else "down"
     points, jumps = [first], []
     h = step_hz
+    top_hz = band_hz[1]
     while points[-1].amplitude >= PAST_PEAK * max(p.amplitude for p in points):
         cur = points[-1]
         f = cur.freq_hz + sign * h
-        if not band_hz[0] <= f <= band_hz[1]:
+        if (f > top_hz and beyond_hz is not None and top_hz < beyond_hz and sign > 0
+                and cur.amplitude >= max(p.amplitude for p in points)):
+            top_hz = beyond_hz  # still climbing at the band's end: follow it on
+        if not band_hz[0] <= f <= top_hz:
             break
         amp, settled, state, phase = stepper.run([f], cur.state, cur.phase_rad)[0]
         jump = abs(amp - cur.amplitude) > JUMP_FRACTION * max(amp, cur.amplitude)
@@ -320,6 +331,7 @@ def branch_peak(
     band: tuple[float, float] = BRANCH_BAND,
     step: float = BRANCH_STEP,
     resolution_hz: float = BRANCH_RESOLUTION_HZ,
+    band_max: float = BRANCH_BAND_MAX,
 ) -> BranchPeak:
     """The resonance peak a bench sweep reaches, following each branch to its end.
 
@@ -331,7 +343,9 @@ def branch_peak(
     where it jumped up (a softening curve: its maximum lies down along the branch it landed
     on), a sweep down follows that branch from there in the same way. The larger peak of
     the two wins; a peak without a jump is zoomed to `resolution_hz`. The dashpot is frozen
-    at its relaxed state, as harmonic balance has it. `band` (× f_n) bounds both sweeps.
+    at its relaxed state, as harmonic balance has it. `band` (× f_n) bounds both sweeps,
+    but an up sweep still climbing at its upper end goes on up to `band_max`·f_n (the
+    stretch limit, the Gent lock, stops it earlier with an error).
     """
     settings = settings or BRANCH_SETTINGS
     check_damping(damping)
@@ -343,6 +357,9 @@ def branch_peak(
     if not (math.isfinite(lo) and math.isfinite(hi) and 0 < lo < start < hi):
         raise ModelError(f"branch sweep: need 0 < band low < start < band high (× f_n), got "
                          f"band {band!r}, start {start!r}")
+    if not (math.isfinite(band_max) and band_max >= hi):
+        raise ModelError(f"branch sweep: band_max {band_max!r} (× f_n) must be a finite "
+                         f"number >= the band's upper end {hi!r}")
     if not (math.isfinite(step) and 0 < step <= 0.1):
         raise ModelError(f"branch sweep: step {step!r} (× f_n) must be in (0, 0.1]")
     stepper = _Stepper(model, dc_V, ac_V, damping, settings)
@@ -354,7 +371,8 @@ def branch_peak(
     band_hz = (lo * f_n, hi * f_n)
     f0 = start * f_n
     (amp, _, state, phase), = stepper.run([f0], stepper.rest(), 0.0)
-    up = _leg(stepper, _Point(f0, amp, state, phase), 1.0, step_hz, band_hz, resolution_hz)
+    up = _leg(stepper, _Point(f0, amp, state, phase), 1.0, step_hz, band_hz, resolution_hz,
+              beyond_hz=band_max * f_n)
     legs = [up]
     top = up.points[int(np.argmax([p.amplitude for p in up.points]))]
     if top is up.points[0] or top.climbed:
@@ -362,8 +380,13 @@ def branch_peak(
     peaks = [_peak_of(stepper, leg, step_hz, resolution_hz) for leg in legs]
     found = [p for p in peaks if p is not None]
     if not found:
+        ends = "; ".join(
+            f"{leg.direction} leg: largest amplitude {top.amplitude:.4g} at {top.freq_hz:.5g} Hz"
+            f", ended at {leg.points[-1].freq_hz:.5g} Hz ({leg.points[-1].freq_hz / f_n:.3g} f_n)"
+            for leg in legs for top in [max(leg.points, key=lambda p: p.amplitude)])
         raise ModelError(f"branch sweep ({model.name}): no peak between {band_hz[0]:.4g} and "
-                         f"{band_hz[1]:.4g} Hz at {dc_V:g} V DC + {ac_V:g} V AC")
+                         f"{max(band_hz[1], band_max * f_n):.4g} Hz at {dc_V:g} V DC + "
+                         f"{ac_V:g} V AC ({ends})")
     best = max(found, key=lambda p: p[0].amplitude)
     point, direction, res, jump = best
     return BranchPeak(
