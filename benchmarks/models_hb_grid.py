@@ -68,10 +68,11 @@ _NEEDED = 11
 
 def _hb(dc_V: float, ac_V: float) -> tuple[HBPeak | None, str, float]:
     """(peak or None, why not, seconds per answer)."""
+    start = time.perf_counter()
     try:
         seconds, peak = wall_seconds(lambda: find_peak(_FULL, dc_V, ac_V, _DAMPING))
     except ModelError as exc:
-        return None, str(exc)[:120], math.nan
+        return None, f"{str(exc)[:400]} (after {time.perf_counter() - start:.3g} s)", math.nan
     if seconds < 1.0:  # cheap enough to time as the best of repeated calls
         seconds = per_call_seconds(lambda: find_peak(_FULL, dc_V, ac_V, _DAMPING), repeat=3)
     return peak, "", seconds  # type: ignore[return-value]

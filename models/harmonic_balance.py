@@ -960,10 +960,12 @@ def find_peak(
     freq, amp, mean = _refine_peak(hb, curve, i)
     if freq > SEARCH_LIMITS[1] * f_n:
         top = max(p.max_stretch for p in curve.points[max(0, i - 1) : i + 2])
+        limit = hb.start.limits[1]
         curve = replace(curve, warnings=(*curve.warnings, (
             f"the peak lies at {freq / f_n:.3g} f_n, beyond the usual search band's end "
-            f"{SEARCH_LIMITS[1]:g} f_n (a curve hardening towards the lock); stretch up to "
-            f"{top:.4g} there, the run's limit {hb.start.limits[1]:.4g}")))
+            f"{SEARCH_LIMITS[1]:g} f_n (a strongly hardening curve); stretch up to {top:.4g} "
+            "there, " + (f"the run's limit {limit:.4g}" if math.isfinite(limit)
+                         else "the model has no stretch limit"))))
     return HBPeak(freq, amp, mean, curve)
 
 
