@@ -165,13 +165,23 @@ BRANCH_CELLS: tuple[tuple[float, float], ...] = (
 )
 
 
-def branch_reference_cell(dc_V: float, ac_V: float) -> BenchResult:
-    """One cell: harmonic balance's peak against the branch-following ODE sweep's."""
+def branch_reference_cell(dc_V: float, ac_V: float,
+                          progress: Callable[[str], None] | None = None) -> BenchResult:
+    """One cell: harmonic balance's peak against the branch-following ODE sweep's.
+
+    `progress` gets harmonic balance's answer first, then one line per sweep step (a
+    long cell's log, e.g. `print` with flush when run under a time limit)."""
     case = f"{dc_V / 1000:g} kV + {ac_V:g} V"
     target = f"|HB - branch| <= {_WITHIN_HZ} Hz and >= {_SPEED_RATIO:g}x"
     peak, why, hb_s = _hb(dc_V, ac_V)
+    if progress is not None:
+        progress(f"{case}: HB " + (f"failed: {why}" if peak is None else
+                                   f"{peak.freq_hz:.4f} Hz in {hb_s:.3g} s "
+                                   f"({peak.curve.max_harmonics_used} harmonics) "
+                                   + " ".join(peak.curve.warnings)))
     try:
-        ode_s, ref = wall_seconds(lambda: branch_peak(_FULL, dc_V, ac_V, _DAMPING))
+        ode_s, ref = wall_seconds(lambda: branch_peak(_FULL, dc_V, ac_V, _DAMPING,
+                                                      progress=progress))
     except ModelError as exc:
         hb_text = "HB failed: " + why if peak is None else f"HB {peak.freq_hz:.3f} Hz"
         return BenchResult(f"{case}: branch sweep failed: {str(exc)[:100]}; {hb_text}",

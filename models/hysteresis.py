@@ -30,7 +30,7 @@ dashpot is always frozen there, so that it compares like with like with harmonic
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, replace
 
 import numpy as np
@@ -240,11 +240,13 @@ class _Stepper:
     """One trajectory (or a few from one state) stepped in frequency, dashpot frozen."""
 
     def __init__(self, model: ActuatorModel, dc_V: float, ac_V: float, damping: float,
-                 settings: SweepSettings) -> None:
+                 settings: SweepSettings,
+                 progress: Callable[[str], None] | None = None) -> None:
         self.model = _FrozenDashpot(model)
         self.dc_V, self.ac_V, self.damping, self.settings = dc_V, ac_V, damping, settings
         self.start = start_state(model, dc_V)
         self.steps = self.unsettled = 0
+        self.progress = progress
 
     def rest(self) -> np.ndarray:
         return np.array([self.start.stretch, 0.0, self.start.zeta])
@@ -260,6 +262,11 @@ class _Stepper:
         self.steps += k
         self.unsettled += sum(not p.converged for p in out.points)
         end = out.end_state.reshape(3, k)
+        if self.progress is not None:
+            self.progress(", ".join(
+                f"{p.freq_hz:.3f} Hz: amplitude {p.amplitude:.4g}, stretch up to "
+                f"{p.max_stretch:.4g}, {p.settle_s:.3g} s simulated"
+                + ("" if p.converged else " (unsettled)") for p in out.points))
         return [(p.amplitude, p.converged, end[:, i].copy(), float(out.end_phase_rad[i]))
                 for i, p in enumerate(out.points)]
 
@@ -332,6 +339,7 @@ def branch_peak(
     step: float = BRANCH_STEP,
     resolution_hz: float = BRANCH_RESOLUTION_HZ,
     band_max: float = BRANCH_BAND_MAX,
+    progress: Callable[[str], None] | None = None,
 ) -> BranchPeak:
     """The resonance peak a bench sweep reaches, following each branch to its end.
 
@@ -345,7 +353,8 @@ def branch_peak(
     the two wins; a peak without a jump is zoomed to `resolution_hz`. The dashpot is frozen
     at its relaxed state, as harmonic balance has it. `band` (× f_n) bounds both sweeps,
     but an up sweep still climbing at its upper end goes on up to `band_max`·f_n (the
-    stretch limit, the Gent lock, stops it earlier with an error).
+    stretch limit, the Gent lock, stops it earlier with an error). `progress`, if given,
+    gets one line per integrated step (a long sweep's log).
     """
     settings = settings or BRANCH_SETTINGS
     check_damping(damping)
@@ -362,7 +371,7 @@ def branch_peak(
                          f"number >= the band's upper end {hi!r}")
     if not (math.isfinite(step) and 0 < step <= 0.1):
         raise ModelError(f"branch sweep: step {step!r} (× f_n) must be in (0, 0.1]")
-    stepper = _Stepper(model, dc_V, ac_V, damping, settings)
+    stepper = _Stepper(model, dc_V, ac_V, damping, settings, progress)
     f_n = stepper.start.omega_n_rad_s / (2.0 * math.pi)
     step_hz = step * f_n
     if not (math.isfinite(resolution_hz) and 0 < resolution_hz < step_hz):
