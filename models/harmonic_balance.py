@@ -41,7 +41,10 @@ frequency does not depend on the node spacing.
 The resonance is the largest amplitude (½(max − min) of λ, as in the sweep) along the
 curve, refined between nodes by maximising along the arclength; its search takes
 arclength steps up to `peak_step_max` (0.3, the curve's own 0.05), since the nodes only
-have to bracket the maximum and the folds (docs/decisions/0020). The dashpot is frozen at
+have to bracket the maximum and the folds (docs/decisions/0020). The search band is
+0.6–1.8 f_n; a curve still climbing at its end is followed on up to 3 f_n
+(`HBSettings.peak_band_max`), every solution inside the stretch limits as everywhere, and
+a peak found there says so in a warning. The dashpot is frozen at
 ζ0 (the relaxed state a run starts from): over the milliseconds of a period it creeps by
 ~1e-5 and its own damping (ratio ≈ 6.5e-7) is negligible beside ζ_d. A failed Newton or
 continuation is a `NoConvergenceError` (or a status on the curve), a solution reaching the
