@@ -19,26 +19,23 @@ from __future__ import annotations
 
 import ctypes
 import ctypes.util
+import functools
 import time
 from collections.abc import Callable
 
-_trim: Callable[[int], int] | bool | None = False  # False: not looked up yet
 
-
+@functools.cache
 def _malloc_trim() -> Callable[[int], int] | None:
-    global _trim
-    if _trim is False:
-        _trim = None
-        name = ctypes.util.find_library("c")
-        if name is not None:
-            try:
-                fn = ctypes.CDLL(name).malloc_trim
-            except (OSError, AttributeError):  # not glibc
-                pass
-            else:
-                fn.argtypes, fn.restype = [ctypes.c_size_t], ctypes.c_int
-                _trim = fn
-    return _trim  # type: ignore[return-value]
+    """glibc's `malloc_trim`, looked up once; None where the C library has none."""
+    name = ctypes.util.find_library("c")
+    if name is None:
+        return None
+    try:
+        fn = ctypes.CDLL(name).malloc_trim
+    except (OSError, AttributeError):  # not glibc
+        return None
+    fn.argtypes, fn.restype = [ctypes.c_size_t], ctypes.c_int
+    return fn
 
 
 def release_free_heap() -> float | None:
