@@ -100,9 +100,8 @@ def soak(duration_s: float) -> dict[str, object]:
         if live.busy or window.runs_finished < window.runs_started or now - t0 > duration_s:
             return
         if window.run_reasons and not window.run_reasons[-1].startswith("success"):
-            # The guard does not yet learn that a failed run left the output at 0 V (issue
-            # 10, on the shutdown branch): a fresh bench keeps each run independent here.
-            live.replace_bench(open_gui_bench(config, speed=1.0))
+            # As a person would: acknowledge (a no-op unless latched) and start again on
+            # the same bench; the guard knows a failed run left the output at 0 V.
             window.acknowledge()
         window.start_sweep()
         if not live.busy:  # refused: count it as an ending, and go on
@@ -196,7 +195,7 @@ def bench_gui_soak() -> list[BenchResult]:
             float(r["rss_slope_MB_per_h"]) <= 5.0,  # type: ignore[arg-type]
         ),
         BenchResult(
-            "GUI soak: RSS slope less the virtual DAQ's record of every AO sample",
+            "GUI soak: RSS slope less the virtual DAQ's record of the newest AO samples",
             float(r["rss_less_sim_record_slope_MB_per_h"]),  # type: ignore[arg-type]
             "MB/h",
             "<= 5 MB/h",
