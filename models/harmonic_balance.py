@@ -27,8 +27,11 @@ stiffening along the curve both ways (8 at small drive, a hundred and more near 
 comes from the bordered Jacobian, the predictor is of second order (the bend from the last
 two tangents), the corrector stays on the hyperplane normal to the tangent, so the curve is
 followed through folds. A curve starts below the resonance (0.85 f_n, else 0.6 f_n), where
-the response is small: Newton from the equilibrium, else a homotopy raising Φ_AC from zero,
-each solve starting from its neighbour, H grown to the error estimate on the way.
+the response is usually small: Newton from the equilibrium, else the same pseudo-arclength
+continuation at fixed Ω with the drive fraction d (Φ_AC·d) as the curve's parameter, from
+d = 0 (the equilibrium, exact) to d = 1, H grown to the error estimate on the way. It goes
+on through a fold in d, where the response at Ω jumps to a large branch as the drive grows
+(near the Gent lock at 15 and 20 kV + 2 kV AC; plain steps in Φ_AC stalled there).
 
 **Stability** of every solution from its Floquet multipliers (`models.floquet`, the
 monodromy matrix of the variational equation); branches are labelled stable/unstable, and
@@ -83,6 +86,8 @@ SEARCH_STARTS = (0.85, SEARCH_LIMITS[0])
 PEAK_SEARCH_DFREQ = 0.05
 #: Past the peak, the curve is followed until the amplitude is below this fraction of it.
 PAST_PEAK_FRACTION = 0.5
+#: Largest change of the drive fraction per step of the start-up's continuation in Φ_AC.
+DRIVE_STEP_MAX = 0.25
 #: Fine-grid factor of the residual estimate.
 ESTIMATE_REFINEMENT = 2
 #: Newton keeps its factorisation once a step's max-norm is below this.
@@ -226,6 +231,15 @@ class _Node:
     amplitude: float
     residual: float
     freq_hz: float
+
+
+@dataclass(frozen=True)
+class _System:
+    """The equations a continuation follows, with the curve's parameter as the last
+    unknown: the bordered Jacobian (residual and matrix) and the residual alone."""
+
+    bordered: Callable[[np.ndarray, np.ndarray], tuple[np.ndarray, np.ndarray]]
+    residual: Callable[[np.ndarray], np.ndarray]
 
 
 class _Failed(Exception):
@@ -421,6 +435,38 @@ class HarmonicBalance:
         big[n] = border
         return r, big
 
+    # -- the curve's parameter: Ω, or the drive ------------------------------------------------
+    @property
+    def frequency_system(self) -> _System:
+        """R(X, Ω) = 0 with Ω the last unknown: the response curve."""
+        n = self.n
+        return _System(lambda y, border: self.bordered(y[:n], y[n], border),
+                       lambda y: self.residual(y[:n], y[n]))
+
+    def drive_system(self, om: float) -> _System:
+        """R(X, d) = 0 at fixed Ω with the drive fraction d (Φ_AC·d) the last unknown.
+
+        ∂R/∂d = P[∂g/∂Φ · Φ_AC sin τ]/ω_n². The forcing is quadratic in Φ in every model
+        here (the Maxwell stress), so the central difference (g(Φ + u) − g(Φ − u))/2 with
+        u = Φ_AC sin τ is that derivative exactly, not an approximation of it.
+        """
+        n = self.n
+
+        def residual(y: np.ndarray) -> np.ndarray:
+            self.drive = float(y[n])
+            return self.residual(y[:n], om)
+
+        def bordered(y: np.ndarray, border: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+            self.drive = float(y[n])
+            r, big = self.bordered(y[:n], om, border)
+            lam, phi, u = self.samples(y[:n]), self.phi, self.ac_V * self._sin
+            dg = 0.5 * (self.model.accel(lam, phi + u, self.zeta)
+                        - self.model.accel(lam, phi - u, self.zeta))
+            big[:n, n] = self.project(dg * self.scale)
+            return r, big
+
+        return _System(bordered, residual)
+
     # -- error estimate and stability -------------------------------------------------------
     def estimate(self, x: np.ndarray, om: float, harmonics: int | None = None) -> float:
         """Max of the time-domain residual on a finer grid, relative to the amplitude.
@@ -487,8 +533,8 @@ class HarmonicBalance:
             last = size
         raise _Failed(f"Newton did not converge at Ω = {om:.6g}")
 
-    def correct(self, y_pred: np.ndarray, tangent: np.ndarray
-                ) -> tuple[np.ndarray, int, np.ndarray]:
+    def correct(self, y_pred: np.ndarray, tangent: np.ndarray,
+                system: _System | None = None) -> tuple[np.ndarray, int, np.ndarray]:
         """Newton on R = 0 within the hyperplane through y_pred normal to the tangent.
 
         Returns the solution, the iterations and the new unit tangent, oriented along
@@ -497,7 +543,9 @@ class HarmonicBalance:
         tangent is the curve's at (nearly) the solution. Once a step is below
         REUSE_BELOW the factors are kept for the remaining steps (a chord step then
         shrinks the error by about as much as a full one, for a residual's cost).
+        The curve's parameter (the last unknown) is Ω unless `system` says otherwise.
         """
+        system = system or self.frequency_system
         y = y_pred.copy()
         n = self.n
         last = math.inf
@@ -506,10 +554,10 @@ class HarmonicBalance:
         lu: _Factors | None = None
         for it in range(1, self.settings.max_iter + 1):
             if lu is None:
-                r, big = self.bordered(y[:n], y[n], tangent)
+                r, big = system.bordered(y, tangent)
                 lu = _factor(big)
             else:
-                r = self.residual(y[:n], y[n])
+                r = system.residual(y)
             rhs[:n, 0], rhs[n, 0] = -r, -(tangent @ (y - y_pred))
             both = _back(lu, rhs)
             dy = both[:, 0]
@@ -523,10 +571,11 @@ class HarmonicBalance:
             last = size
         raise _Failed("Newton did not converge on the arclength step")
 
-    def tangent(self, y: np.ndarray, previous: np.ndarray) -> np.ndarray:
+    def tangent(self, y: np.ndarray, previous: np.ndarray,
+                system: _System | None = None) -> np.ndarray:
         """Unit tangent of the curve at y, oriented along `previous`."""
         n = self.n
-        _, big = self.bordered(y[:n], y[n], previous)
+        _, big = (system or self.frequency_system).bordered(y, previous)
         rhs = np.zeros(n + 1)
         rhs[n] = 1.0
         return _oriented(_solve(big, rhs), previous)
@@ -577,13 +626,15 @@ class HarmonicBalance:
         return 0.5 * (_extremum(wave, True) - _extremum(wave, False))
 
     def initial(self, om: float) -> np.ndarray:
-        """The periodic solution at Ω: Newton from the equilibrium, else a homotopy in Φ_AC.
+        """The periodic solution at Ω: Newton from the equilibrium, else a continuation in
+        the drive.
 
-        A large drive defeats Newton from rest; the drive is then raised from zero in steps
-        (halved on failure), each solve starting from the previous one, with H grown to the
-        error estimate after each (near the Gent lock the waveform needs far more harmonics
-        than the start's: solved at too few, the homotopy stalls). Returns X at the size
-        the object is left at.
+        A large drive defeats Newton from rest. The drive fraction d is then raised from 0
+        (where the equilibrium is the exact solution) to 1 by pseudo-arclength in (X, d),
+        so the path goes on through a fold in d, where the response at Ω jumps to another
+        branch as the drive grows (raising d in plain steps stalls there). H is grown to
+        the error estimate after each step: near the Gent lock the waveform needs far more
+        harmonics than the start's. Returns X at the size the object is left at.
         """
         x0 = np.zeros(self.n)
         x0[0] = self.start.stretch
@@ -591,28 +642,59 @@ class HarmonicBalance:
             return self.solve_at(om, x0)
         except _Failed as exc:
             first = exc
-        x, done, step = x0, 0.0, 0.125
         try:
-            while done < 1.0:
-                trial = min(1.0, done + step)
-                self.drive = trial
-                try:
-                    solved = self.solve_at(om, x)
-                    x = self.converge_harmonics(np.concatenate([solved, [om]]))[0][:-1]
-                    done, step = trial, min(0.25, step * 1.5)
-                except _Failed as exc:
-                    self.resize((x.size - 1) // 2)  # back to the last solution's size
-                    step /= 2.0
-                    if step < 1e-3:
-                        raise NoConvergenceError(
-                            f"harmonic balance ({self.model.name}): no periodic solution at "
-                            f"{om * self.omega_n / (2 * math.pi):.4g} Hz, neither from the "
-                            f"equilibrium ({first}) nor by raising Φ_AC ({exc}, at "
-                            f"{done * self.ac_V:.4g} V)"
-                        ) from None
+            return self._raise_drive(om, x0)
+        except _Failed as exc:
+            raise NoConvergenceError(
+                f"harmonic balance ({self.model.name}): no periodic solution at "
+                f"{om * self.omega_n / (2 * math.pi):.4g} Hz, neither from the equilibrium "
+                f"({first}) nor by continuation in Φ_AC ({exc})"
+            ) from None
         finally:
             self.drive = 1.0
-        return x
+
+    def _raise_drive(self, om: float, x0: np.ndarray) -> np.ndarray:
+        """Continue (X, d) from the equilibrium at d = 0 until the path crosses d = 1;
+        X there (Newton at the full drive from the path's interpolation)."""
+        s = self.settings
+        system = self.drive_system(om)
+        y = np.concatenate([x0, [0.0]])
+        previous = np.zeros(self.n + 1)
+        previous[-1] = 1.0
+        t = self.tangent(y, previous, system)
+        ds, reached = s.step, 0.0
+        for _ in range(s.max_points):
+            n = self.n
+            step = min(ds, DRIVE_STEP_MAX / max(abs(t[n]), 1e-12))
+            try:
+                y_new, iterations, t_new = self.correct(y + step * t, t, system)
+                self.drive = float(y_new[n])
+                h_before = self.h
+                z = self.converge_harmonics(np.concatenate([y_new[:n], [om]]))[0]
+                if self.h != h_before:  # resized: the point and its tangent in the new size
+                    system = self.drive_system(om)
+                    y_new = np.concatenate([z[:-1], y_new[n:]])
+                    t_new = self.tangent(y_new, self.extend(t_new), system)
+                if y_new[-1] >= 1.0:  # crossed the full drive: solve there
+                    self.drive = 1.0
+                    old = self.extend(y)
+                    w = (1.0 - old[-1]) / (y_new[-1] - old[-1])
+                    return self.solve_at(om, (1.0 - w) * old[:-1] + w * y_new[:-1])
+            except _Failed as exc:
+                if self.n != y.size - 1:  # a failed resize: back to the last point's size
+                    self.resize((y.size - 2) // 2)
+                    system = self.drive_system(om)
+                ds = step / 2.0
+                if ds < s.step_min:
+                    raise _Failed(f"{exc}, at {y[-1] * self.ac_V:.4g} V (the furthest: "
+                                  f"{reached * self.ac_V:.4g} V)", exc.domain) from None
+                continue
+            y, t = y_new, t_new
+            reached = max(reached, float(y[-1]))
+            ds = min(s.step_max, step * (1.5 if iterations <= 3 else 0.7 if iterations > 6
+                                         else 1.0))
+        raise _Failed(f"the path in Φ_AC did not reach the full drive in {s.max_points} "
+                      f"steps (the furthest: {reached * self.ac_V:.4g} V)")
 
     def converge_harmonics(self, y: np.ndarray) -> tuple[np.ndarray, float]:
         """Fit H to this point: grow it until the fine-grid residual is below

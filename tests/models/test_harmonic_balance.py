@@ -106,8 +106,9 @@ def test_failures_are_typed_not_values(params):
     cubic = published_cubic(params)
     with pytest.raises(ModelError):  # undamped: the peak grows to the domain's edge
         find_peak(cubic, 2150.0, 150.0, 0.0)
-    with pytest.raises(NoConvergenceError):
-        find_peak(cubic, 2150.0, 150.0, 0.02, HBSettings(max_iter=1))
+    with pytest.raises(NoConvergenceError):  # one Newton step per point: tiny steps, so
+        # few points are allowed (the start's path in Φ_AC gets through with 5000 of them)
+        find_peak(cubic, 2150.0, 150.0, 0.02, HBSettings(max_iter=1, max_points=50))
     with pytest.raises(ModelError, match="Φ_AC = 0"):
         find_peak(cubic, 2150.0, 0.0, 0.02)
     curve = response_curve(cubic, 2150.0, 150.0, 200.0, 300.0, 0.0)
