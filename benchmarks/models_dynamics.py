@@ -37,3 +37,43 @@ def bench_hb_against_ode_sweep() -> list[BenchResult]:
         BenchResult("ODE sweep time / harmonic balance time", ode_s / hb_s, "x", ">= 100",
                     ode_s / hb_s >= 100 and ode_err < _WITHIN_HZ and hb_err < _WITHIN_HZ),
     ]
+
+
+class _SeparateTerms:
+    """The full model without its one-pass `accel_dashpot`: time integration then calls
+    `accel` and `dashpot_rate` separately, as it did before that method existed."""
+
+    def __init__(self, model: FullModel) -> None:
+        self._model = model
+
+    def __getattr__(self, name: str) -> object:
+        if name == "accel_dashpot":
+            raise AttributeError(name)
+        return getattr(self._model, name)
+
+
+def bench_equation_of_motion_in_one_pass() -> list[BenchResult]:
+    """The stability map's reference sweep at one cell (2500 V + 400 V AC), with the
+    equation of motion in one pass and in separate terms, alternately, twice each."""
+    from dataclasses import replace
+
+    from models.comparison import GRID_REFERENCE_SETTINGS
+
+    settings = replace(GRID_REFERENCE_SETTINGS, workers=1)
+    dc, ac = 2500.0, 400.0
+    times: dict[str, list[float]] = {"one pass": [], "separate": []}
+    freqs: dict[str, float] = {}
+    for _ in range(2):
+        for name, model in (("one pass", _FULL), ("separate", _SeparateTerms(_FULL))):
+            t, found = wall_seconds(lambda m=model: find_resonance(m, dc, ac, _DAMPING, settings))
+            times[name].append(t)
+            freqs[name] = found.freq_hz  # type: ignore[attr-defined]
+    one, sep = min(times["one pass"]), min(times["separate"])
+    diff = abs(freqs["one pass"] - freqs["separate"])
+    return [
+        BenchResult(f"grid reference sweep {dc:g} V + {ac:g} V, equation of motion in one pass",
+                    one, "s"),
+        BenchResult("the same, accel and dashpot rate separately", sep, "s"),
+        BenchResult(f"separate / one pass (best of 2 each; peaks differ by {diff:.1e} Hz)",
+                    sep / one, "x", "> 1, same peak to 1e-9 Hz", sep > one and diff < 1e-9),
+    ]

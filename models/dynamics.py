@@ -112,13 +112,18 @@ def _rhs_factory(
     that really gets there.
     """
 
+    both = getattr(model, "accel_dashpot", None)  # one pass where the model offers it
+
     def rhs(t: float, y: np.ndarray) -> np.ndarray:
         lam, rate, zeta = y[:n], y[n : 2 * n], y[2 * n :]
         phi = voltage(t)
         out = np.empty_like(y)
         out[:n] = rate
-        out[n : 2 * n] = -model.accel(lam, phi, zeta) - damping_rate * rate
-        out[2 * n :] = model.dashpot_rate(lam, zeta)
+        if both is not None:
+            g, out[2 * n :] = both(lam, phi, zeta)
+        else:
+            g, out[2 * n :] = model.accel(lam, phi, zeta), model.dashpot_rate(lam, zeta)
+        out[n : 2 * n] = -g - damping_rate * rate
         return out
 
     return rhs

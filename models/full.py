@@ -113,6 +113,33 @@ class FullModel:
         g = self._membrane * stress + self._spring * (lam - self._spring_rest) - self._preload
         return g, self._membrane * dstress + self._spring
 
+    def accel_dashpot(self, lam: Float, phi_V: Float, zeta: Float) -> tuple[Float, Float]:
+        """(g, dζ/dt) in one pass: what time integration evaluates at every stage.
+
+        The same formulas as `accel` and `dashpot_rate`, sharing λ's inverse powers and the
+        β branch's ratio r² = λ²/ζ², with multiplications instead of negative powers: on
+        the sweep's small arrays the cost is the number of numpy operations, and this has
+        about half as many (docs/performance.md, "The equation of motion in one pass").
+        """
+        p = self.params
+        lam2 = lam * lam
+        inv2 = 1.0 / lam2
+        inv3 = inv2 / lam
+        z2 = zeta * zeta
+        r2 = lam2 / z2
+        ir2 = z2 * inv2
+        gent_b = r2 + ir2 - 2.0
+        stress = (
+            p.mu_alpha_Pa * (lam - self._b * inv3)
+            / (1.0 - (lam2 + self._l2sq + self._b * inv2 - 3.0) / p.J_alpha)
+            + p.mu_beta_Pa * (lam / z2 - z2 * inv3) / (1.0 - gent_b / p.J_beta)
+            - self._electric * phi_V * phi_V * lam
+        )
+        g = self._membrane * stress + self._spring * (lam - self._spring_rest) - self._preload
+        rate = (zeta * (p.J_beta / (6.0 * p.tau_v_s)) * (2.0 * r2 - 1.0 - ir2)
+                / (p.J_beta - gent_b))
+        return g, rate
+
     def dashpot_rate(self, lam: Float, zeta: Float) -> Float:
         """dζ/dt = ζ/(6τv) · Jβ(2λ²/ζ² − 1 − ζ²/λ²) / (Jβ − (λ²/ζ² + ζ²/λ² − 2))."""
         p = self.params
