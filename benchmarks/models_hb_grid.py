@@ -282,3 +282,120 @@ def bench_hb_grid_peak_speed() -> list[BenchResult]:
             f"{os.getloadavg()[0]:.1f}); peak difference", diff, "Hz", "|.| <= 0.005 Hz",
             abs(diff) <= 0.005))
     return out
+
+
+#: Frequencies of the orbit check, as offsets from harmonic balance's peak (Hz).
+ORBIT_OFFSETS_HZ = (-0.15, -0.1, -0.05, 0.0, 0.05, 0.1, 0.15)
+#: Drive periods each orbit is integrated for; its amplitude is read over the last one,
+#: and its drift against the period half-way.
+ORBIT_PERIODS = 80
+
+
+def _settled_amplitude(dc_V: float, ac_V: float, freq_hz: float, lam0: float, rate0: float,
+                       zeta: float, omega_n: float) -> tuple[float, float]:
+    """(½(max − min) of λ over the last period, its relative change since the middle one)
+    of the equation of motion integrated by scipy alone from (λ, λ̇) at drive phase 0,
+    the dashpot frozen at ζ as harmonic balance has it."""
+    from scipy.integrate import solve_ivp
+
+    w = 2.0 * math.pi * freq_hz
+    period = 2.0 * math.pi / w
+
+    def rhs(t: float, y: np.ndarray) -> list[float]:
+        phi = dc_V + ac_V * math.sin(w * t)
+        return [y[1], -float(_FULL.accel(y[0], phi, zeta)) - 2.0 * _DAMPING * omega_n * y[1]]
+
+    sol = solve_ivp(rhs, (0.0, ORBIT_PERIODS * period), [lam0, rate0], method="DOP853",
+                    rtol=1e-12, atol=1e-13, dense_output=True, max_step=period / 32)
+
+    def amplitude(k: int) -> float:
+        lam = sol.sol(np.linspace((k - 1) * period, k * period, 20001))[0]
+        return 0.5 * (_parabola_extremum(lam, True) - _parabola_extremum(lam, False))
+
+    end = amplitude(ORBIT_PERIODS)
+    return end, (end - amplitude(ORBIT_PERIODS // 2)) / end
+
+
+def _parabola_extremum(wave: np.ndarray, maximum: bool) -> float:
+    i = int(np.argmax(wave) if maximum else np.argmin(wave))
+    a, b, c = wave[i - 1], wave[i], wave[(i + 1) % len(wave)]
+    d = a - 2.0 * b + c
+    return float(b - (a - c) ** 2 / (8.0 * d)) if d != 0 else float(b)
+
+
+def orbit_check_cell(dc_V: float, ac_V: float) -> list[BenchResult]:
+    """Harmonic balance's peak against the amplitude time integration keeps on its orbits.
+
+    Harmonic balance's stable solutions on the peak's branch, at the peak ±0.15 Hz (walked
+    there in 0.01 Hz steps from the stable node nearest the peak), each integrated by scipy
+    for ORBIT_PERIODS from its own state: a periodic orbit of the equation of motion holds
+    (drift ≪ the amplitude differences), and the integrated amplitudes peak where the
+    equation of motion's own branch peaks. The oracle is the vertex of the parabola through
+    the largest integrated amplitude and its neighbours. Unlike the branch-following sweep
+    (1e-3 settling from its neighbour's state), nothing here waits for a transient, so a
+    flat top is resolved; a peak at a fold (the branch's end) has no vertex and is listed
+    as such.
+    """
+    from models.harmonic_balance import HarmonicBalance, _Failed
+
+    case = f"{dc_V / 1000:g} kV + {ac_V:g} V"
+    peak, why, hb_s = _hb(dc_V, ac_V)
+    if peak is None:
+        return [BenchResult(f"{case}: orbit check: HB failed: {why[:120]}", math.nan, "Hz")]
+    folds = peak.curve.folds_hz  # a node at a fold would start Newton on either branch
+    nodes = [p for p in peak.curve.points if p.stable and p.amplitude > 0.9 * peak.amplitude
+             and all(abs(p.freq_hz - f) > 0.02 for f in folds)]
+    if not nodes:
+        return [BenchResult(f"{case}: orbit check: no stable node on the peak's branch away "
+                            "from a fold", math.nan, "Hz")]
+    node = min(nodes, key=lambda p: abs(p.freq_hz - peak.freq_hz))
+    hb = HarmonicBalance(_FULL, dc_V, ac_V, _DAMPING, harmonics=node.harmonics)
+    to_om = 2.0 * math.pi / hb.omega_n
+    rows: list[tuple[float, float, float, float]] = []  # f, HB amplitude, integrated, drift
+    for side in (-1.0, 1.0):
+        x, f = hb.fit(node.coefficients), node.freq_hz
+        for off in sorted((o for o in ORBIT_OFFSETS_HZ if o * side >= 0), key=abs):
+            target = peak.freq_hz + off
+            steps = max(1, math.ceil(abs(target - f) / 0.01))
+            try:
+                for k in range(1, steps + 1):
+                    x = hb.solve_at((f + (target - f) * k / steps) * to_om, x)
+            except _Failed:  # the branch ends (a fold) before this frequency
+                break
+            f = target
+            point = hb.point(np.concatenate([x, [target * to_om]]))
+            if not point.stable:
+                break
+            if side > 0 and off == 0.0:
+                continue  # the peak itself is measured on the way down
+            lam0, rate0 = point.state_at_phase_zero()
+            amp, drift = _settled_amplitude(dc_V, ac_V, target, lam0, rate0, hb.zeta,
+                                            hb.omega_n)
+            rows.append((target, point.amplitude, amp, drift))
+    rows.sort()
+    if len(rows) < 3:
+        return [BenchResult(f"{case}: orbit check: {len(rows)} stable orbits within ±0.15 Hz "
+                            "of the peak (the branch ends at a fold)", math.nan, "Hz")]
+    freqs = np.array([r[0] for r in rows])
+    amps = np.array([r[2] for r in rows])
+    worst_rel = max(abs(r[1] - r[2]) / r[2] for r in rows)
+    worst_drift = max(abs(r[3]) for r in rows)
+    j = int(np.argmax(amps))
+    detail = (f"{len(rows)} orbits {freqs[0]:.3f}–{freqs[-1]:.3f} Hz, |HB − integrated| ≤ "
+              f"{worst_rel:.1e} of the amplitude, drift ≤ {worst_drift:.1e}")
+    target = f"|vertex − HB| <= {_WITHIN_HZ} Hz"
+    if not 0 < j < len(rows) - 1:
+        return [BenchResult(f"{case}: orbit check: largest integrated amplitude at the end of "
+                            f"the checked range ({freqs[j]:.3f} Hz; a peak at a fold); "
+                            f"{detail}", math.nan, "Hz", target, False)]
+    c = np.polyfit(freqs[j - 1 : j + 2] - freqs[j], amps[j - 1 : j + 2], 2)
+    vertex = freqs[j] - c[1] / (2.0 * c[0])
+    error = peak.freq_hz - vertex
+    return [BenchResult(f"{case}: HB peak {peak.freq_hz:.4f} Hz in {hb_s:.3g} s; integrated "
+                        f"orbits' vertex {vertex:.4f} Hz; {detail}; HB − vertex", error, "Hz",
+                        target, abs(error) <= _WITHIN_HZ)]
+
+
+def bench_hb_grid_orbit_check() -> list[BenchResult]:
+    """The 12 cells with AC drive: harmonic balance's peak against its integrated orbits."""
+    return [r for dc_V, ac_V in BRANCH_CELLS for r in orbit_check_cell(dc_V, ac_V)]
