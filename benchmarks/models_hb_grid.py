@@ -14,6 +14,10 @@ Issue 14's must-shows, measured in one run:
   state, jumps bisected to 0.01 Hz, dashpot frozen as harmonic balance has it), the
   like-with-like oracle at folded cells, where the from-rest reference measures a basin
   boundary instead. Same targets: within 0.05 Hz and ≥ 100× faster.
+- **Orbit check** (`bench_hb_grid_orbit_check`). At the same cells, harmonic balance's
+  stable orbits at its peak ±0.15 Hz integrated by scipy from their own states: they hold,
+  and the integrated amplitudes' vertex is the oracle for the peak (a flat top resolved
+  where the branch sweep's settling cannot resolve it). Target: within 0.05 Hz.
 - **Speed of the peak search** (`bench_hb_grid_peak_speed`). At the four cells measured
   against the branch-following sweep, `find_peak` against a baseline in one process,
   alternately (best of two each): by default the same code with the fine search of before
