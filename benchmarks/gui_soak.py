@@ -53,6 +53,27 @@ def _sim_record_bytes(daq: object) -> float:
     return float(held * len(config.ao) * np.dtype(float).itemsize)
 
 
+class _Record:
+    """The benchmark's own log, in memory it takes at the start: rows of `width` floats in a
+    numpy array written through once (so its pages are resident from the start), that
+    does not grow while the hour is measured. Python lists of floats grow by about 32
+    bytes an entry: 34 000 block lags and 3600 memory samples an hour added ≈ 1.7 MB/h of
+    the benchmark's own to the slope it measures."""
+
+    def __init__(self, rows: int, width: int) -> None:
+        self._data = np.full((rows, width), np.nan)
+        self.n = 0
+
+    def add(self, *values: float) -> None:
+        if self.n == len(self._data):  # more than planned: grow (seen in the slope)
+            self._data = np.concatenate([self._data, np.full_like(self._data, np.nan)])
+        self._data[self.n] = values
+        self.n += 1
+
+    def column(self, i: int) -> np.ndarray:
+        return self._data[: self.n, i]
+
+
 def soak(duration_s: float) -> dict[str, object]:
     os.environ.setdefault("QT_QPA_PLATFORM", "offscreen")
     from PySide6.QtCore import QEventLoop, QSettings, QTimer
@@ -77,16 +98,16 @@ def soak(duration_s: float) -> dict[str, object]:
     window.show()
 
     fs = bench.sample_rate_Hz
-    lags: list[float] = []
+    blocks_per_s = fs / bench.block_size
+    lags = _Record(round(1.2 * duration_s * blocks_per_s) + 1000, 1)
     on_block = live._on_block
 
     def recording(block: object) -> None:
         on_block(block)  # type: ignore[arg-type]
-        lags.append(live.lag_samples / fs)
+        lags.add(live.lag_samples / fs)
 
     live._on_block = recording  # type: ignore[method-assign]
-    rss: list[tuple[float, float, float]] = []
-    loads: list[float] = []
+    samples = _Record(round(1.2 * duration_s) + 100, 4)  # t, RSS, DAQ record, load
     t0 = time.monotonic()
     last_rss = 0.0
 
@@ -95,8 +116,8 @@ def soak(duration_s: float) -> dict[str, object]:
         now = time.monotonic()
         if now - last_rss >= 1.0:
             last_rss = now
-            rss.append((now - t0, _rss_bytes(), _sim_record_bytes(live.bench.daq)))
-            loads.append(os.getloadavg()[0] if hasattr(os, "getloadavg") else np.nan)
+            load = os.getloadavg()[0] if hasattr(os, "getloadavg") else np.nan
+            samples.add(now - t0, _rss_bytes(), _sim_record_bytes(live.bench.daq), load)
         if live.busy or window.runs_finished < window.runs_started or now - t0 > duration_s:
             return
         if window.run_reasons and not window.run_reasons[-1].startswith("success"):
@@ -123,11 +144,12 @@ def soak(duration_s: float) -> dict[str, object]:
     app.processEvents()
     folder.cleanup()
 
-    t = np.array([r[0] for r in rss])
-    m = np.array([r[1] for r in rss]) / 1e6
-    sim = np.array([r[2] for r in rss]) / 1e6
+    t = samples.column(0)
+    m = samples.column(1) / 1e6
+    sim = samples.column(2) / 1e6
+    loads = samples.column(3)
     keep = t >= t[-1] / 6 if t.size else t.astype(bool)
-    lag = np.array(lags) if lags else np.zeros(1)
+    lag = lags.column(0) if lags.n else np.zeros(1)
 
     def slope_of(y: np.ndarray) -> float:
         return float(np.polyfit(t[keep] / 3600.0, y[keep], 1)[0]) if keep.sum() > 10 else np.nan
@@ -141,12 +163,12 @@ def soak(duration_s: float) -> dict[str, object]:
         "write_ahead_s": live.write_ahead_s,
         "max_lag_s": float(lag.max()),
         "p999_lag_s": float(np.percentile(lag, 99.9)),
-        "blocks": len(lags),
+        "blocks": lags.n,
         "rss_slope_MB_per_h": slope_of(m),
         "rss_less_sim_record_slope_MB_per_h": slope_of(m - sim),
         "rss_end_MB": float(m[-1]) if m.size else np.nan,
-        "load_average": float(np.nanmean(loads)) if loads else np.nan,
-        "load_max": float(np.nanmax(loads)) if loads else np.nan,
+        "load_average": float(np.nanmean(loads)) if loads.size else np.nan,
+        "load_max": float(np.nanmax(loads)) if loads.size else np.nan,
     }
 
 
