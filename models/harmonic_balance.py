@@ -691,6 +691,9 @@ class HarmonicBalance:
                 continue
             y, t = y_new, t_new
             reached = max(reached, float(y[-1]))
+            if y[-1] < -DRIVE_STEP_MAX:  # turned back past zero drive: d = 1 is not on it
+                raise _Failed(f"the path in Φ_AC turned back to zero drive (the furthest: "
+                              f"{reached * self.ac_V:.4g} V)")
             ds = min(s.step_max, step * (1.5 if iterations <= 3 else 0.7 if iterations > 6
                                          else 1.0))
         raise _Failed(f"the path in Φ_AC did not reach the full drive in {s.max_points} "
