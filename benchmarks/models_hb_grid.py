@@ -18,6 +18,9 @@ Issue 14's must-shows, measured in one run:
   stable orbits at its peak ±0.15 Hz integrated by scipy from their own states: they hold,
   and the integrated amplitudes' vertex is the oracle for the peak (a flat top resolved
   where the branch sweep's settling cannot resolve it). Target: within 0.05 Hz.
+- **The tally** (`bench_hb_grid_tally`). The orbit check and the ODE sweep's time at
+  each of the 12 cells in one process, so both halves of the target (within 0.05 Hz
+  of the vertex, ≥ 100× faster than the ODE sweep) are measured under one load.
 - **Speed of the peak search** (`bench_hb_grid_peak_speed`). At the four cells measured
   against the branch-following sweep, `find_peak` against a baseline in one process,
   alternately (best of two each): by default the same code with the fine search of before
@@ -43,6 +46,7 @@ import sys
 import tempfile
 import time
 from collections.abc import Callable
+from dataclasses import dataclass
 from pathlib import Path
 from types import ModuleType
 
@@ -327,7 +331,26 @@ def _parabola_extremum(wave: np.ndarray, maximum: bool) -> float:
     return float(b - (a - c) ** 2 / (8.0 * d)) if d != 0 else float(b)
 
 
-def orbit_check_cell(dc_V: float, ac_V: float) -> list[BenchResult]:
+@dataclass(frozen=True)
+class OrbitCheck:
+    """What the orbit check found at one cell: harmonic balance's peak and its time, and
+    the integrated orbits' vertex (None where there is none; `note` says why)."""
+
+    case: str
+    peak: HBPeak | None
+    hb_s: float
+    vertex_hz: float | None
+    note: str
+
+    @property
+    def error_hz(self) -> float:
+        """Harmonic balance's peak less the vertex (NaN without both)."""
+        if self.peak is None or self.vertex_hz is None:
+            return math.nan
+        return self.peak.freq_hz - self.vertex_hz
+
+
+def orbit_check(dc_V: float, ac_V: float) -> OrbitCheck:
     """Harmonic balance's peak against the amplitude time integration keeps on its orbits.
 
     Harmonic balance's stable solutions on the peak's branch, at the peak ±0.15 Hz (walked
@@ -345,13 +368,13 @@ def orbit_check_cell(dc_V: float, ac_V: float) -> list[BenchResult]:
     case = f"{dc_V / 1000:g} kV + {ac_V:g} V"
     peak, why, hb_s = _hb(dc_V, ac_V)
     if peak is None:
-        return [BenchResult(f"{case}: orbit check: HB failed: {why[:120]}", math.nan, "Hz")]
+        return OrbitCheck(case, None, hb_s, None, f"HB failed: {why[:120]}")
     folds = peak.curve.folds_hz  # a node at a fold would start Newton on either branch
     nodes = [p for p in peak.curve.points if p.stable and p.amplitude > 0.9 * peak.amplitude
              and all(abs(p.freq_hz - f) > 0.02 for f in folds)]
     if not nodes:
-        return [BenchResult(f"{case}: orbit check: no stable node on the peak's branch away "
-                            "from a fold", math.nan, "Hz")]
+        return OrbitCheck(case, peak, hb_s, None,
+                          "no stable node on the peak's branch away from a fold")
     node = min(nodes, key=lambda p: abs(p.freq_hz - peak.freq_hz))
     hb = HarmonicBalance(_FULL, dc_V, ac_V, _DAMPING, harmonics=node.harmonics)
     to_om = 2.0 * math.pi / hb.omega_n
@@ -378,8 +401,8 @@ def orbit_check_cell(dc_V: float, ac_V: float) -> list[BenchResult]:
             rows.append((target, point.amplitude, amp, drift))
     rows.sort()
     if len(rows) < 3:
-        return [BenchResult(f"{case}: orbit check: {len(rows)} stable orbits within ±0.15 Hz "
-                            "of the peak (the branch ends at a fold)", math.nan, "Hz")]
+        return OrbitCheck(case, peak, hb_s, None, f"{len(rows)} stable orbits within ±0.15 "
+                          "Hz of the peak (the branch ends at a fold)")
     freqs = np.array([r[0] for r in rows])
     amps = np.array([r[2] for r in rows])
     worst_rel = max(abs(r[1] - r[2]) / r[2] for r in rows)
@@ -387,19 +410,61 @@ def orbit_check_cell(dc_V: float, ac_V: float) -> list[BenchResult]:
     j = int(np.argmax(amps))
     detail = (f"{len(rows)} orbits {freqs[0]:.3f}–{freqs[-1]:.3f} Hz, |HB − integrated| ≤ "
               f"{worst_rel:.1e} of the amplitude, drift ≤ {worst_drift:.1e}")
-    target = f"|vertex − HB| <= {_WITHIN_HZ} Hz"
     if not 0 < j < len(rows) - 1:
-        return [BenchResult(f"{case}: orbit check: largest integrated amplitude at the end of "
-                            f"the checked range ({freqs[j]:.3f} Hz; a peak at a fold); "
-                            f"{detail}", math.nan, "Hz", target, False)]
+        return OrbitCheck(case, peak, hb_s, None, "largest integrated amplitude at the end "
+                          f"of the checked range ({freqs[j]:.3f} Hz; a peak at a fold); "
+                          f"{detail}")
     c = np.polyfit(freqs[j - 1 : j + 2] - freqs[j], amps[j - 1 : j + 2], 2)
-    vertex = freqs[j] - c[1] / (2.0 * c[0])
-    error = peak.freq_hz - vertex
-    return [BenchResult(f"{case}: HB peak {peak.freq_hz:.4f} Hz in {hb_s:.3g} s; integrated "
-                        f"orbits' vertex {vertex:.4f} Hz; {detail}; HB − vertex", error, "Hz",
-                        target, abs(error) <= _WITHIN_HZ)]
+    return OrbitCheck(case, peak, hb_s, float(freqs[j] - c[1] / (2.0 * c[0])), detail)
+
+
+def orbit_check_cell(dc_V: float, ac_V: float) -> list[BenchResult]:
+    """The orbit check at one cell, as a benchmark row."""
+    check = orbit_check(dc_V, ac_V)
+    target = f"|vertex − HB| <= {_WITHIN_HZ} Hz"
+    if check.peak is None or check.vertex_hz is None:
+        return [BenchResult(f"{check.case}: orbit check: {check.note}", math.nan, "Hz",
+                            target, False)]
+    error = check.error_hz
+    return [BenchResult(f"{check.case}: HB peak {check.peak.freq_hz:.4f} Hz in "
+                        f"{check.hb_s:.3g} s; integrated orbits' vertex {check.vertex_hz:.4f} "
+                        f"Hz; {check.note}; HB − vertex", error, "Hz", target,
+                        abs(error) <= _WITHIN_HZ)]
 
 
 def bench_hb_grid_orbit_check() -> list[BenchResult]:
     """The 12 cells with AC drive: harmonic balance's peak against its integrated orbits."""
     return [r for dc_V, ac_V in BRANCH_CELLS for r in orbit_check_cell(dc_V, ac_V)]
+
+
+def bench_hb_grid_tally() -> list[BenchResult]:
+    """Issue 14's target with the orbit oracle, both halves timed in one run per cell.
+
+    At each of the 12 cells: the orbit check (harmonic balance's peak and the integrated
+    orbits' vertex), then the ODE sweep (`find_resonance` at its default settings, the
+    `ode-sweep` method) in the same process, so the speed ratio is measured under one load.
+    A cell meets the target when harmonic balance is within 0.05 Hz of the vertex and
+    ≥ 100× faster than the ODE sweep; a peak at a fold (no vertex) is not counted as met.
+    """
+    results: list[BenchResult] = []
+    met = 0
+    for dc_V, ac_V in BRANCH_CELLS:
+        check = orbit_check(dc_V, ac_V)
+        if check.peak is None or check.vertex_hz is None:
+            results.append(BenchResult(f"{check.case}: {check.note}", math.nan, "x",
+                                       f">= {_SPEED_RATIO:g}x and within {_WITHIN_HZ} Hz",
+                                       False))
+            continue
+        ode_s, ode_text = _ode(dc_V, ac_V, check.vertex_hz)
+        ratio = ode_s / check.hb_s
+        ok = abs(check.error_hz) <= _WITHIN_HZ and ratio >= _SPEED_RATIO
+        met += ok
+        results.append(BenchResult(
+            f"{check.case}: HB − vertex {check.error_hz:+.4f} Hz, HB {check.hb_s:.3g} s; "
+            f"{ode_text} (load {os.getloadavg()[0]:.1f}); ODE sweep / HB", ratio, "x",
+            f">= {_SPEED_RATIO:g}x and within {_WITHIN_HZ} Hz", ok))
+    results.append(BenchResult(f"cells within {_WITHIN_HZ} Hz of the orbits' vertex and >= "
+                               f"{_SPEED_RATIO:g}x faster than the ODE sweep, of "
+                               f"{len(BRANCH_CELLS)}", met, "cells", f">= {_NEEDED}",
+                               met >= _NEEDED))
+    return results
