@@ -75,5 +75,7 @@ def bench_equation_of_motion_in_one_pass() -> list[BenchResult]:
                     one, "s"),
         BenchResult("the same, accel and dashpot rate separately", sep, "s"),
         BenchResult(f"separate / one pass (best of 2 each; peaks differ by {diff:.1e} Hz)",
-                    sep / one, "x", "> 1, same peak to 1e-9 Hz", sep > one and diff < 1e-9),
+                    sep / one, "x", "> 1, same peak to 1e-6 Hz", sep > one and diff < 1e-6),
+        # The two differ in the last bits (rounding; 1.4e-11 Hz measured): adaptive steps
+        # may magnify that, so the bound is far below the sweep's 0.02 Hz, not at rounding.
     ]

@@ -393,8 +393,8 @@ def orbit_check(dc_V: float, ac_V: float) -> OrbitCheck:
             point = hb.point(np.concatenate([x, [target * to_om]]))
             if not point.stable:
                 break
-            if side > 0 and off == 0.0:
-                continue  # the peak itself is measured on the way down
+            if side > 0 and off == 0.0 and any(r[0] == target for r in rows):
+                continue  # the peak itself was measured on the way down
             lam0, rate0 = point.state_at_phase_zero()
             amp, drift = _settled_amplitude(dc_V, ac_V, target, lam0, rate0, hb.zeta,
                                             hb.omega_n)

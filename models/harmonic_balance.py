@@ -88,6 +88,8 @@ PEAK_SEARCH_DFREQ = 0.05
 PAST_PEAK_FRACTION = 0.5
 #: Largest change of the drive fraction per step of the start-up's continuation in Φ_AC.
 DRIVE_STEP_MAX = 0.25
+#: Relative step ε of the central difference for ∂R/∂d (exact for quadratic forcing).
+DRIVE_DIFFERENCE = 1e-3
 #: Fine-grid factor of the residual estimate.
 ESTIMATE_REFINEMENT = 2
 #: Newton keeps its factorisation once a step's max-norm is below this.
@@ -446,9 +448,13 @@ class HarmonicBalance:
     def drive_system(self, om: float) -> _System:
         """R(X, d) = 0 at fixed Ω with the drive fraction d (Φ_AC·d) the last unknown.
 
-        ∂R/∂d = P[∂g/∂Φ · Φ_AC sin τ]/ω_n². The forcing is quadratic in Φ in every model
-        here (the Maxwell stress), so the central difference (g(Φ + u) − g(Φ − u))/2 with
-        u = Φ_AC sin τ is that derivative exactly, not an approximation of it.
+        ∂R/∂d = P[∂g/∂Φ · Φ_AC sin τ]/ω_n², by the central difference
+        (g(Φ + εu) − g(Φ − εu))/(2ε) with u = Φ_AC sin τ. Where the forcing is quadratic in
+        Φ (the Maxwell stress, every model here) that is the derivative exactly, for any ε;
+        a model with other forcing gets it to O(ε²).
+
+        The path's solutions at −d are those at +d half a period on, so a path that comes
+        back through d = 0 only retraces itself (`_raise_drive` stops it there).
         """
         n = self.n
 
@@ -460,8 +466,9 @@ class HarmonicBalance:
             self.drive = float(y[n])
             r, big = self.bordered(y[:n], om, border)
             lam, phi, u = self.samples(y[:n]), self.phi, self.ac_V * self._sin
-            dg = 0.5 * (self.model.accel(lam, phi + u, self.zeta)
-                        - self.model.accel(lam, phi - u, self.zeta))
+            dg = (self.model.accel(lam, phi + DRIVE_DIFFERENCE * u, self.zeta)
+                  - self.model.accel(lam, phi - DRIVE_DIFFERENCE * u, self.zeta)
+                  ) / (2.0 * DRIVE_DIFFERENCE)
             big[:n, n] = self.project(dg * self.scale)
             return r, big
 
@@ -691,7 +698,7 @@ class HarmonicBalance:
                 continue
             y, t = y_new, t_new
             reached = max(reached, float(y[-1]))
-            if y[-1] < -DRIVE_STEP_MAX:  # turned back past zero drive: d = 1 is not on it
+            if y[-1] < 0.0:  # back through zero drive: from here it retraces its past
                 raise _Failed(f"the path in Φ_AC turned back to zero drive (the furthest: "
                               f"{reached * self.ac_V:.4g} V)")
             ds = min(s.step_max, step * (1.5 if iterations <= 3 else 0.7 if iterations > 6

@@ -57,3 +57,36 @@ def test_start_at_a_large_drive_is_the_orbit_time_integration_settles_to(full) -
     assert amplitude > 1.5  # the large branch near the lock, not the small response
     assert amplitude == pytest.approx(ode_amplitude, rel=2e-5)
     assert top == pytest.approx(ode_top, rel=2e-5)
+
+
+@pytest.mark.parametrize("which", ["full", "cubic"])
+def test_drive_column_is_the_residuals_derivative_in_the_drive(which, request) -> None:
+    """The bordered matrix's drive column against central differences of the residual
+    itself over d (an independent spelling of ∂R/∂d: the residual, not the column)."""
+    model = request.getfixturevalue(which)
+    hb = HarmonicBalance(model, 2150.0, 150.0, ZETA_D)
+    n = hb.n
+    rng = np.random.default_rng(7)
+    x = np.zeros(n)
+    x[0] = hb.start.stretch
+    x[1:] = 1e-3 * rng.standard_normal(n - 1)
+    system = hb.drive_system(OMEGA)
+    y = np.concatenate([x, [0.6]])
+    _, big = system.bordered(y, np.ones(n + 1))
+    h = 1e-4
+    up, down = y.copy(), y.copy()
+    up[n] += h
+    down[n] -= h
+    numeric = (system.residual(up) - system.residual(down)) / (2.0 * h)
+    np.testing.assert_allclose(big[:n, n], numeric, rtol=1e-6, atol=1e-9 * abs(numeric).max())
+
+
+def test_a_failed_start_leaves_the_full_drive_set(full) -> None:
+    """Whatever the start-up's continuation tried, a failure leaves d = 1 behind."""
+    from models.errors import NoConvergenceError
+    from models.harmonic_balance import HBSettings
+
+    hb = HarmonicBalance(full, 15000.0, 2000.0, ZETA_D, HBSettings(max_iter=1, max_points=5))
+    with pytest.raises(NoConvergenceError):
+        hb.initial(OMEGA)
+    assert hb.drive == 1.0
