@@ -10,6 +10,7 @@ from __future__ import annotations
 import importlib.util
 import math
 import os
+import sys
 import time
 import timeit
 from collections.abc import Callable, Iterable, Sequence
@@ -82,6 +83,7 @@ def discover(directory: Path) -> list[tuple[str, Callable[[], object]]]:
         spec = importlib.util.spec_from_file_location(f"benchmarks.{path.stem}", path)
         assert spec is not None and spec.loader is not None
         module = importlib.util.module_from_spec(spec)
+        sys.modules[spec.name] = module  # as an import does: dataclasses look the module up
         spec.loader.exec_module(module)
         for name, fn in vars(module).items():
             if name.startswith("bench_") and callable(fn):

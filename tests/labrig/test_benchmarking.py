@@ -33,3 +33,17 @@ def test_per_call_seconds_is_positive_and_small_for_a_cheap_call() -> None:
     seconds = per_call_seconds(lambda: sum(range(10)), repeat=2, min_time_s=0.01)
     assert 0 < seconds < 0.01
     assert BenchResult("x", 1.0, "s").verdict == ""
+
+
+def test_a_benchmark_module_may_define_dataclasses(tmp_path) -> None:
+    """A dataclass looks its module up in sys.modules: discovery registers it as an import
+    would (it did not, and `bench_hb_grid_tally` failed at its first line)."""
+    (tmp_path / "records.py").write_text(
+        "from __future__ import annotations\n"
+        "from dataclasses import dataclass\n"
+        "from labrig.benchmarking import BenchResult\n"
+        "@dataclass(frozen=True)\nclass Row:\n    value: float\n"
+        "def bench_row():\n    return BenchResult('row', Row(2.0).value, 'x')\n"
+    )
+    results = run(discover(tmp_path))
+    assert [r.value for r in results] == [2.0]
