@@ -111,3 +111,22 @@ def test_a_grid_cell_s_stable_branches_hold_and_end_at_its_folds(full) -> None:
     assert up.amplitude[1] == pytest.approx(min(p.amplitude for p in at[3].points), rel=2e-3)
     assert down.amplitude[0] == pytest.approx(lower.amplitude, rel=2e-3)
     assert down.amplitude[1] == pytest.approx(max(p.amplitude for p in at[0].points), rel=2e-3)
+
+
+def test_the_frozen_dashpot_stays_frozen_in_the_equation_of_motion(full) -> None:
+    """Time integration calls the model's one-pass `accel_dashpot` where it finds one; the
+    frozen wrapper must answer it itself (delegated, it returned the live dashpot's rate,
+    and the frozen sweeps moved by 0.1–0.25 Hz). The oracle: dζ/dt = 0, and g is the full
+    model's own `accel`."""
+    from models.dynamics import _rhs_factory
+    from models.hysteresis import _FrozenDashpot
+
+    lam = np.array([1.9, 2.2, 2.6])
+    zeta = np.array([1.5, 2.0, 2.9])  # away from relaxed: the live dashpot moves here
+    rate = np.array([0.3, -0.2, 0.1])
+    assert np.all(np.abs(full.dashpot_rate(lam, zeta)) > 0)
+    rhs = _rhs_factory(_FrozenDashpot(full), lambda t: np.full(3, 2150.0), 10.0, 3)
+    out = rhs(0.0, np.concatenate([lam, rate, zeta]))
+    np.testing.assert_array_equal(out[6:], 0.0)
+    np.testing.assert_allclose(out[3:6], -full.accel(lam, 2150.0, zeta) - 10.0 * rate,
+                               rtol=1e-12)
