@@ -1087,10 +1087,33 @@ def _raise_for(curve: HBCurve, f_n: float | None = None) -> None:
 
 
 def _refine_peak(hb: HarmonicBalance, curve: HBCurve, i: int) -> tuple[float, float, float]:
-    """Maximise the amplitude along the arclength between the nodes around node i."""
+    """Maximise the amplitude along the arclength between the nodes around node i.
+
+    The chord from node i − 1 to i + 1 parametrises the curve well where it is nearly
+    straight there. Where it bends (a peak just past a fold, with nodes a few Hz apart) the
+    search along it can settle below node i itself. Then each half, i − 1 to i and i to
+    i + 1, is searched on its own, and the best of the three answers is kept. An answer
+    below the best node is never returned.
+    """
+    pts = curve.points
+
+    def amp(y: np.ndarray) -> float:
+        return hb.amplitude(y[: hb.n])
+
     try:
-        y = _maximise_along(hb, curve.points, i, lambda y: hb.amplitude(y[: hb.n]),
-                            hb.settings.peak_xtol)
+        y = _maximise_along(hb, pts, i, amp, hb.settings.peak_xtol)
+        if amp(y) < pts[i].amplitude:
+            halves = []
+            for ends in ((i - 1, i), (i, i + 1)):
+                try:
+                    halves.append(_maximise_along(hb, pts, i, amp, hb.settings.peak_xtol,
+                                                  ends=ends))
+                except _Failed:
+                    continue
+            y = max([y, *halves], key=amp)
+        if amp(y) < pts[i].amplitude:
+            raise _Failed(f"the largest amplitude found, {amp(y):.7g}, is below the node's "
+                          f"{pts[i].amplitude:.7g} at {pts[i].freq_hz:.6g} Hz")
     except _Failed as exc:
         raise NoConvergenceError(f"harmonic balance: peak refinement failed ({exc})") from None
     n = hb.n
@@ -1099,8 +1122,9 @@ def _refine_peak(hb: HarmonicBalance, curve: HBCurve, i: int) -> tuple[float, fl
 
 def _maximise_along(hb: HarmonicBalance, pts: Sequence[HBPoint], i: int,
                     value: Callable[[np.ndarray], float], xtol: float,
-                    failed: float = 0.0) -> np.ndarray:
-    """The solution (X, Ω) maximising `value` on the curve between nodes i − 1 and i + 1.
+                    failed: float = 0.0, ends: tuple[int, int] | None = None) -> np.ndarray:
+    """The solution (X, Ω) maximising `value` on the curve between nodes i − 1 and i + 1
+    (or the nodes `ends`).
 
     Parametrised by the chord between the two nodes: each trial point is corrected onto
     the curve within the hyperplane normal to the chord (Brent's bounded search, to
@@ -1114,7 +1138,8 @@ def _maximise_along(hb: HarmonicBalance, pts: Sequence[HBPoint], i: int,
         p = pts[j]
         return np.concatenate([hb.fit(p.coefficients), [p.freq_hz * 2 * math.pi / hb.omega_n]])
 
-    y0, y2 = node(i - 1), node(i + 1)
+    a, b = ends or (i - 1, i + 1)
+    y0, y2 = node(a), node(b)
     chord = y2 - y0
     length = float(np.linalg.norm(chord))
     t = chord / length

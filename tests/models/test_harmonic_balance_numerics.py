@@ -93,3 +93,19 @@ def test_refined_folds_agree_with_a_dense_continuation_s_floquet_labels(full) ->
     assert len(dense.points) > 5 * len(refined.points)
     for a, b in zip(sorted(refined.folds_hz), sorted(dense.folds_hz), strict=True):
         assert a == pytest.approx(b, abs=1e-3)
+
+
+def test_the_refined_peak_is_never_below_a_node_where_the_curve_bends(full, monkeypatch
+                                                                       ) -> None:
+    """At 20 kV + 1000 V AC the peak lies 0.3 Hz above a fold. With the factors kept from
+    a step of 1e-3 on (not the default), the nodes land 0.8 and 2.2 Hz either side of the
+    peak, and the chord between them bends through the fold: the search along it stopped at
+    818.65 Hz, below the best node's amplitude. The oracle is the curve's own nodes (no
+    point of the curve is above its maximum) and the same search at the default setting."""
+    import models.harmonic_balance as hbm
+
+    default = hbm.find_peak(full, 20000.0, 1000.0, 0.02)
+    monkeypatch.setattr(hbm, "REUSE_BELOW", 1e-3)
+    other = hbm.find_peak(full, 20000.0, 1000.0, 0.02)
+    assert other.amplitude >= max(p.amplitude for p in other.curve.points)
+    assert other.freq_hz == pytest.approx(default.freq_hz, abs=0.005)
