@@ -90,6 +90,9 @@ PAST_PEAK_FRACTION = 0.5
 DRIVE_STEP_MAX = 0.25
 #: Relative step ε of the central difference for ∂R/∂d (exact for quadratic forcing).
 DRIVE_DIFFERENCE = 1e-3
+#: A refined peak more than this fraction below its best node has missed the maximum
+#: (one found to `peak_xtol` lies ≈ 3e-9 below at most; the miss at 20 kV + 1 kV: 4e-4).
+BELOW_NODE_RTOL = 1e-7
 #: Fine-grid factor of the residual estimate.
 ESTIMATE_REFINEMENT = 2
 #: Newton keeps its factorisation once a step's max-norm is below this.
@@ -1093,7 +1096,8 @@ def _refine_peak(hb: HarmonicBalance, curve: HBCurve, i: int) -> tuple[float, fl
     straight there. Where it bends (a peak just past a fold, with nodes a few Hz apart) the
     search along it can settle below node i itself. Then each half, i − 1 to i and i to
     i + 1, is searched on its own, and the best of the three answers is kept. An answer
-    below the best node is never returned.
+    below the best node (by more than BELOW_NODE_RTOL: a maximum found to `peak_xtol` may
+    lie a rounding's worth below a node that sits on it) is never returned.
     """
     pts = curve.points
 
@@ -1102,7 +1106,8 @@ def _refine_peak(hb: HarmonicBalance, curve: HBCurve, i: int) -> tuple[float, fl
 
     try:
         y = _maximise_along(hb, pts, i, amp, hb.settings.peak_xtol)
-        if amp(y) < pts[i].amplitude:
+        below = pts[i].amplitude * (1.0 - BELOW_NODE_RTOL)
+        if amp(y) < below:
             halves = []
             for ends in ((i - 1, i), (i, i + 1)):
                 try:
@@ -1111,7 +1116,7 @@ def _refine_peak(hb: HarmonicBalance, curve: HBCurve, i: int) -> tuple[float, fl
                 except _Failed:
                     continue
             y = max([y, *halves], key=amp)
-        if amp(y) < pts[i].amplitude:
+        if amp(y) < below:
             raise _Failed(f"the largest amplitude found, {amp(y):.7g}, is below the node's "
                           f"{pts[i].amplitude:.7g} at {pts[i].freq_hz:.6g} Hz")
     except _Failed as exc:
