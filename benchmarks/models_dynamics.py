@@ -46,9 +46,7 @@ class _SeparateTerms:
     def __init__(self, model: FullModel) -> None:
         self._model = model
 
-    def __getattr__(self, name: str) -> object:
-        if name == "accel_dashpot":
-            raise AttributeError(name)
+    def __getattr__(self, name: str) -> object:  # a delegating wrapper: no one-pass call
         return getattr(self._model, name)
 
 

@@ -112,7 +112,10 @@ def _rhs_factory(
     that really gets there.
     """
 
-    both = getattr(model, "accel_dashpot", None)  # one pass where the model offers it
+    # One pass only where the model's own class defines it: a wrapper that hands other
+    # attributes on (`__getattr__`) must not reach the wrapped model's, whose terms
+    # it may change (the frozen dashpot of models.hysteresis).
+    both = model.accel_dashpot if hasattr(type(model), "accel_dashpot") else None
 
     def rhs(t: float, y: np.ndarray) -> np.ndarray:
         lam, rate, zeta = y[:n], y[n : 2 * n], y[2 * n :]

@@ -57,12 +57,6 @@ class _FrozenDashpot:
     def dashpot_rate(self, lam: np.ndarray, zeta: np.ndarray) -> np.ndarray:
         return np.zeros_like(np.asarray(zeta, dtype=float))
 
-    def accel_dashpot(self, lam: np.ndarray, phi_V: np.ndarray, zeta: np.ndarray
-                      ) -> tuple[np.ndarray, np.ndarray]:
-        """(g, 0): defined here so that time integration's one-pass call is not delegated
-        to the wrapped model, whose dashpot is live."""
-        return self._model.accel(lam, phi_V, zeta), self.dashpot_rate(lam, zeta)
-
 
 @dataclass(frozen=True)
 class Jump:

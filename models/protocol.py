@@ -5,9 +5,8 @@ motion λ̈ + g = 0 and its analytic λ-derivative; the statics, resonance and d
 take any model through this protocol, so the full model and the cubic are interchangeable.
 
 Optional: `accel_dashpot(lam, phi_V, zeta) -> (g, dζ/dt)` in one pass, which time
-integration calls where a model has it (`models.dynamics`). A wrapper that changes `accel`
-or `dashpot_rate` and hands other attributes on to a wrapped model must define it too, or
-the wrapped model's is found instead (the frozen dashpot of `models.hysteresis` does).
+integration calls where the model's class defines it (`models.dynamics`); a wrapper that
+hands attributes on to a wrapped model gets `accel` and `dashpot_rate` called instead.
 Forcing quadratic in Φ (the Maxwell stress) makes harmonic balance's drive column exact.
 """
 

@@ -114,10 +114,10 @@ def test_a_grid_cell_s_stable_branches_hold_and_end_at_its_folds(full) -> None:
 
 
 def test_the_frozen_dashpot_stays_frozen_in_the_equation_of_motion(full) -> None:
-    """Time integration calls the model's one-pass `accel_dashpot` where it finds one; the
-    frozen wrapper must answer it itself (delegated, it returned the live dashpot's rate,
-    and the frozen sweeps moved by 0.1–0.25 Hz). The oracle: dζ/dt = 0, and g is the full
-    model's own `accel`."""
+    """Time integration calls a one-pass `accel_dashpot` only where the model's class
+    defines it; found through the frozen wrapper's delegation it returned the live
+    dashpot's rate, and the frozen sweeps moved by 0.1–0.25 Hz. The oracle: dζ/dt = 0, and
+    g is the full model's own `accel`."""
     from models.dynamics import _rhs_factory
     from models.hysteresis import _FrozenDashpot
 
