@@ -16,7 +16,11 @@ for Jacobians and, at its lower order, needs more steps per period for the same 
 error; BDF also damps oscillations numerically. See docs/decisions/0002-integrator.md.
 
 Many drive frequencies are integrated at once as one vectorised system (`integrate_batch`),
-so the solver's per-step overhead is shared; the frequency sweep builds on that.
+so the solver's per-step overhead is shared; the frequency sweep builds on that. Under sine
+drives (`SineBatch`) a model whose class defines `sine_batch_rhs` (the full model: a numba
+loop, `models.full_compiled`) gives the whole right-hand side in one compiled call; every
+other model and drive takes the numpy path through `accel_dashpot` or `accel` and
+`dashpot_rate`.
 Reaching the stretch limit (Gent locking, or λ → 0 for a cubic) stops the run with a
 `StretchLimitError`; a non-finite state is a `ModelError`, never a NaN in the output.
 """
@@ -51,6 +55,23 @@ class SineDrive:
 
     def __call__(self, t_s: float | np.ndarray) -> float | np.ndarray:
         return self.dc_V + self.ac_V * np.sin(2.0 * math.pi * self.freq_hz * t_s)
+
+
+@dataclass(frozen=True, eq=False)
+class SineBatch:
+    """Φ_i(t) = Φ_DC + Φ_AC sin(ω_i t + φ_i): one sine drive per trajectory of a batch.
+
+    Callable like any drive (the n voltages at t); a model can also read its terms and
+    evaluate the drive inside a compiled right-hand side (`sine_batch_rhs`).
+    """
+
+    dc_V: float
+    ac_V: float
+    omega_rad_s: np.ndarray
+    phase_rad: np.ndarray
+
+    def __call__(self, t_s: float) -> np.ndarray:
+        return self.dc_V + self.ac_V * np.sin(self.omega_rad_s * t_s + self.phase_rad)
 
 
 @dataclass(frozen=True)
@@ -112,9 +133,12 @@ def _rhs_factory(
     that really gets there.
     """
 
-    # One pass only where the model's own class defines it: a wrapper that hands other
-    # attributes on (`__getattr__`) must not reach the wrapped model's, whose terms
-    # it may change (the frozen dashpot of models.hysteresis).
+    # The compiled or one-pass terms only where the model's own class defines them: a
+    # wrapper that hands other attributes on (`__getattr__`) must not reach the wrapped
+    # model's, whose terms it may change (the frozen dashpot of models.hysteresis).
+    if isinstance(voltage, SineBatch) and hasattr(type(model), "sine_batch_rhs"):
+        return model.sine_batch_rhs(voltage.dc_V, voltage.ac_V, voltage.omega_rad_s,
+                                    voltage.phase_rad, damping_rate)
     both = model.accel_dashpot if hasattr(type(model), "accel_dashpot") else None
 
     def rhs(t: float, y: np.ndarray) -> np.ndarray:
@@ -247,8 +271,12 @@ def simulate(
     t_eval = np.linspace(0.0, duration_s, n_samples)
     y0 = np.array([start.stretch, 0.0, start.zeta])
 
-    def voltage(t: float) -> np.ndarray:
-        return np.atleast_1d(drive(t))
+    if isinstance(drive, SineDrive):
+        voltage: Callable[[float], np.ndarray | float] = SineBatch(
+            drive.dc_V, drive.ac_V, np.array([2.0 * math.pi * drive.freq_hz]), np.zeros(1))
+    else:
+        def voltage(t: float) -> np.ndarray:
+            return np.atleast_1d(drive(t))
 
     fastest_hz = max(drive.freq_hz if isinstance(drive, SineDrive) else 0.0,
                      start.omega_n_rad_s / (2.0 * math.pi))

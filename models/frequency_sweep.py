@@ -40,7 +40,13 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from models.dynamics import StartState, check_damping, integrate_batch, start_state
+from models.dynamics import (
+    SineBatch,
+    StartState,
+    check_damping,
+    integrate_batch,
+    start_state,
+)
 from models.errors import ModelError, NoConvergenceError
 from models.methods import OperatingPoint, register_method
 from models.protocol import ActuatorModel
@@ -293,9 +299,7 @@ def settle(
     phase = np.zeros(n) if phase_rad is None else np.asarray(phase_rad, dtype=float)
     omega = 2.0 * math.pi * f
 
-    def voltage(t: float) -> np.ndarray:
-        return dc_V + ac_V * np.sin(omega * t + phase)
-
+    voltage = SineBatch(float(dc_V), float(ac_V), omega, phase)
     labels = tuple(f"{x:.4g} Hz" for x in f)
     history: list[np.ndarray] = []  # per window, (n, 7) of `_measure`
     stamps: list[np.ndarray] = []  # per window, the time each frequency was measured at

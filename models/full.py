@@ -13,6 +13,9 @@ plain arithmetic so that floats, numpy arrays and `models.taylor.Taylor` series 
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
+
+import numpy as np
 
 from models.parameters import ActuatorParams
 from models.protocol import Float
@@ -139,6 +142,36 @@ class FullModel:
         rate = (zeta * (p.J_beta / (6.0 * p.tau_v_s)) * (2.0 * r2 - 1.0 - ir2)
                 / (p.J_beta - gent_b))
         return g, rate
+
+    def sine_batch_rhs(self, dc_V: float, ac_V: float, omega_rad_s: np.ndarray,
+                       phase_rad: np.ndarray, damping_rate: float
+                       ) -> Callable[[float, np.ndarray], np.ndarray]:
+        """dy/dt of a batch under Φ_i = Φ_DC + Φ_AC sin(ω_i t + φ_i), compiled.
+
+        The arithmetic of `accel_dashpot` in one numba loop (`models.full_compiled`):
+        time integration's right-hand side ≈ 4× cheaper per call on the sweep's batches
+        (docs/performance.md, "The compiled equation of motion"). Imported here, on first
+        use, so that commands which never integrate do not load numba.
+        """
+        from models.full_compiled import sine_batch_rhs
+
+        constants = self.kernel_constants
+        omega = np.ascontiguousarray(omega_rad_s, dtype=float)
+        phase = np.ascontiguousarray(phase_rad, dtype=float)
+        dc, ac, rate = float(dc_V), float(ac_V), float(damping_rate)
+
+        def rhs(t: float, y: np.ndarray) -> np.ndarray:
+            return sine_batch_rhs(t, y, constants, dc, ac, omega, phase, rate)
+
+        return rhs
+
+    @property
+    def kernel_constants(self) -> np.ndarray:
+        """The model's constants in the order of `models.full_compiled.CONSTANTS`."""
+        p = self.params
+        return np.array([p.mu_alpha_Pa, p.mu_beta_Pa, self._b, self._l2sq, p.J_alpha,
+                         p.J_beta, self._electric, self._membrane, self._spring,
+                         self._spring_rest, self._preload, p.tau_v_s])
 
     def dashpot_rate(self, lam: Float, zeta: Float) -> Float:
         """dζ/dt = ζ/(6τv) · Jβ(2λ²/ζ² − 1 − ζ²/λ²) / (Jβ − (λ²/ζ² + ζ²/λ² − 2))."""

@@ -118,15 +118,19 @@ def test_the_frozen_dashpot_stays_frozen_in_the_equation_of_motion(full) -> None
     defines it; found through the frozen wrapper's delegation it returned the live
     dashpot's rate, and the frozen sweeps moved by 0.1–0.25 Hz. The oracle: dζ/dt = 0, and
     g is the full model's own `accel`."""
-    from models.dynamics import _rhs_factory
+    from models.dynamics import SineBatch, _rhs_factory
     from models.hysteresis import _FrozenDashpot
 
     lam = np.array([1.9, 2.2, 2.6])
     zeta = np.array([1.5, 2.0, 2.9])  # away from relaxed: the live dashpot moves here
     rate = np.array([0.3, -0.2, 0.1])
     assert np.all(np.abs(full.dashpot_rate(lam, zeta)) > 0)
-    rhs = _rhs_factory(_FrozenDashpot(full), lambda t: np.full(3, 2150.0), 10.0, 3)
-    out = rhs(0.0, np.concatenate([lam, rate, zeta]))
-    np.testing.assert_array_equal(out[6:], 0.0)
-    np.testing.assert_allclose(out[3:6], -full.accel(lam, 2150.0, zeta) - 10.0 * rate,
-                               rtol=1e-12)
+    # The sweeps' sine drive too: the compiled right-hand side is the full model's, and the
+    # wrapper must not reach it either.
+    sine = SineBatch(2150.0, 0.0, np.full(3, 1500.0), np.zeros(3))
+    for voltage in (lambda t: np.full(3, 2150.0), sine):
+        rhs = _rhs_factory(_FrozenDashpot(full), voltage, 10.0, 3)
+        out = rhs(0.0, np.concatenate([lam, rate, zeta]))
+        np.testing.assert_array_equal(out[6:], 0.0)
+        np.testing.assert_allclose(out[3:6], -full.accel(lam, 2150.0, zeta) - 10.0 * rate,
+                                   rtol=1e-12)

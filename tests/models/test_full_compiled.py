@@ -1,0 +1,91 @@
+"""The compiled equation of motion (models.full_compiled) against the numpy one.
+
+The oracle is the full model's own `accel` and `dashpot_rate` (the formulas of model.md §2
+as first written, not the one-pass rewrite the kernel copies), evaluated by numpy; and a
+whole settling run of the sweep through both paths."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from models.dynamics import SineBatch, _rhs_factory, start_state
+from models.frequency_sweep import SweepSettings, settle
+from models.full import FullModel
+from models.parameters import load_actuator
+
+
+@pytest.fixture(scope="module")
+def full() -> FullModel:
+    return FullModel(load_actuator())
+
+
+class _NumpyOnly:
+    """The full model seen through delegation: its class defines neither the compiled nor
+    the one-pass terms, so time integration calls `accel` and `dashpot_rate`."""
+
+    def __init__(self, model: FullModel) -> None:
+        self._model = model
+
+    def __getattr__(self, name: str) -> object:
+        return getattr(self._model, name)
+
+
+def _numpy_rhs(model: FullModel, y: np.ndarray, t: float, drive: SineBatch,
+               damping_rate: float) -> np.ndarray:
+    n = drive.omega_rad_s.size
+    lam, rate, zeta = y[:n], y[n:2 * n], y[2 * n:]
+    phi = drive(t)
+    return np.concatenate([rate, -model.accel(lam, phi, zeta) - damping_rate * rate,
+                           model.dashpot_rate(lam, zeta)])
+
+
+@settings(max_examples=60, deadline=None)
+@given(n=st.integers(1, 40), seed=st.integers(0, 2**32 - 1),
+       t=st.floats(0.0, 30.0), dc=st.floats(0.0, 20_000.0), ac=st.floats(0.0, 2_000.0))
+def test_the_compiled_right_hand_side_equals_the_model_formulas(full, n, seed, t, dc, ac):
+    rng = np.random.default_rng(seed)
+    lo, hi = full.stretch_domain()
+    lam = rng.uniform(lo + 0.05, hi - 0.05, n)
+    zeta = lam * rng.uniform(0.8, 1.2, n)
+    y = np.concatenate([lam, rng.normal(0.0, 300.0, n), zeta])
+    drive = SineBatch(dc, ac, 2 * math.pi * rng.uniform(50.0, 900.0, n),
+                      rng.uniform(0.0, 2 * math.pi, n))
+    expected = _numpy_rhs(full, y, t, drive, 25.0)
+    ok = np.isfinite(expected)
+    got = _rhs_factory(full, drive, 25.0, n)(t, y)
+    np.testing.assert_allclose(got[ok], expected[ok], rtol=1e-11, atol=1e-9)
+
+
+def test_outside_the_domain_it_gives_what_numpy_gives(full):
+    """A trial stage at λ = 0 or past the Gent lock must come back as numpy's inf/NaN or
+    meaningless value (the solver rejects the step), not as a ZeroDivisionError from
+    compiled code."""
+    hi = full.stretch_domain()[1]
+    y = np.array([0.0, hi + 0.5, 0.0, 0.0, 1.0, 1.0])
+    drive = SineBatch(1000.0, 0.0, np.ones(2), np.zeros(2))
+    with np.errstate(all="ignore"):
+        got = _rhs_factory(full, drive, 1.0, 2)(0.0, y)
+        expected = _numpy_rhs(full, y, 0.0, drive, 1.0)
+    assert not np.isfinite(got[2])
+    np.testing.assert_allclose(got, expected, rtol=1e-12, equal_nan=True)
+
+
+def test_a_settling_run_is_the_same_through_either_path(full):
+    """One batch of the sweep (7 frequencies around the peak at 10 kV + 800 V AC, settled
+    to 1e-4): the compiled and the numpy right-hand sides give the same steady amplitudes
+    and end states."""
+    start = start_state(full, 10_000.0)
+    f_n = start.omega_n_rad_s / (2 * math.pi)
+    freqs = np.linspace(0.97 * f_n, 1.01 * f_n, 7)
+    loose = SweepSettings(rtol=1e-9, atol=1e-11, amplitude_rtol=1e-4)
+    fast = settle(full, 10_000.0, 800.0, 0.02, freqs, loose, start)
+    slow = settle(_NumpyOnly(full), 10_000.0, 800.0, 0.02, freqs, loose, start)
+    assert [p.settle_s for p in fast.points] == [p.settle_s for p in slow.points]
+    np.testing.assert_allclose([p.amplitude for p in fast.points],
+                               [p.amplitude for p in slow.points], rtol=1e-9)
+    np.testing.assert_allclose(fast.end_state, slow.end_state, rtol=1e-8, atol=1e-8)
