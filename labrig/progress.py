@@ -4,7 +4,8 @@ from __future__ import annotations
 
 import sys
 import time
-from collections.abc import Callable
+from collections import Counter
+from collections.abc import Callable, Sequence
 from typing import TextIO
 
 from labrig.session.records import Point, Record, SessionStart, TrackUpdate
@@ -72,8 +73,16 @@ class ProgressBar:
 class TaskProgress:
     """Tasks done of planned and the time left, for batches of independent computations.
 
-    The time left is the mean time per finished task times the tasks left (tasks of one
-    batch cost alike to within a few times); it says "?" until the first task is done.
+    Without `costs` the time left is the mean time per finished task times the tasks left.
+    That misleads when the tasks differ by orders of magnitude and the long ones run first
+    (the compare map: 15 s reference sweeps first, millisecond formulas last, so it said
+    "20 min left" a minute before the end). With `costs`, one (group, hint in s) per planned
+    task, the tasks left are weighed: each by the mean compute time of its group's finished
+    tasks, or, for a group none of whose tasks has finished, by its hint scaled by how the
+    finished tasks' times compared with their hints; and the work left is converted to wall
+    time at the rate the finished work took (so the workers' parallelism is measured, not
+    assumed). It says "?" until the first task is done.
+
     On a terminal it redraws one line. Into a file or a pipe (a scripted campaign's log) it
     writes a plain line at most every `log_every_s` and one when the last task ends, so a
     long run's log shows where it is without growing by a line per task.
@@ -81,11 +90,12 @@ class TaskProgress:
 
     def __init__(self, total: int, label: str = "tasks", stream: TextIO | None = None,
                  width: int = 30, clock: Callable[[], float] = time.monotonic,
-                 log_every_s: float = 30.0) -> None:
+                 log_every_s: float = 30.0,
+                 costs: Sequence[tuple[str, float]] | None = None) -> None:
         self.stream = stream or sys.stderr
         self.width = width
         self.tty = self.stream.isatty()
-        self.total = int(total)
+        self.total = int(total) if costs is None else len(costs)
         self.label = label
         self.done = 0
         self.log_every_s = float(log_every_s)
@@ -93,13 +103,24 @@ class TaskProgress:
         self._t0 = clock()
         self._logged_at: float | None = None
         self._drawn = False
+        self._pending: Counter[str] = Counter(group for group, _ in costs or ())
+        self._hint_s = {group: float(hint) for group, hint in costs or ()}
+        self._measured: dict[str, list[float]] = {}
 
     def eta_s(self) -> float | None:
-        """Seconds left at the mean rate so far (None before the first task ends)."""
+        """Seconds left (None before the first task ends)."""
         if self.done == 0:
             return None
         elapsed = self._clock() - self._t0
-        return elapsed / self.done * max(self.total - self.done, 0)
+        work_s = sum(sum(v) for v in self._measured.values())
+        if not self._hint_s or work_s <= 0:
+            return elapsed / self.done * max(self.total - self.done, 0)
+        hinted = sum(self._hint_s[g] * len(v) for g, v in self._measured.items())
+        scale = work_s / hinted if hinted > 0 else 1.0
+        left_s = sum(n * (sum(self._measured[g]) / len(self._measured[g]) if g in self._measured
+                          else self._hint_s[g] * scale)
+                     for g, n in self._pending.items() if n > 0)
+        return left_s * elapsed / work_s
 
     def line(self, note: str = "") -> str:
         total = max(self.total, self.done, 1)
@@ -110,8 +131,14 @@ class TaskProgress:
         elapsed = _duration(self._clock() - self._t0)
         return f"[{bar}] {self.done}/{self.total} {self.label}  {elapsed} elapsed  {left}  {note}"
 
-    def step(self, note: str = "") -> None:
+    def step(self, note: str = "", group: str | None = None,
+             seconds: float | None = None) -> None:
+        """One task done: of `group` (one of `costs`), computed in `seconds`."""
         self.done += 1
+        if group is not None and group in self._hint_s:
+            self._pending[group] -= 1
+            if seconds is not None:
+                self._measured.setdefault(group, []).append(max(float(seconds), 0.0))
         self.draw(note)
 
     def draw(self, note: str = "") -> None:

@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import logging
 import os
+import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import Any
@@ -44,6 +45,19 @@ class Task:
     decode: Callable[[Any], Any] | None = None  # plain JSON values → result
     label: str = ""
     priority: int = 0  # higher first (put the long ones first so no worker idles at the end)
+    #: For the progress line's time left only: tasks of one group cost alike, and a task of
+    #: a group none of whose tasks has finished yet is guessed at about this (its order of
+    #: magnitude on the bench PC; the measured times of other groups rescale it).
+    group: str = ""
+    cost_hint_s: float = 1.0
+
+
+def timed_call(func: Callable[..., Any], *args: Any) -> tuple[float, Any]:
+    """(compute seconds, func(*args)): run where the task runs, so the time is the task's
+    own, not its wait in a queue."""
+    start = time.perf_counter()
+    result = func(*args)
+    return time.perf_counter() - start, result
 
 
 @dataclass
@@ -91,15 +105,16 @@ class TaskRunner:
         results: list[Any] = [None] * len(tasks)
         todo = [i for i, task in enumerate(tasks) if not self._from_cache(task, results, i)]
         todo.sort(key=lambda i: -tasks[i].priority)
-        progress = TaskProgress(len(todo), label)
+        progress = TaskProgress(len(todo), label,
+                                costs=[(tasks[i].group, tasks[i].cost_hint_s) for i in todo])
         try:
             if todo and self.scheduler == SERIAL:
                 self.stats.workers = 1
                 progress.draw()
                 for i in todo:
-                    results[i] = tasks[i].func(*tasks[i].args)
+                    seconds, results[i] = timed_call(tasks[i].func, *tasks[i].args)
                     self._store(tasks[i], results[i])
-                    progress.step(tasks[i].label)
+                    progress.step(tasks[i].label, tasks[i].group, seconds)
             elif todo:
                 self._run_on_dask(tasks, todo, results, progress)
         finally:
@@ -144,15 +159,16 @@ class TaskRunner:
         index, futures = {}, []
         for i in todo:
             task = tasks[i]
-            future = client.submit(task.func, *task.args, pure=False, priority=task.priority)
+            future = client.submit(timed_call, task.func, *task.args, pure=False,
+                                   priority=task.priority)
             index[future.key] = i
             futures.append(future)
         for future in as_completed(futures):
             i = index[future.key]
-            results[i] = future.result()
+            seconds, results[i] = future.result()
             self._store(tasks[i], results[i])
             future.release()
-            progress.step(tasks[i].label)
+            progress.step(tasks[i].label, tasks[i].group, seconds)
 
 
 def run_tasks(tasks: Sequence[Task], cache: ResultCache | None = None,

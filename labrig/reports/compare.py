@@ -99,6 +99,13 @@ def _decode_answer(d: dict[str, object]) -> Answer:
     return Answer(**d)  # type: ignore[arg-type]
 
 
+#: Orders of magnitude of a task's time on the bench PC, for the progress line's first
+#: guesses only (docs/performance.md, "Model compare"): replaced by measured means as
+#: each method's first tasks finish.
+_COST_HINT_S = {"ode-sweep": 5.0, "harmonic-balance": 0.5, "small-signal": 1e-3,
+                "elm-paper": 1e-3, "elm": 1e-3}
+
+
 def tasks_at(params: ActuatorParams, op: OperatingPoint, settings: CompareSettings) -> list[Task]:
     """The reference and every method × model at `op`: independent tasks.
 
@@ -111,7 +118,8 @@ def tasks_at(params: ActuatorParams, op: OperatingPoint, settings: CompareSettin
     tasks = [Task(reference_task, (params, op, settings.reference), kind="reference",
                   inputs={"params": physics, "op": op, "settings": ref_settings},
                   encode=_encode_reference, decode=_reference_decoder(ref_settings),
-                  label=f"reference at {where}", priority=2)]
+                  label=f"reference at {where}", priority=2, group="reference",
+                  cost_hint_s=10.0)]
     for method in settings.methods:
         for model in settings.models:
             used = {"ode-sweep": in_one_process(settings.sweep),
@@ -122,7 +130,8 @@ def tasks_at(params: ActuatorParams, op: OperatingPoint, settings: CompareSettin
                 inputs={"params": physics, "method": method, "model": model, "op": op,
                         "settings": used},
                 encode=asdict, decode=_decode_answer, label=f"{method} ({model}) at {where}",
-                priority=2 if method == "ode-sweep" else 0 if method in STATIC_METHODS else 1))
+                priority=2 if method == "ode-sweep" else 0 if method in STATIC_METHODS else 1,
+                group=f"{method} ({model})", cost_hint_s=_COST_HINT_S[method]))
     return tasks
 
 
@@ -595,8 +604,10 @@ def write_summary(path: Path, rows: Sequence[MethodRow], refs: Sequence[Referenc
           if r.method == "harmonic-balance" and r.model == "full"}
     ratios = [ode[k].elapsed_s / hb[k].elapsed_s for k in ode if k in hb and hb[k].elapsed_s > 0]
     if ratios:
-        lines += ["", f"Harmonic balance is {min(ratios):.0f}–{max(ratios):.0f}× faster than "
-                  "the ODE sweep of the same model in this run."]
+        lo, hi = f"{min(ratios):.0f}", f"{max(ratios):.0f}"
+        span = f"{lo}×" if lo == hi else f"{lo}–{hi}×"
+        lines += ["", f"Harmonic balance is {span} faster than the ODE sweep of the full "
+                  "model (each timed where it was computed; a cached answer keeps its time)."]
     if len(dampings) > 1:
         lines += _damping_section(rows, dampings)
     lines += [

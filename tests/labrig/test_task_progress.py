@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import io
 
+import pytest
+
 from labrig.progress import TaskProgress
 
 
@@ -53,3 +55,25 @@ def test_an_empty_batch_writes_nothing_into_a_log() -> None:
     bar.draw()
     bar.close()
     assert stream.getvalue() == ""
+
+
+def test_with_costs_the_tasks_left_are_weighed_by_their_group() -> None:
+    """The compare map's shape: a few long tasks first, many millisecond ones last. Two
+    workers finish two 10 s tasks in 10 s of wall time: 2 long tasks are left (10 s each,
+    their group's mean) and 100 short ones (never run yet: their 1 ms hint, rescaled by the
+    finished tasks' time against their hints, 20 s / 20 s); 20.1 s of work at the measured
+    rate of 10 s wall per 20 s of work is 10.05 s. The plain mean rate would say
+    10 s / 2 × 102 = 510 s."""
+    now = [0.0]
+    costs = [("long", 10.0)] * 4 + [("short", 1e-3)] * 100
+    bar = TaskProgress(0, "tasks", stream=_Tty(), clock=lambda: now[0], costs=costs)
+    assert bar.total == 104
+    now[0] = 10.0
+    bar.step("a", "long", 10.0)
+    bar.step("b", "long", 10.0)
+    assert bar.eta_s() == pytest.approx(10.05)
+    # The first short tasks take 4 ms each: their own mean replaces the hint.
+    bar.step("c", "short", 4e-3)
+    bar.step("d", "short", 4e-3)
+    work_s = 20.0 + 8e-3
+    assert bar.eta_s() == pytest.approx((2 * 10.0 + 98 * 4e-3) * 10.0 / work_s)

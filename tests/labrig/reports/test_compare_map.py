@@ -94,3 +94,23 @@ def test_the_fixed_layout_keeps_panels_legend_and_colour_bar_apart_on_the_full_m
             assert whole.y0 <= box.y0 and box.y1 <= whole.y1
     finally:
         plt.close(fig)
+
+
+def test_the_summary_states_one_speed_ratio_as_one_number(tmp_path) -> None:
+    """One DC voltage gives one ratio: "57×", not a range "57–57×" (the ratio is the two
+    rows' own elapsed times, 4.0 s / 0.07 s)."""
+    from labrig.reports.compare import ReportTimes, write_summary
+    from models.comparison import CompareSettings, Reference
+
+    def row(method: str, model: str, elapsed_s: float) -> MethodRow:
+        return MethodRow(method, model, 2150.0, 150.0, 0.02, 242.17, 242.18, -0.01, elapsed_s,
+                         "ok")
+
+    rows = [row("ode-sweep", "full", 4.0), row("harmonic-balance", "full", 0.07),
+            row("ode-sweep", "cubic", 2.0), row("harmonic-balance", "cubic", 0.001)]
+    settings = CompareSettings()
+    refs = [Reference(2150.0, 150.0, 0.02, 242.18, 5.8, "ok", "", settings.reference)]
+    path = tmp_path / "summary.md"
+    write_summary(path, rows, refs, [], ReportTimes(1.0, 0.0), settings)
+    text = path.read_text()
+    assert "Harmonic balance is 57× faster than the ODE sweep of the full model" in text
