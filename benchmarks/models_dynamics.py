@@ -39,41 +39,57 @@ def bench_hb_against_ode_sweep() -> list[BenchResult]:
     ]
 
 
-class _SeparateTerms:
-    """The full model without its one-pass `accel_dashpot`: time integration then calls
-    `accel` and `dashpot_rate` separately, as it did before that method existed."""
+class NumpySeparateTerms:
+    """The full model seen through delegation: its class defines neither the compiled nor
+    the one-pass terms, so time integration calls `accel` and `dashpot_rate` separately, as
+    it did before either existed."""
 
     def __init__(self, model: FullModel) -> None:
         self._model = model
 
-    def __getattr__(self, name: str) -> object:  # a delegating wrapper: no one-pass call
+    def __getattr__(self, name: str) -> object:  # a delegating wrapper: numpy, two calls
         return getattr(self._model, name)
 
 
+class NumpyOnePass(NumpySeparateTerms):
+    """The numpy one-pass terms (`accel_dashpot`) without the compiled right-hand side."""
+
+    def accel_dashpot(self, lam: object, phi_V: object, zeta: object) -> object:
+        return self._model.accel_dashpot(lam, phi_V, zeta)
+
+
 def bench_equation_of_motion_in_one_pass() -> list[BenchResult]:
-    """The stability map's reference sweep at one cell (2500 V + 400 V AC), with the
-    equation of motion in one pass and in separate terms, alternately, twice each."""
+    """The stability map's reference sweep at one cell (2500 V + 400 V AC) with the three
+    right-hand sides time integration can take: compiled (numba), numpy in one pass, numpy
+    in separate terms; alternately, twice each, in one process."""
     from dataclasses import replace
 
     from models.comparison import GRID_REFERENCE_SETTINGS
 
     settings = replace(GRID_REFERENCE_SETTINGS, workers=1)
     dc, ac = 2500.0, 400.0
-    times: dict[str, list[float]] = {"one pass": [], "separate": []}
+    variants = (("compiled", _FULL), ("one pass", NumpyOnePass(_FULL)),
+                ("separate", NumpySeparateTerms(_FULL)))
+    find_resonance(_FULL, dc, ac, _DAMPING, replace(settings, freq_tol_hz=1.0))  # compile
+    times: dict[str, list[float]] = {name: [] for name, _ in variants}
     freqs: dict[str, float] = {}
     for _ in range(2):
-        for name, model in (("one pass", _FULL), ("separate", _SeparateTerms(_FULL))):
+        for name, model in variants:
             t, found = wall_seconds(lambda m=model: find_resonance(m, dc, ac, _DAMPING, settings))
             times[name].append(t)
             freqs[name] = found.freq_hz  # type: ignore[attr-defined]
-    one, sep = min(times["one pass"]), min(times["separate"])
-    diff = abs(freqs["one pass"] - freqs["separate"])
+    best = {name: min(t) for name, t in times.items()}
+    diff = max(freqs.values()) - min(freqs.values())
     return [
-        BenchResult(f"grid reference sweep {dc:g} V + {ac:g} V, equation of motion in one pass",
-                    one, "s"),
-        BenchResult("the same, accel and dashpot rate separately", sep, "s"),
-        BenchResult(f"separate / one pass (best of 2 each; peaks differ by {diff:.1e} Hz)",
-                    sep / one, "x", "> 1, same peak to 1e-6 Hz", sep > one and diff < 1e-6),
-        # The two differ in the last bits (rounding; 1.4e-11 Hz measured): adaptive steps
+        BenchResult(f"grid reference sweep {dc:g} V + {ac:g} V, compiled equation of motion",
+                    best["compiled"], "s"),
+        BenchResult("the same, numpy in one pass", best["one pass"], "s"),
+        BenchResult("the same, numpy, accel and dashpot rate separately", best["separate"], "s"),
+        BenchResult("separate / one pass (best of 2 each)", best["separate"] / best["one pass"],
+                    "x", "> 1", best["separate"] > best["one pass"]),
+        BenchResult(f"one pass / compiled (best of 2 each; the three peaks within {diff:.1e} Hz)",
+                    best["one pass"] / best["compiled"], "x", "> 1, same peak to 1e-6 Hz",
+                    best["one pass"] > best["compiled"] and diff < 1e-6),
+        # The variants differ in the last bits (rounding; 1.4e-11 Hz measured): adaptive steps
         # may magnify that, so the bound is far below the sweep's 0.02 Hz, not at rounding.
     ]

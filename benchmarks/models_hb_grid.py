@@ -86,10 +86,10 @@ def _hb(dc_V: float, ac_V: float) -> tuple[HBPeak | None, str, float]:
     return peak, "", seconds  # type: ignore[return-value]
 
 
-def _ode(dc_V: float, ac_V: float, ref_hz: float) -> tuple[float, str]:
+def _ode(dc_V: float, ac_V: float, ref_hz: float, model: object = _FULL) -> tuple[float, str]:
     """(seconds, what the ODE sweep answered) at one cell."""
     try:
-        seconds, found = wall_seconds(lambda: find_resonance(_FULL, dc_V, ac_V, _DAMPING,
+        seconds, found = wall_seconds(lambda: find_resonance(model, dc_V, ac_V, _DAMPING,
                                                              SweepSettings()))
     except ModelError as exc:
         return math.nan, f"ODE failed ({str(exc)[:60]})"
@@ -442,12 +442,15 @@ def bench_hb_grid_tally() -> list[BenchResult]:
 
     At each of the 12 cells: the orbit check (harmonic balance's peak and the integrated
     orbits' vertex), then the ODE sweep (`find_resonance` at its default settings, the
-    `ode-sweep` method) in the same process, so the speed ratio is measured under one load.
+    `ode-sweep` method) in the same process, so the speed ratio is measured under one load;
+    and the ODE sweep again on the numpy path, as it ran when issue 14 set the target.
     A cell meets the target when harmonic balance is within 0.05 Hz of the vertex and
     ≥ 100× faster than the ODE sweep; a peak at a fold (no vertex) is not counted as met.
     """
+    from benchmarks.models_dynamics import NumpyOnePass  # loaded first by `labrig bench`
+
     results: list[BenchResult] = []
-    met = 0
+    met = met_numpy = 0
     for dc_V, ac_V in BRANCH_CELLS:
         check = orbit_check(dc_V, ac_V)
         if check.peak is None or check.vertex_hz is None:
@@ -456,15 +459,21 @@ def bench_hb_grid_tally() -> list[BenchResult]:
                                        False))
             continue
         ode_s, ode_text = _ode(dc_V, ac_V, check.vertex_hz)
+        numpy_s, _ = _ode(dc_V, ac_V, check.vertex_hz, NumpyOnePass(_FULL))
         ratio = ode_s / check.hb_s
         ok = abs(check.error_hz) <= _WITHIN_HZ and ratio >= _SPEED_RATIO
         met += ok
+        met_numpy += abs(check.error_hz) <= _WITHIN_HZ and numpy_s / check.hb_s >= _SPEED_RATIO
         results.append(BenchResult(
             f"{check.case}: HB − vertex {check.error_hz:+.4f} Hz, HB {check.hb_s:.3g} s; "
-            f"{ode_text} (load {os.getloadavg()[0]:.1f}); ODE sweep / HB", ratio, "x",
+            f"{ode_text} (numpy path {numpy_s:.1f} s, {numpy_s / check.hb_s:.0f}×; load "
+            f"{os.getloadavg()[0]:.1f}); ODE sweep / HB", ratio, "x",
             f">= {_SPEED_RATIO:g}x and within {_WITHIN_HZ} Hz", ok))
     results.append(BenchResult(f"cells within {_WITHIN_HZ} Hz of the orbits' vertex and >= "
                                f"{_SPEED_RATIO:g}x faster than the ODE sweep, of "
                                f"{len(BRANCH_CELLS)}", met, "cells", f">= {_NEEDED}",
                                met >= _NEEDED))
+    results.append(BenchResult("the same against the ODE sweep on the numpy path (before "
+                               "decision 0023)", met_numpy, "cells", f">= {_NEEDED}",
+                               met_numpy >= _NEEDED))
     return results
