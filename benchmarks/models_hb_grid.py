@@ -447,7 +447,7 @@ def bench_hb_grid_tally() -> list[BenchResult]:
     A cell meets the target when harmonic balance is within 0.05 Hz of the vertex and
     ≥ 100× faster than the ODE sweep; a peak at a fold (no vertex) is not counted as met.
     """
-    from benchmarks.models_dynamics import NumpyOnePass  # loaded first by `labrig bench`
+    from benchmarks.models_dynamics import NumpySeparateTerms  # loaded first by `labrig bench`
 
     results: list[BenchResult] = []
     met = met_numpy = 0
@@ -459,7 +459,7 @@ def bench_hb_grid_tally() -> list[BenchResult]:
                                        False))
             continue
         ode_s, ode_text = _ode(dc_V, ac_V, check.vertex_hz)
-        numpy_s, _ = _ode(dc_V, ac_V, check.vertex_hz, NumpyOnePass(_FULL))
+        numpy_s, _ = _ode(dc_V, ac_V, check.vertex_hz, NumpySeparateTerms(_FULL))
         ratio = ode_s / check.hb_s
         ok = abs(check.error_hz) <= _WITHIN_HZ and ratio >= _SPEED_RATIO
         met += ok
@@ -473,7 +473,7 @@ def bench_hb_grid_tally() -> list[BenchResult]:
                                f"{_SPEED_RATIO:g}x faster than the ODE sweep, of "
                                f"{len(BRANCH_CELLS)}", met, "cells", f">= {_NEEDED}",
                                met >= _NEEDED))
-    results.append(BenchResult("the same against the ODE sweep on the numpy path (before "
-                               "decision 0023)", met_numpy, "cells", f">= {_NEEDED}",
+    results.append(BenchResult("the same against the ODE sweep on the numpy path (as when "
+                               "issue 14 was filed)", met_numpy, "cells", f">= {_NEEDED}",
                                met_numpy >= _NEEDED))
     return results

@@ -18,9 +18,9 @@ error; BDF also damps oscillations numerically. See docs/decisions/0002-integrat
 Many drive frequencies are integrated at once as one vectorised system (`integrate_batch`),
 so the solver's per-step overhead is shared; the frequency sweep builds on that. Under sine
 drives (`SineBatch`) a model whose class defines `sine_batch_rhs` (the full model: a numba
-loop, `models.full_compiled`) gives the whole right-hand side in one compiled call; every
-other model and drive takes the numpy path through `accel_dashpot` or `accel` and
-`dashpot_rate`.
+loop, `models.full_compiled`) gives the whole right-hand side in one compiled call. Other
+drives take `accel_dashpot` where the model's class defines it (the full model's is
+compiled too), and otherwise numpy's `accel` and `dashpot_rate`.
 Reaching the stretch limit (Gent locking, or λ → 0 for a cubic) stops the run with a
 `StretchLimitError`; a non-finite state is a `ModelError`, never a NaN in the output.
 """

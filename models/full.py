@@ -117,41 +117,33 @@ class FullModel:
         return g, self._membrane * dstress + self._spring
 
     def accel_dashpot(self, lam: Float, phi_V: Float, zeta: Float) -> tuple[Float, Float]:
-        """(g, dζ/dt) in one pass: what time integration evaluates at every stage.
+        """(g, dζ/dt) in one compiled pass: what time integration evaluates at every stage
+        under a drive other than the sweeps' sines (those take `sine_batch_rhs`).
 
-        The same formulas as `accel` and `dashpot_rate`, sharing λ's inverse powers and the
-        β branch's ratio r² = λ²/ζ², with multiplications instead of negative powers: on
-        the sweep's small arrays the cost is the number of numpy operations, and this has
-        about half as many (docs/performance.md, "The equation of motion in one pass").
+        The formulas of `accel` and `dashpot_rate`, sharing λ's inverse powers and the β
+        branch's ratio r² = λ²/ζ² (`models.full_compiled.terms`); floats or arrays that
+        broadcast together.
         """
-        p = self.params
-        lam2 = lam * lam
-        inv2 = 1.0 / lam2
-        inv3 = inv2 / lam
-        z2 = zeta * zeta
-        r2 = lam2 / z2
-        ir2 = z2 * inv2
-        gent_b = r2 + ir2 - 2.0
-        stress = (
-            p.mu_alpha_Pa * (lam - self._b * inv3)
-            / (1.0 - (lam2 + self._l2sq + self._b * inv2 - 3.0) / p.J_alpha)
-            + p.mu_beta_Pa * (lam / z2 - z2 * inv3) / (1.0 - gent_b / p.J_beta)
-            - self._electric * phi_V * phi_V * lam
-        )
-        g = self._membrane * stress + self._spring * (lam - self._spring_rest) - self._preload
-        rate = (zeta * (p.J_beta / (6.0 * p.tau_v_s)) * (2.0 * r2 - 1.0 - ir2)
-                / (p.J_beta - gent_b))
-        return g, rate
+        from models.full_compiled import terms_of_arrays
+
+        shape = np.broadcast_shapes(np.shape(lam), np.shape(phi_V), np.shape(zeta))
+        flat = [np.ascontiguousarray(np.broadcast_to(np.asarray(v, dtype=float), shape)).ravel()
+                for v in (lam, phi_V, zeta)]
+        g, rate = terms_of_arrays(*flat, self.kernel_constants)
+        if not shape:
+            return float(g[0]), float(rate[0])
+        return g.reshape(shape), rate.reshape(shape)
 
     def sine_batch_rhs(self, dc_V: float, ac_V: float, omega_rad_s: np.ndarray,
                        phase_rad: np.ndarray, damping_rate: float
                        ) -> Callable[[float, np.ndarray], np.ndarray]:
         """dy/dt of a batch under Φ_i = Φ_DC + Φ_AC sin(ω_i t + φ_i), compiled.
 
-        The arithmetic of `accel_dashpot` in one numba loop (`models.full_compiled`):
-        time integration's right-hand side ≈ 4× cheaper per call on the sweep's batches
-        (docs/performance.md, "The compiled equation of motion"). Imported here, on first
-        use, so that commands which never integrate do not load numba.
+        The drive, `accel_dashpot`'s terms and the damping in one numba loop
+        (`models.full_compiled`): time integration's right-hand side ≈ 4× cheaper per call
+        on the sweep's batches (docs/performance.md, "The compiled equation of motion").
+        Imported here, on first use, so that commands which never integrate do not load
+        numba.
         """
         from models.full_compiled import sine_batch_rhs
 

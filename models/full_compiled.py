@@ -2,10 +2,11 @@
 
 Time integration spends most of its time in the right-hand side: on the sweep's batches of
 a few dozen trajectories, a numpy expression costs its number of operations (≈ 1 µs each),
-not its arithmetic, and `FullModel.accel_dashpot` plus the drive and the state layout take
-≈ 50 of them per call. This is the same arithmetic as `FullModel.accel_dashpot`, in the same
-order, in one compiled loop over the trajectories, with the drive Φ_i(t) = Φ_DC + Φ_AC
-sin(ω_i t + φ_i) inside it (docs/decisions/0023-compiled-equation-of-motion.md).
+not its arithmetic, and g, dζ/dt, the drive and the state layout took ≈ 50 of them per
+call. Here `terms` computes g and dζ/dt at one state; `sine_batch_rhs` is the whole
+right-hand side of a batch under the drives Φ_i(t) = Φ_DC + Φ_AC sin(ω_i t + φ_i) in one
+compiled loop, and `terms_of_arrays` serves any other drive (`FullModel.accel_dashpot`)
+(docs/decisions/0023-compiled-equation-of-motion.md).
 
 `error_model="numpy"`: a trial stage outside the model's domain gives inf or NaN as numpy
 does (the solver then rejects the step), never a Python ZeroDivisionError. No `fastmath`,
@@ -26,34 +27,53 @@ CONSTANTS = ("mu_alpha_Pa", "mu_beta_Pa", "b", "lambda2_pre_sq", "J_alpha", "J_b
              "electric_Pa_per_V2", "membrane", "spring", "spring_rest", "preload", "tau_v_s")
 
 
+@njit(cache=True, error_model="numpy", inline="always")
+def terms(lam: float, phi_V: float, zeta: float,
+          constants: np.ndarray) -> tuple[float, float]:  # pragma: no cover - compiled
+    """(g, dζ/dt) at one state: the two Gent branches, the Maxwell stress, the spring and
+    the pre-load (model.md §2), and the dashpot, sharing λ's inverse powers and r² = λ²/ζ²."""
+    mu_a, mu_b, b, l2sq = constants[0], constants[1], constants[2], constants[3]
+    j_a, j_b, electric, membrane = constants[4], constants[5], constants[6], constants[7]
+    spring, rest, preload, tau_v = constants[8], constants[9], constants[10], constants[11]
+    lam2 = lam * lam
+    inv2 = 1.0 / lam2
+    inv3 = inv2 / lam
+    z2 = zeta * zeta
+    r2 = lam2 / z2
+    ir2 = z2 * inv2
+    gent_b = r2 + ir2 - 2.0
+    stress = (
+        mu_a * (lam - b * inv3) / (1.0 - (lam2 + l2sq + b * inv2 - 3.0) / j_a)
+        + mu_b * (lam / z2 - z2 * inv3) / (1.0 - gent_b / j_b)
+        - electric * phi_V * phi_V * lam
+    )
+    g = membrane * stress + spring * (lam - rest) - preload
+    return g, zeta * (j_b / (6.0 * tau_v)) * (2.0 * r2 - 1.0 - ir2) / (j_b - gent_b)
+
+
+@njit(cache=True, error_model="numpy")
+def terms_of_arrays(lam: np.ndarray, phi_V: np.ndarray, zeta: np.ndarray,
+                    constants: np.ndarray) -> tuple[np.ndarray, np.ndarray]:  # pragma: no cover
+    """`terms` of each element of three flat arrays of one length (any drive)."""
+    g = np.empty_like(lam)
+    rate = np.empty_like(lam)
+    for i in range(lam.size):
+        g[i], rate[i] = terms(lam[i], phi_V[i], zeta[i], constants)
+    return g, rate
+
+
 @njit(cache=True, error_model="numpy")
 def sine_batch_rhs(t: float, y: np.ndarray, constants: np.ndarray, dc_V: float, ac_V: float,
                    omega_rad_s: np.ndarray, phase_rad: np.ndarray,
                    damping_rate: float) -> np.ndarray:  # pragma: no cover - compiled
     """dy/dt for y = [λ (n), λ̇ (n), ζ (n)] under the sine drives (a new array each call:
     the solver keeps the one it was given)."""
-    mu_a, mu_b, b, l2sq = constants[0], constants[1], constants[2], constants[3]
-    j_a, j_b, electric, membrane = constants[4], constants[5], constants[6], constants[7]
-    spring, rest, preload, tau_v = constants[8], constants[9], constants[10], constants[11]
     n = omega_rad_s.size
     out = np.empty_like(y)
     for i in range(n):
-        lam, rate, zeta = y[i], y[n + i], y[2 * n + i]
+        rate = y[n + i]
         phi = dc_V + ac_V * math.sin(omega_rad_s[i] * t + phase_rad[i])
-        lam2 = lam * lam
-        inv2 = 1.0 / lam2
-        inv3 = inv2 / lam
-        z2 = zeta * zeta
-        r2 = lam2 / z2
-        ir2 = z2 * inv2
-        gent_b = r2 + ir2 - 2.0
-        stress = (
-            mu_a * (lam - b * inv3) / (1.0 - (lam2 + l2sq + b * inv2 - 3.0) / j_a)
-            + mu_b * (lam / z2 - z2 * inv3) / (1.0 - gent_b / j_b)
-            - electric * phi * phi * lam
-        )
-        g = membrane * stress + spring * (lam - rest) - preload
+        g, out[2 * n + i] = terms(y[i], phi, y[2 * n + i], constants)
         out[i] = rate
         out[n + i] = -g - damping_rate * rate
-        out[2 * n + i] = zeta * (j_b / (6.0 * tau_v)) * (2.0 * r2 - 1.0 - ir2) / (j_b - gent_b)
     return out
