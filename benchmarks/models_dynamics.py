@@ -40,39 +40,30 @@ def bench_hb_against_ode_sweep() -> list[BenchResult]:
 
 
 class NumpySeparateTerms:
-    """The full model seen through delegation: its class defines neither the compiled
-    right-hand side nor the one-pass terms, so time integration calls numpy's `accel` and
-    `dashpot_rate`, as it did when issue 14 was filed."""
+    """The full model seen through delegation: its class does not define the compiled
+    right-hand side, so time integration calls numpy's `accel` and `dashpot_rate`, as it
+    did when issue 14 was filed."""
 
     def __init__(self, model: FullModel) -> None:
         self._model = model
 
-    def __getattr__(self, name: str) -> object:  # a delegating wrapper: numpy, two calls
+    def __getattr__(self, name: str) -> object:  # a delegating wrapper: numpy terms
+        if name == "_model":  # not set yet (unpickling for a sweep's process pool)
+            raise AttributeError(name)
         return getattr(self._model, name)
 
 
-class CompiledTermsOnly(NumpySeparateTerms):
-    """The compiled one-pass terms (`accel_dashpot`, as under any drive) without the
-    compiled right-hand side of the sine batch: the drive and the state layout in numpy."""
-
-    def accel_dashpot(self, lam: object, phi_V: object, zeta: object) -> object:
-        return self._model.accel_dashpot(lam, phi_V, zeta)
-
-
-def bench_equation_of_motion_in_one_pass() -> list[BenchResult]:
-    """The stability map's reference sweep at one cell (2500 V + 400 V AC) with the three
-    right-hand sides time integration can take: the compiled sine batch, the compiled terms
-    under a generic drive, numpy in separate terms; alternately, twice each, in one process."""
+def bench_equation_of_motion_compiled() -> list[BenchResult]:
+    """The stability map's reference sweep at one cell (2500 V + 400 V AC) with the compiled
+    right-hand side and with numpy's terms, alternately, twice each, in one process."""
     from dataclasses import replace
 
     from models.comparison import GRID_REFERENCE_SETTINGS
 
     settings = replace(GRID_REFERENCE_SETTINGS, workers=1)
     dc, ac = 2500.0, 400.0
-    variants = (("compiled", _FULL), ("terms", CompiledTermsOnly(_FULL)),
-                ("numpy", NumpySeparateTerms(_FULL)))
-    for _, model in variants[:2]:  # compile (or load) both kernels first
-        find_resonance(model, dc, ac, _DAMPING, replace(settings, freq_tol_hz=1.0))
+    variants = (("compiled", _FULL), ("numpy", NumpySeparateTerms(_FULL)))
+    find_resonance(_FULL, dc, ac, _DAMPING, replace(settings, freq_tol_hz=1.0))  # compile
     times: dict[str, list[float]] = {name: [] for name, _ in variants}
     freqs: dict[str, float] = {}
     for _ in range(2):
@@ -81,17 +72,14 @@ def bench_equation_of_motion_in_one_pass() -> list[BenchResult]:
             times[name].append(t)
             freqs[name] = found.freq_hz  # type: ignore[attr-defined]
     best = {name: min(t) for name, t in times.items()}
-    diff = max(freqs.values()) - min(freqs.values())
+    diff = abs(freqs["compiled"] - freqs["numpy"])
     return [
-        BenchResult(f"grid reference sweep {dc:g} V + {ac:g} V, compiled sine batch",
+        BenchResult(f"grid reference sweep {dc:g} V + {ac:g} V, compiled right-hand side",
                     best["compiled"], "s"),
-        BenchResult("the same, compiled terms under a generic drive", best["terms"], "s"),
         BenchResult("the same, numpy accel and dashpot rate", best["numpy"], "s"),
-        BenchResult("numpy / compiled terms (best of 2 each)", best["numpy"] / best["terms"],
-                    "x", "> 1", best["numpy"] > best["terms"]),
-        BenchResult(f"numpy / compiled sine batch (best of 2 each; the three peaks within "
-                    f"{diff:.1e} Hz)", best["numpy"] / best["compiled"], "x",
-                    "> 1, same peak to 1e-6 Hz", best["numpy"] > best["compiled"] and diff < 1e-6),
-        # The variants differ in the last bits (rounding; 1.4e-11 Hz measured): adaptive steps
+        BenchResult(f"numpy / compiled (best of 2 each; peaks differ by {diff:.1e} Hz)",
+                    best["numpy"] / best["compiled"], "x", "> 1, same peak to 1e-6 Hz",
+                    best["numpy"] > best["compiled"] and diff < 1e-6),
+        # The two differ in the last bits (rounding; 1.3e-11 Hz measured): adaptive steps
         # may magnify that, so the bound is far below the sweep's 0.02 Hz, not at rounding.
     ]

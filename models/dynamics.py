@@ -18,9 +18,8 @@ error; BDF also damps oscillations numerically. See docs/decisions/0002-integrat
 Many drive frequencies are integrated at once as one vectorised system (`integrate_batch`),
 so the solver's per-step overhead is shared; the frequency sweep builds on that. Under sine
 drives (`SineBatch`) a model whose class defines `sine_batch_rhs` (the full model: a numba
-loop, `models.full_compiled`) gives the whole right-hand side in one compiled call. Other
-drives take `accel_dashpot` where the model's class defines it (the full model's is
-compiled too), and otherwise numpy's `accel` and `dashpot_rate`.
+loop, `models.full_compiled`) gives the whole right-hand side in one compiled call; every
+other model and drive takes the model's numpy `accel` and `dashpot_rate`.
 Reaching the stretch limit (Gent locking, or λ → 0 for a cubic) stops the run with a
 `StretchLimitError`; a non-finite state is a `ModelError`, never a NaN in the output.
 """
@@ -133,24 +132,20 @@ def _rhs_factory(
     that really gets there.
     """
 
-    # The compiled or one-pass terms only where the model's own class defines them: a
-    # wrapper that hands other attributes on (`__getattr__`) must not reach the wrapped
-    # model's, whose terms it may change (the frozen dashpot of models.hysteresis).
+    # The compiled right-hand side only where the model's own class defines it: a wrapper
+    # that hands other attributes on (`__getattr__`) must not reach the wrapped model's,
+    # whose terms it may change (the frozen dashpot of models.hysteresis).
     if isinstance(voltage, SineBatch) and hasattr(type(model), "sine_batch_rhs"):
         return model.sine_batch_rhs(voltage.dc_V, voltage.ac_V, voltage.omega_rad_s,
                                     voltage.phase_rad, damping_rate)
-    both = model.accel_dashpot if hasattr(type(model), "accel_dashpot") else None
 
     def rhs(t: float, y: np.ndarray) -> np.ndarray:
         lam, rate, zeta = y[:n], y[n : 2 * n], y[2 * n :]
         phi = voltage(t)
         out = np.empty_like(y)
         out[:n] = rate
-        if both is not None:
-            g, out[2 * n :] = both(lam, phi, zeta)
-        else:
-            g, out[2 * n :] = model.accel(lam, phi, zeta), model.dashpot_rate(lam, zeta)
-        out[n : 2 * n] = -g - damping_rate * rate
+        out[2 * n :] = model.dashpot_rate(lam, zeta)
+        out[n : 2 * n] = -model.accel(lam, phi, zeta) - damping_rate * rate
         return out
 
     return rhs

@@ -116,32 +116,14 @@ class FullModel:
         g = self._membrane * stress + self._spring * (lam - self._spring_rest) - self._preload
         return g, self._membrane * dstress + self._spring
 
-    def accel_dashpot(self, lam: Float, phi_V: Float, zeta: Float) -> tuple[Float, Float]:
-        """(g, dζ/dt) in one compiled pass: what time integration evaluates at every stage
-        under a drive other than the sweeps' sines (those take `sine_batch_rhs`).
-
-        The formulas of `accel` and `dashpot_rate`, sharing λ's inverse powers and the β
-        branch's ratio r² = λ²/ζ² (`models.full_compiled.terms`); floats or arrays that
-        broadcast together.
-        """
-        from models.full_compiled import terms_of_arrays
-
-        shape = np.broadcast_shapes(np.shape(lam), np.shape(phi_V), np.shape(zeta))
-        flat = [np.ascontiguousarray(np.broadcast_to(np.asarray(v, dtype=float), shape)).ravel()
-                for v in (lam, phi_V, zeta)]
-        g, rate = terms_of_arrays(*flat, self.kernel_constants)
-        if not shape:
-            return float(g[0]), float(rate[0])
-        return g.reshape(shape), rate.reshape(shape)
-
     def sine_batch_rhs(self, dc_V: float, ac_V: float, omega_rad_s: np.ndarray,
                        phase_rad: np.ndarray, damping_rate: float
                        ) -> Callable[[float, np.ndarray], np.ndarray]:
         """dy/dt of a batch under Φ_i = Φ_DC + Φ_AC sin(ω_i t + φ_i), compiled.
 
-        The drive, `accel_dashpot`'s terms and the damping in one numba loop
-        (`models.full_compiled`): time integration's right-hand side ≈ 4× cheaper per call
-        on the sweep's batches (docs/performance.md, "The compiled equation of motion").
+        The drive, g, the damping and dζ/dt in one numba loop (`models.full_compiled`):
+        time integration's right-hand side ≈ 4× cheaper per call on the sweep's batches
+        (docs/performance.md, "The compiled equation of motion").
         Imported here, on first use, so that commands which never integrate do not load
         numba.
         """

@@ -3,10 +3,11 @@
 Time integration spends most of its time in the right-hand side: on the sweep's batches of
 a few dozen trajectories, a numpy expression costs its number of operations (≈ 1 µs each),
 not its arithmetic, and g, dζ/dt, the drive and the state layout took ≈ 50 of them per
-call. Here `terms` computes g and dζ/dt at one state; `sine_batch_rhs` is the whole
+call. Here `terms` computes g and dζ/dt at one state, and `sine_batch_rhs` is the whole
 right-hand side of a batch under the drives Φ_i(t) = Φ_DC + Φ_AC sin(ω_i t + φ_i) in one
-compiled loop, and `terms_of_arrays` serves any other drive (`FullModel.accel_dashpot`)
-(docs/decisions/0023-compiled-equation-of-motion.md).
+compiled loop (docs/decisions/0023-compiled-equation-of-motion.md). Other drives take the
+model's numpy `accel` and `dashpot_rate`: called from numpy with small arrays, a compiled
+function's argument handling costs more than it saves (measured: docs/performance.md).
 
 `error_model="numpy"`: a trial stage outside the model's domain gives inf or NaN as numpy
 does (the solver then rejects the step), never a Python ZeroDivisionError. No `fastmath`,
@@ -49,17 +50,6 @@ def terms(lam: float, phi_V: float, zeta: float,
     )
     g = membrane * stress + spring * (lam - rest) - preload
     return g, zeta * (j_b / (6.0 * tau_v)) * (2.0 * r2 - 1.0 - ir2) / (j_b - gent_b)
-
-
-@njit(cache=True, error_model="numpy")
-def terms_of_arrays(lam: np.ndarray, phi_V: np.ndarray, zeta: np.ndarray,
-                    constants: np.ndarray) -> tuple[np.ndarray, np.ndarray]:  # pragma: no cover
-    """`terms` of each element of three flat arrays of one length (any drive)."""
-    g = np.empty_like(lam)
-    rate = np.empty_like(lam)
-    for i in range(lam.size):
-        g[i], rate[i] = terms(lam[i], phi_V[i], zeta[i], constants)
-    return g, rate
 
 
 @njit(cache=True, error_model="numpy")

@@ -52,6 +52,8 @@ class _FrozenDashpot:
         self._model = model
 
     def __getattr__(self, name: str) -> object:
+        if name == "_model":  # not set yet (unpickling): no endless recursion
+            raise AttributeError(name)
         return getattr(self._model, name)
 
     def dashpot_rate(self, lam: np.ndarray, zeta: np.ndarray) -> np.ndarray:

@@ -4,11 +4,10 @@ A model gives the normalised restoring acceleration g(λ, Φ, ζ) (s⁻²) of th
 motion λ̈ + g = 0 and its analytic λ-derivative; the statics, resonance and dynamics methods
 take any model through this protocol, so the full model and the cubic are interchangeable.
 
-Optional: `accel_dashpot(lam, phi_V, zeta) -> (g, dζ/dt)` in one pass, and
-`sine_batch_rhs(dc_V, ac_V, omega_rad_s, phase_rad, damping_rate)`, the whole right-hand
-side of a batch under sine drives; time integration calls them where the model's class
-defines them (`models.dynamics`). A wrapper that hands attributes on to a wrapped model gets
-`accel` and `dashpot_rate` called instead.
+Optional: `sine_batch_rhs(dc_V, ac_V, omega_rad_s, phase_rad, damping_rate)`, the whole
+right-hand side of a batch under sine drives, which time integration calls where the
+model's class defines it (`models.dynamics`, the full model's compiled loop). A wrapper that
+hands attributes on to a wrapped model gets `accel` and `dashpot_rate` called instead.
 Forcing quadratic in Φ (the Maxwell stress) makes harmonic balance's drive column exact.
 """
 

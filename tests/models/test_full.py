@@ -65,20 +65,3 @@ def test_pre_stretch_force_balances_branch_alpha_at_zero_voltage(full) -> None:
     spring_only = 3 * p.spring_stiffness_N_per_m / (p.density_kg_per_m3 * p.volume_m3)
     spring_only *= p.lambda1_pre - p.spring_free_length_m / p.L1_m
     assert full.accel(p.lambda1_pre, 0.0) == pytest.approx(spring_only, rel=1e-12)
-
-
-def test_one_pass_terms_equal_accel_and_dashpot_rate_wiring(full) -> None:
-    """`accel_dashpot` (what time integration calls) rewrites `accel` and `dashpot_rate`
-    with shared terms: the same values to rounding over the domain (a wiring check of one
-    formula against its other spelling, not a physics oracle)."""
-    rng = np.random.default_rng(3)
-    lo, hi = full.stretch_domain()
-    lam = rng.uniform(lo + 0.05, hi - 0.05, 2000)
-    zeta = lam * rng.uniform(0.7, 1.3, lam.size)  # the dashpot near the stretch, as in a run
-    phi = rng.uniform(-25_000.0, 25_000.0, lam.size)
-    g, rate = full.accel_dashpot(lam, phi, zeta)
-    ok = np.isfinite(full.accel(lam, phi, zeta))
-    assert ok.mean() > 0.9
-    np.testing.assert_allclose(g[ok], full.accel(lam, phi, zeta)[ok], rtol=1e-11, atol=1e-6)
-    np.testing.assert_allclose(rate[ok], full.dashpot_rate(lam, zeta)[ok], rtol=1e-11,
-                               atol=1e-15)

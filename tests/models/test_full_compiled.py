@@ -89,18 +89,3 @@ def test_a_settling_run_is_the_same_through_either_path(full):
     np.testing.assert_allclose([p.amplitude for p in fast.points],
                                [p.amplitude for p in slow.points], rtol=1e-9)
     np.testing.assert_allclose(fast.end_state, slow.end_state, rtol=1e-8, atol=1e-8)
-
-
-def test_the_compiled_terms_take_floats_and_broadcasting_arrays(full):
-    """`accel_dashpot` (any drive) is the kernel's `terms` too: floats give floats, arrays
-    broadcast as numpy's would, and the values are the model's own formulas."""
-    g, rate = full.accel_dashpot(2.3, 5000.0, 2.1)
-    assert isinstance(g, float) and isinstance(rate, float)
-    assert g == pytest.approx(full.accel(2.3, 5000.0, 2.1), rel=1e-12)
-    assert rate == pytest.approx(full.dashpot_rate(2.3, 2.1), rel=1e-12)
-    lam = np.linspace(1.8, 3.0, 6).reshape(2, 3)
-    g, rate = full.accel_dashpot(lam, np.array([0.0, 8000.0, 16000.0]), 2.2)
-    assert g.shape == rate.shape == (2, 3)
-    np.testing.assert_allclose(g, full.accel(lam, np.array([0.0, 8000.0, 16000.0]), 2.2),
-                               rtol=1e-12)
-    np.testing.assert_allclose(rate, full.dashpot_rate(lam, 2.2), rtol=1e-12, atol=1e-15)

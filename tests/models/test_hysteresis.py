@@ -114,10 +114,11 @@ def test_a_grid_cell_s_stable_branches_hold_and_end_at_its_folds(full) -> None:
 
 
 def test_the_frozen_dashpot_stays_frozen_in_the_equation_of_motion(full) -> None:
-    """Time integration calls a one-pass `accel_dashpot` only where the model's class
-    defines it; found through the frozen wrapper's delegation it returned the live
-    dashpot's rate, and the frozen sweeps moved by 0.1–0.25 Hz. The oracle: dζ/dt = 0, and
-    g is the full model's own `accel`."""
+    """Time integration calls a model's own faster terms (once a one-pass `accel_dashpot`,
+    now the compiled `sine_batch_rhs`) only where the model's class defines them; found
+    through the frozen wrapper's delegation they gave the live dashpot's rate, and the
+    frozen sweeps moved by 0.1–0.25 Hz. The oracle: dζ/dt = 0, and g is the full model's
+    own `accel`."""
     from models.dynamics import SineBatch, _rhs_factory
     from models.hysteresis import _FrozenDashpot
 
@@ -134,3 +135,17 @@ def test_the_frozen_dashpot_stays_frozen_in_the_equation_of_motion(full) -> None
         np.testing.assert_array_equal(out[6:], 0.0)
         np.testing.assert_allclose(out[3:6], -full.accel(lam, 2150.0, zeta) - 10.0 * rate,
                                    rtol=1e-12)
+
+
+def test_the_frozen_dashpot_model_survives_pickling(full) -> None:
+    """A sweep with workers > 1 sends its model to other processes. The delegating
+    wrapper's `__getattr__` looked up `_model` before unpickling had set it and recursed
+    without end; in a process pool's worker that hung the sweep (found when a benchmark
+    sent a wrapper of the same kind)."""
+    import pickle
+
+    from models.hysteresis import _FrozenDashpot
+
+    back = pickle.loads(pickle.dumps(_FrozenDashpot(full)))
+    assert back.name == full.name
+    np.testing.assert_array_equal(back.dashpot_rate(np.ones(2), np.ones(2)), 0.0)
