@@ -13,6 +13,7 @@ import os
 import sys
 import time
 import timeit
+import types
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -74,16 +75,29 @@ def default_directory() -> Path:
     return Path(__file__).resolve().parent.parent / "benchmarks"
 
 
+#: The name benchmark modules are registered under (`benchmarks.models_dynamics`).
+PACKAGE = "benchmarks"
+
+
 def discover(directory: Path) -> list[tuple[str, Callable[[], object]]]:
     """All `bench_*` functions of `directory/*.py`, in file and definition order."""
     found: list[tuple[str, Callable[[], object]]] = []
+    # As an import of benchmarks.x does: the package first, then each module in
+    # sys.modules and on the package. Dataclasses look their module up there, and pickle
+    # imports `benchmarks.x` to send a benchmark's own class to a sweep's process pool.
+    package = sys.modules.get(PACKAGE)
+    if package is None or list(getattr(package, "__path__", [])) != [str(directory)]:
+        package = types.ModuleType(PACKAGE)
+        package.__path__ = [str(directory)]
+        sys.modules[PACKAGE] = package
     for path in sorted(directory.glob("*.py")):
         if path.name.startswith("_"):
             continue
-        spec = importlib.util.spec_from_file_location(f"benchmarks.{path.stem}", path)
+        spec = importlib.util.spec_from_file_location(f"{PACKAGE}.{path.stem}", path)
         assert spec is not None and spec.loader is not None
         module = importlib.util.module_from_spec(spec)
-        sys.modules[spec.name] = module  # as an import does: dataclasses look the module up
+        sys.modules[spec.name] = module
+        setattr(package, path.stem, module)
         spec.loader.exec_module(module)
         for name, fn in vars(module).items():
             if name.startswith("bench_") and callable(fn):

@@ -47,3 +47,30 @@ def test_a_benchmark_module_may_define_dataclasses(tmp_path) -> None:
     )
     results = run(discover(tmp_path))
     assert [r.value for r in results] == [2.0]
+
+
+def test_a_benchmark_class_can_be_sent_to_another_process(tmp_path) -> None:
+    """pickle imports `benchmarks.<module>` to find a class; without the package itself in
+    sys.modules that import failed, and a benchmark that sent its own model wrapper to a
+    sweep's process pool hung (`bench_hb_grid_tally`'s numpy-path ODE sweep). Run in a
+    fresh interpreter whose path has no `benchmarks` folder, as `labrig bench` runs."""
+    import os
+    import subprocess
+    import sys
+
+    (tmp_path / "benches").mkdir()
+    (tmp_path / "benches" / "wrapped.py").write_text(
+        "import pickle\n"
+        "from labrig.benchmarking import BenchResult\n"
+        "class Wrapper:\n    def __init__(self, v):\n        self.v = v\n"
+        "def bench_pickled():\n"
+        "    back = pickle.loads(pickle.dumps(Wrapper(3.0)))\n"
+        "    return BenchResult('pickled', back.v, 'x')\n"
+    )
+    env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
+    out = subprocess.run(
+        [sys.executable, "-c", "from pathlib import Path; from labrig.benchmarking import "
+         "discover, run; print([r.value for r in run(discover(Path('benches')))])"],
+        cwd=tmp_path, env=env, capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stderr[-800:]
+    assert out.stdout.strip() == "[3.0]"
