@@ -20,6 +20,7 @@ import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import Any
+from uuid import uuid4
 
 from labrig.progress import TaskProgress
 from labrig.result_cache import ResultCache
@@ -159,8 +160,10 @@ class TaskRunner:
         index, futures = {}, []
         for i in todo:
             task = tasks[i]
+            # Keyed by the task's own function, not by the timing wrapper (the dashboard).
             future = client.submit(timed_call, task.func, *task.args, pure=False,
-                                   priority=task.priority)
+                                   priority=task.priority,
+                                   key=f"{getattr(task.func, '__name__', 'task')}-{uuid4().hex}")
             index[future.key] = i
             futures.append(future)
         for future in as_completed(futures):

@@ -136,6 +136,9 @@ def _rhs_factory(
     # that hands other attributes on (`__getattr__`) must not reach the wrapped model's,
     # whose terms it may change (the frozen dashpot of models.hysteresis).
     if isinstance(voltage, SineBatch) and hasattr(type(model), "sine_batch_rhs"):
+        if np.size(voltage.omega_rad_s) != n:  # the compiled loop reads n from the drive
+            raise ModelError(f"{model.name} model: {np.size(voltage.omega_rad_s)} sine "
+                             f"drives for a batch of {n} trajectories")
         return model.sine_batch_rhs(voltage.dc_V, voltage.ac_V, voltage.omega_rad_s,
                                     voltage.phase_rad, damping_rate)
 

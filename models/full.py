@@ -17,6 +17,7 @@ from collections.abc import Callable
 
 import numpy as np
 
+from models.errors import ModelError
 from models.parameters import ActuatorParams
 from models.protocol import Float
 
@@ -122,16 +123,22 @@ class FullModel:
         """dy/dt of a batch under Φ_i = Φ_DC + Φ_AC sin(ω_i t + φ_i), compiled.
 
         The drive, g, the damping and dζ/dt in one numba loop (`models.full_compiled`):
-        time integration's right-hand side ≈ 4× cheaper per call on the sweep's batches
-        (docs/performance.md, "The compiled equation of motion").
-        Imported here, on first use, so that commands which never integrate do not load
-        numba.
+        ≈ 2–4 µs a call on the sweep's batches of 32 against ≈ 50–80 µs in numpy, which
+        makes whole sweeps 3–4× faster (docs/performance.md, "The compiled equation of
+        motion"). Imported here, on first use, so that commands which never integrate do
+        not load numba. A scalar phase is given to every trajectory, as numpy would
+        broadcast it; the compiled loop itself checks no lengths, so they are checked here.
         """
         from models.full_compiled import sine_batch_rhs
 
         constants = self.kernel_constants
-        omega = np.ascontiguousarray(omega_rad_s, dtype=float)
-        phase = np.ascontiguousarray(phase_rad, dtype=float)
+        omega = np.ascontiguousarray(np.ravel(omega_rad_s), dtype=float)
+        try:
+            phase = np.ascontiguousarray(np.broadcast_to(np.asarray(phase_rad, dtype=float),
+                                                         omega.shape))
+        except ValueError:
+            raise ModelError(f"{self.name} model: {np.size(phase_rad)} drive phases for "
+                             f"{omega.size} trajectories") from None
         dc, ac, rate = float(dc_V), float(ac_V), float(damping_rate)
 
         def rhs(t: float, y: np.ndarray) -> np.ndarray:

@@ -89,3 +89,40 @@ def test_a_settling_run_is_the_same_through_either_path(full):
     np.testing.assert_allclose([p.amplitude for p in fast.points],
                                [p.amplitude for p in slow.points], rtol=1e-9)
     np.testing.assert_allclose(fast.end_state, slow.end_state, rtol=1e-8, atol=1e-8)
+
+
+def test_a_scalar_phase_is_every_trajectorys_and_wrong_lengths_are_refused(full):
+    """The compiled loop reads its length from the drive and checks no bounds: a scalar
+    phase once read past the end of a length-1 array (numpy broadcast it). Now it is
+    broadcast as numpy does, and a drive for another number of trajectories is refused."""
+    from models.errors import ModelError
+
+    lam = np.full(4, 2.4)
+    y = np.concatenate([lam, np.zeros(4), np.full(4, 2.2)])
+    drive = SineBatch(5000.0, 800.0, 2 * math.pi * np.array([200.0, 240.0, 260.0, 300.0]),
+                      np.float64(0.7))  # type: ignore[arg-type]
+    got = _rhs_factory(full, drive, 10.0, 4)(0.013, y)
+    np.testing.assert_allclose(got, _numpy_rhs(full, y, 0.013, drive, 10.0), rtol=1e-12)
+    with pytest.raises(ModelError, match="3 sine drives for a batch of 4"):
+        _rhs_factory(full, SineBatch(0.0, 1.0, np.ones(3), np.zeros(3)), 1.0, 4)
+    with pytest.raises(ModelError, match="2 drive phases for 3 trajectories"):
+        full.sine_batch_rhs(0.0, 1.0, np.ones(3), np.zeros(2), 1.0)
+
+
+def test_both_paths_take_the_same_steps(full):
+    """Not only the same answer: the solver takes the same steps through either
+    right-hand side (the same number of evaluations over 0.1 s at 10 kV + 800 V AC)."""
+    from models.dynamics import integrate_batch
+
+    start = start_state(full, 10_000.0)
+    f_n = start.omega_n_rad_s / (2 * math.pi)
+    n = 8
+    drive = SineBatch(10_000.0, 800.0, 2 * math.pi * np.linspace(0.95, 1.05, n) * f_n,
+                      np.zeros(n))
+    y0 = np.concatenate([np.full(n, start.stretch), np.zeros(n), np.full(n, start.zeta)])
+    rate = start.damping_rate_per_s(0.02)
+    runs = [integrate_batch(m, drive, y0, (0.0, 0.1), np.array([]), rate, start.limits, 1e-9,
+                            1e-11, 1.0 / (8 * 1.05 * f_n)) for m in (full, _NumpyOnly(full))]
+    assert runs[0].steps == runs[1].steps
+    np.testing.assert_allclose(runs[0].end_state, runs[1].end_state, rtol=1e-9, atol=1e-9)
+
