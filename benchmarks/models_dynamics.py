@@ -11,6 +11,7 @@ from labrig.benchmarking import BenchResult, per_call_seconds, wall_seconds
 from models import FullModel, load_actuator
 from models.frequency_sweep import REFERENCE_SETTINGS, SweepSettings, find_resonance
 from models.harmonic_balance import find_peak
+from models.protocol import ModelWrapper
 
 _PARAMS = load_actuator()
 _FULL = FullModel(_PARAMS)
@@ -39,18 +40,10 @@ def bench_hb_against_ode_sweep() -> list[BenchResult]:
     ]
 
 
-class NumpySeparateTerms:
+class NumpySeparateTerms(ModelWrapper):
     """The full model seen through delegation: its class does not define the compiled
     right-hand side, so time integration calls numpy's `accel` and `dashpot_rate`, as it
     did when issue 14 was filed."""
-
-    def __init__(self, model: FullModel) -> None:
-        self._model = model
-
-    def __getattr__(self, name: str) -> object:  # a delegating wrapper: numpy terms
-        if name == "_model":  # not set yet (unpickling for a sweep's process pool)
-            raise AttributeError(name)
-        return getattr(self._model, name)
 
 
 def bench_equation_of_motion_compiled() -> list[BenchResult]:

@@ -148,11 +148,16 @@ class FullModel:
 
     @property
     def kernel_constants(self) -> np.ndarray:
-        """The model's constants in the order of `models.full_compiled.CONSTANTS`."""
+        """The model's constants, by name in the order of `models.full_compiled.CONSTANTS`."""
+        from models.full_compiled import CONSTANTS
+
         p = self.params
-        return np.array([p.mu_alpha_Pa, p.mu_beta_Pa, self._b, self._l2sq, p.J_alpha,
-                         p.J_beta, self._electric, self._membrane, self._spring,
-                         self._spring_rest, self._preload, p.tau_v_s])
+        named = {"mu_alpha_Pa": p.mu_alpha_Pa, "mu_beta_Pa": p.mu_beta_Pa, "b": self._b,
+                 "lambda2_pre_sq": self._l2sq, "J_alpha": p.J_alpha, "J_beta": p.J_beta,
+                 "electric_Pa_per_V2": self._electric, "membrane": self._membrane,
+                 "spring": self._spring, "spring_rest": self._spring_rest,
+                 "preload": self._preload, "tau_v_s": p.tau_v_s}
+        return np.array([named[k] for k in CONSTANTS])
 
     def dashpot_rate(self, lam: Float, zeta: Float) -> Float:
         """dζ/dt = ζ/(6τv) · Jβ(2λ²/ζ² − 1 − ζ²/λ²) / (Jβ − (λ²/ζ² + ζ²/λ² − 2))."""

@@ -23,7 +23,8 @@ import math
 import numpy as np
 from numba import njit
 
-#: The order of `constants`: what `FullModel.kernel_constants` packs.
+#: The order of `constants` (`FullModel.kernel_constants` packs them by these names; the
+#: kernel unpacks them by position, in this order).
 CONSTANTS = ("mu_alpha_Pa", "mu_beta_Pa", "b", "lambda2_pre_sq", "J_alpha", "J_beta",
              "electric_Pa_per_V2", "membrane", "spring", "spring_rest", "preload", "tau_v_s")
 

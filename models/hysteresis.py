@@ -38,23 +38,15 @@ import numpy as np
 from models.dynamics import check_damping, start_state
 from models.errors import ModelError
 from models.frequency_sweep import SweepSettings, settle
-from models.protocol import ActuatorModel
+from models.protocol import ActuatorModel, ModelWrapper
 
 #: A step is a jump when the amplitude changes by more than this fraction of the larger one.
 JUMP_FRACTION = 0.15
 DASHPOTS = ("live", "frozen")
 
 
-class _FrozenDashpot:
+class _FrozenDashpot(ModelWrapper):
     """The same model with the dashpot held where it starts (dζ/dt = 0)."""
-
-    def __init__(self, model: ActuatorModel) -> None:
-        self._model = model
-
-    def __getattr__(self, name: str) -> object:
-        if name == "_model":  # not set yet (unpickling): no endless recursion
-            raise AttributeError(name)
-        return getattr(self._model, name)
 
     def dashpot_rate(self, lam: np.ndarray, zeta: np.ndarray) -> np.ndarray:
         return np.zeros_like(np.asarray(zeta, dtype=float))

@@ -51,3 +51,24 @@ class ActuatorModel(Protocol):
     def valid_range(self) -> tuple[float, float]:
         """Interval of λ where the model is trusted; outside it results carry a warning."""
         ...
+
+
+class ModelWrapper:
+    """A model seen through another: what the wrapper's class does not define comes from
+    the wrapped model (`__getattr__`).
+
+    Time integration takes a model's compiled right-hand side only where the model's own
+    class defines it, so a wrapper that changes a term (the frozen dashpot of
+    models.hysteresis) is never bypassed by the wrapped model's faster path. The wrapper
+    survives pickling (a sweep's process pool sends it): before unpickling has set
+    `_model`, looking it up fails instead of recursing.
+    """
+
+    def __init__(self, model: ActuatorModel) -> None:
+        self._model = model
+
+    def __getattr__(self, name: str) -> object:
+        if name == "_model":
+            raise AttributeError(name)
+        return getattr(self._model, name)
+

@@ -17,6 +17,7 @@ from models.dynamics import SineBatch, _rhs_factory, start_state
 from models.frequency_sweep import SweepSettings, settle
 from models.full import FullModel
 from models.parameters import load_actuator
+from models.protocol import ModelWrapper
 
 
 @pytest.fixture(scope="module")
@@ -24,15 +25,9 @@ def full() -> FullModel:
     return FullModel(load_actuator())
 
 
-class _NumpyOnly:
-    """The full model seen through delegation: its class defines neither the compiled nor
-    the one-pass terms, so time integration calls `accel` and `dashpot_rate`."""
-
-    def __init__(self, model: FullModel) -> None:
-        self._model = model
-
-    def __getattr__(self, name: str) -> object:
-        return getattr(self._model, name)
+class _NumpyOnly(ModelWrapper):
+    """The full model seen through delegation: its class does not define the compiled
+    right-hand side, so time integration calls `accel` and `dashpot_rate`."""
 
 
 def _numpy_rhs(model: FullModel, y: np.ndarray, t: float, drive: SineBatch,
