@@ -370,7 +370,10 @@ def orbit_check(dc_V: float, ac_V: float) -> OrbitCheck:
     if peak is None:
         return OrbitCheck(case, None, hb_s, None, f"HB failed: {why[:120]}")
     folds = peak.curve.folds_hz  # a node at a fold would start Newton on either branch
-    nodes = [p for p in peak.curve.points if p.stable and p.amplitude > 0.9 * peak.amplitude
+    # orbits from the curve solved to the curve's own tolerance (1e-6), not the peak
+    # search's 1e-3: an oracle's starting state must be a periodic orbit to integration
+    tight = find_peak(_FULL, dc_V, ac_V, _DAMPING, HBSettings(peak_residual_tol=1e-6))
+    nodes = [p for p in tight.curve.points if p.stable and p.amplitude > 0.9 * peak.amplitude
              and all(abs(p.freq_hz - f) > 0.02 for f in folds)]
     if not nodes:
         return OrbitCheck(case, peak, hb_s, None,
@@ -477,3 +480,59 @@ def bench_hb_grid_tally() -> list[BenchResult]:
                                "issue 14 was filed)", met_numpy, "cells", f">= {_NEEDED}",
                                met_numpy >= _NEEDED))
     return results
+
+
+#: The peak search's tolerance against the curve's, and the budget its answers are held to.
+_TIGHT_RESIDUAL = 1e-6
+_PEAK_SHIFT_HZ = 1e-3
+
+
+def bench_hb_peak_tolerance() -> list[BenchResult]:
+    """`HBSettings.peak_residual_tol` (1e-3) against the curve's 1e-6 over the whole map.
+
+    Every cell of the 9 × 6 map with AC drive, both models, ζ_d = 0.02, 0.05 and 0.1: the
+    peak at both tolerances, alternately in one process. Target: where both answer, no peak
+    moves by more than 1 mHz (the grid reference is refined to 20 mHz) and the answers are
+    the same cells; the time ratio is over the cells where both answer.
+    """
+    from models.cubic import published_cubic
+
+    models = {"full": _FULL, "cubic": published_cubic(_PARAMS)}
+    loose = HBSettings()
+    tight = HBSettings(peak_residual_tol=_TIGHT_RESIDUAL)
+    out: list[BenchResult] = []
+    for damping in (0.02, 0.05, 0.1):
+        worst_hz = worst_rel = 0.0
+        both = differ = 0
+        t_tight = t_loose = 0.0
+        for model in models.values():
+            for dc_V in STABILITY_DC_V:
+                for ac_V in (a for a in STABILITY_AC_V if a > 0):
+                    got = []
+                    for settings in (tight, loose):
+                        start = time.perf_counter()
+                        try:
+                            peak = find_peak(model, dc_V, ac_V, damping, settings)
+                        except ModelError:
+                            peak = None
+                        got.append((peak, time.perf_counter() - start))
+                    (a, ta), (b, tb) = got
+                    if (a is None) != (b is None):
+                        differ += 1
+                    if a is None or b is None:
+                        continue
+                    both += 1
+                    t_tight, t_loose = t_tight + ta, t_loose + tb
+                    worst_hz = max(worst_hz, abs(b.freq_hz - a.freq_hz))
+                    worst_rel = max(worst_rel, abs(b.amplitude - a.amplitude) / a.amplitude)
+        out += [
+            BenchResult(f"ζ_d {damping:g}: largest peak shift, 1e-3 against 1e-6, at {both} "
+                        f"peaks (both models; amplitude {worst_rel:.1e} relative)",
+                        worst_hz, "Hz", f"<= {_PEAK_SHIFT_HZ:g} Hz", worst_hz <= _PEAK_SHIFT_HZ),
+            BenchResult(f"ζ_d {damping:g}: cells answered by only one of the two (the looser "
+                        "one reaches further into the Gent lock)", differ, "cells"),
+            BenchResult(f"ζ_d {damping:g}: time at 1e-6 / time at 1e-3 where both answer "
+                        f"({t_tight:.2f} s / {t_loose:.2f} s)", t_tight / max(t_loose, 1e-12),
+                        "x"),
+        ]
+    return out

@@ -44,7 +44,9 @@ frequency does not depend on the node spacing.
 The resonance is the largest amplitude (½(max − min) of λ, as in the sweep) along the
 curve, refined between nodes by maximising along the arclength; its search takes
 arclength steps up to `peak_step_max` (0.3, the curve's own 0.05), since the nodes only
-have to bracket the maximum and the folds (docs/decisions/0020). The search band is
+have to bracket the maximum and the folds (docs/decisions/0020), and holds the error
+estimate to `peak_residual_tol` (1e-3, the curve's own 1e-6): the peak's frequency needs
+far fewer harmonics than the waveform (measured: ≤ 0.34 mHz over the map). The search band is
 0.6–1.8 f_n; a curve still climbing at its end is followed on up to 3 f_n
 (`HBSettings.peak_band_max`), every solution inside the stretch limits as everywhere, and
 a peak found there says so in a warning. The dashpot is frozen at
@@ -127,6 +129,13 @@ class HBSettings:
     # checked at every solution) a hardening resonance can lie there. 3 f_n is a stated
     # bound, not a physical one: it keeps the search finite where the lock is far.
     peak_band_max: float = PEAK_BAND_MAX
+    # The error estimate's tolerance while searching the peak (`residual_tol` is the
+    # curve's): the peak's frequency and amplitude need far less than the waveform. Over
+    # the 9 × 6 map at ζ_d = 0.02, 0.05 and 0.1, both models (187 peaks), 1e-3 moved no peak
+    # by more than 0.34 mHz (5e-5 Hz at 0.02) or its amplitude by 1.4e-5 relative against
+    # 1e-6, with a third to a half of the harmonics (docs/performance.md, "The peak
+    # search's tolerance"); 1e-2 moved them by up to 1e-4 Hz at 0.02.
+    peak_residual_tol: float = 1e-3
     max_dfreq: float = 0.002  # largest Ω change per step (output resolution, ≈ 0.5 Hz)
     max_points: int = 5000
     peak_xtol: float = 1e-6  # arclength (Ω units): ≈ 2e-4 Hz
@@ -138,7 +147,8 @@ class HBSettings:
         if not 1 <= self.harmonics <= self.max_harmonics:
             raise ModelError(f"harmonic balance: need 1 <= harmonics <= max_harmonics (got "
                              f"{self.harmonics}, {self.max_harmonics})")
-        if not (self.residual_tol > 0 and self.tol > 0 and self.max_iter >= 1):
+        if not (self.residual_tol > 0 and self.peak_residual_tol > 0 and self.tol > 0
+                and self.max_iter >= 1):
             raise ModelError("harmonic balance: tolerances must be > 0 and max_iter >= 1")
         if not (math.isfinite(self.peak_band_max) and self.peak_band_max >= SEARCH_LIMITS[1]):
             raise ModelError(f"harmonic balance: peak_band_max {self.peak_band_max!r} (× f_n) "
@@ -1036,7 +1046,7 @@ def find_peak(
     _check_drive(model, ac_V)
     settings = settings or HBSettings()
     settings = replace(settings, max_dfreq=max(settings.max_dfreq, PEAK_SEARCH_DFREQ),
-                       step_max=settings.peak_step_max)
+                       step_max=settings.peak_step_max, residual_tol=settings.peak_residual_tol)
     hb = HarmonicBalance(model, dc_V, ac_V, damping, settings)
     f_n = hb.omega_n / (2.0 * math.pi)
     for start in SEARCH_STARTS:

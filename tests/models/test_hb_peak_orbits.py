@@ -17,7 +17,7 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from models.harmonic_balance import HarmonicBalance, find_peak
+from models.harmonic_balance import HarmonicBalance, HBSettings, find_peak
 
 DC_V, AC_V, ZETA_D = 15000.0, 500.0, 0.02
 SPACING_HZ = 0.05
@@ -47,7 +47,10 @@ def _integrated(hb: HarmonicBalance, freq_hz: float, lam0: float, rate0: float
 
 def test_flat_top_peak_is_where_the_integrated_orbits_peak(full) -> None:
     peak = find_peak(full, DC_V, AC_V, ZETA_D)
-    node = min((p for p in peak.curve.points if p.stable and p.amplitude > 0.9 * peak.amplitude),
+    # the orbits come from a curve solved to the curve's tolerance (1e-6), not the peak
+    # search's looser one: an orbit must hold to 1e-9 under integration to be an oracle
+    tight = find_peak(full, DC_V, AC_V, ZETA_D, HBSettings(peak_residual_tol=1e-6))
+    node = min((p for p in tight.curve.points if p.stable and p.amplitude > 0.9 * peak.amplitude),
                key=lambda p: abs(p.freq_hz - peak.freq_hz))
     hb = HarmonicBalance(full, DC_V, AC_V, ZETA_D, harmonics=node.harmonics)
     to_om = 2.0 * math.pi / hb.omega_n
