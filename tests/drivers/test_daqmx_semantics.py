@@ -11,6 +11,7 @@ conftest_grpc (ai k = 0.5·ao0 + k mV, exact), so every expected value is known 
 from __future__ import annotations
 
 import threading
+import time
 from collections.abc import Iterator
 
 import grpc
@@ -382,9 +383,52 @@ def test_reference_trigger_keeps_the_pretrigger_samples(new_task) -> None:
     ai.timing.cfg_samp_clk_timing(FS, sample_mode=AcquisitionType.FINITE, samps_per_chan=100)
     ai.triggers.reference_trigger.cfg_dig_edge_ref_trig("PFI8", pretrigger_samples=30)
     ai.start()
+    time.sleep(0.01)  # the card ignores a reference trigger before its 30 pretrigger samples
     do.write(True)
     data = ai.read(READ_ALL_AVAILABLE, timeout=10.0)
     assert len(data) == 100  # 30 before the trigger, 70 after
+    assert ai.is_task_done()
+    ai.stop()
+
+
+def test_a_reference_trigger_before_the_pretrigger_samples_is_ignored(new_task) -> None:
+    """The edge at once after the start (before 30 samples at 10 kS/s, 3 ms): DAQmx ignores
+    it, so the record never triggers and the read times out with what it has: nothing,
+    -200284. (The virtual card had handed out pretrigger samples meanwhile and then failed
+    with -200279 once the ring had moved on.)"""
+    ai, do = new_task(), new_task()
+    do.do_channels.add_do_chan(f"{DEVICE}/port2/line0")  # PFI8
+    do.write(False)
+    ai.ai_channels.add_ai_voltage_chan(f"{DEVICE}/ai0")
+    ai.timing.cfg_samp_clk_timing(FS, sample_mode=AcquisitionType.FINITE, samps_per_chan=100)
+    ai.triggers.reference_trigger.cfg_dig_edge_ref_trig("PFI8", pretrigger_samples=30)
+    ai.timing.samp_clk_rate = 100.0  # 30 pretrigger samples take 0.3 s: the edge is early
+    ai.start()
+    do.write(True)
+    with pytest.raises(nidaqmx.DaqReadError) as err:
+        ai.read(READ_ALL_AVAILABLE, timeout=0.5)
+    assert err.value.error_code == -200284 and err.value.samps_per_chan_read == 0
+    assert not ai.is_task_done()
+    ai.stop()
+
+
+def test_a_reference_trigger_after_the_first_block_cuts_the_record_there(new_task) -> None:
+    """The edge comes after the card has already been read once while waiting (the usual
+    case on a real bench): the record still holds 30 samples before it and 70 after. The
+    virtual card had put the trigger `start` samples too late there, and failed the read
+    with -200279 whenever the edge missed the first block."""
+    ai, do = new_task(), new_task()
+    do.do_channels.add_do_chan(f"{DEVICE}/port2/line0")  # PFI8
+    do.write(False)
+    ai.ai_channels.add_ai_voltage_chan(f"{DEVICE}/ai0")
+    ai.timing.cfg_samp_clk_timing(FS, sample_mode=AcquisitionType.FINITE, samps_per_chan=100)
+    ai.triggers.reference_trigger.cfg_dig_edge_ref_trig("PFI8", pretrigger_samples=30)
+    ai.start()
+    time.sleep(0.02)  # 200 samples at 10 kS/s: more than the pretrigger and the record
+    assert not ai.is_task_done()  # the card is brought up to now, without a trigger
+    do.write(True)
+    data = ai.read(READ_ALL_AVAILABLE, timeout=10.0)
+    assert len(data) == 100
     assert ai.is_task_done()
     ai.stop()
 

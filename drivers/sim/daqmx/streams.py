@@ -147,6 +147,12 @@ class Streams:
                 self.advance()
                 if task.error is not None:
                     raise DaqmxError(task.error.code, task=task.name, samps_per_chan_read=got)
+                if want < 0 and self._awaits_reference_trigger(task):
+                    now = time.monotonic()
+                    if now >= deadline:
+                        return self._joined(task, parts), 0, E.SAMPLES_NOT_YET_AVAILABLE
+                    time.sleep(max(1e-4, min(0.01, deadline - now)))
+                    continue
                 if want < 0:
                     pos = self.read_start(task)
                     want = self.samples_to_read(task) if n == READ_ALL_AVAILABLE else n
@@ -179,6 +185,19 @@ class Streams:
                 if task.armed or (task.ref_trigger.enabled and task.ref_trigger_at is None):
                     remaining_s = 0.01
             time.sleep(max(1e-4, min(remaining_s, deadline - now, 0.05, max(sleep_s, 1e-4) * 50)))
+
+    def _awaits_reference_trigger(self, task: VirtualTask) -> bool:
+        """A read of a reference-triggered record before its trigger has come waits for it.
+
+        DAQmx reads such a record from its first pretrigger sample (the default RelativeTo
+        with a reference trigger, and the same sample for the current read position), which
+        exists only once the trigger is found; the pretrigger samples before it are a ring
+        the card keeps overwriting. Reads relative to the first or the most recent sample
+        are the caller's explicit choice and are served as they come."""
+        if not (task.ref_trigger.enabled and task.ref_trigger_at is None and task.running):
+            return False
+        rel = task.read_props.get("relative_to", REL.CURRENT_READ_POSITION.value)
+        return rel not in (REL.FIRST_SAMPLE.value, REL.MOST_RECENT_SAMPLE.value)
 
     def _joined(self, task: VirtualTask, parts: list[np.ndarray]) -> np.ndarray:
         if len(parts) == 1:

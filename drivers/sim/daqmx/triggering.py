@@ -162,7 +162,8 @@ class Triggering:
             )
             if t is None:
                 return None
-            return start + max(first_ok, math.ceil((t - task.t0) * rate - 1e-9))
+            # (t − t0)·rate is already the edge's sample number, not an offset in the block
+            return max(start + first_ok, math.ceil((t - task.t0) * rate - 1e-9))
         if trig.trig_type in (TRIG_ANLG_EDGE, TRIG_ANLG_WIN):
             src = trig.anlg_src if trig.trig_type == TRIG_ANLG_EDGE else trig.win_src
             row = self.trigger_source_channel(task, src)
