@@ -488,10 +488,12 @@ class LiveRunner:
         self.estop = EstopTiming(timing.pressed_at, max(0.0, after))
 
     def _run(self, settings: SweepSettings | TrackSettings, path: Path) -> None:
-        self.bench.ready_for_stream()  # after a run, the card must be set up again
         tracking = isinstance(settings, TrackSettings)
         self._new_task("track" if tracking else "sweep")
         try:
+            # after a run, the card must be set up again; a card gone or failing here is
+            # the run's failure, reported like any other (it had killed the bench thread)
+            self.bench.ready_for_stream()
             outcome: SweepOutcome | TrackOutcome
             sinks = dict(
                 record_sinks=[self.messages.put],

@@ -219,7 +219,10 @@ def _run(front: str, exit: Exit, toml: Path, tmp: Path, monkeypatch) -> tuple[Tr
         return trigger, main(args + _fault_args(exit))
     monkeypatch.setattr(worker_module, "run_sweep", trigger.wrap(worker_module.run_sweep))
     faults = ((exit.fault, FAULT_AT_S),) if exit.fault else ()
-    runner = LiveRunner(open_gui_bench(load_bench(toml), speed=None, faults=faults), tmp)
+    # no idle monitor before the run: it would spend plant time, and the fault, scheduled
+    # in plant time for the run's first point, would fire before the run on a slow machine
+    runner = LiveRunner(open_gui_bench(load_bench(toml), speed=None, faults=faults), tmp,
+                        monitor=False)
     trigger.runner = runner
     try:
         settings = SweepSettings(DC_V, AC_V, 200.0, 300.0, points=2)

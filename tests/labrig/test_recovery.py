@@ -15,6 +15,7 @@ import pytest
 
 import labrig.gui.worker as worker_module
 import labrig.reports.campaign as reports_campaign
+from drivers.daq import DeviceMissingError
 from labrig.bench.config import load_bench
 from labrig.bench.instruments import open_bench
 from labrig.campaign import load_campaign, run_campaign
@@ -107,7 +108,9 @@ def test_the_gui_worker_starts_again_after_a_failed_run(
     """Guards the GUI's Start after an emergency stop or a DAQ fault: no refusal, no empty
     failed file, a successful second run."""
     faults = () if first == "estop" else ((first, 0.6),)
-    runner = LiveRunner(open_gui_bench(load_bench(fast_toml), speed=None, faults=faults), tmp_path)
+    # no idle monitor: the fault is scheduled in plant time for the first run's first point
+    runner = LiveRunner(open_gui_bench(load_bench(fast_toml), speed=None, faults=faults),
+                        tmp_path, monitor=False)
     real = worker_module.run_sweep
     pressed: dict = {}
 
@@ -134,3 +137,35 @@ def test_the_gui_worker_starts_again_after_a_failed_run(
     finally:
         runner.close()
     assert sorted(p.name for p in tmp_path.glob("*.h5")) == ["first.h5", "second.h5"]
+
+
+def test_a_card_gone_before_the_run_is_a_failed_run_not_a_dead_bench_thread(
+    fast_toml, tmp_path, monkeypatch
+) -> None:
+    """The card fails while it is set up for the next run (between runs, as when it is
+    unplugged): that is reported as the run's failure, and the bench thread lives on to
+    answer the next Start. It used to die in `ready_for_stream`, with no message and no
+    safe state."""
+    runner = LiveRunner(open_gui_bench(load_bench(fast_toml), speed=None), tmp_path,
+                        monitor=False)
+    real = runner.bench.ready_for_stream
+    try:
+        outcomes = []
+        for name in ("first.h5", "second.h5", "third.h5"):
+            if name == "second.h5":
+                def gone() -> None:
+                    raise DeviceMissingError("device 'PXI1Slot2' not found", -200220)
+
+                monkeypatch.setattr(runner.bench, "ready_for_stream", gone)
+            elif name == "third.h5":
+                monkeypatch.setattr(runner.bench, "ready_for_stream", real)
+            runner.start_sweep(quick_sweep(**SWEEP), tmp_path / name)
+            assert runner.join(60)
+            (done,) = [m for m in runner.drain() if isinstance(m, RunFinished)]
+            outcomes.append("failed: " + done.error if done.outcome is None
+                            else done.outcome.result.exit_status)
+            assert runner._thread is not None and runner._thread.is_alive()
+        assert outcomes[0] == outcomes[2] == "success"
+        assert outcomes[1].startswith("failed: ") and "-200220" in outcomes[1]
+    finally:
+        runner.close()
