@@ -414,14 +414,16 @@ class LiveRunner:
                 if self.speed is None:  # a virtual clock: hold idle time to real time
                     self._wake.wait(block_s)
                     self._wake.clear()
-        except (DaqFault, DaqStateError, GuardViolation, PlantError) as exc:
+        except Exception as exc:  # any failure: say it and retry; the thread must live on
             if not self._quit.is_set():
                 self.monitor_error = plain_error(exc)
-                log.debug("idle monitor stopped: %s", exc)
+                expected = isinstance(exc, (DaqFault, DaqStateError, GuardViolation, PlantError))
+                log.log(logging.DEBUG if expected else logging.ERROR, "idle monitor stopped: %s",
+                        exc, exc_info=not expected)
                 self._wake.wait(0.5)  # retry (or run the sweep) after a pause
                 self._wake.clear()
-        finally:
-            with contextlib.suppress(DaqStateError):
+        finally:  # 0 V once more; a DAQ that is gone has already been reported
+            with contextlib.suppress(DaqStateError, DaqFault):
                 bench.safe_state()
             self._end_task()
 
