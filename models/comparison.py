@@ -40,6 +40,7 @@ from models.methods import OperatingPoint, resonance
 from models.parameters import ActuatorParams
 from models.protocol import ActuatorModel
 from models.resonance import Resonance
+from models.statics import NOT_PHYSICAL
 
 log = logging.getLogger(__name__)
 
@@ -52,7 +53,10 @@ STATIC_METHODS = ("small-signal", "elm-paper", "elm")
 REFERENCE_AC_FLOOR_V = 1.0
 
 #: Statuses of a row. "ok": an answer inside the model's valid range.
-STATUSES = ("ok", "outside-valid-range", "stretch-limit", "no-convergence",
+#: "not-physical": an answer the equations give but the film would not survive (its
+#: orbit, or the reference's, past the film's stretch limit; its equilibrium past the
+#: breakdown field): `models.statics.NOT_PHYSICAL` warnings, decision 0024.
+STATUSES = ("ok", "not-physical", "outside-valid-range", "stretch-limit", "no-convergence",
             "linearisation-invalid", "no-drive", "model-error", "no-reference")
 
 #: The stability map: 9 × 6 cells over Φ_DC 0–20 kV × Φ_AC 0–2 kV.
@@ -155,8 +159,11 @@ def reference(params: ActuatorParams, op: OperatingPoint,
         return Reference(op.dc_V, op.ac_V, op.damping, None, time.perf_counter() - start,
                          status, reason, settings)
     note = "" if op.ac_V != 0 else f"Φ_AC → 0 limit, computed at {drive:g} V"
+    beyond = [w for w in found.warnings if w.startswith(NOT_PHYSICAL)]
+    status = "not-physical" if beyond else "ok"
+    note = "; ".join(x for x in (*beyond, note) if x)
     return Reference(op.dc_V, op.ac_V, op.damping, found.freq_hz, time.perf_counter() - start,
-                     "ok", note, settings)
+                     status, note, settings)
 
 
 def classify_error(exc: Exception) -> tuple[str, str]:
@@ -237,10 +244,12 @@ def answer(method: str, model: ActuatorModel, op: OperatingPoint,
     if not math.isfinite(freq):  # never let a non-finite value through
         return Answer(method, model.name, op.dc_V, op.ac_V, op.damping, None, elapsed,
                       "model-error", "the method returned a non-finite frequency")
+    beyond = [w for w in result.warnings if w.startswith(NOT_PHYSICAL)]
     outside = [w for w in result.warnings if "valid range" in w]
     jumps = [w for w in result.warnings if "jump" in w]
-    status, reason = ("outside-valid-range", outside[0]) if outside else (
-        "ok", jumps[0] if jumps else "")
+    status, reason = (("not-physical", beyond[0]) if beyond else
+                      ("outside-valid-range", outside[0]) if outside else
+                      ("ok", jumps[0] if jumps else ""))
     return Answer(method, model.name, op.dc_V, op.ac_V, op.damping, freq, elapsed, status,
                   reason)
 
@@ -256,9 +265,14 @@ def row_of(ans: Answer, ref: Reference) -> MethodRow:
             f"; {ans.reason}" if ans.reason else "")
         return MethodRow(ans.method, ans.model, ans.dc_V, ans.ac_V, ans.damping,
                          ans.frequency_Hz, None, None, ans.elapsed_s, status, reason)
+    status, reason = ans.status, ans.reason
+    if ref.status == "not-physical" and status != "not-physical":
+        # the true response tears the film: no method's answer is an actuator's here
+        status, reason = "not-physical", f"the reference: {ref.reason}" + (
+            f"; {ans.reason}" if ans.reason else "")
     return MethodRow(ans.method, ans.model, ans.dc_V, ans.ac_V, ans.damping, ans.frequency_Hz,
                      ref.frequency_Hz, ans.frequency_Hz - ref.frequency_Hz, ans.elapsed_s,
-                     ans.status, ans.reason)
+                     status, reason)
 
 
 def run_method(method: str, model: ActuatorModel, op: OperatingPoint, ref: Reference,

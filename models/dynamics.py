@@ -35,7 +35,7 @@ from scipy.integrate import solve_ivp
 
 from models.errors import ModelError, StretchLimitError
 from models.protocol import ActuatorModel
-from models.statics import equilibrium
+from models.statics import NOT_PHYSICAL, equilibrium
 
 #: A run stops when λ comes within this fraction of the distance from the equilibrium to a
 #: limit of the model's domain (the Gent force diverges there; no step can cross it).
@@ -97,6 +97,9 @@ class StartState:
     zeta: float
     omega_n_rad_s: float
     limits: tuple[float, float]  # (low, high) stretches at which a run stops
+    # the equilibrium's "not physical:" warnings (breakdown field, stretch limit): every
+    # answer about vibrations about it inherits them
+    film_warnings: tuple[str, ...] = ()
 
     def damping_rate_per_s(self, damping: float) -> float:
         """2 ζ_d ω_n, the coefficient of λ̇."""
@@ -109,7 +112,8 @@ def start_state(model: ActuatorModel, dc_V: float, zeta: float | None = None) ->
     lo, hi = model.stretch_domain(eq.zeta)
     low = lo + STRETCH_MARGIN * (eq.stretch - lo)
     high = hi - STRETCH_MARGIN * (hi - eq.stretch) if math.isfinite(hi) else math.inf
-    return StartState(eq.stretch, eq.zeta, math.sqrt(eq.stiffness_per_s2), (low, high))
+    film = tuple(w for w in eq.warnings if w.startswith(NOT_PHYSICAL))
+    return StartState(eq.stretch, eq.zeta, math.sqrt(eq.stiffness_per_s2), (low, high), film)
 
 
 def check_damping(damping: float) -> float:

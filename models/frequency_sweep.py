@@ -51,6 +51,7 @@ from models.errors import ModelError, NoConvergenceError
 from models.methods import OperatingPoint, register_method
 from models.protocol import ActuatorModel
 from models.resonance import Resonance
+from models.statics import orbit_limit_warnings
 
 log = logging.getLogger(__name__)
 
@@ -523,6 +524,11 @@ def find_resonance(
     if drops[0] < JUMP_DROP_RATIO * drops[1]:  # not a smooth top: the amplitude jumps here
         warnings.append(f"peak at a jump of the response (hysteresis): located only to "
                         f"±{freqs[1] - freqs[0]:.2g} Hz")
+    # beyond the film: at the equilibrium (its field), or where the orbit at the peak goes
+    # (the largest stretch of the points the vertex was fitted to)
+    warnings.extend(start.film_warnings)
+    warnings.extend(orbit_limit_warnings(model.params, max(
+        p.max_stretch for p in levels[-1].points[i - 1 : i + 2])))
     return SweepResonance(f_peak, a_peak, tuple(levels), tuple(warnings))
 
 

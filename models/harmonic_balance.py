@@ -67,12 +67,14 @@ import numpy as np
 from scipy.linalg import get_lapack_funcs
 from scipy.optimize import minimize_scalar
 
+from models.actuator_bounds import STRETCH_LIMIT_FRACTION
 from models.dynamics import StartState, check_damping, start_state
 from models.errors import ModelError, NoConvergenceError, StretchLimitError
 from models.floquet import Multipliers, monodromy, multipliers
 from models.methods import OperatingPoint, register_method
 from models.protocol import ActuatorModel
 from models.resonance import Resonance
+from models.statics import film_stretch_limit, orbit_limit_warnings
 
 #: The resonance search starts its curve at the lower limit (multiples of the small-signal
 #: frequency) and follows it past the peak; the usual band ends at the upper limit. A curve
@@ -1054,20 +1056,25 @@ def find_peak(
         curve = _continue(hb, start * f_n, SEARCH_LIMITS[1] * f_n, past_peak=True,
                           limit=settings.peak_band_max)
         if curve.status != "ok":
+            _raise_past_film(curve, model)
             _raise_for(curve, f_n)
         amps = curve.amplitude
         i = int(np.argmax(amps))
         if amps[0] < PAST_PEAK_FRACTION * amps[i]:  # the curve starts well below the peak
             break
     if not (0 < i < len(amps) - 1 and _beyond(amps, curve.freq_hz) and curve.points[-1].stable):
+        _raise_past_film(curve, model)
         raise NoConvergenceError(
             f"harmonic balance ({model.name}): no resonance peak between "
             f"{SEARCH_LIMITS[0] * f_n:.4g} and {settings.peak_band_max * f_n:.4g} Hz "
             f"({SEARCH_LIMITS[0]:g}–{settings.peak_band_max:g} f_n); {_so_far(curve, f_n)}"
         )
     freq, amp, mean = _refine_peak(hb, curve, i)
+    top = max(p.max_stretch for p in curve.points[max(0, i - 1) : i + 2])
+    film = (*hb.start.film_warnings, *orbit_limit_warnings(model.params, top))
+    if film:
+        curve = replace(curve, warnings=(*curve.warnings, *film))
     if freq > SEARCH_LIMITS[1] * f_n:
-        top = max(p.max_stretch for p in curve.points[max(0, i - 1) : i + 2])
         limit = hb.start.limits[1]
         curve = replace(curve, warnings=(*curve.warnings, (
             f"the peak lies at {freq / f_n:.3g} f_n, beyond the usual search band's end "
@@ -1088,6 +1095,27 @@ def _so_far(curve: HBCurve, f_n: float) -> str:
     return (f"largest amplitude {top.amplitude:.4g} at {top.freq_hz:.5g} Hz ({where}); the "
             f"curve ends at {end.freq_hz:.5g} Hz ({end.freq_hz / f_n:.3g} f_n) with stretch up "
             f"to {max(p.max_stretch for p in curve.points):.4g}")
+
+
+def _raise_past_film(curve: HBCurve, model: ActuatorModel) -> None:
+    """A peak search that failed after its curve passed the film's stretch limit: say so.
+
+    Whatever stopped it (the harmonic cap near the Gent lock, no turning point within the
+    band), the peak it did not reach lies beyond a stretch the film tears at, so the
+    failure is the physics' (a `StretchLimitError`), not the numerics'."""
+    limit = film_stretch_limit(model.params)
+    past = [p for p in curve.points if p.max_stretch >= limit]
+    if not past:
+        return
+    top = max(curve.points, key=lambda p: p.amplitude)
+    raise StretchLimitError(
+        f"harmonic balance ({curve.model}) at {curve.dc_V:g} V DC, {curve.ac_V:g} V AC: no "
+        f"peak below the film's stretch limit: the response curve passed stretch "
+        f"{limit:.4g} ({STRETCH_LIMIT_FRACTION:.0%} of the Gent lock; real films tear "
+        f"before it) at {past[0].freq_hz:.5g} Hz with its amplitude still at most "
+        f"{top.amplitude:.4g} and rising, then "
+        + (curve.message if curve.status != "ok" else "found no turning point")
+    )
 
 
 def _raise_for(curve: HBCurve, f_n: float | None = None) -> None:

@@ -148,14 +148,36 @@ def film_limit_warnings(params: ActuatorParams, dc_V: float, stretch: float) -> 
             f"{NOT_PHYSICAL}the true field {field / 1e6:.4g} MV/m is beyond {source} "
             f"{limit / 1e6:.4g} MV/m; the film would break down first"
         )
-    lock = gent_lock_stretch(params.lambda2_pre, params.J_alpha)
-    if math.isfinite(lock) and stretch >= STRETCH_LIMIT_FRACTION * lock:
-        out.append(
-            f"{NOT_PHYSICAL}stretch {stretch:.4g} is at {stretch / lock:.1%} of the film's "
-            f"stretch limit {lock:.4g} (Gent locking, J_alpha = {params.J_alpha:g}); "
-            "real films tear before the chains lock"
-        )
+    out.extend(_lock_warning(params, stretch, "stretch"))
     return tuple(out)
+
+
+def film_stretch_limit(params: ActuatorParams) -> float:
+    """The largest stretch an answer may reach and still be an actuator's (NaN if none):
+    `STRETCH_LIMIT_FRACTION` of the film's Gent locking stretch."""
+    return STRETCH_LIMIT_FRACTION * gent_lock_stretch(params.lambda2_pre, params.J_alpha)
+
+
+def orbit_limit_warnings(params: ActuatorParams, max_stretch: float) -> tuple[str, ...]:
+    """Why a periodic response whose stretch peaks at `max_stretch` is beyond the film.
+
+    The same stretch rule as `film_limit_warnings`, applied where a vibration takes the
+    film: once per period the orbit reaches its largest stretch, and a film that would tear
+    at that stretch statically tears there too. (The field at the equilibrium is checked
+    by the statics every dynamic method starts from.)
+    """
+    return _lock_warning(params, max_stretch, "the orbit's largest stretch")
+
+
+def _lock_warning(params: ActuatorParams, stretch: float, what: str) -> tuple[str, ...]:
+    lock = gent_lock_stretch(params.lambda2_pre, params.J_alpha)
+    if not (math.isfinite(lock) and stretch >= STRETCH_LIMIT_FRACTION * lock):
+        return ()
+    return (
+        f"{NOT_PHYSICAL}{what} {stretch:.4g} is at {stretch / lock:.1%} of the film's "
+        f"stretch limit {lock:.4g} (Gent locking, J_alpha = {params.J_alpha:g}); "
+        "real films tear before the chains lock",
+    )
 
 
 # -- internals ---------------------------------------------------------------------------

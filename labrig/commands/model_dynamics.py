@@ -35,7 +35,9 @@ from labrig.commands.model import add_model_arguments, build_model
 from models import load_actuator
 from models.errors import ModelError
 from models.methods import OperatingPoint
+from models.protocol import ActuatorModel
 from models.scenes import SCENES, choose, measurements_for
+from models.statics import NOT_PHYSICAL, equilibrium, film_stretch_limit, orbit_limit_warnings
 
 log = logging.getLogger(__name__)
 
@@ -134,7 +136,29 @@ def _voltages(text: str) -> tuple[float, ...]:
 
 # -- response ---------------------------------------------------------------------------------
 RESPONSE_COLUMNS = ("freq_Hz", "amplitude", "harmonic_f", "harmonic_2f", "harmonic_half",
-                    "mean_stretch", "min_stretch", "max_stretch", "stability", "status")
+                    "mean_stretch", "min_stretch", "max_stretch", "stability", "physical",
+                    "status")
+
+
+def _mark_physical(model: ActuatorModel, dc_V: float, rows: list[dict[str, object]]
+                   ) -> list[str]:
+    """Each row's `physical`: would the film survive that orbit? And the curve's warnings.
+
+    An orbit is only on paper when its equilibrium is (the field at Φ_DC beyond the film's
+    breakdown field) or when its largest stretch passes the film's stretch limit
+    (`models.statics`, decision 0024)."""
+    at_rest = [w for w in equilibrium(model, dc_V).warnings if w.startswith(NOT_PHYSICAL)]
+    limit = film_stretch_limit(model.params)
+    tops = [float(r["max_stretch"]) for r in rows if r.get("max_stretch") is not None]
+    for r in rows:
+        top = r.get("max_stretch")
+        r["physical"] = None if top is None else not at_rest and not float(top) >= limit
+    beyond = sum(r["physical"] is False for r in rows)
+    if not beyond:
+        return at_rest
+    orbit = list(orbit_limit_warnings(model.params, max(tops))) if tops else []
+    return [*at_rest, *orbit, f"{beyond} of {len(rows)} rows are beyond the film's limits "
+            "(column physical = False)"]
 
 
 def run_response(args: argparse.Namespace) -> int:
@@ -174,6 +198,7 @@ def run_response(args: argparse.Namespace) -> int:
                  "bifurcations": [{"kind": b.kind, "freq_Hz": b.freq_hz,
                                    "amplitude": b.amplitude} for b in curve.bifurcations],
                  "harmonics_max": curve.max_harmonics_used}
+    warnings += _mark_physical(model, args.dc, rows)
     elapsed = time.perf_counter() - t0
     meta = {"model": model.name, "method": args.method, "dc_V": args.dc, "ac_V": args.ac,
             "damping": args.damping, "elapsed_s": elapsed, "warnings": warnings} | extra
@@ -190,6 +215,8 @@ def run_response(args: argparse.Namespace) -> int:
             h1 = "" if r["harmonic_f"] is None else f"{r['harmonic_f']:.5f}"
             h2 = "" if r["harmonic_2f"] is None else f"{r['harmonic_2f']:.5f}"
             note = " (unstable branch)" if r["stability"] == "unstable" else ""
+            if r["physical"] is False:
+                note += " (beyond the film's limits)"
             print(f"{r['freq_Hz']:>10.3f} {amp:>11} {h1:>10} {h2:>10}  {r['status']}{note}")
         for b in extra.get("bifurcations", []):
             print(f"{b['kind']} at {b['freq_Hz']:.3f} Hz (amplitude {b['amplitude']:.4g}; "

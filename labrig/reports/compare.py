@@ -59,14 +59,16 @@ PAPER_MEASURED_HZ = {2150.0: 246.0}  # experiment, 2150 + 150 sin 2πft
 METHOD_MARKERS = {"small-signal": "o", "elm-paper": "X", "elm": "s", "ode-sweep": "^",
                   "harmonic-balance": "D"}
 STATUS_COLOURS = {
-    "stretch-limit": "#3b3b3b", "outside-valid-range": "#4a90d9", "no-convergence": "#9467bd",
+    "not-physical": "#e377c2", "stretch-limit": "#3b3b3b", "outside-valid-range": "#4a90d9",
+    "no-convergence": "#9467bd",
     "linearisation-invalid": "#8c564b", "no-drive": "#bdbdbd", "no-reference": "#e0e0e0",
     "model-error": "#7f7f7f",
 }
 #: The looser boundary on the map: the live overlay's budget (`models.scenes`).
 LOOSE_VALID_ERROR_HZ = 1.0
 STATUS_CODES = {
-    "stretch-limit": "SL", "outside-valid-range": "VR", "no-convergence": "NC",
+    "not-physical": "NP", "stretch-limit": "SL", "outside-valid-range": "VR",
+    "no-convergence": "NC",
     "linearisation-invalid": "LI", "no-drive": "ND", "no-reference": "NR", "model-error": "ME",
 }
 
@@ -584,6 +586,8 @@ def write_summary(path: Path, rows: Sequence[MethodRow], refs: Sequence[Referenc
         fastest = [r for r in ok if abs(r.error_Hz or 0.0) <= 0.05]
         fastest.sort(key=lambda r: r.elapsed_s)
         text = f"- **{where}**: reference {ref.frequency_Hz:.3f} Hz ({ref.elapsed_s:.1f} s)."
+        if ref.status == "not-physical":
+            text += f" Only on paper: {ref.reason}."
         if best:
             text += (f" Closest: {best.method} ({best.model}), {best.error_Hz:+.3f} Hz.")
         if fastest:
@@ -685,9 +689,9 @@ def _grid_section(grid_rows: Sequence[MethodRow]) -> list[str]:
         "reference; the chart draws the boundary of each region.",
         "",
         f"| method | model | valid ({VALID_ERROR_HZ:g} Hz) | valid ({LOOSE_VALID_ERROR_HZ:g} Hz) | "
-        "ok | outside valid range | stretch limit | no convergence | "
+        "ok | not physical | outside valid range | stretch limit | no convergence | "
         "linearisation invalid | no drive | no reference |",
-        "|---|---|---|---|---|---|---|---|---|---|---|",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for method in METHODS:
         for model in MODELS:
@@ -695,7 +699,7 @@ def _grid_section(grid_rows: Sequence[MethodRow]) -> list[str]:
             if not sel:
                 continue
             counts = [sum(r.status == s for r in sel) for s in (
-                "ok", "outside-valid-range", "stretch-limit", "no-convergence",
+                "ok", "not-physical", "outside-valid-range", "stretch-limit", "no-convergence",
                 "linearisation-invalid", "no-drive", "no-reference")]
             valid = [sum(_valid(r, limit) for r in sel)
                      for limit in (VALID_ERROR_HZ, LOOSE_VALID_ERROR_HZ)]

@@ -31,3 +31,19 @@ def test_hb_csv_labels_the_three_branches_inside_the_fold(tmp_path, capsys) -> N
     assert code == 0 and [b["kind"] for b in out["bifurcations"]] == ["fold", "fold"]
     assert sorted(b["freq_Hz"] for b in out["bifurcations"]) == sorted(out["folds_Hz"])
     assert {p["stability"] for p in out["points"]} == {"stable", "unstable"}
+    assert {r["physical"] for r in rows} == {"True"}  # 2150 V: 40 MV/m, stretch below 5
+
+
+def test_response_rows_past_the_films_limits_say_so(tmp_path, capsys) -> None:
+    """7.5 kV + 1.2 kV AC (176 MV/m at rest, inside the film's 200): the response at 220 Hz
+    (0.85 f_n) is physical; the curve climbs from there, and at 505 Hz the orbit's largest
+    stretch passes 0.95 of the Gent lock (scipy confirms it:
+    tests/models/test_film_limits_of_vibrations.py)."""
+    code = main(["model", "response", "--dc", "7500", "--ac", "1200", "--start", "220",
+                 "--stop", "505", "--points", "2", "--method", "hb", "--json"])
+    out = json.loads(capsys.readouterr().out)
+    assert code == 0
+    by_freq = {round(p["freq_Hz"]): p for p in out["points"]}
+    assert by_freq[220]["physical"] is True
+    assert by_freq[505]["physical"] is False and by_freq[505]["max_stretch"] > 7.834
+    assert any("of the film's stretch limit" in w for w in out["warnings"])

@@ -98,10 +98,14 @@ def test_stability_csv_gives_reasons_and_no_nan(report):
         if r["status"] != "ok":
             assert r["reason"]
     statuses = {(r["method"], r["model"]): r["status"] for r in rows}
-    assert statuses[("small-signal", "cubic")] == "outside-valid-range"
+    reasons = {(r["method"], r["model"]): r["reason"] for r in rows}
+    # 20 kV on this film: 748 MV/m at the equilibrium (Φλ1λ2/L3 = 20 kV · 7.483 · 5 / 1 mm),
+    # beyond the actuator file's 200 MV/m: every answer there is only on paper
+    for key in (("small-signal", "full"), ("small-signal", "cubic"), ("elm", "full")):
+        assert statuses[key] == "not-physical", (key, reasons[key])
+        assert "200 MV/m" in reasons[key] and "breakdown" in reasons[key]
     assert statuses[("elm-paper", "full")] == "linearisation-invalid"
     assert statuses[("ode-sweep", "full")] == "no-drive"
-    assert statuses[("small-signal", "full")] == "ok"
 
 
 def test_charts_and_summary_are_written(report):
