@@ -65,6 +65,7 @@ from models.frequency_sweep import SweepSettings, find_resonance
 from models.harmonic_balance import HBPeak, HBSettings, find_peak, response_at
 from models.hysteresis import BranchPeak, branch_peak, updown_sweep
 from models.methods import OperatingPoint
+from models.statics import is_physical
 
 _PARAMS = load_actuator()
 _FULL = FullModel(_PARAMS)
@@ -372,7 +373,11 @@ def orbit_check(dc_V: float, ac_V: float) -> OrbitCheck:
     folds = peak.curve.folds_hz  # a node at a fold would start Newton on either branch
     # orbits from the curve solved to the curve's own tolerance (1e-6), not the peak
     # search's 1e-3: an oracle's starting state must be a periodic orbit to integration
-    tight = find_peak(_FULL, dc_V, ac_V, _DAMPING, HBSettings(peak_residual_tol=1e-6))
+    try:
+        tight = find_peak(_FULL, dc_V, ac_V, _DAMPING, HBSettings(peak_residual_tol=1e-6))
+    except ModelError as exc:
+        return OrbitCheck(case, peak, hb_s, None, "no curve at the curve's tolerance to take "
+                          f"orbits from: {str(exc)[:160]}")
     nodes = [p for p in tight.curve.points if p.stable and p.amplitude > 0.9 * peak.amplitude
              and all(abs(p.freq_hz - f) > 0.02 for f in folds)]
     if not nodes:
@@ -467,8 +472,9 @@ def bench_hb_grid_tally() -> list[BenchResult]:
         ok = abs(check.error_hz) <= _WITHIN_HZ and ratio >= _SPEED_RATIO
         met += ok
         met_numpy += abs(check.error_hz) <= _WITHIN_HZ and numpy_s / check.hb_s >= _SPEED_RATIO
+        film = "inside the film" if is_physical(check.peak.curve.warnings) else "beyond the film"
         results.append(BenchResult(
-            f"{check.case}: HB − vertex {check.error_hz:+.4f} Hz, HB {check.hb_s:.3g} s; "
+            f"{check.case} ({film}): HB − vertex {check.error_hz:+.4f} Hz, HB {check.hb_s:.3g} s; "
             f"{ode_text} (numpy path {numpy_s:.1f} s, {numpy_s / check.hb_s:.0f}×; load "
             f"{os.getloadavg()[0]:.1f}); ODE sweep / HB", ratio, "x",
             f">= {_SPEED_RATIO:g}x and within {_WITHIN_HZ} Hz", ok))
