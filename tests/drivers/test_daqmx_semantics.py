@@ -375,13 +375,21 @@ def test_retriggerable_acquisition_runs_once_per_edge(new_task) -> None:
     ai.stop()
 
 
-def test_reference_trigger_keeps_the_pretrigger_samples(new_task) -> None:
+def _reference_triggered(new_task, rate_Hz: float = FS):
+    """(ai, do): a 100-sample record on ai0 with 30 pretrigger samples, cut by an edge on
+    PFI8 that the DO task makes (held low until the test raises it)."""
     ai, do = new_task(), new_task()
     do.do_channels.add_do_chan(f"{DEVICE}/port2/line0")  # PFI8
     do.write(False)
     ai.ai_channels.add_ai_voltage_chan(f"{DEVICE}/ai0")
-    ai.timing.cfg_samp_clk_timing(FS, sample_mode=AcquisitionType.FINITE, samps_per_chan=100)
+    ai.timing.cfg_samp_clk_timing(rate_Hz, sample_mode=AcquisitionType.FINITE,
+                                  samps_per_chan=100)
     ai.triggers.reference_trigger.cfg_dig_edge_ref_trig("PFI8", pretrigger_samples=30)
+    return ai, do
+
+
+def test_reference_trigger_keeps_the_pretrigger_samples(new_task) -> None:
+    ai, do = _reference_triggered(new_task)
     ai.start()
     time.sleep(0.01)  # the card ignores a reference trigger before its 30 pretrigger samples
     do.write(True)
@@ -396,13 +404,7 @@ def test_a_reference_trigger_before_the_pretrigger_samples_is_ignored(new_task) 
     it, so the record never triggers and the read times out with what it has: nothing,
     -200284. (The virtual card had handed out pretrigger samples meanwhile and then failed
     with -200279 once the ring had moved on.)"""
-    ai, do = new_task(), new_task()
-    do.do_channels.add_do_chan(f"{DEVICE}/port2/line0")  # PFI8
-    do.write(False)
-    ai.ai_channels.add_ai_voltage_chan(f"{DEVICE}/ai0")
-    ai.timing.cfg_samp_clk_timing(FS, sample_mode=AcquisitionType.FINITE, samps_per_chan=100)
-    ai.triggers.reference_trigger.cfg_dig_edge_ref_trig("PFI8", pretrigger_samples=30)
-    ai.timing.samp_clk_rate = 100.0  # 30 pretrigger samples take 0.3 s: the edge is early
+    ai, do = _reference_triggered(new_task, 100.0)  # 30 pretrigger samples take 0.3 s
     ai.start()
     do.write(True)
     with pytest.raises(nidaqmx.DaqReadError) as err:
@@ -417,12 +419,7 @@ def test_a_reference_trigger_after_the_first_block_cuts_the_record_there(new_tas
     case on a real bench): the record still holds 30 samples before it and 70 after. The
     virtual card had put the trigger `start` samples too late there, and failed the read
     with -200279 whenever the edge missed the first block."""
-    ai, do = new_task(), new_task()
-    do.do_channels.add_do_chan(f"{DEVICE}/port2/line0")  # PFI8
-    do.write(False)
-    ai.ai_channels.add_ai_voltage_chan(f"{DEVICE}/ai0")
-    ai.timing.cfg_samp_clk_timing(FS, sample_mode=AcquisitionType.FINITE, samps_per_chan=100)
-    ai.triggers.reference_trigger.cfg_dig_edge_ref_trig("PFI8", pretrigger_samples=30)
+    ai, do = _reference_triggered(new_task)
     ai.start()
     time.sleep(0.02)  # 200 samples at 10 kS/s: more than the pretrigger and the record
     assert not ai.is_task_done()  # the card is brought up to now, without a trigger
