@@ -45,7 +45,9 @@ class Task:
     encode: Callable[[Any], Any] | None = None  # result → plain JSON values
     decode: Callable[[Any], Any] | None = None  # plain JSON values → result
     label: str = ""
-    priority: int = 0  # higher first (put the long ones first so no worker idles at the end)
+    # higher first: the long ones first, so no worker idles at the end, and the progress
+    # line's first measured times are the dear ones (its time left errs high, then settles)
+    priority: float = 0.0
     #: For the progress line's time left only: tasks of one group cost alike, and a task of
     #: a group none of whose tasks has finished yet is guessed at about this (its order of
     #: magnitude on the bench PC; the measured times of other groups rescale it).

@@ -108,6 +108,15 @@ _COST_HINT_S = {"ode-sweep": 5.0, "harmonic-balance": 0.5, "small-signal": 1e-3,
                 "elm-paper": 1e-3, "elm": 1e-3}
 
 
+def drive_order(op: OperatingPoint) -> float:
+    """A fraction in [0, 1) that grows with a cell's expected cost: within one priority,
+    the dearest cells go first. The cost is Φ_AC + Φ_DC/10: a least-squares fit to the 40
+    driven reference sweeps of a cold 9 × 6 map (2026-12-24) gave 0.82 s + 0.72 ms/V·Φ_AC
+    + 0.076 ms/V·Φ_DC, a ratio of 0.105."""
+    x = (abs(op.ac_V) + 0.1 * abs(op.dc_V)) / 1000.0
+    return x / (1.0 + x)
+
+
 def tasks_at(params: ActuatorParams, op: OperatingPoint, settings: CompareSettings) -> list[Task]:
     """The reference and every method × model at `op`: independent tasks.
 
@@ -116,11 +125,12 @@ def tasks_at(params: ActuatorParams, op: OperatingPoint, settings: CompareSettin
     """
     physics = physics_of(params)
     where = f"{op.dc_V:g} V + {op.ac_V:g} V"
+    order = drive_order(op)
     ref_settings = in_one_process(settings.reference)  # what reference_task runs
     tasks = [Task(reference_task, (params, op, settings.reference), kind="reference",
                   inputs={"params": physics, "op": op, "settings": ref_settings},
                   encode=_encode_reference, decode=_reference_decoder(ref_settings),
-                  label=f"reference at {where}", priority=2, group="reference",
+                  label=f"reference at {where}", priority=2 + order, group="reference",
                   cost_hint_s=10.0)]
     for method in settings.methods:
         for model in settings.models:
@@ -132,7 +142,8 @@ def tasks_at(params: ActuatorParams, op: OperatingPoint, settings: CompareSettin
                 inputs={"params": physics, "method": method, "model": model, "op": op,
                         "settings": used},
                 encode=asdict, decode=_decode_answer, label=f"{method} ({model}) at {where}",
-                priority=2 if method == "ode-sweep" else 0 if method in STATIC_METHODS else 1,
+                priority=order + (2 if method == "ode-sweep" else 0 if method in STATIC_METHODS
+                                  else 1),
                 group=f"{method} ({model})", cost_hint_s=_COST_HINT_S[method]))
     return tasks
 

@@ -85,3 +85,19 @@ def test_an_unreachable_scheduler_is_one_line(monkeypatch) -> None:
         run_tasks([Task(pow, (2, 3))], scheduler="tcp://127.0.0.1:9")
     text = str(info.value)
     assert "\n" not in text and "tcp://127.0.0.1:9" in text and "dask scheduler" in text
+
+
+def test_the_map_submits_its_dearest_cells_first_within_each_kind() -> None:
+    """Wiring of the order only (the costs behind it are measured: drive_order's
+    docstring): within a kind, the larger Φ_AC + Φ_DC/10 comes first (20 kV + 400 V before
+    2.5 kV + 2 kV); the kinds keep their levels (sweeps, harmonic balance, formulas)."""
+    params = load_actuator()
+    ops = [OperatingPoint(dc_V=dc, ac_V=ac, damping=0.02)
+           for dc in (2500.0, 20000.0) for ac in (400.0, 2000.0)]
+    tasks = [t for op in ops for t in tasks_at(params, op, TINY)]
+    refs = sorted((t for t in tasks if t.group == "reference"), key=lambda t: -t.priority)
+    assert [t.label for t in refs] == [f"reference at {w}" for w in (
+        "20000 V + 2000 V", "20000 V + 400 V", "2500 V + 2000 V", "2500 V + 400 V")]
+    levels = {t.group: int(t.priority) for t in tasks}
+    assert levels["reference"] == 2 and levels["harmonic-balance (full)"] == 1
+    assert levels["small-signal (full)"] == 0
