@@ -430,6 +430,41 @@ def test_a_reference_trigger_after_the_first_block_cuts_the_record_there(new_tas
     ai.stop()
 
 
+def test_a_read_waiting_for_the_record_lets_another_call_make_the_trigger(new_task) -> None:
+    """The edge comes from another thread while the read waits (a DO write, as a trigger
+    from the bench would): the read must not hold the card meanwhile. It returns the whole
+    record once it is complete, long before its timeout."""
+    ai, do = _reference_triggered(new_task)
+    ai.start()
+    time.sleep(0.01)  # the pretrigger samples are in
+    edge = threading.Timer(0.1, do.write, (True,))
+    edge.start()
+    t0 = time.monotonic()
+    try:
+        data = ai.read(READ_ALL_AVAILABLE, timeout=5.0)
+    finally:
+        edge.join()
+    assert len(data) == 100 and time.monotonic() - t0 < 2.0
+    ai.stop()
+
+
+def test_polling_a_record_before_it_is_complete_reads_nothing_at_once(new_task) -> None:
+    """With read_all_avail_samp, READ_ALL_AVAILABLE returns what can be read now: nothing
+    before the record is complete (NI-DAQmx begins reading it only then), without waiting
+    for the timeout and without an error."""
+    ai, do = _reference_triggered(new_task)
+    ai.in_stream.read_all_avail_samp = True
+    ai.start()
+    t0 = time.monotonic()
+    assert len(ai.read(READ_ALL_AVAILABLE, timeout=2.0)) == 0
+    assert time.monotonic() - t0 < 1.0
+    time.sleep(0.01)
+    do.write(True)
+    time.sleep(0.05)  # 70 post-trigger samples at 10 kS/s take 7 ms
+    assert len(ai.read(READ_ALL_AVAILABLE, timeout=2.0)) == 100
+    ai.stop()
+
+
 def test_analog_edge_start_trigger_fires_on_the_level_crossing(new_task) -> None:
     """ao0 drives ai0 (loopback): the acquisition starts where ai0 rises through 1 V."""
     ao, ai = new_task(), new_task()

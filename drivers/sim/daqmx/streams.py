@@ -113,6 +113,8 @@ class Streams:
         """DAQmx_Read_DefaultNumberOfSamplesToRead: what READ_ALL_AVAILABLE means now."""
         if not task.hw_timed:
             return 1
+        if self._awaits_the_record(task):  # nothing readable yet; then the whole record
+            return 0 if task.read_props.get("read_all_avail_samp") else task.timing.samps_per_chan
         start = self.read_start(task) if task.running else task.first_sample
         if task.finite and not task.read_props.get("read_all_avail_samp", False):
             if not task.running:
@@ -147,54 +149,63 @@ class Streams:
                 self.advance()
                 if task.error is not None:
                     raise DaqmxError(task.error.code, task=task.name, samps_per_chan_read=got)
-                if want < 0 and self._awaits_reference_trigger(task):
+                if want < 0 and self._awaits_the_record(task):
+                    # (the sleep below is outside the lock: the trigger may come from
+                    # another client call, a DO or AO write, while this read waits)
                     now = time.monotonic()
+                    if n == 0 or (n == READ_ALL_AVAILABLE
+                                  and task.read_props.get("read_all_avail_samp")):
+                        return self._joined(task, parts), 0, 0  # nothing is readable yet
                     if now >= deadline:
                         return self._joined(task, parts), 0, E.SAMPLES_NOT_YET_AVAILABLE
-                    time.sleep(max(1e-4, min(0.01, deadline - now)))
-                    continue
-                if want < 0:
-                    pos = self.read_start(task)
-                    want = self.samples_to_read(task) if n == READ_ALL_AVAILABLE else n
-                if task.finite and not task.start_trigger.retriggerable:
-                    if math.isfinite(task.end_sample):
-                        want = int(min(want, got + max(0, task.end_sample - pos)))
-                    if want == 0 and n not in (0, READ_ALL_AVAILABLE):
-                        raise DaqmxError(
-                            E.SAMPLES_WILL_NEVER_BE_AVAILABLE,
-                            "Attempted to read a sample beyond the final sample acquired.",
-                            task=task.name,
-                            samps_per_chan_read=0,
-                        )
-                assert task.buf is not None
-                if pos < task.acquired - task.buf.shape[1] or pos < 0:
-                    raise DaqmxError(
-                        E.SAMPLES_NO_LONGER_AVAILABLE, task=task.name, samps_per_chan_read=got
-                    )
-                k = int(min(want - got, max(0, task.acquired - pos)))
-                if k > 0:
-                    parts.append(self._take(task, pos, k))
-                    pos += k
-                    got += k
-                if got >= want:
-                    return self._joined(task, parts), got, 0
-                now = time.monotonic()
-                if now >= deadline:
-                    return self._joined(task, parts), got, E.SAMPLES_NOT_YET_AVAILABLE
-                remaining_s = (want - got) / task.timing.rate_Hz
-                if task.armed or (task.ref_trigger.enabled and task.ref_trigger_at is None):
                     remaining_s = 0.01
+                else:
+                    if want < 0:
+                        pos = self.read_start(task)
+                        want = self.samples_to_read(task) if n == READ_ALL_AVAILABLE else n
+                    if task.finite and not task.start_trigger.retriggerable:
+                        if math.isfinite(task.end_sample):
+                            want = int(min(want, got + max(0, task.end_sample - pos)))
+                        if want == 0 and n not in (0, READ_ALL_AVAILABLE):
+                            raise DaqmxError(
+                                E.SAMPLES_WILL_NEVER_BE_AVAILABLE,
+                                "Attempted to read a sample beyond the final sample acquired.",
+                                task=task.name,
+                                samps_per_chan_read=0,
+                            )
+                    assert task.buf is not None
+                    if pos < task.acquired - task.buf.shape[1] or pos < 0:
+                        raise DaqmxError(
+                            E.SAMPLES_NO_LONGER_AVAILABLE, task=task.name, samps_per_chan_read=got
+                        )
+                    k = int(min(want - got, max(0, task.acquired - pos)))
+                    if k > 0:
+                        parts.append(self._take(task, pos, k))
+                        pos += k
+                        got += k
+                    if got >= want:
+                        return self._joined(task, parts), got, 0
+                    now = time.monotonic()
+                    if now >= deadline:
+                        return self._joined(task, parts), got, E.SAMPLES_NOT_YET_AVAILABLE
+                    remaining_s = (want - got) / task.timing.rate_Hz
+                    if task.armed or (task.ref_trigger.enabled and task.ref_trigger_at is None):
+                        remaining_s = 0.01
             time.sleep(max(1e-4, min(remaining_s, deadline - now, 0.05, max(sleep_s, 1e-4) * 50)))
 
-    def _awaits_reference_trigger(self, task: VirtualTask) -> bool:
-        """A read of a reference-triggered record before its trigger has come waits for it.
+    def _awaits_the_record(self, task: VirtualTask) -> bool:
+        """A read of a reference-triggered record waits until the record is complete.
 
-        DAQmx reads such a record from its first pretrigger sample (the default RelativeTo
-        with a reference trigger, and the same sample for the current read position), which
-        exists only once the trigger is found; the pretrigger samples before it are a ring
-        the card keeps overwriting. Reads relative to the first or the most recent sample
-        are the caller's explicit choice and are served as they come."""
-        if not (task.ref_trigger.enabled and task.ref_trigger_at is None and task.running):
+        NI-DAQmx reads such a record from its first pretrigger sample (the default
+        RelativeTo with a reference trigger), and the read can begin only once the
+        acquisition has ended (NI-DAQmx Help, "Controlling Where in the Buffer to Read");
+        before the trigger the pretrigger samples are a ring the card keeps overwriting.
+        Reads relative to the first or the most recent sample are the caller's explicit
+        choice and are served as the samples come ("to read samples at once even with a
+        reference trigger, set RelativeTo to First Sample")."""
+        if not (task.ref_trigger.enabled and task.running):
+            return False
+        if task.ref_trigger_at is not None and task.acquired >= task.end_sample:
             return False
         rel = task.read_props.get("relative_to", REL.CURRENT_READ_POSITION.value)
         return rel not in (REL.FIRST_SAMPLE.value, REL.MOST_RECENT_SAMPLE.value)
