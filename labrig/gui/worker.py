@@ -423,9 +423,18 @@ class LiveRunner:
                 self._wake.wait(0.5)  # retry (or run the sweep) after a pause
                 self._wake.clear()
         finally:  # 0 V once more; a DAQ that is gone has already been reported
-            with contextlib.suppress(DaqStateError, DaqFault):
-                bench.safe_state()
+            self._safe_state_once_more()
             self._end_task()
+
+    def _safe_state_once_more(self) -> None:
+        """The output to 0 V after a task; whatever fails here was reported by the task
+        (a DAQ gone, a plant that could not answer), and the thread must live on."""
+        try:
+            self.bench.safe_state()
+        except (DaqStateError, DaqFault):
+            pass
+        except Exception:  # anything else: on the log, not the end of the thread
+            log.exception("the safe state after a task failed")
 
     def _hook(self, engine: RunEngine) -> None:
         self._engine = engine
@@ -525,8 +534,7 @@ class LiveRunner:
                 self.underruns += 1
             self.messages.put(RunFinished(path, outcome, None))
         finally:  # 0 V once more; a DAQ that is gone has already been reported
-            with contextlib.suppress(DaqStateError, DaqFault):
-                self.bench.safe_state()
+            self._safe_state_once_more()
             self._end_task()
 
 

@@ -10,6 +10,7 @@ its monitor check at once.
 from __future__ import annotations
 
 import threading
+import time
 
 import pytest
 
@@ -168,4 +169,53 @@ def test_a_card_gone_before_the_run_is_a_failed_run_not_a_dead_bench_thread(
         assert outcomes[0] == outcomes[2] == "success"
         assert outcomes[1].startswith("failed: ") and "-200220" in outcomes[1]
     finally:
+        runner.close()
+
+
+def test_an_unexpected_failure_of_the_idle_monitor_is_reported_and_the_thread_lives_on(
+    fast_toml, tmp_path, caplog
+) -> None:
+    """The idle monitor (between runs) meets an error nobody foresaw while it streams, and
+    then a safe state that fails as well: it says so and starts again, and the next Start
+    still runs."""
+    runner = LiveRunner(open_gui_bench(load_bench(fast_toml), speed=None), tmp_path)
+    bench = runner.bench
+    real_block, real_safe = runner._on_block, bench.safe_state
+    calls = {"blocks": 0, "safe": 0}
+
+    def broken_block(block) -> None:
+        calls["blocks"] += 1
+        if calls["blocks"] == 3:
+            raise RuntimeError("an error nobody foresaw")
+        real_block(block)
+
+    class BrokenSafe:  # the bench's SafeState, failing once after it has done its work
+        def __call__(self) -> None:
+            calls["safe"] += 1
+            real_safe()
+            if calls["safe"] == 1:
+                raise RuntimeError("and the safe state's report failed too")
+
+        def __getattr__(self, name: str):
+            return getattr(real_safe, name)
+
+    broken_safe = BrokenSafe()
+
+    runner._on_block = broken_block  # type: ignore[method-assign]
+    bench.safe_state = broken_safe  # type: ignore[method-assign]
+    try:
+        deadline = time.monotonic() + 30
+        while calls["blocks"] < 6 and time.monotonic() < deadline:  # failed, then streams again
+            time.sleep(0.02)
+        assert calls["blocks"] >= 6 and calls["safe"] >= 1, (calls, runner.monitor_error)
+        # said on the log with its traceback (monitor_error is cleared once it streams again)
+        assert any("an error nobody foresaw" in r.getMessage() and r.levelname == "ERROR"
+                   and r.exc_info for r in caplog.records)
+        assert runner._thread is not None and runner._thread.is_alive()
+        runner.start_sweep(quick_sweep(**SWEEP), tmp_path / "after.h5")
+        assert runner.join(60)
+        (done,) = [m for m in runner.drain() if isinstance(m, RunFinished)]
+        assert done.error is None and done.outcome.result.exit_status == "success"
+    finally:
+        runner._on_block, bench.safe_state = real_block, real_safe  # type: ignore[method-assign]
         runner.close()
