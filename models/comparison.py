@@ -247,9 +247,9 @@ def answer(method: str, model: ActuatorModel, op: OperatingPoint,
     beyond = [w for w in result.warnings if w.startswith(NOT_PHYSICAL)]
     outside = [w for w in result.warnings if "valid range" in w]
     jumps = [w for w in result.warnings if "jump" in w]
-    status, reason = (("not-physical", beyond[0]) if beyond else
-                      ("outside-valid-range", outside[0]) if outside else
-                      ("ok", jumps[0] if jumps else ""))
+    # the strongest status names the row; its reason keeps every warning behind the others
+    status = "not-physical" if beyond else "outside-valid-range" if outside else "ok"
+    reason = "; ".join([*beyond, *outside, *jumps[:1]])
     return Answer(method, model.name, op.dc_V, op.ac_V, op.damping, freq, elapsed, status,
                   reason)
 

@@ -1104,16 +1104,19 @@ def _raise_past_film(curve: HBCurve, model: ActuatorModel) -> None:
     band), the peak it did not reach lies beyond a stretch the film tears at, so the
     failure is the physics' (a `StretchLimitError`), not the numerics'."""
     limit = film_stretch_limit(model.params)
-    past = [p for p in curve.points if p.max_stretch >= limit]
+    past = [i for i, p in enumerate(curve.points) if p.max_stretch >= limit]
     if not past:
         return
-    top = max(curve.points, key=lambda p: p.amplitude)
+    top_i = max(range(len(curve.points)), key=lambda i: curve.points[i].amplitude)
+    if top_i < past[0]:  # the curve had turned over before it passed the limit: another
+        return           # failure, whose own message is the right one
+    top = curve.points[top_i]
     raise StretchLimitError(
         f"harmonic balance ({curve.model}) at {curve.dc_V:g} V DC, {curve.ac_V:g} V AC: no "
         f"peak below the film's stretch limit: the response curve passed stretch "
         f"{limit:.4g} ({STRETCH_LIMIT_FRACTION:.0%} of the Gent lock; real films tear "
-        f"before it) at {past[0].freq_hz:.5g} Hz with its amplitude still at most "
-        f"{top.amplitude:.4g} and rising, then "
+        f"before it) at {curve.points[past[0]].freq_hz:.5g} Hz, still rising (its largest "
+        f"amplitude, {top.amplitude:.4g} at {top.freq_hz:.5g} Hz, lies past it), then "
         + (curve.message if curve.status != "ok" else "found no turning point")
     )
 

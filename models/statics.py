@@ -174,9 +174,10 @@ def _lock_warning(params: ActuatorParams, stretch: float, what: str) -> tuple[st
     if not (math.isfinite(lock) and stretch >= STRETCH_LIMIT_FRACTION * lock):
         return ()
     return (
-        f"{NOT_PHYSICAL}{what} {stretch:.4g} is at {stretch / lock:.1%} of the film's "
-        f"stretch limit {lock:.4g} (Gent locking, J_alpha = {params.J_alpha:g}); "
-        "real films tear before the chains lock",
+        f"{NOT_PHYSICAL}{what} {stretch:.4g} is at {stretch / lock:.1%} of the film's Gent "
+        f"locking stretch {lock:.4g} (J_alpha = {params.J_alpha:g}), past the film's "
+        f"stretch limit {STRETCH_LIMIT_FRACTION * lock:.4g} ({STRETCH_LIMIT_FRACTION:.0%} of "
+        "it): real films tear before the chains lock",
     )
 
 

@@ -152,7 +152,10 @@ def _mark_physical(model: ActuatorModel, dc_V: float, rows: list[dict[str, objec
     tops = [float(r["max_stretch"]) for r in rows if r.get("max_stretch") is not None]
     for r in rows:
         top = r.get("max_stretch")
-        r["physical"] = None if top is None else not at_rest and not float(top) >= limit
+        if top is None:  # no solution at this frequency: only the equilibrium can tell
+            r["physical"] = False if at_rest else None
+        else:
+            r["physical"] = not at_rest and float(top) < limit
     beyond = sum(r["physical"] is False for r in rows)
     if not beyond:
         return at_rest

@@ -600,7 +600,9 @@ def write_summary(path: Path, rows: Sequence[MethodRow], refs: Sequence[Referenc
         if ref.status == "not-physical":
             text += f" Only on paper: {ref.reason}."
         if best:
-            text += (f" Closest: {best.method} ({best.model}), {best.error_Hz:+.3f} Hz.")
+            text += (f" Closest: {best.method} ({best.model}), {best.error_Hz:+.3f} Hz"
+                     + (f" ({best.status})." if best.status != "ok" else "."))
+        fastest = [r for r in fastest if r.status == "ok"]  # never recommend an untrusted one
         if fastest:
             f = fastest[0]
             text += (f" Cheapest within 0.05 Hz: {f.method} ({f.model}) in {_time(f.elapsed_s)}.")

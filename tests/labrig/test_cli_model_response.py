@@ -46,4 +46,4 @@ def test_response_rows_past_the_films_limits_say_so(tmp_path, capsys) -> None:
     by_freq = {round(p["freq_Hz"]): p for p in out["points"]}
     assert by_freq[220]["physical"] is True
     assert by_freq[505]["physical"] is False and by_freq[505]["max_stretch"] > 7.834
-    assert any("of the film's stretch limit" in w for w in out["warnings"])
+    assert any("past the film's stretch limit 7.834" in w for w in out["warnings"])
