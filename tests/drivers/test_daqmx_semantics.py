@@ -290,6 +290,11 @@ def test_every_n_samples_and_done_events_of_a_finite_acquisition(new_task) -> No
     ai.wait_until_done(timeout=10.0)
     ai.stop()
     assert statuses == [0]
+    # the two kinds of event come on their own gRPC streams (as from NI's server), so the
+    # last every-N callback may run just after the done one: wait for it, briefly
+    deadline = time.monotonic() + 2.0
+    while len(every) < 10 and time.monotonic() < deadline:
+        time.sleep(0.01)
     assert every == [100] * 10
     with pytest.raises(DaqError) as err:  # an input task has no transferred-from-buffer event
         ai.register_every_n_samples_transferred_from_buffer_event(10, on_every)
