@@ -35,7 +35,7 @@ from scipy.integrate import solve_ivp
 
 from models.errors import ModelError, StretchLimitError
 from models.protocol import ActuatorModel
-from models.statics import NOT_PHYSICAL, equilibrium
+from models.statics import NOT_PHYSICAL, equilibrium, orbit_limit_warnings
 
 #: A run stops when λ comes within this fraction of the distance from the equilibrium to a
 #: limit of the model's domain (the Gent force diverges there; no step can cross it).
@@ -114,6 +114,13 @@ def start_state(model: ActuatorModel, dc_V: float, zeta: float | None = None) ->
     high = hi - STRETCH_MARGIN * (hi - eq.stretch) if math.isfinite(hi) else math.inf
     film = tuple(w for w in eq.warnings if w.startswith(NOT_PHYSICAL))
     return StartState(eq.stretch, eq.zeta, math.sqrt(eq.stiffness_per_s2), (low, high), film)
+
+
+def beyond_film(model: ActuatorModel, start: StartState, max_stretch: float
+                ) -> tuple[str, ...]:
+    """Why a vibration about `start` whose stretch peaks at `max_stretch` is beyond the
+    film, if it is: its equilibrium's flags, then the orbit's (decision 0024)."""
+    return (*start.film_warnings, *orbit_limit_warnings(model.params, max_stretch))
 
 
 def check_damping(damping: float) -> float:

@@ -43,6 +43,7 @@ import numpy as np
 from models.dynamics import (
     SineBatch,
     StartState,
+    beyond_film,
     check_damping,
     integrate_batch,
     start_state,
@@ -51,7 +52,6 @@ from models.errors import ModelError, NoConvergenceError
 from models.methods import OperatingPoint, register_method
 from models.protocol import ActuatorModel
 from models.resonance import Resonance
-from models.statics import orbit_limit_warnings
 
 log = logging.getLogger(__name__)
 
@@ -526,8 +526,7 @@ def find_resonance(
                         f"±{freqs[1] - freqs[0]:.2g} Hz")
     # beyond the film: at the equilibrium (its field), or where the orbit at the peak goes
     # (the largest stretch of the points the vertex was fitted to)
-    warnings.extend(start.film_warnings)
-    warnings.extend(orbit_limit_warnings(model.params, max(
+    warnings.extend(beyond_film(model, start, max(
         p.max_stretch for p in levels[-1].points[i - 1 : i + 2])))
     return SweepResonance(f_peak, a_peak, tuple(levels), tuple(warnings))
 

@@ -68,13 +68,13 @@ from scipy.linalg import get_lapack_funcs
 from scipy.optimize import minimize_scalar
 
 from models.actuator_bounds import STRETCH_LIMIT_FRACTION
-from models.dynamics import StartState, check_damping, start_state
+from models.dynamics import StartState, beyond_film, check_damping, start_state
 from models.errors import ModelError, NoConvergenceError, StretchLimitError
 from models.floquet import Multipliers, monodromy, multipliers
 from models.methods import OperatingPoint, register_method
 from models.protocol import ActuatorModel
 from models.resonance import Resonance
-from models.statics import film_stretch_limit, orbit_limit_warnings
+from models.statics import film_stretch_limit
 
 #: The resonance search starts its curve at the lower limit (multiples of the small-signal
 #: frequency) and follows it past the peak; the usual band ends at the upper limit. A curve
@@ -1071,7 +1071,7 @@ def find_peak(
         )
     freq, amp, mean = _refine_peak(hb, curve, i)
     top = max(p.max_stretch for p in curve.points[max(0, i - 1) : i + 2])
-    film = (*hb.start.film_warnings, *orbit_limit_warnings(model.params, top))
+    film = beyond_film(model, hb.start, top)
     if film:
         curve = replace(curve, warnings=(*curve.warnings, *film))
     if freq > SEARCH_LIMITS[1] * f_n:

@@ -170,14 +170,15 @@ def orbit_limit_warnings(params: ActuatorParams, max_stretch: float) -> tuple[st
 
 
 def _lock_warning(params: ActuatorParams, stretch: float, what: str) -> tuple[str, ...]:
-    lock = gent_lock_stretch(params.lambda2_pre, params.J_alpha)
-    if not (math.isfinite(lock) and stretch >= STRETCH_LIMIT_FRACTION * lock):
+    limit = film_stretch_limit(params)
+    if not (math.isfinite(limit) and stretch >= limit):
         return ()
+    lock = limit / STRETCH_LIMIT_FRACTION
     return (
         f"{NOT_PHYSICAL}{what} {stretch:.4g} is at {stretch / lock:.1%} of the film's Gent "
         f"locking stretch {lock:.4g} (J_alpha = {params.J_alpha:g}), past the film's "
-        f"stretch limit {STRETCH_LIMIT_FRACTION * lock:.4g} ({STRETCH_LIMIT_FRACTION:.0%} of "
-        "it): real films tear before the chains lock",
+        f"stretch limit {limit:.4g} ({STRETCH_LIMIT_FRACTION:.0%} of it): real films tear "
+        "before the chains lock",
     )
 
 

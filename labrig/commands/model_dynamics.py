@@ -33,11 +33,11 @@ from labrig.commands.engine_options import (
 )
 from labrig.commands.model import add_model_arguments, build_model
 from models import load_actuator
+from models.dynamics import beyond_film, start_state
 from models.errors import ModelError
 from models.methods import OperatingPoint
 from models.protocol import ActuatorModel
 from models.scenes import SCENES, choose, measurements_for
-from models.statics import NOT_PHYSICAL, equilibrium, film_stretch_limit, orbit_limit_warnings
 
 log = logging.getLogger(__name__)
 
@@ -144,23 +144,22 @@ def _mark_physical(model: ActuatorModel, dc_V: float, rows: list[dict[str, objec
                    ) -> list[str]:
     """Each row's `physical`: would the film survive that orbit? And the curve's warnings.
 
-    An orbit is only on paper when its equilibrium is (the field at Φ_DC beyond the film's
-    breakdown field) or when its largest stretch passes the film's stretch limit
-    (`models.statics`, decision 0024)."""
-    at_rest = [w for w in equilibrium(model, dc_V).warnings if w.startswith(NOT_PHYSICAL)]
-    limit = film_stretch_limit(model.params)
-    tops = [float(r["max_stretch"]) for r in rows if r.get("max_stretch") is not None]
+    The rule is the models' own (`models.dynamics.beyond_film`, decision 0024): an orbit is
+    only on paper when its equilibrium is, or when its largest stretch passes the film's
+    stretch limit."""
+    start = start_state(model, dc_V)
     for r in rows:
         top = r.get("max_stretch")
         if top is None:  # no solution at this frequency: only the equilibrium can tell
-            r["physical"] = False if at_rest else None
+            r["physical"] = False if start.film_warnings else None
         else:
-            r["physical"] = not at_rest and float(top) < limit
+            r["physical"] = not beyond_film(model, start, float(top))
     beyond = sum(r["physical"] is False for r in rows)
     if not beyond:
-        return at_rest
-    orbit = list(orbit_limit_warnings(model.params, max(tops))) if tops else []
-    return [*at_rest, *orbit, f"{beyond} of {len(rows)} rows are beyond the film's limits "
+        return list(start.film_warnings)
+    tops = [float(r["max_stretch"]) for r in rows if r.get("max_stretch") is not None]
+    film = beyond_film(model, start, max(tops)) if tops else start.film_warnings
+    return [*film, f"{beyond} of {len(rows)} rows are beyond the film's limits "
             "(column physical = False)"]
 
 

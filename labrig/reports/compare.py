@@ -594,15 +594,15 @@ def write_summary(path: Path, rows: Sequence[MethodRow], refs: Sequence[Referenc
             continue
         ok = [r for r in got if r.error_Hz is not None]
         best = min(ok, key=lambda r: abs(r.error_Hz or 0.0)) if ok else None
-        fastest = [r for r in ok if abs(r.error_Hz or 0.0) <= 0.05]
-        fastest.sort(key=lambda r: r.elapsed_s)
+        # never recommend an untrusted answer as the cheapest
+        fastest = sorted((r for r in ok if abs(r.error_Hz or 0.0) <= 0.05 and r.status == "ok"),
+                         key=lambda r: r.elapsed_s)
         text = f"- **{where}**: reference {ref.frequency_Hz:.3f} Hz ({ref.elapsed_s:.1f} s)."
         if ref.status == "not-physical":
             text += f" Only on paper: {ref.reason}."
         if best:
             text += (f" Closest: {best.method} ({best.model}), {best.error_Hz:+.3f} Hz"
                      + (f" ({best.status})." if best.status != "ok" else "."))
-        fastest = [r for r in fastest if r.status == "ok"]  # never recommend an untrusted one
         if fastest:
             f = fastest[0]
             text += (f" Cheapest within 0.05 Hz: {f.method} ({f.model}) in {_time(f.elapsed_s)}.")
