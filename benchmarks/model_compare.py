@@ -26,8 +26,7 @@ from pathlib import Path
 
 from labrig.benchmarking import BenchResult
 from labrig.cli import main
-from labrig.reports.compare import ReportTimes, write_files
-from models.comparison import (
+from labrig.models.comparison import (
     GRID_REFERENCE_SETTINGS,
     METHODS,
     MODELS,
@@ -37,6 +36,7 @@ from models.comparison import (
     MethodRow,
     Reference,
 )
+from labrig.reports.compare import ReportTimes, write_files
 
 COMPARE = ["model", "compare", "--dc", "2150", "--ac", "150", "--damping", "0.02"]
 COLD_TARGET_S = 15 * 60.0

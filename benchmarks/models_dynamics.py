@@ -8,10 +8,10 @@ their times measured in the same run (target: harmonic balance at least 100× fa
 from __future__ import annotations
 
 from labrig.benchmarking import BenchResult, per_call_seconds, wall_seconds
-from models import FullModel, load_actuator
-from models.frequency_sweep import REFERENCE_SETTINGS, SweepSettings, find_resonance
-from models.harmonic_balance import find_peak
-from models.protocol import ModelWrapper
+from labrig.models import FullModel, load_actuator
+from labrig.models.frequency_sweep import REFERENCE_SETTINGS, SweepSettings, find_resonance
+from labrig.models.harmonic_balance import find_peak
+from labrig.models.protocol import ModelWrapper
 
 _PARAMS = load_actuator()
 _FULL = FullModel(_PARAMS)
@@ -51,7 +51,7 @@ def bench_equation_of_motion_compiled() -> list[BenchResult]:
     right-hand side and with numpy's terms, alternately, twice each, in one process."""
     from dataclasses import replace
 
-    from models.comparison import GRID_REFERENCE_SETTINGS
+    from labrig.models.comparison import GRID_REFERENCE_SETTINGS
 
     settings = replace(GRID_REFERENCE_SETTINGS, workers=1)
     dc, ac = 2500.0, 400.0

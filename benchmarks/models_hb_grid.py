@@ -53,19 +53,19 @@ from types import ModuleType
 import numpy as np
 
 from labrig.benchmarking import BenchResult, per_call_seconds, wall_seconds
-from models import FullModel, load_actuator
-from models.comparison import (
+from labrig.models import FullModel, load_actuator
+from labrig.models.comparison import (
     GRID_REFERENCE_SETTINGS,
     STABILITY_AC_V,
     STABILITY_DC_V,
     reference,
 )
-from models.errors import ModelError
-from models.frequency_sweep import SweepSettings, find_resonance
-from models.harmonic_balance import HBPeak, HBSettings, find_peak, response_at
-from models.hysteresis import BranchPeak, branch_peak, updown_sweep
-from models.methods import OperatingPoint
-from models.statics import is_physical
+from labrig.models.errors import ModelError
+from labrig.models.frequency_sweep import SweepSettings, find_resonance
+from labrig.models.harmonic_balance import HBPeak, HBSettings, find_peak, response_at
+from labrig.models.hysteresis import BranchPeak, branch_peak, updown_sweep
+from labrig.models.methods import OperatingPoint
+from labrig.models.statics import is_physical
 
 _PARAMS = load_actuator()
 _FULL = FullModel(_PARAMS)
@@ -241,7 +241,7 @@ def _baseline_module(revision: str) -> ModuleType:
     text = shown.stdout
     path = Path(tempfile.mkdtemp()) / "harmonic_balance_baseline.py"
     path.write_text(text, encoding="utf-8")
-    spec = importlib.util.spec_from_file_location("models.harmonic_balance_baseline", path)
+    spec = importlib.util.spec_from_file_location("labrig.models.harmonic_balance_baseline", path)
     assert spec is not None and spec.loader is not None
     module = importlib.util.module_from_spec(spec)
     sys.modules[spec.name] = module
@@ -364,7 +364,7 @@ def orbit_check(dc_V: float, ac_V: float) -> OrbitCheck:
     flat top is resolved; a peak at a fold (the branch's end) has no vertex and is listed
     as such.
     """
-    from models.harmonic_balance import HarmonicBalance, _Failed
+    from labrig.models.harmonic_balance import HarmonicBalance, _Failed
 
     case = f"{dc_V / 1000:g} kV + {ac_V:g} V"
     peak, why, hb_s = _hb(dc_V, ac_V)
@@ -501,7 +501,7 @@ def bench_hb_peak_tolerance() -> list[BenchResult]:
     moves by more than 1 mHz (the grid reference is refined to 20 mHz) and the answers are
     the same cells; the time ratio is over the cells where both answer.
     """
-    from models.cubic import published_cubic
+    from labrig.models.cubic import published_cubic
 
     models = {"full": _FULL, "cubic": published_cubic(_PARAMS)}
     loose = HBSettings()

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from labrig.benchmarking import BenchResult, per_call_seconds
-from models import FullModel, elm, load_actuator, published_cubic, small_signal
+from labrig.models import FullModel, elm, load_actuator, published_cubic, small_signal
 
 _PARAMS = load_actuator()
 _FULL = FullModel(_PARAMS)

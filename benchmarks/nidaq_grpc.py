@@ -36,7 +36,7 @@ def _wire(ao_V: np.ndarray, ai_pins) -> np.ndarray:
 
 def _serve(max_aggregate_Hz: float) -> None:
     """Server process: a virtual card with a wire source; prints its address."""
-    from drivers.sim.daqmx import CardSpec, VirtualDevice, serve
+    from labrig.drivers.sim.daqmx import CardSpec, VirtualDevice, serve
 
     spec = CardSpec(ai_max_aggregate_rate_Hz=max_aggregate_Hz)
     if max_aggregate_Hz > CARD_MAX_AGGREGATE_HZ:  # capacity run: lift the AO limits too
@@ -79,8 +79,8 @@ class _Server:
 
 def stream(address: str, aggregate_Hz: float, seconds: float) -> tuple[float, str]:
     """Stream for `seconds`; return (aggregate AI samples/s achieved, '' or the error)."""
-    from drivers.daq import AiChannel, AoChannel, DaqConfig, DaqFault
-    from drivers.nidaq import NidaqDaq
+    from labrig.drivers.daq import AiChannel, AoChannel, DaqConfig, DaqFault
+    from labrig.drivers.nidaq import NidaqDaq
 
     fs = aggregate_Hz / N_AI
     block = max(1000, round(fs * 0.05))  # 50 ms blocks

@@ -12,11 +12,11 @@ import math
 
 import numpy as np
 
-from drivers.daq import AiChannel, AoChannel, DaqConfig
-from drivers.sim.daq import SimDaq
-from drivers.sim.plant import Plant, PlantConfig
 from labrig.benchmarking import BenchResult, wall_seconds
-from models import load_actuator
+from labrig.drivers.daq import AiChannel, AoChannel, DaqConfig
+from labrig.drivers.sim.daq import SimDaq
+from labrig.drivers.sim.plant import Plant, PlantConfig
+from labrig.models import load_actuator
 
 _FS = 20_000.0
 _BLOCK = 1000

@@ -26,17 +26,19 @@ from pathlib import Path
 
 import numpy as np
 
-from drivers.keyence import LaserAnalog
-from drivers.sim.daq import SimDaq
-from drivers.sim.plant import Plant
 from labrig.bench.config import BenchConfig, load_bench, shipped_config
 from labrig.bench.instruments import Bench, open_bench
 from labrig.benchmarking import BenchResult
+from labrig.drivers.keyence import LaserAnalog
+from labrig.drivers.sim.daq import SimDaq
+from labrig.drivers.sim.plant import Plant
 from labrig.measure.measurement import run_sweep
 from labrig.measure.programme import parse_ramp, steps
 from labrig.measure.sweep import SweepSettings
 from labrig.measure.track_run import TrackOutcome, run_track
 from labrig.measure.tracking import TrackSettings
+from labrig.models import FullModel, small_signal
+from labrig.models.creep import resonance_after
 from labrig.replay import replay_track
 from labrig.reports.tracking import (
     SweepMark,
@@ -46,8 +48,6 @@ from labrig.reports.tracking import (
     write_tradeoff_chart,
 )
 from labrig.session.store import open_session
-from models import FullModel, small_signal
-from models.creep import resonance_after
 
 IMAGES = Path(__file__).resolve().parent.parent / "docs" / "images"
 RESULTS = Path(tempfile.gettempdir()) / "labrig-tracking-bench.json"

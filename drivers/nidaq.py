@@ -32,7 +32,7 @@ from typing import Any, Literal
 
 import numpy as np
 
-from drivers.daq import (
+from labrig.drivers.daq import (
     BufferOverrunError,
     DaqConfig,
     DaqFault,

@@ -40,10 +40,10 @@ from labrig.measure.sweep_config import merged, read_sweep, refuse_bench_tables
 from labrig.measure.track_config import read_track
 from labrig.measure.track_run import TrackOutcome, plan_start, run_track
 from labrig.measure.tracking import TrackSettings
+from labrig.models.config_reader import ConfigReader
 from labrig.session.errors import StorageError
 from labrig.session.naming import free_file, stamp
 from labrig.session.records import Record
-from models.config_reader import ConfigReader
 
 #: A campaign's name names its folder, `<name>-YYYYmmdd-HHMMSS`, within the file system's
 #: 255-byte limit on a name.

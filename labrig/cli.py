@@ -15,12 +15,12 @@ import os
 import sys
 from collections.abc import Sequence
 
-from drivers.daq import DaqFault
 from labrig import __version__
 from labrig.bench.safety import GuardViolation, Terminated
 from labrig.cli_support import EXIT_BAD_INPUT, EXIT_FAILED, OneLineParser
+from labrig.drivers.daq import DaqFault
+from labrig.models.errors import ConfigError, ModelError
 from labrig.session.errors import StorageError
-from models.errors import ConfigError, ModelError
 
 #: Subcommand modules, each with `register(subparsers)`; imported lazily so that a command
 #: needing Qt or h5py does not slow or break the others.

@@ -106,7 +106,7 @@ def add_bench_arguments(parser: argparse.ArgumentParser, faults: bool = True) ->
 
 
 def fault_argument(text: str) -> tuple[str, float]:
-    from drivers.sim.faults import parse_fault
+    from labrig.drivers.sim.faults import parse_fault
 
     try:
         return parse_fault(text)

@@ -17,9 +17,9 @@ from pathlib import Path
 
 import numpy as np
 
-from drivers.daq import DaqBase, DaqConfig, DaqFault
 from labrig.bench.config import BenchConfig, load_bench_text
 from labrig.bench.instruments import Bench
+from labrig.drivers.daq import DaqBase, DaqConfig, DaqFault
 from labrig.measure.acquisition import Block
 from labrig.measure.block_plan import PlanStop
 from labrig.measure.drive import DriveGenerator
@@ -29,10 +29,10 @@ from labrig.measure.measurement import make_plan, planning_resonator, predict
 from labrig.measure.sweep import SweepSettings
 from labrig.measure.sweep_config import read_sweep
 from labrig.measure.tracking import BANDWIDTH_SETTING, TrackPlan, read_track_table
+from labrig.models import FullModel
+from labrig.models.config_reader import ConfigReader
 from labrig.session.records import Point, SessionStart, TrackUpdate
 from labrig.session.store import Session, SessionFileError, open_session
-from models import FullModel
-from models.config_reader import ConfigReader
 
 
 class EndOfRecording(DaqFault):

@@ -26,7 +26,7 @@ from functools import cache
 from pathlib import Path
 from typing import Any
 
-import models
+from labrig import models
 
 log = logging.getLogger(__name__)
 

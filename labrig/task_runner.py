@@ -22,9 +22,9 @@ from dataclasses import dataclass, field
 from typing import Any
 from uuid import uuid4
 
+from labrig.models.errors import ConfigError
 from labrig.progress import TaskProgress
 from labrig.result_cache import ResultCache
-from models.errors import ConfigError
 
 log = logging.getLogger(__name__)
 

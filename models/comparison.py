@@ -25,22 +25,22 @@ import time
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, field, replace
 
-from models.cubic import published_cubic
-from models.dynamics import start_state
-from models.errors import (
+from labrig.models.cubic import published_cubic
+from labrig.models.dynamics import start_state
+from labrig.models.errors import (
     LinearisationError,
     ModelError,
     NoConvergenceError,
     StretchLimitError,
 )
-from models.frequency_sweep import REFERENCE_SETTINGS, SweepSettings, find_resonance
-from models.full import FullModel
-from models.harmonic_balance import HBSettings, hb_resonance
-from models.methods import OperatingPoint, resonance
-from models.parameters import ActuatorParams
-from models.protocol import ActuatorModel
-from models.resonance import Resonance
-from models.statics import NOT_PHYSICAL
+from labrig.models.frequency_sweep import REFERENCE_SETTINGS, SweepSettings, find_resonance
+from labrig.models.full import FullModel
+from labrig.models.harmonic_balance import HBSettings, hb_resonance
+from labrig.models.methods import OperatingPoint, resonance
+from labrig.models.parameters import ActuatorParams
+from labrig.models.protocol import ActuatorModel
+from labrig.models.resonance import Resonance
+from labrig.models.statics import NOT_PHYSICAL
 
 log = logging.getLogger(__name__)
 
@@ -183,7 +183,7 @@ def classify_error(exc: Exception) -> tuple[str, str]:
 def _method_call(method: str, model: ActuatorModel, op: OperatingPoint,
                  settings: CompareSettings) -> Callable[[], Resonance]:
     if method == "ode-sweep":
-        from models.frequency_sweep import sweep_resonance
+        from labrig.models.frequency_sweep import sweep_resonance
 
         return lambda: sweep_resonance(model, op, settings.sweep)
     if method == "harmonic-balance":

@@ -14,7 +14,7 @@ from collections.abc import Iterable, Mapping
 from pathlib import Path
 from typing import Any
 
-from models.errors import ConfigError
+from labrig.models.errors import ConfigError
 
 _MISSING: Any = object()
 

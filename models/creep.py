@@ -12,10 +12,10 @@ from __future__ import annotations
 import numpy as np
 from scipy.integrate import solve_ivp
 
-from models.errors import ModelError
-from models.protocol import ActuatorModel
-from models.resonance import Resonance, small_signal
-from models.statics import equilibrium
+from labrig.models.errors import ModelError
+from labrig.models.protocol import ActuatorModel
+from labrig.models.resonance import Resonance, small_signal
+from labrig.models.statics import equilibrium
 
 
 def zeta_after(

@@ -14,11 +14,11 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from models.errors import ModelError
-from models.full import FullModel
-from models.parameters import ActuatorParams
-from models.protocol import Float
-from models.taylor import Taylor
+from labrig.models.errors import ModelError
+from labrig.models.full import FullModel
+from labrig.models.parameters import ActuatorParams
+from labrig.models.protocol import Float
+from labrig.models.taylor import Taylor
 
 #: Default tolerance on the cubic's stiffness relative to the full model's, for validity.
 CUBIC_STIFFNESS_TOLERANCE = 0.10

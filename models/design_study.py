@@ -16,12 +16,12 @@ import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, replace
 
-from models.actuator_bounds import MIN_PRECOMPRESSION
-from models.errors import ModelError, StretchLimitError
-from models.full import FullModel
-from models.methods import OperatingPoint, resonance
-from models.parameters import ActuatorParams
-from models.statics import NOT_PHYSICAL, equilibrium
+from labrig.models.actuator_bounds import MIN_PRECOMPRESSION
+from labrig.models.errors import ModelError, StretchLimitError
+from labrig.models.full import FullModel
+from labrig.models.methods import OperatingPoint, resonance
+from labrig.models.parameters import ActuatorParams
+from labrig.models.statics import NOT_PHYSICAL, equilibrium
 
 #: Design parameters a study may vary: study key → ActuatorParams field.
 DESIGN_FIELDS = {
@@ -110,7 +110,7 @@ def design_point(design: int, params: ActuatorParams, dc_V: float, method: str =
     op = OperatingPoint(dc_V=dc_V, ac_V=ac_V, damping=damping)
     try:
         if method == "harmonic-balance":  # called, not looked up: a Dask worker may not
-            from models.harmonic_balance import hb_resonance  # have registered it
+            from labrig.models.harmonic_balance import hb_resonance  # have registered it
 
             res = hb_resonance(model, op)
         else:

@@ -33,9 +33,9 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.integrate import solve_ivp
 
-from models.errors import ModelError, StretchLimitError
-from models.protocol import ActuatorModel
-from models.statics import NOT_PHYSICAL, equilibrium, orbit_limit_warnings
+from labrig.models.errors import ModelError, StretchLimitError
+from labrig.models.protocol import ActuatorModel
+from labrig.models.statics import NOT_PHYSICAL, equilibrium, orbit_limit_warnings
 
 #: A run stops when λ comes within this fraction of the distance from the equilibrium to a
 #: limit of the model's domain (the Gent force diverges there; no step can cross it).

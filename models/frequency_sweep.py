@@ -40,7 +40,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from models.dynamics import (
+from labrig.models.dynamics import (
     SineBatch,
     StartState,
     beyond_film,
@@ -48,10 +48,10 @@ from models.dynamics import (
     integrate_batch,
     start_state,
 )
-from models.errors import ModelError, NoConvergenceError
-from models.methods import OperatingPoint, register_method
-from models.protocol import ActuatorModel
-from models.resonance import Resonance
+from labrig.models.errors import ModelError, NoConvergenceError
+from labrig.models.methods import OperatingPoint, register_method
+from labrig.models.protocol import ActuatorModel
+from labrig.models.resonance import Resonance
 
 log = logging.getLogger(__name__)
 

@@ -17,9 +17,9 @@ from collections.abc import Callable
 
 import numpy as np
 
-from models.errors import ModelError
-from models.parameters import ActuatorParams
-from models.protocol import Float
+from labrig.models.errors import ModelError
+from labrig.models.parameters import ActuatorParams
+from labrig.models.protocol import Float
 
 
 class FullModel:
@@ -129,7 +129,7 @@ class FullModel:
         not load numba. A scalar phase is given to every trajectory, as numpy would
         broadcast it; the compiled loop itself checks no lengths, so they are checked here.
         """
-        from models.full_compiled import sine_batch_rhs
+        from labrig.models.full_compiled import sine_batch_rhs
 
         constants = self.kernel_constants
         omega = np.ascontiguousarray(np.ravel(omega_rad_s), dtype=float)
@@ -149,7 +149,7 @@ class FullModel:
     @property
     def kernel_constants(self) -> np.ndarray:
         """The model's constants, by name in the order of `models.full_compiled.CONSTANTS`."""
-        from models.full_compiled import CONSTANTS
+        from labrig.models.full_compiled import CONSTANTS
 
         p = self.params
         named = {"mu_alpha_Pa": p.mu_alpha_Pa, "mu_beta_Pa": p.mu_beta_Pa, "b": self._b,

@@ -67,14 +67,14 @@ import numpy as np
 from scipy.linalg import get_lapack_funcs
 from scipy.optimize import minimize_scalar
 
-from models.actuator_bounds import STRETCH_LIMIT_FRACTION
-from models.dynamics import StartState, beyond_film, check_damping, start_state
-from models.errors import ModelError, NoConvergenceError, StretchLimitError
-from models.floquet import Multipliers, monodromy, multipliers
-from models.methods import OperatingPoint, register_method
-from models.protocol import ActuatorModel
-from models.resonance import Resonance
-from models.statics import film_stretch_limit
+from labrig.models.actuator_bounds import STRETCH_LIMIT_FRACTION
+from labrig.models.dynamics import StartState, beyond_film, check_damping, start_state
+from labrig.models.errors import ModelError, NoConvergenceError, StretchLimitError
+from labrig.models.floquet import Multipliers, monodromy, multipliers
+from labrig.models.methods import OperatingPoint, register_method
+from labrig.models.protocol import ActuatorModel
+from labrig.models.resonance import Resonance
+from labrig.models.statics import film_stretch_limit
 
 #: The resonance search starts its curve at the lower limit (multiples of the small-signal
 #: frequency) and follows it past the peak; the usual band ends at the upper limit. A curve

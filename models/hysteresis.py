@@ -35,10 +35,10 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from models.dynamics import check_damping, start_state
-from models.errors import ModelError
-from models.frequency_sweep import SweepSettings, settle
-from models.protocol import ActuatorModel, ModelWrapper
+from labrig.models.dynamics import check_damping, start_state
+from labrig.models.errors import ModelError
+from labrig.models.frequency_sweep import SweepSettings, settle
+from labrig.models.protocol import ActuatorModel, ModelWrapper
 
 #: A step is a jump when the amplitude changes by more than this fraction of the larger one.
 JUMP_FRACTION = 0.15

@@ -16,8 +16,8 @@ import math
 
 import numpy as np
 
-from models.protocol import ActuatorModel
-from models.statics import equilibrium
+from labrig.models.protocol import ActuatorModel
+from labrig.models.statics import equilibrium
 
 
 def displacement_per_volt(

@@ -11,9 +11,9 @@ import importlib
 from collections.abc import Callable
 from dataclasses import dataclass
 
-from models.errors import ModelError
-from models.protocol import ActuatorModel
-from models.resonance import Resonance, elm, elm_paper, small_signal
+from labrig.models.errors import ModelError
+from labrig.models.protocol import ActuatorModel
+from labrig.models.resonance import Resonance, elm, elm_paper, small_signal
 
 
 @dataclass(frozen=True)
@@ -44,7 +44,7 @@ def register_method(name: str, method: ResonanceMethod) -> None:
 
 
 #: Modules whose import registers the dynamic methods (they bring scipy's integrators).
-DYNAMIC_METHOD_MODULES = ("models.frequency_sweep", "models.harmonic_balance")
+DYNAMIC_METHOD_MODULES = ("labrig.models.frequency_sweep", "labrig.models.harmonic_balance")
 
 
 def method_named(method: str) -> ResonanceMethod:

@@ -12,9 +12,9 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from models.actuator_bounds import MIN_PRECOMPRESSION, RANGES, precompression_range
-from models.config_reader import ConfigReader
-from models.errors import ConfigError
+from labrig.models.actuator_bounds import MIN_PRECOMPRESSION, RANGES, precompression_range
+from labrig.models.config_reader import ConfigReader
+from labrig.models.errors import ConfigError
 
 
 @dataclass(frozen=True)

@@ -23,11 +23,11 @@ from collections.abc import Callable
 import numpy as np
 from scipy.optimize import brentq
 
-from models.dynamics import start_state
-from models.errors import NoConvergenceError
-from models.harmonic_balance import HarmonicBalance, HBSettings
-from models.protocol import ActuatorModel
-from models.resonance import small_signal
+from labrig.models.dynamics import start_state
+from labrig.models.errors import NoConvergenceError
+from labrig.models.harmonic_balance import HarmonicBalance, HBSettings
+from labrig.models.protocol import ActuatorModel
+from labrig.models.resonance import small_signal
 
 #: The search brackets Ω = ω/ω_n within these half-widths, widening in turn.
 _BRACKETS = (0.01, 0.03, 0.1)

@@ -17,7 +17,7 @@ from typing import Protocol, runtime_checkable
 
 import numpy as np
 
-from models.parameters import ActuatorParams
+from labrig.models.parameters import ActuatorParams
 
 Float = float | np.ndarray
 

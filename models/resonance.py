@@ -16,12 +16,12 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from models.averaging import cos_power_averages
-from models.cubic import CubicModel, expand_cubic, local_expansion
-from models.errors import LinearisationError, StretchLimitError
-from models.full import FullModel
-from models.protocol import ActuatorModel
-from models.statics import equilibrium
+from labrig.models.averaging import cos_power_averages
+from labrig.models.cubic import CubicModel, expand_cubic, local_expansion
+from labrig.models.errors import LinearisationError, StretchLimitError
+from labrig.models.full import FullModel
+from labrig.models.protocol import ActuatorModel
+from labrig.models.statics import equilibrium
 
 METHODS = ("small-signal", "elm-paper", "elm")
 

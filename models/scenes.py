@@ -17,10 +17,10 @@ import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
-from models.comparison import CompareSettings, MethodRow, measure
-from models.errors import ModelError
-from models.methods import OperatingPoint
-from models.parameters import ActuatorParams
+from labrig.models.comparison import CompareSettings, MethodRow, measure
+from labrig.models.errors import ModelError
+from labrig.models.methods import OperatingPoint
+from labrig.models.parameters import ActuatorParams
 
 log = logging.getLogger(__name__)
 

@@ -13,15 +13,15 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.optimize import brentq
 
-from models.actuator_bounds import (
+from labrig.models.actuator_bounds import (
     MAX_POLYMER_BREAKDOWN_V_PER_M,
     STRETCH_LIMIT_FRACTION,
     gent_lock_stretch,
 )
-from models.cubic import CubicModel
-from models.errors import ModelError, StretchLimitError
-from models.parameters import ActuatorParams
-from models.protocol import ActuatorModel
+from labrig.models.cubic import CubicModel
+from labrig.models.errors import ModelError, StretchLimitError
+from labrig.models.parameters import ActuatorParams
+from labrig.models.protocol import ActuatorModel
 
 
 @dataclass(frozen=True)

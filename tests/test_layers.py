@@ -1,6 +1,10 @@
 """Imports flow one way: models ← drivers ← labrig ← labrig.gui, and inside labrig
 bench ← session ← measure ← (replay, campaign, reports) ← commands.
 
+The folders `models/` and `drivers/` install as `labrig.models` and `labrig.drivers`
+(pyproject's package-dir, docs/decisions/0025-import-names.md), so a module's name is
+its installed one.
+
 Parsed from the source with `ast`, so a lazy import inside a function counts too.
 """
 
@@ -15,8 +19,8 @@ ROOT = Path(__file__).resolve().parents[1]
 
 # Rank of each stage: a module may import only from stages of equal or lower rank.
 STAGES: dict[str, int] = {
-    "models": 0,
-    "drivers": 1,
+    "labrig.models": 0,
+    "labrig.drivers": 1,
     "labrig.bench": 2,
     "labrig.session": 3,
     "labrig.measure": 4,
@@ -37,8 +41,8 @@ STAGES: dict[str, int] = {
 ALLOWED_UPWARD = {("labrig.commands.gui", "labrig.gui")}
 # Imports of third-party packages that only one place may make.
 CONFINED = {
-    "nidaqmx": ("drivers.nidaq", "drivers.sim.daqmx"),
-    "pyvisa": ("drivers.keyence",),
+    "nidaqmx": ("labrig.drivers.nidaq", "labrig.drivers.sim.daqmx"),
+    "pyvisa": ("labrig.drivers.keyence",),
     "PySide6": ("labrig.gui",),
     "pyqtgraph": ("labrig.gui",),
     "distributed": ("labrig.task_runner",),
@@ -69,11 +73,16 @@ def imports_of(path: Path) -> list[str]:
     return names
 
 
+#: Each source folder and the package it installs as (pyproject's package-dir).
+INSTALLED_AS = {"models": "labrig.models", "drivers": "labrig.drivers", "labrig": "labrig"}
+
+
 def sources() -> list[tuple[str, Path]]:
     out = []
-    for top in ("models", "drivers", "labrig"):
+    for top, package in INSTALLED_AS.items():
         for path in sorted((ROOT / top).rglob("*.py")):
-            module = ".".join(path.relative_to(ROOT).with_suffix("").parts)
+            parts = path.relative_to(ROOT / top).with_suffix("").parts
+            module = ".".join((package, *parts))
             out.append((module.removesuffix(".__init__"), path))
     return out
 
@@ -105,6 +114,18 @@ def test_third_party_imports_stay_where_they_belong(module: str, path: Path) -> 
         and not module.startswith(allowed)
     ]
     assert not wrong, f"{module} imports {sorted(set(wrong))} outside its confined place"
+
+
+def test_no_generic_top_level_package_is_imported() -> None:
+    """`models` and `drivers` are folders, not installed names: an import of either would
+    work in the checkout by accident and fail from the wheel (or load another project's)."""
+    bare = [
+        (module, name)
+        for module, path in sources()
+        for name in imports_of(path)
+        if name.split(".")[0] in ("models", "drivers")
+    ]
+    assert not bare, f"imports of a bare top-level name: {bare}"
 
 
 def test_the_layer_table_covers_every_module() -> None:

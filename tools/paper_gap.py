@@ -12,12 +12,12 @@ from __future__ import annotations
 
 import math
 
-from models import FullModel, load_actuator
-from models.creep import resonance_after
-from models.harmonic_balance import find_peak
-from models.parameters import preset_path
-from models.resonance import small_signal
-from models.statics import equilibrium
+from labrig.models import FullModel, load_actuator
+from labrig.models.creep import resonance_after
+from labrig.models.harmonic_balance import find_peak
+from labrig.models.parameters import preset_path
+from labrig.models.resonance import small_signal
+from labrig.models.statics import equilibrium
 
 DC_VOLTS = (1150.0, 2150.0, 3150.0)
 #: The paper's printed numbers (Li et al. 2021): its numerical sweep (Hz) and λ_eq table.

@@ -46,7 +46,7 @@ from collections.abc import Callable, Mapping
 
 import numpy as np
 
-from drivers.daq import (
+from labrig.drivers.daq import (
     BufferOverrunError,
     DaqConfig,
     DaqFault,
@@ -57,7 +57,7 @@ from drivers.daq import (
     OutputUnderrunError,
     SerializedDaq,
 )
-from drivers.sim.plant import Plant
+from labrig.drivers.sim.plant import Plant
 
 #: NI-DAQmx codes the real card reports for the same conditions.
 CODE_OVERRUN = -200279

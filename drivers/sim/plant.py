@@ -43,11 +43,11 @@ from typing import TYPE_CHECKING
 import numpy as np
 from scipy.signal import lfilter
 
-from drivers.keyence import LaserAnalog
-from drivers.sim.faults import DAQ_FAULTS, FaultSchedule, ScheduledFault
-from drivers.sim.truth_log import TruthLog, TruthLogError
-from drivers.trek import TrekAmplifier, TrekSpec
-from models import (
+from labrig.drivers.keyence import LaserAnalog
+from labrig.drivers.sim.faults import DAQ_FAULTS, FaultSchedule, ScheduledFault
+from labrig.drivers.sim.truth_log import TruthLog, TruthLogError
+from labrig.drivers.trek import TrekAmplifier, TrekSpec
+from labrig.models import (
     ActuatorModel,
     ActuatorParams,
     FullModel,
@@ -55,10 +55,10 @@ from models import (
     equilibrium,
     small_signal,
 )
-from models.protocol import Float
+from labrig.models.protocol import Float
 
 if TYPE_CHECKING:
-    from models.phase_resonance import PhaseResonance
+    from labrig.models.phase_resonance import PhaseResonance
 
 ALARM_MODES = ("level", "hold")
 #: What `Plant.true_resonance_Hz` can answer.
@@ -546,7 +546,7 @@ class Plant:
         if definition == "small-signal" or ac_V == 0.0:
             return small_signal(model, dc_V, zeta=zeta).frequency_hz
         if self._phase_truth is None:
-            from models.phase_resonance import PhaseResonance  # only the truth needs it
+            from labrig.models.phase_resonance import PhaseResonance  # only the truth needs it
 
             self._phase_truth = PhaseResonance()
         return self._phase_truth(model, dc_V, ac_V, self._damping_ratio_at(model, dc_V, zeta), zeta)

@@ -13,10 +13,10 @@ from __future__ import annotations
 import math
 from typing import Any
 
-from drivers.cards import CardSpec
-from drivers.sim.plant import actuator_capacitance_F
-from models import ActuatorParams, FullModel, ModelError, equilibrium, max_dc_for_field
-from models.actuator_bounds import gent_lock_stretch
+from labrig.drivers.cards import CardSpec
+from labrig.drivers.sim.plant import actuator_capacitance_F
+from labrig.models import ActuatorParams, FullModel, ModelError, equilibrium, max_dc_for_field
+from labrig.models.actuator_bounds import gent_lock_stretch
 
 #: The monitors are compared with the command sample by sample; below this rate a
 #: breakdown's current spike (about a millisecond) can fall between two samples.

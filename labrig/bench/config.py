@@ -15,19 +15,19 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from drivers.cards import CARDS, CardSpec, parse_pin
-from drivers.daq import TERMINAL_CONFIGS, AiChannel, AoChannel, DaqConfig
-from drivers.keyence import LaserAnalog
-from drivers.nidaq import GrpcTls
-from drivers.sim.plant import PlantConfig
-from drivers.trek import MODELS as TREK_MODELS
-from drivers.trek import TrekAmplifier, TrekSpec
 from labrig.bench import bounds
 from labrig.bench.safety import Limits, MonitorCheck
-from models import ActuatorParams, ConfigError
-from models.actuator_bounds import MAX_POLYMER_BREAKDOWN_V_PER_M
-from models.config_reader import ConfigReader
-from models.parameters import read_actuator
+from labrig.drivers.cards import CARDS, CardSpec, parse_pin
+from labrig.drivers.daq import TERMINAL_CONFIGS, AiChannel, AoChannel, DaqConfig
+from labrig.drivers.keyence import LaserAnalog
+from labrig.drivers.nidaq import GrpcTls
+from labrig.drivers.sim.plant import PlantConfig
+from labrig.drivers.trek import MODELS as TREK_MODELS
+from labrig.drivers.trek import TrekAmplifier, TrekSpec
+from labrig.models import ActuatorParams, ConfigError
+from labrig.models.actuator_bounds import MAX_POLYMER_BREAKDOWN_V_PER_M
+from labrig.models.config_reader import ConfigReader
+from labrig.models.parameters import read_actuator
 
 BACKENDS = ("sim", "nidaqmx", "replay")
 #: The card a bench file means when it names none (`[daq] card`).

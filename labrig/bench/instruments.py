@@ -14,12 +14,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from drivers.daq import Daq, DaqState
-from drivers.sim.daq import SimDaq
-from drivers.sim.plant import Plant
 from labrig.bench.config import BenchConfig
 from labrig.bench.safety import Guard, SafeState
-from models import ActuatorModel, ConfigError, FullModel, max_dc_for_field
+from labrig.drivers.daq import Daq, DaqState
+from labrig.drivers.sim.daq import SimDaq
+from labrig.drivers.sim.plant import Plant
+from labrig.models import ActuatorModel, ConfigError, FullModel, max_dc_for_field
 
 
 @dataclass(frozen=True)
@@ -132,7 +132,7 @@ def plan_bench(
     elif faults:
         raise ConfigError(f"{config.source}: faults can only be injected on the virtual bench")
     elif config.backend == "nidaqmx":
-        from drivers.nidaq import NidaqDaq  # nidaqmx is imported only there
+        from labrig.drivers.nidaq import NidaqDaq  # nidaqmx is imported only there
 
         daq = NidaqDaq(grpc_address=config.grpc, tls=config.grpc_tls)
     else:

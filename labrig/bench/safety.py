@@ -33,7 +33,7 @@ from typing import Protocol, runtime_checkable
 
 import numpy as np
 
-from drivers.daq import Daq, DaqState
+from labrig.drivers.daq import Daq, DaqState
 
 log = logging.getLogger(__name__)
 

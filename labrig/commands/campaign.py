@@ -16,7 +16,7 @@ from labrig.cli_support import (
     output_problem,
     print_json,
 )
-from models import ConfigError
+from labrig.models import ConfigError
 
 
 def register(sub: argparse._SubParsersAction) -> None:

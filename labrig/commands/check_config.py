@@ -8,8 +8,8 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from labrig.cli_support import EXIT_BAD_INPUT, print_json
-from models import ConfigError
-from models.config_reader import ConfigReader
+from labrig.models import ConfigError
+from labrig.models.config_reader import ConfigReader
 
 if TYPE_CHECKING:
     from labrig.campaign import Campaign
@@ -55,7 +55,7 @@ def check(path: Path, bench: Path | None = None) -> str:
     """
     from labrig.bench.config import load_bench
     from labrig.campaign import load_campaign
-    from models import load_actuator
+    from labrig.models import load_actuator
 
     kind = kind_of(path)
     if kind == "bench":

@@ -14,9 +14,9 @@ from labrig.cli_support import (
     print_json,
     print_table,
 )
-from models import ActuatorModel, FullModel, expand_cubic, load_actuator, published_cubic
-from models.methods import RESONANCE_METHODS, OperatingPoint, resonance
-from models.statics import equilibrium, is_physical
+from labrig.models import ActuatorModel, FullModel, expand_cubic, load_actuator, published_cubic
+from labrig.models.methods import RESONANCE_METHODS, OperatingPoint, resonance
+from labrig.models.statics import equilibrium, is_physical
 
 #: Modules that add more `labrig model` subcommands and methods (dynamics, comparison).
 EXTENSIONS = ("labrig.commands.model_dynamics", "labrig.commands.model_study")

@@ -15,8 +15,8 @@ from pathlib import Path
 
 import numpy as np
 
-import models.frequency_sweep as frequency_sweep
-import models.harmonic_balance as harmonic_balance
+import labrig.models.frequency_sweep as frequency_sweep
+import labrig.models.harmonic_balance as harmonic_balance
 from labrig.cli_support import (
     EXIT_FAILED,
     finite_float,
@@ -32,12 +32,12 @@ from labrig.commands.engine_options import (
     runner_of,
 )
 from labrig.commands.model import add_model_arguments, build_model
-from models import load_actuator
-from models.dynamics import beyond_film, start_state
-from models.errors import ModelError
-from models.methods import OperatingPoint
-from models.protocol import ActuatorModel
-from models.scenes import SCENES, choose, measurements_for
+from labrig.models import load_actuator
+from labrig.models.dynamics import beyond_film, start_state
+from labrig.models.errors import ModelError
+from labrig.models.methods import OperatingPoint
+from labrig.models.protocol import ActuatorModel
+from labrig.models.scenes import SCENES, choose, measurements_for
 
 log = logging.getLogger(__name__)
 
@@ -244,8 +244,8 @@ def _write_response_csv(path: Path, rows: list[dict[str, object]]) -> None:
 
 # -- compare ----------------------------------------------------------------------------------
 def run_compare(args: argparse.Namespace) -> int:
+    from labrig.models.comparison import STABILITY_AC_V, STABILITY_DC_V
     from labrig.reports.compare import write_report
-    from models.comparison import STABILITY_AC_V, STABILITY_DC_V
 
     started = time.perf_counter()
     params = load_actuator(args.actuator)
@@ -290,8 +290,8 @@ def run_scene(args: argparse.Namespace) -> int:
     if args.measurements is not None:
         rows = read_measurements(args.measurements)
     else:
+        from labrig.models.comparison import measure_steps
         from labrig.progress import TaskProgress
-        from models.comparison import measure_steps
 
         progress = TaskProgress(measure_steps(), "steps (the ODE reference, then each method)")
         try:

@@ -14,7 +14,7 @@ from labrig.commands.engine_options import (
     print_notes,
     runner_of,
 )
-from models.errors import ConfigError
+from labrig.models.errors import ConfigError
 
 
 def register(msub: argparse._SubParsersAction) -> None:

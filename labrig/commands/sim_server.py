@@ -76,8 +76,8 @@ def _port(text: str) -> int:
 
 def bench_source(config: BenchConfig) -> Any:
     """The configured virtual bench's plant, wired to the AI pins as in [daq.ai]."""
-    from drivers.sim.daqmx import PlantSource
-    from drivers.sim.plant import Plant, PlantConfig
+    from labrig.drivers.sim.daqmx import PlantSource
+    from labrig.drivers.sim.plant import Plant, PlantConfig
 
     plant_config = config.plant or PlantConfig(amplifier=config.amplifier, laser=config.laser)
     ai_map = {ch.physical: ch.name for ch in config.daq.ai}
@@ -89,7 +89,7 @@ def bench_source(config: BenchConfig) -> Any:
 
 
 def _tls(args: argparse.Namespace) -> Any:
-    from drivers.sim.daqmx import ServerTls
+    from labrig.drivers.sim.daqmx import ServerTls
 
     cert, key, ca = args.tls_cert, args.tls_key, args.tls_client_ca
     if cert is None and key is None and ca is None:
@@ -100,7 +100,7 @@ def _tls(args: argparse.Namespace) -> Any:
 
 
 def run_sim_server(args: argparse.Namespace, source: Any = None) -> int:
-    from drivers.sim.daqmx import PortInUse, RemoteBindRefused, VirtualDevice, serve
+    from labrig.drivers.sim.daqmx import PortInUse, RemoteBindRefused, VirtualDevice, serve
 
     config = load_bench(args.config or shipped_config("sim.toml"))
     port = args.port if args.port is not None else config.sim_server_port

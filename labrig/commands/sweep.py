@@ -21,8 +21,8 @@ from labrig.commands.bench_run import run_on_bench
 from labrig.measure.fit import ResonanceFit
 from labrig.measure.sweep import SweepSettings
 from labrig.measure.sweep_config import Refusal, sweep_problem
+from labrig.models import ConfigError
 from labrig.session.naming import free_file, stamp
-from models import ConfigError
 
 
 def register(sub: argparse._SubParsersAction) -> None:

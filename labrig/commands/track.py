@@ -20,8 +20,8 @@ from labrig.cli_support import (
     print_table,
 )
 from labrig.commands.bench_run import run_on_bench
+from labrig.models import ConfigError
 from labrig.session.naming import free_file, stamp
-from models import ConfigError
 
 if TYPE_CHECKING:
     from labrig.measure.tracking import TrackSettings

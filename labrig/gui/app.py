@@ -24,11 +24,11 @@ from pyqtgraph.util.garbage_collector import GarbageCollector
 from PySide6.QtCore import QSettings, QTimer, QtMsgType, qInstallMessageHandler
 from PySide6.QtWidgets import QApplication
 
-from drivers.daq import DaqFault
 from labrig.bench.config import load_bench
 from labrig.cli_support import EXIT_BAD_INPUT, EXIT_FAILED, EXIT_OK, bench_config_path
+from labrig.drivers.daq import DaqFault
+from labrig.models import ConfigError, ModelError
 from labrig.session.store import SessionFileError
-from models import ConfigError, ModelError
 
 from .main_window import MainWindow
 from .script import load_script

@@ -25,7 +25,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from models import ActuatorModel, ModelError, equilibrium
+from labrig.models import ActuatorModel, ModelError, equilibrium
 
 #: The longest single integration step (s); a longer interval is split.
 MAX_STEP_S = 1.0

@@ -61,12 +61,7 @@ from labrig.measure.sweep import Resonator, SweepSettings
 from labrig.measure.sweep_checks import SweepCheck, check_sweep
 from labrig.measure.track_run import TrackOutcome, check_track, plan_start
 from labrig.measure.tracking import BANDWIDTH_SETTING, TrackSettings
-from labrig.replay import recorded_sweep
-from labrig.session.export import write_fit, write_points
-from labrig.session.records import Event, Point, SessionStart, SessionStop, TrackUpdate
-from labrig.session.store import SessionFileError, open_session
-from labrig.session.summary import read_summary
-from models import (
+from labrig.models import (
     ActuatorModel,
     ConfigError,
     FullModel,
@@ -74,6 +69,11 @@ from models import (
     load_actuator,
     published_cubic,
 )
+from labrig.replay import recorded_sweep
+from labrig.session.export import write_fit, write_points
+from labrig.session.records import Event, Point, SessionStart, SessionStop, TrackUpdate
+from labrig.session.store import SessionFileError, open_session
+from labrig.session.summary import read_summary
 
 from .bench_panel import BenchPanel
 from .controls import ABORT_KEY, PAUSE_KEY, START_KEY, ControlPanel, format_duration, sweep_specs

@@ -16,9 +16,9 @@ from functools import lru_cache
 import numpy as np
 
 from labrig.measure.method_choice import scene_method
-from models import ActuatorModel, ModelError, equilibrium, small_signal
-from models.linear_response import displacement_per_volt
-from models.methods import OperatingPoint, resonance
+from labrig.models import ActuatorModel, ModelError, equilibrium, small_signal
+from labrig.models.linear_response import displacement_per_volt
+from labrig.models.methods import OperatingPoint, resonance
 
 #: The scene this overlay serves (models.scenes.SCENES).
 OVERLAY_SCENE = "live-overlay"

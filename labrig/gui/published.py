@@ -16,7 +16,7 @@ import math
 from dataclasses import dataclass
 from pathlib import Path
 
-from models import ActuatorParams, ConfigError
+from labrig.models import ActuatorParams, ConfigError
 
 
 @dataclass(frozen=True)

@@ -27,8 +27,8 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from models.config_reader import ConfigReader
-from models.errors import ConfigError
+from labrig.models.config_reader import ConfigReader
+from labrig.models.errors import ConfigError
 
 ACTIONS = (
     "mode",

@@ -25,7 +25,7 @@ from PySide6.QtCore import QObject, Qt, QTimer
 from PySide6.QtTest import QTest
 from PySide6.QtWidgets import QCheckBox, QComboBox, QPushButton, QWidget
 
-from models import ConfigError
+from labrig.models import ConfigError
 
 from .fields import QuantityField
 from .script import ESTOP_TIMEOUT_S, Action, Script

@@ -22,8 +22,8 @@ from PySide6.QtCore import Qt
 from PySide6.QtWidgets import QLabel, QVBoxLayout, QWidget
 
 from labrig.measure.fit import FitError, ResonanceFit, fit_resonance
+from labrig.models import ActuatorModel
 from labrig.session.records import Point
-from models import ActuatorModel
 
 from .overlay import ModelValue, response_complex
 from .style import C, pen, symbols, title

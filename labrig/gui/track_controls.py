@@ -31,7 +31,7 @@ from PySide6.QtWidgets import (
 
 from labrig.measure.programme import Programme, dwell_list, ramp, steps
 from labrig.measure.tracking import LOCK_LOSS_ANSWERS, TrackSettings
-from models import ConfigError
+from labrig.models import ConfigError
 
 from .fields import CheckedField, ListField, QuantityField, restore_values, save_values
 from .quantity import Bound, Spec, format_value, read_list, read_pairs

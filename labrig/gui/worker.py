@@ -30,11 +30,11 @@ from pathlib import Path
 
 import numpy as np
 
-from drivers.daq import DaqFault, DaqStateError
-from drivers.sim.plant import PlantError
 from labrig.bench.config import BenchConfig
 from labrig.bench.instruments import Bench, open_bench
 from labrig.bench.safety import GuardViolation, MonitorMismatch
+from labrig.drivers.daq import DaqFault, DaqStateError
+from labrig.drivers.sim.plant import PlantError
 from labrig.measure.acquisition import Acquisition, Block
 from labrig.measure.drive import DriveGenerator
 from labrig.measure.engine import RunEngine
@@ -42,12 +42,12 @@ from labrig.measure.measurement import SweepOutcome, run_sweep
 from labrig.measure.sweep import SweepSettings
 from labrig.measure.track_run import TRACK_WRITE_AHEAD_BLOCKS, TrackOutcome, run_track
 from labrig.measure.tracking import TrackPlan, TrackSettings
+from labrig.models import ConfigError, ModelError
 from labrig.replay import EndOfRecording, open_replay, recorded_sweep
 from labrig.session.errors import StorageError
 from labrig.session.naming import free_file, stamp
 from labrig.session.records import Event, Point, Record
 from labrig.session.store import SessionFileError
-from models import ConfigError, ModelError
 
 from .ring_buffer import RingBuffer
 

@@ -14,9 +14,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from drivers.daq import DaqFault, DaqStateError
 from labrig.bench.instruments import Bench
 from labrig.bench.safety import GuardViolation, MonitorMismatch
+from labrig.drivers.daq import DaqFault, DaqStateError
 from labrig.measure.drive import DriveGenerator
 from labrig.session.codes import RawScale, quantize_volts
 

@@ -16,16 +16,16 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-from drivers.daq import DaqFault, DaqStateError
 from labrig.bench.config import BenchConfig
 from labrig.bench.instruments import Bench, open_bench
 from labrig.bench.safety import GuardViolation, MonitorMismatch, StopControl, driving, exit_guard
+from labrig.drivers.daq import DaqFault, DaqStateError
 from labrig.measure.acquisition import Acquisition, Block
 from labrig.measure.drive import DriveGenerator
 from labrig.measure.lockin import analyse
 from labrig.measure.shutdown import shut_down
-from models import ConfigError
-from models.linear_response import displacement_per_volt
+from labrig.models import ConfigError
+from labrig.models.linear_response import displacement_per_volt
 
 ZERO_S = 0.2
 SETTLE_S = 0.3
@@ -246,7 +246,7 @@ def _serial_check(config: BenchConfig, probe: Callable[[BenchConfig], str] | Non
 
 
 def _probe_keyence(config: BenchConfig) -> str:
-    from drivers.keyence import Lkg3001
+    from labrig.drivers.keyence import Lkg3001
 
     assert config.serial_resource is not None
     opener = Lkg3001.open_simulated if config.serial_backend == "sim" else Lkg3001.open

@@ -28,9 +28,9 @@ from enum import Enum
 
 import numpy as np
 
-from drivers.daq import DaqFault, DaqStateError
 from labrig.bench.instruments import Bench
 from labrig.bench.safety import GuardViolation, MonitorMismatch, StopControl, driving
+from labrig.drivers.daq import DaqFault, DaqStateError
 from labrig.measure.acquisition import Acquisition, Block
 from labrig.measure.block_plan import BlockPlan, PlanStop
 from labrig.measure.drive import DriveGenerator

@@ -35,12 +35,12 @@ from labrig.measure.sweep import (
     uniform_plan,
 )
 from labrig.measure.sweep_warnings import SweepWarnings
+from labrig.models import ModelError, small_signal
+from labrig.models.creep import resonance_after, zeta_after
+from labrig.models.methods import OperatingPoint, resonance
 from labrig.session.errors import StorageError
 from labrig.session.records import Event, ExitStatus, Point, Record, SessionStart, SessionStop
 from labrig.session.store import SessionWriter
-from models import ModelError, small_signal
-from models.creep import resonance_after, zeta_after
-from models.methods import OperatingPoint, resonance
 
 #: Q assumed for planning when nothing better is known (the real bench is heavily damped).
 DEFAULT_Q = 20.0

@@ -17,10 +17,10 @@ import logging
 from functools import lru_cache
 from pathlib import Path
 
-from models import ActuatorModel, ActuatorParams, ModelError, Resonance
-from models.comparison import MethodRow
-from models.methods import OperatingPoint, resonance
-from models.scenes import Choice, choose
+from labrig.models import ActuatorModel, ActuatorParams, ModelError, Resonance
+from labrig.models.comparison import MethodRow
+from labrig.models.methods import OperatingPoint, resonance
+from labrig.models.scenes import Choice, choose
 
 log = logging.getLogger(__name__)
 

@@ -21,8 +21,8 @@ import math
 from functools import lru_cache
 
 from labrig.measure.method_choice import scene_method
-from models import ActuatorModel, equilibrium
-from models.methods import OperatingPoint, resonance
+from labrig.models import ActuatorModel, equilibrium
+from labrig.models.methods import OperatingPoint, resonance
 
 SCENE = "live-overlay"
 #: Longest Heun step; a longer interval is split (a gap while paused, say).

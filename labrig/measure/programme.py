@@ -19,7 +19,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from models.errors import ConfigError
+from labrig.models.errors import ConfigError
 
 RAMP_SHAPES = ("up", "down", "updown")
 #: A ramp reports the resonance at every multiple of this voltage it passes.

@@ -30,9 +30,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from drivers.daq import DaqFault, DaqStateError
 from labrig.bench.instruments import Bench
 from labrig.bench.safety import GuardViolation, MonitorMismatch
+from labrig.drivers.daq import DaqFault, DaqStateError
 from labrig.measure.acquisition import Acquisition, Block
 from labrig.session.records import Ending
 

@@ -26,8 +26,8 @@ from labrig.measure.measurement import (
 )
 from labrig.measure.sweep import SweepSettings
 from labrig.measure.sweep_config import Refusal, sweep_problem
-from models import ModelError
-from models.linear_response import displacement_per_volt
+from labrig.models import ModelError
+from labrig.models.linear_response import displacement_per_volt
 
 #: A run expected to take longer than this is refused unless the user confirms (`--yes`):
 #: longer than a day is more likely a slip (a settle time in ms written as s, a point count

@@ -11,8 +11,8 @@ from dataclasses import dataclass
 from typing import Any
 
 from labrig.measure.sweep import IntegrateRules, SettleRules, SweepSettings
-from models.config_reader import ConfigReader
-from models.errors import ConfigError
+from labrig.models.config_reader import ConfigReader
+from labrig.models.errors import ConfigError
 
 #: Bench tables a sweep or campaign file may not contain.
 BENCH_TABLES = ("daq", "amplifier", "laser", "limits", "monitor_check", "actuator", "sim")

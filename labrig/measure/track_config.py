@@ -17,7 +17,7 @@ from typing import Any
 
 from labrig.measure.programme import RAMP_SHAPES, dwell_list, parse_list, parse_ramp, steps
 from labrig.measure.tracking import TrackSettings
-from models.config_reader import ConfigReader
+from labrig.models.config_reader import ConfigReader
 
 PROGRAMME_KEYS = ("ramp", "steps", "list")
 

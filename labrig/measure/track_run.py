@@ -25,9 +25,9 @@ from labrig.measure.measurement import planning_damping, predict
 from labrig.measure.model_history import history_method
 from labrig.measure.programme import Programme
 from labrig.measure.tracking import Start, TrackPlan, TrackSettings, settings_table
+from labrig.models import ModelError
 from labrig.session.records import Event, Record, SessionStart, SessionStop, TrackUpdate
 from labrig.session.store import SessionWriter
-from models import ModelError
 
 #: Where a step's or list entry's resonance is read: the last this many seconds of its hold.
 HOLD_AVERAGE_S = 1.0

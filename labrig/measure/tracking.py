@@ -64,10 +64,10 @@ from labrig.measure.programme import (
     parse_steps_text,
     steps,
 )
+from labrig.models import ActuatorModel, ModelError, equilibrium
+from labrig.models.config_reader import ConfigReader
+from labrig.models.errors import ConfigError
 from labrig.session.records import Event, Record, TrackUpdate
-from models import ActuatorModel, ModelError, equilibrium
-from models.config_reader import ConfigReader
-from models.errors import ConfigError
 
 LOCK_LOSS_ANSWERS = ("hold", "reacquire", "stop")
 #: The "setting" event's key for a loop bandwidth changed during a run.

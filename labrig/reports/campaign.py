@@ -8,8 +8,8 @@ from typing import TYPE_CHECKING
 import numpy as np
 from matplotlib.figure import Figure
 
-from models import FullModel, ModelError, published_cubic, small_signal
-from models.linear_response import displacement_per_volt
+from labrig.models import FullModel, ModelError, published_cubic, small_signal
+from labrig.models.linear_response import displacement_per_volt
 
 if TYPE_CHECKING:
     from labrig.bench.config import BenchConfig

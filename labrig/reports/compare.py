@@ -23,9 +23,7 @@ from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 from typing import Any
 
-from labrig.result_cache import ResultCache
-from labrig.task_runner import SERIAL, Task, TaskRunner
-from models.comparison import (
+from labrig.models.comparison import (
     GRID_REFERENCE_SETTINGS,
     METHODS,
     MODELS,
@@ -42,10 +40,12 @@ from models.comparison import (
     reference_task,
     row_of,
 )
-from models.errors import ConfigError
-from models.frequency_sweep import SweepSettings
-from models.methods import OperatingPoint
-from models.parameters import ActuatorParams
+from labrig.models.errors import ConfigError
+from labrig.models.frequency_sweep import SweepSettings
+from labrig.models.methods import OperatingPoint
+from labrig.models.parameters import ActuatorParams
+from labrig.result_cache import ResultCache
+from labrig.task_runner import SERIAL, Task, TaskRunner
 
 COLUMNS = ("method", "model", "dc_V", "ac_V", "damping", "frequency_Hz", "reference_Hz",
            "error_Hz", "elapsed_s", "status")

@@ -24,11 +24,9 @@ from dataclasses import asdict, dataclass, fields
 from pathlib import Path
 from typing import Any
 
-from labrig.reports.compare import physics_of
-from labrig.task_runner import Task, TaskRunner
-from models.actuator_bounds import RANGES
-from models.config_reader import ConfigReader
-from models.design_study import (
+from labrig.models.actuator_bounds import RANGES
+from labrig.models.config_reader import ConfigReader
+from labrig.models.design_study import (
     DESIGN_FIELDS,
     MATERIAL_FIELDS,
     DesignPoint,
@@ -37,8 +35,10 @@ from models.design_study import (
     design_sweep,
     summarise,
 )
-from models.errors import ConfigError
-from models.parameters import ActuatorParams, load_actuator, preset_path
+from labrig.models.errors import ConfigError
+from labrig.models.parameters import ActuatorParams, load_actuator, preset_path
+from labrig.reports.compare import physics_of
+from labrig.task_runner import Task, TaskRunner
 
 #: Study grid key → the actuator file's key whose plausible range applies.
 GRID_RANGES = {

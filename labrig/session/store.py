@@ -30,6 +30,7 @@ import h5py
 import numpy as np
 
 from labrig import __version__
+from labrig.models.errors import ConfigError
 from labrig.session.codes import FILL_CODE, RawScale
 from labrig.session.errors import StorageError
 from labrig.session.records import (
@@ -42,7 +43,6 @@ from labrig.session.records import (
     TrackUpdate,
     point_from_row,
 )
-from models.errors import ConfigError
 
 log = logging.getLogger(__name__)
 

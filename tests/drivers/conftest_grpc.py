@@ -14,8 +14,8 @@ from dataclasses import dataclass
 import numpy as np
 import pytest
 
-from drivers.daq import AiChannel, AoChannel, DaqConfig
-from drivers.sim.daqmx import SignalSource, SimServer, VirtualDevice, serve
+from labrig.drivers.daq import AiChannel, AoChannel, DaqConfig
+from labrig.drivers.sim.daqmx import SignalSource, SimServer, VirtualDevice, serve
 
 DEVICE = "PXI1Slot2"
 LOOP_GAIN = 0.5

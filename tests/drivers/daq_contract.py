@@ -30,7 +30,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 import pytest
 
-from drivers.daq import (
+from labrig.drivers.daq import (
     BufferOverrunError,
     Daq,
     DaqConfig,

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import pytest
 
-from drivers.cards import CARDS, PXIE_6361, parse_pin
-from drivers.sim.daqmx.card import CardSpec as VirtualCardSpec
+from labrig.drivers.cards import CARDS, PXIE_6361, parse_pin
+from labrig.drivers.sim.daqmx.card import CardSpec as VirtualCardSpec
 
 
 @pytest.mark.parametrize("pin", range(8))

@@ -17,8 +17,8 @@ from nidaqmx.task._timing import Timing
 from nidaqmx.task.channels import AIChannel, AOChannel, DIChannel, DOChannel
 from nidaqmx.task.triggering import ReferenceTrigger, StartTrigger
 
-from drivers.sim.daqmx.nidaqmx_attributes import attribute_table, by_name
-from drivers.sim.daqmx.properties import TABLE, kept_reasons
+from labrig.drivers.sim.daqmx.nidaqmx_attributes import attribute_table, by_name
+from labrig.drivers.sim.daqmx.properties import TABLE, kept_reasons
 
 
 class _Sent(Exception):

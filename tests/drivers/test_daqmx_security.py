@@ -18,8 +18,8 @@ import nidaqmx.errors
 import nidaqmx.system
 import pytest
 
-from drivers.nidaq import GrpcTls, NidaqDaq, grpc_channel
-from drivers.sim.daqmx import PortInUse, RemoteBindRefused, ServerTls, VirtualDevice, serve
+from labrig.drivers.nidaq import GrpcTls, NidaqDaq, grpc_channel
+from labrig.drivers.sim.daqmx import PortInUse, RemoteBindRefused, ServerTls, VirtualDevice, serve
 from tests.drivers.conftest_grpc import DEVICE, bench_config
 from tests.drivers.tls_certs import Pki, make_pki
 

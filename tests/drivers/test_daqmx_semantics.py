@@ -32,7 +32,7 @@ from nidaqmx.error_codes import DAQmxErrors
 from nidaqmx.errors import DaqError
 from nitypes.waveform import AnalogWaveform
 
-from drivers.sim.daqmx import PlantSource, VirtualDevice, serve
+from labrig.drivers.sim.daqmx import PlantSource, VirtualDevice, serve
 from tests.drivers.conftest_grpc import DEVICE, LOOP_GAIN, VirtualCard, loopback, virtual_card
 
 __all__ = ["virtual_card"]  # the fixture, imported for pytest
@@ -208,8 +208,8 @@ def test_ao_outside_its_range_and_nan_are_refused_before_the_pin(new_task, virtu
 
 
 def test_a_nan_buffer_is_refused_and_the_next_client_runs_the_plant() -> None:
-    from drivers.sim.plant import Plant, PlantConfig
-    from models import load_actuator
+    from labrig.drivers.sim.plant import Plant, PlantConfig
+    from labrig.models import load_actuator
 
     params, cfg = load_actuator(), PlantConfig()
     source = PlantSource(

@@ -23,8 +23,8 @@ from nidaqmx.errors import DaqError, DaqReadError
 from nidaqmx.stream_readers import AnalogMultiChannelReader
 from nidaqmx.stream_writers import AnalogMultiChannelWriter
 
-from drivers.sim import plant as plant_mod
-from drivers.sim.daqmx import (
+from labrig.drivers.sim import plant as plant_mod
+from labrig.drivers.sim.daqmx import (
     PlantSource,
     RemoteBindRefused,
     VirtualDevice,
@@ -220,7 +220,7 @@ def test_hand_encoded_read_response_matches_protobuf() -> None:
 
 # -- the real plant behind the server -------------------------------------------------------
 def test_the_virtual_bench_plant_through_the_server() -> None:
-    from models import load_actuator
+    from labrig.models import load_actuator
 
     params, cfg = load_actuator(), plant_mod.PlantConfig()
     source = PlantSource(
@@ -273,8 +273,8 @@ def _cli(*args: str) -> subprocess.Popen:
 
 
 def test_cli_default_port_is_the_servers() -> None:
-    from drivers.sim.daqmx import DEFAULT_PORT
     from labrig.bench.config import SIM_SERVER_PORT, load_bench, shipped_config
+    from labrig.drivers.sim.daqmx import DEFAULT_PORT
 
     assert SIM_SERVER_PORT == DEFAULT_PORT == 31763
     assert load_bench(shipped_config("sim.toml")).sim_server_port == DEFAULT_PORT

@@ -19,7 +19,7 @@ import pytest
 import pyvisa
 import pyvisa_sim  # noqa: F401  (hard dependencies: a broken install fails here, loudly)
 
-from drivers.keyence import (
+from labrig.drivers.keyence import (
     ALARM,
     ERROR_CODES,
     NOT_A_NUMBER,
@@ -321,7 +321,7 @@ def test_output_numbers_are_checked() -> None:
 @pytest.fixture
 def sim_rm(tmp_path: Path) -> Iterator[object]:
     """A ResourceManager on a fresh copy of the shipped YAML (pyvisa-sim keeps state per path)."""
-    source = files("drivers") / "sim" / "lkg3001.yaml"
+    source = files("labrig.drivers") / "sim" / "lkg3001.yaml"
     copy = tmp_path / "lkg3001.yaml"
     shutil.copyfile(str(source), copy)
     rm = pyvisa.ResourceManager(f"{copy}@sim")

@@ -14,7 +14,7 @@ import nidaqmx.errors as nierr
 import numpy as np
 import pytest
 
-from drivers.daq import (
+from labrig.drivers.daq import (
     BufferOverrunError,
     Daq,
     DaqConfig,
@@ -25,8 +25,8 @@ from drivers.daq import (
     DriverMissingError,
     OutputUnderrunError,
 )
-from drivers.nidaq import NidaqDaq, map_error
-from drivers.sim.daqmx import VirtualDevice, serve
+from labrig.drivers.nidaq import NidaqDaq, map_error
+from labrig.drivers.sim.daqmx import VirtualDevice, serve
 from tests.drivers.conftest_grpc import (
     BLOCK,
     DEVICE,
@@ -367,9 +367,9 @@ def test_unreachable_server_is_device_missing() -> None:
 
 
 def test_plant_scheduled_daq_fault_reaches_the_user() -> None:
-    from drivers.sim import plant as plant_mod
-    from drivers.sim.daqmx import PlantSource
-    from models import load_actuator
+    from labrig.drivers.sim import plant as plant_mod
+    from labrig.drivers.sim.daqmx import PlantSource
+    from labrig.models import load_actuator
 
     params, pcfg = load_actuator(), plant_mod.PlantConfig()
     plant = plant_mod.Plant(pcfg, params, 20_000.0)
@@ -435,7 +435,7 @@ def test_emergency_stop_from_another_thread_while_streaming(virtual_card: Virtua
     """The GUI's path: the worker writes ahead and reads; the Qt thread writes 0 V and stops."""
     import threading
 
-    from drivers.daq import DaqFault, DaqStateError
+    from labrig.drivers.daq import DaqFault, DaqStateError
 
     daq = NidaqDaq(virtual_card.address, zero_on_close=False)
     cfg = bench_config()

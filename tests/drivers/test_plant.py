@@ -9,11 +9,11 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from drivers.keyence import ALARM, OUT_OF_RANGE, LaserAnalog
-from drivers.sim.faults import parse_fault
-from drivers.sim.plant import Plant, PlantConfig, actuator_capacitance_F
-from drivers.trek import TrekAmplifier, TrekSpec
-from models import FullModel, equilibrium, load_actuator, published_cubic, small_signal
+from labrig.drivers.keyence import ALARM, OUT_OF_RANGE, LaserAnalog
+from labrig.drivers.sim.faults import parse_fault
+from labrig.drivers.sim.plant import Plant, PlantConfig, actuator_capacitance_F
+from labrig.drivers.trek import TrekAmplifier, TrekSpec
+from labrig.models import FullModel, equilibrium, load_actuator, published_cubic, small_signal
 
 PARAMS = load_actuator()
 FULL = FullModel(PARAMS)

@@ -11,8 +11,8 @@ import numpy as np
 import pytest
 from scipy.optimize import curve_fit
 
-from drivers.sim.plant import Plant, PlantConfig
-from models import FullModel, load_actuator, small_signal
+from labrig.drivers.sim.plant import Plant, PlantConfig
+from labrig.models import FullModel, load_actuator, small_signal
 
 PARAMS = load_actuator()
 FS = 20_000.0

@@ -10,7 +10,7 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from drivers.daq import (
+from labrig.drivers.daq import (
     AiChannel,
     AoChannel,
     BufferOverrunError,
@@ -22,9 +22,9 @@ from drivers.daq import (
     DriverMissingError,
     OutputUnderrunError,
 )
-from drivers.sim.daq import SimDaq
-from drivers.sim.plant import Plant, PlantConfig
-from models import load_actuator
+from labrig.drivers.sim.daq import SimDaq
+from labrig.drivers.sim.plant import Plant, PlantConfig
+from labrig.models import load_actuator
 from tests.drivers.daq_contract import DaqContract, Loopback
 
 PARAMS = load_actuator()

@@ -9,8 +9,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from drivers.daq import DaqStateError, DeviceMissingError, DriverMissingError
-from drivers.sim.daq import FOLLOW_S
+from labrig.drivers.daq import DaqStateError, DeviceMissingError, DriverMissingError
+from labrig.drivers.sim.daq import FOLLOW_S
 from tests.drivers.test_sim_daq import CONFIG, FS, make
 
 HV_ROW = CONFIG.ai_index("hv_monitor")

@@ -8,7 +8,7 @@ import re
 import numpy as np
 import pytest
 
-from drivers.trek import TrekAmplifier, TrekRangeError, TrekSpec
+from labrig.drivers.trek import TrekAmplifier, TrekRangeError, TrekSpec
 
 FS = 20_000.0
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from drivers.sim.truth_log import TruthLog, TruthLogError
+from labrig.drivers.sim.truth_log import TruthLog, TruthLogError
 
 
 def test_answers_like_np_interp_over_the_whole_record_while_it_fits() -> None:

@@ -11,7 +11,7 @@ from labrig.gui.decimate import MinMaxDecimator, minmax
 from labrig.gui.overlay import overlay_resonance
 from labrig.gui.ring_buffer import RingBuffer
 from labrig.gui.spectrum import AmplitudeSpectrum
-from models import FullModel, load_actuator, small_signal
+from labrig.models import FullModel, load_actuator, small_signal
 
 
 def test_ring_buffer_keeps_the_newest_samples_across_the_wrap() -> None:

@@ -6,8 +6,8 @@ import pytest
 
 from labrig.bench.config import load_bench, shipped_config
 from labrig.gui.film import FilmHistory
-from models import FullModel
-from models.creep import zeta_after
+from labrig.models import FullModel
+from labrig.models.creep import zeta_after
 
 
 @pytest.fixture(scope="module")

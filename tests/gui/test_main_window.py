@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 from PySide6.QtCore import QSettings, Qt
 
+from labrig.models import small_signal
 from labrig.session.store import open_session
-from models import small_signal
 from tests.gui.conftest import SHORT
 
 #: Long enough that a run is still going when the test acts on it, on any clock.

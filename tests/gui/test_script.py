@@ -9,7 +9,7 @@ from pathlib import Path
 import pytest
 
 from labrig.gui.script import load_script
-from models import ConfigError
+from labrig.models import ConfigError
 
 ROOT = Path(__file__).resolve().parents[2]
 SCRIPT = ROOT / "configs" / "gui-scripts" / "estop-and-restart.toml"

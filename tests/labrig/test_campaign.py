@@ -11,7 +11,7 @@ from labrig.bench.config import shipped_config
 from labrig.bench.instruments import open_bench
 from labrig.campaign import dry_run, load_campaign, run_campaign
 from labrig.cli import main
-from models import ConfigError
+from labrig.models import ConfigError
 from tests.toml_cases import leaf_keys, replace_line, wrong_kind
 
 SHIPPED = shipped_config("campaigns/li2021.toml")

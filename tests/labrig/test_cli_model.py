@@ -10,7 +10,7 @@ from pathlib import Path
 import pytest
 
 from labrig.cli import main
-from models.parameters import preset_path
+from labrig.models.parameters import preset_path
 
 
 def run(capsys, *argv: str) -> tuple[int, str, str]:

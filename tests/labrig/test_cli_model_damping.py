@@ -14,8 +14,8 @@ import json
 import pytest
 
 from labrig.cli import main
-from models import FullModel, load_actuator
-from models.harmonic_balance import find_peak
+from labrig.models import FullModel, load_actuator
+from labrig.models.harmonic_balance import find_peak
 
 
 @pytest.mark.parametrize(("dc_V", "damping"), [(1150.0, 0.05)])  # the command

@@ -16,11 +16,11 @@ import pytest
 
 import labrig.gui.worker as worker_module
 import labrig.reports.campaign as reports_campaign
-from drivers.daq import DeviceMissingError
 from labrig.bench.config import load_bench
 from labrig.bench.instruments import open_bench
 from labrig.campaign import load_campaign, run_campaign
 from labrig.cli import main
+from labrig.drivers.daq import DeviceMissingError
 from labrig.gui.worker import LiveRunner, RunFinished, open_gui_bench
 from labrig.measure.measurement import run_sweep
 from labrig.session.records import Point

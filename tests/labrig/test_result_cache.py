@@ -8,10 +8,10 @@ from pathlib import Path
 import pytest
 
 import labrig.result_cache as result_cache
+from labrig.models import load_actuator
+from labrig.models.frequency_sweep import SweepSettings
+from labrig.models.methods import OperatingPoint
 from labrig.result_cache import ResultCache, cache_root, canonical, key_of
-from models import load_actuator
-from models.frequency_sweep import SweepSettings
-from models.methods import OperatingPoint
 
 
 def test_the_folder_honours_xdg_cache_home(monkeypatch, tmp_path) -> None:

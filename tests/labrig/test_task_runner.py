@@ -13,14 +13,14 @@ from dataclasses import replace
 import pytest
 
 import labrig.task_runner as task_runner
+from labrig.models import load_actuator
+from labrig.models.comparison import CompareSettings
+from labrig.models.errors import ConfigError
+from labrig.models.frequency_sweep import SweepSettings
+from labrig.models.methods import OperatingPoint
 from labrig.reports.compare import measure_all, tasks_at
 from labrig.result_cache import ResultCache
 from labrig.task_runner import SERIAL, Task, TaskRunner, run_tasks
-from models import load_actuator
-from models.comparison import CompareSettings
-from models.errors import ConfigError
-from models.frequency_sweep import SweepSettings
-from models.methods import OperatingPoint
 
 #: Loose enough that the reference's answer (no convergence at this damping) comes in
 #: seconds; it is still the reference's code path.

@@ -6,7 +6,7 @@ from pathlib import Path
 
 import pytest
 
-from models import ActuatorParams, CubicModel, FullModel, load_actuator, published_cubic
+from labrig.models import ActuatorParams, CubicModel, FullModel, load_actuator, published_cubic
 
 DATA = Path(__file__).parent / "data"
 

@@ -15,10 +15,10 @@ import math
 import numpy as np
 import pytest
 
-from models import ModelError
-from models.dynamics import start_state
-from models.harmonic_balance import find_peak
-from models.hysteresis import _leg, _Point, branch_peak
+from labrig.models import ModelError
+from labrig.models.dynamics import start_state
+from labrig.models.harmonic_balance import find_peak
+from labrig.models.hysteresis import _leg, _Point, branch_peak
 
 ZETA = 0.02
 

@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from models import ModelError, equilibrium, small_signal
-from models.creep import resonance_after, zeta_after
+from labrig.models import ModelError, equilibrium, small_signal
+from labrig.models.creep import resonance_after, zeta_after
 
 
 def test_dashpot_relaxes_towards_the_stretch(full) -> None:

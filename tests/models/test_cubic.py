@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import pytest
 
-from models import ModelError, equilibrium, expand_cubic, published_cubic, small_signal
-from models.cubic import local_expansion
+from labrig.models import ModelError, equilibrium, expand_cubic, published_cubic, small_signal
+from labrig.models.cubic import local_expansion
 
 
 def test_published_coefficients_come_from_the_toml(cubic) -> None:

@@ -7,9 +7,9 @@ import math
 import numpy as np
 import pytest
 
-from models import FullModel, ModelError, StretchLimitError, load_actuator, published_cubic
-from models.dynamics import SineDrive, integrate_batch, simulate, start_state
-from models.statics import equilibrium
+from labrig.models import FullModel, ModelError, StretchLimitError, load_actuator, published_cubic
+from labrig.models.dynamics import SineDrive, integrate_batch, simulate, start_state
+from labrig.models.statics import equilibrium
 
 
 @pytest.fixture(scope="module")

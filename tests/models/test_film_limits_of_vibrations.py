@@ -16,13 +16,13 @@ import pytest
 from scipy.integrate import solve_ivp
 from scipy.optimize import brentq
 
-from models.comparison import Answer, CompareSettings, Reference, answer, row_of
-from models.dynamics import start_state
-from models.errors import StretchLimitError
-from models.frequency_sweep import SweepSettings
-from models.harmonic_balance import find_peak, response_at
-from models.methods import OperatingPoint
-from models.statics import (
+from labrig.models.comparison import Answer, CompareSettings, Reference, answer, row_of
+from labrig.models.dynamics import start_state
+from labrig.models.errors import StretchLimitError
+from labrig.models.frequency_sweep import SweepSettings
+from labrig.models.harmonic_balance import find_peak, response_at
+from labrig.models.methods import OperatingPoint
+from labrig.models.statics import (
     NOT_PHYSICAL,
     film_stretch_limit,
     is_physical,

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import pytest
 
-from models import (
+from labrig.models import (
     ConfigError,
     FullModel,
     equilibrium,
@@ -19,7 +19,7 @@ from models import (
     published_cubic,
     small_signal,
 )
-from models.parameters import preset_path
+from labrig.models.parameters import preset_path
 
 PAPER_EQUILIBRIA = {1150.0: 3.5129, 2150.0: 3.5762, 3150.0: 3.6807}
 

@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from models.floquet import monodromy, multipliers
+from labrig.models.floquet import monodromy, multipliers
 
 
 def _same_pair(a, b, atol: float) -> bool:

@@ -8,7 +8,7 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from models import (
+from labrig.models import (
     FullModel,
     ModelError,
     NoConvergenceError,
@@ -16,8 +16,8 @@ from models import (
     published_cubic,
     small_signal,
 )
-from models.frequency_sweep import SweepSettings, find_resonance, sweep
-from models.methods import RESONANCE_METHODS, OperatingPoint, resonance
+from labrig.models.frequency_sweep import SweepSettings, find_resonance, sweep
+from labrig.models.methods import RESONANCE_METHODS, OperatingPoint, resonance
 
 FAST = SweepSettings(freq_tol_hz=0.05)
 

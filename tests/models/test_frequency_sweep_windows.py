@@ -16,9 +16,9 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from models import ModelError
-from models.dynamics import start_state
-from models.frequency_sweep import (
+from labrig.models import ModelError
+from labrig.models.dynamics import start_state
+from labrig.models.frequency_sweep import (
     _PAD,
     SweepSettings,
     run_batch,

@@ -7,8 +7,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from models import FullModel, equilibrium
-from models.taylor import Taylor
+from labrig.models import FullModel, equilibrium
+from labrig.models.taylor import Taylor
 
 
 def test_restoring_acceleration_vanishes_at_equilibrium(full) -> None:

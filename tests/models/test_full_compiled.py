@@ -13,11 +13,11 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from models.dynamics import SineBatch, _rhs_factory, start_state
-from models.frequency_sweep import SweepSettings, settle
-from models.full import FullModel
-from models.parameters import load_actuator
-from models.protocol import ModelWrapper
+from labrig.models.dynamics import SineBatch, _rhs_factory, start_state
+from labrig.models.frequency_sweep import SweepSettings, settle
+from labrig.models.full import FullModel
+from labrig.models.parameters import load_actuator
+from labrig.models.protocol import ModelWrapper
 
 
 @pytest.fixture(scope="module")
@@ -90,7 +90,7 @@ def test_a_scalar_phase_is_every_trajectorys_and_wrong_lengths_are_refused(full)
     """The compiled loop reads its length from the drive and checks no bounds: a scalar
     phase once read past the end of a length-1 array (numpy broadcast it). Now it is
     broadcast as numpy does, and a drive for another number of trajectories is refused."""
-    from models.errors import ModelError
+    from labrig.models.errors import ModelError
 
     lam = np.full(4, 2.4)
     y = np.concatenate([lam, np.zeros(4), np.full(4, 2.2)])
@@ -107,7 +107,7 @@ def test_a_scalar_phase_is_every_trajectorys_and_wrong_lengths_are_refused(full)
 def test_both_paths_take_the_same_steps(full):
     """Not only the same answer: the solver takes the same steps through either
     right-hand side (the same number of evaluations over 0.1 s at 10 kV + 800 V AC)."""
-    from models.dynamics import integrate_batch
+    from labrig.models.dynamics import integrate_batch
 
     start = start_state(full, 10_000.0)
     f_n = start.omega_n_rad_s / (2 * math.pi)

@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from models import (
+from labrig.models import (
     FullModel,
     ModelError,
     NoConvergenceError,
@@ -15,15 +15,15 @@ from models import (
     published_cubic,
     small_signal,
 )
-from models.frequency_sweep import SweepSettings, find_resonance, sweep
-from models.harmonic_balance import (
+from labrig.models.frequency_sweep import SweepSettings, find_resonance, sweep
+from labrig.models.harmonic_balance import (
     HarmonicBalance,
     HBSettings,
     find_peak,
     response_at,
     response_curve,
 )
-from models.methods import OperatingPoint, resonance
+from labrig.models.methods import OperatingPoint, resonance
 
 
 @pytest.fixture(scope="module")

@@ -16,7 +16,7 @@ import math
 import numpy as np
 import pytest
 
-from models.harmonic_balance import (
+from labrig.models.harmonic_balance import (
     HarmonicBalance,
     HBSettings,
     find_peak,
@@ -102,7 +102,7 @@ def test_the_refined_peak_is_never_below_a_node_where_the_curve_bends(full, monk
     peak, and the chord between them bends through the fold: the search along it stopped at
     818.65 Hz, below the best node's amplitude. The oracle is the curve's own nodes (no
     point of the curve is above its maximum) and the same search at the default setting."""
-    import models.harmonic_balance as hbm
+    import labrig.models.harmonic_balance as hbm
 
     default = hbm.find_peak(full, 20000.0, 1000.0, 0.02)
     monkeypatch.setattr(hbm, "REUSE_BELOW", 1e-3)

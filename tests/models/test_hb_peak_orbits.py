@@ -17,7 +17,7 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from models.harmonic_balance import HarmonicBalance, HBSettings, find_peak
+from labrig.models.harmonic_balance import HarmonicBalance, HBSettings, find_peak
 
 DC_V, AC_V, ZETA_D = 15000.0, 500.0, 0.02
 SPACING_HZ = 0.05

@@ -16,8 +16,8 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from models.dynamics import start_state
-from models.harmonic_balance import HarmonicBalance, _Failed
+from labrig.models.dynamics import start_state
+from labrig.models.harmonic_balance import HarmonicBalance, _Failed
 
 ZETA_D = 0.02
 OMEGA = 0.85  # drive frequency / f_n: where the peak search starts its curve
@@ -83,8 +83,8 @@ def test_drive_column_is_the_residuals_derivative_in_the_drive(which, request) -
 
 def test_a_failed_start_leaves_the_full_drive_set(full) -> None:
     """Whatever the start-up's continuation tried, a failure leaves d = 1 behind."""
-    from models.errors import NoConvergenceError
-    from models.harmonic_balance import HBSettings
+    from labrig.models.errors import NoConvergenceError
+    from labrig.models.harmonic_balance import HBSettings
 
     hb = HarmonicBalance(full, 15000.0, 2000.0, ZETA_D, HBSettings(max_iter=1, max_points=5))
     with pytest.raises(NoConvergenceError):

@@ -13,10 +13,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from models import ModelError
-from models.frequency_sweep import SweepSettings
-from models.harmonic_balance import response_at
-from models.hysteresis import Jump, _stepped, stepped_sweeps, updown_sweep
+from labrig.models import ModelError
+from labrig.models.frequency_sweep import SweepSettings
+from labrig.models.harmonic_balance import response_at
+from labrig.models.hysteresis import Jump, _stepped, stepped_sweeps, updown_sweep
 
 DC_V, AC_V, ZETA = 2150.0, 800.0, 0.02
 #: The sweeps' probes lie this far on either side of each predicted fold.
@@ -119,8 +119,8 @@ def test_the_frozen_dashpot_stays_frozen_in_the_equation_of_motion(full) -> None
     through the frozen wrapper's delegation they gave the live dashpot's rate, and the
     frozen sweeps moved by 0.1–0.25 Hz. The oracle: dζ/dt = 0, and g is the full model's
     own `accel`."""
-    from models.dynamics import SineBatch, _rhs_factory
-    from models.hysteresis import _FrozenDashpot
+    from labrig.models.dynamics import SineBatch, _rhs_factory
+    from labrig.models.hysteresis import _FrozenDashpot
 
     lam = np.array([1.9, 2.2, 2.6])
     zeta = np.array([1.5, 2.0, 2.9])  # away from relaxed: the live dashpot moves here
@@ -144,7 +144,7 @@ def test_the_frozen_dashpot_model_survives_pickling(full) -> None:
     sent a wrapper of the same kind)."""
     import pickle
 
-    from models.hysteresis import _FrozenDashpot
+    from labrig.models.hysteresis import _FrozenDashpot
 
     back = pickle.loads(pickle.dumps(_FrozenDashpot(full)))
     assert back.name == full.name

@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from models import equilibrium, small_signal
-from models.linear_response import displacement_per_volt
+from labrig.models import equilibrium, small_signal
+from labrig.models.linear_response import displacement_per_volt
 
 
 def test_quasi_static_limit_is_the_slope_of_the_equilibrium(full) -> None:

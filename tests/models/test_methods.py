@@ -7,20 +7,20 @@ import sys
 
 import pytest
 
-from models import ModelError
-from models.methods import method_named
+from labrig.models import ModelError
+from labrig.models.methods import method_named
 
 
 def test_a_fresh_process_finds_the_dynamic_methods_by_name() -> None:
     """A Dask worker imports only what its task needs; the registry used to answer
     "unknown method" there for harmonic-balance and ode-sweep."""
     for name, module, function in (
-        ("harmonic-balance", "models.harmonic_balance", "hb_resonance"),
-        ("ode-sweep", "models.frequency_sweep", "sweep_resonance"),
+        ("harmonic-balance", "labrig.models.harmonic_balance", "hb_resonance"),
+        ("ode-sweep", "labrig.models.frequency_sweep", "sweep_resonance"),
     ):
         text = (
             "import importlib\n"
-            "from models.methods import method_named, RESONANCE_METHODS\n"
+            "from labrig.models.methods import method_named, RESONANCE_METHODS\n"
             f"assert {name!r} not in RESONANCE_METHODS\n"
             f"fn = method_named({name!r})\n"
             f"print(fn is importlib.import_module({module!r}).{function})\n"

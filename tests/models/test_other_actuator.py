@@ -13,7 +13,7 @@ import math
 import pytest
 from scipy.optimize import minimize_scalar
 
-from models import FullModel, equilibrium, small_signal
+from labrig.models import FullModel, equilibrium, small_signal
 
 
 def _potential(p, lam: float, phi: float) -> float:

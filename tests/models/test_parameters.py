@@ -7,8 +7,8 @@ from pathlib import Path
 
 import pytest
 
-from models import ConfigError, load_actuator
-from models.parameters import preset_path
+from labrig.models import ConfigError, load_actuator
+from labrig.models.parameters import preset_path
 from tests.toml_cases import leaf_keys, replace_line, wrong_kind
 
 PRESET = preset_path().read_text()
@@ -93,7 +93,7 @@ def test_a_binary_file_is_one_clear_error(tmp_path) -> None:
 
 def test_every_plausible_range_is_documented_and_holds_the_papers_value(li2021) -> None:
     """docs/configuration.md tabulates each range; the paper's actuator lies inside all."""
-    from models.actuator_bounds import RANGES
+    from labrig.models.actuator_bounds import RANGES
 
     docs = (Path(__file__).parents[2] / "docs" / "configuration.md").read_text()
     values = {

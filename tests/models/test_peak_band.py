@@ -14,12 +14,12 @@ from collections.abc import Sequence
 import numpy as np
 import pytest
 
-from models import FullModel, load_actuator
-from models.cubic import CubicModel, published_cubic
-from models.errors import ModelError, NoConvergenceError
-from models.frequency_sweep import SweepSettings, settle
-from models.harmonic_balance import SEARCH_LIMITS, HBSettings, find_peak
-from models.hysteresis import BRANCH_BAND, _leg, _peak_of, _Point
+from labrig.models import FullModel, load_actuator
+from labrig.models.cubic import CubicModel, published_cubic
+from labrig.models.errors import ModelError, NoConvergenceError
+from labrig.models.frequency_sweep import SweepSettings, settle
+from labrig.models.harmonic_balance import SEARCH_LIMITS, HBSettings, find_peak
+from labrig.models.hysteresis import BRANCH_BAND, _leg, _peak_of, _Point
 
 F_N_HZ = 100.0
 DC_V, AC_V, ZETA = 1000.0, 100.0, 0.1

@@ -8,8 +8,8 @@ from __future__ import annotations
 
 import pytest
 
-from models import FullModel, load_actuator, small_signal
-from models.phase_resonance import PhaseResonance, phase_resonance
+from labrig.models import FullModel, load_actuator, small_signal
+from labrig.models.phase_resonance import PhaseResonance, phase_resonance
 
 MODEL = FullModel(load_actuator())
 

@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from models import CubicModel, LinearisationError, elm, elm_paper, small_signal
-from models.averaging import cos_power_averages, weighted_cos
+from labrig.models import CubicModel, LinearisationError, elm, elm_paper, small_signal
+from labrig.models.averaging import cos_power_averages, weighted_cos
 
 VOLTS = (1150.0, 2150.0, 3150.0)
 

@@ -4,11 +4,11 @@ from __future__ import annotations
 
 import pytest
 
-from models import ModelError, load_actuator
-from models.comparison import CompareSettings, MethodRow, measure, measure_steps
-from models.frequency_sweep import SweepSettings
-from models.methods import OperatingPoint
-from models.scenes import SCENES, choose, nearest_rows
+from labrig.models import ModelError, load_actuator
+from labrig.models.comparison import CompareSettings, MethodRow, measure, measure_steps
+from labrig.models.frequency_sweep import SweepSettings
+from labrig.models.methods import OperatingPoint
+from labrig.models.scenes import SCENES, choose, nearest_rows
 
 OP = OperatingPoint(dc_V=2150.0, ac_V=150.0, damping=0.02)
 #: A reduced comparison (same code path): a looser reference, no ODE sweep under test.

@@ -6,7 +6,7 @@ import dataclasses
 
 import pytest
 
-from models import (
+from labrig.models import (
     CubicModel,
     ModelError,
     StretchLimitError,
@@ -14,7 +14,7 @@ from models import (
     equilibrium,
     max_dc_for_field,
 )
-from models.statics import film_limit_warnings, is_physical
+from labrig.models.statics import film_limit_warnings, is_physical
 
 # model.md §3: Φ_DC, paper λ_eq, published cubic, full model
 TABLE = [

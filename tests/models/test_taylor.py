@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from models.taylor import Taylor
+from labrig.models.taylor import Taylor
 
 
 def test_reciprocal_and_powers() -> None:

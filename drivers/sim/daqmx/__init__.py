@@ -18,10 +18,10 @@ One idea per module:
 `labrig sim-server` is the command line; docs/virtual-device.md the description.
 """
 
-from drivers.sim.daqmx.card import CardSpec
-from drivers.sim.daqmx.device import VirtualDevice
-from drivers.sim.daqmx.errors import DaqmxError
-from drivers.sim.daqmx.server import (
+from labrig.drivers.sim.daqmx.card import CardSpec
+from labrig.drivers.sim.daqmx.device import VirtualDevice
+from labrig.drivers.sim.daqmx.errors import DaqmxError
+from labrig.drivers.sim.daqmx.server import (
     DEFAULT_PORT,
     PortInUse,
     RemoteBindRefused,
@@ -30,8 +30,8 @@ from drivers.sim.daqmx.server import (
     is_loopback,
     serve,
 )
-from drivers.sim.daqmx.servicer import DaqmxServicer, encode_read_f64_response
-from drivers.sim.daqmx.signals import PlantSource, SignalSource, Unwired, zero_source
+from labrig.drivers.sim.daqmx.servicer import DaqmxServicer, encode_read_f64_response
+from labrig.drivers.sim.daqmx.signals import PlantSource, SignalSource, Unwired, zero_source
 
 __all__ = [
     "DEFAULT_PORT",

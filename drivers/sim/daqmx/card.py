@@ -13,8 +13,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from drivers.cards import PXIE_6361
-from drivers.sim.daqmx.errors import DaqmxError, E
+from labrig.drivers.cards import PXIE_6361
+from labrig.drivers.sim.daqmx.errors import DaqmxError, E
 
 #: The facts the bench configuration checks against (drivers/cards.py) are taken from
 #: there, so that the virtual card and the configuration check cannot disagree.

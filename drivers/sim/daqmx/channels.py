@@ -20,8 +20,8 @@ from typing import Any
 from nidaqmx.constants import ChannelType, LineGrouping, TerminalConfiguration
 from nidaqmx.utils import flatten_channel_string, unflatten_channel_string
 
-from drivers.sim.daqmx.card import CardSpec
-from drivers.sim.daqmx.errors import DaqmxError, E, bad_value
+from labrig.drivers.sim.daqmx.card import CardSpec
+from labrig.drivers.sim.daqmx.errors import DaqmxError, E, bad_value
 
 #: Internal channels of X Series cards that read an AO pin back (`_ao0_vs_aognd`).
 _INTERNAL_AO = re.compile(r"_ao(\d+)_vs_aognd", re.IGNORECASE)

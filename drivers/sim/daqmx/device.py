@@ -31,8 +31,8 @@ from nidaqmx.constants import (
     VoltageUnits,
 )
 
-from drivers.sim.daqmx.card import CardSpec, Terminals
-from drivers.sim.daqmx.channels import (
+from labrig.drivers.sim.daqmx.card import CardSpec, Terminals
+from labrig.drivers.sim.daqmx.channels import (
     AnalogChannel,
     DigitalChannel,
     analog_pins,
@@ -40,9 +40,9 @@ from drivers.sim.daqmx.channels import (
     digital_channels,
     line_name,
 )
-from drivers.sim.daqmx.errors import DaqmxError, E, bad_value
-from drivers.sim.daqmx.events import Events
-from drivers.sim.daqmx.signals import (
+from labrig.drivers.sim.daqmx.errors import DaqmxError, E, bad_value
+from labrig.drivers.sim.daqmx.events import Events
+from labrig.drivers.sim.daqmx.signals import (
     UNWIRED_MODES,
     SignalSource,
     is_wired,
@@ -50,15 +50,15 @@ from drivers.sim.daqmx.signals import (
     simulated_lines,
     zero_source,
 )
-from drivers.sim.daqmx.streams import READ_ALL_AVAILABLE, Streams
-from drivers.sim.daqmx.tasks import State, VirtualTask, ring_get, ring_put
-from drivers.sim.daqmx.timing import (
+from labrig.drivers.sim.daqmx.streams import READ_ALL_AVAILABLE, Streams
+from labrig.drivers.sim.daqmx.tasks import State, VirtualTask, ring_get, ring_put
+from labrig.drivers.sim.daqmx.timing import (
     SAMPLE_CLOCK,
     TRIG_ANLG_EDGE,
     TRIG_ANLG_WIN,
     TRIG_DIG_EDGE,
 )
-from drivers.sim.daqmx.triggering import Triggering
+from labrig.drivers.sim.daqmx.triggering import Triggering
 
 TERM_DEFAULT = TerminalConfiguration.DEFAULT.value
 TERM_DIFF = TerminalConfiguration.DIFF.value
@@ -322,7 +322,7 @@ class VirtualDevice(Triggering, Streams, Events):
 
     def channels(self, task: VirtualTask, spec: str) -> list[Any]:
         """The task's channels named by `spec` (virtual or physical names, ranges); all if ''."""
-        from drivers.sim.daqmx.channels import expand
+        from labrig.drivers.sim.daqmx.channels import expand
 
         if not spec.strip():
             if not task.channels:

@@ -12,8 +12,8 @@ from nidaqmx.constants import (
     Signal,
 )
 
-from drivers.sim.daqmx.errors import DaqmxError, E, bad_value
-from drivers.sim.daqmx.tasks import EventRegistration, VirtualTask
+from labrig.drivers.sim.daqmx.errors import DaqmxError, E, bad_value
+from labrig.drivers.sim.daqmx.tasks import EventRegistration, VirtualTask
 
 ACQUIRED_INTO_BUFFER = EveryNSamplesEventType.ACQUIRED_INTO_BUFFER.value
 TRANSFERRED_FROM_BUFFER = EveryNSamplesEventType.TRANSFERRED_FROM_BUFFER.value

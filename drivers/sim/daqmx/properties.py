@@ -20,10 +20,10 @@ from __future__ import annotations
 
 from typing import Any
 
-from drivers.sim.daqmx import props_channels, props_device, props_streams, props_timing
-from drivers.sim.daqmx.errors import DaqmxError, E, unsupported
-from drivers.sim.daqmx.nidaqmx_attributes import AttributeSpec, attribute_table
-from drivers.sim.daqmx.property_model import DRIVER_VERSION, Prop, Target
+from labrig.drivers.sim.daqmx import props_channels, props_device, props_streams, props_timing
+from labrig.drivers.sim.daqmx.errors import DaqmxError, E, unsupported
+from labrig.drivers.sim.daqmx.nidaqmx_attributes import AttributeSpec, attribute_table
+from labrig.drivers.sim.daqmx.property_model import DRIVER_VERSION, Prop, Target
 
 #: Every property the virtual card answers: (nidaqmx class, nidaqmx property name) → binding.
 TABLE: dict[tuple[str, str], Prop] = {

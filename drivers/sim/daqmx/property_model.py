@@ -14,10 +14,10 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
-from drivers.sim.daqmx.channels import Channel
-from drivers.sim.daqmx.errors import DaqmxError, E, bad_value
-from drivers.sim.daqmx.tasks import VirtualTask
-from drivers.sim.daqmx.timing import (
+from labrig.drivers.sim.daqmx.channels import Channel
+from labrig.drivers.sim.daqmx.errors import DaqmxError, E, bad_value
+from labrig.drivers.sim.daqmx.tasks import VirtualTask
+from labrig.drivers.sim.daqmx.timing import (
     Trigger,
 )
 

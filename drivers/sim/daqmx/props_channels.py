@@ -21,9 +21,9 @@ from nidaqmx.constants import (
     VoltageUnits,
 )
 
-from drivers.sim.daqmx.channels import AnalogChannel, DigitalChannel, flatten
-from drivers.sim.daqmx.errors import bad_value
-from drivers.sim.daqmx.property_model import (
+from labrig.drivers.sim.daqmx.channels import AnalogChannel, DigitalChannel, flatten
+from labrig.drivers.sim.daqmx.errors import bad_value
+from labrig.drivers.sim.daqmx.property_model import (
     NO_GLITCH,
     TRANSFER,
     Getter,

@@ -17,9 +17,9 @@ from nidaqmx.constants import (
     UsageTypeAO,
 )
 
-from drivers.sim.daqmx.channels import flatten
-from drivers.sim.daqmx.errors import bad_value, unsupported
-from drivers.sim.daqmx.property_model import (
+from labrig.drivers.sim.daqmx.channels import flatten
+from labrig.drivers.sim.daqmx.errors import bad_value, unsupported
+from labrig.drivers.sim.daqmx.property_model import (
     DRIVER_VERSION,
     Getter,
     Prop,

@@ -13,9 +13,9 @@ from nidaqmx.constants import (
     WriteRelativeTo,
 )
 
-from drivers.sim.daqmx.channels import flatten
-from drivers.sim.daqmx.errors import bad_value, unsupported
-from drivers.sim.daqmx.property_model import (
+from labrig.drivers.sim.daqmx.channels import flatten
+from labrig.drivers.sim.daqmx.errors import bad_value, unsupported
+from labrig.drivers.sim.daqmx.property_model import (
     WAIT,
     Prop,
     Setter,

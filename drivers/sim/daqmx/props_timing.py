@@ -16,8 +16,8 @@ from nidaqmx.constants import (
     WindowTriggerCondition1,
 )
 
-from drivers.sim.daqmx.errors import bad_value, unsupported
-from drivers.sim.daqmx.property_model import (
+from labrig.drivers.sim.daqmx.errors import bad_value, unsupported
+from labrig.drivers.sim.daqmx.property_model import (
     ADC_TIMING,
     NO_GLITCH,
     Prop,
@@ -34,7 +34,7 @@ from drivers.sim.daqmx.property_model import (
     start_trigger_of,
     timing_of,
 )
-from drivers.sim.daqmx.timing import (
+from labrig.drivers.sim.daqmx.timing import (
     FINITE,
     ON_DEMAND,
     SAMPLE_CLOCK,

@@ -17,7 +17,7 @@ import numpy as np
 from nidaqmx.constants import FillMode
 from nitypes.waveform import Timing
 
-from drivers.sim.daqmx.errors import DaqmxError, E
+from labrig.drivers.sim.daqmx.errors import DaqmxError, E
 
 GROUP_BY_CHANNEL = FillMode.GROUP_BY_CHANNEL.value
 

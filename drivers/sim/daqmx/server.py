@@ -23,9 +23,9 @@ from pathlib import Path
 import grpc
 from nidaqmx._stubs import nidaqmx_pb2_grpc as pb_grpc
 
-from drivers.sim.daqmx.device import VirtualDevice
-from drivers.sim.daqmx.nidaqmx_attributes import attribute_table
-from drivers.sim.daqmx.servicer import DaqmxServicer, FastReadHandler
+from labrig.drivers.sim.daqmx.device import VirtualDevice
+from labrig.drivers.sim.daqmx.nidaqmx_attributes import attribute_table
+from labrig.drivers.sim.daqmx.servicer import DaqmxServicer, FastReadHandler
 
 _log = logging.getLogger(__name__)
 

@@ -25,13 +25,13 @@ from nidaqmx._stubs import nidaqmx_pb2 as pb
 from nidaqmx._stubs import nidaqmx_pb2_grpc as pb_grpc
 from session_pb2 import Session
 
-from drivers.sim.daqmx import properties
-from drivers.sim.daqmx.device import READ_ALL_AVAILABLE, VirtualDevice
-from drivers.sim.daqmx.errors import DaqmxError, E, message
-from drivers.sim.daqmx.rpc import abort, encode_read_f64_response, enum_value, rpc
-from drivers.sim.daqmx.servicer_streams import StreamRpcs
-from drivers.sim.daqmx.tasks import EventRegistration
-from drivers.sim.daqmx.timing import (
+from labrig.drivers.sim.daqmx import properties
+from labrig.drivers.sim.daqmx.device import READ_ALL_AVAILABLE, VirtualDevice
+from labrig.drivers.sim.daqmx.errors import DaqmxError, E, message
+from labrig.drivers.sim.daqmx.rpc import abort, encode_read_f64_response, enum_value, rpc
+from labrig.drivers.sim.daqmx.servicer_streams import StreamRpcs
+from labrig.drivers.sim.daqmx.tasks import EventRegistration
+from labrig.drivers.sim.daqmx.timing import (
     TRIG_ANLG_EDGE,
     TRIG_ANLG_WIN,
     TRIG_DIG_EDGE,

@@ -25,10 +25,10 @@ from nidaqmx._stubs import nidaqmx_pb2 as pb
 from nidaqmx.constants import WaveformAttributeMode
 from nitypes.waveform import AnalogWaveform, DigitalWaveform
 
-from drivers.sim.daqmx.channels import line_name
-from drivers.sim.daqmx.device import VirtualDevice
-from drivers.sim.daqmx.errors import DaqmxError, E
-from drivers.sim.daqmx.rpc import (
+from labrig.drivers.sim.daqmx.channels import line_name
+from labrig.drivers.sim.daqmx.device import VirtualDevice
+from labrig.drivers.sim.daqmx.errors import DaqmxError, E
+from labrig.drivers.sim.daqmx.rpc import (
     GROUP_BY_CHANNEL,
     abort,
     check_size,

@@ -20,11 +20,11 @@ from nidaqmx.constants import (
     WriteRelativeTo,
 )
 
-from drivers.sim.daqmx.errors import DaqmxError, E, bad_value
-from drivers.sim.daqmx.signals import (
+from labrig.drivers.sim.daqmx.errors import DaqmxError, E, bad_value
+from labrig.drivers.sim.daqmx.signals import (
     is_wired,
 )
-from drivers.sim.daqmx.tasks import State, VirtualTask, ring_get, ring_put
+from labrig.drivers.sim.daqmx.tasks import State, VirtualTask, ring_get, ring_put
 
 READ_ALL_AVAILABLE = -1
 ALLOW_REGEN = RegenerationMode.ALLOW_REGENERATION.value

@@ -18,9 +18,9 @@ from typing import Any
 
 import numpy as np
 
-from drivers.sim.daqmx.channels import AnalogChannel, Channel, DigitalChannel
-from drivers.sim.daqmx.errors import DaqmxError, E
-from drivers.sim.daqmx.timing import FINITE, Timing, Trigger
+from labrig.drivers.sim.daqmx.channels import AnalogChannel, Channel, DigitalChannel
+from labrig.drivers.sim.daqmx.errors import DaqmxError, E
+from labrig.drivers.sim.daqmx.timing import FINITE, Timing, Trigger
 
 
 class State(enum.IntEnum):

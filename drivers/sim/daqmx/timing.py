@@ -21,8 +21,8 @@ from nidaqmx.constants import (
     WindowTriggerCondition1,
 )
 
-from drivers.sim.daqmx.card import CardSpec
-from drivers.sim.daqmx.errors import bad_value
+from labrig.drivers.sim.daqmx.card import CardSpec
+from labrig.drivers.sim.daqmx.errors import bad_value
 
 ON_DEMAND = SampleTimingType.ON_DEMAND.value
 SAMPLE_CLOCK = SampleTimingType.SAMPLE_CLOCK.value

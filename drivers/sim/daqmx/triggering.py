@@ -14,9 +14,9 @@ from typing import Any
 
 import numpy as np
 
-from drivers.sim.daqmx.errors import E
-from drivers.sim.daqmx.tasks import VirtualTask, ring_put
-from drivers.sim.daqmx.timing import (
+from labrig.drivers.sim.daqmx.errors import E
+from labrig.drivers.sim.daqmx.tasks import VirtualTask, ring_put
+from labrig.drivers.sim.daqmx.timing import (
     ENTERING_WINDOW,
     FALLING,
     SLOPE_RISING,

@@ -8,7 +8,7 @@ from pathlib import Path
 import pytest
 
 from labrig.bench.config import load_bench, load_bench_text
-from models import ConfigError, FullModel, equilibrium
+from labrig.models import ConfigError, FullModel, equilibrium
 from tests.toml_cases import leaf_keys, replace_line, wrong_kind
 
 CONFIGS = Path(__file__).parents[3] / "configs"

@@ -7,7 +7,7 @@ from pathlib import Path
 import pytest
 
 from labrig.bench.config import load_bench, load_bench_text
-from models import ConfigError
+from labrig.models import ConfigError
 
 CONFIGS = Path(__file__).parents[3] / "configs"
 PEM = b"-----BEGIN CERTIFICATE-----\nMIIB\n-----END CERTIFICATE-----\n"

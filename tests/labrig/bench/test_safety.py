@@ -11,7 +11,6 @@ import time
 import numpy as np
 import pytest
 
-from drivers.daq import AiChannel, AoChannel, DaqBase, DaqConfig
 from labrig.bench.safety import (
     Guard,
     GuardViolation,
@@ -21,6 +20,7 @@ from labrig.bench.safety import (
     SafeState,
     exit_guard,
 )
+from labrig.drivers.daq import AiChannel, AoChannel, DaqBase, DaqConfig
 
 FS = 20_000.0
 LIMITS = Limits(
@@ -183,7 +183,7 @@ def test_a_second_interrupt_during_the_safe_state_does_not_deadlock(tmp_path) ->
     script = textwrap.dedent(f"""
         import os, signal, threading, time
         import numpy as np
-        from drivers.daq import AiChannel, AoChannel, DaqBase, DaqConfig
+        from labrig.drivers.daq import AiChannel, AoChannel, DaqBase, DaqConfig
         from labrig.bench.safety import SafeState, exit_guard
 
         class SlowStopDaq(DaqBase):

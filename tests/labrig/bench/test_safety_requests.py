@@ -14,7 +14,6 @@ import time
 import numpy as np
 import pytest
 
-from drivers.daq import DaqFault
 from labrig.bench.safety import (
     Guard,
     SafeState,
@@ -25,6 +24,7 @@ from labrig.bench.safety import (
     exit_guard,
     signal_requests,
 )
+from labrig.drivers.daq import DaqFault
 from tests.labrig.bench.test_safety import LIMITS, RecordingDaq, config
 
 

@@ -10,10 +10,10 @@ import dataclasses
 import numpy as np
 import pytest
 
-from drivers.sim.daqmx import VirtualDevice, serve
 from labrig.bench.config import load_bench, shipped_config
 from labrig.bench.instruments import open_bench
 from labrig.commands.sim_server import bench_source
+from labrig.drivers.sim.daqmx import VirtualDevice, serve
 from labrig.measure.measurement import run_sweep
 from tests.labrig.conftest import quick_sweep
 

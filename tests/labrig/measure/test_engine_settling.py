@@ -17,8 +17,8 @@ from labrig.bench.config import BenchConfig
 from labrig.bench.instruments import Bench, open_bench
 from labrig.measure.engine import RunEngine
 from labrig.measure.sweep import Plan, PointRequest
+from labrig.models import small_signal
 from labrig.session.records import Event, Point, Record, SessionStart
-from models import small_signal
 
 DAMPING = 0.002  # Q = 250: the ring-up takes τ = 1/(ζ·ω_r) ≈ 0.33 s at 242 Hz
 WINDOW_S = 0.1  # the lock-in window the check compares (min_integrate_s)

@@ -23,8 +23,8 @@ from labrig.measure.fit import (
     runs_test_p,
     sdof,
 )
-from models import FullModel, load_actuator, small_signal
-from models.harmonic_balance import response_at
+from labrig.models import FullModel, load_actuator, small_signal
+from labrig.models.harmonic_balance import response_at
 
 #: The frequencies an adaptive sweep visits at 2150 V (coarse pass, cluster, refinement),
 #: in the order it visits them.

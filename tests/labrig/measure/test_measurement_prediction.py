@@ -16,8 +16,8 @@ from labrig.bench.config import BenchConfig
 from labrig.bench.instruments import open_bench
 from labrig.measure.measurement import SweepOutcome, planning_damping, run_sweep
 from labrig.measure.sweep import SweepSettings
-from models import ActuatorModel, small_signal
-from models.methods import OperatingPoint, resonance
+from labrig.models import ActuatorModel, small_signal
+from labrig.models.methods import OperatingPoint, resonance
 from tests.labrig.conftest import quick_sweep
 
 #: Long enough that the sweep reaches the resonance about 14 s after the DC was applied,

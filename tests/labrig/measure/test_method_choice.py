@@ -14,8 +14,8 @@ from labrig.measure.method_choice import (
     scene_method,
     table_path,
 )
-from models import FullModel, load_actuator, small_signal
-from models.methods import OperatingPoint
+from labrig.models import FullModel, load_actuator, small_signal
+from labrig.models.methods import OperatingPoint
 from tests.labrig.conftest import quick_sweep
 
 OP = OperatingPoint(dc_V=2150.0, ac_V=150.0, damping=0.02)

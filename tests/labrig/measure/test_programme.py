@@ -5,7 +5,7 @@ from __future__ import annotations
 import pytest
 
 from labrig.measure.programme import dwell_list, parse_list, parse_ramp, parse_steps_text, steps
-from models.errors import ConfigError
+from labrig.models.errors import ConfigError
 
 
 def test_a_ramp_up_and_down_and_its_report_voltages() -> None:

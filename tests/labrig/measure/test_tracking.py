@@ -10,9 +10,9 @@ from labrig.bench.safety import GuardViolation
 from labrig.measure.programme import steps
 from labrig.measure.track_run import run_track
 from labrig.measure.tracking import TrackSettings
+from labrig.models.errors import ConfigError
 from labrig.replay import replay_track
 from labrig.session.store import open_session
-from models.errors import ConfigError
 
 
 def quick(**kw: object) -> TrackSettings:
@@ -259,8 +259,8 @@ def test_the_model_along_the_history_starts_from_the_given_film_state(
     """A program that follows the film's history (the GUI) passes the film's state at the
     start; the model along the history then starts there. Oracle: models.creep.zeta_after
     (an adaptive integrator with a global equilibrium search), from that state."""
-    from models import small_signal
-    from models.creep import zeta_after
+    from labrig.models import small_signal
+    from labrig.models.creep import zeta_after
 
     bench = sim_bench()
     model = bench.model

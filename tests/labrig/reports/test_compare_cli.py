@@ -12,8 +12,8 @@ from pathlib import Path
 import pytest
 
 from labrig.cli import main
+from labrig.models.comparison import METHODS, MODELS
 from labrig.reports.compare import COLUMNS, STABILITY_COLUMNS, read_measurements
-from models.comparison import METHODS, MODELS
 
 COMPARE = ["model", "compare", "--dc", "2150", "--ac", "150", "--damping", "0.02",
            "--grid-dc", "20000", "--grid-ac", "0", "--json"]

@@ -9,10 +9,10 @@ from pathlib import Path
 import pytest
 
 from labrig.cli import main
+from labrig.models import FullModel, load_actuator, small_signal
+from labrig.models.comparison import CompareSettings
+from labrig.models.frequency_sweep import SweepSettings
 from labrig.reports.compare import write_report
-from models import FullModel, load_actuator, small_signal
-from models.comparison import CompareSettings
-from models.frequency_sweep import SweepSettings
 
 #: Reduced (same code path): a looser reference, the cheap methods and harmonic balance.
 REDUCED = CompareSettings(

@@ -5,8 +5,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from labrig.models.comparison import METHODS, MODELS, STABILITY_AC_V, STABILITY_DC_V, MethodRow
 from labrig.reports.compare import STATUS_COLOURS, boundary_segments, stability_figure
-from models.comparison import METHODS, MODELS, STABILITY_AC_V, STABILITY_DC_V, MethodRow
 
 
 def test_the_default_map_is_at_least_9_by_6_over_0_to_20_kv_and_0_to_2_kv() -> None:
@@ -99,8 +99,8 @@ def test_the_fixed_layout_keeps_panels_legend_and_colour_bar_apart_on_the_full_m
 def test_the_summary_states_one_speed_ratio_as_one_number(tmp_path) -> None:
     """One DC voltage gives one ratio: "57×", not a range "57–57×" (the ratio is the two
     rows' own elapsed times, 4.0 s / 0.07 s)."""
+    from labrig.models.comparison import CompareSettings, Reference
     from labrig.reports.compare import ReportTimes, write_summary
-    from models.comparison import CompareSettings, Reference
 
     def row(method: str, model: str, elapsed_s: float) -> MethodRow:
         return MethodRow(method, model, 2150.0, 150.0, 0.02, 242.17, 242.18, -0.01, elapsed_s,

@@ -9,8 +9,8 @@ from pathlib import Path
 import pytest
 
 from labrig.cli import main
-from models.design_study import DesignPoint, design_params, design_point, summarise
-from models.parameters import load_actuator
+from labrig.models.design_study import DesignPoint, design_params, design_point, summarise
+from labrig.models.parameters import load_actuator
 
 EXAMPLE = Path(__file__).resolve().parents[3] / "configs" / "studies" / "prestretch-films.toml"
 

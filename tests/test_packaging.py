@@ -1,0 +1,57 @@
+"""The built wheel: what `pip install labrig` puts into site-packages.
+
+Built once per test session from this checkout (`pip wheel --no-deps`, no build isolation:
+the installed setuptools, no download), then read as a zip file.
+"""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+import tomllib
+import zipfile
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+@pytest.fixture(scope="module")
+def wheel(tmp_path_factory: pytest.TempPathFactory) -> zipfile.ZipFile:
+    out = tmp_path_factory.mktemp("wheel")
+    subprocess.run(
+        [sys.executable, "-m", "pip", "wheel", "--no-deps", "--no-build-isolation",
+         "--quiet", "--wheel-dir", str(out), str(ROOT)],
+        check=True, capture_output=True, timeout=240,
+    )
+    (path,) = out.glob("labrig-*.whl")
+    return zipfile.ZipFile(path)
+
+
+def test_the_wheel_installs_labrig_alone_at_the_top_level(wheel: zipfile.ZipFile) -> None:
+    tops = {name.split("/")[0] for name in wheel.namelist()}
+    packages = {t for t in tops if not t.endswith((".dist-info", ".data"))}
+    assert packages == {"labrig"}, packages
+
+
+def test_the_source_folders_install_under_labrig(wheel: zipfile.ZipFile) -> None:
+    names = set(wheel.namelist())
+    assert "labrig/models/full.py" in names
+    assert "labrig/drivers/sim/plant.py" in names
+    assert "labrig/drivers/sim/lkg3001.yaml" in names
+
+
+def test_the_package_list_names_every_folder_of_python_code() -> None:
+    """pyproject's explicit package list (setuptools' find cannot remap a folder) must name
+    every folder with an __init__.py, or its modules are missing from the wheel."""
+    config = tomllib.loads((ROOT / "pyproject.toml").read_text(encoding="utf-8"))["tool"]
+    listed = set(config["setuptools"]["packages"])
+    folder_of = {package: Path(folder) for package, folder in
+                 config["setuptools"]["package-dir"].items()}
+    found = set()
+    for package, folder in folder_of.items():
+        for init in sorted((ROOT / folder).rglob("__init__.py")):
+            parts = init.parent.relative_to(ROOT / folder).parts
+            found.add(".".join((package, *parts)))
+    assert found == listed, {"unlisted": found - listed, "listed, no folder": listed - found}
