@@ -29,6 +29,7 @@ import subprocess
 import sys
 import tempfile
 import time
+import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -189,10 +190,29 @@ def failing_tests(copy: Path, targets: list[str], stop_early: bool) -> tuple[lis
     return failed, time.monotonic() - start
 
 
+def link_installed_names(copy: Path) -> None:
+    """Make the copy importable by the installed names on PYTHONPATH alone: pyproject maps
+    `models/` to `labrig.models` (decision 0025), which only an install resolves, and the
+    editable install resolves it to the checkout, not the copy. A symlink per mapped folder
+    inside the copy's `labrig/` is found first (the copy is a temporary folder, never the
+    repository)."""
+    config = tomllib.loads((copy / "pyproject.toml").read_text(encoding="utf-8"))
+    for package, folder in config["tool"]["setuptools"]["package-dir"].items():
+        head, _, name = package.rpartition(".")
+        if head:
+            link = copy.joinpath(*head.split("."), name)
+            if not link.exists():
+                link.symlink_to(copy / folder, target_is_directory=True)
+
+
 def check_imports_from(copy: Path) -> None:
     """Refuse to run if the packages would be imported from anywhere but the copy."""
+    link_installed_names(copy)
     env = dict(os.environ, PYTHONPATH=str(copy))
-    code = "import labrig, drivers, models\nfor m in (labrig, drivers, models): print(m.__file__)"
+    code = (
+        "import labrig, labrig.drivers, labrig.models\n"
+        "for m in (labrig, labrig.drivers, labrig.models): print(m.__file__)"
+    )
     out = subprocess.run(
         [sys.executable, "-c", code], cwd=copy, env=env, check=True, capture_output=True, text=True
     ).stdout.split()
