@@ -12,6 +12,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from labrig.configs import shipped_file
 from labrig.models.actuator_bounds import MIN_PRECOMPRESSION, RANGES, precompression_range
 from labrig.models.config_reader import ConfigReader
 from labrig.models.errors import ConfigError
@@ -119,16 +120,13 @@ class ActuatorParams:
         return self.film_stress_scale * self.volume_m3 * stress / self.L1_m
 
 
-_HERE = Path(__file__).resolve().parent
-
-
 def preset_path(name: str = "li2021") -> Path:
-    """Path of a shipped actuator preset (`configs/actuators/<name>.toml`)."""
-    for root in (_HERE.parent / "configs" / "actuators", Path.cwd() / "configs" / "actuators"):
-        candidate = root / f"{name}.toml"
-        if candidate.is_file():
-            return candidate
-    raise ConfigError(f"actuator preset {name!r}: configs/actuators/{name}.toml not found")
+    """Path of a shipped actuator preset (`configs/actuators/<name>.toml`, installed as
+    labrig.configs)."""
+    try:
+        return shipped_file(f"actuators/{name}.toml")
+    except FileNotFoundError as exc:
+        raise ConfigError(f"actuator preset {name!r}: {exc}") from None
 
 
 def load_actuator(path: str | Path | None = None) -> ActuatorParams:

@@ -19,6 +19,7 @@ ROOT = Path(__file__).resolve().parents[1]
 
 # Rank of each stage: a module may import only from stages of equal or lower rank.
 STAGES: dict[str, int] = {
+    "labrig.configs": 0,  # the shipped files; imports nothing of labrig
     "labrig.models": 0,
     "labrig.drivers": 1,
     "labrig.bench": 2,
@@ -74,7 +75,12 @@ def imports_of(path: Path) -> list[str]:
 
 
 #: Each source folder and the package it installs as (pyproject's package-dir).
-INSTALLED_AS = {"models": "labrig.models", "drivers": "labrig.drivers", "labrig": "labrig"}
+INSTALLED_AS = {
+    "models": "labrig.models",
+    "drivers": "labrig.drivers",
+    "configs": "labrig.configs",
+    "labrig": "labrig",
+}
 
 
 def sources() -> list[tuple[str, Path]]:

@@ -6,6 +6,7 @@ the installed setuptools, no download), then read as a zip file.
 
 from __future__ import annotations
 
+import re
 import subprocess
 import sys
 import tomllib
@@ -40,6 +41,41 @@ def test_the_source_folders_install_under_labrig(wheel: zipfile.ZipFile) -> None
     assert "labrig/models/full.py" in names
     assert "labrig/drivers/sim/plant.py" in names
     assert "labrig/drivers/sim/lkg3001.yaml" in names
+
+
+#: Calls that name a shipped file, as the code writes them: shipped_config("sim.toml"),
+#: shipped_file("actuators/li2021.toml"), preset_path("li2021-paper-consistent").
+NAMED = re.compile(r"""(shipped_config|shipped_file|preset_path)\(\s*f?["']([^"']+)["']""")
+
+
+def names_in_code() -> set[str]:
+    """Every shipped file the installed code names, relative to configs/."""
+    named: set[str] = set()
+    for folder in ("labrig", "drivers", "models", "configs"):
+        for path in (ROOT / folder).rglob("*.py"):
+            for call, name in NAMED.findall(path.read_text(encoding="utf-8")):
+                if "{" in name:  # an f-string's pattern, not a name
+                    continue
+                named.add(f"actuators/{name}.toml" if call == "preset_path" else name)
+    return named
+
+
+def test_every_shipped_file_the_code_names_is_in_the_wheel(wheel: zipfile.ZipFile) -> None:
+    named = names_in_code()
+    assert "sim.toml" in named, named  # the scan finds the calls at all
+    missing = {n for n in named if f"labrig/configs/{n}" not in set(wheel.namelist())}
+    assert not missing, f"named in the code, not in the wheel: {sorted(missing)}"
+
+
+def test_every_file_of_configs_is_in_the_wheel(wheel: zipfile.ZipFile) -> None:
+    """configs/ is the one copy: all of it ships (presets with their published and method
+    tables, the campaign, the study, the GUI scripts), under labrig/configs/."""
+    names = set(wheel.namelist())
+    files = [p.relative_to(ROOT / "configs").as_posix() for p in (ROOT / "configs").rglob("*")
+             if p.is_file() and "__pycache__" not in p.parts]
+    assert "actuators/li2021-published.csv" in files and "gui-scripts" in str(files)
+    missing = [f for f in files if f"labrig/configs/{f}" not in names]
+    assert not missing, f"configs/ files missing from the wheel: {missing}"
 
 
 def test_the_package_list_names_every_folder_of_python_code() -> None:

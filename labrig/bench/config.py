@@ -17,6 +17,7 @@ from typing import Any
 
 from labrig.bench import bounds
 from labrig.bench.safety import Limits, MonitorCheck
+from labrig.configs import shipped_file
 from labrig.drivers.cards import CARDS, CardSpec, parse_pin
 from labrig.drivers.daq import TERMINAL_CONFIGS, AiChannel, AoChannel, DaqConfig
 from labrig.drivers.keyence import LaserAnalog
@@ -477,8 +478,8 @@ def _plant_config(table: ConfigReader, amplifier: TrekAmplifier, laser: LaserAna
 
 
 def shipped_config(name: str) -> Path:
-    """A file of the shipped `configs/` folder (beside the packages, or in the cwd)."""
-    for root in (Path(__file__).resolve().parents[2] / "configs", Path.cwd() / "configs"):
-        if (root / name).is_file():
-            return root / name
-    raise ConfigError(f"configs/{name} not found (run from the labrig checkout)")
+    """A file shipped with labrig (`labrig.configs`, the repository's `configs/` folder)."""
+    try:
+        return shipped_file(name)
+    except FileNotFoundError as exc:
+        raise ConfigError(str(exc)) from None
