@@ -25,6 +25,7 @@ from labrig.session.errors import StorageError
 #: Subcommand modules, each with `register(subparsers)`; imported lazily so that a command
 #: needing Qt or h5py does not slow or break the others.
 COMMAND_MODULES = (
+    "labrig.commands.init",
     "labrig.commands.model",
     "labrig.commands.doctor",
     "labrig.commands.sweep",

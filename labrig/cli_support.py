@@ -15,6 +15,7 @@ from typing import TYPE_CHECKING, Any, NoReturn
 
 if TYPE_CHECKING:
     from labrig.bench.config import BenchConfig
+    from labrig.bench.lab_folder import BenchChoice
 
 EXIT_OK = 0
 EXIT_FAILED = 1
@@ -87,11 +88,16 @@ def print_table(rows: list[tuple[str, str]], title: str | None = None) -> None:
 def add_bench_arguments(parser: argparse.ArgumentParser, faults: bool = True) -> None:
     """--config FILE | --sim, and --fault KIND@SECONDS for the virtual bench."""
     group = parser.add_mutually_exclusive_group()
-    group.add_argument("--config", metavar="FILE", help="bench TOML (e.g. configs/bench.toml)")
+    group.add_argument(
+        "--config",
+        metavar="FILE",
+        help="bench TOML (default: bench.toml in the current folder, in $LABRIG_HOME or in "
+        "the user config folder; else the virtual bench)",
+    )
     group.add_argument(
         "--sim",
         action="store_true",
-        help="the virtual bench (configs/sim.toml): no hardware needed",
+        help="the virtual bench shipped with labrig: no hardware needed",
     )
     if faults:
         parser.add_argument(
@@ -114,11 +120,34 @@ def fault_argument(text: str) -> tuple[str, float]:
         raise argparse.ArgumentTypeError(str(exc)) from None
 
 
-def bench_config_path(args: argparse.Namespace) -> str:
-    """The bench file the arguments name (the virtual bench unless --config is given)."""
-    from labrig.bench.config import shipped_config
+def bench_choice(args: argparse.Namespace) -> BenchChoice:
+    """The bench file the arguments name: --config FILE, --sim, or the lab folder's
+    bench.toml (labrig.bench.lab_folder); found once per command."""
+    from labrig.bench.lab_folder import choose_bench
 
-    return args.config if args.config else str(shipped_config("sim.toml"))
+    choice = getattr(args, "_bench_choice", None)
+    if choice is None:
+        choice = choose_bench(args.config, bool(getattr(args, "sim", False)))
+        args._bench_choice = choice
+    return choice
+
+
+def bench_config_path(args: argparse.Namespace) -> str:
+    """The path of the bench file `bench_choice` picks."""
+    return str(bench_choice(args).path)
+
+
+def load_chosen_bench(args: argparse.Namespace) -> BenchConfig:
+    """Load the bench file `bench_choice` picks; one line on stderr says which file it was
+    when the command line did not name it (a lab folder's bench.toml, or the virtual bench
+    when none was found). An error in the file is its own one line instead."""
+    from labrig.bench.config import load_bench
+
+    choice = bench_choice(args)
+    config = load_bench(choice.path)
+    if choice.how not in ("--config", "--sim"):
+        print(choice.line(), file=sys.stderr)
+    return config
 
 
 def output_problem(path: Path, *, folder: bool, make_parents: bool = False) -> str | None:

@@ -7,12 +7,12 @@ import math
 import sys
 from pathlib import Path
 
-from labrig.bench.config import load_bench
 from labrig.cli_support import (
     EXIT_BAD_INPUT,
     EXIT_FAILED,
     add_bench_arguments,
-    bench_config_path,
+    bench_choice,
+    load_chosen_bench,
     output_problem,
     print_json,
 )
@@ -31,9 +31,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument(
         "--out",
         type=Path,
-        default=Path("recordings"),
+        default=None,
         metavar="DIR",
-        help="parent folder of the campaign's folder (default recordings/)",
+        help="parent folder of the campaign's folder (default: the lab folder's recordings/)",
     )
     p.add_argument(
         "--yes",
@@ -62,7 +62,9 @@ def run(args: argparse.Namespace) -> int:
     from labrig.measure.sweep_checks import duration_text, fault_problem, too_long
     from labrig.progress import ProgressBar
 
-    config = load_bench(bench_config_path(args))
+    config = load_chosen_bench(args)
+    if args.out is None:
+        args.out = bench_choice(args).recordings
     campaign = load_campaign(args.file, config.limits.dc_ramp_V_per_s)
     problem = output_problem(args.out, folder=True)
     if problem:

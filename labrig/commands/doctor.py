@@ -4,11 +4,10 @@ from __future__ import annotations
 
 import argparse
 
-from labrig.bench.config import load_bench
 from labrig.cli_support import (
     EXIT_FAILED,
     add_bench_arguments,
-    bench_config_path,
+    load_chosen_bench,
     print_json,
 )
 from labrig.measure.doctor import run_doctor
@@ -22,7 +21,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    config = load_bench(bench_config_path(args))
+    config = load_chosen_bench(args)
     checks = run_doctor(config, faults=args.fault)
     ok = all(c.ok for c in checks)
     if args.json:

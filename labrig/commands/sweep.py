@@ -6,13 +6,13 @@ import argparse
 import sys
 from pathlib import Path
 
-from labrig.bench.config import load_bench
 from labrig.cli_support import (
     EXIT_FAILED,
     add_bench_arguments,
-    bench_config_path,
+    bench_choice,
     clock_note,
     finite_float,
+    load_chosen_bench,
     output_problem,
     print_json,
     print_table,
@@ -112,9 +112,9 @@ def refused(refusal: Refusal) -> ConfigError:
     return ConfigError(f"labrig sweep: {refusal.text(name, sep=' ')}")
 
 
-def default_path(dc_V: float) -> Path:
-    """recordings/sweep-<time>-<dc>V.h5, never an existing file."""
-    return free_file(Path("recordings"), f"sweep-{stamp()}-{dc_V:g}V")
+def default_path(dc_V: float, folder: Path = Path("recordings")) -> Path:
+    """<folder>/sweep-<time>-<dc>V.h5 (the lab folder's recordings/), never an existing file."""
+    return free_file(folder, f"sweep-{stamp()}-{dc_V:g}V")
 
 
 def fit_text(fit: ResonanceFit) -> str:
@@ -134,9 +134,9 @@ def run(args: argparse.Namespace) -> int:
         too_long,
     )
 
-    config = load_bench(bench_config_path(args))
+    config = load_chosen_bench(args)
     settings = settings_from(args)
-    path = args.out or default_path(settings.dc_V)
+    path = args.out or default_path(settings.dc_V, bench_choice(args).recordings)
     problem = output_problem(path, folder=False, make_parents=args.out is None)
     if problem:
         raise ConfigError(f"labrig sweep: --out {path}: {problem}")

@@ -7,13 +7,13 @@ import sys
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from labrig.bench.config import load_bench
 from labrig.cli_support import (
     EXIT_FAILED,
     add_bench_arguments,
-    bench_config_path,
+    bench_choice,
     clock_note,
     finite_float,
+    load_chosen_bench,
     output_problem,
     positive_float,
     print_json,
@@ -105,9 +105,9 @@ def settings_from(args: argparse.Namespace, dc_ramp_V_per_s: float) -> TrackSett
     )
 
 
-def default_path() -> Path:
-    """recordings/track-<time>.h5, never an existing file."""
-    return free_file(Path("recordings"), f"track-{stamp()}")
+def default_path(folder: Path = Path("recordings")) -> Path:
+    """<folder>/track-<time>.h5 (the lab folder's recordings/), never an existing file."""
+    return free_file(folder, f"track-{stamp()}")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -116,9 +116,9 @@ def run(args: argparse.Namespace) -> int:
     from labrig.measure.sweep_checks import late_fault_warnings
     from labrig.measure.track_run import estimated_s, run_track
 
-    config = load_bench(bench_config_path(args))
+    config = load_chosen_bench(args)
     settings = settings_from(args, config.limits.dc_ramp_V_per_s)
-    path = args.out or default_path()
+    path = args.out or default_path(bench_choice(args).recordings)
     problem = output_problem(path, folder=False, make_parents=args.out is None)
     if problem:
         raise ConfigError(f"labrig track: --out {path}: {problem}")
@@ -163,7 +163,7 @@ def _characterise(args: argparse.Namespace) -> int:
     from labrig.cli_support import float_list
     from labrig.reports.tracking import characterise, write_tradeoff_chart
 
-    config = load_bench(bench_config_path(args))
+    config = load_chosen_bench(args)
     if config.backend != "sim":
         raise ConfigError("labrig track --characterise: runs on the virtual bench only (--sim)")
     try:

@@ -24,8 +24,13 @@ from pyqtgraph.util.garbage_collector import GarbageCollector
 from PySide6.QtCore import QSettings, QTimer, QtMsgType, qInstallMessageHandler
 from PySide6.QtWidgets import QApplication
 
-from labrig.bench.config import load_bench
-from labrig.cli_support import EXIT_BAD_INPUT, EXIT_FAILED, EXIT_OK, bench_config_path
+from labrig.cli_support import (
+    EXIT_BAD_INPUT,
+    EXIT_FAILED,
+    EXIT_OK,
+    bench_choice,
+    load_chosen_bench,
+)
 from labrig.drivers.daq import DaqFault
 from labrig.models import ConfigError, ModelError
 from labrig.session.store import SessionFileError
@@ -124,10 +129,12 @@ def run_gui(args: argparse.Namespace) -> int:
         if args.replay is not None:
             replay = ReplayRunner(args.replay, speed=args.speed or 1.0)
         else:
-            config = load_bench(bench_config_path(args))
+            config = load_chosen_bench(args)
             speed = args.speed or (SCREENSHOT_SPEED if shot is not None else 1.0)
             bench = open_gui_bench(config, speed=speed, faults=args.fault)
-            folder = args.recordings or (Path(temp.name) if temp else Path("recordings"))
+            folder = args.recordings or (
+                Path(temp.name) if temp else bench_choice(args).recordings
+            )
             folder = Path(folder).resolve()
             live = LiveRunner(bench, folder, speed=speed if config.backend == "sim" else 1.0)
     except (ConfigError, ModelError, SessionFileError, DaqFault, OSError) as exc:
