@@ -9,18 +9,19 @@ unexpected error is one line too (exit 1); `LABRIG_DEBUG=1` shows its traceback.
 
 from __future__ import annotations
 
+import argparse
 import importlib
 import logging
 import os
 import sys
 from collections.abc import Sequence
 
-from labrig import __version__
 from labrig.bench.safety import GuardViolation, Terminated
 from labrig.cli_support import EXIT_BAD_INPUT, EXIT_FAILED, OneLineParser
 from labrig.drivers.daq import DaqFault
 from labrig.models.errors import ConfigError, ModelError
 from labrig.session.errors import StorageError
+from labrig.session.provenance import version_text
 
 #: Subcommand modules, each with `register(subparsers)`; imported lazily so that a command
 #: needing Qt or h5py does not slow or break the others.
@@ -40,12 +41,28 @@ COMMAND_MODULES = (
 )
 
 
+class VersionAction(argparse.Action):
+    """`--version`: the provenance line (labrig.session.provenance), unwrapped, asked only
+    when given (it runs git in a checkout)."""
+
+    def __init__(self, option_strings: Sequence[str], dest: str, help: str | None = None):
+        super().__init__(option_strings, dest, nargs=0, default=argparse.SUPPRESS, help=help)
+
+    def __call__(self, parser: argparse.ArgumentParser, *_: object) -> None:
+        print(version_text())
+        parser.exit()
+
+
 def build_parser() -> OneLineParser:
     parser = OneLineParser(
         prog="labrig",
         description="Resonance and stiffness test bench for cylindrical DEAs (Li et al. 2021).",
     )
-    parser.add_argument("--version", action="version", version=f"labrig {__version__}")
+    parser.add_argument(
+        "--version",
+        action=VersionAction,
+        help="labrig's version, git revision (from a checkout) and its libraries' versions",
+    )
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=OneLineParser)
     sub.required = True
     for name in COMMAND_MODULES:

@@ -4,8 +4,9 @@ An entry's key is the SHA-256 of its canonical inputs (sorted-key JSON of plain 
 cache version and a fingerprint of the physics source code (every `models/*.py`): the same
 inputs computed by the same code give the stored answer, and any change of the physics makes
 a new key instead of a stale answer. Each entry is one JSON file that holds the inputs beside
-the result, so a user can read what was computed. The folder is `$XDG_CACHE_HOME/labrig/models`
-(default `~/.cache/labrig/models`, after the XDG base directory specification).
+the result, so a user can read what was computed. The folder is the user cache folder's
+`models/` (platformdirs: `$XDG_CACHE_HOME/labrig/models`, default `~/.cache/labrig/models`
+on Linux, `%LOCALAPPDATA%\\labrig\\Cache\\models` on Windows), never the package's folder.
 
 An entry that cannot be read or decoded is a miss with a one-line note on the log, never a
 crash; writes go to a temporary file first and are renamed into place, so a crash mid-write
@@ -27,6 +28,7 @@ from pathlib import Path
 from typing import Any
 
 from labrig import models
+from labrig.bench.lab_folder import user_cache_folder
 
 log = logging.getLogger(__name__)
 
@@ -37,10 +39,9 @@ ENTRY_FORMAT = 1
 
 
 def cache_root() -> Path:
-    """`$XDG_CACHE_HOME/labrig/models`, or `~/.cache/labrig/models` when it is unset."""
-    base = os.environ.get("XDG_CACHE_HOME", "")
-    root = Path(base) if base and Path(base).is_absolute() else Path.home() / ".cache"
-    return root / "labrig" / "models"
+    """The user cache folder's `models/` (on Linux `$XDG_CACHE_HOME/labrig/models`, or
+    `~/.cache/labrig/models` when it is unset or relative)."""
+    return user_cache_folder() / "models"
 
 
 @cache

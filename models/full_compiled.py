@@ -12,16 +12,33 @@ function's argument handling costs more than it saves (measured: docs/performanc
 `error_model="numpy"`: a trial stage outside the model's domain gives inf or NaN as numpy
 does (the solver then rejects the step), never a Python ZeroDivisionError. No `fastmath`,
 so the operations are not reordered: the results match the numpy path to rounding
-(tests/models/test_full_compiled.py). `cache=True` keeps the machine code beside this file,
-so a new process (a Dask worker, a test worker) loads it instead of compiling again.
+(tests/models/test_full_compiled.py). `cache=True` keeps the machine code in the user cache
+folder (platformdirs' `labrig/numba`, or `NUMBA_CACHE_DIR` when the user sets it; never
+beside this file, read-only in a system-wide install), so a new process (a Dask worker, a
+test worker) loads it instead of compiling again.
 """
 
 from __future__ import annotations
 
 import math
+import os
 
+import numba.core.config
 import numpy as np
+import platformdirs
 from numba import njit
+
+
+def numba_cache_folder() -> str:
+    """Where numba keeps the compiled kernels: NUMBA_CACHE_DIR if set, else the user cache
+    folder's `numba/`. numba reads its setting when a `cache=True` function is defined, so
+    this runs (below) before the definitions."""
+    return os.environ.get("NUMBA_CACHE_DIR") or str(
+        platformdirs.user_cache_path("labrig", appauthor=False) / "numba"
+    )
+
+
+numba.core.config.CACHE_DIR = numba_cache_folder()
 
 #: The order of `constants` (`FullModel.kernel_constants` packs them by these names; the
 #: kernel unpacks them by position, in this order).

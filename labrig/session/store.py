@@ -29,10 +29,10 @@ from typing import Any, NoReturn
 import h5py
 import numpy as np
 
-from labrig import __version__
 from labrig.models.errors import ConfigError
 from labrig.session.codes import FILL_CODE, RawScale
 from labrig.session.errors import StorageError
+from labrig.session.provenance import provenance
 from labrig.session.records import (
     POINT_FIELDS,
     POINT_FIELDS_V2,
@@ -167,7 +167,7 @@ class SessionWriter:
             "format": FORMAT,
             "format_version": FORMAT_VERSION,
             "created": created,
-            "labrig_version": __version__,
+            **provenance(),  # labrig's version and revision, nidaqmx/numpy/scipy/h5py's
             "backend": backend,
             "config": config_text,
             "actuator": actuator_text,

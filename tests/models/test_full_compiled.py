@@ -7,12 +7,17 @@ whole settling run of the sweep through both paths."""
 from __future__ import annotations
 
 import math
+import os
+import subprocess
+import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from labrig.models import full_compiled
 from labrig.models.dynamics import SineBatch, _rhs_factory, start_state
 from labrig.models.frequency_sweep import SweepSettings, settle
 from labrig.models.full import FullModel
@@ -121,3 +126,25 @@ def test_both_paths_take_the_same_steps(full):
     assert runs[0].steps == runs[1].steps
     np.testing.assert_allclose(runs[0].end_state, runs[1].end_state, rtol=1e-9, atol=1e-9)
 
+
+
+def _numba_cache_path(env: dict[str, str]) -> Path:
+    """Where numba's own cache locator puts the kernels' machine code, asked in a new
+    process (the setting is read when the module defines its functions)."""
+    code = ("from labrig.models import full_compiled as f; "
+            "print(f.sine_batch_rhs._cache._cache_path)")
+    out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True,
+                         text=True, check=True, timeout=120)
+    return Path(out.stdout.strip())
+
+
+def test_the_compiled_code_goes_to_the_user_cache_folder(tmp_path: Path) -> None:
+    """Never beside the module (read-only in a system-wide install): the user cache folder,
+    or NUMBA_CACHE_DIR when the user sets it."""
+    env = {k: v for k, v in os.environ.items() if k != "NUMBA_CACHE_DIR"}
+    env["XDG_CACHE_HOME"] = str(tmp_path / "cache home")
+    path = _numba_cache_path(env)
+    assert path.is_relative_to(tmp_path / "cache home" / "labrig" / "numba"), path
+    assert not path.is_relative_to(Path(full_compiled.__file__).parent)
+    env["NUMBA_CACHE_DIR"] = str(tmp_path / "mine")
+    assert _numba_cache_path(env).is_relative_to(tmp_path / "mine")
