@@ -29,3 +29,23 @@ def main() -> int:
     from labrig.cli import main as cli_main
 
     return cli_main()
+
+
+def gui_main() -> int:
+    """The `labrig-gui` entry point (a gui-script: on Windows it starts without a console
+    window): `labrig gui` with the same arguments. Without a console, Python has no stdout
+    or stderr, so the one-line messages go to `labrig-gui.log` in the user log folder."""
+    import sys
+
+    one_blas_thread()
+    if sys.stderr is None or sys.stdout is None:
+        import platformdirs
+
+        folder = platformdirs.user_log_path("labrig", appauthor=False)
+        folder.mkdir(parents=True, exist_ok=True)
+        log = open(folder / "labrig-gui.log", "a", encoding="utf-8", buffering=1)  # noqa: SIM115
+        sys.stdout = sys.stdout or log
+        sys.stderr = sys.stderr or log
+    from labrig.cli import main as cli_main
+
+    return cli_main(["gui", *sys.argv[1:]])

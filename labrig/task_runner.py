@@ -5,15 +5,18 @@ process or on another machine can run it), with an optional cache kind and input
 whose result the `ResultCache` holds is not run at all. `run_tasks` returns the results in
 task order whatever order they finish in, so a serial run and a Dask run give the same list.
 
-Schedulers: `SERIAL` runs in this process; `LOCAL` (the default) starts a `LocalCluster` of
-one single-threaded worker process per core and closes it afterwards; any other text is the
-address of a running Dask scheduler (`tcp://host:8786`), whose workers must have this
-labrig installed. Results are stored in the cache as they arrive, so an interrupted run
+Schedulers: `SERIAL` (the default) runs in this process; `LOCAL` starts a `LocalCluster` of
+one single-threaded worker process per core (spawned, as on Windows, which has no fork) and
+closes it afterwards; any other text is the address of a running Dask scheduler
+(`tcp://host:8786`), whose workers must have this labrig installed. Dask is the optional
+`labrig[cluster]` extra: asking for a cluster without it is one line (`ConfigError`).
+Results are stored in the cache as they arrive, so an interrupted run
 keeps what it finished.
 """
 
 from __future__ import annotations
 
+import importlib.util
 import logging
 import os
 import time
@@ -55,6 +58,19 @@ class Task:
     cost_hint_s: float = 1.0
 
 
+#: How a cluster's worker processes start: spawn everywhere, so Linux runs what Windows runs.
+WORKER_START_METHOD = "spawn"
+
+
+def check_scheduler(scheduler: str) -> None:
+    """Refuse a cluster when Dask is not installed (the `cluster` extra), before any work."""
+    if scheduler != SERIAL and importlib.util.find_spec("distributed") is None:
+        raise ConfigError(
+            f"--scheduler {scheduler!r} needs Dask, which this labrig install lacks: "
+            "pip install 'labrig[cluster]', or give --scheduler none (the default)"
+        )
+
+
 def timed_call(func: Callable[..., Any], *args: Any) -> tuple[float, Any]:
     """(compute seconds, func(*args)): run where the task runs, so the time is the task's
     own, not its wait in a queue."""
@@ -86,7 +102,8 @@ class TaskRunner:
     """Runs batches of tasks on one scheduler; a Dask cluster starts at the first batch
     that has something to compute (a fully cached run starts none) and closes on exit."""
 
-    def __init__(self, scheduler: str = LOCAL, cache: ResultCache | None = None) -> None:
+    def __init__(self, scheduler: str = SERIAL, cache: ResultCache | None = None) -> None:
+        check_scheduler(scheduler)
         self.scheduler = scheduler
         self.cache = cache or ResultCache(enabled=False)
         self.stats = RunStats(scheduler=scheduler)
@@ -177,7 +194,7 @@ class TaskRunner:
 
 
 def run_tasks(tasks: Sequence[Task], cache: ResultCache | None = None,
-              scheduler: str = LOCAL, label: str = "tasks") -> list[Any]:
+              scheduler: str = SERIAL, label: str = "tasks") -> list[Any]:
     """`TaskRunner.run` of one batch."""
     with TaskRunner(scheduler, cache) as runner:
         return runner.run(tasks, label)
@@ -192,12 +209,15 @@ class _DaskClient:
         self.client: Any = None
 
     def __enter__(self) -> Any:
+        import dask
         from distributed import Client, LocalCluster
 
         if self.scheduler == LOCAL:
-            self.cluster = LocalCluster(n_workers=local_workers(), threads_per_worker=1,
-                                        processes=True, dashboard_address=":0",
-                                        silence_logs=logging.ERROR)
+            with dask.config.set({"distributed.worker.multiprocessing-method":
+                                  WORKER_START_METHOD}):
+                self.cluster = LocalCluster(n_workers=local_workers(), threads_per_worker=1,
+                                            processes=True, dashboard_address=":0",
+                                            silence_logs=logging.ERROR)
             self.client = Client(self.cluster)
             return self.client
         try:

@@ -21,3 +21,22 @@ def no_lab_folder_of_the_user(
     the test set up, not what happens to be on this machine."""
     monkeypatch.delenv("LABRIG_HOME", raising=False)
     monkeypatch.setenv("XDG_CONFIG_HOME", str(tmp_path_factory.mktemp("config-home")))
+
+
+@pytest.fixture(params=["default", "spawn"])
+def process_start_method(request: pytest.FixtureRequest):
+    """Run a parallel path with this platform's start method and with `spawn`, the only
+    one Windows has (no fork): a worker that works only when forked (it relies on state the
+    parent built, or on an unpicklable object) fails the spawn run. Process pools made
+    without an explicit context take the default one, which this sets."""
+    import multiprocessing
+
+    if request.param == "default":
+        yield multiprocessing.get_start_method()
+        return
+    previous = multiprocessing.get_start_method(allow_none=True)
+    multiprocessing.set_start_method("spawn", force=True)
+    try:
+        yield "spawn"
+    finally:
+        multiprocessing.set_start_method(previous, force=True)

@@ -1,12 +1,15 @@
 """The built wheel: what `pip install labrig` puts into site-packages.
 
-Built once per test session from this checkout (`pip wheel --no-deps`, no build isolation:
-the installed setuptools, no download), then read as a zip file.
+Built once per test module from a copy of this checkout's sources (`pip wheel --no-deps`, no
+build isolation: the installed setuptools, no download), then read as a zip file. The copy
+keeps the build's `build/` and `labrig.egg-info/` out of the checkout, where the egg-info
+would shadow the installed metadata (the current folder is on sys.path in the tests).
 """
 
 from __future__ import annotations
 
 import re
+import shutil
 import subprocess
 import sys
 import tomllib
@@ -21,9 +24,15 @@ ROOT = Path(__file__).resolve().parents[1]
 @pytest.fixture(scope="module")
 def wheel(tmp_path_factory: pytest.TempPathFactory) -> zipfile.ZipFile:
     out = tmp_path_factory.mktemp("wheel")
+    source = tmp_path_factory.mktemp("source")
+    for name in ("pyproject.toml", "README.md"):
+        shutil.copy2(ROOT / name, source / name)
+    for folder in ("labrig", "drivers", "models", "configs"):
+        shutil.copytree(ROOT / folder, source / folder,
+                        ignore=shutil.ignore_patterns("__pycache__"))
     subprocess.run(
         [sys.executable, "-m", "pip", "wheel", "--no-deps", "--no-build-isolation",
-         "--quiet", "--wheel-dir", str(out), str(ROOT)],
+         "--quiet", "--wheel-dir", str(out), str(source)],
         check=True, capture_output=True, timeout=240,
     )
     (path,) = out.glob("labrig-*.whl")
@@ -76,6 +85,16 @@ def test_every_file_of_configs_is_in_the_wheel(wheel: zipfile.ZipFile) -> None:
     assert "actuators/li2021-published.csv" in files and "gui-scripts" in str(files)
     missing = [f for f in files if f"labrig/configs/{f}" not in names]
     assert not missing, f"configs/ files missing from the wheel: {missing}"
+
+
+def test_the_wheel_installs_labrig_and_labrig_gui(wheel: zipfile.ZipFile) -> None:
+    """`labrig` a console script, `labrig-gui` a gui-script (Windows starts it with pythonw,
+    without a console window)."""
+    (name,) = [n for n in wheel.namelist() if n.endswith(".dist-info/entry_points.txt")]
+    text = wheel.read(name).decode()
+    console, _, gui = text.partition("[gui_scripts]")
+    assert "[console_scripts]" in console and "labrig = labrig.console:main" in console
+    assert "labrig-gui = labrig.console:gui_main" in gui
 
 
 def test_the_package_list_names_every_folder_of_python_code() -> None:

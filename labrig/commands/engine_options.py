@@ -24,11 +24,11 @@ def scheduler_address(text: str) -> str:
 def add_engine_arguments(parser: argparse.ArgumentParser, cached: bool = True) -> None:
     """--scheduler (and --no-cache when the command caches)."""
     parser.add_argument(
-        "--scheduler", default=LOCAL, metavar="ADDRESS", type=scheduler_address,
-        help=f"where the independent tasks run: '{LOCAL}' (default) starts a Dask cluster of "
-             f"one single-threaded worker process per core; '{SERIAL}' runs them one after "
-             "another in this process; tcp://HOST:PORT uses a running `dask scheduler` whose "
-             "workers have labrig installed")
+        "--scheduler", default=SERIAL, metavar="ADDRESS", type=scheduler_address,
+        help=f"where the independent tasks run: '{SERIAL}' (default) one after another in "
+             f"this process; '{LOCAL}' starts a Dask cluster of one single-threaded worker "
+             "process per core; tcp://HOST:PORT uses a running `dask scheduler` whose workers "
+             "have labrig installed (both need pip install 'labrig[cluster]')")
     if cached:
         parser.add_argument(
             "--no-cache", action="store_true",

@@ -23,7 +23,7 @@ No I/O here; `labrig.measure.tracking` runs it on blocks.
 - `QFromDither`: with the drive dithered by ±δ, cot θ = Q(f_r/f − f/f_r) ≈ 2Q(f_r − f)/f_r
   over a short stretch; a regression of cot θ on (1, t, f) over the last windows gives
   −2Q/f_r as the coefficient of f, with its standard error, free of any model.
-- `allan_deviation`: overlapping Allan deviation of a frequency record (allantools).
+- `allan_deviation`: overlapping Allan deviation of a frequency record (NIST SP 1065).
 """
 
 from __future__ import annotations
@@ -180,11 +180,27 @@ def allan_deviation(
     freq_hz: np.ndarray, rate_Hz: float, taus_s: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray]:
     """Overlapping Allan deviation of a frequency record in Hz (a tracked resonance, or its
-    error against a truth) at `taus_s`: (taus actually used, deviations in Hz), from
-    allantools' `oadev` (linear in the record, so Hz in, Hz out)."""
-    import allantools
+    error against a truth) at `taus_s`: (taus actually used, deviations in Hz).
 
-    taus, dev, _, _ = allantools.oadev(
-        np.asarray(freq_hz, dtype=float), rate=rate_Hz, data_type="freq", taus=taus_s
-    )
-    return np.asarray(taus), np.asarray(dev)
+    NIST SP 1065 eq. (11) on the record's phase x (its running sum over 1/rate, from 0):
+    σ²(mτ0) = Σ (x[i+2m] − 2x[i+m] + x[i])² / (2 (mτ0)² (N − 2m)). Linear in the record, so
+    Hz in, Hz out. Each τ is rounded to m samples; repeated m, m < 1, and m leaving fewer
+    than two terms are dropped, as allantools' `oadev` does (the tests compare against it:
+    allantools itself pulls pytest, sphinx and numpydoc into a bench PC's install).
+    """
+    freq = np.asarray(freq_hz, dtype=float)
+    if freq.ndim != 1 or not np.all(np.isfinite(freq)):
+        raise ValueError("allan_deviation needs a one-dimensional record of finite values")
+    tau0 = 1.0 / float(rate_Hz)
+    # the mean taken out first keeps the running sum's rounding small (as allantools does)
+    phase = np.concatenate(([0.0], np.cumsum(freq - freq.mean()) * tau0))
+    ms = np.unique(np.round(np.asarray(taus_s, dtype=float) * rate_Hz))
+    ms = ms[(ms > 0) & (ms < phase.size)].astype(int)
+    used, devs = [], []
+    for m in ms:
+        if phase.size - 2 * m < 2:
+            continue
+        terms = phase[2 * m:] - 2.0 * phase[m:-m] + phase[: phase.size - 2 * m]
+        devs.append(math.sqrt(float(terms @ terms) / (2.0 * terms.size)) / (m * tau0))
+        used.append(m * tau0)
+    return np.asarray(used), np.asarray(devs)

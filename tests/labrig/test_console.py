@@ -45,3 +45,21 @@ def test_a_thread_count_the_user_set_is_kept() -> None:
 def test_the_labrig_command_starts_through_the_console_module() -> None:
     (script,) = [e for e in entry_points(group="console_scripts") if e.name == "labrig"]
     assert script.value == "labrig.console:main"
+
+
+def test_without_a_console_the_gui_entry_writes_its_messages_to_the_log(
+    monkeypatch: pytest.MonkeyPatch, tmp_path
+) -> None:
+    """pythonw gives no stdout or stderr (both None): a refusal before the window still
+    reaches the user, in the user log folder (XDG_STATE_HOME on Linux)."""
+    from labrig import console
+
+    monkeypatch.setenv("XDG_STATE_HOME", str(tmp_path))
+    monkeypatch.setattr(sys, "stdout", None)
+    monkeypatch.setattr(sys, "stderr", None)
+    monkeypatch.setattr(sys, "argv", ["labrig-gui", "--screenshot", "shot.png"])
+    code = console.gui_main()
+    sys.stderr.close()
+    assert code == 2
+    (log,) = tmp_path.rglob("labrig-gui.log")
+    assert "--screenshot and --run-for go together" in log.read_text(encoding="utf-8")

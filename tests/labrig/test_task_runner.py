@@ -36,12 +36,82 @@ def _without_times(rows: list) -> list:
     return [replace(r, elapsed_s=0.0) for r in rows]
 
 
+#: Set True in this process before the cluster starts: a forked worker would inherit it, a
+#: spawned one (the only kind Windows has) imports this module afresh and sees False.
+_SET_IN_THE_PARENT = False
+
+
+def _set_in_the_parent() -> bool:
+    return _SET_IN_THE_PARENT
+
+
 @pytest.fixture(scope="module")
 def cluster():
+    """Two worker processes started as labrig starts its own: spawned."""
+    global _SET_IN_THE_PARENT
     distributed = pytest.importorskip("distributed")
-    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
-                                  dashboard_address=":0") as cluster:
+    import dask
+
+    _SET_IN_THE_PARENT = True
+    with dask.config.set({"distributed.worker.multiprocessing-method":
+                          task_runner.WORKER_START_METHOD}), distributed.LocalCluster(
+            n_workers=2, threads_per_worker=1, processes=True, dashboard_address=":0",
+    ) as cluster:
         yield cluster
+
+
+def test_the_workers_are_spawned_not_forked(cluster) -> None:
+    with distributed_client(cluster) as client:
+        seen = client.run(_set_in_the_parent)
+    assert len(seen) == 2 and not any(seen.values()), seen
+
+
+def test_labrigs_own_local_cluster_spawns_its_workers(monkeypatch) -> None:
+    """`--scheduler local`'s own LocalCluster: its worker did not inherit this process's
+    state, so it was spawned."""
+    pytest.importorskip("distributed")
+    seen = []
+    real = task_runner._DaskClient.__enter__
+
+    def enter(self):
+        client = real(self)
+        seen.append(client.run(_set_in_the_parent))
+        return client
+
+    monkeypatch.setattr(task_runner, "local_workers", lambda: 1)
+    monkeypatch.setattr(task_runner._DaskClient, "__enter__", enter)
+    global _SET_IN_THE_PARENT
+    _SET_IN_THE_PARENT = True
+    assert run_tasks([Task(pow, (2, 5))], scheduler=task_runner.LOCAL) == [32]
+    assert len(seen) == 1 and len(seen[0]) == 1 and not any(seen[0].values()), seen
+
+
+def distributed_client(cluster):
+    import distributed
+
+    return distributed.Client(cluster)
+
+
+def test_serial_is_the_default() -> None:
+    assert TaskRunner().scheduler == SERIAL
+    assert run_tasks([Task(pow, (3, 2))]) == [9]
+
+
+def test_a_cluster_without_dask_installed_is_one_line(monkeypatch) -> None:
+    """As from `pip install labrig` without the cluster extra: the import machinery finds
+    no `distributed` (a stand-in for find_spec), so a cluster is refused before any work,
+    and the serial path still runs."""
+    import importlib.util
+
+    real = importlib.util.find_spec
+    monkeypatch.setattr(importlib.util, "find_spec",
+                        lambda name, *a: None if name == "distributed" else real(name, *a))
+    for scheduler in (task_runner.LOCAL, "tcp://127.0.0.1:8786"):
+        with pytest.raises(ConfigError) as err:
+            TaskRunner(scheduler)
+        text = str(err.value)
+        assert "\n" not in text and "labrig[cluster]" in text and scheduler in text
+    assert run_tasks([Task(pow, (2, 3))], scheduler=SERIAL) == [8]
 
 
 @pytest.fixture(scope="module")

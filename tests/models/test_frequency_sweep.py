@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import os
 from dataclasses import replace
 
 import numpy as np
@@ -60,12 +61,15 @@ def test_amplitude_is_half_max_minus_min_and_harmonics_are_consistent(params):
     assert amps[1] > 5 * max(amps[0], amps[2])  # resonant amplification
 
 
-def test_two_workers_and_one_give_the_same_numbers(params):
+def test_two_workers_and_one_give_the_same_numbers(params, process_start_method):
+    """A process pool of two (forked, and spawned as on Windows) against one process."""
     cubic = published_cubic(params)
     freqs = np.linspace(230.0, 250.0, 4)
     two = sweep(cubic, 2150.0, 150.0, freqs, 0.02, replace(FAST, workers=2))
     one = sweep(cubic, 2150.0, 150.0, freqs, 0.02, replace(FAST, workers=1))
     assert one.workers_used == 1
+    if (os.cpu_count() or 1) >= 2:  # the pool really ran (not its serial fallback)
+        assert two.workers_used == 2
     assert np.allclose(two.amplitude, one.amplitude, rtol=1e-5)
 
 

@@ -6,11 +6,14 @@ import math
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from labrig.measure.pll import (
     LoopGains,
     PiLoop,
     QFromDither,
+    allan_deviation,
     drive_ratio,
     natural_frequency,
     transient_weight,
@@ -58,3 +61,33 @@ def test_q_from_a_dithered_phase_record() -> None:
         est.add(0.05 * k, f, sdof_phase(f, fr, 10.0) + rng.normal(0, 1e-4))
     q = est.estimate()
     assert q is not None and q.q == pytest.approx(10.0, rel=5e-3) and q.stderr < 0.05
+
+
+@settings(max_examples=40, deadline=None)
+@given(
+    n=st.integers(min_value=4, max_value=400),
+    rate=st.sampled_from([1.0, 10.0, 20000.0 / 2000]),
+    seed=st.integers(min_value=0, max_value=2**31),
+    drift=st.floats(min_value=-1.0, max_value=1.0),
+)
+def test_allan_deviation_matches_allantools(n: int, rate: float, seed: int, drift: float) -> None:
+    """The oracle is allantools' oadev (kept in the test extra only: it pulls pytest, sphinx
+    and numpydoc with it), on white noise with a drift, at taus from 1 sample past the
+    record (which both must drop)."""
+    allantools = pytest.importorskip("allantools")
+    rng = np.random.default_rng(seed)
+    freq = 240.0 + rng.normal(0.0, 0.01, n) + drift * np.arange(n) / n
+    taus = np.array([0.4, 1, 2, 3, 5, 8, 13, 40, 100, 1000]) / rate
+    taus_a, dev_a, _, _ = allantools.oadev(freq, rate=rate, data_type="freq", taus=taus)
+    taus_l, dev_l = allan_deviation(freq, rate, taus)
+    np.testing.assert_allclose(taus_l, taus_a, rtol=1e-12)
+    np.testing.assert_allclose(dev_l, dev_a, rtol=1e-9, atol=1e-15)
+
+
+def test_allan_deviation_of_white_frequency_noise_is_sigma_over_sqrt_m() -> None:
+    """Closed form: white frequency noise of rms σ has σ_y(mτ0) = σ/√m."""
+    rng = np.random.default_rng(7)
+    sigma = 0.02
+    freq = rng.normal(0.0, sigma, 200_000)
+    taus, dev = allan_deviation(freq, 1.0, np.array([1.0, 4.0, 16.0]))
+    np.testing.assert_allclose(dev, sigma / np.sqrt(taus), rtol=0.03)

@@ -30,7 +30,7 @@ def test_the_example_writes_csv_and_chart_identically_serial_and_on_dask(tmp_pat
                  "--scheduler", "none", "--no-cache", "--json"]) == 0
     serial = json.loads(capsys.readouterr().out)
     assert main(["model", "study", str(EXAMPLE), "--out", str(tmp_path / "d"), "--no-cache",
-                 "--json"]) == 0
+                 "--scheduler", "local", "--json"]) == 0
     dask = json.loads(capsys.readouterr().out)
     assert dask["tasks"]["workers"] >= 1 and dask["tasks"]["scheduler"] == "local"
     assert serial["designs"] == dask["designs"] and len(serial["designs"]) == 24
