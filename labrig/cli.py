@@ -16,6 +16,7 @@ import os
 import sys
 from collections.abc import Sequence
 
+from labrig.bench.lab_folder import keep_matplotlib_in_the_cache
 from labrig.bench.safety import GuardViolation, Terminated
 from labrig.cli_support import EXIT_BAD_INPUT, EXIT_FAILED, OneLineParser
 from labrig.drivers.daq import DaqFault
@@ -71,6 +72,7 @@ def build_parser() -> OneLineParser:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
+    keep_matplotlib_in_the_cache()  # before any command imports matplotlib
     parser = build_parser()
     args = parser.parse_args(argv)
     try:

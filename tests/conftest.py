@@ -5,6 +5,8 @@ in each, two workers on two cores would run four busy threads. Set here, before 
 start (they inherit the environment) and before they import numpy.
 """
 
+import os
+
 import pytest
 
 from labrig.console import one_blas_thread
@@ -21,6 +23,12 @@ def no_lab_folder_of_the_user(
     the test set up, not what happens to be on this machine."""
     monkeypatch.delenv("LABRIG_HOME", raising=False)
     monkeypatch.setenv("XDG_CONFIG_HOME", str(tmp_path_factory.mktemp("config-home")))
+    # labrig.cli.main may set MPLCONFIGDIR (lab_folder.keep_matplotlib_in_the_cache): undone
+    # after each test, so one test's folder never leaks into the next
+    if "MPLCONFIGDIR" in os.environ:
+        monkeypatch.setenv("MPLCONFIGDIR", os.environ["MPLCONFIGDIR"])
+    else:
+        monkeypatch.delenv("MPLCONFIGDIR", raising=False)
 
 
 @pytest.fixture(params=["default", "spawn"])

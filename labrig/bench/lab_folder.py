@@ -14,6 +14,7 @@ in every case (docs/decisions/0034-lab-folder.md).
 from __future__ import annotations
 
 import os
+import sys
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -124,3 +125,20 @@ def choose_bench(config: str | Path | None, sim: bool) -> BenchChoice:
         )
     folder, how = found
     return BenchChoice(folder / BENCH_FILE, how, folder.resolve())
+
+
+def keep_matplotlib_in_the_cache() -> None:
+    """Point matplotlib's folder at the user cache folder's `matplotlib/` unless the user
+    has one of their own (or set MPLCONFIGDIR). matplotlib creates its config folder
+    (`~/.config/matplotlib`, `~/.matplotlib` off Linux) at its first import and keeps its
+    font cache there or in the cache home; a labrig command writes nothing outside the lab
+    folder and the cache. Effective only before matplotlib is imported."""
+    if os.environ.get("MPLCONFIGDIR"):
+        return
+    if sys.platform.startswith(("linux", "freebsd")):
+        config_home = os.environ.get("XDG_CONFIG_HOME") or str(Path.home() / ".config")
+        own = Path(config_home) / "matplotlib"
+    else:
+        own = Path.home() / ".matplotlib"
+    if not own.exists():
+        os.environ["MPLCONFIGDIR"] = str(user_cache_folder() / "matplotlib")

@@ -144,3 +144,24 @@ def test_the_user_folders_follow_xdg_on_linux(
         pytest.skip("platformdirs' XDG folders are Linux's")
     assert user_config_folder() == tmp_path / "c" / "labrig"
     assert user_cache_folder() == tmp_path / "k" / "labrig"
+
+
+def test_matplotlib_goes_to_the_cache_unless_the_user_has_its_folder(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """matplotlib makes ~/.config/matplotlib at import: labrig points it at the cache
+    folder, except where the user keeps their own (their matplotlibrc stays in force)."""
+    if sys.platform != "linux":
+        pytest.skip("matplotlib's config folder on Linux")
+    monkeypatch.setenv("XDG_CONFIG_HOME", str(tmp_path / "c"))
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "k"))
+    monkeypatch.delenv("MPLCONFIGDIR", raising=False)
+    lab_folder.keep_matplotlib_in_the_cache()
+    assert os.environ["MPLCONFIGDIR"] == str(tmp_path / "k" / "labrig" / "matplotlib")
+    monkeypatch.delenv("MPLCONFIGDIR")
+    (tmp_path / "c" / "matplotlib").mkdir(parents=True)
+    lab_folder.keep_matplotlib_in_the_cache()
+    assert "MPLCONFIGDIR" not in os.environ
+    monkeypatch.setenv("MPLCONFIGDIR", str(tmp_path / "mine"))
+    lab_folder.keep_matplotlib_in_the_cache()
+    assert os.environ["MPLCONFIGDIR"] == str(tmp_path / "mine")

@@ -30,12 +30,12 @@ def cache_home(tmp_path_factory):
 
 @pytest.fixture(scope="module")
 def report(tmp_path_factory, cache_home) -> Path:
-    """One reduced compare run on the default local Dask cluster: one voltage, a one-point
-    stability grid (same code path)."""
+    """One reduced compare run on a local Dask cluster (`--scheduler local`; the default is
+    serial): one voltage, a one-point stability grid (same code path)."""
     out = tmp_path_factory.mktemp("compare")
     printed = io.StringIO()
     with contextlib.redirect_stdout(printed):
-        code = main([*COMPARE, "--out", str(out)])
+        code = main([*COMPARE, "--out", str(out), "--scheduler", "local"])
     assert code == 0
     (out / "printed.json").write_text(printed.getvalue(), encoding="utf-8")
     return out

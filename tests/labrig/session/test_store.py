@@ -192,3 +192,55 @@ def test_an_unwritable_location_is_one_clear_error(tmp_path) -> None:
     blocker.write_text("x")
     with pytest.raises(SessionFileError, match="cannot create the session file"):
         writer(blocker / "s.h5")
+
+
+def test_a_session_under_a_path_with_spaces_and_accents_opens_while_another_process_holds_it(
+    tmp_path,
+) -> None:
+    """Windows keeps a file busy while any process has it open, and a lab's folder may be
+    `C:\\Users\\Zoë\\Mes essais`: a session is written there, then read back (and summarised)
+    while another process (HDF5's default file locking, no SWMR, as HDFView or a script
+    would open it) holds it open; the writer also closes its file while that process reads."""
+    folder = tmp_path / "Zoë's lab" / "enregistrements d'été"
+    folder.mkdir(parents=True)
+    path = folder / "sweep 2150 V – ü.h5"
+    w = writer(path, flush_interval_s=0.0)
+    w.append_raw(*(np.ones(100),) * 4)
+    holder = subprocess.Popen(
+        [sys.executable, "-c", textwrap.dedent("""
+            import sys, time, h5py
+            with h5py.File(sys.argv[1], "r", libver="latest", swmr=True) as f:
+                print(len(f["raw/drive_V"]), flush=True)
+                sys.stdin.readline()
+        """), str(path)],
+        stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True, encoding="utf-8",
+    )
+    try:
+        assert holder.stdout is not None and holder.stdout.readline().strip() == "100"
+        w.append_point(point(1))
+        w.close("success")  # while the other process has it open
+        s = open_session(path)
+        assert s.complete and s.point_records() == [point(1)]
+    finally:
+        assert holder.stdin is not None
+        holder.stdin.write("\n")
+        holder.stdin.flush()
+        holder.wait(timeout=20)
+    plain = subprocess.Popen(
+        [sys.executable, "-c", textwrap.dedent("""
+            import sys, h5py
+            with h5py.File(sys.argv[1], "r") as f:
+                print(f.attrs["exit_status"], flush=True)
+                sys.stdin.readline()
+        """), str(path)],
+        stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True, encoding="utf-8",
+    )
+    try:
+        assert plain.stdout is not None and plain.stdout.readline().strip() == "success"
+        assert open_session(path).complete  # read while the other process holds it
+    finally:
+        assert plain.stdin is not None
+        plain.stdin.write("\n")
+        plain.stdin.flush()
+        plain.wait(timeout=20)
+    assert plain.returncode == 0 and holder.returncode == 0
