@@ -67,8 +67,8 @@ def _cache_home(folder: Path):
 
 def bench_compare_cold_and_warm() -> list[BenchResult]:
     with tempfile.TemporaryDirectory() as tmp, _cache_home(Path(tmp) / "cache"):
-        cold = _run([*COMPARE, "--out", str(Path(tmp) / "cold")])
-        warm = _run([*COMPARE, "--out", str(Path(tmp) / "warm")])
+        cold = _run([*COMPARE, "--scheduler", "local", "--out", str(Path(tmp) / "cold")])
+        warm = _run([*COMPARE, "--scheduler", "local", "--out", str(Path(tmp) / "warm")])
     return [
         BenchResult("model compare, 9 × 6 map, cold cache, local Dask", cold, "s",
                     f"<= {COLD_TARGET_S:g} s", cold <= COLD_TARGET_S),
@@ -81,7 +81,7 @@ def bench_serial_to_dask_speedup() -> list[BenchResult]:
     row = ["--grid-ac", "400", "--no-cache"]
     with tempfile.TemporaryDirectory() as tmp, _cache_home(Path(tmp) / "cache"):
         serial = _run([*COMPARE, *row, "--scheduler", "none", "--out", str(Path(tmp) / "s")])
-        dask = _run([*COMPARE, *row, "--out", str(Path(tmp) / "d")])
+        dask = _run([*COMPARE, *row, "--scheduler", "local", "--out", str(Path(tmp) / "d")])
     return [
         BenchResult("model compare, one map row (9 cells), serial", serial, "s"),
         BenchResult("model compare, one map row (9 cells), local Dask", dask, "s"),
@@ -140,13 +140,13 @@ films = [1, 2]
 
 def bench_study_serial_to_dask_speedup() -> list[BenchResult]:
     """`labrig model study` with harmonic balance (12 designs × 5 voltages, tasks of
-    seconds): serial, then on the default local cluster, --no-cache, in one run."""
+    seconds): serial, then on a local cluster (--scheduler local), --no-cache, in one run."""
     with tempfile.TemporaryDirectory() as tmp, _cache_home(Path(tmp) / "cache"):
         study = Path(tmp) / "bench-hb.toml"
         study.write_text(STUDY_HB, encoding="utf-8")
         base = ["model", "study", str(study), "--no-cache"]
         serial = _run([*base, "--scheduler", "none", "--out", str(Path(tmp) / "s")])
-        dask = _run([*base, "--out", str(Path(tmp) / "d")])
+        dask = _run([*base, "--scheduler", "local", "--out", str(Path(tmp) / "d")])
         same = (Path(tmp) / "s" / "points.csv").read_bytes() == (
             Path(tmp) / "d" / "points.csv").read_bytes()
     return [

@@ -23,7 +23,10 @@ def register(sub: argparse._SubParsersAction) -> None:
 def run_bench(args: argparse.Namespace) -> int:
     directory = args.dir or default_directory()
     if not directory.is_dir():
-        print(f"labrig: error: benchmark folder {directory} not found", file=sys.stderr)
+        where = "" if args.dir else (
+            "; the benchmarks ship with a labrig checkout, not with the installed wheel: "
+            "give --dir CHECKOUT/benchmarks")
+        print(f"labrig: error: benchmark folder {directory} not found{where}", file=sys.stderr)
         return EXIT_BAD_INPUT
     benches = [(n, f) for n, f in discover(directory) if args.only in n]
     if not benches:
