@@ -7,8 +7,8 @@ labrig never touches the lab's. A command given neither `--config` nor `--sim` l
 config folder (platformdirs: `~/.config/labrig` on Linux, `%LOCALAPPDATA%\\labrig` on
 Windows, `~/Library/Application Support/labrig` on macOS). Finding it in two different
 places is refused (which one a command used would depend on where the shell happens to be);
-finding none means the shipped virtual bench, said in the same one line that names the file
-in every case (docs/decisions/0034-lab-folder.md).
+finding none means the shipped virtual bench. Either way the command says in one line which
+file it uses (docs/decisions/0034-lab-folder.md).
 """
 
 from __future__ import annotations
