@@ -32,12 +32,14 @@ from numba import njit
 def numba_cache_folder() -> str:
     """Where numba keeps the compiled kernels: NUMBA_CACHE_DIR if set, else the user cache
     folder's `numba/`. numba reads its setting when a `cache=True` function is defined, so
-    this runs (below) before the definitions."""
+    it is set (below) before the definitions and put back after them: other libraries'
+    numba caches stay where numba would put them."""
     return os.environ.get("NUMBA_CACHE_DIR") or str(
         platformdirs.user_cache_path("labrig", appauthor=False) / "numba"
     )
 
 
+_NUMBA_CACHE_DIR_BEFORE = numba.core.config.CACHE_DIR
 numba.core.config.CACHE_DIR = numba_cache_folder()
 
 #: The order of `constants` (`FullModel.kernel_constants` packs them by these names; the
@@ -85,3 +87,6 @@ def sine_batch_rhs(t: float, y: np.ndarray, constants: np.ndarray, dc_V: float, 
         out[i] = rate
         out[n + i] = -g - damping_rate * rate
     return out
+
+
+numba.core.config.CACHE_DIR = _NUMBA_CACHE_DIR_BEFORE  # the kernels above keep their folder
