@@ -71,7 +71,7 @@ def names_in_code() -> set[str]:
 
 def test_every_shipped_file_the_code_names_is_in_the_wheel(wheel: zipfile.ZipFile) -> None:
     named = names_in_code()
-    assert "sim.toml" in named, named  # the scan finds the calls at all
+    assert {"sim.toml", "bench.toml"} <= named, named  # the scan finds the calls at all
     missing = {n for n in named if f"labrig/configs/{n}" not in set(wheel.namelist())}
     assert not missing, f"named in the code, not in the wheel: {sorted(missing)}"
 

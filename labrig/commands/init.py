@@ -103,7 +103,7 @@ def refusal(folder: Path) -> str | None:
 
 def bench_text(sim: bool) -> str:
     """bench.toml of a new lab folder: the shipped file under its head of comments."""
-    source = shipped_file("sim.toml" if sim else "bench.toml")
+    source = shipped_file("sim.toml") if sim else shipped_file("bench.toml")
     return (SIM_HEAD if sim else BENCH_QUESTIONS) + source.read_text(encoding="utf-8")
 
 
