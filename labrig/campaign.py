@@ -27,6 +27,7 @@ from labrig.bench.safety import (
     GuardViolation,
     Terminated,
     exit_guard,
+    exit_reason,
     raise_if_interrupted,
     signal_requests,
 )
@@ -219,7 +220,7 @@ def _stopped_by(exc: BaseException) -> str:
     if isinstance(exc, KeyboardInterrupt):
         return "interrupted (SIGINT)"
     if isinstance(exc, Terminated):
-        return f"terminated (exit {exc.code})"
+        return exit_reason(exc)
     return f"{type(exc).__name__}: {exc}"
 
 

@@ -2,13 +2,15 @@
 
 Errors a user can act on (bad config, bad values, a request the model cannot answer) are one
 line on stderr and exit code 2; nothing prints a traceback for them. A run the hardware or
-the disk could not complete is one line and exit 1; SIGINT ends with 130 and SIGTERM with
-143, each after the output was brought to 0 V (docs/measuring.md has the whole table). An
+the disk could not complete is one line and exit 1; SIGINT ends with 130 and another
+terminating signal with 128 + its number (SIGTERM 143, SIGHUP 129, SIGQUIT 131), each after
+the output was brought to 0 V (docs/measuring.md has the whole table). An
 unexpected error is one line too (exit 1); `LABRIG_DEBUG=1` shows its traceback.
 """
 
 from __future__ import annotations
 
+import contextlib
 import importlib
 import logging
 import os
@@ -67,10 +69,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         _quiet_stdout()
         return EXIT_FAILED
     except KeyboardInterrupt:
-        print("labrig: interrupted (SIGINT)", file=sys.stderr)
+        _say("labrig: interrupted (SIGINT)")
         return 130
     except Terminated as exc:
-        print(f"labrig: terminated (exit {exc.code})", file=sys.stderr)
+        _say(f"labrig: terminated ({exc.name}, exit {exc.code})")
         return int(exc.code)  # type: ignore[arg-type]
     except Exception as exc:
         if os.environ.get("LABRIG_DEBUG"):
@@ -82,6 +84,13 @@ def main(argv: Sequence[str] | None = None) -> int:
             file=sys.stderr,
         )
         return EXIT_FAILED
+
+
+def _say(line: str) -> None:
+    """One line on stderr, unless stderr is gone (SIGHUP after the terminal closed): the
+    output is at 0 V already and the exit code still tells."""
+    with contextlib.suppress(OSError, ValueError):
+        print(line, file=sys.stderr)
 
 
 def _quiet_stdout() -> None:
@@ -96,4 +105,3 @@ def _quiet_stdout() -> None:
 
 if __name__ == "__main__":  # pragma: no cover
     sys.exit(main())
-

@@ -9,22 +9,28 @@ with the command block by block in `MonitorCheck`. `SafeState` writes 0 V on dem
 stops the DAQ.
 
 Ending a run (docs/decisions/0008-shutdown-path.md): whatever drives the output registers a
-`StopControl` with `driving(...)` while it runs. `exit_guard` turns SIGINT and SIGTERM into
-*requests* on it: the first signal asks for a ramped stop (the handler only sets a field),
-a second one gives 0 V at once (from a helper thread, never from the handler itself), and
-the interrupt is raised when the guarded block ends, after the ramp, so no file is torn
-mid-write. A third signal raises at once, and so does a first one while nothing drives the
-output. The guard also runs the safe state from `finally` and `atexit`.
+`StopControl` with `driving(...)` while it runs. `exit_guard` turns every terminating signal
+Python can catch (`CATCHABLE_SIGNALS`: SIGINT, SIGTERM, SIGHUP, SIGQUIT; SIGBREAK and the
+console's close, logoff and shutdown events on Windows, labrig/bench/console_control.py)
+into *requests* on it: the first signal asks for a ramped stop (the handler only sets a
+field), a second one gives 0 V at once (from a helper thread, never from the handler
+itself), and the interrupt is raised when the guarded block ends, after the ramp, so no file
+is torn mid-write. A third signal raises at once, and so does a first one while nothing
+drives the output. The guard also runs the safe state from `finally` and `atexit`. What no
+handler can catch (SIGKILL, a crash, a frozen PC, power loss) leaves the DAC at its last
+value: that is the hardware dead-man's part (docs/measuring.md).
 """
 
 from __future__ import annotations
 
+import _thread
 import atexit
 import contextlib
 import logging
 import math
 import os
 import signal
+import sys
 import threading
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
@@ -33,6 +39,7 @@ from typing import Protocol, runtime_checkable
 
 import numpy as np
 
+from labrig.bench import console_control
 from labrig.drivers.daq import Daq, DaqState
 
 log = logging.getLogger(__name__)
@@ -323,25 +330,60 @@ class StopControl:
 
 
 class Terminated(SystemExit):
-    """SIGTERM (or another terminating signal) ended the program, after the safe state."""
+    """A terminating signal other than SIGINT ended the program, after the safe state.
 
-    def __init__(self, signum: int) -> None:
+    The exit code is 128 + the signal's number (143 for SIGTERM, 129 SIGHUP, 131 SIGQUIT);
+    `name` is what caught it (the signal's name, or a Windows console event's).
+    """
+
+    def __init__(self, signum: int, name: str | None = None) -> None:
         super().__init__(128 + signum)
         self.signum = signum
+        self.name = name or signal.Signals(signum).name
 
+
+def exit_reason(exc: SystemExit) -> str:
+    """The reason a run records when a `SystemExit` ends it: the signal's name when a
+    signal caused it (`Terminated`), else the exit code."""
+    if isinstance(exc, Terminated):
+        return f"terminated ({exc.name})"
+    return f"terminated (exit {exc.code})"
+
+
+#: Every terminating signal a handler can catch on this platform (SIGKILL and SIGSTOP
+#: cannot be caught; SIGBREAK is Windows' Ctrl-Break).
+CATCHABLE_SIGNALS: tuple[signal.Signals, ...] = tuple(
+    getattr(signal, name)
+    for name in ("SIGINT", "SIGTERM", "SIGHUP", "SIGQUIT", "SIGBREAK")
+    if hasattr(signal, name)
+)
+
+#: The signal a Windows console event reaches the main thread as (SIGBREAK there; SIGTERM
+#: where there is none, so that a test elsewhere runs the same path).
+CONSOLE_SIGNAL: signal.Signals = getattr(signal, "SIGBREAK", signal.SIGTERM)
 
 #: What drives the output right now, in any thread (appends and removes are atomic).
 _driving: list[Stoppable] = []
 
 
-def _reason(signum: int) -> str:
-    if signum == signal.SIGINT:
-        return "interrupted (SIGINT)"
-    return f"terminated ({signal.Signals(signum).name})"
+@dataclass(frozen=True)
+class _Caught:
+    """One delivery: the signal's number and the name it is recorded under."""
+
+    signum: int
+    name: str
 
 
-def _interrupt(signum: int) -> BaseException:
-    return KeyboardInterrupt() if signum == signal.SIGINT else Terminated(signum)
+def _reason(caught: _Caught) -> str:
+    if caught.signum == signal.SIGINT:
+        return f"interrupted ({caught.name})"
+    return f"terminated ({caught.name})"
+
+
+def _interrupt(caught: _Caught) -> BaseException:
+    if caught.signum == signal.SIGINT:
+        return KeyboardInterrupt()
+    return Terminated(caught.signum, caught.name)
 
 
 class _Signals:
@@ -351,15 +393,26 @@ class _Signals:
     got to it (two Ctrl-C 5 ms apart while it is inside a long C call), so the handler also
     counts the deliveries through the wakeup fd, where the C-level handler writes one byte
     per delivery.
+
+    `console_handler` is the Windows console handler routine (labrig/bench/console_control.py)
+    while the routing is installed: registered with the system on Windows, and callable
+    with a control code anywhere (a test does that). It hands its event to the main thread
+    as `CONSOLE_SIGNAL`, under the event's name, so the event takes the very path a signal
+    takes.
     """
 
     def __init__(self) -> None:
         self.depth = 0
         self.previous: dict[int, object] = {}
-        self.received: list[int] = []
+        self.received: list[_Caught] = []
         self.safe_states: list[Callable[[], None]] = []
         self.wakeup: tuple[int, int, int] | None = None  # read end, write end, previous fd
         self._counted: dict[int, int] = {}
+        self._console_names: list[str] = []  # console events on their way to the main thread
+        self.finished = threading.Event()  # the program is exiting (set at exit)
+        self.console_handler: Callable[[int], bool] | None = None
+        self._remove_console: Callable[[], None] | None = None
+        atexit.register(self.finished.set)
 
     def first_reason(self) -> str | None:
         return _reason(self.received[0]) if self.received else None
@@ -367,8 +420,14 @@ class _Signals:
     def install(self) -> None:
         self.received = []
         self._counted = {}
-        for sig in (signal.SIGINT, signal.SIGTERM):
+        self._console_names = []
+        for sig in CATCHABLE_SIGNALS:
             self.previous[sig] = signal.signal(sig, self.handler)
+        self.console_handler = console_control.console_handler(
+            self._deliver_console_event, self.finished, self._drop_from_console
+        )
+        if sys.platform == "win32":
+            self._remove_console = console_control.register(self.console_handler)
         r, w = os.pipe()
         os.set_blocking(r, False)
         os.set_blocking(w, False)
@@ -381,6 +440,10 @@ class _Signals:
         self.wakeup = (r, w, previous)
 
     def uninstall(self) -> None:
+        if self._remove_console is not None:
+            self._remove_console()
+            self._remove_console = None
+        self.console_handler = None
         for sig, handler in self.previous.items():
             signal.signal(sig, handler)  # type: ignore[arg-type]
         self.previous.clear()
@@ -406,23 +469,38 @@ class _Signals:
                     self._counted[byte] = self._counted.get(byte, 0) + 1
         return max(1, self._counted.pop(signum, 0))
 
+    def _deliver_console_event(self, name: str) -> None:
+        """From the console handler's thread: the main thread gets `CONSOLE_SIGNAL`, and
+        its handler records it under `name`."""
+        self._console_names.append(name)
+        _thread.interrupt_main(CONSOLE_SIGNAL)
+
+    def _drop_from_console(self, why: str) -> None:
+        """From the console handler's thread, when the ramp cannot end in time: 0 V now."""
+        _drop_now(tuple(_driving), tuple(self.safe_states), why)
+
+    def _name(self, signum: int) -> str:
+        if signum == CONSOLE_SIGNAL and self._console_names:
+            return self._console_names.pop(0)
+        return signal.Signals(signum).name
+
     def handler(self, signum: int, frame: FrameType | None) -> None:
         for _ in range(self._deliveries(signum)):
-            self._one(signum)
+            self._one(_Caught(signum, self._name(signum)))
 
-    def _one(self, signum: int) -> None:
+    def _one(self, caught: _Caught) -> None:
         """First signal: ask what drives the output for a ramped stop (raise at once when
         nothing does). Second: 0 V at once (a helper thread does the DAQ work; this thread
         may be inside a DAQ call). Third: raise now."""
-        self.received.append(signum)
+        self.received.append(caught)
         targets = tuple(_driving)
         if len(self.received) == 1:
             if not targets:
-                raise _interrupt(signum)
+                raise _interrupt(caught)
             for target in targets:
-                target.request_stop(_reason(signum))
+                target.request_stop(_reason(caught))
         elif len(self.received) == 2:
-            why = f"0 V at once on a second {signal.Signals(signum).name}"
+            why = f"0 V at once on a second {caught.name}"
             threading.Thread(
                 target=_drop_now,
                 args=(targets, tuple(self.safe_states), why),
@@ -470,10 +548,10 @@ def raise_if_interrupted() -> None:
 
 @contextlib.contextmanager
 def signal_requests(safe_state: Callable[[], None] | None = None) -> Iterator[None]:
-    """SIGINT and SIGTERM become stop requests (see the module docstring) inside the block.
+    """Terminating signals become stop requests (see the module docstring) inside the block.
 
     Nests: the outermost block installs the handlers and restores the previous ones. When a
-    signal arrived, leaving a block raises KeyboardInterrupt (SIGINT) or `Terminated`,
+    signal arrived, leaving a block raises KeyboardInterrupt (SIGINT) or `Terminated` (any other),
     unless an exception is leaving it already. Outside the main thread it does nothing
     (Python runs signal handlers in the main thread only).
     """
@@ -507,9 +585,10 @@ def signal_requests(safe_state: Callable[[], None] | None = None) -> Iterator[No
 def exit_guard(safe_state: Callable[[], None]) -> Iterator[None]:
     """Run `safe_state` on leaving the block however it is left, and at exit; route signals.
 
-    Inside, the first SIGINT or SIGTERM asks whatever is `driving` the output to ramp down
-    and end; the block then ends with KeyboardInterrupt (SIGINT) or `Terminated` (SIGTERM,
-    a SystemExit with code 143) after the output is at 0 V, so `finally` blocks further up
+    Inside, the first terminating signal (`CATCHABLE_SIGNALS`, and the Windows console's
+    events) asks whatever is `driving` the output to ramp down and end; the block then ends
+    with KeyboardInterrupt (SIGINT) or `Terminated` (any other: a SystemExit with code
+    128 + the signal's number) after the output is at 0 V, so `finally` blocks further up
     still run. Handlers are restored afterwards.
     """
     atexit.register(safe_state)

@@ -25,6 +25,7 @@ from PySide6.QtCore import QSettings, QTimer, QtMsgType, qInstallMessageHandler
 from PySide6.QtWidgets import QApplication
 
 from labrig.bench.config import load_bench
+from labrig.bench.safety import CATCHABLE_SIGNALS
 from labrig.cli_support import EXIT_BAD_INPUT, EXIT_FAILED, EXIT_OK, bench_config_path
 from labrig.drivers.daq import DaqFault
 from labrig.models import ConfigError, ModelError
@@ -179,7 +180,7 @@ def run_gui(args: argparse.Namespace) -> int:
             window.emergency_stop()
         window.close()
 
-    for sig in (signal.SIGINT, signal.SIGTERM):
+    for sig in CATCHABLE_SIGNALS:  # SIGINT, SIGTERM, SIGHUP, SIGQUIT; SIGBREAK on Windows
         previous_signals[sig] = signal.signal(sig, on_signal)
 
     ok = True

@@ -29,7 +29,13 @@ from enum import Enum
 import numpy as np
 
 from labrig.bench.instruments import Bench
-from labrig.bench.safety import GuardViolation, MonitorMismatch, StopControl, driving
+from labrig.bench.safety import (
+    GuardViolation,
+    MonitorMismatch,
+    StopControl,
+    driving,
+    exit_reason,
+)
 from labrig.drivers.daq import DaqFault, DaqStateError
 from labrig.measure.acquisition import Acquisition, Block
 from labrig.measure.block_plan import BlockPlan, PlanStop
@@ -188,7 +194,7 @@ class RunEngine:
             except KeyboardInterrupt as exc:
                 status, reason, pending = "aborted", "interrupted (Ctrl-C)", exc
             except SystemExit as exc:
-                status, reason, pending = "aborted", f"terminated (exit {exc.code})", exc
+                status, reason, pending = "aborted", exit_reason(exc), exc
             except Exception as exc:
                 status, reason, pending = "failed", f"{type(exc).__name__}: {exc}", exc
                 log.debug("run failed", exc_info=True)

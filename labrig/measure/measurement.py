@@ -19,6 +19,7 @@ from typing import Any
 import numpy as np
 
 from labrig.bench.instruments import Bench
+from labrig.bench.safety import exit_reason
 from labrig.measure.acquisition import Acquisition, Block, raw_scales
 from labrig.measure.engine import RunEngine, RunResult
 from labrig.measure.fit import FitError, ResonanceFit, fit_points
@@ -264,7 +265,7 @@ def run_sweep(
         _close_after(writer, "aborted", "interrupted (Ctrl-C)", prediction)
         raise
     except SystemExit as exc:  # a SIGTERM that reached here (labrig.bench.safety.Terminated)
-        _close_after(writer, "aborted", f"terminated (exit {exc.code})", prediction)
+        _close_after(writer, "aborted", exit_reason(exc), prediction)
         raise
     except BaseException as exc:
         _close_after(writer, "failed", f"{type(exc).__name__}: {exc}", prediction)

@@ -19,6 +19,7 @@ from typing import Any
 import numpy as np
 
 from labrig.bench.instruments import Bench
+from labrig.bench.safety import exit_reason
 from labrig.measure.acquisition import Block, raw_scales
 from labrig.measure.engine import RunEngine, RunResult
 from labrig.measure.measurement import planning_damping, predict
@@ -230,7 +231,7 @@ def run_track(
         writer.close("aborted", "interrupted (Ctrl-C)")
         raise
     except SystemExit as exc:
-        writer.close("aborted", f"terminated (exit {exc.code})")
+        writer.close("aborted", exit_reason(exc))
         raise
     except BaseException as exc:
         writer.close("failed", f"{type(exc).__name__}: {exc}")

@@ -1,11 +1,18 @@
-"""`labrig sweep` as a real process, ended by SIGINT, SIGTERM, two signals 5 ms apart, and
-each DAQ `--fault`: the issue's own command on the virtual bench's virtual clock.
+"""`labrig sweep` as a real process, ended by every terminating signal it can catch (SIGINT,
+SIGTERM, SIGHUP, SIGQUIT, and Windows' Ctrl-Break and console close through the handler
+routine the guard installs), two signals 5 ms apart, and each DAQ `--fault`: the issue's own
+command on the virtual bench's virtual clock.
 
 The processes run side by side (one fixture starts them all; the CPU-bound part is the
 interpreter start and the virtual bench), then each test checks one of them: the
 documented exit code, a stop event that agrees with `exit_status`, intact `/events`, and a
 ramp to 0 V no faster than the bench's ramp rate — in `/raw/drive_V` when it was streamed,
 in the `ending` event when it was made on demand — or the drop the design asks for.
+
+The Windows console events run here through `CONSOLE_DRIVER`: the process is `labrig` with
+a SIGUSR1 handler that calls the guard's installed console handler routine from a thread of
+its own, as Windows calls it (the routine hands the event to the main thread as
+`CONSOLE_SIGNAL`, SIGTERM where there is no SIGBREAK, under the event's name).
 """
 
 from __future__ import annotations
@@ -21,7 +28,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from labrig.bench import console_control
 from labrig.bench.config import load_bench, shipped_config
+from labrig.bench.safety import CONSOLE_SIGNAL
 from labrig.measure.acquisition import Acquisition
 from labrig.session.store import Session, SessionFileError, open_session
 
@@ -39,6 +48,21 @@ UP_S = 2300 / RATE_V_PER_S + (
 FAULT_AT_S = round(UP_S + 0.25, 2)  # plant time
 
 
+TERMINATING = ("SIGINT", "SIGTERM", "SIGHUP", "SIGQUIT", "SIGBREAK")
+CONSOLE_DRIVER = """
+import signal, sys, threading
+from labrig import cli
+from labrig.bench import safety
+
+def windows_calls(signum, frame):  # a console event: Windows calls the routine in a new thread
+    routine = safety._signals.console_handler
+    threading.Thread(target=routine, args=(int(sys.argv[1]),), daemon=True).start()
+
+signal.signal(signal.SIGUSR1, windows_calls)
+sys.exit(cli.main(sys.argv[2:]))
+"""
+
+
 @dataclass(frozen=True)
 class Case:
     name: str
@@ -48,11 +72,33 @@ class Case:
     status: str = "failed"
     how: str = "ramped"
     via: str = "stream"
+    reason: str | None = None  # the stop record's reason, when it is known in advance
+    console: int | None = None  # a Windows console event, raised by SIGUSR1 (CONSOLE_DRIVER)
+
+
+def _signal_case(sig: signal.Signals) -> Case:
+    verb = "interrupted" if sig == signal.SIGINT else "terminated"
+    code = 130 if sig == signal.SIGINT else 128 + sig
+    return Case(sig.name, (sig,), code=code, status="aborted", reason=f"{verb} ({sig.name})")
+
+
+def _console_case(event: int) -> Case:
+    name = console_control.EVENT_NAMES[event]
+    return Case(
+        name,
+        (signal.SIGUSR1,),
+        code=128 + CONSOLE_SIGNAL,
+        status="aborted",
+        reason=f"terminated ({name})",
+        console=event,
+    )
 
 
 CASES = [
-    Case("SIGINT", signals=(signal.SIGINT,), code=130, status="aborted"),
-    Case("SIGTERM", signals=(signal.SIGTERM,), code=143, status="aborted"),
+    # the terminating signals a process can catch (POSIX's, and Windows' SIGBREAK)
+    *(_signal_case(getattr(signal, n)) for n in TERMINATING if hasattr(signal, n)),
+    _console_case(console_control.CTRL_BREAK_EVENT),
+    _console_case(console_control.CTRL_CLOSE_EVENT),
     Case(
         "double SIGINT",
         signals=(signal.SIGINT, signal.SIGINT),
@@ -100,8 +146,12 @@ def _run(case: Case, out: Path) -> tuple[subprocess.Popen, threading.Thread | No
     args = [*COMMAND, "--out", str(out)]
     if case.fault:
         args += ["--fault", f"{case.fault}@{FAULT_AT_S}"]
+    if case.console is None:
+        program = [sys.executable, "-m", "labrig.cli"]
+    else:
+        program = [sys.executable, "-c", CONSOLE_DRIVER, str(case.console)]
     proc = subprocess.Popen(
-        [sys.executable, "-m", "labrig.cli", *args],
+        [*program, *args],
         stdout=subprocess.DEVNULL,
         stderr=subprocess.PIPE,
         text=True,
@@ -160,6 +210,8 @@ def test_the_sweep_ends_as_documented(ran, case) -> None:
     s = result.session
     assert s.complete and s.attrs["exit_status"] == case.status, s.attrs["reason"]
     assert s.stop_message == f"{case.status}: {s.attrs['reason']}"
+    if case.reason is not None:  # the signal (or console event) is named in the record
+        assert s.attrs["reason"] == case.reason
     assert all(kind in EVENT_KINDS and message for _, kind, message in s.events)
     kinds = [k for _, k, _ in s.events]
     last_stop = len(kinds) - 1 - kinds[::-1].index("stop")
@@ -171,6 +223,8 @@ def test_the_sweep_ends_as_documented(ran, case) -> None:
         drive = s.raw["drive_V"]
         assert drive[-1] == 0.0 and drive.max() > 2000
         assert _peak_fall_V_per_s(drive, s.sample_rate_Hz) <= RATE_V_PER_S * 1.05
+        # the virtual amplifier's own HV (the monitor) followed the command down
+        assert abs(s.raw["hv_monitor_V"][-200:]).max() < 50
     elif ending.via == "on-demand":  # the ramp is in the ending: from the measured HV, slowly
         assert ending.from_hv_V > 1900 and ending.commanded_hv_V == 0.0
         assert 0 < ending.rate_V_per_s <= RATE_V_PER_S * (1 + 1e-9)

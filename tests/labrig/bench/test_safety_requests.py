@@ -8,13 +8,16 @@ from __future__ import annotations
 
 import os
 import signal
+import sys
 import threading
 import time
 
 import numpy as np
 import pytest
 
+from labrig.bench import console_control, safety
 from labrig.bench.safety import (
+    CATCHABLE_SIGNALS,
     Guard,
     SafeState,
     StopControl,
@@ -22,6 +25,7 @@ from labrig.bench.safety import (
     _Signals,
     driving,
     exit_guard,
+    exit_reason,
     signal_requests,
 )
 from labrig.drivers.daq import DaqFault
@@ -203,3 +207,72 @@ def test_two_signals_python_runs_one_handler_for_still_count_as_two(monkeypatch)
     thread.join()
     assert counted == [2]  # one handler call for both
     assert calls == ["request", "0 V"]
+
+
+@pytest.mark.parametrize("sig", CATCHABLE_SIGNALS, ids=[s.name for s in CATCHABLE_SIGNALS])
+def test_every_catchable_signal_is_a_request_and_ends_the_block_under_its_name(sig) -> None:
+    """Guards SIGHUP and SIGQUIT (a closed terminal, Ctrl-\\), which once left the output at
+    its level: each catchable signal asks for the ramped stop, the block then ends with the
+    signal's own exit code (128 + its number; KeyboardInterrupt for SIGINT), and every
+    handler is restored afterwards."""
+    before = {s: signal.getsignal(s) for s in CATCHABLE_SIGNALS}
+    control = StopControl(lambda: None)
+    expected = KeyboardInterrupt if sig == signal.SIGINT else Terminated
+    with pytest.raises(expected) as raised, signal_requests(), driving(control):
+        assert all(signal.getsignal(s) != before[s] for s in CATCHABLE_SIGNALS)
+        _kill(sig)
+        assert not control.emergency
+    verb = "interrupted" if sig == signal.SIGINT else "terminated"
+    assert control.reason == f"{verb} ({sig.name})"
+    if expected is Terminated:
+        assert raised.value.code == 128 + sig and raised.value.name == sig.name
+        assert exit_reason(raised.value) == f"terminated ({sig.name})"
+    assert {s: signal.getsignal(s) for s in CATCHABLE_SIGNALS} == before
+
+
+def test_the_posix_terminating_signals_are_all_caught() -> None:
+    """The list itself, against POSIX's terminating signals a process can catch."""
+    if sys.platform != "win32":
+        names = {s.name for s in CATCHABLE_SIGNALS}
+        assert {"SIGINT", "SIGTERM", "SIGHUP", "SIGQUIT"} <= names
+
+
+@pytest.mark.parametrize(
+    ("code", "name"),
+    [
+        (console_control.CTRL_BREAK_EVENT, "SIGBREAK"),
+        (console_control.CTRL_CLOSE_EVENT, "CTRL_CLOSE_EVENT"),
+    ],
+)
+def test_a_console_event_from_windows_thread_is_the_same_request(monkeypatch, code, name):
+    """Ctrl-Break and closing the console, through the handler routine the guard installs,
+    called from another thread as Windows calls it: the run is asked to ramp (in the main
+    thread, as for SIGINT), the block ends under the event's name, and a close waits until
+    the program has finished before it returns (Windows ends the process then)."""
+    monkeypatch.setattr(safety._signals, "finished", threading.Event())
+    calls: list[tuple[str, str]] = []
+
+    class Target:
+        def request_stop(self, reason: str) -> None:
+            calls.append((reason, threading.current_thread().name))
+
+        def emergency_stop(self, reason: str = "emergency stop") -> None:
+            calls.append(("0 V at once", reason))
+
+    result: list[bool] = []
+    with pytest.raises(Terminated) as raised, signal_requests(), driving(Target()):
+        handler = safety._signals.console_handler
+        assert handler is not None
+        thread = threading.Thread(target=lambda: result.append(handler(code)))
+        thread.start()
+        deadline = time.monotonic() + 5
+        while not calls and time.monotonic() < deadline:
+            time.sleep(0.01)
+    assert calls == [(f"terminated ({name})", "MainThread")]
+    assert raised.value.name == name and raised.value.code == 128 + safety.CONSOLE_SIGNAL
+    if code == console_control.CTRL_CLOSE_EVENT:
+        time.sleep(0.1)
+        assert thread.is_alive() and not result  # holds Windows off until the exit
+        safety._signals.finished.set()
+    thread.join(5)
+    assert result == [True] and len(calls) == 1  # no 0 V drop: the ramp was in time
