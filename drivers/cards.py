@@ -120,6 +120,12 @@ PXIE_6361 = CardSpec(
 #: Card models a bench file may name in `[daq] card`.
 CARDS: dict[str, CardSpec] = {PXIE_6361.product_type: PXIE_6361}
 
+#: The serial number labrig's virtual card (`labrig sim-server`) reports, with
+#: `is_simulated` true: its identity. A real card reports `is_simulated` false (NI: "whether
+#: the device is a simulated device"), and a simulated device of NI's own (NI MAX) reports
+#: serial number 0, so neither can pass for it (docs/nidaqmx-backend.md).
+VIRTUAL_CARD_SERIAL = 0x1A2B3C4D
+
 
 def parse_pin(text: str, kind: str) -> int | None:
     """The pin number of a one-channel name like "ai3" (`kind` "ai" or "ao"), else None."""

@@ -32,6 +32,7 @@ from typing import Any, Literal
 
 import numpy as np
 
+from labrig.drivers.cards import VIRTUAL_CARD_SERIAL
 from labrig.drivers.daq import (
     BufferOverrunError,
     DaqConfig,
@@ -62,6 +63,8 @@ _TERMINALS = {
     "default": "DEFAULT",
 }
 _task_ids = itertools.count(1)
+#: How long opening waits for a gRPC server to accept the connection.
+CONNECT_TIMEOUT_S = 5.0
 
 
 # -- error mapping ---------------------------------------------------------------------------
@@ -203,6 +206,31 @@ def grpc_channel(address: str, tls: GrpcTls | None = None) -> Any:
     return grpc.secure_channel(address, tls.credentials(), options=options)
 
 
+@dataclass(frozen=True)
+class DeviceIdentity:
+    """What the driver (or the server) says a device is: read before anything is written."""
+
+    device: str
+    product_type: str
+    serial_number: int
+    is_simulated: bool
+
+    @property
+    def labrig_virtual(self) -> bool:
+        """Whether this is labrig's virtual card (`labrig sim-server`): simulated, and with
+        the serial only it reports (drivers/cards.py `VIRTUAL_CARD_SERIAL`)."""
+        return self.is_simulated and self.serial_number == VIRTUAL_CARD_SERIAL
+
+    def describe(self) -> str:
+        if self.labrig_virtual:
+            kind = "labrig's virtual card"
+        elif self.is_simulated:
+            kind = "a simulated device"
+        else:
+            kind = "a real card"
+        return f"{self.product_type} serial {self.serial_number:#x} ({kind})"
+
+
 def ao_buffer_samples(config: DaqConfig) -> int:
     """Host AO buffer per channel: room to write ahead, at least 2 s and the input buffer."""
     return max(
@@ -266,6 +294,39 @@ class NidaqDaq(SerializedDaq):
         return nidaqmx.Task(
             name, grpc_options=nidaqmx.GrpcSessionOptions(self._channel, session_name=name)
         )
+
+    def identify(self, device: str) -> DeviceIdentity:
+        """The device's product type, serial number and whether it is simulated, as the
+        driver or the gRPC server reports them; touches no channel (a `DaqFault` when the
+        device or the server does not answer)."""
+        import nidaqmx
+        from nidaqmx.system import Device
+
+        with _daqmx(f"identify {device}"):
+            if self.grpc_address is None:
+                dev = Device(device)
+            else:
+                if self._channel is None:
+                    self._channel = grpc_channel(self.grpc_address, self.tls)
+                self._wait_for_server()
+                options = nidaqmx.GrpcSessionOptions(self._channel, session_name="")
+                dev = Device(device, grpc_options=options)
+            return DeviceIdentity(
+                device, str(dev.product_type), int(dev.serial_num), bool(dev.is_simulated)
+            )
+
+    def _wait_for_server(self) -> None:
+        """Wait up to `CONNECT_TIMEOUT_S` for the server to accept the connection (a server
+        started just before, as in `labrig sim-server & labrig doctor ...`)."""
+        import grpc
+
+        try:
+            grpc.channel_ready_future(self._channel).result(timeout=CONNECT_TIMEOUT_S)
+        except grpc.FutureTimeoutError:
+            raise DeviceMissingError(
+                f"cannot reach the NI gRPC Device Server at {self.grpc_address} within "
+                f"{CONNECT_TIMEOUT_S:g} s; check that it (or labrig sim-server) runs there"
+            ) from None
 
     def _add_ao_channels(self, task: Any, config: DaqConfig) -> None:
         for ch in config.ao:

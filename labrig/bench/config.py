@@ -33,8 +33,10 @@ BACKENDS = ("sim", "nidaqmx", "replay")
 #: The card a bench file means when it names none (`[daq] card`).
 DEFAULT_CARD = "PXIe-6361"
 AI_ROLES = ("laser", "hv_monitor", "current_monitor")
-#: Default port of `labrig sim-server` (also NI's gRPC Device Server default).
-SIM_SERVER_PORT = 31763
+#: Default port of `labrig sim-server`: its own, so that a virtual-bench file never reaches
+#: NI's gRPC Device Server (which listens on `NI_GRPC_PORT`) by default.
+SIM_SERVER_PORT = 31770
+NI_GRPC_PORT = 31763
 #: PlantConfig fields that come from other tables, not from [sim].
 _PLANT_FROM_ELSEWHERE = {"amplifier", "laser"}
 
@@ -73,6 +75,8 @@ class BenchConfig:
     paced: bool
     sim_server_port: int  # `labrig sim-server` (the virtual NI-DAQmx device)
     grpc_tls: GrpcTls | None = None  # [daq.grpc_tls]: TLS to the gRPC Device Server
+    #: [daq] virtual_card: the file drives labrig's virtual card only (checked before any write)
+    virtual_card: bool = False
 
 
 def load_bench(path: str | Path) -> BenchConfig:
@@ -107,6 +111,11 @@ def _read_bench(doc: ConfigReader, path: Path, text: str, actuator_text: str | N
         raise daq_t.fail("grpc", grpc, 'must be "host:port", and only with backend = "nidaqmx"')
     card = CARDS[daq_t.string("card", default=DEFAULT_CARD, choices=tuple(CARDS))]
     grpc_tls = _grpc_tls(daq_t, path, grpc, check_files=actuator_text is None)
+    virtual_card = daq_t.boolean("virtual_card", default=False)
+    if virtual_card and backend != "nidaqmx":
+        raise daq_t.fail(
+            "virtual_card", virtual_card, 'only with backend = "nidaqmx" (labrig sim-server)'
+        )
     device = _device_name(daq_t)
     rate = daq_t.number("sample_rate_Hz", **bounds.sample_rate(card, len(AI_ROLES)))
     block = daq_t.integer("block_size", **bounds.block_size(rate))
@@ -283,6 +292,7 @@ def _read_bench(doc: ConfigReader, path: Path, text: str, actuator_text: str | N
         paced=paced,
         sim_server_port=sim_server_port,
         grpc_tls=grpc_tls,
+        virtual_card=virtual_card,
     )
 
 

@@ -3,6 +3,10 @@
 `open_bench(config)` is the one place that turns a `BenchConfig` into live objects; the
 hardware-free mode is the same code with `backend = "sim"` (the virtual bench) instead of
 `"nidaqmx"`. The caller owns the returned bench and closes it (`close()` ends at 0 V).
+
+Through `nidaqmx` the card is identified before anything is configured or written
+(`Bench.identity`); a file with `[daq] virtual_card = true` is refused unless the card is
+labrig's virtual card, so a virtual-bench file can never drive a real one.
 """
 
 from __future__ import annotations
@@ -11,6 +15,7 @@ import math
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -20,6 +25,9 @@ from labrig.drivers.daq import Daq, DaqState
 from labrig.drivers.sim.daq import SimDaq
 from labrig.drivers.sim.plant import Plant
 from labrig.models import ActuatorModel, ConfigError, FullModel, max_dc_for_field
+
+if TYPE_CHECKING:
+    from labrig.drivers.nidaq import DeviceIdentity
 
 
 @dataclass(frozen=True)
@@ -50,6 +58,8 @@ class Bench:
             field_limit_hv_V=field_limit,
         )
         self.safe_state = SafeState(daq, self.guard)
+        #: what the NI driver or server says the card is (`open_bench`; None on the sim backend)
+        self.identity: DeviceIdentity | None = None
         self._rows = [
             config.daq.ai_index(name) for name in ("laser", "hv_monitor", "current_monitor")
         ]
@@ -101,11 +111,29 @@ def open_bench(
     """
     bench = plan_bench(config, faults=faults, paced=paced, speed=speed)
     try:
+        bench.identity = _identify(config, bench.daq)
         bench.daq.configure(config.daq)
     except BaseException:
         bench.close()
         raise
     return bench
+
+
+def _identify(config: BenchConfig, daq: Daq) -> DeviceIdentity | None:
+    """The card behind a nidaqmx backend, read before any task or write; refuses a
+    `virtual_card` file whose card is anything but labrig's virtual card (ConfigError)."""
+    identify = getattr(daq, "identify", None)
+    if config.backend != "nidaqmx" or identify is None:
+        return None
+    identity: DeviceIdentity = identify(config.daq.device)
+    if config.virtual_card and not identity.labrig_virtual:
+        where = f"the server at {config.grpc}" if config.grpc else "the local NI-DAQmx driver"
+        raise ConfigError(
+            f"{config.source}: [daq] virtual_card = true, but {where} reports "
+            f"{config.daq.device} as {identity.describe()}, not labrig's virtual card: refused "
+            "before any write (start labrig sim-server, or point [daq] grpc at it)"
+        )
+    return identity
 
 
 def plan_bench(

@@ -20,6 +20,7 @@ from labrig.bench.config import BenchConfig
 from labrig.bench.instruments import Bench, open_bench
 from labrig.bench.safety import GuardViolation, MonitorMismatch, StopControl, driving, exit_guard
 from labrig.drivers.daq import DaqFault, DaqStateError
+from labrig.drivers.nidaq import DeviceIdentity
 from labrig.measure.acquisition import Acquisition, Block
 from labrig.measure.drive import DriveGenerator
 from labrig.measure.lockin import analyse
@@ -71,6 +72,8 @@ def run_doctor(
             "device and channels present",
         )
     )
+    if bench.identity is not None:
+        checks.append(_card_check(config, bench.identity))
     try:
         with exit_guard(bench.safe_state):
             checks += _streaming_checks(bench)
@@ -78,6 +81,29 @@ def run_doctor(
         bench.close()
     checks.append(_serial_check(config, serial_probe))
     return checks
+
+
+def _card_check(config: BenchConfig, identity: DeviceIdentity) -> Check:
+    """What the card is, against what the file says: a bench file (no `virtual_card`) that
+    reaches labrig's virtual card or a simulated device measures no hardware: said so, and
+    the bench is not ready. (A `virtual_card` file reached only the virtual card: open_bench
+    refused anything else.)"""
+    expected = config.card.product_type
+    value = identity.describe()
+    if identity.product_type != expected:
+        return Check("card", False, value, expected, f"the file says [daq] card = {expected!r}")
+    if not config.virtual_card and identity.is_simulated:
+        return Check(
+            "card",
+            False,
+            value,
+            "hardware (a bench file)",
+            f"{identity.describe()} answers, not hardware: this bench file would measure no "
+            "actuator; point [daq] grpc at the bench's server, or set [daq] virtual_card = true "
+            "in a file meant for the virtual card",
+        )
+    limit = "labrig's virtual card" if config.virtual_card else "hardware (a bench file)"
+    return Check("card", True, value, limit)
 
 
 class _Interrupted(Exception):

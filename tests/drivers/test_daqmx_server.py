@@ -272,12 +272,16 @@ def _cli(*args: str) -> subprocess.Popen:
     )
 
 
-def test_cli_default_port_is_the_servers() -> None:
-    from labrig.bench.config import SIM_SERVER_PORT, load_bench, shipped_config
+def test_cli_default_port_is_the_servers_and_not_nis() -> None:
+    """Guards the virtual bench's port against NI's gRPC Device Server's (31763, NI's
+    default): a sim file on NI's port reaches a real card when NI's server runs there."""
+    from labrig.bench.config import NI_GRPC_PORT, SIM_SERVER_PORT, load_bench, shipped_config
     from labrig.drivers.sim.daqmx import DEFAULT_PORT
 
-    assert SIM_SERVER_PORT == DEFAULT_PORT == 31763
+    assert SIM_SERVER_PORT == DEFAULT_PORT != NI_GRPC_PORT == 31763
     assert load_bench(shipped_config("sim.toml")).sim_server_port == DEFAULT_PORT
+    grpc = load_bench(shipped_config("sim-grpc.toml")).grpc
+    assert grpc is not None and grpc.endswith(f":{DEFAULT_PORT}")
 
 
 def test_cli_refuses_a_non_loopback_bind() -> None:

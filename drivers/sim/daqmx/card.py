@@ -13,7 +13,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from labrig.drivers.cards import PXIE_6361
+from labrig.drivers.cards import PXIE_6361, VIRTUAL_CARD_SERIAL
 from labrig.drivers.sim.daqmx.errors import DaqmxError, E
 
 #: The facts the bench configuration checks against (drivers/cards.py) are taken from
@@ -27,7 +27,7 @@ class CardSpec:
 
     product_type: str = _CARD.product_type
     product_num: int = 0x7429  # NI's product number of the PXIe-6361
-    serial_number: int = 0x1A2B3C4D
+    serial_number: int = VIRTUAL_CARD_SERIAL  # labrig's virtual card: its identity
     n_ai: int = _CARD.ai_single_ended
     n_ao: int = _CARD.ao_channels
     dio_port_lines: tuple[int, ...] = (8, 8, 8)

@@ -29,7 +29,7 @@ from labrig.drivers.sim.daqmx.servicer import DaqmxServicer, FastReadHandler
 
 _log = logging.getLogger(__name__)
 
-DEFAULT_PORT = 31763  # NI's gRPC Device Server default too
+DEFAULT_PORT = 31770  # labrig sim-server's own (NI's gRPC Device Server listens on 31763)
 
 
 class RemoteBindRefused(ValueError):

@@ -20,7 +20,7 @@ def _bench(tmp_path: Path, tls: str, grpc: bool = True) -> Path:
     )
     text = (CONFIGS / "sim-grpc.toml").read_text()
     if not grpc:
-        text = text.replace('grpc = "127.0.0.1:31763"', "")
+        text = text.replace('grpc = "127.0.0.1:31770"', "")
     text = text.replace("[daq.ai.laser]", f"{tls}\n[daq.ai.laser]")
     path = tmp_path / "bench.toml"
     path.write_text(text)
