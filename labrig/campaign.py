@@ -20,6 +20,7 @@ import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 from labrig.bench.config import BenchConfig
 from labrig.bench.instruments import Bench, open_bench
@@ -42,6 +43,7 @@ from labrig.measure.track_config import read_track
 from labrig.measure.track_run import TrackOutcome, plan_start, run_track
 from labrig.measure.tracking import TrackSettings
 from labrig.models.config_reader import ConfigReader
+from labrig.output_file import OutputError, write_atomic, write_text
 from labrig.session.errors import StorageError
 from labrig.session.naming import free_file, stamp
 from labrig.session.records import Record
@@ -158,7 +160,7 @@ def run_campaign(
             _storage_step(
                 folder / "campaign.toml",
                 "write the campaign file",
-                lambda: (folder / "campaign.toml").write_text(campaign.text, encoding="utf-8"),
+                lambda: write_text(folder / "campaign.toml", campaign.text),
             )
             stopped = _run_sweeps(
                 campaign, config, folder, faults, record_sinks, on_sweep, outcomes
@@ -210,6 +212,8 @@ def _storage_step(path: Path, what: str, step: Callable[[], object]) -> None:
     """Run a file-writing step; a full disk or an I/O error is one `StorageError` line."""
     try:
         step()
+    except OutputError as exc:  # during a run: the disk failed it (exit 1), as for a session
+        raise StorageError(f"{path}: cannot {what} ({exc})") from None
     except OSError as exc:
         if exc.errno not in (errno.ENOSPC, errno.EDQUOT, errno.EIO, errno.EROFS, errno.EFBIG):
             raise
@@ -297,10 +301,13 @@ def write_summary(result: CampaignResult, config: BenchConfig) -> None:
     from labrig.reports.campaign import write_figures
 
     rows = summary_rows(result)
-    with open(result.folder / "summary.csv", "w", newline="", encoding="utf-8") as fh:
+
+    def write_csv(fh: Any) -> None:
         writer = csv.DictWriter(fh, fieldnames=SUMMARY_COLUMNS)
         writer.writeheader()
         writer.writerows(rows)
+
+    write_atomic(result.folder / "summary.csv", write_csv)
     lines = [
         f"# Campaign {result.folder.name}",
         "",
@@ -343,7 +350,7 @@ def write_summary(result: CampaignResult, config: BenchConfig) -> None:
     lines += _track_lines(result, config)
     if result.stopped_early:
         lines += ["", f"**Stopped early:** {result.stopped_early}"]
-    (result.folder / "summary.md").write_text("\n".join(lines) + "\n", encoding="utf-8")
+    write_text(result.folder / "summary.md", "\n".join(lines) + "\n")
     if result.outcomes:
         write_figures(result, config)
 

@@ -141,9 +141,13 @@ def output_problem(path: Path, *, folder: bool, make_parents: bool = False) -> s
         path_max = _pathconf(where, "PC_PATH_MAX", 4096)
         if len(os.fsencode(str(path.absolute()))) >= path_max:
             return f"the path is longer than the file system's {path_max} bytes"
+        if path.is_symlink():
+            return "is a symbolic link (a session is always a new file: name a new path)"
         if path.exists():
             if not folder:
-                kind = "a folder" if path.is_dir() else "a file"
+                from labrig.output_file import kind_of
+
+                kind = "a file" if path.is_file() else kind_of(path.stat().st_mode)
                 return f"is {kind} that exists already (sessions are never overwritten)"
             if not path.is_dir():
                 return "is a file, not a folder"

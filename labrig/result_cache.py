@@ -20,13 +20,13 @@ import json
 import logging
 import math
 import os
-import tempfile
 from collections.abc import Mapping
 from functools import cache
 from pathlib import Path
 from typing import Any
 
 from labrig import models
+from labrig.output_file import OutputError, make_folder, write_atomic
 
 log = logging.getLogger(__name__)
 
@@ -123,12 +123,9 @@ class ResultCache:
         entry = {"format": ENTRY_FORMAT, "key": key, "kind": kind, "version": CACHE_VERSION,
                  "code": code_fingerprint(), "inputs": canonical(inputs), "result": result}
         try:
-            path.parent.mkdir(parents=True, exist_ok=True)
-            fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=".tmp-", suffix=".json")
-            with os.fdopen(fd, "w", encoding="utf-8") as fh:
-                json.dump(entry, fh, sort_keys=True)
-            os.replace(tmp, path)
-        except OSError as exc:
-            note = f"cannot write the cache entry {path} ({exc.strerror}): not cached"
+            make_folder(path.parent)
+            write_atomic(path, lambda fh: json.dump(entry, fh, sort_keys=True))
+        except OutputError as exc:
+            note = f"cannot write the cache entry ({exc}): not cached"
             log.warning(note)
             self.notes.append(note)

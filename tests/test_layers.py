@@ -23,6 +23,7 @@ STAGES: dict[str, int] = {
     "labrig.drivers": 1,
     "labrig.bench": 2,
     "labrig.session": 3,
+    "labrig.output_file": 3,  # the one atomic write, for the session exports and every report
     "labrig.measure": 4,
     "labrig.replay": 5,
     "labrig.campaign": 5,

@@ -12,6 +12,7 @@ import logging
 import sys
 import time
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -232,14 +233,15 @@ def run_response(args: argparse.Namespace) -> int:
 
 
 def _write_response_csv(path: Path, rows: list[dict[str, object]]) -> None:
-    try:
-        with path.open("w", newline="", encoding="utf-8") as fh:
-            writer = csv.writer(fh)
-            writer.writerow(RESPONSE_COLUMNS)
-            for r in rows:
-                writer.writerow(["" if r.get(c) is None else r[c] for c in RESPONSE_COLUMNS])
-    except OSError as exc:
-        raise ModelError(f"cannot write {path}: {exc.strerror}") from None
+    from labrig.output_file import write_atomic
+
+    def write(fh: Any) -> None:
+        writer = csv.writer(fh)
+        writer.writerow(RESPONSE_COLUMNS)
+        for r in rows:
+            writer.writerow(["" if r.get(c) is None else r[c] for c in RESPONSE_COLUMNS])
+
+    write_atomic(path, write)
 
 
 # -- compare ----------------------------------------------------------------------------------
@@ -249,10 +251,9 @@ def run_compare(args: argparse.Namespace) -> int:
 
     started = time.perf_counter()
     params = load_actuator(args.actuator)
-    try:
-        args.out.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise ModelError(f"cannot create {args.out}: {exc.strerror}") from None
+    from labrig.output_file import make_folder
+
+    make_folder(args.out)
     grid = None if args.no_grid else (args.grid_dc or STABILITY_DC_V,
                                           args.grid_ac or STABILITY_AC_V)
     with runner_of(args) as runner:

@@ -10,6 +10,7 @@ from matplotlib.figure import Figure
 
 from labrig.models import FullModel, ModelError, published_cubic, small_signal
 from labrig.models.linear_response import displacement_per_volt
+from labrig.output_file import save_figure
 
 if TYPE_CHECKING:
     from labrig.bench.config import BenchConfig
@@ -118,7 +119,7 @@ def _fig3(result: CampaignResult, config: BenchConfig) -> None:
                   frameon=False)
     for ax in (ax_f, ax_k):
         ax.grid(alpha=0.3)
-    fig.savefig(result.folder / "fig3-resonance-stiffness.png", dpi=110)
+    save_figure(fig, result.folder / "fig3-resonance-stiffness.png", dpi=110)
 
 
 def _fig4(result: CampaignResult, config: BenchConfig) -> None:
@@ -171,7 +172,7 @@ def _fig4(result: CampaignResult, config: BenchConfig) -> None:
     )
     ax.grid(alpha=0.3, which="both")
     ax.legend(fontsize=8)
-    fig.savefig(result.folder / "fig4-response.png", dpi=110)
+    save_figure(fig, result.folder / "fig4-response.png", dpi=110)
 
 
 def _damping(config: BenchConfig, outcome: object) -> float:

@@ -44,6 +44,7 @@ from labrig.models.errors import ConfigError
 from labrig.models.frequency_sweep import SweepSettings
 from labrig.models.methods import OperatingPoint
 from labrig.models.parameters import ActuatorParams
+from labrig.output_file import make_folder, save_figure, write_atomic, write_text
 from labrig.result_cache import ResultCache
 from labrig.task_runner import SERIAL, Task, TaskRunner
 
@@ -177,11 +178,14 @@ def _cell(value: object) -> str:
 
 def write_rows(path: Path, rows: Sequence[MethodRow], with_reason: bool) -> None:
     columns = STABILITY_COLUMNS if with_reason else COLUMNS
-    with path.open("w", newline="", encoding="utf-8") as fh:
+
+    def write(fh: Any) -> None:
         writer = csv.writer(fh)
         writer.writerow(columns)
         for r in rows:
             writer.writerow([_cell(getattr(r, c)) for c in columns])
+
+    write_atomic(path, write)
 
 
 def read_rows(path: Path) -> list[MethodRow]:
@@ -289,7 +293,7 @@ def plot_compare(rows: Sequence[MethodRow], refs: Sequence[Reference], path: Pat
         ax.text(0.01, 0.01, "no answer: " + "; ".join(
             f"{r.method} ({r.model}) {r.dc_V:g} V: {r.status}" for r in failed),
             transform=ax.transAxes, fontsize=8, color="#d62728", va="bottom")
-    fig.savefig(path, dpi=110)
+    save_figure(fig, path, dpi=110)
     plt.close(fig)
 
 
@@ -298,7 +302,7 @@ def plot_stability(rows: Sequence[MethodRow], path: Path) -> None:
     fig = stability_figure(rows)  # (selects the Agg backend)
     import matplotlib.pyplot as plt
 
-    fig.savefig(path, dpi=100)
+    save_figure(fig, path, dpi=100)
     plt.close(fig)
 
 
@@ -553,7 +557,7 @@ def plot_damping(rows: Sequence[MethodRow], path: Path) -> None:
     ac = rows[0].ac_V if rows else 0.0
     fig.suptitle(f"How each method's error changes with damping (Φ_AC = {ac:g} V)\nreference: "
                  "the full model's ODE sweep at the same damping", fontsize=11)
-    fig.savefig(path, dpi=100)
+    save_figure(fig, path, dpi=100)
     plt.close(fig)
 
 
@@ -664,7 +668,7 @@ def write_summary(path: Path, rows: Sequence[MethodRow], refs: Sequence[Referenc
         lines += _grid_section(grid_rows)
     lines += ["", f"Run time: comparison {times.compare_s:.1f} s, stability grid "
               f"{times.stability_s:.1f} s, total {times.total_s:.1f} s.", ""]
-    path.write_text("\n".join(lines), encoding="utf-8")
+    write_text(path, "\n".join(lines))
 
 
 def _damping_section(rows: Sequence[MethodRow], dampings: Sequence[float]) -> list[str]:
@@ -757,7 +761,7 @@ def write_report(
     dampings = tuple(float(d) for d in dampings)
     if not dampings:
         raise ValueError("write_report needs at least one damping ratio")
-    out.mkdir(parents=True, exist_ok=True)
+    make_folder(out)
     t0 = time.perf_counter()
     ops = [OperatingPoint(dc_V=float(dc), ac_V=float(ac_V), damping=d)
            for d in dampings for dc in dc_V]

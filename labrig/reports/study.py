@@ -37,6 +37,7 @@ from labrig.models.design_study import (
 )
 from labrig.models.errors import ConfigError
 from labrig.models.parameters import ActuatorParams, load_actuator, preset_path
+from labrig.output_file import make_folder, save_figure, write_atomic
 from labrig.reports.compare import physics_of
 from labrig.task_runner import Task, TaskRunner
 
@@ -229,19 +230,24 @@ def _cell(value: object) -> str:
 def write_study(study: Study, out: Path, designs: Sequence[Design],
                 points: Sequence[DesignPoint], summaries: Sequence[DesignSummary]) -> list[str]:
     """designs.csv, points.csv and study.png into `out`; returns the names written."""
-    out.mkdir(parents=True, exist_ok=True)
-    with (out / "designs.csv").open("w", newline="", encoding="utf-8") as fh:
+    make_folder(out)
+
+    def write_designs(fh: Any) -> None:
         writer = csv.writer(fh)
         columns = design_columns(study)
         writer.writerow(columns)
         for d, s in zip(designs, summaries, strict=True):
             row = {"design": d.index, **d.values, "material": d.material} | asdict(s)
             writer.writerow([_cell(row[c]) for c in columns])
-    with (out / "points.csv").open("w", newline="", encoding="utf-8") as fh:
+
+    def write_points(fh: Any) -> None:
         writer = csv.writer(fh)
         writer.writerow(POINT_COLUMNS)
         for p in points:
             writer.writerow([_cell(getattr(p, c)) for c in POINT_COLUMNS])
+
+    write_atomic(out / "designs.csv", write_designs)
+    write_atomic(out / "points.csv", write_points)
     plot_study(study, designs, points, summaries, out / "study.png")
     return ["designs.csv", "points.csv", "study.png"]
 
@@ -305,5 +311,5 @@ def plot_study(study: Study, designs: Sequence[Design], points: Sequence[DesignP
                  f"{len(study.voltages_V)} voltages, f_r by {study.method}", fontsize=12)
     fig.colorbar(plt.cm.ScalarMappable(norm=plt.Normalize(0, n), cmap=cmap), ax=right,
                  label="design number (designs.csv)")
-    fig.savefig(path, dpi=100)
+    save_figure(fig, path, dpi=100)
     plt.close(fig)

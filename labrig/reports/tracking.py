@@ -19,6 +19,7 @@ from labrig.measure.pll import allan_deviation
 from labrig.measure.programme import parse_ramp, steps
 from labrig.measure.track_run import TrackOutcome, run_track
 from labrig.measure.tracking import TrackSettings
+from labrig.output_file import make_folder, save_figure
 
 #: Averaging times of the Allan deviation (s): the issue's 0.1–10 s.
 ADEV_TAUS_S = (0.1, 0.2, 0.5, 1.0, 2.0, 5.0, 10.0)
@@ -89,7 +90,7 @@ def fig3(
     for ax in (ax_f, ax_k):
         ax.grid(alpha=0.3)
         ax.legend(fontsize=8)
-    fig.savefig(path, dpi=110)
+    save_figure(fig, path, dpi=110)
 
 
 def creep_figure(outcome: TrackOutcome, path: Path, title: str) -> None:
@@ -114,7 +115,7 @@ def creep_figure(outcome: TrackOutcome, path: Path, title: str) -> None:
     ax.legend(fontsize=8, loc="lower right")
     for a in (ax, ax_e):
         a.grid(alpha=0.3)
-    fig.savefig(path, dpi=110)
+    save_figure(fig, path, dpi=110)
 
 
 # -- speed against accuracy -------------------------------------------------------------------
@@ -207,7 +208,7 @@ def _tradeoff(bw: float, hold: TrackOutcome, ramped: TrackOutcome) -> Tradeoff:
 
 def write_tradeoff_chart(results: Sequence[Tradeoff], path: Path) -> None:
     """Allan deviation against τ for each bandwidth, and lag and noise against bandwidth."""
-    path.parent.mkdir(parents=True, exist_ok=True)
+    make_folder(path.parent)
     fig = Figure(figsize=(11, 4.6), layout="constrained")
     ax_a, ax_l = fig.subplots(1, 2)
     for i, r in enumerate(results):
@@ -230,4 +231,4 @@ def write_tradeoff_chart(results: Sequence[Tradeoff], path: Path) -> None:
     more = ax_n.get_legend_handles_labels()
     ax_l.legend(lines[0] + more[0], lines[1] + more[1], fontsize=8, loc="upper center")
     ax_l.grid(alpha=0.3, which="both")
-    fig.savefig(path, dpi=110)
+    save_figure(fig, path, dpi=110)

@@ -2,24 +2,24 @@
 
 One module for every front end: the GUI's File → Export and the `labrig export` command
 write through these functions. Each file is written to a temporary name beside the target
-and renamed when complete, so an error never leaves half a file. Column names are the
+and renamed when complete, so an error never leaves half a file; only a regular file or a
+new name is written to (labrig/output_file.py: a device, FIFO or folder is refused, a
+symbolic link is followed). Column names are the
 session's own (`frequency_Hz`, `amplitude_m`, …: the unit is the suffix); the fit table
 has one row per quantity with its value, standard error and unit.
 """
 
 from __future__ import annotations
 
-import contextlib
 import csv
 import math
-import os
-import tempfile
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from pathlib import Path
 from typing import Any, TextIO
 
 import numpy as np
 
+from labrig.output_file import write_atomic
 from labrig.session.records import POINT_FIELDS, Point
 from labrig.session.store import RAW_CHANNELS, Session, SessionFileError
 
@@ -39,24 +39,6 @@ FIT_ROWS: tuple[tuple[str, str, str | None], ...] = (
 )
 
 
-def _atomic(path: Path, write: Callable[[TextIO], None]) -> Path:
-    """Write through `write` into a temporary file beside `path`, then rename it there."""
-    path = Path(path)
-    folder = path.parent if str(path.parent) else Path(".")
-    if not folder.is_dir():
-        raise SessionFileError(f"{path}: the folder {folder} does not exist")
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=folder)
-    try:
-        with os.fdopen(fd, "w", newline="", encoding="utf-8") as fh:
-            write(fh)
-        os.replace(tmp, path)
-    except BaseException:
-        with contextlib.suppress(OSError):
-            os.unlink(tmp)
-        raise
-    return path
-
-
 def points_csv(points: Sequence[Point], fh: TextIO, sessions: Sequence[str] = ()) -> None:
     """One row per point; the columns of /points (units in the names). With `sessions` (a
     campaign folder's export: the file each point comes from, one per point) a first
@@ -69,7 +51,7 @@ def points_csv(points: Sequence[Point], fh: TextIO, sessions: Sequence[str] = ()
 
 def write_points(points: Sequence[Point], path: Path, sessions: Sequence[str] = ()) -> Path:
     """`points_csv` into a new file at `path`."""
-    return _atomic(path, lambda fh: points_csv(points, fh, sessions))
+    return write_atomic(path, lambda fh: points_csv(points, fh, sessions))
 
 
 def fit_rows(analysis: Mapping[str, Any]) -> list[tuple[str, str, str, str]]:
@@ -99,7 +81,7 @@ def write_fit(analysis: Mapping[str, Any], path: Path) -> Path:
         w.writerow(("quantity", "value", "stderr", "unit"))
         w.writerows(fit_rows(analysis))
 
-    return _atomic(path, write)
+    return write_atomic(path, write)
 
 
 def events_csv(
@@ -116,7 +98,7 @@ def write_events(
     events: Iterable[tuple[float, str, str]], path: Path, sessions: Sequence[str] = ()
 ) -> Path:
     events = list(events)
-    return _atomic(path, lambda fh: events_csv(events, fh, sessions))
+    return write_atomic(path, lambda fh: events_csv(events, fh, sessions))
 
 
 def raw_slice(
@@ -187,7 +169,7 @@ def write_raw(
             if on_progress is not None:
                 on_progress(b - lo, hi - lo)
 
-    return _atomic(path, write)
+    return write_atomic(path, write)
 
 
 def _cell(value: object) -> str:

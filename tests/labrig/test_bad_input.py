@@ -188,6 +188,13 @@ def unwritable(f: Folder) -> Path:
     return folder
 
 
+def _link(f: Folder, name: str) -> Path:
+    """A symbolic link `name` in the folder, to a file beside it."""
+    link = f.root / name
+    link.symlink_to(f.write("elsewhere.h5", "precious"))
+    return link
+
+
 # (id, runs, needle in the one line of stderr)
 CASES: list[tuple[str, Runs, str]] = [
     # -- wiring ------------------------------------------------------------------------
@@ -410,6 +417,11 @@ CASES: list[tuple[str, Runs, str]] = [
                                    "{file}/s.h5"), "is a file, not a folder"),
     ("out-exists-already", with_file(lambda f: f.write("old.h5", "precious"), *SWEEP, "--sim",
                                      "--out", "{file}"), "exists already"),
+    ("out-is-a-device", sweep_args("--out", "/dev/null"),
+     "is a character device that exists already"),
+    ("out-is-a-symbolic-link",
+     with_file(lambda f: _link(f, "s.h5"), *SWEEP, "--sim", "--out", "{file}"),
+     "is a symbolic link"),
     ("out-in-an-unwritable-folder",
      with_file(unwritable, *SWEEP, "--sim", "--out", "{file}/s.h5"), "cannot write there"),
     # -- campaign command line -----------------------------------------------------------
