@@ -88,7 +88,8 @@ def load_campaign(path: str | Path, dc_ramp_V_per_s: float = 2000.0) -> Campaign
     )
     tracks = tuple(read_track(t, dc_ramp_V_per_s) for t in raw_tracks)
     doc.done()
-    return Campaign(name, description, sweeps, path, path.read_text(encoding="utf-8"), tracks)
+    assert doc.text is not None  # the text read once
+    return Campaign(name, description, sweeps, path, doc.text, tracks)
 
 
 @dataclass(frozen=True)

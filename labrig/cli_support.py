@@ -53,8 +53,11 @@ def damping_ratio(text: str) -> float:
 
 
 def finite_float(text: str) -> float:
+    """A finite number, read strictly: no underscores ("1_000"), spaces or hex."""
+    from labrig.models.config_reader import decimal
+
     try:
-        value = float(text)
+        value = decimal(text)
     except ValueError:
         raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
     if value != value or value in (float("inf"), float("-inf")):
@@ -62,10 +65,20 @@ def finite_float(text: str) -> float:
     return value
 
 
+def whole_number(text: str) -> int:
+    """A whole number, read strictly (digits and a sign: no "1_000", "2.0" or spaces)."""
+    from labrig.models.config_reader import whole
+
+    try:
+        return whole(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a whole number") from None
+
+
 def float_list(text: str) -> tuple[float, ...]:
     """A comma-separated list of finite numbers: '1150,2150,3150'."""
     try:
-        return tuple(finite_float(part) for part in text.split(",") if part.strip())
+        return tuple(finite_float(part.strip()) for part in text.split(",") if part.strip())
     except argparse.ArgumentTypeError:
         raise argparse.ArgumentTypeError(f"{text!r} must be numbers separated by commas") from None
 

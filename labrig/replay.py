@@ -110,6 +110,26 @@ class ReplayDaq(DaqBase):
         pass
 
 
+def check_session(session: Session) -> None:
+    """Everything a replay reads of a session, checked before anything is analysed, the
+    same for a re-analysis and a re-run (`--rerun`): the stored bench and actuator, as
+    their files are checked (a text that is not TOML, limits beyond the amplifier's: one
+    line), the stored sweep settings, and every point's samples inside the recording. A
+    session that stores no configuration (a file written by other code) is re-analysed from
+    its samples alone; a re-run refuses it (`session_config`)."""
+    if session.attrs.get("config", ""):
+        session_config(session)
+        if "\n[sweep]" in session.attrs["config"]:
+            recorded_sweep(session)
+    n = len(session.raw["displacement_m"])
+    for i, p in enumerate(session.point_records()):
+        if not 0 <= p.start_index < p.stop_index <= n:
+            raise SessionFileError(
+                f"{session.path}: point {i} at {p.frequency_Hz:g} Hz refers to samples "
+                f"{p.start_index}..{p.stop_index}, outside the recording's 0..{n}"
+            )
+
+
 def session_config(session: Session) -> BenchConfig:
     """The bench configuration recorded with the session, as a replay backend."""
     text = session.attrs.get("config", "")
@@ -146,13 +166,9 @@ def reanalyse(session: Session) -> list[Point]:
     fs = session.sample_rate_Hz
     disp, hv = session.raw["displacement_m"], session.raw["hv_monitor_V"]
     command = session.raw["drive_V"]
+    check_session(session)
     out = []
     for p in session.point_records():
-        if p.stop_index > len(disp):
-            raise SessionFileError(
-                f"{session.path}: point at {p.frequency_Hz:g} Hz refers to "
-                f"samples beyond the recording"
-            )
         span = slice(p.start_index, p.stop_index)
         d, v, c = analyse_many(
             [disp[span], hv[span], command[span]], fs, p.frequency_Hz, p.start_index
@@ -268,6 +284,7 @@ def recorded_sweep(session: Session) -> SweepSettings:
 def rerun(path: str | Path, speed: float = 0.0) -> list[Point]:
     """Re-run the recorded sweep through the engine on the replay backend; its points."""
     session = open_session(path)
+    check_session(session)
     settings = recorded_sweep(session)
     bench = open_replay(path, speed)
     try:

@@ -9,6 +9,9 @@ Shared by the actuator parameters here and the bench/sweep configuration in `lab
 from __future__ import annotations
 
 import math
+import os
+import re
+import stat
 import tomllib
 from collections.abc import Iterable, Mapping
 from pathlib import Path
@@ -17,6 +20,109 @@ from typing import Any
 from labrig.models.errors import ConfigError
 
 _MISSING: Any = object()
+
+#: The largest configuration file read (the shipped ones are a few kB): a file named by
+#: mistake (a recording, /dev/zero) is refused instead of filling the memory.
+MAX_CONFIG_BYTES = 1 << 20
+#: The deepest nesting of arrays and inline tables read (the shipped files use 2);
+#: deeper text is refused before the parser recurses into it.
+MAX_NESTING = 32
+
+#: A number as a person types it: digits, one optional point, an optional exponent, a
+#: sign; or the words inf/nan (refused later with their own reason). Python's float() also
+#: takes underscores ("1_000"), surrounding spaces and "infinity"; this does not.
+_DECIMAL = re.compile(r"[+-]?(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?|[+-]?(?:inf|nan)", re.I)
+_WHOLE = re.compile(r"[+-]?\d+")
+
+
+def decimal(text: str) -> float:
+    """`text` as a float, read strictly (`_DECIMAL`); ValueError when it is not one."""
+    if not isinstance(text, str) or not _DECIMAL.fullmatch(text):
+        raise ValueError(f"{text!r} is not a number")
+    return float(text)
+
+
+def whole(text: str) -> int:
+    """`text` as an int, read strictly (digits and a sign only); ValueError otherwise."""
+    if not isinstance(text, str) or not _WHOLE.fullmatch(text):
+        raise ValueError(f"{text!r} is not a whole number")
+    return int(text)
+
+
+def read_config_text(path: str | Path) -> str:
+    """A configuration file's text: a regular file of at most `MAX_CONFIG_BYTES`, UTF-8.
+
+    Opened without blocking (a FIFO or a device named by mistake is refused at once, not
+    waited on) and checked to be a regular file before anything is read.
+    """
+    path = Path(path)
+    flags = os.O_RDONLY | getattr(os, "O_NONBLOCK", 0) | getattr(os, "O_BINARY", 0)
+    try:
+        fd = os.open(path, flags)
+    except OSError as exc:
+        raise ConfigError(f"{path}: cannot read the file ({exc.strerror})") from None
+    try:
+        info = os.fstat(fd)
+        if not stat.S_ISREG(info.st_mode):
+            kind = "a folder" if stat.S_ISDIR(info.st_mode) else "a device, FIFO or socket"
+            raise ConfigError(f"{path}: cannot read the file (it is {kind}, not a regular file)")
+        if info.st_size > MAX_CONFIG_BYTES:
+            raise ConfigError(
+                f"{path}: cannot read the file ({info.st_size} bytes; a configuration file "
+                f"may have at most {MAX_CONFIG_BYTES} bytes)"
+            )
+        if hasattr(os, "set_blocking"):
+            os.set_blocking(fd, True)
+        with os.fdopen(fd, "rb", closefd=True) as fh:
+            fd = -1
+            data = fh.read(MAX_CONFIG_BYTES + 1)
+    except OSError as exc:
+        raise ConfigError(f"{path}: cannot read the file ({exc.strerror})") from None
+    finally:
+        if fd >= 0:
+            os.close(fd)
+    if len(data) > MAX_CONFIG_BYTES:
+        raise ConfigError(
+            f"{path}: cannot read the file (more than {MAX_CONFIG_BYTES} bytes; a "
+            "configuration file may have at most that)"
+        )
+    try:
+        return data.decode("utf-8")
+    except UnicodeDecodeError:
+        raise ConfigError(f"{path}: not a text file (TOML must be UTF-8)") from None
+
+
+def _nesting(text: str) -> int:
+    """The deepest nesting of `[`/`{` in TOML text outside strings and comments."""
+    depth = deepest = 0
+    i, n = 0, len(text)
+    while i < n:
+        c = text[i]
+        if c == "#":
+            j = text.find("\n", i)
+            i = n if j < 0 else j
+            continue
+        if c in "\"'":
+            triple = text.startswith(c * 3, i)
+            end = c * 3 if triple else c
+            j = i + len(end)
+            while j < n and not text.startswith(end, j):
+                if c == '"' and text[j] == "\\":
+                    j += 1
+                elif not triple and text[j] == "\n":
+                    break
+                j += 1
+            i = j + len(end)
+            continue
+        if c in "[{":
+            depth += 1
+            deepest = max(deepest, depth)
+            if deepest > MAX_NESTING:
+                return deepest
+        elif c in "]}":
+            depth = max(0, depth - 1)
+        i += 1
+    return deepest
 
 
 class ConfigReader:
@@ -27,27 +133,39 @@ class ConfigReader:
         self._data = data
         self._prefix = prefix
         self._used: set[str] = set()
+        self.text: str | None = None  # the whole file's text (set by open and parse)
 
     @classmethod
     def open(cls, path: str | Path) -> ConfigReader:
-        """Parse a TOML file; a missing file or a syntax error is a `ConfigError`."""
-        path = Path(path)
-        try:
-            text = path.read_text(encoding="utf-8")
-        except OSError as exc:
-            raise ConfigError(f"{path}: cannot read the file ({exc.strerror})") from None
-        except UnicodeDecodeError:
-            raise ConfigError(f"{path}: not a text file (TOML must be UTF-8)") from None
-        return cls.parse(text, str(path))
+        """Parse a TOML file (`read_config_text`); any problem is a `ConfigError`. The
+        text read is kept as `text` (so the file is read once)."""
+        text = read_config_text(path)
+        reader = cls.parse(text, str(path))
+        reader.text = text
+        return reader
 
     @classmethod
     def parse(cls, text: str, source: str) -> ConfigReader:
         """Parse TOML text that came from `source` (used in messages)."""
+        if len(text) > MAX_CONFIG_BYTES:
+            raise ConfigError(
+                f"{source}: {len(text)} characters; a configuration may have at most "
+                f"{MAX_CONFIG_BYTES}"
+            )
+        if _nesting(text) > MAX_NESTING:
+            raise ConfigError(
+                f"{source}: arrays or inline tables nested deeper than {MAX_NESTING} levels "
+                "(no labrig file needs more than a few)"
+            )
         try:
             data = tomllib.loads(text)
         except tomllib.TOMLDecodeError as exc:
             raise ConfigError(f"{source}: not valid TOML: {exc}") from None
-        return cls(source, data)
+        except RecursionError:  # nesting the scan above did not count (a safety net)
+            raise ConfigError(f"{source}: nested too deeply to read") from None
+        reader = cls(source, data)
+        reader.text = text
+        return reader
 
     # -- helpers ------------------------------------------------------------------------
     def dotted(self, key: str) -> str:

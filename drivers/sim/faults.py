@@ -14,6 +14,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from labrig.models.config_reader import decimal
+
 PLANT_FAULTS = (
     "laser-alarm",  # the laser controller in alarm (no light, no target)
     "laser-out-of-range",  # the target beyond the measuring range: the output saturates
@@ -58,7 +60,7 @@ def parse_fault(text: str) -> tuple[str, float]:
     name, _, when = text.partition("@")
     check_fault_name(name.strip())
     try:
-        at_s = float(when) if when.strip() else 0.0
+        at_s = decimal(when.strip()) if when.strip() else 0.0
     except ValueError:
         raise ValueError(
             f"fault {text!r}: the time after @ must be seconds, e.g. {name}@1.5"

@@ -83,7 +83,8 @@ def load_bench(path: str | Path) -> BenchConfig:
     """Read and validate a bench TOML file."""
     path = Path(path)
     doc = ConfigReader.open(path)
-    return _read_bench(doc, path, path.read_text(encoding="utf-8"), None)
+    assert doc.text is not None
+    return _read_bench(doc, path, doc.text, None)  # the text read once (a FIFO is refused)
 
 
 def load_bench_text(text: str, source: Path, actuator_text: str) -> BenchConfig:
@@ -118,6 +119,13 @@ def _read_bench(doc: ConfigReader, path: Path, text: str, actuator_text: str | N
         )
     device = _device_name(daq_t)
     rate = daq_t.number("sample_rate_Hz", **bounds.sample_rate(card, len(AI_ROLES)))
+    if rate != int(rate):
+        raise daq_t.fail(
+            "sample_rate_Hz",
+            rate,
+            "must be a whole number of samples per second (the card's sample clock is its "
+            "timebase divided by a whole number: a fractional rate is never the one it runs at)",
+        )
     block = daq_t.integer("block_size", **bounds.block_size(rate))
     buffer_s = daq_t.number(
         "input_buffer_s", default=2.0, **bounds.input_buffer(block, rate, len(AI_ROLES))
@@ -201,7 +209,12 @@ def _read_bench(doc: ConfigReader, path: Path, text: str, actuator_text: str | N
         laser_t,
         LaserAnalog,
         {
-            "mm_per_V": laser_t.number("mm_per_V"),
+            "mm_per_V": laser_t.number(
+                "mm_per_V",
+                gt=0,
+                why="the controller's analog scaling, displacement per volt: zero loses the "
+                "displacement, a negative one inverts it",
+            ),
             "offset_V": laser_t.number("offset_V", default=0.0),
             "out_of_range_V": laser_t.number("out_of_range_V", gt=0),
             "alarm_V": laser_t.number("alarm_V", gt=0),

@@ -14,7 +14,16 @@ from labrig.cli_support import (
     print_json,
     print_table,
 )
-from labrig.models import ActuatorModel, FullModel, expand_cubic, load_actuator, published_cubic
+from labrig.models import (
+    ActuatorModel,
+    ActuatorParams,
+    FullModel,
+    ModelError,
+    expand_cubic,
+    load_actuator,
+    published_cubic,
+)
+from labrig.models.actuator_bounds import MAX_POLYMER_BREAKDOWN_V_PER_M
 from labrig.models.methods import RESONANCE_METHODS, OperatingPoint, resonance
 from labrig.models.statics import equilibrium, is_physical
 
@@ -96,13 +105,46 @@ def add_model_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def build_model(args: argparse.Namespace) -> ActuatorModel:
-    """The model the arguments name, built from the actuator TOML."""
+    """The model the arguments name, built from the actuator TOML (and its `--dc` checked
+    against the film, `check_dc`)."""
     params = load_actuator(args.actuator)
+    if isinstance(getattr(args, "dc", None), float):
+        check_dc(params, args.dc)
     if args.model == "full":
         return FullModel(params)
     if args.cubic == "computed":
         return expand_cubic(FullModel(params))
     return published_cubic(params)
+
+
+def check_dc(params: ActuatorParams, dc_V: float) -> None:
+    """Refuse a DC voltage no state of the film can hold (ModelError, one line).
+
+    Negative: the Maxwell stress goes with Φ², so the sign says nothing; the magnitude is
+    asked for. Above `dc_ceiling_V`: the film at rest (pre-stretched, the thickest it is
+    under any voltage) would already see more than its breakdown field. Between the
+    equilibrium's own field limit and the ceiling the model still answers, with its "not
+    physical" warnings.
+    """
+    if dc_V < 0:
+        raise ModelError(
+            f"--dc {dc_V:g}: must be >= 0 V (the film's Maxwell stress goes with the voltage "
+            "squared: give its magnitude)"
+        )
+    ceiling, field = dc_ceiling_V(params)
+    if dc_V > ceiling:
+        raise ModelError(
+            f"--dc {dc_V:g}: must be <= {ceiling:.0f} V: above it even the film at rest "
+            f"(pre-stretched, {ceiling / field * 1e6:.3g} µm thick) sees more than its "
+            f"breakdown field {field / 1e6:g} MV/m, so no state of it holds that voltage"
+        )
+
+
+def dc_ceiling_V(params: ActuatorParams) -> tuple[float, float]:
+    """The voltage at which the pre-stretched film at rest reaches its breakdown field (the
+    actuator file's, else the largest any polymer has), and that field."""
+    field = params.breakdown_field_V_per_m or MAX_POLYMER_BREAKDOWN_V_PER_M
+    return field * params.L3_m / (params.lambda1_pre * params.lambda2_pre), field
 
 
 def run_equilibrium(args: argparse.Namespace) -> int:

@@ -25,6 +25,7 @@ from labrig.cli_support import (
     positive_float,
     print_json,
     print_table,
+    whole_number,
 )
 from labrig.commands.engine_options import (
     add_engine_arguments,
@@ -102,10 +103,7 @@ def register(msub: argparse._SubParsersAction) -> None:
 
 
 def _points(text: str) -> int:
-    try:
-        n = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a whole number") from None
+    n = whole_number(text)
     if not 2 <= n <= 100000:
         raise argparse.ArgumentTypeError(f"{text!r} must be between 2 and 100000")
     return n

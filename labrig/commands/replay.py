@@ -36,10 +36,11 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from labrig.replay import reanalyse, rerun
+    from labrig.replay import check_session, reanalyse, rerun
     from labrig.session.store import open_session
 
     session = open_session(args.file)
+    check_session(session)  # the same checks for a re-analysis and a re-run
     if session.track is not None:
         return _replay_track(args, session)
     recorded = session.point_records()

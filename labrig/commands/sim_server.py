@@ -39,7 +39,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument("--host", default="127.0.0.1", help="address to bind (default 127.0.0.1)")
     p.add_argument(
-        "--port", type=_port, default=None, help="port (default: [sim_server] port, 31763; 0: any)"
+        "--port", type=_port, default=None, help="port (default: [sim_server] port, 31770; 0: any)"
     )
     p.add_argument(
         "--allow-remote",
@@ -65,8 +65,10 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def _port(text: str) -> int:
+    from labrig.models.config_reader import whole
+
     try:
-        value = int(text)
+        value = whole(text)
     except ValueError:
         raise argparse.ArgumentTypeError(f"{text!r} is not a port number") from None
     if not 0 <= value <= 65535:

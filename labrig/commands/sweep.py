@@ -16,6 +16,7 @@ from labrig.cli_support import (
     output_problem,
     print_json,
     print_table,
+    whole_number,
 )
 from labrig.commands.bench_run import run_on_bench
 from labrig.measure.fit import ResonanceFit
@@ -44,7 +45,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         metavar="HZ",
         help="last frequency (default: 500 Hz)",
     )
-    p.add_argument("--points", type=int, default=50, help="grid points (uniform mode)")
+    p.add_argument("--points", type=whole_number, default=50, help="grid points (uniform mode)")
     p.add_argument(
         "--spacing",
         choices=("linear", "log"),

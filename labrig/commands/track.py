@@ -18,6 +18,7 @@ from labrig.cli_support import (
     positive_float,
     print_json,
     print_table,
+    whole_number,
 )
 from labrig.commands.bench_run import run_on_bench
 from labrig.models import ConfigError
@@ -52,7 +53,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument("--band-Hz", type=positive_float, default=20.0, metavar="HZ",
                    help="the loop stays within this of the model along the history")
-    p.add_argument("--windows-per-block", type=int, default=2, metavar="N",
+    p.add_argument("--windows-per-block", type=whole_number, default=2, metavar="N",
                    help="loop updates per DAQ block")
     p.add_argument("--out", type=Path, default=None, metavar="FILE",
                    help="session file (default: recordings/track-<time>.h5)")

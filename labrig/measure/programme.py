@@ -19,6 +19,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from labrig.models.config_reader import decimal
 from labrig.models.errors import ConfigError
 
 RAMP_SHAPES = ("up", "down", "updown")
@@ -166,7 +167,7 @@ def dwell_list(entries: Sequence[tuple[float, float]], ramp_V_per_s: float) -> P
 # -- text forms -----------------------------------------------------------------------------
 def _number(text: str, what: str) -> float:
     try:
-        value = float(text)
+        value = decimal(text.strip())
     except ValueError:
         raise ConfigError(f"{what}: {text!r} is not a number") from None
     if not math.isfinite(value):

@@ -188,6 +188,15 @@ def unwritable(f: Folder) -> Path:
     return folder
 
 
+def _fifo(f: Folder) -> Path:
+    """A FIFO where a config file is expected (reading one blocks until a writer comes)."""
+    path = f.cfg / "fifo.toml"
+    path.parent.mkdir(parents=True, exist_ok=True)
+    if not path.exists():
+        os.mkfifo(path)
+    return path
+
+
 def _link(f: Folder, name: str) -> Path:
     """A symbolic link `name` in the folder, to a file beside it."""
     link = f.root / name
@@ -485,6 +494,45 @@ CASES: list[tuple[str, Runs, str]] = [
     ("binary-file",
      lambda f: [["check-config", str(f.write("g.toml", bytes(range(256))))]],
      "not a text file"),
+    # -- numbers read strictly, and what physics refuses ----------------------------------
+    ("dc-with-underscores", sweep_args("--dc", "1_000"), "argument --dc: '1_000' is not a number"),
+    ("dc-with-spaces", sweep_args("--dc", " 1000"), "argument --dc: ' 1000' is not a number"),
+    ("points-with-underscores", sweep_args("--points", "1_0"),
+     "argument --points: '1_0' is not a whole number"),
+    ("fault-time-with-underscores", sweep_args("--fault", "overcurrent@1_0"),
+     "the time after @ must be seconds"),
+    ("ramp-with-underscores", command("track", "--sim", "--ac", "100", "--ramp", "1_000:2000@20",
+                                      "--out", "{root}/t.h5"), "--ramp: '1_000' is not a number"),
+    ("sim-server-port-with-underscores", command("sim-server", "--port", "3_1770"),
+     "'3_1770' is not a port number"),
+    ("model-dc-negative", command("model", "equilibrium", "--dc", "-5"),
+     "--dc -5: must be >= 0 V"),
+    ("model-dc-1e9", command("model", "equilibrium", "--dc", "1e9"),
+     "no state of it holds that voltage"),
+    ("model-resonance-dc-beyond-breakdown", command("model", "resonance", "--dc", "20000"),
+     "--dc 20000: must be <= 13333 V"),
+    ("laser-scaling-negative", bench_edit("mm_per_V = 1.0", "mm_per_V = -1.0"),
+     "laser.mm_per_V = -1.0: must be a finite number > 0"),
+    ("sample-rate-not-whole", bench_edit("sample_rate_Hz = 20000", "sample_rate_Hz = 20000.5"),
+     "daq.sample_rate_Hz = 20000.5: must be a whole number of samples per second"),
+    # -- config files that are not files, too big or too deep ------------------------------
+    ("config-is-dev-zero",
+     lambda f: [["check-config", "/dev/zero"], [*SWEEP, "--config", "/dev/zero", "--out",
+                                                 str(f.out)]],
+     "/dev/zero: cannot read the file (it is a device, FIFO or socket, not a regular file)"),
+    ("config-is-a-fifo",
+     lambda f: [["check-config", str(_fifo(f))], [*SWEEP, "--config", str(f.cfg / "fifo.toml"),
+                                                   "--out", str(f.out)]],
+     "fifo.toml: cannot read the file (it is a device, FIFO or socket"),
+    ("config-nested-5000-deep",
+     lambda f: [["check-config", str(f.write("deep.toml", "a = " + "[" * 5000 + "]" * 5000))],
+                [*SWEEP, "--config", str(f.cfg / "deep.toml"), "--out", str(f.out)]],
+     "nested deeper than 32 levels"),
+    ("config-of-2-MB",
+     lambda f: [["check-config", str(f.write("big.toml", "# " + "x" * (2 << 20) + "\n"))]],
+     "a configuration file may have at most 1048576 bytes"),
+    ("actuator-is-a-fifo", lambda f: [["model", "equilibrium", "--actuator", str(_fifo(f))]],
+     "cannot read the file (it is a device, FIFO or socket"),
     ("bench-file-as-campaign",
      lambda f: [["campaign", str(SIM), "--sim", "--out", str(f.recordings)]],
      "a sweep or campaign file cannot change the bench"),

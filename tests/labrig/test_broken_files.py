@@ -81,6 +81,45 @@ def _partial(good: Path, out: Path) -> None:
     writer.close("success")
 
 
+def _config(edit: Callable[[str], str]) -> Callable[[h5py.File], None]:
+    """The stored bench configuration, edited."""
+
+    def apply(f: h5py.File) -> None:
+        text = f.attrs["config"]
+        f.attrs["config"] = edit(text if isinstance(text, str) else text.decode())
+
+    return apply
+
+
+def _widened(text: str) -> str:
+    """The stored limit raised to 20 kV, as a hand-edited file would (the guard's limit
+    on replay is the recorded one, so widening it must be refused, not trusted)."""
+    lines = [
+        "max_hv_V = 20000" if line.startswith("max_hv_V") else line for line in text.split("\n")
+    ]
+    assert lines != text.split("\n")
+    return "\n".join(lines)
+
+
+def _bad_index(f: h5py.File) -> None:
+    """The last point's samples moved past the end of /raw."""
+    rows = f["points"][...]
+    rows[-1]["start_index"] = len(f["raw/drive_V"]) + 10
+    rows[-1]["stop_index"] = len(f["raw/drive_V"]) + 2010
+    f["points"][...] = rows
+
+
+#: What plain replay and `replay --rerun` must refuse alike (issue: plain replay took the
+#: first two, --rerun the last)
+BOTH = {
+    "stored config is not TOML": (
+        _edited(_config(lambda text: "[daq\n" + text)),
+        "not valid TOML",
+    ),
+    "stored limits widened to 20 kV": (_edited(_config(_widened)), ": limits."),
+    "a point's samples beyond the recording": (_edited(_bad_index), "outside the recording"),
+}
+
 CASES = {
     "first 4 KB": (_bytes(lambda b: b[:4096]), "truncated"),
     "cut in half": (_bytes(lambda b: b[: len(b) // 2]), "truncated"),
@@ -111,6 +150,18 @@ def test_replay_refuses_it_in_one_line_with_exit_2(good, tmp_path, capsys, case)
     assert code == 2 and len(err) == 1, err
     assert str(path) in err[0] and why in err[0]
     assert elapsed < HANG_GUARD_S
+
+
+@pytest.mark.parametrize("rerun", [False, True], ids=["replay", "replay --rerun"])
+@pytest.mark.parametrize("case", list(BOTH))
+def test_replay_and_rerun_refuse_a_bad_stored_session_alike(good, tmp_path, capsys, case, rerun):
+    make, why = BOTH[case]
+    path = tmp_path / "bad.h5"
+    make(good, path)
+    code = main(["replay", str(path), *(["--rerun"] if rerun else [])])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 2 and len(err) == 1, err
+    assert str(path) in err[0] and why in err[0], err
 
 
 @pytest.mark.parametrize("case", ["first 4 KB", "no /raw", "sample_rate_Hz = 0", "corrupt"])

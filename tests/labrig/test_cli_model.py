@@ -146,13 +146,16 @@ def test_console_script_entry_point() -> None:
 
 
 def test_an_answer_beyond_the_films_limits_is_flagged_not_stable(capsys) -> None:
-    data = run_json(capsys, "model", "equilibrium", "--dc", "1e9")
+    """10 kV: the equilibrium's true field (280 MV/m) is past the film's breakdown field,
+    while the film at rest would still hold it: answered, and flagged. (Above 13.3 kV even
+    the film at rest breaks down: refused, tests/labrig/test_bad_input.py.)"""
+    data = run_json(capsys, "model", "equilibrium", "--dc", "10000")
     assert data["physical"] is False and data["stable"] is True
     assert any("breakdown field" in w for w in data["warnings"])
-    code, out, _ = run(capsys, "model", "equilibrium", "--dc", "1e9")
+    code, out, _ = run(capsys, "model", "equilibrium", "--dc", "10000")
     assert code == 0 and "only on paper: beyond the film's limits" in out
     assert "stable      yes" not in out
-    data = run_json(capsys, "model", "resonance", "--dc", "1e9")
+    data = run_json(capsys, "model", "resonance", "--dc", "10000")
     assert data["physical"] is False
     assert run_json(capsys, "model", "equilibrium", "--dc", "2150")["physical"] is True
 
