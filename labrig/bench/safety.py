@@ -205,16 +205,30 @@ class MonitorCheck:
     ) -> None:
         """Raise `MonitorMismatch` with what the monitors show, in one line.
 
-        A breakdown and an opened interlock both collapse the HV and both can drive the
-        current to its limit (the film discharges), so when both symptoms appear the
-        message states both rather than guessing one cause.
+        A breakdown and an opened interlock both collapse the HV, and both can drive the
+        current past its limit, so the cause is told from the current's sign at its first
+        sample past the limit (`film_discharging`): against the drive's polarity it is the
+        film's charge flowing back through the amplifier as its output falls (an interlock
+        that opened under load, an amplifier disabled; `overcurrent` False: the drive ramps
+        down, harmless with the output off); with the polarity it is the amplifier sourcing
+        into a puncture (a breakdown; `overcurrent` True: 0 V at once).
         """
+        over_at = np.flatnonzero(np.abs(current_A) > self.current_limit_A)
         peak = float(np.max(np.abs(current_A)))
-        over = peak > self.current_limit_A
+        d = self.delay_samples
+        discharge = False
+        if over_at.size:  # the command the output was following at that sample
+            first = int(over_at[0])
+            drive = command_hv_V[min(max(first - d, 0), len(command_hv_V) - 1)]
+            discharge = film_discharging(drive, current_A[first])
         current_text = (
             f"amplifier current {peak * 1e3:.2f} mA exceeds {self.current_limit_A * 1e3:.2f} mA"
         )
-        d = self.delay_samples
+        discharge_text = (
+            f"the current monitor reads {peak * 1e3:.2f} mA flowing back out of the film (its "
+            "discharge through the amplifier as the output falls): interlock open or amplifier "
+            "disabled under load, not a breakdown"
+        )
         cmd = command_hv_V[: len(command_hv_V) - d] if d else command_hv_V
         mon = monitor_hv_V[d:]
         error = np.abs(mon - cmd)
@@ -225,18 +239,30 @@ class MonitorCheck:
                 f"HV monitor reads {mon[i]:.0f} V where {cmd[i]:.0f} V was commanded "
                 f"(off by {error[i]:.0f} V, tolerance {allowed[i]:.0f} V)"
             )
-            if over:
+            if discharge:
+                raise MonitorMismatch(f"{hv_text} and {discharge_text}")
+            if over_at.size:
                 raise MonitorMismatch(
                     f"{hv_text} and {current_text}: overcurrent — breakdown of the actuator "
-                    "or interlock opened under load",
+                    "(the amplifier sources into it as the HV collapses)",
                     overcurrent=True,
                 )
             raise MonitorMismatch(f"{hv_text}: interlock open, amplifier disabled or wiring fault")
-        if over:
+        if discharge:
+            raise MonitorMismatch(f"HV monitor falling: {discharge_text}")
+        if over_at.size:
             raise MonitorMismatch(
                 f"{current_text}: overcurrent (possible breakdown of the actuator)",
                 overcurrent=True,
             )
+
+
+def film_discharging(drive_hv_V: float, current_A: float) -> bool:
+    """Whether a current is the film's charge flowing back out through the amplifier: it
+    runs against the polarity of the drive (the output fell below the film's voltage). A
+    breakdown draws current *with* the polarity instead: the amplifier sources into the
+    puncture."""
+    return float(current_A) * float(drive_hv_V) < 0
 
 
 class SafeState:

@@ -31,7 +31,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from labrig.bench.instruments import Bench
-from labrig.bench.safety import GuardViolation, MonitorMismatch
+from labrig.bench.safety import GuardViolation, MonitorMismatch, film_discharging
 from labrig.drivers.daq import DaqFault, DaqStateError
 from labrig.measure.acquisition import Acquisition, Block
 from labrig.session.records import Ending
@@ -208,7 +208,8 @@ def _ramp_on_demand(
                     monitor = reading[0]
                     if emergency():  # 0 V came from elsewhere meanwhile: not a breakdown
                         break
-                    if abs(reading[1]) > current_limit:
+                    discharge = film_discharging(now, reading[1])  # an interlock opened
+                    if abs(reading[1]) > current_limit and not discharge:
                         why = (
                             f"overcurrent during the ramp-down: {abs(reading[1]) * 1e3:.2f} mA "
                             f"exceeds {current_limit * 1e3:.2f} mA"

@@ -58,6 +58,7 @@ class Exit:
     code: int = 1  # `labrig sweep` and `labrig campaign`
     fault: str | None = None  # injected on the virtual bench at FAULT_AT_S
     action: str | None = None  # done by the trigger at the first point
+    says: str | None = None  # in the recorded reason: the cause named right
 
 
 EXITS = [
@@ -72,7 +73,12 @@ EXITS = [
     Exit("driver-missing", "failed", "dropped: DAQ unavailable", "none", fault="driver-missing"),
     Exit("laser fault", "failed", "ramped", "stream", fault="laser-alarm"),
     Exit("monitor mismatch", "failed", "ramped", "stream", fault="monitor-offset"),
-    Exit("overcurrent", "failed", "dropped: overcurrent", "none", fault="overcurrent"),
+    # (at 2150 V the film discharges past the 18 mA check: still not a breakdown,
+    # tests/labrig/bench/test_safety.py)
+    Exit("interlock open", "failed", "ramped", "stream", fault="interlock-open",
+         says="interlock open"),
+    Exit("overcurrent", "failed", "dropped: overcurrent", "none", fault="overcurrent",
+         says="breakdown of the actuator"),
     Exit("emergency stop", "aborted", "dropped: emergency stop", "none", action="estop"),
     Exit("storage failure", "failed", "ramped", "stream", action="io-error"),
     Exit("exception", "failed", "ramped", "stream", action="exception"),
@@ -269,6 +275,7 @@ def test_every_exit_ends_ramped_or_dropped_by_design_and_says_so(
     assert session.complete and session.attrs["exit_status"] == exit.status
     status, _, reason = session.stop_message.partition(": ")
     assert status == exit.status and reason == session.attrs["reason"]
+    assert exit.says is None or exit.says in reason, reason
     assert all(kind in EVENT_KINDS and message for _, kind, message in session.events)
     ending = session.ending
     assert ending is not None and ending.how in ENDING_HOWS

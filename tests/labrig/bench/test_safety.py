@@ -212,3 +212,50 @@ def test_a_second_interrupt_during_the_safe_state_does_not_deadlock(tmp_path) ->
     )
     assert proc.returncode == -signal.SIGINT, proc.stderr
     assert marker.read_text().split() and set(marker.read_text().split()) == {"0.0"}
+
+
+@pytest.mark.parametrize(
+    ("fault", "cause", "how"),
+    [
+        ("interlock-open", "interlock open or amplifier disabled under load", "ramped"),
+        ("overcurrent", "overcurrent — breakdown of the actuator", "dropped: overcurrent"),
+    ],
+)
+def test_an_interlock_opened_under_load_is_told_from_a_breakdown(
+    sim_bench, tmp_path, fault, cause, how
+) -> None:
+    """Guards the cause on record: at 2150 V both faults collapse the HV monitor and drive
+    the current past the 18 mA check (the film discharging at the amplifier's 20 mA after
+    the interlock opens), and the open interlock used to be recorded as "dropped:
+    overcurrent". The oracle is the fault the virtual plant was given; the current's sign
+    against the HV tells them apart (back out of the film vs sourced into a puncture)."""
+    from labrig.measure.measurement import run_sweep
+    from tests.labrig.conftest import quick_sweep
+
+    bench = sim_bench(faults=((fault, 1.5),))
+    outcome = run_sweep(bench, quick_sweep(dc_V=2150.0, ac_V=150.0), tmp_path / "s.h5")
+    result = outcome.result
+    assert result.exit_status == "failed" and cause in result.reason, result.reason
+    assert result.ending is not None and result.ending.how == how
+    assert bench.plant is not None and bench.plant.faults[0].name == fault
+
+
+def test_the_discharge_rule_reads_the_currents_sign_against_the_hv() -> None:
+    """Synthetic traces (a closed form: I = C·dV/dt of a falling output is negative on a
+    positive HV), including the sign on a bipolar bench's negative half."""
+    check = MonitorCheck(
+        hv_tolerance_V=20.0, hv_tolerance_fraction=0.02, delay_samples=0, current_limit_A=18e-3
+    )
+    cmd = np.full(40, 2000.0)
+    falling = np.concatenate([np.full(10, 2000.0), np.linspace(2000, 0, 30)])
+    with pytest.raises(MonitorMismatch, match="interlock open") as raised:
+        check.check(cmd, falling, np.concatenate([np.zeros(10), np.full(30, -20e-3)]))
+    assert not raised.value.overcurrent
+    with pytest.raises(MonitorMismatch, match="breakdown") as raised:
+        check.check(cmd, np.concatenate([np.full(10, 2000.0), np.zeros(30)]),
+                    np.concatenate([np.zeros(10), np.full(30, 20e-3)]))
+    assert raised.value.overcurrent
+    # the negative half of a bipolar drive: a discharge is then a positive current
+    with pytest.raises(MonitorMismatch, match="interlock open") as raised:
+        check.check(-cmd, -falling, np.concatenate([np.zeros(10), np.full(30, 20e-3)]))
+    assert not raised.value.overcurrent
