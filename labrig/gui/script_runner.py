@@ -15,8 +15,6 @@ below 20 V (at most `ESTOP_TIMEOUT_S`) and adds `hv_below_20V_after_s`. Every en
 from __future__ import annotations
 
 import json
-import os
-import tempfile
 import time
 from pathlib import Path
 from typing import Any
@@ -330,13 +328,11 @@ class ScriptRunner(QObject):
 
 def write_report(path: Path, report: dict[str, Any]) -> None:
     """The JSON report, written whole (a temporary file renamed into place)."""
+    from labrig.output_file import make_folder, write_atomic
+
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
-    with os.fdopen(fd, "w", encoding="utf-8") as fh:
-        json.dump(report, fh, indent=2, allow_nan=False)
-        fh.write("\n")
-    os.replace(tmp, path)
+    make_folder(path.parent)
+    write_atomic(path, lambda fh: fh.write(json.dumps(report, indent=2, allow_nan=False) + "\n"))
 
 
 def _describe(a: Action) -> str:
