@@ -54,8 +54,11 @@ def damping_ratio(text: str) -> float:
 
 
 def finite_float(text: str) -> float:
+    """A finite number, read strictly: no underscores ("1_000"), spaces or hex."""
+    from labrig.models.config_reader import decimal
+
     try:
-        value = float(text)
+        value = decimal(text)
     except ValueError:
         raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
     if value != value or value in (float("inf"), float("-inf")):
@@ -63,10 +66,20 @@ def finite_float(text: str) -> float:
     return value
 
 
+def whole_number(text: str) -> int:
+    """A whole number, read strictly (digits and a sign: no "1_000", "2.0" or spaces)."""
+    from labrig.models.config_reader import whole
+
+    try:
+        return whole(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a whole number") from None
+
+
 def float_list(text: str) -> tuple[float, ...]:
     """A comma-separated list of finite numbers: '1150,2150,3150'."""
     try:
-        return tuple(finite_float(part) for part in text.split(",") if part.strip())
+        return tuple(finite_float(part.strip()) for part in text.split(",") if part.strip())
     except argparse.ArgumentTypeError:
         raise argparse.ArgumentTypeError(f"{text!r} must be numbers separated by commas") from None
 
@@ -170,9 +183,13 @@ def output_problem(path: Path, *, folder: bool, make_parents: bool = False) -> s
         path_max = _pathconf(where, "PC_PATH_MAX", 4096)
         if len(os.fsencode(str(path.absolute()))) >= path_max:
             return f"the path is longer than the file system's {path_max} bytes"
+        if path.is_symlink():
+            return "is a symbolic link (a session is always a new file: name a new path)"
         if path.exists():
             if not folder:
-                kind = "a folder" if path.is_dir() else "a file"
+                from labrig.output_file import kind_of
+
+                kind = "a file" if path.is_file() else kind_of(path.stat().st_mode)
                 return f"is {kind} that exists already (sessions are never overwritten)"
             if not path.is_dir():
                 return "is a file, not a folder"

@@ -34,8 +34,10 @@ BACKENDS = ("sim", "nidaqmx", "replay")
 #: The card a bench file means when it names none (`[daq] card`).
 DEFAULT_CARD = "PXIe-6361"
 AI_ROLES = ("laser", "hv_monitor", "current_monitor")
-#: Default port of `labrig sim-server` (also NI's gRPC Device Server default).
-SIM_SERVER_PORT = 31763
+#: Default port of `labrig sim-server`: its own, so that a virtual-bench file never reaches
+#: NI's gRPC Device Server (which listens on `NI_GRPC_PORT`) by default.
+SIM_SERVER_PORT = 31770
+NI_GRPC_PORT = 31763
 #: PlantConfig fields that come from other tables, not from [sim].
 _PLANT_FROM_ELSEWHERE = {"amplifier", "laser"}
 
@@ -74,13 +76,16 @@ class BenchConfig:
     paced: bool
     sim_server_port: int  # `labrig sim-server` (the virtual NI-DAQmx device)
     grpc_tls: GrpcTls | None = None  # [daq.grpc_tls]: TLS to the gRPC Device Server
+    #: [daq] virtual_card: the file drives labrig's virtual card only (checked before any write)
+    virtual_card: bool = False
 
 
 def load_bench(path: str | Path) -> BenchConfig:
     """Read and validate a bench TOML file."""
     path = Path(path)
     doc = ConfigReader.open(path)
-    return _read_bench(doc, path, path.read_text(encoding="utf-8"), None)
+    assert doc.text is not None
+    return _read_bench(doc, path, doc.text, None)  # the text read once (a FIFO is refused)
 
 
 def load_bench_text(text: str, source: Path, actuator_text: str) -> BenchConfig:
@@ -108,8 +113,20 @@ def _read_bench(doc: ConfigReader, path: Path, text: str, actuator_text: str | N
         raise daq_t.fail("grpc", grpc, 'must be "host:port", and only with backend = "nidaqmx"')
     card = CARDS[daq_t.string("card", default=DEFAULT_CARD, choices=tuple(CARDS))]
     grpc_tls = _grpc_tls(daq_t, path, grpc, check_files=actuator_text is None)
+    virtual_card = daq_t.boolean("virtual_card", default=False)
+    if virtual_card and backend != "nidaqmx":
+        raise daq_t.fail(
+            "virtual_card", virtual_card, 'only with backend = "nidaqmx" (labrig sim-server)'
+        )
     device = _device_name(daq_t)
     rate = daq_t.number("sample_rate_Hz", **bounds.sample_rate(card, len(AI_ROLES)))
+    if rate != int(rate):
+        raise daq_t.fail(
+            "sample_rate_Hz",
+            rate,
+            "must be a whole number of samples per second (the card's sample clock is its "
+            "timebase divided by a whole number: a fractional rate is never the one it runs at)",
+        )
     block = daq_t.integer("block_size", **bounds.block_size(rate))
     buffer_s = daq_t.number(
         "input_buffer_s", default=2.0, **bounds.input_buffer(block, rate, len(AI_ROLES))
@@ -193,7 +210,12 @@ def _read_bench(doc: ConfigReader, path: Path, text: str, actuator_text: str | N
         laser_t,
         LaserAnalog,
         {
-            "mm_per_V": laser_t.number("mm_per_V"),
+            "mm_per_V": laser_t.number(
+                "mm_per_V",
+                gt=0,
+                why="the controller's analog scaling, displacement per volt: zero loses the "
+                "displacement, a negative one inverts it",
+            ),
             "offset_V": laser_t.number("offset_V", default=0.0),
             "out_of_range_V": laser_t.number("out_of_range_V", gt=0),
             "alarm_V": laser_t.number("alarm_V", gt=0),
@@ -284,6 +306,7 @@ def _read_bench(doc: ConfigReader, path: Path, text: str, actuator_text: str | N
         paced=paced,
         sim_server_port=sim_server_port,
         grpc_tls=grpc_tls,
+        virtual_card=virtual_card,
     )
 
 

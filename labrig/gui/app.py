@@ -24,6 +24,7 @@ from pyqtgraph.util.garbage_collector import GarbageCollector
 from PySide6.QtCore import QSettings, QTimer, QtMsgType, qInstallMessageHandler
 from PySide6.QtWidgets import QApplication
 
+from labrig.bench.safety import CATCHABLE_SIGNALS
 from labrig.cli_support import (
     EXIT_BAD_INPUT,
     EXIT_FAILED,
@@ -186,7 +187,7 @@ def run_gui(args: argparse.Namespace) -> int:
             window.emergency_stop()
         window.close()
 
-    for sig in (signal.SIGINT, signal.SIGTERM):
+    for sig in CATCHABLE_SIGNALS:  # SIGINT, SIGTERM, SIGHUP, SIGQUIT; SIGBREAK on Windows
         previous_signals[sig] = signal.signal(sig, on_signal)
 
     ok = True
