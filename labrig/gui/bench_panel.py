@@ -17,11 +17,36 @@ from PySide6.QtWidgets import QComboBox, QFormLayout, QGroupBox, QLabel, QVBoxLa
 
 from labrig.bench.config import BenchConfig
 
+from .worker import LiveRunner, ReplayRunner
+
 #: The models the window can compare with: label → model name in `models`.
 MODELS = {
     "full (two-branch Gent, dashpot)": "full",
     "cubic (the paper's published Taylor expansion)": "cubic",
 }
+
+
+def bench_text(live: LiveRunner | None, replay: ReplayRunner | None) -> str:
+    """The bench in one line: the replayed file, the virtual bench and its pace, or the
+    DAQ device and how it is reached."""
+    if replay is not None:
+        backend = replay.session.attrs.get("backend", "?")
+        return f"replay of {replay.path.name} (recorded on {backend})"
+    assert live is not None
+    cfg = live.bench.config
+    rate = f"{cfg.daq.sample_rate_Hz / 1e3:g} kS/s"
+    if cfg.backend == "sim":
+        speed = live.speed
+        pace = (
+            "as fast as it computes"
+            if speed is None
+            else "real time"
+            if speed == 1
+            else f"{speed:g}× real time"
+        )
+        return f"virtual bench (sim, {pace}) · {cfg.daq.device} · {rate}"
+    where = f"over gRPC {cfg.grpc}" if cfg.grpc else "local NI-DAQmx"
+    return f"{cfg.daq.device} ({where}) · {rate} · TREK {cfg.amplifier.spec.model}"
 
 
 class BenchPanel(QWidget):

@@ -191,6 +191,7 @@ class LiveRunner:
         self._thread = threading.Thread(target=self._loop, name="labrig-bench", daemon=True)
         self._thread.start()
         self._estop_pending = False  # an emergency stop before the worker's engine existed
+        self._abort_pending: str | None = None  # an abort before it existed (the reason)
 
     # -- state (any thread) -----------------------------------------------------------------
     @property
@@ -274,6 +275,7 @@ class LiveRunner:
         self.plan = None
         self.abort_requested = False
         self._estop_pending = False
+        self._abort_pending = None
         self.samples_received = 0
         self.lag_samples = self.max_lag_samples = 0.0
         self.min_margin_s = self.write_ahead_wall_s
@@ -300,8 +302,14 @@ class LiveRunner:
 
     def abort(self, reason: str = "aborted by the user") -> None:
         self.abort_requested = True
-        if self._engine is not None:
-            self._engine.abort(reason)
+        engine = self._engine
+        if engine is not None and self.busy:
+            engine.abort(reason)
+        elif self.busy:  # the worker has not built its engine yet: it aborts it at once
+            self._abort_pending = reason
+            engine = self._engine
+            if engine is not None:  # it was built meanwhile
+                engine.abort(reason)
 
     def emergency_stop(self) -> None:
         """0 V now, from the calling thread; a run then ends as aborted."""
@@ -438,6 +446,8 @@ class LiveRunner:
 
     def _hook(self, engine: RunEngine) -> None:
         self._engine = engine
+        if self._abort_pending is not None:
+            engine.abort(self._abort_pending)
         if self._estop_pending:
             engine.emergency_stop()
 

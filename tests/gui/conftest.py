@@ -130,3 +130,84 @@ def make_window(
 
 def set_controls(window, s: SweepSettings) -> None:
     window.controls.set_settings(s)
+
+
+@pytest.fixture
+def parts(qtbot, sim_config: BenchConfig, tmp_path: Path) -> Iterator[Callable[..., object]]:
+    """The window's parts without the window: parts() → a namespace with the live runner
+    (virtual clock), the controls, the model provider, the messages, the views, the track
+    display, a RunController and a ReplayController."""
+    from types import SimpleNamespace
+
+    from labrig.gui.app import application
+    from labrig.gui.controls import ControlPanel, sweep_specs
+    from labrig.gui.drift_view import DriftView
+    from labrig.gui.messages import Messages
+    from labrig.gui.model_provider import ModelProvider
+    from labrig.gui.overlay import drift_curves
+    from labrig.gui.replay_bar import ReplayBar
+    from labrig.gui.replay_control import ReplayController
+    from labrig.gui.run_control import RunController, check_sweep_on, check_track_on
+    from labrig.gui.track_controls import TrackForm, loop_update_s, track_specs
+    from labrig.gui.track_display import TrackDisplay
+    from labrig.gui.window_layout import WindowLayout
+    from labrig.gui.worker import LiveRunner, open_gui_bench
+
+    application()
+    made = []
+
+    def make(live: bool = True) -> SimpleNamespace:
+        bench = open_gui_bench(sim_config, speed=None)
+        runner = LiveRunner(bench, tmp_path / "recordings", speed=None) if live else None
+        guard, limits, fs = bench.guard, bench.config.limits, bench.sample_rate_Hz
+        form = TrackForm(
+            track_specs(guard.max_hv_V, "the limit", limits.dc_ramp_V_per_s,
+                        loop_update_s(bench.block_size, fs)),
+            check=lambda s: check_track_on(bench, s),
+            dc_ramp_V_per_s=limits.dc_ramp_V_per_s,
+        )
+        controls = ControlPanel(
+            sweep_specs(guard.max_hv_V, "the limit", fs / 8, fs),
+            dc_ramp_V_per_s=limits.dc_ramp_V_per_s,
+            check_sweep=lambda s: check_sweep_on(bench, s),
+            track=form,
+        )
+        models = ModelProvider(lambda: bench, lambda: (225.0, 260.0))
+        messages = Messages()
+        drift = DriftView(drift_curves(models.model, limits.max_hv_V), [], paper_per_end=1.0)
+        views = WindowLayout(fs, drift)
+        tracks = TrackDisplay(views.track_view, drift, lambda: bench.config.actuator.end_mass_kg)
+        modes: list[str] = []
+        bar = ReplayBar()
+        runs = RunController(
+            runner, controls, models, messages, sweep=views.sweep, tracks=tracks, drift=drift,
+            spectrum=views.spectrum, show_mode=modes.append,
+        )
+        replays = ReplayController(
+            runner, controls, models, messages, bar=bar, sweep=views.sweep,
+            trace=views.trace, spectrum=views.spectrum, tracks=tracks, show_mode=modes.append,
+        )
+        # every top-level widget is closed after the test (a shown one, the replay bar say,
+        # would keep a later test's application from quitting on its last window)
+        for widget in (controls, views.main_split, messages.view, messages.error_label, bar,
+                       tracks.label):
+            qtbot.addWidget(widget)
+        p = SimpleNamespace(
+            bench=bench, live=runner, controls=controls, models=models, messages=messages,
+            views=views, drift=drift, tracks=tracks, runs=runs, replays=replays, modes=modes,
+        )
+        made.append(p)
+        return p
+
+    yield make
+    for p in made:
+        if p.replays.runner is not None:
+            p.replays.runner.close()
+        if p.live is not None:
+            if p.live.busy:
+                p.live.emergency_stop()
+                p.live.join(10)
+            p.live.close()
+        else:
+            p.bench.close()
+    gc.collect()

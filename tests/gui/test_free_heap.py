@@ -38,10 +38,10 @@ def test_freed_heap_memory_leaves_the_resident_set() -> None:
 
 def test_the_window_releases_the_heap_when_a_run_has_ended(qtbot, make_window, monkeypatch
                                                            ) -> None:
-    from labrig.gui import main_window
+    from labrig.gui import run_control
 
     calls: list[int] = []
-    monkeypatch.setattr(main_window, "release_free_heap", lambda: calls.append(1))
+    monkeypatch.setattr(run_control, "release_free_heap", lambda: calls.append(1))
     window = make_window(speed=None)
     window.start_sweep()
     qtbot.waitUntil(lambda: window.runs_finished == 1, timeout=120_000)
