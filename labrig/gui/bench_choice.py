@@ -56,7 +56,10 @@ class BenchChoice:
 
     def film_relaxed(self) -> None:
         self.models.relax()
-        self.messages.note("film relaxed: the model's creep history starts again from ζ = λ1p")
+        self.messages.note(
+            "film relaxed: the model's creep history starts again from the dashpot stretch "
+            "ξ = λ1p (the pre-stretch)"
+        )
 
     def choose_model(self, name: str) -> None:
         try:

@@ -138,6 +138,23 @@ def sweep_specs(
     }
 
 
+class BreakableLabel(QLabel):
+    """A wrapping label whose text may break after a path's separators (a long file name
+    wraps instead of widening the dock); `text()` is the text as set."""
+
+    def __init__(self, text: str = "") -> None:
+        super().__init__()
+        self.setWordWrap(True)
+        self.setText(text)
+
+    def setText(self, text: str) -> None:
+        self._plain = text
+        super().setText(text.replace("/", "/\u200b").replace("-", "-\u200b"))
+
+    def text(self) -> str:
+        return self._plain
+
+
 class ControlPanel(QWidget):
     """Measurement settings (a tab per mode), Start/Pause/Resume/Abort, the run's status."""
 
@@ -246,11 +263,11 @@ class ControlPanel(QWidget):
         self.progress.setRange(0, 1)
         self.progress.setValue(0)
         self.state_label = QLabel("idle")
+        self.state_label.setWordWrap(True)
         self.margin_label = QLabel("–")
         self.margin_label.setWordWrap(True)
         self.time_left_label = QLabel("–")
-        self.file_label = QLabel("–")
-        self.file_label.setWordWrap(True)
+        self.file_label = BreakableLabel("–")  # a long path wraps at its separators
         self.file_label.setTextInteractionFlags(Qt.TextInteractionFlag.TextSelectableByMouse)
         status = QGroupBox("Status")
         sform = QFormLayout(status)
@@ -260,13 +277,23 @@ class ControlPanel(QWidget):
         sform.addRow("output write-ahead", self.margin_label)
         sform.addRow("recording", self.file_label)
 
+        # two parts: the settings (they may scroll) and the run's buttons and status (the
+        # window keeps these in view under the settings)
+        self.settings_part = QWidget()
+        top = QVBoxLayout(self.settings_part)
+        top.setContentsMargins(0, 0, 0, 0)
+        top.addWidget(self.modes)
+        top.addWidget(self.estimate)
+        top.addWidget(self.allow_long)
+        top.addWidget(self.problem_label)
+        self.run_part = QWidget()
+        bottom = QVBoxLayout(self.run_part)
+        bottom.setContentsMargins(0, 0, 0, 0)
+        bottom.addLayout(buttons)
+        bottom.addWidget(status)
         layout = QVBoxLayout(self)
-        layout.addWidget(self.modes)
-        layout.addWidget(self.estimate)
-        layout.addWidget(self.allow_long)
-        layout.addWidget(self.problem_label)
-        layout.addLayout(buttons)
-        layout.addWidget(status)
+        layout.addWidget(self.settings_part)
+        layout.addWidget(self.run_part)
         layout.addStretch(1)
 
         for field in self.fields.values():

@@ -29,9 +29,22 @@ from PySide6.QtWidgets import QCheckBox, QHBoxLayout, QVBoxLayout, QWidget
 from .overlay import DriftCurves, ModelValue
 from .point_labels import PointLabels
 from .published import Published
-from .style import C, history_pen, pen, symbols, title
+from .style import (
+    C,
+    axis_label,
+    history_pen,
+    legend_html,
+    legend_label,
+    pen,
+    shared_x,
+    symbols,
+    title,
+)
 
 PAPER_SYMBOLS = ("d", "t", "star", "s", "p", "h")
+#: Each symbol's legend mark (style.MARKS).
+PAPER_MARKS = {"d": "diamond", "t": "triangle", "star": "star", "s": "square", "p": "pentagon",
+               "h": "hexagon"}
 
 
 @dataclass(frozen=True)
@@ -59,8 +72,8 @@ class Measured:
 
 GROUPS = {
     # group: (legend name, colour attribute, filled)
-    "session": ("runs of this program (#n)", "measured", True),
-    "unfinished": ("runs that were aborted or failed", "failed", False),
+    "session": ("runs (#n)", "measured", True),
+    "unfinished": ("aborted or failed", "failed", False),
     "loaded": ("loaded sessions", "loaded", False),
 }
 
@@ -83,32 +96,37 @@ class DriftView(QWidget):
         self.canvas = pg.GraphicsLayoutWidget()
         self.f_plot = self.canvas.addPlot(row=0, col=0)
         self.k_plot = self.canvas.addPlot(row=1, col=0)
-        title(self.f_plot, "f_r and k against DC voltage (the paper's Fig. 3)")
-        self.f_plot.setLabel("left", "f_r (Hz)")
-        self.k_plot.setLabel("left", "k_end = m_end·ω_r² (N/m, at the free end)")
-        self.k_plot.showAxis("right")
-        paper_axis = self.k_plot.getAxis("right")
-        paper_axis.setScale(paper_per_end / 1e3)
-        paper_axis.setLabel("m·ω_r² (kN/m, the paper's convention)")
-        self.k_plot.setLabel("bottom", "DC voltage (V)")
+        title(self.f_plot, "Fig. 3: f<sub>r</sub> and k against Φ<sub>DC</sub>")
+        axis_label(self.f_plot, "left", "f<sub>r</sub> (Hz)")
+        self._paper_per_end = paper_per_end
+        axis_label(self.k_plot, "bottom", "Φ<sub>DC</sub> (V)")
         for p in (self.f_plot, self.k_plot):
             p.showGrid(x=True, y=True, alpha=0.25)
-            for axis in ("left", "bottom", "right"):
+            for axis in ("left", "bottom"):
                 p.getAxis(axis).enableAutoSIPrefix(False)
-        self.k_plot.setXLink(self.f_plot)
-        self.legend = pg.LegendItem(colCount=2, labelTextSize="8pt")
-        self.canvas.addItem(self.legend, row=2, col=0)
+        shared_x(self.f_plot, self.k_plot)
+        self.legend = legend_label()  # under the plots, outside the data
+        self.legend.setToolTip("\n".join(dict.fromkeys(p.series for p in self.published)))
+        self._legend: dict[object, tuple[str, str, str]] = {}
+        self.paper_k = QCheckBox("k as m·ω²")
+        self.paper_k.setToolTip(
+            "k_end = m_end·ω_r² is the stiffness at the free end (the CLI's, the fit's); the "
+            "paper's (3-17) is m·ω_r² with the whole actuator's mass m: the same curve, "
+            f"{paper_per_end:.3g}× larger"
+        )
+        self.paper_k.toggled.connect(self.set_paper_k)
+        self.set_paper_k(False)
         self.canvas.ci.layout.setRowStretchFactor(0, 3)
-        self.canvas.ci.layout.setRowStretchFactor(1, 2)
+        self.canvas.ci.layout.setRowStretchFactor(1, 3)
 
         self.relaxed_f = self.f_plot.plot(pen=pen(C.model, 1.2, dashed=True))
         self.relaxed_k = self.k_plot.plot(pen=pen(C.model, 1.2, dashed=True))
         self.now_f = self.f_plot.plot(pen=pen(C.model, 2.0))
         self.now_k = self.k_plot.plot(pen=pen(C.model, 2.0))
-        self.legend.addItem(self.relaxed_f, f"model ({relaxed.method}), film relaxed")
-        self.legend.addItem(self.now_f, "model at the film's present creep state")
+        self._add_legend(self.relaxed_f, "dashed", C.model, "relaxed,")
+        self._add_legend(self.now_f, "line", C.model, f"creep now: model ({relaxed.method})")
         self.value_f = self.f_plot.plot(pen=None, symbol="star", symbolSize=16, **symbols(C.model))
-        self.legend.addItem(self.value_f, "the model value now (header, readout)")
+        self._add_legend(self.value_f, "star", C.model, "the model value shown")
         self._set_curve(self.relaxed_f, self.relaxed_k, relaxed)
         self._track: tuple[pg.PlotDataItem, ...] | None = None  # made at the first run
 
@@ -117,7 +135,7 @@ class DriftView(QWidget):
         ] = {}
         self.labels = PointLabels()  # one item draws every run's "#n"
         self.f_plot.addItem(self.labels, ignoreBounds=True)
-        for group, (name, colour_name, filled) in GROUPS.items():
+        for group, (_name, colour_name, filled) in GROUPS.items():
             colour = getattr(C, colour_name)
             fe = pg.ErrorBarItem(pen=pen(colour), beam=0.0)
             ke = pg.ErrorBarItem(pen=pen(colour), beam=0.0)
@@ -132,10 +150,9 @@ class DriftView(QWidget):
             }
             fp = self.f_plot.plot(**kw)
             kp = self.k_plot.plot(**kw)
-            self.legend.addItem(fp, name)
-            self._items[group] = (fp, fe, kp, ke)
+            self._items[group] = (fp, fe, kp, ke)  # in the legend once it has a point
 
-        self.paper_box = QCheckBox("the paper's published values")
+        self.paper_box = QCheckBox("paper's values")
         self.paper_box.setChecked(True)
         self.paper_box.toggled.connect(self._show_paper)
         self._paper_items: list[pg.PlotDataItem] = []
@@ -150,16 +167,38 @@ class DriftView(QWidget):
             }
             fp = self.f_plot.plot([p.dc_V for p in rows], [p.resonance_Hz for p in rows], **kw)
             kp = self.k_plot.plot([p.dc_V for p in rows], [p.stiffness_N_per_m for p in rows], **kw)
-            self.legend.addItem(fp, name)
+            mark = PAPER_MARKS[PAPER_SYMBOLS[i % len(PAPER_SYMBOLS)]]
+            self._add_legend(fp, mark, C.paper, name.split(",")[0])
             self._paper_items += [fp, kp]
 
-        top = QHBoxLayout()
-        top.addStretch(1)
-        top.addWidget(self.paper_box)
+        boxes = QVBoxLayout()
+        boxes.addWidget(self.paper_k)
+        boxes.addWidget(self.paper_box)
+        boxes.addStretch(1)
+        below = QHBoxLayout()  # the legend, and beside it what to show
+        below.addWidget(self.legend, 1)
+        below.addLayout(boxes)
         layout = QVBoxLayout(self)
         layout.setContentsMargins(0, 0, 0, 0)
-        layout.addLayout(top)
-        layout.addWidget(self.canvas)
+        layout.addWidget(self.canvas, 1)
+        layout.addLayout(below)
+
+    def _add_legend(self, item: object, mark: str, colour: str, text: str) -> None:
+        self._legend[item] = (mark, colour, text)
+        self.legend.setText(legend_html(list(self._legend.values())))
+
+    def set_paper_k(self, on: bool) -> None:
+        """The k axis in the paper's m·ω_r² (kN/m) or, by default, k_end (N/m): the same
+        data, the axis scaled by m / m_end."""
+        axis = self.k_plot.getAxis("left")
+        if on:
+            axis.setScale(self._paper_per_end / 1e3)
+            axis_label(self.k_plot, "left", "m·ω<sub>r</sub>² (kN/m)")
+        else:
+            axis.setScale(1.0)
+            axis_label(self.k_plot, "left", "k<sub>end</sub> (N/m)")
+        if self.paper_k.isChecked() != on:
+            self.paper_k.setChecked(on)
 
     def _set_curve(self, fi: pg.PlotDataItem, ki: pg.PlotDataItem, curves: DriftCurves) -> None:
         ok = np.isfinite(curves.resonance_Hz)
@@ -182,7 +221,7 @@ class DriftView(QWidget):
         """A tracking run's rows (a /track table; None: none shown): the tracked f_r and
         k_end while locked, and the model along the same history."""
         if self._track is None:
-            if rows is None:
+            if rows is None or rows.size == 0:
                 return
             tracked = {"pen": pen(C.measured, 2.0), "connect": "finite"}
             model = {"pen": history_pen(), "connect": "finite"}
@@ -192,8 +231,8 @@ class DriftView(QWidget):
                 self.f_plot.plot(**model),
                 self.k_plot.plot(**model),
             )
-            self.legend.addItem(self._track[0], "tracked f_r, k (PLL, locked)")
-            self.legend.addItem(self._track[2], "model along the run's voltage history")
+            self._add_legend(self._track[0], "line", C.measured, "tracked (locked)")
+            self._add_legend(self._track[2], "dashdot", C.model, "model along the run")
         f_track, k_track, f_model, k_model = self._track
         if rows is None or rows.size == 0:
             for item in self._track:
@@ -206,7 +245,7 @@ class DriftView(QWidget):
         f_model.setData(dc, rows["model_freq_Hz"])
         k_model.setData(dc, end_mass_kg * (2.0 * np.pi * rows["model_freq_Hz"]) ** 2)
         if label:
-            self.legend.getLabel(f_track).setText(f"tracked f_r, k (PLL, locked): {label}")
+            self._add_legend(f_track, "line", C.measured, f"tracked (locked): {label}")
 
     def _show_paper(self, on: bool) -> None:
         for item in self._paper_items:
@@ -217,6 +256,11 @@ class DriftView(QWidget):
             return
         self.measured.append(m)
         self._redraw(m.group)
+        fp = self._items[m.group][0]
+        if fp not in self._legend:
+            name, colour_name, filled = GROUPS[m.group]
+            mark = "cross" if m.group == "unfinished" else ("dot" if filled else "ring")
+            self._add_legend(fp, mark, getattr(C, colour_name), name)
         if m.label:
             self.labels.add(m.dc_V, m.resonance_Hz, m.label, getattr(C, GROUPS[m.group][1]))
 

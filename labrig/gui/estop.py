@@ -59,11 +59,10 @@ class LatchBanner(QWidget):
     def __init__(self, parent=None) -> None:
         super().__init__(parent)
         self.setObjectName("estop-latch")
-        self.text = QLabel()
-        self.text.setWordWrap(True)
+        self.text = QLabel()  # two lines, never wrapped: the top bar keeps its height
         self.text.setStyleSheet(LATCH_STYLE)
-        self.button = QPushButton("Acknowledge (Enter)")
-        self.button.setStyleSheet("font-size:13pt; font-weight:bold; padding:10px 18px;")
+        self.button = QPushButton("Acknowledge\n(Enter)")
+        self.button.setStyleSheet("font-size:11pt; font-weight:bold; padding:4px 8px;")
         self.button.clicked.connect(self.acknowledged)
         layout = QHBoxLayout(self)
         layout.setContentsMargins(0, 0, 0, 0)
@@ -72,10 +71,7 @@ class LatchBanner(QWidget):
         self.setVisible(False)
 
     def show_latched(self, detail: str) -> None:
-        self.text.setText(
-            "EMERGENCY STOP — the amplifier input was set to 0 V at once. "
-            f"{detail} Acknowledge before the next run."
-        )
+        self.text.setText(f"EMERGENCY STOP: 0 V written at once\n{detail} · acknowledge first")
         self.setVisible(True)
         self.button.setDefault(True)
         self.button.setFocus()
@@ -98,12 +94,14 @@ class EmergencyStop:
         measured_hv_V: Callable[[], float | None],
         pause_replay: Callable[[], None],
         refuse: Callable[[str | None], None],
+        latch_changed: Callable[[], None] = lambda: None,
     ) -> None:
         self.live = live
         self.messages = messages
         self._measured_hv_V = measured_hv_V
         self._pause_replay = pause_replay
         self._refuse = refuse  # Start's refusal while latched (None: lifted)
+        self._latch_changed = latch_changed  # the window shows the latch in the top bar
         self.latched = False
         self.last_s: float | None = None  # how long the last press took to write 0 V
         self.button = QPushButton("EMERGENCY STOP  (Esc, F12)")
@@ -140,6 +138,7 @@ class EmergencyStop:
             return
         was_running = self.live.busy
         self.latched = True
+        self._latch_changed()  # first: the latch takes the room of what the window hides
         self.show_latch()
         for shortcut in self._ack_keys:
             shortcut.setEnabled(True)
@@ -153,10 +152,10 @@ class EmergencyStop:
         """The banner, with the HV measured now."""
         hv = self._measured_hv_V()
         detail = (
-            "HV not measured yet."
+            "HV not measured yet"
             if hv is None
-            else f"Measured HV now: {hv:.0f} V"
-            + (" (below 20 V)." if hv < HV_MEASURED_OFF_V else " — STILL ABOVE 20 V.")
+            else f"HV now {hv:.0f} V measured"
+            + (" (below 20 V)" if hv < HV_MEASURED_OFF_V else " — STILL ABOVE 20 V")
         )
         self.latch.show_latched(detail)
 
@@ -169,6 +168,7 @@ class EmergencyStop:
         for shortcut in self._ack_keys:
             shortcut.setEnabled(False)
         self._refuse(None)
+        self._latch_changed()
         hv = self._measured_hv_V()
         self.messages.note(
             "emergency stop acknowledged" + ("" if hv is None else f" (measured HV {hv:.0f} V)")

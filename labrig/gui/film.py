@@ -1,10 +1,11 @@
 """The film's creep state along the bench's whole voltage history in this program.
 
-The dashpot ζ (models.creep) relaxes over about a minute, so a sweep does not start from a
-relaxed film when another ran just before: over back-to-back sweeps the measured f_r
-crept by 2 Hz while a per-sweep "relaxed film" model stood still. `FilmHistory` follows
-the measured HV block by block (the mean HV monitor over each block) from the moment the
-program opened the bench, and integrates ζ̇ = dashpot_rate(λ_eq(ζ, Φ), ζ) through it.
+The dashpot stretch ξ (`zeta` in models.creep; docs/glossary.md) relaxes over about a
+minute, so a sweep does not start from a relaxed film when another ran just before: over
+back-to-back sweeps the measured f_r crept by 2 Hz while a per-sweep "relaxed film" model
+stood still. `FilmHistory` follows the measured HV block by block (the mean HV monitor
+over each block) from the moment the program opened the bench, and integrates ξ̇ =
+dashpot_rate(λ_eq(ξ, Φ), ξ) through it.
 
 The integration is incremental (a block at a time, as the Qt thread receives them): a
 midpoint step per block, at most `MAX_STEP_S` per step (the dashpot's time scale is
@@ -15,7 +16,7 @@ about a millisecond each: too slow for ten blocks a second, and it is the oracle
 compare this with.
 
 The assumption about the history before the program started is stated, and can be reset:
-the film was relaxed at its pre-stretch, ζ = λ1p (the paper: "static treated for 3–5 h …
+the film was relaxed at its pre-stretch, ξ = λ1p (the paper: "static treated for 3–5 h …
 completely relaxed"), when the bench was opened — or when the user says "film relaxed".
 Plain Python (no Qt).
 """
@@ -47,7 +48,7 @@ class FilmState:
             return f"creep unknown ({self.error})"
         minutes = self.history_s / 60.0
         span = f"{self.history_s:.0f} s" if minutes < 2 else f"{minutes:.0f} min"
-        return f"film history {span} since {self.since}, ζ = {self.zeta:.4f}"
+        return f"dashpot ξ = {self.zeta:.4f}, film history {span} since {self.since}"
 
 
 class FilmHistory:

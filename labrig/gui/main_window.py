@@ -19,11 +19,12 @@ status, never waiting on the worker) and closing. The attributes tests and scrip
 
 from __future__ import annotations
 
+import math
 import queue
 import time
 from pathlib import Path
 
-from PySide6.QtCore import QByteArray, QSettings, Qt, QTimer
+from PySide6.QtCore import QSettings, Qt, QTimer
 from PySide6.QtGui import QCloseEvent
 from PySide6.QtWidgets import QMainWindow
 
@@ -36,7 +37,7 @@ from .drift_view import DriftView
 from .estop import EmergencyStop
 from .facade import Forward
 from .frame_pace import FramePacer
-from .messages import LogLines, Messages
+from .messages import LIST_HEIGHT_PX, LogLines, Messages
 from .model_provider import ModelProvider
 from .overlay import drift_curves
 from .published import published_values
@@ -45,11 +46,12 @@ from .replay_control import ReplayController
 from .run_control import RunController, check_sweep_on, check_track_on
 from .session_browser import SessionBrowser
 from .session_files import SessionFiles
-from .status_line import StatusLine, measured_hv_V, run_state
+from .status_line import StatusLine, hv_reading, measured_hv_V, run_state
 from .track_controls import TrackForm, loop_update_s, track_specs
 from .track_display import TrackDisplay
 from .window_layout import WindowLayout, dock, side_panel
 from .window_menus import build_menus
+from .window_settings import restore_settings, save_settings
 from .worker import LiveRunner, ReplayRunner
 
 FRAME_MS = 33  # ≈ 30 Hz
@@ -158,6 +160,7 @@ class MainWindow(QMainWindow):
             measured_hv_V=self.measured_hv_V,
             pause_replay=lambda: self.replay and self.replay.pause(),
             refuse=self.controls.set_refusal,
+            latch_changed=lambda: hasattr(self, "menu_actions") and self.refresh_status(),
         )
         self.browser = SessionBrowser()
         self.files = SessionFiles(
@@ -184,7 +187,7 @@ class MainWindow(QMainWindow):
         self._compose()
         self._connect()
         self.menu_actions = build_menus(self)
-        self._restore(recordings_from_command_line)
+        restore_settings(self, recordings_from_command_line)
         stop = self.controls.value_of("stop")
         self.views.spectrum.set_max_frequency(2.2 * (stop or 290.0))
         self.choice.show()
@@ -202,7 +205,8 @@ class MainWindow(QMainWindow):
         if live is not None:
             self.note(
                 "the model's creep state follows this program's voltage history, from a film "
-                "relaxed at its pre-stretch (ζ = λ1p) when the bench was opened; Model → Film "
+                "relaxed at its pre-stretch (dashpot stretch ξ = λ1p) when the bench was opened; "
+                "Model → Film "
                 "relaxed starts it again"
             )
         self.tick()
@@ -212,15 +216,16 @@ class MainWindow(QMainWindow):
         """The top bar, the banners and the views in the middle; controls, sessions and
         messages in docks."""
         top = (self.estop.button, self.status.hv_label, self.tracks.label, self.status.line)
-        banners = (self.estop.latch, self.messages.error_label, self.replay_bar)
-        self.setCentralWidget(self.views.central(top, banners))
-        side = side_panel(self.controls, self.bench_panel)
+        banners = (self.messages.error_label, self.replay_bar)
+        self.setCentralWidget(self.views.central(top, self.estop.latch, banners))
+        c = self.controls
+        side = side_panel((c.settings_part, self.bench_panel), (c.run_part,))
         self.controls_dock = dock(self, "Controls", "controls", side, left=True)
         self.log_dock = dock(self, "Messages", "messages", self.messages.view)
         self.browser_dock = dock(self, "Sessions", "sessions", self.browser)
         self.tabifyDockWidget(self.log_dock, self.browser_dock)
         self.log_dock.raise_()
-        self.resizeDocks([self.log_dock], [150], Qt.Orientation.Vertical)
+        self.resizeDocks([self.log_dock], [LIST_HEIGHT_PX], Qt.Orientation.Vertical)
 
     def _connect(self) -> None:
         self.track_form.bandwidth_requested.connect(self.runs.apply_bandwidth)
@@ -228,6 +233,7 @@ class MainWindow(QMainWindow):
             lambda: self.views.sweep.set_overlays(self.browser.overlays())
         )
         self.browser.replay_requested.connect(self.open_replay)
+        self.drift.paper_k.toggled.connect(self.views.sweep.set_paper_k)
         c = self.controls
         c.start_requested.connect(self.start_run)
         c.measurement_changed.connect(self._mode_chosen)
@@ -240,43 +246,6 @@ class MainWindow(QMainWindow):
     def set_colours(self, value: str) -> None:
         self.store.setValue("view/colours", value)
         self.note(f"plot colours: {value} (from the next start)")
-
-    def _restore(self, recordings_from_command_line: bool) -> None:
-        s = self.store
-        geometry = s.value("window/geometry")
-        if isinstance(geometry, QByteArray):
-            self.restoreGeometry(geometry)
-        else:
-            self.resize(1600, 1000)
-        state = s.value("window/state")
-        if isinstance(state, QByteArray):
-            self.restoreState(state)
-        self.views.restore(s)
-        self.controls.restore(s)
-        self.views.spectrum.set_log(
-            _as_bool(s.value("spectrum/log_x", False)), _as_bool(s.value("spectrum/log_y", True))
-        )
-        if self.live is not None:
-            folder = s.value("recordings/folder")
-            if folder and not recordings_from_command_line and Path(str(folder)).is_dir():
-                self.live.recordings_dir = Path(str(folder))
-            self.browser.set_folder(self.live.recordings_dir)
-        for path in s.value("drift/loaded", []) or []:
-            if Path(str(path)).is_file():
-                self.files.load_session_point(Path(str(path)), quiet=True)
-
-    def save_settings(self) -> None:
-        s = self.store
-        s.setValue("window/geometry", self.saveGeometry())
-        s.setValue("window/state", self.saveState())
-        self.views.save(s)
-        if self.live is not None:  # a replay-only window shows the recording's settings
-            self.controls.save(s)
-            s.setValue("recordings/folder", str(self.live.recordings_dir))
-        s.setValue("spectrum/log_x", self.views.spectrum.log_x)
-        s.setValue("spectrum/log_y", self.views.spectrum.log_y)
-        s.setValue("drift/loaded", sorted(self.files.loaded))
-        s.sync()
 
     # -- the bench, and what it is doing --------------------------------------------------------
     def _bench(self) -> Bench:
@@ -436,19 +405,29 @@ class MainWindow(QMainWindow):
             self._continue_close()
 
     def _tick_model(self, dc: float, ac: float, freq: float | None) -> None:
-        """The one model value: recorded with a replay, else at the film's state now."""
+        """The one model value on screen, for the drive applied or shown: recorded with a
+        replay; a tracking run's model along its history; a finished sweep's; else the
+        model at the film's state now."""
         m, spectrum = self.models, self.views.spectrum
         if self.replay is not None:
             m.value = self.replays.model_value()
             spectrum.set_model(m.value, None)
             return
-        value = m.value = m.value_at(dc)
-        driving = freq is not None and self.live is not None and self.live.busy and ac > 0
+        busy = self.live is not None and self.live.busy
+        tracked = self.tracks.model_value() if self.views.mode == "track" else None
+        if tracked is not None:
+            value = tracked
+        elif not busy and self.runs.run_value is not None and self.views.mode == "sweep":
+            value = self.runs.run_value
+        else:
+            value = m.value_at(dc)
+        m.value = value
+        driving = freq is not None and busy and ac > 0 and math.isfinite(value.zeta)
         at_drive = m.at_drive_um(dc, ac, freq, value.zeta) if driving and freq else None
         spectrum.set_model(value, at_drive)
         if self.runs.run_value is None:
             self.views.sweep.set_model_value(value)
-        self.drift.set_present(m.present_curves(value), value)
+        self.drift.set_present(m.present_curves(m.value_at(dc)), value)
 
     def refresh_status(self) -> None:
         """Bring the indicator and the status line up to date now (not at the next frame)."""
@@ -458,7 +437,6 @@ class MainWindow(QMainWindow):
         live = self.live
         assert live is not None
         busy = live.busy
-        hv = self.measured_hv_V()
         self.controls.set_running(busy, live.state == "paused", mode=live.mode if busy else None)
         self.bench_panel.set_choosable(not busy)
         self.menu_actions.set_run_going(busy)
@@ -469,9 +447,11 @@ class MainWindow(QMainWindow):
             drive=self._drive_now(),
             lock_word=self.tracks.lock.status.word,
             left_s=self.runs.time_left_s(),
-            model=self.models.value.label if self.models.value is not None else "",
         )
-        self.status.show_hv(hv, live.monitor_error or "no fresh samples from the HV monitor")
+        why = live.monitor_error or "no fresh samples from the HV monitor"
+        self.status.show_hv(hv_reading(live), why)
+        for widget in (self.status.line, self.status.hv_label):  # the latch, with the HV
+            widget.setVisible(not self.estop.latched)  # measured, shows in their place
         if self.estop.latched:
             self.estop.show_latch()
         self.controls.set_refusal(
@@ -490,7 +470,7 @@ class MainWindow(QMainWindow):
             event.ignore()
             return
         self.timer.stop()
-        self.save_settings()
+        save_settings(self)
         self.estop.uninstall()
         if self.replay is not None:
             self.replay.close()
@@ -507,9 +487,3 @@ class MainWindow(QMainWindow):
         elif self._close_deadline is not None and time.monotonic() > self._close_deadline:
             self._close_deadline = None
             live.emergency_stop()  # the ramp did not finish in time: 0 V at once
-
-
-def _as_bool(value: object) -> bool:
-    if isinstance(value, str):
-        return value.lower() in ("1", "true", "yes")
-    return bool(value)

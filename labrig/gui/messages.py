@@ -11,16 +11,28 @@ import logging
 import queue
 import time
 
+from PySide6.QtCore import QSize
 from PySide6.QtWidgets import QLabel, QPlainTextEdit
 
 from .style import ERROR_STYLE
+
+#: The message list's height before the user drags it (px): three lines, so the views keep
+#: the window's height on a 768-pixel screen.
+LIST_HEIGHT_PX = 60
+
+
+class MessageList(QPlainTextEdit):
+    """The read-only message list; it asks for a few lines' height, not Qt's default."""
+
+    def sizeHint(self) -> QSize:
+        return QSize(super().sizeHint().width(), LIST_HEIGHT_PX)
 
 
 class Messages:
     """The message list (a read-only text view) and the error line."""
 
     def __init__(self) -> None:
-        self.view = QPlainTextEdit()
+        self.view = MessageList()
         self.view.setReadOnly(True)
         self.view.setMaximumBlockCount(2000)
         self.error_label = QLabel()

@@ -94,7 +94,7 @@ class ModelProvider:
         shown = points[: len(point_zeta)]
         nearest = min(range(len(shown)), key=lambda i: abs(shown[i].frequency_Hz - fr_Hz))
         zeta = point_zeta[nearest]
-        creep = f"film state when the sweep passed f_r (ζ = {zeta:.4f}; {self.film.state().since})"
+        creep = f"dashpot ξ = {zeta:.4f} when the sweep passed f_r"
         return model_value(self.model, dc_V, zeta, creep)
 
     # -- choices ------------------------------------------------------------------------------

@@ -86,7 +86,7 @@ class RunController:
         self.track_fraction: float | None = None  # of the last tracking run that ended
         self.last_track: TrackOutcome | None = None
         self.estimate_s = 0.0
-        self.point_zeta: list[float] = []  # the film's ζ as each point of the run arrived
+        self.point_zeta: list[float] = []  # the dashpot stretch ξ as each point of the run arrived
         self.run_value: ModelValue | None = None  # the model value a finished run keeps
 
     # -- state ---------------------------------------------------------------------------------

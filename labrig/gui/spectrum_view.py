@@ -23,7 +23,7 @@ from .overlay import ModelValue
 from .ranges import StickyYRange
 from .ring_buffer import RingBuffer
 from .spectrum import AmplitudeSpectrum
-from .style import C, pen, symbols, title
+from .style import C, axis_label, legend_html, legend_label, pen, symbols, title
 
 MARKERS = (("f", 1.0), ("2f", 2.0), ("f/2", 0.5))
 UM = 1e6  # metres → µm (the amplitude axis' fixed unit)
@@ -57,9 +57,9 @@ class SpectrumView(QWidget):
         self._markers_shown: tuple[tuple[float, ...], tuple[float, ...]] = ((), ())
 
         self.header = QLabel("model resonance: –")
-        self.header.setStyleSheet(f"color:{C.model}; font-size:11pt; font-weight:bold;")
+        self.header.setStyleSheet(f"color:{C.model}; font-size:10pt; font-weight:bold;")
         self.header.setWordWrap(True)
-        self.window_label = QLabel()
+        self._title = ""
         self.log_x_box = QCheckBox("log f")
         self.log_y_box = QCheckBox("log amplitude")
         self.log_y_box.setChecked(self.log_y)
@@ -68,13 +68,22 @@ class SpectrumView(QWidget):
 
         self.canvas = pg.GraphicsLayoutWidget()
         self.plot = self.canvas.addPlot()
-        title(self.plot, "Live spectrum of the displacement")
-        self.plot.setLabel("bottom", "frequency (Hz)")
-        self.plot.setLabel("left", "amplitude (µm)")
+        axis_label(self.plot, "bottom", "f (Hz)")
+        axis_label(self.plot, "left", "|x| (µm)")
         for axis in ("bottom", "left"):
             self.plot.getAxis(axis).enableAutoSIPrefix(False)
         self.plot.showGrid(x=True, y=True, alpha=0.25)
-        self.plot.addLegend(offset=(-10, 10), labelTextSize="9pt")
+        self.legend = legend_label()  # under the plot, outside the data
+        self.legend.setText(
+            legend_html(
+                [
+                    ("line", C.measured, "measured"),
+                    ("line", C.model, "model f<sub>r</sub>"),
+                    ("cross", C.model, "model at the drive"),
+                    ("triangle", C.marker, "f, 2f, f/2"),
+                ]
+            )
+        )
         self.curve = self.plot.plot(pen=pen(C.measured), name="measured")
         self.model_point = self.plot.plot(
             pen=None,
@@ -109,15 +118,15 @@ class SpectrumView(QWidget):
         self.y_range = StickyYRange(self.plot, log=self.log_y)
         self._set_x_range()
 
-        top = QHBoxLayout()
-        top.addWidget(self.window_label, 1)
-        top.addWidget(self.log_x_box)
-        top.addWidget(self.log_y_box)
+        below = QHBoxLayout()
+        below.addWidget(self.legend, 1)
+        below.addWidget(self.log_x_box)
+        below.addWidget(self.log_y_box)
         layout = QVBoxLayout(self)
         layout.setContentsMargins(0, 0, 0, 0)
         layout.addWidget(self.header)
-        layout.addLayout(top)
-        layout.addWidget(self.canvas)
+        layout.addWidget(self.canvas, 1)
+        layout.addLayout(below)
         self.plot.setLogMode(self.log_x, self.log_y)
         self._show_window()
 
@@ -210,9 +219,13 @@ class SpectrumView(QWidget):
     def _show_window(self) -> None:
         used_s = self.spectrum.used_s
         what = "the present dwell" if self.dwell_from is not None else "the newest samples"
-        self.window_label.setText(
-            f"window: {used_s:.2f} s of {what} (Hann; resolution {1 / used_s:.2g} Hz; "
-            f"a sine of amplitude A peaks at A)"
+        text = f"Live spectrum · {used_s:.2f} s of {what}, Hann, Δf {1 / used_s:.2g} Hz"
+        if text != self._title:
+            self._title = text
+            title(self.plot, text)
+        self.plot.titleLabel.setToolTip(
+            f"the spectrum's window: {used_s:.2f} s of {what} (Hann window; resolution "
+            f"{1 / used_s:.2g} Hz; a sine of amplitude A peaks at A)"
         )
 
     # -- the model --------------------------------------------------------------------------

@@ -9,12 +9,14 @@ owns the widgets and writes them once a frame; the functions are pure, tested al
 from __future__ import annotations
 
 import time
+from dataclasses import dataclass
 
 import numpy as np
 from PySide6.QtWidgets import QLabel
 
 from .controls import ControlPanel, format_duration
 from .style import (
+    HV_FALLING_STYLE,
     HV_OFF_STYLE,
     HV_ON_STYLE,
     HV_UNKNOWN_STYLE,
@@ -28,22 +30,45 @@ from .worker import HV_MEASURED_OFF_V, LiveRunner
 FRESH_S = 0.6
 #: The output write-ahead left, as a share of the whole, below which the status warns.
 MARGIN_WARN = 0.5
-#: Seconds of the newest samples the HV indicator reads.
-HV_WINDOW_S = 0.1
+#: Seconds of the newest samples the HV indicator reads: the HV *now* (a few cycles of any
+#: drive the bench applies, ≥ 50 Hz), not the peak of a past ramp.
+HV_WINDOW_S = 0.02
+@dataclass(frozen=True)
+class HvReading:
+    """The HV monitor now: the largest |HV| over the newest `HV_WINDOW_S`, and whether it
+    is falling (a ramp down, a pause, an abort, an emergency stop in progress)."""
+
+    now_V: float
+    falling: bool
 
 
-def measured_hv_V(live: LiveRunner | None) -> float | None:
-    """Largest |HV monitor| over the newest `HV_WINDOW_S`; None when no fresh samples
-    arrive."""
+def hv_reading(live: LiveRunner | None) -> HvReading | None:
+    """The measured HV now; None when no fresh samples arrive."""
     if live is None:
         return None
     buffer = live.buffer
     if time.monotonic() - buffer.written_at > FRESH_S:
         return None
-    n = max(1, round(HV_WINDOW_S * live.bench.sample_rate_Hz))
-    buf = np.zeros((1, n))
-    _, count = buffer.latest(buf, (buffer.row("hv_V"),))
-    return float(np.abs(buf[0, n - count :]).max()) if count else None
+    n = max(2, round(HV_WINDOW_S * live.bench.sample_rate_Hz))
+    buf = np.zeros((2, n))
+    _, count = buffer.latest(buf, (buffer.row("hv_V"), buffer.row("drive_V")))
+    if count == 0:
+        return None
+    hv, cmd = buf[0, n - count :], buf[1, n - count :]
+    now = float(np.abs(hv).max())
+    # falling: the worker sees the drive's block means ramp down (a DC ramp, apart from
+    # the AC), an abort ramps it down, or HV is still measured with about 0 V commanded
+    # (the amplifier's output decaying after a stop)
+    commanded_off = float(np.abs(cmd).max()) < HV_MEASURED_OFF_V
+    falling = live.drive_trend < 0 or live.abort_requested or commanded_off
+    return HvReading(now, bool(falling and now >= HV_MEASURED_OFF_V))
+
+
+def measured_hv_V(live: LiveRunner | None) -> float | None:
+    """The HV monitor's largest |reading| over the newest `HV_WINDOW_S` (None: not
+    measured)."""
+    reading = hv_reading(live)
+    return None if reading is None else reading.now_V
 
 
 def run_state(live: LiveRunner, closing: bool, latched: bool, hv: float | None) -> str:
@@ -97,11 +122,15 @@ def status_head(
     return "Idle · output at 0 V" if monitoring else "Idle"
 
 
-def hv_indicator(hv: float | None, why_not: str) -> tuple[str, str, str]:
-    """The HV badge's (text, tooltip, style) for the measured HV (None: not measured)."""
-    if hv is None:
+def hv_indicator(reading: HvReading | None, why_not: str) -> tuple[str, str, str]:
+    """The HV badge's (text, tooltip, style): HV ON, HV ramping down, HV off, or not
+    measured."""
+    if reading is None:
         return "HV not measured", why_not, HV_UNKNOWN_STYLE
-    tip = "the HV monitor's largest reading over the last 0.1 s"
+    hv = reading.now_V
+    tip = f"the HV monitor's largest reading over the newest {HV_WINDOW_S * 1e3:.0f} ms"
+    if hv >= HV_MEASURED_OFF_V and reading.falling:
+        return f"HV ramping down · {kv(hv)}", tip + "; falling", HV_FALLING_STYLE
     if hv >= HV_MEASURED_OFF_V:
         return f"HV ON · {kv(hv)} measured", tip, HV_ON_STYLE
     return f"HV off · {hv:.0f} V measured", tip, HV_OFF_STYLE
@@ -139,8 +168,8 @@ class StatusLine:
         self.line.setStyleSheet("font-size:11pt;")
         self.line.setWordWrap(True)
 
-    def show_hv(self, hv: float | None, why_not: str) -> None:
-        text, tip, style = hv_indicator(hv, why_not)
+    def show_hv(self, reading: HvReading | None, why_not: str) -> None:
+        text, tip, style = hv_indicator(reading, why_not)
         self.hv_label.setText(text)
         self.hv_label.setToolTip(tip)
         self.hv_label.setStyleSheet(style)
@@ -163,7 +192,6 @@ class StatusLine:
         drive: tuple[float, float, float | None],
         lock_word: str,
         left_s: float | None,
-        model: str,
     ) -> None:
         """The Status box and the status line for the live bench."""
         c = self.controls
@@ -194,7 +222,7 @@ class StatusLine:
             abort_requested=live.abort_requested,
             monitoring=live.monitoring,
         )
-        self.line.setText(f"{head} · {model}")
+        self.line.setText(head)
 
     def show_closing(self) -> None:
         self.line.setText("Closing: ramping the output to 0 V, then closing the file")

@@ -15,6 +15,7 @@ from dataclasses import dataclass, fields
 
 import pyqtgraph as pg
 from PySide6.QtCore import Qt
+from PySide6.QtWidgets import QLabel
 
 
 @dataclass
@@ -62,15 +63,19 @@ DARK = Colours(
 C = Colours(**{f.name: getattr(LIGHT, f.name) for f in fields(Colours)})
 
 HV_ON_STYLE = (
-    "background:#c0001a; color:white; font-weight:bold; font-size:15pt; "
+    "background:#c0001a; color:white; font-weight:bold; font-size:13pt; "
     "padding:6px 14px; border-radius:4px;"
 )
 HV_OFF_STYLE = (
-    "background:#1e7b34; color:white; font-weight:bold; font-size:15pt; "
+    "background:#1e7b34; color:white; font-weight:bold; font-size:13pt; "
+    "padding:6px 14px; border-radius:4px;"
+)
+HV_FALLING_STYLE = (  # still on, on its way to 0 V
+    "background:#d55e00; color:white; font-weight:bold; font-size:13pt; "
     "padding:6px 14px; border-radius:4px;"
 )
 HV_UNKNOWN_STYLE = (
-    "background:#b36b00; color:white; font-weight:bold; font-size:15pt; "
+    "background:#b36b00; color:white; font-weight:bold; font-size:13pt; "
     "padding:6px 14px; border-radius:4px;"
 )
 #: The tracking loop's lock indicator, by state (labrig.gui.lock_state).
@@ -84,13 +89,13 @@ LOCK_STYLES = {
     "off": f"background:#8a8a8a; {_BADGE}",
 }
 ESTOP_STYLE = (
-    "QPushButton { background:#d0021b; color:white; font-weight:bold; font-size:17pt; "
-    "padding:10px 24px; border:3px solid #7a0010; border-radius:6px; }"
+    "QPushButton { background:#d0021b; color:white; font-weight:bold; font-size:13pt; "
+    "padding:6px 12px; border:3px solid #7a0010; border-radius:6px; }"
     "QPushButton:pressed { background:#7a0010; }"
 )
 ERROR_STYLE = "background:#b00020; color:white; padding:4px 8px; font-weight:bold;"
 LATCH_STYLE = (
-    "background:#d0021b; color:white; font-size:16pt; font-weight:bold; padding:10px 14px; "
+    "background:#d0021b; color:white; font-size:9.5pt; font-weight:bold; padding:1px 6px; "
     "border:4px solid #ffd400; border-radius:6px;"
 )
 WARNING_TEXT_STYLE = "color:#c77800; font-weight:bold;"
@@ -153,4 +158,59 @@ def history_pen() -> pg.QtGui.QPen:
 
 
 def title(plot: pg.PlotItem, text: str) -> None:
-    plot.setTitle(f"<span style='font-size:11pt; font-weight:bold'>{text}</span>")
+    plot.setTitle(f"<span style='font-size:9pt; font-weight:bold'>{text}</span>")
+
+
+#: Axis labels: short, with their unit, small enough for a plot on a 768-pixel screen.
+AXIS_LABEL_STYLE = {"font-size": "8pt"}
+
+
+def axis_label(plot: pg.PlotItem, side: str, text: str) -> None:
+    """A short axis label with its unit ("f_r (Hz)"), in the small axis font."""
+    plot.setLabel(side, text, **AXIS_LABEL_STYLE)
+    plot.getAxis(side).label.document().setDocumentMargin(0)  # no 4-px frame around it
+
+
+def shared_x(upper: pg.PlotItem, lower: pg.PlotItem) -> None:
+    """Two plots on one x axis: the lower one's x; the upper keeps its grid, without tick
+    numbers (they would repeat the lower's and take the upper plot's height)."""
+    lower.setXLink(upper)
+    upper.getAxis("bottom").setStyle(showValues=False)
+    upper.getAxis("bottom").setHeight(6)
+
+
+#: Legend marks: how each kind of series is drawn, as a character in the series' colour.
+MARKS = {
+    "line": "━",
+    "dashed": "╌",
+    "dashdot": "─·",
+    "dot": "●",
+    "ring": "○",
+    "cross": "×",
+    "star": "★",
+    "square": "■",
+    "triangle": "▼",
+    "diamond": "◆",
+    "pentagon": "⬟",
+    "hexagon": "⬢",
+}
+
+
+def legend_html(entries: list[tuple[str, str, str]]) -> str:
+    """A compact legend as rich text: (mark key of MARKS, colour, text) per entry, kept
+    together per entry so the label wraps between entries, never inside one's mark."""
+    items = [
+        f"<span style='white-space:nowrap'><span style='color:{colour}'>{MARKS[mark]}</span>"
+        f"&nbsp;{text}</span>"
+        for mark, colour, text in entries
+    ]
+    return " &nbsp; ".join(items)
+
+
+def legend_label() -> QLabel:
+    """A legend under a plot, outside its data: small, wrapping."""
+    label = QLabel()
+    label.setTextFormat(Qt.TextFormat.RichText)
+    label.setWordWrap(True)
+    label.setStyleSheet("font-size:8.5pt;")
+    return label

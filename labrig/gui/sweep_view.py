@@ -26,7 +26,7 @@ from labrig.models import ActuatorModel
 from labrig.session.records import Point
 
 from .overlay import ModelValue, response_complex
-from .style import C, pen, symbols, title
+from .style import C, axis_label, legend_html, legend_label, pen, shared_x, symbols, title
 
 UM = 1e6  # metres → µm
 #: Colours of overlaid sweeps, in turn (readable on light and dark backgrounds).
@@ -49,28 +49,36 @@ class SweepView(QWidget):
         self._paper_mass_kg = 1.0
         self._range: tuple[float, float] | None = None
         self._overlays: dict[str, tuple[pg.PlotDataItem, pg.PlotDataItem]] = {}
+        self._overlay_colours: dict[str, str] = {}
+        self.paper_k = False  # the stiffness as the paper's m·ω_r² (else k_end)
 
         self.source_label = QLabel("no sweep yet")
         self.source_label.setStyleSheet("font-weight:bold;")
         self.readout = QLabel()
         self.readout.setTextFormat(Qt.TextFormat.RichText)
-        self.readout.setStyleSheet("font-size:12pt;")
+        self.readout.setStyleSheet("font-size:10pt;")
         self.readout.setWordWrap(True)
         self.canvas = pg.GraphicsLayoutWidget()
         self.amp_plot = self.canvas.addPlot(row=0, col=0)
         self.phase_plot = self.canvas.addPlot(row=1, col=0)
         self.canvas.ci.layout.setRowStretchFactor(0, 3)
-        self.canvas.ci.layout.setRowStretchFactor(1, 2)
-        title(self.amp_plot, "Sweep: amplitude at the drive frequency")
-        self.amp_plot.setLabel("left", "amplitude (µm)")
-        self.phase_plot.setLabel("left", "phase (°)")
-        self.phase_plot.setLabel("bottom", "drive frequency (Hz)")
+        self.canvas.ci.layout.setRowStretchFactor(1, 3)
+        title(self.amp_plot, "Sweep: response at the drive frequency")
+        axis_label(self.amp_plot, "left", "|x| (µm)")
+        axis_label(self.phase_plot, "left", "phase (°)")
+        axis_label(self.phase_plot, "bottom", "drive f (Hz)")
         for p in (self.amp_plot, self.phase_plot):
             for axis in ("left", "bottom"):
                 p.getAxis(axis).enableAutoSIPrefix(False)
             p.showGrid(x=True, y=True, alpha=0.25)
-        self.phase_plot.setXLink(self.amp_plot)
-        self.legend = self.amp_plot.addLegend(offset=(10, 10), labelTextSize="9pt")
+        shared_x(self.amp_plot, self.phase_plot)
+        self.legend = legend_label()  # under the plots, outside the data
+        self._legend_base = [
+            ("dot", C.measured, "measured ± 1σ"),
+            ("line", C.fit, "fit (SDOF)"),
+            ("dashed", C.model, "model"),
+        ]
+        self.legend.setText(legend_html(self._legend_base))
         self.model_amp = self.amp_plot.plot(
             pen=pen(C.model, 1.5, dashed=True), name="model at the drive frequency"
         )
@@ -98,6 +106,7 @@ class SweepView(QWidget):
         layout.setContentsMargins(0, 0, 0, 0)
         layout.addWidget(self.source_label)
         layout.addWidget(self.canvas, 1)
+        layout.addWidget(self.legend)
         layout.addWidget(self.readout)
         self._show_readout()
 
@@ -164,7 +173,6 @@ class SweepView(QWidget):
                 amp, phase = self._overlays.pop(name)
                 self.amp_plot.removeItem(amp)
                 self.phase_plot.removeItem(phase)
-                self.legend.removeItem(name)
         for i, (name, points) in enumerate(sweeps.items()):
             if name in self._overlays or not points:
                 continue
@@ -186,6 +194,10 @@ class SweepView(QWidget):
                 f, ph, pen=pen(colour, 1.0), symbol="s", symbolSize=4, **symbols(colour)
             )
             self._overlays[name] = (amp, phase)
+            self._overlay_colours[name] = colour
+        entries = list(self._legend_base)
+        entries += [("square", self._overlay_colours[name], name) for name in self._overlays]
+        self.legend.setText(legend_html(entries))
 
     @property
     def overlay_names(self) -> list[str]:
@@ -283,12 +295,14 @@ class SweepView(QWidget):
         return v.frequency_Hz, f"{v.method}; {v.creep}"
 
     def _show_readout(self) -> None:
+        """Two lines: measured f_r, the model value and their difference; then Q, the
+        stiffness in the convention shown, the points and the fit's verdict."""
         meas, mod = self.measured(), self.model()
-        big = "font-size:15pt; font-weight:bold"
+        big = "font-size:12pt; font-weight:bold"
         parts = []
         if meas is not None:
             parts.append(
-                f"<span style='color:{C.fit}; {big}'>measured f<sub>r</sub> = "
+                f"<span style='color:{C.fit}; {big}'>measured f<sub>r</sub> "
                 f"{with_error(meas[0], meas[1])} Hz</span>"
             )
         else:
@@ -300,25 +314,34 @@ class SweepView(QWidget):
         if meas is not None and mod is not None:
             parts.append(f"<span style='{big}'>difference {meas[0] - mod[0]:+.2f} Hz</span>")
         extra = []
-        if mod is not None:
-            extra.append(f"<span style='color:{C.model}'>model: {mod[1]}</span>")
         q = (self.final or {}).get("q", self.fit.q if self.fit else None)
         if isinstance(q, float):
-            extra.append(f"Q = {q:.1f}")
+            extra.append(f"Q {q:.1f}")
         k = (self.final or {}).get(
             "stiffness_N_per_m", self.fit.stiffness_N_per_m if self.fit else None
         )
-        k_paper = (self.final or {}).get(
-            "stiffness_paper_N_per_m", self.fit.stiffness_paper_N_per_m if self.fit else None
-        )
         if isinstance(k, float):
-            extra.append(f"k<sub>end</sub> = {k:.1f} N/m")
-        if isinstance(k_paper, float):
-            extra.append(f"m·ω<sub>r</sub>² = {k_paper / 1e3:.2f} kN/m (the paper's convention)")
+            extra.append(stiffness_text(k, self._paper_mass_kg / self._end_mass_kg, self.paper_k))
         extra.append(f"{len(self.points)} points")
         if self.final is not None:
-            extra.append(f"fit: {self.final.get('fit_status', '–')} (written to the file)")
+            extra.append(f"fit: {self.final.get('fit_status', '–')}")
         self.readout.setText(" &nbsp;·&nbsp; ".join(parts) + "<br>" + " · ".join(extra))
+        self.readout.setToolTip(
+            "" if mod is None else f"model: {mod[1]}; the fit's verdict is written to the file"
+        )
+
+    def set_paper_k(self, on: bool) -> None:
+        """The readout's stiffness as the paper's m·ω_r² (kN/m) or k_end (N/m)."""
+        self.paper_k = on
+        self._show_readout()
+
+
+def stiffness_text(k_end_N_per_m: float, m_per_end: float, paper: bool) -> str:
+    """The stiffness in the convention shown (docs/glossary.md): k_end = m_end·ω_r² at the
+    free end, or the paper's m·ω_r² = (m / m_end)·k_end."""
+    if paper:
+        return f"m·ω<sub>r</sub>² {k_end_N_per_m * m_per_end / 1e3:.2f} kN/m (paper)"
+    return f"k<sub>end</sub> {k_end_N_per_m:.1f} N/m"
 
 
 def with_error(value: float, error: float) -> str:

@@ -16,7 +16,7 @@ from PySide6.QtWidgets import QVBoxLayout, QWidget
 from .decimate import RollingMinMax
 from .ranges import StickyYRange
 from .ring_buffer import RingBuffer
-from .style import C, pen, title
+from .style import C, axis_label, legend_html, pen, shared_x, title
 
 
 class TraceView(QWidget):
@@ -38,15 +38,25 @@ class TraceView(QWidget):
         self.canvas = pg.GraphicsLayoutWidget()
         self.disp_plot = self.canvas.addPlot(row=0, col=0)
         self.hv_plot = self.canvas.addPlot(row=1, col=0)
-        title(self.disp_plot, "Live trace: displacement")
-        self.disp_plot.setLabel("left", "displacement (mm)")
-        self.hv_plot.setLabel("left", "HV (V)")
-        self.hv_plot.setLabel("bottom", "time (s, 0 = now)")
+        # the legend is the title (outside the data, and no row of its own)
+        title(
+            self.disp_plot,
+            "Live trace "
+            + legend_html(
+                [
+                    ("line", C.measured, "x"),
+                    ("line", C.hv, "HV"),
+                    ("dashed", C.drive, "HV cmd"),
+                ]
+            ),
+        )
+        axis_label(self.disp_plot, "left", "x (mm)")
+        axis_label(self.hv_plot, "left", "HV (V)")
+        axis_label(self.hv_plot, "bottom", "t (s), 0 = now")
         for p in (self.disp_plot, self.hv_plot):
             for axis in ("left", "bottom"):
                 p.getAxis(axis).enableAutoSIPrefix(False)
-        self.hv_plot.setXLink(self.disp_plot)
-        self.hv_plot.addLegend(offset=(-10, 5), labelTextSize="8pt")
+        shared_x(self.disp_plot, self.hv_plot)
         for p in (self.disp_plot, self.hv_plot):
             p.showGrid(x=True, y=True, alpha=0.25)
             p.disableAutoRange(axis=pg.ViewBox.XAxis)
@@ -60,7 +70,7 @@ class TraceView(QWidget):
         self.hv_curve = self.hv_plot.plot(pen=pen(C.hv), connect="finite", name="HV monitor")
         layout = QVBoxLayout(self)
         layout.setContentsMargins(0, 0, 0, 0)
-        layout.addWidget(self.canvas)
+        layout.addWidget(self.canvas, 1)
 
     def clear(self) -> None:
         self._dec.reset()

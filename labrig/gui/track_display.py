@@ -19,6 +19,7 @@ from labrig.session.records import Event
 
 from .drift_view import DriftView
 from .lock_state import LockWatch
+from .overlay import ModelValue
 from .style import LOCK_STYLES
 from .track_view import TrackSeries, TrackView
 
@@ -86,6 +87,20 @@ class TrackDisplay:
             bandwidth = bandwidth_setting(e)
             if bandwidth is not None:
                 self.bandwidth_Hz = bandwidth
+
+    def model_value(self) -> ModelValue | None:
+        """The model along the run's voltage history at the newest locked update (None
+        before the first): the value the track view's readout compares with."""
+        row = self.series.newest_locked()
+        if row is None:
+            return None
+        return ModelValue(
+            float(row["dc_V"]),
+            "model along the run's voltage history",
+            float(row["model_freq_Hz"]),
+            "the dashpot integrated through the run",
+            float("nan"),
+        )
 
     def tick(self, fraction: float | None) -> None:
         """The track view, and Fig. 3's tracked curve when new rows arrived."""

@@ -28,7 +28,18 @@ from labrig.session.store import TRACK_DTYPE
 
 from .lock_state import LockStatus
 from .ranges import StickyYRange
-from .style import LOCK_STYLES, C, history_pen, pen, symbols, title
+from .style import (
+    LOCK_STYLES,
+    C,
+    axis_label,
+    history_pen,
+    legend_html,
+    legend_label,
+    pen,
+    shared_x,
+    symbols,
+    title,
+)
 
 
 class TrackSeries:
@@ -99,25 +110,34 @@ class TrackView(QWidget):
         self.f_plot = self.canvas.addPlot(row=0, col=0)
         self.dc_plot = self.canvas.addPlot(row=1, col=0)
         self.map_plot = self.canvas.addPlot(row=0, col=1, rowspan=2)
-        title(self.f_plot, "Tracked f_r(t)")
-        title(self.map_plot, "Tracked f_r(Φ_DC)")
-        self.f_plot.setLabel("left", "f_r (Hz)")
-        self.dc_plot.setLabel("left", "DC (V)")
-        self.dc_plot.setLabel("bottom", "time (s of the session)")
-        self.map_plot.setLabel("left", "f_r (Hz)")
-        self.map_plot.setLabel("bottom", "DC voltage Φ_DC (V, measured)")
+        title(self.f_plot, "Tracked f<sub>r</sub>(t)")
+        title(self.map_plot, "Tracked f<sub>r</sub>(Φ<sub>DC</sub>)")
+        axis_label(self.f_plot, "left", "f<sub>r</sub> (Hz)")
+        axis_label(self.dc_plot, "left", "Φ<sub>DC</sub> (V)")
+        axis_label(self.dc_plot, "bottom", "t (s of the session)")
+        axis_label(self.map_plot, "left", "f<sub>r</sub> (Hz)")
+        axis_label(self.map_plot, "bottom", "Φ<sub>DC</sub> measured (V)")
         for p in (self.f_plot, self.dc_plot, self.map_plot):
             p.showGrid(x=True, y=True, alpha=0.25)
             for axis in ("left", "bottom"):
                 p.getAxis(axis).enableAutoSIPrefix(False)
-        self.dc_plot.setXLink(self.f_plot)
+        shared_x(self.f_plot, self.dc_plot)
         grid = self.canvas.ci.layout
-        grid.setRowStretchFactor(0, 3)
+        grid.setRowStretchFactor(0, 2)
         grid.setRowStretchFactor(1, 1)
         grid.setColumnStretchFactor(0, 3)
         grid.setColumnStretchFactor(1, 2)
-        self.legend = pg.LegendItem(colCount=3, labelTextSize="8pt")
-        self.canvas.addItem(self.legend, row=2, col=0, colspan=2)
+        self.legend = legend_label()  # under the plots, outside the data
+        self.legend.setText(
+            legend_html(
+                [
+                    ("line", C.measured, "tracked f<sub>r</sub> (locked)"),
+                    ("dashdot", C.model, "model along the voltage history"),
+                    ("dot", C.failed, "not locked"),
+                    ("line", C.hv, "Φ<sub>DC</sub> measured"),
+                ]
+            )
+        )
 
         tracked = {"pen": pen(C.measured, 2.0), "connect": "finite"}
         unlocked = {"pen": None, "symbol": "o", "symbolSize": 4, **symbols(C.failed)}
@@ -127,9 +147,6 @@ class TrackView(QWidget):
         self.map_tracked = self.map_plot.plot(**tracked)
         self.map_model = self.map_plot.plot(pen=history_pen(), connect="finite")
         self.map_unlocked = self.map_plot.plot(**unlocked)
-        self.legend.addItem(self.tracked_curve, "tracked f_r (PLL, locked)")
-        self.legend.addItem(self.model_curve, "model f_r along the same voltage history")
-        self.legend.addItem(self.unlocked_points, "loop not locked")
         self.dc_curve = self.dc_plot.plot(pen=pen(C.hv, 1.5))
         self.f_range = StickyYRange(self.f_plot)
         self.map_range = StickyYRange(self.map_plot)
@@ -143,6 +160,7 @@ class TrackView(QWidget):
         layout.addLayout(head)
         layout.addWidget(self.readout)
         layout.addWidget(self.canvas, 1)
+        layout.addWidget(self.legend)
         self.set_lock(LockStatus("off", "no tracking run"))
 
     def set_source(self, text: str) -> None:
@@ -213,7 +231,7 @@ class TrackView(QWidget):
                 f" · model along the history {model:.3f} Hz (difference {f - model:+.3f} Hz)"
             )
             q, k = float(row["q"]), float(row["stiffness_N_per_m"])
-            parts.append(f"Q {q:.1f} · k<sub>end</sub> {k / 1e3:.3g} kN/m")
+            parts.append(f"Q {q:.1f} · k<sub>end</sub> {k:.1f} N/m")
         if bandwidth_Hz is not None:
             parts.append(f"loop bandwidth {bandwidth_Hz:g} Hz")
         if lock_fraction is not None:

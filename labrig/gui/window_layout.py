@@ -14,6 +14,7 @@ from collections.abc import Sequence
 from PySide6.QtCore import QByteArray, QSettings, Qt
 from PySide6.QtWidgets import (
     QDockWidget,
+    QFrame,
     QHBoxLayout,
     QMainWindow,
     QScrollArea,
@@ -29,8 +30,12 @@ from .sweep_view import SweepView
 from .trace_view import TraceView
 from .track_view import TrackView
 
+#: The controls dock's width at least (px).
+SIDE_MIN_PX = 360
+#: The top bar's height at least (px): room for the E-stop latch's two lines and its button.
+TOP_BAR_MIN_PX = 52
 #: The splitters' sizes per mode before the user moves them: (main, bottom) as 4 numbers.
-DEFAULT_SIZES = {"track": [380, 620, 720, 580]}
+DEFAULT_SIZES = {"track": [410, 590, 720, 580]}
 
 
 class WindowLayout:
@@ -57,24 +62,31 @@ class WindowLayout:
         for split, sizes in (
             (self.top_split, [620, 380]),
             (self.bottom_split, [620, 380]),
-            (self.main_split, [500, 500]),
+            (self.main_split, [410, 590]),
         ):
             split.setSizes(sizes)
             split.setChildrenCollapsible(False)
         self.mode = "sweep"  # what the views show: "sweep" or "track"
         self._sizes: dict[str, list[int]] = {k: list(v) for k, v in DEFAULT_SIZES.items()}
 
-    def central(self, top: Sequence[QWidget], banners: Sequence[QWidget]) -> QWidget:
-        """The window's middle: the top bar (its last widget takes the room left), the
-        banners under it, then the views."""
-        bar = QHBoxLayout()
+    def central(
+        self, top: Sequence[QWidget], latch: QWidget, banners: Sequence[QWidget]
+    ) -> QWidget:
+        """The window's middle: the top bar (its last widget, the status line, takes the
+        room left; the E-stop latch shows in its place, in the bar's reserved height, so no
+        plot moves when it appears), the banners under it, then the views."""
+        bar = QWidget()
+        row = QHBoxLayout(bar)
+        row.setContentsMargins(0, 0, 0, 0)
         for widget in top[:-1]:
-            bar.addWidget(widget)
-        bar.addWidget(top[-1], 1)
+            row.addWidget(widget)
+        row.addWidget(top[-1], 1)
+        row.addWidget(latch, 1)
+        bar.setFixedHeight(max(TOP_BAR_MIN_PX, *(w.sizeHint().height() for w in (*top, latch))))
         central = QWidget()
         vbox = QVBoxLayout(central)
-        vbox.setContentsMargins(6, 6, 6, 6)
-        vbox.addLayout(bar)
+        vbox.setContentsMargins(6, 4, 6, 4)
+        vbox.addWidget(bar)
         for widget in banners:
             vbox.addWidget(widget)
         vbox.addWidget(self.main_split, 1)
@@ -120,18 +132,30 @@ class WindowLayout:
             s.setValue(f"window/sizes_{mode}", sizes)
 
 
-def side_panel(*widgets: QWidget) -> QScrollArea:
-    """The controls dock's contents: the widgets one under the other, scrolling."""
-    side = QWidget()
-    layout = QVBoxLayout(side)
+def side_panel(settings: Sequence[QWidget], fixed: Sequence[QWidget]) -> QWidget:
+    """The controls dock's contents: the `settings` one under the other in a area that
+    scrolls up and down only (it is as wide as their widest), then the `fixed` widgets
+    (the run's buttons and status), always in view."""
+    inner = QWidget()
+    layout = QVBoxLayout(inner)
     layout.setContentsMargins(0, 0, 0, 0)
-    for widget in widgets:
+    for widget in settings:
         layout.addWidget(widget)
+    layout.addStretch(1)
     scroll = QScrollArea()
-    scroll.setWidget(side)
+    scroll.setWidget(inner)
     scroll.setWidgetResizable(True)
-    scroll.setMinimumWidth(max(380, widgets[0].sizeHint().width() + 30))
-    return scroll
+    scroll.setFrameShape(QFrame.Shape.NoFrame)
+    scroll.setHorizontalScrollBarPolicy(Qt.ScrollBarPolicy.ScrollBarAlwaysOff)
+    bar = scroll.verticalScrollBar().sizeHint().width()
+    scroll.setMinimumWidth(max(SIDE_MIN_PX, inner.minimumSizeHint().width() + bar + 4))
+    side = QWidget()
+    outer = QVBoxLayout(side)
+    outer.setContentsMargins(4, 0, 4, 4)
+    outer.addWidget(scroll, 1)
+    for widget in fixed:
+        outer.addWidget(widget)
+    return side
 
 
 def dock(
@@ -145,4 +169,6 @@ def dock(
     win.addDockWidget(area.LeftDockWidgetArea if left else area.BottomDockWidgetArea, d)
     if left:
         d.setFeatures(QDockWidget.DockWidgetFeature.DockWidgetMovable)
+    else:  # tabbed at the bottom: the tabs name them, a title bar would take their height
+        d.setTitleBarWidget(QWidget())
     return d

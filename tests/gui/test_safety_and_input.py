@@ -177,12 +177,13 @@ def test_fig3_labels_each_run_and_keeps_failed_runs_apart(qtbot, make_window) ->
     assert any(p.resonance_Hz == 246.0 for p in window.drift.published)
 
 
-def test_fig3_and_the_readout_show_k_end_first_and_label_the_papers_m_omega_squared(
+def test_fig3_and_the_readout_show_k_end_and_the_papers_m_omega_squared_on_request(
     qtbot, make_window
 ) -> None:
-    """One stiffness convention everywhere: k_end = m_end·ω_r² (as the CLI and the campaign
-    report), the paper's m·ω_r² only on a labelled second axis and in the readout after it.
-    The oracle is the session file's own fit values and the printed frequencies."""
+    """One stiffness on screen, its convention named: k_end = m_end·ω_r² by default (as the
+    CLI and the campaign report), the paper's m·ω_r² when asked (Fig. 3's toggle), for the
+    axis and the readout alike. The oracle is the session file's own fit values, the
+    printed frequencies and the masses of the actuator file."""
     window = make_window(speed=None)
     _run(qtbot, window)
     actuator = window.live.bench.config.actuator
@@ -193,11 +194,18 @@ def test_fig3_and_the_readout_show_k_end_first_and_label_the_papers_m_omega_squa
         assert p.stiffness_N_per_m == pytest.approx(
             actuator.end_mass_kg * (2 * np.pi * p.resonance_Hz) ** 2
         )
-    left = window.drift.k_plot.getAxis("left").labelText
-    right = window.drift.k_plot.getAxis("right").labelText
-    assert "k_end" in left and "the paper's convention" in right
+    axis = window.drift.k_plot.getAxis("left")
+    assert "k<sub>end</sub>" in axis.labelText
+    assert not window.drift.k_plot.getAxis("right").isVisible()
     readout = window.sweep.readout.text()
-    assert readout.index("k<sub>end</sub>") < readout.index("the paper's convention")
+    assert "k<sub>end</sub>" in readout and "m·ω" not in readout
+    window.drift.paper_k.setChecked(True)
+    assert "m·ω" in axis.labelText
+    assert axis.scale == pytest.approx(actuator.actuator_mass_kg / actuator.end_mass_kg / 1e3)
+    readout = window.sweep.readout.text()
+    assert "k<sub>end</sub>" not in readout and "(paper)" in readout
+    k_paper = analysis["stiffness_N_per_m"] * actuator.actuator_mass_kg / actuator.end_mass_kg
+    assert f"{k_paper / 1e3:.2f} kN/m" in readout
 
 
 def test_the_readout_header_and_fig3_share_one_model_value(qtbot, make_window) -> None:
@@ -257,3 +265,32 @@ def test_the_spectrum_window_follows_the_dwell_and_the_marker_sits_on_the_line(q
     view.set_dwell(250.5, None)  # the old 1 s window across both dwells: the line is lower
     assert view.update_from(buffer)
     assert view.marker_height_um("f") < 0.8 * height
+
+
+def test_at_the_end_of_a_sweep_the_badge_says_what_the_monitor_reads_now(
+    qtbot, make_window
+) -> None:
+    """Frame by frame through a sweep's end: whenever the status line says Idle, the badge
+    is not "HV ON" unless the monitor's newest samples (read from the ring buffer here,
+    independently of the indicator) are at 20 V or more; on its way down it says so."""
+    from labrig.gui.status_line import HV_WINDOW_S
+
+    window = make_window(speed=None)
+    window.controls.set_settings(SHORT)
+    window.start_sweep()
+    live = window.live
+    n = round(HV_WINDOW_S * live.bench.sample_rate_Hz)
+    seen = []
+    while live.busy or len(seen) < 5 or not seen[-1][0].startswith("Idle"):
+        window.tick()
+        buf = np.zeros((1, n))
+        _, count = live.buffer.latest(buf, (live.buffer.row("hv_V"),))
+        newest = float(np.abs(buf[0, n - count :]).max()) if count else 0.0
+        seen.append((window.status_line.text(), window.hv_label.text(), newest))
+        qtbot.wait(5)
+        if len(seen) > 100_000:
+            break
+    for status, badge, newest in seen:
+        if status.startswith("Idle") and badge.startswith("HV ON"):
+            assert newest >= 20.0, (status, badge, newest)
+    assert seen[-1][1].startswith("HV off"), seen[-1]
