@@ -43,7 +43,22 @@ from .quantity import Bound, Spec, format_value
 from .style import PROBLEM_TEXT_STYLE
 from .track_controls import TrackForm
 
-DEFAULTS = SweepSettings(dc_V=2000.0, ac_V=200.0, start_hz=200.0, stop_hz=290.0, points=25)
+#: The Sweep tab's settings before the user changes them: the paper's measured drive
+#: (2150 V DC + 150 V AC) and the adaptive plan. Measured on the shipped virtual bench
+#: (seeds 0-3): a single uniform pass right after the DC step leaves the film's creep in
+#: the residuals (the fit ends "creep-unresolved" or "model-mismatch", or warns that the
+#: crossing's drift is not in the uncertainty); the adaptive plan measures the resonance
+#: twice and fits the drift; at 200 V AC the response is too nonlinear for the fit's SDOF +
+#: hardening (model-mismatch, χ²_red 4.5 and 6.2 on two seeds of three), at 150 V AC the
+#: fit is ok on every seed.
+DEFAULTS = SweepSettings(
+    dc_V=2150.0, ac_V=150.0, start_hz=200.0, stop_hz=290.0, points=25, mode="adaptive"
+)
+#: What the plan does with `points`, shown under the estimate.
+ADAPTIVE_NOTE = (
+    "adaptive plan: it chooses its own points (a coarse pass, then where the fit needs "
+    "them, at most {max_points}); “points” applies to the uniform plan"
+)
 #: The longest a single settle or integrate rule may ask for (a sweep of many points
 #: would otherwise run for days on one typo).
 MAX_RULE_S = 600.0
@@ -206,6 +221,7 @@ class ControlPanel(QWidget):
         self.spacing.addItems(["linear", "log"])
         self.mode = QComboBox()
         self.mode.addItems(["uniform", "adaptive"])
+        self.mode.setCurrentText(DEFAULTS.mode)
         self.estimate = QLabel()
         self.estimate.setWordWrap(True)
         self.problem_label = QLabel()
@@ -492,6 +508,9 @@ class ControlPanel(QWidget):
                 f"point, and the DC ramp at {self._ramp:g} V/s: {ramp:.1f} s up and down; "
                 f"slow settling adds more)"
             )
+        if self.measurement == "sweep" and self.mode.currentText() == "adaptive":
+            note = ADAPTIVE_NOTE.format(max_points=DEFAULTS.max_points)
+            self.estimate.setText(f"{self.estimate.text()}<br>{note}")
         lines = list(problems)
         if self._refusal:
             lines.append(self._refusal)
