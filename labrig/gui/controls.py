@@ -43,16 +43,17 @@ from .quantity import Bound, Spec, format_value
 from .style import PROBLEM_TEXT_STYLE
 from .track_controls import TrackForm
 
-#: The Sweep tab's settings before the user changes them: the paper's measured drive
-#: (2150 V DC + 150 V AC) and the adaptive plan. Measured on the shipped virtual bench
-#: (seeds 0-3): a single uniform pass right after the DC step leaves the film's creep in
-#: the residuals (the fit ends "creep-unresolved" or "model-mismatch", or warns that the
+#: The Sweep tab's settings before the user changes them: the paper's measured DC (2150 V)
+#: with 100 V AC and the adaptive plan. Measured on the shipped virtual bench, in the window
+#: (the idle monitor before the sweep gives each run its own noise) and with `labrig sweep`
+#: (seeds 0-3): a single uniform pass right after the DC step leaves the film's creep in the
+#: residuals (the fit ends "creep-unresolved" or "model-mismatch", or warns that the
 #: crossing's drift is not in the uncertainty); the adaptive plan measures the resonance
-#: twice and fits the drift; at 200 V AC the response is too nonlinear for the fit's SDOF +
-#: hardening (model-mismatch, χ²_red 4.5 and 6.2 on two seeds of three), at 150 V AC the
-#: fit is ok on every seed.
+#: twice and fits the drift, but what is left of the creep's curvature grows with the
+#: response, and the points' errors do not: at 200 V AC model-mismatch on 2 seeds of 3,
+#: at 150 V AC on 2 window runs of 6, at 100 V AC on none.
 DEFAULTS = SweepSettings(
-    dc_V=2150.0, ac_V=150.0, start_hz=200.0, stop_hz=290.0, points=25, mode="adaptive"
+    dc_V=2150.0, ac_V=100.0, start_hz=200.0, stop_hz=290.0, points=25, mode="adaptive"
 )
 #: What the plan does with `points`, shown under the estimate.
 ADAPTIVE_NOTE = (

@@ -53,6 +53,13 @@ def check_sweep_on(bench: Bench, settings: SweepSettings) -> SweepCheck:
     return check_sweep(bench, settings)
 
 
+def plan_words(settings: SweepSettings) -> str:
+    """The plan in words: the uniform grid's points, or what the adaptive plan decides."""
+    if settings.mode == "adaptive":
+        return f"adaptive plan (its own points, at most {settings.max_points})"
+    return f"{settings.points} points ({settings.spacing}, uniform)"
+
+
 class RunController:
     """Sweeps and tracking runs on the live bench, and the records they send."""
 
@@ -165,18 +172,26 @@ class RunController:
         for msg in self.live.drain():
             self.handle(msg)
 
-    def start_sweep(self) -> Path | None:
-        """The Sweep tab's settings, started (the refusal is the caller's to check)."""
-        settings = self.controls.settings()
-        assert settings is not None and self.live is not None
+    def _launch(self, start: Callable[[], Path]) -> Path | None:
+        """Hand a run to the worker; counted, with its estimate, once it is accepted (a
+        refusal is shown in plain words and starts nothing)."""
         try:
-            path = self.live.start_sweep(settings)
+            path = start()
         except Exception as exc:
             self.messages.show_error(plain_error(exc))
             return None
         self.runs_started += 1
         self.messages.clear_error()
         self.estimate_s = self.controls.estimated_s() or 0.0
+        return path
+
+    def start_sweep(self) -> Path | None:
+        """The Sweep tab's settings, started (the refusal is the caller's to check)."""
+        settings = self.controls.settings()
+        assert settings is not None and self.live is not None
+        path = self._launch(lambda: self.live.start_sweep(settings))  # type: ignore[union-attr]
+        if path is None:
+            return None
         self.point_zeta = []
         self.run_value = None
         self.spectrum.clear()
@@ -200,8 +215,8 @@ class RunController:
         self._show_mode("sweep")
         self.messages.note(
             f"sweep #{self.runs_started} started: {settings.dc_V:g} V DC, {settings.ac_V:g} V AC, "
-            f"{settings.start_hz:g}–{settings.stop_hz:g} Hz, {settings.points} points "
-            f"({settings.mode}); recording to {path}"
+            f"{settings.start_hz:g}–{settings.stop_hz:g} Hz, {plan_words(settings)}; "
+            f"recording to {path}"
         )
         return path
 
@@ -212,14 +227,9 @@ class RunController:
         same_model = self.models.model is self.live.bench.model and film.error is None
         settings = self.controls.track_settings(film.zeta if same_model else None)
         assert settings is not None
-        try:
-            path = self.live.start_track(settings)
-        except Exception as exc:
-            self.messages.show_error(plain_error(exc))
+        path = self._launch(lambda: self.live.start_track(settings))  # type: ignore[union-attr]
+        if path is None:
             return None
-        self.runs_started += 1
-        self.messages.clear_error()
-        self.estimate_s = self.controls.estimated_s() or 0.0
         self.track_fraction = None
         self.tracks.clear(f"run #{self.runs_started}: {path.name}", settings.bandwidth_Hz)
         self.tracks.lock.start()
@@ -308,6 +318,9 @@ class RunController:
             if isinstance(fraction, float):
                 self.track_fraction = fraction
         elif isinstance(msg, SessionStop):
+            done = len(self.sweep.points)  # an adaptive plan stops before its planned most
+            bar.setRange(0, max(1, done))
+            bar.setValue(done)
             self.sweep.refit()
             self.sweep.set_final(msg.analysis)
             self.run_value = self._value_for_run()

@@ -217,6 +217,7 @@ def test_the_sweep_controls_refuse_what_the_command_line_refuses(
 
     window = make_window(speed=None)
     c = window.controls
+    c.mode.setCurrentText("uniform")  # as the command line's default plan
     for key, text in (("dc", "2000 V"), ("ac", "0.001 V"), ("start", "200 Hz"),
                       ("stop", "290 Hz"), ("points", "25")):
         _type(c.fields[key], text)
