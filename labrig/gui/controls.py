@@ -43,7 +43,23 @@ from .quantity import Bound, Spec, format_value
 from .style import PROBLEM_TEXT_STYLE
 from .track_controls import TrackForm
 
-DEFAULTS = SweepSettings(dc_V=2000.0, ac_V=200.0, start_hz=200.0, stop_hz=290.0, points=25)
+#: The Sweep tab's settings before the user changes them: the paper's measured DC (2150 V)
+#: with 100 V AC and the adaptive plan. Measured on the shipped virtual bench, in the window
+#: (the idle monitor before the sweep gives each run its own noise) and with `labrig sweep`
+#: (seeds 0-3): a single uniform pass right after the DC step leaves the film's creep in the
+#: residuals (the fit ends "creep-unresolved" or "model-mismatch", or warns that the
+#: crossing's drift is not in the uncertainty); the adaptive plan measures the resonance
+#: twice and fits the drift, but what is left of the creep's curvature grows with the
+#: response, and the points' errors do not: at 200 V AC model-mismatch on 2 seeds of 3,
+#: at 150 V AC on 2 window runs of 6, at 100 V AC on none.
+DEFAULTS = SweepSettings(
+    dc_V=2150.0, ac_V=100.0, start_hz=200.0, stop_hz=290.0, points=25, mode="adaptive"
+)
+#: What the plan does with `points`, shown under the estimate.
+ADAPTIVE_NOTE = (
+    "adaptive plan: it chooses its own points (a coarse pass, then where the fit needs "
+    "them, at most {max_points}); “points” applies to the uniform plan"
+)
 #: The longest a single settle or integrate rule may ask for (a sweep of many points
 #: would otherwise run for days on one typo).
 MAX_RULE_S = 600.0
@@ -138,6 +154,23 @@ def sweep_specs(
     }
 
 
+class BreakableLabel(QLabel):
+    """A wrapping label whose text may break after a path's separators (a long file name
+    wraps instead of widening the dock); `text()` is the text as set."""
+
+    def __init__(self, text: str = "") -> None:
+        super().__init__()
+        self.setWordWrap(True)
+        self.setText(text)
+
+    def setText(self, text: str) -> None:
+        self._plain = text
+        super().setText(text.replace("/", "/\u200b").replace("-", "-\u200b"))
+
+    def text(self) -> str:
+        return self._plain
+
+
 class ControlPanel(QWidget):
     """Measurement settings (a tab per mode), Start/Pause/Resume/Abort, the run's status."""
 
@@ -189,6 +222,7 @@ class ControlPanel(QWidget):
         self.spacing.addItems(["linear", "log"])
         self.mode = QComboBox()
         self.mode.addItems(["uniform", "adaptive"])
+        self.mode.setCurrentText(DEFAULTS.mode)
         self.estimate = QLabel()
         self.estimate.setWordWrap(True)
         self.problem_label = QLabel()
@@ -246,11 +280,11 @@ class ControlPanel(QWidget):
         self.progress.setRange(0, 1)
         self.progress.setValue(0)
         self.state_label = QLabel("idle")
+        self.state_label.setWordWrap(True)
         self.margin_label = QLabel("–")
         self.margin_label.setWordWrap(True)
         self.time_left_label = QLabel("–")
-        self.file_label = QLabel("–")
-        self.file_label.setWordWrap(True)
+        self.file_label = BreakableLabel("–")  # a long path wraps at its separators
         self.file_label.setTextInteractionFlags(Qt.TextInteractionFlag.TextSelectableByMouse)
         status = QGroupBox("Status")
         sform = QFormLayout(status)
@@ -260,13 +294,23 @@ class ControlPanel(QWidget):
         sform.addRow("output write-ahead", self.margin_label)
         sform.addRow("recording", self.file_label)
 
+        # two parts: the settings (they may scroll) and the run's buttons and status (the
+        # window keeps these in view under the settings)
+        self.settings_part = QWidget()
+        top = QVBoxLayout(self.settings_part)
+        top.setContentsMargins(0, 0, 0, 0)
+        top.addWidget(self.modes)
+        top.addWidget(self.estimate)
+        top.addWidget(self.allow_long)
+        top.addWidget(self.problem_label)
+        self.run_part = QWidget()
+        bottom = QVBoxLayout(self.run_part)
+        bottom.setContentsMargins(0, 0, 0, 0)
+        bottom.addLayout(buttons)
+        bottom.addWidget(status)
         layout = QVBoxLayout(self)
-        layout.addWidget(self.modes)
-        layout.addWidget(self.estimate)
-        layout.addWidget(self.allow_long)
-        layout.addWidget(self.problem_label)
-        layout.addLayout(buttons)
-        layout.addWidget(status)
+        layout.addWidget(self.settings_part)
+        layout.addWidget(self.run_part)
         layout.addStretch(1)
 
         for field in self.fields.values():
@@ -465,6 +509,9 @@ class ControlPanel(QWidget):
                 f"point, and the DC ramp at {self._ramp:g} V/s: {ramp:.1f} s up and down; "
                 f"slow settling adds more)"
             )
+        if self.measurement == "sweep" and self.mode.currentText() == "adaptive":
+            note = ADAPTIVE_NOTE.format(max_points=DEFAULTS.max_points)
+            self.estimate.setText(f"{self.estimate.text()}<br>{note}")
         lines = list(problems)
         if self._refusal:
             lines.append(self._refusal)
