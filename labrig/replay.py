@@ -116,7 +116,12 @@ def session_config(session: Session) -> BenchConfig:
     bench_text = text.split("\n[sweep]", 1)[0].split("\n[track]", 1)[0]
     if not session.attrs.get("actuator"):
         raise SessionFileError(f"{session.path}: no actuator recorded; cannot replay")
-    config = load_bench_text(bench_text, session.path, session.attrs["actuator"])
+    config = load_bench_text(
+        bench_text,
+        session.path,
+        session.attrs["actuator"],
+        session.attrs.get("plant_actuator") or None,
+    )
     return replace(config, backend="replay")
 
 

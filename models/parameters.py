@@ -141,7 +141,8 @@ def read_actuator(doc: ConfigReader) -> ActuatorParams:
     """Validate an already parsed actuator document (also used for embedded tables).
 
     Every value must lie in its plausible range (`models.actuator_bounds`); the error names
-    the range and why it is the range.
+    the range and why it is the range. An optional `[fit]` table (written by `labrig model
+    fit`: where the values came from, their uncertainties) is provenance and is not read.
     """
     name = doc.string("name")
     geo = doc.table("geometry")
@@ -213,6 +214,8 @@ def read_actuator(doc: ConfigReader) -> ActuatorParams:
             expansion_stretch=cub.number("expansion_stretch", gt=1, default=lam1),
         )
         cub.done()
+    if doc.has("fit"):  # provenance of a fitted file (labrig model fit): not physics
+        doc.mapping("fit")
     doc.done()
 
     params = ActuatorParams(

@@ -26,6 +26,7 @@ STAGES: dict[str, int] = {
     "labrig.measure": 4,
     "labrig.replay": 5,
     "labrig.campaign": 5,
+    "labrig.identify": 5,  # reads sessions and models
     "labrig.reports": 5,
     "labrig.progress": 5,
     "labrig.result_cache": 5,

@@ -2,8 +2,10 @@
 
 One file describes one bench: `[daq]` (backend, device, rate, channels), `[amplifier]`,
 `[laser]`, `[limits]`, `[monitor_check]`, `[actuator]`, `[doctor]` and, for the virtual
-bench, `[sim]` (any scalar field of `drivers.sim.plant.PlantConfig`). Every error is one
-line naming the file, the key, the value and what is allowed (`models.ConfigError`). Limits
+bench, `[sim]` (any scalar field of `drivers.sim.plant.PlantConfig`, and `actuator`: the
+plant's own film, its truth, where it differs from the `[actuator]` the bench believes).
+Every error is one line naming the file, the key, the value and what is allowed
+(`models.ConfigError`). Limits
 are checked against the amplifier's own ratings, so a file cannot ask for more than the
 hardware gives; values tagged [R] in hardware.md live here, never in code.
 """
@@ -73,6 +75,14 @@ class BenchConfig:
     paced: bool
     sim_server_port: int  # `labrig sim-server` (the virtual NI-DAQmx device)
     grpc_tls: GrpcTls | None = None  # [daq.grpc_tls]: TLS to the gRPC Device Server
+    #: the virtual plant's own film ([sim] actuator; default: the bench's `actuator`)
+    plant_actuator: ActuatorParams | None = None
+    plant_actuator_path: Path | None = None  # where [sim] actuator was (None: [actuator])
+
+    @property
+    def plant_film(self) -> ActuatorParams:
+        """The film the virtual plant simulates: `[sim] actuator`, else `[actuator]`."""
+        return self.actuator if self.plant_actuator is None else self.plant_actuator
 
 
 def load_bench(path: str | Path) -> BenchConfig:
@@ -82,12 +92,23 @@ def load_bench(path: str | Path) -> BenchConfig:
     return _read_bench(doc, path, path.read_text(encoding="utf-8"), None)
 
 
-def load_bench_text(text: str, source: Path, actuator_text: str) -> BenchConfig:
-    """Validate bench TOML text (e.g. stored in a session) with its actuator TOML text."""
-    return _read_bench(ConfigReader.parse(text, str(source)), source, text, actuator_text)
+def load_bench_text(
+    text: str, source: Path, actuator_text: str, plant_actuator_text: str | None = None
+) -> BenchConfig:
+    """Validate bench TOML text (e.g. stored in a session) with its actuator TOML text (and
+    the virtual plant's, where `[sim] actuator` named one)."""
+    return _read_bench(
+        ConfigReader.parse(text, str(source)), source, text, actuator_text, plant_actuator_text
+    )
 
 
-def _read_bench(doc: ConfigReader, path: Path, text: str, actuator_text: str | None) -> BenchConfig:
+def _read_bench(
+    doc: ConfigReader,
+    path: Path,
+    text: str,
+    actuator_text: str | None,
+    plant_actuator_text: str | None = None,
+) -> BenchConfig:
     """Every table, then the physical bounds between them (labrig.bench.bounds)."""
     act_t = doc.table("actuator")
     act_file = act_t.string("file")
@@ -255,6 +276,9 @@ def _read_bench(doc: ConfigReader, path: Path, text: str, actuator_text: str | N
     if backend == "sim" and not doc.has("sim"):
         raise ConfigError(f"{path}: table [sim] is missing (required with backend = 'sim')")
     plant = _plant_config(sim_t, amplifier, laser) if doc.has("sim") else None
+    plant_actuator, plant_actuator_path = _plant_actuator(
+        sim_t, path, actuator_text is not None, plant_actuator_text
+    )
     sim_t.done()
     server_t = doc.table("sim_server", required=False)
     sim_server_port = server_t.integer("port", default=SIM_SERVER_PORT, ge=0, le=65535)
@@ -283,7 +307,28 @@ def _read_bench(doc: ConfigReader, path: Path, text: str, actuator_text: str | N
         paced=paced,
         sim_server_port=sim_server_port,
         grpc_tls=grpc_tls,
+        plant_actuator=plant_actuator,
+        plant_actuator_path=plant_actuator_path,
     )
+
+
+def _plant_actuator(
+    sim_t: ConfigReader, path: Path, stored: bool, text: str | None
+) -> tuple[ActuatorParams | None, Path | None]:
+    """`[sim] actuator = "FILE"`: the film the virtual plant simulates (its truth), relative to
+    the bench file; None where the key is absent (the plant is the bench's `[actuator]`). A
+    stored session (`stored`) brings its text, or, written before the key existed, none."""
+    if not sim_t.has("actuator"):
+        return None, None
+    name = sim_t.string("actuator")
+    file = (path.parent / name).resolve()
+    if stored:
+        if not text:
+            return None, file
+        return read_actuator(ConfigReader.parse(text, f"{path} (sim actuator)")), file
+    if not file.is_file():
+        raise sim_t.fail("actuator", name, f"no such actuator file ({file})")
+    return read_actuator(ConfigReader.open(file)), file
 
 
 def _device_name(table: ConfigReader) -> str:

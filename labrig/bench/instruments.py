@@ -125,7 +125,7 @@ def plan_bench(
         assert config.plant is not None
         if not (speed > 0 and math.isfinite(speed)):
             raise ConfigError(f"virtual bench speed {speed!r}: must be > 0")
-        plant = Plant(config.plant, config.actuator, config.daq.sample_rate_Hz)
+        plant = Plant(config.plant, config.plant_film, config.daq.sample_rate_Hz)
         for name, at_s in faults:
             plant.inject(name, at_s)
         daq: Daq = _sim_daq(plant, config.paced if paced is None else paced, speed)

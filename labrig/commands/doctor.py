@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 
 from labrig.bench.config import load_bench
+from labrig.bench.plant_film import plant_film_note
 from labrig.cli_support import (
     EXIT_FAILED,
     add_bench_arguments,
@@ -25,8 +26,12 @@ def run(args: argparse.Namespace) -> int:
     config = load_bench(bench_config_path(args))
     checks = run_doctor(config, faults=args.fault)
     ok = all(c.ok for c in checks)
+    film_note = plant_film_note(config)
     if args.json:
-        print_json({"ok": ok, "checks": [c.as_dict() for c in checks]})
+        out = {"ok": ok, "checks": [c.as_dict() for c in checks]}
+        if film_note:
+            out["plant_film"] = film_note
+        print_json(out)
     else:
         rows = [("check", "result", "value", "limit")] + [
             (c.name, "ok" if c.ok else "FAIL", c.value, c.limit) for c in checks
@@ -37,5 +42,7 @@ def run(args: argparse.Namespace) -> int:
         for c in checks:
             if not c.ok and c.message:
                 print(f"{c.name}: {c.message}")
+        if film_note:
+            print(film_note)
         print(f"bench {config.source}: {'ready' if ok else 'NOT ready'}; output at 0 V")
     return 0 if ok else EXIT_FAILED

@@ -82,7 +82,7 @@ def bench_source(config: BenchConfig) -> Any:
     plant_config = config.plant or PlantConfig(amplifier=config.amplifier, laser=config.laser)
     ai_map = {ch.physical: ch.name for ch in config.daq.ai}
     return PlantSource(
-        lambda rate_Hz: Plant(plant_config, config.actuator, rate_Hz),
+        lambda rate_Hz: Plant(plant_config, config.plant_film, rate_Hz),
         ai_map,
         default_rate_Hz=config.daq.sample_rate_Hz,
     )

@@ -126,6 +126,7 @@ def fit_text(fit: ResonanceFit) -> str:
 
 def run(args: argparse.Namespace) -> int:
     from labrig.bench.instruments import plan_bench
+    from labrig.bench.plant_film import plant_film_note
     from labrig.measure.measurement import run_sweep
     from labrig.measure.sweep_checks import (
         check_sweep,
@@ -161,8 +162,12 @@ def run(args: argparse.Namespace) -> int:
         lambda bench, progress: run_sweep(bench, settings, path, record_sinks=[progress]),
     )
     fit, pred, result = outcome.fit, outcome.prediction, outcome.result
+    film_note = plant_film_note(config)
     if args.json:
-        print_json(outcome.summary())
+        summary = outcome.summary()
+        if film_note:
+            summary["plant_film"] = film_note
+        print_json(summary)
     else:
         rows = [
             ("file", str(path)),
@@ -196,6 +201,8 @@ def run(args: argparse.Namespace) -> int:
             if fit:
                 rows.append(("measured − model", f"{fit.resonance_Hz - pred.resonance_Hz:+.3f} Hz"))
         rows += [("warning", w) for w in outcome.warnings]
+        if film_note:
+            rows.append(("plant's film", film_note))
         print_table(rows, title="Sweep")
     return 0 if result.exit_status == "success" else EXIT_FAILED
 

@@ -113,6 +113,7 @@ def default_path() -> Path:
 def run(args: argparse.Namespace) -> int:
     if args.characterise:
         return _characterise(args)
+    from labrig.bench.plant_film import plant_film_note
     from labrig.measure.sweep_checks import late_fault_warnings
     from labrig.measure.track_run import estimated_s, run_track
 
@@ -131,6 +132,9 @@ def run(args: argparse.Namespace) -> int:
         lambda bench, progress: run_track(bench, settings, path, record_sinks=[progress]),
     )
     summary = outcome.summary()
+    film_note = plant_film_note(config)
+    if film_note:
+        summary["plant_film"] = film_note
     if args.json:
         print_json(summary)
     else:
@@ -155,6 +159,8 @@ def run(args: argparse.Namespace) -> int:
                     f"model {r['model_resonance_Hz']:.3f} Hz",
                 )
             )
+        if film_note:
+            rows.append(("plant's film", film_note))
         print_table(rows, title="Tracking")
     return 0 if outcome.result.exit_status == "success" else EXIT_FAILED
 

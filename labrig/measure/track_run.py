@@ -19,6 +19,7 @@ from typing import Any
 import numpy as np
 
 from labrig.bench.instruments import Bench
+from labrig.bench.plant_film import plant_actuator_text
 from labrig.measure.acquisition import Block, raw_scales
 from labrig.measure.engine import RunEngine, RunResult
 from labrig.measure.measurement import planning_damping, predict
@@ -180,6 +181,7 @@ def run_track(
         actuator_text=bench.config.actuator_path.read_text(encoding="utf-8")
         if bench.config.actuator_path.is_file()
         else "",
+        plant_actuator_text=plant_actuator_text(bench.config),
         track=True,
         raw_scales=raw_scales(bench),
     )

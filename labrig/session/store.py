@@ -97,6 +97,7 @@ class SessionWriter:
         config_text: str,
         sample_rate_Hz: float,
         actuator_text: str = "",
+        plant_actuator_text: str = "",
         t0: str | None = None,
         flush_interval_s: float = 0.5,
         track: bool = False,
@@ -105,7 +106,9 @@ class SessionWriter:
         """`track`: the session holds a tracking run; a `/track` table is created (SWMR
         allows no new datasets once the file is being followed). `raw_scales`: the code
         step of each raw channel (`labrig.measure.acquisition.raw_scales`); those channels
-        are stored as 16-bit codes, the others as float64."""
+        are stored as 16-bit codes, the others as float64. `plant_actuator_text`: the
+        virtual plant's own film where it differs from the bench's (`[sim] actuator`), kept
+        for the replay; an identification never reads it."""
         self.path = Path(path)
         self._scales = {k: v for k, v in (raw_scales or {}).items() if k in RAW_CHANNELS}
         self.clipped = 0  # finite raw values beyond a channel's codes (clipped when stored)
@@ -136,7 +139,9 @@ class SessionWriter:
         self.samples = 0
         try:
             self._check_room(RESERVE_BYTES)
-            self._create(backend, config_text, sample_rate_Hz, actuator_text, t0, track)
+            self._create(
+                backend, config_text, sample_rate_Hz, actuator_text, plant_actuator_text, t0, track
+            )
             info = os.stat(self.path)
         except Exception as exc:  # nothing half-written: the new file goes again
             why = str(self.failure) if self.failure is not None else None
@@ -158,6 +163,7 @@ class SessionWriter:
         config_text: str,
         sample_rate_Hz: float,
         actuator_text: str,
+        plant_actuator_text: str,
         t0: str | None,
         track: bool,
     ) -> None:
@@ -171,6 +177,7 @@ class SessionWriter:
             "backend": backend,
             "config": config_text,
             "actuator": actuator_text,
+            "plant_actuator": plant_actuator_text,
             "complete": False,
             "exit_status": "",
             "reason": "",

@@ -1,0 +1,80 @@
+"""A film the model does not know: a seeded draw around an actuator's material values.
+
+The virtual bench's `[sim] actuator` takes such a file as the plant's truth, so that an
+identification can be tested against a truth that no test states in code: the values come
+from a seeded random draw (log-normal about the start file's), and only the draw's seed and
+spread are written down.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+from pathlib import Path
+
+import numpy as np
+
+from labrig.models import ActuatorParams, ConfigError
+from labrig.models.config_reader import ConfigReader
+from labrig.models.parameters import read_actuator
+
+#: The material values a hidden film draws ([material] keys).
+DRAWN = (
+    "mu_alpha_Pa",
+    "J_alpha",
+    "mu_beta_Pa",
+    "J_beta",
+    "tau_v_s",
+    "permittivity_F_per_m",
+)
+
+
+def hidden_film_text(start_text: str, seed: int, spread: float = 0.05) -> str:
+    """The start actuator's TOML text with each `DRAWN` value multiplied by exp(N(0, spread))
+    (seeded), and a name saying it was drawn. Comments and every other value are kept."""
+    if not 0 < spread <= 0.3:
+        raise ConfigError(f"hidden film: spread {spread!r} must be in (0, 0.3] (log-normal σ)")
+    rng = np.random.default_rng(seed)
+    factors = {key: math.exp(rng.normal(0.0, spread)) for key in DRAWN}
+    start = read_actuator(ConfigReader.parse(start_text, "<start film>"))
+    values = {key: getattr(start, key) * f for key, f in factors.items()}
+    text = replace_values(start_text, "material", values)
+    return replace_values(text, None, {"name": f"{start.name} (hidden film, seed {seed})"})
+
+
+def write_hidden_film(start: Path, out: Path, seed: int, spread: float = 0.05) -> ActuatorParams:
+    """Write a hidden film beside a bench file; returns it (for the test's truth only)."""
+    text = hidden_film_text(start.read_text(encoding="utf-8"), seed, spread)
+    out.write_text(text, encoding="utf-8")
+    return read_actuator(ConfigReader.parse(text, str(out)))
+
+
+_TABLE = re.compile(r"^\s*\[([^\[\]]+)\]\s*(#.*)?$")
+
+
+def replace_values(text: str, table: str | None, values: dict[str, float | str]) -> str:
+    """TOML text with `key = value` lines of `table` (None: the top level) replaced, the
+    rest of each line (its comment) kept. A key not found is a `ConfigError`."""
+    out, current, seen = [], None, set()
+    for line in text.splitlines(keepends=True):
+        head = _TABLE.match(line)
+        if head:
+            current = head.group(1).strip()
+        else:
+            m = re.match(r"^(\s*)([A-Za-z0-9_]+)(\s*=\s*)([^#\n]*?)(\s*(#.*)?)(\n?)$", line)
+            if m and current == table and m.group(2) in values:
+                key = m.group(2)
+                seen.add(key)
+                line = f"{m.group(1)}{key}{m.group(3)}{_toml(values[key])}{m.group(5)}{m.group(7)}"
+        out.append(line)
+    missing = set(values) - seen
+    if missing:
+        where = f"[{table}]" if table else "the top level"
+        raise ConfigError(f"actuator text: {', '.join(sorted(missing))} not found in {where}")
+    return "".join(out)
+
+
+def _toml(value: float | str) -> str:
+    if isinstance(value, str):
+        return '"' + value.replace("\\", "\\\\").replace('"', '\\"') + '"'
+    return repr(float(value))
