@@ -19,7 +19,11 @@ from labrig.models.methods import RESONANCE_METHODS, OperatingPoint, resonance
 from labrig.models.statics import equilibrium, is_physical
 
 #: Modules that add more `labrig model` subcommands and methods (dynamics, comparison).
-EXTENSIONS = ("labrig.commands.model_dynamics", "labrig.commands.model_study")
+EXTENSIONS = (
+    "labrig.commands.model_dynamics",
+    "labrig.commands.model_study",
+    "labrig.commands.model_fit",
+)
 
 
 def register(sub: argparse._SubParsersAction) -> None:

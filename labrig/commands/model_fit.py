@@ -1,0 +1,91 @@
+"""`labrig model fit SESSION... --actuator START.toml --out FITTED.toml`: learn the film.
+
+Reads every quantity the model predicts from the sessions (labrig.identify.datasets),
+fits the free parameters by weighted least squares, states which the data determine (and
+what measurement would determine the others), and writes the fitted actuator file
+atomically. Bad input is one line and exit 2; a fit that ran and did not converge, exit 1.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from labrig.cli_support import EXIT_FAILED, output_problem, print_json, print_table
+from labrig.models import ConfigError
+
+
+def register(msub: argparse._SubParsersAction) -> None:
+    p = msub.add_parser("fit", help="fit the film's material and damping to sessions")
+    p.add_argument("sessions", nargs="+", metavar="SESSION",
+                   help="session files (tracking runs, sweeps) or campaign folders")
+    p.add_argument("--actuator", required=True, metavar="START.toml",
+                   help="the start actuator file (geometry, spring and mass stay as given)")
+    p.add_argument("--free", default=None, metavar="NAME,...",
+                   help="parameters to fit (default: mu_alpha_Pa, J_alpha, mu_beta_Pa, "
+                   "J_beta, tau_v_s, permittivity_F_per_m, damping_ratio)")
+    p.add_argument("--damping", type=float, default=None, metavar="ZETA",
+                   help="start damping ratio (default: the start file's [fit] value, else 0.05)")
+    p.add_argument("--out", required=True, type=Path, metavar="FITTED.toml",
+                   help="the fitted actuator file (never written half-way)")
+    p.add_argument("--json", action="store_true", help="print JSON")
+    p.set_defaults(handler=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from labrig.identify.fit import FitFailed
+    from labrig.identify.output import as_json, fitted_text, write_atomically
+    from labrig.identify.parameters import PARAMETERS, parse_free
+    from labrig.identify.residuals import MODEL_USED
+    from labrig.identify.session_fit import load_problem
+    from labrig.identify.suggest import suggestions
+
+    free = parse_free(args.free)
+    out = Path(args.out)
+    problem = output_problem(out, folder=False)
+    if problem:
+        raise ConfigError(f"labrig model fit: --out {out}: {problem}")
+    start_path = Path(args.actuator)
+    problem_set = load_problem(start_path, args.sessions, free, args.damping)
+    try:
+        result = problem_set.fit()
+    except FitFailed as exc:
+        print(f"labrig: {exc}", file=sys.stderr)
+        return EXIT_FAILED
+    if not any(result.identified(n) for n in free):
+        raise ConfigError(
+            "labrig model fit: the data determine none of the free parameters "
+            f"({', '.join(free)}); free fewer (--free) or measure more"
+        )
+    advice = suggestions(result, problem_set.sessions)
+    kinds = sorted({d.kind for s in problem_set.sessions for d in s.datasets})
+    models = {k: MODEL_USED[k] for k in kinds}
+    text = fitted_text(start_path.read_text(encoding="utf-8"), result, problem_set.files)
+    write_atomically(out, text)
+    if args.json:
+        summary = as_json(result, models)
+        summary["file"] = str(out)
+        summary["measure_next"] = advice
+        print_json(summary)
+        return 0
+    rows: list[tuple[str, str]] = []
+    for n in free:
+        unit = PARAMETERS[n].unit
+        start = f"{result.start.value(n):.5g}"
+        if result.identified(n):
+            err = result.stderr(n)
+            rows.append((n, f"{result.film.value(n):.5g} ± {err:.2g} {unit} (start {start})"))
+        else:
+            rows.append((n, f"not identified: start value {start} {unit} kept"))
+    rows += [
+        ("χ²_red", f"{result.chi2_red:.3g} ({result.n_points} points)"),
+        ("fit time", f"{result.seconds:.1f} s ({result.evaluations} model evaluations)"),
+    ]
+    rows += [(f"model for {k}", m) for k, m in models.items()]
+    rows += [("combination", c.text()) for c in result.fisher.combinations]
+    for n, what in advice.items():
+        rows.append((f"to identify {n}", what or "none of the standard measurements would"))
+    rows.append(("written", str(out)))
+    print_table(rows, title="Film fit")
+    return 0

@@ -1,0 +1,295 @@
+"""The recorded quantities a film model predicts, read from labrig's sessions.
+
+Only what a real bench records is read: `/raw`, `/track`, `/analysis` and the settings in
+`config`. The virtual plant's own film (`plant_actuator`) and its truth are never opened:
+an identification on the virtual bench sees what it would see on hardware.
+
+Each data set carries its own standard errors:
+
+- **f_r (tracking)**: the locked `/track` rows on a steady voltage, averaged in bins of
+  `BIN_S`; σ is the rows' own `freq_stderr_Hz` (the loop output is correlated over about a
+  second, so a bin's mean is about as uncertain as one row: docs/identification.md gives
+  the measured ratio to the Allan deviation) with `TRACK_FLOOR_HZ` added in quadrature.
+  The drive's vibration amplitude (`amplitude_m`) goes with each point: the model's
+  backbone correction needs it.
+- **f_r (sweep)**: the SDOF fit's `resonance_Hz` ± `resonance_stderr_Hz` at
+  `fit_reference_time_s`, floored at `SWEEP_FLOOR_HZ`.
+- **Q**: one point per session: the tracker's dither Q (the mean over its bins) or the
+  sweep fit's Q, with relative floors (`TRACK_Q_FLOOR`, `SWEEP_Q_FLOOR`: the bias each
+  reads on the virtual bench, common to every bin and so not averaged down).
+- **static stretch**: the laser's mean over each tracking window (a least-squares fit of
+  a constant plus the drive's f and 2f over the window), minus its mean at 0 V before the
+  first voltage, averaged per bin; σ from the windows' scatter with `STRETCH_FLOOR_M`.
+
+Every session also gives its voltage history: the HV monitor's rms over `HISTORY_S`
+blocks, the effective static voltage √(Φ_DC² + Φ_AC²/2) that the creep and the
+electrostatic stiffness see.
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from labrig.models import ActuatorParams, ConfigError
+from labrig.models.config_reader import ConfigReader
+from labrig.models.parameters import read_actuator
+from labrig.session.store import Session, open_session
+
+#: Tracking rows are averaged over bins of this length (s).
+BIN_S = 2.0
+#: A bin is a steady-voltage bin when its measured DC spans less than this (V).
+STEADY_V = 20.0
+#: Length of the blocks of the voltage history (s).
+HISTORY_S = 0.1
+#: Below this |HV| (V) the drive counts as off (the laser's zero before the first voltage).
+ZERO_V = 20.0
+#: Systematic floors, added in quadrature (measured on the virtual bench against the
+#: plant's truth: docs/identification.md, "What the data can tell").
+TRACK_FLOOR_HZ = 0.01
+SWEEP_FLOOR_HZ = 0.01
+TRACK_Q_FLOOR = 0.06
+SWEEP_Q_FLOOR = 0.02
+STRETCH_FLOOR_M = 1e-6
+
+#: Kinds of data set, and what each predicts.
+KINDS = {
+    "f_track": "tracked f_r (creep model along the history, small-signal + backbone)",
+    "f_sweep": "sweep's fitted f_r (creep model at the fit's reference time, small-signal)",
+    "q": "Q = 1/(2 ζ_d) (the added viscous damping)",
+    "stretch": "static displacement against DC (creep model: the equilibrium's stretch)",
+}
+
+
+@dataclass(frozen=True)
+class History:
+    """A session's voltage history: block mid-times and the rms HV over each block."""
+
+    time_s: np.ndarray
+    phi_rms_V: np.ndarray
+    zeta0: float | None  # the film's dashpot state at t = 0 (None: relaxed)
+
+
+@dataclass(frozen=True)
+class DataSet:
+    """One kind of recorded quantity from one session."""
+
+    kind: str
+    session: str
+    time_s: np.ndarray
+    phi_rms_V: np.ndarray  # the effective static voltage at each point
+    dc_V: np.ndarray  # the measured DC at each point (for tables and figures)
+    value: np.ndarray
+    sigma: np.ndarray
+    amplitude: np.ndarray = field(default_factory=lambda: np.zeros(0))  # stretch amplitude
+    ref_time_s: float = 0.0  # stretch: the time of the laser's zero (0 V)
+
+    @property
+    def name(self) -> str:
+        return f"{self.kind} ({Path(self.session).name})"
+
+    def __len__(self) -> int:
+        return int(self.value.size)
+
+
+@dataclass(frozen=True)
+class SessionData:
+    path: Path
+    kind: str  # "tracking" or "sweep"
+    actuator: ActuatorParams  # the film the bench believed (recorded with the session)
+    history: History
+    datasets: tuple[DataSet, ...]
+
+
+def session_files(paths: list[str] | list[Path]) -> list[Path]:
+    """Session files: each path a file, or a campaign folder (its *.h5, in name order)."""
+    out: list[Path] = []
+    for p in map(Path, paths):
+        if p.is_dir():
+            found = sorted(p.glob("*.h5"))
+            if not found:
+                raise ConfigError(f"{p}: a folder without any session (*.h5)")
+            out.extend(found)
+        elif not p.exists():
+            raise ConfigError(f"{p}: no such session file or folder")
+        else:
+            out.append(p)
+    return out
+
+
+def read_session(path: Path) -> SessionData:
+    """Every data set one session holds (possibly none: the caller refuses that)."""
+    session = open_session(path)
+    config = str(session.attrs.get("config", ""))
+    text = str(session.attrs.get("actuator", ""))
+    if not text:
+        raise ConfigError(f"{path}: no actuator recorded with the session")
+    actuator = read_actuator(ConfigReader.parse(text, f"{path} (actuator)"))
+    if "\n[track]" in config:
+        kind = "tracking"
+        table = tomllib.loads("[track]" + config.split("\n[track]", 1)[1])["track"]
+        zeta0 = table.get("film_zeta")
+    elif "\n[sweep]" in config:
+        kind, zeta0 = "sweep", None
+    else:
+        raise ConfigError(f"{path}: neither a sweep nor a tracking session")
+    history = _history(session, zeta0)
+    sets = _tracking_sets(session, history) if kind == "tracking" else _sweep_sets(session, history)
+    return SessionData(path, kind, actuator, history, tuple(s for s in sets if len(s)))
+
+
+# -- the voltage history ---------------------------------------------------------------------
+def _history(session: Session, zeta0: float | None) -> History:
+    hv = session.raw["hv_monitor_V"]
+    n = max(1, round(HISTORY_S * session.sample_rate_Hz))
+    blocks = hv.size // n
+    if blocks == 0:
+        raise ConfigError(f"{session.path}: no samples recorded")
+    rms = np.sqrt(np.mean(hv[: blocks * n].reshape(blocks, n) ** 2, axis=1))
+    t = (np.arange(blocks) + 0.5) * n / session.sample_rate_Hz
+    return History(t, rms, None if zeta0 is None else float(zeta0))
+
+
+def _phi_rms(session: Session, t0: float, t1: float) -> float:
+    fs = session.sample_rate_Hz
+    hv = session.raw["hv_monitor_V"][max(0, int(t0 * fs)) : max(int(t0 * fs) + 1, int(t1 * fs))]
+    return float(np.sqrt(np.mean(hv**2)))
+
+
+# -- tracking --------------------------------------------------------------------------------
+def _tracking_sets(session: Session, history: History) -> list[DataSet]:
+    rows = session.track
+    if rows is None or rows.size == 0:
+        return []
+    rows = rows[rows["locked"] & np.isfinite(rows["freq_Hz"])]
+    if rows.size == 0:
+        return []
+    name = str(session.path)
+    times = session.track["time_s"]
+    window_s = float(np.median(np.diff(times))) if times.size > 1 else 0.05
+    means = _window_means(session, rows, window_s)
+    zero = _laser_zero(session)
+    bins = np.floor(rows["time_s"] / BIN_S).astype(int)
+    cols: dict[str, list[float]] = {k: [] for k in (
+        "t", "phi", "dc", "f", "sf", "a", "q", "x", "sx")}
+    for b in np.unique(bins):
+        sel = bins == b
+        if sel.sum() < 3 or np.ptp(rows["dc_V"][sel]) > STEADY_V:
+            continue
+        r = rows[sel]
+        t0, t1 = float(r["time_s"][0]), float(r["time_s"][-1])
+        cols["t"].append(float(np.mean(r["time_s"])))
+        cols["phi"].append(_phi_rms(session, t0 - window_s / 2, t1 + window_s / 2))
+        cols["dc"].append(float(np.mean(r["dc_V"])))
+        cols["f"].append(float(np.mean(r["freq_Hz"])))
+        cols["sf"].append(math.hypot(float(np.median(r["freq_stderr_Hz"])), TRACK_FLOOR_HZ))
+        cols["a"].append(float(np.mean(r["amplitude_m"])))
+        q = r["q"][np.isfinite(r["q"]) & np.isfinite(r["q_stderr"])]
+        cols["q"].append(float(np.mean(q)) if q.size else math.nan)
+        x = means[sel]
+        x = x[np.isfinite(x)]
+        if zero is not None and x.size >= 3:
+            cols["x"].append(float(np.mean(x)) - zero[0])
+            spread = float(np.std(x, ddof=1)) / math.sqrt(x.size)
+            cols["sx"].append(math.sqrt(spread**2 + zero[1] ** 2 + STRETCH_FLOOR_M**2))
+        else:
+            cols["x"].append(math.nan)
+            cols["sx"].append(math.nan)
+    c = {k: np.asarray(v, dtype=float) for k, v in cols.items()}
+    if c["t"].size == 0:
+        return []
+    L1 = _l1(session)
+    out = [
+        DataSet("f_track", name, c["t"], c["phi"], c["dc"], c["f"], c["sf"], c["a"] / L1),
+    ]
+    ok = np.isfinite(c["q"])
+    if ok.any():  # one point: the dither's bias is common to every bin, so it is not averaged
+        q = c["q"][ok]
+        sq = math.hypot(float(np.std(q)) / math.sqrt(q.size), TRACK_Q_FLOOR * float(np.mean(q)))
+        out.append(
+            DataSet("q", name, c["t"][ok][:1], c["phi"][ok][:1], c["dc"][ok][:1],
+                    np.array([float(np.mean(q))]), np.array([sq]))
+        )
+    ok = np.isfinite(c["x"])
+    if zero is not None:
+        out.append(
+            DataSet(
+                "stretch", name, c["t"][ok], c["phi"][ok], c["dc"][ok], c["x"][ok],
+                c["sx"][ok], c["a"][ok] / L1, ref_time_s=zero[2],
+            )
+        )
+    return out
+
+
+def _l1(session: Session) -> float:
+    text = str(session.attrs["actuator"])
+    return read_actuator(ConfigReader.parse(text, f"{session.path} (actuator)")).L1_m
+
+
+def _laser_zero(session: Session) -> tuple[float, float, float] | None:
+    """(mean, its standard error, time) of the laser before the first voltage, or None."""
+    hv, disp = session.raw["hv_monitor_V"], session.raw["displacement_m"]
+    fs = session.sample_rate_Hz
+    on = np.flatnonzero(np.abs(hv) > ZERO_V)
+    end = int(on[0]) if on.size else hv.size
+    end = min(end, int(0.5 * fs))
+    if end < 0.05 * fs:
+        return None
+    d = disp[:end]
+    d = d[np.isfinite(d)]
+    if d.size < 10:
+        return None
+    return float(np.mean(d)), float(np.std(d) / math.sqrt(d.size)), 0.5 * end / fs
+
+
+def _window_means(session: Session, rows: np.ndarray, window_s: float) -> np.ndarray:
+    """The laser's mean over each row's window: a constant plus f and 2f, least squares."""
+    fs = session.sample_rate_Hz
+    disp = session.raw["displacement_m"]
+    half = window_s / 2
+    out = np.full(rows.size, np.nan)
+    for i, (t, f) in enumerate(zip(rows["time_s"], rows["drive_freq_Hz"], strict=True)):
+        a, b = round((t - half) * fs), round((t + half) * fs)
+        if a < 0 or b > disp.size or b - a < 10:
+            continue
+        y = disp[a:b]
+        if not np.all(np.isfinite(y)):
+            continue
+        tt = np.arange(a, b) / fs
+        w = 2 * math.pi * f * tt
+        design = np.column_stack(
+            [np.ones_like(tt), np.cos(w), np.sin(w), np.cos(2 * w), np.sin(2 * w)]
+        )
+        out[i] = np.linalg.lstsq(design, y, rcond=None)[0][0]
+    return out
+
+
+# -- sweeps ----------------------------------------------------------------------------------
+def _sweep_sets(session: Session, history: History) -> list[DataSet]:
+    a = session.analysis
+    if a.get("fit_status") != "ok" or not _finite(a.get("resonance_Hz")):
+        return []
+    name = str(session.path)
+    t_ref = float(a.get("fit_reference_time_s", math.nan))
+    t0, t1 = float(a.get("fit_time_from_s", math.nan)), float(a.get("fit_time_to_s", math.nan))
+    if not (_finite(t_ref) and _finite(t0) and _finite(t1)):
+        return []
+    phi = np.array([_phi_rms(session, t0, t1)])
+    dc = np.array([float(np.mean(session.points["dc_V"]))])
+    t = np.array([t_ref])
+    f = np.array([float(a["resonance_Hz"])])
+    sf = np.array([math.hypot(float(a.get("resonance_stderr_Hz", 0.0)), SWEEP_FLOOR_HZ)])
+    out = [DataSet("f_sweep", name, t, phi, dc, f, sf)]
+    if _finite(a.get("q")) and _finite(a.get("q_stderr")):
+        q = float(a["q"])
+        sq = math.hypot(float(a["q_stderr"]), SWEEP_Q_FLOOR * q)
+        out.append(DataSet("q", name, t, phi, dc, np.array([q]), np.array([sq])))
+    return out
+
+
+def _finite(v: object) -> bool:
+    return isinstance(v, int | float) and math.isfinite(v)

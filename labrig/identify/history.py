@@ -1,0 +1,139 @@
+"""The film along a session's voltage history: the creep model, fast enough for a fit.
+
+The dashpot state ζ creeps with τ ≈ 50 s (models.creep): ζ̇ = dashpot_rate(λ_eq(Φ, ζ), ζ),
+with the film at its equilibrium for the present ζ. A fit evaluates this along every
+session's history some hundred times, so the equilibria here are found by Newton's method
+from the previous one (≈ 10 µs) instead of the statics' bracketing search (≈ 0.4 ms);
+the first one, and any Newton step that fails, comes from `models.statics.equilibrium`.
+The history is integrated with Heun's method on its own blocks, merged while the voltage
+stays within `MERGE_V` and for at most `MAX_STEP_S` (the creep's time scale is 50 s).
+
+At each data point the model gives the equilibrium stretch λ_eq and the local expansion
+of the restoring acceleration g about it (g′ = ω₀², g″, g‴ by central differences of the
+analytic g′), from which the small-signal frequency, its backbone shift at a vibration
+amplitude a, and the mean stretch shift of that vibration follow.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from labrig.identify.datasets import History
+from labrig.models import FullModel, ModelError, equilibrium
+
+MAX_STEP_S = 1.0
+MERGE_V = 10.0
+_H = 1e-4  # stretch step of the central differences of g′
+
+
+@dataclass(frozen=True)
+class Expansion:
+    """λ_eq and g′, g″, g‴ there, per point (arrays)."""
+
+    stretch: np.ndarray
+    g1: np.ndarray
+    g2: np.ndarray
+    g3: np.ndarray
+
+    def small_signal_Hz(self) -> np.ndarray:
+        return np.sqrt(self.g1) / (2 * math.pi)
+
+    def backbone_Hz(self, amplitude: np.ndarray) -> np.ndarray:
+        """Natural frequency at stretch amplitude a (Lindstedt, quadratic and cubic terms):
+        ω = ω₀ + (3k₃/(8ω₀) − 5k₂²/(12ω₀³))·a², k₂ = g″/2, k₃ = g‴/6."""
+        w0 = np.sqrt(self.g1)
+        k2, k3 = self.g2 / 2, self.g3 / 6
+        return (w0 + (3 * k3 / (8 * w0) - 5 * k2**2 / (12 * w0**3)) * amplitude**2) / (2 * math.pi)
+
+    def mean_shift(self, amplitude: np.ndarray) -> np.ndarray:
+        """The vibration's shift of the mean stretch: −k₂a²/(2ω₀²)."""
+        return -(self.g2 / 2) * amplitude**2 / (2 * self.g1)
+
+
+class FilmAlongHistory:
+    """One film (a `FullModel`) integrated along one session's voltage history."""
+
+    def __init__(self, model: FullModel, history: History) -> None:
+        self.model = model
+        t, v = _merged(history.time_s, history.phi_rms_V)
+        self.time_s = t
+        self.phi_V = v
+        z0 = model.zeta_default if history.zeta0 is None else history.zeta0
+        self.zeta = self._integrate(z0)
+
+    def zeta_at(self, t_s: np.ndarray) -> np.ndarray:
+        return np.interp(t_s, self.time_s, self.zeta)
+
+    def expansion(self, t_s: np.ndarray, phi_V: np.ndarray) -> Expansion:
+        """λ_eq and the expansion of g at the given times and effective voltages."""
+        zeta = self.zeta_at(np.asarray(t_s, dtype=float))
+        m = self.model
+        lam = np.empty(zeta.size)
+        guess = None
+        order = np.argsort(t_s)
+        for i in order:
+            guess = self._solve(float(phi_V[i]), float(zeta[i]), guess)
+            lam[i] = guess
+        g1 = np.asarray(m.daccel(lam, phi_V, zeta), dtype=float)
+        up = np.asarray(m.daccel(lam + _H, phi_V, zeta), dtype=float)
+        down = np.asarray(m.daccel(lam - _H, phi_V, zeta), dtype=float)
+        g2 = (up - down) / (2 * _H)
+        g3 = (up - 2 * g1 + down) / _H**2
+        return Expansion(lam, g1, g2, g3)
+
+    def rest_stretch(self, t_s: float) -> float:
+        """λ_eq at 0 V with the dashpot as it was at `t_s` (the laser's zero)."""
+        return self._solve(0.0, float(self.zeta_at(np.array([t_s]))[0]), None)
+
+    # -- internals -------------------------------------------------------------------------
+    def _integrate(self, z0: float) -> np.ndarray:
+        m = self.model
+        t, v = self.time_s, self.phi_V
+        zeta = np.empty(t.size)
+        zeta[0] = z0
+        lam = self._solve(float(v[0]), z0, None)
+        for i in range(t.size - 1):
+            h = float(t[i + 1] - t[i])
+            z = float(zeta[i])
+            lam = self._solve(float(v[i]), z, lam)
+            k1 = float(m.dashpot_rate(lam, z))
+            lam_b = self._solve(float(v[i + 1]), z + h * k1, lam)
+            k2 = float(m.dashpot_rate(lam_b, z + h * k1))
+            zeta[i + 1] = z + 0.5 * h * (k1 + k2)
+        return zeta
+
+    def _solve(self, phi: float, zeta: float, guess: float | None) -> float:
+        m = self.model
+        if guess is not None:
+            lam = guess
+            for _ in range(30):
+                g = float(m.accel(lam, phi, zeta))
+                d = float(m.daccel(lam, phi, zeta))
+                if not (d > 0 and math.isfinite(g)):
+                    break
+                step = g / d
+                lam -= step
+                if abs(step) < 1e-13 * lam:
+                    return lam
+        try:
+            return equilibrium(m, phi, zeta).stretch
+        except ModelError:
+            return math.nan
+
+
+def _merged(t: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The history's points, merged while the voltage stays within MERGE_V and for at most
+    MAX_STEP_S (a step's voltage is its mean)."""
+    if t.size == 0:
+        return np.zeros(1), np.zeros(1)
+    keep_t, keep_v = [float(t[0])], [float(v[0])]
+    start = 0
+    for i in range(1, t.size):
+        if abs(v[i] - v[start]) > MERGE_V or t[i] - t[start] >= MAX_STEP_S or i == t.size - 1:
+            keep_t.append(float(t[i]))
+            keep_v.append(float(np.mean(v[start + 1 : i + 1])))
+            start = i
+    return np.asarray(keep_t), np.asarray(keep_v)

@@ -1,0 +1,89 @@
+"""A fit problem from files: the start actuator, the sessions' data sets, the free names.
+
+Refuses, in one line each (ConfigError, exit 2): a session without any quantity the model
+predicts, a start file whose geometry, pre-stretch, spring or mass contradicts the film the
+sessions recorded (unless that value is free), and sessions recorded with different films.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+from pathlib import Path
+
+from labrig.identify.datasets import SessionData, read_session, session_files
+from labrig.identify.fit import FitResult, fit_film
+from labrig.identify.parameters import PARAMETERS, Film
+from labrig.models import ActuatorParams, ConfigError, load_actuator
+from labrig.models.config_reader import ConfigReader
+
+#: Start damping ratio where neither the option nor the start file gives one.
+DEFAULT_DAMPING = 0.05
+#: What a user measures with calipers and a scale: must agree with the sessions' film.
+MEASURED = (
+    "L1_m", "L3_m", "spring_radius_m", "turns", "films", "L2_given_m", "lambda1_pre",
+    "lambda2_pre", "spring_stiffness_N_per_m", "spring_free_length_m", "actuator_mass_kg",
+    "density_kg_per_m3",
+)
+
+
+@dataclass(frozen=True)
+class FitProblem:
+    start: Film
+    free: tuple[str, ...]
+    files: list[Path]
+    sessions: list[SessionData]
+
+    def fit(self) -> FitResult:
+        return fit_film(self.start, self.free, self.sessions)
+
+
+def load_problem(
+    start_path: Path, paths: list[str], free: tuple[str, ...], damping: float | None
+) -> FitProblem:
+    params = load_actuator(start_path)
+    start_damping = damping if damping is not None else _fitted_damping(start_path)
+    if not 0 < start_damping < 1:
+        raise ConfigError(f"labrig model fit: --damping {start_damping!r}: must be in (0, 1)")
+    files = session_files(paths)
+    sessions = []
+    for f in files:
+        s = read_session(f)
+        if not s.datasets:
+            raise ConfigError(
+                f"{f}: holds no quantity the model predicts (no locked tracking rows on a "
+                "steady voltage, no successful sweep fit)"
+            )
+        _check_geometry(start_path, params, s, free)
+        sessions.append(s)
+    return FitProblem(Film(params, start_damping), free, files, sessions)
+
+
+def _fitted_damping(path: Path) -> float:
+    doc = ConfigReader.open(path)
+    if doc.has("fit"):
+        value = doc.mapping("fit").get("damping_ratio")
+        if isinstance(value, int | float):
+            return float(value)
+    return DEFAULT_DAMPING
+
+
+def _check_geometry(
+    start_path: Path, start: ActuatorParams, session: SessionData, free: tuple[str, ...]
+) -> None:
+    freed = {PARAMETERS[n].field for n in free}
+    for name in MEASURED:
+        if name in freed:
+            continue
+        a, b = getattr(start, name), getattr(session.actuator, name)
+        if a != b:
+            field = next((p for p in PARAMETERS.values() if p.field == name), None)
+            key = f"{field.table}.{field.key}" if field else name
+            raise ConfigError(
+                f"{start_path}: {key} = {a!r} contradicts the film recorded with "
+                f"{session.path} ({b!r}): the start file must describe the measured actuator "
+                f"(or free the value: --free {field.name if field else name})"
+            )
+
+
+assert all(f in {x.name for x in dataclasses.fields(ActuatorParams)} for f in MEASURED)
