@@ -43,7 +43,11 @@ def run(args: argparse.Namespace) -> int:
 
     free = parse_free(args.free)
     out = Path(args.out)
-    problem = output_problem(out, folder=False)
+    problem = (
+        "exists already; a fitted file is never overwritten (choose another --out)"
+        if out.exists()
+        else output_problem(out, folder=False)
+    )
     if problem:
         raise ConfigError(f"labrig model fit: --out {out}: {problem}")
     start_path = Path(args.actuator)

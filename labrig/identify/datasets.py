@@ -147,8 +147,8 @@ def _history(session: Session, zeta0: float | None) -> History:
     hv = session.raw["hv_monitor_V"]
     n = max(1, round(HISTORY_S * session.sample_rate_Hz))
     blocks = hv.size // n
-    if blocks == 0:
-        raise ConfigError(f"{session.path}: no samples recorded")
+    if blocks == 0:  # nothing recorded: no data set will need the history
+        return History(np.zeros(0), np.zeros(0), None if zeta0 is None else float(zeta0))
     rms = np.sqrt(np.mean(hv[: blocks * n].reshape(blocks, n) ** 2, axis=1))
     t = (np.arange(blocks) + 0.5) * n / session.sample_rate_Hz
     return History(t, rms, None if zeta0 is None else float(zeta0))

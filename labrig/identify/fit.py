@@ -61,7 +61,7 @@ def fit_film(start: Film, free: tuple[str, ...], sessions: list[SessionData]) ->
     n = residuals.n_points
     if n == 0:
         raise ConfigError("labrig model fit: the sessions hold no quantity the model predicts")
-    if n <= len(free):
+    if n < len(free):
         raise ConfigError(
             f"labrig model fit: {len(free)} free parameters from {n} data points cannot be "
             "identified; free fewer (--free) or add sessions"

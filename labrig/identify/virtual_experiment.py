@@ -1,0 +1,108 @@
+"""Measuring a hidden film on the virtual bench: the experiment the recovery test and the
+identification benchmark share.
+
+A bench file like the shipped `configs/sim.toml` (optionally at a lower sample rate, so
+the plant costs less per virtual second) whose `[sim] actuator` is a film drawn by
+`labrig.identify.hidden_film`; one tracking run through DC steps (the creep is seen in
+each hold) and one stepped sweep across the resonance. The bench's `[actuator]` stays the
+start film: the experiment is what a user with an unknown film would run.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+from labrig.bench.config import load_bench, shipped_config
+from labrig.bench.instruments import open_bench
+from labrig.identify.hidden_film import write_hidden_film
+from labrig.measure.measurement import run_sweep
+from labrig.measure.programme import steps
+from labrig.measure.sweep import SweepSettings
+from labrig.measure.track_run import run_track
+from labrig.measure.tracking import TrackSettings
+from labrig.models import ActuatorParams
+
+#: The tracking run's DC steps (V), its AC (V) and the sweep's drive.
+LEVELS_V = (500.0, 1500.0, 2500.0, 3500.0, 4500.0)
+TRACK_AC_V = 100.0  # 150 V at 4.5 kV draws more than the 18 mA current limit
+SWEEP_DC_V = 3000.0
+SWEEP_AC_V = 50.0
+
+
+@dataclass(frozen=True)
+class HiddenFilmRun:
+    folder: Path
+    config: Path  # the bench file ([sim] actuator = the hidden film)
+    start: Path  # the film the bench believes (the fit's start file)
+    hidden: Path  # the plant's film: the truth, for comparison only
+    truth: ActuatorParams
+    track: Path
+    sweep: Path
+    measurement_s: float  # DAQ time of both runs
+    wall_s: float
+
+
+def hidden_bench(folder: Path, seed: int, sample_rate_Hz: int = 20000, spread: float = 0.05
+                 ) -> tuple[Path, Path, Path, ActuatorParams]:
+    """(bench file, start film, hidden film, its values) written into `folder`."""
+    shipped = shipped_config("sim.toml")
+    (folder / "actuators").mkdir(parents=True, exist_ok=True)
+    start = folder / "actuators" / "start.toml"
+    start.write_text((shipped.parent / "actuators" / "li2021.toml").read_text(encoding="utf-8"))
+    hidden = folder / "actuators" / "hidden.toml"
+    truth = write_hidden_film(start, hidden, seed, spread)
+    text = shipped.read_text(encoding="utf-8")
+    for old, new in (
+        ('file = "actuators/li2021.toml"', 'file = "actuators/start.toml"'),
+        ("sample_rate_Hz = 20000", f"sample_rate_Hz = {sample_rate_Hz}"),
+        ("block_size = 2000", f"block_size = {sample_rate_Hz // 10}"),
+        ("[sim]\n", '[sim]\nactuator = "actuators/hidden.toml"\n'),
+    ):
+        if old not in text:
+            raise RuntimeError(f"configs/sim.toml no longer has {old!r}")
+        text = text.replace(old, new, 1)
+    config = folder / "bench.toml"
+    config.write_text(text, encoding="utf-8")
+    return config, start, hidden, truth
+
+
+def measure_hidden_film(
+    folder: Path,
+    seed: int,
+    hold_s: float = 60.0,
+    sample_rate_Hz: int = 20000,
+    sweep_points: int = 31,
+) -> HiddenFilmRun:
+    """One tracking run (DC steps `LEVELS_V`, each held `hold_s`) and one sweep."""
+    import time
+
+    config_path, start, hidden, truth = hidden_bench(folder, seed, sample_rate_Hz)
+    config = load_bench(config_path)
+    began = time.perf_counter()
+    track, sweep = folder / "track.h5", folder / "sweep.h5"
+    bench = open_bench(config)
+    try:
+        settings = TrackSettings(
+            ac_V=TRACK_AC_V,
+            programme=steps(list(LEVELS_V), hold_s, config.limits.dc_ramp_V_per_s),
+        )
+        t_out = run_track(bench, settings, track, truth=False)
+    finally:
+        bench.close()
+    if t_out.result.exit_status != "success":
+        raise RuntimeError(f"hidden film {seed}: tracking run {t_out.result.reason}")
+    bench = open_bench(config)
+    try:
+        sw = SweepSettings(
+            dc_V=SWEEP_DC_V, ac_V=SWEEP_AC_V, start_hz=200.0, stop_hz=290.0, points=sweep_points
+        )
+        s_out = run_sweep(bench, sw, sweep)
+    finally:
+        bench.close()
+    if s_out.result.exit_status != "success":
+        raise RuntimeError(f"hidden film {seed}: sweep {s_out.result.reason}")
+    return HiddenFilmRun(
+        folder, config_path, start, hidden, truth, track, sweep,
+        t_out.duration_s + s_out.result.measurement_s, time.perf_counter() - began,
+    )
