@@ -19,7 +19,10 @@ from labrig.models import ConfigError
 def register(msub: argparse._SubParsersAction) -> None:
     p = msub.add_parser("fit", help="fit the film's material and damping to sessions")
     p.add_argument("sessions", nargs="+", metavar="SESSION",
-                   help="session files (tracking runs, sweeps) or campaign folders")
+                   help="session files (tracking runs, sweeps), campaign folders, or a CSV "
+                   "of published points (series, dc_V, ac_V, resonance_Hz)")
+    p.add_argument("--series", default=None, metavar="TEXT",
+                   help="of a published-points CSV, only the series containing TEXT")
     p.add_argument("--actuator", required=True, metavar="START.toml",
                    help="the start actuator file (geometry, spring and mass stay as given)")
     p.add_argument("--free", default=None, metavar="NAME,...",
@@ -51,7 +54,7 @@ def run(args: argparse.Namespace) -> int:
     if problem:
         raise ConfigError(f"labrig model fit: --out {out}: {problem}")
     start_path = Path(args.actuator)
-    problem_set = load_problem(start_path, args.sessions, free, args.damping)
+    problem_set = load_problem(start_path, args.sessions, free, args.damping, args.series)
     try:
         result = problem_set.fit()
     except FitFailed as exc:

@@ -9,7 +9,9 @@ Each data set carries its own standard errors:
 - **f_r (tracking)**: the locked `/track` rows on a steady voltage, averaged in bins of
   `BIN_S`; σ is the rows' own `freq_stderr_Hz` (the loop output is correlated over about a
   second, so a bin's mean is about as uncertain as one row: docs/identification.md gives
-  the measured ratio to the Allan deviation) with `TRACK_FLOOR_HZ` added in quadrature.
+  the measured ratio to the Allan deviation); the whole set may be offset by
+  `TRACK_SYSTEMATIC_HZ` (the loop's bias, common to every bin) and each voltage level by
+  `TRACK_LEVEL_HZ` (the model's error there, common to the level's bins).
   The drive's vibration amplitude (`amplitude_m`) goes with each point: the model's
   backbone correction needs it.
 - **f_r (sweep)**: the SDOF fit's `resonance_Hz` ± `resonance_stderr_Hz` at
@@ -19,7 +21,9 @@ Each data set carries its own standard errors:
   reads on the virtual bench, common to every bin and so not averaged down).
 - **static stretch**: the laser's mean over each tracking window (a least-squares fit of
   a constant plus the drive's f and 2f over the window), minus its mean at 0 V before the
-  first voltage, averaged per bin; σ from the windows' scatter with `STRETCH_FLOOR_M`.
+  first voltage, averaged per bin; σ from the windows' scatter; the whole set scaled by
+  the laser's calibration (`LASER_SCALE_SYSTEMATIC`), each level offset by
+  `STRETCH_LEVEL_M`.
 
 Every session also gives its voltage history: the HV monitor's rms over `HISTORY_S`
 blocks, the effective static voltage √(Φ_DC² + Φ_AC²/2) that the creep and the
@@ -28,6 +32,7 @@ electrostatic stiffness see.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import tomllib
 from dataclasses import dataclass, field
@@ -48,13 +53,16 @@ STEADY_V = 20.0
 HISTORY_S = 0.1
 #: Below this |HV| (V) the drive counts as off (the laser's zero before the first voltage).
 ZERO_V = 20.0
-#: Systematic floors, added in quadrature (measured on the virtual bench against the
-#: plant's truth: docs/identification.md, "What the data can tell").
-TRACK_FLOOR_HZ = 0.01
+#: Systematic errors (measured on the virtual bench against the plant's truth:
+#: docs/identification.md, "What the data can tell"). A data set of many points carries
+#: its own as a common offset (`DataSet.systematic`); a one-point set adds it in quadrature.
+TRACK_SYSTEMATIC_HZ = 0.02  # the loop's bias against the model: −0.02 … +0.005 Hz
+TRACK_LEVEL_HZ = 0.005  # the model's error at one voltage: −0.002 … +0.004 Hz
+LASER_SCALE_SYSTEMATIC = 1e-3  # the laser's analog scaling (mm/V), calibrated to 0.1 %
+STRETCH_LEVEL_M = 0.5e-6  # the model's error at one voltage (the vibration's mean)
 SWEEP_FLOOR_HZ = 0.01
 TRACK_Q_FLOOR = 0.06
 SWEEP_Q_FLOOR = 0.02
-STRETCH_FLOOR_M = 1e-6
 
 #: Kinds of data set, and what each predicts.
 KINDS = {
@@ -62,6 +70,7 @@ KINDS = {
     "f_sweep": "sweep's fitted f_r (creep model at the fit's reference time, small-signal)",
     "q": "Q = 1/(2 ζ_d) (the added viscous damping)",
     "stretch": "static displacement against DC (creep model: the equilibrium's stretch)",
+    "f_published": "published f_r against DC (labrig.identify.published)",
 }
 
 
@@ -72,6 +81,9 @@ class History:
     time_s: np.ndarray
     phi_rms_V: np.ndarray
     zeta0: float | None  # the film's dashpot state at t = 0 (None: relaxed)
+    #: the vibration's stretch amplitude per block (tracking: the rows' `amplitude_m`/L1;
+    #: empty where unknown, taken as none): it shifts the mean stretch the dashpot follows
+    amplitude: np.ndarray = field(default_factory=lambda: np.zeros(0))
 
 
 @dataclass(frozen=True)
@@ -87,6 +99,19 @@ class DataSet:
     sigma: np.ndarray
     amplitude: np.ndarray = field(default_factory=lambda: np.zeros(0))  # stretch amplitude
     ref_time_s: float = 0.0  # stretch: the time of the laser's zero (0 V)
+    #: σ of an error common to every point (a bias of the method or a calibration, the same
+    #: in each bin so never averaged down); the fit carries it as a nuisance parameter with
+    #: this Gaussian prior: an offset (in the data's unit) or, with `relative`, a scale
+    systematic: float = 0.0
+    relative: bool = False
+    #: σ of an offset common to the points of one voltage level (the model's error at that
+    #: voltage: the same in each of the level's bins), one nuisance parameter per level
+    level_systematic: float = 0.0
+
+    @property
+    def levels(self) -> np.ndarray:
+        """The voltage level of each point (its DC to the nearest `STEADY_V` × 5)."""
+        return np.round(self.dc_V / (5 * STEADY_V)).astype(int)
 
     @property
     def name(self) -> str:
@@ -138,6 +163,11 @@ def read_session(path: Path) -> SessionData:
     else:
         raise ConfigError(f"{path}: neither a sweep nor a tracking session")
     history = _history(session, zeta0)
+    if kind == "tracking" and session.track is not None and session.track.size:
+        rows = session.track
+        a = np.interp(history.time_s, rows["time_s"], rows["amplitude_m"] / actuator.L1_m,
+                      left=0.0, right=0.0)
+        history = dataclasses.replace(history, amplitude=a)
     sets = _tracking_sets(session, history) if kind == "tracking" else _sweep_sets(session, history)
     return SessionData(path, kind, actuator, history, tuple(s for s in sets if len(s)))
 
@@ -186,7 +216,7 @@ def _tracking_sets(session: Session, history: History) -> list[DataSet]:
         cols["phi"].append(_phi_rms(session, t0 - window_s / 2, t1 + window_s / 2))
         cols["dc"].append(float(np.mean(r["dc_V"])))
         cols["f"].append(float(np.mean(r["freq_Hz"])))
-        cols["sf"].append(math.hypot(float(np.median(r["freq_stderr_Hz"])), TRACK_FLOOR_HZ))
+        cols["sf"].append(float(np.median(r["freq_stderr_Hz"])))
         cols["a"].append(float(np.mean(r["amplitude_m"])))
         q = r["q"][np.isfinite(r["q"]) & np.isfinite(r["q_stderr"])]
         cols["q"].append(float(np.mean(q)) if q.size else math.nan)
@@ -195,7 +225,7 @@ def _tracking_sets(session: Session, history: History) -> list[DataSet]:
         if zero is not None and x.size >= 3:
             cols["x"].append(float(np.mean(x)) - zero[0])
             spread = float(np.std(x, ddof=1)) / math.sqrt(x.size)
-            cols["sx"].append(math.sqrt(spread**2 + zero[1] ** 2 + STRETCH_FLOOR_M**2))
+            cols["sx"].append(math.hypot(spread, zero[1]))
         else:
             cols["x"].append(math.nan)
             cols["sx"].append(math.nan)
@@ -204,7 +234,8 @@ def _tracking_sets(session: Session, history: History) -> list[DataSet]:
         return []
     L1 = _l1(session)
     out = [
-        DataSet("f_track", name, c["t"], c["phi"], c["dc"], c["f"], c["sf"], c["a"] / L1),
+        DataSet("f_track", name, c["t"], c["phi"], c["dc"], c["f"], c["sf"], c["a"] / L1,
+                systematic=TRACK_SYSTEMATIC_HZ, level_systematic=TRACK_LEVEL_HZ),
     ]
     ok = np.isfinite(c["q"])
     if ok.any():  # one point: the dither's bias is common to every bin, so it is not averaged
@@ -220,6 +251,8 @@ def _tracking_sets(session: Session, history: History) -> list[DataSet]:
             DataSet(
                 "stretch", name, c["t"][ok], c["phi"][ok], c["dc"][ok], c["x"][ok],
                 c["sx"][ok], c["a"][ok] / L1, ref_time_s=zero[2],
+                systematic=LASER_SCALE_SYSTEMATIC, relative=True,
+                level_systematic=STRETCH_LEVEL_M,
             )
         )
     return out

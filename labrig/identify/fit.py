@@ -44,6 +44,7 @@ class FitResult:
     residuals: np.ndarray  # weighted, at the optimum
     evaluations: int
     seconds: float
+    betas: np.ndarray | None = None  # the data sets' fitted offsets, in units of their prior
 
     def identified(self, name: str) -> bool:
         return self.fisher.identified(name)
@@ -70,32 +71,41 @@ def fit_film(start: Film, free: tuple[str, ...], sessions: list[SessionData]) ->
     evaluations = 0
     active = free
     film = start
+    betas = np.zeros(residuals.n_nuisance)
     for _ in range(MAX_ROUNDS):
-        scaling = Scaling(active, film if active == free else _reset(film, start, free, active))
-        sol, evals = _solve(scaling, residuals)
+        scaling = Scaling(active, _reset(film, start, free, active))
+        sol, evals = _solve(scaling, residuals, betas)
         evaluations += evals
-        film = scaling.film(list(sol.x))
-        jac, evals = _jacobian(Scaling(free, film), residuals)
+        film = scaling.film(list(sol.x[: len(active)]))
+        betas = np.asarray(sol.x[len(active) :])
+        info, chi2, evals = _analyse(film, free, residuals, betas, len(active))
         evaluations += evals
-        r = residuals(film)
-        dof = max(1, n - len(active))
-        chi2 = float(np.sum(r**2) / dof)
-        info = fisher(free, jac, scale=max(1.0, chi2))
         kept = tuple(p for p in free if info.identified(p))
-        if kept == active:
-            break
-        if not kept:
+        if kept == active or not kept:
             break
         active = kept
     film = _reset(film, start, free, active)
-    r = residuals(film)
+    r = residuals(film, betas)
     chi2 = float(np.sum(r**2) / max(1, n - len(active)))
     if not math.isfinite(chi2) or np.max(np.abs(r)) >= 1e5:
         raise FitFailed("labrig model fit: the fit did not converge (the model cannot follow "
                         "the data from this start file)")
+    info, _, evals = _analyse(film, free, residuals, betas, len(active))
     return FitResult(
-        start, film, free, info, chi2, n, r, evaluations, time.perf_counter() - began
+        start, film, free, info, chi2, n, r[:n], evaluations + evals,
+        time.perf_counter() - began, betas,
     )
+
+
+def _analyse(
+    film: Film, free: tuple[str, ...], residuals: Residuals, betas: np.ndarray, n_active: int
+) -> tuple[Fisher, float, int]:
+    """The Fisher analysis over every free parameter (the offsets marginalised) and χ²_red."""
+    jac, evals = jacobian(Scaling(free, film), residuals, betas)
+    r = residuals(film, betas)
+    chi2 = float(np.sum(r[: residuals.n_points] ** 2) / max(1, residuals.n_points - n_active))
+    names = free + residuals.nuisance_names()
+    return fisher(names, jac, scale=max(1.0, chi2), nuisance=residuals.n_nuisance), chi2, evals
 
 
 def _reset(film: Film, start: Film, free: tuple[str, ...], active: tuple[str, ...]) -> Film:
@@ -103,36 +113,53 @@ def _reset(film: Film, start: Film, free: tuple[str, ...], active: tuple[str, ..
     return film.with_values({p: start.value(p) for p in free if p not in active})
 
 
-def _solve(scaling: Scaling, residuals: Residuals) -> tuple[object, int]:
+def _solve(scaling: Scaling, residuals: Residuals, betas: np.ndarray) -> tuple[object, int]:
     lo, hi = scaling.bounds()
+    p = len(scaling.names)
+    nb = residuals.n_nuisance
+    lo, hi = lo + [-np.inf] * nb, hi + [np.inf] * nb
 
-    def fun(x: np.ndarray) -> np.ndarray:
-        return residuals(scaling.film(list(x)))
+    def fun(z: np.ndarray) -> np.ndarray:
+        return residuals(scaling.film(list(z[:p])), z[p:])
 
+    def jac(z: np.ndarray) -> np.ndarray:
+        """Forward differences in x (each a model evaluation), exact in β."""
+        base = fun(z)
+        cols = []
+        for i in range(p):
+            step = z.copy()
+            step[i] += DIFF_STEP
+            cols.append((fun(step) - base) / DIFF_STEP)
+        physical = np.column_stack(cols) if cols else np.zeros((base.size, 0))
+        return np.hstack([physical, residuals.nuisance_jacobian(scaling.film(list(z[:p])))])
+
+    z0 = np.concatenate([np.zeros(p), betas])
     try:
         sol = least_squares(
-            fun, np.zeros(len(scaling.names)), bounds=(lo, hi), diff_step=DIFF_STEP,
-            x_scale=1.0, method="trf", max_nfev=200 * (len(scaling.names) + 1),
+            fun, z0, jac=jac, bounds=(lo, hi), x_scale=1.0, method="trf",
+            max_nfev=100 * (p + 1),
         )
     except ValueError as exc:  # residuals not finite at the start
         raise FitFailed(f"labrig model fit: the model cannot be evaluated ({exc})") from None
-    if not (sol.success or sol.status == 0) or not np.all(np.isfinite(sol.x)):
-        raise FitFailed(f"labrig model fit: the fit did not converge ({sol.message})")
-    if sol.status == 0:
+    if sol.status <= 0 or not np.all(np.isfinite(sol.x)):
         raise FitFailed(
             f"labrig model fit: the fit did not converge in {sol.nfev} evaluations"
         )
-    return sol, int(sol.nfev + (sol.njev or 0) * len(scaling.names))
+    return sol, int(sol.nfev + (sol.njev or 0) * (p + 2))
 
 
-def _jacobian(scaling: Scaling, residuals: Residuals) -> tuple[np.ndarray, int]:
-    """Central differences of the weighted residuals in x at x = 0."""
+def jacobian(
+    scaling: Scaling, residuals: Residuals, betas: np.ndarray
+) -> tuple[np.ndarray, int]:
+    """∂(weighted residuals)/∂(x, β) at x = 0: central differences in x, exact in β."""
     cols = []
     for i in range(len(scaling.names)):
         x = np.zeros(len(scaling.names))
         x[i] = DIFF_STEP
-        up = residuals(scaling.film(list(x)))
+        up = residuals(scaling.film(list(x)), betas)
         x[i] = -DIFF_STEP
-        down = residuals(scaling.film(list(x)))
+        down = residuals(scaling.film(list(x)), betas)
         cols.append((up - down) / (2 * DIFF_STEP))
-    return np.column_stack(cols), 2 * len(scaling.names)
+    jac = np.column_stack(cols) if cols else np.zeros((len(betas), 0))
+    film = scaling.film([0.0] * len(scaling.names))
+    return np.hstack([jac, residuals.nuisance_jacobian(film)]), 2 * len(scaling.names) + 1

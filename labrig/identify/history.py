@@ -7,6 +7,10 @@ from the previous one (≈ 10 µs) instead of the statics' bracketing search (�
 the first one, and any Newton step that fails, comes from `models.statics.equilibrium`.
 The history is integrated with Heun's method on its own blocks, merged while the voltage
 stays within `MERGE_V` and for at most `MAX_STEP_S` (the creep's time scale is 50 s).
+Where the film vibrates (a tracking run drives it at resonance, up to 0.2 in stretch at
+4.5 kV), the dashpot follows the vibration's mean stretch and its rate is averaged over
+the vibration (second order in the amplitude): that moves the creep by as much as the
+data resolve.
 
 At each data point the model gives the equilibrium stretch λ_eq and the local expansion
 of the restoring acceleration g about it (g′ = ω₀², g″, g‴ by central differences of the
@@ -58,9 +62,11 @@ class FilmAlongHistory:
 
     def __init__(self, model: FullModel, history: History) -> None:
         self.model = model
-        t, v = _merged(history.time_s, history.phi_rms_V)
+        amp = history.amplitude if history.amplitude.size else np.zeros(history.time_s.size)
+        t, v, a = _merged(history.time_s, history.phi_rms_V, amp)
         self.time_s = t
         self.phi_V = v
+        self.amplitude = a
         z0 = model.zeta_default if history.zeta0 is None else history.zeta0
         self.zeta = self._integrate(z0)
 
@@ -90,8 +96,7 @@ class FilmAlongHistory:
 
     # -- internals -------------------------------------------------------------------------
     def _integrate(self, z0: float) -> np.ndarray:
-        m = self.model
-        t, v = self.time_s, self.phi_V
+        t, v, a = self.time_s, self.phi_V, self.amplitude
         zeta = np.empty(t.size)
         zeta[0] = z0
         lam = self._solve(float(v[0]), z0, None)
@@ -99,11 +104,24 @@ class FilmAlongHistory:
             h = float(t[i + 1] - t[i])
             z = float(zeta[i])
             lam = self._solve(float(v[i]), z, lam)
-            k1 = float(m.dashpot_rate(lam, z))
+            k1 = self._rate(lam, float(v[i]), z, float(a[i]))
             lam_b = self._solve(float(v[i + 1]), z + h * k1, lam)
-            k2 = float(m.dashpot_rate(lam_b, z + h * k1))
+            k2 = self._rate(lam_b, float(v[i + 1]), z + h * k1, float(a[i + 1]))
             zeta[i + 1] = z + 0.5 * h * (k1 + k2)
         return zeta
+
+    def _rate(self, lam: float, phi: float, zeta: float, amp: float) -> float:
+        """The dashpot's rate averaged over a vibration of stretch amplitude `amp` about the
+        vibration's mean λ_eq + x0 (x0 = −k₂a²/2ω₀²): r(λm) + r″(λm)·a²/4."""
+        m = self.model
+        if amp <= 0:
+            return float(m.dashpot_rate(lam, zeta))
+        g1 = float(m.daccel(lam, phi, zeta))
+        g2 = float(m.daccel(lam + _H, phi, zeta) - m.daccel(lam - _H, phi, zeta)) / (2 * _H)
+        mean = lam - (g2 / 2) * amp**2 / (2 * g1)
+        r0 = float(m.dashpot_rate(mean, zeta))
+        curv = float(m.dashpot_rate(mean + _H, zeta) - 2 * r0 + m.dashpot_rate(mean - _H, zeta))
+        return r0 + curv / _H**2 * amp**2 / 4
 
     def _solve(self, phi: float, zeta: float, guess: float | None) -> float:
         m = self.model
@@ -124,16 +142,19 @@ class FilmAlongHistory:
             return math.nan
 
 
-def _merged(t: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def _merged(
+    t: np.ndarray, v: np.ndarray, a: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The history's points, merged while the voltage stays within MERGE_V and for at most
-    MAX_STEP_S (a step's voltage is its mean)."""
+    MAX_STEP_S (a step's voltage and amplitude are its means)."""
     if t.size == 0:
-        return np.zeros(1), np.zeros(1)
-    keep_t, keep_v = [float(t[0])], [float(v[0])]
+        return np.zeros(1), np.zeros(1), np.zeros(1)
+    keep_t, keep_v, keep_a = [float(t[0])], [float(v[0])], [float(a[0])]
     start = 0
     for i in range(1, t.size):
         if abs(v[i] - v[start]) > MERGE_V or t[i] - t[start] >= MAX_STEP_S or i == t.size - 1:
             keep_t.append(float(t[i]))
             keep_v.append(float(np.mean(v[start + 1 : i + 1])))
+            keep_a.append(float(np.mean(a[start + 1 : i + 1])))
             start = i
-    return np.asarray(keep_t), np.asarray(keep_v)
+    return np.asarray(keep_t), np.asarray(keep_v), np.asarray(keep_a)

@@ -73,27 +73,55 @@ class Fisher:
         return out
 
 
-def fisher(names: tuple[str, ...], jacobian: np.ndarray, scale: float = 1.0) -> Fisher:
-    """The Fisher analysis of a weighted Jacobian (rows: residuals, columns: `names`).
+def fisher(
+    names: tuple[str, ...], jacobian: np.ndarray, scale: float = 1.0, nuisance: int = 0
+) -> Fisher:
+    """The Fisher analysis of a weighted Jacobian (rows: residuals, columns: `names`, then
+    `nuisance` more columns: offsets marginalised over, not reported).
 
     `scale` multiplies the covariance (χ²_red where the residuals show the σ were too small;
     1 where they were right or too large)."""
     _, s, vt = np.linalg.svd(jacobian, full_matrices=False)
     top = float(s[0]) if s.size and s[0] > 0 else 0.0
     inv = np.where(s > RCOND * top, 1.0 / np.where(s > 0, s, 1.0) ** 2, math.inf)
-    cov = np.zeros((len(names), len(names)))
+    width = jacobian.shape[1]
+    full = np.zeros((width, width))
     with np.errstate(invalid="ignore"):
         for k in range(s.size):
             outer = np.outer(vt[k], vt[k])
             if math.isfinite(inv[k]):
-                cov += inv[k] * outer
+                full += inv[k] * outer
             else:  # an unseen direction: infinite wherever it has a share
-                cov = np.where(np.abs(outer) > 1e-12, math.inf, cov)
-    cov *= scale
-    combos = []
-    for k in np.argsort(-s):
-        v = vt[k] / np.max(np.abs(vt[k]))
-        powers = {n: float(p) for n, p in zip(names, v, strict=True) if abs(p) >= SHOWN_COMPONENT}
-        sig = math.sqrt(inv[k] * scale) / float(np.max(np.abs(vt[k])))
-        combos.append(Combination(powers, sig if math.isfinite(sig) else math.inf))
-    return Fisher(names, cov, tuple(combos))
+                full = np.where(np.abs(outer) > 1e-12, math.inf, full)
+    if s.size < width:  # fewer residuals than columns: the rest is unseen too
+        full[:] = math.inf
+    p = width - nuisance
+    cov = full[:p, :p] * scale
+    return Fisher(names[:p], cov, _combinations(names[:p], cov))
+
+
+def _combinations(names: tuple[str, ...], cov: np.ndarray) -> tuple[Combination, ...]:
+    """Eigen-directions of the (marginal) covariance, best determined first; a parameter
+    with an infinite variance is its own unseen direction."""
+    seen = [i for i in range(len(names)) if math.isfinite(cov[i, i])]
+    out = []
+    if seen:
+        sub = cov[np.ix_(seen, seen)]
+        finite = np.all(np.isfinite(sub))
+        if finite:
+            values, vectors = np.linalg.eigh(sub)
+            for k in np.argsort(values):
+                v = vectors[:, k]
+                big = float(np.max(np.abs(v)))
+                v = v / v[np.argmax(np.abs(v))]
+                powers = {
+                    names[seen[i]]: float(c) for i, c in enumerate(v) if abs(c) >= SHOWN_COMPONENT
+                }
+                sig = math.sqrt(max(float(values[k]), 0.0)) / big
+                out.append(Combination(powers, sig))
+        else:
+            seen = []
+    out.extend(
+        Combination({names[i]: 1.0}, math.inf) for i in range(len(names)) if i not in seen
+    )
+    return tuple(out)

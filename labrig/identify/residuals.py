@@ -32,6 +32,7 @@ MODEL_USED = {
     "f_sweep": "creep model at the fit's reference time, small-signal",
     "q": "1/(2 ζ_d)",
     "stretch": "creep model along the voltage history, static equilibrium + vibration's mean",
+    "f_published": "small-signal at the fresh film (ζ = λ1p)",
 }
 
 
@@ -59,7 +60,7 @@ def _predict_one(film: Film, along: FilmAlongHistory | None, d: DataSet) -> np.n
     ex = along.expansion(d.time_s, d.phi_rms_V)
     if d.kind == "f_track":
         return ex.backbone_Hz(d.amplitude)
-    if d.kind == "f_sweep":
+    if d.kind in ("f_sweep", "f_published"):
         return ex.small_signal_Hz()
     if d.kind == "stretch":
         rest = along.rest_stretch(d.ref_time_s)
@@ -68,18 +69,76 @@ def _predict_one(film: Film, along: FilmAlongHistory | None, d: DataSet) -> np.n
 
 
 @dataclass(frozen=True)
+class Nuisance:
+    """One correlated error: a data set's points `mask` offset by β·sigma (or scaled by
+    1 + β·sigma), β with a unit Gaussian prior."""
+
+    dataset: int
+    mask: np.ndarray
+    sigma: float
+    relative: bool
+    name: str
+
+
+def nuisances(sets: list[DataSet]) -> list[Nuisance]:
+    out = []
+    for j, d in enumerate(sets):
+        if d.systematic > 0:
+            what = "scale" if d.relative else "offset"
+            out.append(Nuisance(j, np.ones(len(d), bool), d.systematic, d.relative,
+                                f"{what} of {d.name}"))
+        if d.level_systematic > 0:
+            for level in np.unique(d.levels):
+                out.append(Nuisance(j, d.levels == level, d.level_systematic, False,
+                                    f"offset of {d.name} at {level * 100} V"))
+    return out
+
+
 class Residuals:
-    """Weighted residuals (prediction − data)/σ, concatenated over the data sets."""
+    """Weighted residuals (prediction − data)/σ over the data sets, then one prior residual
+    β per correlated error (`Nuisance`): the sets' common errors, marginalised by the fit."""
 
-    sessions: list[SessionData]
+    def __init__(self, sessions: list[SessionData]) -> None:
+        self.sessions = sessions
+        self.sets = datasets(sessions)
+        self.nuisance = nuisances(self.sets)
 
-    def __call__(self, film: Film) -> np.ndarray:
+    def __call__(self, film: Film, betas: np.ndarray | None = None) -> np.ndarray:
+        b = np.zeros(self.n_nuisance) if betas is None else np.asarray(betas, dtype=float)
+        preds = [p.copy() for p in predict(film, self.sessions)]
+        for beta, nu in zip(b, self.nuisance, strict=True):
+            p = preds[nu.dataset]
+            if nu.relative:
+                p[nu.mask] *= 1 + beta * nu.sigma
+            else:
+                p[nu.mask] += beta * nu.sigma
         parts = []
-        for d, p in zip(datasets(self.sessions), predict(film, self.sessions), strict=True):
+        for d, p in zip(self.sets, preds, strict=True):
             r = (p - d.value) / d.sigma
             parts.append(np.where(np.isfinite(r), r, 1e6))  # a film the model cannot solve
-        return np.concatenate(parts) if parts else np.zeros(0)
+        parts.append(b)
+        return np.concatenate(parts)
 
     @property
     def n_points(self) -> int:
-        return sum(len(d) for d in datasets(self.sessions))
+        return sum(len(d) for d in self.sets)
+
+    @property
+    def n_nuisance(self) -> int:
+        return len(self.nuisance)
+
+    def nuisance_names(self) -> tuple[str, ...]:
+        return tuple(nu.name for nu in self.nuisance)
+
+    def nuisance_jacobian(self, film: Film) -> np.ndarray:
+        """∂residuals/∂β (exact: an offset enters linearly, a scale times the prediction)."""
+        starts = np.cumsum([0] + [len(d) for d in self.sets])
+        preds = predict(film, self.sessions) if any(n.relative for n in self.nuisance) else None
+        jac = np.zeros((self.n_points + self.n_nuisance, self.n_nuisance))
+        for k, nu in enumerate(self.nuisance):
+            d = self.sets[nu.dataset]
+            scale = preds[nu.dataset] if (nu.relative and preds is not None) else 1.0
+            col = np.where(nu.mask, nu.sigma * scale / d.sigma, 0.0)
+            jac[starts[nu.dataset] : starts[nu.dataset + 1], k] = col
+            jac[self.n_points + k, k] = 1.0
+        return jac

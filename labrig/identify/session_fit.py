@@ -14,6 +14,7 @@ from pathlib import Path
 from labrig.identify.datasets import SessionData, read_session, session_files
 from labrig.identify.fit import FitResult, fit_film
 from labrig.identify.parameters import PARAMETERS, Film
+from labrig.identify.published import read_published
 from labrig.models import ActuatorParams, ConfigError, load_actuator
 from labrig.models.config_reader import ConfigReader
 
@@ -39,14 +40,22 @@ class FitProblem:
 
 
 def load_problem(
-    start_path: Path, paths: list[str], free: tuple[str, ...], damping: float | None
+    start_path: Path,
+    paths: list[str],
+    free: tuple[str, ...],
+    damping: float | None,
+    series: str | None = None,
 ) -> FitProblem:
+    """Sessions (files or campaign folders) and published-points CSVs (`series`: the rows
+    whose series contains it) against the start actuator."""
     params = load_actuator(start_path)
     start_damping = damping if damping is not None else _fitted_damping(start_path)
     if not 0 < start_damping < 1:
         raise ConfigError(f"labrig model fit: --damping {start_damping!r}: must be in (0, 1)")
-    files = session_files(paths)
-    sessions = []
+    csvs = [Path(p) for p in paths if str(p).endswith(".csv")]
+    files = session_files([p for p in paths if not str(p).endswith(".csv")]) if len(
+        csvs) < len(paths) else []
+    sessions = [read_published(c, params, series) for c in csvs]
     for f in files:
         s = read_session(f)
         if not s.datasets:
@@ -56,7 +65,7 @@ def load_problem(
             )
         _check_geometry(start_path, params, s, free)
         sessions.append(s)
-    return FitProblem(Film(params, start_damping), free, files, sessions)
+    return FitProblem(Film(params, start_damping), free, csvs + files, sessions)
 
 
 def _fitted_damping(path: Path) -> float:

@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from labrig.identify.datasets import HISTORY_S, DataSet, History, SessionData
-from labrig.identify.fit import DIFF_STEP, FitResult
+from labrig.identify.fit import FitResult, jacobian
 from labrig.identify.identifiability import fisher
 from labrig.identify.parameters import Scaling
 from labrig.identify.residuals import Residuals
@@ -66,12 +66,13 @@ def _sweep(dc_V: float, q: float, film: ActuatorParams) -> Candidate:
     t = np.arange(HISTORY_S, ramp + 30.0, HISTORY_S)
     v = np.minimum(t / ramp, 1.0) * dc_V
     one = np.array([ramp + 15.0])
+    volts = np.array([dc_V])
     sets = (
-        DataSet("q", "candidate", one, np.array([dc_V]), np.array([dc_V]), np.zeros(1),
-                np.array([Q_REL_SIGMA * q])),
+        DataSet("f_sweep", "candidate", one, volts, volts, np.zeros(1), np.array([F_SIGMA_HZ])),
+        DataSet("q", "candidate", one, volts, volts, np.zeros(1), np.array([Q_REL_SIGMA * q])),
     )
     return Candidate(
-        f"a sweep across the resonance at {dc_V:g} V (its Q)",
+        f"a sweep across the resonance at {dc_V:g} V (its f_r and Q)",
         SessionData(Path("candidate"), "sweep", film, History(t, v, None), sets),
     )
 
@@ -80,7 +81,7 @@ def candidates(top_V: float, q: float, film: ActuatorParams) -> list[Candidate]:
     top = float(top_V)
     levels = [500.0 + k * (top - 500.0) / 4 for k in range(5)]
     return [
-        _sweep(0.6 * top, q, film),
+        _sweep(round(0.6 * top, -2), q, film),
         _tracking([top], 120.0, f"a tracking step to {top:g} V held 120 s", film),
         _tracking(levels, 60.0, "tracking steps at " + ", ".join(f"{x:g}" for x in levels)
                   + " V, each held 60 s", film),
@@ -94,30 +95,21 @@ def suggestions(result: FitResult, sessions: list[SessionData]) -> dict[str, str
     missing = [n for n in result.free if not result.identified(n)]
     if not missing:
         return {}
-    data_jac = _jacobian(result, sessions)
+    data = Residuals(sessions)
+    scaling = Scaling(result.free, result.film)
+    betas = result.betas if result.betas is not None else np.zeros(data.n_nuisance)
+    data_jac, _ = jacobian(scaling, data, betas)
     top = max((float(np.max(d.dc_V)) for s in sessions for d in s.datasets if len(d)), default=0)
     top = max(round(top, -2), 1000.0)
     q = 1.0 / (2.0 * result.film.damping_ratio)
+    names = result.free + data.nuisance_names()
     out = {n: "" for n in missing}
     for cand in candidates(top, q, result.film.params):
-        jac = np.vstack([data_jac, _jacobian(result, [cand.session])])
-        info = fisher(result.free, jac)
+        extra, _ = jacobian(scaling, Residuals([cand.session]), np.zeros(0))
+        extra = np.hstack([extra, np.zeros((extra.shape[0], data.n_nuisance))])
+        info = fisher(names, np.vstack([data_jac, extra]), scale=max(1.0, result.chi2_red),
+                      nuisance=data.n_nuisance)
         for n in missing:
             if not out[n] and info.identified(n):
                 out[n] = cand.text
     return out
-
-
-def _jacobian(result: FitResult, sessions: list[SessionData]) -> np.ndarray:
-    scaling = Scaling(result.free, result.film)
-    residuals = Residuals(sessions)
-    cols = []
-    for i in range(len(result.free)):
-        x = np.zeros(len(result.free))
-        x[i] = DIFF_STEP
-        up = residuals(scaling.film(list(x)))
-        x[i] = -DIFF_STEP
-        cols.append((up - residuals(scaling.film(list(x)))) / (2 * DIFF_STEP))
-    return np.column_stack(cols)
-
-

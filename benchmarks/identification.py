@@ -1,0 +1,140 @@
+"""Learning a film the model does not know, on the virtual bench (the film fit's must-shows).
+
+Every figure is held to the plant's own film: a seeded draw about the paper's values
+(labrig.identify.hidden_film), recorded with the sessions but never read by the fit.
+
+- recovery: the full experiment at 20 kS/s (one tracking run 500-4500 V in 1 kV steps, each
+  held 60 s, 100 V AC; one 31-point sweep at 3 kV): how many of the seven default
+  parameters the data identify, the largest |value - truth|/σ among them (target < 2.5),
+  the refitted model's largest error at 1, 2 and 4 kV against the plant (target ≤ 0.2 Hz),
+  the least squares' wall time (target ≤ 10 s), and the tracker's per-row uncertainty
+  against the Allan deviation of its rows about the fitted model.
+- coverage: over 20 seeds of the short experiment (5 kS/s, 15 s holds), per parameter, how
+  often the 68 % interval (±1σ) holds the truth (target 55-80 %) and how often ±2.5σ does.
+  Takes 4-6 min on the shared machine; the recovery about 2 min.
+"""
+
+from __future__ import annotations
+
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+from labrig.bench.config import load_bench
+from labrig.bench.instruments import plan_bench
+from labrig.benchmarking import BenchResult
+from labrig.identify.datasets import read_session
+from labrig.identify.parameters import DEFAULT_FREE, Film
+from labrig.identify.residuals import predict
+from labrig.identify.session_fit import load_problem
+from labrig.identify.virtual_experiment import measure_hidden_film
+from labrig.measure.pll import allan_deviation
+from labrig.models import FullModel, small_signal
+
+UNMEASURED_V = (1000.0, 2000.0, 4000.0)
+PLANT_DAMPING = 0.05  # configs/sim.toml's [sim] damping_ratio
+COVERAGE_SEEDS = range(100, 120)
+
+
+def _fit(run):  # type: ignore[no-untyped-def]
+    problem = load_problem(run.start, [str(run.track), str(run.sweep)], DEFAULT_FREE, None)
+    return problem, problem.fit()
+
+
+def bench_recovery() -> list[BenchResult]:
+    with tempfile.TemporaryDirectory() as tmp:
+        run = measure_hidden_film(Path(tmp), seed=7, hold_s=60.0)
+        _, result = _fit(run)
+        truth = Film(run.truth, PLANT_DAMPING)
+        pulls = [
+            abs(result.film.value(n) - truth.value(n)) / result.stderr(n)  # type: ignore[operator]
+            for n in DEFAULT_FREE if result.identified(n)
+        ]
+        bench = plan_bench(load_bench(run.config))
+        try:
+            assert bench.plant is not None
+            fitted = FullModel(result.film.params)
+            errors = [
+                abs(small_signal(fitted, v).frequency_hz - bench.plant.natural_frequency_Hz(v))
+                for v in UNMEASURED_V
+            ]
+            start_errors = [
+                abs(small_signal(bench.model, v).frequency_hz - bench.plant.natural_frequency_Hz(v))
+                for v in UNMEASURED_V
+            ]
+        finally:
+            bench.close()
+        ratio = _stderr_over_allan(run.track, result.film)
+        return [
+            BenchResult("recovery: parameters identified (of 7)", sum(
+                result.identified(n) for n in DEFAULT_FREE), ""),
+            BenchResult("recovery: largest |pull| of an identified parameter", max(pulls),
+                        "σ", "< 2.5", max(pulls) < 2.5),
+            BenchResult("recovery: largest f_r error at 1/2/4 kV, fitted model", max(errors),
+                        "Hz", "<= 0.2", max(errors) <= 0.2),
+            BenchResult("recovery: largest f_r error at 1/2/4 kV, start model",
+                        max(start_errors), "Hz"),
+            BenchResult("recovery: least squares, one tracking run + one sweep",
+                        result.seconds, "s", "<= 10", result.seconds <= 10),
+            BenchResult("recovery: chi2_red", result.chi2_red, ""),
+            BenchResult("recovery: measurement (DAQ time)", run.measurement_s, "s"),
+            BenchResult("recovery: tracker's freq_stderr_Hz / Allan deviation at one row",
+                        ratio, ""),
+        ]
+
+
+def _stderr_over_allan(track: Path, film: Film) -> float:
+    """Median per-row σ of the tracked f_r over the Allan deviation, at one update, of the
+    rows minus the fitted model along the history (the last hold, locked rows)."""
+    from labrig.identify.datasets import DataSet
+    from labrig.session.store import open_session
+
+    session = open_session(track)
+    rows = session.track
+    assert rows is not None
+    last = rows["locked"] & (np.abs(rows["dc_V"] - rows["dc_V"][-1]) < 20)
+    sel = rows[last]
+    data = read_session(track)
+    probe = DataSet("f_track", str(track), sel["time_s"], sel["dc_V"], sel["dc_V"],
+                    sel["freq_Hz"], sel["freq_stderr_Hz"], sel["amplitude_m"] / film.params.L1_m)
+    single = type(data)(data.path, data.kind, data.actuator, data.history, (probe,))
+    (model,) = predict(film, [single])
+    residual = sel["freq_Hz"] - model
+    rate = 1.0 / float(np.median(np.diff(sel["time_s"])))
+    _, dev = allan_deviation(residual, rate, np.array([1.0 / rate]))
+    return float(np.median(sel["freq_stderr_Hz"]) / dev[0])
+
+
+def bench_coverage() -> list[BenchResult]:
+    inside_1: dict[str, list[bool]] = {n: [] for n in DEFAULT_FREE}
+    inside_25: dict[str, list[bool]] = {n: [] for n in DEFAULT_FREE}
+    seconds = []
+    with tempfile.TemporaryDirectory() as tmp:
+        for seed in COVERAGE_SEEDS:
+            run = measure_hidden_film(Path(tmp) / str(seed), seed, hold_s=15.0,
+                                      sample_rate_Hz=5000, sweep_points=21)
+            _, result = _fit(run)
+            seconds.append(result.seconds)
+            truth = Film(run.truth, PLANT_DAMPING)
+            for n in DEFAULT_FREE:
+                err = result.stderr(n)
+                if err is None:
+                    continue
+                pull = abs(result.film.value(n) - truth.value(n)) / err
+                inside_1[n].append(pull <= 1.0)
+                inside_25[n].append(pull <= 2.5)
+    out = []
+    for n in DEFAULT_FREE:
+        k = len(inside_1[n])
+        if k == 0:
+            out.append(BenchResult(f"coverage: {n} identified in no seed", 0, "seeds"))
+            continue
+        frac = float(np.mean(inside_1[n]))
+        out.append(BenchResult(f"coverage: {n}, truth within ±1σ ({k} seeds identified)",
+                               100 * frac, "%", "55-80", 0.55 <= frac <= 0.80))
+        out.append(BenchResult(f"coverage: {n}, truth within ±2.5σ", 100 * float(
+            np.mean(inside_25[n])), "%"))
+    out.append(BenchResult("coverage: least squares, median over seeds",
+                           float(np.median(seconds)), "s", "<= 10", max(seconds) <= 10))
+    return out
