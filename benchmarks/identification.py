@@ -109,11 +109,15 @@ def _stderr_over_allan(track: Path, film: Film) -> float:
 def bench_coverage() -> list[BenchResult]:
     inside_1: dict[str, list[bool]] = {n: [] for n in DEFAULT_FREE}
     inside_25: dict[str, list[bool]] = {n: [] for n in DEFAULT_FREE}
-    seconds = []
+    seconds, failed = [], []
     with tempfile.TemporaryDirectory() as tmp:
         for seed in COVERAGE_SEEDS:
-            run = measure_hidden_film(Path(tmp) / str(seed), seed, hold_s=15.0,
-                                      sample_rate_Hz=5000, sweep_points=21)
+            try:
+                run = measure_hidden_film(Path(tmp) / str(seed), seed, hold_s=15.0,
+                                          sample_rate_Hz=5000, sweep_points=21)
+            except RuntimeError:  # the measurement itself failed: counted, not fitted
+                failed.append(seed)
+                continue
             _, result = _fit(run)
             seconds.append(result.seconds)
             truth = Film(run.truth, PLANT_DAMPING)
@@ -135,6 +139,8 @@ def bench_coverage() -> list[BenchResult]:
                                100 * frac, "%", "55-80", 0.55 <= frac <= 0.80))
         out.append(BenchResult(f"coverage: {n}, truth within ±2.5σ", 100 * float(
             np.mean(inside_25[n])), "%"))
+    out.append(BenchResult("coverage: seeds whose measurement failed", len(failed), "",
+                           "0", not failed))
     out.append(BenchResult("coverage: least squares, median over seeds",
                            float(np.median(seconds)), "s", "<= 10", max(seconds) <= 10))
     return out

@@ -18,7 +18,6 @@ import numpy as np
 from labrig.identify.datasets import DataSet, History, SessionData
 from labrig.models import ActuatorParams, ConfigError
 
-ROUNDING_HZ = 0.1
 COLUMNS = ("series", "dc_V", "ac_V", "resonance_Hz")
 
 
@@ -45,7 +44,7 @@ def read_published(path: Path, actuator: ActuatorParams, series: str | None) -> 
         except ValueError as exc:
             raise ConfigError(f"{path}: series {name!r}: {exc}") from None
         phi = np.sqrt(dc**2 + ac**2 / 2)
-        sigma = np.full(f.size, ROUNDING_HZ / math.sqrt(12))
+        sigma = np.array([_printed_step(r["resonance_Hz"]) / math.sqrt(12) for r in chosen])
         sets.append(DataSet("f_published", f"{path}: {name}", np.zeros(f.size), phi, dc, f,
                             sigma))
     if not sets:
@@ -53,3 +52,9 @@ def read_published(path: Path, actuator: ActuatorParams, series: str | None) -> 
                           f"{', '.join(dict.fromkeys(names))})")
     history = History(np.zeros(1), np.zeros(1), None)
     return SessionData(path, "published", actuator, history, tuple(sets))
+
+
+def _printed_step(text: str) -> float:
+    """The last printed digit's step: '278.9' → 0.1, '246' → 1."""
+    text = text.strip()
+    return 10.0 ** -len(text.split(".", 1)[1]) if "." in text else 1.0

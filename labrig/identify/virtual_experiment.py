@@ -26,6 +26,9 @@ from labrig.models import ActuatorParams
 #: The tracking run's DC steps (V), its AC (V) and the sweep's drive.
 LEVELS_V = (500.0, 1500.0, 2500.0, 3500.0, 4500.0)
 TRACK_AC_V = 100.0  # 150 V at 4.5 kV draws more than the 18 mA current limit
+#: the tracker lowers the AC to keep the vibration below this: a soft film's static
+#: stretch at 4.5 kV plus its resonant vibration would leave the laser's ±10 mm range
+MAX_AMPLITUDE_M = 2.0e-3
 SWEEP_DC_V = 3000.0
 SWEEP_AC_V = 50.0
 
@@ -86,6 +89,7 @@ def measure_hidden_film(
         settings = TrackSettings(
             ac_V=TRACK_AC_V,
             programme=steps(list(LEVELS_V), hold_s, config.limits.dc_ramp_V_per_s),
+            max_amplitude_m=MAX_AMPLITUDE_M,
         )
         t_out = run_track(bench, settings, track, truth=False)
     finally:
