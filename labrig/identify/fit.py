@@ -84,16 +84,20 @@ def fit_film(start: Film, free: tuple[str, ...], sessions: list[SessionData]) ->
         if kept == active or not kept:
             break
         active = kept
-    film = _reset(film, start, free, active)
+    else:  # the rounds ran out: the last set, at its start values outside it, analysed
+        film = _reset(film, start, free, active)
+        info, _, evals = _analyse(film, free, residuals, betas, len(active))
+        evaluations += evals
+    # the last round's film has every parameter outside `active` at its start value, so
+    # its analysis stands
     r = residuals(film, betas)
-    chi2 = float(np.sum(r**2) / max(1, n - len(active)))
+    chi2 = float(np.sum(r[:n] ** 2) / max(1, n - len(active)))
     if not math.isfinite(chi2) or np.max(np.abs(r)) >= 1e5:
         raise FitFailed("labrig model fit: the fit did not converge (the model cannot follow "
                         "the data from this start file)")
-    info, _, evals = _analyse(film, free, residuals, betas, len(active))
     return FitResult(
-        start, film, free, info, chi2, n, r[:n], evaluations + evals,
-        time.perf_counter() - began, betas,
+        start, film, free, info, chi2, n, r[:n], evaluations, time.perf_counter() - began,
+        betas,
     )
 
 
@@ -125,13 +129,14 @@ def _solve(scaling: Scaling, residuals: Residuals, betas: np.ndarray) -> tuple[o
     def jac(z: np.ndarray) -> np.ndarray:
         """Forward differences in x (each a model evaluation), exact in β."""
         base = fun(z)
+        exact = residuals.nuisance_jacobian(scaling.film(list(z[:p])))  # before the steps
         cols = []
         for i in range(p):
             step = z.copy()
             step[i] += DIFF_STEP
             cols.append((fun(step) - base) / DIFF_STEP)
         physical = np.column_stack(cols) if cols else np.zeros((base.size, 0))
-        return np.hstack([physical, residuals.nuisance_jacobian(scaling.film(list(z[:p])))])
+        return np.hstack([physical, exact])
 
     z0 = np.concatenate([np.zeros(p), betas])
     try:

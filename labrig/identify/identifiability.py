@@ -20,6 +20,9 @@ import numpy as np
 IDENTIFIED_MAX_REL = 0.25
 #: Singular values below this fraction of the largest count as zero (an unseen direction).
 RCOND = 1e-10
+#: Eigenvalues of the information below this fraction of the largest count as zero (the
+#: square of RCOND would sit below the eigen-solver's own rounding).
+EIGEN_RCOND = 1e-12
 #: Components of a combination below this (relative to its largest) are not written.
 SHOWN_COMPONENT = 0.1
 
@@ -97,31 +100,27 @@ def fisher(
         full[:] = math.inf
     p = width - nuisance
     cov = full[:p, :p] * scale
-    return Fisher(names[:p], cov, _combinations(names[:p], cov))
+    info = jacobian.T @ jacobian
+    marginal = info[:p, :p]
+    if nuisance:  # the Schur complement: the nuisances (with their priors) marginalised
+        marginal = marginal - info[:p, p:] @ np.linalg.solve(info[p:, p:], info[p:, :p])
+    return Fisher(names[:p], cov, _combinations(names[:p], marginal / scale))
 
 
-def _combinations(names: tuple[str, ...], cov: np.ndarray) -> tuple[Combination, ...]:
-    """Eigen-directions of the (marginal) covariance, best determined first; a parameter
-    with an infinite variance is its own unseen direction."""
-    seen = [i for i in range(len(names)) if math.isfinite(cov[i, i])]
+def _combinations(names: tuple[str, ...], information: np.ndarray) -> tuple[Combination, ...]:
+    """Eigen-directions of the (marginal) Fisher information, best determined first, each
+    a product of powers normalised to its largest; an eigenvalue ≈ 0 is an unseen one."""
+    if not names:
+        return ()
+    values, vectors = np.linalg.eigh((information + information.T) / 2)
+    top = float(np.max(values)) if values.size else 0.0
     out = []
-    if seen:
-        sub = cov[np.ix_(seen, seen)]
-        finite = np.all(np.isfinite(sub))
-        if finite:
-            values, vectors = np.linalg.eigh(sub)
-            for k in np.argsort(values):
-                v = vectors[:, k]
-                big = float(np.max(np.abs(v)))
-                v = v / v[np.argmax(np.abs(v))]
-                powers = {
-                    names[seen[i]]: float(c) for i, c in enumerate(v) if abs(c) >= SHOWN_COMPONENT
-                }
-                sig = math.sqrt(max(float(values[k]), 0.0)) / big
-                out.append(Combination(powers, sig))
-        else:
-            seen = []
-    out.extend(
-        Combination({names[i]: 1.0}, math.inf) for i in range(len(names)) if i not in seen
-    )
+    for k in np.argsort(-values):
+        v = vectors[:, k]
+        big = float(np.max(np.abs(v)))
+        v = v / v[np.argmax(np.abs(v))]
+        powers = {names[i]: float(c) for i, c in enumerate(v) if abs(c) >= SHOWN_COMPONENT}
+        lam = float(values[k])
+        sig = 1.0 / (math.sqrt(lam) * big) if lam > EIGEN_RCOND * top and lam > 0 else math.inf
+        out.append(Combination(powers, sig))
     return tuple(out)

@@ -102,10 +102,17 @@ class Residuals:
         self.sessions = sessions
         self.sets = datasets(sessions)
         self.nuisance = nuisances(self.sets)
+        self._last: tuple[Film, list[np.ndarray]] | None = None
+
+    def predict(self, film: Film) -> list[np.ndarray]:
+        """The film's predictions (the last film's kept: a Jacobian asks twice)."""
+        if self._last is None or self._last[0] != film:
+            self._last = (film, predict(film, self.sessions))
+        return self._last[1]
 
     def __call__(self, film: Film, betas: np.ndarray | None = None) -> np.ndarray:
         b = np.zeros(self.n_nuisance) if betas is None else np.asarray(betas, dtype=float)
-        preds = [p.copy() for p in predict(film, self.sessions)]
+        preds = [p.copy() for p in self.predict(film)]
         for beta, nu in zip(b, self.nuisance, strict=True):
             p = preds[nu.dataset]
             if nu.relative:
@@ -133,7 +140,7 @@ class Residuals:
     def nuisance_jacobian(self, film: Film) -> np.ndarray:
         """∂residuals/∂β (exact: an offset enters linearly, a scale times the prediction)."""
         starts = np.cumsum([0] + [len(d) for d in self.sets])
-        preds = predict(film, self.sessions) if any(n.relative for n in self.nuisance) else None
+        preds = self.predict(film) if any(n.relative for n in self.nuisance) else None
         jac = np.zeros((self.n_points + self.n_nuisance, self.n_nuisance))
         for k, nu in enumerate(self.nuisance):
             d = self.sets[nu.dataset]
