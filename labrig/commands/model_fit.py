@@ -32,6 +32,9 @@ def register(msub: argparse._SubParsersAction) -> None:
                    help="start damping ratio (default: the start file's [fit] value, else 0.05)")
     p.add_argument("--out", required=True, type=Path, metavar="FITTED.toml",
                    help="the fitted actuator file (never written half-way)")
+    p.add_argument("--report", type=Path, default=None, metavar="DIR",
+                   help="write the residuals, Fig. 3 with the fitted model's band and a CSV "
+                   "of every point into DIR")
     p.add_argument("--json", action="store_true", help="print JSON")
     p.set_defaults(handler=run)
 
@@ -53,6 +56,8 @@ def run(args: argparse.Namespace) -> int:
     )
     if problem:
         raise ConfigError(f"labrig model fit: --out {out}: {problem}")
+    if args.report is not None and args.report.exists() and not args.report.is_dir():
+        raise ConfigError(f"labrig model fit: --report {args.report}: is a file, not a folder")
     start_path = Path(args.actuator)
     problem_set = load_problem(start_path, args.sessions, free, args.damping, args.series)
     try:
@@ -70,10 +75,16 @@ def run(args: argparse.Namespace) -> int:
     models = {k: MODEL_USED[k] for k in kinds}
     text = fitted_text(start_path.read_text(encoding="utf-8"), result, problem_set.files)
     write_atomically(out, text)
+    report = []
+    if args.report is not None:
+        from labrig.reports.identification import write_report
+
+        report = [str(p) for p in write_report(args.report, result, problem_set.sessions)]
     if args.json:
         summary = as_json(result, models)
         summary["file"] = str(out)
         summary["measure_next"] = advice
+        summary["report"] = report
         print_json(summary)
         return 0
     rows: list[tuple[str, str]] = []
@@ -94,5 +105,6 @@ def run(args: argparse.Namespace) -> int:
     for n, what in advice.items():
         rows.append((f"to identify {n}", what or "none of the standard measurements would"))
     rows.append(("written", str(out)))
+    rows += [("report", p) for p in report]
     print_table(rows, title="Film fit")
     return 0

@@ -13,20 +13,14 @@ from pathlib import Path
 
 import numpy as np
 
+from labrig.identify.parameters import MATERIAL
 from labrig.identify.toml_text import replace_values
 from labrig.models import ActuatorParams, ConfigError
 from labrig.models.config_reader import ConfigReader
 from labrig.models.parameters import read_actuator
 
-#: The material values a hidden film draws ([material] keys).
-DRAWN = (
-    "mu_alpha_Pa",
-    "J_alpha",
-    "mu_beta_Pa",
-    "J_beta",
-    "tau_v_s",
-    "permittivity_F_per_m",
-)
+#: The material values a hidden film draws ([material] keys): what a fit frees by default.
+DRAWN = MATERIAL
 
 
 def hidden_film_text(start_text: str, seed: int, spread: float = 0.05) -> str:

@@ -64,17 +64,18 @@ PARAMETERS: dict[str, Parameter] = {
     )
 }
 
-#: What `labrig model fit` frees by default: the material and the damping. Geometry,
-#: pre-stretch, spring and mass are measured with calipers and a scale.
-DEFAULT_FREE = (
+#: The film's material: what a lab cannot measure with calipers and a scale.
+MATERIAL = (
     "mu_alpha_Pa",
     "J_alpha",
     "mu_beta_Pa",
     "J_beta",
     "tau_v_s",
     "permittivity_F_per_m",
-    "damping_ratio",
 )
+#: What `labrig model fit` frees by default: the material and the damping. Geometry,
+#: pre-stretch, spring and mass are measured with calipers and a scale.
+DEFAULT_FREE = (*MATERIAL, "damping_ratio")
 
 
 def parse_free(text: str | None) -> tuple[str, ...]:
