@@ -25,10 +25,11 @@ from labrig.bench.config import load_bench
 from labrig.bench.instruments import plan_bench
 from labrig.benchmarking import BenchResult
 from labrig.identify.datasets import read_session
+from labrig.identify.fit import FitResult
 from labrig.identify.parameters import DEFAULT_FREE, Film
 from labrig.identify.residuals import predict
-from labrig.identify.session_fit import load_problem
-from labrig.identify.virtual_experiment import measure_hidden_film
+from labrig.identify.session_fit import FitProblem, load_problem
+from labrig.identify.virtual_experiment import HiddenFilmRun, measure_hidden_film
 from labrig.measure.pll import allan_deviation
 from labrig.models import FullModel, small_signal
 
@@ -37,7 +38,7 @@ PLANT_DAMPING = 0.05  # configs/sim.toml's [sim] damping_ratio
 COVERAGE_SEEDS = range(100, 120)
 
 
-def _fit(run):  # type: ignore[no-untyped-def]
+def _fit(run: HiddenFilmRun) -> tuple[FitProblem, FitResult]:
     problem = load_problem(run.start, [str(run.track), str(run.sweep)], DEFAULT_FREE, None)
     return problem, problem.fit()
 
@@ -48,8 +49,8 @@ def bench_recovery() -> list[BenchResult]:
         _, result = _fit(run)
         truth = Film(run.truth, PLANT_DAMPING)
         pulls = [
-            abs(result.film.value(n) - truth.value(n)) / result.stderr(n)  # type: ignore[operator]
-            for n in DEFAULT_FREE if result.identified(n)
+            abs(result.film.value(n) - truth.value(n)) / err
+            for n in DEFAULT_FREE if (err := result.stderr(n)) is not None
         ]
         bench = plan_bench(load_bench(run.config))
         try:

@@ -64,14 +64,6 @@ SWEEP_FLOOR_HZ = 0.01
 TRACK_Q_FLOOR = 0.06
 SWEEP_Q_FLOOR = 0.02
 
-#: Kinds of data set, and what each predicts.
-KINDS = {
-    "f_track": "tracked f_r (creep model along the history, small-signal + backbone)",
-    "f_sweep": "sweep's fitted f_r (creep model at the fit's reference time, small-signal)",
-    "q": "Q = 1/(2 ζ_d) (the added viscous damping)",
-    "stretch": "static displacement against DC (creep model: the equilibrium's stretch)",
-    "f_published": "published f_r against DC (labrig.identify.published)",
-}
 
 
 @dataclass(frozen=True)

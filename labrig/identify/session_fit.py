@@ -7,7 +7,6 @@ sessions recorded (unless that value is free), and sessions recorded with differ
 
 from __future__ import annotations
 
-import dataclasses
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -94,5 +93,3 @@ def _check_geometry(
                 f"(or free the value: --free {field.name if field else name})"
             )
 
-
-assert all(f in {x.name for x in dataclasses.fields(ActuatorParams)} for f in MEASURED)

@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 from matplotlib.figure import Figure
 
-from labrig.identify.datasets import SessionData
+from labrig.identify.datasets import DataSet, SessionData
 from labrig.identify.fit import DIFF_STEP, FitResult
 from labrig.identify.identifiability import Fisher
 from labrig.identify.parameters import Scaling
@@ -74,7 +74,9 @@ def _prediction_sigma(result: FitResult, sessions: list[SessionData]) -> list[np
     return out
 
 
-def _residuals_figure(sets, start, fitted_weighted) -> Figure:  # type: ignore[no-untyped-def]
+def _residuals_figure(
+    sets: list[DataSet], start: list[np.ndarray], fitted_weighted: list[np.ndarray]
+) -> Figure:
     """The start model's (model − data)/σ, and the fitted model's as the fit saw them: with
     each data set's fitted common errors (offsets, the laser's scale) applied."""
     fig = Figure(figsize=(9, 2.2 * max(1, len(sets))), layout="constrained")
@@ -92,7 +94,13 @@ def _residuals_figure(sets, start, fitted_weighted) -> Figure:  # type: ignore[n
     return fig
 
 
-def _fig3(result: FitResult, sets, start, fitted, band) -> Figure:  # type: ignore[no-untyped-def]
+def _fig3(
+    result: FitResult,
+    sets: list[DataSet],
+    start: list[np.ndarray],
+    fitted: list[np.ndarray],
+    band: list[np.ndarray],
+) -> Figure:
     """f_r and k_end against Φ_DC; a tracked level is drawn at the end of its hold (its
     last bin: the film crept the longest), every other point as it is."""
     fig = Figure(figsize=(8, 7), layout="constrained")
@@ -130,7 +138,7 @@ def _fig3(result: FitResult, sets, start, fitted, band) -> Figure:  # type: igno
     return fig
 
 
-def _hold_ends(d) -> np.ndarray:  # type: ignore[no-untyped-def]
+def _hold_ends(d: DataSet) -> np.ndarray:
     """Index of the last point of each voltage level."""
     levels = d.levels
     return np.array([int(np.flatnonzero(levels == lv)[-1]) for lv in np.unique(levels)])
