@@ -60,6 +60,8 @@ def run(args: argparse.Namespace) -> int:
         raise ConfigError(f"labrig model fit: --report {args.report}: is a file, not a folder")
     start_path = Path(args.actuator)
     problem_set = load_problem(start_path, args.sessions, free, args.damping, args.series)
+    for file, why in problem_set.skipped:
+        print(f"labrig model fit: skipped {file}: {why}", file=sys.stderr)
     try:
         result = problem_set.fit()
     except FitFailed as exc:
@@ -85,6 +87,7 @@ def run(args: argparse.Namespace) -> int:
         summary["file"] = str(out)
         summary["measure_next"] = advice
         summary["report"] = report
+        summary["skipped"] = [str(f) for f, _ in problem_set.skipped]
         print_json(summary)
         return 0
     rows: list[tuple[str, str]] = []

@@ -122,19 +122,20 @@ class SessionData:
     datasets: tuple[DataSet, ...]
 
 
-def session_files(paths: list[str] | list[Path]) -> list[Path]:
-    """Session files: each path a file, or a campaign folder (its *.h5, in name order)."""
-    out: list[Path] = []
+def session_files(paths: list[str] | list[Path]) -> list[tuple[Path, bool]]:
+    """(session file, whether it came from a folder): each path a file, or a campaign
+    folder (its *.h5, in name order)."""
+    out: list[tuple[Path, bool]] = []
     for p in map(Path, paths):
         if p.is_dir():
             found = sorted(p.glob("*.h5"))
             if not found:
                 raise ConfigError(f"{p}: a folder without any session (*.h5)")
-            out.extend(found)
+            out.extend((f, True) for f in found)
         elif not p.exists():
             raise ConfigError(f"{p}: no such session file or folder")
         else:
-            out.append(p)
+            out.append((p, False))
     return out
 
 

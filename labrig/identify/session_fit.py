@@ -31,8 +31,10 @@ MEASURED = (
 class FitProblem:
     start: Film
     free: tuple[str, ...]
-    files: list[Path]
+    files: list[Path]  # every file the fit reads (CSVs, sessions with data)
     sessions: list[SessionData]
+    #: sessions of a campaign folder without any quantity the model predicts: (file, why)
+    skipped: tuple[tuple[Path, str], ...] = ()
 
     def fit(self) -> FitResult:
         return fit_film(self.start, self.free, self.sessions)
@@ -52,19 +54,31 @@ def load_problem(
     if not 0 < start_damping < 1:
         raise ConfigError(f"labrig model fit: --damping {start_damping!r}: must be in (0, 1)")
     csvs = [Path(p) for p in paths if str(p).endswith(".csv")]
-    files = session_files([p for p in paths if not str(p).endswith(".csv")]) if len(
-        csvs) < len(paths) else []
+    others = [p for p in paths if not str(p).endswith(".csv")]
+    files = session_files(others) if others else []
     sessions = [read_published(c, params, series) for c in csvs]
-    for f in files:
+    used: list[Path] = []
+    skipped: list[tuple[Path, str]] = []
+    for f, in_folder in files:
         s = read_session(f)
         if not s.datasets:
-            raise ConfigError(
-                f"{f}: holds no quantity the model predicts (no locked tracking rows on a "
-                "steady voltage, no successful sweep fit)"
-            )
+            why = ("holds no quantity the model predicts (no locked tracking rows on a "
+                   "steady voltage, no successful sweep fit)")
+            if not in_folder:
+                raise ConfigError(f"{f}: {why}")
+            skipped.append((f, why))  # a campaign's failed sweep does not stop the fit
+            continue
         _check_geometry(start_path, params, s, free)
         sessions.append(s)
-    return FitProblem(Film(params, start_damping), free, csvs + files, sessions)
+        used.append(f)
+    if not sessions:
+        raise ConfigError(
+            f"labrig model fit: none of the {len(files)} sessions holds a quantity the model "
+            "predicts"
+        )
+    return FitProblem(
+        Film(params, start_damping), free, csvs + used, sessions, tuple(skipped)
+    )
 
 
 def _fitted_damping(path: Path) -> float:

@@ -102,3 +102,28 @@ def test_fitted_file_keeps_the_start_file_and_records_the_fit(hidden_run, tmp_pa
             assert name not in fit["stderr"] and name in fit["not_identified"]
     assert fit["damping_ratio"] == pytest.approx(result["parameters"]["damping_ratio"]["value"])
     assert np.isfinite(fit["chi2_red"])
+
+
+def test_a_campaign_folder_is_read_and_its_empty_sessions_skipped(hidden_run, tmp_path, capsys):
+    """A folder of sessions gives the same fit as its files named one by one; a session in
+    it without any quantity (a run that measured nothing) is skipped with a note."""
+    from labrig.session.store import SessionWriter
+
+    named = fit_json(hidden_run, tmp_path, capsys, name="named.toml")
+    folder = tmp_path / "campaign"
+    folder.mkdir()
+    shutil.copy(hidden_run.track, folder / "a-track.h5")
+    shutil.copy(hidden_run.sweep, folder / "b-sweep.h5")
+    with SessionWriter(folder / "c-empty.h5", backend="sim", config_text="[daq]\n\n[sweep]\n",
+                       sample_rate_Hz=5000.0,
+                       actuator_text=hidden_run.start.read_text(encoding="utf-8")):
+        pass
+    out = tmp_path / "folder.toml"
+    rc = main(["model", "fit", str(folder), "--actuator", str(hidden_run.start), "--out",
+               str(out), "--json"])
+    captured = capsys.readouterr()
+    assert rc == 0 and "skipped" in captured.err and "c-empty.h5" in captured.err
+    result = json.loads(captured.out)
+    assert result["skipped"] == [str(folder / "c-empty.h5")]
+    for name, p in named["parameters"].items():
+        assert result["parameters"][name]["value"] == pytest.approx(p["value"], rel=1e-9)
