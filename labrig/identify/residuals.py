@@ -1,0 +1,151 @@
+"""Data against model: each data set's prediction for a film, and the weighted residuals.
+
+The cheapest adequate model per data set (the scene choice of the fit):
+
+- tracked f_r: the creep model along the session's voltage history (ζ(t)), the
+  small-signal frequency at the effective voltage √(Φ_DC² + Φ_AC²/2) (the drive's mean
+  square softens the film, docs/models.md), plus the backbone shift at the measured
+  vibration amplitude (the −90° loop settles on the natural frequency of the vibration it
+  drives, which hardens with amplitude: up to 0.08 Hz at 4.5 kV and 100 V AC);
+- sweep f_r: the same creep model at the fit's reference time, small-signal (the SDOF fit
+  extrapolates to vanishing amplitude); harmonic balance is not needed at these drives;
+- Q: 1/(2ζ_d);
+- static stretch: L1·(λ_eq(t) − λ_eq(0 V, at the laser's zero)) plus the vibration's mean
+  shift.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from labrig.identify.datasets import DataSet, SessionData
+from labrig.identify.history import FilmAlongHistory
+from labrig.identify.parameters import Film
+from labrig.models import FullModel
+
+#: Which model each kind of data set is predicted with (reported with the fit).
+MODEL_USED = {
+    "f_track": "creep model along the voltage history, small-signal + backbone at the "
+    "measured amplitude",
+    "f_sweep": "creep model at the fit's reference time, small-signal",
+    "q": "1/(2 ζ_d)",
+    "stretch": "creep model along the voltage history, static equilibrium + vibration's mean",
+    "f_published": "small-signal at the fresh film (ζ = λ1p)",
+}
+
+
+def predict(film: Film, sessions: list[SessionData]) -> list[np.ndarray]:
+    """The film's prediction of every data set, in the order `datasets(sessions)` lists."""
+    model = FullModel(film.params)
+    out = []
+    for s in sessions:
+        along = FilmAlongHistory(model, s.history) if any(
+            d.kind != "q" for d in s.datasets
+        ) else None
+        for d in s.datasets:
+            out.append(_predict_one(film, along, d))
+    return out
+
+
+def datasets(sessions: list[SessionData]) -> list[DataSet]:
+    return [d for s in sessions for d in s.datasets]
+
+
+def _predict_one(film: Film, along: FilmAlongHistory | None, d: DataSet) -> np.ndarray:
+    if d.kind == "q":
+        return np.full(len(d), 1.0 / (2.0 * film.damping_ratio))
+    assert along is not None
+    ex = along.expansion(d.time_s, d.phi_rms_V)
+    if d.kind == "f_track":
+        return ex.backbone_Hz(d.amplitude)
+    if d.kind in ("f_sweep", "f_published"):
+        return ex.small_signal_Hz()
+    if d.kind == "stretch":
+        rest = along.rest_stretch(d.ref_time_s)
+        return film.params.L1_m * (ex.stretch + ex.mean_shift(d.amplitude) - rest)
+    raise ValueError(f"unknown data set kind {d.kind!r}")
+
+
+@dataclass(frozen=True)
+class Nuisance:
+    """One correlated error: a data set's points `mask` offset by β·sigma (or scaled by
+    1 + β·sigma), β with a unit Gaussian prior."""
+
+    dataset: int
+    mask: np.ndarray
+    sigma: float
+    relative: bool
+    name: str
+
+
+def nuisances(sets: list[DataSet]) -> list[Nuisance]:
+    out = []
+    for j, d in enumerate(sets):
+        if d.systematic > 0:
+            what = "scale" if d.relative else "offset"
+            out.append(Nuisance(j, np.ones(len(d), bool), d.systematic, d.relative,
+                                f"{what} of {d.name}"))
+        if d.level_systematic > 0:
+            for level in np.unique(d.levels):
+                out.append(Nuisance(j, d.levels == level, d.level_systematic, False,
+                                    f"offset of {d.name} at {level * 100} V"))
+    return out
+
+
+class Residuals:
+    """Weighted residuals (prediction − data)/σ over the data sets, then one prior residual
+    β per correlated error (`Nuisance`): the sets' common errors, marginalised by the fit."""
+
+    def __init__(self, sessions: list[SessionData]) -> None:
+        self.sessions = sessions
+        self.sets = datasets(sessions)
+        self.nuisance = nuisances(self.sets)
+        self._last: tuple[Film, list[np.ndarray]] | None = None
+
+    def predict(self, film: Film) -> list[np.ndarray]:
+        """The film's predictions (the last film's kept: a Jacobian asks twice)."""
+        if self._last is None or self._last[0] != film:
+            self._last = (film, predict(film, self.sessions))
+        return self._last[1]
+
+    def __call__(self, film: Film, betas: np.ndarray | None = None) -> np.ndarray:
+        b = np.zeros(self.n_nuisance) if betas is None else np.asarray(betas, dtype=float)
+        preds = [p.copy() for p in self.predict(film)]
+        for beta, nu in zip(b, self.nuisance, strict=True):
+            p = preds[nu.dataset]
+            if nu.relative:
+                p[nu.mask] *= 1 + beta * nu.sigma
+            else:
+                p[nu.mask] += beta * nu.sigma
+        parts = []
+        for d, p in zip(self.sets, preds, strict=True):
+            r = (p - d.value) / d.sigma
+            parts.append(np.where(np.isfinite(r), r, 1e6))  # a film the model cannot solve
+        parts.append(b)
+        return np.concatenate(parts)
+
+    @property
+    def n_points(self) -> int:
+        return sum(len(d) for d in self.sets)
+
+    @property
+    def n_nuisance(self) -> int:
+        return len(self.nuisance)
+
+    def nuisance_names(self) -> tuple[str, ...]:
+        return tuple(nu.name for nu in self.nuisance)
+
+    def nuisance_jacobian(self, film: Film) -> np.ndarray:
+        """∂residuals/∂β (exact: an offset enters linearly, a scale times the prediction)."""
+        starts = np.cumsum([0] + [len(d) for d in self.sets])
+        preds = self.predict(film) if any(n.relative for n in self.nuisance) else None
+        jac = np.zeros((self.n_points + self.n_nuisance, self.n_nuisance))
+        for k, nu in enumerate(self.nuisance):
+            d = self.sets[nu.dataset]
+            scale = preds[nu.dataset] if (nu.relative and preds is not None) else 1.0
+            col = np.where(nu.mask, nu.sigma * scale / d.sigma, 0.0)
+            jac[starts[nu.dataset] : starts[nu.dataset + 1], k] = col
+            jac[self.n_points + k, k] = 1.0
+        return jac
