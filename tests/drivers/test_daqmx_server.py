@@ -249,6 +249,66 @@ def test_the_virtual_bench_plant_through_the_server() -> None:
     assert np.all(np.isfinite(data))
 
 
+def _plant_card(fault_at_s: float) -> tuple[VirtualDevice, PlantSource]:
+    """A plant-backed card with a device-missing fault scheduled at plant time fault_at_s."""
+    from labrig.models import load_actuator
+
+    plant = plant_mod.Plant(plant_mod.PlantConfig(), load_actuator(), FS)
+    plant.inject("device-missing", at_s=fault_at_s)
+    source = PlantSource(plant, {"ai0": "laser", "ai1": "hv_monitor", "ai2": "current_monitor"})
+    return VirtualDevice(DEVICE, source, noise_V=0.0), source
+
+
+def test_a_device_missing_fault_refuses_every_call_a_real_card_would_refuse() -> None:
+    """Oracle: DAQmx's -201003 (Device cannot be accessed) for every call that reaches a
+    removed card, a 0 V write included; making and clearing tasks need no hardware."""
+    device, _ = _plant_card(0.0)
+    with serve(device, port=0) as server, grpc.insecure_channel(server.address) as ch:
+        task = _task(ch, "ao")  # CreateTask needs no device
+        calls = {
+            "add a channel": lambda: task.ao_channels.add_ao_voltage_chan(f"{DEVICE}/ao0"),
+            "reset the device": lambda: nidaqmx.system.Device(
+                DEVICE, grpc_options=nidaqmx.GrpcSessionOptions(ch, "")
+            ).reset_device(),
+            "read a task property": lambda: task.timing.samp_clk_rate,
+            "start": task.start,
+            "stop": task.stop,
+        }
+        for what, call in calls.items():
+            with pytest.raises(DaqError) as err:
+                call()
+            assert err.value.error_code == -201003, what
+        task.close()  # ClearTask still answers: nothing is left behind
+        assert device.task_names == []
+    assert device.ao_pin_V[0] == 0.0
+
+
+def test_a_device_missing_fault_refuses_a_0V_write_from_its_time_on() -> None:
+    """Before the fault's plant time the on-demand write reaches the pin; once an AI task
+    has moved the plant past it, a 0 V write is refused (-201003) and the pin keeps its
+    value, as a card that is gone keeps its DAC's last value (hardware.md)."""
+    device, source = _plant_card(0.05)
+    with (
+        serve(device, port=0) as server,
+        grpc.insecure_channel(server.address) as ch,
+        _task(ch, "ao") as ao,
+        _task(ch, "ai") as ai,
+    ):
+        ao.ao_channels.add_ao_voltage_chan(f"{DEVICE}/ao0", min_val=0.0, max_val=5.0)
+        ao.write(0.5)
+        assert device.ao_pin_V[0] == 0.5
+        ai.ai_channels.add_ai_voltage_chan(f"{DEVICE}/ai1")
+        ai.timing.cfg_samp_clk_timing(FS, sample_mode=AcquisitionType.FINITE, samps_per_chan=2000)
+        with pytest.raises(DaqError) as err:  # 100 ms of samples: the plant passes 0.05 s
+            ai.read(2000, timeout=5)
+        assert err.value.error_code == -201003
+        assert source.plant is not None and source.plant.time_s >= 0.05
+        with pytest.raises(DaqError) as err:
+            ao.write(0.0)
+        assert err.value.error_code == -201003
+        assert device.ao_pin_V[0] == 0.5
+
+
 # -- binding and the command line -----------------------------------------------------------
 def test_non_loopback_bind_is_refused_without_the_flag_and_without_tls() -> None:
     assert is_loopback("127.0.0.1") and is_loopback("::1") and is_loopback("localhost")

@@ -152,8 +152,22 @@ class VirtualDevice(Triggering, Streams, Events):
         self._check_present()
 
     def _check_present(self) -> None:
+        """-201003 once the card is gone: removed, or a device-missing fault is now due.
+
+        The fault is looked up on every call (not only when an AI task converts), so a
+        write made while it is due, 0 V included, is refused as a real card would refuse it.
+        """
+        if self.present:
+            pending = getattr(self.source, "pending_daq_fault", None)
+            if callable(pending) and pending(0.0, ("device-missing",)) == "device-missing":
+                self.remove()
         if not self.present:
             raise DaqmxError(E.DEV_CANNOT_BE_ACCESSED, f"Device: {self.name}")
+
+    def check_present(self) -> None:
+        """The presence check every device call of the server makes first (thread-safe)."""
+        with self.lock:
+            self._check_present()
 
     def remove(self) -> None:
         """Simulate the card disappearing (chassis off, cable pulled): -201003 from now on."""

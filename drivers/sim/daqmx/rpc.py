@@ -39,10 +39,17 @@ def abort(context: grpc.ServicerContext, err: DaqmxError) -> None:
 
 
 def rpc(fn: Callable[..., Any]) -> Callable[..., Any]:
-    """Turn a DaqmxError raised inside an RPC into NI's error status and metadata."""
+    """Turn a DaqmxError raised inside an RPC into NI's error status and metadata.
+
+    The servicer's `admit(name, request)` runs first (presence and size checks).
+    """
+    name = fn.__name__
 
     def wrapper(self: Any, request: Any, context: grpc.ServicerContext) -> Any:
         try:
+            admit = getattr(self, "admit", None)
+            if admit is not None:
+                admit(name, request)
             return fn(self, request, context)
         except DaqmxError as err:
             abort(context, err)

@@ -63,11 +63,24 @@ _GROUPS = {
 }
 
 
+#: What DAQmx still does for a card that is gone (-201003 for everything else): making and
+#: clearing tasks and reading their own attributes (name, channel list: no hardware
+#: involved), error strings and the system's attributes.
+WITHOUT_DEVICE = frozenset({"CreateTask", "ClearTask", "GetErrorString"})
+WITHOUT_DEVICE_ATTRIBUTES = ("GetTaskAttribute", "GetSystemInfoAttribute")
+
+
 class DaqmxServicer(StreamRpcs, pb_grpc.NiDAQmxServicer):
     """The NiDAQmx gRPC service on a `VirtualDevice` (see the module docstring)."""
 
     def __init__(self, device: VirtualDevice) -> None:
         self.device = device
+
+    def admit(self, rpc_name: str, request: Any) -> None:
+        """Checks before any RPC: a card that is gone (or due to go) refuses it (-201003)."""
+        if rpc_name in WITHOUT_DEVICE or rpc_name.startswith(WITHOUT_DEVICE_ATTRIBUTES):
+            return
+        self.device.check_present()
 
     # -- session and task life cycle ------------------------------------------------------
     @rpc
@@ -353,6 +366,7 @@ class DaqmxServicer(StreamRpcs, pb_grpc.NiDAQmxServicer):
 
     def RegisterEveryNSamplesEvent(self, request: Any, context: grpc.ServicerContext) -> Any:
         try:
+            self.admit("RegisterEveryNSamplesEvent", request)
             kind = enum_value(request, "every_n_samples_event_type")
             reg = self.device.register(request.task.name, "every_n", request.n_samples, kind)
         except DaqmxError as err:
@@ -364,6 +378,7 @@ class DaqmxServicer(StreamRpcs, pb_grpc.NiDAQmxServicer):
 
     def RegisterDoneEvent(self, request: Any, context: grpc.ServicerContext) -> Any:
         try:
+            self.admit("RegisterDoneEvent", request)
             reg = self.device.register(request.task.name, "done")
         except DaqmxError as err:
             abort(context, err)
@@ -372,6 +387,7 @@ class DaqmxServicer(StreamRpcs, pb_grpc.NiDAQmxServicer):
 
     def RegisterSignalEvent(self, request: Any, context: grpc.ServicerContext) -> Any:
         try:
+            self.admit("RegisterSignalEvent", request)
             signal = enum_value(request, "signal_id")
             reg = self.device.register(request.task.name, "signal", 1, signal)
         except DaqmxError as err:
@@ -473,13 +489,12 @@ class DaqmxServicer(StreamRpcs, pb_grpc.NiDAQmxServicer):
 
 
 def _make_attribute_rpc(verb: str, category: str, kind: str) -> Callable[..., Any]:
-    @rpc
     def handler(self: DaqmxServicer, request: Any, context: grpc.ServicerContext) -> Any:
         return self._attribute_rpc(verb, category, kind, request)
 
     handler.__name__ = f"{verb}{category}Attribute{kind}"
     handler.__doc__ = f"{verb} a {category} attribute of type {kind or '(none)'}."
-    return handler
+    return rpc(handler)
 
 
 for _name in dir(pb_grpc.NiDAQmxServicer):

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import datetime as dt
 import time
+from collections.abc import Callable
 from typing import Any
 
 import grpc
@@ -46,6 +47,8 @@ class StreamRpcs:
 
     device: VirtualDevice
 
+    admit: Callable[[str, Any], None]  # DaqmxServicer.admit: presence and size checks
+
     # -- reads ---------------------------------------------------------------------------------
     def _read(self, request: Any, kind: str) -> tuple[np.ndarray, int, int]:
         n = request.num_samps_per_chan
@@ -54,6 +57,7 @@ class StreamRpcs:
     def read_f64_raw(self, request: Any, context: grpc.ServicerContext) -> bytes:
         """ReadAnalogF64, answered in wire format (see `_FastReadHandler`)."""
         try:
+            self.admit("ReadAnalogF64", request)
             block, m, status = self._read(request, "ai")
             check_size(block.size, request.array_size_in_samps, request.task.name)
         except DaqmxError as err:

@@ -95,11 +95,13 @@ class PlantSource:
         if self.plant is None:
             self.on_start(self.default_rate_Hz)
 
-    def pending_daq_fault(self, t_s: float) -> str | None:
+    def pending_daq_fault(self, t_s: float, kinds: tuple[str, ...] | None = None) -> str | None:
+        """The DAQ fault due now on the plant's own clock (`t_s` if it has none), of `kinds`."""
         fn = getattr(self.plant, "pending_daq_fault", None)
         if not callable(fn):
             return None
-        return fn(float(getattr(self.plant, "time_s", t_s)))  # the plant's own clock
+        t = float(getattr(self.plant, "time_s", t_s))
+        return fn(t) if kinds is None else fn(t, kinds)
 
     def __call__(self, ao_V: np.ndarray, ai_pins: Sequence[int]) -> np.ndarray:
         if self.plant is None:
