@@ -16,10 +16,17 @@ import grpc
 import nidaqmx
 import nidaqmx.errors
 import nidaqmx.system
+import numpy as np
 import pytest
 
 from labrig.drivers.nidaq import GrpcTls, NidaqDaq, grpc_channel
 from labrig.drivers.sim.daqmx import PortInUse, RemoteBindRefused, ServerTls, VirtualDevice, serve
+from labrig.drivers.sim.daqmx.limits import (
+    MAX_NAME_CHARS,
+    MAX_READ_VALUES,
+    MAX_REQUEST_BYTES,
+    TRANSPORT_MAX_BYTES,
+)
 from tests.drivers.conftest_grpc import DEVICE, bench_config
 from tests.drivers.tls_certs import Pki, make_pki
 
@@ -152,3 +159,88 @@ def test_server_name_override_verifies_against_the_ca(pki: Pki) -> None:
         bad = grpc_channel(f"127.0.0.1:{server.port}", GrpcTls(pki.ca, server_name="elsewhere"))
         with bad, pytest.raises(nidaqmx.errors.RpcError):
             _device_names(bad)
+
+
+# -- what one request may hold ---------------------------------------------------------------
+def _ao_task(channel: grpc.Channel, name: str = "ao") -> nidaqmx.Task:
+    task = nidaqmx.Task(name, grpc_options=nidaqmx.GrpcSessionOptions(channel, name))
+    task.ao_channels.add_ao_voltage_chan(f"{DEVICE}/ao0", min_val=0.0, max_val=2.5)
+    task.timing.cfg_samp_clk_timing(20_000.0, samps_per_chan=1000)
+    return task
+
+
+def test_a_write_over_the_request_bound_is_a_daqmx_error_and_changes_nothing() -> None:
+    """An 8 MB AO write (1 M doubles) is refused with DAQmx's -200622 and 0 samples written;
+    a 3.2 MB one (under MAX_REQUEST_BYTES) still goes through."""
+    device = VirtualDevice(DEVICE)
+    with serve(device, port=0) as server, grpc.insecure_channel(server.address) as ch:
+        with _ao_task(ch) as task:
+            with pytest.raises(nidaqmx.errors.DaqWriteError) as err:
+                task.write(np.full(1_000_000, 0.5), auto_start=False)
+            assert err.value.error_code == -200622
+            assert err.value.samps_per_chan_written == 0
+            assert "4194304 bytes" in str(err.value)
+            assert device.task("ao").written == 0
+            n = (MAX_REQUEST_BYTES - 4096) // 8
+            assert task.write(np.full(n, 0.5), auto_start=False) == n
+        assert _device_names(ch) == [DEVICE]  # the server carries on
+
+
+def test_a_message_over_the_transport_bound_is_refused_undecoded() -> None:
+    """Over TRANSPORT_MAX_BYTES gRPC itself refuses (RESOURCE_EXHAUSTED): the server never
+    decodes or holds it, and answers the next call."""
+    from nidaqmx._stubs import nidaqmx_pb2 as pb
+    from nidaqmx._stubs import nidaqmx_pb2_grpc as pb_grpc
+    from session_pb2 import Session
+
+    device = VirtualDevice(DEVICE)
+    with serve(device, port=0) as server, grpc.insecure_channel(server.address) as ch:
+        stub = pb_grpc.NiDAQmxStub(ch)
+        n = TRANSPORT_MAX_BYTES // 8 + 1
+        request = pb.WriteAnalogF64Request(
+            task=Session(name="ao"), num_samps_per_chan=n, write_array=np.zeros(n)
+        )
+        with pytest.raises(grpc.RpcError) as err:
+            stub.WriteAnalogF64(request)
+        assert err.value.code() == grpc.StatusCode.RESOURCE_EXHAUSTED
+        assert device.task_names == []
+        assert _device_names(ch) == [DEVICE]
+
+
+@pytest.mark.parametrize(
+    ("what", "code"),
+    [("task name", -200077), ("channel", -200077), ("device name", -201337)],
+)
+def test_a_name_over_the_bound_is_a_daqmx_error(what: str, code: int) -> None:
+    """A 100 kB name: DAQmx's -201337 (device name too long) where NI has a code, -200077
+    naming the field and the bound otherwise; nothing is created."""
+    long = "x" * 100_000
+    device = VirtualDevice(DEVICE)
+    with serve(device, port=0) as server, grpc.insecure_channel(server.address) as ch:
+        options = nidaqmx.GrpcSessionOptions(ch, "")
+        with pytest.raises(nidaqmx.errors.DaqError) as err:
+            if what == "task name":
+                nidaqmx.Task(long, grpc_options=nidaqmx.GrpcSessionOptions(ch, long))
+            elif what == "channel":
+                with nidaqmx.Task("t", grpc_options=nidaqmx.GrpcSessionOptions(ch, "t")) as t:
+                    t.ai_channels.add_ai_voltage_chan(f"{DEVICE}/ai0, {long}")
+            else:
+                nidaqmx.system.Device(long, grpc_options=options).reset_device()
+        assert err.value.error_code == code
+        assert f"{MAX_NAME_CHARS} characters" in str(err.value)
+        assert device.task_names == []
+
+
+def test_a_read_asking_for_more_than_one_answer_holds_is_refused() -> None:
+    device = VirtualDevice(DEVICE)
+    with (
+        serve(device, port=0) as server,
+        grpc.insecure_channel(server.address) as ch,
+        nidaqmx.Task("ai", grpc_options=nidaqmx.GrpcSessionOptions(ch, "ai")) as task,
+    ):
+        task.ai_channels.add_ai_voltage_chan(f"{DEVICE}/ai0")
+        task.timing.cfg_samp_clk_timing(1000.0, samps_per_chan=10)
+        with pytest.raises(nidaqmx.errors.DaqReadError) as err:
+            task.in_stream.read(MAX_READ_VALUES + 1)
+        assert err.value.error_code == -200077
+        assert not device.task("ai").running

@@ -24,6 +24,7 @@ import grpc
 from nidaqmx._stubs import nidaqmx_pb2_grpc as pb_grpc
 
 from labrig.drivers.sim.daqmx.device import VirtualDevice
+from labrig.drivers.sim.daqmx.limits import TRANSPORT_MAX_BYTES
 from labrig.drivers.sim.daqmx.nidaqmx_attributes import attribute_table
 from labrig.drivers.sim.daqmx.servicer import DaqmxServicer, FastReadHandler
 
@@ -165,7 +166,7 @@ def serve(
         raise PortInUse(_in_use_message(bind))
     attribute_table()  # read nidaqmx's property table now, not during the first RPC
     options = [
-        ("grpc.max_receive_message_length", -1),
+        ("grpc.max_receive_message_length", TRANSPORT_MAX_BYTES),  # limits.py
         ("grpc.max_send_message_length", -1),
         ("grpc.so_reuseport", 0),  # one server per port: a second bind must fail
     ]

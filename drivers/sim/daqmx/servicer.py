@@ -28,6 +28,7 @@ from session_pb2 import Session
 from labrig.drivers.sim.daqmx import properties
 from labrig.drivers.sim.daqmx.device import READ_ALL_AVAILABLE, VirtualDevice
 from labrig.drivers.sim.daqmx.errors import DaqmxError, E, message
+from labrig.drivers.sim.daqmx.limits import check_request
 from labrig.drivers.sim.daqmx.rpc import abort, encode_read_f64_response, enum_value, rpc
 from labrig.drivers.sim.daqmx.servicer_streams import StreamRpcs
 from labrig.drivers.sim.daqmx.tasks import EventRegistration
@@ -77,7 +78,9 @@ class DaqmxServicer(StreamRpcs, pb_grpc.NiDAQmxServicer):
         self.device = device
 
     def admit(self, rpc_name: str, request: Any) -> None:
-        """Checks before any RPC: a card that is gone (or due to go) refuses it (-201003)."""
+        """Checks before any RPC: the request's bounds (limits.py), then the card's presence
+        (a card that is gone, or due to go, refuses it: -201003)."""
+        check_request(rpc_name, request)
         if rpc_name in WITHOUT_DEVICE or rpc_name.startswith(WITHOUT_DEVICE_ATTRIBUTES):
             return
         self.device.check_present()
