@@ -48,6 +48,23 @@ class CardSpec:
     #: does; name the mode explicitly in the bench file.
     default_terminal: str
     ao_resolution_bits: int = 16
+    #: lines per digital port (X Series: port0 hardware-timed, port1/2 = PFI0–15)
+    dio_port_lines: tuple[int, ...] = (8, 8, 8)
+    #: the watchdog timer's longest timeout: (2³² − 1) × 8 ns (docs/hardware.md §1.3)
+    watchdog_max_timeout_s: float = (2**32 - 1) * 8e-9
+
+    def dio_line_problem(self, text: str) -> str | None:
+        """Why `text` is not one digital line of this card ("port0/line3"), or None."""
+        m = re.fullmatch(r"port(\d{1,2})/line(\d{1,2})", text.strip(), flags=re.IGNORECASE)
+        if m is None:
+            return "must name one digital line, e.g. 'port0/line0'"
+        port, line = int(m.group(1)), int(m.group(2))
+        if port >= len(self.dio_port_lines):
+            return f"the {self.product_type} has ports 0..{len(self.dio_port_lines) - 1}"
+        last = self.dio_port_lines[port] - 1
+        if line > last:
+            return f"port{port} of the {self.product_type} has lines 0..{last}"
+        return None
 
     def ai_lines(self, pin: int, terminal: str) -> tuple[int, ...]:
         """The AI lines a channel on `pin` occupies in `terminal` mode."""
@@ -73,7 +90,7 @@ class CardSpec:
             return (
                 f"the {self.product_type} has differential inputs ai0..ai{top} only; "
                 f"ai{pin} is the negative line of ai{pin - self.ai_differential} "
-                "(use terminal = \"rse\" or \"nrse\" to read it on its own)"
+                '(use terminal = "rse" or "nrse" to read it on its own)'
             )
         return None
 

@@ -58,6 +58,11 @@ class DriverMissingError(DaqFault):
     """The vendor driver is not installed on this machine."""
 
 
+class WatchdogExpiredError(DaqFault):
+    """The hardware dead-man expired: the loop did not refresh it in time, and the line to
+    the amplifier's interlock fell to its safe state (the HV is disabled)."""
+
+
 class DaqStateError(RuntimeError):
     """A call in the wrong state (e.g. read before start): a programming error."""
 
@@ -94,6 +99,10 @@ class DaqConfig:
     ao: tuple[AoChannel, ...]
     block_size: int  # samples per channel per read block
     input_buffer_s: float = 2.0  # host input buffer; overrun when unread data exceed it
+    #: the hardware dead-man: a DO line ("port0/line0") wired to the amplifier's interlock,
+    #: held high while a watchdog timer the loop refreshes every block runs; None: none
+    watchdog_line: str | None = None
+    watchdog_timeout_s: float = 0.1
 
     def __post_init__(self) -> None:
         if not self.sample_rate_Hz > 0:
@@ -112,6 +121,8 @@ class DaqConfig:
         for ch in self.ao:
             if not ch.min_V < ch.max_V:
                 raise ValueError(f"AO {ch.name}: range {ch.min_V}..{ch.max_V} V is empty")
+        if self.watchdog_line is not None and not self.watchdog_timeout_s > 0:
+            raise ValueError(f"watchdog timeout {self.watchdog_timeout_s!r} s must be > 0")
         names = [c.name for c in self.ai + self.ao]
         if len(set(names)) != len(names):
             raise ValueError(f"channel names must be unique: {names}")
@@ -182,6 +193,12 @@ class Daq(Protocol):
 
     def hold(self, seconds: float) -> None:
         """Let `seconds` pass with the outputs where on-demand writes left them."""
+        ...
+
+    def feed_watchdog(self) -> None:
+        """Refresh the hardware dead-man (`DaqConfig.watchdog_line`), once per block read.
+
+        Raises `WatchdogExpiredError` if it has already expired. Nothing to do without one."""
         ...
 
     def stop(self) -> None: ...
@@ -297,6 +314,13 @@ class DaqBase(ABC):
             raise DaqStateError("hold is for on-demand use: open_on_demand first")
         self._do_hold(seconds)
 
+    def feed_watchdog(self) -> None:
+        if self._state is DaqState.RUNNING:
+            self._do_feed_watchdog()
+
+    def _do_feed_watchdog(self) -> None:  # noqa: B027 (a backend without a dead-man)
+        """Refresh the dead-man; backends without one (simulated, replay) have none to feed."""
+
     def _on_demand_config(self, call: str) -> DaqConfig:
         if self._state is DaqState.CLOSED:
             raise DaqStateError(f"cannot {call} on a closed DAQ")
@@ -401,6 +425,10 @@ class SerializedDaq(DaqBase):
     def read_now(self) -> np.ndarray:
         with self._lock:
             return super().read_now()
+
+    def feed_watchdog(self) -> None:
+        with self._lock:
+            super().feed_watchdog()
 
     def stop(self) -> None:
         with self._lock:

@@ -24,6 +24,7 @@ from __future__ import annotations
 import itertools
 import logging
 import os
+import time
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass
@@ -42,6 +43,7 @@ from labrig.drivers.daq import (
     DriverMissingError,
     OutputUnderrunError,
     SerializedDaq,
+    WatchdogExpiredError,
 )
 
 _log = logging.getLogger(__name__)
@@ -51,6 +53,8 @@ OVERRUN_CODES = frozenset({-200279})
 UNDERRUN_CODES = frozenset({-200290, -200016, -200621, -200018})
 DEVICE_MISSING_CODES = frozenset({-201003, -200220, -200170})
 RESERVED_CODES = frozenset({-50103, -200022})
+#: the watchdog has expired: a refresh (-200644) or a write to its line (-200678) refused
+WATCHDOG_EXPIRED_CODES = frozenset({-200644, -200678})
 
 AoSync = Literal["sample_clock", "start_trigger"]
 
@@ -110,6 +114,13 @@ def map_error(exc: BaseException, where: str = "") -> DaqFault:
     if isinstance(exc, nierr.DaqError):
         code = int(exc.error_code)
         text = _one_line(str(exc))
+        if code in WATCHDOG_EXPIRED_CODES:
+            return WatchdogExpiredError(
+                f"{prefix}the dead-man expired: labrig did not refresh the watchdog within its "
+                f"timeout, so the interlock line fell and the amplifier's HV is disabled "
+                f"({text}); a loop that stalls this long cannot keep the bench safe",
+                code,
+            )
         if code in OVERRUN_CODES:
             return BufferOverrunError(
                 f"{prefix}input buffer overrun, samples were lost because the reader fell "
@@ -210,9 +221,78 @@ def ao_buffer_samples(config: DaqConfig) -> int:
     )
 
 
+def _zeros(config: DaqConfig) -> np.ndarray:
+    """0 V on every AO channel (clipped into its range)."""
+    return np.array([min(max(0.0, ch.min_V), ch.max_V) for ch in config.ao])
+
+
 def _physical(device: str, name: str) -> str:
     """`ai0` → `PXI1Slot2/ai0`; a name that already names its device is kept."""
     return name if "/" in name else f"{device}/{name}"
+
+
+class DeadMan:
+    """The hardware dead-man: a watchdog timer task and the DO line it guards.
+
+    The line (wired to the amplifier's interlock / HV-enable input) is driven high only
+    while armed; the watchdog's expiration state for it is low. `feed` (the acquisition
+    loop, once per block) restarts the timer; when labrig dies, hangs or loses the card,
+    nothing restarts it, and `timeout_s` later the card itself drives the line low
+    (docs/hardware.md §1.3, docs/first-bench.md §Dead-man)."""
+
+    def __init__(self, watchdog: Any, line_task: Any, physical: str, timeout_s: float) -> None:
+        """`watchdog`: a fresh nidaqmx WatchdogTask; `line_task`: a fresh nidaqmx Task."""
+        from nidaqmx.constants import Level
+        from nidaqmx.system.watchdog import DOExpirationState
+
+        self.physical = physical
+        self.timeout_s = timeout_s
+        self.armed = False
+        self._watchdog, self._line = watchdog, line_task
+        self._watchdog.cfg_watchdog_do_expir_states(
+            [DOExpirationState(physical_channel=physical, expiration_state=Level.LOW)]
+        )
+        self._line.do_channels.add_do_chan(physical)
+
+    def arm(self) -> None:
+        """Clear an earlier expiry, start the timer, then drive the line high (HV enabled)."""
+        from nidaqmx.constants import TaskMode
+
+        with _daqmx("arm the dead-man"):
+            self._watchdog.clear_expiration()
+            if not self.armed:
+                self._watchdog.control(TaskMode.TASK_START)
+            self.armed = True
+            self._line.write(True)
+
+    def feed(self) -> None:
+        """Restart the timer; `WatchdogExpiredError` once it has expired."""
+        if self.armed:
+            with _daqmx("refresh the dead-man"):
+                self._watchdog.reset_timer()
+
+    def feed_quietly(self) -> None:
+        """`feed` for the on-demand safe path: an expired dead-man is already the safe state."""
+        try:
+            self.feed()
+        except DaqFault as exc:
+            _log.info("dead-man: %s", _first_line(str(exc)))
+
+    @property
+    def expired(self) -> bool:
+        with _daqmx("read the dead-man"):
+            return bool(self.armed and self._watchdog.expired)
+
+    def close(self) -> list[BaseException]:
+        """Drive the line low (HV disabled), then clear both tasks; return what failed."""
+        problems: list[BaseException] = []
+        for step in (lambda: self._line.write(False), self._line.close, self._watchdog.close):
+            try:
+                step()
+            except Exception as exc:  # an expired line refuses the write: it is low anyway
+                problems.append(exc)
+        self.armed = False
+        return problems
 
 
 class NidaqDaq(SerializedDaq):
@@ -252,20 +332,57 @@ class NidaqDaq(SerializedDaq):
         self._writer: Any = None
         self._ao_stream_ended = False  # write_now cleared the streaming AO task
         self._failed = False  # an error has already been reported to the caller
+        self.dead_man: DeadMan | None = None  # DaqConfig.watchdog_line, armed at start
 
     # -- task factory ----------------------------------------------------------------------
-    def _new_task(self, role: str) -> Any:
-        """A fresh nidaqmx.Task, local or on the gRPC server, with a unique name."""
+    def _task_name(self, role: str) -> tuple[str, Any]:
+        """A unique task name and the gRPC session options for it (None: local driver)."""
         import nidaqmx
 
         name = f"labrig-{role}-{os.getpid()}-{next(_task_ids)}"
         if self.grpc_address is None:
-            return nidaqmx.Task(name)
+            return name, None
         if self._channel is None:
             self._channel = grpc_channel(self.grpc_address, self.tls)
-        return nidaqmx.Task(
-            name, grpc_options=nidaqmx.GrpcSessionOptions(self._channel, session_name=name)
+        return name, nidaqmx.GrpcSessionOptions(self._channel, session_name=name)
+
+    def _new_task(self, role: str) -> Any:
+        """A fresh nidaqmx.Task, local or on the gRPC server, with a unique name."""
+        import nidaqmx
+
+        name, options = self._task_name(role)
+        return nidaqmx.Task(name) if options is None else nidaqmx.Task(name, grpc_options=options)
+
+    def _build_dead_man(self, config: DaqConfig) -> None:
+        from nidaqmx.system.watchdog import WatchdogTask
+
+        assert config.watchdog_line is not None
+        name, options = self._task_name("watchdog")
+        watchdog = WatchdogTask(
+            config.device, name, config.watchdog_timeout_s, grpc_options=options
         )
+        try:
+            line = self._new_task("dead-man")
+        except BaseException:
+            watchdog.close()
+            raise
+        try:
+            self.dead_man = DeadMan(
+                watchdog,
+                line,
+                f"{config.device}/{config.watchdog_line}",
+                config.watchdog_timeout_s,
+            )
+        except BaseException:
+            line.close()
+            watchdog.close()
+            raise
+
+    def _close_dead_man(self) -> None:
+        if self.dead_man is not None:
+            for p in self.dead_man.close():
+                _log.info("dead-man close: %s", _first_line(str(p)))
+            self.dead_man = None
 
     def _add_ao_channels(self, task: Any, config: DaqConfig) -> None:
         for ch in config.ao:
@@ -357,10 +474,16 @@ class NidaqDaq(SerializedDaq):
     # -- DaqBase hooks ---------------------------------------------------------------------
     def _do_configure(self, config: DaqConfig) -> None:
         self._close_tasks()
+        self._close_dead_man()
         self._failed = False
         import nidaqmx.errors as nierr
 
         try:
+            if config.watchdog_line is not None:
+                # 0 V at the AO before the line that enables the HV can ever go high: a run
+                # killed earlier may have left the DAC at its last value (hardware.md §1.4)
+                self._write_on_demand(config, _zeros(config))
+                self._build_dead_man(config)
             # AO first: if the card is missing or the AO is reserved, nothing else is held.
             self._build_ao_stream(config)
             self._build_ai(config)
@@ -371,7 +494,12 @@ class NidaqDaq(SerializedDaq):
             self._ai.control(TaskMode.TASK_VERIFY)
         except nierr.Error as exc:
             self._close_tasks()
+            self._close_dead_man()
             raise map_error(exc, f"configure {config.device}") from exc
+        except DaqFault:
+            self._close_tasks()
+            self._close_dead_man()
+            raise
 
     def _do_write(self, block: np.ndarray) -> None:
         if self._ao_stream_ended:
@@ -392,6 +520,8 @@ class NidaqDaq(SerializedDaq):
             raise DaqStateError("configure again before restarting a stopped DAQ")
         if self._ao is None or self._ai is None:
             raise DaqStateError("the DAQ tasks were closed; configure again before start")
+        if self.dead_man is not None:  # HV enabled from here: the AO starts from 0 V
+            self.dead_man.arm()
         # AO first: it waits for the AI sample clock (or start trigger), then AI starts both.
         self._call("start AO", self._ao.start)
         try:
@@ -421,9 +551,26 @@ class NidaqDaq(SerializedDaq):
             )
         return int(n)
 
+    def _do_feed_watchdog(self) -> None:
+        if self.dead_man is not None:
+            self.dead_man.feed()
+
+    def _do_hold(self, seconds: float) -> None:
+        """Sleep, refreshing an armed dead-man at a third of its timeout: the on-demand safe
+        path (a ramp to 0 V) runs in the caller's thread, and a hung caller stops it."""
+        if self.dead_man is None or not self.dead_man.armed:
+            time.sleep(seconds)
+            return
+        end = time.monotonic() + seconds
+        while (left := end - time.monotonic()) > 0:
+            self.dead_man.feed_quietly()
+            time.sleep(min(left, self.dead_man.timeout_s / 3))
+
     def _do_write_now(self, values: np.ndarray) -> None:
         cfg = self._config
         assert cfg is not None
+        if self.dead_man is not None:
+            self.dead_man.feed_quietly()
         if self._ao is not None:
             ao, self._ao, self._writer = self._ao, None, None
             self._ao_stream_ended = True
@@ -458,6 +605,8 @@ class NidaqDaq(SerializedDaq):
         from nidaqmx.stream_readers import AnalogMultiChannelReader
 
         out = np.empty(len(config.ai))
+        if self.dead_man is not None:
+            self.dead_man.feed_quietly()
         with _daqmx(f"read_now {config.device}"):
             task = self._new_task("ai-now")
             try:
@@ -491,11 +640,13 @@ class NidaqDaq(SerializedDaq):
         problems = self._close_tasks()
         cfg = self._config
         if cfg is not None and self.zero_on_close:
-            zeros = np.array([min(max(0.0, ch.min_V), ch.max_V) for ch in cfg.ao])
             try:
-                self._write_on_demand(cfg, zeros)
+                self._write_on_demand(cfg, _zeros(cfg))
             except DaqFault as exc:
                 problems.append(exc)
+        if self.dead_man is not None:  # the interlock line low: HV disabled
+            problems += self.dead_man.close()
+            self.dead_man = None
         for p in problems:
             _log.warning("close: %s", _first_line(str(p)))
         if self._channel is not None:

@@ -337,6 +337,15 @@ class Plant:
         self._active_model = self.model
         self._jumps: list[_Jump] = []
         self._truth = TruthLog(0.0, self._zeta0)  # plant time and ζ after each block
+        self.hv_enabled = True  # the amplifier's interlock / HV-enable input (closed)
+
+    def set_hv_enable(self, enabled: bool) -> None:
+        """The amplifier's interlock / HV-enable input, from the next sample on.
+
+        Open (False): the output is disabled and drives 0 V, discharging the film at the
+        current limit, exactly as the injected interlock-open fault does. A bench wires it
+        to a watchdog-guarded DO line (docs/first-bench.md §Dead-man)."""
+        self.hv_enabled = bool(enabled)
 
     @property
     def time_s(self) -> float:
@@ -445,6 +454,8 @@ class Plant:
 
         self._active_model = self._model_for_block(t[0], ao)
         interlock = active("interlock-open")
+        if not self.hv_enabled:
+            interlock = np.ones(n, dtype=bool)
         breakdown = active("overcurrent")
         limit_A = cfg.amplifier.spec.current_peak_A
         noise = self._rng.normal(0.0, cfg.output_noise_V, n) if cfg.output_noise_V > 0 else None

@@ -185,7 +185,10 @@ def _read_bench(doc: ConfigReader, path: Path, text: str, actuator_text: str | N
     drive_t.done()
     ao_t.done()
     daq_t.done()
-    daq = DaqConfig(device, rate, ai, ao, block, buffer_s)
+    watchdog_line, watchdog_timeout_s = _dead_man(
+        doc.table("safety", required=False), backend, card, block / rate
+    )
+    daq = DaqConfig(device, rate, ai, ao, block, buffer_s, watchdog_line, watchdog_timeout_s)
 
     laser_t = doc.table("laser")
     laser = _build(
@@ -284,6 +287,41 @@ def _read_bench(doc: ConfigReader, path: Path, text: str, actuator_text: str | N
         sim_server_port=sim_server_port,
         grpc_tls=grpc_tls,
     )
+
+
+def _dead_man(
+    table: ConfigReader, backend: str, card: CardSpec, block_s: float
+) -> tuple[str | None, float]:
+    """[safety] watchdog_line and watchdog_timeout_s: the hardware dead-man (decision 0028).
+
+    The loop refreshes the watchdog once per block, so the timeout must span two blocks;
+    the default is 0.1 s, or two blocks where a block is longer than 50 ms."""
+    line = table.string("watchdog_line", default=None)
+    default_s = max(0.1, 2 * block_s)
+    timeout_s = table.number(
+        "watchdog_timeout_s",
+        default=None,
+        ge=2 * block_s,
+        le=card.watchdog_max_timeout_s,
+        why=f"the loop refreshes it once per block ({block_s:g} s): at least two blocks, and "
+        f"at most the {card.product_type}'s watchdog range",
+    )
+    if line is None:
+        if timeout_s is not None:
+            raise table.fail("watchdog_timeout_s", timeout_s, "needs [safety] watchdog_line")
+    else:
+        problem = card.dio_line_problem(line)
+        if problem:
+            raise table.fail("watchdog_line", line, problem)
+        if backend != "nidaqmx":
+            raise table.fail(
+                "watchdog_line",
+                line,
+                "needs backend = 'nidaqmx' (a watchdog is the card's; the in-process virtual "
+                "bench dies with labrig: serve it with `labrig sim-server --interlock-line`)",
+            )
+    table.done()
+    return line, default_s if timeout_s is None else timeout_s
 
 
 def _device_name(table: ConfigReader) -> str:

@@ -61,6 +61,14 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="what AI pins the bench does not wire read: 'ground' (0 V and noise, default) or "
         "'simulated' (NI's simulated-device signal, for NI's own test suite)",
     )
+    p.add_argument(
+        "--interlock-line",
+        type=_dio_line,
+        default=None,
+        metavar="portP/lineL",
+        help="wire the virtual amplifier's interlock (HV enable) to this DO line: HV only while "
+        "it is driven high, as a bench with a dead-man ([safety] watchdog_line) is wired",
+    )
     p.set_defaults(handler=run_sim_server)
 
 
@@ -74,8 +82,19 @@ def _port(text: str) -> int:
     return value
 
 
-def bench_source(config: BenchConfig) -> Any:
-    """The configured virtual bench's plant, wired to the AI pins as in [daq.ai]."""
+def _dio_line(text: str) -> tuple[int, int]:
+    from labrig.drivers.cards import PXIE_6361
+
+    problem = PXIE_6361.dio_line_problem(text)
+    if problem:
+        raise argparse.ArgumentTypeError(f"{text!r}: {problem}")
+    port, line = text.strip().lower().removeprefix("port").split("/line")
+    return int(port), int(line)
+
+
+def bench_source(config: BenchConfig, interlock_line: tuple[int, int] | None = None) -> Any:
+    """The configured virtual bench's plant, wired to the AI pins as in [daq.ai], and its
+    amplifier's interlock input to `interlock_line` (port, line) if given."""
     from labrig.drivers.sim.daqmx import PlantSource
     from labrig.drivers.sim.plant import Plant, PlantConfig
 
@@ -85,6 +104,7 @@ def bench_source(config: BenchConfig) -> Any:
         lambda rate_Hz: Plant(plant_config, config.actuator, rate_Hz),
         ai_map,
         default_rate_Hz=config.daq.sample_rate_Hz,
+        interlock_line=interlock_line,
     )
 
 
@@ -111,7 +131,9 @@ def run_sim_server(args: argparse.Namespace, source: Any = None) -> int:
         return EXIT_BAD_INPUT
     device = VirtualDevice(
         config.daq.device,
-        source if source is not None else bench_source(config),
+        source
+        if source is not None
+        else bench_source(config, getattr(args, "interlock_line", None)),
         unwired_ai=getattr(args, "unwired_ai", "ground"),
     )
     try:

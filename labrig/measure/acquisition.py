@@ -68,6 +68,8 @@ class Acquisition:
         self.running = False
         self.stream_failed = False  # a DAQ call of the stream raised: it cannot go on
         self.last_block: Block | None = None  # the newest block read
+        #: refresh the hardware dead-man after every block (the doctor's trip test stops it)
+        self.refresh_dead_man = True
 
     def _queue_block(self) -> None:
         """Generate, check and write the next drive block, all or nothing: a block the
@@ -102,6 +104,8 @@ class Acquisition:
     def read(self) -> Block:
         """The next block (waits for it), after queueing one more drive block."""
         self._stream(self.bench.daq.read, self._raw, self.read_timeout_s)
+        if self.refresh_dead_man:  # the loop itself, once per block: a hung loop stops it
+            self._stream(self.bench.daq.feed_watchdog)
         self._queue_block()
         scaled = self.bench.scale(quantize_volts(self._raw, self.bench.config.card.ai_lsb_V))
         start = self.samples_read

@@ -8,6 +8,7 @@ that it reaches the user as the right labrig error, and that the output ends at 
 
 from __future__ import annotations
 
+import time
 from collections.abc import Callable, Iterator
 
 import nidaqmx.errors as nierr
@@ -467,3 +468,57 @@ def test_emergency_stop_from_another_thread_while_streaming(virtual_card: Virtua
     assert isinstance(outcome["error"], DaqStateError | DaqFault), repr(outcome["error"])
     assert virtual_card.device.ao_pin_V[0] == 0.0
     daq.close()
+
+
+# -- the hardware dead-man ------------------------------------------------------------------
+def _plant_card_with_interlock() -> tuple[VirtualDevice, object]:
+    from labrig.drivers.sim import plant as plant_mod
+    from labrig.drivers.sim.daqmx import PlantSource
+    from labrig.models import load_actuator
+
+    plant = plant_mod.Plant(plant_mod.PlantConfig(), load_actuator(), FS_HZ)
+    source = PlantSource(
+        plant,
+        {"ai0": "laser", "ai1": "hv_monitor", "ai2": "current_monitor"},
+        interlock_line=(0, 0),
+    )
+    return VirtualDevice(DEVICE, source, noise_V=0.0), plant
+
+
+def test_the_dead_man_enables_the_hv_while_fed_and_disables_it_when_not() -> None:
+    """NidaqDaq with [safety] watchdog_line: configure writes 0 V and makes the watchdog
+    (expiry: line low); start arms it and drives the line high (the virtual amplifier's
+    interlock closes); feeding every block keeps it so; a loop that stops feeding gets the
+    HV disabled by the card itself, and the next refresh is WatchdogExpiredError. Close
+    leaves the line low and no task on the card."""
+    from dataclasses import replace
+
+    from labrig.drivers.daq import WatchdogExpiredError
+
+    device, plant = _plant_card_with_interlock()
+    timeout_s = 0.4
+    config = replace(bench_config(), watchdog_line="port0/line0", watchdog_timeout_s=timeout_s)
+    with serve(device, port=0) as server:
+        daq = NidaqDaq(server.address)
+        daq.configure(config)
+        assert device.ao_pin_V[0] == 0.0 and not device.line_driven[0, 0]
+        level = 0.05  # 100 V
+        daq.write(np.full((1, 8 * BLOCK), level))
+        daq.start()
+        assert device.line_driven[0, 0] and device.line_out[0, 0] == 1
+        out = np.empty((3, BLOCK))
+        for _ in range(3):
+            daq.read(out)
+            daq.feed_watchdog()
+            daq.write(np.full((1, BLOCK), level))
+        assert np.mean(out[1, -100:]) * 2000 == pytest.approx(100.0, rel=0.03)
+        assert plant.hv_enabled
+        time.sleep(timeout_s + 0.1)  # the loop hangs
+        with device.lock:
+            device.advance()  # the card notices when a call comes; the expiry time is its own
+        assert device.watchdog_expired() and device.line_out[0, 0] == 0
+        with pytest.raises(WatchdogExpiredError, match="dead-man expired"):
+            daq.feed_watchdog()
+        daq.close()
+    assert device.task_names == []
+    assert device.line_out[0, 0] == 0 and device.ao_pin_V[0] == 0.0

@@ -30,7 +30,7 @@ class CardSpec:
     serial_number: int = 0x1A2B3C4D
     n_ai: int = _CARD.ai_single_ended
     n_ao: int = _CARD.ao_channels
-    dio_port_lines: tuple[int, ...] = (8, 8, 8)
+    dio_port_lines: tuple[int, ...] = _CARD.dio_port_lines
     n_counters: int = 4
     n_apfi: int = 1
     ai_ranges_V: tuple[float, ...] = (_CARD.ai_max_V, 5.0, 2.0, 1.0, 0.5, 0.2, 0.1)

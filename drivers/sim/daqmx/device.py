@@ -59,6 +59,7 @@ from labrig.drivers.sim.daqmx.timing import (
     TRIG_DIG_EDGE,
 )
 from labrig.drivers.sim.daqmx.triggering import Triggering
+from labrig.drivers.sim.daqmx.watchdog import Watchdogs
 
 TERM_DEFAULT = TerminalConfiguration.DEFAULT.value
 TERM_DIFF = TerminalConfiguration.DIFF.value
@@ -69,7 +70,7 @@ ALLOW_REGEN = RegenerationMode.ALLOW_REGENERATION.value
 OVERWRITE = OverwriteMode.OVERWRITE_UNREAD_SAMPLES.value
 
 
-class VirtualDevice(Triggering, Streams, Events):
+class VirtualDevice(Triggering, Streams, Events, Watchdogs):
     """A PXIe-6361 named `name`, its tasks and their reservations; thread-safe.
 
     `source` computes the wired AI pins from the AO pins per block of AI clock edges.
@@ -105,6 +106,8 @@ class VirtualDevice(Triggering, Streams, Events):
         self.line_out = np.zeros((n_ports, 8), dtype=np.uint8)  # value a DO drives
         self.line_driven = np.zeros((n_ports, 8), dtype=bool)
         self.pfi_edges: list[tuple[float, int, int]] = []  # (time, PFI number, new level)
+        self._expired_lines: set[tuple[int, int]] = set()  # held by an expired watchdog
+        self.watchdog_events: list[float] = []  # times of WatchdogExpiredEvent
         self._rng = np.random.default_rng(seed)
         self._tasks: dict[str, VirtualTask] = {}
         self.lock = threading.RLock()
@@ -184,6 +187,7 @@ class VirtualDevice(Triggering, Streams, Events):
             self._check_present()
             for t in self._tasks.values():
                 self._stop(t, State.VERIFIED)
+            self.clear_watchdog_expiration()
             self.ao_pin_V[:] = 0.0
             self.line_out[:] = 0
             self.line_driven[:] = False
@@ -380,6 +384,8 @@ class VirtualDevice(Triggering, Streams, Events):
 
     def verify(self, task: VirtualTask) -> None:
         """What DAQmx checks on verify: channels, terminals, rates and sample counts."""
+        if task.watchdog is not None:
+            return  # a watchdog task has no channels; its settings are checked when set
         if not task.channels:
             raise DaqmxError(E.CAN_NOT_PERFORM_OP_WHEN_NO_CHANS_IN_TASK, task=task.name)
         timing = task.timing
@@ -550,6 +556,11 @@ class VirtualDevice(Triggering, Streams, Events):
                     task=task.name,
                 )
             self.advance()
+            if task.watchdog is not None:
+                self._start_watchdog(task, self.clock())
+                task.state = State.RUNNING
+                task.explicit_state = max(task.explicit_state, State.VERIFIED)
+                return
             self._reserve(task)
             explicit = max(task.explicit_state, State.VERIFIED)
             now = self.clock()
@@ -653,6 +664,8 @@ class VirtualDevice(Triggering, Streams, Events):
         task.explicit_state = min(task.explicit_state, task.state)
         task.armed = False
         task.error = None
+        if task.watchdog is not None:
+            task.watchdog.fed_at = math.nan  # the timer stops; an expiry stays until cleared
         if not task.is_input and task.hw_timed and was_running:
             # DAQmx discards the buffer content of a stopped generation
             task.written = task.generated = task.regen_len = 0
@@ -687,8 +700,20 @@ class VirtualDevice(Triggering, Streams, Events):
     # -- the clock -----------------------------------------------------------------------
 
     def advance(self) -> None:
-        """Bring every running task up to now: triggers, acquisition, generation, events."""
+        """Bring every running task up to now: triggers, acquisition, generation, events.
+
+        A watchdog expiry due before now is taken at its own time: the card is brought up
+        to it, the lines take their expiration states, and then the card goes on to now."""
         now = self.clock()
+        for _ in range(64):  # bounded: each pass expires one watchdog
+            due = self.next_watchdog_expiry(now)
+            if due is None:
+                break
+            self._advance_to(due[0])
+            self.expire_watchdog(due[1], due[0])
+        self._advance_to(now)
+
+    def _advance_to(self, now: float) -> None:
         ai = self._running_ai()
         if ai is not None:
             self._advance_input(ai, now)
@@ -829,6 +854,9 @@ class VirtualDevice(Triggering, Streams, Events):
         if any(wired) or task.hw_timed:
             # the plant steps on every AI clock edge, whichever pins are scanned
             scan = [p for p, w in zip(pins, wired, strict=True) if w]
+            set_lines = getattr(self.source, "set_lines", None)
+            if callable(set_lines):  # what the DIO lines drive (undriven: the pull-downs)
+                set_lines(self.line_out * self.line_driven)
             got = (
                 np.asarray(self.source(ao_V, scan), dtype=float) if scan or task.hw_timed else None
             )

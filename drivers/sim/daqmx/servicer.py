@@ -175,6 +175,82 @@ class DaqmxServicer(StreamRpcs, pb_grpc.NiDAQmxServicer):
             task=request.task.name,
         )
 
+    # -- the watchdog timer (watchdog.py) ---------------------------------------------------
+    @rpc
+    def CreateWatchdogTimerTaskEx(self, request: Any, context: grpc.ServicerContext) -> Any:
+        task, new = self.device.create_watchdog(
+            request.device_name,
+            request.session_name,
+            request.timeout,
+            int(request.initialization_behavior),
+        )
+        return pb.CreateWatchdogTimerTaskExResponse(
+            task=Session(name=task.name), new_session_initialized=new
+        )
+
+    @rpc
+    def CfgWatchdogDOExpirStates(self, request: Any, context: grpc.ServicerContext) -> Any:
+        self.device.cfg_watchdog_do_states(
+            request.task.name, request.channel_names, [int(v) for v in request.expir_state_array]
+        )
+        return pb.CfgWatchdogDOExpirStatesResponse()
+
+    @rpc
+    def ControlWatchdogTask(self, request: Any, context: grpc.ServicerContext) -> Any:
+        self.device.control_watchdog(request.task.name, enum_value(request, "action"))
+        return pb.ControlWatchdogTaskResponse()
+
+    def _get_watchdog(self, request: Any) -> Any:
+        return self.device.get_watchdog_attribute(
+            request.task.name, request.lines, enum_value(request, "attribute")
+        )
+
+    @rpc
+    def GetWatchdogAttributeBool(self, request: Any, context: grpc.ServicerContext) -> Any:
+        return pb.GetWatchdogAttributeBoolResponse(value=bool(self._get_watchdog(request)))
+
+    @rpc
+    def GetWatchdogAttributeDouble(self, request: Any, context: grpc.ServicerContext) -> Any:
+        return pb.GetWatchdogAttributeDoubleResponse(value=float(self._get_watchdog(request)))
+
+    @rpc
+    def GetWatchdogAttributeInt32(self, request: Any, context: grpc.ServicerContext) -> Any:
+        return pb.GetWatchdogAttributeInt32Response(value_raw=int(self._get_watchdog(request)))
+
+    @rpc
+    def GetWatchdogAttributeString(self, request: Any, context: grpc.ServicerContext) -> Any:
+        return pb.GetWatchdogAttributeStringResponse(value=str(self._get_watchdog(request)))
+
+    def _set_watchdog(self, request: Any, value: Any) -> None:
+        self.device.set_watchdog_attribute(
+            request.task.name, request.lines, enum_value(request, "attribute"), value
+        )
+
+    @rpc
+    def SetWatchdogAttributeBool(self, request: Any, context: grpc.ServicerContext) -> Any:
+        self._set_watchdog(request, bool(request.value))
+        return pb.SetWatchdogAttributeBoolResponse()
+
+    @rpc
+    def SetWatchdogAttributeDouble(self, request: Any, context: grpc.ServicerContext) -> Any:
+        self._set_watchdog(request, float(request.value))
+        return pb.SetWatchdogAttributeDoubleResponse()
+
+    @rpc
+    def SetWatchdogAttributeInt32(self, request: Any, context: grpc.ServicerContext) -> Any:
+        self._set_watchdog(request, enum_value(request, "value"))
+        return pb.SetWatchdogAttributeInt32Response()
+
+    @rpc
+    def SetWatchdogAttributeString(self, request: Any, context: grpc.ServicerContext) -> Any:
+        self._set_watchdog(request, str(request.value))
+        return pb.SetWatchdogAttributeStringResponse()
+
+    @rpc
+    def ResetWatchdogAttribute(self, request: Any, context: grpc.ServicerContext) -> Any:
+        self._set_watchdog(request, None)
+        return pb.ResetWatchdogAttributeResponse()
+
     # -- channels ------------------------------------------------------------------------
     @rpc
     def CreateAIVoltageChan(self, request: Any, context: grpc.ServicerContext) -> Any:

@@ -57,7 +57,11 @@ class PlantSource:
         ai_map: Mapping[str, str],
         ao_pin: int = 0,
         default_rate_Hz: float = 20_000.0,
+        interlock_line: tuple[int, int] | None = None,
     ) -> None:
+        #: (port, line) wired to the amplifier's interlock / HV-enable input, or None
+        #: (unwired: always enabled). Wired, HV is enabled only while the line is driven high.
+        self.interlock_line = interlock_line
         self._factory: Callable[[float], PlantLike] | None = None
         if hasattr(plant, "process"):
             self.plant: PlantLike | None = plant  # type: ignore[assignment]
@@ -94,6 +98,15 @@ class PlantSource:
         """An on-demand conversion: make sure a plant exists to step."""
         if self.plant is None:
             self.on_start(self.default_rate_Hz)
+
+    def set_lines(self, levels: np.ndarray) -> None:
+        """What the card's DIO lines drive now (ports × 8, 0/1; undriven lines read 0)."""
+        if self.interlock_line is None or self.plant is None:
+            return
+        set_enable = getattr(self.plant, "set_hv_enable", None)
+        if callable(set_enable):
+            port, line = self.interlock_line
+            set_enable(bool(levels[port, line]))
 
     def pending_daq_fault(self, t_s: float, kinds: tuple[str, ...] | None = None) -> str | None:
         """The DAQ fault due now on the plant's own clock (`t_s` if it has none), of `kinds`."""

@@ -257,6 +257,8 @@ class Streams:
             n = block.shape[1]
             if task.kind == "ao":
                 self._check_ao_values(task, block)
+            if task.kind == "do":
+                self.check_not_locked(task)
             if not task.hw_timed:  # on demand: the pins change now
                 if n == 0:
                     return 0

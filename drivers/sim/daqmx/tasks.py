@@ -79,10 +79,13 @@ class VirtualTask:
     trig_state: dict[str, Any] = field(default_factory=dict)  # analog trigger detectors
     events: list[EventRegistration] = field(default_factory=list)
     done_reported: bool = False
+    watchdog: Any = None  # a watchdog timer task's Watchdog (watchdog.py), else None
 
     # -- what the task is --------------------------------------------------------------
     @property
     def kind(self) -> str:
+        if self.watchdog is not None:
+            return "wdt"
         return self.channels[0].kind if self.channels else ""
 
     @property

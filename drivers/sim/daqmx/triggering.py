@@ -72,6 +72,8 @@ class Triggering:
 
     def _pfi_edge_after(self, src: str, edge: int, since: float, now: float) -> float | None:
         local = src.strip("/").split("/", 1)[-1].lower()
+        if local == "watchdogexpiredevent":
+            return self.watchdog_event_after(since, now) if edge != FALLING else None
         if not local.startswith("pfi"):
             return None  # nothing drives the other terminals of the virtual card
         pfi = int(local[3:])
