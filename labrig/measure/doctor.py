@@ -3,9 +3,13 @@
 Run before any high voltage: it opens the bench, checks the DAQ, the output at 0 V through
 the HV and current monitors, the laser reading and (when configured) the serial link, then a
 short low-voltage sine whose lock-in displacement is compared with what the model predicts
-for the *measured* HV drive. It ends through the shutdown path like a run (a signal asks
-for a ramp; labrig/measure/shutdown.py), and its last streaming check, `output-off`, says
-how the output reached 0 V.
+for the *measured* HV drive, and, on a bench with a hardware dead-man ([safety]
+watchdog_line), its trip test: at the doctor's DC level the loop stops refreshing the
+watchdog on purpose, and the HV monitor must fall within the timeout and the amplifier's
+discharge (without a dead-man the `dead-man` check says the bench has none). It ends
+through the shutdown path like a run (a signal asks for a ramp;
+labrig/measure/shutdown.py), and its last streaming check, `output-off`, says how the
+output reached 0 V.
 """
 
 from __future__ import annotations
@@ -76,6 +80,17 @@ def run_doctor(
             checks += _streaming_checks(bench)
     finally:
         bench.close()
+    if daq.watchdog_line is None:
+        checks.append(
+            Check(
+                "dead-man",
+                True,
+                "none",
+                "a watchdog-guarded interlock line ([safety] watchdog_line)",
+                "this bench has no dead-man: a killed, hung or crashed labrig leaves the HV "
+                "where it was (docs/first-bench.md, the dead-man)",
+            )
+        )
     checks.append(_serial_check(config, serial_probe))
     return checks
 
@@ -112,6 +127,8 @@ def _streaming_checks(bench: Bench) -> list[Check]:
             if all(c.ok for c in checks):
                 loop, drop = _loop_check(bench, drive, read)
                 checks += loop
+            if all(c.ok for c in checks) and cfg.daq.watchdog_line is not None:
+                checks.append(_trip_check(bench, acq, drive, read))
         except _Interrupted as exc:
             checks.append(Check("interrupted", False, "", "runs to the end", str(exc)))
         except (DaqFault, DaqStateError) as exc:
@@ -232,6 +249,64 @@ def _loop_check(
             f"{doc.dc_V:g} V DC + {doc.ac_V:g} V AC at {doc.frequency_Hz:g} Hz",
         ),
     ], None
+
+
+def _trip_check(
+    bench: Bench, acq: Acquisition, drive: DriveGenerator, read: Callable[[], Block]
+) -> Check:
+    """The dead-man's trip test at the doctor's DC level: stop refreshing the watchdog on
+    purpose and see the HV monitor fall within the timeout, one block (the refresh comes
+    after a block is read) and the discharge of the load at the amplifier's current limit.
+
+    The refreshes stay off afterwards: the amplifier is disabled until the next run arms
+    the dead-man again, and the shutdown ramps the command down behind it."""
+    cfg, doc = bench.config, bench.config.doctor
+    fs, n = bench.sample_rate_Hz, bench.block_size
+    timeout_s = cfg.daq.watchdog_timeout_s
+    level_V = doc.dc_V
+    drive.set(level_V, 0.0, doc.frequency_Hz)
+    settled_at: int | None = None
+    while True:
+        block = read()
+        if settled_at is None and drive.settled:
+            settled_at = drive.samples + round(SETTLE_S * fs)
+        if settled_at is not None and block.start_index >= settled_at:
+            break
+    up_V = float(np.mean(block.hv_V[-max(1, n // 4) :]))
+    tol = cfg.monitor_check.hv_tolerance_V + cfg.monitor_check.hv_tolerance_fraction * level_V
+    limit = f"HV < {max(tol, 0.1 * level_V):.0f} V"
+    if abs(up_V - level_V) > tol:
+        return Check(
+            "dead-man", False, f"HV {up_V:.0f} V", f"{level_V:g} V before the trip", "the HV "
+            "did not follow the command with the dead-man armed: is the interlock wired?"
+        )  # fmt: skip
+    acq.refresh_dead_man = False  # from here the loop does not refresh it: it must trip
+    refreshed_at = block.stop_index  # the last refresh came right after this block
+    discharge_s = cfg.limits.load_capacitance_F * level_V / cfg.amplifier.spec.current_peak_A
+    bound_s = timeout_s + n / fs + discharge_s
+    threshold_V = max(tol, 0.1 * level_V)
+    fell_at: int | None = None
+    while fell_at is None and (acq.samples_read - refreshed_at) / fs < bound_s + 0.5:
+        block = read()
+        low = np.flatnonzero(block.hv_V < threshold_V)
+        if low.size:
+            fell_at = block.start_index + int(low[0])
+    if fell_at is None:
+        return Check(
+            "dead-man", False, f"HV {float(np.mean(block.hv_V)):.0f} V", limit + f" within "
+            f"{bound_s:.3f} s", "the HV stayed on after the watchdog's timeout: the line is "
+            "not wired to the amplifier's interlock, or the interlock does not disable the HV"
+        )  # fmt: skip
+    fall_s = (fell_at - refreshed_at) / fs
+    return Check(
+        "dead-man",
+        timeout_s - 1 / fs <= fall_s <= bound_s,
+        f"tripped: {up_V:.0f} V → below {threshold_V:.0f} V {fall_s * 1e3:.0f} ms after the "
+        "last refresh",
+        f"within {timeout_s * 1e3:.0f} ms timeout + {n / fs * 1e3:.0f} ms block + "
+        f"{discharge_s * 1e3:.1f} ms discharge",
+        f"{cfg.daq.watchdog_line} guards the interlock",
+    )
 
 
 def _serial_check(config: BenchConfig, probe: Callable[[BenchConfig], str] | None) -> Check:

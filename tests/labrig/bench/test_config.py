@@ -162,3 +162,44 @@ def test_sessions_written_before_the_card_key_still_load() -> None:
     actuator = (CONFIGS / "actuators" / "li2021.toml").read_text()
     bench = load_bench_text(text, CONFIGS / "sim.toml", actuator)
     assert bench.card.product_type == "PXIe-6361"
+
+
+def _grpc_text(extra: str) -> str:
+    return (CONFIGS / "sim-grpc.toml").read_text() + extra
+
+
+@pytest.mark.parametrize(
+    ("extra", "needle"),
+    [
+        ('[safety]\nwatchdog_line = "port3/line0"\n', "safety.watchdog_line = 'port3/line0'"),
+        ('[safety]\nwatchdog_line = "port0/line8"\n', "port0 of the PXIe-6361 has lines 0..7"),
+        ('[safety]\nwatchdog_line = "ao0"\n', "must name one digital line"),
+        (
+            '[safety]\nwatchdog_line = "port0/line0"\nwatchdog_timeout_s = 0.1\n',
+            "safety.watchdog_timeout_s = 0.1: must be a finite number >= 0.2",
+        ),
+        ("[safety]\nwatchdog_timeout_s = 0.5\n", "needs [safety] watchdog_line"),
+    ],
+)
+def test_the_dead_man_keys_refuse_what_cannot_work(tmp_path, extra, needle) -> None:
+    path = copy_config(tmp_path, "bench.toml", _grpc_text(extra))
+    with pytest.raises(ConfigError) as info:
+        load_bench(path)
+    assert needle in str(info.value) and "\n" not in str(info.value)
+
+
+def test_the_dead_man_needs_the_card_and_defaults_to_two_blocks(tmp_path) -> None:
+    """Two blocks of the shipped 0.1 s (the loop refreshes once per block); an explicit
+    timeout is kept; the in-process virtual bench cannot have one (it dies with labrig)."""
+    line = '[safety]\nwatchdog_line = "port0/line0"\n'
+    bench = load_bench(copy_config(tmp_path, "bench.toml", _grpc_text(line)))
+    assert bench.daq.watchdog_line == "port0/line0"
+    assert bench.daq.watchdog_timeout_s == pytest.approx(0.2)
+    bench = load_bench(
+        copy_config(tmp_path, "b2.toml", _grpc_text(line + "watchdog_timeout_s = 0.35\n"))
+    )
+    assert bench.daq.watchdog_timeout_s == 0.35
+    assert load_bench(CONFIGS / "sim-grpc.toml").daq.watchdog_line is None
+    sim = (CONFIGS / "sim.toml").read_text() + line
+    with pytest.raises(ConfigError, match="needs backend = 'nidaqmx'"):
+        load_bench(copy_config(tmp_path, "sim.toml", sim))

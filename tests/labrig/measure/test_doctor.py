@@ -32,7 +32,9 @@ def test_all_checks_pass_and_the_loop_matches_the_model(capsys, opened) -> None:
     assert report["ok"] is True
     names = [c["name"] for c in report["checks"]]
     names_before_off = ["daq", "output-zero", "current-zero", "laser", "hv-monitor", "loop"]
-    assert names == [*names_before_off, "output-off", "serial"]
+    assert names == [*names_before_off, "output-off", "dead-man", "serial"]
+    dead_man = next(c for c in report["checks"] if c["name"] == "dead-man")
+    assert dead_man["value"] == "none" and "no dead-man" in dead_man["message"]
     loop = next(c for c in report["checks"] if c["name"] == "loop")
     error_percent = float(loop["value"].split("(")[1].split("%")[0])
     assert abs(error_percent) < 5.0
@@ -78,3 +80,44 @@ def test_human_output_and_serial_probe(sim_config, capsys) -> None:
 
     checks = run_doctor(with_serial, serial_probe=broken)
     assert not checks[-1].ok and "did not answer" in checks[-1].message
+
+
+# -- the dead-man's trip test, on the nidaqmx backend against the virtual card -------------
+def _grpc_doctor(sim_config, interlock_line):
+    """Doctor on sim-grpc.toml with [safety] watchdog_line = port0/line0 (0.3 s), against a
+    virtual card whose amplifier interlock is wired to `interlock_line` (None: unwired)."""
+    import dataclasses
+
+    from labrig.bench.config import load_bench, shipped_config
+    from labrig.commands.sim_server import bench_source
+    from labrig.drivers.sim.daqmx import VirtualDevice, serve
+
+    device = VirtualDevice(sim_config.daq.device, bench_source(sim_config, interlock_line))
+    config = load_bench(shipped_config("sim-grpc.toml"))
+    daq = dataclasses.replace(config.daq, watchdog_line="port0/line0", watchdog_timeout_s=0.3)
+    with serve(device, "127.0.0.1", 0) as server:
+        checks = run_doctor(dataclasses.replace(config, grpc=server.address, daq=daq))
+    return {c.name: c for c in checks}, device
+
+
+def test_the_trip_test_sees_the_hv_fall_when_the_dead_man_is_wired(sim_config) -> None:
+    """Oracle: the plant's amplifier, whose interlock input the watchdog-guarded line
+    drives: the doctor stops refreshing and the HV monitor falls within timeout + one block
+    + the discharge; every other check passes and the output ends at 0 V."""
+    checks, device = _grpc_doctor(sim_config, (0, 0))
+    trip = checks["dead-man"]
+    assert trip.ok, trip
+    assert trip.value.startswith("tripped")
+    fall_ms = float(trip.value.split(" ms after")[0].rsplit(" ", 1)[1])
+    assert 300 - 1 <= fall_ms <= 300 + 100 + 5
+    assert all(c.ok for c in checks.values()), [c for c in checks.values() if not c.ok]
+    assert device.ao_pin_V[0] == 0.0 and device.task_names == []
+
+
+def test_the_trip_test_fails_when_the_line_does_not_reach_the_interlock(sim_config) -> None:
+    """The same bench with the amplifier's interlock unwired: the HV stays on after the
+    timeout, and the doctor says so (exit path still at 0 V)."""
+    checks, device = _grpc_doctor(sim_config, None)
+    trip = checks["dead-man"]
+    assert not trip.ok and "stayed on" in trip.message
+    assert device.ao_pin_V[0] == 0.0
