@@ -25,7 +25,7 @@ import numpy as np
 
 from labrig.bench.config import load_bench, shipped_config
 from labrig.benchmarking import BenchResult
-from labrig.commands.sim_server import bench_source
+from labrig.commands import sim_server
 from labrig.drivers.sim.daqmx import VirtualDevice, serve
 from labrig.drivers.sim.daqmx.tasks import ring_get
 
@@ -73,7 +73,7 @@ def _ai_task(device: VirtualDevice) -> object | None:
 def kill_mid_sweep(folder: Path, dc_V: float = DC_V) -> KillOutcome:
     """Run the experiment in `folder` (the bench file and the killed sweep's session)."""
     sim = load_bench(shipped_config("sim.toml"))
-    device = VirtualDevice(sim.daq.device, bench_source(sim, (0, 0)))
+    device = VirtualDevice(sim.daq.device, sim_server.bench_source(sim, (0, 0)))
     hv_row = sim.daq.ai_index("hv_monitor")
     per_V = sim.amplifier.hv_monitor_V_per_V
     labrig = Path(sys.executable).with_name("labrig")
