@@ -32,18 +32,12 @@ HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent.parent
 RESULTS = ("passed", "failed", "error", "skipped", "xfailed")
 
-#: Test files of subsystems the PXIe-6361 emulation does not cover, and why.
+#: Test files of what the PXIe-6361 and its driver do not offer, and why (decision 0029:
+#: counters, the watchdog, in-session scales, every AI channel type, TEDS and TDMS logging
+#: are the card's or the driver's, so their tests apply, whether emulated or not).
 OUT_OF_SCOPE: dict[str, str] = {
-    "task/channels/test_ci_channel.py": "counter input (the card's counters are not emulated)",
-    "task/channels/test_co_channel.py": "counter output (the card's counters are not emulated)",
-    "test_stream_readers_ci.py": "counter input streams (counters are not emulated)",
-    "test_stream_writers_co.py": "counter output streams (counters are not emulated)",
-    "test_watchdog.py": "watchdog timer tasks (not emulated)",
-    "system/test_watchdog_properties.py": "watchdog timer tasks (not emulated)",
     "system/storage/": "NI MAX storage (persisted tasks, channels, scales): no MAX database",
     "system/_collections/test_persisted_": "NI MAX storage: no MAX database",
-    "test_scale.py": "custom scales (DAQmx software scaling, not part of the card)",
-    "test_scale_properties.py": "custom scales (DAQmx software scaling, not part of the card)",
     "stream_readers/test_power_readers_ai.py": "power channels (TestScale power modules)",
 }
 
