@@ -30,6 +30,7 @@ from labrig.drivers.sim.daqmx.device import READ_ALL_AVAILABLE, VirtualDevice
 from labrig.drivers.sim.daqmx.errors import DaqmxError, E, message
 from labrig.drivers.sim.daqmx.limits import check_request
 from labrig.drivers.sim.daqmx.rpc import abort, encode_read_f64_response, enum_value, rpc
+from labrig.drivers.sim.daqmx.scales import LINEAR, MAP, POLY, TABLE, Scales, reverse_poly_coeff
 from labrig.drivers.sim.daqmx.servicer_streams import StreamRpcs
 from labrig.drivers.sim.daqmx.tasks import EventRegistration
 from labrig.drivers.sim.daqmx.timing import (
@@ -67,8 +68,24 @@ _GROUPS = {
 #: What DAQmx still does for a card that is gone (-201003 for everything else): making and
 #: clearing tasks and reading their own attributes (name, channel list: no hardware
 #: involved), error strings and the system's attributes.
-WITHOUT_DEVICE = frozenset({"CreateTask", "ClearTask", "GetErrorString"})
-WITHOUT_DEVICE_ATTRIBUTES = ("GetTaskAttribute", "GetSystemInfoAttribute")
+WITHOUT_DEVICE = frozenset(
+    {
+        "CreateTask",
+        "ClearTask",
+        "GetErrorString",
+        "CreateLinScale",
+        "CreateMapScale",
+        "CreatePolynomialScale",
+        "CreateTableScale",
+        "CalculateReversePolyCoeff",
+    }
+)
+WITHOUT_DEVICE_ATTRIBUTES = (
+    "GetTaskAttribute",
+    "GetSystemInfoAttribute",
+    "GetScaleAttribute",
+    "SetScaleAttribute",
+)
 
 
 class DaqmxServicer(StreamRpcs, pb_grpc.NiDAQmxServicer):
@@ -76,6 +93,7 @@ class DaqmxServicer(StreamRpcs, pb_grpc.NiDAQmxServicer):
 
     def __init__(self, device: VirtualDevice) -> None:
         self.device = device
+        self.scales = Scales()  # in-session custom scales (scales.py)
 
     def admit(self, rpc_name: str, request: Any) -> None:
         """Checks before any RPC: the request's bounds (limits.py), then the card's presence
@@ -250,6 +268,118 @@ class DaqmxServicer(StreamRpcs, pb_grpc.NiDAQmxServicer):
     def ResetWatchdogAttribute(self, request: Any, context: grpc.ServicerContext) -> Any:
         self._set_watchdog(request, None)
         return pb.ResetWatchdogAttributeResponse()
+
+    # -- custom scales (scales.py): software scaling, no hardware ------------------------------
+    @staticmethod
+    def _units(request: Any) -> int:
+        return enum_value(request, "pre_scaled_units", 10348)
+
+    @rpc
+    def CreateLinScale(self, request: Any, context: grpc.ServicerContext) -> Any:
+        self.scales.create(
+            request.name,
+            LINEAR,
+            self._units(request),
+            request.scaled_units,
+            slope=float(request.slope),
+            y_intercept=float(request.y_intercept),
+        )
+        return pb.CreateLinScaleResponse()
+
+    @rpc
+    def CreateMapScale(self, request: Any, context: grpc.ServicerContext) -> Any:
+        self.scales.create(
+            request.name,
+            MAP,
+            self._units(request),
+            request.scaled_units,
+            pre_min=float(request.prescaled_min),
+            pre_max=float(request.prescaled_max),
+            scaled_min=float(request.scaled_min),
+            scaled_max=float(request.scaled_max),
+        )
+        return pb.CreateMapScaleResponse()
+
+    @rpc
+    def CreatePolynomialScale(self, request: Any, context: grpc.ServicerContext) -> Any:
+        forward = [float(c) for c in request.forward_coeffs]
+        reverse = [float(c) for c in request.reverse_coeffs]
+        if not reverse and forward:  # DAQmx computes them when none are given
+            reverse = reverse_poly_coeff(forward, -10.0, 10.0, 1000, -1)
+        self.scales.create(
+            request.name,
+            POLY,
+            self._units(request),
+            request.scaled_units,
+            forward=forward,
+            reverse=reverse,
+        )
+        return pb.CreatePolynomialScaleResponse()
+
+    @rpc
+    def CreateTableScale(self, request: Any, context: grpc.ServicerContext) -> Any:
+        self.scales.create(
+            request.name,
+            TABLE,
+            self._units(request),
+            request.scaled_units,
+            pre_vals=[float(v) for v in request.prescaled_vals],
+            scaled_vals=[float(v) for v in request.scaled_vals],
+        )
+        return pb.CreateTableScaleResponse()
+
+    @rpc
+    def CalculateReversePolyCoeff(self, request: Any, context: grpc.ServicerContext) -> Any:
+        coeffs = reverse_poly_coeff(
+            [float(c) for c in request.forward_coeffs],
+            request.min_val_x,
+            request.max_val_x,
+            request.num_points_to_compute,
+            request.reverse_poly_order,
+        )
+        return pb.CalculateReversePolyCoeffResponse(reverse_coeffs=coeffs)
+
+    def _scale_get(self, request: Any) -> Any:
+        return self.scales.get_attribute(request.scale_name, enum_value(request, "attribute"))
+
+    @rpc
+    def GetScaleAttributeDouble(self, request: Any, context: grpc.ServicerContext) -> Any:
+        return pb.GetScaleAttributeDoubleResponse(value=float(self._scale_get(request)))
+
+    @rpc
+    def GetScaleAttributeDoubleArray(self, request: Any, context: grpc.ServicerContext) -> Any:
+        return pb.GetScaleAttributeDoubleArrayResponse(value=list(self._scale_get(request)))
+
+    @rpc
+    def GetScaleAttributeInt32(self, request: Any, context: grpc.ServicerContext) -> Any:
+        return pb.GetScaleAttributeInt32Response(value_raw=int(self._scale_get(request)))
+
+    @rpc
+    def GetScaleAttributeString(self, request: Any, context: grpc.ServicerContext) -> Any:
+        return pb.GetScaleAttributeStringResponse(value=str(self._scale_get(request)))
+
+    def _scale_set(self, request: Any, value: Any) -> None:
+        self.scales.set_attribute(request.scale_name, enum_value(request, "attribute"), value)
+
+    @rpc
+    def SetScaleAttributeDouble(self, request: Any, context: grpc.ServicerContext) -> Any:
+        self._scale_set(request, float(request.value))
+        return pb.SetScaleAttributeDoubleResponse()
+
+    @rpc
+    def SetScaleAttributeDoubleArray(self, request: Any, context: grpc.ServicerContext) -> Any:
+        self._scale_set(request, [float(v) for v in request.value])
+        return pb.SetScaleAttributeDoubleArrayResponse()
+
+    @rpc
+    def SetScaleAttributeInt32(self, request: Any, context: grpc.ServicerContext) -> Any:
+        self._scale_set(request, enum_value(request, "value"))
+        return pb.SetScaleAttributeInt32Response()
+
+    @rpc
+    def SetScaleAttributeString(self, request: Any, context: grpc.ServicerContext) -> Any:
+        self._scale_set(request, str(request.value))
+        return pb.SetScaleAttributeStringResponse()
 
     # -- channels ------------------------------------------------------------------------
     @rpc
