@@ -58,6 +58,7 @@ class AnalogChannel(Channel):
     terminal: int = TerminalConfiguration.DIFF.value
     loopback_ao: int = -1
     is_output: bool = False
+    sensor: Any = None  # an AI channel of another measurement type (sensors.Sensor)
 
     @property
     def kind(self) -> str:  # type: ignore[override]

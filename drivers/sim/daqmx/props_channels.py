@@ -22,7 +22,7 @@ from nidaqmx.constants import (
 )
 
 from labrig.drivers.sim.daqmx.channels import AnalogChannel, DigitalChannel, flatten
-from labrig.drivers.sim.daqmx.errors import bad_value
+from labrig.drivers.sim.daqmx.errors import bad_value, unsupported
 from labrig.drivers.sim.daqmx.property_model import (
     NO_GLITCH,
     TRANSFER,
@@ -121,16 +121,63 @@ def _dev_scaling(ch: AnalogChannel) -> list[float]:
     return [0.0, ch.range_V / 32768.0, 0.0, 0.0]
 
 
+def _units_limit(c: AnalogChannel, top: int) -> float:
+    """ai_min/ai_max: the widened voltage range, or a sensor channel's limits in its units."""
+    if c.sensor is not None:
+        return c.sensor.max_units if top else c.sensor.min_units
+    return c.max_V if top else c.min_V
+
+
+#: Settings of the other AI measurement types (sensors.py), readable by nidaqmx name.
+SENSOR_SETTINGS = (
+    "ai_current_units",
+    "ai_current_shunt_loc",
+    "ai_current_shunt_resistance",
+    "ai_resistance_units",
+    "ai_resistance_cfg",
+    "ai_excit_src",
+    "ai_excit_val",
+    "ai_excit_voltage_or_current",
+    "ai_excit_use_for_scaling",
+    "ai_bridge_cfg",
+    "ai_temp_units",
+    "ai_rtd_type",
+    "ai_rtd_r0",
+    "ai_rtd_a",
+    "ai_rtd_b",
+    "ai_rtd_c",
+    "ai_thrmstr_a",
+    "ai_thrmstr_b",
+    "ai_thrmstr_c",
+    "ai_thrmstr_r1",
+)
+
+
+def _sensor_setting(name: str) -> Getter:
+    def get(t: Target) -> Any:
+        ch = t.ch
+        settings = ch.sensor.settings if getattr(ch, "sensor", None) is not None else {}
+        if name == "ai_excit_use_for_scaling" and name not in settings:
+            return False
+        if name not in settings or settings[name] is None:
+            raise unsupported(f"{name} (not a setting of this channel's measurement type)")
+        return settings[name]
+
+    return get
+
+
 _ONLY_VOLTS = one_of([VoltageUnits.VOLTS.value], "DAQmx_AI_Voltage_Units")
 register(
     PROPS,
     "AIChannel",
-    ai_max=Prop(_analog(lambda c: c.max_V), _set_limits(None, 1.0, False)),
-    ai_min=Prop(_analog(lambda c: c.min_V), _set_limits(1.0, None, False)),
+    ai_max=Prop(_analog(lambda c: _units_limit(c, 1)), _set_limits(None, 1.0, False)),
+    ai_min=Prop(_analog(lambda c: _units_limit(c, 0)), _set_limits(1.0, None, False)),
     ai_rng_high=Prop(_analog(lambda c: c.range_V), _set_range(False, False)),
     ai_rng_low=Prop(_analog(lambda c: -c.range_V), _set_range(True, False)),
     ai_term_cfg=Prop(_analog(lambda c: c.terminal), _set_terminal),
-    ai_meas_type=const(UsageTypeAI.VOLTAGE.value),
+    ai_meas_type=computed(
+        _analog(lambda c: c.sensor.meas_type if c.sensor else UsageTypeAI.VOLTAGE.value)
+    ),
     ai_voltage_units=kept(
         "AIChannel", "ai_voltage_units", VoltageUnits.VOLTS.value, "", _ONLY_VOLTS
     ),
@@ -169,7 +216,7 @@ register(
         "the card's noise is already in the simulated signal",
     ),
     ai_lowpass_enable=const(False),
-    ai_excit_use_for_scaling=const(False),
+    **{name: computed(_sensor_setting(name)) for name in SENSOR_SETTINGS},
 )
 
 _AO_RANGE = "the DAC range follows from ao_min/ao_max"

@@ -13,6 +13,7 @@ answer gRPC UNIMPLEMENTED, which nidaqmx reports as an RpcError naming the serve
 from __future__ import annotations
 
 import logging
+import math
 import queue
 import re
 import time
@@ -31,6 +32,17 @@ from labrig.drivers.sim.daqmx.errors import DaqmxError, E, message
 from labrig.drivers.sim.daqmx.limits import check_request
 from labrig.drivers.sim.daqmx.rpc import abort, encode_read_f64_response, enum_value, rpc
 from labrig.drivers.sim.daqmx.scales import LINEAR, MAP, POLY, TABLE, Scales, reverse_poly_coeff
+from labrig.drivers.sim.daqmx.sensors import (
+    CURRENT,
+    RESISTANCE,
+    RTD,
+    THERMISTOR,
+    WITH_EXCITATION,
+    Sensor,
+    shunt,
+    volts_needed,
+)
+from labrig.drivers.sim.daqmx.sensors import CVD as CVD_TYPES
 from labrig.drivers.sim.daqmx.servicer_streams import StreamRpcs
 from labrig.drivers.sim.daqmx.tasks import EventRegistration
 from labrig.drivers.sim.daqmx.timing import (
@@ -402,6 +414,125 @@ class DaqmxServicer(StreamRpcs, pb_grpc.NiDAQmxServicer):
             units=enum_value(request, "units", 10348),
         )
         return pb.CreateAIVoltageChanResponse()
+
+    # -- the other AI measurement types (sensors.py) ------------------------------------------
+    def _add_sensor(self, request: Any, sensor: Sensor, terminal: int = -1) -> None:
+        """An AI channel on the pin, its range chosen for the volts the limits need."""
+        if not (
+            math.isfinite(sensor.min_units)
+            and math.isfinite(sensor.max_units)
+            and sensor.min_units < sensor.max_units
+        ):
+            raise DaqmxError(
+                E.INVALID_ATTRIBUTE_VALUE,
+                f"Property: DAQmx_AI_Max\n\nRequested Value: {sensor.min_units:g} .. "
+                f"{sensor.max_units:g} (min must be < max)",
+                task=request.task.name,
+            )
+        v = volts_needed(sensor)
+        made = self.device.add_analog(
+            request.task.name,
+            "ai",
+            request.physical_channel,
+            request.name_to_assign_to_channel,
+            -v,
+            v,
+            terminal=terminal,
+        )
+        for ch in made:
+            ch.sensor = Sensor(
+                sensor.meas_type, sensor.min_units, sensor.max_units, dict(sensor.settings)
+            )
+
+    @rpc
+    def CreateAICurrentChan(self, request: Any, context: grpc.ServicerContext) -> Any:
+        loc, r = shunt(
+            enum_value(request, "shunt_resistor_loc", -1), request.ext_shunt_resistor_val
+        )
+        settings = {
+            "ai_current_units": enum_value(request, "units", 10342),
+            "ai_current_shunt_loc": loc,
+            "ai_current_shunt_resistance": r,
+        }
+        sensor = Sensor(CURRENT, request.min_val, request.max_val, settings)
+        self._add_sensor(request, sensor, enum_value(request, "terminal_config", -1))
+        return pb.CreateAICurrentChanResponse()
+
+    @staticmethod
+    def _current_excitation(request: Any) -> dict[str, Any]:
+        return {
+            "ai_resistance_cfg": enum_value(request, "resistance_config", 2),
+            "ai_excit_src": enum_value(request, "current_excit_source", 10167),
+            "ai_excit_val": float(request.current_excit_val),
+            "ai_excit_voltage_or_current": 10134,  # USE_CURRENT
+        }
+
+    @rpc
+    def CreateAIResistanceChan(self, request: Any, context: grpc.ServicerContext) -> Any:
+        settings = self._current_excitation(request)
+        settings["ai_resistance_units"] = enum_value(request, "units", 10384)
+        self._add_sensor(request, Sensor(RESISTANCE, request.min_val, request.max_val, settings))
+        return pb.CreateAIResistanceChanResponse()
+
+    @rpc
+    def CreateAIRTDChan(self, request: Any, context: grpc.ServicerContext) -> Any:
+        settings = self._current_excitation(request)
+        rtd_type = enum_value(request, "rtd_type", 10071)
+        settings.update(
+            ai_temp_units=enum_value(request, "units", 10143),
+            ai_rtd_type=rtd_type,
+            ai_rtd_r0=float(request.r0),
+        )
+        if rtd_type not in CVD_TYPES:
+            raise DaqmxError(
+                E.INVALID_ATTRIBUTE_VALUE,
+                f"Property: DAQmx_AI_RTD_Type\n\nRequested Value: {rtd_type} (a custom RTD "
+                "needs ai_rtd_a/b/c, set after the channel is made)",
+                task=request.task.name,
+            )
+        a, b, c = CVD_TYPES[rtd_type]
+        settings.update(ai_rtd_a=a, ai_rtd_b=b, ai_rtd_c=c)
+        self._add_sensor(request, Sensor(RTD, request.min_val, request.max_val, settings))
+        return pb.CreateAIRTDChanResponse()
+
+    def _thermistor(self, request: Any, settings: dict[str, Any]) -> None:
+        settings.update(
+            ai_temp_units=enum_value(request, "units", 10143),
+            ai_thrmstr_a=float(request.a),
+            ai_thrmstr_b=float(request.b),
+            ai_thrmstr_c=float(request.c),
+        )
+        self._add_sensor(request, Sensor(THERMISTOR, request.min_val, request.max_val, settings))
+
+    @rpc
+    def CreateAIThrmstrChanIex(self, request: Any, context: grpc.ServicerContext) -> Any:
+        self._thermistor(request, self._current_excitation(request))
+        return pb.CreateAIThrmstrChanIexResponse()
+
+    @rpc
+    def CreateAIThrmstrChanVex(self, request: Any, context: grpc.ServicerContext) -> Any:
+        settings = {
+            "ai_resistance_cfg": enum_value(request, "resistance_config", 2),
+            "ai_excit_src": enum_value(request, "voltage_excit_source", 10167),
+            "ai_excit_val": float(request.voltage_excit_val),
+            "ai_excit_voltage_or_current": 10322,  # USE_VOLTAGE
+            "ai_thrmstr_r1": float(request.r1),
+        }
+        self._thermistor(request, settings)
+        return pb.CreateAIThrmstrChanVexResponse()
+
+    @rpc
+    def CreateAIVoltageChanWithExcit(self, request: Any, context: grpc.ServicerContext) -> Any:
+        settings = {
+            "ai_bridge_cfg": enum_value(request, "bridge_config", 10228),
+            "ai_excit_src": enum_value(request, "voltage_excit_source", 10167),
+            "ai_excit_val": float(request.voltage_excit_val),
+            "ai_excit_voltage_or_current": 10322,
+            "ai_excit_use_for_scaling": bool(request.use_excit_for_scaling),
+        }
+        sensor = Sensor(WITH_EXCITATION, request.min_val, request.max_val, settings)
+        self._add_sensor(request, sensor, enum_value(request, "terminal_config", -1))
+        return pb.CreateAIVoltageChanWithExcitResponse()
 
     @rpc
     def CreateAOVoltageChan(self, request: Any, context: grpc.ServicerContext) -> Any:

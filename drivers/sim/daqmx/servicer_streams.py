@@ -40,6 +40,7 @@ from labrig.drivers.sim.daqmx.rpc import (
     unlayout,
     waveform_timing,
 )
+from labrig.drivers.sim.daqmx.sensors import to_units
 
 
 class StreamRpcs:
@@ -54,11 +55,27 @@ class StreamRpcs:
         n = request.num_samps_per_chan
         return self.device.read(request.task.name, n, request.timeout, kind)
 
+    def _read_units(self, request: Any) -> tuple[np.ndarray, int, int]:
+        """An F64 AI read, in each channel's units (volts, or a sensor's: sensors.py)."""
+        block, m, status = self._read(request, "ai")
+        return self._in_units(request.task.name, block), m, status
+
+    def _in_units(self, task_name: str, block: np.ndarray) -> np.ndarray:
+        with self.device.lock:
+            sensors = [c.sensor for c in self.device.task(task_name).analog]
+        if not any(sensors):
+            return block
+        out = np.array(block, dtype=float)
+        for row, sensor in enumerate(sensors):
+            if sensor is not None:
+                out[row] = to_units(sensor, out[row])
+        return out
+
     def read_f64_raw(self, request: Any, context: grpc.ServicerContext) -> bytes:
         """ReadAnalogF64, answered in wire format (see `_FastReadHandler`)."""
         try:
             self.admit("ReadAnalogF64", request)
-            block, m, status = self._read(request, "ai")
+            block, m, status = self._read_units(request)
             check_size(block.size, request.array_size_in_samps, request.task.name)
         except DaqmxError as err:
             abort(context, err)
@@ -66,7 +83,7 @@ class StreamRpcs:
 
     @rpc
     def ReadAnalogF64(self, request: Any, context: grpc.ServicerContext) -> Any:
-        block, m, status = self._read(request, "ai")
+        block, m, status = self._read_units(request)
         check_size(block.size, request.array_size_in_samps, request.task.name)
         flat = layout(block, enum_value(request, "fill_mode"))
         return pb.ReadAnalogF64Response(status=status, read_array=flat, samps_per_chan_read=m)
@@ -76,6 +93,7 @@ class StreamRpcs:
         block, _m, status = self.device.read(request.task.name, 1, request.timeout, "ai")
         if status:
             raise DaqmxError(status, task=request.task.name, samps_per_chan_read=0)
+        block = self._in_units(request.task.name, block)
         if block.shape[0] != 1:
             raise DaqmxError(
                 E.INVALID_NUM_SAMPS_TO_WRITE if False else E.MISMATCHED_INPUT_ARRAY_SIZES,
@@ -213,7 +231,7 @@ class StreamRpcs:
             task = dev.task(request.task.name)
             first = dev.read_start(task) if task.running else 0
             names = [c.name for c in task.channels]
-        block, m, status = self._read(request, "ai")
+        block, m, status = self._read_units(request)
         mode = WaveformAttributeMode(enum_value(request, "waveform_attribute_mode"))
         stamp, rate = self._waveform_timing(request.task.name, first, m)
         waves = []
