@@ -71,3 +71,43 @@ def test_the_scaled_values_follow_daqmx_definitions() -> None:
     assert t.scaled(x) == pytest.approx([-10.0, 0.0, 5.0, 15.0, 25.0])
     with pytest.raises(Exception, match="strictly increasing"):
         s.create("bad", 10450, 10348, "", pre_vals=[0.0, 0.0], scaled_vals=[1.0, 2.0])
+
+
+def test_a_voltage_channel_through_a_linear_scale_reads_scaled_values() -> None:
+    """ai0 reads 0.5 × ao0 (the loopback); through y = 2x + 1 mm, 0.5 V reads 2 mm, and the
+    channel's limits are in mm (its voltage range is what they unscale to)."""
+    from tests.drivers.conftest_grpc import LOOP_GAIN, start_card
+
+    card = start_card()
+    try:
+        with grpc.insecure_channel(card.address) as ch:
+            opts = nidaqmx.GrpcSessionOptions
+            Scale.create_lin_scale(
+                "mm", 2.0, y_intercept=1.0, scaled_units="mm", grpc_options=opts(ch, "")
+            )
+            with (
+                nidaqmx.Task("ao", grpc_options=opts(ch, "ao")) as ao,
+                nidaqmx.Task("ai", grpc_options=opts(ch, "ai")) as ai,
+            ):
+                ao.ao_channels.add_ao_voltage_chan(f"{DEVICE}/ao0")
+                ao.write(0.5 / LOOP_GAIN)
+                chan = ai.ai_channels.add_ai_voltage_chan(
+                    f"{DEVICE}/ai0",
+                    min_val=-3.0,
+                    max_val=5.0,
+                    units=nidaqmx.constants.VoltageUnits.FROM_CUSTOM_SCALE,
+                    custom_scale_name="mm",
+                )
+                assert (chan.ai_min, chan.ai_max) == (-3.0, 5.0)
+                assert chan.ai_custom_scale.name == "mm"
+                assert chan.ai_rng_high == 2.0  # -3..5 mm is -2..2 V: the ±2 V range
+                assert ai.read() == pytest.approx(2.0, abs=1e-9)
+            with nidaqmx.Task("x", grpc_options=opts(ch, "x")) as t, pytest.raises(DaqError) as err:
+                t.ai_channels.add_ai_voltage_chan(
+                    f"{DEVICE}/ai1",
+                    units=nidaqmx.constants.VoltageUnits.FROM_CUSTOM_SCALE,
+                    custom_scale_name="saved_in_max",
+                )
+            assert err.value.error_code == -200378
+    finally:
+        card.server.stop(0)

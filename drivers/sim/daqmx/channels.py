@@ -59,6 +59,8 @@ class AnalogChannel(Channel):
     loopback_ao: int = -1
     is_output: bool = False
     sensor: Any = None  # an AI channel of another measurement type (sensors.Sensor)
+    custom_scale: Any = None  # an in-session custom scale (scales.Scale) over the volts
+    scaled_limits: tuple[float, float] | None = None  # min/max in the scale's units
 
     @property
     def kind(self) -> str:  # type: ignore[override]

@@ -125,6 +125,8 @@ def _units_limit(c: AnalogChannel, top: int) -> float:
     """ai_min/ai_max: the widened voltage range, or a sensor channel's limits in its units."""
     if c.sensor is not None:
         return c.sensor.max_units if top else c.sensor.min_units
+    if c.scaled_limits is not None:
+        return c.scaled_limits[top]
     return c.max_V if top else c.min_V
 
 
@@ -195,7 +197,7 @@ register(
     ai_coupling=kept(
         "AIChannel", "ai_coupling", Coupling.DC.value, "", one_of([Coupling.DC.value], "coupling")
     ),
-    ai_custom_scale=const(""),  # no custom scales on the virtual server: the empty scale
+    ai_custom_scale=computed(_analog(lambda c: c.custom_scale.name if c.custom_scale else "")),
     ai_data_xfer_mech=kept(
         "AIChannel",
         "ai_data_xfer_mech",

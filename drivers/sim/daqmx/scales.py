@@ -86,6 +86,23 @@ class Scale:
         return y
 
 
+def unscaled(scale: Scale, y: float) -> float:
+    """The pre-scaled value of scaled value `y` (to choose a channel's voltage range)."""
+    v = scale.values
+    if scale.scale_type == LINEAR:
+        return (y - float(v[LIN_Y_INTERCEPT])) / float(v[LIN_SLOPE])  # type: ignore[arg-type]
+    if scale.scale_type == MAP:
+        p0, p1 = float(v[MAP_PRE_MIN]), float(v[MAP_PRE_MAX])  # type: ignore[arg-type]
+        s0, s1 = float(v[MAP_SCALED_MIN]), float(v[MAP_SCALED_MAX])  # type: ignore[arg-type]
+        return p0 + (y - s0) * (p1 - p0) / (s1 - s0)
+    if scale.scale_type == POLY:
+        return float(np.polynomial.polynomial.polyval(y, list(v[POLY_REVERSE])))  # type: ignore[call-overload]
+    pre = np.asarray(v[TABLE_PRE], dtype=float)
+    out = np.asarray(v[TABLE_SCALED], dtype=float)
+    order = np.argsort(out)
+    return float(np.interp(y, out[order], pre[order]))
+
+
 def reverse_poly_coeff(
     forward: list[float], min_x: float, max_x: float, n_points: int, order: int
 ) -> list[float]:
@@ -207,4 +224,4 @@ def _check(scale: Scale) -> None:
         raise bad_value("DAQmx_Scale_Poly_ForwardCoeff", "[]", "at least one coefficient")
 
 
-__all__ = ["Scale", "Scales", "reverse_poly_coeff"]
+__all__ = ["Scale", "Scales", "reverse_poly_coeff", "unscaled"]

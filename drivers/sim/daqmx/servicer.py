@@ -31,7 +31,15 @@ from labrig.drivers.sim.daqmx.device import READ_ALL_AVAILABLE, VirtualDevice
 from labrig.drivers.sim.daqmx.errors import DaqmxError, E, message
 from labrig.drivers.sim.daqmx.limits import check_request
 from labrig.drivers.sim.daqmx.rpc import abort, encode_read_f64_response, enum_value, rpc
-from labrig.drivers.sim.daqmx.scales import LINEAR, MAP, POLY, TABLE, Scales, reverse_poly_coeff
+from labrig.drivers.sim.daqmx.scales import (
+    LINEAR,
+    MAP,
+    POLY,
+    TABLE,
+    Scales,
+    reverse_poly_coeff,
+    unscaled,
+)
 from labrig.drivers.sim.daqmx.sensors import (
     CURRENT,
     RESISTANCE,
@@ -397,12 +405,8 @@ class DaqmxServicer(StreamRpcs, pb_grpc.NiDAQmxServicer):
     @rpc
     def CreateAIVoltageChan(self, request: Any, context: grpc.ServicerContext) -> Any:
         if enum_value(request, "units", 10348) == 10065:  # FROM_CUSTOM_SCALE
-            raise DaqmxError(
-                E.CUSTOM_SCALE_DOES_NOT_EXIST,
-                f"Custom Scale Name: {request.custom_scale_name} (no custom scales on the "
-                "virtual server)",
-                task=request.task.name,
-            )
+            self._add_scaled_voltage(request)
+            return pb.CreateAIVoltageChanResponse()
         self.device.add_analog(
             request.task.name,
             "ai",
@@ -443,6 +447,32 @@ class DaqmxServicer(StreamRpcs, pb_grpc.NiDAQmxServicer):
             ch.sensor = Sensor(
                 sensor.meas_type, sensor.min_units, sensor.max_units, dict(sensor.settings)
             )
+
+    def _add_scaled_voltage(self, request: Any) -> None:
+        """A voltage channel through an in-session custom scale: min/max are in the scale's
+        units, the voltage range is what they unscale to; reads come scaled."""
+        try:
+            scale = self.scales.get(request.custom_scale_name)
+        except DaqmxError:
+            raise DaqmxError(
+                E.CUSTOM_SCALE_DOES_NOT_EXIST,
+                f"Custom Scale Name: {request.custom_scale_name} (the virtual server keeps "
+                "the scales made in this session; NI MAX's saved scales are not there)",
+                task=request.task.name,
+            ) from None
+        lo, hi = sorted(unscaled(scale, v) for v in (request.min_val, request.max_val))
+        made = self.device.add_analog(
+            request.task.name,
+            "ai",
+            request.physical_channel,
+            request.name_to_assign_to_channel,
+            lo,
+            hi,
+            terminal=enum_value(request, "terminal_config", -1),
+        )
+        for ch in made:
+            ch.custom_scale = scale
+            ch.scaled_limits = (float(request.min_val), float(request.max_val))
 
     @rpc
     def CreateAICurrentChan(self, request: Any, context: grpc.ServicerContext) -> Any:

@@ -62,13 +62,15 @@ class StreamRpcs:
 
     def _in_units(self, task_name: str, block: np.ndarray) -> np.ndarray:
         with self.device.lock:
-            sensors = [c.sensor for c in self.device.task(task_name).analog]
-        if not any(sensors):
+            chans = [(c.sensor, c.custom_scale) for c in self.device.task(task_name).analog]
+        if not any(a or b for a, b in chans):
             return block
         out = np.array(block, dtype=float)
-        for row, sensor in enumerate(sensors):
+        for row, (sensor, scale) in enumerate(chans):
             if sensor is not None:
                 out[row] = to_units(sensor, out[row])
+            if scale is not None:
+                out[row] = scale.scaled(out[row])
         return out
 
     def read_f64_raw(self, request: Any, context: grpc.ServicerContext) -> bytes:
