@@ -144,3 +144,15 @@ def test_voltage_scaled_by_its_excitation(channel) -> None:
         assert (chan.ai_min, chan.ai_max) == (-0.5, 0.5)  # in V/V
 
     assert _read_at(channel, 1.0, add) == pytest.approx(0.2, rel=1e-6)
+
+
+def test_the_board_temperature_sensor(channel) -> None:
+    """The internal channel `_boardTempSensor_vs_aignd`: the virtual board is at 25 °C."""
+
+    def add(c):
+        chan = c.add_ai_temp_built_in_sensor_chan(
+            f"{DEVICE}/_boardTempSensor_vs_aignd", units=TemperatureUnits.DEG_F
+        )
+        assert chan.ai_meas_type == UsageTypeAI.TEMPERATURE_BUILT_IN_SENSOR
+
+    assert _read_at(channel, 0.0, add) == pytest.approx(77.0)

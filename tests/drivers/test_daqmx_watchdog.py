@@ -212,3 +212,13 @@ def test_the_virtual_amplifier_honours_the_guarded_interlock_line() -> None:
     # (the card converts up to the expiry's sample, so the first low sample may be one
     # sample period early)
     assert -1 / FS <= fall_s - expired_at <= discharge_s + 2 / FS
+
+
+def test_sim_server_refuses_an_interlock_line_the_card_lacks(capsys) -> None:
+    from labrig.commands.sim_server import main
+
+    with pytest.raises(SystemExit) as exit_info:
+        main(["--interlock-line", "port9/line0", "--port", "0"])
+    assert exit_info.value.code == 2
+    err = capsys.readouterr().err.strip()
+    assert "--interlock-line" in err and "ports 0..2" in err and "\n" not in err

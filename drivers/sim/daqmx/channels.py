@@ -25,6 +25,8 @@ from labrig.drivers.sim.daqmx.errors import DaqmxError, E, bad_value
 
 #: Internal channels of X Series cards that read an AO pin back (`_ao0_vs_aognd`).
 _INTERNAL_AO = re.compile(r"_ao(\d+)_vs_aognd", re.IGNORECASE)
+#: The X Series internal channel of the board's temperature sensor (no pin: pin -1).
+BOARD_TEMP = "_boardTempSensor_vs_aignd"
 
 
 @dataclass
@@ -150,6 +152,9 @@ def analog_pins(spec: str, device: str, card: CardSpec, output: bool) -> list[tu
         local = split_device(item, device)
         m = re.fullmatch(rf"{kind}(\d+)", local, flags=re.IGNORECASE)
         loop = _INTERNAL_AO.fullmatch(local) if not output else None
+        if not output and local.lower() == BOARD_TEMP.lower():
+            out.append((-1, -1, f"{device}/{BOARD_TEMP}"))
+            continue
         if loop is not None and int(loop.group(1)) < card.n_ao:
             out.append((-1, int(loop.group(1)), f"{device}/_ao{int(loop.group(1))}_vs_aognd"))
             continue

@@ -78,7 +78,7 @@ def _to_kelvin(t: np.ndarray | float, units: int) -> np.ndarray:
     return t
 
 
-def _from_kelvin(k: np.ndarray, units: int) -> np.ndarray:
+def from_kelvin(k: np.ndarray, units: int) -> np.ndarray:
     if units == TemperatureUnits.DEG_C.value:
         return k - 273.15
     if units == TemperatureUnits.DEG_F.value:
@@ -150,7 +150,7 @@ def volts_needed(sensor: Sensor) -> float:
         return top * _excitation(s, "ai_excit_val", "current")
     if m == RTD:
         i = _excitation(s, "ai_excit_val", "current")
-        t = _from_kelvin(_to_kelvin(np.array([lo, hi]), s["ai_temp_units"]), 10143)
+        t = from_kelvin(_to_kelvin(np.array([lo, hi]), s["ai_temp_units"]), 10143)
         return float(np.max(rtd_resistance(s, t))) * i
     if m == THERMISTOR:
         r = [thermistor_resistance(s, float(_to_kelvin(v, s["ai_temp_units"]))) for v in (lo, hi)]
@@ -173,18 +173,18 @@ def to_units(sensor: Sensor, volts: np.ndarray) -> np.ndarray:
         return v / s["ai_excit_val"]
     if m == RTD:
         t_c = rtd_temperature_c(s, v / s["ai_excit_val"])
-        return _from_kelvin(t_c + 273.15, s["ai_temp_units"])
+        return from_kelvin(t_c + 273.15, s["ai_temp_units"])
     if m == THERMISTOR:
         if s.get("ai_thrmstr_r1") is not None:
             vex = s["ai_excit_val"]
             r = s["ai_thrmstr_r1"] * v / np.maximum(vex - v, 1e-12)
         else:
             r = v / s["ai_excit_val"]
-        return _from_kelvin(thermistor_temperature_k(s, r), s["ai_temp_units"])
+        return from_kelvin(thermistor_temperature_k(s, r), s["ai_temp_units"])
     if m == WITH_EXCITATION:
         return v / s["ai_excit_val"] if s["ai_excit_use_for_scaling"] else v
     if m == BUILT_IN:
-        return _from_kelvin(np.full_like(v, BOARD_TEMPERATURE_C + 273.15), s["ai_temp_units"])
+        return from_kelvin(np.full_like(v, BOARD_TEMPERATURE_C + 273.15), s["ai_temp_units"])
     return v
 
 
@@ -199,4 +199,4 @@ def shunt(location: int, value: float) -> tuple[int, float]:
     return CurrentShuntResistorLocation.EXTERNAL.value, float(value)
 
 
-__all__ = ["Sensor", "to_units", "volts_needed"]
+__all__ = ["Sensor", "from_kelvin", "to_units", "volts_needed"]

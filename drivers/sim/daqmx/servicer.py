@@ -21,12 +21,14 @@ from collections.abc import Callable, Iterator
 from typing import Any
 
 import grpc
+import numpy as np
 from google.protobuf.timestamp_pb2 import Timestamp
 from nidaqmx._stubs import nidaqmx_pb2 as pb
 from nidaqmx._stubs import nidaqmx_pb2_grpc as pb_grpc
 from session_pb2 import Session
 
 from labrig.drivers.sim.daqmx import properties
+from labrig.drivers.sim.daqmx.channels import BOARD_TEMP
 from labrig.drivers.sim.daqmx.device import READ_ALL_AVAILABLE, VirtualDevice
 from labrig.drivers.sim.daqmx.errors import DaqmxError, E, message
 from labrig.drivers.sim.daqmx.limits import check_request
@@ -41,12 +43,14 @@ from labrig.drivers.sim.daqmx.scales import (
     unscaled,
 )
 from labrig.drivers.sim.daqmx.sensors import (
+    BUILT_IN,
     CURRENT,
     RESISTANCE,
     RTD,
     THERMISTOR,
     WITH_EXCITATION,
     Sensor,
+    from_kelvin,
     shunt,
     volts_needed,
 )
@@ -550,6 +554,22 @@ class DaqmxServicer(StreamRpcs, pb_grpc.NiDAQmxServicer):
         }
         self._thermistor(request, settings)
         return pb.CreateAIThrmstrChanVexResponse()
+
+    @rpc
+    def CreateAITempBuiltInSensorChan(self, request: Any, context: grpc.ServicerContext) -> Any:
+        if BOARD_TEMP.lower() not in request.physical_channel.lower():
+            raise DaqmxError(
+                E.PHYSICAL_CHAN_DOES_NOT_EXIST,
+                f"Physical Channel Name: {request.physical_channel} (the built-in sensor is "
+                f"<device>/{BOARD_TEMP})",
+                task=request.task.name,
+            )
+        units = enum_value(request, "units", 10143)
+        # limits: the card's operating range, 0..55 °C (PXIe-6361 specifications)
+        lo, hi = (float(v) for v in from_kelvin(np.array([273.15, 328.15]), units))
+        sensor = Sensor(BUILT_IN, lo, hi, {"ai_temp_units": units})
+        self._add_sensor(request, sensor)
+        return pb.CreateAITempBuiltInSensorChanResponse()
 
     @rpc
     def CreateAIVoltageChanWithExcit(self, request: Any, context: grpc.ServicerContext) -> Any:
