@@ -156,3 +156,15 @@ def test_the_board_temperature_sensor(channel) -> None:
         assert chan.ai_meas_type == UsageTypeAI.TEMPERATURE_BUILT_IN_SENSOR
 
     assert _read_at(channel, 0.0, add) == pytest.approx(77.0)
+
+
+def test_a_sensor_setting_is_set_and_reset_to_what_the_channel_was_made_with(channel) -> None:
+    """ai_rtd_a starts at the type's A (Pt3750: 0.00381), takes a new value (which the
+    scaling then uses) and returns to the type's on reset, as NI-DAQmx does."""
+    with nidaqmx.Task("t", grpc_options=nidaqmx.GrpcSessionOptions(channel, "t")) as t:
+        chan = t.ai_channels.add_ai_rtd_chan(f"{DEVICE}/ai0", rtd_type=RTDType.PT_3750)
+        assert chan.ai_rtd_a == 0.00381
+        chan.ai_rtd_a = 0.0039
+        assert chan.ai_rtd_a == 0.0039
+        del chan.ai_rtd_a
+        assert chan.ai_rtd_a == 0.00381

@@ -155,17 +155,37 @@ SENSOR_SETTINGS = (
 )
 
 
-def _sensor_setting(name: str) -> Getter:
+def _sensor_prop(name: str) -> Prop:
+    """A measurement type's setting: read, set (it changes the scaling: sensors.py) and
+    reset to the value the channel was made with."""
+
+    def sensors(t: Target) -> list[Any]:
+        out = []
+        for ch in t.channels:
+            sensor = getattr(ch, "sensor", None)
+            if sensor is None or sensor.settings.get(name) is None:
+                raise unsupported(f"{name} (not a setting of this channel's measurement type)")
+            out.append(sensor)
+        return out
+
     def get(t: Target) -> Any:
         ch = t.ch
-        settings = ch.sensor.settings if getattr(ch, "sensor", None) is not None else {}
-        if name == "ai_excit_use_for_scaling" and name not in settings:
+        sensor = getattr(ch, "sensor", None)
+        if name == "ai_excit_use_for_scaling" and (sensor is None or name not in sensor.settings):
             return False
-        if name not in settings or settings[name] is None:
-            raise unsupported(f"{name} (not a setting of this channel's measurement type)")
-        return settings[name]
+        return sensors(t)[0].settings[name]
 
-    return get
+    def set_(t: Target, value: Any) -> None:
+        t.t.require_not_running(f"Setting {name}")
+        for sensor in sensors(t):
+            kind = type(sensor.settings[name])
+            sensor.settings[name] = kind(value)
+
+    def reset(t: Target) -> None:
+        for sensor in sensors(t):
+            sensor.settings[name] = sensor.made_with[name]
+
+    return Prop(get=get, set=set_, reset=reset)
 
 
 _ONLY_VOLTS = one_of([VoltageUnits.VOLTS.value], "DAQmx_AI_Voltage_Units")
@@ -218,7 +238,7 @@ register(
         "the card's noise is already in the simulated signal",
     ),
     ai_lowpass_enable=const(False),
-    **{name: computed(_sensor_setting(name)) for name in SENSOR_SETTINGS},
+    **{name: _sensor_prop(name) for name in SENSOR_SETTINGS},
 )
 
 _AO_RANGE = "the DAC range follows from ao_min/ao_max"

@@ -65,6 +65,10 @@ class Sensor:
     min_units: float
     max_units: float
     settings: dict[str, Any] = field(default_factory=dict)
+    made_with: dict[str, Any] = field(default_factory=dict)  # what a reset returns to
+
+    def __post_init__(self) -> None:
+        self.made_with = dict(self.settings)
 
 
 def _to_kelvin(t: np.ndarray | float, units: int) -> np.ndarray:
@@ -89,9 +93,8 @@ def from_kelvin(k: np.ndarray, units: int) -> np.ndarray:
 
 
 def _cvd(s: dict[str, Any]) -> tuple[float, float, float]:
-    if s["ai_rtd_type"] == RTDType.CUSTOM.value:
-        return s["ai_rtd_a"], s["ai_rtd_b"], s["ai_rtd_c"]
-    return CVD[s["ai_rtd_type"]]
+    """The channel's A, B, C: its type's at creation, or what the client set since."""
+    return s["ai_rtd_a"], s["ai_rtd_b"], s["ai_rtd_c"]
 
 
 def rtd_resistance(s: dict[str, Any], t_c: np.ndarray) -> np.ndarray:
