@@ -338,6 +338,37 @@ class VirtualDevice(Triggering, Streams, Events, Watchdogs):
             task.changed()
             return made
 
+    def add_counter(
+        self,
+        task_name: str,
+        physical: str,
+        assign: str,
+        output: bool,
+        settings: dict[str, Any],
+        type_value: int,
+    ) -> list[Any]:
+        """A CI or CO channel (counters.py): its settings are kept; it does not count."""
+        from labrig.drivers.sim.daqmx.counters import counter_channels
+
+        with self.lock:
+            task = self.task(task_name)
+            kind = "co" if output else "ci"
+            self._adding(task, kind)
+            made = counter_channels(
+                physical, self.name, self.spec, assign, output, settings, type_value
+            )
+            taken = {c.name.lower() for c in task.channels}
+            for ch in made:
+                if ch.name.lower() in taken:
+                    raise DaqmxError(
+                        E.CHAN_ALREADY_IN_TASK, f"Channel Name: {ch.name}", task=task.name
+                    )
+                taken.add(ch.name.lower())
+                ch.props["made_with"] = dict(ch.settings)
+            task.channels.extend(made)
+            task.changed()
+            return made
+
     def channels(self, task: VirtualTask, spec: str) -> list[Any]:
         """The task's channels named by `spec` (virtual or physical names, ranges); all if ''."""
         from labrig.drivers.sim.daqmx.channels import expand
@@ -555,6 +586,10 @@ class VirtualDevice(Triggering, Streams, Events, Watchdogs):
                     "The task is already running.",
                     task=task.name,
                 )
+            if task.kind in ("ci", "co"):
+                from labrig.drivers.sim.daqmx.counters import not_emulated
+
+                raise not_emulated(task.name, "Starting")
             self.advance()
             if task.watchdog is not None:
                 self._start_watchdog(task, self.clock())

@@ -39,6 +39,8 @@ _CHANNEL_OWNERS = {
     "ao": ("AOChannel", "Channel"),
     "di": ("DIChannel", "Channel"),
     "do": ("DOChannel", "Channel"),
+    "ci": ("CIChannel", "Channel"),
+    "co": ("COChannel", "Channel"),
 }
 
 

@@ -22,6 +22,7 @@ from nidaqmx.constants import (
 )
 
 from labrig.drivers.sim.daqmx.channels import AnalogChannel, DigitalChannel, flatten
+from labrig.drivers.sim.daqmx.counters import SETTINGS as COUNTER_SETTINGS
 from labrig.drivers.sim.daqmx.errors import bad_value, unsupported
 from labrig.drivers.sim.daqmx.property_model import (
     NO_GLITCH,
@@ -239,6 +240,44 @@ register(
     ),
     ai_lowpass_enable=const(False),
     **{name: _sensor_prop(name) for name in SENSOR_SETTINGS},
+)
+
+
+def _counter_prop(name: str) -> Prop:
+    """A counter channel's setting (counters.py): read, set, reset to its creation value."""
+
+    def get(t: Target) -> Any:
+        settings = t.ch.settings  # type: ignore[attr-defined]
+        if name not in settings:
+            raise unsupported(f"{name} (not a setting of this counter channel's type)")
+        return settings[name]
+
+    def set_(t: Target, value: Any) -> None:
+        t.t.require_not_running(f"Setting {name}")
+        for ch in t.channels:
+            old = ch.settings.get(name)  # type: ignore[attr-defined]
+            ch.settings[name] = type(old)(value) if old is not None else value  # type: ignore[attr-defined]
+
+    def reset(t: Target) -> None:
+        for ch in t.channels:
+            made = ch.props.get("made_with", {})
+            if name in made:
+                ch.settings[name] = made[name]  # type: ignore[attr-defined]
+
+    return Prop(get=get, set=set_, reset=reset)
+
+
+register(
+    PROPS,
+    "CIChannel",
+    ci_meas_type=computed(lambda t: t.ch.type_value),  # type: ignore[attr-defined]
+    **{n: _counter_prop(n) for n in COUNTER_SETTINGS["CIChannel"]},
+)
+register(
+    PROPS,
+    "COChannel",
+    co_output_type=computed(lambda t: t.ch.type_value),  # type: ignore[attr-defined]
+    **{n: _counter_prop(n) for n in COUNTER_SETTINGS["COChannel"]},
 )
 
 _AO_RANGE = "the DAC range follows from ao_min/ao_max"

@@ -29,6 +29,7 @@ from session_pb2 import Session
 
 from labrig.drivers.sim.daqmx import properties
 from labrig.drivers.sim.daqmx.channels import BOARD_TEMP
+from labrig.drivers.sim.daqmx.counters import CREATE as COUNTER_CREATE
 from labrig.drivers.sim.daqmx.device import READ_ALL_AVAILABLE, VirtualDevice
 from labrig.drivers.sim.daqmx.errors import DaqmxError, E, message
 from labrig.drivers.sim.daqmx.limits import check_request
@@ -886,6 +887,41 @@ def _make_attribute_rpc(verb: str, category: str, kind: str) -> Callable[..., An
     handler.__doc__ = f"{verb} a {category} attribute of type {kind or '(none)'}."
     return rpc(handler)
 
+
+def _make_counter_rpc(name: str) -> Callable[..., Any]:
+    """Create<CI|CO>...Chan (counters.CREATE): the request's fields become the settings."""
+    kind, _prop, type_value, fields = COUNTER_CREATE[name]
+
+    def handler(self: DaqmxServicer, request: Any, context: grpc.ServicerContext) -> Any:
+        present = request.DESCRIPTOR.fields_by_name
+        settings: dict[str, Any] = {}
+        for field, prop in fields.items():
+            raw = f"{field}_raw"
+            if raw in present:
+                settings[prop] = enum_value(request, field)
+            else:
+                value = getattr(request, field)
+                settings[prop] = value if not isinstance(value, float) else float(value)
+        units = settings.get(next((p for p in settings if p.endswith("_units")), ""))
+        if units == 10065:  # FROM_CUSTOM_SCALE: an in-session scale, or -200378
+            self.scales.get(getattr(request, "custom_scale_name", ""))
+        self.device.add_counter(
+            request.task.name,
+            request.counter,
+            request.name_to_assign_to_channel,
+            kind == "co",
+            settings,
+            type_value,
+        )
+        return getattr(pb, f"{name}Response")()
+
+    handler.__name__ = name
+    handler.__doc__ = f"{name}: a counter channel with its settings (counters.py)."
+    return rpc(handler)
+
+
+for _name in COUNTER_CREATE:
+    setattr(DaqmxServicer, _name, _make_counter_rpc(_name))
 
 for _name in dir(pb_grpc.NiDAQmxServicer):
     _m = _ATTR_RE.match(_name)

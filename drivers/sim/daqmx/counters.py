@@ -1,0 +1,161 @@
+"""Counter channels of the virtual PXIe-6361 (ctr0–3): their creation and settings.
+
+What DAQmx's Create CI/CO channel functions make: a channel on one counter with its
+measurement (or output) type and the settings the call gives, each readable and settable
+by its nidaqmx property name (`CREATE[rpc]` maps the request's fields to them). The counting
+itself — edges, frequency, period, pulse measurements, pulse generation, a counter output as
+another task's clock — is not emulated: a read or write of a counter task, and starting one,
+is −200452 naming it (docs/virtual-device.md §Conformance counts those tests as failing).
+"""
+
+from __future__ import annotations
+
+import re
+from dataclasses import dataclass, field
+from typing import Any
+
+from nidaqmx.constants import ChannelType, UsageTypeCI, UsageTypeCO
+
+from labrig.drivers.sim.daqmx.card import CardSpec
+from labrig.drivers.sim.daqmx.channels import Channel, expand, split_device
+from labrig.drivers.sim.daqmx.errors import DaqmxError, E, unsupported
+
+#: Create RPC → (kind, type property, type, {request field: nidaqmx property}).
+CREATE: dict[str, tuple[str, str, int, dict[str, str]]] = {
+    "CreateCICountEdgesChan": ("ci", "ci_meas_type", UsageTypeCI.COUNT_EDGES.value, {
+        "edge": "ci_count_edges_active_edge", "initial_count": "ci_count_edges_initial_cnt",
+        "count_direction": "ci_count_edges_dir"}),
+    "CreateCIFreqChan": ("ci", "ci_meas_type", UsageTypeCI.FREQUENCY.value, {
+        "min_val": "ci_min", "max_val": "ci_max", "units": "ci_freq_units",
+        "edge": "ci_freq_starting_edge", "meas_method": "ci_freq_meas_meth",
+        "meas_time": "ci_freq_meas_time", "divisor": "ci_freq_div"}),
+    "CreateCIPeriodChan": ("ci", "ci_meas_type", UsageTypeCI.PERIOD.value, {
+        "min_val": "ci_min", "max_val": "ci_max", "units": "ci_period_units",
+        "edge": "ci_period_starting_edge", "meas_method": "ci_period_meas_meth",
+        "meas_time": "ci_period_meas_time", "divisor": "ci_period_div"}),
+    "CreateCIDutyCycleChan": ("ci", "ci_meas_type", UsageTypeCI.DUTY_CYCLE.value, {
+        "min_freq": "ci_min", "max_freq": "ci_max",
+        "edge": "ci_duty_cycle_starting_edge"}),
+    "CreateCIPulseWidthChan": ("ci", "ci_meas_type", UsageTypeCI.PULSE_WIDTH_DIGITAL.value, {
+        "min_val": "ci_min", "max_val": "ci_max", "units": "ci_pulse_width_units",
+        "starting_edge": "ci_pulse_width_starting_edge"}),
+    "CreateCISemiPeriodChan": (
+        "ci", "ci_meas_type", UsageTypeCI.PULSE_WIDTH_DIGITAL_SEMI_PERIOD.value, {
+            "min_val": "ci_min", "max_val": "ci_max", "units": "ci_semi_period_units"}),
+    "CreateCITwoEdgeSepChan": (
+        "ci", "ci_meas_type", UsageTypeCI.PULSE_WIDTH_DIGITAL_TWO_EDGE_SEPARATION.value, {
+            "min_val": "ci_min", "max_val": "ci_max", "units": "ci_two_edge_sep_units",
+            "first_edge": "ci_two_edge_sep_first_edge",
+            "second_edge": "ci_two_edge_sep_second_edge"}),
+    "CreateCIPulseChanFreq": ("ci", "ci_meas_type", UsageTypeCI.PULSE_FREQ.value, {
+        "min_val": "ci_min", "max_val": "ci_max", "units": "ci_pulse_freq_units"}),
+    "CreateCIPulseChanTime": ("ci", "ci_meas_type", UsageTypeCI.PULSE_TIME.value, {
+        "min_val": "ci_min", "max_val": "ci_max", "units": "ci_pulse_time_units"}),
+    "CreateCIPulseChanTicks": ("ci", "ci_meas_type", UsageTypeCI.PULSE_TICKS.value, {
+        "source_terminal": "ci_ctr_timebase_src", "min_val": "ci_min", "max_val": "ci_max"}),
+    "CreateCIAngEncoderChan": ("ci", "ci_meas_type", UsageTypeCI.POSITION_ANGULAR_ENCODER.value, {
+        "decoding_type": "ci_encoder_decoding_type", "zidx_enable": "ci_encoder_z_index_enable",
+        "zidx_val": "ci_encoder_z_index_val", "zidx_phase": "ci_encoder_z_index_phase",
+        "units": "ci_ang_encoder_units", "pulses_per_rev": "ci_ang_encoder_pulses_per_rev",
+        "initial_angle": "ci_ang_encoder_initial_angle"}),
+    "CreateCILinEncoderChan": ("ci", "ci_meas_type", UsageTypeCI.POSITION_LINEAR_ENCODER.value, {
+        "decoding_type": "ci_encoder_decoding_type", "zidx_enable": "ci_encoder_z_index_enable",
+        "zidx_val": "ci_encoder_z_index_val", "zidx_phase": "ci_encoder_z_index_phase",
+        "units": "ci_lin_encoder_units", "dist_per_pulse": "ci_lin_encoder_dist_per_pulse",
+        "initial_pos": "ci_lin_encoder_initial_pos"}),
+    "CreateCIAngVelocityChan": ("ci", "ci_meas_type", UsageTypeCI.VELOCITY_ANGULAR_ENCODER.value, {
+        "min_val": "ci_min", "max_val": "ci_max",
+        "decoding_type": "ci_velocity_encoder_decoding_type",
+        "units": "ci_velocity_ang_encoder_units",
+        "pulses_per_rev": "ci_velocity_ang_encoder_pulses_per_rev"}),
+    "CreateCILinVelocityChan": ("ci", "ci_meas_type", UsageTypeCI.VELOCITY_LINEAR_ENCODER.value, {
+        "min_val": "ci_min", "max_val": "ci_max",
+        "decoding_type": "ci_velocity_encoder_decoding_type",
+        "units": "ci_velocity_lin_encoder_units",
+        "dist_per_pulse": "ci_velocity_lin_encoder_dist_per_pulse"}),
+    "CreateCOPulseChanFreq": ("co", "co_output_type", UsageTypeCO.PULSE_FREQUENCY.value, {
+        "units": "co_pulse_freq_units", "idle_state": "co_pulse_idle_state",
+        "initial_delay": "co_pulse_freq_initial_delay", "freq": "co_pulse_freq",
+        "duty_cycle": "co_pulse_duty_cyc"}),
+    "CreateCOPulseChanTime": ("co", "co_output_type", UsageTypeCO.PULSE_TIME.value, {
+        "units": "co_pulse_time_units", "idle_state": "co_pulse_idle_state",
+        "initial_delay": "co_pulse_time_initial_delay", "low_time": "co_pulse_low_time",
+        "high_time": "co_pulse_high_time"}),
+    "CreateCOPulseChanTicks": ("co", "co_output_type", UsageTypeCO.PULSE_TICKS.value, {
+        "source_terminal": "co_ctr_timebase_src", "idle_state": "co_pulse_idle_state",
+        "initial_delay": "co_pulse_ticks_initial_delay", "low_ticks": "co_pulse_low_ticks",
+        "high_ticks": "co_pulse_high_ticks"}),
+}  # fmt: skip
+
+#: Every setting some Create call gives, by owner class (registered in props_channels).
+SETTINGS: dict[str, tuple[str, ...]] = {
+    kind_owner: tuple(
+        sorted({p for k, _t, _v, m in CREATE.values() if k == kind for p in m.values()})
+    )
+    for kind, kind_owner in (("ci", "CIChannel"), ("co", "COChannel"))
+}
+
+
+@dataclass
+class CounterChannel(Channel):
+    """A CI or CO channel on counter `counter`: its type and settings by property name."""
+
+    counter: int = 0
+    is_output: bool = False
+    type_value: int = 0
+    settings: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def kind(self) -> str:  # type: ignore[override]
+        return "co" if self.is_output else "ci"
+
+    @property
+    def chan_type(self) -> int:
+        return (ChannelType.COUNTER_OUTPUT if self.is_output else ChannelType.COUNTER_INPUT).value
+
+
+def counter_channels(
+    spec: str,
+    device: str,
+    card: CardSpec,
+    assign: str,
+    output: bool,
+    settings: dict[str, Any],
+    type_value: int,
+) -> list[CounterChannel]:
+    """One channel per counter named in `spec` ("Dev/ctr0", "Dev/ctr0:1")."""
+    out = []
+    items = expand(spec)
+    for i, item in enumerate(items):
+        local = split_device(item, device)
+        m = re.fullmatch(r"ctr(\d+)", local, flags=re.IGNORECASE)
+        if m is None or int(m.group(1)) >= card.n_counters:
+            raise DaqmxError(
+                E.PHYSICAL_CHAN_DOES_NOT_EXIST,
+                f"Physical Channel Name: {local}\n\nDevice: {device}\n\nThe {card.product_type} "
+                f"has ctr0..ctr{card.n_counters - 1}",
+            )
+        k = int(m.group(1))
+        name = assign if assign and len(items) == 1 else (f"{assign}{i}" if assign else "")
+        out.append(
+            CounterChannel(
+                name or f"{device}/ctr{k}",
+                f"{device}/ctr{k}",
+                counter=k,
+                is_output=output,
+                type_value=type_value,
+                settings=dict(settings),
+            )
+        )
+    return out
+
+
+def not_emulated(task: str, what: str) -> DaqmxError:
+    return unsupported(
+        f"{what} of a counter task (the virtual card's counters keep their settings but do "
+        "not count or generate)",
+        task,
+    )
+
+
+__all__ = ["CREATE", "SETTINGS", "CounterChannel", "counter_channels", "not_emulated"]
