@@ -22,7 +22,8 @@ from nidaqmx.constants import (
 )
 
 from labrig.drivers.sim.daqmx.channels import AnalogChannel, DigitalChannel, flatten
-from labrig.drivers.sim.daqmx.errors import bad_value
+from labrig.drivers.sim.daqmx.counters import SETTINGS as COUNTER_SETTINGS
+from labrig.drivers.sim.daqmx.errors import bad_value, unsupported
 from labrig.drivers.sim.daqmx.property_model import (
     NO_GLITCH,
     TRANSFER,
@@ -121,16 +122,85 @@ def _dev_scaling(ch: AnalogChannel) -> list[float]:
     return [0.0, ch.range_V / 32768.0, 0.0, 0.0]
 
 
+def _units_limit(c: AnalogChannel, top: int) -> float:
+    """ai_min/ai_max: the widened voltage range, or a sensor channel's limits in its units."""
+    if c.sensor is not None:
+        return c.sensor.max_units if top else c.sensor.min_units
+    if c.scaled_limits is not None:
+        return c.scaled_limits[top]
+    return c.max_V if top else c.min_V
+
+
+#: Settings of the other AI measurement types (sensors.py), readable by nidaqmx name.
+SENSOR_SETTINGS = (
+    "ai_current_units",
+    "ai_current_shunt_loc",
+    "ai_current_shunt_resistance",
+    "ai_resistance_units",
+    "ai_resistance_cfg",
+    "ai_excit_src",
+    "ai_excit_val",
+    "ai_excit_voltage_or_current",
+    "ai_excit_use_for_scaling",
+    "ai_bridge_cfg",
+    "ai_temp_units",
+    "ai_rtd_type",
+    "ai_rtd_r0",
+    "ai_rtd_a",
+    "ai_rtd_b",
+    "ai_rtd_c",
+    "ai_thrmstr_a",
+    "ai_thrmstr_b",
+    "ai_thrmstr_c",
+    "ai_thrmstr_r1",
+)
+
+
+def _sensor_prop(name: str) -> Prop:
+    """A measurement type's setting: read, set (it changes the scaling: sensors.py) and
+    reset to the value the channel was made with."""
+
+    def sensors(t: Target) -> list[Any]:
+        out = []
+        for ch in t.channels:
+            sensor = getattr(ch, "sensor", None)
+            if sensor is None or sensor.settings.get(name) is None:
+                raise unsupported(f"{name} (not a setting of this channel's measurement type)")
+            out.append(sensor)
+        return out
+
+    def get(t: Target) -> Any:
+        ch = t.ch
+        sensor = getattr(ch, "sensor", None)
+        if name == "ai_excit_use_for_scaling" and (sensor is None or name not in sensor.settings):
+            return False
+        return sensors(t)[0].settings[name]
+
+    def set_(t: Target, value: Any) -> None:
+        t.t.require_not_running(f"Setting {name}")
+        for sensor in sensors(t):
+            kind = type(sensor.settings[name])
+            sensor.settings[name] = kind(value)
+
+    def reset(t: Target) -> None:
+        for sensor in sensors(t):
+            sensor.settings[name] = sensor.made_with[name]
+
+    return Prop(get=get, set=set_, reset=reset)
+
+
 _ONLY_VOLTS = one_of([VoltageUnits.VOLTS.value], "DAQmx_AI_Voltage_Units")
 register(
     PROPS,
     "AIChannel",
-    ai_max=Prop(_analog(lambda c: c.max_V), _set_limits(None, 1.0, False)),
-    ai_min=Prop(_analog(lambda c: c.min_V), _set_limits(1.0, None, False)),
+    ai_max=Prop(_analog(lambda c: _units_limit(c, 1)), _set_limits(None, 1.0, False)),
+    ai_min=Prop(_analog(lambda c: _units_limit(c, 0)), _set_limits(1.0, None, False)),
     ai_rng_high=Prop(_analog(lambda c: c.range_V), _set_range(False, False)),
     ai_rng_low=Prop(_analog(lambda c: -c.range_V), _set_range(True, False)),
     ai_term_cfg=Prop(_analog(lambda c: c.terminal), _set_terminal),
-    ai_meas_type=const(UsageTypeAI.VOLTAGE.value),
+    ai_meas_type=computed(
+        _analog(lambda c: c.sensor.meas_type if c.sensor else UsageTypeAI.VOLTAGE.value)
+    ),
     ai_voltage_units=kept(
         "AIChannel", "ai_voltage_units", VoltageUnits.VOLTS.value, "", _ONLY_VOLTS
     ),
@@ -148,7 +218,7 @@ register(
     ai_coupling=kept(
         "AIChannel", "ai_coupling", Coupling.DC.value, "", one_of([Coupling.DC.value], "coupling")
     ),
-    ai_custom_scale=const(""),  # no custom scales on the virtual server: the empty scale
+    ai_custom_scale=computed(_analog(lambda c: c.custom_scale.name if c.custom_scale else "")),
     ai_data_xfer_mech=kept(
         "AIChannel",
         "ai_data_xfer_mech",
@@ -169,7 +239,45 @@ register(
         "the card's noise is already in the simulated signal",
     ),
     ai_lowpass_enable=const(False),
-    ai_excit_use_for_scaling=const(False),
+    **{name: _sensor_prop(name) for name in SENSOR_SETTINGS},
+)
+
+
+def _counter_prop(name: str) -> Prop:
+    """A counter channel's setting (counters.py): read, set, reset to its creation value."""
+
+    def get(t: Target) -> Any:
+        settings = t.ch.settings  # type: ignore[attr-defined]
+        if name not in settings:
+            raise unsupported(f"{name} (not a setting of this counter channel's type)")
+        return settings[name]
+
+    def set_(t: Target, value: Any) -> None:
+        t.t.require_not_running(f"Setting {name}")
+        for ch in t.channels:
+            old = ch.settings.get(name)  # type: ignore[attr-defined]
+            ch.settings[name] = type(old)(value) if old is not None else value  # type: ignore[attr-defined]
+
+    def reset(t: Target) -> None:
+        for ch in t.channels:
+            made = ch.props.get("made_with", {})
+            if name in made:
+                ch.settings[name] = made[name]  # type: ignore[attr-defined]
+
+    return Prop(get=get, set=set_, reset=reset)
+
+
+register(
+    PROPS,
+    "CIChannel",
+    ci_meas_type=computed(lambda t: t.ch.type_value),  # type: ignore[attr-defined]
+    **{n: _counter_prop(n) for n in COUNTER_SETTINGS["CIChannel"]},
+)
+register(
+    PROPS,
+    "COChannel",
+    co_output_type=computed(lambda t: t.ch.type_value),  # type: ignore[attr-defined]
+    **{n: _counter_prop(n) for n in COUNTER_SETTINGS["COChannel"]},
 )
 
 _AO_RANGE = "the DAC range follows from ao_min/ao_max"
