@@ -13,6 +13,7 @@ watchdog's timeout plus the discharge of the load at the amplifier's current lim
 from __future__ import annotations
 
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -53,7 +54,9 @@ class KillOutcome:
 def _bench_file(folder: Path, address: str) -> Path:
     text = shipped_config("sim-grpc.toml").read_text(encoding="utf-8")
     actuator = (shipped_config("sim-grpc.toml").parent / "actuators" / "li2021.toml").resolve()
-    text = text.replace('grpc = "127.0.0.1:31763"', f'grpc = "{address}"')
+    text, n = re.subn(r'^grpc = "[^"]*"', f'grpc = "{address}"', text, count=1, flags=re.M)
+    if n != 1:
+        raise RuntimeError("configs/sim-grpc.toml no longer has a [daq] grpc line")
     text = text.replace('file = "actuators/li2021.toml"', f'file = "{actuator.as_posix()}"')
     text += f'\n[safety]\nwatchdog_line = "port0/line0"\nwatchdog_timeout_s = {TIMEOUT_S}\n'
     path = folder / "bench.toml"

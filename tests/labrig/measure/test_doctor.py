@@ -83,8 +83,13 @@ def test_human_output_and_serial_probe(sim_config, capsys) -> None:
 
 
 # -- the dead-man's trip test, on the nidaqmx backend against the virtual card -------------
+#: The dead-man's timeout in these tests: long enough that a loaded machine's pauses between
+#: the doctor's blocks never expire it before the trip test (0.3 s did, at load 8 on 2 cores).
+TRIP_TIMEOUT_S = 1.0
+
+
 def _grpc_doctor(sim_config, interlock_line):
-    """Doctor on sim-grpc.toml with [safety] watchdog_line = port0/line0 (0.3 s), against a
+    """Doctor on sim-grpc.toml with [safety] watchdog_line = port0/line0 (1 s), against a
     virtual card whose amplifier interlock is wired to `interlock_line` (None: unwired)."""
     import dataclasses
 
@@ -94,7 +99,9 @@ def _grpc_doctor(sim_config, interlock_line):
 
     device = VirtualDevice(sim_config.daq.device, bench_source(sim_config, interlock_line))
     config = load_bench(shipped_config("sim-grpc.toml"))
-    daq = dataclasses.replace(config.daq, watchdog_line="port0/line0", watchdog_timeout_s=0.3)
+    daq = dataclasses.replace(
+        config.daq, watchdog_line="port0/line0", watchdog_timeout_s=TRIP_TIMEOUT_S
+    )
     with serve(device, "127.0.0.1", 0) as server:
         checks = run_doctor(dataclasses.replace(config, grpc=server.address, daq=daq))
     return {c.name: c for c in checks}, device
@@ -109,7 +116,8 @@ def test_the_trip_test_sees_the_hv_fall_when_the_dead_man_is_wired(sim_config) -
     assert trip.ok, trip
     assert trip.value.startswith("tripped")
     fall_ms = float(trip.value.split(" ms after")[0].rsplit(" ", 1)[1])
-    assert 300 - 1 <= fall_ms <= 300 + 100 + 5
+    timeout_ms = TRIP_TIMEOUT_S * 1e3
+    assert timeout_ms - 1 <= fall_ms <= timeout_ms + 100 + 5
     assert all(c.ok for c in checks.values()), [c for c in checks.values() if not c.ok]
     assert device.ao_pin_V[0] == 0.0 and device.task_names == []
 
