@@ -5,8 +5,9 @@ li2021.toml) is measured on the virtual bench with `SEEDS` different noise seeds
 plant knows its true natural frequency at every instant (`Plant.natural_frequency_Hz`: small
 vibrations about its operating point, the dashpot's creep included, the AC drive's mean
 square included); each block records it. The truth a fit is compared with is what the fit
-claims to measure: with the creep term, that frequency averaged over the sweep's time span;
-without it, at the fit's reference time (docs/decisions/0015-honest-fits.md says why).
+claims to measure: that frequency at the fit's reference time (the middle of the sweep's
+time span when the fit modelled the creep; docs/decisions/0015-honest-fits.md and
+0030-sweep-regression-and-f-r-at-a-stated-time.md say why).
 
 Figures: the share of sweeps whose ±1σ interval holds the truth (target 55–80 %, a correct
 1σ gives 68 %), the bias (mean of fit − truth, target |bias| ≤ 0.05 Hz), and for
@@ -42,9 +43,6 @@ def _settings() -> SweepSettings:
 
 def _truth(fit: ResonanceFit, times_s: np.ndarray, truth_Hz: np.ndarray) -> float:
     """What the fit claims to measure, from the plant's record of its own resonance."""
-    if fit.averaged_over_span and fit.time_span_s is not None:
-        grid = np.linspace(*fit.time_span_s, 2001)
-        return float(np.mean(np.interp(grid, times_s, truth_Hz)))
     assert fit.reference_time_s is not None
     return float(np.interp(fit.reference_time_s, times_s, truth_Hz))
 

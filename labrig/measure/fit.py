@@ -16,11 +16,13 @@ of `TERMS` (docs/decisions/0015-honest-fits.md measured why each is there):
 - ``roll-off``: |H| × (1 + κ·(f/f_max)²), a phase-free roll-off of the measuring chain;
 - ``delay``: H × e^{−2πi f τ}, a delay between the response and the reference paths.
 
-The reported resonance is the natural frequency at vanishing vibration amplitude; with the
-creep term and a resonance measured in more than one pass it is the average over the sweep's
-time span, otherwise the resonance at the time the estimate refers to
-(`ResonanceFit.reference_time_s`, `_effective_time`): a monotone sweep knows the resonance
-only around when it passed it. The covariance is scaled by the reduced χ² when that exceeds
+The reported resonance is the natural frequency at vanishing vibration amplitude at a stated
+time, `ResonanceFit.reference_time_s`: with the creep term and a resonance measured in more
+than one pass, the fitted drift F(t) at the middle of the sweep's time span (the drift is
+modelled, so F is known at every time of the span, and the middle is where the linear and
+quadratic terms vanish, so its uncertainty is f_r's own); otherwise at the time the
+estimate refers to (`_effective_time`): a monotone sweep knows the resonance only around
+when it passed it. The covariance is scaled by the reduced χ² when that exceeds
 1, so the uncertainties widen when the model does not describe the data fully. The fit then
 judges itself: a reduced χ² above `CHI2_MISMATCH` or residuals with structure (too few runs
 of one sign along the frequency axis, `RUNS_P_MISMATCH`) make it a "model-mismatch", with
@@ -110,13 +112,14 @@ class ResonanceFit:
     drift_stderr_Hz_per_s: float | None = None
     #: the points' time span (DAQ seconds from the session start), if they had times
     time_span_s: tuple[float, float] | None = None
-    #: the time the resonance refers to: the span's middle when it is the span's average
-    #: (`averaged_over_span`), else the points' mean time weighted by how much each tells
+    #: the time the resonance refers to: the span's middle when the fit modelled the drift
+    #: (`drift_modelled`), else the points' mean time weighted by how much each tells
     #: about f_r (a monotone sweep: when it passed the resonance)
     reference_time_s: float | None = None
-    #: True when the resonance is the average over `time_span_s`: the fit followed the
-    #: creep and the points that tell about f_r were measured in more than one pass
-    averaged_over_span: bool = False
+    #: True when the resonance is the fitted drift F(t) at `reference_time_s`: the fit
+    #: followed the creep and the points that tell about f_r were measured in more than one
+    #: pass (the drift is measured where the resonance is, not extrapolated)
+    drift_modelled: bool = False
     #: the points that tell about f_r were measured in one pass (a monotone sweep): a drift
     #: while the sweep crossed the resonance cannot be told from the response's shape
     single_pass: bool = False
@@ -312,7 +315,8 @@ def fit_resonance(
     """Fit complex `transfer` (one per frequency) with standard errors per component.
 
     `time_s` (each point's mid-time) allows the drift terms and `time_span_s` (default:
-    the first to the last time) is what the resonance is averaged over; `amplitude_m`
+    the first to the last time) is the span whose middle a modelled drift's resonance
+    refers to; `amplitude_m`
     (each point's vibration amplitude) allows the hardening term. `terms`: the candidate
     terms (default: all of `TERMS` the inputs allow; `()` for the plain SDOF).
     """
@@ -400,22 +404,22 @@ def _result(
     n = len(d.f)
     res = stage.fun[:n] + 1j * stage.fun[n:]
     # what the reported resonance is: F(t) = fr + drift·t + ½·curvature·t² (t from the
-    # span's middle) averaged over the span when the points that tell about f_r were
-    # measured in more than one pass (the drift is then measured, not extrapolated), else
-    # F at the time its estimate refers to (`_effective_time`)
+    # span's middle) at a stated time: the middle (F = fr) when the points that tell about
+    # f_r were measured in more than one pass (the drift is then measured, not
+    # extrapolated), else the time its estimate refers to (`_effective_time`). Not the
+    # average over the span: a decelerating creep's average lies below F at the middle by
+    # curvature·T²/24 (−0.02 Hz over the 29 s of an adaptive sweep), at no stated time.
     weights = np.zeros(len(stage.x))
     weights[0] = 1.0
     reference: float | None = None
-    averaged = single_pass = False
+    modelled = single_pass = False
     if span is not None and d.t is not None:
         middle = 0.5 * (span[0] + span[1])
         information = stage.jac[:n, 0] ** 2 + stage.jac[n:, 0] ** 2  # (∂residual/∂f_r)²
         single_pass = not _revisited(d.f, d.t, information)
-        averaged = "creep" in stage.terms and not single_pass
-        if averaged:
+        modelled = "creep" in stage.terms and not single_pass
+        if modelled:
             reference = middle
-            if "drift-curvature" in values:
-                weights[4 + names.index("drift-curvature")] = (span[1] - span[0]) ** 2 / 24.0
         else:
             at = _effective_time(stage.jac, n, d.t)
             reference = middle + at
@@ -451,7 +455,7 @@ def _result(
         drift_stderr_Hz_per_s=drift_err,
         time_span_s=span,
         reference_time_s=reference,
-        averaged_over_span=averaged,
+        drift_modelled=modelled,
         single_pass=single_pass,
         dof=stage.dof,
         runs_p=runs_p,

@@ -36,7 +36,7 @@ from labrig.measure.sweep import (
 )
 from labrig.measure.sweep_warnings import SweepWarnings
 from labrig.models import ModelError, small_signal
-from labrig.models.creep import resonance_after, zeta_after
+from labrig.models.creep import resonance_after
 from labrig.models.methods import OperatingPoint, resonance
 from labrig.session.errors import StorageError
 from labrig.session.records import Event, ExitStatus, Point, Record, SessionStart, SessionStop
@@ -309,10 +309,10 @@ def _offline_prediction(
 ) -> Prediction:
     """The model values the measured resonance is compared with, like with like.
 
-    The fit's f_r is the *natural* frequency at vanishing amplitude, averaged over the
-    sweep's time span when the fit followed the creep, else at its reference time: it is
-    compared with the small-signal frequency after the film's creep, averaged over the same
-    span or at the same time (without times, when the sweep passed the resonance). The AC
+    The fit's f_r is the *natural* frequency at vanishing amplitude at its reference time
+    (the span's middle when the fit followed the creep): it is compared with the
+    small-signal frequency after the film's creep at the same time (without times, when
+    the sweep passed the resonance). The AC
     drive's own softening of the film (its mean square, −0.0075 Hz at 150 V,
     docs/decisions/0015-honest-fits.md) is left out of the prediction. The fit's *peak*
     frequency (where the amplitude is largest, lower by √(1 − 1/2Q²)) is compared with
@@ -323,10 +323,7 @@ def _offline_prediction(
     state and model.md's ζ(0) = λ1p).
     """
     try:
-        if fit.averaged_over_span and fit.time_span_s is not None:
-            t_s = 0.5 * sum(fit.time_span_s)
-            crept = _mean_crept_resonance(bench, settings.dc_V, fit.time_span_s)
-        elif fit.reference_time_s is not None:
+        if fit.reference_time_s is not None:
             t_s = fit.reference_time_s
             crept = resonance_after(bench.model, settings.dc_V, t_s).frequency_hz
         else:
@@ -354,17 +351,6 @@ def _offline_prediction(
         peak_Hz=peak_Hz,
         peak_method=peak_method,
     )
-
-
-def _mean_crept_resonance(bench: Bench, dc_V: float, span_s: tuple[float, float]) -> float:
-    """The small-signal resonance after creep, averaged over `span_s` (5-point
-    Gauss–Legendre; the creep curve is smooth on the sweep's time scale)."""
-    nodes, weights = np.polynomial.legendre.leggauss(5)
-    lo, hi = span_s
-    times = 0.5 * (hi - lo) * nodes + 0.5 * (hi + lo)
-    zetas = zeta_after(bench.model, dc_V, times)
-    values = [small_signal(bench.model, dc_V, zeta=float(z)).frequency_hz for z in zetas]
-    return float(np.dot(weights, values) / 2.0)
 
 
 def _fit(bench: Bench, points: list[Point], ac_V: float) -> tuple[ResonanceFit | None, str | None]:
@@ -417,7 +403,7 @@ def _analysis(
             out["fit_time_from_s"], out["fit_time_to_s"] = fit.time_span_s
         if fit.reference_time_s is not None:
             out["fit_reference_time_s"] = fit.reference_time_s
-            out["fit_averaged_over_span"] = fit.averaged_over_span
+            out["fit_drift_modelled"] = fit.drift_modelled
     if prediction is not None:
         out.update(
             {

@@ -83,13 +83,15 @@ def _creeping(seed: int, terms: tuple[str, ...] | None = None):
     h, s = _noisy(1.2e-6 * np.exp(3j) / (1 - r * r + 1j * r / 10.0), 2e-4, seed)
     span = (t[0] - 0.2, t[-1] + 0.2)
     fit = fit_resonance(f, h, s, 1.0, 1.0, time_s=t, terms=terms, time_span_s=span)
-    grid = np.linspace(*span, 2001)
-    return fit, float(np.mean(243.1 - 1.2 * np.exp(-grid / 55.0)))
+    middle = 0.5 * (span[0] + span[1])
+    return fit, float(243.1 - 1.2 * np.exp(-middle / 55.0))
 
 
-def test_a_creeping_resonance_is_followed_and_averaged_over_the_sweep() -> None:
+def test_a_creeping_resonance_is_followed_and_stated_at_the_middle_of_the_sweep() -> None:
+    """Oracle: the creep law the points were made with, at the fit's stated time."""
     fit, truth = _creeping(seed=3)
-    assert "creep" in fit.terms and fit.averaged_over_span and not fit.single_pass
+    assert "creep" in fit.terms and fit.drift_modelled and not fit.single_pass
+    assert fit.reference_time_s == pytest.approx(0.5 * sum(fit.time_span_s))
     assert fit.status == OK
     assert abs(fit.resonance_Hz - truth) < 3 * fit.resonance_stderr_Hz
     assert fit.drift_Hz_per_s == pytest.approx(1.2 / 55 * math.exp(-18.1 / 55), rel=0.2)
@@ -109,7 +111,7 @@ def test_a_drift_in_a_single_pass_is_flagged_not_averaged() -> None:
     r = f / (243.1 - 1.2 * np.exp(-t / 55.0))
     h, s = _noisy(1.2e-6 * np.exp(3j) / (1 - r * r + 1j * r / 10.0), 2e-4, seed=3)
     fit = fit_resonance(f, h, s, 1.0, 1.0, time_s=t, terms=("creep",))
-    assert fit.single_pass and not fit.averaged_over_span
+    assert fit.single_pass and not fit.drift_modelled
     assert fit.status == CREEP_UNRESOLVED and "single pass" in fit.status_reason
 
 

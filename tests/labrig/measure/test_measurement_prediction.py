@@ -84,17 +84,14 @@ def test_the_creep_corrected_prediction_is_the_plants_true_resonance(crept: Crep
     Oracle: the plant's truth, the small-signal resonance at the dashpot state ζ the plant
     had at the moment the prediction is for. The creep shift is about 0.5 Hz; prediction
     and truth must agree within 0.05 Hz, and so must the fit of the measured points (the
-    whole chain) against the truth at the time the fit says its value is for: the average
-    over the sweep's span, or its reference time (labrig/measure/fit.py)."""
+    whole chain) against the truth at the time the fit says its value is for (its
+    reference time, labrig/measure/fit.py)."""
     pred, fit = crept.outcome.prediction, crept.outcome.fit
     assert pred is not None and fit is not None
     assert crept.truth_Hz - crept.fresh_Hz > 0.3  # the scene has creep worth correcting
     assert pred.resonance_Hz == pytest.approx(crept.truth_Hz, abs=0.05)
     assert fit.time_span_s is not None and fit.reference_time_s is not None
-    if fit.averaged_over_span:
-        truth = crept.truth_between(*fit.time_span_s)
-    else:
-        truth = crept.truth_between(fit.reference_time_s, fit.reference_time_s)
+    truth = crept.truth_between(fit.reference_time_s, fit.reference_time_s)
     assert fit.resonance_Hz == pytest.approx(truth, abs=0.05)
 
 
