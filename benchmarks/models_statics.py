@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from labrig.benchmarking import BenchResult, per_call_seconds
+from labrig.benchmarking import BenchResult, per_call_seconds, quick
 from labrig.models import FullModel, elm, load_actuator, published_cubic, small_signal
 
 _PARAMS = load_actuator()
@@ -16,6 +16,7 @@ def _timed(name: str, fn) -> BenchResult:
     return BenchResult(name, seconds * 1e3, "ms", "< 1 ms (GUI overlay)", seconds < _LIMIT_S)
 
 
+@quick
 def bench_small_signal() -> list[BenchResult]:
     return [
         _timed("small-signal, full, 2150 V", lambda: small_signal(_FULL, 2150.0)),
@@ -23,6 +24,7 @@ def bench_small_signal() -> list[BenchResult]:
     ]
 
 
+@quick
 def bench_elm() -> list[BenchResult]:
     return [
         _timed("elm (a = 0.05), full, 2150 V", lambda: elm(_FULL, 2150.0, 0.05)),

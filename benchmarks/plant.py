@@ -12,7 +12,7 @@ import math
 
 import numpy as np
 
-from labrig.benchmarking import BenchResult, wall_seconds
+from labrig.benchmarking import BenchResult, quick, wall_seconds
 from labrig.drivers.daq import AiChannel, AoChannel, DaqConfig
 from labrig.drivers.sim.daq import SimDaq
 from labrig.drivers.sim.plant import Plant, PlantConfig
@@ -35,6 +35,7 @@ def _speed(name: str, seconds_wall: float) -> BenchResult:
     return BenchResult(name, ratio, "x real", f">= {_TARGET:g}x real time", ratio >= _TARGET)
 
 
+@quick
 def bench_plant_full_model() -> list[BenchResult]:
     params = load_actuator()
     ao = _drive()
@@ -49,6 +50,7 @@ def bench_plant_full_model() -> list[BenchResult]:
     return [_speed("plant, full model, 20 kS/s, resonant drive", best)]
 
 
+@quick
 def bench_sim_daq() -> list[BenchResult]:
     params = load_actuator()
     ao = _drive()

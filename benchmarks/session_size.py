@@ -22,7 +22,7 @@ import numpy as np
 
 from labrig.bench.config import load_bench, shipped_config
 from labrig.bench.instruments import open_bench
-from labrig.benchmarking import BenchResult
+from labrig.benchmarking import BenchResult, quick
 from labrig.campaign import load_campaign
 from labrig.measure.acquisition import raw_scales
 from labrig.measure.measurement import run_sweep
@@ -96,6 +96,7 @@ def _write(
     return size, worst
 
 
+@quick
 def bench_session_size() -> list[BenchResult]:
     results: list[BenchResult] = []
     with tempfile.TemporaryDirectory() as tmp:
@@ -109,13 +110,14 @@ def bench_session_size() -> list[BenchResult]:
             baseline = baseline or per_hour
             ratio = per_hour / baseline * 100
             lossless = worst <= 0.25
+            shipped = "(format 2)" in label  # the others are the candidates it was chosen from
             results.append(
                 BenchResult(
                     f"{label}: MB per hour of raw (worst error {worst:.2g} code steps)",
                     per_hour / 1e6,
                     "MB/h",
-                    f"≤ 25 % of v1: {ratio:.1f} %",
-                    None if i == 0 else ratio <= 25 and lossless,
+                    f"≤ 25 % of v1, lossless: {ratio:.1f} %" if shipped else f"{ratio:.1f} % of v1",
+                    (ratio <= 25 and lossless) if shipped else None,
                 )
             )
         results.append(

@@ -1,5 +1,7 @@
 """Memory over a long run: an hour of virtual-bench time of continuous sweeping.
 
+(Quick set: `bench_soak_short`, five minutes of bench time.)
+
 The production path without the window: the GUI's worker (`LiveRunner`, with its ring
 buffer, record queue and HV-history queue, drained here as the window's timer would, the
 history into the film's creep state) runs sweeps back to
@@ -36,7 +38,7 @@ from collections import Counter
 from pathlib import Path
 
 from labrig.bench.config import load_bench, shipped_config
-from labrig.benchmarking import BenchResult, resident_bytes, slope
+from labrig.benchmarking import BenchResult, quick, resident_bytes, slope
 from labrig.gui.film import FilmHistory
 from labrig.gui.worker import LiveRunner, RunFinished, open_gui_bench
 from labrig.measure.sweep import SweepSettings
@@ -115,12 +117,28 @@ def _wait_finished(runner: LiveRunner, film: FilmHistory) -> RunFinished:
             return msg
 
 
+#: The quick set's soak: bench time, and its slope target (a short run's slope is noisier:
+#: the allocator's pools still settle; a leak of 1 MB per sweep, 140 MB/h, is far past it).
+SHORT_S = 300.0
+SHORT_TARGET_MB_PER_H = 30.0
+
+
+@quick
+def bench_soak_short() -> list[BenchResult]:
+    """Five minutes of bench time (≈ 8 sweeps) on the virtual clock: the RSS slope, the
+    faults and the sweeps, held to a looser slope than the hour."""
+    return _figures(soak(SHORT_S, None), None, SHORT_TARGET_MB_PER_H)[:3]
+
+
 def bench_soak() -> list[BenchResult]:
     virtual_s = float(os.environ.get("LABRIG_SOAK_VIRTUAL_S", "3600"))
     pace = os.environ.get("LABRIG_SOAK_SPEED", "")
     speed = float(pace) if pace else None
+    return _figures(soak(virtual_s, speed), speed, TARGET_MB_PER_H)
+
+
+def _figures(run: dict[str, object], speed: float | None, target: float) -> list[BenchResult]:
     clock = f"paced at {speed:g}×" if speed else "virtual clock"
-    run = soak(virtual_s, speed)
     samples: list[tuple[float, float]] = run["samples"]  # type: ignore[assignment]
     endings: Counter[str] = run["endings"]  # type: ignore[assignment]
     t_end = samples[-1][0]
@@ -133,8 +151,8 @@ def bench_soak() -> list[BenchResult]:
             f"soak: RSS slope after warm-up, {t_end / 3600:.2f} h of bench time, {clock}",
             mb_per_h,
             "MB/h",
-            f"<= {TARGET_MB_PER_H:g}",
-            abs(mb_per_h) <= TARGET_MB_PER_H,
+            f"<= {target:g}",
+            abs(mb_per_h) <= target,
         ),
         BenchResult("soak: overruns + underruns", faults, "count", "0", faults == 0),
         BenchResult(

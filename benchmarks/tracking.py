@@ -1,13 +1,20 @@
 """Resonance tracking on the virtual bench, held to the plant's truth (issue 13's must-shows).
 
-Every figure is measured against `Plant.true_resonance_Hz` (the phase resonance at the
-plant's instantaneous state and drive; docs/decisions/0013-resonance-tracking.md). Long:
-`labrig bench --only tracking` takes 15–30 min on the shared machine. Figures go to
-docs/images/track-*.png; the numbers to docs/performance.md.
+The tracker is measured against `Plant.true_resonance_Hz` (the phase resonance at the
+plant's instantaneous state and drive; docs/decisions/0013-resonance-tracking.md), an
+adaptive sweep's fit against what it reports: the natural frequency of small vibrations
+under the drive (`Plant.natural_frequency_Hz`, recorded at every block) at the fit's
+stated time (`ResonanceFit.reference_time_s`; docs/decisions/0030-sweep-regression-and-
+f-r-at-a-stated-time.md). Long: `labrig bench --only tracking` takes 15–30 min on the shared
+machine. Charts go to the results folder's images/ (track-*.png).
 
+- one sweep (quick): an adaptive sweep at 2150 V against the truth at its stated time.
+- short ramp (quick): 1000 → 2500 V at 20 V/s, its lock fraction and error.
 - ramp: `labrig track --sim --ac 150 --ramp 1000:4000@20 --bandwidth-Hz 1`, its lock
   fraction, its error against the truth, its replay, and its f_r at 1150/2150/3150 V against
-  adaptive stepped sweeps there, each corrected for its own creep by the model.
+  adaptive stepped sweeps there, each corrected for its own creep by the model and the
+  sweep's taken to the drive's amplitude by its own hardening term (the tracker locks on
+  the phase resonance at the drive, the fit reports f_r at vanishing amplitude).
 - creep: a DC step 1000 → 3000 V held 120 s.
 - map: a Fig. 3 map at 21 voltages 1–4 kV by one ramp, against 21 adaptive sweeps, in DAQ
   time, both measured here.
@@ -19,7 +26,7 @@ docs/images/track-*.png; the numbers to docs/performance.md.
 
 from __future__ import annotations
 
-import json
+import math
 import tempfile
 from dataclasses import replace
 from pathlib import Path
@@ -28,7 +35,7 @@ import numpy as np
 
 from labrig.bench.config import BenchConfig, load_bench, shipped_config
 from labrig.bench.instruments import Bench, open_bench
-from labrig.benchmarking import BenchResult
+from labrig.benchmarking import BenchResult, output_path, quick, record_details
 from labrig.drivers.keyence import LaserAnalog
 from labrig.drivers.sim.daq import SimDaq
 from labrig.drivers.sim.plant import Plant
@@ -49,8 +56,11 @@ from labrig.reports.tracking import (
 )
 from labrig.session.store import open_session
 
-IMAGES = Path(__file__).resolve().parent.parent / "docs" / "images"
-RESULTS = Path(tempfile.gettempdir()) / "labrig-tracking-bench.json"
+SUMMARY = """Resonance tracking on the virtual bench against the plant's truth: lock, error
+and replay of a 1–4 kV ramp, the ramp against adaptive sweeps, the creep after a DC step,
+a Fig. 3 map by tracking against 21 adaptive sweeps, lock-loss detection, two Q estimators
+and the loop bandwidth's trade-off; and an adaptive sweep's f_r against the truth at its
+stated time."""
 AC_V = 150.0
 
 
@@ -67,32 +77,38 @@ def _track(settings: TrackSettings, path: Path, faults=(), bench: Bench | None =
 
 
 def _sweep(dc_V: float, path: Path, resolution_hz: float = 0.05):
-    """An adaptive sweep on a fresh bench, its effective time and the plant's truth then.
+    """An adaptive sweep on a fresh bench, its fit's stated time and the plant's truth then.
 
-    The fit's f_r rests on the points near the resonance, measured over many seconds while
-    the film creeps; its effective time is the mean time of the points within half a
-    linewidth of f_r (the refinement rounds come last, so this is later than the nearest
-    point's time that `labrig sweep`'s own comparison uses)."""
+    The truth is what the fit reports: the natural frequency of small vibrations under the
+    drive, with the film's creep (`Plant.natural_frequency_Hz`, recorded after every
+    block), at the fit's reference time (the middle of the sweep's span: the fit models
+    the creep's drift during the sweep)."""
     bench = open_bench(_config())
+    plant = bench.plant
+    assert plant is not None
+    record: list[tuple[float, float]] = []
+
+    def truth_sink(_block: object) -> None:
+        record.append((plant.time_s, plant.natural_frequency_Hz(dc_V, AC_V)))
+
     try:
         settings = SweepSettings(dc_V=dc_V, ac_V=AC_V, start_hz=1.0, stop_hz=500.0,
                                  mode="adaptive", resolution_hz=resolution_hz)
-        outcome = run_sweep(bench, settings, path)
-        plant = bench.plant
-        assert plant is not None and outcome.fit is not None and outcome.prediction is not None
-        fit = outcome.fit
-        near = [p for p in outcome.result.points
-                if abs(p.frequency_Hz - fit.resonance_Hz) <= 0.5 * fit.resonance_Hz / fit.q]
-        t = float(np.mean([0.5 * (p.start_index + p.stop_index) for p in near])) / 2e4
-        return outcome, plant.true_resonance_Hz(t, dc_V, AC_V), t
+        outcome = run_sweep(bench, settings, path, block_sinks=[truth_sink])
     finally:
         bench.close()
+    fit = outcome.fit
+    assert fit is not None and fit.reference_time_s is not None
+    times, truth = np.array(record).T
+    t = fit.reference_time_s
+    return outcome, float(np.interp(t, times, truth)), t
 
 
-def _save(key: str, value: object) -> None:
-    data = json.loads(RESULTS.read_text()) if RESULTS.is_file() else {}
-    data[key] = value
-    RESULTS.write_text(json.dumps(data, indent=1))
+def _at_drive(fit) -> float:
+    """The sweep's resonance at its largest vibration amplitude (the phase resonance a
+    tracking loop locks on at the same drive), from the fit's own hardening term:
+    F(a_max) = F(0)·√(1 + γ)."""
+    return fit.resonance_Hz * math.sqrt(1.0 + fit.term_values.get("hardening", 0.0))
 
 
 def _crossing(outcome: TrackOutcome, dc_V: float) -> tuple[float, float, float, int]:
@@ -110,6 +126,46 @@ def _crossing(outcome: TrackOutcome, dc_V: float) -> tuple[float, float, float, 
         return float((1 - w) * a[i] + w * a[j])
     assert outcome.truth_Hz is not None
     return mix(rows["freq_Hz"]), mix(outcome.truth_Hz), mix(rows["model_freq_Hz"]), int(i)
+
+
+@quick
+def bench_track_one_sweep() -> list[BenchResult]:
+    """One adaptive sweep at 2150 V (0.05 Hz resolution): its f_r against the truth at its
+    stated time; the cheapest figure that showed the regression of decision 0030."""
+    with tempfile.TemporaryDirectory() as tmp:
+        outcome, truth, t = _sweep(2150.0, Path(tmp) / "sweep.h5")
+    fit = outcome.fit
+    assert fit is not None
+    err = fit.resonance_Hz - truth
+    daq_s = outcome.result.samples / 2e4
+    record_details("one_sweep", {"resonance_Hz": fit.resonance_Hz,
+                        "resonance_stderr_Hz": fit.resonance_stderr_Hz, "true_Hz": truth,
+                        "stated_time_s": t, "drift_Hz_per_s": fit.drift_Hz_per_s,
+                        "terms": list(fit.terms), "status": fit.status, "daq_s": daq_s})
+    return [
+        BenchResult("adaptive sweep at 2150 V: f_r − truth at its stated time", err, "Hz",
+                    "|·| <= 0.05 Hz", abs(err) <= 0.05),
+        BenchResult("adaptive sweep at 2150 V: its stated time", t, "s", "reference"),
+        BenchResult("adaptive sweep at 2150 V: DAQ time", daq_s, "s", "reference"),
+    ]
+
+
+@quick
+def bench_track_short_ramp() -> list[BenchResult]:
+    """A short ramp (1000 → 2500 V at 20 V/s, 150 V AC, 1 Hz loop): the lock and the error
+    against the truth, the figures of the long ramp at a tenth of its cost."""
+    with tempfile.TemporaryDirectory() as tmp:
+        settings = TrackSettings(ac_V=AC_V, programme=parse_ramp("1000:2500@20"),
+                                 bandwidth_Hz=1.0)
+        outcome = _track(settings, Path(tmp) / "short.h5")
+    summary = outcome.summary()
+    record_details("short_ramp", {"summary": summary})
+    rms = summary["tracking_error_rms_Hz"]
+    return [
+        BenchResult("short ramp 1000:2500@20: locked", summary["lock_fraction"] * 100, "%",
+                    ">= 95 %", summary["lock_fraction"] >= 0.95),
+        BenchResult("short ramp: tracked − true f_r(t), rms", rms, "Hz", "<= 0.1 Hz", rms <= 0.1),
+    ]
 
 
 def bench_track_ramp() -> list[BenchResult]:
@@ -134,18 +190,19 @@ def bench_track_ramp() -> list[BenchResult]:
             fresh = small_signal(model, v).frequency_hz
             track_fresh = tracked - (hist - fresh)  # the model's creep along the ramp removed
             crept = resonance_after(model, v, t_sweep).frequency_hz
-            sweep_fresh = fit.resonance_Hz - (crept - fresh)  # and at the sweep's own time
+            sweep_fresh = _at_drive(fit) - (crept - fresh)  # and at the sweep's stated time
             diffs.append(track_fresh - sweep_fresh)
             marks.append(SweepMark(v, fit.resonance_Hz, fit.resonance_stderr_Hz,
                                    fit.stiffness_N_per_m, corrected_Hz=sweep_fresh + hist - fresh))
             table.append({"dc_V": v, "tracked_Hz": tracked, "tracked_true_Hz": true,
                           "tracked_creep_corrected_Hz": track_fresh,
                           "sweep_Hz": fit.resonance_Hz, "sweep_stderr_Hz": fit.resonance_stderr_Hz,
-                          "sweep_true_Hz": sweep_truth, "sweep_creep_corrected_Hz": sweep_fresh,
-                          "sweep_effective_time_s": t_sweep,
+                          "sweep_true_Hz": sweep_truth, "sweep_at_drive_Hz": _at_drive(fit),
+                          "sweep_creep_corrected_Hz": sweep_fresh,
+                          "sweep_stated_time_s": t_sweep,
                           "difference_Hz": track_fresh - sweep_fresh,
                           "sweep_daq_s": sweep.result.samples / 2e4})
-        fig3(outcome.rows, IMAGES / "track-fig3.png",
+        fig3(outcome.rows, output_path("track-fig3.png"),
              "Fig. 3 from one tracking run: 1000 → 4000 V at 20 V/s, 150 V AC",
              marks, outcome.truth_Hz, _config().actuator.end_mass_kg)
         summary = outcome.summary()
@@ -153,7 +210,7 @@ def bench_track_ramp() -> list[BenchResult]:
         locked = rows["locked"]
         q_err = rows["q"][locked] - 10.0
         qc_err = rows["q_compliance"][locked] - 10.0
-        _save("ramp", {"summary": summary, "replay_exact": exact, "versus_sweeps": table,
+        record_details("ramp", {"summary": summary, "replay_exact": exact, "versus_sweeps": table,
                        "q_dither_bias": float(np.mean(q_err)), "q_dither_sd": float(np.std(q_err)),
                        "q_compliance_bias": float(np.mean(qc_err)),
                        "q_compliance_sd": float(np.std(qc_err))})
@@ -181,9 +238,9 @@ def bench_track_creep_step() -> list[BenchResult]:
     settled = at_3000 & (rows["time_s"] >= step_end + 2.0)  # 2 s: > 10 loop time constants
     err = rows["freq_Hz"][settled] - truth[settled]
     creep = float(truth[settled][-1] - truth[settled][0])
-    creep_figure(outcome, IMAGES / "track-creep.png",
+    creep_figure(outcome, output_path("track-creep.png"),
                  "DC step 1000 → 3000 V held 120 s (150 V AC, 1 Hz loop): creep as it happens")
-    _save("creep", {"max_abs_error_Hz": float(np.max(np.abs(err))),
+    record_details("creep", {"max_abs_error_Hz": float(np.max(np.abs(err))),
                     "rms_error_Hz": float(np.sqrt(np.mean(err**2))), "creep_Hz": creep,
                     "model_minus_truth_end_Hz": float(rows["model_freq_Hz"][-1] - truth[-1]),
                     "summary": outcome.summary()})
@@ -210,7 +267,7 @@ def bench_track_map_speed() -> list[BenchResult]:
             assert sweep.fit is not None
             sweep_errors.append(abs(sweep.fit.resonance_Hz - truth))
     ratio = outcome.duration_s / sweep_time
-    _save("map", {"voltages": volts, "tracking_daq_s": outcome.duration_s,
+    record_details("map", {"voltages": volts, "tracking_daq_s": outcome.duration_s,
                   "sweeps_daq_s": sweep_time, "ratio": ratio,
                   "tracking_max_error_Hz": max(track_errors),
                   "sweeps_max_error_Hz": max(sweep_errors)})
@@ -223,8 +280,8 @@ def bench_track_map_speed() -> list[BenchResult]:
                     ratio <= 0.1),
         BenchResult("map: tracking, worst |f_r − true| of the 21", max(track_errors), "Hz",
                     "<= 0.1 Hz", max(track_errors) <= 0.1),
-        BenchResult("map: sweeps, worst |f_r − true| of the 21", max(sweep_errors), "Hz",
-                    "reference"),
+        BenchResult("map: sweeps, worst |f_r − true| of the 21 at their stated times",
+                    max(sweep_errors), "Hz", "<= 0.1 Hz", max(sweep_errors) <= 0.1),
     ]
 
 
@@ -244,7 +301,7 @@ def bench_track_lock_loss() -> list[BenchResult]:
                                           "events": [e.__dict__ for e in o.events]}
             out.append(BenchResult(f"lock loss: {fault} detected ({answer})", delay, "s",
                                    "<= 1 s", 0 <= delay <= 1.0))
-    _save("lock_loss", saved)
+    record_details("lock_loss", saved)
     return out
 
 
@@ -279,14 +336,14 @@ def bench_track_q_estimators() -> list[BenchResult]:
                                    "true 10"))
             out.append(BenchResult(f"Q, {name}: amplitude / compliance", float(np.mean(qc)),
                                    "", "true 10"))
-    _save("q_estimators", saved)
+    record_details("q_estimators", saved)
     return out
 
 
 def bench_track_tradeoff() -> list[BenchResult]:
     results = characterise(_config(), (0.1, 0.3, 1.0, 2.0, 4.0), ac_V=AC_V)
-    write_tradeoff_chart(results, IMAGES / "track-tradeoff.png")
-    _save("tradeoff", [r.as_dict() for r in results])
+    write_tradeoff_chart(results, output_path("track-tradeoff.png"))
+    record_details("tradeoff", [r.as_dict() for r in results])
     out = []
     for r in results:
         out.append(BenchResult(f"loop {r.bandwidth_Hz:g} Hz: Allan deviation at 1 s",

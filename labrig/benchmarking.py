@@ -1,8 +1,12 @@
 """The benchmark harness behind `labrig bench`.
 
 Benchmarks live as files in `benchmarks/` (not tests: timings on a shared machine are
-noisy, so claims are ratios measured in one run, written into docs/performance.md). Each
-file defines functions named `bench_*` that return one `BenchResult` or a list of them.
+noisy, so claims are ratios measured in one run). Each file defines functions named
+`bench_*` that return one `BenchResult` or a list of them; those marked `@quick` cost
+seconds and make `labrig bench --quick`, the set CI runs. A benchmark's files (figures,
+charts) go to `output_path(name)`, its extra numbers to `record_details`; the runner writes
+both, with the figures, into the results folder (labrig/benchmark_results.py), from which
+`labrig bench --report` makes docs/performance.md.
 """
 
 from __future__ import annotations
@@ -11,12 +15,14 @@ import importlib.util
 import math
 import os
 import sys
+import tempfile
 import time
 import timeit
 import types
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TypeVar
 
 import numpy as np
 
@@ -34,6 +40,43 @@ class BenchResult:
     @property
     def verdict(self) -> str:
         return {True: "ok", False: "MISSED", None: ""}[self.ok]
+
+
+BenchFunction = Callable[[], object]
+F = TypeVar("F", bound=BenchFunction)
+
+
+def quick(fn: F) -> F:
+    """Mark a benchmark as one of the quick set (seconds, with targets): `labrig bench
+    --quick` and CI run these."""
+    fn.quick = True  # type: ignore[attr-defined]
+    return fn
+
+
+def is_quick(fn: BenchFunction) -> bool:
+    return bool(getattr(fn, "quick", False))
+
+
+#: Where the running benchmark writes its files (set by `run`; a temporary folder when a
+#: benchmark is called outside the runner).
+_output: Path | None = None
+#: The running benchmark's extra numbers (`record_details`), written beside its figures.
+_details: dict[str, object] = {}
+
+
+def output_path(name: str) -> Path:
+    """Where a benchmark writes the file `name` (a chart): the results folder's images/,
+    never docs/ (`labrig bench --report` copies them there)."""
+    global _output
+    if _output is None:
+        _output = Path(tempfile.mkdtemp(prefix="labrig-bench-"))
+    _output.mkdir(parents=True, exist_ok=True)
+    return _output / name
+
+
+def record_details(key: str, value: object) -> None:
+    """Keep `value` (JSON-able) under `key` in the running benchmark's results file."""
+    _details[key] = value
 
 
 def per_call_seconds(fn: Callable[[], object], repeat: int = 5, min_time_s: float = 0.2) -> float:
@@ -106,16 +149,28 @@ def discover(directory: Path) -> list[tuple[str, Callable[[], object]]]:
 
 
 def run(
-    benches: Iterable[tuple[str, Callable[[], object]]],
+    benches: Iterable[tuple[str, BenchFunction]],
     on_done: Callable[[int, int, str, float], None] | None = None,
+    on_result: Callable[[str, list[BenchResult], dict[str, object], float], None] | None = None,
+    output: Path | None = None,
 ) -> list[BenchResult]:
-    """Run each benchmark in turn; `on_done(i, n, name, wall_s)` after the i-th of n."""
+    """Run each benchmark in turn; `on_done(i, n, name, wall_s)` after the i-th of n, and
+    `on_result(name, results, details, wall_s)` with what it measured. Its files go to
+    `output` (see `output_path`)."""
+    global _output
     todo = list(benches)
     results: list[BenchResult] = []
+    if output is not None:
+        _output = output
     for i, (name, fn) in enumerate(todo, start=1):
+        _details.clear()
         t0 = time.perf_counter()
         out = fn()
-        results.extend(out if isinstance(out, list) else [out])  # type: ignore[arg-type]
+        wall = time.perf_counter() - t0
+        got = list(out) if isinstance(out, list) else [out]
+        results.extend(got)  # type: ignore[arg-type]
+        if on_result is not None:
+            on_result(name, got, dict(_details), wall)  # type: ignore[arg-type]
         if on_done is not None:
-            on_done(i, len(todo), name, time.perf_counter() - t0)
+            on_done(i, len(todo), name, wall)
     return results

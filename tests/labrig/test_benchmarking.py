@@ -2,8 +2,47 @@
 
 from __future__ import annotations
 
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+from labrig.benchmark_results import load_all
 from labrig.benchmarking import BenchResult, discover, per_call_seconds, run
 from labrig.cli import main
+from labrig.reports.performance import render
+
+QUICK_BENCH = Path(__file__).resolve().parents[2] / ".ci" / "quick-bench"
+
+#: A benchmark folder of two quick benchmarks, one of which misses its target, and a slow
+#: one (not quick) that would fail loudly if run.
+DELIBERATE_MISS = {
+    "good.py": (
+        "from labrig.benchmarking import BenchResult, quick, record_details, output_path\n"
+        "SUMMARY = 'A figure that meets its target.'\n"
+        "@quick\n"
+        "def bench_fine():\n"
+        "    record_details('seen', [1, 2])\n"
+        "    output_path('chart.png').write_bytes(b'png')\n"
+        "    return BenchResult('fine', 1.5, 'ms', '< 2 ms', True)\n"
+        "def bench_slow():\n    raise AssertionError('not in the quick set')\n"
+    ),
+    "bad.py": (
+        "from labrig.benchmarking import BenchResult, quick\n"
+        "@quick\n"
+        "def bench_missed():\n"
+        "    return [BenchResult('missed', 3.0, 'x', '>= 4', False),\n"
+        "            BenchResult('told', 2.0, 's', 'reference')]\n"
+    ),
+}
+
+
+def _folder(root: Path, files: dict[str, str]) -> Path:
+    root.mkdir(parents=True, exist_ok=True)
+    for name, text in files.items():
+        (root / name).write_text(text)
+    return root
 
 
 def test_discovers_and_runs_bench_functions(tmp_path, capsys) -> None:
@@ -18,12 +57,13 @@ def test_discovers_and_runs_bench_functions(tmp_path, capsys) -> None:
     assert [name for name, _ in found] == ["demo.bench_one", "demo.bench_two"]
     results = run(found)
     assert [r.verdict for r in results] == ["ok", "MISSED"]
-    assert main(["bench", "--dir", str(tmp_path), "--only", "two"]) == 0
+    assert main(["bench", "--dir", str(tmp_path), "--only", "two"]) == 1  # a missed target
     printed = capsys.readouterr()
     out = printed.out
     assert "two" in out and "MISSED" in out and "one" not in out.split("\n", 1)[1]
     assert "[1/1] demo.bench_two:" in printed.err  # progress on stderr, the table on stdout
-    assert main(["bench", "--dir", str(tmp_path)]) == 0
+    assert main(["bench", "--dir", str(tmp_path), "--only", "one"]) == 0
+    assert main(["bench", "--dir", str(tmp_path)]) == 1
     err = capsys.readouterr().err
     assert "[1/2] demo.bench_one:" in err and "s left at the mean so far" in err
     assert main(["bench", "--dir", str(tmp_path), "--only", "zzz"]) == 2
@@ -74,3 +114,67 @@ def test_a_benchmark_class_can_be_sent_to_another_process(tmp_path) -> None:
         cwd=tmp_path, env=env, capture_output=True, text=True, timeout=120)
     assert out.returncode == 0, out.stderr[-800:]
     assert out.stdout.strip() == "[3.0]"
+
+
+def test_a_deliberate_miss_in_the_quick_set_fails_the_run(tmp_path, capsys) -> None:
+    """The quick set runs only the @quick benchmarks, exits 1 on a missed target and says
+    which; without the miss it exits 0."""
+    benches = _folder(tmp_path / "benches", DELIBERATE_MISS)
+    results = tmp_path / "results"
+    assert main(["bench", "--dir", str(benches), "--quick", "--results", str(results)]) == 1
+    err = capsys.readouterr().err
+    assert "1 target(s) missed: missed = 3 x (target >= 4)" in err
+    assert "[2/2]" in err and "bench_slow" not in err
+    (benches / "bad.py").unlink()
+    assert main(["bench", "--dir", str(benches), "--quick", "--results", str(results)]) == 0
+
+
+def test_each_run_writes_its_figures_revision_date_and_machine(tmp_path) -> None:
+    benches = _folder(tmp_path / "benches", DELIBERATE_MISS)
+    results = tmp_path / "results"
+    main(["bench", "--dir", str(benches), "--quick", "--results", str(results)])
+    good = json.loads((results / "good.json").read_text())
+    run_ = good["functions"]["bench_fine"]
+    assert run_["figures"] == [
+        {"name": "fine", "value": 1.5, "unit": "ms", "target": "< 2 ms", "verdict": "ok"}
+    ]
+    assert run_["details"] == {"seen": [1, 2]}
+    assert run_["revision"] and run_["date"].endswith("Z") and run_["machine"]["cores"] >= 1
+    assert (results / "images" / "chart.png").read_bytes() == b"png"  # not into docs/
+    bad = json.loads((results / "bad.json").read_text())
+    assert [f["verdict"] for f in bad["functions"]["bench_missed"]["figures"]] == ["MISSED", ""]
+
+
+def test_the_report_is_the_results_files_and_copies_the_charts(tmp_path) -> None:
+    benches = _folder(tmp_path / "benches", DELIBERATE_MISS)
+    results, docs = tmp_path / "results", tmp_path / "docs"
+    main(["bench", "--dir", str(benches), "--quick", "--results", str(results)])
+    assert main(["bench", "--dir", str(benches), "--results", str(results), "--report",
+                 "--docs", str(docs)]) == 0
+    page = (docs / "performance.md").read_text()
+    assert page == render(load_all(results), benches)
+    assert "| fine | 1.5 ms | < 2 ms | ok |" in page
+    assert "| missed | 3 x | >= 4 | MISSED |" in page
+    assert "A figure that meets its target." in page
+    assert (docs / "images" / "chart.png").read_bytes() == b"png"
+    assert main(["bench", "--dir", str(benches), "--results", str(tmp_path / "none"),
+                 "--report", "--docs", str(docs)]) == 2
+
+
+def test_the_ci_script_fails_on_a_deliberate_miss(tmp_path) -> None:
+    """.ci/quick-bench with this venv's labrig: exit 1 with the miss, 0 without it."""
+    benches = _folder(tmp_path / "benches", DELIBERATE_MISS)
+    labrig = Path(sys.executable).with_name("labrig")
+    env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
+
+    def ci() -> subprocess.CompletedProcess[str]:
+        return subprocess.run([str(QUICK_BENCH), str(labrig), "--dir", str(benches)],
+                              capture_output=True, text=True, timeout=300, env=env)
+
+    failed = ci()
+    assert failed.returncode == 1, failed.stderr[-800:]
+    assert "target(s) missed" in failed.stderr
+    (benches / "bad.py").unlink()
+    passed = ci()
+    assert passed.returncode == 0, passed.stderr[-800:]
+    assert not (benches / "results").exists()  # CI leaves the checkout's results alone

@@ -1,0 +1,122 @@
+"""docs/performance.md, made from the benchmark results files (`labrig bench --report`).
+
+The page is the table of today's figures: per benchmark module a heading, its `SUMMARY`
+(what it measures; the docstring's first line where it has none), how to rerun it, and one
+row per figure with its value, target, verdict, and the revision, date and machine it was
+measured on. Nothing on the page is typed by hand, so a test can hold it to the files
+(tests/labrig/reports/test_performance.py): the page must equal `render` of them.
+"""
+
+from __future__ import annotations
+
+import ast
+import shutil
+from pathlib import Path
+from typing import Any
+
+from labrig.benchmark_results import machine_label
+
+HEADER = """\
+# Performance
+
+Today's figures, one table per benchmark, made by `labrig bench --report` from
+`benchmarks/results/*.json` (each benchmark's latest run: its figures, targets, verdicts,
+and the revision, date and machine it was measured on). Do not edit this page by hand: a
+test fails when it differs from those files. How the figures came to be, and what was tried
+on the way, is in `docs/investigations/` (dated, never edited after) and the decisions in
+`docs/decisions/`.
+
+- `labrig bench --quick`: the figures with targets that cost seconds (CI runs them and fails
+  on a missed target); `labrig bench --only NAME`: one benchmark; `labrig bench`: all of
+  them (hours). Every run writes `benchmarks/results/<benchmark>.json`; its charts go to
+  `benchmarks/results/images/`.
+- `labrig bench --report`: this page from the results files, and the charts copied into
+  `docs/images/`.
+- Timings are from a shared 2-core machine: claims are ratios measured within one run, and
+  the load average at the start of each run is in the machine column.
+"""
+
+
+def module_summary(path: Path) -> str:
+    """A benchmark module's `SUMMARY` string, else its docstring's first line."""
+    tree = ast.parse(path.read_text(encoding="utf-8"))
+    for node in tree.body:
+        if (
+            isinstance(node, ast.Assign)
+            and any(isinstance(t, ast.Name) and t.id == "SUMMARY" for t in node.targets)
+            and isinstance(node.value, ast.Constant)
+            and isinstance(node.value.value, str)
+        ):
+            return " ".join(node.value.value.split())
+    doc = ast.get_docstring(tree) or ""
+    return doc.strip().split("\n", 1)[0]
+
+
+def _title(module: str) -> str:
+    return module.replace("_", " ")
+
+
+def _value(figure: dict[str, Any]) -> str:
+    value = figure["value"]
+    text = "–" if value is None else f"{value:.4g}"
+    return f"{text} {figure['unit']}".strip()
+
+
+def _cell(text: str) -> str:
+    return text.replace("|", "\\|")
+
+
+def render(results: dict[str, dict[str, Any]], benchmarks: Path) -> str:
+    """The page for `results` (`benchmark_results.load_all`), in the order of the
+    benchmark files of `benchmarks`; modules without results are listed at the end with
+    the command that measures them."""
+    modules = sorted(p.stem for p in benchmarks.glob("*.py") if not p.name.startswith("_"))
+    out = [HEADER]
+    missing = []
+    for module in modules:
+        data = results.get(module)
+        if data is None:
+            missing.append(module)
+            continue
+        out.append(f"## {_title(module)}\n")
+        out.append(module_summary(benchmarks / f"{module}.py"))
+        out.append(f"Rerun: `labrig bench --only {module}`.\n")
+        out.append("| figure | value | target | verdict | revision | machine |")
+        out.append("|---|---|---|---|---|---|")
+        for run in data["functions"].values():
+            when = run["date"][:10]
+            where = machine_label(run["machine"])
+            for figure in run["figures"]:
+                verdict = figure["verdict"] or "–"
+                out.append(
+                    f"| {_cell(figure['name'])} | {_cell(_value(figure))} | "
+                    f"{_cell(figure['target'] or '–')} | {verdict} | "
+                    f"{run['revision']} ({when}) | {where} |"
+                )
+        out.append("")
+    if missing:
+        out.append("## Not in this table\n")
+        out.append(
+            "These benchmarks take from minutes to hours on two cores and were not run for "
+            "this page; their last documented figures are in `docs/investigations/`. Each "
+            "command below writes its results file; `labrig bench --report` then adds it "
+            "here.\n"
+        )
+        for module in missing:
+            out.append(
+                f"- {_title(module)}: {module_summary(benchmarks / f'{module}.py')} "
+                f"`labrig bench --only {module}`"
+            )
+        out.append("")
+    return "\n".join(out)
+
+
+def copy_images(results_dir: Path, docs_images: Path) -> list[Path]:
+    """Copy the charts of `results_dir/images/` into `docs_images`; the copies."""
+    source = results_dir / "images"
+    copied = []
+    if source.is_dir():
+        docs_images.mkdir(parents=True, exist_ok=True)
+        for path in sorted(source.glob("*.png")):
+            copied.append(Path(shutil.copy2(path, docs_images / path.name)))
+    return copied
