@@ -66,12 +66,6 @@ def machine() -> dict[str, Any]:
             "load_average_1min": load}
 
 
-def machine_label(m: dict[str, Any]) -> str:
-    """Short: "2 cores, load 5.3"."""
-    load = m.get("load_average_1min")
-    return f"{m.get('cores')} cores" + ("" if load is None else f", load {load:g}")
-
-
 def _figure(r: BenchResult) -> dict[str, Any]:
     value = float(r.value)
     return {"name": r.name, "value": value if math.isfinite(value) else None, "unit": r.unit,

@@ -30,6 +30,7 @@ from labrig.bench.safety import (
     raise_if_interrupted,
     signal_requests,
 )
+from labrig.campaign_result import CampaignResult
 from labrig.measure.measurement import (
     SweepOutcome,
     run_sweep,
@@ -120,14 +121,6 @@ def dry_run_tracks(campaign: Campaign, bench: Bench) -> list[tuple[TrackSettings
             problem = str(exc)
         out.append((t, problem))
     return out
-
-
-@dataclass(frozen=True)
-class CampaignResult:
-    folder: Path
-    outcomes: tuple[SweepOutcome, ...]
-    stopped_early: str | None
-    tracks: tuple[TrackOutcome, ...] = ()
 
 
 def campaign_folder(root: Path, campaign: Campaign) -> Path:

@@ -11,6 +11,7 @@ Parsed from the source with `ast`, so a lazy import inside a function counts too
 from __future__ import annotations
 
 import ast
+import graphlib
 from pathlib import Path
 
 import pytest
@@ -26,6 +27,7 @@ STAGES: dict[str, int] = {
     "labrig.measure": 4,
     "labrig.replay": 5,
     "labrig.campaign": 5,
+    "labrig.campaign_result": 5,
     "labrig.reports": 5,
     "labrig.progress": 5,
     "labrig.result_cache": 5,
@@ -35,6 +37,7 @@ STAGES: dict[str, int] = {
     "labrig.console": 6,  # the command's start: one BLAS thread, then labrig.cli
     "labrig.cli_support": 6,
     "labrig.benchmarking": 6,
+    "labrig.benchmark_results": 6,
     "labrig.gui": 7,
 }
 # The one sanctioned upward import: the CLI's gui command starts the Qt program.
@@ -132,3 +135,84 @@ def test_the_layer_table_covers_every_module() -> None:
     """A new top-level module must be placed in the layer table, or this test guards nothing."""
     unplaced = [m for m, _ in sources() if stage_of(m) is None and m != "labrig"]
     assert not unplaced, f"modules missing from STAGES: {unplaced}"
+
+
+def _longest_module(name: str, modules: set[str]) -> str | None:
+    parts = name.split(".")
+    for n in range(len(parts), 0, -1):
+        if ".".join(parts[:n]) in modules:
+            return ".".join(parts[:n])
+    return None
+
+
+def imported_modules(module: str, path: Path, modules: set[str]) -> set[str]:
+    """The project's modules `module` imports: `import a.b` and `from a import b` give
+    the module a.b when it is one (`from pkg import submodule` needs the submodule, not
+    the package's namespace), else the longest module prefix; relative imports resolved
+    against the module's package; lazy and type-checking imports count too."""
+    tree = ast.parse(path.read_text(encoding="utf-8"), str(path))
+    package = module if path.name == "__init__.py" else module.rpartition(".")[0]
+    names: list[str] = []
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Import):
+            names.extend(alias.name for alias in node.names)
+        elif isinstance(node, ast.ImportFrom):
+            base = node.module or ""
+            if node.level:
+                anchor = package.split(".")[: len(package.split(".")) - (node.level - 1)]
+                base = ".".join([*anchor, *([base] if base else [])])
+            for alias in node.names:
+                full = f"{base}.{alias.name}"
+                names.append(full if full in modules else base)
+    found = {_longest_module(name, modules) for name in names}
+    return {m for m in found if m is not None and m != module}
+
+
+def import_graph() -> dict[str, set[str]]:
+    """Each module of the project and the project's modules it imports."""
+    paths = dict(sources())
+    modules = set(paths)
+    return {m: imported_modules(m, p, modules) for m, p in paths.items()}
+
+
+def find_cycle(graph: dict[str, set[str]]) -> list[str] | None:
+    """One import circle of `graph` (its modules in order, the first repeated at the end),
+    or None."""
+    try:
+        graphlib.TopologicalSorter(graph).prepare()
+    except graphlib.CycleError as exc:
+        return list(exc.args[1])
+    return None
+
+
+def test_the_import_graph_sees_the_kinds_of_import(tmp_path) -> None:
+    """The graph's reading of each form of import, on a module written for it."""
+    path = tmp_path / "m.py"
+    path.write_text(
+        "import p.a\n"
+        "from p import b\n"  # a submodule: that module
+        "from p.c import name\n"  # a name: its module
+        "from . import d\n"  # relative, a submodule
+        "from .e import name\n"
+        "from typing import TYPE_CHECKING\n"
+        "if TYPE_CHECKING:\n    from p.f import T\n"
+        "def lazy():\n    from p.g import x\n"
+    )
+    modules = {"p", "p.m", "p.a", "p.b", "p.c", "p.d", "p.e", "p.f", "p.g"}
+    assert imported_modules("p.m", path, modules) == {
+        "p.a", "p.b", "p.c", "p.d", "p.e", "p.f", "p.g"
+    }
+
+
+def test_find_cycle_finds_a_circle_and_passes_a_tree() -> None:
+    """The detector itself, on graphs whose answer is known by eye."""
+    assert find_cycle({"a": {"b"}, "b": {"c"}, "c": set()}) is None
+    cycle = find_cycle({"a": {"b"}, "b": {"c"}, "c": {"a"}, "d": {"a"}})
+    assert cycle is not None and set(cycle) == {"a", "b", "c"} and cycle[0] == cycle[-1]
+
+
+def test_no_import_circle_between_modules() -> None:
+    """No module imports, however indirectly, one that imports it back (a circle works only
+    by the order of the imports, and makes neither module readable alone)."""
+    cycle = find_cycle(import_graph())
+    assert cycle is None, "import circle: " + " -> ".join(cycle or [])

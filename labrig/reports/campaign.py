@@ -13,7 +13,7 @@ from labrig.models.linear_response import displacement_per_volt
 
 if TYPE_CHECKING:
     from labrig.bench.config import BenchConfig
-    from labrig.campaign import CampaignResult
+    from labrig.campaign_result import CampaignResult
 
 #: The paper's printed numbers, shown for comparison only (model.md §4).
 PAPER_NUMERICAL_HZ = {1150.0: 239.2, 2150.0: 237.7, 3150.0: 236.7}

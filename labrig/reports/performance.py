@@ -14,8 +14,6 @@ import shutil
 from pathlib import Path
 from typing import Any
 
-from labrig.benchmark_results import machine_label
-
 HEADER = """\
 # Performance
 
@@ -35,6 +33,12 @@ on the way, is in `docs/investigations/` (dated, never edited after) and the dec
 - Timings are from a shared 2-core machine: claims are ratios measured within one run, and
   the load average at the start of each run is in the machine column.
 """
+
+
+def machine_label(m: dict[str, Any]) -> str:
+    """Short: "2 cores, load 5.3"."""
+    load = m.get("load_average_1min")
+    return f"{m.get('cores')} cores" + ("" if load is None else f", load {load:g}")
 
 
 def module_summary(path: Path) -> str:
