@@ -222,7 +222,8 @@ def bench_hb_grid_branch_reference() -> list[BenchResult]:
     return results
 
 
-#: The cells of the branch-following table (docs/performance.md), cheapest first.
+#: The cells of the branch-following table
+#: (docs/investigations/2026-12-24-harmonic-balance-grid.md), cheapest first.
 SPEED_CELLS: tuple[tuple[float, float], ...] = (
     (5000.0, 500.0), (10000.0, 500.0), (15000.0, 500.0), (5000.0, 1000.0))
 #: The peak search before the fast path: small steps, H never lowered, fold midpoints.

@@ -4,10 +4,10 @@ labrig computes in parallel with processes (a Dask worker per core), never with 
 inside a numerical library. OpenBLAS, left to itself, starts a thread per core for every
 matrix operation; on the bench PC's two cores, with another job running, that made harmonic
 balance's peak search 34× slower (45.7 s against 1.33 s at 10 kV + 500 V AC,
-docs/performance.md) and would compete with the acquisition thread in the GUI. The limit
-has to be in the environment before numpy is first imported, so it is set here, before
-`labrig.cli` (which imports numpy) is; a value the user set is kept. Dask's worker
-processes inherit it.
+docs/investigations/2026-12-24-harmonic-balance-grid.md) and would compete with the
+acquisition thread in the GUI. The limit has to be in the environment before numpy is first
+imported, so it is set here, before `labrig.cli` (which imports numpy) is; a value the user
+set is kept. Dask's worker processes inherit it.
 """
 
 from __future__ import annotations

@@ -122,12 +122,13 @@ class FullModel:
                        ) -> Callable[[float, np.ndarray], np.ndarray]:
         """dy/dt of a batch under Φ_i = Φ_DC + Φ_AC sin(ω_i t + φ_i), compiled.
 
-        The drive, g, the damping and dζ/dt in one numba loop (`models.full_compiled`):
-        ≈ 2–4 µs a call on the sweep's batches of 32 against ≈ 50–80 µs in numpy, which
-        makes whole sweeps 3–4× faster (docs/performance.md, "The compiled equation of
-        motion"). Imported here, on first use, so that commands which never integrate do
-        not load numba. A scalar phase is given to every trajectory, as numpy would
-        broadcast it; the compiled loop itself checks no lengths, so they are checked here.
+        The drive, g, the damping and dζ/dt in one numba loop (`models.full_compiled`): ≈ 2–4 µs a
+        call on the sweep's batches of 32 against ≈ 50–80 µs in numpy, which makes whole
+        sweeps 3–4× faster (docs/investigations/2026-12-17-dynamic-methods.md, "The compiled
+        equation of motion"). Imported here, on first use, so that commands which never
+        integrate do not load numba. A scalar phase is given to every trajectory, as numpy
+        would broadcast it; the compiled loop itself checks no lengths, so they are checked
+        here.
         """
         from labrig.models.full_compiled import sine_batch_rhs
 

@@ -7,7 +7,8 @@ call. Here `terms` computes g and dζ/dt at one state, and `sine_batch_rhs` is t
 right-hand side of a batch under the drives Φ_i(t) = Φ_DC + Φ_AC sin(ω_i t + φ_i) in one
 compiled loop (docs/decisions/0023-compiled-equation-of-motion.md). Other drives take the
 model's numpy `accel` and `dashpot_rate`: called from numpy with small arrays, a compiled
-function's argument handling costs more than it saves (measured: docs/performance.md).
+function's argument handling costs more than it saves (measured:
+docs/investigations/2026-12-17-dynamic-methods.md).
 
 `error_model="numpy"`: a trial stage outside the model's domain gives inf or NaN as numpy
 does (the solver then rejects the step), never a Python ZeroDivisionError. No `fastmath`,

@@ -79,7 +79,8 @@ from labrig.models.statics import film_stretch_limit
 #: The resonance search starts its curve at the lower limit (multiples of the small-signal
 #: frequency) and follows it past the peak; the usual band ends at the upper limit. A curve
 #: still climbing there (hardening towards the Gent lock) is followed on, up to
-#: `HBSettings.peak_band_max` (docs/performance.md, "the band's upper end").
+#: `HBSettings.peak_band_max` (docs/investigations/2026-12-24-harmonic-balance-grid.md, "the band's
+#: upper end").
 SEARCH_LIMITS = (0.6, 1.8)
 #: The furthest the peak search follows a climbing curve (× f_n): see `HBSettings`.
 PEAK_BAND_MAX = 3.0
@@ -135,8 +136,9 @@ class HBSettings:
     # curve's): the peak's frequency and amplitude need far less than the waveform. Over
     # the 9 × 6 map at ζ_d = 0.02, 0.05 and 0.1, both models (187 peaks), 1e-3 moved no peak
     # by more than 0.34 mHz (5e-5 Hz at 0.02) or its amplitude by 1.4e-5 relative against
-    # 1e-6, with a third to a half of the harmonics (docs/performance.md, "The peak
-    # search's tolerance"); 1e-2 moved them by up to 1e-4 Hz at 0.02.
+    # 1e-6, with a third to a half of the harmonics
+    # (docs/investigations/2026-12-24-harmonic-balance-grid.md, "The peak search's
+    # tolerance"); 1e-2 moved them by up to 1e-4 Hz at 0.02.
     peak_residual_tol: float = 1e-3
     max_dfreq: float = 0.002  # largest Ω change per step (output resolution, ≈ 0.5 Hz)
     max_points: int = 5000

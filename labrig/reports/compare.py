@@ -102,7 +102,8 @@ def _decode_answer(d: dict[str, object]) -> Answer:
 
 
 #: Orders of magnitude of a task's time on the bench PC, for the progress line's first
-#: guesses only (docs/performance.md, "Model compare"): replaced by measured means as
+#: guesses only (docs/investigations/2026-12-24-model-compare-and-studies.md, "Model compare"):
+#: replaced by measured means as
 #: each method's first tasks finish.
 _COST_HINT_S = {"ode-sweep": 5.0, "harmonic-balance": 0.5, "small-signal": 1e-3,
                 "elm-paper": 1e-3, "elm": 1e-3}

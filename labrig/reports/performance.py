@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import ast
 import shutil
+import textwrap
 from pathlib import Path
 from typing import Any
 
@@ -56,6 +57,13 @@ def module_summary(path: Path) -> str:
     return doc.strip().split("\n", 1)[0]
 
 
+def bench_functions(path: Path) -> list[str]:
+    """The `bench_*` functions a benchmark module defines, in order."""
+    tree = ast.parse(path.read_text(encoding="utf-8"))
+    return [n.name for n in tree.body
+            if isinstance(n, ast.FunctionDef) and n.name.startswith("bench_")]
+
+
 def _title(module: str) -> str:
     return module.replace("_", " ")
 
@@ -82,9 +90,9 @@ def render(results: dict[str, dict[str, Any]], benchmarks: Path) -> str:
         if data is None:
             missing.append(module)
             continue
-        out.append(f"## {_title(module)}\n")
-        out.append(module_summary(benchmarks / f"{module}.py"))
-        out.append(f"Rerun: `labrig bench --only {module}`.\n")
+        out.append(f"## {_title(module)} (`benchmarks/{module}.py`)\n")
+        out.append(_wrap(module_summary(benchmarks / f"{module}.py")
+                         + f" Rerun: `labrig bench --only {module}`.") + "\n")
         out.append("| figure | value | target | verdict | revision | machine |")
         out.append("|---|---|---|---|---|---|")
         for run in data["functions"].values():
@@ -97,22 +105,33 @@ def render(results: dict[str, dict[str, Any]], benchmarks: Path) -> str:
                     f"{_cell(figure['target'] or '–')} | {verdict} | "
                     f"{run['revision']} ({when}) | {where} |"
                 )
+        absent = [f for f in bench_functions(benchmarks / f"{module}.py")
+                  if f not in data["functions"]]
+        if absent:
+            out.append("")
+            out.append(_wrap("Not run for this page: " + ", ".join(
+                f"`{f}` (`labrig bench --only {module}.{f}`)" for f in absent) + "."))
         out.append("")
     if missing:
         out.append("## Not in this table\n")
-        out.append(
-            "These benchmarks take from minutes to hours on two cores and were not run for "
-            "this page; their last documented figures are in `docs/investigations/`. Each "
-            "command below writes its results file; `labrig bench --report` then adds it "
-            "here.\n"
-        )
+        out.append(_wrap(
+            "These benchmarks were not run for this page (several take an hour or more on "
+            "two cores); their last documented figures, with the revision and date they "
+            "were measured at, are in `docs/investigations/`. Each command below writes its "
+            "results file; `labrig bench --report` then adds it here."
+        ) + "\n")
         for module in missing:
-            out.append(
+            out.append(_wrap(
                 f"- {_title(module)}: {module_summary(benchmarks / f'{module}.py')} "
-                f"`labrig bench --only {module}`"
-            )
+                f"`labrig bench --only {module}`", indent="  "
+            ))
         out.append("")
-    return "\n".join(out)
+    return "\n".join(out).rstrip("\n") + "\n"
+
+
+def _wrap(text: str, indent: str = "") -> str:
+    return textwrap.fill(text, 92, subsequent_indent=indent, break_on_hyphens=False,
+                         break_long_words=False)
 
 
 def copy_images(results_dir: Path, docs_images: Path) -> list[Path]:

@@ -56,7 +56,8 @@ EVENT_DTYPE = np.dtype([("time_s", "f8"), ("kind", "S16"), ("message", "S240")])
 TRACK_DTYPE = np.dtype([(name, "?" if name == "locked" else "f8") for name in TRACK_FIELDS])
 _CHUNK = 16384
 #: HDF5 filters on every dataset of a version-2 file: byte shuffle + gzip (the smallest of
-#: the options measured in docs/performance.md) and a Fletcher-32 checksum per chunk, so a
+#: the options measured in docs/investigations/2026-12-16-session-size.md) and a Fletcher-32
+#: checksum per chunk, so a
 #: corrupted chunk is refused when read instead of replayed.
 _FILTERS: dict[str, Any] = {
     "shuffle": True,

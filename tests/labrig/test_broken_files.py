@@ -4,7 +4,7 @@ one line naming the file and what is wrong, exit 2, never a hang or a traceback.
 Each case is made from one real session recorded on the virtual bench. The time bound
 here only catches a hang (the first 4 KB of a session used to block for ten minutes in
 HDF5's SWMR reader); the refusal times themselves are measured by `labrig bench --only
-shutdown` (docs/performance.md).
+shutdown` (docs/investigations/2026-12-16-shutdown-path.md).
 """
 
 from __future__ import annotations

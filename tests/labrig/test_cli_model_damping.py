@@ -3,7 +3,8 @@
 Until issue 15 these commands ended in scipy's `ValueError: Values in t_eval are not within
 t_span` for every ζ_d ≥ 0.04. The issue's own command runs here, through the CLI in-process
 as typed; the whole grid (1150/2150/3150 V × ζ_d 0.005–0.2) is the benchmark
-`labrig bench --only damping_grid`, its result in docs/performance.md. The oracle is the
+`labrig bench --only damping_grid`, its result in
+docs/investigations/2026-12-16-ode-sweep-damping-range.md. The oracle is the
 other method: harmonic balance (frequency domain, dashpot frozen) must agree within 0.05 Hz.
 """
 
