@@ -26,7 +26,7 @@ from labrig.session.store import open_session
 
 CARD_AGGREGATE_S_PER_S = 1e6
 #: Replays timed for the throughput; the fastest counts.
-REPLAYS = 3
+REPLAYS = 5
 
 
 def _sweep(config, settings: SweepSettings, path: Path) -> tuple[float, SweepOutcome]:

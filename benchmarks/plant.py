@@ -22,6 +22,9 @@ _FS = 20_000.0
 _BLOCK = 1000
 _SECONDS = 3.0
 _TARGET = 20.0
+#: Timed runs per figure; the fastest counts (another job's load only slows a run, and a
+#: short run often finds the cores free on a shared machine).
+_REPEATS = 9
 
 
 def _drive() -> np.ndarray:
@@ -46,7 +49,7 @@ def bench_plant_full_model() -> list[BenchResult]:
             plant.process(ao[i : i + _BLOCK])
 
     run()  # warm up (imports, caches)
-    best = min(wall_seconds(run)[0] for _ in range(3))
+    best = min(wall_seconds(run)[0] for _ in range(_REPEATS))
     return [_speed("plant, full model, 20 kS/s, resonant drive", best)]
 
 
@@ -79,5 +82,5 @@ def bench_sim_daq() -> list[BenchResult]:
             daq.write_now([0.0])
 
     run()
-    best = min(wall_seconds(run)[0] for _ in range(3))
+    best = min(wall_seconds(run)[0] for _ in range(_REPEATS))
     return [_speed("sim DAQ + plant, 20 kS/s, 3 AI", best)]
