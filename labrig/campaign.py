@@ -20,6 +20,7 @@ import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 from labrig.bench.config import BenchConfig
 from labrig.bench.instruments import Bench, open_bench
@@ -27,6 +28,7 @@ from labrig.bench.safety import (
     GuardViolation,
     Terminated,
     exit_guard,
+    exit_reason,
     raise_if_interrupted,
     signal_requests,
 )
@@ -42,6 +44,7 @@ from labrig.measure.track_config import read_track
 from labrig.measure.track_run import TrackOutcome, plan_start, run_track
 from labrig.measure.tracking import TrackSettings
 from labrig.models.config_reader import ConfigReader
+from labrig.output_file import OutputError, write_atomic, write_text
 from labrig.session.errors import StorageError
 from labrig.session.naming import free_file, stamp
 from labrig.session.records import Record
@@ -86,7 +89,8 @@ def load_campaign(path: str | Path, dc_ramp_V_per_s: float = 2000.0) -> Campaign
     )
     tracks = tuple(read_track(t, dc_ramp_V_per_s) for t in raw_tracks)
     doc.done()
-    return Campaign(name, description, sweeps, path, path.read_text(encoding="utf-8"), tracks)
+    assert doc.text is not None  # the text read once
+    return Campaign(name, description, sweeps, path, doc.text, tracks)
 
 
 @dataclass(frozen=True)
@@ -150,7 +154,7 @@ def run_campaign(
             _storage_step(
                 folder / "campaign.toml",
                 "write the campaign file",
-                lambda: (folder / "campaign.toml").write_text(campaign.text, encoding="utf-8"),
+                lambda: write_text(folder / "campaign.toml", campaign.text),
             )
             stopped = _run_sweeps(
                 campaign, config, folder, faults, record_sinks, on_sweep, outcomes
@@ -202,6 +206,8 @@ def _storage_step(path: Path, what: str, step: Callable[[], object]) -> None:
     """Run a file-writing step; a full disk or an I/O error is one `StorageError` line."""
     try:
         step()
+    except OutputError as exc:  # during a run: the disk failed it (exit 1), as for a session
+        raise StorageError(f"{path}: cannot {what} ({exc})") from None
     except OSError as exc:
         if exc.errno not in (errno.ENOSPC, errno.EDQUOT, errno.EIO, errno.EROFS, errno.EFBIG):
             raise
@@ -212,7 +218,7 @@ def _stopped_by(exc: BaseException) -> str:
     if isinstance(exc, KeyboardInterrupt):
         return "interrupted (SIGINT)"
     if isinstance(exc, Terminated):
-        return f"terminated (exit {exc.code})"
+        return exit_reason(exc)
     return f"{type(exc).__name__}: {exc}"
 
 
@@ -289,10 +295,13 @@ def write_summary(result: CampaignResult, config: BenchConfig) -> None:
     from labrig.reports.campaign import write_figures
 
     rows = summary_rows(result)
-    with open(result.folder / "summary.csv", "w", newline="", encoding="utf-8") as fh:
+
+    def write_csv(fh: Any) -> None:
         writer = csv.DictWriter(fh, fieldnames=SUMMARY_COLUMNS)
         writer.writeheader()
         writer.writerows(rows)
+
+    write_atomic(result.folder / "summary.csv", write_csv)
     lines = [
         f"# Campaign {result.folder.name}",
         "",
@@ -335,7 +344,7 @@ def write_summary(result: CampaignResult, config: BenchConfig) -> None:
     lines += _track_lines(result, config)
     if result.stopped_early:
         lines += ["", f"**Stopped early:** {result.stopped_early}"]
-    (result.folder / "summary.md").write_text("\n".join(lines) + "\n", encoding="utf-8")
+    write_text(result.folder / "summary.md", "\n".join(lines) + "\n")
     if result.outcomes:
         write_figures(result, config)
 

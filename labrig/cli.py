@@ -2,29 +2,34 @@
 
 Errors a user can act on (bad config, bad values, a request the model cannot answer) are one
 line on stderr and exit code 2; nothing prints a traceback for them. A run the hardware or
-the disk could not complete is one line and exit 1; SIGINT ends with 130 and SIGTERM with
-143, each after the output was brought to 0 V (docs/measuring.md has the whole table). An
+the disk could not complete is one line and exit 1; SIGINT ends with 130 and another
+terminating signal with 128 + its number (SIGTERM 143, SIGHUP 129, SIGQUIT 131), each after
+the output was brought to 0 V (docs/measuring.md has the whole table). An
 unexpected error is one line too (exit 1); `LABRIG_DEBUG=1` shows its traceback.
 """
 
 from __future__ import annotations
 
+import argparse
+import contextlib
 import importlib
 import logging
 import os
 import sys
 from collections.abc import Sequence
 
-from labrig import __version__
+from labrig.bench.lab_folder import keep_matplotlib_in_the_cache
 from labrig.bench.safety import GuardViolation, Terminated
 from labrig.cli_support import EXIT_BAD_INPUT, EXIT_FAILED, OneLineParser
 from labrig.drivers.daq import DaqFault
 from labrig.models.errors import ConfigError, ModelError
 from labrig.session.errors import StorageError
+from labrig.session.provenance import version_text
 
 #: Subcommand modules, each with `register(subparsers)`; imported lazily so that a command
 #: needing Qt or h5py does not slow or break the others.
 COMMAND_MODULES = (
+    "labrig.commands.init",
     "labrig.commands.model",
     "labrig.commands.doctor",
     "labrig.commands.sweep",
@@ -39,12 +44,28 @@ COMMAND_MODULES = (
 )
 
 
+class VersionAction(argparse.Action):
+    """`--version`: the provenance line (labrig.session.provenance), unwrapped, asked only
+    when given (it runs git in a checkout)."""
+
+    def __init__(self, option_strings: Sequence[str], dest: str, help: str | None = None):
+        super().__init__(option_strings, dest, nargs=0, default=argparse.SUPPRESS, help=help)
+
+    def __call__(self, parser: argparse.ArgumentParser, *_: object) -> None:
+        print(version_text())
+        parser.exit()
+
+
 def build_parser() -> OneLineParser:
     parser = OneLineParser(
         prog="labrig",
         description="Resonance and stiffness test bench for cylindrical DEAs (Li et al. 2021).",
     )
-    parser.add_argument("--version", action="version", version=f"labrig {__version__}")
+    parser.add_argument(
+        "--version",
+        action=VersionAction,
+        help="labrig's version, git revision (from a checkout) and its libraries' versions",
+    )
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=OneLineParser)
     sub.required = True
     for name in COMMAND_MODULES:
@@ -53,6 +74,7 @@ def build_parser() -> OneLineParser:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
+    keep_matplotlib_in_the_cache()  # before any command imports matplotlib
     parser = build_parser()
     args = parser.parse_args(argv)
     try:
@@ -67,10 +89,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         _quiet_stdout()
         return EXIT_FAILED
     except KeyboardInterrupt:
-        print("labrig: interrupted (SIGINT)", file=sys.stderr)
+        _say("labrig: interrupted (SIGINT)")
         return 130
     except Terminated as exc:
-        print(f"labrig: terminated (exit {exc.code})", file=sys.stderr)
+        _say(f"labrig: terminated ({exc.name}, exit {exc.code})")
         return int(exc.code)  # type: ignore[arg-type]
     except Exception as exc:
         if os.environ.get("LABRIG_DEBUG"):
@@ -82,6 +104,13 @@ def main(argv: Sequence[str] | None = None) -> int:
             file=sys.stderr,
         )
         return EXIT_FAILED
+
+
+def _say(line: str) -> None:
+    """One line on stderr, unless stderr is gone (SIGHUP after the terminal closed): the
+    output is at 0 V already and the exit code still tells."""
+    with contextlib.suppress(OSError, ValueError):
+        print(line, file=sys.stderr)
 
 
 def _quiet_stdout() -> None:
@@ -96,4 +125,3 @@ def _quiet_stdout() -> None:
 
 if __name__ == "__main__":  # pragma: no cover
     sys.exit(main())
-

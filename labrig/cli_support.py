@@ -15,6 +15,7 @@ from typing import TYPE_CHECKING, Any, NoReturn
 
 if TYPE_CHECKING:
     from labrig.bench.config import BenchConfig
+    from labrig.bench.lab_folder import BenchChoice
 
 EXIT_OK = 0
 EXIT_FAILED = 1
@@ -53,8 +54,11 @@ def damping_ratio(text: str) -> float:
 
 
 def finite_float(text: str) -> float:
+    """A finite number, read strictly: no underscores ("1_000"), spaces or hex."""
+    from labrig.models.config_reader import decimal
+
     try:
-        value = float(text)
+        value = decimal(text)
     except ValueError:
         raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
     if value != value or value in (float("inf"), float("-inf")):
@@ -62,10 +66,20 @@ def finite_float(text: str) -> float:
     return value
 
 
+def whole_number(text: str) -> int:
+    """A whole number, read strictly (digits and a sign: no "1_000", "2.0" or spaces)."""
+    from labrig.models.config_reader import whole
+
+    try:
+        return whole(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a whole number") from None
+
+
 def float_list(text: str) -> tuple[float, ...]:
     """A comma-separated list of finite numbers: '1150,2150,3150'."""
     try:
-        return tuple(finite_float(part) for part in text.split(",") if part.strip())
+        return tuple(finite_float(part.strip()) for part in text.split(",") if part.strip())
     except argparse.ArgumentTypeError:
         raise argparse.ArgumentTypeError(f"{text!r} must be numbers separated by commas") from None
 
@@ -87,11 +101,16 @@ def print_table(rows: list[tuple[str, str]], title: str | None = None) -> None:
 def add_bench_arguments(parser: argparse.ArgumentParser, faults: bool = True) -> None:
     """--config FILE | --sim, and --fault KIND@SECONDS for the virtual bench."""
     group = parser.add_mutually_exclusive_group()
-    group.add_argument("--config", metavar="FILE", help="bench TOML (e.g. configs/bench.toml)")
+    group.add_argument(
+        "--config",
+        metavar="FILE",
+        help="bench TOML (default: bench.toml in the current folder, in $LABRIG_HOME or in "
+        "the user config folder; else the virtual bench)",
+    )
     group.add_argument(
         "--sim",
         action="store_true",
-        help="the virtual bench (configs/sim.toml): no hardware needed",
+        help="the virtual bench shipped with labrig: no hardware needed",
     )
     if faults:
         parser.add_argument(
@@ -114,11 +133,34 @@ def fault_argument(text: str) -> tuple[str, float]:
         raise argparse.ArgumentTypeError(str(exc)) from None
 
 
-def bench_config_path(args: argparse.Namespace) -> str:
-    """The bench file the arguments name (the virtual bench unless --config is given)."""
-    from labrig.bench.config import shipped_config
+def bench_choice(args: argparse.Namespace) -> BenchChoice:
+    """The bench file the arguments name: --config FILE, --sim, or the lab folder's
+    bench.toml (labrig.bench.lab_folder); found once per command."""
+    from labrig.bench.lab_folder import choose_bench
 
-    return args.config if args.config else str(shipped_config("sim.toml"))
+    choice = getattr(args, "_bench_choice", None)
+    if choice is None:
+        choice = choose_bench(args.config, bool(getattr(args, "sim", False)))
+        args._bench_choice = choice
+    return choice
+
+
+def bench_config_path(args: argparse.Namespace) -> str:
+    """The path of the bench file `bench_choice` picks."""
+    return str(bench_choice(args).path)
+
+
+def load_chosen_bench(args: argparse.Namespace) -> BenchConfig:
+    """Load the bench file `bench_choice` picks; one line on stderr says which file it was
+    when the command line did not name it (a lab folder's bench.toml, or the virtual bench
+    when none was found). An error in the file is its own one line instead."""
+    from labrig.bench.config import load_bench
+
+    choice = bench_choice(args)
+    config = load_bench(choice.path)
+    if choice.how not in ("--config", "--sim"):
+        print(choice.line(), file=sys.stderr)
+    return config
 
 
 def output_problem(path: Path, *, folder: bool, make_parents: bool = False) -> str | None:
@@ -141,9 +183,13 @@ def output_problem(path: Path, *, folder: bool, make_parents: bool = False) -> s
         path_max = _pathconf(where, "PC_PATH_MAX", 4096)
         if len(os.fsencode(str(path.absolute()))) >= path_max:
             return f"the path is longer than the file system's {path_max} bytes"
+        if path.is_symlink():
+            return "is a symbolic link (a session is always a new file: name a new path)"
         if path.exists():
             if not folder:
-                kind = "a folder" if path.is_dir() else "a file"
+                from labrig.output_file import kind_of
+
+                kind = "a file" if path.is_file() else kind_of(path.stat().st_mode)
                 return f"is {kind} that exists already (sessions are never overwritten)"
             if not path.is_dir():
                 return "is a file, not a folder"

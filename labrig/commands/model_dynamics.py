@@ -12,6 +12,7 @@ import logging
 import sys
 import time
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -24,6 +25,7 @@ from labrig.cli_support import (
     positive_float,
     print_json,
     print_table,
+    whole_number,
 )
 from labrig.commands.engine_options import (
     add_engine_arguments,
@@ -101,10 +103,7 @@ def register(msub: argparse._SubParsersAction) -> None:
 
 
 def _points(text: str) -> int:
-    try:
-        n = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a whole number") from None
+    n = whole_number(text)
     if not 2 <= n <= 100000:
         raise argparse.ArgumentTypeError(f"{text!r} must be between 2 and 100000")
     return n
@@ -232,14 +231,15 @@ def run_response(args: argparse.Namespace) -> int:
 
 
 def _write_response_csv(path: Path, rows: list[dict[str, object]]) -> None:
-    try:
-        with path.open("w", newline="", encoding="utf-8") as fh:
-            writer = csv.writer(fh)
-            writer.writerow(RESPONSE_COLUMNS)
-            for r in rows:
-                writer.writerow(["" if r.get(c) is None else r[c] for c in RESPONSE_COLUMNS])
-    except OSError as exc:
-        raise ModelError(f"cannot write {path}: {exc.strerror}") from None
+    from labrig.output_file import write_atomic
+
+    def write(fh: Any) -> None:
+        writer = csv.writer(fh)
+        writer.writerow(RESPONSE_COLUMNS)
+        for r in rows:
+            writer.writerow(["" if r.get(c) is None else r[c] for c in RESPONSE_COLUMNS])
+
+    write_atomic(path, write)
 
 
 # -- compare ----------------------------------------------------------------------------------
@@ -249,10 +249,9 @@ def run_compare(args: argparse.Namespace) -> int:
 
     started = time.perf_counter()
     params = load_actuator(args.actuator)
-    try:
-        args.out.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise ModelError(f"cannot create {args.out}: {exc.strerror}") from None
+    from labrig.output_file import make_folder
+
+    make_folder(args.out)
     grid = None if args.no_grid else (args.grid_dc or STABILITY_DC_V,
                                           args.grid_ac or STABILITY_AC_V)
     with runner_of(args) as runner:
