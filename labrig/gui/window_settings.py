@@ -8,12 +8,36 @@ settings file is a temporary one).
 from __future__ import annotations
 
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import Protocol
 
-from PySide6.QtCore import QByteArray
+from PySide6.QtCore import QByteArray, QSettings
 
-if TYPE_CHECKING:
-    from .main_window import MainWindow
+from .controls import ControlPanel
+from .drift_view import DriftView
+from .session_browser import SessionBrowser
+from .session_files import SessionFiles
+from .window_layout import WindowLayout
+from .worker import LiveRunner
+
+
+class SettingsHost(Protocol):
+    """What is kept of the window (the main window is one): its settings store, geometry
+    and the parts whose state outlives a start. A protocol, so this module does not import
+    the window."""
+
+    store: QSettings
+    views: WindowLayout
+    controls: ControlPanel
+    drift: DriftView
+    live: LiveRunner | None
+    browser: SessionBrowser
+    files: SessionFiles
+
+    def restoreGeometry(self, geometry: QByteArray) -> bool: ...
+    def saveGeometry(self) -> QByteArray: ...
+    def restoreState(self, state: QByteArray) -> bool: ...
+    def saveState(self) -> QByteArray: ...
+    def resize(self, width: int, height: int) -> None: ...
 
 #: The window's size when nothing was kept (it fits a 1920 × 1080 screen).
 DEFAULT_SIZE = (1600, 1000)
@@ -26,7 +50,7 @@ def as_bool(value: object) -> bool:
     return bool(value)
 
 
-def restore_settings(win: MainWindow, recordings_from_command_line: bool) -> None:
+def restore_settings(win: SettingsHost, recordings_from_command_line: bool) -> None:
     s = win.store
     geometry = s.value("window/geometry")
     if isinstance(geometry, QByteArray):
@@ -52,7 +76,7 @@ def restore_settings(win: MainWindow, recordings_from_command_line: bool) -> Non
             win.files.load_session_point(Path(str(path)), quiet=True)
 
 
-def save_settings(win: MainWindow) -> None:
+def save_settings(win: SettingsHost) -> None:
     s = win.store
     s.setValue("window/geometry", win.saveGeometry())
     s.setValue("window/state", win.saveState())
