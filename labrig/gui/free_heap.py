@@ -2,7 +2,8 @@
 
 Over an hour of back-to-back sweeps the window's resident memory grew by 5–7 MB per hour
 although what it holds did not: with `malloc_trim(0)` after each sweep the same sweeps ran
-flat (docs/investigations/2026-12-17-gui-soak.md). glibc keeps freed blocks of its heaps for reuse and
+flat (docs/investigations/2026-12-17-gui-soak.md). glibc keeps freed blocks of its heaps
+for reuse and
 returns them to the system only at the top of a heap; the Qt thread and the acquisition
 thread free and allocate in their own arenas all the time, so the free space scatters and
 the resident set creeps up. `malloc_trim(0)` hands every whole free page back (it has done

@@ -142,8 +142,8 @@ def symbols(fill: str | None, outline: pg.QtGui.QPen | None = None) -> dict[str,
     pyqtgraph's symbol atlas keys each rendered symbol on the identity of its pen and brush
     objects. Given a colour string (or None), every `setData` makes a new QPen/QBrush, so the
     atlas gains an entry (and pixels) per redraw, and the window's memory grew with every
-    sweep (the GUI soak, docs/investigations/2026-12-17-gui-soak.md). The same objects every time keep one entry
-    per style."""
+    sweep (the GUI soak, docs/investigations/2026-12-17-gui-soak.md). The same objects every
+    time keep one entry per style."""
     outline = outline if outline is not None else pg.mkPen(None)
     return {"symbolBrush": pg.mkBrush(fill), "symbolPen": outline}  # mkBrush(None): no fill
 
