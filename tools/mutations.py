@@ -52,6 +52,10 @@ LOCKIN = "labrig/measure/lockin.py"
 MEASUREMENT = "labrig/measure/measurement.py"
 T_LOCKIN = "tests/labrig/measure/test_lockin.py"
 T_PREDICTION = "tests/labrig/measure/test_measurement_prediction.py"
+T_GUARD = "tests/labrig/bench/test_guard_properties.py"
+T_TRACK = "tests/labrig/measure/test_tracking_oracles.py"
+T_REF = "tests/drivers/test_daqmx_reference_trigger.py"
+T_CODES = "tests/labrig/session/test_codes.py"
 
 MUTATIONS: tuple[Mutation, ...] = (
     Mutation(
@@ -74,8 +78,8 @@ MUTATIONS: tuple[Mutation, ...] = (
         "fit-no-chi2-widening",
         "the fit's covariance is not widened by the reduced χ²",
         "labrig/measure/fit.py",
-        "cov = np.linalg.inv(result.jac.T @ result.jac) * max(chi2, 1.0)",
-        "cov = np.linalg.inv(result.jac.T @ result.jac)",
+        "cov = np.linalg.inv(stage.jac.T @ stage.jac) * max(chi2, 1.0)",
+        "cov = np.linalg.inv(stage.jac.T @ stage.jac)",
         (
             "tests/labrig/measure/test_fit.py"
             "::test_errors_widen_by_chi2_when_the_stated_errors_are_too_small",
@@ -144,6 +148,79 @@ MUTATIONS: tuple[Mutation, ...] = (
         (
             f"{T_PREDICTION}::test_the_creep_corrected_prediction_is_the_plants_true_resonance",
             f"{T_PREDICTION}::test_the_peak_prediction_moves_with_the_creep_too",
+        ),
+    ),
+    Mutation(
+        "guard-slew-between-blocks",
+        "the slew check ignores the last accepted sample: a jump between blocks passes",
+        "labrig/bench/safety.py",
+        "steps = np.diff(hv, prepend=self.last_hv_V)",
+        "steps = np.diff(hv)",
+        (
+            f"{T_GUARD}::test_a_jump_from_zero_at_the_start_of_the_first_block_is_refused",
+            f"{T_GUARD}::test_a_jump_between_two_accepted_blocks_is_refused",
+            f"{T_GUARD}::test_no_sequence_of_accepted_blocks_breaks_a_limit",
+        ),
+    ),
+    Mutation(
+        "tracking-phase-error-sign",
+        "the phase detector's error has the wrong sign",
+        "labrig/measure/tracking.py",
+        "error = wrap(w.phase_rad - s.phase_setpoint_rad)",
+        "error = wrap(s.phase_setpoint_rad - w.phase_rad)",
+        (f"{T_TRACK}::test_the_phase_error_after_a_resonance_jump_has_the_resonators_sign",),
+    ),
+    Mutation(
+        "tracking-bandwidth-not-retuned",
+        "a bandwidth change during a run is recorded but the loop is not retuned",
+        "labrig/measure/tracking.py",
+        "            self.bandwidth_Hz = pending\n"
+        "            self.loop.retune(self._gains(self.loop.freq_hz))\n",
+        "            self.bandwidth_Hz = pending\n",
+        (f"{T_TRACK}::test_a_bandwidth_changed_during_the_run_retunes_the_loop",),
+    ),
+    Mutation(
+        "card-reference-trigger-late",
+        "the digital reference trigger found after the first block is placed `start` samples late",
+        "drivers/sim/daqmx/triggering.py",
+        "return max(start + first_ok, math.ceil((t - task.t0) * rate - 1e-9))",
+        "return start + max(first_ok, math.ceil((t - task.t0) * rate - 1e-9))",
+        (
+            f"{T_REF}::test_the_record_after_a_late_digital_edge_starts_at_the_edge",
+            f"{T_REF}::test_property_the_record_starts_where_the_digital_trigger_was",
+        ),
+    ),
+    Mutation(
+        "fit-chi2-narrows",
+        "the fit's covariance is scaled by χ²_red even below 1 (too-large errors shrink)",
+        "labrig/measure/fit.py",
+        "cov = np.linalg.inv(stage.jac.T @ stage.jac) * max(chi2, 1.0)",
+        "cov = np.linalg.inv(stage.jac.T @ stage.jac) * chi2",
+        (
+            "tests/labrig/measure/test_fit_stated_errors.py"
+            "::test_errors_stated_four_times_too_large_do_not_shrink_the_uncertainty",
+        ),
+    ),
+    Mutation(
+        "hb-kind-from-stable-side",
+        "harmonic balance reads the bifurcation kind from the stable neighbour (always fold)",
+        "models/harmonic_balance.py",
+        "kind = unstable.floquet.crossing() or \"fold\"",
+        "kind = (a if a.stable else b).floquet.crossing() or \"fold\"",
+        (
+            "tests/models/test_hb_period_doubling.py"
+            "::test_the_parametric_resonance_near_twice_f_n_is_labelled_period_doubling",
+        ),
+    ),
+    Mutation(
+        "codes-low-clip-is-fill",
+        "a value clipped at the low end gets the fill code and reads back as NaN",
+        "labrig/session/codes.py",
+        "codes = np.clip(exact, FILL_CODE + 1, _MAX_CODE).astype(np.int16)",
+        "codes = np.clip(exact, FILL_CODE, _MAX_CODE).astype(np.int16)",
+        (
+            f"{T_CODES}::test_a_value_clipped_at_the_low_end_reads_back_as_the_lowest_value_not_nan",
+            f"{T_CODES}::test_property_every_value_round_trips_to_half_a_step_or_is_counted_as_clipped",
         ),
     ),
 )

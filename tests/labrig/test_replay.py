@@ -1,4 +1,8 @@
-"""Replay: re-analysis and a re-run through the replay backend reproduce the points."""
+"""Replay: re-analysis and a re-run through the replay backend reproduce the points.
+
+The `test_determinism_` tests compare a replay with a recording the same code made: they
+show the replay is deterministic, not that the points are right (the sweep's accuracy is
+held to the plant's truth in tests/labrig/measure)."""
 
 from __future__ import annotations
 
@@ -21,12 +25,14 @@ def recorded(sim_bench, tmp_path):
     return path
 
 
-def test_reanalysis_reproduces_the_points_exactly(recorded) -> None:
+def test_determinism_reanalysis_reproduces_the_recorded_points(recorded) -> None:
+    """Determinism, not correctness: the points were recorded by the same analysis code."""
     session = open_session(recorded)
     assert reanalyse(session) == session.point_records()
 
 
-def test_rerun_through_the_replay_backend_reproduces_the_points(recorded) -> None:
+def test_determinism_rerun_through_the_replay_backend_reproduces_the_points(recorded) -> None:
+    """Determinism, not correctness: the recording was made by the same measurement code."""
     original = open_session(recorded).point_records()
     again = rerun(recorded)
     assert len(again) == len(original)

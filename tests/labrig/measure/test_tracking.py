@@ -44,15 +44,25 @@ def test_a_hold_locks_and_follows_the_plant(sim_bench, session_path) -> None:
     assert "lock" in kinds and kinds[-1] == "stop"
 
 
-def test_replay_reproduces_the_track_table_exactly(sim_bench, session_path) -> None:
+def test_determinism_replay_reproduces_the_track_table_exactly(sim_bench, session_path) -> None:
+    """Determinism: the replay re-runs the same plan code on the recorded blocks, so equality
+    shows only that it is deterministic; the correctness oracle is the plant's truth, which
+    the replayed frequencies must follow as closely as the run's did."""
     bench = sim_bench()
-    run_track(bench, quick(programme=steps([1500.0, 1800.0], 1.5, 2000.0)), session_path)
+    outcome = run_track(
+        bench, quick(programme=steps([1500.0, 1800.0], 1.5, 2000.0)), session_path
+    )
     session = open_session(session_path)
     replayed = replay_track(session)
     assert len(replayed) == len(session.track)
     for name in session.track.dtype.names:
         again = np.array([getattr(r, name) for r in replayed])
         np.testing.assert_array_equal(again, session.track[name], err_msg=name)
+    locked = np.array([r.locked for r in replayed])
+    freq = np.array([r.freq_Hz for r in replayed])
+    assert locked.sum() > 20
+    err = freq[locked] - outcome.truth_Hz[locked]
+    assert np.sqrt(np.mean(err**2)) < 0.05  # the plant's phase resonance
 
 
 @pytest.mark.parametrize(
@@ -136,6 +146,8 @@ def test_the_loop_bandwidth_is_bounded_by_the_update_rate(sim_bench, session_pat
 def test_a_bandwidth_changed_during_the_run_is_recorded_and_replayed(
     sim_bench, session_path
 ) -> None:
+    """The event and a deterministic replay (the retuned gains themselves are held to the
+    loop design in test_tracking_oracles.py)."""
     bench = sim_bench()
     holder = {}
 
