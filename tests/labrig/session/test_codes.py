@@ -9,7 +9,8 @@ turned into the fill code (which would read back as a missing sample).
 from __future__ import annotations
 
 import numpy as np
-from hypothesis import given
+import pytest
+from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from labrig.session.codes import FILL_CODE, RawScale, quantize_volts
@@ -48,6 +49,7 @@ _scales = st.tuples(
 )
 
 
+@settings(deadline=None)  # no deadline: a mutation run traces every call
 @given(
     scale=_scales,
     codes_wanted=st.lists(st.floats(-40000.0, 40000.0), min_size=1, max_size=30),
@@ -81,6 +83,7 @@ def test_property_every_value_round_trips_to_half_a_step_or_is_counted_as_clippe
     np.testing.assert_array_equal(codes[beyond], ends[beyond])
 
 
+@settings(deadline=None)
 @given(st.lists(st.floats(-10.0, 10.0), min_size=1, max_size=50), st.sampled_from([1e-3, 3.05e-4]))
 def test_property_quantized_volts_are_whole_steps_within_half_a_step(
     volts: list[float], lsb_V: float
@@ -89,3 +92,27 @@ def test_property_quantized_volts_are_whole_steps_within_half_a_step(
     q = quantize_volts(v.copy(), lsb_V)
     assert np.all(np.abs(q - v) <= 0.5 * lsb_V * (1 + 1e-9))
     np.testing.assert_allclose(q / lsb_V, np.rint(q / lsb_V), atol=1e-6)
+
+
+@pytest.mark.parametrize(
+    ("position", "code", "clipped"),
+    [(-32767.0, LOW, 0), (32767.0, HIGH, 0), (-32768.0, LOW, 1), (32768.0, HIGH, 1)],
+)
+def test_the_end_codes_are_values_and_one_code_beyond_is_clipped(position, code, clipped):
+    """The ends of the range exactly: ±32767 are values (not clipped), one code beyond is
+    clipped to them and counted (−32768 is the fill code, never a value)."""
+    scale = RawScale(0.5, 10.0)
+    codes, n = scale.encode(np.array([position * 0.5 + 10.0]))
+    assert codes.tolist() == [code] and n == clipped
+
+
+@pytest.mark.parametrize(
+    ("step", "offset"),
+    [(0.0, 0.0), (np.inf, 0.0), (np.nan, 0.0), (1e-3, np.inf), (1e-3, np.nan), (0.0, np.nan)],
+)
+def test_a_scale_that_cannot_map_codes_is_refused_in_one_line(step, offset) -> None:
+    """A zero step maps every value to one code; a non-finite step or offset maps none."""
+    whole = r"^raw scale step=\S+ offset=\S+: both must be finite, the step nonzero$"
+    with pytest.raises(ValueError, match=whole) as info:
+        RawScale(step, offset)
+    assert f"step={step!r}" in str(info.value) and "\n" not in str(info.value)

@@ -1,0 +1,331 @@
+"""Mutation testing of the modules where a bug costs most, with mutmut (decision 0039).
+
+For each module: copy the checkout (the files git tracks or would track, as they are now)
+to a temporary folder laid out as the wheel installs it (`models/` and `drivers/` moved to
+`labrig/models` and `labrig/drivers`, decision 0025, so the file path of every module is
+its import name, as mutmut assumes), write a `[tool.mutmut]` section that mutates that one
+module and runs only its mirrored tests, run `mutmut run` there (one worker, under the
+caller's niceness), and read the result of every mutant. A survivor is either listed in
+`tests/mutation-equivalents.toml` with the reason it cannot change behaviour, or counted
+against the module.
+
+    python tools/mutate.py                      # every module below, in order
+    python tools/mutate.py --only codes pll     # the modules whose path contains a word
+    python tools/mutate.py --report out/mutation
+
+Writes `<report>/<module>.md` (every survivor with its diff) and `<report>/summary.json`,
+and prints one line per module: mutants, killed, survived (equivalent / not), the score
+(killed over the non-equivalent mutants) and the time. Exit code 0 when every module
+reached `--min-score` (default 90 %), 1 otherwise, 2 on bad arguments. Not part of CI:
+it runs the mirrored tests once per mutant (mutmut forks a warmed-up process for each).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import re
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+import tomllib
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+EQUIVALENTS = ROOT / "tests" / "mutation-equivalents.toml"
+
+#: module (repository path) → its mirrored tests (tests/… for the module's package)
+MODULES: dict[str, tuple[str, ...]] = {
+    "labrig/bench/safety.py": (
+        "tests/labrig/bench/test_safety.py",
+        "tests/labrig/bench/test_guard_properties.py",
+        "tests/labrig/bench/test_safety_requests.py",
+    ),
+    "labrig/session/codes.py": (
+        "tests/labrig/session/test_codes.py",
+        "tests/labrig/session/test_format2.py",
+    ),
+    "labrig/measure/lockin.py": (
+        "tests/labrig/measure/test_lockin.py",
+        "tests/labrig/measure/test_lockin_transfer.py",
+    ),
+    "labrig/measure/pll.py": (
+        "tests/labrig/measure/test_pll.py",
+        "tests/labrig/measure/test_pll_loop.py",
+    ),
+    "labrig/measure/shutdown.py": (
+        "tests/labrig/measure/test_shutdown.py",
+        "tests/labrig/measure/test_doctor_shutdown.py",
+    ),
+    "labrig/measure/tracking.py": (
+        "tests/labrig/measure/test_tracking.py",
+        "tests/labrig/measure/test_tracking_oracles.py",
+    ),
+    "labrig/measure/fit.py": (
+        "tests/labrig/measure/test_fit.py",
+        "tests/labrig/measure/test_fit_quality.py",
+        "tests/labrig/measure/test_fit_stated_errors.py",
+    ),
+    "labrig/session/store.py": (
+        "tests/labrig/session/test_store.py",
+        "tests/labrig/session/test_format2.py",
+        "tests/labrig/session/test_storage_failures.py",
+    ),
+    "drivers/sim/daqmx/triggering.py": (
+        "tests/drivers/test_daqmx_reference_trigger.py",
+        "tests/drivers/test_daqmx_semantics.py",
+    ),
+    "drivers/sim/daqmx/streams.py": (
+        "tests/drivers/test_daqmx_semantics.py",
+        "tests/drivers/test_daqmx_reference_trigger.py",
+    ),
+    "models/harmonic_balance.py": (
+        "tests/models/test_harmonic_balance.py",
+        "tests/models/test_harmonic_balance_numerics.py",
+        "tests/models/test_hb_period_doubling.py",
+        "tests/models/test_floquet.py",
+    ),
+    "models/creep.py": ("tests/models/test_creep.py",),
+}
+
+#: mutmut's exit codes per mutant (mutmut.stats.status_by_exit_code), grouped
+KILLED_CODES = {1, 3, 36, -24, 24, 152, 255, 37}  # a failure, a timeout, a type error
+SURVIVED_CODES = {0}
+NO_TESTS_CODES = {5, 33}
+
+
+@dataclass
+class Survivor:
+    name: str  # mutmut's mutant name: module.x_function__mutmut_N
+    function: str  # the function or method it is in (Class.method)
+    diff: str
+    equivalent: str | None = None  # the reason, when listed as equivalent
+
+
+@dataclass
+class ModuleResult:
+    module: str
+    mutants: int = 0
+    killed: int = 0
+    survived: int = 0
+    no_tests: int = 0
+    other: int = 0
+    equivalent: int = 0
+    seconds: float = 0.0
+    error: str = ""
+    survivors: list[Survivor] = field(default_factory=list)
+
+    @property
+    def score(self) -> float:
+        """Killed over the mutants that are not argued equivalent (no tests = not killed)."""
+        counted = self.mutants - self.equivalent
+        return self.killed / counted if counted else 1.0
+
+
+def installed_path(repo_path: str) -> str:
+    """The module's path in the wheel's layout (models/x.py → labrig/models/x.py)."""
+    head = repo_path.split("/", 1)[0]
+    return f"labrig/{repo_path}" if head in ("models", "drivers") else repo_path
+
+
+def copy_installed_layout(dest: Path) -> None:
+    """The checkout's files (tracked or new, not ignored) in the wheel's layout."""
+    listed = subprocess.run(
+        ["git", "ls-files", "-z", "--cached", "--others", "--exclude-standard"],
+        cwd=ROOT,
+        check=True,
+        capture_output=True,
+    ).stdout.decode()
+    for rel in filter(None, listed.split("\0")):
+        src = ROOT / rel
+        if src.is_file():
+            target = dest / installed_path(rel)
+            target.parent.mkdir(parents=True, exist_ok=True)
+            shutil.copy2(src, target)
+
+
+def _toml_list(items: list[str]) -> str:
+    return "[" + ", ".join(json.dumps(i) for i in items) + "]"
+
+
+def configure(copy: Path, module: str, tests: tuple[str, ...]) -> None:
+    """Append the `[tool.mutmut]` section: this module only, its mirrored tests only, in
+    one process (pyproject's `-n auto` would start a worker per core in every check)."""
+    section = "\n".join(
+        [
+            "",
+            "[tool.mutmut]",
+            'source_paths = ["labrig"]',
+            f"only_mutate = {_toml_list([installed_path(module)])}",
+            f"pytest_add_cli_args_test_selection = {_toml_list(list(tests))}",
+            'pytest_add_cli_args = ["-n", "0", "-q"]',
+            'also_copy = ["configs", "benchmarks", "recordings"]',
+            "",
+        ]
+    )
+    with (copy / "pyproject.toml").open("a", encoding="utf-8") as f:
+        f.write(section)
+
+
+def load_equivalents() -> list[dict[str, str]]:
+    """The checked-in list of equivalent mutants: module, function, the mutated line, why."""
+    if not EQUIVALENTS.is_file():
+        return []
+    data = tomllib.loads(EQUIVALENTS.read_text(encoding="utf-8"))
+    entries = data.get("equivalent", [])
+    for i, e in enumerate(entries):
+        missing = {"module", "function", "line", "why"} - set(e)
+        if missing:
+            sys.exit(f"{EQUIVALENTS}: equivalent[{i}] lacks {', '.join(sorted(missing))}")
+    return entries
+
+
+def _added_lines(diff: str) -> list[str]:
+    return [
+        line[1:].strip()
+        for line in diff.splitlines()
+        if line.startswith("+") and not line.startswith("+++")
+    ]
+
+
+def _function_of(name: str) -> str:
+    """`labrig.bench.safety.x_Guard__command__mutmut_3` → `Guard.command`."""
+    tail = name.rsplit(".", 1)[-1]
+    tail = re.sub(r"__mutmut_\d+$", "", tail)
+    if tail.startswith("xǁ"):  # mutmut names a method xǁClassǁmethod
+        return ".".join(p for p in tail[2:].split("ǁ") if p)
+    return tail[2:] if tail.startswith("x_") else tail
+
+
+def _log_text(out: str) -> str:
+    """mutmut's output without its spinner frames (one line per carriage return)."""
+    lines = out.replace("\r", "\n").splitlines()
+    return "\n".join(line for line in lines if not line.startswith(("⠋", "⠙", "⠹", "⠸", "⠼",
+                                                                    "⠴", "⠦", "⠧", "⠇", "⠏")))
+
+
+def run_module(
+    module: str, tests: tuple[str, ...], equivalents: list[dict[str, str]], log: Path
+) -> ModuleResult:
+    result = ModuleResult(module)
+    mutmut = shutil.which("mutmut") or str(Path(sys.executable).with_name("mutmut"))
+    with tempfile.TemporaryDirectory(prefix="labrig-mutmut-") as tmp:
+        copy = Path(tmp)
+        copy_installed_layout(copy)
+        configure(copy, module, tests)
+        # exists before Python starts: a PYTHONPATH folder missing then is never searched
+        (copy / "mutants").mkdir()
+        env = dict(
+            os.environ,
+            # the mutated copy first, for the tests' own subprocesses too
+            PYTHONPATH=str(copy / "mutants"),
+            QT_QPA_PLATFORM="offscreen",
+            MPLBACKEND="Agg",
+            OMP_NUM_THREADS="1",
+            OPENBLAS_NUM_THREADS="1",
+        )
+        start = time.monotonic()
+        done = subprocess.run(
+            [mutmut, "run", "--max-children", "1"],
+            cwd=copy,
+            env=env,
+            capture_output=True,
+            text=True,
+        )
+        result.seconds = time.monotonic() - start
+        log.parent.mkdir(parents=True, exist_ok=True)
+        log.write_text(_log_text(done.stdout + "\n" + done.stderr), encoding="utf-8")
+        meta = copy / "mutants" / (installed_path(module) + ".meta")
+        if not meta.is_file():
+            tail = (done.stdout + done.stderr).strip().splitlines()[-15:]
+            result.error = "mutmut did not run: " + " | ".join(tail)
+            return result
+        codes = json.loads(meta.read_text(encoding="utf-8"))["exit_code_by_key"]
+        if codes and all(c is None for c in codes.values()):
+            tail = (done.stdout + done.stderr).replace("\r", "\n").strip().splitlines()[-5:]
+            result.error = "no mutant was checked: " + " | ".join(tail)
+            result.mutants = len(codes)
+            return result
+        for name, code in sorted(codes.items()):
+            result.mutants += 1
+            if code in KILLED_CODES:
+                result.killed += 1
+                continue
+            if code in NO_TESTS_CODES:
+                result.no_tests += 1
+            elif code in SURVIVED_CODES:
+                result.survived += 1
+            else:
+                result.other += 1
+            diff = subprocess.run(
+                [mutmut, "show", name], cwd=copy, env=env, capture_output=True, text=True
+            ).stdout
+            survivor = Survivor(name, _function_of(name), diff.strip())
+            added = _added_lines(diff)
+            for e in equivalents:
+                if (
+                    e["module"] == module
+                    and e["function"] == survivor.function
+                    and e["line"].strip() in added
+                ):
+                    survivor.equivalent = e["why"]
+                    result.equivalent += 1
+                    break
+            result.survivors.append(survivor)
+    return result
+
+
+def write_report(results: list[ModuleResult], folder: Path) -> None:
+    folder.mkdir(parents=True, exist_ok=True)
+    for r in results:
+        lines = [
+            f"# Mutation report: {r.module}",
+            "",
+            f"mutants {r.mutants}, killed {r.killed}, survived {r.survived}, "
+            f"no tests {r.no_tests}, other {r.other}, equivalent {r.equivalent}, "
+            f"score {r.score:.1%} ({r.seconds:.0f} s)",
+            "",
+        ]
+        if r.error:
+            lines += [r.error, ""]
+        for s in r.survivors:
+            state = f"equivalent: {s.equivalent}" if s.equivalent else "NOT KILLED"
+            lines += [f"## {s.name} ({s.function}): {state}", "", "```diff", s.diff, "```", ""]
+        stem = r.module.replace("/", "_").removesuffix(".py")
+        (folder / f"{stem}.md").write_text("\n".join(lines), encoding="utf-8")
+    summary = [asdict(r) | {"score": r.score} for r in results]
+    (folder / "summary.json").write_text(json.dumps(summary, indent=1), encoding="utf-8")
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--only", nargs="*", default=[], help="modules whose path has a word")
+    parser.add_argument("--report", default="out/mutation", help="folder for the reports")
+    parser.add_argument("--min-score", type=float, default=0.9)
+    args = parser.parse_args(argv)
+    chosen = [m for m in MODULES if not args.only or any(w in m for w in args.only)]
+    if not chosen:
+        print(f"mutate: no module matches {args.only}; modules: {', '.join(MODULES)}",
+              file=sys.stderr)
+        return 2
+    equivalents = load_equivalents()
+    results = []
+    print(f"{'module':<34} {'mutants':>7} {'killed':>6} {'surv':>5} {'equiv':>5} "
+          f"{'score':>6} {'time':>7}")
+    for module in chosen:
+        stem = module.replace("/", "_").removesuffix(".py")
+        r = run_module(module, MODULES[module], equivalents, ROOT / args.report / f"{stem}.log")
+        results.append(r)
+        not_killed = r.mutants - r.killed
+        print(f"{module:<34} {r.mutants:>7} {r.killed:>6} {not_killed:>5} {r.equivalent:>5} "
+              f"{r.score:>6.1%} {r.seconds:>6.0f}s  {r.error}", flush=True)
+        write_report(results, ROOT / args.report)
+    return 0 if all(r.score >= args.min_score and not r.error for r in results) else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
