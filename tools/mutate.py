@@ -43,6 +43,8 @@ MODULES: dict[str, tuple[str, ...]] = {
     "labrig/bench/safety.py": (
         "tests/labrig/bench/test_safety.py",
         "tests/labrig/bench/test_guard_properties.py",
+        "tests/labrig/bench/test_guard_limits.py",
+        "tests/labrig/bench/test_monitor_check.py",
         "tests/labrig/bench/test_safety_requests.py",
     ),
     "labrig/session/codes.py": (
@@ -261,11 +263,12 @@ def run_module(
                 result.survived += 1
             else:
                 result.other += 1
-            diff = subprocess.run(
-                [mutmut, "show", name], cwd=copy, env=env, capture_output=True, text=True
-            ).stdout
-            survivor = Survivor(name, _function_of(name), diff.strip())
-            added = _added_lines(diff)
+            survivor = Survivor(name, _function_of(name), "")
+            result.survivors.append(survivor)
+        diffs = _diffs(copy, env, installed_path(module), [s.name for s in result.survivors])
+        for survivor in result.survivors:
+            survivor.diff = diffs.get(survivor.name, "(no diff)")
+            added = _added_lines(survivor.diff)
             for e in equivalents:
                 if (
                     e["module"] == module
@@ -275,8 +278,34 @@ def run_module(
                     survivor.equivalent = e["why"]
                     result.equivalent += 1
                     break
-            result.survivors.append(survivor)
     return result
+
+
+_DIFFS = """
+import json, sys
+from pathlib import Path
+from mutmut.mutation.diff_apply import get_diff_for_mutant
+path, names = sys.argv[1], json.load(sys.stdin)
+print(json.dumps({n: get_diff_for_mutant(n, path=Path(path)) for n in names}))
+"""
+
+
+def _diffs(copy: Path, env: dict[str, str], path: str, names: list[str]) -> dict[str, str]:
+    """Each mutant's diff, from mutmut's own function, in one process (`mutmut show` per
+    mutant would start an interpreter for each)."""
+    if not names:
+        return {}
+    done = subprocess.run(
+        [sys.executable, "-c", _DIFFS, path],
+        cwd=copy,
+        env=env,
+        input=json.dumps(names),
+        capture_output=True,
+        text=True,
+    )
+    if done.returncode != 0:
+        return {n: f"(diff failed: {done.stderr.strip().splitlines()[-1:]})" for n in names}
+    return json.loads(done.stdout)
 
 
 def write_report(results: list[ModuleResult], folder: Path) -> None:
