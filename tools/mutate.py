@@ -35,7 +35,9 @@ import tomllib
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from mutations import ROOT, checkout_files
+
 EQUIVALENTS = ROOT / "tests" / "mutation-equivalents.toml"
 
 #: module (repository path) → its mirrored tests (tests/… for the module's package)
@@ -45,6 +47,7 @@ MODULES: dict[str, tuple[str, ...]] = {
         "tests/labrig/bench/test_guard_properties.py",
         "tests/labrig/bench/test_guard_limits.py",
         "tests/labrig/bench/test_monitor_check.py",
+        "tests/labrig/bench/test_stop_control.py",
         "tests/labrig/bench/test_safety_requests.py",
     ),
     "labrig/session/codes.py": (
@@ -136,18 +139,10 @@ def installed_path(repo_path: str) -> str:
 
 def copy_installed_layout(dest: Path) -> None:
     """The checkout's files (tracked or new, not ignored) in the wheel's layout."""
-    listed = subprocess.run(
-        ["git", "ls-files", "-z", "--cached", "--others", "--exclude-standard"],
-        cwd=ROOT,
-        check=True,
-        capture_output=True,
-    ).stdout.decode()
-    for rel in filter(None, listed.split("\0")):
-        src = ROOT / rel
-        if src.is_file():
-            target = dest / installed_path(rel)
-            target.parent.mkdir(parents=True, exist_ok=True)
-            shutil.copy2(src, target)
+    for rel in checkout_files():
+        target = dest / installed_path(rel)
+        target.parent.mkdir(parents=True, exist_ok=True)
+        shutil.copy2(ROOT / rel, target)
 
 
 def _toml_list(items: list[str]) -> str:

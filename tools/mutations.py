@@ -226,20 +226,23 @@ MUTATIONS: tuple[Mutation, ...] = (
 )
 
 
-def copy_checkout(dest: Path, tests_from: str | None) -> None:
-    """The checkout's files (tracked or new, not ignored) as they are now; tests/ from
-    `tests_from` if given."""
+def checkout_files() -> list[str]:
+    """The checkout's files (tracked or new, not ignored) that exist now, repository paths."""
     listed = subprocess.run(
         ["git", "ls-files", "-z", "--cached", "--others", "--exclude-standard"],
         cwd=ROOT,
         check=True,
         capture_output=True,
     ).stdout.decode()
-    for rel in filter(None, listed.split("\0")):
-        src = ROOT / rel
-        if src.is_file():
-            (dest / rel).parent.mkdir(parents=True, exist_ok=True)
-            shutil.copy2(src, dest / rel)
+    return [rel for rel in filter(None, listed.split("\0")) if (ROOT / rel).is_file()]
+
+
+def copy_checkout(dest: Path, tests_from: str | None) -> None:
+    """The checkout's files (tracked or new, not ignored) as they are now; tests/ from
+    `tests_from` if given."""
+    for rel in checkout_files():
+        (dest / rel).parent.mkdir(parents=True, exist_ok=True)
+        shutil.copy2(ROOT / rel, dest / rel)
     if tests_from:
         shutil.rmtree(dest / "tests")
         archive = subprocess.run(

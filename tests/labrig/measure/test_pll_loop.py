@@ -28,11 +28,7 @@ from labrig.measure.pll import (
     transient_weight,
     wrap,
 )
-
-
-def sdof_phase(f: float, fr: float, q: float) -> float:
-    h = 1.0 / (1.0 - (f / fr) ** 2 + 1j * (f / fr) / q)
-    return float(np.angle(h))
+from tests.labrig.measure.test_pll import sdof_phase
 
 
 @pytest.mark.parametrize(("bandwidth_Hz", "q"), [(1.0, 10.0), (0.3, 10.0), (2.0, 50.0)])
