@@ -52,3 +52,14 @@ def test_decisions_name_only_files_the_repository_holds() -> None:
         if not held(name.rstrip("."))
     ]
     assert not missing, "decisions name files the repository does not hold: " + "; ".join(missing)
+
+
+def test_decisions_are_numbered_without_gaps() -> None:
+    """0001, 0002, … with no number missing or taken twice, and each file's title carries
+    its own number (a reader follows "decision 0027" to one file); a number that was held
+    and never used has a note of its own."""
+    numbers = [int(p.name[:4]) for p in DECISIONS]
+    assert numbers == list(range(1, len(numbers) + 1)), numbers
+    for path in DECISIONS:
+        title = path.read_text(encoding="utf-8").splitlines()[0]
+        assert title.startswith(f"# {path.name[:4]}"), (path.name, title)
