@@ -61,13 +61,15 @@ def test_current_at_the_limit_passes_and_above_is_an_overcurrent() -> None:
 
 
 def test_both_symptoms_are_both_stated() -> None:
+    """A collapsed HV with a current flowing with the drive's polarity: the amplifier sources
+    into a breakdown (an interlock opening would discharge the film against it)."""
     cmd = np.full(3, 1000.0)
     with pytest.raises(MonitorMismatch) as info:
         CHECK.check(cmd, np.zeros(3), np.full(3, 7e-3))
     assert str(info.value) == (
         "HV monitor reads 0 V where 1000 V was commanded (off by 1000 V, tolerance 40 V) and "
         "amplifier current 7.00 mA exceeds 5.00 mA: overcurrent — breakdown of the actuator "
-        "or interlock opened under load"
+        "(the amplifier sources into it as the HV collapses)"
     )
     assert info.value.overcurrent is True
 
