@@ -53,6 +53,12 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument("--band-Hz", type=positive_float, default=20.0, metavar="HZ",
                    help="the loop stays within this of the model along the history")
+    p.add_argument("--start-Hz", type=positive_float, default=None, metavar="F",
+                   help="start the acquisition at F (e.g. a sweep's f_r) instead of the "
+                   "model's prediction; the band follows the model's course shifted to F")
+    p.add_argument("--search-span-Hz", type=finite_float, default=100.0, metavar="HZ",
+                   help="an acquisition that finds nothing in the band searches this far "
+                   "either side (0: fail at once; default 100)")
     p.add_argument("--windows-per-block", type=whole_number, default=2, metavar="N",
                    help="loop updates per DAQ block")
     p.add_argument("--out", type=Path, default=None, metavar="FILE",
@@ -103,6 +109,8 @@ def settings_from(args: argparse.Namespace, dc_ramp_V_per_s: float) -> TrackSett
         on_lock_loss=args.on_lock_loss,
         band_Hz=args.band_Hz,
         windows_per_block=args.windows_per_block,
+        start_hz=args.start_Hz,
+        search_span_Hz=args.search_span_Hz,
     )
 
 

@@ -104,8 +104,11 @@ class TrackOutcome:
 
 
 def check_track(bench: Bench, settings: TrackSettings, start_hz: float) -> None:
-    """Refuse a run the bench's limits forbid, before any file (GuardViolation, one line)."""
+    """Refuse a run the bench's limits forbid, before any file (GuardViolation, one line).
+    `start_hz`: the model's prediction (the settings' `start_hz`, if given, wins)."""
     p = settings.programme
+    if settings.start_hz is not None:
+        start_hz = settings.start_hz
     top_hz = start_hz + settings.band_Hz
     bench.guard.check_setpoint(p.max_V, settings.ac_V, top_hz)
     bench.guard.check_setpoint(p.min_V, settings.ac_V, top_hz)

@@ -101,6 +101,12 @@ class TrackSettings:
     laser_delay_s: float = 0.0  # the displacement chain's delay behind the HV monitor
     ring_constants: float = 5.0  # dwell settling: this many resonator ring times
     acquire_max_dwells: int = 12
+    #: where the acquisition starts (Hz); None: at the model's prediction. The band then
+    #: follows the model's course along the history shifted by (start − prediction)
+    start_hz: float | None = None
+    #: an acquisition that finds nothing within the band searches up to this far either
+    #: side of where it started (Hz; 0: no search, fail at once)
+    search_span_Hz: float = 100.0
     #: the film's dashpot state ζ when the run starts (None: relaxed, ζ = λ1p); a program
     #: that follows the bench's voltage history (the GUI) passes it, so the model along the
     #: history starts where the film is
@@ -140,6 +146,12 @@ class TrackSettings:
             raise bad("max_amplitude_m", "must be > 0 m")
         if not 0 <= self.laser_delay_s < 0.01:
             raise bad("laser_delay_s", "must be 0 … 10 ms")
+        if self.start_hz is not None and not (
+            math.isfinite(self.start_hz) and self.start_hz > 0
+        ):
+            raise bad("start_hz", "must be a finite frequency > 0 Hz (or left out: the model's)")
+        if not (math.isfinite(self.search_span_Hz) and self.search_span_Hz >= 0):
+            raise bad("search_span_Hz", "must be ≥ 0 Hz (0: no search)")
         if self.film_zeta is not None and not (
             math.isfinite(self.film_zeta) and self.film_zeta > 0
         ):
@@ -178,6 +190,19 @@ class _Dwell:
     results: list[tuple[float, float]] = field(default_factory=list)  # (f, phase)
 
 
+@dataclass
+class _Search:
+    """The coarse search: a stepped scan over a band that widens until it holds a peak."""
+
+    centre_hz: float
+    step_hz: float
+    low_hz: float  # the search's limits
+    high_hz: float
+    half_width_hz: float
+    queue: list[float] = field(default_factory=list)
+    response: dict[float, float] = field(default_factory=dict)  # f → |X| per volt of AC
+
+
 class TrackPlan:
     """Acquire, lock and follow the resonance through a voltage programme (a BlockPlan)."""
 
@@ -210,8 +235,12 @@ class TrackPlan:
         self.state = "ramp-in"
         self.q = start.q
         self.q_stderr = math.nan
+        first = settings.start_hz if settings.start_hz is not None else start.freq_hz
+        self.first_hz = first
+        #: the band's centre is the model along the history plus this (start − prediction)
+        self._offset_hz = first - start.freq_hz
         try:
-            self.loop = PiLoop(self._gains(start.freq_hz), start.freq_hz)
+            self.loop = PiLoop(self._gains(first), first)
         except ValueError as exc:
             raise ConfigError(
                 f"tracking: bandwidth_Hz = {settings.bandwidth_Hz:g}: {exc}"
@@ -232,13 +261,16 @@ class TrackPlan:
         self._acquired: list[tuple[float, float]] = []  # (f, phase) of the dwells so far
         self._probes: list[float] = []
         self._probing = False
-        self._centre = start.freq_hz
+        self._centre = first
         self._acquire_count = 0
+        self._clamped = 0  # dwells the band held back in this acquisition
+        self._searched = False  # the coarse search ran since the last lock
+        self._search: _Search | None = None
         self._last_amplitude: float | None = None
-        self._reacquire_from = start.freq_hz
+        self._reacquire_from = first
         self._previous_window: tuple[int, float] | None = None  # (stop index, frequency)
         self._model_hz = start.freq_hz
-        self._last_estimate = start.freq_hz
+        self._last_estimate = first
         self._end_index: int | None = None
         #: when the drive first reached the programme's start voltage (s of /raw)
         self.tracking_from_s: float | None = None
@@ -259,13 +291,18 @@ class TrackPlan:
 
     def begin(self, drive: DriveGenerator) -> Sequence[Record]:
         p = self.s.programme
-        self._command(drive, p.start_V, None, (self.start.freq_hz,))
+        self._command(drive, p.start_V, None, (self.first_hz,))
+        where = (
+            f"the model's {self.start.freq_hz:.2f} Hz"
+            if self.s.start_hz is None
+            else f"{self.first_hz:.2f} Hz as asked (the model's {self.start.freq_hz:.2f} Hz)"
+        )
         return [
             Event(
                 drive.samples / self.fs,
                 "info",
                 f"tracking: {p.kind} {p.text}; ramping to {p.start_V:g} V DC + "
-                f"{self.ac_V:g} V AC at the model's {self.start.freq_hz:.2f} Hz, "
+                f"{self.ac_V:g} V AC at {where}, "
                 f"loop bandwidth {self.s.bandwidth_Hz:g} Hz",
             )
         ]
@@ -504,7 +541,8 @@ class TrackPlan:
         if self.holding_since is None:
             self._innovations.append(estimate - self.loop.freq_hz)
             self.loop.update(estimate)
-        low, high = w.model_hz - s.band_Hz, w.model_hz + s.band_Hz
+        centre = w.model_hz + self._offset_hz
+        low, high = centre - s.band_Hz, centre + s.band_Hz
         out_of_band = not low <= self.loop.freq_hz <= high
         if out_of_band:
             self.loop.reset(min(max(self.loop.freq_hz, low), high))
@@ -518,7 +556,7 @@ class TrackPlan:
                 f"(limit {s.amplitude_drop:.0%})"
             )
         if out_of_band:
-            reasons.append(f"frequency outside {low:.2f} … {high:.2f} Hz (model ± band)")
+            reasons.append(f"frequency outside {low:.2f} … {high:.2f} Hz (band about the model)")
         good = abs(error) < s.lock_rad and not reasons
         if self.locked:
             self._bad = self._bad + 1 if reasons else 0
@@ -648,7 +686,8 @@ class TrackPlan:
         return LoopGains.for_bandwidth(self.bandwidth_Hz, self.window_s, ring_time_s(fr, self.q))
 
     def _in_band(self, freq_hz: float) -> float:
-        lo, hi = self._model_hz - self.s.band_Hz, self._model_hz + self.s.band_Hz
+        centre = self._model_hz + self._offset_hz
+        lo, hi = centre - self.s.band_Hz, centre + self.s.band_Hz
         return float(min(max(freq_hz, lo), hi))
 
     def _command(

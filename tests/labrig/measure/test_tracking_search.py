@@ -1,0 +1,103 @@
+"""Tracking a film the model does not know: the acquisition started where the user says
+(`start_hz`), and the coarse search when nothing is near the prediction. The oracle is the
+virtual plant's own truth (drivers.sim.plant: its resonance along the run), never the
+tracker's numbers; the plant's film is a hidden draw made stiffer so that its resonance is
+beyond the band about the model's prediction."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from labrig.bench.config import load_bench
+from labrig.bench.instruments import Bench, open_bench
+from labrig.identify.toml_text import replace_values
+from labrig.identify.virtual_experiment import hidden_bench
+from labrig.measure.programme import steps
+from labrig.measure.track_run import plan_start, run_track
+from labrig.measure.tracking import TrackSettings
+from tests.labrig.fast_bench import FAST_RATE_HZ
+
+DC_V = 2000.0
+AC_V = 100.0
+#: the hidden film's mu_alpha is scaled by this: its resonance moves ≈ 33 Hz above the model's
+STIFFER = 1.5
+
+
+def settings(**kw: object) -> TrackSettings:
+    base: dict[str, object] = dict(ac_V=AC_V, programme=steps([DC_V], 3.0, 2000.0))
+    base.update(kw)
+    return TrackSettings(**base)  # type: ignore[arg-type]
+
+
+@pytest.fixture
+def far_bench(tmp_path: Path):
+    """A factory of virtual benches whose plant holds a stiffer hidden film (5 kS/s)."""
+    config, _, hidden, truth = hidden_bench(tmp_path, seed=7, sample_rate_Hz=FAST_RATE_HZ)
+    hidden.write_text(
+        replace_values(
+            hidden.read_text(encoding="utf-8"),
+            "material",
+            {"mu_alpha_Pa": truth.mu_alpha_Pa * STIFFER},
+        ),
+        encoding="utf-8",
+    )
+    opened: list[Bench] = []
+
+    def make(faults: tuple[tuple[str, float], ...] = ()) -> Bench:
+        bench = open_bench(load_bench(config), faults=faults)
+        opened.append(bench)
+        return bench
+
+    yield make
+    for bench in opened:
+        bench.close()
+
+
+def plant_and_model_hz(bench: Bench) -> tuple[float, float]:
+    """(the plant's true f_r at the run's voltage, the model's prediction there)."""
+    assert bench.plant is not None
+    true_hz = bench.plant.true_resonance_Hz(bench.plant.time_s, DC_V, AC_V)
+    return true_hz, plan_start(bench, settings()).freq_hz
+
+
+def test_the_hidden_film_is_beyond_the_band_about_the_model(far_bench) -> None:
+    true_hz, model_hz = plant_and_model_hz(far_bench())
+    assert true_hz - model_hz > 1.5 * settings().band_Hz
+
+
+def test_without_a_search_the_far_film_cannot_be_acquired(far_bench, tmp_path) -> None:
+    bench = far_bench()
+    outcome = run_track(bench, settings(search_span_Hz=0.0), tmp_path / "s.h5")
+    assert outcome.result.exit_status == "failed"
+    assert "could not acquire" in outcome.result.reason
+    assert bench.daq.last_ao_V == 0.0
+
+
+def test_start_hz_near_the_plant_locks_and_follows_it(far_bench, tmp_path) -> None:
+    bench = far_bench()
+    true_hz, model_hz = plant_and_model_hz(bench)
+    start = round(true_hz + 2.0)  # a sweep's f_r: near, not exact
+    outcome = run_track(
+        bench, settings(start_hz=float(start), search_span_Hz=0.0), tmp_path / "s.h5"
+    )
+    assert outcome.result.exit_status == "success", outcome.result.reason
+    assert bench.daq.last_ao_V == 0.0
+    rows = outcome.rows
+    locked = rows["locked"]
+    assert locked.sum() > 0.8 * 3.0 / outcome.window_s
+    err = rows["freq_Hz"][locked] - outcome.truth_Hz[locked]
+    assert np.sqrt(np.mean(err**2)) < 0.05  # the plant's truth, as on a film the model knows
+    # the band: the model's course shifted to the start, and the loop stayed inside it
+    band = settings().band_Hz
+    centre = rows["model_freq_Hz"] + (start - model_hz)
+    assert np.all(np.abs(rows["freq_Hz"] - centre) <= band + 1e-9)
+    assert np.all(np.abs(rows["freq_Hz"][locked] - rows["model_freq_Hz"][locked]) > band)
+    first = next(m for _, k, m in outcome_events(outcome) if k == "info")
+    assert f"{start:.2f} Hz as asked" in first
+
+
+def outcome_events(outcome) -> list[tuple[float, str, str]]:
+    return [(e.time_s, e.kind, e.message) for e in outcome.events]
