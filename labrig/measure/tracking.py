@@ -146,9 +146,7 @@ class TrackSettings:
             raise bad("max_amplitude_m", "must be > 0 m")
         if not 0 <= self.laser_delay_s < 0.01:
             raise bad("laser_delay_s", "must be 0 … 10 ms")
-        if self.start_hz is not None and not (
-            math.isfinite(self.start_hz) and self.start_hz > 0
-        ):
+        if self.start_hz is not None and not (math.isfinite(self.start_hz) and self.start_hz > 0):
             raise bad("start_hz", "must be a finite frequency > 0 Hz (or left out: the model's)")
         if not (math.isfinite(self.search_span_Hz) and self.search_span_Hz >= 0):
             raise bad("search_span_Hz", "must be ≥ 0 Hz (0: no search)")
@@ -201,6 +199,8 @@ class _Search:
     half_width_hz: float
     queue: list[float] = field(default_factory=list)
     response: dict[float, float] = field(default_factory=dict)  # f → |X| per volt of AC
+    queue_low: float = math.nan  # the present pass's extent (for the events)
+    queue_high: float = math.nan
 
 
 class TrackPlan:
@@ -333,6 +333,8 @@ class TrackPlan:
             self._ramp_in(block, drive)
         elif self.state == "acquire":
             records += self._acquire(block, planned, drive)
+        elif self.state == "search":
+            records += self._search_step(block, planned, drive)
         else:
             try:
                 for w in windows:
@@ -430,6 +432,7 @@ class TrackPlan:
         self._probes = []
         self._probing = False
         self._acquire_count = 0
+        self._clamped = 0
         self._dwell = _Dwell(self._in_band(freq_hz), drive.samples)
 
     def _acquire(
@@ -456,6 +459,8 @@ class TrackPlan:
         )
         self._acquire_count += 1
         if self._acquire_count > self.s.acquire_max_dwells:
+            if self._may_search():
+                return self._begin_search(block, drive)
             raise PlanStop(
                 "failed",
                 f"tracking: could not acquire the resonance near {self.start.freq_hz:.2f} Hz "
@@ -469,7 +474,12 @@ class TrackPlan:
         if not self._probing:
             if abs(estimate - dwell.freq_hz) > 0.02 * linewidth:
                 step = float(np.clip(estimate - dwell.freq_hz, -2 * linewidth, 2 * linewidth))
-                self._dwell = _Dwell(self._in_band(dwell.freq_hz + step), drive.samples)
+                wanted = dwell.freq_hz + step
+                if self._in_band(wanted) != wanted:
+                    self._clamped += 1  # the phase points beyond the band
+                    if self._clamped >= 2 and self._may_search():
+                        return self._begin_search(block, drive)
+                self._dwell = _Dwell(self._in_band(wanted), drive.samples)
                 return []
             self._probing = True
             self._centre = estimate
@@ -507,7 +517,106 @@ class TrackPlan:
             return estimate, self.q
         return fr, q
 
+    # -- the coarse search ---------------------------------------------------------------------
+    def _may_search(self) -> bool:
+        return self.s.search_span_Hz > 0 and not self._searched
+
+    def _begin_search(self, block: Block, drive: DriveGenerator) -> list[Record]:
+        """Nothing near the band's centre: scan a band widening from ±band_Hz to
+        ±search_span_Hz in steps of 0.4 linewidth, for the largest response."""
+        self._searched = True
+        centre = self._model_hz + self._offset_hz
+        step = max(0.4 * centre / self.q, 0.5)
+        span = max(self.s.search_span_Hz, self.s.band_Hz)
+        search = _Search(centre, step, max(centre - span, step), centre + span, self.s.band_Hz)
+        self._search = search
+        search.queue = self._search_grid(search)
+        self.state = "search"
+        self._dwell = _Dwell(search.queue.pop(0), drive.samples)
+        return [
+            Event(
+                block.stop_index / self.fs,
+                "info",
+                f"tracking: nothing found within ±{self.s.band_Hz:g} Hz of {centre:.2f} Hz; "
+                f"searching {search.queue_low:.1f} … {search.queue_high:.1f} Hz in "
+                f"{step:.1f} Hz steps (up to ±{span:g} Hz)",
+            )
+        ]
+
+    @staticmethod
+    def _search_grid(search: _Search) -> list[float]:
+        """The grid points within the present half-width and the limits not yet measured."""
+        k = math.ceil(search.half_width_hz / search.step_hz)
+        grid = [search.centre_hz + i * search.step_hz for i in range(-k, k + 1)]
+        points = [
+            f for f in grid if search.low_hz <= f <= search.high_hz and f not in search.response
+        ]
+        if points:
+            search.queue_low, search.queue_high = min(points), max(points)
+        return points
+
+    def _search_step(
+        self, block: Block, planned: tuple[float, ...] | None, drive: DriveGenerator
+    ) -> list[Record]:
+        """One search dwell: the response per volt of AC; at the end of a pass, either a peak
+        inside the scanned range (acquire there) or a wider pass, or a failure at the limits."""
+        dwell, search = self._dwell, self._search
+        assert dwell is not None and search is not None
+        if planned is None or block.start_index < dwell.from_index + self._settle_samples():
+            return []
+        if any(f != dwell.freq_hz for f in planned) or not np.all(
+            np.isfinite(block.displacement_m)
+        ):
+            return []
+        try:
+            d, v = analyse_many(
+                [block.displacement_m, block.hv_V], self.fs, dwell.freq_hz, block.start_index
+            )
+        except LockinError:
+            return []
+        search.response[dwell.freq_hz] = d.amplitude / v.amplitude if v.amplitude > 0 else 0.0
+        if search.queue:
+            self._dwell = _Dwell(search.queue.pop(0), drive.samples)
+            return []
+        freqs = sorted(search.response)
+        amps = [search.response[f] for f in freqs]
+        i = int(np.argmax(amps))
+        t = block.stop_index / self.fs
+        if 0 < i < len(freqs) - 1:
+            peak = freqs[i]
+            self._offset_hz = peak - self._model_hz
+            self._begin_acquire(drive, peak)
+            return [
+                Event(
+                    t,
+                    "info",
+                    f"tracking: search found the largest response at {peak:.1f} Hz "
+                    f"({amps[i] * 1e6:.2f} µm per V of AC); acquiring there, the band "
+                    f"now about the model {self._offset_hz:+.1f} Hz",
+                )
+            ]
+        while search.half_width_hz < search.high_hz - search.low_hz and not search.queue:
+            search.half_width_hz *= 2.0
+            search.queue = self._search_grid(search)
+        if not search.queue:
+            raise PlanStop(
+                "failed",
+                f"tracking: no resonance between {freqs[0]:.1f} and {freqs[-1]:.1f} Hz "
+                f"(searched from {search.centre_hz:.2f} Hz): the largest response, "
+                f"{amps[i] * 1e6:.2f} µm per V of AC at {freqs[i]:.1f} Hz, is at the edge",
+            )
+        self._dwell = _Dwell(search.queue.pop(0), drive.samples)
+        return [
+            Event(
+                t,
+                "info",
+                f"tracking: no peak yet; widening the search to {search.queue_low:.1f} … "
+                f"{search.queue_high:.1f} Hz",
+            )
+        ]
+
     def _lock_on(self, fr: float, q: float) -> None:
+        self._searched = False
         self.q = q
         self.loop = PiLoop(self._gains(fr), fr)
         self._last_estimate = fr
@@ -708,7 +817,7 @@ class TrackPlan:
         if self.state in ("ramp-in",):
             self._command(drive, self._dc_target, None, (self.loop.freq_hz,))
             return
-        if self.state == "acquire":
+        if self.state in ("acquire", "search"):
             assert self._dwell is not None
             self._command(drive, self._dc_target, None, (self._dwell.freq_hz,))
             return

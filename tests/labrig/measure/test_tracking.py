@@ -253,8 +253,10 @@ def test_an_exception_in_a_consumer_fails_the_run_at_zero_volts(sim_bench, sessi
 
 def test_the_vibration_limit_and_the_frequency_band_hold(sim_bench, session_path) -> None:
     bench = sim_bench(faults=(("resonance-jump", 4.0),))  # +8 Hz: beyond a 3 Hz band
+    # search_span_Hz = 0: the band alone (with a search, the re-acquisition would find the
+    # jumped resonance and recentre the band on it: test_tracking_search)
     settings = quick(max_amplitude_m=1.5e-3, band_Hz=3.0, on_lock_loss="hold",
-                     hold_timeout_s=6.0)
+                     hold_timeout_s=6.0, search_span_Hz=0.0)
     outcome = run_track(bench, settings, session_path)
     rows = outcome.rows
     lowered = [e for e in outcome.events if e.kind == "warning" and "AC lowered" in e.message]

@@ -101,3 +101,48 @@ def test_start_hz_near_the_plant_locks_and_follows_it(far_bench, tmp_path) -> No
 
 def outcome_events(outcome) -> list[tuple[float, str, str]]:
     return [(e.time_s, e.kind, e.message) for e in outcome.events]
+
+
+def test_without_a_start_the_search_finds_the_far_film_and_locks(far_bench, tmp_path) -> None:
+    bench = far_bench()
+    _, model_hz = plant_and_model_hz(bench)
+    outcome = run_track(bench, settings(), tmp_path / "s.h5")
+    assert outcome.result.exit_status == "success", outcome.result.reason
+    assert bench.daq.last_ao_V == 0.0
+    messages = [m for _, k, m in outcome_events(outcome) if k == "info"]
+    assert any("searching" in m for m in messages)
+    assert any("search found" in m for m in messages)
+    assert not any(
+        "nothing found" in m
+        for m in messages[messages.index(next(m for m in messages if "search found" in m)) :]
+    )  # one search, then a normal acquisition
+    rows = outcome.rows
+    locked = rows["locked"]
+    assert locked.sum() > 0.8 * 3.0 / outcome.window_s
+    err = rows["freq_Hz"][locked] - outcome.truth_Hz[locked]
+    assert np.sqrt(np.mean(err**2)) < 0.05  # the plant's truth
+    assert np.all(np.abs(rows["freq_Hz"][locked] - model_hz) > settings().band_Hz)
+
+
+def test_no_resonance_in_the_search_range_fails_in_one_line_at_0_V(far_bench, tmp_path) -> None:
+    """The search stops short of the plant's resonance (a span of 20 Hz, the film ≈ 33 Hz
+    away, beyond the last search point): the response only rises towards the range's edge,
+    so there is no peak; it fails, saying where it looked, and the drive ends at 0 V."""
+    bench = far_bench()
+    true_hz, model_hz = plant_and_model_hz(bench)
+    span = 20.0
+    assert true_hz - model_hz > span + 0.4 * model_hz / 10.0  # beyond the last search step
+    outcome = run_track(bench, settings(search_span_Hz=span), tmp_path / "s.h5")
+    assert outcome.result.exit_status == "failed"
+    reason = outcome.result.reason
+    assert "\n" not in reason and "no resonance between" in reason
+    assert bench.daq.last_ao_V == 0.0
+
+
+def test_a_dark_laser_during_the_search_fails_at_0_V(far_bench, tmp_path) -> None:
+    bench = far_bench(faults=(("laser-alarm", 4.0),))
+    outcome = run_track(bench, settings(), tmp_path / "s.h5")
+    assert any("searching" in e.message for e in outcome.events)  # the fault hit the search
+    assert outcome.result.exit_status in ("failed", "aborted")
+    assert "\n" not in outcome.result.reason and "laser" in outcome.result.reason.lower()
+    assert bench.daq.last_ao_V == 0.0
