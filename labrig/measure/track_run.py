@@ -12,7 +12,7 @@ from __future__ import annotations
 import json
 import math
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -20,7 +20,7 @@ import numpy as np
 
 from labrig.bench.instruments import Bench
 from labrig.bench.plant_film import plant_actuator_text
-from labrig.bench.safety import exit_reason
+from labrig.bench.safety import GuardViolation, exit_reason
 from labrig.measure.acquisition import Block, raw_scales
 from labrig.measure.engine import RunEngine, RunResult
 from labrig.measure.measurement import planning_damping, predict
@@ -114,6 +114,30 @@ def check_track(bench: Bench, settings: TrackSettings, start_hz: float) -> None:
     bench.guard.check_setpoint(p.min_V, settings.ac_V, top_hz)
 
 
+def within_guard(bench: Bench, settings: TrackSettings, start_hz: float) -> TrackSettings:
+    """The settings with `search_span_Hz` cut to what the bench's limits allow at the
+    programme's voltages (the slew and the current grow with the frequency), so a search
+    never asks the guard for a drive it refuses. The cut span is recorded with the run."""
+    first = settings.start_hz if settings.start_hz is not None else start_hz
+    p = settings.programme
+
+    def allowed(span: float) -> bool:
+        try:
+            for dc in (p.max_V, p.min_V):
+                bench.guard.check_setpoint(dc, settings.ac_V, first + span)
+        except GuardViolation:
+            return False
+        return True
+
+    if settings.search_span_Hz <= settings.band_Hz or allowed(settings.search_span_Hz):
+        return settings
+    low, high = settings.band_Hz, settings.search_span_Hz  # check_track passed the band
+    for _ in range(30):
+        mid = 0.5 * (low + high)
+        low, high = (mid, high) if allowed(mid) else (low, mid)
+    return replace(settings, search_span_Hz=low)
+
+
 def estimated_s(settings: TrackSettings, dc_ramp_V_per_s: float) -> float:
     """The run's expected length: the programme, the DC ramp in and out at the bench's
     rate, and about 3 s of acquisition (the programme's clock stands still while unlocked,
@@ -172,6 +196,7 @@ def run_track(
     """
     start = plan_start(bench, settings)
     check_track(bench, settings, start.freq_hz)
+    settings = within_guard(bench, settings, start.freq_hz)
     plan = make_plan(bench, settings, start)
     if plan_hook is not None:
         plan_hook(plan)

@@ -146,3 +146,20 @@ def test_a_dark_laser_during_the_search_fails_at_0_V(far_bench, tmp_path) -> Non
     assert outcome.result.exit_status in ("failed", "aborted")
     assert "\n" not in outcome.result.reason and "laser" in outcome.result.reason.lower()
     assert bench.daq.last_ao_V == 0.0
+
+
+def test_the_search_span_is_cut_to_what_the_guard_allows(sim_bench) -> None:
+    """Oracle: the guard's own check (the slew 2πf·Φ_AC and the current C·slew, limits from
+    sim.toml) at the cut span's top frequency passes and just above it is refused."""
+    from labrig.bench.safety import GuardViolation
+    from labrig.measure.track_run import within_guard
+
+    bench = sim_bench()
+    wide = settings(ac_V=400.0, search_span_Hz=2000.0)
+    start_hz = plan_start(bench, wide).freq_hz
+    cut = within_guard(bench, wide, start_hz)
+    assert wide.band_Hz < cut.search_span_Hz < 2000.0
+    bench.guard.check_setpoint(DC_V, 400.0, start_hz + cut.search_span_Hz)
+    with pytest.raises(GuardViolation):
+        bench.guard.check_setpoint(DC_V, 400.0, start_hz + cut.search_span_Hz + 1.0)
+    assert within_guard(bench, settings(), start_hz) == settings()  # 100 Hz at 100 V: allowed
