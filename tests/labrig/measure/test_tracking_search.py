@@ -163,3 +163,56 @@ def test_the_search_span_is_cut_to_what_the_guard_allows(sim_bench) -> None:
     with pytest.raises(GuardViolation):
         bench.guard.check_setpoint(DC_V, 400.0, start_hz + cut.search_span_Hz + 1.0)
     assert within_guard(bench, settings(), start_hz) == settings()  # 100 Hz at 100 V: allowed
+
+
+def test_the_cli_start_hz_tracks_the_far_film(tmp_path, capsys) -> None:
+    """`labrig track --start-Hz`: the JSON's rms error is against the plant's truth."""
+    import json
+
+    from labrig.cli import main
+
+    config, _, hidden, truth = hidden_bench(tmp_path, seed=7, sample_rate_Hz=FAST_RATE_HZ)
+    hidden.write_text(
+        replace_values(
+            hidden.read_text(encoding="utf-8"),
+            "material",
+            {"mu_alpha_Pa": truth.mu_alpha_Pa * STIFFER},
+        ),
+        encoding="utf-8",
+    )
+    bench = open_bench(load_bench(config))
+    try:
+        true_hz, _ = plant_and_model_hz(bench)
+    finally:
+        bench.close()
+    args = [
+        "track",
+        "--config",
+        str(config),
+        "--ac",
+        "100",
+        "--steps",
+        "2000",
+        "--hold",
+        "3",
+        "--start-Hz",
+        f"{true_hz + 2:.1f}",
+        "--search-span-Hz",
+        "0",
+        "--out",
+        str(tmp_path / "t.h5"),
+        "--json",
+    ]
+    assert main(args) == 0
+    summary = json.loads(capsys.readouterr().out)
+    assert summary["exit_status"] == "success"
+    assert summary["tracking_error_rms_Hz"] < 0.05
+    (rep,) = summary["resonance_at"]
+    assert abs(rep["resonance_Hz"] - true_hz) < 1.0  # at the end of the hold (creep ≪ 1 Hz)
+    with pytest.raises(SystemExit) as refused:
+        main([*args[:-3], "--start-Hz", "-5", "--out", str(tmp_path / "u.h5")])
+    assert refused.value.code == 2
+    assert "--start-Hz" in capsys.readouterr().err
+    assert main([*args[:-5], "--search-span-Hz", "-1", "--out", str(tmp_path / "v.h5")]) == 2
+    assert "search_span_Hz" in capsys.readouterr().err
+    assert not (tmp_path / "u.h5").exists() and not (tmp_path / "v.h5").exists()
