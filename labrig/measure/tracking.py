@@ -463,7 +463,8 @@ class TrackPlan:
                 return self._begin_search(block, drive)
             raise PlanStop(
                 "failed",
-                f"tracking: could not acquire the resonance near {self.start.freq_hz:.2f} Hz "
+                f"tracking: could not acquire the resonance near "
+                f"{self._model_hz + self._offset_hz:.2f} Hz "
                 f"within {self.s.acquire_max_dwells} dwells (last phase "
                 f"{math.degrees(phase):.0f}° at {dwell.freq_hz:.2f} Hz)",
             )
@@ -617,6 +618,13 @@ class TrackPlan:
 
     def _lock_on(self, fr: float, q: float) -> None:
         self._searched = False
+        # the band follows the measured resonance: the model's course from here on, shifted
+        # to what the acquisition measured (not to where the run started); not when the
+        # band held the acquisition back, or the fit extrapolates beyond the dwells: then f_r
+        # is not a measurement bracketed by the dwells
+        dwelled = [f for f, _ in self._acquired]
+        if self._clamped == 0 and dwelled and min(dwelled) <= fr <= max(dwelled):
+            self._offset_hz = fr - self._model_hz
         self.q = q
         self.loop = PiLoop(self._gains(fr), fr)
         self._last_estimate = fr

@@ -216,3 +216,29 @@ def test_the_cli_start_hz_tracks_the_far_film(tmp_path, capsys) -> None:
     assert main([*args[:-5], "--search-span-Hz", "-1", "--out", str(tmp_path / "v.h5")]) == 2
     assert "search_span_Hz" in capsys.readouterr().err
     assert not (tmp_path / "u.h5").exists() and not (tmp_path / "v.h5").exists()
+
+
+def test_once_locked_the_band_follows_the_measured_resonance(far_bench, tmp_path) -> None:
+    """A start 10 Hz below the plant and a 12 Hz band: the lock at the plant's f_r recentres
+    the band there, so when the plant's resonance jumps +8 Hz (the `resonance-jump` fault)
+    the re-acquisition reaches it: a band left about the start would end at start + 12 Hz,
+    2 Hz above the old f_r. Oracle: the plant's truth after the jump."""
+    bench = far_bench(faults=(("resonance-jump", 6.0),))
+    true_hz, _ = plant_and_model_hz(bench)
+    s = settings(
+        programme=steps([DC_V], 6.0, 2000.0),
+        start_hz=true_hz - 10.0,
+        band_Hz=12.0,
+        search_span_Hz=0.0,
+    )
+    outcome = run_track(bench, s, tmp_path / "s.h5")
+    assert outcome.result.exit_status == "success", outcome.result.reason
+    rows, truth = outcome.rows, outcome.truth_Hz
+    jumped = truth > true_hz + 5.0
+    settled = rows["time_s"] > rows["time_s"][jumped][0] + 1.0  # the loop's 1 Hz transient
+    after = rows["locked"] & jumped & settled  # locked on the jumped resonance
+    assert after.sum() > 10
+    assert np.all(rows["freq_Hz"][after] > true_hz - 10.0 + 12.0)  # beyond the start's band
+    err = rows["freq_Hz"][after] - truth[after]
+    assert np.sqrt(np.mean(err**2)) < 0.1
+    assert bench.daq.last_ao_V == 0.0
