@@ -43,7 +43,7 @@ from scipy.optimize import least_squares
 from labrig.measure.acquisition import Block
 from labrig.measure.block_plan import PlanStop
 from labrig.measure.drive import DriveGenerator, part_edges
-from labrig.measure.lockin import LockinError, analyse_many
+from labrig.measure.lockin import Harmonics, LockinError, analyse_many
 from labrig.measure.model_history import ModelAlongHistory
 from labrig.measure.pll import (
     LoopGains,
@@ -435,24 +435,36 @@ class TrackPlan:
         self._clamped = 0
         self._dwell = _Dwell(self._in_band(freq_hz), drive.samples)
 
+    def _dwell_reading(
+        self, block: Block, planned: tuple[float, ...] | None, dwell: _Dwell
+    ) -> tuple[Harmonics, Harmonics] | None:
+        """The displacement and HV demodulated at a dwell's frequency, once the resonator has
+        settled there and the whole block was generated at it; None until then (or for a
+        block with an invalid laser reading, which the engine answers)."""
+        if planned is None or block.start_index < dwell.from_index + self._settle_samples():
+            return None
+        if any(f != dwell.freq_hz for f in planned) or not np.all(
+            np.isfinite(block.displacement_m)
+        ):
+            return None
+        try:
+            d, v = analyse_many(
+                [block.displacement_m, block.hv_V], self.fs, dwell.freq_hz, block.start_index
+            )
+        except LockinError:
+            return None
+        return d, v
+
     def _acquire(
         self, block: Block, planned: tuple[float, ...] | None, drive: DriveGenerator
     ) -> list[Record]:
         """One dwell's block: step towards the phase's f_r, then probe either side, then lock."""
         dwell = self._dwell
         assert dwell is not None
-        if planned is None or block.start_index < dwell.from_index + self._settle_samples():
+        reading = self._dwell_reading(block, planned, dwell)
+        if reading is None:
             return []
-        if any(f != dwell.freq_hz for f in planned) or not np.all(
-            np.isfinite(block.displacement_m)
-        ):
-            return []
-        try:
-            d, v = analyse_many(
-                [block.displacement_m, block.hv_V], self.fs, dwell.freq_hz, block.start_index
-            )
-        except LockinError:
-            return []
+        d, v = reading
         phase = wrap(
             float(np.angle(d.fundamental / v.fundamental))
             + 2.0 * math.pi * dwell.freq_hz * self.s.laser_delay_s
@@ -563,18 +575,10 @@ class TrackPlan:
         inside the scanned range (acquire there) or a wider pass, or a failure at the limits."""
         dwell, search = self._dwell, self._search
         assert dwell is not None and search is not None
-        if planned is None or block.start_index < dwell.from_index + self._settle_samples():
+        reading = self._dwell_reading(block, planned, dwell)
+        if reading is None:
             return []
-        if any(f != dwell.freq_hz for f in planned) or not np.all(
-            np.isfinite(block.displacement_m)
-        ):
-            return []
-        try:
-            d, v = analyse_many(
-                [block.displacement_m, block.hv_V], self.fs, dwell.freq_hz, block.start_index
-            )
-        except LockinError:
-            return []
+        d, v = reading
         search.response[dwell.freq_hz] = d.amplitude / v.amplitude if v.amplitude > 0 else 0.0
         if search.queue:
             self._dwell = _Dwell(search.queue.pop(0), drive.samples)

@@ -32,10 +32,9 @@ def settings(**kw: object) -> TrackSettings:
     return TrackSettings(**base)  # type: ignore[arg-type]
 
 
-@pytest.fixture
-def far_bench(tmp_path: Path):
-    """A factory of virtual benches whose plant holds a stiffer hidden film (5 kS/s)."""
-    config, _, hidden, truth = hidden_bench(tmp_path, seed=7, sample_rate_Hz=FAST_RATE_HZ)
+def far_config(folder: Path) -> Path:
+    """A bench file (5 kS/s) whose plant holds a hidden film made `STIFFER` in mu_alpha."""
+    config, _, hidden, truth = hidden_bench(folder, seed=7, sample_rate_Hz=FAST_RATE_HZ)
     hidden.write_text(
         replace_values(
             hidden.read_text(encoding="utf-8"),
@@ -44,6 +43,13 @@ def far_bench(tmp_path: Path):
         ),
         encoding="utf-8",
     )
+    return config
+
+
+@pytest.fixture
+def far_bench(tmp_path: Path):
+    """A factory of virtual benches whose plant holds a stiffer hidden film (5 kS/s)."""
+    config = far_config(tmp_path)
     opened: list[Bench] = []
 
     def make(faults: tuple[tuple[str, float], ...] = ()) -> Bench:
@@ -171,15 +177,7 @@ def test_the_cli_start_hz_tracks_the_far_film(tmp_path, capsys) -> None:
 
     from labrig.cli import main
 
-    config, _, hidden, truth = hidden_bench(tmp_path, seed=7, sample_rate_Hz=FAST_RATE_HZ)
-    hidden.write_text(
-        replace_values(
-            hidden.read_text(encoding="utf-8"),
-            "material",
-            {"mu_alpha_Pa": truth.mu_alpha_Pa * STIFFER},
-        ),
-        encoding="utf-8",
-    )
+    config = far_config(tmp_path)
     bench = open_bench(load_bench(config))
     try:
         true_hz, _ = plant_and_model_hz(bench)
