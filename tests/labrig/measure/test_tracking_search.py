@@ -240,3 +240,18 @@ def test_once_locked_the_band_follows_the_measured_resonance(far_bench, tmp_path
     err = rows["freq_Hz"][after] - truth[after]
     assert np.sqrt(np.mean(err**2)) < 0.1
     assert bench.daq.last_ao_V == 0.0
+
+
+def test_determinism_a_searched_run_replays_exactly(far_bench, tmp_path) -> None:
+    """Determinism only (the same plan code on the recorded blocks): the search, its
+    recentred band and the lock are re-run from the recording and give the same /track."""
+    from labrig.replay import replay_track
+    from labrig.session.store import open_session
+
+    path = tmp_path / "s.h5"
+    outcome = run_track(far_bench(), settings(), path)
+    assert outcome.result.exit_status == "success"
+    session = open_session(path)
+    replayed = replay_track(session)
+    assert len(replayed) == len(session.track)
+    np.testing.assert_array_equal([r.freq_Hz for r in replayed], session.track["freq_Hz"])
