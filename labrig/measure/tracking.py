@@ -43,7 +43,7 @@ from scipy.optimize import least_squares
 from labrig.measure.acquisition import Block
 from labrig.measure.block_plan import PlanStop
 from labrig.measure.drive import DriveGenerator, part_edges
-from labrig.measure.lockin import LockinError, analyse_many
+from labrig.measure.lockin import Harmonics, LockinError, analyse_many
 from labrig.measure.model_history import ModelAlongHistory
 from labrig.measure.pll import (
     LoopGains,
@@ -101,6 +101,12 @@ class TrackSettings:
     laser_delay_s: float = 0.0  # the displacement chain's delay behind the HV monitor
     ring_constants: float = 5.0  # dwell settling: this many resonator ring times
     acquire_max_dwells: int = 12
+    #: where the acquisition starts (Hz); None: at the model's prediction. The band then
+    #: follows the model's course along the history shifted by (start − prediction)
+    start_hz: float | None = None
+    #: an acquisition that finds nothing within the band searches up to this far either
+    #: side of where it started (Hz; 0: no search, fail at once)
+    search_span_Hz: float = 100.0
     #: the film's dashpot state ζ when the run starts (None: relaxed, ζ = λ1p); a program
     #: that follows the bench's voltage history (the GUI) passes it, so the model along the
     #: history starts where the film is
@@ -140,6 +146,10 @@ class TrackSettings:
             raise bad("max_amplitude_m", "must be > 0 m")
         if not 0 <= self.laser_delay_s < 0.01:
             raise bad("laser_delay_s", "must be 0 … 10 ms")
+        if self.start_hz is not None and not (math.isfinite(self.start_hz) and self.start_hz > 0):
+            raise bad("start_hz", "must be a finite frequency > 0 Hz (or left out: the model's)")
+        if not (math.isfinite(self.search_span_Hz) and self.search_span_Hz >= 0):
+            raise bad("search_span_Hz", "must be ≥ 0 Hz (0: no search)")
         if self.film_zeta is not None and not (
             math.isfinite(self.film_zeta) and self.film_zeta > 0
         ):
@@ -178,6 +188,21 @@ class _Dwell:
     results: list[tuple[float, float]] = field(default_factory=list)  # (f, phase)
 
 
+@dataclass
+class _Search:
+    """The coarse search: a stepped scan over a band that widens until it holds a peak."""
+
+    centre_hz: float
+    step_hz: float
+    low_hz: float  # the search's limits
+    high_hz: float
+    half_width_hz: float
+    queue: list[float] = field(default_factory=list)
+    response: dict[float, float] = field(default_factory=dict)  # f → |X| per volt of AC
+    queue_low: float = math.nan  # the present pass's extent (for the events)
+    queue_high: float = math.nan
+
+
 class TrackPlan:
     """Acquire, lock and follow the resonance through a voltage programme (a BlockPlan)."""
 
@@ -210,8 +235,12 @@ class TrackPlan:
         self.state = "ramp-in"
         self.q = start.q
         self.q_stderr = math.nan
+        first = settings.start_hz if settings.start_hz is not None else start.freq_hz
+        self.first_hz = first
+        #: the band's centre is the model along the history plus this (start − prediction)
+        self._offset_hz = first - start.freq_hz
         try:
-            self.loop = PiLoop(self._gains(start.freq_hz), start.freq_hz)
+            self.loop = PiLoop(self._gains(first), first)
         except ValueError as exc:
             raise ConfigError(
                 f"tracking: bandwidth_Hz = {settings.bandwidth_Hz:g}: {exc}"
@@ -232,13 +261,16 @@ class TrackPlan:
         self._acquired: list[tuple[float, float]] = []  # (f, phase) of the dwells so far
         self._probes: list[float] = []
         self._probing = False
-        self._centre = start.freq_hz
+        self._centre = first
         self._acquire_count = 0
+        self._clamped = 0  # dwells the band held back in this acquisition
+        self._searched = False  # the coarse search ran since the last lock
+        self._search: _Search | None = None
         self._last_amplitude: float | None = None
-        self._reacquire_from = start.freq_hz
+        self._reacquire_from = first
         self._previous_window: tuple[int, float] | None = None  # (stop index, frequency)
         self._model_hz = start.freq_hz
-        self._last_estimate = start.freq_hz
+        self._last_estimate = first
         self._end_index: int | None = None
         #: when the drive first reached the programme's start voltage (s of /raw)
         self.tracking_from_s: float | None = None
@@ -259,13 +291,18 @@ class TrackPlan:
 
     def begin(self, drive: DriveGenerator) -> Sequence[Record]:
         p = self.s.programme
-        self._command(drive, p.start_V, None, (self.start.freq_hz,))
+        self._command(drive, p.start_V, None, (self.first_hz,))
+        where = (
+            f"the model's {self.start.freq_hz:.2f} Hz"
+            if self.s.start_hz is None
+            else f"{self.first_hz:.2f} Hz as asked (the model's {self.start.freq_hz:.2f} Hz)"
+        )
         return [
             Event(
                 drive.samples / self.fs,
                 "info",
                 f"tracking: {p.kind} {p.text}; ramping to {p.start_V:g} V DC + "
-                f"{self.ac_V:g} V AC at the model's {self.start.freq_hz:.2f} Hz, "
+                f"{self.ac_V:g} V AC at {where}, "
                 f"loop bandwidth {self.s.bandwidth_Hz:g} Hz",
             )
         ]
@@ -296,6 +333,8 @@ class TrackPlan:
             self._ramp_in(block, drive)
         elif self.state == "acquire":
             records += self._acquire(block, planned, drive)
+        elif self.state == "search":
+            records += self._search_step(block, planned, drive)
         else:
             try:
                 for w in windows:
@@ -393,7 +432,28 @@ class TrackPlan:
         self._probes = []
         self._probing = False
         self._acquire_count = 0
+        self._clamped = 0
         self._dwell = _Dwell(self._in_band(freq_hz), drive.samples)
+
+    def _dwell_reading(
+        self, block: Block, planned: tuple[float, ...] | None, dwell: _Dwell
+    ) -> tuple[Harmonics, Harmonics] | None:
+        """The displacement and HV demodulated at a dwell's frequency, once the resonator has
+        settled there and the whole block was generated at it; None until then (or for a
+        block with an invalid laser reading, which the engine answers)."""
+        if planned is None or block.start_index < dwell.from_index + self._settle_samples():
+            return None
+        if any(f != dwell.freq_hz for f in planned) or not np.all(
+            np.isfinite(block.displacement_m)
+        ):
+            return None
+        try:
+            d, v = analyse_many(
+                [block.displacement_m, block.hv_V], self.fs, dwell.freq_hz, block.start_index
+            )
+        except LockinError:
+            return None
+        return d, v
 
     def _acquire(
         self, block: Block, planned: tuple[float, ...] | None, drive: DriveGenerator
@@ -401,27 +461,22 @@ class TrackPlan:
         """One dwell's block: step towards the phase's f_r, then probe either side, then lock."""
         dwell = self._dwell
         assert dwell is not None
-        if planned is None or block.start_index < dwell.from_index + self._settle_samples():
+        reading = self._dwell_reading(block, planned, dwell)
+        if reading is None:
             return []
-        if any(f != dwell.freq_hz for f in planned) or not np.all(
-            np.isfinite(block.displacement_m)
-        ):
-            return []
-        try:
-            d, v = analyse_many(
-                [block.displacement_m, block.hv_V], self.fs, dwell.freq_hz, block.start_index
-            )
-        except LockinError:
-            return []
+        d, v = reading
         phase = wrap(
             float(np.angle(d.fundamental / v.fundamental))
             + 2.0 * math.pi * dwell.freq_hz * self.s.laser_delay_s
         )
         self._acquire_count += 1
         if self._acquire_count > self.s.acquire_max_dwells:
+            if self._may_search():
+                return self._begin_search(block, drive)
             raise PlanStop(
                 "failed",
-                f"tracking: could not acquire the resonance near {self.start.freq_hz:.2f} Hz "
+                f"tracking: could not acquire the resonance near "
+                f"{self._model_hz + self._offset_hz:.2f} Hz "
                 f"within {self.s.acquire_max_dwells} dwells (last phase "
                 f"{math.degrees(phase):.0f}° at {dwell.freq_hz:.2f} Hz)",
             )
@@ -432,7 +487,12 @@ class TrackPlan:
         if not self._probing:
             if abs(estimate - dwell.freq_hz) > 0.02 * linewidth:
                 step = float(np.clip(estimate - dwell.freq_hz, -2 * linewidth, 2 * linewidth))
-                self._dwell = _Dwell(self._in_band(dwell.freq_hz + step), drive.samples)
+                wanted = dwell.freq_hz + step
+                if self._in_band(wanted) != wanted:
+                    self._clamped += 1  # the phase points beyond the band
+                    if self._clamped >= 2 and self._may_search():
+                        return self._begin_search(block, drive)
+                self._dwell = _Dwell(self._in_band(wanted), drive.samples)
                 return []
             self._probing = True
             self._centre = estimate
@@ -470,7 +530,105 @@ class TrackPlan:
             return estimate, self.q
         return fr, q
 
+    # -- the coarse search ---------------------------------------------------------------------
+    def _may_search(self) -> bool:
+        return self.s.search_span_Hz > 0 and not self._searched
+
+    def _begin_search(self, block: Block, drive: DriveGenerator) -> list[Record]:
+        """Nothing near the band's centre: scan a band widening from ±band_Hz to
+        ±search_span_Hz in steps of 0.4 linewidth, for the largest response."""
+        self._searched = True
+        centre = self._model_hz + self._offset_hz
+        step = max(0.4 * centre / self.q, 0.5)
+        span = max(self.s.search_span_Hz, self.s.band_Hz)
+        search = _Search(centre, step, max(centre - span, step), centre + span, self.s.band_Hz)
+        self._search = search
+        search.queue = self._search_grid(search)
+        self.state = "search"
+        self._dwell = _Dwell(search.queue.pop(0), drive.samples)
+        return [
+            Event(
+                block.stop_index / self.fs,
+                "info",
+                f"tracking: nothing found within ±{self.s.band_Hz:g} Hz of {centre:.2f} Hz; "
+                f"searching {search.queue_low:.1f} … {search.queue_high:.1f} Hz in "
+                f"{step:.1f} Hz steps (up to ±{span:g} Hz)",
+            )
+        ]
+
+    @staticmethod
+    def _search_grid(search: _Search) -> list[float]:
+        """The grid points within the present half-width and the limits not yet measured."""
+        k = math.ceil(search.half_width_hz / search.step_hz)
+        grid = [search.centre_hz + i * search.step_hz for i in range(-k, k + 1)]
+        points = [
+            f for f in grid if search.low_hz <= f <= search.high_hz and f not in search.response
+        ]
+        if points:
+            search.queue_low, search.queue_high = min(points), max(points)
+        return points
+
+    def _search_step(
+        self, block: Block, planned: tuple[float, ...] | None, drive: DriveGenerator
+    ) -> list[Record]:
+        """One search dwell: the response per volt of AC; at the end of a pass, either a peak
+        inside the scanned range (acquire there) or a wider pass, or a failure at the limits."""
+        dwell, search = self._dwell, self._search
+        assert dwell is not None and search is not None
+        reading = self._dwell_reading(block, planned, dwell)
+        if reading is None:
+            return []
+        d, v = reading
+        search.response[dwell.freq_hz] = d.amplitude / v.amplitude if v.amplitude > 0 else 0.0
+        if search.queue:
+            self._dwell = _Dwell(search.queue.pop(0), drive.samples)
+            return []
+        freqs = sorted(search.response)
+        amps = [search.response[f] for f in freqs]
+        i = int(np.argmax(amps))
+        t = block.stop_index / self.fs
+        if 0 < i < len(freqs) - 1:
+            peak = freqs[i]
+            self._offset_hz = peak - self._model_hz
+            self._begin_acquire(drive, peak)
+            return [
+                Event(
+                    t,
+                    "info",
+                    f"tracking: search found the largest response at {peak:.1f} Hz "
+                    f"({amps[i] * 1e6:.2f} µm per V of AC); acquiring there, the band "
+                    f"now about the model {self._offset_hz:+.1f} Hz",
+                )
+            ]
+        while search.half_width_hz < search.high_hz - search.low_hz and not search.queue:
+            search.half_width_hz *= 2.0
+            search.queue = self._search_grid(search)
+        if not search.queue:
+            raise PlanStop(
+                "failed",
+                f"tracking: no resonance between {freqs[0]:.1f} and {freqs[-1]:.1f} Hz "
+                f"(searched from {search.centre_hz:.2f} Hz): the largest response, "
+                f"{amps[i] * 1e6:.2f} µm per V of AC at {freqs[i]:.1f} Hz, is at the edge",
+            )
+        self._dwell = _Dwell(search.queue.pop(0), drive.samples)
+        return [
+            Event(
+                t,
+                "info",
+                f"tracking: no peak yet; widening the search to {search.queue_low:.1f} … "
+                f"{search.queue_high:.1f} Hz",
+            )
+        ]
+
     def _lock_on(self, fr: float, q: float) -> None:
+        self._searched = False
+        # the band follows the measured resonance: the model's course from here on, shifted
+        # to what the acquisition measured (not to where the run started); not when the
+        # band held the acquisition back, or the fit extrapolates beyond the dwells: then f_r
+        # is not a measurement bracketed by the dwells
+        dwelled = [f for f, _ in self._acquired]
+        if self._clamped == 0 and dwelled and min(dwelled) <= fr <= max(dwelled):
+            self._offset_hz = fr - self._model_hz
         self.q = q
         self.loop = PiLoop(self._gains(fr), fr)
         self._last_estimate = fr
@@ -504,7 +662,8 @@ class TrackPlan:
         if self.holding_since is None:
             self._innovations.append(estimate - self.loop.freq_hz)
             self.loop.update(estimate)
-        low, high = w.model_hz - s.band_Hz, w.model_hz + s.band_Hz
+        centre = w.model_hz + self._offset_hz
+        low, high = centre - s.band_Hz, centre + s.band_Hz
         out_of_band = not low <= self.loop.freq_hz <= high
         if out_of_band:
             self.loop.reset(min(max(self.loop.freq_hz, low), high))
@@ -518,7 +677,7 @@ class TrackPlan:
                 f"(limit {s.amplitude_drop:.0%})"
             )
         if out_of_band:
-            reasons.append(f"frequency outside {low:.2f} … {high:.2f} Hz (model ± band)")
+            reasons.append(f"frequency outside {low:.2f} … {high:.2f} Hz (band about the model)")
         good = abs(error) < s.lock_rad and not reasons
         if self.locked:
             self._bad = self._bad + 1 if reasons else 0
@@ -648,7 +807,8 @@ class TrackPlan:
         return LoopGains.for_bandwidth(self.bandwidth_Hz, self.window_s, ring_time_s(fr, self.q))
 
     def _in_band(self, freq_hz: float) -> float:
-        lo, hi = self._model_hz - self.s.band_Hz, self._model_hz + self.s.band_Hz
+        centre = self._model_hz + self._offset_hz
+        lo, hi = centre - self.s.band_Hz, centre + self.s.band_Hz
         return float(min(max(freq_hz, lo), hi))
 
     def _command(
@@ -669,7 +829,7 @@ class TrackPlan:
         if self.state in ("ramp-in",):
             self._command(drive, self._dc_target, None, (self.loop.freq_hz,))
             return
-        if self.state == "acquire":
+        if self.state in ("acquire", "search"):
             assert self._dwell is not None
             self._command(drive, self._dc_target, None, (self._dwell.freq_hz,))
             return
