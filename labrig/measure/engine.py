@@ -292,12 +292,22 @@ class RunEngine:
             if previous is not None and abs(amp - previous) <= req.converge_tol * max(amp, 1e-30):
                 break
             if elapsed >= req.max_settle_s:
+                # the plan leaves room for two windows (`settle_time`), so this is a verdict
+                # on the data: the last two estimates still disagree
+                change = (
+                    f"successive amplitudes differ by "
+                    f"{abs(amp - previous) / max(amp, 1e-30):.1%}, more than "
+                    f"{req.converge_tol:.0%}"
+                    if previous is not None
+                    else "no two estimates to compare"
+                )
                 self._emit(
                     Event(
                         blocks[-1].stop_index / fs,
                         "warning",
                         f"{req.freq_hz:.3f} Hz: not settled within "
-                        f"{req.max_settle_s:g} s; measuring anyway",
+                        f"{req.max_settle_s:g} s ({change}); measuring anyway "
+                        "(allow longer with settle.max_s in a sweep table)",
                     )
                 )
                 break

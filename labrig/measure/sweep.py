@@ -90,9 +90,23 @@ class Resonator:
         return self.resonance_hz / self.q
 
 
-def settle_time(freq_hz: float, rules: SettleRules, resonator: Resonator) -> float:
+def settle_time(
+    freq_hz: float, rules: SettleRules, resonator: Resonator, check_s: float = 0.0
+) -> float:
+    """The fixed wait before the data-driven check: the largest rule, capped so that the
+    check (`check_s`: its two lock-in windows) still fits within `rules.max_s` (never below
+    `rules.min_s`; `sweep_config` refuses rules where min_s and the check do not fit).
+
+    Without that room the check could never compare two estimates and every such point
+    would warn "not settled" whatever the data: at 1 Hz ten cycles (10 s) is capped to the
+    5 s maximum, and the first 2 s window already ends past it. The cap costs nothing
+    physically: the resonator's transient decays with τ = Q/(πf_r) (13 ms on the virtual
+    bench), the creeping level is the lock-in's trend column, and the check itself says
+    whether the amplitude has settled.
+    """
     ring = rules.ring_constants * resonator.q / (math.pi * resonator.resonance_hz)
-    return min(rules.max_s, max(rules.min_s, rules.min_cycles / freq_hz, ring))
+    cap = max(rules.min_s, rules.max_s - check_s)  # an explicit minimum is kept
+    return min(cap, max(rules.min_s, rules.min_cycles / freq_hz, ring))
 
 
 def integrate_time(freq_hz: float, rules: IntegrateRules) -> float:
@@ -103,14 +117,15 @@ def request(
     settings: SweepSettings, freq_hz: float, resonator: Resonator, reason: str
 ) -> PointRequest:
     s, i = settings.settle, settings.integrate
+    window_s = integrate_time(freq_hz, i)
     return PointRequest(
         freq_hz=float(freq_hz),
         dc_V=settings.dc_V,
         ac_V=settings.ac_V,
-        settle_s=settle_time(freq_hz, s, resonator),
+        settle_s=settle_time(freq_hz, s, resonator, check_s=2 * window_s),
         max_settle_s=s.max_s,
         converge_tol=s.converge_tol,
-        min_integrate_s=integrate_time(freq_hz, i),
+        min_integrate_s=window_s,
         max_integrate_s=i.max_s,
         target_rel_stderr=i.target_rel_stderr,
         reason=reason,

@@ -10,7 +10,7 @@ from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from typing import Any
 
-from labrig.measure.sweep import IntegrateRules, SettleRules, SweepSettings
+from labrig.measure.sweep import IntegrateRules, SettleRules, SweepSettings, integrate_time
 from labrig.models.config_reader import ConfigReader
 from labrig.models.errors import ConfigError
 
@@ -135,6 +135,16 @@ def sweep_problem(
                 rules.min_s,
                 f"must be <= {table}.max_s = {rules.max_s:g} s (the maximum caps it)",
             )
+    check_s = 2 * integrate_time(s.start_hz, s.integrate)  # the widest: at the lowest f
+    if s.settle.max_s < s.settle.min_s + check_s:
+        return (
+            "settle.max_s",
+            s.settle.max_s,
+            f"must be >= {s.settle.min_s + check_s:g} s ({ref('settle.min_s', s.settle.min_s)}"
+            f" s, then two lock-in windows of {check_s / 2:g} s at "
+            f"{ref('start_hz', s.start_hz)} Hz to check settling; with less time every "
+            "point would warn 'not settled' unchecked)",
+        )
     return None
 
 

@@ -190,7 +190,7 @@ def test_the_dry_run_plans_the_real_bench_without_touching_hardware(capsys) -> N
 
 def test_a_campaign_with_a_tracking_run(sim_config, tmp_path) -> None:
     text = QUICK.replace("[[sweep]]\ndc_V = 2150\nac_V = 30\n", "") + (
-        '[[track]]\nac_V = 150\nsteps = [1150]\nhold_s = 2\nbandwidth_Hz = 1\n'
+        "[[track]]\nac_V = 150\nsteps = [1150]\nhold_s = 2\nbandwidth_Hz = 1\n"
     )
     campaign = load_campaign(write(tmp_path, text))
     assert len(campaign.sweeps) == 1 and len(campaign.tracks) == 1
@@ -214,3 +214,18 @@ def test_a_campaign_with_a_tracking_run(sim_config, tmp_path) -> None:
 def test_bad_tracking_tables_are_one_line_errors(tmp_path, track, message) -> None:
     with pytest.raises(ConfigError, match=message):
         load_campaign(write(tmp_path, QUICK + "[[track]]\n" + track))
+
+
+def test_the_shipped_campaign_on_the_virtual_bench_ends_without_a_warning(
+    tmp_path, sim_config
+) -> None:
+    """The first thing a new user runs must not cry wolf: the 1 Hz points (ten cycles of
+    settling asked, capped at settle.max_s = 5 s) used to warn "not settled" on every
+    sweep without two estimates ever being compared. The plant's truth is the oracle: its
+    1 Hz response is quasi-static (f_r ≈ 243 Hz, transient τ = Q/(πf_r) ≈ 13 ms) and the
+    creeping level is removed by the lock-in's trend, so there is nothing to warn about."""
+    result = run_campaign(load_campaign(SHIPPED), sim_config, tmp_path / "c")
+    assert [o.result.exit_status for o in result.outcomes] == ["success"] * 3
+    assert [o.warnings for o in result.outcomes] == [()] * 3
+    assert all(o.fit_status == "ok" for o in result.outcomes)
+    assert "## Warnings" not in (tmp_path / "c" / "summary.md").read_text()

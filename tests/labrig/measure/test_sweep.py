@@ -18,6 +18,7 @@ from labrig.measure.sweep import (
     estimate_duration,
     grid,
     integrate_time,
+    request,
     settle_time,
     uniform_plan,
 )
@@ -66,6 +67,19 @@ def test_settle_and_integrate_rules_take_the_largest_term() -> None:
     assert settle_time(300.0, rules, TRUE) == pytest.approx(ring)
     assert settle_time(300.0, rules, Resonator(241.7, 0.6)) == pytest.approx(0.05)
     assert integrate_time(2.0, IntegrateRules(min_s=0.1, min_cycles=10)) == pytest.approx(2.0)
+
+
+def test_the_fixed_settle_leaves_room_for_the_settling_check() -> None:
+    """At 1 Hz ten cycles (10 s) exceed the 5 s maximum; the fixed wait is capped so the
+    data-driven check (two lock-in windows of min(2 s, 10 cycles) = 2 s) still fits,
+    otherwise the first window ends past the maximum and the point warns unchecked."""
+    s = SweepSettings(2150, 150, 1, 500)
+    r = request(s, 1.0, TRUE, "grid")
+    assert r.min_integrate_s == pytest.approx(2.0)
+    assert r.settle_s == pytest.approx(5.0 - 2 * 2.0)
+    assert r.settle_s + 2 * r.min_integrate_s <= r.max_settle_s
+    # where the rules fit anyway nothing changes: the ring-down 5·Q/(πf_r) at 100 Hz
+    assert request(s, 100.0, TRUE, "grid").settle_s == pytest.approx(5 * 25 / (math.pi * 241.7))
 
 
 def test_uniform_plan_walks_the_grid() -> None:
