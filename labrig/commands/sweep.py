@@ -25,6 +25,9 @@ from labrig.measure.sweep_config import Refusal, sweep_problem
 from labrig.models import ConfigError
 from labrig.session.naming import free_file, stamp
 
+#: A uniform sweep's grid when --points is not given.
+UNIFORM_POINTS = 50
+
 
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("sweep", help="measure a stepped-sine frequency response")
@@ -45,19 +48,26 @@ def register(sub: argparse._SubParsersAction) -> None:
         metavar="HZ",
         help="last frequency (default: 500 Hz)",
     )
-    p.add_argument("--points", type=whole_number, default=50, help="grid points (uniform mode)")
+    p.add_argument(
+        "--points",
+        type=whole_number,
+        default=None,
+        help=f"grid points of a uniform sweep (implies --mode uniform; default: "
+        f"{UNIFORM_POINTS}); refused with --mode adaptive, which chooses its own points",
+    )
     p.add_argument(
         "--spacing",
         choices=("linear", "log"),
-        default="linear",
-        help="grid spacing in uniform mode (default: linear)",
+        default=None,
+        help="grid spacing of a uniform sweep (implies --mode uniform; default: linear)",
     )
     p.add_argument(
         "--mode",
         choices=("uniform", "adaptive"),
-        default="uniform",
-        help="uniform: the --points grid; adaptive: a coarse pass, then points clustered "
-        "where the fit says the resonance is (default: uniform)",
+        default=None,
+        help="adaptive: a coarse pass, then points clustered where the fit says the "
+        "resonance is, measured twice so the film's creep is resolved; uniform: the "
+        "--points grid (default: adaptive, or uniform when --points or --spacing is given)",
     )
     p.add_argument(
         "--out",
@@ -85,6 +95,25 @@ FLAGS = {
 }
 
 
+def sweep_mode(args: argparse.Namespace) -> str:
+    """The sweep's mode: --mode if given, else uniform when a grid flag (--points,
+    --spacing) is given, else adaptive (decision 0038). A grid flag with --mode adaptive is
+    refused: the adaptive plan places its own points, so the flag would be ignored."""
+    grid_flags = [
+        flag
+        for flag, value in (("--points", args.points), ("--spacing", args.spacing))
+        if value is not None
+    ]
+    if args.mode is None:
+        return "uniform" if grid_flags else "adaptive"
+    if args.mode == "adaptive" and grid_flags:
+        raise ConfigError(
+            f"labrig sweep: {grid_flags[0]} sets the grid of a uniform sweep; --mode adaptive "
+            "places its own points (leave out the one or the other)"
+        )
+    return str(args.mode)
+
+
 def settings_from(args: argparse.Namespace) -> SweepSettings:
     """Sweep settings from the command line; a bad value is a one-line ConfigError."""
     settings = SweepSettings(
@@ -92,9 +121,9 @@ def settings_from(args: argparse.Namespace) -> SweepSettings:
         ac_V=args.ac,
         start_hz=args.start,
         stop_hz=args.stop,
-        points=args.points,
-        spacing=args.spacing,
-        mode=args.mode,
+        points=UNIFORM_POINTS if args.points is None else args.points,
+        spacing=args.spacing or "linear",
+        mode=sweep_mode(args),
     )
     problem = sweep_problem(settings, ref=_flag_ref)
     if problem is not None:
@@ -152,14 +181,16 @@ def run(args: argparse.Namespace) -> int:
     fault = fault_problem(args.fault, check.longest_s)
     if fault:
         raise ConfigError(f"labrig sweep: {fault}")
-    for warning in late_fault_warnings(args.fault, check.estimated_s, "the points take longer "
-                                       "to settle"):
+    for warning in late_fault_warnings(
+        args.fault, check.estimated_s, "the points take longer to settle"
+    ):
         print(f"labrig sweep: warning: {warning}", file=sys.stderr)
     long = too_long(check.estimated_s)
     if long and not args.yes:
         raise ConfigError(f"labrig sweep: {long}")
     outcome = run_on_bench(
-        config, args.fault,
+        config,
+        args.fault,
         lambda bench, progress: run_sweep(bench, settings, path, record_sinks=[progress]),
     )
     fit, pred, result = outcome.fit, outcome.prediction, outcome.result
@@ -206,4 +237,3 @@ def run(args: argparse.Namespace) -> int:
             rows.append(("plant's film", film_note))
         print_table(rows, title="Sweep")
     return 0 if result.exit_status == "success" else EXIT_FAILED
-

@@ -69,6 +69,7 @@ def test_json_result_and_the_recorded_file(capsys, tmp_path) -> None:
         (["--stop", "5000"], "must be <= 2500 Hz"),
         (["--ac", "0"], "--ac 0.0: must be > 0 V"),
         (["--fault", "smoke@1"], "unknown fault 'smoke'"),
+        (["--mode", "adaptive"], "--points sets the grid of a uniform sweep"),
     ],
 )
 def test_bad_input_exits_2_with_one_line_and_writes_nothing(
@@ -89,6 +90,30 @@ def test_bad_input_exits_2_with_one_line_and_writes_nothing(
     assert code == 2, err
     assert len(err.strip().splitlines()) == 1 and needle in err
     assert not out.exists()
+
+
+def test_the_default_sweep_is_adaptive_and_ends_without_a_warning(capsys, tmp_path) -> None:
+    """The first sweep a user runs (only --dc and --ac): adaptive, no warning event, the
+    fit ok, and the resonance within 0.05 Hz of the model's prediction for the plant (the
+    plant's own physics as the oracle; the uniform 50-point default was creep-unresolved,
+    0.045 Hz off with a ±0.013 Hz error bar)."""
+    out = tmp_path / "s.h5"
+    assert main(["sweep", "--sim", "--dc", "2150", "--ac", "150", "--out", str(out), "--json"]) == 0
+    data = json.loads(capsys.readouterr().out)
+    assert data["exit_status"] == "success" and data["fit_status"] == "ok"
+    assert data["warnings"] == []
+    assert data["resonance_Hz"] == pytest.approx(data["model_resonance_Hz"], abs=0.05)
+    s = open_session(out)
+    assert 'mode = "adaptive"' in s.attrs["config"]
+    assert [kind for _, kind, _ in s.events] == ["ending", "stop"]  # no warning event
+
+
+def test_points_implies_a_uniform_sweep(capsys, tmp_path) -> None:
+    """--points without --mode is a uniform grid of that many points (what it asks)."""
+    out = tmp_path / "s.h5"
+    assert main([*SWEEP, "--out", str(out), "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["points"] == 8
+    assert 'mode = "uniform"' in open_session(out).attrs["config"]
 
 
 def test_existing_output_is_never_overwritten(capsys, tmp_path) -> None:
@@ -224,8 +249,26 @@ def test_a_fault_after_the_longest_run_is_refused(tmp_path) -> None:
     from labrig.cli import main
 
     out = tmp_path / "s.h5"
-    code = main(["sweep", "--sim", "--dc", "2150", "--ac", "150", "--start", "200", "--stop",
-                 "300", "--points", "5", "--fault", "laser-alarm@100000", "--out", str(out)])
+    code = main(
+        [
+            "sweep",
+            "--sim",
+            "--dc",
+            "2150",
+            "--ac",
+            "150",
+            "--start",
+            "200",
+            "--stop",
+            "300",
+            "--points",
+            "5",
+            "--fault",
+            "laser-alarm@100000",
+            "--out",
+            str(out),
+        ]
+    )
     assert code == 2 and not out.exists()
 
 
@@ -239,9 +282,11 @@ def test_a_closed_pipe_is_not_a_traceback() -> None:
     os.close(read)  # the reader has gone before the first byte
     try:
         proc = subprocess.run(
-            [sys.executable, "-m", "labrig.cli", "model", "equilibrium", "--dc", "2150",
-             "--json"],
-            stdout=write, stderr=subprocess.PIPE, text=True, timeout=120,
+            [sys.executable, "-m", "labrig.cli", "model", "equilibrium", "--dc", "2150", "--json"],
+            stdout=write,
+            stderr=subprocess.PIPE,
+            text=True,
+            timeout=120,
         )
     finally:
         os.close(write)
