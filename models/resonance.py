@@ -41,6 +41,13 @@ class Resonance:
     warnings: tuple[str, ...] = ()
 
 
+#: What the elm-paper method is (a fact about the method, not a problem with the answer):
+#: shown as a note, not a warning.
+ELM_PAPER_NOTE = "linearised about stretch 0, not about the equilibrium (as published)"
+#: Lines of a result's `warnings` that only describe the method.
+METHOD_NOTES = (ELM_PAPER_NOTE,)
+
+
 def _result(
     model: ActuatorModel, dc_V: float, method: str, omega_sq: float, **extra: object
 ) -> Resonance:
@@ -88,7 +95,7 @@ def elm_paper(
         "elm-paper",
         omega_sq,
         amplitude=amp,
-        warnings=("linearised about stretch 0, not about the equilibrium (as published)",),
+        warnings=(ELM_PAPER_NOTE,),
     )
 
 

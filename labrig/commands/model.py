@@ -25,6 +25,7 @@ from labrig.models import (
 )
 from labrig.models.actuator_bounds import MAX_POLYMER_BREAKDOWN_V_PER_M
 from labrig.models.methods import RESONANCE_METHODS, OperatingPoint, resonance
+from labrig.models.resonance import METHOD_NOTES
 from labrig.models.statics import equilibrium, is_physical
 
 #: Modules that add more `labrig model` subcommands and methods (dynamics, comparison).
@@ -196,7 +197,8 @@ def run_resonance(args: argparse.Namespace) -> int:
                 "stiffness_paper_N_per_m": res.stiffness_paper_N_per_m,
                 "physical": is_physical(res.warnings),
                 "elapsed_s": elapsed,
-                "warnings": list(res.warnings),
+                "warnings": [w for w in res.warnings if w not in METHOD_NOTES],
+                "notes": [w for w in res.warnings if w in METHOD_NOTES],
             }
         )
         return 0
@@ -217,7 +219,10 @@ def run_resonance(args: argparse.Namespace) -> int:
         rows.insert(2, ("physical", "NO: beyond the film's limits (see the warnings)"))
     if res.stretch is not None:
         rows.insert(3, ("about stretch", f"{res.stretch:.5f}"))
-    print_table(rows + [("warning", w) for w in res.warnings], title="Resonance")
+    print_table(
+        rows + [("note" if w in METHOD_NOTES else "warning", w) for w in res.warnings],
+        title="Resonance",
+    )
     return 0
 
 

@@ -7,6 +7,7 @@ bluesky-style; nothing reaches a consumer by a side channel.
 from __future__ import annotations
 
 import math
+import re
 from dataclasses import dataclass, field
 from typing import Any, Literal
 
@@ -170,19 +171,55 @@ class Ending:
         return self.from_hv_V / self.ramp_s if self.ramp_s > 0 else 0.0
 
     def message(self) -> str:
-        """The event text: `how (via): from_hv_V=… ramp_s=… commanded_hv_V=… monitor_hv_V=…`."""
-        numbers = " ".join(f"{k}={getattr(self, k):.6g}" for k in _ENDING_NUMBERS)
-        return f"{self.how} ({self.via}): {numbers}"
+        """The event text, a sentence a user reads (the GUI's messages, `export --events`):
+        `ramped from 2300 V to 0 V in 1.15 s (streamed on the sample clock); at the 0 V
+        write: command 0 V, HV monitor 0.61 V` ("unreadable" for a NaN). `parse` reads it
+        back."""
+        return (
+            f"{self.how} from {self.from_hv_V:.6g} V to 0 V in {self.ramp_s:.6g} s "
+            f"({_VIA_TEXT[self.via]}); at the 0 V write: command "
+            f"{_reading(self.commanded_hv_V)}, HV monitor {_reading(self.monitor_hv_V)}"
+        )
 
     @classmethod
     def parse(cls, message: str) -> Ending:
-        """The ending an `ending` event's message describes (`ValueError` if it is not one)."""
+        """The ending an `ending` event's message describes (`ValueError` if it is not one);
+        also the `how (via): from_hv_V=… ramp_s=… …` form of files recorded before."""
+        found = _ENDING_SENTENCE.fullmatch(message)
+        if found is not None:
+            via = {text: via for via, text in _VIA_TEXT.items()}[found["via"]]
+            numbers = (found[k] for k in ("from_hv", "ramp", "commanded", "monitor"))
+            return cls(found["how"], via, *(_volts(x) for x in numbers))
         head, sep, tail = message.partition("): ")
         how, _, via = head.rpartition(" (")
         values = dict(item.split("=", 1) for item in tail.split() if "=" in item)
         if not sep or set(values) != set(_ENDING_NUMBERS):
             raise ValueError(f"not an ending: {message!r}")
         return cls(how, via, **{k: float(values[k]) for k in _ENDING_NUMBERS})
+
+
+#: How each way of ramping reads in an `ending` sentence.
+_VIA_TEXT = {
+    "stream": "streamed on the sample clock",
+    "on-demand": "software-timed steps",
+    "none": "no ramp",
+}
+_NUMBER = r"(?:[-+]?(?:\d+(?:\.\d*)?(?:e[-+]?\d+)?|inf))"
+_READING = rf"(?:{_NUMBER} V|unreadable)"
+_ENDING_SENTENCE = re.compile(
+    rf"(?P<how>{'|'.join(map(re.escape, ENDING_HOWS))}) from (?P<from_hv>{_NUMBER}) V to 0 V "
+    rf"in (?P<ramp>{_NUMBER}) s \((?P<via>{'|'.join(map(re.escape, _VIA_TEXT.values()))})\); "
+    rf"at the 0 V write: command (?P<commanded>{_READING}), HV monitor (?P<monitor>{_READING})"
+)
+
+
+def _volts(text: str) -> float:
+    return math.nan if text == "unreadable" else float(text.removesuffix(" V"))
+
+
+def _reading(volts: float) -> str:
+    """A reading at the 0 V write: `0.61 V`, or `unreadable` (NaN: the card was not read)."""
+    return "unreadable" if math.isnan(volts) else f"{volts:.6g} V"
 
 
 @dataclass(frozen=True)

@@ -173,3 +173,17 @@ def test_physically_meaningless_model_values_are_refused(capsys, argv) -> None:
         main(list(argv))
     assert info.value.code == 2
     assert len(capsys.readouterr().err.strip().splitlines()) == 1
+
+
+def test_a_line_about_the_method_is_a_note_not_a_warning(capsys) -> None:
+    """elm-paper linearises about stretch 0 by design (the paper's method): that is what the
+    method is, not a problem with its answer, so it is labelled "note" (and, in JSON, kept
+    out of "warnings")."""
+    assert main(["model", "resonance", "--method", "elm-paper"]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    assert any(line.split()[:2] == ["note", "linearised"] for line in lines)
+    assert not any(line.split()[:1] == ["warning"] for line in lines)
+    assert main(["model", "resonance", "--method", "elm-paper", "--json"]) == 0
+    data = json.loads(capsys.readouterr().out)
+    assert data["warnings"] == [] and data["notes"][0].startswith("linearised about stretch 0")
+    assert data["physical"] is True
