@@ -87,13 +87,51 @@ CREATE: dict[str, tuple[str, str, int, dict[str, str]]] = {
         "high_ticks": "co_pulse_high_ticks"}),
 }  # fmt: skip
 
+#: CI measurement type → the property naming the terminal it measures (counting.py).
+TERM_OF_TYPE: dict[int, str] = {
+    UsageTypeCI.COUNT_EDGES.value: "ci_count_edges_term",
+    UsageTypeCI.FREQUENCY.value: "ci_freq_term",
+    UsageTypeCI.PERIOD.value: "ci_period_term",
+    UsageTypeCI.DUTY_CYCLE.value: "ci_duty_cycle_term",
+    UsageTypeCI.PULSE_WIDTH_DIGITAL.value: "ci_pulse_width_term",
+    UsageTypeCI.PULSE_WIDTH_DIGITAL_SEMI_PERIOD.value: "ci_semi_period_term",
+    UsageTypeCI.PULSE_FREQ.value: "ci_pulse_freq_term",
+    UsageTypeCI.PULSE_TIME.value: "ci_pulse_time_term",
+    UsageTypeCI.PULSE_TICKS.value: "ci_pulse_ticks_term",
+}
+
+#: Settings every channel of a kind has besides its Create call's: terminals and timebase.
+ROUTING: dict[str, tuple[str, ...]] = {
+    "ci": (*TERM_OF_TYPE.values(), "ci_ctr_timebase_src"),
+    "co": ("co_ctr_timebase_src",),
+}
+
 #: Every setting some Create call gives, by owner class (registered in props_channels).
 SETTINGS: dict[str, tuple[str, ...]] = {
     kind_owner: tuple(
-        sorted({p for k, _t, _v, m in CREATE.values() if k == kind for p in m.values()})
+        sorted(
+            {p for k, _t, _v, m in CREATE.values() if k == kind for p in m.values()}
+            | set(ROUTING[kind])
+        )
     )
     for kind, kind_owner in (("ci", "CIChannel"), ("co", "COChannel"))
 }
+
+
+def routing_defaults(device: str, counter: int, output: bool, type_value: int) -> dict[str, str]:
+    """X Series default routing: the 100 MHz timebase; count edges on the counter's source
+    PFI, every other measurement on its gate PFI (counting.DEFAULT_PFI)."""
+    from labrig.drivers.sim.daqmx.counting import DEFAULT_PFI
+
+    timebase = f"/{device}/100MHzTimebase"
+    if output:
+        return {"co_ctr_timebase_src": timebase}
+    out = {"ci_ctr_timebase_src": timebase}
+    term = TERM_OF_TYPE.get(type_value)
+    if term is not None:
+        src, gate = DEFAULT_PFI[counter % len(DEFAULT_PFI)]
+        out[term] = f"/{device}/PFI{src if term == 'ci_count_edges_term' else gate}"
+    return out
 
 
 @dataclass
@@ -104,6 +142,8 @@ class CounterChannel(Channel):
     is_output: bool = False
     type_value: int = 0
     settings: dict[str, Any] = field(default_factory=dict)
+    t_start: float = 0.0  # when its task started (counting from here)
+    output: Any = None  # a CO channel's line over time (counting.Output), once started
 
     @property
     def kind(self) -> str:  # type: ignore[override]
@@ -136,6 +176,10 @@ def counter_channels(
                 f"has ctr0..ctr{card.n_counters - 1}",
             )
         k = int(m.group(1))
+        own = dict(settings)
+        for prop, default in routing_defaults(device, k, output, type_value).items():
+            if not own.get(prop):
+                own[prop] = default
         name = assign if assign and len(items) == 1 else (f"{assign}{i}" if assign else "")
         out.append(
             CounterChannel(
@@ -144,7 +188,7 @@ def counter_channels(
                 counter=k,
                 is_output=output,
                 type_value=type_value,
-                settings=dict(settings),
+                settings=own,
             )
         )
     return out
@@ -158,4 +202,13 @@ def not_emulated(task: str, what: str) -> DaqmxError:
     )
 
 
-__all__ = ["CREATE", "SETTINGS", "CounterChannel", "counter_channels", "not_emulated"]
+__all__ = [
+    "CREATE",
+    "ROUTING",
+    "SETTINGS",
+    "TERM_OF_TYPE",
+    "CounterChannel",
+    "counter_channels",
+    "not_emulated",
+    "routing_defaults",
+]

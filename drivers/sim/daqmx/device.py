@@ -411,6 +411,18 @@ class VirtualDevice(Triggering, Streams, Events, Watchdogs):
             timing.samps_per_chan = int(samps_per_chan)
             task.changed()
 
+    def cfg_implicit_timing(self, task_name: str, sample_mode: int, samps_per_chan: int) -> None:
+        """Implicit timing (a counter's own pulses pace it): mode and quantity only."""
+        from nidaqmx.constants import SampleTimingType
+
+        with self.lock:
+            task = self.task(task_name)
+            task.require_not_running("Configuring timing")
+            task.timing.timing_type = SampleTimingType.IMPLICIT.value
+            task.timing.sample_mode = sample_mode
+            task.timing.samps_per_chan = int(samps_per_chan)
+            task.changed()
+
     # -- verification, reservation and the run state --------------------------------------
 
     def verify(self, task: VirtualTask) -> None:
@@ -586,11 +598,10 @@ class VirtualDevice(Triggering, Streams, Events, Watchdogs):
                     "The task is already running.",
                     task=task.name,
                 )
-            if task.kind in ("ci", "co"):
-                from labrig.drivers.sim.daqmx.counters import not_emulated
-
-                raise not_emulated(task.name, "Starting")
             self.advance()
+            if task.kind in ("ci", "co"):
+                self._start_counter(task, self.clock())
+                return
             if task.watchdog is not None:
                 self._start_watchdog(task, self.clock())
                 task.state = State.RUNNING
@@ -612,6 +623,151 @@ class VirtualDevice(Triggering, Streams, Events, Watchdogs):
                 self._start_output(task, now)
             task.state = State.RUNNING
             task.explicit_state = explicit
+
+    # -- counters (counting.py) ------------------------------------------------------------
+
+    def _start_counter(self, task: VirtualTask, now: float) -> None:
+        """A CI task counts from now; a CO task's pulse train starts now."""
+        if task.hw_timed and task.kind == "ci":
+            from labrig.drivers.sim.daqmx.counters import not_emulated
+
+            raise not_emulated(task.name, "Sample-clocked (buffered) reading")
+        task.t_start = now
+        for ch in task.channels:
+            ch.t_start = now  # type: ignore[attr-defined]
+            if task.kind == "co":
+                self._regenerate(task, ch, now)
+        task.state = State.RUNNING
+        task.explicit_state = max(task.explicit_state, State.VERIFIED)
+
+    def _regenerate(self, task: VirtualTask, ch: Any, now: float) -> None:
+        from labrig.drivers.sim.daqmx.counting import Output, co_train
+
+        tb = self._timebase_hz(ch.settings["co_ctr_timebase_src"], task.name)
+        if ch.output is None:
+            ch.output = Output([], None)
+        ch.output.replace(co_train(ch.settings, ch.type_value, tb, now), now)
+
+    def _timebase_hz(self, term: str, task: str) -> float:
+        from labrig.drivers.sim.daqmx.counting import TIMEBASES_HZ
+
+        if term.strip().lower() == "onboardclock":
+            term = "100MHzTimebase"  # the X Series counters' onboard clock
+        local = self.terminals.local_name(term, task).lower()
+        if local not in TIMEBASES_HZ:
+            from labrig.drivers.sim.daqmx.counters import not_emulated
+
+            raise not_emulated(task, f"A counter timebase from {term} (only the internal ones)")
+        return TIMEBASES_HZ[local]
+
+    def counter_signal(self, term: str, task: str) -> Any:
+        """The pulse train on a terminal (counting.PulseTrain), None when nothing drives it."""
+        import re
+
+        from labrig.drivers.sim.daqmx.counting import TIMEBASES_HZ, timebase_train
+
+        local = self.terminals.local_name(term, task).lower()
+        if local in TIMEBASES_HZ:
+            return timebase_train(TIMEBASES_HZ[local])
+        m = re.fullmatch(r"ctr(\d+)internaloutput", local)
+        if m is not None:
+            for other in self._tasks.values():
+                if other.kind == "co":
+                    for ch in other.channels:
+                        if ch.counter == int(m.group(1)) and ch.output is not None:  # type: ignore[attr-defined]
+                            return ch.output  # type: ignore[attr-defined]
+        return None
+
+    def read_counter(self, task_name: str, n: int, what: str) -> list[Any]:
+        """`n` on-demand samples of a CI task's first channel, taken now.
+
+        `what`: "u32" (count edges), "f64" (the channel's measurement in its units), "freq"
+        (Hz, duty), "time" (high s, low s), "ticks" (high, low). A task not started is
+        started for the read (DAQmx's implicit start), so edges counted are 0."""
+        from labrig.drivers.sim.daqmx.counters import TERM_OF_TYPE, not_emulated
+        from labrig.drivers.sim.daqmx.counting import count, pulse_ticks
+
+        with self.lock:
+            self._check_present()
+            task = self.task(task_name)
+            task.check()
+            if task.kind != "ci":
+                raise bad_value("task", task.name, "a counter input task", task.name)
+            self.advance()
+            now = self.clock()
+            ch: Any = task.channels[0]
+            start = ch.__dict__.get("t_start", now) if task.running else now
+            if ch.type_value not in TERM_OF_TYPE:
+                raise not_emulated(task.name, "Reading this measurement type")
+            term = ch.settings[TERM_OF_TYPE[ch.type_value]]
+            train = self.counter_signal(term, task.name)
+            from nidaqmx.constants import UsageTypeCI
+
+            if ch.type_value == UsageTypeCI.COUNT_EDGES.value and what in ("u32", "f64"):
+                value: Any = count(train, ch.settings, start, now)
+                value = float(value) if what == "f64" else value
+            elif what == "u32":
+                raise not_emulated(task.name, "A u32 read of a measurement (not a count)")
+            else:
+                tb = self._timebase_hz(ch.settings["ci_ctr_timebase_src"], task.name)
+                hi, lo = pulse_ticks(train, tb, task.name)
+                if what == "freq":
+                    value = (tb / (hi + lo), hi / (hi + lo))
+                elif what == "time":
+                    value = (hi / tb, lo / tb)
+                elif what == "ticks":
+                    value = (hi, lo)
+                else:
+                    value = self._ci_f64(ch, hi, lo, tb, train, start, now)
+            return [value] * max(1, n)
+
+    def _ci_f64(self, ch: Any, hi: int, lo: int, tb: float, *_: Any) -> float:
+        from nidaqmx.constants import UsageTypeCI
+
+        t = ch.type_value
+        if t == UsageTypeCI.FREQUENCY.value:
+            return tb / (hi + lo)
+        if t == UsageTypeCI.PERIOD.value:
+            return (hi + lo) / tb
+        if t == UsageTypeCI.DUTY_CYCLE.value:
+            return hi / (hi + lo)
+        if t in (
+            UsageTypeCI.PULSE_WIDTH_DIGITAL.value,
+            UsageTypeCI.PULSE_WIDTH_DIGITAL_SEMI_PERIOD.value,
+        ):
+            return hi / tb
+        from labrig.drivers.sim.daqmx.counters import not_emulated
+
+        raise not_emulated("", "This counter input measurement")
+
+    def write_counter(
+        self, task_name: str, pairs: list[tuple[float, float]], what: str, auto_start: bool
+    ) -> int:
+        """A CO write: the last (freq, duty) / (high, low time) / (high, low ticks) pair
+        becomes the channels' pulse; a running train restarts now with it."""
+        names = {
+            "freq": ("co_pulse_freq", "co_pulse_duty_cyc"),
+            "time": ("co_pulse_high_time", "co_pulse_low_time"),
+            "ticks": ("co_pulse_high_ticks", "co_pulse_low_ticks"),
+        }[what]
+        with self.lock:
+            self._check_present()
+            task = self.task(task_name)
+            task.check()
+            if task.kind != "co" or not pairs:
+                raise bad_value("task", task.name, "a counter output task", task.name)
+            self.advance()
+            a, b = pairs[-1]
+            for ch in task.channels:
+                if names[0] not in ch.settings:  # type: ignore[attr-defined]
+                    raise bad_value("write", what, "the pulse type of the channel", task.name)
+                cast = type(ch.settings[names[0]])  # type: ignore[attr-defined]
+                ch.settings[names[0]], ch.settings[names[1]] = cast(a), cast(b)  # type: ignore[attr-defined]
+                if task.running:
+                    self._regenerate(task, ch, self.clock())
+            if auto_start and not task.running:
+                self._start_counter(task, self.clock())
+            return len(pairs)
 
     def _start_input(self, task: VirtualTask, now: float) -> None:
         task.acquired = task.read_pos = task.first_sample = 0
@@ -699,6 +855,10 @@ class VirtualDevice(Triggering, Streams, Events, Watchdogs):
         task.explicit_state = min(task.explicit_state, task.state)
         task.armed = False
         task.error = None
+        if task.kind == "co" and was_running:
+            for ch in task.channels:
+                if ch.output is not None:  # type: ignore[attr-defined]
+                    ch.output.replace(None, self.clock())  # type: ignore[attr-defined]
         if task.watchdog is not None:
             task.watchdog.fed_at = math.nan  # the timer stops; an expiry stays until cleared
         if not task.is_input and task.hw_timed and was_running:
@@ -755,6 +915,8 @@ class VirtualDevice(Triggering, Streams, Events, Watchdogs):
         for task in list(self._tasks.values()):
             if not task.running or not task.hw_timed or task.error is not None:
                 continue
+            if task.kind in ("ci", "co"):
+                continue  # counters are read on demand from their pulse trains (counting.py)
             if task.kind == "di":
                 self._advance_input(task, now)
             elif not task.is_input and not task.armed:

@@ -34,12 +34,12 @@ PROPS: Table = {}
 
 # Streams ---------------------------------------------------------------------------------------
 def _input(t: Target) -> None:
-    if not t.t.is_input:
+    if not (t.t.is_input or t.t.kind == "ci"):
         raise unsupported("in_stream properties need an input task", t.t.name)
 
 
 def _output(t: Target) -> None:
-    if t.t.is_input or not t.t.channels:
+    if t.t.is_input or t.t.kind == "ci" or not t.t.channels:
         raise unsupported("out_stream properties need an output task", t.t.name)
 
 

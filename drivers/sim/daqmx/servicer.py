@@ -639,6 +639,13 @@ class DaqmxServicer(StreamRpcs, pb_grpc.NiDAQmxServicer):
         )
         return pb.CfgSampClkTimingResponse()
 
+    @rpc
+    def CfgImplicitTiming(self, request: Any, context: grpc.ServicerContext) -> Any:
+        self.device.cfg_implicit_timing(
+            request.task.name, enum_value(request, "sample_mode", 10178), request.samps_per_chan
+        )
+        return pb.CfgImplicitTimingResponse()
+
     def _trigger(self, task_name: str, which: str, configure: Callable[[Trigger], None]) -> None:
         dev = self.device
         with dev.lock:

@@ -50,6 +50,118 @@ class StreamRpcs:
 
     admit: Callable[[str, Any], None]  # DaqmxServicer.admit: presence and size checks
 
+    # -- counters (device.read_counter / write_counter, counting.py) ----------------------------
+    def _ctr(self, request: Any, what: str, n: int = 1) -> list[Any]:
+        return self.device.read_counter(request.task.name, n, what)
+
+    def _ctr_n(self, request: Any) -> int:
+        n = request.num_samps_per_chan
+        return 1 if n < 0 else min(n, request.array_size_in_samps)
+
+    @rpc
+    def ReadCounterScalarU32(self, request: Any, context: grpc.ServicerContext) -> Any:
+        return pb.ReadCounterScalarU32Response(value=self._ctr(request, "u32")[0])
+
+    @rpc
+    def ReadCounterScalarF64(self, request: Any, context: grpc.ServicerContext) -> Any:
+        return pb.ReadCounterScalarF64Response(value=self._ctr(request, "f64")[0])
+
+    @rpc
+    def ReadCounterU32(self, request: Any, context: grpc.ServicerContext) -> Any:
+        v = self._ctr(request, "u32", self._ctr_n(request))
+        return pb.ReadCounterU32Response(read_array=v, samps_per_chan_read=len(v))
+
+    @rpc
+    def ReadCounterF64(self, request: Any, context: grpc.ServicerContext) -> Any:
+        v = self._ctr(request, "f64", self._ctr_n(request))
+        return pb.ReadCounterF64Response(read_array=v, samps_per_chan_read=len(v))
+
+    @rpc
+    def ReadCounterU32Ex(self, request: Any, context: grpc.ServicerContext) -> Any:
+        v = self._ctr(request, "u32", self._ctr_n(request))
+        return pb.ReadCounterU32ExResponse(read_array=v, samps_per_chan_read=len(v))
+
+    @rpc
+    def ReadCounterF64Ex(self, request: Any, context: grpc.ServicerContext) -> Any:
+        v = self._ctr(request, "f64", self._ctr_n(request))
+        return pb.ReadCounterF64ExResponse(read_array=v, samps_per_chan_read=len(v))
+
+    @rpc
+    def ReadCtrFreqScalar(self, request: Any, context: grpc.ServicerContext) -> Any:
+        f, d = self._ctr(request, "freq")[0]
+        return pb.ReadCtrFreqScalarResponse(frequency=f, duty_cycle=d)
+
+    @rpc
+    def ReadCtrTimeScalar(self, request: Any, context: grpc.ServicerContext) -> Any:
+        h, lo = self._ctr(request, "time")[0]
+        return pb.ReadCtrTimeScalarResponse(high_time=h, low_time=lo)
+
+    @rpc
+    def ReadCtrTicksScalar(self, request: Any, context: grpc.ServicerContext) -> Any:
+        h, lo = self._ctr(request, "ticks")[0]
+        return pb.ReadCtrTicksScalarResponse(high_ticks=h, low_ticks=lo)
+
+    @rpc
+    def ReadCtrFreq(self, request: Any, context: grpc.ServicerContext) -> Any:
+        v = self._ctr(request, "freq", self._ctr_n(request))
+        return pb.ReadCtrFreqResponse(
+            read_array_frequency=[a for a, _ in v],
+            read_array_duty_cycle=[b for _, b in v],
+            samps_per_chan_read=len(v),
+        )
+
+    @rpc
+    def ReadCtrTime(self, request: Any, context: grpc.ServicerContext) -> Any:
+        v = self._ctr(request, "time", self._ctr_n(request))
+        return pb.ReadCtrTimeResponse(
+            read_array_high_time=[a for a, _ in v],
+            read_array_low_time=[b for _, b in v],
+            samps_per_chan_read=len(v),
+        )
+
+    @rpc
+    def ReadCtrTicks(self, request: Any, context: grpc.ServicerContext) -> Any:
+        v = self._ctr(request, "ticks", self._ctr_n(request))
+        return pb.ReadCtrTicksResponse(
+            read_array_high_ticks=[a for a, _ in v],
+            read_array_low_ticks=[b for _, b in v],
+            samps_per_chan_read=len(v),
+        )
+
+    def _ctr_write(self, request: Any, what: str, a: Any, b: Any) -> int:
+        pairs = list(zip(list(a), list(b), strict=False))
+        return self.device.write_counter(request.task.name, pairs, what, request.auto_start)
+
+    @rpc
+    def WriteCtrFreqScalar(self, request: Any, context: grpc.ServicerContext) -> Any:
+        self._ctr_write(request, "freq", [request.frequency], [request.duty_cycle])
+        return pb.WriteCtrFreqScalarResponse()
+
+    @rpc
+    def WriteCtrTimeScalar(self, request: Any, context: grpc.ServicerContext) -> Any:
+        self._ctr_write(request, "time", [request.high_time], [request.low_time])
+        return pb.WriteCtrTimeScalarResponse()
+
+    @rpc
+    def WriteCtrTicksScalar(self, request: Any, context: grpc.ServicerContext) -> Any:
+        self._ctr_write(request, "ticks", [request.high_ticks], [request.low_ticks])
+        return pb.WriteCtrTicksScalarResponse()
+
+    @rpc
+    def WriteCtrFreq(self, request: Any, context: grpc.ServicerContext) -> Any:
+        n = self._ctr_write(request, "freq", request.frequency, request.duty_cycle)
+        return pb.WriteCtrFreqResponse(num_samps_per_chan_written=n)
+
+    @rpc
+    def WriteCtrTime(self, request: Any, context: grpc.ServicerContext) -> Any:
+        n = self._ctr_write(request, "time", request.high_time, request.low_time)
+        return pb.WriteCtrTimeResponse(num_samps_per_chan_written=n)
+
+    @rpc
+    def WriteCtrTicks(self, request: Any, context: grpc.ServicerContext) -> Any:
+        n = self._ctr_write(request, "ticks", request.high_ticks, request.low_ticks)
+        return pb.WriteCtrTicksResponse(num_samps_per_chan_written=n)
+
     # -- reads ---------------------------------------------------------------------------------
     def _read(self, request: Any, kind: str) -> tuple[np.ndarray, int, int]:
         n = request.num_samps_per_chan
