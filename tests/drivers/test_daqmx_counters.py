@@ -8,10 +8,11 @@ default routing (ctr1 counts edges on PFI3). The card runs on a clock the tests 
 
 from __future__ import annotations
 
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterator, Sequence
 
 import grpc
 import nidaqmx
+import numpy as np
 import pytest
 from nidaqmx.constants import (
     AcquisitionType,
@@ -26,7 +27,7 @@ from nidaqmx.stream_writers import CounterWriter
 
 from labrig.drivers.sim.daqmx.device import VirtualDevice
 from labrig.drivers.sim.daqmx.server import serve
-from tests.drivers.conftest_grpc import DEVICE, loopback, start_card
+from tests.drivers.conftest_grpc import DEVICE, start_card
 
 
 @pytest.fixture
@@ -83,11 +84,16 @@ class Clock:
         return self.t_s
 
 
+def _grounded(ao_V: np.ndarray, ai_pins: Sequence[int]) -> np.ndarray:
+    """Every wired AI pin at 0 V (these tests read only the AO loopback channels)."""
+    return np.zeros((len(ai_pins), ao_V.shape[1]))
+
+
 @pytest.fixture
 def clocked() -> Iterator[tuple[Clock, Callable[[], nidaqmx.Task]]]:
     """A card on a test-set clock, and a factory of tasks on it."""
     clock = Clock()
-    device = VirtualDevice(DEVICE, loopback, noise_V=0.0, clock=clock)
+    device = VirtualDevice(DEVICE, _grounded, noise_V=0.0, clock=clock)
     server = serve(device, "127.0.0.1", 0)
     tasks: list[nidaqmx.Task] = []
     with grpc.insecure_channel(server.address) as ch:
@@ -206,3 +212,28 @@ def test_pulse_ticks_of_a_ticks_output_on_the_100_mhz_timebase(clocked) -> None:
     ).ci_pulse_ticks_term = "Ctr0InternalOutput"
     got = ci.read()
     assert (got.high_tick, got.low_tick) == (300, 700)
+
+
+def test_a_counter_output_clocks_ao_and_ai(clocked) -> None:
+    """NI's synchronised-waveform wiring: AO updates on the rising edge of Ctr0's pulse, AI
+    samples on its falling edge, so AI sample k reads AO sample k of the ramp."""
+    clock, make = clocked
+    n, rate = 50, 1000.0
+    co = make()
+    co.co_channels.add_co_pulse_chan_freq(f"{DEVICE}/ctr0", freq=rate)
+    co.timing.cfg_implicit_timing(samps_per_chan=n)
+    term = f"/{DEVICE}/Ctr0InternalOutput"
+    ao, ai = make(), make()
+    ao.ao_channels.add_ao_voltage_chan(f"{DEVICE}/ao0", min_val=-5.0, max_val=5.0)
+    ao.timing.cfg_samp_clk_timing(rate, source=term, active_edge=Edge.RISING, samps_per_chan=n)
+    ai.ai_channels.add_ai_voltage_chan(f"{DEVICE}/_ao0_vs_aognd", min_val=-5.0, max_val=5.0)
+    ai.timing.cfg_samp_clk_timing(rate, source=term, active_edge=Edge.FALLING, samps_per_chan=n)
+    ramp = [-4.0 + 8.0 * k / (n - 1) for k in range(n)]
+    ao.write(ramp)
+    ai.start()
+    ao.start()
+    clock.t_s += 1.0
+    assert ai.in_stream.avail_samp_per_chan == 0  # no clock until the counter generates
+    co.start()
+    clock.t_s += n / rate + 0.01
+    assert ai.read(number_of_samples_per_channel=n) == pytest.approx(ramp, abs=1e-3)

@@ -834,7 +834,38 @@ class VirtualDevice(Triggering, Streams, Events, Watchdogs):
                     out.edge0, out.t0 = 0, t0
 
     def _uses_ai_clock(self, task: VirtualTask) -> bool:
-        return task.timing.source.strip().lower().endswith("ai/sampleclock")
+        """An output on the AI sample clock, or on the counter output that clocks the AI."""
+        src = task.timing.source.strip().lower()
+        if src.endswith("ai/sampleclock"):
+            return True
+        if task.is_input or not src.endswith("internaloutput"):
+            return False
+        ai = self._running_ai()
+        return (
+            ai is not None and ai.timing.source.strip().lower().split("/")[-1] == src.split("/")[-1]
+        )
+
+    def counter_clock_edge(self, task: VirtualTask, now: float) -> float | None:
+        """A task clocked by CtrNInternalOutput: its first active clock edge since it started,
+        if that has come by `now`; its rate becomes the pulse train's (counting.py)."""
+        src = task.timing.source.strip()
+        if not src.lower().endswith("internaloutput"):
+            return None
+        out = self.counter_signal(src, task.name)
+        train = getattr(out, "train", None)
+        if train is None:
+            return None
+        from nidaqmx.constants import Edge
+
+        first = train.t0_s + train.delay_s
+        if (task.timing.active_edge == Edge.RISING.value) == train.idle_high:
+            first += train.high_s
+        m = max(0, math.ceil((task.t_start - first) / train.period_s - 1e-9))
+        t = first + m * train.period_s
+        if t > now:
+            return None
+        task.timing.rate_Hz = 1.0 / train.period_s
+        return t
 
     def _start_source(self, task: VirtualTask) -> str:
         trig = task.start_trigger

@@ -43,7 +43,10 @@ class Triggering:
         trig = task.start_trigger
         since = task.t_start
         if self.externally_clocked(task):
-            return  # no clock edge ever comes
+            t_edge = self.counter_clock_edge(task, now)
+            if t_edge is not None:  # clocked by a counter output that is generating
+                self._fire(task, t_edge)
+            return  # else no clock edge ever comes
         if not trig.enabled:
             if task.is_input or not self._follows_ai(task):
                 self._fire(task, since)
