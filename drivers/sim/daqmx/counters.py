@@ -2,10 +2,10 @@
 
 What DAQmx's Create CI/CO channel functions make: a channel on one counter with its
 measurement (or output) type and the settings the call gives, each readable and settable
-by its nidaqmx property name (`CREATE[rpc]` maps the request's fields to them). The counting
-itself — edges, frequency, period, pulse measurements, pulse generation, a counter output as
-another task's clock — is not emulated: a read or write of a counter task, and starting one,
-is −200452 naming it (docs/virtual-device.md §Conformance counts those tests as failing).
+by its nidaqmx property name (`CREATE[rpc]` maps the request's fields to them), plus the
+terminal and timebase routing every channel has (`ROUTING`, X Series defaults). What the
+counters count and generate is counting.py's; what is not emulated (encoders, two-edge
+separation, sample-clocked CI) is −200452 naming it.
 """
 
 from __future__ import annotations
@@ -102,7 +102,7 @@ TERM_OF_TYPE: dict[int, str] = {
 
 #: Settings every channel of a kind has besides its Create call's: terminals and timebase.
 ROUTING: dict[str, tuple[str, ...]] = {
-    "ci": (*TERM_OF_TYPE.values(), "ci_ctr_timebase_src"),
+    "ci": (*TERM_OF_TYPE.values(), "ci_ctr_timebase_src", "ci_ctr_timebase_dig_fltr_timebase_src"),
     "co": ("co_ctr_timebase_src",),
 }
 
@@ -126,7 +126,12 @@ def routing_defaults(device: str, counter: int, output: bool, type_value: int) -
     timebase = f"/{device}/100MHzTimebase"
     if output:
         return {"co_ctr_timebase_src": timebase}
-    out = {"ci_ctr_timebase_src": timebase}
+    # the timebase of the timebase input's digital filter: a name, not a route (NI reads
+    # it back as given, "100MHzTimebase")
+    out = {
+        "ci_ctr_timebase_src": timebase,
+        "ci_ctr_timebase_dig_fltr_timebase_src": "100MHzTimebase",
+    }
     term = TERM_OF_TYPE.get(type_value)
     if term is not None:
         src, gate = DEFAULT_PFI[counter % len(DEFAULT_PFI)]
@@ -195,11 +200,8 @@ def counter_channels(
 
 
 def not_emulated(task: str, what: str) -> DaqmxError:
-    return unsupported(
-        f"{what} of a counter task (the virtual card's counters keep their settings but do "
-        "not count or generate)",
-        task,
-    )
+    """−200452 for what the virtual card's counters do not emulate (counting.py)."""
+    return unsupported(f"{what} of a counter task (not emulated by the virtual card)", task)
 
 
 __all__ = [

@@ -254,7 +254,8 @@ def _counter_prop(name: str) -> Prop:
 
     def set_(t: Target, value: Any) -> None:
         t.t.require_not_running(f"Setting {name}")
-        if name.endswith(("_term", "_src")) and value and str(value).lower() != "onboardclock":
+        routed = name.endswith(("_term", "_src")) and "dig_fltr" not in name
+        if routed and value and str(value).lower() != "onboardclock":
             value = t.device.terminals.qualify(str(value), t.t.name)
         for ch in t.channels:
             old = ch.settings.get(name)  # type: ignore[attr-defined]

@@ -66,25 +66,26 @@ class StreamRpcs:
     def ReadCounterScalarF64(self, request: Any, context: grpc.ServicerContext) -> Any:
         return pb.ReadCounterScalarF64Response(value=self._ctr(request, "f64")[0])
 
+    def _ctr_array(self, request: Any, what: str, response: Any) -> Any:
+        """ReadCounterU32/F64 (and their Ex forms): N samples of the count or measurement."""
+        v = self._ctr(request, what, self._ctr_n(request))
+        return response(read_array=v, samps_per_chan_read=len(v))
+
     @rpc
     def ReadCounterU32(self, request: Any, context: grpc.ServicerContext) -> Any:
-        v = self._ctr(request, "u32", self._ctr_n(request))
-        return pb.ReadCounterU32Response(read_array=v, samps_per_chan_read=len(v))
+        return self._ctr_array(request, "u32", pb.ReadCounterU32Response)
 
     @rpc
     def ReadCounterF64(self, request: Any, context: grpc.ServicerContext) -> Any:
-        v = self._ctr(request, "f64", self._ctr_n(request))
-        return pb.ReadCounterF64Response(read_array=v, samps_per_chan_read=len(v))
+        return self._ctr_array(request, "f64", pb.ReadCounterF64Response)
 
     @rpc
     def ReadCounterU32Ex(self, request: Any, context: grpc.ServicerContext) -> Any:
-        v = self._ctr(request, "u32", self._ctr_n(request))
-        return pb.ReadCounterU32ExResponse(read_array=v, samps_per_chan_read=len(v))
+        return self._ctr_array(request, "u32", pb.ReadCounterU32ExResponse)
 
     @rpc
     def ReadCounterF64Ex(self, request: Any, context: grpc.ServicerContext) -> Any:
-        v = self._ctr(request, "f64", self._ctr_n(request))
-        return pb.ReadCounterF64ExResponse(read_array=v, samps_per_chan_read=len(v))
+        return self._ctr_array(request, "f64", pb.ReadCounterF64ExResponse)
 
     @rpc
     def ReadCtrFreqScalar(self, request: Any, context: grpc.ServicerContext) -> Any:
@@ -101,31 +102,32 @@ class StreamRpcs:
         h, lo = self._ctr(request, "ticks")[0]
         return pb.ReadCtrTicksScalarResponse(high_ticks=h, low_ticks=lo)
 
+    def _ctr_pairs(self, request: Any, what: str, response: Any, a: str, b: str) -> Any:
+        """ReadCtrFreq/Time/Ticks: N (a, b) samples as two arrays."""
+        v = self._ctr(request, what, self._ctr_n(request))
+        fields = {a: [x for x, _ in v], b: [y for _, y in v]}
+        return response(**fields, samps_per_chan_read=len(v))
+
     @rpc
     def ReadCtrFreq(self, request: Any, context: grpc.ServicerContext) -> Any:
-        v = self._ctr(request, "freq", self._ctr_n(request))
-        return pb.ReadCtrFreqResponse(
-            read_array_frequency=[a for a, _ in v],
-            read_array_duty_cycle=[b for _, b in v],
-            samps_per_chan_read=len(v),
+        return self._ctr_pairs(
+            request, "freq", pb.ReadCtrFreqResponse, "read_array_frequency", "read_array_duty_cycle"
         )
 
     @rpc
     def ReadCtrTime(self, request: Any, context: grpc.ServicerContext) -> Any:
-        v = self._ctr(request, "time", self._ctr_n(request))
-        return pb.ReadCtrTimeResponse(
-            read_array_high_time=[a for a, _ in v],
-            read_array_low_time=[b for _, b in v],
-            samps_per_chan_read=len(v),
+        return self._ctr_pairs(
+            request, "time", pb.ReadCtrTimeResponse, "read_array_high_time", "read_array_low_time"
         )
 
     @rpc
     def ReadCtrTicks(self, request: Any, context: grpc.ServicerContext) -> Any:
-        v = self._ctr(request, "ticks", self._ctr_n(request))
-        return pb.ReadCtrTicksResponse(
-            read_array_high_ticks=[a for a, _ in v],
-            read_array_low_ticks=[b for _, b in v],
-            samps_per_chan_read=len(v),
+        return self._ctr_pairs(
+            request,
+            "ticks",
+            pb.ReadCtrTicksResponse,
+            "read_array_high_ticks",
+            "read_array_low_ticks",
         )
 
     def _ctr_write(self, request: Any, what: str, a: Any, b: Any) -> int:
