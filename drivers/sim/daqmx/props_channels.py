@@ -274,6 +274,8 @@ register(
     PROPS,
     "CIChannel",
     ci_meas_type=computed(lambda t: t.ch.type_value),  # type: ignore[attr-defined]
+    # the in-session scale named at creation ("" none); read only here
+    ci_custom_scale=computed(lambda t: t.ch.settings.get("ci_custom_scale", "")),  # type: ignore[attr-defined]
     **{n: _counter_prop(n) for n in COUNTER_SETTINGS["CIChannel"]},
 )
 register(

@@ -453,11 +453,10 @@ class DaqmxServicer(StreamRpcs, pb_grpc.NiDAQmxServicer):
                 sensor.meas_type, sensor.min_units, sensor.max_units, dict(sensor.settings)
             )
 
-    def _add_scaled_voltage(self, request: Any) -> None:
-        """A voltage channel through an in-session custom scale: min/max are in the scale's
-        units, the voltage range is what they unscale to; reads come scaled."""
+    def session_scale(self, request: Any) -> Any:
+        """The in-session scale a Create request names, or −200378 saying MAX's are absent."""
         try:
-            scale = self.scales.get(request.custom_scale_name)
+            return self.scales.get(request.custom_scale_name)
         except DaqmxError:
             raise DaqmxError(
                 E.CUSTOM_SCALE_DOES_NOT_EXIST,
@@ -465,6 +464,11 @@ class DaqmxServicer(StreamRpcs, pb_grpc.NiDAQmxServicer):
                 "the scales made in this session; NI MAX's saved scales are not there)",
                 task=request.task.name,
             ) from None
+
+    def _add_scaled_voltage(self, request: Any) -> None:
+        """A voltage channel through an in-session custom scale: min/max are in the scale's
+        units, the voltage range is what they unscale to; reads come scaled."""
+        scale = self.session_scale(request)
         lo, hi = sorted(unscaled(scale, v) for v in (request.min_val, request.max_val))
         made = self.device.add_analog(
             request.task.name,
@@ -911,7 +915,9 @@ def _make_counter_rpc(name: str) -> Callable[..., Any]:
                 settings[prop] = value if not isinstance(value, float) else float(value)
         units = settings.get(next((p for p in settings if p.endswith("_units")), ""))
         if units == 10065:  # FROM_CUSTOM_SCALE: an in-session scale, or -200378
-            self.scales.get(getattr(request, "custom_scale_name", ""))
+            self.session_scale(request)
+        if kind == "ci" and "custom_scale_name" in present:
+            settings["ci_custom_scale"] = request.custom_scale_name  # the scale it was given
         self.device.add_counter(
             request.task.name,
             request.counter,
