@@ -19,6 +19,7 @@ from nidaqmx.constants import (
     CountDirection,
     Edge,
     Level,
+    SampleTimingType,
     UsageTypeCI,
     UsageTypeCO,
 )
@@ -205,6 +206,7 @@ def test_pulse_ticks_of_a_ticks_output_on_the_100_mhz_timebase(clocked) -> None:
     co.co_channels.add_co_pulse_chan_ticks(
         f"{DEVICE}/ctr0", "100MHzTimebase", low_ticks=700, high_ticks=300
     )
+    co.timing.cfg_implicit_timing(sample_mode=AcquisitionType.CONTINUOUS)
     co.start()
     ci = make()
     ci.ci_channels.add_ci_pulse_chan_ticks(
@@ -237,3 +239,40 @@ def test_a_counter_output_clocks_ao_and_ai(clocked) -> None:
     co.start()
     clock.t_s += n / rate + 0.01
     assert ai.read(number_of_samples_per_channel=n) == pytest.approx(ramp, abs=1e-3)
+
+
+def test_a_finite_train_has_its_pulses_and_is_done_after_them(clocked) -> None:
+    """Implicit finite timing: samps_per_chan pulses, then the line rests; no timing at all:
+    one pulse (NI: a CO task without timing generates a single pulse)."""
+    clock, make = clocked
+    co = make()
+    co.co_channels.add_co_pulse_chan_freq(f"{DEVICE}/ctr0", freq=1000.0)
+    co.timing.cfg_implicit_timing(samps_per_chan=25)
+    ci = _edge_counter(make, "Ctr0InternalOutput")
+    co.start()
+    clock.t_s += 0.010
+    assert abs(ci.read() - 10) <= 1 and not co.is_task_done()
+    clock.t_s += 1.0
+    assert ci.read() == 25 and co.is_task_done()
+    co.stop()
+    co.timing.samp_timing_type = SampleTimingType.ON_DEMAND
+    co.start()
+    clock.t_s += 1.0
+    assert ci.read() == 26 and co.is_task_done()
+
+
+def test_edges_a_do_line_really_had_on_its_pfi_pin(clocked) -> None:
+    """PFI3 is port1/line3: the edges counted are the DO writes' level changes since the
+    counter started (an undriven PFI pin rests low)."""
+    clock, make = clocked
+    do = make()
+    do.do_channels.add_do_chan(f"{DEVICE}/port1/line3")
+    do.write(True)  # before the counter starts: not counted
+    clock.t_s += 0.1
+    ci = make()
+    ci.ci_channels.add_ci_count_edges_chan(f"{DEVICE}/ctr1")  # default source: PFI3
+    ci.start()
+    for level in (False, True, False, True, True, False, True):
+        clock.t_s += 0.1
+        do.write(level)
+    assert ci.read() == 3  # rising edges: F→T three times

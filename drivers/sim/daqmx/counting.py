@@ -7,8 +7,10 @@ no edges. The measurements are NI's X Series ones: edges counted in (start, now]
 frequency, period and pulse high/low times measured in ticks of the counter's timebase
 (`ci_ctr_timebase_src`, 100 MHz by default), so a reading is timebase / whole ticks.
 
-A CO task generates from its start: idle level during the initial delay, then the active
-level (opposite the idle state) for the high time and idle for the low time, repeated. A
+A CO task generates from its start: idle level during the initial delay (two ticks at
+least), then the active level (opposite the idle state) for the high time and idle for the
+low time, repeated (continuous), `samps_per_chan` times (implicit finite) or once (no
+timing). A PFI pin the static DIO drives counts the level changes its writes made. A
 write to a running CO task restarts the train at the write's time with the new pulse
 (hardware switches at the end of the current period: the difference is one period).
 """
@@ -43,6 +45,7 @@ class PulseTrain:
     t0_s: float = 0.0
     delay_s: float = 0.0
     idle_high: bool = False
+    pulses: float = math.inf  # a finite CO task's pulse count
 
     @property
     def period_s(self) -> float:
@@ -61,7 +64,12 @@ class PulseTrain:
             first += self.high_s
         if t_s < first:
             return 0
-        return math.floor((t_s - first) / self.period_s + 1e-9) + 1
+        return int(min(self.pulses, math.floor((t_s - first) / self.period_s + 1e-9) + 1))
+
+    @property
+    def end_s(self) -> float:
+        """When a finite train's last pulse ends (inf when continuous)."""
+        return self.t0_s + self.delay_s + self.pulses * self.period_s
 
     def edges(self, t_from_s: float, t_to_s: float, rising: bool = True) -> int:
         """Rising (or falling) edges in (t_from_s, t_to_s]."""
@@ -92,6 +100,24 @@ class Output:
         self.train = train
 
 
+@dataclass
+class PfiLine:
+    """A PFI pin as the card's static DIO drives it: the recorded level changes
+    (device.pfi_edges: time, PFI number, new level). Not periodic: it counts, it has no
+    frequency."""
+
+    pfi: int
+    changes: list[tuple[float, int, int]]
+
+    def edges(self, t_from_s: float, t_to_s: float, rising: bool = True) -> int:
+        want = 1 if rising else 0
+        return sum(
+            1
+            for t, line, level in self.changes
+            if line == self.pfi and level == want and t_from_s < t <= t_to_s
+        )
+
+
 def timebase_train(freq_hz: float) -> PulseTrain:
     half = 0.5 / freq_hz
     return PulseTrain(half, half)
@@ -102,7 +128,13 @@ def ticks(duration_s: float, timebase_hz: float) -> int:
     return max(1, round(duration_s * timebase_hz))
 
 
-def co_train(settings: dict, type_value: int, timebase_hz: float, t0_s: float) -> PulseTrain:
+def co_train(
+    settings: dict,
+    type_value: int,
+    timebase_hz: float,
+    t0_s: float,
+    pulses: float = math.inf,
+) -> PulseTrain:
     """The pulse a CO channel's settings describe, quantised to its timebase's ticks."""
     idle_high = settings.get("co_pulse_idle_state") == Level.HIGH.value
     if type_value == UsageTypeCO.PULSE_FREQUENCY.value:
@@ -118,7 +150,8 @@ def co_train(settings: dict, type_value: int, timebase_hz: float, t0_s: float) -
         high = max(1, int(settings.get("co_pulse_high_ticks", 100)))
         low = max(1, int(settings.get("co_pulse_low_ticks", 100)))
         delay = int(settings.get("co_pulse_ticks_initial_delay", 0)) / timebase_hz
-    return PulseTrain(high / timebase_hz, low / timebase_hz, t0_s, delay, idle_high)
+    delay = max(delay, 2 / timebase_hz)  # the X Series' shortest initial delay: 2 ticks
+    return PulseTrain(high / timebase_hz, low / timebase_hz, t0_s, delay, idle_high, pulses)
 
 
 def count(train: PulseTrain | None, settings: dict, t_start_s: float, now_s: float) -> int:
@@ -135,10 +168,12 @@ def count(train: PulseTrain | None, settings: dict, t_start_s: float, now_s: flo
 
 
 def pulse_ticks(
-    signal: PulseTrain | Output | None, timebase_hz: float, task: str
+    signal: PulseTrain | Output | PfiLine | None, timebase_hz: float, task: str, now_s: float
 ) -> tuple[int, int]:
-    """(high, low) ticks of the line measured by a counter on `timebase_hz`."""
+    """(high, low) ticks of the line measured by a counter on `timebase_hz`, now."""
     train = signal.train if isinstance(signal, Output) else signal
+    if not isinstance(train, PulseTrain) or train.end_s <= now_s:
+        train = None  # a static PFI line, or a finite train that has ended: no period
     if train is None:
         raise DaqmxError(
             E.SAMPLES_NOT_YET_AVAILABLE,
@@ -154,6 +189,7 @@ __all__ = [
     "DEFAULT_PFI",
     "TIMEBASES_HZ",
     "Output",
+    "PfiLine",
     "PulseTrain",
     "co_train",
     "count",

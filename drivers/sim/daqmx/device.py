@@ -644,9 +644,19 @@ class VirtualDevice(Triggering, Streams, Events, Watchdogs):
         from labrig.drivers.sim.daqmx.counting import Output, co_train
 
         tb = self._timebase_hz(ch.settings["co_ctr_timebase_src"], task.name)
+        from nidaqmx.constants import AcquisitionType, SampleTimingType
+
+        t = task.timing
+        finite = (
+            t.timing_type == SampleTimingType.IMPLICIT.value
+            and t.sample_mode == AcquisitionType.FINITE.value
+        )
+        # no timing configured: DAQmx generates one pulse
+        one = t.timing_type == SampleTimingType.ON_DEMAND.value
+        pulses = 1.0 if one else float(t.samps_per_chan) if finite else math.inf
         if ch.output is None:
             ch.output = Output([], None)
-        ch.output.replace(co_train(ch.settings, ch.type_value, tb, now), now)
+        ch.output.replace(co_train(ch.settings, ch.type_value, tb, now, pulses), now)
 
     def _timebase_hz(self, term: str, task: str) -> float:
         from labrig.drivers.sim.daqmx.counting import TIMEBASES_HZ
@@ -669,6 +679,10 @@ class VirtualDevice(Triggering, Streams, Events, Watchdogs):
         local = self.terminals.local_name(term, task).lower()
         if local in TIMEBASES_HZ:
             return timebase_train(TIMEBASES_HZ[local])
+        if re.fullmatch(r"pfi\d+", local):
+            from labrig.drivers.sim.daqmx.counting import PfiLine
+
+            return PfiLine(int(local[3:]), self.pfi_edges)
         m = re.fullmatch(r"ctr(\d+)internaloutput", local)
         if m is not None:
             for other in self._tasks.values():
@@ -710,7 +724,7 @@ class VirtualDevice(Triggering, Streams, Events, Watchdogs):
                 raise not_emulated(task.name, "A u32 read of a measurement (not a count)")
             else:
                 tb = self._timebase_hz(ch.settings["ci_ctr_timebase_src"], task.name)
-                hi, lo = pulse_ticks(train, tb, task.name)
+                hi, lo = pulse_ticks(train, tb, task.name, now)
                 if what == "freq":
                     value = (tb / (hi + lo), hi / (hi + lo))
                 elif what == "time":
@@ -919,6 +933,9 @@ class VirtualDevice(Triggering, Streams, Events, Watchdogs):
             task = self.task(task_name)
             self.advance()
             task.check()
+            if task.kind == "co" and task.running:  # a finite train is done after its pulses
+                ends = [ch.output.train.end_s for ch in task.channels if ch.output.train]  # type: ignore[attr-defined]
+                return all(end <= self.clock() for end in ends)
             if not task.running or not task.hw_timed:
                 return True
             return self.finished(task)
