@@ -153,9 +153,8 @@ class Streams:
                     # (the sleep below is outside the lock: the trigger may come from
                     # another client call, a DO or AO write, while this read waits)
                     now = time.monotonic()
-                    if n == 0 or (
-                        n == READ_ALL_AVAILABLE and task.read_props.get("read_all_avail_samp")
-                    ):
+                    if n == 0 or (n == READ_ALL_AVAILABLE
+                                  and task.read_props.get("read_all_avail_samp")):
                         return self._joined(task, parts), 0, 0  # nothing is readable yet
                     if now >= deadline:
                         return self._joined(task, parts), 0, E.SAMPLES_NOT_YET_AVAILABLE
