@@ -254,6 +254,9 @@ def _counter_prop(name: str) -> Prop:
 
     def set_(t: Target, value: Any) -> None:
         t.t.require_not_running(f"Setting {name}")
+        routed = name.endswith(("_term", "_src")) and "dig_fltr" not in name
+        if routed and value and str(value).lower() != "onboardclock":
+            value = t.device.terminals.qualify(str(value), t.t.name)
         for ch in t.channels:
             old = ch.settings.get(name)  # type: ignore[attr-defined]
             ch.settings[name] = type(old)(value) if old is not None else value  # type: ignore[attr-defined]
@@ -271,6 +274,8 @@ register(
     PROPS,
     "CIChannel",
     ci_meas_type=computed(lambda t: t.ch.type_value),  # type: ignore[attr-defined]
+    # the in-session scale named at creation ("" none); read only here
+    ci_custom_scale=computed(lambda t: t.ch.settings.get("ci_custom_scale", "")),  # type: ignore[attr-defined]
     **{n: _counter_prop(n) for n in COUNTER_SETTINGS["CIChannel"]},
 )
 register(

@@ -50,6 +50,120 @@ class StreamRpcs:
 
     admit: Callable[[str, Any], None]  # DaqmxServicer.admit: presence and size checks
 
+    # -- counters (device.read_counter / write_counter, counting.py) ----------------------------
+    def _ctr(self, request: Any, what: str, n: int = 1) -> list[Any]:
+        return self.device.read_counter(request.task.name, n, what)
+
+    def _ctr_n(self, request: Any) -> int:
+        n = request.num_samps_per_chan
+        return 1 if n < 0 else min(n, request.array_size_in_samps)
+
+    @rpc
+    def ReadCounterScalarU32(self, request: Any, context: grpc.ServicerContext) -> Any:
+        return pb.ReadCounterScalarU32Response(value=self._ctr(request, "u32")[0])
+
+    @rpc
+    def ReadCounterScalarF64(self, request: Any, context: grpc.ServicerContext) -> Any:
+        return pb.ReadCounterScalarF64Response(value=self._ctr(request, "f64")[0])
+
+    def _ctr_array(self, request: Any, what: str, response: Any) -> Any:
+        """ReadCounterU32/F64 (and their Ex forms): N samples of the count or measurement."""
+        v = self._ctr(request, what, self._ctr_n(request))
+        return response(read_array=v, samps_per_chan_read=len(v))
+
+    @rpc
+    def ReadCounterU32(self, request: Any, context: grpc.ServicerContext) -> Any:
+        return self._ctr_array(request, "u32", pb.ReadCounterU32Response)
+
+    @rpc
+    def ReadCounterF64(self, request: Any, context: grpc.ServicerContext) -> Any:
+        return self._ctr_array(request, "f64", pb.ReadCounterF64Response)
+
+    @rpc
+    def ReadCounterU32Ex(self, request: Any, context: grpc.ServicerContext) -> Any:
+        return self._ctr_array(request, "u32", pb.ReadCounterU32ExResponse)
+
+    @rpc
+    def ReadCounterF64Ex(self, request: Any, context: grpc.ServicerContext) -> Any:
+        return self._ctr_array(request, "f64", pb.ReadCounterF64ExResponse)
+
+    @rpc
+    def ReadCtrFreqScalar(self, request: Any, context: grpc.ServicerContext) -> Any:
+        f, d = self._ctr(request, "freq")[0]
+        return pb.ReadCtrFreqScalarResponse(frequency=f, duty_cycle=d)
+
+    @rpc
+    def ReadCtrTimeScalar(self, request: Any, context: grpc.ServicerContext) -> Any:
+        h, lo = self._ctr(request, "time")[0]
+        return pb.ReadCtrTimeScalarResponse(high_time=h, low_time=lo)
+
+    @rpc
+    def ReadCtrTicksScalar(self, request: Any, context: grpc.ServicerContext) -> Any:
+        h, lo = self._ctr(request, "ticks")[0]
+        return pb.ReadCtrTicksScalarResponse(high_ticks=h, low_ticks=lo)
+
+    def _ctr_pairs(self, request: Any, what: str, response: Any, a: str, b: str) -> Any:
+        """ReadCtrFreq/Time/Ticks: N (a, b) samples as two arrays."""
+        v = self._ctr(request, what, self._ctr_n(request))
+        fields = {a: [x for x, _ in v], b: [y for _, y in v]}
+        return response(**fields, samps_per_chan_read=len(v))
+
+    @rpc
+    def ReadCtrFreq(self, request: Any, context: grpc.ServicerContext) -> Any:
+        return self._ctr_pairs(
+            request, "freq", pb.ReadCtrFreqResponse, "read_array_frequency", "read_array_duty_cycle"
+        )
+
+    @rpc
+    def ReadCtrTime(self, request: Any, context: grpc.ServicerContext) -> Any:
+        return self._ctr_pairs(
+            request, "time", pb.ReadCtrTimeResponse, "read_array_high_time", "read_array_low_time"
+        )
+
+    @rpc
+    def ReadCtrTicks(self, request: Any, context: grpc.ServicerContext) -> Any:
+        return self._ctr_pairs(
+            request,
+            "ticks",
+            pb.ReadCtrTicksResponse,
+            "read_array_high_ticks",
+            "read_array_low_ticks",
+        )
+
+    def _ctr_write(self, request: Any, what: str, a: Any, b: Any) -> int:
+        pairs = list(zip(list(a), list(b), strict=False))
+        return self.device.write_counter(request.task.name, pairs, what, request.auto_start)
+
+    @rpc
+    def WriteCtrFreqScalar(self, request: Any, context: grpc.ServicerContext) -> Any:
+        self._ctr_write(request, "freq", [request.frequency], [request.duty_cycle])
+        return pb.WriteCtrFreqScalarResponse()
+
+    @rpc
+    def WriteCtrTimeScalar(self, request: Any, context: grpc.ServicerContext) -> Any:
+        self._ctr_write(request, "time", [request.high_time], [request.low_time])
+        return pb.WriteCtrTimeScalarResponse()
+
+    @rpc
+    def WriteCtrTicksScalar(self, request: Any, context: grpc.ServicerContext) -> Any:
+        self._ctr_write(request, "ticks", [request.high_ticks], [request.low_ticks])
+        return pb.WriteCtrTicksScalarResponse()
+
+    @rpc
+    def WriteCtrFreq(self, request: Any, context: grpc.ServicerContext) -> Any:
+        n = self._ctr_write(request, "freq", request.frequency, request.duty_cycle)
+        return pb.WriteCtrFreqResponse(num_samps_per_chan_written=n)
+
+    @rpc
+    def WriteCtrTime(self, request: Any, context: grpc.ServicerContext) -> Any:
+        n = self._ctr_write(request, "time", request.high_time, request.low_time)
+        return pb.WriteCtrTimeResponse(num_samps_per_chan_written=n)
+
+    @rpc
+    def WriteCtrTicks(self, request: Any, context: grpc.ServicerContext) -> Any:
+        n = self._ctr_write(request, "ticks", request.high_ticks, request.low_ticks)
+        return pb.WriteCtrTicksResponse(num_samps_per_chan_written=n)
+
     # -- reads ---------------------------------------------------------------------------------
     def _read(self, request: Any, kind: str) -> tuple[np.ndarray, int, int]:
         n = request.num_samps_per_chan
