@@ -29,3 +29,12 @@ def test_every_link_of_the_start_page_exists() -> None:
 
 def test_the_project_readme_points_to_the_start_page() -> None:
     assert "docs/README.md" in _links(DOCS.parent / "README.md")
+
+
+def test_no_page_cites_an_issue_number() -> None:
+    """A reader of docs/ cannot follow "issue 14": the pages say what was asked instead."""
+    pattern = re.compile(r"\b[Ii]ssues? #?\d+")
+    pages = [DOCS.parent / "README.md", *DOCS.rglob("*.md")]
+    cited = [f"{p.relative_to(DOCS.parent)}: {m.group()}" for p in pages
+             for m in pattern.finditer(p.read_text(encoding="utf-8"))]
+    assert not cited, cited
