@@ -13,7 +13,7 @@ from collections.abc import Callable
 from dataclasses import replace
 from pathlib import Path
 
-from labrig.models import ConfigError, ModelError, load_actuator
+from labrig.models import ActuatorParams, ConfigError, ModelError, load_actuator
 
 from .bench_panel import BenchPanel, bench_text
 from .drift_view import DriftView
@@ -40,6 +40,10 @@ class BenchChoice:
         self.panel = panel
         self.messages = messages
         self._replay = replay  # the replay shown, if any
+        first = live.bench.config if live is not None else None
+        #: the configured plant film ([sim] actuator, or None: the actuator's): another
+        #: actuator file chosen in the box brings its own physics back with it
+        self._plant = (first.plant_actuator, first.plant_actuator_path) if first else (None, None)
         panel.actuator_chosen.connect(self.choose_actuator)
         panel.model_chosen.connect(self.choose_model)
 
@@ -79,20 +83,46 @@ class BenchChoice:
             self.messages.show_error("the actuator can be changed only on the bench, between runs")
             self.show()
             return
-        old = live.bench.config
-        if path == old.actuator_path:
+        if path == live.bench.config.actuator_path:
             return
+        plant, plant_path = self._plant
+        self._mount(path, f"the actuator {path.name} was mounted", plant, plant_path)
+
+    def use_fitted(self, path: Path) -> bool:
+        """A fitted actuator file as the bench's actuator and model, from the next run on.
+        The virtual plant keeps the film it simulates (a fit changes what the bench
+        believes, not the physics); False, with the reason shown, when it cannot."""
+        live = self.live
+        if live is None or live.busy or self._replay() is not None:
+            self.messages.show_error("the fitted film can be used only on the bench, between runs")
+            return False
+        old = live.bench.config
+        if old.plant is None:  # a real bench: no plant to keep
+            return self._mount(path, f"the fitted film {path.name} is used", None, None)
+        plant_path = old.plant_actuator_path or old.actuator_path
+        return self._mount(path, f"the fitted film {path.name} is used", old.plant_film, plant_path)
+
+    def _mount(
+        self, path: Path, why: str, plant: ActuatorParams | None, plant_path: Path | None
+    ) -> bool:
+        live = self.live
+        assert live is not None
+        old = live.bench.config
         try:
             params = load_actuator(path)
-            config = replace(old, actuator=params, actuator_path=path)
+            config = replace(
+                old, actuator=params, actuator_path=path, plant_actuator=plant,
+                plant_actuator_path=plant_path,
+            )
             bench = open_gui_bench(config, speed=live.speed)
         except (ConfigError, ModelError, OSError) as exc:
             self.messages.show_error(f"cannot use the actuator {path.name}: {plain_error(exc)}")
             self.show()
-            return
+            return False
         live.replace_bench(bench)
-        self.models.mount(bench, f"the actuator {path.name} was mounted")
+        self.models.mount(bench, why)
         self.drift.clear_model()
         self.drift.set_relaxed(self.models.relaxed_curves())
         self.show()
         self.messages.note(f"actuator: {params.name} ({path})")
+        return True

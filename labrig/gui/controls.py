@@ -98,13 +98,19 @@ def format_duration(seconds: float) -> str:
     return f"{hours} h {minutes:02d} min"
 
 
+def sampled_frequency(sample_rate_Hz: float, max_freq_Hz: float | None = None) -> Bound:
+    """The highest drive frequency the bench samples well: 8 samples per cycle."""
+    top = sample_rate_Hz / 8 if max_freq_Hz is None else max_freq_Hz
+    return Bound(top, f"at least 8 samples per cycle at {sample_rate_Hz / 1e3:g} kS/s")
+
+
 def sweep_specs(
     max_hv_V: float, why_max: str, max_freq_Hz: float, sample_rate_Hz: float
 ) -> dict[str, Spec]:
     """What each sweep field takes on this bench, each bound with its reason."""
     hv_hi = Bound(max_hv_V, why_max)
     f_lo = Bound(0.0, "a frequency is above 0 Hz", inclusive=False)
-    f_hi = Bound(max_freq_Hz, f"at least 8 samples per cycle at {sample_rate_Hz / 1e3:g} kS/s")
+    f_hi = sampled_frequency(sample_rate_Hz, max_freq_Hz)
     rule_hi = Bound(MAX_RULE_S, "10 min per point at most")
     t_pos = Bound(0.0, "a time above 0 s", inclusive=False)
     t_any = Bound(0.0, "a time is not negative")

@@ -26,6 +26,7 @@ import numpy as np
 import pyqtgraph as pg
 from PySide6.QtWidgets import QCheckBox, QHBoxLayout, QVBoxLayout, QWidget
 
+from .film_fit import FitCurves
 from .overlay import DriftCurves, ModelValue
 from .point_labels import PointLabels
 from .published import Published
@@ -36,6 +37,7 @@ from .style import (
     legend_html,
     legend_label,
     pen,
+    rgb,
     shared_x,
     symbols,
     title,
@@ -129,6 +131,8 @@ class DriftView(QWidget):
         self._add_legend(self.value_f, "star", C.model, "the model value shown")
         self._set_curve(self.relaxed_f, self.relaxed_k, relaxed)
         self._track: tuple[pg.PlotDataItem, ...] | None = None  # made at the first run
+        self.fit_curves: FitCurves | None = None
+        self._fit: tuple[object, ...] | None = None  # made at the first fit shown
 
         self._items: dict[
             str, tuple[pg.PlotDataItem, pg.ErrorBarItem, pg.PlotDataItem, pg.ErrorBarItem]
@@ -246,6 +250,51 @@ class DriftView(QWidget):
         k_model.setData(dc, end_mass_kg * (2.0 * np.pi * rows["model_freq_Hz"]) ** 2)
         if label:
             self._add_legend(f_track, "line", C.measured, f"tracked (locked): {label}")
+
+    def set_fit(self, curves: FitCurves | None, end_mass_kg: float, label: str = "") -> None:
+        """A film fit (None: none shown): the fitted model's f_r(Φ_DC) and k_end(Φ_DC) with
+        the film relaxed, its 68 % band, and the fit's start model (dotted)."""
+        self.fit_curves = curves
+        if self._fit is None:
+            if curves is None:
+                return
+            items = []
+            brush = pg.mkBrush(*rgb(C.fit), 70)
+            for plot in (self.f_plot, self.k_plot):
+                lo, hi = plot.plot(pen=pg.mkPen(None)), plot.plot(pen=pg.mkPen(None))
+                band = pg.FillBetweenItem(lo, hi, brush=brush)
+                plot.addItem(band)
+                start = plot.plot(pen=pen(C.model, 1.5, dotted=True))
+                fitted = plot.plot(pen=pen(C.fit, 2.0))
+                items += [lo, hi, band, start, fitted]
+            self._fit = tuple(items)
+        if curves is None:
+            for item in self._fit:
+                if isinstance(item, pg.PlotDataItem):
+                    item.setData([], [])
+            for key in ("fit", "fit start"):
+                self._legend.pop(key, None)
+            self.legend.setText(legend_html(list(self._legend.values())))
+            return
+        ok = np.isfinite(curves.fitted_Hz) & np.isfinite(curves.sigma_Hz)
+        dc, f, s = curves.dc_V[ok], curves.fitted_Hz[ok], curves.sigma_Hz[ok]
+        start_ok = np.isfinite(curves.start_Hz)
+
+        def k(freq: np.ndarray) -> np.ndarray:
+            return end_mass_kg * (2.0 * np.pi * freq) ** 2
+
+        for offset, conv in ((0, lambda x: x), (5, k)):
+            lo, hi, _band, start, fitted = self._fit[offset : offset + 5]
+            lo.setData(dc, conv(f - s))  # type: ignore[attr-defined]
+            hi.setData(dc, conv(f + s))  # type: ignore[attr-defined]
+            start.setData(  # type: ignore[attr-defined]
+                curves.dc_V[start_ok], conv(curves.start_Hz[start_ok])
+            )
+            fitted.setData(dc, conv(f))  # type: ignore[attr-defined]
+        self._legend["fit"] = ("square", C.fit, "fitted film ± 1σ" + (f": {label}" if label
+                                                                       else ""))
+        self._legend["fit start"] = ("dotted", C.model, "fit's start film")
+        self.legend.setText(legend_html(list(self._legend.values())))
 
     def _show_paper(self, on: bool) -> None:
         for item in self._paper_items:

@@ -73,26 +73,49 @@ class CheckedField(QWidget):
 
 
 class QuantityField(CheckedField):
-    """One value with its unit, checked against its `Spec` as it is typed."""
+    """One value with its unit, checked against its `Spec` as it is typed. With `empty`
+    (what an empty field means, e.g. "the model's prediction") the field may be left
+    empty: its value is then None and it has no problem."""
 
-    def __init__(self, spec: Spec, value: float, decimals: int | None = None, parent=None) -> None:
-        super().__init__(spec.label, lambda text: self.spec.read(text), parent)
+    def __init__(
+        self,
+        spec: Spec,
+        value: float | None,
+        decimals: int | None = None,
+        parent=None,
+        empty: str | None = None,
+    ) -> None:
+        super().__init__(spec.label, self._read, parent)
         self.spec = spec
         self.decimals = decimals
+        self.empty = empty
+        if empty is not None:
+            self.edit.setPlaceholderText(f"empty: {empty}")
         self._update_tooltip()
         self.set_value(value)
 
+    def _read(self, text: str) -> float | None:
+        if self.empty is not None and not text.strip():
+            return None
+        return self.spec.read(text)
+
     def _update_tooltip(self) -> None:
         units = ", ".join(s for s in _spellings(self.spec.unit)) or "no unit"
+        empty = f"; empty: {self.empty}" if getattr(self, "empty", None) else ""
         self.edit.setToolTip(
             f"{self.spec.label}: {self.spec.range_text} (units: {units}; e.g. "
-            f"'{format_value(self.spec.low.value if self.spec.low else 1.0, self.spec.unit)}')"
+            f"'{format_value(self.spec.low.value if self.spec.low else 1.0, self.spec.unit)}'"
+            f"{empty})"
         )
 
     def value(self) -> float | None:
         return self._value
 
-    def set_value(self, value: float) -> None:
+    def set_value(self, value: float | None) -> None:
+        """Show `value` (None: an empty field, where it may be empty)."""
+        if value is None:
+            self.edit.setText("")
+            return
         self.edit.setText(format_value(value, self.spec.unit, self.decimals))
 
     def set_spec(self, spec: Spec) -> None:

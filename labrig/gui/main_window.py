@@ -32,10 +32,12 @@ from labrig.bench.instruments import Bench
 
 from .bench_choice import BenchChoice
 from .bench_panel import BenchPanel
-from .controls import ControlPanel, sweep_specs
+from .controls import ControlPanel, sampled_frequency, sweep_specs
 from .drift_view import DriftView
 from .estop import EmergencyStop
 from .facade import Forward
+from .fit_control import FitControl
+from .fit_panel import FitPanel
 from .frame_pace import FramePacer
 from .messages import LIST_HEIGHT_PX, LogLines, Messages
 from .model_provider import ModelProvider
@@ -130,7 +132,8 @@ class MainWindow(QMainWindow):
         why_max = f"{guard._why_max} of this bench ({bench.config.source.name})"
         self.track_form = TrackForm(
             track_specs(
-                guard.max_hv_V, why_max, limits.dc_ramp_V_per_s, loop_update_s(bench.block_size, fs)
+                guard.max_hv_V, why_max, limits.dc_ramp_V_per_s,
+                loop_update_s(bench.block_size, fs), sampled_frequency(fs),
             ),
             check=lambda s: check_track_on(self._bench(), s),
             dc_ramp_V_per_s=limits.dc_ramp_V_per_s,
@@ -184,6 +187,12 @@ class MainWindow(QMainWindow):
         self.choice = BenchChoice(
             live, self.models, self.drift, self.bench_panel, self.messages, lambda: self.replay
         )
+        self.fit_panel = FitPanel()
+        self.fits = FitControl(
+            self, self.fit_panel, live, self.messages, drift=self.drift,
+            spectrum=self.views.spectrum, browser=self.browser, choice=self.choice,
+            bench=self._bench, replayed=lambda: self.replay.path if self.replay else None,
+        )
         self._compose()
         self._connect()
         self.menu_actions = build_menus(self)
@@ -219,7 +228,7 @@ class MainWindow(QMainWindow):
         banners = (self.messages.error_label, self.replay_bar)
         self.setCentralWidget(self.views.central(top, self.estop.latch, banners))
         c = self.controls
-        side = side_panel((c.settings_part, self.bench_panel), (c.run_part,))
+        side = side_panel((c.settings_part, self.bench_panel, self.fit_panel), (c.run_part,))
         self.controls_dock = dock(self, "Controls", "controls", side, left=True)
         self.log_dock = dock(self, "Messages", "messages", self.messages.view)
         self.browser_dock = dock(self, "Sessions", "sessions", self.browser)
@@ -396,6 +405,7 @@ class MainWindow(QMainWindow):
         if self.replay is not None:
             self.replays.tick()  # first: the model value reads the rows it shows
         self._tick_model(dc, ac, freq)
+        self.fits.tick(dc)
         if v.mode == "track":
             self.tracks.tick(self.lock_fraction)
         else:
@@ -470,6 +480,7 @@ class MainWindow(QMainWindow):
             event.ignore()
             return
         self.timer.stop()
+        self.fits.close()
         save_settings(self)
         self.estop.uninstall()
         if self.replay is not None:

@@ -234,7 +234,8 @@ class RunController:
         self.tracks.clear(f"run #{self.runs_started}: {path.name}", settings.bandwidth_Hz)
         self.tracks.lock.start()
         self.spectrum.clear()
-        top_hz = self.models.resonator(settings.programme.min_V).resonance_hz + settings.band_Hz
+        first_hz = settings.start_hz or self.models.resonator(settings.programme.min_V).resonance_hz
+        top_hz = first_hz + settings.band_Hz
         self.spectrum.set_max_frequency(2.2 * top_hz)
         bar = self.controls.progress
         bar.setFormat("%v of %m s of the programme")

@@ -146,6 +146,7 @@ class SessionBrowser(QWidget):
     replay_requested = Signal(Path)
     fig3_requested = Signal(Path)
     export_requested = Signal(Path)
+    fit_requested = Signal(list)  # the selected sessions' paths
 
     def __init__(self, parent=None) -> None:
         super().__init__(parent)
@@ -160,7 +161,7 @@ class SessionBrowser(QWidget):
         self.table = QTableView()
         self.table.setModel(self.model)
         self.table.setSelectionBehavior(QAbstractItemView.SelectionBehavior.SelectRows)
-        self.table.setSelectionMode(QAbstractItemView.SelectionMode.SingleSelection)
+        self.table.setSelectionMode(QAbstractItemView.SelectionMode.ExtendedSelection)
         self.table.setEditTriggers(QAbstractItemView.EditTrigger.NoEditTriggers)
         self.table.verticalHeader().setVisible(False)
         header = self.table.horizontalHeader()
@@ -170,12 +171,20 @@ class SessionBrowser(QWidget):
         self.replay_button = QPushButton("Replay")
         self.fig3_button = QPushButton("Add to Fig. 3")
         self.export_button = QPushButton("Export points…")
+        self.fit_button = QPushButton("Fit the film")
+        self.fit_button.setToolTip(
+            "fit the film to the selected sessions (Ctrl- or Shift-click: more than one)"
+        )
+        self.fit_button.clicked.connect(
+            lambda: self.selected_paths() and self.fit_requested.emit(self.selected_paths())
+        )
         self.refresh_button.clicked.connect(self.refresh)
         self.replay_button.clicked.connect(lambda: self._emit(self.replay_requested))
         self.fig3_button.clicked.connect(lambda: self._emit(self.fig3_requested))
         self.export_button.clicked.connect(lambda: self._emit(self.export_requested))
         buttons = QHBoxLayout()
-        for b in (self.refresh_button, self.replay_button, self.fig3_button, self.export_button):
+        for b in (self.refresh_button, self.replay_button, self.fig3_button, self.export_button,
+                  self.fit_button):
             buttons.addWidget(b)
         buttons.addStretch(1)
         layout = QVBoxLayout(self)
@@ -251,10 +260,22 @@ class SessionBrowser(QWidget):
         return out
 
     def selected(self) -> Path | None:
-        rows = self.table.selectionModel().selectedRows()
-        if not rows:
-            return None
-        return self.model.rows[rows[0].row()].path
+        """The selected session (the first, when several are)."""
+        paths = self.selected_paths()
+        return paths[0] if paths else None
+
+    def selected_paths(self) -> list[Path]:
+        """Every selected session, in the table's order."""
+        rows = sorted(i.row() for i in self.table.selectionModel().selectedRows())
+        return [self.model.rows[r].path for r in rows]
+
+    def select(self, paths: list[Path]) -> None:
+        """Select these sessions (as Ctrl-clicks on their rows do)."""
+        self.table.clearSelection()
+        flags = QItemSelectionModel.SelectionFlag.Select | QItemSelectionModel.SelectionFlag.Rows
+        for row, r in enumerate(self.model.rows):
+            if r.path in paths:
+                self.table.selectionModel().select(self.model.index(row, 0), flags)
 
     def _select(self, path: Path) -> None:
         for row, r in enumerate(self.model.rows):

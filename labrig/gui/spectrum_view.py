@@ -23,7 +23,7 @@ from .overlay import ModelValue
 from .ranges import StickyYRange
 from .ring_buffer import RingBuffer
 from .spectrum import AmplitudeSpectrum
-from .style import C, axis_label, legend_html, legend_label, pen, symbols, title
+from .style import C, axis_label, legend_html, legend_label, pen, rgb, symbols, title
 
 MARKERS = (("f", 1.0), ("2f", 2.0), ("f/2", 0.5))
 UM = 1e6  # metres → µm (the amplitude axis' fixed unit)
@@ -74,16 +74,7 @@ class SpectrumView(QWidget):
             self.plot.getAxis(axis).enableAutoSIPrefix(False)
         self.plot.showGrid(x=True, y=True, alpha=0.25)
         self.legend = legend_label()  # under the plot, outside the data
-        self.legend.setText(
-            legend_html(
-                [
-                    ("line", C.measured, "measured"),
-                    ("line", C.model, "model f<sub>r</sub>"),
-                    ("cross", C.model, "model at the drive"),
-                    ("triangle", C.marker, "f, 2f, f/2"),
-                ]
-            )
-        )
+        self._show_legend()
         self.curve = self.plot.plot(pen=pen(C.measured), name="measured")
         self.model_point = self.plot.plot(
             pen=None,
@@ -99,10 +90,24 @@ class SpectrumView(QWidget):
             angle=90,
             pen=pen(C.model, 2.0),
             label="",
-            labelOpts={"position": 0.93, "color": C.model, "fill": (*_rgb(C.background), 220)},
+            labelOpts={"position": 0.93, "color": C.model, "fill": (*rgb(C.background), 220)},
         )
         self.model_line.setVisible(False)
         self.plot.addItem(self.model_line, ignoreBounds=True)
+        # a film fit's resonance at the DC shown, and its 68 % band (set_fit)
+        self.fit: tuple[float, float] | None = None
+        self.fit_band = pg.LinearRegionItem(
+            movable=False, brush=pg.mkBrush(*rgb(C.fit), 60), pen=pg.mkPen(None)
+        )
+        self.fit_line = pg.InfiniteLine(
+            angle=90,
+            pen=pen(C.fit, 2.0),
+            label="",
+            labelOpts={"position": 0.55, "color": C.fit, "fill": (*rgb(C.background), 220)},
+        )
+        for item in (self.fit_band, self.fit_line):
+            item.setVisible(False)
+            self.plot.addItem(item, ignoreBounds=True)
         self.marker_lines = []
         self.marker_labels = []
         for name, _ in MARKERS:
@@ -130,6 +135,17 @@ class SpectrumView(QWidget):
         self.plot.setLogMode(self.log_x, self.log_y)
         self._show_window()
 
+    def _show_legend(self) -> None:
+        entries = [
+            ("line", C.measured, "measured"),
+            ("line", C.model, "model f<sub>r</sub>"),
+            ("cross", C.model, "model at the drive"),
+            ("triangle", C.marker, "f, 2f, f/2"),
+        ]
+        if getattr(self, "fit", None) is not None:
+            entries.insert(2, ("square", C.fit, "fitted film f<sub>r</sub> ± 1σ"))
+        self.legend.setText(legend_html(entries))
+
     # -- axes -------------------------------------------------------------------------------
     def set_log(self, log_x: bool, log_y: bool) -> None:
         self.log_x, self.log_y = log_x, log_y
@@ -141,6 +157,7 @@ class SpectrumView(QWidget):
         self.y_range.reset()
         self._set_x_range()
         self._place_overlay()
+        self._place_fit()
         self._markers_shown = ((), ())
         self._place_markers()
         self._update_range()
@@ -251,6 +268,36 @@ class SpectrumView(QWidget):
         self.model_line.label.setFormat(f"model f_r {value.frequency_Hz:.2f} Hz")
         self.model_line.setVisible(True)
 
+    def set_fit(self, fit: tuple[float, float] | None, dc_V: float | None = None) -> None:
+        """A film fit's resonance and its 1σ (Hz) at the DC shown (None: no fit shown)."""
+        shown = self.fit is not None
+        self.fit = fit
+        if (fit is not None) != shown:
+            self._show_legend()
+        if fit is not None:
+            f, sigma = fit
+            at = f" at {dc_V:.0f} V" if dc_V is not None else ""
+            self.fit_line.label.setFormat(f"fitted f_r {f:.2f} ± {sigma:.2f} Hz{at}")
+        self._place_fit()
+
+    def _place_fit(self) -> None:
+        fit = self.fit
+        for item in (self.fit_band, self.fit_line):
+            item.setVisible(fit is not None)
+        if fit is None:
+            return
+        f, sigma = fit
+        self.fit_line.setValue(self._vx(f))
+        self.fit_band.setRegion((self._vx(max(f - sigma, 1e-3)), self._vx(f + sigma)))
+
+    @property
+    def fitted_frequency_Hz(self) -> float | None:
+        """Where the fitted film's line is drawn, in Hz (None when hidden)."""
+        if not self.fit_line.isVisible():
+            return None
+        x = float(self.fit_line.value())
+        return 10.0**x if self.log_x else x
+
     @property
     def model_frequency_Hz(self) -> float | None:
         """Where the model line is drawn, in Hz (None when hidden)."""
@@ -322,8 +369,3 @@ def _log_ticks(lo_Hz: float, hi_Hz: float) -> list[list[tuple[float, str]]]:
             else:
                 minor.append((math.log10(v), ""))
     return [major, minor]
-
-
-def _rgb(colour: str) -> tuple[int, int, int]:
-    c = colour.lstrip("#")
-    return int(c[0:2], 16), int(c[2:4], 16), int(c[4:6], 16)

@@ -128,10 +128,14 @@ def configure_pyqtgraph(dark: bool | None = None) -> bool:
     return dark
 
 
-def pen(colour: str, width: float = 1.0, dashed: bool = False) -> pg.QtGui.QPen:
+def pen(
+    colour: str, width: float = 1.0, dashed: bool = False, dotted: bool = False
+) -> pg.QtGui.QPen:
     p = pg.mkPen(colour, width=width)
     if dashed:
         p.setStyle(Qt.PenStyle.DashLine)
+    elif dotted:
+        p.setStyle(Qt.PenStyle.DotLine)
     p.setCosmetic(True)
     return p
 
@@ -184,6 +188,7 @@ MARKS = {
     "line": "━",
     "dashed": "╌",
     "dashdot": "─·",
+    "dotted": "┈",
     "dot": "●",
     "ring": "○",
     "cross": "×",
@@ -194,6 +199,12 @@ MARKS = {
     "pentagon": "⬟",
     "hexagon": "⬢",
 }
+
+
+def rgb(colour: str) -> tuple[int, int, int]:
+    """"#rrggbb" as (r, g, b), for a brush with its own alpha."""
+    c = colour.lstrip("#")
+    return int(c[0:2], 16), int(c[2:4], 16), int(c[4:6], 16)
 
 
 def legend_html(entries: list[tuple[str, str, str]]) -> str:

@@ -50,7 +50,10 @@ DEFAULTS = {
     "ramp_rate": 20.0,
     "hold": 60.0,
     "bandwidth": 1.0,
+    "search_span": 100.0,  # as `labrig track --search-span-Hz`
 }
+#: What an empty start frequency means.
+START_EMPTY = "the model's prediction"
 DEFAULT_STEPS = "1000, 2000, 3000"
 DEFAULT_LIST = "1000@30, 2500@60, 1500@30"
 
@@ -62,9 +65,14 @@ def loop_update_s(block_size: int, sample_rate_Hz: float) -> float:
 
 
 def track_specs(
-    max_hv_V: float, why_max: str, dc_ramp_V_per_s: float, update_s: float
+    max_hv_V: float,
+    why_max: str,
+    dc_ramp_V_per_s: float,
+    update_s: float,
+    max_freq: Bound | None = None,
 ) -> dict[str, Spec]:
-    """What each Track field takes on this bench, each bound with its reason."""
+    """What each Track field takes on this bench, each bound with its reason (`max_freq`:
+    the highest drive frequency the bench samples, as the Sweep tab's)."""
     hv_lo = Bound(0.0, "the amplifier is unipolar")
     hv_hi = Bound(max_hv_V, why_max)
     time_hi = Bound(MAX_HOLD_S, "a day at most")
@@ -92,6 +100,12 @@ def track_specs(
                 0.25 / update_s,
                 f"B·T ≤ 0.25 with a loop update every {update_s * 1e3:g} ms",
             ),
+        ),
+        "start_freq": Spec(
+            "start frequency", "Hz", Bound(0.0, "a frequency is above 0 Hz", False), max_freq
+        ),
+        "search_span": Spec(
+            "search span ±", "Hz", Bound(0.0, "0: no search, fail at once"), max_freq
         ),
         "level": Spec("voltage", "V", hv_lo, hv_hi),
         "dwell": Spec("dwell", "s", Bound(0.0, "a dwell takes time", False), time_hi),
@@ -121,6 +135,18 @@ class TrackForm(QWidget):
         self.fields: dict[str, QuantityField] = {
             key: QuantityField(specs[key], DEFAULTS[key]) for key in DEFAULTS
         }
+        #: where the acquisition starts (empty: the model's prediction), as `--start-Hz`
+        self.start_freq = QuantityField(specs["start_freq"], None, empty=START_EMPTY)
+        self.start_freq.edit.setToolTip(
+            "where the loop starts acquiring, e.g. a sweep's measured f_r (labrig track "
+            "--start-Hz); empty: the model's prediction at the first voltage. The band then "
+            "follows the model's course shifted to it. " + self.start_freq.edit.toolTip()
+        )
+        self.fields["search_span"].edit.setToolTip(
+            "an acquisition that finds nothing within the band searches this far either side "
+            "of where it started (labrig track --search-span-Hz; 0: fail at once). "
+            + self.fields["search_span"].edit.toolTip()
+        )
         f = self.fields
         self.steps = ListField(
             "step voltages",
@@ -182,6 +208,8 @@ class TrackForm(QWidget):
         form.addRow(f["bandwidth"].label, bandwidth)
         self._labels[f["bandwidth"].label] = f["bandwidth"]
         self._row(form, "on loss of lock", self.lock_loss)
+        self._row(form, self.start_freq.label, self.start_freq)
+        self._row(form, f["search_span"].label, f["search_span"])
 
         for field in self._checked_fields():
             field.changed.connect(self._changed)
@@ -200,7 +228,7 @@ class TrackForm(QWidget):
         return dict(self._labels)
 
     def _checked_fields(self) -> list[CheckedField]:
-        return [*self.fields.values(), self.steps, self.dwells]
+        return [*self.fields.values(), self.start_freq, self.steps, self.dwells]
 
     # -- the settings ---------------------------------------------------------------------
     @property
@@ -215,7 +243,7 @@ class TrackForm(QWidget):
             "steps": [self.steps, f["hold"]],
             "list": [self.dwells],
         }[self.kind]
-        return [f["ac"], *chosen, f["bandwidth"]]
+        return [f["ac"], *chosen, f["bandwidth"], self.start_freq, f["search_span"]]
 
     def _programme(self) -> Programme:
         """The programme the fields describe (their values are valid); ConfigError if the
@@ -248,6 +276,8 @@ class TrackForm(QWidget):
                 programme=self._programme(),
                 bandwidth_Hz=self.fields["bandwidth"].value(),  # type: ignore[arg-type]
                 on_lock_loss=self.lock_loss.currentText(),
+                start_hz=self.start_freq.value(),
+                search_span_Hz=self.fields["search_span"].value(),  # type: ignore[arg-type]
                 film_zeta=film_zeta,
             )
         except ConfigError as exc:
@@ -270,9 +300,11 @@ class TrackForm(QWidget):
     def describe(self, s: TrackSettings) -> str:
         """The run in a few words (the message log)."""
         p = s.programme
+        start = f"{s.start_hz:g} Hz" if s.start_hz is not None else START_EMPTY
         return (
             f"{p.kind} {p.text}, {s.ac_V:g} V AC, loop bandwidth {s.bandwidth_Hz:g} Hz, "
-            f"on loss of lock: {s.on_lock_loss}"
+            f"on loss of lock: {s.on_lock_loss}, starting at {start} "
+            f"(search ±{s.search_span_Hz:g} Hz)"
         )
 
     # -- the bandwidth while running -------------------------------------------------------
@@ -300,11 +332,14 @@ class TrackForm(QWidget):
         save_values(store, "track", self.fields, self._combos())
         store.setValue("track/steps", self.steps.text())
         store.setValue("track/list", self.dwells.text())
+        if self.start_freq.problem() is None:  # empty is kept too: the model's prediction
+            store.setValue("track/start_freq", self.start_freq.text())
 
     def restore(self, store: QSettings) -> None:
         """The saved values, each shown as saved (invalid on this bench: shown so)."""
         restore_values(store, "track", self.fields, self._combos())
-        for key, field in (("steps", self.steps), ("list", self.dwells)):
+        for key, field in (("steps", self.steps), ("list", self.dwells),
+                           ("start_freq", self.start_freq)):
             text = store.value(f"track/{key}")
             if isinstance(text, str):
                 field.set_text(text)

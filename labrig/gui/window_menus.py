@@ -17,6 +17,7 @@ from PySide6.QtWidgets import QDockWidget, QMenu, QMenuBar
 from .bench_choice import BenchChoice
 from .controls import ABORT_KEY, PAUSE_KEY, START_KEY
 from .estop import EmergencyStop
+from .fit_control import FitControl
 from .run_control import RunController
 from .session_files import SessionFiles
 
@@ -29,6 +30,7 @@ class MenuHost(Protocol):
     runs: RunController
     estop: EmergencyStop
     choice: BenchChoice
+    fits: FitControl
     log_dock: QDockWidget
     browser_dock: QDockWidget
 
@@ -87,6 +89,9 @@ def build_menus(win: MenuHost) -> MenuActions:
     _add(bar, run, "&Emergency stop (Esc, F12)", win.estop.press)
     model = bar.addMenu("&Model")
     _add(bar, model, "Film &relaxed (start the creep history again)", win.choice.film_relaxed)
+    _add(bar, model, "&Fit the film (the chosen sessions)", lambda: win.fits.start())
+    _add(bar, model, "&Save the fitted film (FITTED.toml)…", win.fits.ask_save)
+    _add(bar, model, "&Use the fitted film for the next run", lambda: win.fits.use())
     view = bar.addMenu("&View")
     view.addAction(win.log_dock.toggleViewAction())
     view.addAction(win.browser_dock.toggleViewAction())

@@ -211,3 +211,40 @@ def parts(qtbot, sim_config: BenchConfig, tmp_path: Path) -> Iterator[Callable[.
         else:
             p.bench.close()
     gc.collect()
+
+
+#: The seed of the hidden film the fit tests measure (its values are stated nowhere in code).
+HIDDEN_SEED = 11
+
+
+@pytest.fixture(scope="package")
+def hidden_run(tmp_path_factory: pytest.TempPathFactory):
+    """A film the model does not know, measured on a 5 kS/s virtual bench by one tracking
+    run through DC steps and one sweep (labrig.identify.virtual_experiment)."""
+    from labrig.identify.virtual_experiment import measure_hidden_film
+
+    folder = tmp_path_factory.mktemp("hidden")
+    return measure_hidden_film(folder, HIDDEN_SEED, hold_s=15.0, sample_rate_Hz=5000,
+                               sweep_points=21)
+
+
+@pytest.fixture(scope="package")
+def hidden_fit(hidden_run):
+    """The window's fit of the hidden run, run in this process (`film_fit.run_fit`)."""
+    from labrig.gui.film_fit import FilmFit, FitRequest, run_fit
+
+    fit = run_fit(FitRequest(hidden_run.start, (hidden_run.track, hidden_run.sweep), 5000.0))
+    assert isinstance(fit, FilmFit), fit
+    return fit
+
+
+def plant_resonance_Hz(config_path: Path, dc_V: float) -> float:
+    """The virtual plant's own natural frequency at `dc_V` (its hidden film: the oracle)."""
+    from labrig.bench.instruments import plan_bench
+
+    bench = plan_bench(load_bench(config_path))
+    try:
+        assert bench.plant is not None
+        return float(bench.plant.natural_frequency_Hz(dc_V))
+    finally:
+        bench.close()

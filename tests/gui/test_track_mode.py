@@ -286,3 +286,56 @@ def test_pause_resume_and_abort_from_track_mode_ramp_to_0V(qtbot, make_window) -
     locked = rows["locked"]
     error = rows["freq_Hz"][locked] - outcome.truth_Hz[locked]  # the plant's f_r per row
     assert locked.any() and np.sqrt(np.mean(error**2)) < 0.1
+
+
+def test_the_start_frequency_and_search_span_reach_the_tracker_as_on_the_command_line(
+    qtbot, make_window, settings_file
+) -> None:
+    """Empty is the model's prediction; a typed one is `labrig track --start-Hz` (the
+    command line's own settings are the oracle), checked as typed, kept between starts."""
+    import argparse
+
+    from PySide6.QtCore import QSettings
+
+    from labrig.cli import build_parser
+    from labrig.commands.track import settings_from
+
+    window = make_window(speed=None)
+    _track_tab(qtbot, window)
+    form = window.track_form
+    assert form.start_freq.text() == "" and form.settings().start_hz is None
+    assert form.settings().search_span_Hz == 100.0  # the command line's default
+    _type(form.start_freq, "-3 Hz")
+    assert form.settings() is None
+    assert any("start frequency" in p and "above 0 Hz" in p for p in form.problems())
+    _type(form.start_freq, "252 Hz")
+    _type(form.fields["search_span"], "40")
+    _type(form.fields["ac"], "150 V")
+    _hold(window, "1000", "20 s")
+    gui = form.settings()
+    assert gui is not None
+    args = build_parser().parse_args(
+        ["track", "--sim", "--ac", "150", "--steps", "1000", "--hold", "20",
+         "--start-Hz", "252", "--search-span-Hz", "40"]
+    )
+    assert isinstance(args, argparse.Namespace)
+    cli = settings_from(args, window.live.bench.config.limits.dc_ramp_V_per_s)
+    assert (gui.start_hz, gui.search_span_Hz) == (cli.start_hz, cli.search_span_Hz) == (252, 40)
+
+    qtbot.mouseClick(window.controls.start_button, Qt.MouseButton.LeftButton)
+    qtbot.waitUntil(lambda: window.live.plan is not None, timeout=LONG_WAIT_MS)
+    assert window.live.plan.first_hz == 252.0  # the loop starts where it was asked
+    qtbot.waitUntil(lambda: "252.00 Hz as asked" in window.log_view.toPlainText(),
+                    timeout=LONG_WAIT_MS)
+    window.runs.abort()
+    _finish(qtbot, window)
+
+    window.close()  # kept between starts: the typed start, and an empty one as empty
+    store = QSettings(str(settings_file), QSettings.Format.IniFormat)
+    assert store.value("track/start_freq") == "252 Hz"
+    assert float(store.value("track/search_span")) == 40.0
+    again = make_window(speed=None)
+    assert again.track_form.start_freq.text() == "252 Hz"
+    again.track_form.start_freq.edit.clear()
+    again.close()
+    assert make_window(speed=None).track_form.start_freq.text() == ""

@@ -166,3 +166,17 @@ def test_the_window_fits_from_1366_by_768_up(qtbot, make_window, width, height) 
     assert window.latch.isVisible()
     assert _fits(qtbot, window, (width, height)) == [], "with the E-stop latch"
     assert window.views.main_split.sizes() == sizes  # the plots did not move
+
+
+@pytest.mark.parametrize(("width", "height"), SIZES)
+def test_the_window_fits_with_a_film_fit_shown(
+    qtbot, make_window, hidden_fit, width, height
+) -> None:
+    """The Film fit box with a fit's summary, its band on Fig. 3 and the spectrum."""
+    window = make_window(speed=None)
+    window.resize(width, height)
+    window.fits.show(hidden_fit)
+    assert window.fit_panel.summary.isVisible()
+    assert _fits(qtbot, window, (width, height)) == [], "with a film fit"
+    window.controls.modes.setCurrentIndex(1)
+    assert _fits(qtbot, window, (width, height)) == [], "with a film fit, the Track tab"
