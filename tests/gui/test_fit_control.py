@@ -119,3 +119,25 @@ def test_nothing_to_fit_is_one_line_and_the_window_stays_usable(
     assert "holds no quantity the model predicts" in message and "\n" not in message
     assert window.fits.fit is None and not window.fit_panel.save_button.isEnabled()
     assert window.start_refusal() is None  # the bench can still be started
+
+
+def test_what_is_fitted_the_selection_else_the_replay_else_the_last_run(
+    qtbot, make_window, hidden_run
+) -> None:
+    from tests.gui.conftest import SHORT
+
+    window = make_window(speed=None)
+    window.controls.set_settings(SHORT)
+    window.start_sweep()
+    qtbot.waitUntil(lambda: not window.live.busy, timeout=300_000)
+    window.tick()
+    last = window.live.path
+    assert window.fits.sessions() == ([last], "this window's last run")
+    assert window.fits.start_file() == hidden_run.start  # the bench's actuator file
+    assert last.name in window.fit_panel.source.text()
+    assert window.fit_panel.fit_button.isEnabled()
+    window.open_replay(hidden_run.sweep)
+    assert window.fits.sessions() == ([hidden_run.sweep], "the replayed session")
+    window.close_replay()
+    window.browser.select([last])
+    assert window.fits.sessions() == ([last], "selected in the session browser")
