@@ -275,11 +275,11 @@ class FitJob:
                 self.stage = msg
             else:
                 self.outcome = msg
-                self._process.join(5.0)
+                self._process.join(0)  # reaped if it has ended; never waited for
                 return out
         if not self._process.is_alive():
             try:  # a result put just before the end may reach the queue after it
-                msg = self._queue.get(timeout=1.0)
+                msg = self._queue.get(timeout=0.2)
             except queue.Empty:
                 code = self._process.exitcode
                 msg = FitError(f"the fit's process ended without a result (exit code {code})")

@@ -293,17 +293,17 @@ class SpectrumView(QWidget):
     @property
     def fitted_frequency_Hz(self) -> float | None:
         """Where the fitted film's line is drawn, in Hz (None when hidden)."""
-        if not self.fit_line.isVisible():
-            return None
-        x = float(self.fit_line.value())
-        return 10.0**x if self.log_x else x
+        return self._line_Hz(self.fit_line)
 
     @property
     def model_frequency_Hz(self) -> float | None:
         """Where the model line is drawn, in Hz (None when hidden)."""
-        if not self.model_line.isVisible():
+        return self._line_Hz(self.model_line)
+
+    def _line_Hz(self, line: pg.InfiniteLine) -> float | None:
+        if not line.isVisible():
             return None
-        x = float(self.model_line.value())
+        x = float(line.value())
         return 10.0**x if self.log_x else x
 
     def _place_markers(self) -> None:
