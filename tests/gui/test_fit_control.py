@@ -141,3 +141,23 @@ def test_what_is_fitted_the_selection_else_the_replay_else_the_last_run(
     window.close_replay()
     window.browser.select([last])
     assert window.fits.sessions() == ([last], "selected in the session browser")
+
+
+def test_cancel_in_the_window_ends_the_fit_and_shows_nothing(
+    qtbot, make_window, hidden_run
+) -> None:
+    window = make_window(speed=None)
+    window.browser.set_folder(hidden_run.folder)
+    window.browser.select([hidden_run.track, hidden_run.sweep])
+    window.tick()
+    qtbot.mouseClick(window.fit_panel.fit_button, Qt.MouseButton.LeftButton)
+    job = window.fits.job
+    assert job is not None and window.fits.busy
+    qtbot.mouseClick(window.fit_panel.cancel_button, Qt.MouseButton.LeftButton)
+    assert job.cancelled and not job._process.is_alive()
+    window.tick()
+    assert not window.fits.busy and window.fits.fit is None
+    assert window.fit_panel.status.text() == "cancelled"
+    assert not window.fit_panel.progress.isVisible()
+    assert window.fit_panel.fit_button.isEnabled()  # a new fit can start
+    assert window.views.spectrum.fitted_frequency_Hz is None
