@@ -84,7 +84,9 @@ def test_restart_after_an_emergency_stop(tmp_path: Path) -> None:
     starts = [e for e in entries if e["action"] == "start"]
     assert len(starts) == 2
     assert all(e["run_state"] not in ("idle", "emergency stop") for e in starts)
-    assert not any("refused" in e["message"] or "cannot start" in e["message"] for e in entries)
+    # no start was refused (a stopped sweep's own "fit refused: 1 points" is a true line)
+    refusals = ("start refused", "cannot start", "refused by the safety guard")
+    assert not any(r in e["message"] for e in entries for r in refusals)
     assert entries[-1]["last_exit_status"] == "success"
     assert code == 0
 
