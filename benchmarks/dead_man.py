@@ -83,8 +83,8 @@ def kill_mid_sweep(folder: Path, dc_V: float = DC_V) -> KillOutcome:
     with serve(device, "127.0.0.1", 0) as server:
         bench = _bench_file(folder, server.address)
         config = load_bench(bench)
-        cmd = [str(labrig), "sweep", "--config", str(bench), "--dc", f"{dc_V:g}", "--ac", "50"]
-        cmd += ["--start", "50", "--stop", "60", "--points", "5", "--yes"]
+        cmd = [str(labrig), "sweep", "--config", str(bench), "--dc-V", f"{dc_V:g}", "--ac-V", "50"]
+        cmd += ["--start-Hz", "50", "--stop-Hz", "60", "--points", "5", "--yes"]
         cmd += ["--out", str(folder / "killed.h5")]
         child = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
         try:

@@ -38,7 +38,7 @@ from labrig.models.comparison import (
 )
 from labrig.reports.compare import ReportTimes, write_files
 
-COMPARE = ["model", "compare", "--dc", "2150", "--ac", "150", "--damping", "0.02"]
+COMPARE = ["model", "compare", "--dc-V", "2150", "--ac-V", "150", "--damping", "0.02"]
 COLD_TARGET_S = 15 * 60.0
 WARM_TARGET_S = 30.0
 
@@ -78,7 +78,7 @@ def bench_compare_cold_and_warm() -> list[BenchResult]:
 
 
 def bench_serial_to_dask_speedup() -> list[BenchResult]:
-    row = ["--grid-ac", "400", "--no-cache"]
+    row = ["--grid-ac-V", "400", "--no-cache"]
     with tempfile.TemporaryDirectory() as tmp, _cache_home(Path(tmp) / "cache"):
         serial = _run([*COMPARE, *row, "--scheduler", "none", "--out", str(Path(tmp) / "s")])
         dask = _run([*COMPARE, *row, "--scheduler", "local", "--out", str(Path(tmp) / "d")])
@@ -106,7 +106,7 @@ def _made_up_row(rnd: random.Random, method: str, model: str, dc: float, ac: flo
 
 
 def bench_compare_report_full_map() -> list[BenchResult]:
-    """The report files of `model compare --dc 2150` with the 9 × 6 map (540 map rows, 10
+    """The report files of `model compare --dc-V 2150` with the 9 × 6 map (540 map rows, 10
     comparison rows), from made-up rows: the part of a warm run after the cache reads."""
     rnd = random.Random(14)
     grid = [_made_up_row(rnd, m, mo, dc, ac, rnd.choice(_STATUSES))

@@ -25,8 +25,8 @@ AC_VOLTS = 150.0
 def run_case(dc_V: float, damping: float) -> tuple[int, str, str, float]:
     """(exit code, stdout, stderr, seconds) of one `labrig model resonance` run."""
     out, err = io.StringIO(), io.StringIO()
-    argv = ["model", "resonance", "--method", "ode-sweep", "--dc", f"{dc_V:g}",
-            "--ac", f"{AC_VOLTS:g}", "--damping", f"{damping:g}", "--json"]
+    argv = ["model", "resonance", "--method", "ode-sweep", "--dc-V", f"{dc_V:g}",
+            "--ac-V", f"{AC_VOLTS:g}", "--damping", f"{damping:g}", "--json"]
     start = time.perf_counter()
     with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
         code = main(argv)
@@ -40,7 +40,8 @@ def bench_ode_sweep_damping_grid() -> list[BenchResult]:
             code, out, err, seconds = run_case(dc_V, damping)
             case = f"ode-sweep {dc_V:g} V, ζ_d {damping:g}"
             lines = err.strip().splitlines()
-            typed = code == 2 and len(lines) == 1 and lines[0].startswith("labrig: error: ")
+            typed = code == 2 and len(lines) == 1 and lines[0].startswith(
+                "labrig model resonance: error: ")
             if code == 0:
                 freq = json.loads(out)["frequency_Hz"]
                 results.append(BenchResult(f"{case}: resonance ({seconds:.1f} s)", freq, "Hz",

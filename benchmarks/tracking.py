@@ -10,7 +10,7 @@ machine. Charts go to the results folder's images/ (track-*.png).
 
 - one sweep (quick): an adaptive sweep at 2150 V against the truth at its stated time.
 - short ramp (quick): 1000 → 2500 V at 20 V/s, its lock fraction and error.
-- ramp: `labrig track --sim --ac 150 --ramp 1000:4000@20 --bandwidth-Hz 1`, its lock
+- ramp: `labrig track --sim --ac-V 150 --ramp 1000:4000@20 --bandwidth-Hz 1`, its lock
   fraction, its error against the truth, its replay, and its f_r at 1150/2150/3150 V against
   adaptive stepped sweeps there, each corrected for its own creep by the model and the
   sweep's taken to the drive's amplitude by its own hardening term (the tracker locks on

@@ -20,7 +20,13 @@ from collections.abc import Sequence
 
 from labrig.bench.lab_folder import keep_matplotlib_in_the_cache
 from labrig.bench.safety import GuardViolation, Terminated
-from labrig.cli_support import EXIT_BAD_INPUT, EXIT_FAILED, OneLineParser
+from labrig.cli_support import (
+    EXIT_BAD_INPUT,
+    EXIT_FAILED,
+    OneLineParser,
+    command_prog,
+    error_line,
+)
 from labrig.drivers.daq import DaqFault
 from labrig.models.errors import ConfigError, ModelError
 from labrig.session.errors import StorageError
@@ -70,37 +76,56 @@ def build_parser() -> OneLineParser:
     sub.required = True
     for name in COMMAND_MODULES:
         importlib.import_module(name).register(sub)
+    name_commands(parser)
     return parser
+
+
+def subcommands(parser: argparse.ArgumentParser) -> list[argparse.ArgumentParser]:
+    """Every command parser under `parser`, nested ones (`model fit`) included, each once."""
+    found: list[argparse.ArgumentParser] = []
+    for action in parser._actions:
+        if isinstance(action, argparse._SubParsersAction):
+            for child in dict.fromkeys(action.choices.values()):
+                found += [child, *subcommands(child)]
+    return found
+
+
+def name_commands(parser: argparse.ArgumentParser) -> None:
+    """Give each command's namespace its name (`labrig model fit`), which every error line
+    starts with: the innermost command's default wins, as argparse applies it last."""
+    for child in subcommands(parser):
+        child.set_defaults(command_prog=child.prog)
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     keep_matplotlib_in_the_cache()  # before any command imports matplotlib
     parser = build_parser()
     args = parser.parse_args(argv)
+    prog = command_prog(args)
     try:
         return int(args.handler(args) or 0)
     except (ConfigError, ModelError, GuardViolation) as exc:  # refused before any voltage
-        print(f"labrig: error: {exc}", file=sys.stderr)
+        print(error_line(prog, exc), file=sys.stderr)
         return EXIT_BAD_INPUT
     except (DaqFault, StorageError) as exc:  # the hardware or the disk could not do it
-        print(f"labrig: error: {exc}", file=sys.stderr)
+        print(error_line(prog, exc), file=sys.stderr)
         return EXIT_FAILED
     except BrokenPipeError:  # `labrig … | head`: the reader left; nothing more to say
         _quiet_stdout()
         return EXIT_FAILED
     except KeyboardInterrupt:
-        _say("labrig: interrupted (SIGINT)")
+        _say(f"{prog}: interrupted (SIGINT)")
         return 130
     except Terminated as exc:
-        _say(f"labrig: terminated ({exc.name}, exit {exc.code})")
+        _say(f"{prog}: terminated ({exc.name}, exit {exc.code})")
         return int(exc.code)  # type: ignore[arg-type]
     except Exception as exc:
         if os.environ.get("LABRIG_DEBUG"):
             raise
         logging.getLogger(__name__).debug("unexpected error", exc_info=True)
         print(
-            f"labrig: internal error ({type(exc).__name__}: {exc}); set LABRIG_DEBUG=1 for "
-            "the traceback",
+            error_line(prog, f"internal error ({type(exc).__name__}: {exc}); set "
+                       "LABRIG_DEBUG=1 for the traceback"),
             file=sys.stderr,
         )
         return EXIT_FAILED

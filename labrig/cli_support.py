@@ -1,4 +1,5 @@
-"""Shared CLI plumbing: an argument parser whose errors are one line, and exit codes.
+"""Shared CLI plumbing: an argument parser whose errors are one line, exit codes, and the
+old spellings of renamed flags (decision 0043).
 
 Exit codes (architecture.md): 0 success, 1 a run that failed, 2 bad input.
 """
@@ -10,6 +11,7 @@ import json
 import os
 import sys
 import tempfile
+from collections.abc import Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, NoReturn
 
@@ -23,10 +25,77 @@ EXIT_BAD_INPUT = 2
 
 
 class OneLineParser(argparse.ArgumentParser):
-    """argparse, but a usage error is a single line on stderr and exit code 2."""
+    """argparse, but a usage error is a single line on stderr and exit code 2, and a flag
+    renamed in this release still works under its old spelling (`renamed`)."""
+
+    def __init__(self, *args: Any, **kwargs: Any) -> None:
+        super().__init__(*args, **kwargs)
+        #: old spelling -> new spelling of this command's renamed flags (decision 0043)
+        self.renamed: dict[str, str] = {}
 
     def error(self, message: str) -> NoReturn:
         self.exit(EXIT_BAD_INPUT, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+
+    def parse_known_args(  # type: ignore[override]
+        self, args: Sequence[str] | None = None, namespace: argparse.Namespace | None = None
+    ) -> tuple[argparse.Namespace, list[str]]:
+        words = list(sys.argv[1:] if args is None else args)
+        return super().parse_known_args(self._modernised(words), namespace)
+
+    def _modernised(self, words: list[str]) -> list[str]:
+        """`words` with every old spelling of a renamed flag replaced by the new one (also
+        `--old=VALUE`), each old spelling warned about once on stderr. Words after `--` are
+        values, left alone. The old spellings are not arguments of the parser, so `--help`
+        never shows them."""
+        if not self.renamed:
+            return words
+        out: list[str] = []
+        warned: set[str] = set()
+        for i, word in enumerate(words):
+            if word == "--":
+                return out + words[i:]
+            flag, eq, value = word.partition("=")
+            new = self.renamed.get(flag) if word.startswith("--") else None
+            if new is None:
+                out.append(word)
+                continue
+            if flag not in warned:
+                warned.add(flag)
+                print(f"{self.prog}: warning: {flag} is deprecated, use {new}", file=sys.stderr)
+            out.append(new + eq + value)
+        return out
+
+
+def renamed(parser: argparse.ArgumentParser, old: str, new: str) -> None:
+    """Accept `old`, the previous spelling of the flag `new`, for one release: hidden from
+    --help, it prints one deprecation line and works as `new` (decision 0043)."""
+    if not isinstance(parser, OneLineParser):
+        raise TypeError(f"{parser.prog}: renamed flags need a OneLineParser")
+    if not any(new in action.option_strings for action in parser._actions):
+        raise ValueError(f"{parser.prog}: {new} is not one of its flags")
+    parser.renamed[old] = new
+
+
+def error_line(prog: str, message: object, kind: str = "error") -> str:
+    """`labrig sweep: error: MESSAGE`, the one prefix every error has (decision 0043). A
+    message that already names the command (`labrig sweep: ...`, or the bare `labrig: `)
+    is not prefixed twice."""
+    text = str(message)
+    for prefix in (f"{prog}: ", "labrig: "):
+        if text.startswith(prefix):
+            text = text[len(prefix):]
+            break
+    return f"{prog}: {kind}: {text}"
+
+
+def command_prog(args: argparse.Namespace) -> str:
+    """The command a parsed command line ran, as its messages name it (`labrig model fit`)."""
+    return str(getattr(args, "command_prog", "labrig"))
+
+
+def say_error(args: argparse.Namespace, message: object) -> None:
+    """One error line on stderr, under the command's prefix."""
+    print(error_line(command_prog(args), message), file=sys.stderr)
 
 
 def positive_float(text: str) -> float:

@@ -13,7 +13,7 @@ from pathlib import Path
 
 from labrig.benchmark_results import default_results_directory, load_all, record, revision
 from labrig.benchmarking import BenchResult, default_directory, discover, is_quick, run
-from labrig.cli_support import EXIT_BAD_INPUT, print_json
+from labrig.cli_support import EXIT_BAD_INPUT, print_json, say_error
 
 #: The exit code of a run in which a target was missed.
 EXIT_TARGET_MISSED = 1
@@ -26,7 +26,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument("--quick", action="store_true",
                    help="run only the quick set (seconds each, with targets; what CI runs)")
-    p.add_argument("--dir", type=Path, default=None, help="benchmark folder (default: benchmarks/)")
+    p.add_argument("--dir", type=Path, default=None, metavar="DIR",
+                   help="the benchmark folder to run (default: benchmarks/)")
     p.add_argument("--results", type=Path, default=None, metavar="DIR",
                    help="where the results files and charts go "
                         "(default: <benchmark folder>/results)")
@@ -45,7 +46,7 @@ def run_bench(args: argparse.Namespace) -> int:
         where = "" if args.dir else (
             "; the benchmarks ship with a labrig checkout, not with the installed wheel: "
             "give --dir CHECKOUT/benchmarks")
-        print(f"labrig: error: benchmark folder {directory} not found{where}", file=sys.stderr)
+        say_error(args, f"benchmark folder {directory} not found{where}")
         return EXIT_BAD_INPUT
     results_dir = args.results or default_results_directory(directory)
     if args.report:
@@ -54,8 +55,7 @@ def run_bench(args: argparse.Namespace) -> int:
                if args.only in n and (not args.quick or is_quick(f))]
     if not benches:
         which = "quick " if args.quick else ""
-        print(f"labrig: error: no {which}benchmark matches {args.only!r} in {directory}",
-              file=sys.stderr)
+        say_error(args, f"no {which}benchmark matches {args.only!r} in {directory}")
         return EXIT_BAD_INPUT
     print(f"running {len(benches)} benchmark(s) from {directory} ...", file=sys.stderr)
     walls: list[float] = []
@@ -80,7 +80,7 @@ def run_bench(args: argparse.Namespace) -> int:
             print(f"{r.name:<{name_w}}  {r.value:>12.4g}  {r.unit:<8}  {r.target:<18}  {r.verdict}")
     print(f"results in {results_dir}", file=sys.stderr)
     if missed:
-        print(f"labrig: {len(missed)} target(s) missed: " + "; ".join(
+        print(f"labrig bench: error: {len(missed)} target(s) missed: " + "; ".join(
             f"{r.name} = {r.value:.4g} {r.unit} (target {r.target})" for r in missed),
             file=sys.stderr)
         return EXIT_TARGET_MISSED
@@ -91,13 +91,13 @@ def _report(directory: Path, results_dir: Path, docs: Path) -> int:
     from labrig.reports.performance import copy_images, render
 
     if not results_dir.is_dir():
-        print(f"labrig: error: results folder {results_dir} not found (run labrig bench first)",
-              file=sys.stderr)
+        print(f"labrig bench: error: results folder {results_dir} not found (run labrig bench "
+              "first)", file=sys.stderr)
         return EXIT_BAD_INPUT
     try:
         results = load_all(results_dir)
     except ValueError as exc:  # json.JSONDecodeError too
-        print(f"labrig: error: {exc}", file=sys.stderr)
+        print(f"labrig bench: error: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
     page = docs / "performance.md"
     page.parent.mkdir(parents=True, exist_ok=True)

@@ -33,7 +33,8 @@ def register(sub: argparse._SubParsersAction) -> None:
         type=Path,
         default=None,
         metavar="DIR",
-        help="parent folder of the campaign's folder (default: the lab folder's recordings/)",
+        help="the DIR in which the campaign's folder (sessions and summary) is made "
+        "(default: the lab folder's recordings/)",
     )
     p.add_argument(
         "--yes",
@@ -105,7 +106,7 @@ def run(args: argparse.Namespace) -> int:
     refused += [problem for _, problem in planned_tracks if problem]
     if refused:
         print(
-            f"labrig: error: {args.file}: {refused[0]}; {len(refused)} run(s) "
+            f"labrig campaign: error: {args.file}: {refused[0]}; {len(refused)} run(s) "
             "exceed the bench's limits; nothing was run",
             file=sys.stderr,
         )
@@ -149,7 +150,8 @@ def run(args: argparse.Namespace) -> int:
             }
         )
     if result.stopped_early:
-        print(f"labrig: campaign stopped early: {result.stopped_early}", file=sys.stderr)
+        print(f"labrig campaign: error: stopped early: {result.stopped_early}",
+              file=sys.stderr)
         return EXIT_FAILED
     return 0
 

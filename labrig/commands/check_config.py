@@ -3,11 +3,10 @@
 from __future__ import annotations
 
 import argparse
-import sys
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from labrig.cli_support import EXIT_BAD_INPUT, print_json
+from labrig.cli_support import EXIT_BAD_INPUT, print_json, renamed, say_error
 from labrig.models import ConfigError
 from labrig.models.config_reader import ConfigReader
 
@@ -19,18 +18,20 @@ def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("check-config", help="validate bench, campaign or actuator TOML files")
     p.add_argument("files", type=Path, nargs="+", metavar="FILE")
     p.add_argument(
-        "--bench",
+        "--config",
+        dest="bench",
         type=Path,
         default=None,
         metavar="FILE",
-        help="check campaign files against this bench too, as their dry run does "
-        "(limits, the AC floor, the estimated time)",
+        help="bench TOML: check campaign files against this bench too, as their dry run "
+        "does (limits, the AC floor, the estimated time)",
     )
     p.add_argument(
         "--json",
         action="store_true",
         help="print a JSON list, one {file, ok, kind, summary | error} per file",
     )
+    renamed(p, "--bench", "--config")  # the spelling before decision 0043
     p.set_defaults(handler=run)
 
 
@@ -103,7 +104,7 @@ def run(args: argparse.Namespace) -> int:
         try:
             summary = check(path, args.bench)
         except ConfigError as exc:
-            print(f"labrig: error: {exc}", file=sys.stderr)
+            say_error(args, exc)
             results.append({"file": str(path), "ok": False, "error": str(exc)})
             status = EXIT_BAD_INPUT
             continue

@@ -2,7 +2,7 @@
 
 The CSV is the one `labrig.session.export` writes for the GUI too: the session's own column
 names, each ending in its unit (`frequency_Hz`, `amplitude_m`, `time_s`). A file given with
-`--csv` appears only when complete (written beside it and renamed); without `--csv` or
+`--out` appears only when complete (written beside it and renamed); without `--out` or
 `--json` the CSV goes to standard output.
 """
 
@@ -16,7 +16,7 @@ from typing import Any
 
 import numpy as np
 
-from labrig.cli_support import nonnegative_float, print_json
+from labrig.cli_support import nonnegative_float, print_json, renamed
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -53,32 +53,39 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="the session's events (warnings, faults, the ending)",
     )
     p.add_argument(
-        "--from",
+        "--from-s",
         dest="from_s",
         type=nonnegative_float,
         default=None,
-        metavar="S",
-        help="from S seconds after the start of /raw (points: by their first sample; "
-        "default: the start)",
+        metavar="SECONDS",
+        help="from this many seconds after the start of /raw (points: by their first "
+        "sample; default: the start)",
     )
     p.add_argument(
-        "--to",
+        "--to-s",
         dest="to_s",
         type=nonnegative_float,
         default=None,
-        metavar="S",
-        help="up to S seconds after the start of /raw, excluded (default: the end)",
+        metavar="SECONDS",
+        help="up to this many seconds after the start of /raw, excluded (default: the end)",
     )
     out = p.add_mutually_exclusive_group()
     out.add_argument(
-        "--csv",
+        "--out",
+        dest="csv",
         type=Path,
         default=None,
         metavar="FILE",
-        help="write CSV to FILE (default: CSV on standard output)",
+        help="write the CSV to this FILE (default: CSV on standard output)",
     )
     out.add_argument("--json", action="store_true", help="print JSON instead of CSV")
+    for old, new in RENAMED.items():
+        renamed(p, old, new)
     p.set_defaults(handler=run, what="points")
+
+
+#: The flags' spellings before decision 0043, accepted for one release.
+RENAMED = {"--from": "--from-s", "--to": "--to-s", "--csv": "--out"}
 
 
 def run(args: argparse.Namespace) -> int:
@@ -95,7 +102,8 @@ def run(args: argparse.Namespace) -> int:
 
     if args.from_s is not None and args.to_s is not None and args.from_s >= args.to_s:
         raise SessionFileError(
-            f"{args.session}: --from {args.from_s:g} --to {args.to_s:g}: from must be below to"
+            f"{args.session}: --from-s {args.from_s:g} --to-s {args.to_s:g}: from must be "
+            "below to"
         )
     lo = -math.inf if args.from_s is None else args.from_s
     hi = math.inf if args.to_s is None else args.to_s

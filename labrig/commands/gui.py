@@ -9,7 +9,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from labrig.cli_support import add_bench_arguments, positive_float
+from labrig.cli_support import add_bench_arguments, positive_float, renamed
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -46,10 +46,11 @@ def register(sub: argparse._SubParsersAction) -> None:
         type=Path,
         default=None,
         metavar="PNG",
-        help="run a sweep for --run-for seconds, save the window as a PNG, exit",
+        help="run a sweep for --run-for-s seconds, save the window as a PNG, exit",
     )
     p.add_argument(
-        "--run-for",
+        "--run-for-s",
+        dest="run_for",
         type=positive_float,
         default=None,
         metavar="SECONDS",
@@ -76,6 +77,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         metavar="DIR",
         help="where a script's screenshot actions save their PNGs",
     )
+    renamed(p, "--run-for", "--run-for-s")  # the spelling before decision 0043
     p.set_defaults(handler=run)
 
 

@@ -13,6 +13,7 @@ from labrig.cli_support import (
     positive_float,
     print_json,
     print_table,
+    renamed,
 )
 from labrig.models import (
     ActuatorModel,
@@ -67,8 +68,10 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="weight parameter of the paper's phase average (default 2)",
     )
     res.add_argument(
-        "--ac", type=nonnegative_float, default=0.0, help="AC amplitude, V (dynamic methods)"
+        "--ac-V", dest="ac", type=nonnegative_float, default=0.0, metavar="VOLTS",
+        help="AC amplitude, V (dynamic methods; default 0)"
     )
+    renamed(res, "--ac", "--ac-V")  # the spelling before decision 0043
     res.add_argument(
         "--damping",
         type=damping_ratio,
@@ -84,7 +87,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def add_model_arguments(parser: argparse.ArgumentParser) -> None:
-    """--actuator, --model, --cubic, --dc and --json: shared by the model commands."""
+    """--actuator, --model, --cubic, --dc-V and --json: shared by the model commands."""
     parser.add_argument(
         "--actuator",
         default=None,
@@ -104,13 +107,15 @@ def add_model_arguments(parser: argparse.ArgumentParser) -> None:
         help="cubic coefficients: the paper's, or the full model's expansion",
     )
     parser.add_argument(
-        "--dc", type=finite_float, default=0.0, metavar="VOLTS", help="DC voltage, V (default 0)"
+        "--dc-V", dest="dc", type=finite_float, default=0.0, metavar="VOLTS",
+        help="DC voltage, V (default 0)"
     )
-    parser.add_argument("--json", action="store_true", help="print JSON")
+    renamed(parser, "--dc", "--dc-V")  # the spelling before decision 0043
+    parser.add_argument("--json", action="store_true", help="print the result as JSON")
 
 
 def build_model(args: argparse.Namespace) -> ActuatorModel:
-    """The model the arguments name, built from the actuator TOML (and its `--dc` checked
+    """The model the arguments name, built from the actuator TOML (and its `--dc-V` checked
     against the film, `check_dc`)."""
     params = load_actuator(args.actuator)
     if isinstance(getattr(args, "dc", None), float):
@@ -133,13 +138,13 @@ def check_dc(params: ActuatorParams, dc_V: float) -> None:
     """
     if dc_V < 0:
         raise ModelError(
-            f"--dc {dc_V:g}: must be >= 0 V (the film's Maxwell stress goes with the voltage "
+            f"--dc-V {dc_V:g}: must be >= 0 V (the film's Maxwell stress goes with the voltage "
             "squared: give its magnitude)"
         )
     ceiling, field = dc_ceiling_V(params)
     if dc_V > ceiling:
         raise ModelError(
-            f"--dc {dc_V:g}: must be <= {ceiling:.0f} V: above it even the film at rest "
+            f"--dc-V {dc_V:g}: must be <= {ceiling:.0f} V: above it even the film at rest "
             f"(pre-stretched, {ceiling / field * 1e6:.3g} µm thick) sees more than its "
             f"breakdown field {field / 1e6:g} MV/m, so no state of it holds that voltage"
         )

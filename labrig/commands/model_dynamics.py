@@ -25,6 +25,7 @@ from labrig.cli_support import (
     positive_float,
     print_json,
     print_table,
+    renamed,
     whole_number,
 )
 from labrig.commands.engine_options import (
@@ -47,42 +48,54 @@ log = logging.getLogger(__name__)
 def register(msub: argparse._SubParsersAction) -> None:
     resp = msub.add_parser("response", help="steady response over a frequency range (ODE or HB)")
     add_model_arguments(resp)
-    resp.add_argument("--ac", type=positive_float, required=True, metavar="VOLTS",
-                      help="AC amplitude, V")
-    resp.add_argument("--start", type=positive_float, required=True, metavar="HZ",
-                      help="first drive frequency, Hz")
-    resp.add_argument("--stop", type=positive_float, required=True, metavar="HZ",
-                      help="last drive frequency, Hz")
+    resp.add_argument("--ac-V", dest="ac", type=positive_float, required=True,
+                      metavar="VOLTS", help="AC amplitude, V")
+    resp.add_argument("--start-Hz", dest="start", type=positive_float, required=True,
+                      metavar="HZ", help="first drive frequency, Hz")
+    resp.add_argument("--stop-Hz", dest="stop", type=positive_float, required=True,
+                      metavar="HZ", help="last drive frequency, Hz")
     resp.add_argument("--points", type=_points, default=51, help="frequencies (default 51)")
     resp.add_argument("--method", choices=("ode", "hb"), default="hb",
                       help="ode: numerical stepped sweep; hb: harmonic balance (default)")
     resp.add_argument("--damping", type=_damping, default=0.02,
                       help="added viscous damping ratio ζ_d (default 0.02)")
-    resp.add_argument("--csv", type=Path, default=None, metavar="FILE", help="write a CSV")
+    resp.add_argument("--out", dest="csv", type=Path, default=None, metavar="FILE",
+                      help="write the response as a CSV FILE (default: a table on standard "
+                      "output)")
+    for old, new in {"--ac": "--ac-V", "--start": "--start-Hz", "--stop": "--stop-Hz",
+                     "--csv": "--out"}.items():
+        renamed(resp, old, new)  # the spellings before decision 0043
     resp.set_defaults(handler=run_response)
 
     cmp_ = msub.add_parser("compare", help="every resonance method against the reference")
     cmp_.add_argument("--actuator", default=None, metavar="FILE",
                       help="actuator TOML (default: the shipped li2021 preset)")
-    cmp_.add_argument("--dc", type=_voltages, default=(1150.0, 2150.0, 3150.0), metavar="LIST",
-                      help="DC voltages, V (default 1150,2150,3150)")
-    cmp_.add_argument("--ac", type=positive_float, default=150.0, help="AC amplitude, V")
+    cmp_.add_argument("--dc-V", dest="dc", type=_voltages, default=(1150.0, 2150.0, 3150.0),
+                      metavar="LIST", help="DC voltages, V (default 1150,2150,3150)")
+    cmp_.add_argument("--ac-V", dest="ac", type=positive_float, default=150.0, metavar="VOLTS",
+                      help="AC amplitude, V (default 150)")
     cmp_.add_argument("--damping", type=_dampings, default=(0.02,), metavar="LIST",
                       help="damping ratios ζ_d, e.g. 0.02,0.05,0.1: the comparison runs at "
                            "each and damping.png charts each method's error against ζ_d "
                            "(default 0.02)")
     cmp_.add_argument("--grid-damping", type=_damping, default=None, metavar="RATIO",
                       help="damping ratio of the stability grid (default: the first --damping)")
-    cmp_.add_argument("--grid-dc", type=_voltages, default=None, metavar="LIST",
-                      help="stability map DC voltages (default 0 to 20000 in steps of 2500)")
-    cmp_.add_argument("--grid-ac", type=_voltages, default=None, metavar="LIST",
-                      help="stability map AC amplitudes (default 0 to 2000 in steps of 400)")
+    cmp_.add_argument("--grid-dc-V", dest="grid_dc", type=_voltages, default=None,
+                      metavar="LIST",
+                      help="stability map DC voltages, V (default 0 to 20000 in steps of 2500)")
+    cmp_.add_argument("--grid-ac-V", dest="grid_ac", type=_voltages, default=None,
+                      metavar="LIST",
+                      help="stability map AC amplitudes, V (default 0 to 2000 in steps of 400)")
     cmp_.add_argument("--no-grid", action="store_true",
                       help="skip the stability grid (only compare.csv, the charts, summary.md)")
-    cmp_.add_argument("--out", type=Path, required=True, metavar="DIR", help="output folder")
+    cmp_.add_argument("--out", type=Path, required=True, metavar="DIR",
+                      help="the DIR to write compare.csv, the charts and summary.md into")
     cmp_.add_argument("--json", action="store_true",
                       help="print the files written, the times and compare.csv's rows as JSON")
     add_engine_arguments(cmp_)
+    for old, new in {"--dc": "--dc-V", "--ac": "--ac-V", "--grid-dc": "--grid-dc-V",
+                     "--grid-ac": "--grid-ac-V"}.items():
+        renamed(cmp_, old, new)  # the spellings before decision 0043
     cmp_.set_defaults(handler=run_compare)
 
     sc = msub.add_parser("scene", help="the cheapest method within a scene's budgets")
@@ -90,15 +103,17 @@ def register(msub: argparse._SubParsersAction) -> None:
                     help="the task and its budgets of time and error (docs/response-methods.md)")
     sc.add_argument("--actuator", default=None, metavar="FILE",
                     help="actuator TOML (default: the shipped li2021 preset)")
-    sc.add_argument("--dc", type=finite_float, required=True, metavar="VOLTS",
+    sc.add_argument("--dc-V", dest="dc", type=finite_float, required=True, metavar="VOLTS",
                     help="DC voltage, V")
-    sc.add_argument("--ac", type=finite_float, default=150.0, metavar="VOLTS",
+    sc.add_argument("--ac-V", dest="ac", type=finite_float, default=150.0, metavar="VOLTS",
                     help="AC amplitude, V (default 150)")
     sc.add_argument("--damping", type=_damping, default=0.02,
                     help="added viscous damping ratio ζ_d (default 0.02)")
     sc.add_argument("--measurements", type=Path, default=None, metavar="DIR",
                     help="a `model compare` output folder (default: measure now)")
-    sc.add_argument("--json", action="store_true", help="print JSON")
+    sc.add_argument("--json", action="store_true", help="print the result as JSON")
+    for old, new in {"--dc": "--dc-V", "--ac": "--ac-V"}.items():
+        renamed(sc, old, new)  # the spellings before decision 0043
     sc.set_defaults(handler=run_scene)
 
 
@@ -164,7 +179,7 @@ def _mark_physical(model: ActuatorModel, dc_V: float, rows: list[dict[str, objec
 
 def run_response(args: argparse.Namespace) -> int:
     if args.stop <= args.start:
-        raise ModelError(f"--stop {args.stop:g} Hz must be above --start {args.start:g} Hz")
+        raise ModelError(f"--stop-Hz {args.stop:g} must be above --start-Hz {args.start:g}")
     model = build_model(args)
     freqs = np.linspace(args.start, args.stop, args.points)
     t0 = time.perf_counter()

@@ -12,7 +12,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from labrig.cli_support import EXIT_FAILED, output_problem, print_json, print_table
+from labrig.cli_support import EXIT_FAILED, output_problem, print_json, print_table, say_error
 from labrig.models import ConfigError
 
 
@@ -30,12 +30,12 @@ def register(msub: argparse._SubParsersAction) -> None:
                    "J_beta, tau_v_s, permittivity_F_per_m, damping_ratio)")
     p.add_argument("--damping", type=float, default=None, metavar="ZETA",
                    help="start damping ratio (default: the start file's [fit] value, else 0.05)")
-    p.add_argument("--out", required=True, type=Path, metavar="FITTED.toml",
-                   help="the fitted actuator file (never written half-way)")
+    p.add_argument("--out", required=True, type=Path, metavar="FILE",
+                   help="the fitted actuator FILE (TOML) to write (never written half-way)")
     p.add_argument("--report", type=Path, default=None, metavar="DIR",
                    help="write the residuals, Fig. 3 with the fitted model's band and a CSV "
                    "of every point into DIR")
-    p.add_argument("--json", action="store_true", help="print JSON")
+    p.add_argument("--json", action="store_true", help="print the result as JSON")
     p.set_defaults(handler=run)
 
 
@@ -61,11 +61,11 @@ def run(args: argparse.Namespace) -> int:
     start_path = Path(args.actuator)
     problem_set = load_problem(start_path, args.sessions, free, args.damping, args.series)
     for file, why in problem_set.skipped:
-        print(f"labrig model fit: skipped {file}: {why}", file=sys.stderr)
+        print(f"labrig model fit: warning: skipped {file}: {why}", file=sys.stderr)
     try:
         result = problem_set.fit()
     except FitFailed as exc:
-        print(f"labrig: {exc}", file=sys.stderr)
+        say_error(args, exc)
         return EXIT_FAILED
     if not any(result.identified(n) for n in free):
         raise ConfigError(

@@ -23,7 +23,7 @@ def register(msub: argparse._SubParsersAction) -> None:
     st.add_argument("study", type=Path, metavar="STUDY.toml",
                     help="the study file (example: configs/studies/prestretch-films.toml)")
     st.add_argument("--out", type=Path, required=True, metavar="DIR",
-                    help="output folder for designs.csv, points.csv and study.png")
+                    help="the DIR to write designs.csv, points.csv and study.png into")
     st.add_argument("--json", action="store_true",
                     help="print the files written and designs.csv's rows as JSON")
     add_engine_arguments(st)

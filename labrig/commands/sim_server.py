@@ -21,7 +21,7 @@ from pathlib import Path
 from typing import Any
 
 from labrig.bench.config import BenchConfig, load_bench, shipped_config
-from labrig.cli_support import EXIT_BAD_INPUT, EXIT_OK
+from labrig.cli_support import EXIT_BAD_INPUT, EXIT_OK, say_error
 
 UNWIRED_CHOICES = ("ground", "simulated")
 
@@ -35,7 +35,9 @@ def register(sub: argparse._SubParsersAction) -> None:
         "--config",
         type=Path,
         default=None,
-        help="virtual bench to serve (default configs/sim.toml): device, wiring, plant, port",
+        metavar="FILE",
+        help="bench TOML of the virtual bench to serve (default configs/sim.toml): device, "
+        "wiring, plant, port",
     )
     p.add_argument("--host", default="127.0.0.1", help="address to bind (default 127.0.0.1)")
     p.add_argument(
@@ -129,7 +131,7 @@ def run_sim_server(args: argparse.Namespace, source: Any = None) -> int:
     try:
         tls = _tls(args)
     except ValueError as exc:
-        print(f"labrig: error: {exc}", file=sys.stderr)
+        say_error(args, exc)
         return EXIT_BAD_INPUT
     device = VirtualDevice(
         config.daq.device,
@@ -141,7 +143,7 @@ def run_sim_server(args: argparse.Namespace, source: Any = None) -> int:
     try:
         server = serve(device, args.host, port, allow_remote=args.allow_remote, tls=tls)
     except (RemoteBindRefused, PortInUse) as exc:
-        print(f"labrig: error: {exc}", file=sys.stderr)
+        say_error(args, exc)
         return EXIT_BAD_INPUT
     stop = threading.Event()
     previous = {}

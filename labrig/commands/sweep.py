@@ -16,6 +16,7 @@ from labrig.cli_support import (
     output_problem,
     print_json,
     print_table,
+    renamed,
     whole_number,
 )
 from labrig.commands.bench_run import run_on_bench
@@ -32,21 +33,25 @@ UNIFORM_POINTS = 50
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("sweep", help="measure a stepped-sine frequency response")
     add_bench_arguments(p)
-    p.add_argument("--dc", type=finite_float, required=True, metavar="VOLTS", help="DC voltage")
-    p.add_argument("--ac", type=finite_float, required=True, metavar="VOLTS", help="AC amplitude")
+    p.add_argument("--dc-V", dest="dc", type=finite_float, required=True, metavar="VOLTS",
+                   help="DC voltage, V")
+    p.add_argument("--ac-V", dest="ac", type=finite_float, required=True, metavar="VOLTS",
+                   help="AC amplitude, V")
     p.add_argument(
-        "--start",
+        "--start-Hz",
+        dest="start",
         type=finite_float,
         default=1.0,
         metavar="HZ",
-        help="first frequency (default: 1 Hz)",
+        help="first frequency, Hz (default: 1)",
     )
     p.add_argument(
-        "--stop",
+        "--stop-Hz",
+        dest="stop",
         type=finite_float,
         default=500.0,
         metavar="HZ",
-        help="last frequency (default: 500 Hz)",
+        help="last frequency, Hz (default: 500)",
     )
     p.add_argument(
         "--points",
@@ -74,23 +79,28 @@ def register(sub: argparse._SubParsersAction) -> None:
         type=Path,
         default=None,
         metavar="FILE",
-        help="session file (default: recordings/sweep-<time>-<dc>V.h5)",
+        help="the session FILE to write (default: recordings/sweep-<time>-<dc>V.h5)",
     )
-    p.add_argument("--json", action="store_true", help="print JSON")
+    p.add_argument("--json", action="store_true", help="print the result as JSON")
     p.add_argument(
         "--yes",
         action="store_true",
         help="run even when the estimated time exceeds a day (otherwise refused)",
     )
+    for old, new in RENAMED.items():
+        renamed(p, old, new)
     p.set_defaults(handler=run)
 
 
+#: The flags' spellings before decision 0043, accepted for one release.
+RENAMED = {"--dc": "--dc-V", "--ac": "--ac-V", "--start": "--start-Hz", "--stop": "--stop-Hz"}
+
 #: Sweep-table keys and the flags that set them.
 FLAGS = {
-    "dc_V": "--dc",
-    "ac_V": "--ac",
-    "start_hz": "--start",
-    "stop_hz": "--stop",
+    "dc_V": "--dc-V",
+    "ac_V": "--ac-V",
+    "start_hz": "--start-Hz",
+    "stop_hz": "--stop-Hz",
     "points": "--points",
 }
 

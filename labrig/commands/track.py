@@ -18,6 +18,7 @@ from labrig.cli_support import (
     positive_float,
     print_json,
     print_table,
+    renamed,
     whole_number,
 )
 from labrig.commands.bench_run import run_on_bench
@@ -33,17 +34,21 @@ def register(sub: argparse._SubParsersAction) -> None:
         "track", help="track the resonance with a phase-locked loop through a DC programme"
     )
     add_bench_arguments(p)
-    p.add_argument("--ac", type=finite_float, metavar="VOLTS", help="AC amplitude of the drive")
+    p.add_argument("--ac-V", dest="ac", type=finite_float, metavar="VOLTS",
+                   help="AC amplitude of the drive, V")
     programme = p.add_mutually_exclusive_group()
     programme.add_argument("--ramp", metavar="START:STOP@RATE", help="DC ramp, V:V@V/s")
-    programme.add_argument("--steps", metavar="V,V,…", help="DC steps (with --hold)")
-    programme.add_argument("--list", metavar="V@S,…", help="voltages with dwell times")
+    programme.add_argument("--steps", metavar="V,V,…", help="DC steps, V (with --hold-s)")
+    programme.add_argument("--list", metavar="V@S,…",
+                           help="DC voltages, V, each with its dwell time, s")
     p.add_argument(
         "--shape", choices=("up", "down", "updown"), default="up", help="ramp direction(s)"
     )
-    p.add_argument("--hold", type=positive_float, metavar="S", help="hold of each step, s")
+    p.add_argument("--hold-s", dest="hold", type=positive_float, metavar="SECONDS",
+                   help="hold of each step, s")
     p.add_argument(
-        "--bandwidth-Hz", type=positive_float, default=1.0, metavar="B", help="loop bandwidth"
+        "--bandwidth-Hz", type=positive_float, default=1.0, metavar="HZ",
+        help="loop bandwidth, Hz (default 1)"
     )
     p.add_argument(
         "--on-lock-loss",
@@ -53,28 +58,35 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument("--band-Hz", type=positive_float, default=20.0, metavar="HZ",
                    help="the loop stays within this of the model along the history")
-    p.add_argument("--start-Hz", type=positive_float, default=None, metavar="F",
-                   help="start the acquisition at F (e.g. a sweep's f_r) instead of the "
-                   "model's prediction; the band follows the model's course shifted to F")
+    p.add_argument("--start-Hz", type=positive_float, default=None, metavar="HZ",
+                   help="start the acquisition at this frequency (e.g. a sweep's f_r) instead "
+                   "of the model's prediction; the band follows the model's course shifted "
+                   "to it")
     p.add_argument("--search-span-Hz", type=finite_float, default=100.0, metavar="HZ",
                    help="an acquisition that finds nothing in the band searches this far "
                    "either side (0: fail at once; default 100)")
     p.add_argument("--windows-per-block", type=whole_number, default=2, metavar="N",
                    help="loop updates per DAQ block")
     p.add_argument("--out", type=Path, default=None, metavar="FILE",
-                   help="session file (default: recordings/track-<time>.h5)")
+                   help="the session FILE to write (default: recordings/track-<time>.h5)")
     p.add_argument(
         "--characterise",
         action="store_true",
         help="virtual bench: frequency noise (Allan deviation) and ramp lag against the loop "
         "bandwidth, charted into --chart",
     )
-    p.add_argument("--bandwidths", default="0.1,0.3,1,2,4", metavar="B,B,…",
-                   help="with --characterise: loop bandwidths to measure, Hz")
+    p.add_argument("--bandwidths-Hz", dest="bandwidths", default="0.1,0.3,1,2,4",
+                   metavar="HZ,HZ,…", help="with --characterise: loop bandwidths to measure, Hz")
     p.add_argument("--chart", type=Path, default=Path("docs/images/track-tradeoff.png"),
                    metavar="PNG", help="with --characterise: where the chart goes")
-    p.add_argument("--json", action="store_true", help="print JSON")
+    p.add_argument("--json", action="store_true", help="print the result as JSON")
+    for old, new in RENAMED.items():
+        renamed(p, old, new)
     p.set_defaults(handler=run)
+
+
+#: The flags' spellings before decision 0043, accepted for one release.
+RENAMED = {"--ac": "--ac-V", "--hold": "--hold-s", "--bandwidths": "--bandwidths-Hz"}
 
 
 def settings_from(args: argparse.Namespace, dc_ramp_V_per_s: float) -> TrackSettings:
@@ -89,19 +101,20 @@ def settings_from(args: argparse.Namespace, dc_ramp_V_per_s: float) -> TrackSett
     from labrig.measure.tracking import TrackSettings
 
     if args.ac is None:
-        raise ConfigError("labrig track: --ac VOLTS is required")
+        raise ConfigError("labrig track: --ac-V VOLTS is required")
     if args.ramp:
         programme = parse_ramp(args.ramp, args.shape)
     elif args.steps:
         if args.hold is None:
-            raise ConfigError("labrig track: --steps needs --hold SECONDS")
+            raise ConfigError("labrig track: --steps needs --hold-s SECONDS")
         programme = steps(parse_steps_text(args.steps), args.hold, dc_ramp_V_per_s)
     elif args.list:
         programme = dwell_list(parse_list(args.list), dc_ramp_V_per_s)
     else:
-        raise ConfigError("labrig track: give a programme: --ramp, --steps (with --hold) or --list")
+        raise ConfigError(
+            "labrig track: give a programme: --ramp, --steps (with --hold-s) or --list")
     if args.hold is not None and not args.steps:
-        raise ConfigError("labrig track: --hold goes with --steps")
+        raise ConfigError("labrig track: --hold-s goes with --steps")
     return TrackSettings(
         ac_V=args.ac,
         programme=programme,
@@ -180,11 +193,11 @@ def _characterise(args: argparse.Namespace) -> int:
 
     config = load_chosen_bench(args)
     if config.backend != "sim":
-        raise ConfigError("labrig track --characterise: runs on the virtual bench only (--sim)")
+        raise ConfigError("labrig track: --characterise runs on the virtual bench only (--sim)")
     try:
         bandwidths = float_list(args.bandwidths)
     except argparse.ArgumentTypeError as exc:
-        raise ConfigError(f"labrig track: --bandwidths: {exc}") from None
+        raise ConfigError(f"labrig track: --bandwidths-Hz: {exc}") from None
     results = characterise(config, bandwidths, ac_V=args.ac or 150.0)
     write_tradeoff_chart(results, args.chart)
     if args.json:

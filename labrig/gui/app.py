@@ -48,7 +48,7 @@ ORGANISATION = "labrig"
 APPLICATION = "labrig-gui"
 SCREENSHOT_SIZE = (1680, 1050)
 #: Virtual-bench clock speed of a screenshot run: the default sweep (≈ 17 s on the
-#: virtual bench) is then about three quarters done after `--run-for 5`.
+#: virtual bench) is then about three quarters done after `--run-for-s 5`.
 SCREENSHOT_SPEED = 2.5
 
 

@@ -16,7 +16,7 @@ from labrig.cli_support import EXIT_BAD_INPUT, EXIT_FAILED
 
 HEADLESS_HINT = (
     "labrig gui: no display (DISPLAY is not set): run it on the bench PC's desktop, or "
-    "headless as `QT_QPA_PLATFORM=offscreen labrig gui --sim --screenshot shot.png --run-for 5`"
+    "headless as `QT_QPA_PLATFORM=offscreen labrig gui --sim --screenshot shot.png --run-for-s 5`"
 )
 
 
@@ -39,7 +39,7 @@ def main(args: argparse.Namespace) -> int:
         print("labrig gui: error: --replay FILE replaces --config/--sim", file=sys.stderr)
         return EXIT_BAD_INPUT
     if (args.run_for is None) != (args.screenshot is None):
-        print("labrig gui: error: --screenshot and --run-for go together", file=sys.stderr)
+        print("labrig gui: error: --screenshot and --run-for-s go together", file=sys.stderr)
         return EXIT_BAD_INPUT
     script, report = getattr(args, "script", None), getattr(args, "report", None)
     if (script is None) != (report is None):

@@ -4,7 +4,7 @@
 budget. Measuring runs the reference ODE sweep (seconds to minutes), so the measurements
 are made once per actuator with `labrig model compare` and shipped beside the actuator
 file as `<actuator>-methods.csv` (the paper's actuator: `configs/actuators/li2021-methods.csv`,
-from `labrig model compare --dc 1150,2150,3150 --ac 150 --damping 0.02,0.05,0.1 --no-grid
+from `labrig model compare --dc-V 1150,2150,3150 --ac-V 150 --damping 0.02,0.05,0.1 --no-grid
 --scheduler none`, docs/response-methods.md). Sweep planning
 and the GUI's live overlay ask here; without a table they fall back to small-signal, the
 cheapest method, and say so.

@@ -4,7 +4,7 @@ Beyond the sweep's own sense (`sweep_config.sweep_problem`) and the guard's limi
 (`Guard.check_setpoint`): its top frequency against the sample rate and the amplifier's
 bandwidth, its AC amplitude against the smallest response the laser can resolve, and its
 estimated duration against a stated maximum. One function for `labrig sweep`, a campaign's
-dry run and `check-config --bench`, so all refuse alike (decision 0009).
+dry run and `check-config --config`, so all refuse alike (decision 0009).
 """
 
 from __future__ import annotations

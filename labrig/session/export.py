@@ -119,7 +119,7 @@ def raw_bounds(session: Session, from_s: float | None, to_s: float | None) -> tu
     hi = n if to_s is None else round(to_s * fs)
     if not 0 <= lo < hi <= n:
         raise SessionFileError(
-            f"{session.path}: raw slice --from {from_s} --to {to_s} s is outside the "
+            f"{session.path}: raw slice --from-s {from_s} --to-s {to_s} is outside the "
             f"recording (0–{n / fs:g} s; from must be below to)"
         )
     return lo, hi

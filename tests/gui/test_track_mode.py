@@ -221,10 +221,10 @@ def test_the_sweep_controls_refuse_what_the_command_line_refuses(
     for key, text in (("dc", "2000 V"), ("ac", "0.001 V"), ("start", "200 Hz"),
                       ("stop", "290 Hz"), ("points", "25")):
         _type(c.fields[key], text)
-    assert main(["sweep", "--sim", "--dc", "2000", "--ac", "0.001", "--start", "200",
-                 "--stop", "290", "--points", "25", "--out", str(tmp_path / "s.h5")]) == 2
+    assert main(["sweep", "--sim", "--dc-V", "2000", "--ac-V", "0.001", "--start-Hz", "200",
+                 "--stop-Hz", "290", "--points", "25", "--out", str(tmp_path / "s.h5")]) == 2
     cli = capsys.readouterr().err.strip().splitlines()[-1]
-    reason = cli.split("--ac 0.001: ", 1)[1]  # the AC floor the lock-in resolves
+    reason = cli.split("--ac-V 0.001: ", 1)[1]  # the AC floor the lock-in resolves
     assert "lock-in resolves" in reason
     assert c.problems() == [f"AC amplitude Φ_AC = 0.001: {reason}"]
     assert not c.start_button.isEnabled()

@@ -4,7 +4,7 @@ Each case is one kind of bad configuration key, command-line value or file (issu
 list and more; docs/configuration.md tabulates them). A case runs every command that reads
 the input: a bench file through `check-config` and again through `sweep` (the check before
 any voltage), an actuator file through `check-config`, `model` and a bench that uses it, a
-campaign through a run and `check-config --bench`. Every run goes in-process through
+campaign through a run and `check-config --config`. Every run goes in-process through
 `labrig.cli.main` (a few through a subprocess, for the real exit code) and must:
 
 - return 2 with exactly one line on stderr that names what is wrong (the needle);
@@ -31,11 +31,11 @@ from labrig.cli import main
 
 SIM = shipped_config("sim.toml")
 #: A tracking programme: two steps held for 1 s each.
-TRACK = ("--ac", "100", "--steps", "1500", "--hold", "1")
+TRACK = ("--ac-V", "100", "--steps", "1500", "--hold-s", "1")
 BENCH = shipped_config("bench.toml")
 ACTUATOR = shipped_config("actuators/li2021.toml")
 
-SWEEP = ["sweep", "--dc", "2150", "--ac", "20", "--start", "225", "--stop", "260"]
+SWEEP = ["sweep", "--dc-V", "2150", "--ac-V", "20", "--start-Hz", "225", "--stop-Hz", "260"]
 SWEEP += ["--points", "8"]
 
 CAMPAIGN = """name = "quick"
@@ -125,7 +125,7 @@ def actuator_edit(old: str, new: str) -> Runs:
         bench = f.bench(('file = "actuators/li2021.toml"', 'file = "actuators/bad.toml"'))
         return [
             ["check-config", str(path)],
-            ["model", "equilibrium", "--dc", "2150", "--actuator", str(path)],
+            ["model", "equilibrium", "--dc-V", "2150", "--actuator", str(path)],
             [*SWEEP, "--config", str(bench), "--out", str(f.out)],
         ]
 
@@ -139,7 +139,7 @@ def campaign_edit(old: str, new: str, *more: tuple[str, str]) -> Runs:
         path = f.campaign((old, new), *more)
         return [
             ["campaign", str(path), "--sim", "--out", str(f.recordings)],
-            ["check-config", str(path), "--bench", str(SIM)],
+            ["check-config", str(path), "--config", str(SIM)],
         ]
 
     return runs
@@ -390,25 +390,27 @@ CASES: list[tuple[str, Runs, str]] = [
                                              ""))), "--sim"]],
      "sweep is missing"),
     # -- sweep command line --------------------------------------------------------------
-    ("ac-1e-300", sweep_args("--ac", "1e-300"), "--ac 1e-300: must be >="),
-    ("ac-1-mV", sweep_args("--ac", "0.001"), "--ac 0.001: must be >="),
-    ("ac-zero", sweep_args("--ac", "0"), "--ac 0.0: must be > 0 V"),
-    ("dc-negative", sweep_args("--dc", "-1"), "--dc -1.0: must be >= 0 V"),
-    ("start-1e-300", sweep_args("--start", "1e-300"), "--start 1e-300: must be >= 1 Hz"),
-    ("stop-below-start", sweep_args("--start", "300", "--stop", "200"),
-     "--stop 200.0: must be above --start 300 Hz"),
-    ("stop-above-nyquist-cli", sweep_args("--stop", "5000"), "--stop 5000.0: must be <= 2500 Hz"),
+    ("ac-1e-300", sweep_args("--ac-V", "1e-300"), "--ac-V 1e-300: must be >="),
+    ("ac-1-mV", sweep_args("--ac-V", "0.001"), "--ac-V 0.001: must be >="),
+    ("ac-zero", sweep_args("--ac-V", "0"), "--ac-V 0.0: must be > 0 V"),
+    ("dc-negative", sweep_args("--dc-V", "-1"), "--dc-V -1.0: must be >= 0 V"),
+    ("start-1e-300", sweep_args("--start-Hz", "1e-300"), "--start-Hz 1e-300: must be >= 1 Hz"),
+    ("stop-below-start", sweep_args("--start-Hz", "300", "--stop-Hz", "200"),
+     "--stop-Hz 200.0: must be above --start-Hz 300 Hz"),
+    ("stop-above-nyquist-cli", sweep_args("--stop-Hz", "5000"),
+     "--stop-Hz 5000.0: must be <= 2500 Hz"),
     ("points-1", sweep_args("--points", "1"), "--points 1: must be 2"),
     ("points-a-million", sweep_args("--points", "1000000"), "--points 1000000"),
     ("points-not-whole", sweep_args("--points", "2.5"), "argument --points"),
-    ("dc-plus-ac-above-the-limit", sweep_args("--dc", "4950", "--ac", "200"),
+    ("dc-plus-ac-above-the-limit", sweep_args("--dc-V", "4950", "--ac-V", "200"),
      "exceeds the bench limit"),
-    ("ac-above-dc-unipolar", sweep_args("--dc", "100", "--ac", "150"), "would go negative"),
-    ("dc-nan", sweep_args("--dc", "nan"), "argument --dc: 'nan' must be a finite number"),
-    ("ac-inf", sweep_args("--ac", "inf"), "argument --ac: 'inf' must be a finite number"),
-    ("start-not-a-number", sweep_args("--start", "abc"), "argument --start: 'abc' is not a number"),
+    ("ac-above-dc-unipolar", sweep_args("--dc-V", "100", "--ac-V", "150"), "would go negative"),
+    ("dc-nan", sweep_args("--dc-V", "nan"), "argument --dc-V: 'nan' must be a finite number"),
+    ("ac-inf", sweep_args("--ac-V", "inf"), "argument --ac-V: 'inf' must be a finite number"),
+    ("start-not-a-number", sweep_args("--start-Hz", "abc"),
+     "argument --start-Hz: 'abc' is not a number"),
     ("sweep-longer-than-a-day",
-     sweep_args("--start", "1", "--stop", "10", "--points", "20000", "--spacing", "log"),
+     sweep_args("--start-Hz", "1", "--stop-Hz", "10", "--points", "20000", "--spacing", "log"),
      "pass --yes"),
     ("fault-unknown", sweep_args("--fault", "smoke@1"), "unknown fault 'smoke'"),
     ("fault-negative-time", sweep_args("--fault", "overcurrent@-1"), "the time must be >= 0 s"),
@@ -462,8 +464,8 @@ CASES: list[tuple[str, Runs, str]] = [
      "must be a damping ratio in [0, 1)"),
     ("damping-overdamped", command("model", "resonance", "--damping", "1.5"),
      "must be a damping ratio in [0, 1)"),
-    ("model-ac-negative", command("model", "resonance", "--ac", "-5"), "must be a number >= 0"),
-    ("model-dc-nan", command("model", "equilibrium", "--dc", "nan"), "must be a finite number"),
+    ("model-ac-negative", command("model", "resonance", "--ac-V", "-5"), "must be a number >= 0"),
+    ("model-dc-nan", command("model", "equilibrium", "--dc-V", "nan"), "must be a finite number"),
     ("model-method-unknown", command("model", "resonance", "--method", "guess"),
      "invalid choice: 'guess'"),
     ("model-actuator-missing", command("model", "equilibrium", "--actuator", "{root}/nope.toml"),
@@ -495,22 +497,23 @@ CASES: list[tuple[str, Runs, str]] = [
      lambda f: [["check-config", str(f.write("g.toml", bytes(range(256))))]],
      "not a text file"),
     # -- numbers read strictly, and what physics refuses ----------------------------------
-    ("dc-with-underscores", sweep_args("--dc", "1_000"), "argument --dc: '1_000' is not a number"),
-    ("dc-with-spaces", sweep_args("--dc", " 1000"), "argument --dc: ' 1000' is not a number"),
+    ("dc-with-underscores", sweep_args("--dc-V", "1_000"),
+     "argument --dc-V: '1_000' is not a number"),
+    ("dc-with-spaces", sweep_args("--dc-V", " 1000"), "argument --dc-V: ' 1000' is not a number"),
     ("points-with-underscores", sweep_args("--points", "1_0"),
      "argument --points: '1_0' is not a whole number"),
     ("fault-time-with-underscores", sweep_args("--fault", "overcurrent@1_0"),
      "the time after @ must be seconds"),
-    ("ramp-with-underscores", command("track", "--sim", "--ac", "100", "--ramp", "1_000:2000@20",
+    ("ramp-with-underscores", command("track", "--sim", "--ac-V", "100", "--ramp", "1_000:2000@20",
                                       "--out", "{root}/t.h5"), "--ramp: '1_000' is not a number"),
     ("sim-server-port-with-underscores", command("sim-server", "--port", "3_1770"),
      "'3_1770' is not a port number"),
-    ("model-dc-negative", command("model", "equilibrium", "--dc", "-5"),
-     "--dc -5: must be >= 0 V"),
-    ("model-dc-1e9", command("model", "equilibrium", "--dc", "1e9"),
+    ("model-dc-negative", command("model", "equilibrium", "--dc-V", "-5"),
+     "--dc-V -5: must be >= 0 V"),
+    ("model-dc-1e9", command("model", "equilibrium", "--dc-V", "1e9"),
      "no state of it holds that voltage"),
-    ("model-resonance-dc-beyond-breakdown", command("model", "resonance", "--dc", "20000"),
-     "--dc 20000: must be <= 13333 V"),
+    ("model-resonance-dc-beyond-breakdown", command("model", "resonance", "--dc-V", "20000"),
+     "--dc-V 20000: must be <= 13333 V"),
     ("laser-scaling-negative", bench_edit("mm_per_V = 1.0", "mm_per_V = -1.0"),
      "laser.mm_per_V = -1.0: must be a finite number > 0"),
     ("sample-rate-not-whole", bench_edit("sample_rate_Hz = 20000", "sample_rate_Hz = 20000.5"),
@@ -592,7 +595,7 @@ def test_the_real_exit_code_is_2(tmp_path: Path) -> None:
         SIM.read_text().replace("load_capacitance_F = 25e-9", "load_capacitance_F = 1e-30")
     )
     argvs = [
-        [*SWEEP, "--sim", "--ac", "1e-300", "--out", str(tmp_path / ("x" * 300 + ".h5"))],
+        [*SWEEP, "--sim", "--ac-V", "1e-300", "--out", str(tmp_path / ("x" * 300 + ".h5"))],
         ["check-config", str(bad)],
     ]
     env = {**os.environ, "PYTHONPATH": str(Path(__file__).parents[2])}

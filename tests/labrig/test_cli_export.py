@@ -55,7 +55,7 @@ def _rows(path: Path) -> list[dict[str, str]]:
 
 def test_points_csv_has_units_in_the_header(session_path: Path, tmp_path: Path, capsys) -> None:
     out = tmp_path / "out.csv"
-    assert main(["export", str(session_path), "--points", "--csv", str(out)]) == 0
+    assert main(["export", str(session_path), "--points", "--out", str(out)]) == 0
     rows = _rows(out)
     header = list(rows[0])
     assert header == list(POINT_FIELDS)
@@ -71,7 +71,8 @@ def test_raw_slice_from_1_to_2_s_is_that_slice_of_the_file(
     """Checked against /raw read here with h5py: codes × scale_factor + add_offset."""
     out = tmp_path / "raw.csv"
     assert (
-        main(["export", str(session_path), "--raw", "--from", "1", "--to", "2", "--csv", str(out)])
+        main(["export", str(session_path), "--raw", "--from-s", "1", "--to-s", "2", "--out",
+              str(out)])
         == 0
     )
     rows = _rows(out)
@@ -90,7 +91,7 @@ def test_raw_slice_from_1_to_2_s_is_that_slice_of_the_file(
 
 
 def test_events_json_within_a_time_window(session_path: Path, capsys) -> None:
-    assert main(["export", str(session_path), "--events", "--to", "1", "--json"]) == 0
+    assert main(["export", str(session_path), "--events", "--to-s", "1", "--json"]) == 0
     events = json.loads(capsys.readouterr().out)
     assert [e["kind"] for e in events] == ["warning"]
 
@@ -98,9 +99,9 @@ def test_events_json_within_a_time_window(session_path: Path, capsys) -> None:
 @pytest.mark.parametrize(
     ("argv", "says"),
     [
-        (["--raw", "--from", "2", "--to", "9"], "outside the recording (0–3 s"),
-        (["--raw", "--from", "2", "--to", "1"], "from must be below to"),
-        (["--csv", "missing/out.csv"], "does not exist"),
+        (["--raw", "--from-s", "2", "--to-s", "9"], "outside the recording (0–3 s"),
+        (["--raw", "--from-s", "2", "--to-s", "1"], "from must be below to"),
+        (["--out", "missing/out.csv"], "does not exist"),
     ],
 )
 def test_bad_input_one_line_exit_2_nothing_written(
@@ -109,8 +110,8 @@ def test_bad_input_one_line_exit_2_nothing_written(
     out = tmp_path / "x.csv"
     argv = [a.replace("missing/", str(tmp_path / "missing") + "/") for a in argv]
     full = ["export", str(session_path), *argv]
-    if "--csv" not in argv:
-        full += ["--csv", str(out)]
+    if "--out" not in argv:
+        full += ["--out", str(out)]
     assert main(full) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and says in err[0]
@@ -133,21 +134,21 @@ def test_a_campaign_folder_exports_as_one_table_naming_each_session(
         shutil.copy(session_path, folder / name)
     (folder / "summary.csv").write_text("not a session\n", encoding="utf-8")
     out = tmp_path / "all.csv"
-    assert main(["export", str(folder), "--points", "--csv", str(out)]) == 0
+    assert main(["export", str(folder), "--points", "--out", str(out)]) == 0
     rows = _rows(out)
     assert list(rows[0]) == ["session", *POINT_FIELDS]
     assert [r["session"] for r in rows] == ["sweep-01.h5"] * 3 + ["sweep-02.h5"] * 3
     assert [float(r["frequency_Hz"]) for r in rows] == [230.0, 240.0, 250.0] * 2
     assert "6 rows from 2 sessions" in capsys.readouterr().err
 
-    assert main(["export", str(folder), "--events", "--from", "1", "--json"]) == 0
+    assert main(["export", str(folder), "--events", "--from-s", "1", "--json"]) == 0
     events = json.loads(capsys.readouterr().out)
     assert [e["session"] for e in events if e["message"] == "late"] == [
         "sweep-01.h5", "sweep-02.h5"
     ]
     assert all(e["time_s"] >= 1 for e in events)
 
-    assert main(["export", str(folder), "--raw", "--csv", str(tmp_path / "raw.csv")]) == 2
+    assert main(["export", str(folder), "--raw", "--out", str(tmp_path / "raw.csv")]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "--raw exports one session; this folder holds 2" in err[0]
     assert not (tmp_path / "raw.csv").exists()

@@ -130,11 +130,11 @@ def test_a_read_only_recordings_folder_is_refused_before_any_voltage(
         recordings.mkdir()
         recordings.chmod(0o555)
     capsys.readouterr()
-    code = main(["sweep", "--dc", "2150", "--ac", "150", "--start", "200", "--stop", "300",
-                 "--points", "5"])
+    code = main(["sweep", "--dc-V", "2150", "--ac-V", "150", "--start-Hz", "200",
+                 "--stop-Hz", "300", "--points", "5"])
     err = capsys.readouterr().err
     assert code == 2
     assert [line for line in err.splitlines() if "error" in line] == [
-        line for line in err.splitlines() if line.startswith("labrig: error:")]
+        line for line in err.splitlines() if line.startswith("labrig sweep: error:")]
     assert "cannot write there" in err and str(recordings) in err
     assert not list(sim_lab.rglob("*.h5"))

@@ -27,7 +27,7 @@ def run_json(capsys, *argv: str) -> dict:
 
 @pytest.mark.parametrize(("model", "expected"), [("full", 3.5693), ("cubic", 3.5764)])
 def test_equilibrium_json(capsys, model, expected) -> None:
-    data = run_json(capsys, "model", "equilibrium", "--dc", "2150", "--model", model)
+    data = run_json(capsys, "model", "equilibrium", "--dc-V", "2150", "--model", model)
     assert set(data) >= {"dc_V", "stretch", "stable", "model"}
     assert data["stretch"] == pytest.approx(expected, abs=5e-4 if model == "full" else 2e-4)
     assert data["stable"] is True and data["model"] == model and data["dc_V"] == 2150
@@ -42,7 +42,7 @@ def test_equilibrium_json(capsys, model, expected) -> None:
     ],
 )
 def test_resonance_json(capsys, extra, expected, tol) -> None:
-    data = run_json(capsys, "model", "resonance", "--dc", "2150", *extra)
+    data = run_json(capsys, "model", "resonance", "--dc-V", "2150", *extra)
     keys = {
         "dc_V",
         "method",
@@ -59,22 +59,22 @@ def test_resonance_json(capsys, extra, expected, tol) -> None:
 
 def test_computed_cubic_and_elm_amplitude(capsys) -> None:
     computed = run_json(
-        capsys, "model", "resonance", "--dc", "2150", "--model", "cubic", "--cubic", "computed"
+        capsys, "model", "resonance", "--dc-V", "2150", "--model", "cubic", "--cubic", "computed"
     )
-    published = run_json(capsys, "model", "resonance", "--dc", "2150", "--model", "cubic")
+    published = run_json(capsys, "model", "resonance", "--dc-V", "2150", "--model", "cubic")
     assert computed["frequency_Hz"] != pytest.approx(published["frequency_Hz"], abs=1e-3)
     small = run_json(
-        capsys, "model", "resonance", "--dc", "2150", "--method", "elm", "--amplitude", "0"
+        capsys, "model", "resonance", "--dc-V", "2150", "--method", "elm", "--amplitude", "0"
     )
     wide = run_json(
-        capsys, "model", "resonance", "--dc", "2150", "--method", "elm", "--amplitude", "0.2"
+        capsys, "model", "resonance", "--dc-V", "2150", "--method", "elm", "--amplitude", "0.2"
     )
     assert small["frequency_Hz"] == pytest.approx(242.00, abs=0.05)
     assert wide["frequency_Hz"] != pytest.approx(small["frequency_Hz"], abs=0.1)
 
 
 def test_human_output_is_a_short_table(capsys) -> None:
-    code, out, _ = run(capsys, "model", "resonance", "--dc", "2150")
+    code, out, _ = run(capsys, "model", "resonance", "--dc-V", "2150")
     assert code == 0
     assert "242.00 Hz" in out and "k_end" in out and "m·ω²" in out
     assert len(out.splitlines()) < 15
@@ -82,8 +82,8 @@ def test_human_output_is_a_short_table(capsys) -> None:
 
 def test_another_actuator_file(capsys) -> None:
     other = Path(__file__).parents[1] / "models" / "data" / "other_actuator.toml"
-    data = run_json(capsys, "model", "resonance", "--actuator", str(other), "--dc", "1000")
-    paper = run_json(capsys, "model", "resonance", "--dc", "1000")
+    data = run_json(capsys, "model", "resonance", "--actuator", str(other), "--dc-V", "1000")
+    paper = run_json(capsys, "model", "resonance", "--dc-V", "1000")
     assert data["frequency_Hz"] != pytest.approx(paper["frequency_Hz"], rel=0.01)
 
 
@@ -115,8 +115,8 @@ def test_bad_actuator_file_exits_2_with_one_line(capsys, tmp_path, old, new, nee
 @pytest.mark.parametrize(
     "argv",
     [
-        ("model", "resonance", "--dc", "abc"),
-        ("model", "resonance", "--dc", "nan"),
+        ("model", "resonance", "--dc-V", "abc"),
+        ("model", "resonance", "--dc-V", "nan"),
         ("model", "resonance", "--method", "magic"),
         ("model", "resonance", "--s", "-1"),
         ("model", "equilibrium", "--actuator", "/no/such/file.toml"),
@@ -135,7 +135,7 @@ def test_bad_cli_values_exit_2_with_one_line(capsys, argv) -> None:
 
 def test_console_script_entry_point() -> None:
     proc = subprocess.run(
-        [sys.executable, "-m", "labrig.cli", "model", "resonance", "--dc", "2150", "--json"],
+        [sys.executable, "-m", "labrig.cli", "model", "resonance", "--dc-V", "2150", "--json"],
         capture_output=True,
         text=True,
         timeout=60,
@@ -149,15 +149,15 @@ def test_an_answer_beyond_the_films_limits_is_flagged_not_stable(capsys) -> None
     """10 kV: the equilibrium's true field (280 MV/m) is past the film's breakdown field,
     while the film at rest would still hold it: answered, and flagged. (Above 13.3 kV even
     the film at rest breaks down: refused, tests/labrig/test_bad_input.py.)"""
-    data = run_json(capsys, "model", "equilibrium", "--dc", "10000")
+    data = run_json(capsys, "model", "equilibrium", "--dc-V", "10000")
     assert data["physical"] is False and data["stable"] is True
     assert any("breakdown field" in w for w in data["warnings"])
-    code, out, _ = run(capsys, "model", "equilibrium", "--dc", "10000")
+    code, out, _ = run(capsys, "model", "equilibrium", "--dc-V", "10000")
     assert code == 0 and "only on paper: beyond the film's limits" in out
     assert "stable      yes" not in out
-    data = run_json(capsys, "model", "resonance", "--dc", "10000")
+    data = run_json(capsys, "model", "resonance", "--dc-V", "10000")
     assert data["physical"] is False
-    assert run_json(capsys, "model", "equilibrium", "--dc", "2150")["physical"] is True
+    assert run_json(capsys, "model", "equilibrium", "--dc-V", "2150")["physical"] is True
 
 
 @pytest.mark.parametrize(
@@ -165,7 +165,7 @@ def test_an_answer_beyond_the_films_limits_is_flagged_not_stable(capsys) -> None
     [
         ("model", "resonance", "--damping", "-0.1"),
         ("model", "resonance", "--damping", "1.0"),
-        ("model", "resonance", "--ac", "-1"),
+        ("model", "resonance", "--ac-V", "-1"),
     ],
 )
 def test_physically_meaningless_model_values_are_refused(capsys, argv) -> None:

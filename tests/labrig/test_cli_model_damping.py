@@ -22,8 +22,8 @@ from labrig.models.harmonic_balance import find_peak
 @pytest.mark.parametrize(("dc_V", "damping"), [(1150.0, 0.05)])  # the command
 def test_ode_sweep_answers_at_bench_damping_and_agrees_with_harmonic_balance(
         capsys, dc_V, damping) -> None:
-    code = main(["model", "resonance", "--method", "ode-sweep", "--dc", f"{dc_V:g}",
-                 "--ac", "150", "--damping", f"{damping:g}", "--json"])
+    code = main(["model", "resonance", "--method", "ode-sweep", "--dc-V", f"{dc_V:g}",
+                 "--ac-V", "150", "--damping", f"{damping:g}", "--json"])
     out = capsys.readouterr()
     assert code == 0, out.err
     assert out.err == ""

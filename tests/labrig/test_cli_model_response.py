@@ -11,8 +11,8 @@ from labrig.cli import main
 def test_hb_csv_labels_the_three_branches_inside_the_fold(tmp_path, capsys) -> None:
     """2150 V + 800 V AC: 250.8 Hz lies between the folds (≈ 250.4 and 251.2 Hz)."""
     target = tmp_path / "r.csv"
-    code = main(["model", "response", "--dc", "2150", "--ac", "800", "--start", "249.8",
-                 "--stop", "251.8", "--points", "3", "--method", "hb", "--csv", str(target)])
+    code = main(["model", "response", "--dc-V", "2150", "--ac-V", "800", "--start-Hz", "249.8",
+                 "--stop-Hz", "251.8", "--points", "3", "--method", "hb", "--out", str(target)])
     assert code == 0
     with target.open(newline="", encoding="utf-8") as fh:
         rows = list(csv.DictReader(fh))
@@ -25,8 +25,8 @@ def test_hb_csv_labels_the_three_branches_inside_the_fold(tmp_path, capsys) -> N
     assert [r["stability"] for r in middle] == ["stable", "unstable", "stable"]
     assert by_freq[249.8][0]["stability"] == by_freq[251.8][0]["stability"] == "stable"
     capsys.readouterr()
-    code = main(["model", "response", "--dc", "2150", "--ac", "800", "--start", "249.8",
-                 "--stop", "251.8", "--points", "3", "--method", "hb", "--json"])
+    code = main(["model", "response", "--dc-V", "2150", "--ac-V", "800", "--start-Hz", "249.8",
+                 "--stop-Hz", "251.8", "--points", "3", "--method", "hb", "--json"])
     out = json.loads(capsys.readouterr().out)
     assert code == 0 and [b["kind"] for b in out["bifurcations"]] == ["fold", "fold"]
     assert sorted(b["freq_Hz"] for b in out["bifurcations"]) == sorted(out["folds_Hz"])
@@ -39,8 +39,8 @@ def test_response_rows_past_the_films_limits_say_so(tmp_path, capsys) -> None:
     (0.85 f_n) is physical; the curve climbs from there, and at 505 Hz the orbit's largest
     stretch passes 0.95 of the Gent lock (scipy confirms it:
     tests/models/test_film_limits_of_vibrations.py)."""
-    code = main(["model", "response", "--dc", "7500", "--ac", "1200", "--start", "220",
-                 "--stop", "505", "--points", "2", "--method", "hb", "--json"])
+    code = main(["model", "response", "--dc-V", "7500", "--ac-V", "1200", "--start-Hz", "220",
+                 "--stop-Hz", "505", "--points", "2", "--method", "hb", "--json"])
     out = json.loads(capsys.readouterr().out)
     assert code == 0
     by_freq = {round(p["freq_Hz"]): p for p in out["points"]}

@@ -35,7 +35,8 @@ from labrig.measure.acquisition import Acquisition
 from labrig.session.store import Session, SessionFileError, open_session
 
 ROOT = Path(__file__).parents[2]
-COMMAND = ["sweep", "--sim", "--dc", "2150", "--ac", "150", "--start", "200", "--stop", "300"]
+COMMAND = ["sweep", "--sim", "--dc-V", "2150", "--ac-V", "150", "--start-Hz", "200", "--stop-Hz",
+           "300"]
 COMMAND += ["--points", "40"]
 EVENT_KINDS = {"info", "warning", "fault", "pause", "resume", "ending", "stop"}
 _SIM = load_bench(shipped_config("sim.toml"))

@@ -24,13 +24,13 @@ from tests.labrig.conftest import quick_sweep
 SWEEP = [
     "sweep",
     "--sim",
-    "--dc",
+    "--dc-V",
     "2150",
-    "--ac",
+    "--ac-V",
     "20",
-    "--start",
+    "--start-Hz",
     "225",
-    "--stop",
+    "--stop-Hz",
     "260",
     "--points",
     "8",
@@ -63,11 +63,11 @@ def test_json_result_and_the_recorded_file(capsys, tmp_path) -> None:
 @pytest.mark.parametrize(
     ("extra", "needle"),
     [
-        (["--start", "300", "--stop", "200"], "--stop 200.0: must be above --start"),
-        (["--dc", "4950", "--ac", "200"], "exceeds the bench limit"),
-        (["--dc", "100", "--ac", "150"], "would go negative"),
-        (["--stop", "5000"], "must be <= 2500 Hz"),
-        (["--ac", "0"], "--ac 0.0: must be > 0 V"),
+        (["--start-Hz", "300", "--stop-Hz", "200"], "--stop-Hz 200.0: must be above --start-Hz"),
+        (["--dc-V", "4950", "--ac-V", "200"], "exceeds the bench limit"),
+        (["--dc-V", "100", "--ac-V", "150"], "would go negative"),
+        (["--stop-Hz", "5000"], "must be <= 2500 Hz"),
+        (["--ac-V", "0"], "--ac-V 0.0: must be > 0 V"),
         (["--fault", "smoke@1"], "unknown fault 'smoke'"),
         (["--mode", "adaptive"], "--points sets the grid of a uniform sweep"),
     ],
@@ -93,12 +93,13 @@ def test_bad_input_exits_2_with_one_line_and_writes_nothing(
 
 
 def test_the_default_sweep_is_adaptive_and_ends_without_a_warning(capsys, tmp_path) -> None:
-    """The first sweep a user runs (only --dc and --ac): adaptive, no warning event, the
+    """The first sweep a user runs (only --dc-V and --ac-V): adaptive, no warning event, the
     fit ok, and the resonance within 0.05 Hz of the model's prediction for the plant (the
     plant's own physics as the oracle; the uniform 50-point default was creep-unresolved,
     0.045 Hz off with a ±0.013 Hz error bar)."""
     out = tmp_path / "s.h5"
-    assert main(["sweep", "--sim", "--dc", "2150", "--ac", "150", "--out", str(out), "--json"]) == 0
+    assert main(["sweep", "--sim", "--dc-V", "2150", "--ac-V", "150", "--out", str(out),
+                 "--json"]) == 0
     data = json.loads(capsys.readouterr().out)
     assert data["exit_status"] == "success" and data["fit_status"] == "ok"
     assert data["warnings"] == []
@@ -160,13 +161,13 @@ def _start_sweep(tmp_path: Path, out: Path) -> subprocess.Popen:
         "sweep",
         "--config",
         str(cfg),
-        "--dc",
+        "--dc-V",
         "2150",
-        "--ac",
+        "--ac-V",
         "20",
-        "--start",
+        "--start-Hz",
         "200",
-        "--stop",
+        "--stop-Hz",
         "280",
         "--points",
         "40",
@@ -225,13 +226,13 @@ def test_a_missing_driver_is_one_line_exit_1_and_writes_nothing(capsys, tmp_path
             "sweep",
             "--config",
             bench_toml,
-            "--dc",
+            "--dc-V",
             "100",
-            "--ac",
+            "--ac-V",
             "50",
-            "--start",
+            "--start-Hz",
             "10",
-            "--stop",
+            "--stop-Hz",
             "100",
             "--out",
             str(out),
@@ -253,13 +254,13 @@ def test_a_fault_after_the_longest_run_is_refused(tmp_path) -> None:
         [
             "sweep",
             "--sim",
-            "--dc",
+            "--dc-V",
             "2150",
-            "--ac",
+            "--ac-V",
             "150",
-            "--start",
+            "--start-Hz",
             "200",
-            "--stop",
+            "--stop-Hz",
             "300",
             "--points",
             "5",
@@ -282,7 +283,8 @@ def test_a_closed_pipe_is_not_a_traceback() -> None:
     os.close(read)  # the reader has gone before the first byte
     try:
         proc = subprocess.run(
-            [sys.executable, "-m", "labrig.cli", "model", "equilibrium", "--dc", "2150", "--json"],
+            [sys.executable, "-m", "labrig.cli", "model", "equilibrium", "--dc-V", "2150",
+             "--json"],
             stdout=write,
             stderr=subprocess.PIPE,
             text=True,

@@ -62,4 +62,4 @@ def test_without_a_console_the_gui_entry_writes_its_messages_to_the_log(
     sys.stderr.close()
     assert code == 2
     (log,) = tmp_path.rglob("labrig-gui.log")
-    assert "--screenshot and --run-for go together" in log.read_text(encoding="utf-8")
+    assert "--screenshot and --run-for-s go together" in log.read_text(encoding="utf-8")

@@ -213,8 +213,8 @@ def _run(front: str, exit: Exit, toml: Path, tmp: Path, monkeypatch) -> tuple[Tr
             measurement_module, "run_sweep", trigger.wrap(measurement_module.run_sweep)
         )
         out = tmp / "s.h5"
-        args = ["sweep", "--config", str(toml), "--dc", str(DC_V), "--ac", str(AC_V)]
-        args += ["--start", "200", "--stop", "300", "--points", "2", "--out", str(out)]
+        args = ["sweep", "--config", str(toml), "--dc-V", str(DC_V), "--ac-V", str(AC_V)]
+        args += ["--start-Hz", "200", "--stop-Hz", "300", "--points", "2", "--out", str(out)]
         return trigger, main(args + _fault_args(exit))
     if front == "campaign":
         monkeypatch.setattr(campaign_module, "run_sweep", trigger.wrap(campaign_module.run_sweep))

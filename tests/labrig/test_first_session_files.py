@@ -61,8 +61,8 @@ def test_the_first_session_writes_only_into_the_lab_folder(
     first = campaign[: campaign.index("[[sweep]]", campaign.index("[[sweep]]") + 1)]
     (lab / "campaigns" / "first.toml").write_text(first, encoding="utf-8")
     assert main(["doctor"]) == 0
-    assert main(["sweep", "--dc", "2150", "--ac", "150", "--start", "200", "--stop", "300",
-                 "--points", "5"]) == 0
+    assert main(["sweep", "--dc-V", "2150", "--ac-V", "150", "--start-Hz", "200",
+                 "--stop-Hz", "300", "--points", "5"]) == 0
     assert main(["campaign", "campaigns/first.toml"]) == 0
     (session,) = (lab / "recordings").glob("sweep-*.h5")
     assert main(["replay", str(session.relative_to(lab))]) == 0

@@ -1,4 +1,4 @@
-"""Writes that never clobber (labrig/output_file.py), and `labrig export --csv` through them.
+"""Writes that never clobber (labrig/output_file.py), and `labrig export --out` through them.
 
 The targets are the things a careless path names: a device (a private copy of /dev/full
 and /dev/null made with mknod where the tests run as root, so a regression replaces the
@@ -164,10 +164,10 @@ def test_make_folder_refuses_a_file_in_the_way(tmp_path: Path) -> None:
     assert make_folder(tmp_path / "a" / "b").is_dir()
 
 
-# -- labrig export --csv ---------------------------------------------------------------------------
+# -- labrig export --out ---------------------------------------------------------------------------
 def _export(session: Path, target: Path, capsys) -> tuple[int, str]:
     capsys.readouterr()
-    code = main(["export", str(session), "--points", "--csv", str(target)])
+    code = main(["export", str(session), "--points", "--out", str(target)])
     return code, capsys.readouterr().err
 
 
@@ -198,7 +198,7 @@ def _locked(tmp_path: Path) -> Path:
 def test_export_into_a_full_file_system_is_one_line_exit_2(session_path: Path, tmp_path: Path):
     out = tmp_path / "raw.csv"
     proc = subprocess.run(
-        [sys.executable, "-m", "labrig.cli", "export", str(session_path), "--raw", "--csv",
+        [sys.executable, "-m", "labrig.cli", "export", str(session_path), "--raw", "--out",
          str(out)],
         capture_output=True,
         text=True,

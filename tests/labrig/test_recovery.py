@@ -75,8 +75,8 @@ def test_the_api_runs_again_on_the_same_bench(fast_toml, tmp_path, first) -> Non
 
 def test_the_command_line_runs_again_in_the_same_process(fast_toml, tmp_path, capsys) -> None:
     """Guards process-wide state (signal routing, handlers, atexit) left by a failed run."""
-    args = ["sweep", "--config", str(fast_toml), "--dc", "500", "--ac", "50"]
-    args += ["--start", "200", "--stop", "300", "--points", "2"]
+    args = ["sweep", "--config", str(fast_toml), "--dc-V", "500", "--ac-V", "50"]
+    args += ["--start-Hz", "200", "--stop-Hz", "300", "--points", "2"]
     assert main([*args, "--out", str(tmp_path / "a.h5"), "--fault", "buffer-overrun@0.6"]) == 1
     assert main([*args, "--out", str(tmp_path / "b.h5")]) == 0
     assert open_session(tmp_path / "b.h5").attrs["exit_status"] == "success"

@@ -162,7 +162,8 @@ def test_bad_arrays_are_refused_with_the_reason() -> None:
 
 def test_sweep_json_reports_chi2_fit_status_and_warnings(capsys, tmp_path) -> None:
     out = tmp_path / "s.h5"
-    args = ["sweep", "--sim", "--dc", "2150", "--ac", "150", "--start", "225", "--stop", "260"]
+    args = ["sweep", "--sim", "--dc-V", "2150", "--ac-V", "150", "--start-Hz", "225", "--stop-Hz",
+            "260"]
     assert main([*args, "--points", "8", "--out", str(out), "--json"]) == 0
     data = json.loads(capsys.readouterr().out)
     assert isinstance(data["chi2_reduced"], float) and data["chi2_reduced"] > 0

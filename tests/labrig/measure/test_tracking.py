@@ -172,7 +172,7 @@ def test_the_cli_tracks_and_replays(tmp_path, capsys) -> None:
 
     out = tmp_path / "t.h5"
     # a fault after the programme's expected end: said in one warning line, not silently kept
-    code = main(["track", "--sim", "--ac", "100", "--steps", "1500", "--hold", "1.5",
+    code = main(["track", "--sim", "--ac-V", "100", "--steps", "1500", "--hold-s", "1.5",
                  "--fault", "overcurrent@5000", "--out", str(out), "--json"])
     printed = capsys.readouterr()
     summary = json.loads(printed.out)
@@ -184,9 +184,9 @@ def test_the_cli_tracks_and_replays(tmp_path, capsys) -> None:
     assert summary["resonance_at"][0]["dc_V"] == 1500.0
     assert main(["replay", str(out), "--json"]) == 0
     assert json.loads(capsys.readouterr().out)["reproduced"] is True
-    assert main(["track", "--sim", "--ac", "100", "--steps", "1500", "--out",
+    assert main(["track", "--sim", "--ac-V", "100", "--steps", "1500", "--out",
                  str(tmp_path / "u.h5")]) == 2
-    assert "--hold" in capsys.readouterr().err
+    assert "--hold-s" in capsys.readouterr().err
 
 
 def test_abort_ends_a_tracking_run_ramped_to_zero(sim_bench, session_path) -> None:

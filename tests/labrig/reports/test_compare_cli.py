@@ -15,8 +15,8 @@ from labrig.cli import main
 from labrig.models.comparison import METHODS, MODELS
 from labrig.reports.compare import COLUMNS, STABILITY_COLUMNS, read_measurements
 
-COMPARE = ["model", "compare", "--dc", "2150", "--ac", "150", "--damping", "0.02",
-           "--grid-dc", "20000", "--grid-ac", "0", "--json"]
+COMPARE = ["model", "compare", "--dc-V", "2150", "--ac-V", "150", "--damping", "0.02",
+           "--grid-dc-V", "20000", "--grid-ac-V", "0", "--json"]
 
 
 @pytest.fixture(scope="module")
@@ -119,7 +119,7 @@ def test_charts_and_summary_are_written(report):
 
 
 def test_scene_command_reads_the_measurements(report, capsys):
-    code = main(["model", "scene", "--scene", "live-overlay", "--dc", "2150", "--ac", "150",
+    code = main(["model", "scene", "--scene", "live-overlay", "--dc-V", "2150", "--ac-V", "150",
                  "--measurements", str(report), "--json"])
     out = json.loads(capsys.readouterr().out)
     assert code == 0 and out["reason"]
@@ -139,24 +139,25 @@ def test_scene_command_reads_the_measurements(report, capsys):
 
 
 def test_response_command_json_and_csv(tmp_path, capsys):
-    code = main(["model", "response", "--dc", "2150", "--ac", "150", "--start", "230",
-                 "--stop", "250", "--points", "5", "--method", "hb", "--json"])
+    code = main(["model", "response", "--dc-V", "2150", "--ac-V", "150", "--start-Hz", "230",
+                 "--stop-Hz", "250", "--points", "5", "--method", "hb", "--json"])
     out = json.loads(capsys.readouterr().out)
     assert code == 0 and len(out["points"]) == 5
     amps = [p["amplitude"] for p in out["points"]]
     assert max(amps) == amps[2]  # 240 Hz is nearest the 242 Hz resonance
     target = tmp_path / "r.csv"
-    code = main(["model", "response", "--dc", "2150", "--ac", "150", "--start", "235",
-                 "--stop", "245", "--points", "2", "--method", "ode", "--csv", str(target)])
+    code = main(["model", "response", "--dc-V", "2150", "--ac-V", "150", "--start-Hz", "235",
+                 "--stop-Hz", "245", "--points", "2", "--method", "ode", "--out", str(target)])
     assert code == 0 and len(_rows(target)) == 2
 
 
 @pytest.mark.parametrize("argv", [
-    ["model", "response", "--dc", "2150", "--ac", "150", "--start", "250", "--stop", "240"],
-    ["model", "response", "--dc", "2150", "--ac", "-5", "--start", "1", "--stop", "2"],
-    ["model", "compare", "--dc", "abc", "--out", "x"],
+    ["model", "response", "--dc-V", "2150", "--ac-V", "150", "--start-Hz", "250", "--stop-Hz",
+     "240"],
+    ["model", "response", "--dc-V", "2150", "--ac-V", "-5", "--start-Hz", "1", "--stop-Hz", "2"],
+    ["model", "compare", "--dc-V", "abc", "--out", "x"],
     ["model", "compare", "--damping", "-1", "--out", "x"],
-    ["model", "resonance", "--method", "harmonic-balance", "--dc", "2150"],
+    ["model", "resonance", "--method", "harmonic-balance", "--dc-V", "2150"],
 ])
 def test_bad_input_exits_2_with_one_line(argv, capsys):
     try:

@@ -33,7 +33,7 @@ from tests.labrig.fast_bench import write_fast_config
 
 ROOT = Path(__file__).parents[3]
 #: the issue's sweep; the RLIMIT tests run it on the quicker bench (tests/labrig/fast_bench.py)
-SWEEP = ["sweep", "--dc", "2150", "--ac", "150", "--start", "200", "--stop", "300"]
+SWEEP = ["sweep", "--dc-V", "2150", "--ac-V", "150", "--start-Hz", "200", "--stop-Hz", "300"]
 SWEEP += ["--points", "40"]
 LIMIT_BYTES = 600 * 1024
 
@@ -123,7 +123,8 @@ def _check_one_line_and_marked(ran: Ran) -> None:
     assert ran.code == 1, (ran.code, ran.stderr)  # not 139 (SIGSEGV)
     lines = ran.stderr.strip().splitlines()
     assert len(lines) == 1 and "Traceback" not in ran.stderr, ran.stderr
-    assert lines[0].startswith("labrig: error: recording failed: ") and str(ran.out) in lines[0]
+    assert lines[0].startswith("labrig sweep: error: recording failed: ")
+    assert str(ran.out) in lines[0]
     assert "ramped to 0 V" in lines[0] and "marked failed" in lines[0]
     session = open_session(ran.out)
     assert session.complete and session.attrs["exit_status"] == "failed"
