@@ -36,6 +36,20 @@ class OneLineParser(argparse.ArgumentParser):
     def error(self, message: str) -> NoReturn:
         self.exit(EXIT_BAD_INPUT, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
 
+    def parse_args(  # type: ignore[override]
+        self, args: Sequence[str] | None = None, namespace: argparse.Namespace | None = None
+    ) -> argparse.Namespace:
+        """argparse's, but words no command knows are refused under the command's own name
+        (`labrig doctor: error: unrecognized arguments: ...`), not the top parser's."""
+        parsed, extra = self.parse_known_args(args, namespace)
+        if extra:
+            prog = str(getattr(parsed, "command_prog", self.prog))
+            self.exit(
+                EXIT_BAD_INPUT,
+                f"{prog}: error: unrecognized arguments: {' '.join(extra)} (see {prog} --help)\n",
+            )
+        return parsed
+
     def parse_known_args(  # type: ignore[override]
         self, args: Sequence[str] | None = None, namespace: argparse.Namespace | None = None
     ) -> tuple[argparse.Namespace, list[str]]:

@@ -62,16 +62,19 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="stretch amplitude: elm's a (default 0), elm-paper's A (default λ1p)",
     )
     res.add_argument(
-        "--s",
+        "--phase-weight",
+        dest="s",
         type=positive_float,
         default=2.0,
-        help="weight parameter of the paper's phase average (default 2)",
+        metavar="S",
+        help="the weight s of the paper's phase average (elm, elm-paper; default 2)",
     )
     res.add_argument(
         "--ac-V", dest="ac", type=nonnegative_float, default=0.0, metavar="VOLTS",
         help="AC amplitude, V (dynamic methods; default 0)"
     )
-    renamed(res, "--ac", "--ac-V")  # the spelling before decision 0043
+    renamed(res, "--ac", "--ac-V")  # the spellings before decision 0043
+    renamed(res, "--s", "--phase-weight")  # read as seconds beside --hold-s
     res.add_argument(
         "--damping",
         type=damping_ratio,

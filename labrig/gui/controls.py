@@ -55,10 +55,10 @@ from .track_controls import TrackForm
 DEFAULTS = SweepSettings(
     dc_V=2150.0, ac_V=100.0, start_hz=200.0, stop_hz=290.0, points=25, mode="adaptive"
 )
-#: What the plan does with `points`, shown under the estimate.
+#: What the adaptive mode does with `points`, shown under the estimate.
 ADAPTIVE_NOTE = (
-    "adaptive plan: it chooses its own points (a coarse pass, then where the fit needs "
-    "them, at most {max_points}); “points” applies to the uniform plan"
+    "adaptive mode: it chooses its own points (a coarse pass, then where the fit needs "
+    "them, at most {max_points}); “points” applies to the uniform mode"
 )
 #: The longest a single settle or integrate rule may ask for (a sweep of many points
 #: would otherwise run for days on one typo).
@@ -236,7 +236,7 @@ class ControlPanel(QWidget):
         for key in ("dc", "ac", "start", "stop", "points"):
             self._row(form, f[key].spec.label, f[key])
         self._row(form, "spacing", self.spacing)
-        self._row(form, "plan", self.mode)
+        self._row(form, "mode", self.mode)  # the CLI's --mode (decision 0043)
         rules = QGroupBox("Settle and integrate (per point)")
         grid = QFormLayout(rules)
         for key in (

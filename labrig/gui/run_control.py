@@ -56,7 +56,7 @@ def check_sweep_on(bench: Bench, settings: SweepSettings) -> SweepCheck:
 def plan_words(settings: SweepSettings) -> str:
     """The plan in words: the uniform grid's points, or what the adaptive plan decides."""
     if settings.mode == "adaptive":
-        return f"adaptive plan (its own points, at most {settings.max_points})"
+        return f"adaptive mode (its own points, at most {settings.max_points})"
     return f"{settings.points} points ({settings.spacing}, uniform)"
 
 

@@ -118,7 +118,7 @@ def test_bad_actuator_file_exits_2_with_one_line(capsys, tmp_path, old, new, nee
         ("model", "resonance", "--dc-V", "abc"),
         ("model", "resonance", "--dc-V", "nan"),
         ("model", "resonance", "--method", "magic"),
-        ("model", "resonance", "--s", "-1"),
+        ("model", "resonance", "--phase-weight", "-1"),
         ("model", "equilibrium", "--actuator", "/no/such/file.toml"),
         ("model", "resonance", "--method", "elm", "--amplitude", "-0.1"),
         ("model", "resonance", "--method", "elm", "--amplitude", "6"),
