@@ -168,11 +168,13 @@ def run_sim_server(args: argparse.Namespace, source: Any = None) -> int:
 
 def main(argv: list[str] | None = None) -> int:
     """Run the command without the full CLI (`python -m labrig.commands.sim_server`)."""
+    from labrig.cli import name_commands
     from labrig.cli_support import OneLineParser
 
     parser = OneLineParser(prog="labrig")
     sub = parser.add_subparsers(dest="command", parser_class=OneLineParser)
     register(sub)
+    name_commands(parser)  # its errors read `labrig sim-server: error: ...`
     args = parser.parse_args(["sim-server", *(argv if argv is not None else sys.argv[1:])])
     return int(args.handler(args))
 
