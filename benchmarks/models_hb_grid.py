@@ -65,6 +65,7 @@ from labrig.models.frequency_sweep import SweepSettings, find_resonance
 from labrig.models.harmonic_balance import HBPeak, HBSettings, find_peak, response_at
 from labrig.models.hysteresis import BranchPeak, branch_peak, updown_sweep
 from labrig.models.methods import OperatingPoint
+from labrig.models.orbit_vertex import orbit_vertex
 from labrig.models.statics import is_physical
 
 _PARAMS = load_actuator()
@@ -294,45 +295,6 @@ def bench_hb_grid_peak_speed() -> list[BenchResult]:
     return out
 
 
-#: Frequencies of the orbit check, as offsets from harmonic balance's peak (Hz).
-ORBIT_OFFSETS_HZ = (-0.15, -0.1, -0.05, 0.0, 0.05, 0.1, 0.15)
-#: Drive periods each orbit is integrated for; its amplitude is read over the last one,
-#: and its drift against the period half-way.
-ORBIT_PERIODS = 80
-
-
-def _settled_amplitude(dc_V: float, ac_V: float, freq_hz: float, lam0: float, rate0: float,
-                       zeta: float, omega_n: float) -> tuple[float, float]:
-    """(½(max − min) of λ over the last period, its relative change since the middle one)
-    of the equation of motion integrated by scipy alone from (λ, λ̇) at drive phase 0,
-    the dashpot frozen at ζ as harmonic balance has it."""
-    from scipy.integrate import solve_ivp
-
-    w = 2.0 * math.pi * freq_hz
-    period = 2.0 * math.pi / w
-
-    def rhs(t: float, y: np.ndarray) -> list[float]:
-        phi = dc_V + ac_V * math.sin(w * t)
-        return [y[1], -float(_FULL.accel(y[0], phi, zeta)) - 2.0 * _DAMPING * omega_n * y[1]]
-
-    sol = solve_ivp(rhs, (0.0, ORBIT_PERIODS * period), [lam0, rate0], method="DOP853",
-                    rtol=1e-12, atol=1e-13, dense_output=True, max_step=period / 32)
-
-    def amplitude(k: int) -> float:
-        lam = sol.sol(np.linspace((k - 1) * period, k * period, 20001))[0]
-        return 0.5 * (_parabola_extremum(lam, True) - _parabola_extremum(lam, False))
-
-    end = amplitude(ORBIT_PERIODS)
-    return end, (end - amplitude(ORBIT_PERIODS // 2)) / end
-
-
-def _parabola_extremum(wave: np.ndarray, maximum: bool) -> float:
-    i = int(np.argmax(wave) if maximum else np.argmin(wave))
-    a, b, c = wave[i - 1], wave[i], wave[(i + 1) % len(wave)]
-    d = a - 2.0 * b + c
-    return float(b - (a - c) ** 2 / (8.0 * d)) if d != 0 else float(b)
-
-
 @dataclass(frozen=True)
 class OrbitCheck:
     """What the orbit check found at one cell: harmonic balance's peak and its time, and
@@ -353,78 +315,15 @@ class OrbitCheck:
 
 
 def orbit_check(dc_V: float, ac_V: float) -> OrbitCheck:
-    """Harmonic balance's peak against the amplitude time integration keeps on its orbits.
-
-    Harmonic balance's stable solutions on the peak's branch, at the peak ±0.15 Hz (walked
-    there in 0.01 Hz steps from the stable node nearest the peak), each integrated by scipy
-    for ORBIT_PERIODS from its own state: a periodic orbit of the equation of motion holds
-    (drift ≪ the amplitude differences), and the integrated amplitudes peak where the
-    equation of motion's own branch peaks. The oracle is the vertex of the parabola through
-    the largest integrated amplitude and its neighbours. Unlike the branch-following sweep
-    (1e-3 settling from its neighbour's state), nothing here waits for a transient, so a
-    flat top is resolved; a peak at a fold (the branch's end) has no vertex and is listed
-    as such.
-    """
-    from labrig.models.harmonic_balance import HarmonicBalance, _Failed
-
+    """Harmonic balance's peak against the amplitude time integration keeps on its orbits
+    (`models.orbit_vertex`: its stable orbits at the peak ± 0.15 Hz integrated by scipy
+    from their own states; the oracle is the vertex of the integrated amplitudes)."""
     case = f"{dc_V / 1000:g} kV + {ac_V:g} V"
     peak, why, hb_s = _hb(dc_V, ac_V)
     if peak is None:
         return OrbitCheck(case, None, hb_s, None, f"HB failed: {why[:120]}")
-    folds = peak.curve.folds_hz  # a node at a fold would start Newton on either branch
-    # orbits from the curve solved to the curve's own tolerance (1e-6), not the peak
-    # search's 1e-3: an oracle's starting state must be a periodic orbit to integration
-    try:
-        tight = find_peak(_FULL, dc_V, ac_V, _DAMPING, HBSettings(peak_residual_tol=1e-6))
-    except ModelError as exc:
-        return OrbitCheck(case, peak, hb_s, None, "no curve at the curve's tolerance to take "
-                          f"orbits from: {str(exc)[:160]}")
-    nodes = [p for p in tight.curve.points if p.stable and p.amplitude > 0.9 * peak.amplitude
-             and all(abs(p.freq_hz - f) > 0.02 for f in folds)]
-    if not nodes:
-        return OrbitCheck(case, peak, hb_s, None,
-                          "no stable node on the peak's branch away from a fold")
-    node = min(nodes, key=lambda p: abs(p.freq_hz - peak.freq_hz))
-    hb = HarmonicBalance(_FULL, dc_V, ac_V, _DAMPING, harmonics=node.harmonics)
-    to_om = 2.0 * math.pi / hb.omega_n
-    rows: list[tuple[float, float, float, float]] = []  # f, HB amplitude, integrated, drift
-    for side in (-1.0, 1.0):
-        x, f = hb.fit(node.coefficients), node.freq_hz
-        for off in sorted((o for o in ORBIT_OFFSETS_HZ if o * side >= 0), key=abs):
-            target = peak.freq_hz + off
-            steps = max(1, math.ceil(abs(target - f) / 0.01))
-            try:
-                for k in range(1, steps + 1):
-                    x = hb.solve_at((f + (target - f) * k / steps) * to_om, x)
-            except _Failed:  # the branch ends (a fold) before this frequency
-                break
-            f = target
-            point = hb.point(np.concatenate([x, [target * to_om]]))
-            if not point.stable:
-                break
-            if side > 0 and off == 0.0 and any(r[0] == target for r in rows):
-                continue  # the peak itself was measured on the way down
-            lam0, rate0 = point.state_at_phase_zero()
-            amp, drift = _settled_amplitude(dc_V, ac_V, target, lam0, rate0, hb.zeta,
-                                            hb.omega_n)
-            rows.append((target, point.amplitude, amp, drift))
-    rows.sort()
-    if len(rows) < 3:
-        return OrbitCheck(case, peak, hb_s, None, f"{len(rows)} stable orbits within ±0.15 "
-                          "Hz of the peak (the branch ends at a fold)")
-    freqs = np.array([r[0] for r in rows])
-    amps = np.array([r[2] for r in rows])
-    worst_rel = max(abs(r[1] - r[2]) / r[2] for r in rows)
-    worst_drift = max(abs(r[3]) for r in rows)
-    j = int(np.argmax(amps))
-    detail = (f"{len(rows)} orbits {freqs[0]:.3f}–{freqs[-1]:.3f} Hz, |HB − integrated| ≤ "
-              f"{worst_rel:.1e} of the amplitude, drift ≤ {worst_drift:.1e}")
-    if not 0 < j < len(rows) - 1:
-        return OrbitCheck(case, peak, hb_s, None, "largest integrated amplitude at the end "
-                          f"of the checked range ({freqs[j]:.3f} Hz; a peak at a fold); "
-                          f"{detail}")
-    c = np.polyfit(freqs[j - 1 : j + 2] - freqs[j], amps[j - 1 : j + 2], 2)
-    return OrbitCheck(case, peak, hb_s, float(freqs[j] - c[1] / (2.0 * c[0])), detail)
+    found = orbit_vertex(_FULL, dc_V, ac_V, _DAMPING, peak)
+    return OrbitCheck(case, peak, hb_s, found.vertex_hz, found.note)
 
 
 def orbit_check_cell(dc_V: float, ac_V: float) -> list[BenchResult]:
@@ -543,3 +442,107 @@ def bench_hb_peak_tolerance() -> list[BenchResult]:
                         "x"),
         ]
     return out
+
+
+# -- issue 28: the share within 0.05 Hz of the right reference, and the speed ratio --------
+#: At least this share of the cells inside the film with AC drive within 0.05 Hz.
+_SHARE_NEEDED = 0.9
+
+
+def share_cell(model_name: str, dc_V: float, ac_V: float, damping: float
+               ) -> tuple[BenchResult, str, bool | None, float]:
+    """One cell of the share: harmonic balance against the model's own grid reference
+    (`comparison.grid_reference`: from rest where single-valued, else the branch peak or
+    the orbits' vertex), and the compiled ODE sweep's time over harmonic balance's.
+
+    Returns the row, where the cell is ("inside", "beyond" the film or "no reference"),
+    whether harmonic balance is within 0.05 Hz (None outside the count) and the ratio."""
+    from labrig.models.comparison import build_models, grid_reference
+
+    model = build_models(_PARAMS, (model_name,))[model_name]
+    case = f"{model_name}, ζ_d {damping:g}, {dc_V / 1000:g} kV + {ac_V:g} V"
+    op = OperatingPoint(dc_V=dc_V, ac_V=ac_V, damping=damping)
+    ref = grid_reference(_PARAMS, op, GRID_REFERENCE_SETTINGS, model)
+    target = f"|HB - reference| <= {_WITHIN_HZ} Hz"
+    if ref.status == "not-physical":
+        return (BenchResult(f"{case}: beyond the film ({ref.kind}: {ref.reason[:160]}); not "
+                            "counted", ref.elapsed_s, "s"), "beyond", None, math.nan)
+    if ref.frequency_Hz is None:
+        return (BenchResult(f"{case}: no reference ({ref.kind}, {ref.status}: "
+                            f"{ref.reason[:300]})", math.nan, "Hz", target, False),
+                "no reference", False, math.nan)
+    start = time.perf_counter()
+    try:
+        hb_s, peak = wall_seconds(lambda: find_peak(model, dc_V, ac_V, damping))
+    except ModelError as exc:
+        return (BenchResult(f"{case}: reference {ref.frequency_Hz:.4f} Hz ({ref.kind}, "
+                            f"{ref.elapsed_s:.0f} s); HB failed after "
+                            f"{time.perf_counter() - start:.3g} s: {str(exc)[:200]}", math.nan,
+                            "Hz", target, False), "inside", False, math.nan)
+    assert isinstance(peak, HBPeak)
+    if hb_s < 1.0:
+        hb_s = per_call_seconds(lambda: find_peak(model, dc_V, ac_V, damping), repeat=3)
+    try:
+        ode_s, _ = wall_seconds(lambda: find_resonance(model, dc_V, ac_V, damping,
+                                                       SweepSettings()))
+    except ModelError:
+        ode_s = math.nan
+    error = peak.freq_hz - ref.frequency_Hz
+    ok = abs(error) <= _WITHIN_HZ
+    ratio = ode_s / hb_s
+    return (BenchResult(
+        f"{case}: reference {ref.frequency_Hz:.4f} Hz ({ref.kind}, {ref.elapsed_s:.0f} s); "
+        f"HB {peak.freq_hz:.4f} Hz in {hb_s:.3g} s ({peak.curve.max_harmonics_used} "
+        f"harmonics); ODE sweep {ode_s:.3g} s, {ratio:.0f}x (load "
+        f"{os.getloadavg()[0]:.1f}); HB - reference", error, "Hz", target, ok),
+        "inside", ok, ratio)
+
+
+def share_table(model_name: str, damping: float,
+                cells: tuple[tuple[float, float], ...] | None = None,
+                progress: Callable[[BenchResult], None] | None = None) -> list[BenchResult]:
+    """The share at every map cell with AC drive (or `cells`), one model and damping."""
+    cells = cells or tuple((dc, ac) for dc in STABILITY_DC_V for ac in STABILITY_AC_V if ac > 0)
+    out: list[BenchResult] = []
+    counted: list[bool] = []
+    ratios: list[float] = []
+    for dc_V, ac_V in cells:
+        row, _, ok, ratio = share_cell(model_name, dc_V, ac_V, damping)
+        out.append(row)
+        if progress is not None:
+            progress(row)
+        if ok is not None:
+            counted.append(ok)
+        if math.isfinite(ratio):
+            ratios.append(ratio)
+    share = sum(counted) / len(counted) if counted else math.nan
+    out.append(BenchResult(
+        f"{model_name}, ζ_d {damping:g}: cells inside the film with AC drive where HB is "
+        f"within {_WITHIN_HZ} Hz of the reference ({sum(counted)} of {len(counted)})",
+        100.0 * share, "%", f">= {100 * _SHARE_NEEDED:g} %",
+        bool(counted) and share >= _SHARE_NEEDED))
+    if ratios:
+        out += [BenchResult(f"{model_name}, ζ_d {damping:g}: compiled ODE sweep / HB time, "
+                            f"median of {len(ratios)} cells", float(np.median(ratios)), "x",
+                            f">= {_SPEED_RATIO:g}x", float(np.median(ratios)) >= _SPEED_RATIO),
+                BenchResult(f"{model_name}, ζ_d {damping:g}: compiled ODE sweep / HB time, "
+                            "worst cell", min(ratios), "x", f">= {_SPEED_RATIO:g}x",
+                            min(ratios) >= _SPEED_RATIO)]
+    return out
+
+
+def bench_hb_grid_share_full_002() -> list[BenchResult]:
+    """Issue 28's share, full model, ζ_d = 0.02 (hours on a shared 2-core machine)."""
+    return share_table("full", 0.02)
+
+
+def bench_hb_grid_share_full_005() -> list[BenchResult]:
+    return share_table("full", 0.05)
+
+
+def bench_hb_grid_share_cubic_002() -> list[BenchResult]:
+    return share_table("cubic", 0.02)
+
+
+def bench_hb_grid_share_cubic_005() -> list[BenchResult]:
+    return share_table("cubic", 0.05)

@@ -26,7 +26,7 @@ from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, field, replace
 
 from labrig.models.cubic import published_cubic
-from labrig.models.dynamics import start_state
+from labrig.models.dynamics import beyond_film, start_state
 from labrig.models.errors import (
     LinearisationError,
     ModelError,
@@ -35,12 +35,12 @@ from labrig.models.errors import (
 )
 from labrig.models.frequency_sweep import REFERENCE_SETTINGS, SweepSettings, find_resonance
 from labrig.models.full import FullModel
-from labrig.models.harmonic_balance import HBSettings, hb_resonance
+from labrig.models.harmonic_balance import HBPeak, HBSettings, find_peak, hb_resonance
 from labrig.models.methods import OperatingPoint, resonance
 from labrig.models.parameters import ActuatorParams
 from labrig.models.protocol import ActuatorModel
 from labrig.models.resonance import Resonance
-from labrig.models.statics import NOT_PHYSICAL
+from labrig.models.statics import NOT_PHYSICAL, is_physical
 
 log = logging.getLogger(__name__)
 
@@ -58,6 +58,12 @@ REFERENCE_AC_FLOOR_V = 1.0
 #: breakdown field): `models.statics.NOT_PHYSICAL` warnings, decision 0024.
 STATUSES = ("ok", "not-physical", "outside-valid-range", "stretch-limit", "no-convergence",
             "linearisation-invalid", "no-drive", "model-error", "no-reference")
+
+#: What a reference is: the sweep from rest at each frequency (where the response is
+#: single-valued), the peak a stepped sweep reaches following its branch (where it folds,
+#: `models.hysteresis.branch_peak`), or the vertex of integrated periodic orbits (a folded
+#: cell whose branch peaks inside the branch, not at its end: `models.orbit_vertex`).
+REFERENCE_KINDS = ("from-rest", "branch-peak", "orbit-vertex")
 
 #: The stability map: 9 × 6 cells over Φ_DC 0–20 kV × Φ_AC 0–2 kV.
 STABILITY_DC_V = (0.0, 2500.0, 5000.0, 7500.0, 10000.0, 12500.0, 15000.0, 17500.0, 20000.0)
@@ -98,6 +104,7 @@ class MethodRow:
     elapsed_s: float
     status: str
     reason: str = ""
+    reference_kind: str = ""  # the reference's kind (REFERENCE_KINDS; "" without one)
 
     @property
     def answered(self) -> bool:
@@ -116,6 +123,7 @@ class Reference:
     status: str
     reason: str
     settings: SweepSettings
+    kind: str = "from-rest"  # REFERENCE_KINDS
 
 
 def build_models(params: ActuatorParams, names: Sequence[str] = MODELS) -> dict[str, ActuatorModel]:
@@ -148,12 +156,14 @@ def forced_amplitude(model: ActuatorModel, op: OperatingPoint) -> float:
 
 
 def reference(params: ActuatorParams, op: OperatingPoint,
-              settings: SweepSettings = REFERENCE_SETTINGS) -> Reference:
-    """The tight numerical sweep of the full model (never raises: failures are a status)."""
+              settings: SweepSettings = REFERENCE_SETTINGS,
+              model: ActuatorModel | None = None) -> Reference:
+    """The tight numerical sweep of the full model (or of `model`) from rest at each
+    frequency (never raises: failures are a status)."""
     drive = op.ac_V if op.ac_V != 0 else REFERENCE_AC_FLOOR_V
     start = time.perf_counter()
     try:
-        found = find_resonance(FullModel(params), op.dc_V, drive, op.damping, settings)
+        found = find_resonance(model or FullModel(params), op.dc_V, drive, op.damping, settings)
     except ModelError as exc:
         status, reason = classify_error(exc)
         return Reference(op.dc_V, op.ac_V, op.damping, None, time.perf_counter() - start,
@@ -164,6 +174,95 @@ def reference(params: ActuatorParams, op: OperatingPoint,
     note = "; ".join(x for x in (*beyond, note) if x)
     return Reference(op.dc_V, op.ac_V, op.damping, found.freq_hz, time.perf_counter() - start,
                      status, note, settings)
+
+
+def grid_reference(params: ActuatorParams, op: OperatingPoint,
+                   settings: SweepSettings = GRID_REFERENCE_SETTINGS,
+                   model: ActuatorModel | None = None) -> Reference:
+    """The stability grid's reference at `op`: the peak a bench would reach (never raises).
+
+    Harmonic balance's Floquet analysis of the full model at `op` decides the kind. Where
+    the response is single-valued (no fold on its curve), the sweep from rest (`reference`).
+    Where it folds, a sweep from rest measures a basin boundary, not a peak: the reference
+    is the peak a stepped, state-carrying sweep reaches following its branch to its end
+    (`models.hysteresis.branch_peak`, dashpot frozen as harmonic balance has it); where that
+    peak lies inside its branch (not at the fold where the branch ends: a flat top, which
+    the sweep's settling resolves only to its step), the vertex of the integrated periodic
+    orbits around it (`models.orbit_vertex`), when there is one. Where harmonic balance
+    does not converge, the branch peak (whether the curve folds is unknown there); where it
+    says the response passes the film's limits, the sweep from rest, which says the same
+    (`not-physical`) or gives the peak of a response the film survives. At Φ_AC = 0: the
+    sweep from rest's Φ_AC → 0 limit. `model`: another model's own reference (default the
+    full model's, the map's).
+    """
+    model = model or FullModel(params)
+    if op.ac_V == 0:
+        return reference(params, op, settings, model)
+    start = time.perf_counter()
+    try:
+        peak = find_peak(model, op.dc_V, op.ac_V, op.damping)
+    except StretchLimitError as exc:
+        return _from_rest(model, op, settings, start, f"harmonic balance: {exc}")
+    except ModelError as exc:
+        return _branch_reference(model, op, settings, start, None,
+                                 f"harmonic balance did not answer ({classify_error(exc)[0]})")
+    if not is_physical(peak.curve.warnings):
+        return _from_rest(model, op, settings, start,
+                          "harmonic balance: its peak is beyond the film")
+    if not peak.curve.folds_hz:
+        return _from_rest(model, op, settings, start, "")
+    folds = ", ".join(f"{f:.2f}" for f in sorted(peak.curve.folds_hz))
+    return _branch_reference(model, op, settings, start, peak,
+                             f"folded (harmonic balance's folds at {folds} Hz)")
+
+
+def _from_rest(model: ActuatorModel, op: OperatingPoint, settings: SweepSettings,
+               start: float, why: str) -> Reference:
+    ref = reference(model.params, op, settings, model)
+    reason = "; ".join(x for x in (ref.reason, why) if x)
+    return replace(ref, elapsed_s=time.perf_counter() - start, reason=reason)
+
+
+def _branch_reference(model: ActuatorModel, op: OperatingPoint,
+                      settings: SweepSettings, start: float, peak: HBPeak | None,
+                      why: str) -> Reference:
+    """The branch peak (or the orbits' vertex on a flat top) at a folded cell."""
+    from labrig.models.hysteresis import branch_peak
+    from labrig.models.orbit_vertex import orbit_vertex
+
+    try:
+        found = branch_peak(model, op.dc_V, op.ac_V, op.damping)
+    except ModelError as exc:
+        if peak is None:  # nothing says the cell folds: the sweep from rest stands
+            return _from_rest(model, op, settings, start,
+                              f"{why}; the branch sweep failed too: {exc}")
+        status, reason = classify_error(exc)
+        return Reference(op.dc_V, op.ac_V, op.damping, None, time.perf_counter() - start,
+                         status, f"{why}; branch sweep: {reason}", settings, "branch-peak")
+    end = (f"the fold where the {found.direction} branch ends (jump to "
+           f"{found.jump_to_hz:.3f} Hz)" if found.jumped else
+           f"a maximum inside the {found.direction} branch")
+    text = (f"{why}; branch peak {found.freq_hz:.4f} ± {found.resolution_hz:.3f} Hz at "
+            f"{end}, {found.steps} steps, {found.unsettled} unsettled")
+    freq, kind, top = found.freq_hz, "branch-peak", found.max_stretch
+    if not found.jumped and peak is not None:
+        vertex = orbit_vertex(model, op.dc_V, op.ac_V, op.damping, peak)
+        if vertex.vertex_hz is not None:
+            freq, kind = vertex.vertex_hz, "orbit-vertex"
+            top = max(top, vertex.max_stretch)
+            text += f"; orbits' vertex {vertex.vertex_hz:.4f} Hz ({vertex.note})"
+        else:
+            text += f"; no orbits' vertex ({vertex.note})"
+    beyond = list(beyond_film(model, start_state(model, op.dc_V), top))
+    return Reference(op.dc_V, op.ac_V, op.damping, freq, time.perf_counter() - start,
+                     "not-physical" if beyond else "ok", "; ".join([*beyond, text]),
+                     settings, kind)
+
+
+def grid_reference_task(params: ActuatorParams, op: OperatingPoint,
+                        settings: SweepSettings) -> Reference:
+    """`grid_reference` in one process (a picklable task)."""
+    return grid_reference(params, op, in_one_process(settings))
 
 
 def classify_error(exc: Exception) -> tuple[str, str]:
@@ -258,13 +357,14 @@ def row_of(ans: Answer, ref: Reference) -> MethodRow:
     """The answer's row: its error against `ref`, or why there is none."""
     if ans.frequency_Hz is None:
         return MethodRow(ans.method, ans.model, ans.dc_V, ans.ac_V, ans.damping, None,
-                         ref.frequency_Hz, None, ans.elapsed_s, ans.status, ans.reason)
+                         ref.frequency_Hz, None, ans.elapsed_s, ans.status, ans.reason,
+                         ref.kind)
     if ref.frequency_Hz is None:
         status = "no-reference" if ans.status == "ok" else ans.status
         reason = f"reference failed ({ref.status}): {ref.reason}" + (
             f"; {ans.reason}" if ans.reason else "")
         return MethodRow(ans.method, ans.model, ans.dc_V, ans.ac_V, ans.damping,
-                         ans.frequency_Hz, None, None, ans.elapsed_s, status, reason)
+                         ans.frequency_Hz, None, None, ans.elapsed_s, status, reason, ref.kind)
     status, reason = ans.status, ans.reason
     if ref.status == "not-physical" and status != "not-physical":
         # the true response tears the film: no method's answer is an actuator's here
@@ -272,7 +372,7 @@ def row_of(ans: Answer, ref: Reference) -> MethodRow:
             f"; {ans.reason}" if ans.reason else "")
     return MethodRow(ans.method, ans.model, ans.dc_V, ans.ac_V, ans.damping, ans.frequency_Hz,
                      ref.frequency_Hz, ans.frequency_Hz - ref.frequency_Hz, ans.elapsed_s,
-                     status, reason)
+                     status, reason, ref.kind)
 
 
 def run_method(method: str, model: ActuatorModel, op: OperatingPoint, ref: Reference,
@@ -350,14 +450,16 @@ def stability(params: ActuatorParams, damping: float,
               settings: CompareSettings | None = None) -> tuple[list[Reference], list[MethodRow]]:
     """`measure` over the Φ_DC × Φ_AC grid: answers, errors and reasons for failures.
 
-    Unless `settings` say otherwise the reference is `GRID_REFERENCE_SETTINGS`.
+    The reference is `grid_reference` (from rest, the branch peak or the orbits' vertex),
+    unless `settings` say otherwise at `GRID_REFERENCE_SETTINGS`.
     """
     settings = settings or CompareSettings(reference=GRID_REFERENCE_SETTINGS)
     refs, rows = [], []
     for dc in dc_V:
         for ac in ac_V:
-            ref, got = measure(params, OperatingPoint(dc_V=float(dc), ac_V=float(ac),
-                                                      damping=float(damping)), settings)
+            op = OperatingPoint(dc_V=float(dc), ac_V=float(ac), damping=float(damping))
+            ref, got = measure(params, op, settings,
+                               ref=grid_reference(params, op, settings.reference))
             refs.append(ref)
             rows.extend(got)
     return refs, rows

@@ -210,6 +210,7 @@ class BranchPeak:
     jumps: tuple[Jump, ...]  # every jump both legs made, in the order run
     steps: int  # settled steps integrated (the cost)
     unsettled: int  # steps still drifting at the dwell limit (counted as off the branch)
+    max_stretch: float = math.nan  # the largest stretch of the peak's orbit (film limits)
 
 
 @dataclass
@@ -221,6 +222,7 @@ class _Point:
     state: np.ndarray  # [λ, λ̇, ζ]
     phase_rad: float
     climbed: bool = False  # reached by a jump to a larger amplitude
+    max_stretch: float = math.nan  # the largest stretch of the step's orbit
 
 
 @dataclass
@@ -246,8 +248,10 @@ class _Stepper:
         return np.array([self.start.stretch, 0.0, self.start.zeta])
 
     def run(self, freqs_hz: Sequence[float], state: np.ndarray, phase_rad: float,
-            settings: SweepSettings | None = None) -> list[tuple[float, bool, np.ndarray, float]]:
-        """(amplitude, settled, end state, end phase) at each frequency, all from `state`."""
+            settings: SweepSettings | None = None
+            ) -> list[tuple[float, bool, np.ndarray, float, float]]:
+        """(amplitude, settled, end state, end phase, largest stretch) at each frequency,
+        all from `state`."""
         k = len(freqs_hz)
         y0 = np.repeat(np.asarray(state, dtype=float), k)
         out = settle(self.model, self.dc_V, self.ac_V, self.damping, freqs_hz,  # type: ignore[arg-type]
@@ -261,8 +265,8 @@ class _Stepper:
                 f"{p.freq_hz:.3f} Hz: amplitude {p.amplitude:.4g}, stretch up to "
                 f"{p.max_stretch:.4g}, {p.settle_s:.3g} s simulated"
                 + ("" if p.converged else " (unsettled)") for p in out.points))
-        return [(p.amplitude, p.converged, end[:, i].copy(), float(out.end_phase_rad[i]))
-                for i, p in enumerate(out.points)]
+        return [(p.amplitude, p.converged, end[:, i].copy(), float(out.end_phase_rad[i]),
+                 p.max_stretch) for i, p in enumerate(out.points)]
 
 
 def _leg(stepper: _Stepper, first: _Point, sign: float, step_hz: float,
@@ -289,17 +293,17 @@ def _leg(stepper: _Stepper, first: _Point, sign: float, step_hz: float,
             top_hz = beyond_hz  # still climbing at the band's end: follow it on
         if not band_hz[0] <= f <= top_hz:
             break
-        amp, settled, state, phase = stepper.run([f], cur.state, cur.phase_rad)[0]
+        amp, settled, state, phase, top = stepper.run([f], cur.state, cur.phase_rad)[0]
         jump = abs(amp - cur.amplitude) > JUMP_FRACTION * max(amp, cur.amplitude)
         if settled and (not jump or amp > cur.amplitude):
-            points.append(_Point(f, amp, state, phase, climbed=jump))
+            points.append(_Point(f, amp, state, phase, climbed=jump, max_stretch=top))
             continue
         if h > resolution_hz:
             h /= 2.0
             continue
         if jump:  # else a step still drifting at the dwell limit: taken as it is
             jumps.append((len(points) - 1, Jump(direction, cur.freq_hz, f, cur.amplitude, amp)))
-        points.append(_Point(f, amp, state, phase))
+        points.append(_Point(f, amp, state, phase, max_stretch=top))
         h = step_hz
     return _Leg(direction, points, jumps)
 
@@ -309,16 +313,16 @@ def _zoom(stepper: _Stepper, center: _Point, step_hz: float,
     """An ordinary peak: the best of centre ± h, h halved down to the resolution."""
     tight = replace(stepper.settings,
                     amplitude_rtol=min(stepper.settings.amplitude_rtol, PEAK_AMPLITUDE_RTOL))
-    (amp, _, state, phase), = stepper.run([center.freq_hz], center.state, center.phase_rad,
-                                         tight)
-    best, h = _Point(center.freq_hz, amp, state, phase), step_hz
+    (amp, _, state, phase, top), = stepper.run([center.freq_hz], center.state,
+                                              center.phase_rad, tight)
+    best, h = _Point(center.freq_hz, amp, state, phase, max_stretch=top), step_hz
     while h > resolution_hz:
         h /= 2.0
         freqs = [best.freq_hz - h, best.freq_hz + h]
-        for f, (a, _, s, p) in zip(freqs, stepper.run(freqs, best.state, best.phase_rad, tight),
-                                   strict=True):
+        for f, (a, _, s, p, top) in zip(freqs, stepper.run(freqs, best.state, best.phase_rad,
+                                                           tight), strict=True):
             if a > best.amplitude:
-                best = _Point(f, a, s, p)
+                best = _Point(f, a, s, p, max_stretch=top)
     return best, h
 
 
@@ -373,9 +377,9 @@ def branch_peak(
                          f"below the coarse step {step_hz:.4g} Hz")
     band_hz = (lo * f_n, hi * f_n)
     f0 = start * f_n
-    (amp, _, state, phase), = stepper.run([f0], stepper.rest(), 0.0)
-    up = _leg(stepper, _Point(f0, amp, state, phase), 1.0, step_hz, band_hz, resolution_hz,
-              beyond_hz=band_max * f_n)
+    (amp, _, state, phase, top), = stepper.run([f0], stepper.rest(), 0.0)
+    up = _leg(stepper, _Point(f0, amp, state, phase, max_stretch=top), 1.0, step_hz, band_hz,
+              resolution_hz, beyond_hz=band_max * f_n)
     legs = [up]
     top = up.points[int(np.argmax([p.amplitude for p in up.points]))]
     if top is up.points[0] or top.climbed:
@@ -398,7 +402,7 @@ def branch_peak(
         jump_to_hz=None if jump is None else jump.to_hz,
         amplitude_after=None if jump is None else jump.amplitude_after,
         jumps=tuple(j for leg in legs for _, j in leg.jumps), steps=stepper.steps,
-        unsettled=stepper.unsettled,
+        unsettled=stepper.unsettled, max_stretch=point.max_stretch,
     )
 
 

@@ -38,7 +38,9 @@ def _rows(path: Path) -> tuple[MethodRow, ...]:
     if not path.is_file():
         return ()
     with open(path, newline="", encoding="utf-8") as fh:
-        return tuple(_row(r) for r in csv.DictReader(fh))
+        # "#" lines are the table's header: which revision and command measured it
+        return tuple(_row(r) for r in csv.DictReader(line for line in fh
+                                                      if not line.startswith("#")))
 
 
 def _row(r: dict[str, str]) -> MethodRow:
@@ -56,7 +58,8 @@ def _row(r: dict[str, str]) -> MethodRow:
         error_Hz=number("error_Hz"),
         elapsed_s=float(r["elapsed_s"]),
         status=r["status"],
-        reason=r.get("reason", ""),
+        reason=r.get("reason", "") or "",
+        reference_kind=r.get("reference_kind", "") or "",
     )
 
 

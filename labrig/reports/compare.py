@@ -36,6 +36,7 @@ from labrig.models.comparison import (
     MethodRow,
     Reference,
     answer_task,
+    grid_reference_task,
     in_one_process,
     reference_task,
     row_of,
@@ -49,8 +50,9 @@ from labrig.result_cache import ResultCache
 from labrig.task_runner import SERIAL, Task, TaskRunner
 
 COLUMNS = ("method", "model", "dc_V", "ac_V", "damping", "frequency_Hz", "reference_Hz",
-           "error_Hz", "elapsed_s", "status")
-STABILITY_COLUMNS = (*COLUMNS, "reason")
+           "error_Hz", "elapsed_s", "status", "reason")
+#: The map's rows also say what their reference is (`models.comparison.REFERENCE_KINDS`).
+STABILITY_COLUMNS = (*COLUMNS, "reference_kind")
 
 #: The paper's printed values (Li et al. 2021, §4), shown beside ours; never used as results.
 PAPER_SWEEP_HZ = {1150.0: 239.2, 2150.0: 237.7, 3150.0: 236.7}  # its (2-9) sweep, 150 V AC
@@ -65,6 +67,10 @@ STATUS_COLOURS = {
     "linearisation-invalid": "#8c564b", "no-drive": "#bdbdbd", "no-reference": "#e0e0e0",
     "model-error": "#7f7f7f",
 }
+#: A folded cell's mark (its reference kind), in the cell's upper right corner.
+FOLD_MARKERS = {"branch-peak": "^", "orbit-vertex": "v"}
+#: Hatching over a not-physical cell, so it stands apart from the failures' colours.
+NP_HATCH = "////"
 #: The looser boundary on the map: the live overlay's budget (`models.scenes`).
 LOOSE_VALID_ERROR_HZ = 1.0
 STATUS_CODES = {
@@ -119,8 +125,13 @@ def drive_order(op: OperatingPoint) -> float:
     return x / (1.0 + x)
 
 
-def tasks_at(params: ActuatorParams, op: OperatingPoint, settings: CompareSettings) -> list[Task]:
+def tasks_at(params: ActuatorParams, op: OperatingPoint, settings: CompareSettings,
+             grid: bool = False) -> list[Task]:
     """The reference and every method × model at `op`: independent tasks.
+
+    `grid`: the stability grid's reference (`models.comparison.grid_reference`: from rest,
+    the branch peak or the orbits' vertex, as harmonic balance's Floquet analysis says),
+    else the comparison's (from rest).
 
     Every task is cached (kind "reference" or "answer"): a warm run computes nothing and
     starts no cluster; an answer's elapsed time is the one measured when it was computed.
@@ -129,7 +140,9 @@ def tasks_at(params: ActuatorParams, op: OperatingPoint, settings: CompareSettin
     where = f"{op.dc_V:g} V + {op.ac_V:g} V"
     order = drive_order(op)
     ref_settings = in_one_process(settings.reference)  # what reference_task runs
-    tasks = [Task(reference_task, (params, op, settings.reference), kind="reference",
+    tasks = [Task(grid_reference_task if grid else reference_task,
+                  (params, op, settings.reference),
+                  kind="grid-reference" if grid else "reference",
                   inputs={"params": physics, "op": op, "settings": ref_settings},
                   encode=_encode_reference, decode=_reference_decoder(ref_settings),
                   label=f"reference at {where}", priority=2 + order, group="reference",
@@ -152,9 +165,11 @@ def tasks_at(params: ActuatorParams, op: OperatingPoint, settings: CompareSettin
 
 def measure_all(params: ActuatorParams, ops: Sequence[OperatingPoint],
                 settings: CompareSettings, runner: TaskRunner,
-                label: str = "tasks") -> tuple[list[Reference], list[MethodRow]]:
-    """References and rows at every operating point, run as one batch of tasks."""
-    per_op = [tasks_at(params, op, settings) for op in ops]
+                label: str = "tasks", grid: bool = False
+                ) -> tuple[list[Reference], list[MethodRow]]:
+    """References and rows at every operating point, run as one batch of tasks (`grid`:
+    with the stability grid's references)."""
+    per_op = [tasks_at(params, op, settings, grid) for op in ops]
     flat = [t for tasks in per_op for t in tasks]
     results = runner.run(flat, label)
     refs, rows, i = [], [], 0
@@ -193,7 +208,7 @@ def read_rows(path: Path) -> list[MethodRow]:
     """Rows of a compare.csv or stability.csv (the scene choice's measurements)."""
     try:
         with path.open(newline="", encoding="utf-8") as fh:
-            data = list(csv.DictReader(fh))
+            data = list(csv.DictReader(line for line in fh if not line.startswith("#")))
     except OSError as exc:
         raise ConfigError(f"{path}: cannot read measurements ({exc.strerror})") from None
     rows = []
@@ -205,6 +220,7 @@ def read_rows(path: Path) -> list[MethodRow]:
                 frequency_Hz=_opt(d["frequency_Hz"]), reference_Hz=_opt(d["reference_Hz"]),
                 error_Hz=_opt(d["error_Hz"]), elapsed_s=float(d["elapsed_s"]),
                 status=d["status"], reason=d.get("reason", "") or "",
+                reference_kind=d.get("reference_kind", "") or "",
             ))
         except (KeyError, ValueError, TypeError) as exc:
             raise ConfigError(f"{path}: line {i}: not a measurement row ({exc})") from None
@@ -319,10 +335,10 @@ def stability_figure(rows: Sequence[MethodRow]) -> Any:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
     import numpy as np
-    from matplotlib.collections import LineCollection
+    from matplotlib.collections import LineCollection, PatchCollection
     from matplotlib.colors import LogNorm, to_rgba
     from matplotlib.lines import Line2D
-    from matplotlib.patches import Patch
+    from matplotlib.patches import Patch, Rectangle
 
     dcs = sorted({r.dc_V for r in rows})
     acs = sorted({r.ac_V for r in rows})
@@ -358,6 +374,22 @@ def stability_figure(rows: Sequence[MethodRow]) -> Any:
                                                              "linearisation-invalid") else "black"
                     cell_labels.append((xi, yi, text, txt_colour))
             ax.pcolormesh(x_edges, y_edges, colours, edgecolors="white", linewidth=0.7)
+            beyond = [(xi, yi) for xi, dc in enumerate(dcs) for yi, ac in enumerate(acs)
+                      if (r := index.get((method, model, dc, ac))) is not None
+                      and r.status == "not-physical"]
+            if beyond:  # beyond the film is an answer, not a failure: hatched, apart
+                ax.add_collection(PatchCollection(
+                    [Rectangle((x - 0.5, y - 0.5), 1.0, 1.0) for x, y in beyond],
+                    facecolor="none", edgecolor="white", hatch=NP_HATCH, linewidth=0.0,
+                    zorder=2))
+            for kind, marker in FOLD_MARKERS.items():
+                at = [(xi + 0.33, yi + 0.3) for xi, dc in enumerate(dcs)
+                      for yi, ac in enumerate(acs)
+                      if (r := index.get((method, model, dc, ac))) is not None
+                      and r.reference_kind == kind]
+                if at:
+                    ax.scatter(*zip(*at, strict=True), marker=marker, s=16, c="black",
+                               linewidths=0, zorder=5)
             labels.draw(ax, cell_labels)
             for limit, style in ((VALID_ERROR_HZ, "-"), (LOOSE_VALID_ERROR_HZ, "--")):
                 valid = [[_valid(index.get((method, model, dc, ac)), limit) for ac in acs]
@@ -377,8 +409,16 @@ def stability_figure(rows: Sequence[MethodRow]) -> Any:
                 ax.set_ylabel("Φ_AC [kV]")
     sm = plt.cm.ScalarMappable(norm=norm, cmap=cmap)
     fig.colorbar(sm, cax=cax, label="|error| against the reference [Hz]  (number in the cell)")
-    legend = [Patch(color=STATUS_COLOURS[s], label=f"{STATUS_CODES[s]}: {s}")
+    legend = [Patch(facecolor=STATUS_COLOURS[s], edgecolor="white",
+                    hatch=NP_HATCH if s == "not-physical" else None,
+                    label=f"{STATUS_CODES[s]}: {s}" + (" (beyond the film at rest: an answer,"
+                                                       " not a failure)"
+                                                       if s == "not-physical" else ""))
               for s in STATUS_COLOURS]
+    legend += [Line2D([], [], marker=FOLD_MARKERS["branch-peak"], ls="", color="black",
+                      markersize=5, label="folded: reference = the branch peak"),
+               Line2D([], [], marker=FOLD_MARKERS["orbit-vertex"], ls="", color="black",
+                      markersize=5, label="folded: reference = the orbits' vertex")]
     legend += [Line2D([], [], color="black", lw=2.2, ls="-",
                       label=f"validity boundary: ok within {VALID_ERROR_HZ:g} Hz"),
                Line2D([], [], color="black", lw=2.2, ls="--",
@@ -389,7 +429,8 @@ def stability_figure(rows: Sequence[MethodRow]) -> Any:
                      "of the untrusted answer)", title_fontsize=9)
     damping = rows[0].damping if rows else 0.0
     fig.suptitle(f"Where each method works: |error| in Hz, or why it failed (ζ_d = {damping:g};"
-                 " reference: ODE sweep of the full model)", fontsize=12)
+                 " reference: the full model's ODE sweep from rest, or where it folds its "
+                 "branch peak)", fontsize=12)
     return fig
 
 
@@ -774,7 +815,8 @@ def write_report(
         damping = dampings[0] if grid_damping is None else float(grid_damping)
         cells = [OperatingPoint(dc_V=float(dc), ac_V=float(ac), damping=damping)
                  for dc in grid[0] for ac in grid[1]]
-        _, grid_rows = measure_all(params, cells, grid_settings, runner, "stability map tasks")
+        _, grid_rows = measure_all(params, cells, grid_settings, runner, "stability map tasks",
+                                   grid=True)
     t2 = time.perf_counter()
     times = ReportTimes(t1 - t0, t2 - t1)
     written = write_files(out, rows, refs, grid_rows if grid is not None else None, times,

@@ -70,8 +70,8 @@ class _FakeStepper:
 
     def run(self, freqs_hz, state, phase_rad, settings=None):
         self.calls += 1
-        return [(f if f <= self.END_HZ else 1.0, True, np.array([f, 0.0, 0.0]), 0.0)
-                for f in freqs_hz]
+        return [(f if f <= self.END_HZ else 1.0, True, np.array([f, 0.0, 0.0]), 0.0, 1.0)
+                for f in freqs_hz]  # (amplitude, settled, state, phase, largest stretch)
 
 
 def test_bisection_ends_one_promised_step_before_the_jump() -> None:

@@ -105,9 +105,11 @@ class _CurveStepper:
         self.steps = 0
 
     def run(self, freqs_hz: Sequence[float], state: np.ndarray, phase_rad: float,
-            settings: SweepSettings | None = None) -> list[tuple[float, bool, np.ndarray, float]]:
+            settings: SweepSettings | None = None
+            ) -> list[tuple[float, bool, np.ndarray, float, float]]:
         self.steps += len(freqs_hz)
-        return [(self.amplitude(f), True, state, phase_rad) for f in freqs_hz]
+        return [(self.amplitude(f), True, state, phase_rad, 1.0)  # largest stretch 1.0
+                for f in freqs_hz]
 
 
 def _branch_leg_peak(peak_hz: float, beyond_hz: float | None) -> tuple[object, list[float]]:

@@ -114,3 +114,65 @@ def test_the_summary_states_one_speed_ratio_as_one_number(tmp_path) -> None:
     write_summary(path, rows, refs, [], ReportTimes(1.0, 0.0), settings)
     text = path.read_text()
     assert "Harmonic balance is 57× faster than the ODE sweep of the full model" in text
+
+
+def test_a_folded_cell_carries_a_mark_and_a_not_physical_cell_is_hatched() -> None:
+    """A row whose reference is the branch peak or the orbits' vertex gets a small marker
+    (one scatter point at the cell's upper right); a not-physical cell gets a hatched
+    rectangle over it, so it stands apart from the failures' flat colours; a plain ok
+    cell gets neither."""
+    import matplotlib.pyplot as plt
+    from matplotlib.collections import PatchCollection, PathCollection
+
+    from labrig.reports.compare import FOLD_MARKERS, NP_HATCH
+
+    def row(dc: float, ac: float, status: str, kind: str) -> MethodRow:
+        return MethodRow("harmonic-balance", "full", dc, ac, 0.02, 240.0, 240.0, 0.0, 1e-3,
+                         status, "", kind)
+
+    rows = [row(2500.0, 400.0, "ok", "branch-peak"), row(2500.0, 800.0, "ok", "orbit-vertex"),
+            row(0.0, 400.0, "ok", "from-rest"), row(0.0, 800.0, "not-physical", "from-rest")]
+    fig = stability_figure(rows)
+    try:
+        (ax,) = [a for a in fig.axes if a.get_title() == "harmonic-balance (full)"]
+        marks = [c for c in ax.collections if isinstance(c, PathCollection)
+                 and len(c.get_offsets()) == 1 and c.get_sizes()[0] == 16]
+        where = sorted(tuple(np.round(c.get_offsets()[0], 2)) for c in marks)
+        assert where == [(1.33, 0.3), (1.33, 1.3)]  # the two folded cells only
+        assert set(FOLD_MARKERS) == {"branch-peak", "orbit-vertex"}
+        hatched = [c for c in ax.collections if isinstance(c, PatchCollection)]
+        assert len(hatched) == 1 and hatched[0].get_hatch() == NP_HATCH
+        (path,) = hatched[0].get_paths()
+        box = path.get_extents(hatched[0].get_transforms()[0] if len(
+            hatched[0].get_transforms()) else None)
+        assert (box.x0, box.y0, box.x1, box.y1) == (-0.5, 0.5, 0.5, 1.5)  # the (0 V, 800 V) cell
+    finally:
+        plt.close(fig)
+
+
+def test_compare_csv_rows_say_why_and_stability_csv_rows_say_their_reference(tmp_path) -> None:
+    """compare.csv has a `reason` column on every row; stability.csv also `reference_kind`;
+    both read back to the same rows (the "#" header lines of a shipped table skipped)."""
+    import csv
+
+    from labrig.reports.compare import COLUMNS, STABILITY_COLUMNS, read_rows, write_rows
+
+    rows = [MethodRow("harmonic-balance", "full", 5000.0, 400.0, 0.02, None, 253.0, None, 0.1,
+                      "no-convergence", "continuation stopped", "branch-peak"),
+            MethodRow("elm", "cubic", 20000.0, 2000.0, 0.02, 500.0, 400.0, 100.0, 1e-4,
+                      "not-physical", "the reference: beyond the film", "from-rest")]
+    compare, stab = tmp_path / "compare.csv", tmp_path / "stability.csv"
+    write_rows(compare, rows, with_reason=False)
+    write_rows(stab, rows, with_reason=True)
+    with compare.open() as fh:
+        header = next(csv.reader(fh))
+    assert tuple(header) == COLUMNS and "reason" in header and "reference_kind" not in header
+    with stab.open() as fh:
+        assert tuple(next(csv.reader(fh))) == STABILITY_COLUMNS
+    assert STABILITY_COLUMNS[-1] == "reference_kind"
+    assert [r.reason for r in read_rows(compare)] == [r.reason for r in rows]
+    assert read_rows(stab) == rows
+    shipped = tmp_path / "shipped.csv"
+    shipped.write_text("# measured by labrig model compare ...\n# at revision abc\n"
+                       + stab.read_text(), encoding="utf-8")
+    assert read_rows(shipped) == rows
