@@ -184,11 +184,12 @@ def grid_reference(params: ActuatorParams, op: OperatingPoint,
     Harmonic balance's Floquet analysis of the full model at `op` decides the kind. Where
     the response is single-valued (no fold on its curve), the sweep from rest (`reference`).
     Where it folds, a sweep from rest measures a basin boundary, not a peak: the reference
-    is the peak a stepped, state-carrying sweep reaches following its branch to its end
-    (`models.hysteresis.branch_peak`, dashpot frozen as harmonic balance has it); where that
-    peak lies inside its branch (not at the fold where the branch ends: a flat top, which
-    the sweep's settling resolves only to its step), the vertex of the integrated periodic
-    orbits around it (`models.orbit_vertex`), when there is one. Where harmonic balance
+    is the top of the branch a bench follows up. Where that top lies inside the branch (a
+    flat top), the vertex of the amplitudes of harmonic balance's orbits around it, each
+    integrated by scipy from its own state (`models.orbit_vertex`); where it is the fold
+    where the branch ends (no vertex), the peak a stepped, state-carrying sweep reaches
+    following its branch to its end (`models.hysteresis.branch_peak`, dashpot frozen as
+    harmonic balance has it). Where harmonic balance
     does not converge, the branch peak (whether the curve folds is unknown there); where it
     says the response passes the film's limits, the sweep from rest, which says the same
     (`not-physical`) or gives the peak of a response the film survives. At Φ_AC = 0: the
@@ -226,37 +227,47 @@ def _from_rest(model: ActuatorModel, op: OperatingPoint, settings: SweepSettings
 def _branch_reference(model: ActuatorModel, op: OperatingPoint,
                       settings: SweepSettings, start: float, peak: HBPeak | None,
                       why: str) -> Reference:
-    """The branch peak (or the orbits' vertex on a flat top) at a folded cell."""
+    """A folded cell's reference: the orbits' vertex where the branch peaks inside it (a
+    flat top), else the branch peak (its largest amplitude at the fold where it ends).
+
+    The orbit check comes first: where harmonic balance's orbits around its peak, each
+    integrated from its own state, hold and their amplitudes have a vertex, that vertex is
+    the top of the branch, and the stepped sweep (1e-3 settling, steps bisected from
+    0.01 f_n) can fall off that branch before it gets there (7.5 kV + 0.4 kV: 2.4 Hz
+    early, docs/investigations/2026-12-25-the-maps-oracle-at-the-folds.md).
+    """
     from labrig.models.hysteresis import branch_peak
     from labrig.models.orbit_vertex import orbit_vertex
 
+    text = why
+    if peak is not None:
+        vertex = orbit_vertex(model, op.dc_V, op.ac_V, op.damping, peak)
+        if vertex.vertex_hz is not None:
+            beyond = list(beyond_film(model, start_state(model, op.dc_V), vertex.max_stretch))
+            return Reference(
+                op.dc_V, op.ac_V, op.damping, vertex.vertex_hz, time.perf_counter() - start,
+                "not-physical" if beyond else "ok",
+                "; ".join([*beyond, f"{why}; orbits' vertex {vertex.vertex_hz:.4f} Hz "
+                                    f"({vertex.note})"]), settings, "orbit-vertex")
+        text += f"; no orbits' vertex ({vertex.note})"
     try:
         found = branch_peak(model, op.dc_V, op.ac_V, op.damping)
     except ModelError as exc:
         if peak is None:  # nothing says the cell folds: the sweep from rest stands
             return _from_rest(model, op, settings, start,
-                              f"{why}; the branch sweep failed too: {exc}")
+                              f"{text}; the branch sweep failed too: {exc}")
         status, reason = classify_error(exc)
         return Reference(op.dc_V, op.ac_V, op.damping, None, time.perf_counter() - start,
-                         status, f"{why}; branch sweep: {reason}", settings, "branch-peak")
+                         status, f"{text}; branch sweep: {reason}", settings, "branch-peak")
     end = (f"the fold where the {found.direction} branch ends (jump to "
            f"{found.jump_to_hz:.3f} Hz)" if found.jumped else
            f"a maximum inside the {found.direction} branch")
-    text = (f"{why}; branch peak {found.freq_hz:.4f} ± {found.resolution_hz:.3f} Hz at "
-            f"{end}, {found.steps} steps, {found.unsettled} unsettled")
-    freq, kind, top = found.freq_hz, "branch-peak", found.max_stretch
-    if not found.jumped and peak is not None:
-        vertex = orbit_vertex(model, op.dc_V, op.ac_V, op.damping, peak)
-        if vertex.vertex_hz is not None:
-            freq, kind = vertex.vertex_hz, "orbit-vertex"
-            top = max(top, vertex.max_stretch)
-            text += f"; orbits' vertex {vertex.vertex_hz:.4f} Hz ({vertex.note})"
-        else:
-            text += f"; no orbits' vertex ({vertex.note})"
-    beyond = list(beyond_film(model, start_state(model, op.dc_V), top))
-    return Reference(op.dc_V, op.ac_V, op.damping, freq, time.perf_counter() - start,
+    text += (f"; branch peak {found.freq_hz:.4f} ± {found.resolution_hz:.3f} Hz at {end}, "
+             f"{found.steps} steps, {found.unsettled} unsettled")
+    beyond = list(beyond_film(model, start_state(model, op.dc_V), found.max_stretch))
+    return Reference(op.dc_V, op.ac_V, op.damping, found.freq_hz, time.perf_counter() - start,
                      "not-physical" if beyond else "ok", "; ".join([*beyond, text]),
-                     settings, kind)
+                     settings, "branch-peak")
 
 
 def grid_reference_task(params: ActuatorParams, op: OperatingPoint,

@@ -67,20 +67,20 @@ def test_a_single_valued_cell_takes_the_sweep_from_rest(calls) -> None:
     assert (ref.kind, ref.frequency_Hz, calls.seen) == ("from-rest", 250.0, ["hb", "from-rest"])
 
 
-def test_a_folded_cell_ending_in_a_jump_takes_the_branch_peak(calls) -> None:
+def test_a_folded_cell_with_a_vertex_takes_the_orbits_vertex_and_no_branch_sweep(calls) -> None:
     ref = grid_reference(calls.params, OP)
-    assert (ref.kind, ref.frequency_Hz, ref.status) == ("branch-peak", 254.51, "ok")
-    assert calls.seen == ["hb", "branch"]
-    assert "251.48, 254.83" in ref.reason and "jump to 254.520 Hz" in ref.reason
+    assert (ref.kind, ref.frequency_Hz, ref.status) == ("orbit-vertex", 254.505, "ok")
+    assert calls.seen == ["hb", "orbits"]
+    assert "251.48, 254.83" in ref.reason and "7 orbits" in ref.reason
 
 
-def test_a_folded_cell_with_a_maximum_inside_its_branch_takes_the_orbits_vertex(calls) -> None:
-    calls.state["branch"] = _branch(False)
-    ref = grid_reference(calls.params, OP)
-    assert (ref.kind, ref.frequency_Hz) == ("orbit-vertex", 254.505)
-    assert calls.seen == ["hb", "branch", "orbits"]
+def test_a_folded_cell_peaking_at_its_fold_takes_the_branch_peak(calls) -> None:
+    """No vertex (the branch ends at its largest amplitude): the stepped sweep's peak."""
     calls.state["vertex"] = OrbitVertex(None, "a peak at a fold", 2, 1.5)
-    assert grid_reference(calls.params, OP).kind == "branch-peak"  # no vertex: the branch
+    ref = grid_reference(calls.params, OP)
+    assert (ref.kind, ref.frequency_Hz) == ("branch-peak", 254.51)
+    assert calls.seen == ["hb", "orbits", "branch"]
+    assert "jump to 254.520 Hz" in ref.reason and "a peak at a fold" in ref.reason
 
 
 def test_where_harmonic_balance_fails_the_branch_peak_decides(calls) -> None:
@@ -97,8 +97,11 @@ def test_beyond_the_film_the_sweep_from_rest_says_so(calls) -> None:
     assert grid_reference(calls.params, OP).kind == "from-rest"
 
 
-def test_a_branch_peak_past_the_films_limit_is_not_physical(calls) -> None:
-    """The peak's orbit's largest stretch against the film's limit (decision 0024)."""
+def test_a_reference_past_the_films_limit_is_not_physical(calls) -> None:
+    """The reference orbit's largest stretch against the film's limit (decision 0024)."""
+    calls.state["vertex"] = OrbitVertex(254.505, "7 orbits", 7, 50.0)
+    assert grid_reference(calls.params, OP).status == "not-physical"
+    calls.state["vertex"] = OrbitVertex(None, "a peak at a fold", 2, 1.5)
     calls.state["branch"] = SimpleNamespace(**{**vars(_branch(True)), "max_stretch": 50.0})
     ref = grid_reference(calls.params, OP)
     assert ref.status == "not-physical" and ref.kind == "branch-peak"
