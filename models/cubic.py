@@ -10,6 +10,7 @@ outside it carry a warning.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -63,6 +64,29 @@ class CubicModel:
 
     def dashpot_rate(self, lam: Float, zeta: Float) -> Float:
         return 0.0 * lam
+
+    def sine_batch_rhs(self, dc_V: float, ac_V: float, omega_rad_s: np.ndarray,
+                       phase_rad: np.ndarray, damping_rate: float
+                       ) -> Callable[[float, np.ndarray], np.ndarray]:
+        """dy/dt of a batch under Φ_i = Φ_DC + Φ_AC sin(ω_i t + φ_i), compiled
+        (`models.cubic_compiled`, as the full model's; imported on first use). A scalar
+        phase is given to every trajectory; the lengths are checked here."""
+        from labrig.models.cubic_compiled import CONSTANTS, sine_batch_rhs
+
+        constants = np.array([getattr(self, name) for name in CONSTANTS], dtype=float)
+        omega = np.ascontiguousarray(np.ravel(omega_rad_s), dtype=float)
+        try:
+            phase = np.ascontiguousarray(np.broadcast_to(np.asarray(phase_rad, dtype=float),
+                                                         omega.shape))
+        except ValueError:
+            raise ModelError(f"{self.name} model: {np.size(phase_rad)} drive phases for "
+                             f"{omega.size} trajectories") from None
+        dc, ac, rate = float(dc_V), float(ac_V), float(damping_rate)
+
+        def rhs(t: float, y: np.ndarray) -> np.ndarray:
+            return sine_batch_rhs(t, y, constants, dc, ac, omega, phase, rate)
+
+        return rhs
 
     def stretch_domain(self, zeta: float | None = None) -> tuple[float, float]:
         return (0.0, np.inf)
