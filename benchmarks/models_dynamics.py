@@ -76,3 +76,39 @@ def bench_equation_of_motion_compiled() -> list[BenchResult]:
         # The two differ in the last bits (rounding; 1.3e-11 Hz measured): adaptive steps
         # may magnify that, so the bound is far below the sweep's 0.02 Hz, not at rounding.
     ]
+
+
+def bench_cubic_equation_of_motion_compiled() -> list[BenchResult]:
+    """The cubic's `ode-sweep` (default `SweepSettings`, one process) at two map cells
+    with its compiled right-hand side (`models.cubic_compiled`) and through numpy's
+    `accel`, alternately, twice each, in one process."""
+    from dataclasses import replace
+
+    from labrig.models.cubic import published_cubic
+
+    cubic = published_cubic(_PARAMS)
+    settings = replace(SweepSettings(), workers=1)
+    out: list[BenchResult] = []
+    find_resonance(cubic, 2500.0, 400.0, _DAMPING, replace(settings, freq_tol_hz=1.0))  # compile
+    for dc, ac in ((2500.0, 400.0), (5000.0, 800.0)):
+        variants = (("compiled", cubic), ("numpy", NumpySeparateTerms(cubic)))
+        times: dict[str, list[float]] = {name: [] for name, _ in variants}
+        freqs: dict[str, float] = {}
+        for _ in range(2):
+            for name, model in variants:
+                t, found = wall_seconds(lambda m=model, d=dc, a=ac: find_resonance(
+                    m, d, a, _DAMPING, settings))
+                times[name].append(t)
+                freqs[name] = found.freq_hz  # type: ignore[attr-defined]
+        best = {name: min(t) for name, t in times.items()}
+        diff = abs(freqs["compiled"] - freqs["numpy"])
+        out += [
+            BenchResult(f"cubic ode-sweep {dc:g} V + {ac:g} V, compiled right-hand side",
+                        best["compiled"], "s"),
+            BenchResult(f"cubic ode-sweep {dc:g} V + {ac:g} V, numpy accel", best["numpy"], "s"),
+            BenchResult(f"{dc:g} V + {ac:g} V: numpy / compiled (best of 2 each; peaks differ "
+                        f"by {diff:.1e} Hz)", best["numpy"] / best["compiled"], "x",
+                        "> 1, same peak to 1e-6 Hz",
+                        best["numpy"] > best["compiled"] and diff < 1e-6),
+        ]
+    return out
