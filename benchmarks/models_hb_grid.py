@@ -501,8 +501,15 @@ def share_cell(model_name: str, dc_V: float, ac_V: float, damping: float
 def share_table(model_name: str, damping: float,
                 cells: tuple[tuple[float, float], ...] | None = None,
                 progress: Callable[[BenchResult], None] | None = None) -> list[BenchResult]:
-    """The share at every map cell with AC drive (or `cells`), one model and damping."""
-    cells = cells or tuple((dc, ac) for dc in STABILITY_DC_V for ac in STABILITY_AC_V if ac > 0)
+    """The share at the map's cells a unipolar bench drives (0 < Φ_AC ≤ Φ_DC; or `cells`),
+    one model and damping; the cells beyond the film are listed, not counted.
+
+    The Φ_DC = 0 column is left out: there the force acts at 2f only (Φ² = Φ_AC² sin²), so
+    the primary resonance in the drive's frequency lies near f_n/2, below every method's
+    band (0.6–3 f_n); the reference finds no peak there either
+    (docs/investigations/2026-12-25-the-maps-oracle-at-the-folds.md)."""
+    cells = cells or tuple((dc, ac) for dc in STABILITY_DC_V for ac in STABILITY_AC_V
+                           if 0 < ac <= dc)
     out: list[BenchResult] = []
     counted: list[bool] = []
     ratios: list[float] = []

@@ -18,7 +18,7 @@ import numpy as np
 from labrig.models.errors import ModelError
 from labrig.models.full import FullModel
 from labrig.models.parameters import ActuatorParams
-from labrig.models.protocol import Float
+from labrig.models.protocol import Float, bind_sine_kernel
 from labrig.models.taylor import Taylor
 
 #: Default tolerance on the cubic's stiffness relative to the full model's, for validity.
@@ -74,19 +74,8 @@ class CubicModel:
         from labrig.models.cubic_compiled import CONSTANTS, sine_batch_rhs
 
         constants = np.array([getattr(self, name) for name in CONSTANTS], dtype=float)
-        omega = np.ascontiguousarray(np.ravel(omega_rad_s), dtype=float)
-        try:
-            phase = np.ascontiguousarray(np.broadcast_to(np.asarray(phase_rad, dtype=float),
-                                                         omega.shape))
-        except ValueError:
-            raise ModelError(f"{self.name} model: {np.size(phase_rad)} drive phases for "
-                             f"{omega.size} trajectories") from None
-        dc, ac, rate = float(dc_V), float(ac_V), float(damping_rate)
-
-        def rhs(t: float, y: np.ndarray) -> np.ndarray:
-            return sine_batch_rhs(t, y, constants, dc, ac, omega, phase, rate)
-
-        return rhs
+        return bind_sine_kernel(sine_batch_rhs, constants, self.name, dc_V, ac_V, omega_rad_s,
+                                phase_rad, damping_rate)
 
     def stretch_domain(self, zeta: float | None = None) -> tuple[float, float]:
         return (0.0, np.inf)

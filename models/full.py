@@ -17,9 +17,8 @@ from collections.abc import Callable
 
 import numpy as np
 
-from labrig.models.errors import ModelError
 from labrig.models.parameters import ActuatorParams
-from labrig.models.protocol import Float
+from labrig.models.protocol import Float, bind_sine_kernel
 
 
 class FullModel:
@@ -132,20 +131,8 @@ class FullModel:
         """
         from labrig.models.full_compiled import sine_batch_rhs
 
-        constants = self.kernel_constants
-        omega = np.ascontiguousarray(np.ravel(omega_rad_s), dtype=float)
-        try:
-            phase = np.ascontiguousarray(np.broadcast_to(np.asarray(phase_rad, dtype=float),
-                                                         omega.shape))
-        except ValueError:
-            raise ModelError(f"{self.name} model: {np.size(phase_rad)} drive phases for "
-                             f"{omega.size} trajectories") from None
-        dc, ac, rate = float(dc_V), float(ac_V), float(damping_rate)
-
-        def rhs(t: float, y: np.ndarray) -> np.ndarray:
-            return sine_batch_rhs(t, y, constants, dc, ac, omega, phase, rate)
-
-        return rhs
+        return bind_sine_kernel(sine_batch_rhs, self.kernel_constants, self.name, dc_V, ac_V,
+                                omega_rad_s, phase_rad, damping_rate)
 
     @property
     def kernel_constants(self) -> np.ndarray:

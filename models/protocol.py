@@ -13,13 +13,39 @@ Forcing quadratic in Φ (the Maxwell stress) makes harmonic balance's drive colu
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from typing import Protocol, runtime_checkable
 
 import numpy as np
 
+from labrig.models.errors import ModelError
 from labrig.models.parameters import ActuatorParams
 
 Float = float | np.ndarray
+#: A compiled sine-batch kernel: (t, y, constants, Φ_DC, Φ_AC, ω (n), φ (n), damping) → dy/dt.
+SineKernel = Callable[..., np.ndarray]
+
+
+def bind_sine_kernel(kernel: SineKernel, constants: np.ndarray, model_name: str, dc_V: float,
+                     ac_V: float, omega_rad_s: np.ndarray, phase_rad: np.ndarray | float,
+                     damping_rate: float) -> Callable[[float, np.ndarray], np.ndarray]:
+    """A model's `sine_batch_rhs` from its compiled kernel: rhs(t, y) with the drive bound.
+
+    A scalar phase is given to every trajectory, as numpy would broadcast it; a compiled
+    loop checks no lengths, so they are checked here."""
+    omega = np.ascontiguousarray(np.ravel(omega_rad_s), dtype=float)
+    try:
+        phase = np.ascontiguousarray(np.broadcast_to(np.asarray(phase_rad, dtype=float),
+                                                     omega.shape))
+    except ValueError:
+        raise ModelError(f"{model_name} model: {np.size(phase_rad)} drive phases for "
+                         f"{omega.size} trajectories") from None
+    dc, ac, rate = float(dc_V), float(ac_V), float(damping_rate)
+
+    def rhs(t: float, y: np.ndarray) -> np.ndarray:
+        return kernel(t, y, constants, dc, ac, omega, phase, rate)
+
+    return rhs
 
 
 @runtime_checkable
