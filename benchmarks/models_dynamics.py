@@ -9,6 +9,7 @@ from __future__ import annotations
 
 from labrig.benchmarking import BenchResult, per_call_seconds, wall_seconds
 from labrig.models import FullModel, load_actuator
+from labrig.models.cubic import CubicModel
 from labrig.models.frequency_sweep import REFERENCE_SETTINGS, SweepSettings, find_resonance
 from labrig.models.harmonic_balance import find_peak
 from labrig.models.protocol import ModelWrapper
@@ -78,20 +79,28 @@ def bench_equation_of_motion_compiled() -> list[BenchResult]:
     ]
 
 
+class _NumpyCubic(CubicModel):
+    """The published cubic without its compiled right-hand side (a wrapper would do, but
+    the statics tell a cubic by its class): time integration calls numpy's `accel`."""
+
+    sine_batch_rhs = None  # type: ignore[assignment]
+
+
 def bench_cubic_equation_of_motion_compiled() -> list[BenchResult]:
     """The cubic's `ode-sweep` (default `SweepSettings`, one process) at two map cells
     with its compiled right-hand side (`models.cubic_compiled`) and through numpy's
     `accel`, alternately, twice each, in one process."""
-    from dataclasses import replace
+    from dataclasses import fields, replace
 
     from labrig.models.cubic import published_cubic
 
     cubic = published_cubic(_PARAMS)
+    numpy_cubic = _NumpyCubic(**{f.name: getattr(cubic, f.name) for f in fields(cubic)})
     settings = replace(SweepSettings(), workers=1)
     out: list[BenchResult] = []
     find_resonance(cubic, 2500.0, 400.0, _DAMPING, replace(settings, freq_tol_hz=1.0))  # compile
     for dc, ac in ((2500.0, 400.0), (5000.0, 800.0)):
-        variants = (("compiled", cubic), ("numpy", NumpySeparateTerms(cubic)))
+        variants = (("compiled", cubic), ("numpy", numpy_cubic))
         times: dict[str, list[float]] = {name: [] for name, _ in variants}
         freqs: dict[str, float] = {}
         for _ in range(2):

@@ -146,7 +146,8 @@ def _rhs_factory(
     # The compiled right-hand side only where the model's own class defines it: a wrapper
     # that hands other attributes on (`__getattr__`) must not reach the wrapped model's,
     # whose terms it may change (the frozen dashpot of models.hysteresis).
-    if isinstance(voltage, SineBatch) and hasattr(type(model), "sine_batch_rhs"):
+    # (a subclass opts out with `sine_batch_rhs = None`: the numpy path, for a benchmark)
+    if isinstance(voltage, SineBatch) and getattr(type(model), "sine_batch_rhs", None):
         if np.size(voltage.omega_rad_s) != n:  # the compiled loop reads n from the drive
             raise ModelError(f"{model.name} model: {np.size(voltage.omega_rad_s)} sine "
                              f"drives for a batch of {n} trajectories")
