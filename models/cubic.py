@@ -10,6 +10,7 @@ outside it carry a warning.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -17,7 +18,7 @@ import numpy as np
 from labrig.models.errors import ModelError
 from labrig.models.full import FullModel
 from labrig.models.parameters import ActuatorParams
-from labrig.models.protocol import Float
+from labrig.models.protocol import Float, bind_sine_kernel
 from labrig.models.taylor import Taylor
 
 #: Default tolerance on the cubic's stiffness relative to the full model's, for validity.
@@ -63,6 +64,18 @@ class CubicModel:
 
     def dashpot_rate(self, lam: Float, zeta: Float) -> Float:
         return 0.0 * lam
+
+    def sine_batch_rhs(self, dc_V: float, ac_V: float, omega_rad_s: np.ndarray,
+                       phase_rad: np.ndarray, damping_rate: float
+                       ) -> Callable[[float, np.ndarray], np.ndarray]:
+        """dy/dt of a batch under Φ_i = Φ_DC + Φ_AC sin(ω_i t + φ_i), compiled
+        (`models.cubic_compiled`, as the full model's; imported on first use). A scalar
+        phase is given to every trajectory; the lengths are checked here."""
+        from labrig.models.cubic_compiled import CONSTANTS, sine_batch_rhs
+
+        constants = np.array([getattr(self, name) for name in CONSTANTS], dtype=float)
+        return bind_sine_kernel(sine_batch_rhs, constants, self.name, dc_V, ac_V, omega_rad_s,
+                                phase_rad, damping_rate)
 
     def stretch_domain(self, zeta: float | None = None) -> tuple[float, float]:
         return (0.0, np.inf)
