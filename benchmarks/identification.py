@@ -7,11 +7,15 @@ Every figure is held to the plant's own film: a seeded draw about the paper's va
   held 60 s, 100 V AC; one 31-point sweep at 3 kV): how many of the seven default
   parameters the data identify, the largest |value - truth|/σ among them (target < 2.5),
   the refitted model's largest error at 1, 2 and 4 kV against the plant (target ≤ 0.2 Hz),
-  the least squares' wall time (target ≤ 10 s), and the tracker's per-row uncertainty
-  against the Allan deviation of its rows about the fitted model.
+  the least squares' wall time (target ≤ 10 s), the posterior's (MCMC on 2 processes,
+  target ≤ 120 s) with its convergence (acceptance, autocorrelation time), the tracker's
+  per-row uncertainty and the bins' σ against the Allan deviation of the rows about the
+  fitted model, and the fitted noise model.
 - coverage: over 20 seeds of the short experiment (5 kS/s, 15 s holds), per parameter, how
-  often the 68 % interval (±1σ) holds the truth (target 55-80 %) and how often ±2.5σ does.
-  Takes 4-6 min on the shared machine; the recovery about 2 min.
+  often the least squares' 68 % interval (±1σ) and the posterior's (16-84 %) hold the
+  truth (target 55-80 % for both) and how often ±2.5σ does. The posterior per seed is
+  the default chain on 2 processes. Takes 20-40 min on the shared machine; the recovery
+  about 4 min.
 """
 
 from __future__ import annotations
@@ -24,9 +28,10 @@ import numpy as np
 from labrig.bench.config import load_bench
 from labrig.bench.instruments import plan_bench
 from labrig.benchmarking import BenchResult
-from labrig.identify.datasets import read_session
+from labrig.identify.datasets import BIN_S, read_session
 from labrig.identify.fit import FitResult
 from labrig.identify.parameters import DEFAULT_FREE, Film
+from labrig.identify.posterior import Posterior, PosteriorSettings, sample_posterior
 from labrig.identify.residuals import predict
 from labrig.identify.session_fit import FitProblem, load_problem
 from labrig.identify.virtual_experiment import HiddenFilmRun, measure_hidden_film
@@ -36,6 +41,7 @@ from labrig.models import FullModel, small_signal
 UNMEASURED_V = (1000.0, 2000.0, 4000.0)
 PLANT_DAMPING = 0.05  # configs/sim.toml's [sim] damping_ratio
 COVERAGE_SEEDS = range(100, 120)
+POSTERIOR = PosteriorSettings(processes=2)
 
 
 def _fit(run: HiddenFilmRun) -> tuple[FitProblem, FitResult]:
@@ -46,7 +52,7 @@ def _fit(run: HiddenFilmRun) -> tuple[FitProblem, FitResult]:
 def bench_recovery() -> list[BenchResult]:
     with tempfile.TemporaryDirectory() as tmp:
         run = measure_hidden_film(Path(tmp), seed=7, hold_s=60.0)
-        _, result = _fit(run)
+        problem, result = _fit(run)
         truth = Film(run.truth, PLANT_DAMPING)
         pulls = [
             abs(result.film.value(n) - truth.value(n)) / err
@@ -66,7 +72,17 @@ def bench_recovery() -> list[BenchResult]:
             ]
         finally:
             bench.close()
-        ratio = _stderr_over_allan(run.track, result.film)
+        ratio, bin_ratio = _stderr_over_allan(run.track, result.film, result)
+        post = sample_posterior(result, problem.sessions, POSTERIOR)
+        post_pulls = [_posterior_pull(post, n, truth.value(n)) for n in post.parameters()]
+        sets = [d for s in problem.sessions for d in s.datasets]
+        scales = result.noise_scales if result.noise_scales is not None else np.ones(len(sets))
+        rhos = result.noise_rhos if result.noise_rhos is not None else np.zeros(len(sets))
+        noise = [
+            BenchResult(f"recovery: noise of {d.name}: scale s, within-hold rho",
+                        float(sc), f"(rho {rh:.2f})")
+            for d, sc, rh in zip(sets, scales, rhos, strict=True) if d.noise_scale
+        ]
         return [
             BenchResult("recovery: parameters identified (of 7)", sum(
                 result.identified(n) for n in DEFAULT_FREE), ""),
@@ -82,12 +98,30 @@ def bench_recovery() -> list[BenchResult]:
             BenchResult("recovery: measurement (DAQ time)", run.measurement_s, "s"),
             BenchResult("recovery: tracker's freq_stderr_Hz / Allan deviation at one row",
                         ratio, ""),
+            BenchResult(f"recovery: a bin's stated σ / Allan deviation at {BIN_S:g} s",
+                        bin_ratio, ""),
+            *noise,
+            BenchResult("recovery: posterior (MCMC), one tracking run + one sweep, "
+                        f"{POSTERIOR.processes} processes", post.seconds, "s", "<= 120",
+                        post.seconds <= 120),
+            BenchResult("recovery: posterior converged (kept chain >= 50 tau, acceptance)",
+                        float(post.converged), "", "1", post.converged),
+            BenchResult("recovery: posterior acceptance fraction", post.acceptance, ""),
+            BenchResult("recovery: posterior's largest autocorrelation time",
+                        float(np.max(post.autocorr_steps)), "steps",
+                        f"<= {post.kept_steps / 50:.1f}",
+                        float(np.max(post.autocorr_steps)) <= post.kept_steps / 50),
+            BenchResult("recovery: posterior, largest |median - truth| / half 16-84 % width",
+                        max(post_pulls), "", "< 2.5", max(post_pulls) < 2.5),
         ]
 
 
-def _stderr_over_allan(track: Path, film: Film) -> float:
+def _stderr_over_allan(track: Path, film: Film, result: FitResult) -> tuple[float, float]:
     """Median per-row σ of the tracked f_r over the Allan deviation, at one update, of the
-    rows minus the fitted model along the history (the last hold, locked rows)."""
+    rows minus the fitted model along the history (the last hold, locked rows); and the
+    median σ the fit gives a bin of that hold (as stated, before the noise scale) over the
+    same record's Allan deviation at the bin's length, the standard error of a mean over
+    it (an estimate independent of the batch means)."""
     from labrig.identify.datasets import DataSet
     from labrig.session.store import open_session
 
@@ -103,14 +137,29 @@ def _stderr_over_allan(track: Path, film: Film) -> float:
     (model,) = predict(film, [single])
     residual = sel["freq_Hz"] - model
     rate = 1.0 / float(np.median(np.diff(sel["time_s"])))
-    _, dev = allan_deviation(residual, rate, np.array([1.0 / rate]))
-    return float(np.median(sel["freq_stderr_Hz"]) / dev[0])
+    _, dev = allan_deviation(residual, rate, np.array([1.0 / rate, BIN_S]))
+    (f_track,) = [d for d in data.datasets if d.kind == "f_track"]
+    last = f_track.levels == f_track.levels[-1]
+    return (float(np.median(sel["freq_stderr_Hz"]) / dev[0]),
+            float(np.median(f_track.sigma[last]) / dev[1]))
+
+
+def _posterior_pull(post: Posterior, name: str, truth: float) -> float:
+    """|median − truth| over the half-width of the 16-84 % interval on truth's side."""
+    lo, mid, hi = post.quantiles(name)
+    return abs(mid - truth) / ((hi - mid) if truth > mid else (mid - lo))
+
+
+def _inside_posterior(post: Posterior, name: str, truth: float) -> bool:
+    lo, _, hi = post.quantiles(name)
+    return bool(lo <= truth <= hi)
 
 
 def bench_coverage() -> list[BenchResult]:
     inside_1: dict[str, list[bool]] = {n: [] for n in DEFAULT_FREE}
     inside_25: dict[str, list[bool]] = {n: [] for n in DEFAULT_FREE}
-    seconds, failed = [], []
+    inside_post: dict[str, list[bool]] = {n: [] for n in DEFAULT_FREE}
+    seconds, post_seconds, failed, unconverged = [], [], [], []
     with tempfile.TemporaryDirectory() as tmp:
         for seed in COVERAGE_SEEDS:
             try:
@@ -119,7 +168,7 @@ def bench_coverage() -> list[BenchResult]:
             except RuntimeError:  # the measurement itself failed: counted, not fitted
                 failed.append(seed)
                 continue
-            _, result = _fit(run)
+            problem, result = _fit(run)
             seconds.append(result.seconds)
             truth = Film(run.truth, PLANT_DAMPING)
             for n in DEFAULT_FREE:
@@ -129,6 +178,12 @@ def bench_coverage() -> list[BenchResult]:
                 pull = abs(result.film.value(n) - truth.value(n)) / err
                 inside_1[n].append(pull <= 1.0)
                 inside_25[n].append(pull <= 2.5)
+            post = sample_posterior(result, problem.sessions, POSTERIOR)
+            post_seconds.append(post.seconds)
+            if not post.converged:
+                unconverged.append(seed)
+            for n in post.parameters():
+                inside_post[n].append(_inside_posterior(post, n, truth.value(n)))
     out = []
     for n in DEFAULT_FREE:
         k = len(inside_1[n])
@@ -136,12 +191,21 @@ def bench_coverage() -> list[BenchResult]:
             out.append(BenchResult(f"coverage: {n} identified in no seed", 0, "seeds"))
             continue
         frac = float(np.mean(inside_1[n]))
-        out.append(BenchResult(f"coverage: {n}, truth within ±1σ ({k} seeds identified)",
-                               100 * frac, "%", "55-80", 0.55 <= frac <= 0.80))
-        out.append(BenchResult(f"coverage: {n}, truth within ±2.5σ", 100 * float(
+        out.append(BenchResult(f"coverage: {n}, least squares, truth within ±1σ ({k} seeds "
+                               "identified)", 100 * frac, "%", "55-80", 0.55 <= frac <= 0.80))
+        post_frac = float(np.mean(inside_post[n])) if inside_post[n] else float("nan")
+        out.append(BenchResult(f"coverage: {n}, posterior, truth within 16-84 % "
+                               f"({len(inside_post[n])} seeds)", 100 * post_frac, "%",
+                               "55-80", 0.55 <= post_frac <= 0.80))
+        out.append(BenchResult(f"coverage: {n}, least squares, truth within ±2.5σ", 100 * float(
             np.mean(inside_25[n])), "%"))
     out.append(BenchResult("coverage: seeds whose measurement failed", len(failed), "",
                            "0", not failed))
+    out.append(BenchResult("coverage: seeds whose posterior did not converge",
+                           len(unconverged), "", "0", not unconverged))
     out.append(BenchResult("coverage: least squares, median over seeds",
                            float(np.median(seconds)), "s", "<= 10", max(seconds) <= 10))
+    out.append(BenchResult("coverage: posterior (2 processes), median over seeds",
+                           float(np.median(post_seconds)), "s", "<= 120",
+                           float(np.median(post_seconds)) <= 120))
     return out

@@ -2,7 +2,8 @@
 
 Reads every quantity the model predicts from the sessions (labrig.identify.datasets),
 fits the free parameters by weighted least squares, states which the data determine (and
-what measurement would determine the others), and writes the fitted actuator file
+what measurement would determine the others), with `--posterior` samples their posterior
+by MCMC from the optimum (labrig.identify.posterior), and writes the fitted actuator file
 atomically. Bad input is one line and exit 2; a fit that ran and did not converge, exit 1.
 """
 
@@ -11,9 +12,13 @@ from __future__ import annotations
 import argparse
 import sys
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from labrig.cli_support import EXIT_FAILED, output_problem, print_json, print_table
 from labrig.models import ConfigError
+
+if TYPE_CHECKING:
+    from labrig.identify.posterior import PosteriorSettings
 
 
 def register(msub: argparse._SubParsersAction) -> None:
@@ -35,19 +40,37 @@ def register(msub: argparse._SubParsersAction) -> None:
     p.add_argument("--report", type=Path, default=None, metavar="DIR",
                    help="write the residuals, Fig. 3 with the fitted model's band and a CSV "
                    "of every point into DIR")
+    p.add_argument("--posterior", action="store_true",
+                   help="also sample the posterior by MCMC (emcee) from the least-squares "
+                   "optimum: medians and 16/84 %% quantiles, the pair plot in the report")
+    p.add_argument("--walkers", type=int, default=None, metavar="N",
+                   help="with --posterior: walkers of the ensemble (default 20, at least "
+                   "twice the sampled dimensions)")
+    p.add_argument("--steps", type=int, default=None, metavar="N",
+                   help="with --posterior: steps per walker (default 200; the first 30 are "
+                   "burn-in)")
+    p.add_argument("--processes", type=int, default=None, metavar="N",
+                   help="with --posterior: processes the walkers are spread over (default 1)")
     p.add_argument("--json", action="store_true", help="print JSON")
     p.set_defaults(handler=run)
 
 
 def run(args: argparse.Namespace) -> int:
     from labrig.identify.fit import FitFailed
-    from labrig.identify.output import as_json, fitted_text, write_atomically
+    from labrig.identify.output import (
+        as_json,
+        fitted_text,
+        noise_json,
+        posterior_json,
+        write_atomically,
+    )
     from labrig.identify.parameters import PARAMETERS, parse_free
-    from labrig.identify.residuals import MODEL_USED
+    from labrig.identify.residuals import MODEL_USED, datasets
     from labrig.identify.session_fit import load_problem
     from labrig.identify.suggest import suggestions
 
     free = parse_free(args.free)
+    settings = _posterior_settings(args)
     out = Path(args.out)
     problem = (
         "exists already; a fitted file is never overwritten (choose another --out)"
@@ -72,18 +95,32 @@ def run(args: argparse.Namespace) -> int:
             "labrig model fit: the data determine none of the free parameters "
             f"({', '.join(free)}); free fewer (--free) or measure more"
         )
+    posterior = None
+    if settings is not None:
+        from labrig.identify.posterior import sample_posterior
+
+        posterior = sample_posterior(result, problem_set.sessions, settings, _progress)
+        if not posterior.converged:
+            print(f"labrig model fit: the posterior did not converge (acceptance "
+                  f"{posterior.acceptance:.2f}, τ up to {max(posterior.autocorr_steps):.1f} "
+                  f"of {posterior.kept_steps} steps kept): raise --steps", file=sys.stderr)
     advice = suggestions(result, problem_set.sessions)
     kinds = sorted({d.kind for s in problem_set.sessions for d in s.datasets})
     models = {k: MODEL_USED[k] for k in kinds}
-    text = fitted_text(start_path.read_text(encoding="utf-8"), result, problem_set.files)
+    text = fitted_text(start_path.read_text(encoding="utf-8"), result, problem_set.files,
+                       posterior)
     write_atomically(out, text)
     report = []
     if args.report is not None:
         from labrig.reports.identification import write_report
 
-        report = [str(p) for p in write_report(args.report, result, problem_set.sessions)]
+        report = [str(p) for p in write_report(args.report, result, problem_set.sessions,
+                                               posterior)]
     if args.json:
         summary = as_json(result, models)
+        summary["noise"] = noise_json(result, datasets(problem_set.sessions))
+        if posterior is not None:
+            summary["posterior"] = posterior_json(posterior)
         summary["file"] = str(out)
         summary["measure_next"] = advice
         summary["report"] = report
@@ -99,6 +136,19 @@ def run(args: argparse.Namespace) -> int:
             rows.append((n, f"{result.film.value(n):.5g} ± {err:.2g} {unit} (start {start})"))
         else:
             rows.append((n, f"not identified: start value {start} {unit} kept"))
+    if posterior is not None:
+        for n in posterior.parameters():
+            lo, mid, hi = posterior.quantiles(n)
+            rows.append((f"posterior {n}", f"{mid:.5g} (16-84 %: {lo:.5g} … {hi:.5g})"))
+        rows.append(("posterior", (
+            f"{posterior.walkers} walkers × {posterior.kept_steps} steps kept, acceptance "
+            f"{posterior.acceptance:.2f}, τ ≤ {max(posterior.autocorr_steps):.1f} steps, "
+            f"{'converged' if posterior.converged else 'NOT converged'}, "
+            f"{posterior.seconds:.0f} s")))
+    for name, noise in noise_json(result, datasets(problem_set.sessions)).items():
+        if noise["scale"] != 1.0 or noise["rho"] != 0.0:
+            rows.append((f"noise of {name}",
+                         f"σ × {noise['scale']:.3g}, within-hold ρ {noise['rho']:.2f}"))
     rows += [
         ("χ²_red", f"{result.chi2_red:.3g} ({result.n_points} points)"),
         ("fit time", f"{result.seconds:.1f} s ({result.evaluations} model evaluations)"),
@@ -111,3 +161,26 @@ def run(args: argparse.Namespace) -> int:
     rows += [("report", p) for p in report]
     print_table(rows, title="Film fit")
     return 0
+
+
+def _posterior_settings(args: argparse.Namespace) -> PosteriorSettings | None:
+    """The MCMC's settings from the options; its options without --posterior are refused."""
+    given = {k: getattr(args, k) for k in ("walkers", "steps", "processes")
+             if getattr(args, k) is not None}
+    if not args.posterior:
+        if given:
+            name = next(iter(given))
+            raise ConfigError(f"labrig model fit: --{name} needs --posterior")
+        return None
+    from labrig.identify.posterior import PosteriorSettings
+
+    settings = PosteriorSettings(**given)
+    settings.check()  # before the fit: what does not need the sampled dimensions
+    return settings
+
+
+def _progress(step: int, steps: int) -> None:
+    """A line on stderr at every tenth of the chain."""
+    if step == steps or step % max(1, steps // 10) == 0:
+        print(f"labrig model fit: posterior {100 * step // steps} % ({step}/{steps} steps)",
+              file=sys.stderr, flush=True)

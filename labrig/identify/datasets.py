@@ -7,11 +7,17 @@ an identification on the virtual bench sees what it would see on hardware.
 Each data set carries its own standard errors:
 
 - **f_r (tracking)**: the locked `/track` rows on a steady voltage, averaged in bins of
-  `BIN_S`; σ is the rows' own `freq_stderr_Hz` (the loop output is correlated over about a
-  second, so a bin's mean is about as uncertain as one row: docs/identification.md gives
-  the measured ratio to the Allan deviation); the whole set may be offset by
-  `TRACK_SYSTEMATIC_HZ` (the loop's bias, common to every bin) and each voltage level by
-  `TRACK_LEVEL_HZ` (the model's error there, common to the level's bins).
+  `BIN_S`. A bin's σ is the standard error of its mean from its own rows, corrected for
+  their correlation by batch means (`bin_sigma`): the rows are averaged in batches of whole
+  dither periods (the loop's output carries the dither's ripple and is correlated over a
+  few rows), a line through the batch means takes out the creep within the bin, and the
+  batch means' scatter about it, pooled over the bins of one voltage level (the noise is
+  stationary within a hold), gives σ²/m for a bin of m batches. The rows' own
+  `freq_stderr_Hz` is about ten times that (it is one row's, and a bin averages 40):
+  docs/identification.md gives the measured ratio to the Allan deviation. The whole set
+  may be offset by `TRACK_SYSTEMATIC_HZ` (the loop's bias, common to every bin) and each
+  voltage level by `TRACK_LEVEL_HZ` (the model's error there, common to the level's bins),
+  and its σ scaled by a fitted noise scale (`DataSet.noise_scale`).
   The drive's vibration amplitude (`amplitude_m`) goes with each point: the model's
   backbone correction needs it.
 - **f_r (sweep)**: the SDOF fit's `resonance_Hz` ± `resonance_stderr_Hz` at
@@ -21,7 +27,8 @@ Each data set carries its own standard errors:
   reads on the virtual bench, common to every bin and so not averaged down).
 - **static stretch**: the laser's mean over each tracking window (a least-squares fit of
   a constant plus the drive's f and 2f over the window), minus its mean at 0 V before the
-  first voltage, averaged per bin; σ from the windows' scatter; the whole set scaled by
+  first voltage, averaged per bin; σ by batch means as for f_r, with the zero's error in
+  quadrature; a fitted noise scale as for f_r; the whole set scaled by
   the laser's calibration (`LASER_SCALE_SYSTEMATIC`), each level offset by
   `STRETCH_LEVEL_M`.
 
@@ -47,6 +54,12 @@ from labrig.session.store import Session, open_session
 
 #: Tracking rows are averaged over bins of this length (s).
 BIN_S = 2.0
+#: A bin's rows are averaged in batches of whole dither periods at least this long (s):
+#: longer than the loop's correlation (a few rows), short enough for 4-5 batches a bin.
+BATCH_S = 0.4
+#: A tracking run's dither half-period in rows where its settings do not say
+#: (`TrackSettings.dither_windows`' default).
+DITHER_WINDOWS = 2
 #: A bin is a steady-voltage bin when its measured DC spans less than this (V).
 STEADY_V = 20.0
 #: Length of the blocks of the voltage history (s).
@@ -99,11 +112,15 @@ class DataSet:
     #: σ of an offset common to the points of one voltage level (the model's error at that
     #: voltage: the same in each of the level's bins), one nuisance parameter per level
     level_systematic: float = 0.0
+    #: whether the fit scales this set's σ by a noise scale of its own (fitted with the
+    #: film, docs/decisions/0045): a set of many points whose σ come from their own scatter;
+    #: a one-point set has no scatter to fit one from
+    noise_scale: bool = False
 
     @property
     def levels(self) -> np.ndarray:
         """The voltage level of each point (its DC to the nearest `STEADY_V` × 5)."""
-        return np.round(self.dc_V / (5 * STEADY_V)).astype(int)
+        return _levels(self.dc_V)
 
     @property
     def name(self) -> str:
@@ -151,8 +168,9 @@ def read_session(path: Path) -> SessionData:
         kind = "tracking"
         table = tomllib.loads("[track]" + config.split("\n[track]", 1)[1])["track"]
         zeta0 = table.get("film_zeta")
+        dither = int(table.get("dither_windows", DITHER_WINDOWS))
     elif "\n[sweep]" in config:
-        kind, zeta0 = "sweep", None
+        kind, zeta0, dither = "sweep", None, DITHER_WINDOWS
     else:
         raise ConfigError(f"{path}: neither a sweep nor a tracking session")
     history = _history(session, zeta0)
@@ -161,7 +179,8 @@ def read_session(path: Path) -> SessionData:
         a = np.interp(history.time_s, rows["time_s"], rows["amplitude_m"] / actuator.L1_m,
                       left=0.0, right=0.0)
         history = dataclasses.replace(history, amplitude=a)
-    sets = _tracking_sets(session, history) if kind == "tracking" else _sweep_sets(session, history)
+    sets = (_tracking_sets(session, history, dither) if kind == "tracking"
+            else _sweep_sets(session, history))
     return SessionData(path, kind, actuator, history, tuple(s for s in sets if len(s)))
 
 
@@ -184,7 +203,7 @@ def _phi_rms(session: Session, t0: float, t1: float) -> float:
 
 
 # -- tracking --------------------------------------------------------------------------------
-def _tracking_sets(session: Session, history: History) -> list[DataSet]:
+def _tracking_sets(session: Session, history: History, dither_windows: int) -> list[DataSet]:
     rows = session.track
     if rows is None or rows.size == 0:
         return []
@@ -194,41 +213,39 @@ def _tracking_sets(session: Session, history: History) -> list[DataSet]:
     name = str(session.path)
     times = session.track["time_s"]
     window_s = float(np.median(np.diff(times))) if times.size > 1 else 0.05
+    batch = batch_rows(window_s, dither_windows)
     means = _window_means(session, rows, window_s)
     zero = _laser_zero(session)
     bins = np.floor(rows["time_s"] / BIN_S).astype(int)
-    cols: dict[str, list[float]] = {k: [] for k in (
-        "t", "phi", "dc", "f", "sf", "a", "q", "x", "sx")}
+    cols: dict[str, list[float]] = {k: [] for k in ("t", "phi", "dc", "f", "a", "q")}
+    f_batches: list[tuple[np.ndarray, np.ndarray]] = []
+    x_batches: list[tuple[np.ndarray, np.ndarray]] = []
     for b in np.unique(bins):
         sel = bins == b
-        if sel.sum() < 3 or np.ptp(rows["dc_V"][sel]) > STEADY_V:
+        if sel.sum() < batch or np.ptp(rows["dc_V"][sel]) > STEADY_V:
             continue
         r = rows[sel]
         t0, t1 = float(r["time_s"][0]), float(r["time_s"][-1])
-        cols["t"].append(float(np.mean(r["time_s"])))
+        tb, fb = batch_means(r["time_s"], r["freq_Hz"], batch)
+        f_batches.append((tb, fb))
+        x_batches.append(batch_means(r["time_s"], means[sel], batch))
+        cols["t"].append(float(np.mean(tb)))
         cols["phi"].append(_phi_rms(session, t0 - window_s / 2, t1 + window_s / 2))
         cols["dc"].append(float(np.mean(r["dc_V"])))
-        cols["f"].append(float(np.mean(r["freq_Hz"])))
-        cols["sf"].append(float(np.median(r["freq_stderr_Hz"])))
+        cols["f"].append(float(np.mean(fb)))
         cols["a"].append(float(np.mean(r["amplitude_m"])))
         q = r["q"][np.isfinite(r["q"]) & np.isfinite(r["q_stderr"])]
         cols["q"].append(float(np.mean(q)) if q.size else math.nan)
-        x = means[sel]
-        x = x[np.isfinite(x)]
-        if zero is not None and x.size >= 3:
-            cols["x"].append(float(np.mean(x)) - zero[0])
-            spread = float(np.std(x, ddof=1)) / math.sqrt(x.size)
-            cols["sx"].append(math.hypot(spread, zero[1]))
-        else:
-            cols["x"].append(math.nan)
-            cols["sx"].append(math.nan)
     c = {k: np.asarray(v, dtype=float) for k, v in cols.items()}
     if c["t"].size == 0:
         return []
+    levels = _levels(c["dc"])
+    sf = bin_sigma(f_batches, levels)
     L1 = _l1(session)
     out = [
-        DataSet("f_track", name, c["t"], c["phi"], c["dc"], c["f"], c["sf"], c["a"] / L1,
-                systematic=TRACK_SYSTEMATIC_HZ, level_systematic=TRACK_LEVEL_HZ),
+        DataSet("f_track", name, c["t"], c["phi"], c["dc"], c["f"], sf, c["a"] / L1,
+                systematic=TRACK_SYSTEMATIC_HZ, level_systematic=TRACK_LEVEL_HZ,
+                noise_scale=True),
     ]
     ok = np.isfinite(c["q"])
     if ok.any():  # one point: the dither's bias is common to every bin, so it is not averaged
@@ -238,17 +255,67 @@ def _tracking_sets(session: Session, history: History) -> list[DataSet]:
             DataSet("q", name, c["t"][ok][:1], c["phi"][ok][:1], c["dc"][ok][:1],
                     np.array([float(np.mean(q))]), np.array([sq]))
         )
-    ok = np.isfinite(c["x"])
     if zero is not None:
+        x = np.array([float(np.mean(xb)) if xb.size else math.nan for _, xb in x_batches])
+        sx = np.hypot(bin_sigma(x_batches, levels), zero[1])
+        ok = np.isfinite(x) & np.isfinite(sx)
         out.append(
             DataSet(
-                "stretch", name, c["t"][ok], c["phi"][ok], c["dc"][ok], c["x"][ok],
-                c["sx"][ok], c["a"][ok] / L1, ref_time_s=zero[2],
+                "stretch", name, c["t"][ok], c["phi"][ok], c["dc"][ok], x[ok] - zero[0],
+                sx[ok], c["a"][ok] / L1, ref_time_s=zero[2],
                 systematic=LASER_SCALE_SYSTEMATIC, relative=True,
-                level_systematic=STRETCH_LEVEL_M,
+                level_systematic=STRETCH_LEVEL_M, noise_scale=True,
             )
         )
     return out
+
+
+def batch_rows(window_s: float, dither_windows: int) -> int:
+    """Rows per batch: whole dither periods (2·`dither_windows` rows), at least `BATCH_S`."""
+    period = 2 * max(1, int(dither_windows))
+    return period * max(1, math.ceil(BATCH_S / (period * window_s) - 1e-9))
+
+
+def batch_means(
+    t: np.ndarray, y: np.ndarray, rows: int
+) -> tuple[np.ndarray, np.ndarray]:
+    """(mid-times, means) of consecutive batches of `rows` rows (a last partial batch and a
+    batch with a non-finite value are left out)."""
+    k = t.size // rows
+    tb = np.asarray(t[: k * rows], dtype=float).reshape(k, rows).mean(axis=1)
+    yb = np.asarray(y[: k * rows], dtype=float).reshape(k, rows).mean(axis=1)
+    ok = np.isfinite(yb)
+    return tb[ok], yb[ok]
+
+
+def bin_sigma(batches: list[tuple[np.ndarray, np.ndarray]], levels: np.ndarray) -> np.ndarray:
+    """σ of each bin's mean from batch means: the scatter of the batch means about a line
+    through them (the creep within the bin taken out), pooled over the bins of one level
+    (or over every bin, where no bin of that level has three batches), over √m.
+
+    Batches of whole dither periods longer than the loop's correlation are nearly
+    independent, so this is the standard error of the mean corrected for the rows'
+    correlation (the batch-means estimator); NaN where no bin has three batches."""
+    rss = np.zeros(len(batches))
+    dof = np.zeros(len(batches))
+    for i, (tb, yb) in enumerate(batches):
+        if yb.size >= 3:
+            fit = np.polyfit(tb - tb.mean(), yb, 1)
+            rss[i] = float(np.sum((yb - np.polyval(fit, tb - tb.mean())) ** 2))
+            dof[i] = yb.size - 2
+    total = rss.sum() / dof.sum() if dof.sum() > 0 else math.nan
+    out = np.full(len(batches), math.nan)
+    for i, (_, yb) in enumerate(batches):
+        same = levels == levels[i]
+        var = rss[same].sum() / dof[same].sum() if dof[same].sum() > 0 else total
+        if yb.size:
+            out[i] = math.sqrt(var / yb.size)
+    return out
+
+
+def _levels(dc_V: np.ndarray) -> np.ndarray:
+    """The voltage level of each point, as `DataSet.levels` numbers it."""
+    return np.round(np.asarray(dc_V) / (5 * STEADY_V)).astype(int)
 
 
 def _l1(session: Session) -> float:

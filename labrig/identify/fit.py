@@ -4,8 +4,14 @@
 minimises the weighted residuals over x = ln(value/start). At the optimum the Fisher
 information says which parameters the data determine (labrig.identify.identifiability);
 those that are not determined are put back to their start values and the rest refitted,
-until the set is stable. σ are the Fisher σ, scaled by √χ²_red where χ²_red > 1 (the data
-scatter more than their σ say); a parameter not identified has none.
+until the set is stable. A data set of many points whose σ come from its own scatter
+(`DataSet.noise_scale`) has a noise scale s and a within-hold correlation ρ fitted with
+the film (docs/decisions/0045): its σ are multiplied by s and its residuals whitened for
+an AR(1) error along each hold (`Residuals`), s and ρ at their restricted maximum
+likelihood (`noise_parameters`), alternated with the fit until they move less than
+`SCALE_TOL`. σ are then the Fisher σ, scaled by √χ²_red where χ²_red > 1 (what the
+one-point sets, which have no scale, say against the rest); a parameter not identified
+has none.
 """
 
 from __future__ import annotations
@@ -27,6 +33,11 @@ from labrig.models import ConfigError
 DIFF_STEP = 1e-4
 #: Rounds of "fix what is not identified, refit the rest".
 MAX_ROUNDS = 4
+#: Rounds of "fit the noise scales, refit the film", and when a scale counts as settled.
+SCALE_ROUNDS = 6
+SCALE_TOL = 0.01
+#: The largest |ρ| of the within-hold error (adjacent points of one level) the fit allows.
+RHO_MAX = 0.95
 
 
 class FitFailed(RuntimeError):
@@ -45,6 +56,11 @@ class FitResult:
     evaluations: int
     seconds: float
     betas: np.ndarray | None = None  # the data sets' fitted offsets, in units of their prior
+    #: each data set's noise scale (its σ as fitted over its σ as stated), in
+    #: `residuals.datasets(sessions)` order; 1 for a set without one
+    noise_scales: np.ndarray | None = None
+    #: each data set's within-hold correlation ρ (0 for a set without one), same order
+    noise_rhos: np.ndarray | None = None
 
     def identified(self, name: str) -> bool:
         return self.fisher.identified(name)
@@ -78,6 +94,8 @@ def fit_film(start: Film, free: tuple[str, ...], sessions: list[SessionData]) ->
         evaluations += evals
         film = scaling.film(list(sol.x[: len(active)]))
         betas = np.asarray(sol.x[len(active) :])
+        film, betas, evals = _fit_scales(film, active, residuals, betas)
+        evaluations += evals
         info, chi2, evals = _analyse(film, free, residuals, betas, len(active))
         evaluations += evals
         kept = tuple(p for p in free if info.identified(p))
@@ -97,8 +115,88 @@ def fit_film(start: Film, free: tuple[str, ...], sessions: list[SessionData]) ->
                         "the data from this start file)")
     return FitResult(
         start, film, free, info, chi2, n, r[:n], evaluations, time.perf_counter() - began,
-        betas,
+        betas, residuals.scales.copy(), residuals.rhos.copy(),
     )
+
+
+def _fit_scales(
+    film: Film, active: tuple[str, ...], residuals: Residuals, betas: np.ndarray
+) -> tuple[Film, np.ndarray, int]:
+    """Each scaled data set's noise scale s and within-hold correlation ρ
+    (`noise_parameters`), alternated with the fit of the film until every s and ρ moves
+    less than `SCALE_TOL`. Sets `residuals.scales` and `residuals.rhos`."""
+    scaled = residuals.scaled_sets()
+    evaluations = 0
+    if not scaled:
+        return film, betas, 0
+    for _ in range(SCALE_ROUNDS):
+        old = (residuals.scales.copy(), residuals.rhos.copy())
+        evaluations += noise_parameters(film, active, residuals, betas)
+        moved = max(
+            float(np.max(np.abs(residuals.scales / old[0] - 1))),
+            float(np.max(np.abs(residuals.rhos - old[1]))),
+        )
+        if moved < SCALE_TOL:
+            break
+        scaling = Scaling(active, film)
+        sol, evals = _solve(scaling, residuals, betas)
+        evaluations += evals
+        film = scaling.film(list(sol.x[: len(active)]))
+        betas = np.asarray(sol.x[len(active) :])
+    return film, betas, evaluations
+
+
+def noise_parameters(
+    film: Film, active: tuple[str, ...], residuals: Residuals, betas: np.ndarray
+) -> int:
+    """Set each scaled data set's noise scale s and AR(1) correlation ρ to their restricted
+    maximum likelihood at the fit (the model linearised about it): the minimum over (s, ρ)
+    of log det C + min_δ |a + Bδ|² + log det BᵀB, with a the whitened residuals and their
+    priors' rows, B their Jacobian in the active parameters and the offsets. The last term
+    takes account of what the fit itself absorbs (the leverages), so that s and ρ are not
+    biased low by it. Returns the model evaluations spent."""
+    from scipy.optimize import minimize
+
+    scaled = list(residuals.scaled_sets())
+    starts = np.cumsum([0] + [len(d) for d in residuals.sets])
+    keep = (residuals.scales.copy(), residuals.rhos.copy())
+    residuals.scales = np.ones(len(residuals.sets))
+    residuals.rhos = np.zeros(len(residuals.sets))
+    try:  # raw: σ-weighted, neither scaled nor whitened (the nuisance columns too)
+        jac, evals = jacobian(Scaling(active, film), residuals, betas)
+        raw = residuals(film, betas)
+    finally:
+        residuals.scales, residuals.rhos = keep
+    sigma_sum = {j: float(np.sum(np.log(residuals.sets[j].sigma))) for j in scaled}
+
+    def objective(u: np.ndarray) -> float:
+        a, b = raw.copy(), jac.copy()
+        total = 0.0
+        for k, j in enumerate(scaled):
+            sj, rho = math.exp(u[2 * k]), math.tanh(u[2 * k + 1])
+            part = slice(starts[j], starts[j + 1])
+            residuals.rhos[j] = rho
+            a[part] = residuals.whiten(j, raw[part] / sj)
+            b[part] = residuals.whiten(j, jac[part] / sj)
+            m = residuals._follows[j].size
+            total += 2 * (starts[j + 1] - starts[j]) * math.log(sj) + 2 * sigma_sum[j]
+            total += m * math.log(1 - rho * rho)
+        coef = np.linalg.lstsq(b, a, rcond=None)[0]
+        rest = a - b @ coef
+        sign, logdet = np.linalg.slogdet(b.T @ b)
+        return total + float(rest @ rest) + (logdet if sign > 0 else 1e9)
+
+    u0 = np.ravel([[math.log(residuals.scales[j]), math.atanh(residuals.rhos[j])]
+                   for j in scaled])
+    bounds = [(-7.0, 7.0), (math.atanh(-RHO_MAX), math.atanh(RHO_MAX))] * len(scaled)
+    try:
+        best = minimize(objective, u0, method="L-BFGS-B", bounds=bounds).x
+    finally:
+        residuals.rhos = keep[1]
+    for k, j in enumerate(scaled):
+        residuals.scales[j] = math.exp(best[2 * k])
+        residuals.rhos[j] = math.tanh(best[2 * k + 1])
+    return evals
 
 
 def _analyse(

@@ -62,8 +62,7 @@ class FilmAlongHistory:
 
     def __init__(self, model: FullModel, history: History) -> None:
         self.model = model
-        amp = history.amplitude if history.amplitude.size else np.zeros(history.time_s.size)
-        t, v, a = _merged(history.time_s, history.phi_rms_V, amp)
+        t, v, a = _merged_history(history)
         self.time_s = t
         self.phi_V = v
         self.amplitude = a
@@ -140,6 +139,23 @@ class FilmAlongHistory:
             return equilibrium(m, phi, zeta).stretch
         except ModelError:
             return math.nan
+
+
+#: The merged steps of the histories seen last (a fit integrates one history hundreds of
+#: times; the merge does not depend on the film): id → (history, steps).
+_MERGED: dict[int, tuple[History, tuple[np.ndarray, np.ndarray, np.ndarray]]] = {}
+
+
+def _merged_history(history: History) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    kept = _MERGED.get(id(history))
+    if kept is not None and kept[0] is history:
+        return kept[1]
+    amp = history.amplitude if history.amplitude.size else np.zeros(history.time_s.size)
+    steps = _merged(history.time_s, history.phi_rms_V, amp)
+    if len(_MERGED) >= 32:
+        _MERGED.clear()
+    _MERGED[id(history)] = (history, steps)
+    return steps
 
 
 def _merged(

@@ -17,13 +17,20 @@ from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
+from labrig.identify.datasets import DataSet
 from labrig.identify.fit import FitResult
 from labrig.identify.parameters import PARAMETERS
+from labrig.identify.posterior import Posterior
 from labrig.identify.toml_text import replace_values
 
 
-def fitted_text(start_text: str, result: FitResult, sessions: list[Path]) -> str:
-    """The start file's text with the fitted values and a `[fit]` table."""
+def fitted_text(
+    start_text: str, result: FitResult, sessions: list[Path], posterior: Posterior | None = None
+) -> str:
+    """The start file's text with the fitted values and a `[fit]` table (and its
+    `[fit.posterior]` where a posterior was sampled)."""
     text = start_text.split("\n[fit]", 1)[0].rstrip("\n") + "\n"
     by_table: dict[str, dict[str, float | str]] = {}
     for name in result.free:
@@ -56,6 +63,8 @@ def fitted_text(start_text: str, result: FitResult, sessions: list[Path]) -> str
         err = result.stderr(n)
         assert err is not None
         lines.append(f"{n} = {err:.3g}")
+    if posterior is not None:
+        lines += posterior_lines(posterior)
     return text + "\n".join(lines) + "\n"
 
 
@@ -109,6 +118,49 @@ def as_json(result: FitResult, models_used: dict[str, str]) -> dict[str, Any]:
         "seconds": result.seconds,
         "evaluations": result.evaluations,
     }
+
+
+def noise_json(result: FitResult, sets: list[DataSet]) -> dict[str, dict[str, float]]:
+    """Each data set's fitted noise model: `{"scale", "rho"}` (1 and 0 where not fitted)."""
+    scales = result.noise_scales if result.noise_scales is not None else np.ones(len(sets))
+    rhos = result.noise_rhos if result.noise_rhos is not None else np.zeros(len(sets))
+    return {d.name: {"scale": float(s), "rho": float(r)}
+            for d, s, r in zip(sets, scales, rhos, strict=True)}
+
+
+def posterior_json(post: Posterior) -> dict[str, Any]:
+    """`{"parameters": {NAME: {"median", "q16", "q84"}}, "noise_scales": {...},
+    "acceptance_fraction", "autocorr_steps": {NAME: τ}, "converged", ...}`."""
+    params: dict[str, dict[str, float]] = {}
+    scales: dict[str, dict[str, float]] = {}
+    for n in post.names:
+        q16, q50, q84 = (float(v) for v in post.quantiles(n))
+        entry = {"median": q50, "q16": q16, "q84": q84}
+        (params if n in post.parameters() else scales)[n] = entry
+    return {
+        "parameters": params,
+        "noise_scales": scales,
+        "walkers": post.walkers,
+        "steps_kept": post.kept_steps,
+        "acceptance_fraction": post.acceptance,
+        "autocorr_steps": {n: float(t) for n, t in zip(post.names, post.autocorr_steps,
+                                                        strict=True)},
+        "converged": post.converged,
+        "seconds": post.seconds,
+        "evaluations": post.evaluations,
+        "processes": post.processes,
+    }
+
+
+def posterior_lines(post: Posterior) -> list[str]:
+    """FITTED.toml's `[fit.posterior]` table: each sampled value's 16/50/84 % quantiles."""
+    lines = ["", "[fit.posterior]  # MCMC (emcee): [16 %, median, 84 %] of each identified value",
+             f"converged = {'true' if post.converged else 'false'}",
+             f"acceptance_fraction = {post.acceptance:.3g}"]
+    for n in post.parameters():
+        q = post.quantiles(n)
+        lines.append(f"{n} = [{q[0]:.6g}, {q[1]:.6g}, {q[2]:.6g}]")
+    return lines
 
 
 def _q(text: str) -> str:

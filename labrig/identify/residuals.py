@@ -16,6 +16,7 @@ The cheapest adequate model per data set (the scene choice of the fit):
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -95,14 +96,56 @@ def nuisances(sets: list[DataSet]) -> list[Nuisance]:
 
 
 class Residuals:
-    """Weighted residuals (prediction − data)/σ over the data sets, then one prior residual
-    β per correlated error (`Nuisance`): the sets' common errors, marginalised by the fit."""
+    """Weighted residuals over the data sets, then one prior residual β per correlated error
+    (`Nuisance`): the sets' common errors, marginalised by the fit.
 
-    def __init__(self, sessions: list[SessionData]) -> None:
+    A data set's residuals are r = (prediction − data)/(s·σ), whitened for the model's
+    error within a hold (docs/decisions/0045): `scales` holds each set's noise scale s and
+    `rhos` the correlation ρ of adjacent points of one voltage level (an AR(1) error along
+    the hold), both 1 and 0 until the fit sets them (only a set with `noise_scale` gets
+    them). The whitening is Prais-Winsten's: the first point of a level as it is, each
+    next one (r_i − ρ r_{i−1})/√(1 − ρ²), so the whitened residuals are independent with
+    unit variance when the error model holds."""
+
+    def __init__(
+        self,
+        sessions: list[SessionData],
+        scales: np.ndarray | None = None,
+        rhos: np.ndarray | None = None,
+    ) -> None:
         self.sessions = sessions
         self.sets = datasets(sessions)
         self.nuisance = nuisances(self.sets)
+        self.scales = np.ones(len(self.sets)) if scales is None else np.asarray(scales, float)
+        self.rhos = np.zeros(len(self.sets)) if rhos is None else np.asarray(rhos, float)
+        self._follows = [_follows(d) for d in self.sets]
         self._last: tuple[Film, list[np.ndarray]] | None = None
+
+    def whiten(self, j: int, r: np.ndarray) -> np.ndarray:
+        """Data set `j`'s scaled residuals (or Jacobian columns, along axis 0) whitened."""
+        rho = float(self.rhos[j])
+        if rho == 0.0:
+            return r
+        out = np.array(r, dtype=float, copy=True)
+        k = self._follows[j]
+        out[k] = (r[k] - rho * r[k - 1]) / math.sqrt(1.0 - rho * rho)
+        return out
+
+    def log_det(self) -> float:
+        """log det of the data's covariance as weighed (Σ 2 ln(s·σ) and the AR(1) terms)."""
+        total = 0.0
+        for j, sigma in enumerate(self.sigmas()):
+            total += 2.0 * float(np.sum(np.log(sigma)))
+            total += self._follows[j].size * math.log(1.0 - float(self.rhos[j]) ** 2)
+        return total
+
+    def sigmas(self) -> list[np.ndarray]:
+        """Each data set's σ as the fit weighs it (its stated σ times its noise scale)."""
+        return [d.sigma * s for d, s in zip(self.sets, self.scales, strict=True)]
+
+    def scaled_sets(self) -> tuple[int, ...]:
+        """Indices of the data sets that carry a fitted noise scale."""
+        return tuple(j for j, d in enumerate(self.sets) if d.noise_scale and len(d) > 1)
 
     def predict(self, film: Film) -> list[np.ndarray]:
         """The film's predictions (the last film's kept: a Jacobian asks twice)."""
@@ -120,8 +163,8 @@ class Residuals:
             else:
                 p[nu.mask] += beta * nu.sigma
         parts = []
-        for d, p in zip(self.sets, preds, strict=True):
-            r = (p - d.value) / d.sigma
+        for j, (d, p, sigma) in enumerate(zip(self.sets, preds, self.sigmas(), strict=True)):
+            r = self.whiten(j, (p - d.value) / sigma)
             parts.append(np.where(np.isfinite(r), r, 1e6))  # a film the model cannot solve
         parts.append(b)
         return np.concatenate(parts)
@@ -142,10 +185,19 @@ class Residuals:
         starts = np.cumsum([0] + [len(d) for d in self.sets])
         preds = self.predict(film) if any(n.relative for n in self.nuisance) else None
         jac = np.zeros((self.n_points + self.n_nuisance, self.n_nuisance))
+        sigmas = self.sigmas()
         for k, nu in enumerate(self.nuisance):
-            d = self.sets[nu.dataset]
             scale = preds[nu.dataset] if (nu.relative and preds is not None) else 1.0
-            col = np.where(nu.mask, nu.sigma * scale / d.sigma, 0.0)
-            jac[starts[nu.dataset] : starts[nu.dataset + 1], k] = col
+            col = np.where(nu.mask, nu.sigma * scale / sigmas[nu.dataset], 0.0)
+            jac[starts[nu.dataset] : starts[nu.dataset + 1], k] = self.whiten(nu.dataset, col)
             jac[self.n_points + k, k] = 1.0
         return jac
+
+
+def _follows(d: DataSet) -> np.ndarray:
+    """Indices of the points that follow a point of the same voltage level (in time)."""
+    if len(d) < 2:
+        return np.zeros(0, dtype=int)
+    levels = d.levels
+    same = (levels[1:] == levels[:-1]) & (np.diff(d.time_s) > 0)
+    return np.flatnonzero(same) + 1

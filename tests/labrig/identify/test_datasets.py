@@ -1,0 +1,96 @@
+"""A tracked bin's σ: the standard error of its mean corrected for the rows' correlation,
+held to closed forms (white noise: σ/√n; an AR(1) record: the variance of its mean), and
+the fit's within-hold whitening held to the AR(1) covariance's own determinant."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from labrig.bench.config import shipped_config
+from labrig.identify.datasets import (
+    DataSet,
+    History,
+    SessionData,
+    batch_means,
+    batch_rows,
+    bin_sigma,
+)
+from labrig.identify.residuals import Residuals
+from labrig.models import load_actuator
+
+
+def _bins(rows: np.ndarray, per_bin: int, batch: int) -> list[tuple[np.ndarray, np.ndarray]]:
+    t = np.arange(rows.size) * 0.05
+    out = []
+    for k in range(rows.size // per_bin):
+        sl = slice(k * per_bin, (k + 1) * per_bin)
+        out.append(batch_means(t[sl], rows[sl], batch))
+    return out
+
+
+def test_a_batch_is_whole_dither_periods_at_least_batch_s_long() -> None:
+    assert batch_rows(0.05, 2) == 8  # 4-row dither period, 0.4 s
+    assert batch_rows(0.05, 3) == 12  # 6-row period: two of them
+    assert batch_rows(0.025, 2) == 16
+
+
+def test_white_rows_give_sigma_over_root_n() -> None:
+    rng = np.random.default_rng(5)
+    rows = rng.normal(0.0, 0.04, 40 * 400)
+    sigma = bin_sigma(_bins(rows, 40, 8), np.zeros(400, int))
+    assert np.median(sigma) == pytest.approx(0.04 / math.sqrt(40), rel=0.08)
+
+
+def test_correlated_rows_give_the_variance_of_their_mean() -> None:
+    """AR(1) rows, φ = 0.6 (the loop's rows decay about so): Var(mean of n) = σ²/n ·
+    [1 + 2 Σ_k (1 − k/n) φ^k] (closed form), four times σ²/n. Batches of 8 rows are two
+    integrated correlation times, where batch means read about 15 % low (their own lag-1
+    correlation); the fitted noise scale takes up the rest. The naive σ/√n is half."""
+    rng = np.random.default_rng(6)
+    phi, s, n, bins = 0.6, 0.03, 40, 600
+    e = rng.normal(0.0, s * math.sqrt(1 - phi**2), n * bins)
+    rows = np.empty_like(e)
+    rows[0] = rng.normal(0.0, s)
+    for i in range(1, e.size):
+        rows[i] = phi * rows[i - 1] + e[i]
+    factor = 1 + 2 * sum((1 - k / n) * phi**k for k in range(1, n))
+    expected = s / math.sqrt(n) * math.sqrt(factor)
+    sigma = bin_sigma(_bins(rows, n, 8), np.zeros(bins, int))
+    assert np.median(sigma) == pytest.approx(expected, rel=0.2)
+    assert expected > 1.8 * s / math.sqrt(n)
+
+
+def test_the_sigma_is_pooled_per_voltage_level() -> None:
+    rng = np.random.default_rng(7)
+    quiet, loud = rng.normal(0, 0.01, 40 * 50), rng.normal(0, 0.05, 40 * 50)
+    batches = _bins(np.concatenate([quiet, loud]), 40, 8)
+    sigma = bin_sigma(batches, np.repeat([5, 15], 50))
+    assert np.median(sigma[:50]) == pytest.approx(0.01 / math.sqrt(40), rel=0.15)
+    assert np.median(sigma[50:]) == pytest.approx(0.05 / math.sqrt(40), rel=0.15)
+
+
+def test_the_whitening_inverts_the_ar1_covariance_of_each_hold() -> None:
+    """rᵀC⁻¹r and ln det C of the explicit AR(1) covariance (numpy's inverse and slogdet)
+    equal the whitened residuals' square sum and `Residuals.log_det`."""
+    actuator = load_actuator(shipped_config("sim.toml").parent / "actuators" / "li2021.toml")
+    dc = np.repeat([500.0, 1500.0], 6)
+    t = np.arange(12) * 2.0
+    sigma = np.linspace(0.004, 0.009, 12)
+    value = np.random.default_rng(8).normal(0, 0.01, 12)
+    d = DataSet("f_track", "s.h5", t, dc, dc, value, sigma, noise_scale=True)
+    res = Residuals([SessionData(Path("s.h5"), "tracking", actuator,
+                                 History(t, dc, None), (d,))],
+                    scales=np.array([1.7]), rhos=np.array([0.55]))
+    r = value / (1.7 * sigma)
+    w = res.whiten(0, r)
+    corr = np.zeros((12, 12))
+    for block in (slice(0, 6), slice(6, 12)):
+        idx = np.arange(12)[block]
+        corr[np.ix_(idx, idx)] = 0.55 ** np.abs(np.subtract.outer(idx, idx))
+    cov = np.outer(1.7 * sigma, 1.7 * sigma) * corr
+    assert float(w @ w) == pytest.approx(float(value @ np.linalg.solve(cov, value)), rel=1e-10)
+    assert res.log_det() == pytest.approx(np.linalg.slogdet(cov)[1], rel=1e-10)
