@@ -48,13 +48,13 @@ from labrig.models import ConfigError
 
 #: Defaults: walkers, steps per walker and the steps discarded as burn-in.
 WALKERS = 20
-STEPS = 200
-BURN = 30
+STEPS = 300
+BURN = 40
 #: The independence proposal: Student t degrees of freedom, widening of the Laplace σ,
 #: and its share of the moves (the rest differential evolution).
 T_DOF = 8.0
-PROPOSAL_WIDEN = 1.15
-INDEPENDENCE_SHARE = 0.7
+PROPOSAL_WIDEN = 1.1
+INDEPENDENCE_SHARE = 0.85
 #: Converged: the kept chain at least this many autocorrelation times long (emcee's own
 #: rule for a reliable τ), and the acceptance fraction within these.
 MIN_TAU_RATIO = 50.0
