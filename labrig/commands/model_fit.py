@@ -47,7 +47,7 @@ def register(msub: argparse._SubParsersAction) -> None:
                    help="with --posterior: walkers of the ensemble (default 20, at least "
                    "twice the sampled dimensions)")
     p.add_argument("--steps", type=int, default=None, metavar="N",
-                   help="with --posterior: steps per walker (default 200; the first 30 are "
+                   help="with --posterior: steps per walker (default 300; the first 40 are "
                    "burn-in)")
     p.add_argument("--processes", type=int, default=None, metavar="N",
                    help="with --posterior: processes the walkers are spread over (default 1)")
