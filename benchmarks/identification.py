@@ -14,7 +14,7 @@ Every figure is held to the plant's own film: a seeded draw about the paper's va
 - coverage: over 20 seeds of the short experiment (5 kS/s, 15 s holds), per parameter, how
   often the least squares' 68 % interval (±1σ) and the posterior's (16-84 %) hold the
   truth (target 55-80 % for both) and how often ±2.5σ does. The posterior per seed is
-  a chain of half the default length (`COVERAGE_POSTERIOR`) on 2 processes. Takes about
+  a chain of a fifth of the default's evaluations (`COVERAGE_POSTERIOR`) on 2 processes. Takes about
   45 min on the shared machine (a load of 30); the recovery about 8 min.
 """
 
@@ -42,9 +42,9 @@ UNMEASURED_V = (1000.0, 2000.0, 4000.0)
 PLANT_DAMPING = 0.05  # configs/sim.toml's [sim] damping_ratio
 COVERAGE_SEEDS = range(100, 120)
 POSTERIOR = PosteriorSettings(processes=2)
-#: The coverage's chains: half the default length, so that 20 seeds fit the shared
-#: machine's hour; their autocorrelation time is reported beside them.
-COVERAGE_POSTERIOR = PosteriorSettings(steps=150, burn=30, processes=2)
+#: The coverage's chains: a fifth of the default's evaluations, so that 20 seeds fit the
+#: shared machine's hour; their autocorrelation time is reported beside them.
+COVERAGE_POSTERIOR = PosteriorSettings(walkers=18, steps=75, burn=15, processes=2)
 
 
 def _fit(run: HiddenFilmRun) -> tuple[FitProblem, FitResult]:
@@ -159,36 +159,49 @@ def _inside_posterior(post: Posterior, name: str, truth: float) -> bool:
 
 
 def bench_coverage() -> list[BenchResult]:
+    with tempfile.TemporaryDirectory() as tmp:
+        return coverage(Path(tmp))
+
+
+def coverage(folder: Path, settings: PosteriorSettings = COVERAGE_POSTERIOR) -> list[BenchResult]:
+    """The coverage over `COVERAGE_SEEDS`, measuring each seed into `folder` (a seed whose
+    `run.pkl` is there already is not measured again: the same experiment, kept)."""
+    import pickle
+
     inside_1: dict[str, list[bool]] = {n: [] for n in DEFAULT_FREE}
     inside_25: dict[str, list[bool]] = {n: [] for n in DEFAULT_FREE}
     inside_post: dict[str, list[bool]] = {n: [] for n in DEFAULT_FREE}
     seconds, post_seconds, failed, unconverged = [], [], [], []
     tau_ratio: list[float] = []
-    with tempfile.TemporaryDirectory() as tmp:
-        for seed in COVERAGE_SEEDS:
+    for seed in COVERAGE_SEEDS:
+        kept = folder / str(seed) / "run.pkl"
+        if kept.exists():
+            with open(kept, "rb") as f:
+                run = pickle.load(f)
+        else:
             try:
-                run = measure_hidden_film(Path(tmp) / str(seed), seed, hold_s=15.0,
+                run = measure_hidden_film(folder / str(seed), seed, hold_s=15.0,
                                           sample_rate_Hz=5000, sweep_points=21)
             except RuntimeError:  # the measurement itself failed: counted, not fitted
                 failed.append(seed)
                 continue
-            problem, result = _fit(run)
-            seconds.append(result.seconds)
-            truth = Film(run.truth, PLANT_DAMPING)
-            for n in DEFAULT_FREE:
-                err = result.stderr(n)
-                if err is None:
-                    continue
-                pull = abs(result.film.value(n) - truth.value(n)) / err
-                inside_1[n].append(pull <= 1.0)
-                inside_25[n].append(pull <= 2.5)
-            post = sample_posterior(result, problem.sessions, COVERAGE_POSTERIOR)
-            post_seconds.append(post.seconds)
-            tau_ratio.append(post.kept_steps / float(np.max(post.autocorr_steps)))
-            if not post.converged:
-                unconverged.append(seed)
-            for n in post.parameters():
-                inside_post[n].append(_inside_posterior(post, n, truth.value(n)))
+        problem, result = _fit(run)
+        seconds.append(result.seconds)
+        truth = Film(run.truth, PLANT_DAMPING)
+        for n in DEFAULT_FREE:
+            err = result.stderr(n)
+            if err is None:
+                continue
+            pull = abs(result.film.value(n) - truth.value(n)) / err
+            inside_1[n].append(pull <= 1.0)
+            inside_25[n].append(pull <= 2.5)
+        post = sample_posterior(result, problem.sessions, settings)
+        post_seconds.append(post.seconds)
+        tau_ratio.append(post.kept_steps / float(np.max(post.autocorr_steps)))
+        if not post.converged:
+            unconverged.append(seed)
+        for n in post.parameters():
+            inside_post[n].append(_inside_posterior(post, n, truth.value(n)))
     out = []
     for n in DEFAULT_FREE:
         k = len(inside_1[n])
@@ -206,12 +219,12 @@ def bench_coverage() -> list[BenchResult]:
             np.mean(inside_25[n])), "%"))
     out.append(BenchResult("coverage: seeds whose measurement failed", len(failed), "",
                            "0", not failed))
-    out.append(BenchResult("coverage: seeds whose (half-length) chain was < 50 tau or off "
+    out.append(BenchResult("coverage: seeds whose (short) chain was < 50 tau or off "
                            "in acceptance", len(unconverged), ""))
     out.append(BenchResult("coverage: kept chain / largest tau, smallest over seeds",
                            min(tau_ratio), ""))
     out.append(BenchResult("coverage: least squares, median over seeds",
                            float(np.median(seconds)), "s", "<= 10", max(seconds) <= 10))
-    out.append(BenchResult("coverage: posterior (half-length chain, 2 processes), median "
+    out.append(BenchResult("coverage: posterior (short chain, 2 processes), median "
                            "over seeds", float(np.median(post_seconds)), "s"))
     return out
