@@ -46,7 +46,7 @@ def register(msub: argparse._SubParsersAction) -> None:
     p.add_argument("--walkers", type=int, default=None, metavar="N",
                    help="with --posterior: walkers of the ensemble (default 20, at least "
                    "twice the sampled dimensions)")
-    p.add_argument("--steps", type=int, default=None, metavar="N",
+    p.add_argument("--chain-steps", dest="steps", type=int, default=None, metavar="N",
                    help="with --posterior: steps per walker (default 300; the first 40 are "
                    "burn-in)")
     p.add_argument("--processes", type=int, default=None, metavar="N",
@@ -103,7 +103,7 @@ def run(args: argparse.Namespace) -> int:
         if not posterior.converged:
             print(f"labrig model fit: warning: the posterior did not converge (acceptance "
                   f"{posterior.acceptance:.2f}, τ up to {max(posterior.autocorr_steps):.1f} "
-                  f"of {posterior.kept_steps} steps kept): raise --steps", file=sys.stderr)
+                  f"of {posterior.kept_steps} steps kept): raise --chain-steps", file=sys.stderr)
     advice = suggestions(result, problem_set.sessions)
     kinds = sorted({d.kind for s in problem_set.sessions for d in s.datasets})
     models = {k: MODEL_USED[k] for k in kinds}

@@ -87,7 +87,7 @@ class PosteriorSettings:
             )
         if self.burn < 0 or self.steps <= self.burn + 10:
             raise ConfigError(
-                f"labrig model fit: --steps {self.steps}: must exceed the burn-in "
+                f"labrig model fit: --chain-steps {self.steps}: must exceed the burn-in "
                 f"({self.burn}) by more than 10"
             )
         if self.processes < 1:

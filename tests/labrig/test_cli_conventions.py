@@ -65,6 +65,9 @@ DIMENSIONLESS = {
     "--phase-weight": "the weight s of the paper's phase average",
     "--speed": "a multiple of real time",
     "--port": "a TCP port number",
+    "--walkers": "a count of MCMC walkers",
+    "--chain-steps": "a count of MCMC steps per walker",
+    "--processes": "a count of processes",
 }
 
 #: Every spelling renamed by the decision, per command: old -> new.

@@ -81,7 +81,7 @@ def test_too_few_walkers_are_refused_before_anything_is_written(
     assert not out.exists()
 
 
-@pytest.mark.parametrize(("option", "value"), [("--steps", "20"), ("--steps", "0"),
+@pytest.mark.parametrize(("option", "value"), [("--chain-steps", "20"), ("--chain-steps", "0"),
                                                ("--walkers", "3"), ("--processes", "0")])
 def test_sampler_settings_that_cannot_run_are_refused_before_the_fit(
     hidden_run, tmp_path, capsys, option: str, value: str
@@ -101,7 +101,7 @@ def test_the_json_and_the_fitted_file_carry_the_posterior(hidden_run, tmp_path, 
     rc = main(["model", "fit", str(hidden_run.sweep), "--actuator", str(hidden_run.start),
                "--free", "mu_alpha_Pa,damping_ratio", "--out", str(out), "--posterior",
                "--walkers", "8",
-               "--steps", "60", "--report", str(tmp_path / "rep"), "--json"])
+               "--chain-steps", "60", "--report", str(tmp_path / "rep"), "--json"])
     assert rc == 0
     got = json.loads(capsys.readouterr().out)
     entry = got["posterior"]["parameters"]["damping_ratio"]
