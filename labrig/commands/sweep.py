@@ -70,6 +70,22 @@ def register(sub: argparse._SubParsersAction) -> None:
         "--points grid (default: adaptive, or uniform when --points or --spacing is given)",
     )
     p.add_argument(
+        "--start-Hz",
+        type=finite_float,
+        default=None,
+        metavar="F",
+        help="adaptive: plan around F (e.g. a tracking run's f_r) instead of the model's "
+        "prediction",
+    )
+    p.add_argument(
+        "--search-span-Hz",
+        type=finite_float,
+        default=100.0,
+        metavar="HZ",
+        help="adaptive: a first pass that sees no peak inside --start … --stop searches "
+        "this far beyond the edge (cut to what the bench allows; 0: never; default 100)",
+    )
+    p.add_argument(
         "--out",
         type=Path,
         default=None,
@@ -92,6 +108,8 @@ FLAGS = {
     "start_hz": "--start",
     "stop_hz": "--stop",
     "points": "--points",
+    "start_resonance_hz": "--start-Hz",
+    "search_span_hz": "--search-span-Hz",
 }
 
 
@@ -124,7 +142,14 @@ def settings_from(args: argparse.Namespace) -> SweepSettings:
         points=UNIFORM_POINTS if args.points is None else args.points,
         spacing=args.spacing or "linear",
         mode=sweep_mode(args),
+        start_resonance_hz=args.start_Hz,
+        search_span_hz=args.search_span_Hz,
     )
+    if settings.mode == "uniform" and args.start_Hz is not None:
+        raise ConfigError(
+            "labrig sweep: --start-Hz places an adaptive sweep's points; a uniform sweep "
+            "measures its grid (leave out the one or the other)"
+        )
     problem = sweep_problem(settings, ref=_flag_ref)
     if problem is not None:
         raise refused(Refusal(*problem))

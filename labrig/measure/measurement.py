@@ -36,6 +36,7 @@ from labrig.measure.sweep import (
     planned_points,
     uniform_plan,
 )
+from labrig.measure.sweep_limits import within_search_limits
 from labrig.measure.sweep_warnings import SweepWarnings
 from labrig.models import ModelError, small_signal
 from labrig.models.creep import resonance_after
@@ -130,9 +131,13 @@ def predict(bench: Bench, dc_V: float, ac_V: float = 0.0) -> Prediction | None:
 
 
 def planning_resonator(settings: SweepSettings, prediction: Prediction | None) -> Resonator:
-    """What the plan assumes: the prediction, or mid-range with the default Q without one.
+    """What the plan assumes: the settings' `start_resonance_hz` (with the prediction's Q),
+    else the prediction, else mid-range with the default Q.
 
     One function for the sweep, its dry run and its replay, so that all plan alike."""
+    q = prediction.q if prediction is not None else DEFAULT_Q
+    if settings.start_resonance_hz is not None:  # the user's (or a refitted model's) start
+        return Resonator(settings.start_resonance_hz, q)
     if prediction is not None:
         return Resonator(prediction.resonance_Hz, prediction.q)
     return Resonator(float(np.median(grid(settings))), DEFAULT_Q)
@@ -181,8 +186,12 @@ def sweep_text(settings: SweepSettings) -> str:
         "mode",
         "resolution_hz",
         "max_points",
+        "start_resonance_hz",
+        "search_span_hz",
     ):
         value = getattr(settings, key)
+        if value is None:  # not given: TOML has no null
+            continue
         lines.append(f"{key} = {value!r}" if isinstance(value, str) else f"{key} = {value}")
     for table in ("settle", "integrate"):
         lines.append(f"[sweep.{table}]")
@@ -203,6 +212,7 @@ def run_sweep(
     """Measure one sweep into a new session file at `path`."""
     bench.guard.check_setpoint(settings.dc_V, settings.ac_V, settings.stop_hz)  # before any file
     bench.guard.check_at_zero()
+    settings = within_search_limits(bench, settings)  # recorded as cut, so a replay alike
     prediction = predict(bench, settings.dc_V, settings.ac_V)
     resonator = planning_resonator(settings, prediction)
     estimated = estimate_for(bench, settings, resonator)

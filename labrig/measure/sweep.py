@@ -18,7 +18,7 @@ resolution.
 from __future__ import annotations
 
 import math
-from collections.abc import Generator, Iterable
+from collections.abc import Callable, Generator, Iterable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -57,6 +57,13 @@ class SweepSettings:
     integrate: IntegrateRules = field(default_factory=IntegrateRules)
     resolution_hz: float = 0.05  # adaptive: stop refining when f_r is known this well
     max_points: int = 120  # adaptive: never more than this
+    #: adaptive: where the plan expects the resonance (e.g. a tracking run's f_r or a
+    #: refitted model's prediction) instead of the model's prediction; None: the model's
+    start_resonance_hz: float | None = None
+    #: adaptive: a first pass that sees no peak inside [start_hz, stop_hz] (its largest
+    #: response at an edge) searches this far beyond that edge (Hz; 0: never). Cut to
+    #: what the bench allows at the sweep's drive before the run, and recorded so.
+    search_span_hz: float = 100.0
 
 
 @dataclass(frozen=True)
@@ -72,7 +79,7 @@ class PointRequest:
     min_integrate_s: float
     max_integrate_s: float
     target_rel_stderr: float
-    reason: str = "grid"  # grid, coarse, model, refine
+    reason: str = "grid"  # grid, coarse, model, search, refine
 
 
 Plan = Generator[PointRequest, Point | None, None]
@@ -187,7 +194,15 @@ def adaptive_plan(settings: SweepSettings, resonator: Resonator) -> Plan:
     if not measured:
         for f in np.linspace(lo, hi, 12):
             yield from measure(float(f), "coarse")
-    # 3. refine around the fitted peak until it is located well enough
+    # 3. a first pass whose largest response is at an edge of the window has not seen the
+    #    peak (a film the model does not know): search beyond that edge
+    side = _edge(measured, lo, hi, settings.ac_V)
+    if side is not None and settings.search_span_hz > 0:
+        reached = yield from _search(
+            side, lo, hi, settings, resonator, measured, lambda f: measure(f, "search")
+        )
+        lo, hi = (lo, max(hi, reached)) if side == "high" else (min(lo, reached), hi)
+    # 4. refine around the fitted peak until it is located well enough
     #    (the first round always runs: real data need not follow the SDOF shape)
     for round_ in range(4):
         fit = _try_fit(measured, settings.ac_V)
@@ -206,6 +221,72 @@ def adaptive_plan(settings: SweepSettings, resonator: Resonator) -> Plan:
             yield from measure(f, "refine")
         if len(measured) == before:
             return
+
+
+#: The search's step, in linewidths f/Q (the tracker's coarse search's, decision 0039: the
+#: grid's best point is at most 0.2 linewidth off the peak, within 8 % of its amplitude).
+SEARCH_STEP_LINEWIDTHS = 0.4
+#: The search has passed the peak once the response falls below this of its largest.
+SEARCH_FALL = 0.7
+
+
+def lowest_hz(settings: SweepSettings) -> float:
+    """The lowest frequency the lock-in resolves: two periods of f in the longest window."""
+    return 2.0 / settings.integrate.max_s
+
+
+def _edge(measured: list[Point], lo: float, hi: float, ac_V: float) -> str | None:
+    """"high" or "low" when the largest response is at that end of what was measured (or
+    the fit puts the resonance beyond that end of the window); None when the peak is
+    inside."""
+    if len(measured) < 2:
+        return None
+    ordered = sorted(measured, key=lambda p: p.frequency_Hz)
+    top = max(range(len(ordered)), key=lambda i: ordered[i].amplitude_m)
+    fit = _try_fit(measured, ac_V)
+    if top == len(ordered) - 1 or (fit is not None and fit.resonance_Hz > hi):
+        return "high"
+    if top == 0 or (fit is not None and fit.resonance_Hz < lo):
+        return "low"
+    return None
+
+
+def _search(
+    side: str,
+    lo: float,
+    hi: float,
+    settings: SweepSettings,
+    resonator: Resonator,
+    measured: list[Point],
+    measure: Callable[[float], Generator[PointRequest, Point | None, None]],
+) -> Generator[PointRequest, Point | None, float]:
+    """Step beyond the window's `side` edge in `SEARCH_STEP_LINEWIDTHS` (the linewidth
+    f/Q at constant Q grows with f) until the response falls below `SEARCH_FALL` of the
+    largest seen (the peak is passed) or `search_span_hz` is reached; returns the last
+    frequency measured (the window's new edge)."""
+    sign = 1.0 if side == "high" else -1.0
+    edge = hi if side == "high" else lo
+    limit = hi + settings.search_span_hz if side == "high" else max(
+        lowest_hz(settings), lo - settings.search_span_hz
+    )
+    best = max(p.amplitude_m for p in measured)
+    f, reached = edge, edge
+    while True:
+        f += sign * SEARCH_STEP_LINEWIDTHS * resonator.linewidth_hz * f / resonator.resonance_hz
+        if sign * (f - limit) > 1e-9:
+            return reached
+        before = len(measured)
+        yield from measure(f)
+        if len(measured) >= settings.max_points:  # the point cap
+            return f if len(measured) > before else reached
+        reached = f
+        if len(measured) == before:  # next to a point already measured
+            continue
+        amplitude = measured[-1].amplitude_m
+        if amplitude > best:
+            best = amplitude
+        elif amplitude < SEARCH_FALL * best:
+            return reached
 
 
 #: Points an adaptive plan is planned with: its coarse pass and the clusters near f_r.

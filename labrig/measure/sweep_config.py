@@ -6,6 +6,7 @@ with a line saying so, so no sweep or campaign file can widen what the bench fil
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from typing import Any
@@ -39,6 +40,9 @@ def merged(defaults: Mapping[str, Any], sweep: Mapping[str, Any]) -> dict[str, A
 #: The longest a single point may settle or integrate: ten creep time constants of the
 #: paper's film (τ ≈ 50 s); a point longer than that measures a different film.
 MAX_POINT_STEP_S = 600.0
+#: The farthest an adaptive sweep searches beyond its window (Hz): the shipped bench's whole
+#: usable range (the amplifier's and the sample rate's limits cut it further per bench).
+MAX_SEARCH_SPAN_HZ = 5000.0
 #: At most this many points in a sweep (uniform grid or the adaptive plan's cap).
 MAX_POINTS = 100_000
 
@@ -121,6 +125,23 @@ def sweep_problem(
             s.resolution_hz,
             f"must be > 0 and below the range's width {s.stop_hz - s.start_hz:g} Hz",
         )
+    if s.start_resonance_hz is not None and not (
+        math.isfinite(s.start_resonance_hz) and s.start_resonance_hz > 0
+    ):
+        return "start_resonance_hz", s.start_resonance_hz, "must be > 0 Hz (where the plan starts)"
+    if s.start_resonance_hz is not None and not s.start_hz <= s.start_resonance_hz <= s.stop_hz:
+        return (
+            "start_resonance_hz",
+            s.start_resonance_hz,
+            f"must be inside {ref('start_hz', s.start_hz)} … {ref('stop_hz', s.stop_hz)} Hz "
+            "(the plan starts there; widen the range to include it)",
+        )
+    if not (math.isfinite(s.search_span_hz) and 0 <= s.search_span_hz <= MAX_SEARCH_SPAN_HZ):
+        return (
+            "search_span_hz",
+            s.search_span_hz,
+            f"must be 0 … {MAX_SEARCH_SPAN_HZ:g} Hz (0: no search beyond the window)",
+        )
     for table, bounds in RULE_BOUNDS.items():
         rules = getattr(s, table)
         for name, (lo, hi, why) in bounds.items():
@@ -163,6 +184,8 @@ def read_sweep(table: ConfigReader) -> SweepSettings:
         integrate=_rules(table.table("integrate", required=False), IntegrateRules),
         resolution_hz=table.number("resolution_hz", default=base.resolution_hz),
         max_points=table.integer("max_points", default=base.max_points),
+        start_resonance_hz=table.number("start_resonance_hz", default=None),
+        search_span_hz=table.number("search_span_hz", default=base.search_span_hz),
     )
     table.done()
     problem = sweep_problem(settings)

@@ -140,7 +140,8 @@ def test_estimated_duration_adds_settle_and_integrate() -> None:
 
 def test_adaptive_plan_over_a_range_just_beside_the_prediction() -> None:
     # the range lies inside the coarse pass's guard band but outside the model cluster
-    s = SweepSettings(2150, 150, 322.0, 336.0, mode="adaptive")
+    # (no search beyond it: test_sweep_search.py has the search)
+    s = SweepSettings(2150, 150, 322.0, 336.0, mode="adaptive", search_span_hz=0.0)
     points = run(adaptive_plan(s, Resonator(241.7, 10.0)))
     assert len(points) >= 12
     assert all(322.0 <= p.frequency_Hz <= 336.0 for p in points)
