@@ -18,7 +18,7 @@ import csv
 import errno
 import math
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -33,8 +33,11 @@ from labrig.bench.safety import (
     signal_requests,
 )
 from labrig.campaign_result import CampaignResult
+from labrig.identify.learning import Learner, LearnSettings, LearnStep, read_learn
+from labrig.measure.acquisition import Block
 from labrig.measure.measurement import (
     SweepOutcome,
+    predict,
     run_sweep,
 )
 from labrig.measure.sweep import SweepSettings
@@ -49,6 +52,8 @@ from labrig.session.errors import StorageError
 from labrig.session.naming import free_file, stamp
 from labrig.session.records import Record
 
+#: The last refit's film in the campaign folder (`[fit] after_each`).
+FITTED = "fitted.toml"
 #: A campaign's name names its folder, `<name>-YYYYmmdd-HHMMSS`, within the file system's
 #: 255-byte limit on a name.
 MAX_NAME = 200
@@ -62,6 +67,8 @@ class Campaign:
     source: Path
     text: str
     tracks: tuple[TrackSettings, ...] = ()
+    #: [fit]: refit after each run (labrig.identify.learning)
+    fit: LearnSettings = field(default_factory=LearnSettings)
 
 
 def load_campaign(path: str | Path, dc_ramp_V_per_s: float = 2000.0) -> Campaign:
@@ -88,9 +95,10 @@ def load_campaign(path: str | Path, dc_ramp_V_per_s: float = 2000.0) -> Campaign
         for i, t in enumerate(raw_sweeps)
     )
     tracks = tuple(read_track(t, dc_ramp_V_per_s) for t in raw_tracks)
+    fit = read_learn(doc)
     doc.done()
     assert doc.text is not None  # the text read once
-    return Campaign(name, description, sweeps, path, doc.text, tracks)
+    return Campaign(name, description, sweeps, path, doc.text, tracks, fit)
 
 
 @dataclass(frozen=True)
@@ -139,8 +147,16 @@ def run_campaign(
     faults: Sequence[tuple[str, float]] = (),
     record_sinks: Sequence[Callable[[Record], None]] = (),
     on_sweep: Callable[[int, SweepSettings], None] | None = None,
+    on_learn: Callable[[LearnStep], None] | None = None,
+    block_sinks_for: Callable[[Bench], Sequence[Callable[[Block], None]]] | None = None,
 ) -> CampaignResult:
     """Run every sweep; a sweep that fails ends the campaign (the rest are not attempted).
+
+    With `[fit] after_each`, the film is refitted after each run from the sessions so far
+    and the next run planned from it (labrig.identify.learning); `on_learn` gets each
+    refit's step (its one line says what was fitted, or why the film stayed as it was).
+    `block_sinks_for(bench)`: block sinks for each run on that bench (e.g. the virtual
+    plant's truth for a benchmark).
 
     Signals are requests for the whole campaign (labrig.bench.safety.signal_requests): the
     first SIGINT or SIGTERM ramps the running sweep down, no further sweep starts, the
@@ -148,6 +164,11 @@ def run_campaign(
     is a `StorageError`."""
     outcomes: list[SweepOutcome] = []
     tracks: list[TrackOutcome] = []
+    learner = (
+        _Learning(Learner(campaign.fit, config.actuator_path), folder, on_learn)
+        if campaign.fit.after_each
+        else None
+    )
     _storage_step(folder, "create the campaign folder", lambda: _make_folder(folder))
     with signal_requests():
         try:
@@ -157,18 +178,23 @@ def run_campaign(
                 lambda: write_text(folder / "campaign.toml", campaign.text),
             )
             stopped = _run_sweeps(
-                campaign, config, folder, faults, record_sinks, on_sweep, outcomes
+                campaign, config, folder, faults, record_sinks, on_sweep, outcomes, learner,
+                block_sinks_for,
             )
             if stopped is None:
-                stopped = _run_tracks(campaign, config, folder, faults, record_sinks, tracks)
+                stopped = _run_tracks(
+                    campaign, config, folder, faults, record_sinks, tracks, learner,
+                    block_sinks_for,
+                )
         except BaseException as exc:  # whatever ended it, the sessions so far are summarised
             with contextlib.suppress(Exception):
                 write_summary(
-                    CampaignResult(folder, tuple(outcomes), _stopped_by(exc), tuple(tracks)),
+                    CampaignResult(folder, tuple(outcomes), _stopped_by(exc), tuple(tracks),
+                                   _steps(learner)),
                     config,
                 )
             raise
-        result = CampaignResult(folder, tuple(outcomes), stopped, tuple(tracks))
+        result = CampaignResult(folder, tuple(outcomes), stopped, tuple(tracks), _steps(learner))
         _storage_step(folder, "write the summary", lambda: write_summary(result, config))
     return result
 
@@ -180,22 +206,77 @@ def _run_tracks(
     faults: Sequence[tuple[str, float]],
     record_sinks: Sequence[Callable[[Record], None]],
     tracks: list[TrackOutcome],
+    learner: _Learning | None = None,
+    block_sinks_for: Callable[[Bench], Sequence[Callable[[Block], None]]] | None = None,
 ) -> str | None:
     """Each tracking run on a freshly opened bench, under its own exit guard."""
     for i, settings in enumerate(campaign.tracks):
         raise_if_interrupted()  # a signal between two runs: none more starts
         bench = open_bench(config, faults=faults)
         try:
+            if learner is not None:
+                settings = learner.plan_track(bench, settings)
             with exit_guard(bench.safe_state):
                 outcome = run_track(
-                    bench, settings, folder / f"track-{i + 1:02d}.h5", record_sinks=record_sinks
+                    bench, settings, folder / f"track-{i + 1:02d}.h5", record_sinks=record_sinks,
+                    block_sinks=block_sinks_for(bench) if block_sinks_for else (),
                 )
         finally:
             bench.close()
         tracks.append(outcome)
         if outcome.result.exit_status != "success":
             return f"tracking run {i + 1} {outcome.result.exit_status}: {outcome.result.reason}"
+        if learner is not None:
+            learner.refit(outcome.path)
     return None
+
+
+class _Learning:
+    """A campaign's learner and where its steps are told (between runs, at 0 V)."""
+
+    def __init__(
+        self, learner: Learner, folder: Path, on_learn: Callable[[LearnStep], None] | None
+    ) -> None:
+        self.learner = learner
+        self.folder = folder
+        self.on_learn = on_learn
+
+    def refit(self, session: Path) -> None:
+        """Refit with `session`; a refit that fitted anything writes `fitted.toml`."""
+        from labrig.identify.output import fitted_text
+
+        step = self.learner.refit(session)
+        result = self.learner.result
+        if step.refitted and result is not None:
+            start_text = self.learner.start_path.read_text(encoding="utf-8")
+            used = [s.path for s in self.learner.sessions]
+            _storage_step(
+                self.folder / FITTED,
+                "write the refitted film",
+                lambda: write_text(self.folder / FITTED, fitted_text(start_text, result, used)),
+            )
+        if self.on_learn is not None:
+            self.on_learn(step)
+
+    def plan_sweep(self, bench: Bench, settings: SweepSettings) -> SweepSettings:
+        model = self.learner.model()
+        if model is None:
+            return settings
+        prediction = predict(bench, settings.dc_V, settings.ac_V, model=model)
+        return self.learner.plan_sweep(settings, prediction)
+
+    def plan_track(self, bench: Bench, settings: TrackSettings) -> TrackSettings:
+        model = self.learner.model()
+        if model is None:
+            return settings
+        prediction = predict(bench, settings.programme.start_V, settings.ac_V, model=model)
+        return self.learner.plan_track(
+            settings, prediction.resonance_Hz if prediction is not None else None
+        )
+
+
+def _steps(learning: _Learning | None) -> tuple[LearnStep, ...]:
+    return () if learning is None else tuple(learning.learner.steps)
 
 
 def _make_folder(folder: Path) -> None:
@@ -230,6 +311,8 @@ def _run_sweeps(
     record_sinks: Sequence[Callable[[Record], None]],
     on_sweep: Callable[[int, SweepSettings], None] | None,
     outcomes: list[SweepOutcome],
+    learner: _Learning | None = None,
+    block_sinks_for: Callable[[Bench], Sequence[Callable[[Block], None]]] | None = None,
 ) -> str | None:
     """Each sweep on a freshly opened bench, under its own exit guard (0 V on signals)."""
     for i, settings in enumerate(campaign.sweeps):
@@ -238,12 +321,15 @@ def _run_sweeps(
             on_sweep(i, settings)
         bench = open_bench(config, faults=faults)
         try:
+            if learner is not None:
+                settings = learner.plan_sweep(bench, settings)
             with exit_guard(bench.safe_state):
                 outcome = run_sweep(
                     bench,
                     settings,
                     folder / f"sweep-{i + 1:02d}-{settings.dc_V:g}V.h5",
                     record_sinks=record_sinks,
+                    block_sinks=block_sinks_for(bench) if block_sinks_for else (),
                 )
         finally:
             bench.close()
@@ -253,6 +339,8 @@ def _run_sweeps(
                 f"sweep {i + 1} ({settings.dc_V:g} V) {outcome.result.exit_status}: "
                 f"{outcome.result.reason}"
             )
+        if learner is not None:
+            learner.refit(outcome.path)
     return None
 
 
@@ -342,6 +430,7 @@ def write_summary(result: CampaignResult, config: BenchConfig) -> None:
         for o, warnings in warned:
             lines += [f"- {o.path.name} ({o.settings.dc_V:g} V): {w}" for w in warnings]
     lines += _track_lines(result, config)
+    lines += _learning_lines(result)
     if result.stopped_early:
         lines += ["", f"**Stopped early:** {result.stopped_early}"]
     write_text(result.folder / "summary.md", "\n".join(lines) + "\n")
@@ -381,6 +470,26 @@ def _track_lines(result: CampaignResult, config: BenchConfig) -> list[str]:
             fig3(t.rows, result.folder / name, f"Tracking run {i}: {s['programme']}", marks,
                  t.truth_Hz, config.actuator.end_mass_kg)
             lines += ["", f"Figure: `{name}`.", ""]
+    return lines
+
+
+def _learning_lines(result: CampaignResult) -> list[str]:
+    """`[fit] after_each`: each refit's line, and how each next run was planned."""
+    if not result.learning:
+        return []
+    lines = ["", "## Learning the film (`[fit] after_each`)", ""]
+    lines += [f"- {step.text()}" for step in result.learning]
+    planned = [o for o in result.outcomes if o.settings.start_resonance_hz is not None]
+    if planned:
+        lines += ["", "| DC (V) | planned at (Hz) | window (Hz) | measured (Hz) |",
+                  "|---|---|---|---|"]
+        for o in planned:
+            s = o.settings
+            measured = f"{o.fit.resonance_Hz:.3f}" if o.fit is not None else "–"
+            lines.append(f"| {s.dc_V:g} | {s.start_resonance_hz:.3f} | {s.start_hz:.1f}–"
+                         f"{s.stop_hz:.1f} | {measured} |")
+    if any(step.refitted for step in result.learning):
+        lines += ["", "The last refit's film: `fitted.toml` (a normal actuator file)."]
     return lines
 
 

@@ -7,6 +7,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from pathlib import Path
 
+from labrig.identify.learning import LearnStep
 from labrig.measure.measurement import SweepOutcome
 from labrig.measure.track_run import TrackOutcome
 
@@ -17,3 +18,4 @@ class CampaignResult:
     outcomes: tuple[SweepOutcome, ...]
     stopped_early: str | None
     tracks: tuple[TrackOutcome, ...] = ()
+    learning: tuple[LearnStep, ...] = ()  # `[fit] after_each`: one per refit

@@ -59,6 +59,7 @@ def run(args: argparse.Namespace) -> int:
         run_campaign,
         summary_rows,
     )
+    from labrig.identify.learning import LearnStep
     from labrig.measure.sweep_checks import duration_text, fault_problem, too_long
     from labrig.progress import ProgressBar
 
@@ -86,6 +87,9 @@ def run(args: argparse.Namespace) -> int:
         "measurement",
         file=text,
     )
+    if campaign.fit.after_each:
+        print(f"  the film is refitted after each run ({', '.join(campaign.fit.free)}) and the "
+              "next run planned from it", file=text)
     for i, p in enumerate(planned, 1):
         s = p.settings
         verdict = "ok" if p.problem is None else f"REFUSED: {p.problem}"
@@ -134,8 +138,14 @@ def run(args: argparse.Namespace) -> int:
             )
 
     # each sweep runs under its own exit guard, with its own bench's safe state
+    def learned(step: LearnStep) -> None:  # [fit] after_each: one line per refit
+        progress.close()
+        warning = "warning: " if step.warning else ""
+        print(f"labrig campaign: {warning}{step.text()}", file=sys.stderr)
+
     result = run_campaign(
-        campaign, config, folder, faults=args.fault, record_sinks=[progress], on_sweep=announce
+        campaign, config, folder, faults=args.fault, record_sinks=[progress], on_sweep=announce,
+        on_learn=learned,
     )
     progress.close()
     print((folder / "summary.md").read_text(encoding="utf-8"), file=text)

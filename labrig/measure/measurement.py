@@ -38,7 +38,7 @@ from labrig.measure.sweep import (
 )
 from labrig.measure.sweep_limits import within_search_limits
 from labrig.measure.sweep_warnings import SweepWarnings
-from labrig.models import ModelError, small_signal
+from labrig.models import ActuatorModel, ModelError, small_signal
 from labrig.models.creep import resonance_after
 from labrig.models.methods import OperatingPoint, resonance
 from labrig.session.errors import StorageError
@@ -119,12 +119,15 @@ def planning_damping(bench: Bench, fit: ResonanceFit | None = None) -> float:
     return 1.0 / (2.0 * DEFAULT_Q)
 
 
-def predict(bench: Bench, dc_V: float, ac_V: float = 0.0) -> Prediction | None:
-    """The model's resonance for planning (the sweep-planning scene) and the Q to plan with."""
+def predict(
+    bench: Bench, dc_V: float, ac_V: float = 0.0, model: ActuatorModel | None = None
+) -> Prediction | None:
+    """The model's resonance for planning (the sweep-planning scene) and the Q to plan with;
+    `model`: another film's (a refitted one) instead of the bench's."""
     damping = planning_damping(bench)
     op = OperatingPoint(dc_V=dc_V, ac_V=ac_V, damping=damping)
     try:
-        res, _why = predict_for("sweep-planning", bench.model, op)
+        res, _why = predict_for("sweep-planning", model or bench.model, op)
     except ModelError:
         return None
     return Prediction(res.frequency_hz, res.method, 1.0 / (2.0 * damping))
