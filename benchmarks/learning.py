@@ -2,8 +2,8 @@
 against the same campaign planned from the start model, on a film the model does not know.
 
 The plant's film is a seeded hidden draw about the paper's values (labrig.identify.
-hidden_film, seed `SEED`) made `STIFFER` in μ_α, so that its resonance is ≈ 34 Hz above the
-start model's at every voltage. Five adaptive sweeps, 1000–4000 V DC, 100 V AC, 1–500 Hz,
+hidden_film, seeds `SEEDS`) made `STIFFER` in μ_α, so that its resonance is ≈ 34 Hz above
+the start model's at every voltage. Five adaptive sweeps, 1000–4000 V DC, 100 V AC, 1–500 Hz,
 each on a fresh virtual bench at 5 kS/s; the same campaign file with `after_each = false`
 and `true`.
 
@@ -15,7 +15,8 @@ is within ±0.2 Hz of the truth at its stated time and stays so to the last poin
 measurement time to there is the DAQ time up to that point's end (the DC ramp included).
 The campaign's figure is the sum over its five sweeps (a sweep that never gets there
 counts whole, and the figure says so). Also: each campaign's whole DAQ time and points as
-run. Takes about 2–3 min on the shared machine.
+run. The ratios pool the three films' sweeps (and the worst film's is given too). Takes
+about 5–8 min on the shared machine.
 """
 
 from __future__ import annotations
@@ -24,6 +25,7 @@ import math
 import tempfile
 from collections.abc import Callable
 from dataclasses import dataclass
+from functools import partial
 from pathlib import Path
 
 import numpy as np
@@ -38,7 +40,8 @@ from labrig.identify.virtual_experiment import hidden_bench
 from labrig.measure.fit import FitError, fit_points
 from labrig.measure.measurement import SweepOutcome
 
-SEED = 7
+#: The hidden films' draws (each made `STIFFER`).
+SEEDS = (7, 11, 23)
 #: The hidden film's μ_α is the draw's times this (its resonance ≈ 34 Hz above the model's).
 STIFFER = 1.5
 LEVELS_V = (1000.0, 1750.0, 2500.0, 3250.0, 4000.0)
@@ -57,9 +60,9 @@ def campaign_text(after_each: bool) -> str:
     )
 
 
-def far_bench(folder: Path) -> tuple[Path, float]:
+def far_bench(folder: Path, seed: int) -> tuple[Path, float]:
     """A bench file whose plant holds the hidden film made `STIFFER` in μ_α; and its μ_α."""
-    config, _, hidden, truth = hidden_bench(folder, seed=SEED, sample_rate_Hz=SAMPLE_RATE_HZ)
+    config, _, hidden, truth = hidden_bench(folder, seed=seed, sample_rate_Hz=SAMPLE_RATE_HZ)
     mu = truth.mu_alpha_Pa * STIFFER
     hidden.write_text(
         replace_values(hidden.read_text(encoding="utf-8"), "material", {"mu_alpha_Pa": mu}),
@@ -140,48 +143,70 @@ def run(folder: Path, config_path: Path, after_each: bool) -> tuple[CampaignResu
 
 
 def bench_learning() -> list[BenchResult]:
+    per_seed = []
     with tempfile.TemporaryDirectory() as tmp:
-        folder = Path(tmp)
-        config, mu = far_bench(folder)
-        wall_off, (_, without) = wall_seconds(lambda: run(folder, config, after_each=False))
-        wall_on, (learned, with_) = wall_seconds(lambda: run(folder, config, after_each=True))
-    to_off = sum(t.to_tolerance_s for t in without)
-    to_on = sum(t.to_tolerance_s for t in with_)
+        for seed in SEEDS:
+            folder = Path(tmp) / str(seed)
+            folder.mkdir()
+            config, mu = far_bench(folder, seed)
+            wall_off, (_, without) = wall_seconds(partial(run, folder, config, False))
+            wall_on, (learned, with_) = wall_seconds(partial(run, folder, config, True))
+            per_seed.append((seed, mu, without, with_, learned, wall_off, wall_on))
+    record_details("seeds", [
+        {
+            "seed": seed,
+            "mu_alpha_Pa": mu,
+            "without": [vars(t) for t in without],
+            "with_after_each": [vars(t) for t in with_],
+            "refits": [step.text() for step in learned.learning],
+            "wall_s": {"without": wall_off, "with_after_each": wall_on},
+        }
+        for seed, mu, without, with_, learned, wall_off, wall_on in per_seed
+    ])
+    all_off = [t for row in per_seed for t in row[2]]
+    all_on = [t for row in per_seed for t in row[3]]
+    steps = [s for row in per_seed for s in row[4].learning]
+    to_off = sum(t.to_tolerance_s for t in all_off)
+    to_on = sum(t.to_tolerance_s for t in all_on)
     ratio = to_on / to_off
-    daq_off = sum(t.daq_s for t in without)
-    daq_on = sum(t.daq_s for t in with_)
-    record_details("hidden_film", {"seed": SEED, "mu_alpha_Pa": mu, "stiffer": STIFFER})
-    record_details("sweeps", {
-        "without": [vars(t) for t in without],
-        "with_after_each": [vars(t) for t in with_],
-        "refits": [step.text() for step in learned.learning],
-    })
-    first_model_error = abs(without[0].model_error_Hz)
+    ratios = [sum(t.to_tolerance_s for t in row[3]) / sum(t.to_tolerance_s for t in row[2])
+              for row in per_seed]
+    n = len(all_off)
+    failed = sum(s.warning is not None and "failed" in s.warning for s in steps)
+    far = min(abs(row[2][0].model_error_Hz) for row in per_seed)
+    worst = max(abs(t.error_Hz) for t in all_on)
+    k = len(SEEDS)
     return [
-        BenchResult("start model's error at the first sweep (far film)", first_model_error,
-                    "Hz", ">= 20", first_model_error >= 20),
-        BenchResult("time to f_r ± 0.2 Hz, 5 sweeps, without after_each", to_off, "s"),
-        BenchResult("time to f_r ± 0.2 Hz, 5 sweeps, with after_each", to_on, "s"),
+        BenchResult(f"start model's smallest error at the first sweep ({k} films)", far, "Hz",
+                    ">= 20", far >= 20),
+        BenchResult(f"time to f_r ± 0.2 Hz, 5 sweeps × {k} films, without after_each",
+                    to_off, "s"),
+        BenchResult(f"time to f_r ± 0.2 Hz, 5 sweeps × {k} films, with after_each", to_on, "s"),
         BenchResult("time to f_r ± 0.2 Hz, with / without", ratio, "", f"<= {TARGET_RATIO}",
                     ratio <= TARGET_RATIO),
+        BenchResult("time to f_r ± 0.2 Hz, with / without, worst film", max(ratios), "",
+                    f"<= {TARGET_RATIO}", max(ratios) <= TARGET_RATIO),
         BenchResult("points to f_r ± 0.2 Hz, without after_each",
-                    sum(t.points_to_tolerance for t in without), "points"),
+                    sum(t.points_to_tolerance for t in all_off), "points"),
         BenchResult("points to f_r ± 0.2 Hz, with after_each",
-                    sum(t.points_to_tolerance for t in with_), "points"),
+                    sum(t.points_to_tolerance for t in all_on), "points"),
         BenchResult("sweeps reaching f_r ± 0.2 Hz, without after_each",
-                    sum(t.reached for t in without), "of 5", "5", all(t.reached for t in without)),
+                    sum(t.reached for t in all_off), f"of {n}", f"{n}",
+                    all(t.reached for t in all_off)),
         BenchResult("sweeps reaching f_r ± 0.2 Hz, with after_each",
-                    sum(t.reached for t in with_), "of 5", "5", all(t.reached for t in with_)),
-        BenchResult("whole campaign DAQ time, with / without", daq_on / daq_off, ""),
-        BenchResult("whole campaign points, with / without",
-                    sum(t.points for t in with_) / sum(t.points for t in without), ""),
-        BenchResult("largest final |f_r - truth|, with after_each",
-                    max(abs(t.error_Hz) for t in with_), "Hz", "<= 0.2",
-                    max(abs(t.error_Hz) for t in with_) <= TOLERANCE_HZ),
-        BenchResult("refits that failed", sum(s.warning is not None and "failed" in s.warning
-                                               for s in learned.learning), "", "0",
-                    not any(s.warning and "failed" in s.warning for s in learned.learning)),
-        BenchResult("campaign wall time, without after_each", wall_off, "s"),
-        BenchResult("campaign wall time, with after_each (its refits included)", wall_on, "s"),
-        BenchResult("refits' wall time, sum", sum(s.seconds for s in learned.learning), "s"),
+                    sum(t.reached for t in all_on), f"of {n}", f"{n}",
+                    all(t.reached for t in all_on)),
+        BenchResult("whole campaigns' DAQ time, with / without",
+                    sum(t.daq_s for t in all_on) / sum(t.daq_s for t in all_off), ""),
+        BenchResult("whole campaigns' points, with / without",
+                    sum(t.points for t in all_on) / sum(t.points for t in all_off), ""),
+        BenchResult("largest final |f_r - truth|, with after_each", worst, "Hz", "<= 0.2",
+                    worst <= TOLERANCE_HZ),
+        BenchResult("refits that failed", failed, f"of {len(steps)}", "0", failed == 0),
+        BenchResult("refits' wall time, median", float(np.median([s.seconds for s in steps])),
+                    "s"),
+        BenchResult("campaign wall time, without after_each (sum)",
+                    sum(row[5] for row in per_seed), "s"),
+        BenchResult("campaign wall time, with after_each, refits included (sum)",
+                    sum(row[6] for row in per_seed), "s"),
     ]

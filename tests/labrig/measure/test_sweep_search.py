@@ -161,3 +161,20 @@ def test_a_start_frequency_on_the_far_film(tmp_path: Path) -> None:
     outcome, truth, _ = _truth_sweep(config, settings, tmp_path / "start.h5")
     assert outcome.fit is not None and truth is not None
     assert outcome.fit.resonance_Hz == pytest.approx(truth, abs=0.2)
+
+
+def test_determinism_a_searching_sweep_replays_alike(tmp_path: Path) -> None:
+    """Determinism, not correctness: the replay re-plans from the recorded settings (the
+    cut search span, the start) and must ask for the same points in the same order."""
+    from labrig.replay import rerun
+    from labrig.session.store import open_session
+
+    config = far_config(tmp_path)
+    settings = SweepSettings(2000.0, 100.0, 200.0, 250.0, mode="adaptive",
+                             start_resonance_hz=240.0)
+    path = tmp_path / "searched.h5"
+    outcome, _, _ = _truth_sweep(config, settings, path)
+    assert any(p.frequency_Hz > 250.0 for p in outcome.result.points)  # it did search
+    original = open_session(path).point_records()
+    again = rerun(path)
+    assert [p.frequency_Hz for p in again] == [p.frequency_Hz for p in original]
