@@ -172,7 +172,8 @@ def bench_learning() -> list[BenchResult]:
     ratios = [sum(t.to_tolerance_s for t in row[3]) / sum(t.to_tolerance_s for t in row[2])
               for row in per_seed]
     n = len(all_off)
-    failed = sum(s.warning is not None and "failed" in s.warning for s in steps)
+    failed = sum(s.failed for s in steps)
+    skipped = sum(s.warning is not None and not s.failed for s in steps)
     far = min(abs(row[2][0].model_error_Hz) for row in per_seed)
     worst = max(abs(t.error_Hz) for t in all_on)
     k = len(SEEDS)
@@ -203,6 +204,8 @@ def bench_learning() -> list[BenchResult]:
         BenchResult("largest final |f_r - truth|, with after_each", worst, "Hz", "<= 0.2",
                     worst <= TOLERANCE_HZ),
         BenchResult("refits that failed", failed, f"of {len(steps)}", "0", failed == 0),
+        BenchResult("refits skipped or unchanged (a sweep without an ok fit: the film stays)",
+                    skipped, f"of {len(steps)}"),
         BenchResult("refits' wall time, median", float(np.median([s.seconds for s in steps])),
                     "s"),
         BenchResult("campaign wall time, without after_each (sum)",

@@ -136,7 +136,8 @@ class LearnStep:
     values: dict[str, tuple[float, float]]
     chi2_red: float | None
     seconds: float
-    warning: str | None = None
+    warning: str | None = None  # why nothing was refitted
+    failed: bool = False  # the fit ran and failed (not: a session without usable data)
 
     def text(self) -> str:
         """One line: the refitted values, or why the film is unchanged."""
@@ -164,14 +165,19 @@ class Learner:
     def refit(self, session: Path) -> LearnStep:
         """Add `session` and refit; a failure keeps the previous film (its step says why)."""
         began = time.perf_counter()
+        kept = "the start film" if self.film is None else "the previous refit"
         try:
             step = self._refit(session, began)
-        except (ConfigError, FitFailed, ModelError, ValueError, ArithmeticError,
+        except ConfigError as exc:  # the session cannot be used (no quantity, another film)
+            why = str(exc).removeprefix("labrig model fit: ")
+            step = LearnStep(session, (), {}, None, time.perf_counter() - began,
+                             f"refit after {session.name} skipped ({why}); {kept} stays in use")
+        except (FitFailed, ModelError, ValueError, ArithmeticError,
                 np.linalg.LinAlgError) as exc:
             why = str(exc).removeprefix("labrig model fit: ")
-            kept = "the start film" if self.film is None else "the previous refit"
             step = LearnStep(session, (), {}, None, time.perf_counter() - began,
-                             f"refit after {session.name} failed ({why}); {kept} stays in use")
+                             f"refit after {session.name} failed ({why}); {kept} stays in use",
+                             failed=True)
         self.steps.append(step)
         return step
 

@@ -152,17 +152,18 @@ def uniform_plan(settings: SweepSettings, resonator: Resonator) -> Plan:
 
 
 def adaptive_plan(settings: SweepSettings, resonator: Resonator) -> Plan:
-    """Coarse SR785-style pass, model cluster, then refinement around the fitted peak."""
+    """Coarse SR785-style pass, model cluster, then refinement around the fitted peak.
+
+    The cluster is measured from low to high about the model's prediction, or from the
+    centre outwards about a given start (`start_resonance_hz`: a tracking run's f_r, a
+    refitted film's prediction), where the peak's own points matter first."""
     measured: list[Point] = []
     lo, hi = settings.start_hz, settings.stop_hz
     width = resonator.linewidth_hz
-    cluster = _cluster(
-        resonator.resonance_hz,
-        width,
-        (-3, -2, -1.5, -1, -0.5, -0.25, 0, 0.25, 0.5, 1, 1.5, 2, 3),
-        lo,
-        hi,
-    )
+    offsets = (-3, -2, -1.5, -1, -0.5, -0.25, 0, 0.25, 0.5, 1, 1.5, 2, 3)
+    if settings.start_resonance_hz is not None:  # a given start is trusted: centre first
+        offsets = tuple(sorted(offsets, key=lambda k: (abs(k), k)))
+    cluster = _cluster(resonator.resonance_hz, width, offsets, lo, hi)
     guard_lo, guard_hi = resonator.resonance_hz - 4 * width, resonator.resonance_hz + 4 * width
 
     def measure(f: float, reason: str) -> Generator[PointRequest, Point | None, None]:
@@ -204,17 +205,22 @@ def adaptive_plan(settings: SweepSettings, resonator: Resonator) -> Plan:
         lo, hi = (lo, max(hi, reached)) if side == "high" else (min(lo, reached), hi)
     # 4. refine around the fitted peak until it is located well enough
     #    (the first round always runs: real data need not follow the SDOF shape)
+    #    A peak more than a linewidth from where the cluster was planned has been crossed
+    #    densely only once (by the first round): a second round crosses it again, so the
+    #    fit can tell the film's creep from the response's shape.
     for round_ in range(4):
         fit = _try_fit(measured, settings.ac_V)
         if fit is None:
             peak = max(measured, key=lambda p: p.amplitude_m).frequency_Hz
             targets = _cluster(peak, width, (-1, -0.5, -0.25, 0.25, 0.5, 1), lo, hi)
         else:
-            if round_ > 0 and fit.resonance_stderr_Hz <= settings.resolution_hz:
+            crossed = abs(fit.resonance_Hz - resonator.resonance_hz) <= width
+            located = fit.resonance_stderr_Hz <= settings.resolution_hz
+            if located and round_ >= (1 if crossed else 2):
                 return
             fit_width = fit.resonance_Hz / fit.q
             targets = _cluster(
-                fit.resonance_Hz, fit_width, (-0.5, -0.25, -0.1, 0, 0.1, 0.25, 0.5), lo, hi
+                fit.resonance_Hz, fit_width, REFINE_OFFSETS[round_ % 2], lo, hi
             )
         before = len(measured)
         for f in targets:
@@ -223,6 +229,13 @@ def adaptive_plan(settings: SweepSettings, resonator: Resonator) -> Plan:
             return
 
 
+#: Refinement rounds' points about the fitted peak, in its linewidths; alternate rounds
+#: interleave, so that a second round measures new frequencies (a point within 1/40 of a
+#: linewidth of one already measured is not measured again).
+REFINE_OFFSETS = (
+    (-0.5, -0.25, -0.1, 0.0, 0.1, 0.25, 0.5),
+    (-0.4, -0.18, -0.05, 0.05, 0.18, 0.4),
+)
 #: The search's step, in linewidths f/Q (the tracker's coarse search's, decision 0039: the
 #: grid's best point is at most 0.2 linewidth off the peak, within 8 % of its amplitude).
 SEARCH_STEP_LINEWIDTHS = 0.4

@@ -97,9 +97,7 @@ def test_a_refit_that_fails_leaves_the_start_film_and_the_campaign_goes_on(
     assert result.stopped_early is None and len(result.outcomes) == 2
     assert all(o.result.exit_status == "success" for o in result.outcomes)
     assert result.outcomes[1].settings.start_resonance_hz is None  # the start film planned it
-    assert [s.warning is not None and "failed" in s.warning for s in result.learning] == [
-        True, True,
-    ]
+    assert [s.failed and s.warning is not None for s in result.learning] == [True, True]
     assert not (tmp_path / "out" / FITTED).exists()
 
 

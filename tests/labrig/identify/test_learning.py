@@ -114,7 +114,7 @@ def test_a_failed_refit_keeps_the_previous_film(hidden_run: HiddenFilmRun, monke
     step = learner.refit(hidden_run.sweep)
     assert learner.film is before
     assert step.warning is not None and "\n" not in step.warning
-    assert "failed" in step.warning and "did not converge" in step.warning
+    assert step.failed and "failed" in step.warning and "did not converge" in step.warning
     assert "previous refit stays in use" in step.warning
 
 
@@ -125,6 +125,7 @@ def test_a_session_without_data_is_a_warning_not_a_stop(
     missing = tmp_path / "none.h5"
     step = learner.refit(missing)
     assert step.warning is not None and "start film stays in use" in step.warning
+    assert "skipped" in step.warning and not step.failed
     assert learner.film is None
     assert learner.refit(hidden_run.sweep).warning is None  # the next one still refits
 

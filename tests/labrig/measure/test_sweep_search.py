@@ -23,7 +23,7 @@ from labrig.measure.sweep_config import read_sweep
 from labrig.measure.sweep_limits import allowed_at, within_search_limits
 from labrig.models import ConfigError
 from labrig.models.config_reader import ConfigReader
-from tests.labrig.measure.test_sweep import TRUE, _fit, run
+from tests.labrig.measure.test_sweep import TRUE, _fit, respond, run
 from tests.labrig.measure.test_tracking_search import far_config
 
 #: The synthetic resonator's window: entirely below its resonance (241.7 Hz).
@@ -178,3 +178,55 @@ def test_determinism_a_searching_sweep_replays_alike(tmp_path: Path) -> None:
     original = open_session(path).point_records()
     again = rerun(path)
     assert [p.frequency_Hz for p in again] == [p.frequency_Hz for p in original]
+
+
+def _model_requests(settings: SweepSettings, resonator: Resonator) -> list[float]:
+    """The frequencies the plan asks for as its model cluster, in order."""
+    rng = np.random.default_rng(0)
+    plan = adaptive_plan(settings, resonator)
+    asked: list[float] = []
+    try:
+        req = next(plan)
+        while True:
+            if req.reason == "model":
+                asked.append(req.freq_hz)
+            req = plan.send(respond(req, rng))
+    except StopIteration:
+        return asked
+
+
+def test_about_a_given_start_the_cluster_is_measured_from_its_centre_out() -> None:
+    start = SweepSettings(2150, 150, 200.0, 290.0, mode="adaptive", start_resonance_hz=241.7)
+    centred = _model_requests(start, Resonator(241.7, 25.0))
+    distance = [abs(f - 241.7) for f in centred]
+    assert distance == sorted(distance) and distance[0] == pytest.approx(0.0)
+    plain = _model_requests(SweepSettings(2150, 150, 200.0, 290.0, mode="adaptive"),
+                            Resonator(241.7, 25.0))
+    assert plain == sorted(plain)  # without a start: low to high
+
+
+def _requests(settings: SweepSettings, resonator: Resonator) -> list[tuple[str, float]]:
+    rng = np.random.default_rng(0)
+    plan = adaptive_plan(settings, resonator)
+    asked: list[tuple[str, float]] = []
+    try:
+        req = next(plan)
+        while True:
+            asked.append((req.reason, req.freq_hz))
+            req = plan.send(respond(req, rng))
+    except StopIteration:
+        return asked
+
+
+def test_a_peak_far_from_the_plan_is_crossed_twice() -> None:
+    """The model's cluster missed the peak (1.4 linewidths off): two refinement rounds at
+    interleaved frequencies cross it, so the creep can be told from the shape; a peak
+    where the cluster was planned needs one."""
+    s = SweepSettings(2150, 150, 1.0, 500.0, mode="adaptive")
+    half = 0.5 * TRUE.linewidth_hz
+    far = _requests(s, Resonator(TRUE.resonance_hz - 1.4 * 24.17, 10.0))
+    near_far = {f for r, f in far if r == "refine" and abs(f - TRUE.resonance_hz) <= half}
+    assert len(near_far) >= 10  # more than one round's seven
+    close = _requests(s, TRUE)
+    near_close = {f for r, f in close if r == "refine" and abs(f - TRUE.resonance_hz) <= half}
+    assert len(near_close) <= 7
