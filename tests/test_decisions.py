@@ -13,7 +13,8 @@ ROOT = Path(__file__).resolve().parents[1]
 DECISIONS = sorted((ROOT / "docs" / "decisions").glob("*.md"))
 #: What a decision may name without the repository holding it: files a command writes
 #: into its own output folder.
-OUTPUTS = {"damping.png", "summary.md", "summary.csv", "campaign.toml"}
+OUTPUTS = {"damping.png", "summary.md", "summary.csv", "campaign.toml", "stability.csv",
+           "compare.csv"}
 NAME = re.compile(r"(?<![\w/.-])([\w./-]+\.(?:md|py|toml|csv|json|png|sh|txt))(?![\w/-])")
 _TRACKED = None
 

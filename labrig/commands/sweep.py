@@ -75,19 +75,20 @@ def register(sub: argparse._SubParsersAction) -> None:
         "--points grid (default: adaptive, or uniform when --points or --spacing is given)",
     )
     p.add_argument(
-        "--start-Hz",
+        "--resonance-Hz",
+        dest="resonance_Hz",
         type=finite_float,
         default=None,
-        metavar="F",
-        help="adaptive: plan around F (e.g. a tracking run's f_r) instead of the model's "
-        "prediction",
+        metavar="HZ",
+        help="adaptive: plan the dense points around a resonance expected at HZ (e.g. a "
+        "tracking run's f_r) instead of the model's prediction",
     )
     p.add_argument(
         "--search-span-Hz",
         type=finite_float,
         default=100.0,
         metavar="HZ",
-        help="adaptive: a first pass that sees no peak inside --start … --stop searches "
+        help="adaptive: a first pass that sees no peak inside --start-Hz … --stop-Hz searches "
         "this far beyond the edge (cut to what the bench allows; 0: never; default 100)",
     )
     p.add_argument(
@@ -118,7 +119,7 @@ FLAGS = {
     "start_hz": "--start-Hz",
     "stop_hz": "--stop-Hz",
     "points": "--points",
-    "start_resonance_hz": "--start-Hz",
+    "start_resonance_hz": "--resonance-Hz",
     "search_span_hz": "--search-span-Hz",
 }
 
@@ -152,12 +153,12 @@ def settings_from(args: argparse.Namespace) -> SweepSettings:
         points=UNIFORM_POINTS if args.points is None else args.points,
         spacing=args.spacing or "linear",
         mode=sweep_mode(args),
-        start_resonance_hz=args.start_Hz,
+        start_resonance_hz=args.resonance_Hz,
         search_span_hz=args.search_span_Hz,
     )
-    if settings.mode == "uniform" and args.start_Hz is not None:
+    if settings.mode == "uniform" and args.resonance_Hz is not None:
         raise ConfigError(
-            "labrig sweep: --start-Hz places an adaptive sweep's points; a uniform sweep "
+            "labrig sweep: --resonance-Hz places an adaptive sweep's points; a uniform sweep "
             "measures its grid (leave out the one or the other)"
         )
     problem = sweep_problem(settings, ref=_flag_ref)

@@ -1,5 +1,5 @@
-"""The adaptive sweep on a film the model does not know: a start frequency (`--start-Hz`)
-and the search beyond a window whose largest response is at an edge.
+"""The adaptive sweep on a film the model does not know: an expected resonance
+(`--resonance-Hz`) and the search beyond a window whose largest response is at an edge.
 
 Two oracles, neither the plan's own numbers: a synthetic SDOF resonator with a stated
 resonance (closed form, `tests/labrig/measure/test_sweep.py`'s `respond`), and the virtual
