@@ -57,6 +57,7 @@ MODULES: dict[str, tuple[str, ...]] = {
     "labrig/measure/lockin.py": (
         "tests/labrig/measure/test_lockin.py",
         "tests/labrig/measure/test_lockin_transfer.py",
+        "tests/labrig/measure/test_lockin_blocks.py",
     ),
     "labrig/measure/pll.py": (
         "tests/labrig/measure/test_pll.py",
@@ -69,6 +70,7 @@ MODULES: dict[str, tuple[str, ...]] = {
     "labrig/measure/tracking.py": (
         "tests/labrig/measure/test_tracking.py",
         "tests/labrig/measure/test_tracking_oracles.py",
+        "tests/labrig/measure/test_tracking_search.py",
     ),
     "labrig/measure/fit.py": (
         "tests/labrig/measure/test_fit.py",

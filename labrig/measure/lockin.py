@@ -107,8 +107,13 @@ def analyse_many(
     """Demodulate several signals of the same span at f, 2f and f/2 (one shared design)."""
     if not (freq_hz > 0 and sample_rate_Hz > 0):
         raise LockinError(f"frequency {freq_hz!r} Hz and sample rate must be > 0")
-    if freq_hz * 2.0 > sample_rate_Hz / 2.0:
-        raise LockinError(f"2f = {2 * freq_hz:g} Hz is above the Nyquist frequency")
+    # at 2f = fs/2 exactly the second harmonic is sampled as a·cos φ·(−1)ⁿ: amplitude and
+    # phase cannot be told apart (the sampling theorem), so that is refused too
+    if freq_hz * 2.0 >= sample_rate_Hz / 2.0:
+        raise LockinError(
+            f"2f = {2 * freq_hz:g} Hz is at or above the Nyquist frequency "
+            f"({sample_rate_Hz / 2:g} Hz)"
+        )
     length = min(len(x) for x in signals)
     n = whole_cycle_samples(length, sample_rate_Hz, freq_hz)
     if n == 0:
