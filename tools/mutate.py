@@ -12,19 +12,31 @@ against the module.
     python tools/mutate.py                      # every module below, in order
     python tools/mutate.py --only codes pll     # the modules whose path contains a word
     python tools/mutate.py --report out/mutation
+    python tools/mutate.py --only tracking --sample 200 --seed 1
+                                                # a random sample of 200 mutants: an
+                                                # estimate of the score, with its interval
 
 Writes `<report>/<module>.md` (every survivor with its diff) and `<report>/summary.json`,
 and prints one line per module: mutants, killed, survived (equivalent / not), the score
 (killed over the non-equivalent mutants) and the time. Exit code 0 when every module
 reached `--min-score` (default 90 %), 1 otherwise, 2 on bad arguments. Not part of CI:
 it runs the mirrored tests once per mutant (mutmut forks a warmed-up process for each).
+
+`--sample N` checks a random sample of N of a module's mutants (drawn with `--seed` from
+all of them, once mutmut has made them) instead of every one: on a loaded machine a module
+of 1000–1700 mutants whose mirrored tests run full tracking sessions takes hours in full.
+The score is then an estimate over the sample, printed with its 95 % Wilson interval; the
+report says so. A sample chosen after tests were written for its survivors is no longer
+random for those tests: check with a fresh seed.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import math
 import os
+import random
 import re
 import shutil
 import subprocess
@@ -76,6 +88,7 @@ MODULES: dict[str, tuple[str, ...]] = {
         "tests/labrig/measure/test_fit.py",
         "tests/labrig/measure/test_fit_quality.py",
         "tests/labrig/measure/test_fit_stated_errors.py",
+        "tests/labrig/measure/test_fit_points.py",
     ),
     "labrig/session/store.py": (
         "tests/labrig/session/test_store.py",
@@ -125,12 +138,25 @@ class ModuleResult:
     seconds: float = 0.0
     error: str = ""
     survivors: list[Survivor] = field(default_factory=list)
+    #: with --sample: how many mutants the module has (`mutants` is then the sample's size)
+    sampled_from: int | None = None
+    seed: int | None = None
 
     @property
     def score(self) -> float:
         """Killed over the mutants that are not argued equivalent (no tests = not killed)."""
         counted = self.mutants - self.equivalent
         return self.killed / counted if counted else 1.0
+
+    def interval(self) -> tuple[float, float]:
+        """The score's 95 % Wilson interval (for a sample; a full run's score is exact)."""
+        n = self.mutants - self.equivalent
+        if self.sampled_from is None or n == 0:
+            return self.score, self.score
+        z, p = 1.96, self.score
+        centre = (p + z * z / (2 * n)) / (1 + z * z / n)
+        half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / (1 + z * z / n)
+        return max(0.0, centre - half), min(1.0, centre + half)
 
 
 def installed_path(repo_path: str) -> str:
@@ -207,8 +233,25 @@ def _log_text(out: str) -> str:
                                                                     "⠴", "⠦", "⠧", "⠇", "⠏")))
 
 
+#: a mutant name no module has: `mutmut run` with it makes the mutants and the test stats,
+#: then stops (nothing matches), so the names can be drawn from
+_NO_MUTANT = "labrig_mutate_lists_the_mutants_only"
+
+
+def _meta_codes(copy: Path, module: str) -> dict[str, int | None] | None:
+    meta = copy / "mutants" / (installed_path(module) + ".meta")
+    if not meta.is_file():
+        return None
+    return json.loads(meta.read_text(encoding="utf-8"))["exit_code_by_key"]
+
+
 def run_module(
-    module: str, tests: tuple[str, ...], equivalents: list[dict[str, str]], log: Path
+    module: str,
+    tests: tuple[str, ...],
+    equivalents: list[dict[str, str]],
+    log: Path,
+    sample: int = 0,
+    seed: int = 0,
 ) -> ModuleResult:
     result = ModuleResult(module)
     mutmut = shutil.which("mutmut") or str(Path(sys.executable).with_name("mutmut"))
@@ -228,8 +271,27 @@ def run_module(
             OPENBLAS_NUM_THREADS="1",
         )
         start = time.monotonic()
+        chosen: list[str] = []
+        listed = ""
+        if sample > 0:
+            # make the mutants and the stats, then draw the sample from all the names
+            first = subprocess.run(
+                [mutmut, "run", "--max-children", "1", _NO_MUTANT],
+                cwd=copy,
+                env=env,
+                capture_output=True,
+                text=True,
+            )
+            listed = first.stdout + "\n" + first.stderr
+            names = sorted(_meta_codes(copy, module) or {})
+            if not names:
+                tail = listed.strip().splitlines()[-15:]
+                result.error = "mutmut made no mutants: " + " | ".join(tail)
+                return result
+            chosen = sorted(random.Random(seed).sample(names, min(sample, len(names))))
+            result.sampled_from, result.seed = len(names), seed
         done = subprocess.run(
-            [mutmut, "run", "--max-children", "1"],
+            [mutmut, "run", "--max-children", "1", *chosen],
             cwd=copy,
             env=env,
             capture_output=True,
@@ -237,13 +299,14 @@ def run_module(
         )
         result.seconds = time.monotonic() - start
         log.parent.mkdir(parents=True, exist_ok=True)
-        log.write_text(_log_text(done.stdout + "\n" + done.stderr), encoding="utf-8")
-        meta = copy / "mutants" / (installed_path(module) + ".meta")
-        if not meta.is_file():
+        log.write_text(_log_text(listed + done.stdout + "\n" + done.stderr), encoding="utf-8")
+        codes = _meta_codes(copy, module)
+        if codes is None:
             tail = (done.stdout + done.stderr).strip().splitlines()[-15:]
             result.error = "mutmut did not run: " + " | ".join(tail)
             return result
-        codes = json.loads(meta.read_text(encoding="utf-8"))["exit_code_by_key"]
+        if chosen:
+            codes = {name: codes.get(name) for name in chosen}
         if codes and all(c is None for c in codes.values()):
             tail = (done.stdout + done.stderr).replace("\r", "\n").strip().splitlines()[-5:]
             result.error = "no mutant was checked: " + " | ".join(tail)
@@ -316,6 +379,14 @@ def write_report(results: list[ModuleResult], folder: Path) -> None:
             f"score {r.score:.1%} ({r.seconds:.0f} s)",
             "",
         ]
+        if r.sampled_from is not None:
+            low, high = r.interval()
+            lines += [
+                f"A random sample (seed {r.seed}) of {r.mutants} of the module's "
+                f"{r.sampled_from} mutants: the score is an estimate, 95 % interval "
+                f"{low:.1%} … {high:.1%}.",
+                "",
+            ]
         if r.error:
             lines += [r.error, ""]
         for s in r.survivors:
@@ -323,7 +394,7 @@ def write_report(results: list[ModuleResult], folder: Path) -> None:
             lines += [f"## {s.name} ({s.function}): {state}", "", "```diff", s.diff, "```", ""]
         stem = r.module.replace("/", "_").removesuffix(".py")
         (folder / f"{stem}.md").write_text("\n".join(lines), encoding="utf-8")
-    summary = [asdict(r) | {"score": r.score} for r in results]
+    summary = [asdict(r) | {"score": r.score, "interval": r.interval()} for r in results]
     (folder / "summary.json").write_text(json.dumps(summary, indent=1), encoding="utf-8")
 
 
@@ -332,7 +403,14 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--only", nargs="*", default=[], help="modules whose path has a word")
     parser.add_argument("--report", default="out/mutation", help="folder for the reports")
     parser.add_argument("--min-score", type=float, default=0.9)
+    parser.add_argument("--sample", type=int, default=0,
+                        help="check a random sample of this many mutants per module")
+    parser.add_argument("--seed", type=int, default=0, help="the sample's seed")
     args = parser.parse_args(argv)
+    if args.sample < 0:
+        print(f"mutate: --sample {args.sample}: must be a count of mutants >= 0 (0: all)",
+              file=sys.stderr)
+        return 2
     chosen = [m for m in MODULES if not args.only or any(w in m for w in args.only)]
     if not chosen:
         print(f"mutate: no module matches {args.only}; modules: {', '.join(MODULES)}",
@@ -344,11 +422,16 @@ def main(argv: list[str] | None = None) -> int:
           f"{'score':>6} {'time':>7}")
     for module in chosen:
         stem = module.replace("/", "_").removesuffix(".py")
-        r = run_module(module, MODULES[module], equivalents, ROOT / args.report / f"{stem}.log")
+        r = run_module(module, MODULES[module], equivalents, ROOT / args.report / f"{stem}.log",
+                       args.sample, args.seed)
         results.append(r)
         not_killed = r.mutants - r.killed
+        sampled = ""
+        if r.sampled_from is not None:
+            low, high = r.interval()
+            sampled = f"  sample of {r.sampled_from}, 95 % {low:.1%} … {high:.1%}"
         print(f"{module:<34} {r.mutants:>7} {r.killed:>6} {not_killed:>5} {r.equivalent:>5} "
-              f"{r.score:>6.1%} {r.seconds:>6.0f}s  {r.error}", flush=True)
+              f"{r.score:>6.1%} {r.seconds:>6.0f}s{sampled}  {r.error}", flush=True)
         write_report(results, ROOT / args.report)
     return 0 if all(r.score >= args.min_score and not r.error for r in results) else 1
 

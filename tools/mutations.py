@@ -143,8 +143,10 @@ MUTATIONS: tuple[Mutation, ...] = (
         "creep-ignored",
         "the creep is ignored (the prediction is for the moment the DC was applied)",
         MEASUREMENT,
-        "t_s = nearest.start_index / bench.sample_rate_Hz",
-        "t_s = 0.0",
+        # where the creep is applied: at the fit's reference time (every fit of a sweep has
+        # one, since its points carry their sample indices)
+        "            t_s = fit.reference_time_s\n",
+        "            t_s = 0.0\n",
         (
             f"{T_PREDICTION}::test_the_creep_corrected_prediction_is_the_plants_true_resonance",
             f"{T_PREDICTION}::test_the_peak_prediction_moves_with_the_creep_too",

@@ -93,6 +93,9 @@ def test_the_creep_corrected_prediction_is_the_plants_true_resonance(crept: Crep
     assert fit.time_span_s is not None and fit.reference_time_s is not None
     truth = crept.truth_between(fit.reference_time_s, fit.reference_time_s)
     assert fit.resonance_Hz == pytest.approx(truth, abs=0.05)
+    # like with like: the prediction is the plant's truth at the moment the fit's f_r is for
+    assert truth - crept.fresh_Hz > 0.3
+    assert pred.resonance_Hz == pytest.approx(truth, abs=0.05)
 
 
 def test_the_peak_prediction_moves_with_the_creep_too(crept: Crept) -> None:
@@ -100,8 +103,12 @@ def test_the_peak_prediction_moves_with_the_creep_too(crept: Crept) -> None:
     drive), with its sign. Oracle: the plant's truth as above for the shift, and harmonic
     balance at the sweep's drive and damping for the unshifted peak (computed here, not by
     `run_sweep`): peak = HB peak + (true f_r − fresh f_r) within 0.05 Hz."""
-    pred = crept.outcome.prediction
+    pred, fit = crept.outcome.prediction, crept.outcome.fit
     assert pred is not None and pred.peak_Hz is not None
+    assert fit is not None and fit.reference_time_s is not None
     op = OperatingPoint(SWEEP.dc_V, SWEEP.ac_V, damping=crept.damping)
     hb_peak_Hz = resonance("harmonic-balance", crept.model, op).frequency_hz
     assert pred.peak_Hz == pytest.approx(hb_peak_Hz + crept.truth_Hz - crept.fresh_Hz, abs=0.05)
+    # the shift is the plant's creep up to the moment the fit's f_r is for
+    truth = crept.truth_between(fit.reference_time_s, fit.reference_time_s)
+    assert pred.peak_Hz == pytest.approx(hb_peak_Hz + truth - crept.fresh_Hz, abs=0.05)
