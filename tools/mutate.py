@@ -83,6 +83,8 @@ MODULES: dict[str, tuple[str, ...]] = {
         "tests/labrig/measure/test_tracking.py",
         "tests/labrig/measure/test_tracking_oracles.py",
         "tests/labrig/measure/test_tracking_search.py",
+        "tests/labrig/measure/test_tracking_settings.py",
+        "tests/labrig/measure/test_tracking_lock_property.py",
     ),
     "labrig/measure/fit.py": (
         "tests/labrig/measure/test_fit.py",
