@@ -8,6 +8,9 @@
 - A bandwidth B changed during a run retunes the PI loop to the gains its design states
   (labrig.measure.pll): the integral step 1 − e^{−2πBT} per update T, and the proportional
   gain Kp = Ki·τ_r with τ_r = Q/(πf_r) (the PI zero on the resonator's pole).
+- The rows against the protocol (the dither ±δ, the measured drive, k = m(2πf)²), Q from
+  the compliance, four windows per block, and a laser delay the plant does not have, whose
+  shift of the lock the SDOF phase predicts.
 """
 
 from __future__ import annotations
@@ -94,3 +97,105 @@ def test_a_bandwidth_changed_during_the_run_retunes_the_loop(sim_bench, session_
     assert gains.integral_step == pytest.approx(1.0 - math.exp(-2 * math.pi * 0.3 * update_s))
     ring_s = PLANT_Q / (math.pi * outcome.truth_Hz[-1])
     assert gains.kp / gains.ki_per_s == pytest.approx(ring_s, rel=0.02)
+
+
+# -- on the 5 kS/s virtual bench (tests/labrig/fast_bench.py): the same plant, a quarter of
+# the cost per virtual second ----------------------------------------------------------------
+def _fast_run(tmp_path, **kw: object):
+    from labrig.bench.instruments import open_bench
+    from tests.labrig.fast_bench import fast_config
+
+    bench = open_bench(fast_config(tmp_path))
+    try:
+        base: dict[str, object] = dict(ac_V=150.0, programme=steps([2000.0], 3.0, 2000.0))
+        base.update(kw)
+        settings = TrackSettings(**base)  # type: ignore[arg-type]
+        outcome = run_track(bench, settings, tmp_path / "s.h5")
+        masses = (bench.config.actuator.end_mass_kg, bench.config.actuator.actuator_mass_kg)
+    finally:
+        bench.close()
+    assert outcome.result.exit_status == "success", outcome.result.reason
+    return outcome, settings, masses
+
+
+def test_the_rows_carry_the_drive_the_dither_and_the_stiffness_the_design_states(tmp_path):
+    """One hold, read against the protocol: the drive carries the dither ±δ, δ = 0.05
+    linewidths f/Q, in half-periods of `dither_windows` windows; the measured HV is the
+    commanded 2000 V + 150 V; k_end = m_end(2πf)² and m·(2πf)² for the paper's mass, with
+    σ(k) = 2kσ(f)/f; Q from the dither and from the compliance both the plant's 10; the
+    tracked f_r on the plant's truth."""
+    outcome, settings, (m_end, m_paper) = _fast_run(tmp_path)
+    rows, truth = outcome.rows, outcome.truth_Hz
+    locked = rows["locked"]
+    assert locked.sum() > 40
+    f = rows["freq_Hz"][locked]
+    assert np.sqrt(np.mean((f - truth[locked]) ** 2)) < 0.03
+    # the dither: a whole block of windows after the lock, ±δ about the loop's frequency
+    last = rows[locked][-24:]
+    delta = settings.dither_linewidths * last["freq_Hz"] / last["q"]
+    offset = last["drive_freq_Hz"] - last["freq_Hz"]
+    np.testing.assert_allclose(np.abs(offset), delta, rtol=0.05)
+    signs = np.sign(offset)
+    assert np.all(signs[0::2] == signs[1::2])  # two windows each side
+    assert np.all(signs[2::4] == -signs[0::4])  # then the other side
+    np.testing.assert_allclose(last["dc_V"], 2000.0, atol=1.0)
+    np.testing.assert_allclose(last["ac_V"], 150.0, rtol=0.005)
+    omega_sq = (2 * math.pi * last["freq_Hz"]) ** 2
+    np.testing.assert_allclose(last["stiffness_N_per_m"], m_end * omega_sq, rtol=1e-12)
+    np.testing.assert_allclose(last["stiffness_paper_N_per_m"], m_paper * omega_sq, rtol=1e-12)
+    np.testing.assert_allclose(
+        last["stiffness_stderr_N_per_m"],
+        2 * last["stiffness_N_per_m"] * last["freq_stderr_Hz"] / last["freq_Hz"],
+        rtol=1e-12,
+    )
+    assert np.all(np.isfinite(last["freq_stderr_Hz"])) and np.all(last["freq_stderr_Hz"] < 0.03)
+    assert last["q"][-1] == pytest.approx(PLANT_Q, rel=0.03)
+    assert 0 < last["q_stderr"][-1] < 0.1
+    np.testing.assert_allclose(last["q_compliance"], PLANT_Q, rtol=0.05)
+    np.testing.assert_allclose(last["model_freq_Hz"], truth[locked][-24:], atol=0.3)
+
+
+def test_the_compliance_estimator_sets_q_from_the_amplitude(tmp_path) -> None:
+    """`q_estimator = "compliance"`: once locked, Q is the amplitude over the AC times the
+    static compliance (the row's q_compliance), the plant's Q = 10 within 5 %."""
+    outcome, _, _ = _fast_run(tmp_path, q_estimator="compliance")
+    rows = outcome.rows
+    after = rows["locked"] & (rows["time_s"] > rows["time_s"][rows["locked"]][0])
+    np.testing.assert_array_equal(rows["q"][after], rows["q_compliance"][after])
+    assert np.all(np.isnan(rows["q_stderr"][after]))
+    np.testing.assert_allclose(rows["q"][after], PLANT_Q, rtol=0.05)
+
+
+def test_a_laser_delay_the_plant_does_not_have_moves_the_lock_as_the_sdof_says(tmp_path):
+    """The virtual plant's displacement has no delay behind the HV monitor; telling the
+    tracker it has τ = 0.2 ms adds 2πfτ to every phase, so the loop holds the *corrected*
+    phase at −90°: the true lag there is π/2 + 2πfτ, which the SDOF puts at the f solving
+    atan2(r/Q, 1 − r²) = π/2 + 2πfτ (3.9 Hz above the plant's f_r at Q = 10)."""
+    from scipy.optimize import brentq
+
+    tau = 2e-4
+    outcome, _, _ = _fast_run(tmp_path, laser_delay_s=tau)
+    rows, truth = outcome.rows, outcome.truth_Hz
+    locked = rows["locked"]
+    assert locked.sum() > 40
+    fr = float(np.mean(truth[locked]))
+
+    def lag_minus_target(f: float) -> float:
+        r = f / fr
+        return math.atan2(r / PLANT_Q, 1 - r * r) - (math.pi / 2 + 2 * math.pi * f * tau)
+
+    expected = brentq(lag_minus_target, fr, fr + 30.0)
+    assert expected - fr > 3.0
+    assert float(np.mean(rows["freq_Hz"][locked])) == pytest.approx(expected, abs=0.15)
+
+
+def test_four_windows_per_block_track_the_plant_as_well(tmp_path) -> None:
+    """Four loop updates per block (each demodulating its own quarter block): the rows come
+    four per block, 25 ms apart, and follow the plant's truth."""
+    outcome, _, _ = _fast_run(tmp_path, windows_per_block=4)
+    rows, truth = outcome.rows, outcome.truth_Hz
+    assert outcome.window_s == pytest.approx(0.025)
+    np.testing.assert_allclose(np.diff(rows["time_s"][rows["locked"]])[:20], 0.025, atol=1e-9)
+    locked = rows["locked"]
+    assert locked.sum() > 80
+    assert np.sqrt(np.mean((rows["freq_Hz"][locked] - truth[locked]) ** 2)) < 0.03
