@@ -145,9 +145,10 @@ def test_2f_at_the_nyquist_frequency_is_refused() -> None:
     """At 2f = fs/2 exactly the samples of a·cos(2ωt + φ) are a·cos φ·(−1)ⁿ: amplitude and
     phase of the second harmonic are not determined (the sampling theorem), so the lock-in
     refuses rather than return an arbitrary split."""
-    with pytest.raises(LockinError, match=r"2f = 10000 Hz is at or above the Nyquist"):
+    tail = r" Hz is at or above the Nyquist frequency \(10000 Hz\)$"
+    with pytest.raises(LockinError, match=r"^2f = 10000" + tail):
         analyse(np.zeros(800), FS, FS / 4)
-    with pytest.raises(LockinError, match=r"2f = 12000 Hz is at or above the Nyquist"):
+    with pytest.raises(LockinError, match=r"^2f = 12000" + tail):
         analyse(np.zeros(1000), FS, 6000.0)
 
 
