@@ -91,6 +91,7 @@ MODULES: dict[str, tuple[str, ...]] = {
         "tests/labrig/measure/test_fit_quality.py",
         "tests/labrig/measure/test_fit_stated_errors.py",
         "tests/labrig/measure/test_fit_points.py",
+        "tests/labrig/measure/test_fit_terms.py",
     ),
     "labrig/session/store.py": (
         "tests/labrig/session/test_store.py",
