@@ -165,3 +165,21 @@ def test_a_point_repeated_at_the_same_frequency_is_not_a_second_pass() -> None:
     s = 1e-4 * np.abs(h)
     fit = fit_resonance(f, h, s, 1.0, 1.0, time_s=t, terms=())
     assert fit.single_pass
+
+
+def test_a_drift_in_one_pass_is_flagged_with_the_advice_to_measure_twice() -> None:
+    """The user-facing reason of "creep-unresolved", whole: what happened and what to do."""
+    f = np.linspace(200.0, 400.0, 41)
+    t = 0.75 * np.arange(f.size)
+    fr_t = 238.0 + 0.05 * t
+    h = A * np.exp(1j * PHI) / (1 - (f / fr_t) ** 2 + 1j * f / fr_t / Q)
+    rng = np.random.default_rng(15)
+    s = 1e-4 * np.abs(h)
+    h = h + (rng.normal(size=f.size) + 1j * rng.normal(size=f.size)) * s
+    fit = fit_resonance(f, h, s, 1.0, 1.0, time_s=t, terms=("creep",))
+    assert fit.status == "creep-unresolved"
+    assert fit.status_reason == (
+        "the resonance drifted (creep) while a single pass crossed it: the drift cannot be "
+        "told from the response's shape, and the uncertainty leaves it out; measure the "
+        "resonance twice (--mode adaptive) or after the creep"
+    )
