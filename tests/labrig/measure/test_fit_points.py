@@ -86,6 +86,7 @@ def test_the_points_amplitudes_allow_the_hardening_term() -> None:
     points = _points(f, h, 2e-5 * A * Q, seed=7)
     fit = fit_points(points, AC_V, 1.0, 1.0, terms=("hardening",))
     assert fit.terms == ("hardening",)
+    assert fit.term_values["hardening"] == pytest.approx(0.02, rel=0.1)  # hardening: > 0
     assert fit.resonance_Hz == pytest.approx(FR, abs=0.01)
     assert fit.amplitude_max_m == pytest.approx(max(p.amplitude_m for p in points))
 
@@ -94,6 +95,8 @@ def test_five_points_are_enough_and_four_are_refused() -> None:
     f = np.array([200.0, 230.0, 242.0, 255.0, 290.0])
     points = _points(f, sdof(f, FR, Q, A, PHI), 1e-5 * A * Q, seed=8)
     assert fit_points(points, AC_V, 1.0, 1.0, terms=()).n_points == 5
+    # the default candidates: none has the degrees of freedom to be tried, the plain SDOF
+    assert fit_points(points, AC_V, 1.0, 1.0).terms == ()
     with pytest.raises(FitError, match=r"^4 points: a resonance fit needs at least 5$"):
         fit_points(points[:4], AC_V, 1.0, 1.0)
 

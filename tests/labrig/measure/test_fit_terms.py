@@ -65,3 +65,46 @@ def test_a_resonator_damped_below_q_of_one_is_fitted() -> None:
     assert fit.q == pytest.approx(0.9, rel=0.01)
     assert fit.resonance_Hz == pytest.approx(FR, rel=0.01)
     assert fit.peak_Hz == pytest.approx(FR * math.sqrt(1 - 1 / (2 * 0.9**2)), rel=0.01)
+
+
+def test_the_f_test_of_an_added_term_is_scipys_f_distribution() -> None:
+    """p = P(F > (Δχ²/Δν)/(χ²₁/ν₁)) with Δν the parameters added, the textbook F-test."""
+    from scipy.stats import f as f_distribution
+
+    from labrig.measure.fit import _added_p, _Stage
+
+    empty = np.zeros(0)
+    before = _Stage((), empty, 100.0, 78, empty, empty)
+    after = _Stage(("delay",), empty, 80.0, 77, empty, empty)
+    want = f_distribution.sf((20.0 / 1) / (80.0 / 77), 1, 77)
+    assert _added_p(before, after) == pytest.approx(want, rel=1e-12)
+    three = _Stage(("creep",), empty, 70.0, 75, empty, empty)
+    assert _added_p(before, three) == pytest.approx(
+        f_distribution.sf((30.0 / 3) / (70.0 / 75), 3, 75), rel=1e-12
+    )
+
+
+def test_the_runs_test_of_an_unbalanced_sequence_is_the_textbook_value() -> None:
+    """One positive among nine negatives in the middle: 3 runs, n₊ = 1, n₋ = 9; mean
+    2n₊n₋/n + 1 = 2.8, variance (μ − 1)(μ − 2)/(n − 1) = 0.16 (below one)."""
+    from labrig.measure.fit import runs_test_p
+
+    seq = np.r_[-np.ones(4), 1.0, -np.ones(5)]
+    mean = 2 * 1 * 9 / 10 + 1
+    var = (mean - 1) * (mean - 2) / 9
+    z = (3 - mean) / math.sqrt(var)
+    assert runs_test_p(seq) == pytest.approx(0.5 * math.erfc(-z / math.sqrt(2)), rel=1e-12)
+
+
+def test_the_fit_states_its_normalised_residuals_and_their_runs_test() -> None:
+    """The residuals are (data − fitted response)/stderr per component, in frequency order;
+    the runs test is the smaller of the two components' p-values, doubled (Bonferroni)."""
+    from labrig.measure.fit import runs_test_p
+
+    f = np.linspace(150.0, 350.0, 41)
+    h, s = _noisy(sdof(f, FR, Q, A, PHI), 2e-4, seed=16)
+    fit = fit_resonance(f, h, s, 1.0, 1.0, terms=())
+    res = np.array(fit.residuals)
+    np.testing.assert_allclose(res, (h - fit.response(f)) / s, rtol=1e-6, atol=1e-9)
+    p_re, p_im = runs_test_p(res.real), runs_test_p(res.imag)
+    assert fit.runs_p == pytest.approx(min(1.0, 2 * min(p_re, p_im)), rel=1e-12)
