@@ -1,7 +1,7 @@
 """The shipped method table of an actuator from a `labrig model compare` report folder.
 
     python tools/method_table.py OUT configs/actuators/li2021-methods.csv \
-        --command "labrig model compare --dc 1150,2150,3150 ..."
+        --command "labrig model compare --dc-V 1150,2150,3150 ..."
 
 Writes compare.csv's rows and, if present, stability.csv's (the map) into one table with
 the map's columns (`reason`, `reference_kind`), under "#" lines naming the revision the
