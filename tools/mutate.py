@@ -49,6 +49,7 @@ MODULES: dict[str, tuple[str, ...]] = {
         "tests/labrig/bench/test_monitor_check.py",
         "tests/labrig/bench/test_stop_control.py",
         "tests/labrig/bench/test_safety_requests.py",
+        "tests/labrig/bench/test_signal_routing.py",
     ),
     "labrig/session/codes.py": (
         "tests/labrig/session/test_codes.py",
@@ -65,6 +66,7 @@ MODULES: dict[str, tuple[str, ...]] = {
     "labrig/measure/shutdown.py": (
         "tests/labrig/measure/test_shutdown.py",
         "tests/labrig/measure/test_doctor_shutdown.py",
+        "tests/labrig/measure/test_shutdown_protocol.py",
     ),
     "labrig/measure/tracking.py": (
         "tests/labrig/measure/test_tracking.py",

@@ -120,3 +120,64 @@ def test_the_largest_ac_on_a_dc_level() -> None:
     assert guard.max_ac_V(6000.0) == 0.0  # beyond the limit: no room, never negative
     bipolar = Guard(Limits(5000.0, 2e6, 1e-3, 200e-12, 5000.0, unipolar=False), 2000.0, FS)
     assert bipolar.max_ac_V(100.0) == 4900.0  # no unipolar bound
+
+
+def test_the_setpoint_slew_exactly_at_the_limit_passes() -> None:
+    """No AC: the peak slew is the two ramps', 2 × 5000 V/s; a 1e4 V/s limit allows it
+    exactly (a limit is an allowance), and 1 V/s less refuses it."""
+    at = Guard(Limits(5000.0, 1e4, WIDE, 1e-9, 5000.0), 2000.0, FS)
+    at.check_setpoint(1000.0, 0.0, 10.0)
+    below = Guard(Limits(5000.0, 1e4 - 1.0, WIDE, 1e-9, 5000.0), 2000.0, FS)
+    with pytest.raises(GuardViolation, match=r"slews 1e\+04 V/s, above the limit 1e\+04 V/s$"):
+        below.check_setpoint(1000.0, 0.0, 10.0)
+
+
+def test_the_setpoint_current_exactly_at_the_limit_passes() -> None:
+    """No AC into 100 nF: C·dV/dt = 100 nF × 2 × 5000 V/s = 1 mA, exactly the limit."""
+    c_F, ramp = 100e-9, 5000.0
+    limit_A = c_F * 2.0 * ramp
+    assert limit_A == pytest.approx(1e-3)
+    Guard(Limits(5000.0, WIDE, limit_A, c_F, ramp), 2000.0, FS).check_setpoint(1000.0, 0.0, 1.0)
+    with pytest.raises(GuardViolation, match="draws 1 mA into 100 nF"):
+        Guard(Limits(5000.0, WIDE, limit_A * (1 - 1e-6), c_F, ramp), 2000.0, FS).check_setpoint(
+            1000.0, 0.0, 1.0
+        )
+
+
+# The figures of a refusal are the values in the message's units (A → mA, F → pF or nF),
+# rounded as printed. Each case sits just below a rounding edge of its figure, where any
+# error in the unit's factor (even 1 part in 10^9) changes the text.
+
+
+def test_the_command_current_figures_are_the_values_in_mA_and_pF() -> None:
+    """1234.5 V in one sample at 1 S/s into 1 µF is C·dV/dt = 1.2345 mA, printed 1.23 mA
+    (×1.234 the 1 mA limit); a 1.2345 mA limit is printed 1.23 mA too."""
+    g = _guard(max_current_A=1e-3, load_capacitance_F=1e-6)
+    with pytest.raises(GuardViolation) as info:
+        g.command(np.array([1234.5]))
+    assert str(info.value) == (
+        "current C·dV/dt = 1.23 mA into 1000000 pF exceeds the limit 1 mA (×1.234)"
+    )
+    g = _guard(max_current_A=1.2345e-3, load_capacitance_F=1e-6)
+    with pytest.raises(GuardViolation, match=r"exceeds the limit 1\.23 mA \(×1\.62\)$"):
+        g.command(np.array([2000.0]))
+
+
+def test_the_command_capacitance_is_rounded_to_the_picofarad() -> None:
+    """12345.49999999 pF is printed 12345 pF (not 12346: it is below the half)."""
+    c_F = 12345.49999999e-12
+    g = _guard(max_current_A=1e-9, load_capacitance_F=c_F)
+    with pytest.raises(GuardViolation, match=r" into 12345 pF exceeds the limit"):
+        g.command(np.array([1.0]))
+
+
+def test_the_setpoint_current_figures_are_the_values_in_mA_and_nF() -> None:
+    """No AC, 2 × 5000 V/s of ramps into 24.94999999 nF is 0.2494999999 mA (printed
+    0.249 mA), into a capacitance printed 24.9 nF, against a 0.12345 mA limit (0.123)."""
+    guard = Guard(Limits(5000.0, WIDE, 1.2345e-4, 24.94999999e-9, 5000.0), 2000.0, FS)
+    with pytest.raises(GuardViolation) as info:
+        guard.check_setpoint(1000.0, 0.0, 1.0)
+    assert str(info.value) == ("0 V at 1 Hz draws 0.249 mA into 24.9 nF, above the limit 0.123 mA")
+    guard = Guard(Limits(5000.0, WIDE, 1e-4, 12.345e-9, 5000.0), 2000.0, FS)
+    with pytest.raises(GuardViolation, match=r"draws 0\.123 mA into 12\.3 nF"):
+        guard.check_setpoint(1000.0, 0.0, 1.0)

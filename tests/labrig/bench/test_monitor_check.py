@@ -101,3 +101,70 @@ def test_a_failing_stop_is_logged_with_its_reason(caplog) -> None:
         SafeState(daq)()
     assert daq.now[-1] == [0.0]
     assert [r.getMessage() for r in caplog.records] == ["stopping the DAQ failed: boom"]
+
+
+# The discharge rule reads the current at sample i against the command the output was
+# following then: the command `delay_samples` earlier (the monitors lag the command).
+LAGGED = MonitorCheck(
+    hv_tolerance_V=50.0, hv_tolerance_fraction=0.03, delay_samples=3, current_limit_A=18e-3
+)
+
+
+def test_a_discharge_is_told_by_the_command_delay_samples_earlier() -> None:
+    """An interlock opens at sample 13 of a block at 2000 V whose command ends at 0 V from
+    sample 15 (a stop): the monitors lag 3 samples; the HV starts falling (still within its
+    tolerance of 50 V + 3 %) and the film's charge flows back out, −20 mA. The command the
+    output was following at sample 13 is that of sample 10, 2000 V: against it the current
+    is a discharge, not a breakdown (the command 3 samples *later* is 0 V), and the whole
+    message says so."""
+    cmd = np.concatenate([np.full(15, 2000.0), np.zeros(5)])
+    mon = np.concatenate([np.full(3, 2000.0), cmd[:-3]])  # lagging exactly
+    mon[13:18] -= 80.0  # falling, within 50 + 0.03 × 2000 = 110 V
+    current = np.zeros(20)
+    current[13] = -20e-3
+    with pytest.raises(MonitorMismatch) as info:
+        LAGGED.check(cmd, mon, current)
+    assert str(info.value) == (
+        "HV monitor falling: the current monitor reads 20.00 mA flowing back out of the film "
+        "(its discharge through the amplifier as the output falls): interlock open or "
+        "amplifier disabled under load, not a breakdown"
+    )
+    assert info.value.overcurrent is False
+
+
+def test_a_current_in_the_first_delay_samples_is_judged_by_the_blocks_first_command() -> None:
+    """−20 mA at sample 1 of a block, with a 3-sample lag: the command it follows came
+    before the block, and the earliest the block knows is its first (2000 V), so it is a
+    discharge; the block's second command (0 V) would call it a breakdown."""
+    cmd = np.concatenate([[2000.0], np.zeros(9)])
+    current = np.zeros(10)
+    current[1] = -20e-3
+    mon = np.concatenate([np.full(3, 2000.0), cmd[:-3]])
+    with pytest.raises(MonitorMismatch, match=r"^HV monitor falling: ") as info:
+        LAGGED.check(cmd, mon, current)
+    assert info.value.overcurrent is False
+
+
+def test_a_current_at_the_last_sample_is_judged_by_the_command_then() -> None:
+    """No lag: −20 mA at the block's last sample, where the command is 2000 V (the sample
+    before it is 0 V): a discharge against the drive's polarity, not a breakdown."""
+    check = MonitorCheck(
+        hv_tolerance_V=50.0, hv_tolerance_fraction=0.03, delay_samples=0, current_limit_A=18e-3
+    )
+    cmd = np.array([0.0, 0.0, 0.0, 2000.0])
+    current = np.array([0.0, 0.0, 0.0, -20e-3])
+    with pytest.raises(MonitorMismatch, match=r"^HV monitor falling: ") as info:
+        check.check(cmd, cmd, current)
+    assert info.value.overcurrent is False
+
+
+def test_the_overcurrent_figures_are_in_mA() -> None:
+    """20 mA sourced into the film against an 18 mA limit: both figures in mA, two
+    decimals (20.00 and 18.00: a unit factor off by 0.1 % would read 20.02 or 18.02)."""
+    cmd = np.full(3, 1000.0)
+    with pytest.raises(MonitorMismatch) as info:
+        LAGGED.check(cmd, np.concatenate([np.zeros(3), cmd[:-3]]), np.full(3, 20e-3))
+    assert str(info.value) == (
+        "amplifier current 20.00 mA exceeds 18.00 mA: overcurrent (possible breakdown of the "
+        "actuator)"
+    )
