@@ -104,6 +104,13 @@ def test_a_failed_stream_ramps_on_demand_in_steps_no_faster_than_the_ramp_rate(
     steps = np.diff([ending.from_hv_V, *written])
     assert np.all(steps <= 1e-9)  # only ever down
     assert np.max(-steps) <= rate(bench) * ON_DEMAND_STEP_S * (1 + 1e-9)
+    # sample by sample: one step of the configured rate × the step interval each, from the
+    # HV the monitor read, the last one onto exactly 0 V (then the safe state's 0 V)
+    step_V = rate(bench) * ON_DEMAND_STEP_S
+    n = int(np.ceil(ending.from_hv_V / step_V - 1e-9))
+    expected = np.maximum(ending.from_hv_V - step_V * np.arange(1, n + 1), 0.0)
+    np.testing.assert_allclose(written[:-1], expected, atol=1e-9)
+    assert written[-2] == 0.0 and ending.ramp_s == pytest.approx(n * ON_DEMAND_STEP_S)
     assert written[-1] == 0.0 and bench.daq.last_ao_V == 0.0
     assert abs(ending.monitor_hv_V) < 50  # the amplifier followed the steps down
 

@@ -21,6 +21,7 @@ code under test:
 from __future__ import annotations
 
 import dataclasses
+import logging
 import math
 from collections.abc import Callable
 
@@ -197,6 +198,16 @@ def expected_steps(start_V: float, step_V: float) -> list[float]:
     return out
 
 
+def logged(caplog) -> list[str]:
+    """What the shutdown path logged (the log is where a lab user reads why)."""
+    return [r.getMessage() for r in caplog.records if r.name == "labrig.measure.shutdown"]
+
+
+@pytest.fixture(autouse=True)
+def _log_info(caplog):
+    caplog.set_level(logging.INFO, logger="labrig.measure.shutdown")
+
+
 def ramp_ends(down: Shutdown, how: str, via: str) -> None:
     assert (down.ending.how, down.ending.via) == (how, via), down
 
@@ -274,7 +285,9 @@ def test_on_demand_every_other_ao_channel_is_held_at_0_V(config) -> None:
     assert all(w[2:] == (0.0,) for w in writes)
 
 
-def test_on_demand_starts_from_the_last_command_when_the_monitor_cannot_be_read(config) -> None:
+def test_on_demand_starts_from_the_last_command_when_the_monitor_cannot_be_read(
+    config, caplog
+) -> None:
     """A card that cannot read on demand: the ramp starts from the last command (not from
     0 V, which would be a step), reads nothing more, and says the monitor was unreadable."""
     card = ScriptedCard(config, fail_read=True)
@@ -285,6 +298,9 @@ def test_on_demand_starts_from_the_last_command_when_the_monitor_cannot_be_read(
     assert card.calls.count(("read",)) == 1  # tried once, not at every step
     assert down.ending.from_hv_V == pytest.approx(130.0)
     assert math.isnan(down.ending.monitor_hv_V)
+    assert logged(caplog) == [
+        "no on-demand monitor reading: on-demand AI not supported (DAQ error -200077)"
+    ]
 
 
 def test_on_demand_starts_from_the_last_command_when_the_monitor_reads_nan(config) -> None:
@@ -482,7 +498,7 @@ def test_on_demand_a_step_refused_by_the_latch_ends_the_ramp(config) -> None:
     assert down.ending.commanded_hv_V == pytest.approx(240.0)
 
 
-def test_on_demand_a_card_that_does_not_open_is_dropped_at_once(config) -> None:
+def test_on_demand_a_card_that_does_not_open_is_dropped_at_once(config, caplog) -> None:
     """When nothing answers, 0 V is written at once: from the last block's command and
     reading, at the drive's level."""
     card = ScriptedCard(config, fail_open=True)
@@ -491,9 +507,12 @@ def test_on_demand_a_card_that_does_not_open_is_dropped_at_once(config) -> None:
     assert card.writes == [0.0] and card.calls.count(("read",)) == 0
     e = down.ending
     assert (e.from_hv_V, e.ramp_s, e.commanded_hv_V, e.monitor_hv_V) == (1200, 0, 1180, 1175)
+    assert logged(caplog) == [
+        "the DAQ does not answer on demand: Device identifier is invalid (DAQ error -200220)"
+    ]
 
 
-def test_on_demand_a_write_that_fails_mid_ramp_drops_and_says_why(config) -> None:
+def test_on_demand_a_write_that_fails_mid_ramp_drops_and_says_why(config, caplog) -> None:
     """The card stops answering at the fourth step: no more steps, 0 V is tried (and
     fails: its problem is stated), the ending keeps the last level that was written."""
     card = ScriptedCard(config, hv_reading_V=500.0, fail_write_at=3)
@@ -506,6 +525,10 @@ def test_on_demand_a_write_that_fails_mid_ramp_drops_and_says_why(config) -> Non
     e = down.ending
     assert e.from_hv_V == pytest.approx(500.0) and e.commanded_hv_V == pytest.approx(440.0)
     assert e.monitor_hv_V == pytest.approx(440.0)
+    assert logged(caplog) == [
+        "the on-demand ramp failed: the device was removed (DAQ error -88705)",
+        "the 0 V write failed: the device was removed (DAQ error -88705)",
+    ]
 
 
 def test_on_demand_a_hold_that_fails_drops_at_once(config) -> None:
@@ -627,7 +650,7 @@ def test_an_overcurrent_during_the_streamed_ramp_drops_with_the_monitors_words(c
     ],
     ids=["fault", "state", "guard"],
 )
-def test_a_stream_that_fails_during_its_ramp_goes_on_on_demand(config, error) -> None:
+def test_a_stream_that_fails_during_its_ramp_goes_on_on_demand(config, error, caplog) -> None:
     """The stream fails mid-ramp: the ramp goes on on demand from the monitor's reading,
     and the ending carries what failed."""
     card = ScriptedCard(config, hv_reading_V=45.0)
@@ -637,6 +660,9 @@ def test_a_stream_that_fails_during_its_ramp_goes_on_on_demand(config, error) ->
     assert down.problem == f"the stream failed during the ramp-down ({error})"
     assert card.writes == pytest.approx([25.0, 5.0, 0.0, 0.0])
     assert card.calls[0] == ("open",)
+    assert logged(caplog) == [
+        f"the stream failed during the ramp-down ({error}); ramping on demand"
+    ]
 
 
 def test_a_stream_failure_that_the_emergency_caused_is_the_emergency(config) -> None:
