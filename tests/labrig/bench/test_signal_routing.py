@@ -16,10 +16,12 @@ restores every handler and the wakeup fd afterwards, however the test ended.
 
 from __future__ import annotations
 
+import contextlib
 import logging
 import os
 import signal
 import threading
+from collections.abc import Iterator
 
 import pytest
 
@@ -76,6 +78,15 @@ def routing(monkeypatch):
 
 def interrupt_of(sig: int) -> type[BaseException]:
     return KeyboardInterrupt if sig == signal.SIGINT else Terminated
+
+
+@contextlib.contextmanager
+def raises(kind: type[BaseException]) -> Iterator[pytest.ExceptionInfo]:
+    """pytest.raises(kind) that also catches the wrong interrupt: a KeyboardInterrupt
+    where `Terminated` belongs fails this test instead of ending the whole run."""
+    with pytest.raises(BaseException) as info:
+        yield info
+    assert type(info.value) is kind, f"{type(info.value).__name__}: {info.value}"
 
 
 def reason_of(sig: signal.Signals) -> str:
@@ -197,7 +208,7 @@ def test_first_asks_second_drops_from_a_helper_thread_third_raises(routing, sig)
         why = f"0 V at once on a second {sig.name}"
         assert a.emergencies == b.emergencies == [(why, "labrig-0V", True)]
         assert len(a.requests) == 1  # the second signal asks nothing more
-        with pytest.raises(interrupt_of(sig)) as raised:
+        with raises(interrupt_of(sig)) as raised:
             deliver(sig)
     if sig != signal.SIGINT:
         assert raised.value.code == 128 + sig and raised.value.name == sig.name
@@ -214,7 +225,7 @@ def test_a_third_signal_raises_the_first_ones_interrupt(routing, sig) -> None:
         deliver(OTHER[sig])
         assert target.dropped.wait(10)
         assert target.emergencies[0][0] == f"0 V at once on a second {OTHER[sig].name}"
-        with pytest.raises(interrupt_of(sig)) as raised:
+        with raises(interrupt_of(sig)) as raised:
             deliver(OTHER[sig])
     if sig != signal.SIGINT:
         assert raised.value.signum == sig and raised.value.code == 128 + sig
@@ -224,7 +235,7 @@ def test_a_third_signal_raises_the_first_ones_interrupt(routing, sig) -> None:
 def test_a_first_signal_while_nothing_drives_raises_at_once(routing, sig) -> None:
     """Nothing to ramp: the signal ends the program as it would without the guard."""
     routing.install()
-    with pytest.raises(interrupt_of(sig)) as raised:
+    with raises(interrupt_of(sig)) as raised:
         deliver(sig)
     if sig != signal.SIGINT:
         assert raised.value.code == 128 + sig and raised.value.name == sig.name
@@ -246,7 +257,7 @@ def test_a_second_signal_with_nothing_driving_runs_the_safe_states(routing) -> N
         return call
 
     outer, inner = safe("outer"), safe("inner")
-    with pytest.raises(Terminated) as raised, signal_requests(outer), signal_requests(inner):
+    with raises(Terminated) as raised, signal_requests(outer), signal_requests(inner):
         with driving(Target()):
             deliver(signal.SIGTERM)
         deliver(signal.SIGTERM)
@@ -260,7 +271,7 @@ def test_a_real_signal_is_counted_once(routing) -> None:
     wakeup fd and Python runs the handler once; that is one signal (a request), not two
     (an emergency)."""
     target = Target()
-    with pytest.raises(Terminated) as raised, signal_requests(), driving(target):
+    with raises(Terminated) as raised, signal_requests(), driving(target):
         signal.raise_signal(signal.SIGTERM)
         assert target.requests == [("terminated (SIGTERM)", "MainThread")]
         assert target.emergencies == [] and len(routing.received) == 1
@@ -410,19 +421,19 @@ def test_drop_now_reports_a_failure_and_does_not_raise(caplog) -> None:
 
 def test_raise_if_interrupted_raises_only_after_a_signal(routing) -> None:
     raise_if_interrupted()  # nothing yet: returns
-    with pytest.raises(Terminated) as raised, signal_requests():
+    with raises(Terminated) as raised, signal_requests():
         with driving(Target()):
             deliver(signal.SIGHUP)
-        with pytest.raises(Terminated) as inner:
+        with raises(Terminated) as inner:
             raise_if_interrupted()
         assert inner.value.signum == signal.SIGHUP and inner.value.code == 128 + signal.SIGHUP
     assert raised.value.name == "SIGHUP"
 
 
 def test_raise_if_interrupted_after_sigint_is_keyboard_interrupt(routing) -> None:
-    with pytest.raises(KeyboardInterrupt), signal_requests(), driving(Target()):
+    with raises(KeyboardInterrupt), signal_requests(), driving(Target()):
         deliver(signal.SIGINT)
-        with pytest.raises(KeyboardInterrupt):
+        with raises(KeyboardInterrupt):
             raise_if_interrupted()
 
 
@@ -465,7 +476,7 @@ def test_an_exception_leaving_the_block_is_not_replaced_by_the_interrupt(routing
 def test_a_signal_in_an_inner_block_ends_each_block(routing) -> None:
     """The interrupt leaves the inner block and, being an exception, the outer one too."""
     seen: list[str] = []
-    with pytest.raises(Terminated), signal_requests():
+    with raises(Terminated), signal_requests():
         try:
             with signal_requests(), driving(Target()):
                 deliver(signal.SIGTERM)
@@ -607,7 +618,7 @@ def test_a_full_wakeup_pipe_is_no_error_and_the_signal_still_asks(routing, monke
     unraisable: list[object] = []
     monkeypatch.setattr("sys.unraisablehook", unraisable.append)
     target = Target()
-    with pytest.raises(Terminated), signal_requests(), driving(target):
+    with raises(Terminated), signal_requests(), driving(target):
         assert routing.wakeup is not None
         w = routing.wakeup[1]
         with pytest.raises(BlockingIOError):
