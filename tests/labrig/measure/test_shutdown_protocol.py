@@ -729,3 +729,31 @@ def test_a_run_never_driven_is_ramped_from_0_V_and_its_0_V_write_checked(config)
     down = shut_down(make_bench(config, failing), Run(running=False, failed=False, last=None))
     ramp_ends(down, "dropped: DAQ unavailable", "none")
     assert down.problem is not None and "the device was removed" in down.problem
+
+
+def test_every_problem_on_the_way_down_is_stated_in_order(config) -> None:
+    """The stream failed, then the card did not open, then the 0 V write failed: the
+    ending's problem states both, the stream's first, separated by "; "."""
+    card = ScriptedCard(config, fail_open=True, fail_write_at=0)
+    gone = DaqFault("Onboard device memory overflow", -200361)
+    acq = Run(failed=False, blocks=[block(60.0, 45.0)], raises=gone)
+    down = shut_down(make_bench(config, card), acq)
+    ramp_ends(down, "dropped: DAQ unavailable", "none")
+    assert down.problem == (
+        f"the stream failed during the ramp-down ({gone}); "
+        "0 V could not be written (the device was removed (DAQ error -88705))"
+    )
+
+
+def test_a_ramp_on_demand_whose_0_V_write_fails_states_both_problems(config) -> None:
+    """The stream failed, the on-demand ramp reached 0 V, the final 0 V write failed."""
+    card = ScriptedCard(config, hv_reading_V=30.0, fail_write_at=2)
+    gone = DaqFault("Onboard device memory overflow", -200361)
+    acq = Run(failed=False, blocks=[block(40.0, 30.0)], raises=gone)
+    down = shut_down(make_bench(config, card), acq)
+    ramp_ends(down, "dropped: DAQ unavailable", "on-demand")
+    assert card.writes == pytest.approx([10.0, 0.0, 0.0])
+    assert down.problem == (
+        f"the stream failed during the ramp-down ({gone}); "
+        "0 V could not be written (the device was removed (DAQ error -88705))"
+    )
