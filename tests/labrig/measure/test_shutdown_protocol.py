@@ -212,6 +212,15 @@ def ramp_ends(down: Shutdown, how: str, via: str) -> None:
     assert (down.ending.how, down.ending.via) == (how, via), down
 
 
+def numbers_are(down: Shutdown, from_hv_V: float, commanded_V: float, monitor_V: float) -> None:
+    """A drop's record: the level the shutdown began from, no ramp time, and the command
+    and monitor just before the 0 V write (NaN: unreadable)."""
+    e = down.ending
+    assert e.from_hv_V == pytest.approx(from_hv_V) and e.ramp_s == 0.0
+    assert e.commanded_hv_V == pytest.approx(commanded_V)
+    assert e.monitor_hv_V == pytest.approx(monitor_V, nan_ok=True)
+
+
 # -- the on-demand ramp ----------------------------------------------------------------
 
 
@@ -455,8 +464,7 @@ def test_on_demand_an_emergency_at_once_writes_no_step(config) -> None:
     down = shut_down(make_bench(config, card), Run(), emergency=lambda: next(calls, True))
     ramp_ends(down, "dropped: emergency stop", "none")
     assert card.writes == [0.0]
-    assert down.ending.commanded_hv_V == pytest.approx(300.0)
-    assert down.ending.monitor_hv_V == pytest.approx(300.0)
+    numbers_are(down, 300.0, 300.0, 300.0)
 
 
 def test_on_demand_a_current_spike_after_an_emergency_is_not_called_a_breakdown(config) -> None:
@@ -470,6 +478,7 @@ def test_on_demand_a_current_spike_after_an_emergency_is_not_called_a_breakdown(
     ramp_ends(down, "dropped: emergency stop", "none")
     assert down.problem is None
     assert card.writes == pytest.approx([280.0, 260.0, 0.0])
+    numbers_are(down, 300.0, 260.0, 260.0)
 
 
 def test_on_demand_an_emergency_during_the_last_hold_is_still_an_emergency(config) -> None:
@@ -483,6 +492,7 @@ def test_on_demand_an_emergency_during_the_last_hold_is_still_an_emergency(confi
     )
     ramp_ends(down, "dropped: emergency stop", "none")
     assert card.writes == pytest.approx([10.0, 0.0, 0.0])
+    numbers_are(down, 30.0, 0.0, math.nan)
 
 
 def test_on_demand_a_step_refused_by_the_latch_ends_the_ramp(config) -> None:
@@ -495,7 +505,7 @@ def test_on_demand_a_step_refused_by_the_latch_ends_the_ramp(config) -> None:
     down = shut_down(bench, Run())
     ramp_ends(down, "dropped: emergency stop", "none")
     assert card.writes == pytest.approx([280.0, 260.0, 240.0, 0.0, 0.0])
-    assert down.ending.commanded_hv_V == pytest.approx(240.0)
+    numbers_are(down, 300.0, 240.0, 0.0)  # the monitor read the emergency's 0 V
 
 
 def test_on_demand_a_card_that_does_not_open_is_dropped_at_once(config, caplog) -> None:
@@ -549,6 +559,7 @@ def test_on_demand_a_failure_after_an_emergency_is_the_emergency(config) -> None
     down = shut_down(make_bench(config, card), Run(), emergency=lambda: len(card.holds) >= 2)
     ramp_ends(down, "dropped: emergency stop", "none")
     assert card.writes == pytest.approx([480.0, 460.0, 0.0])
+    numbers_are(down, 500.0, 460.0, 480.0)
 
 
 def test_on_demand_the_final_0_V_write_failing_is_stated(config) -> None:
@@ -637,7 +648,7 @@ def test_an_overcurrent_during_the_streamed_ramp_drops_with_the_monitors_words(c
     assert down.problem == (
         "overcurrent during the ramp-down: amplifier current 25.00 mA exceeds 18.00 mA"
     )
-    assert (down.ending.commanded_hv_V, down.ending.monitor_hv_V) == (700.0, 650.0)
+    numbers_are(down, 1200.0, 700.0, 650.0)
     assert card.calls == [("write", 0.0)]
 
 
@@ -678,6 +689,7 @@ def test_a_stream_failure_that_the_emergency_caused_is_the_emergency(config) -> 
     down = shut_down(make_bench(config, card), acq, emergency=lambda: bool(flag))
     ramp_ends(down, "dropped: emergency stop", "none")
     assert card.calls == [("write", 0.0)]
+    numbers_are(down, 1200.0, 1180.0, 1175.0)
 
 
 def test_a_stream_failure_and_then_no_card_states_the_streams_failure(config) -> None:
@@ -757,3 +769,47 @@ def test_a_ramp_on_demand_whose_0_V_write_fails_states_both_problems(config) -> 
         f"the stream failed during the ramp-down ({gone}); "
         "0 V could not be written (the device was removed (DAQ error -88705))"
     )
+
+
+def test_on_demand_the_stream_is_no_longer_running_while_the_steps_go_out(config) -> None:
+    """Ramping on demand means the stream is over: the acquisition says so from the first
+    step on (nothing may read or queue a block meanwhile)."""
+    card = ScriptedCard(config, hv_reading_V=50.0)
+    acq = Run()
+    seen: list[bool] = []
+    card.on_hold = lambda n: seen.append(acq.running)
+    shut_down(make_bench(config, card), acq)
+    assert seen == [False, False, False]
+
+
+def test_on_demand_a_residual_below_one_volt_is_stepped_to_0_V_too(config) -> None:
+    """0.8 V left on the output is above 0 V: one step (smaller than the rate allows) takes
+    it to exactly 0 V and is held one interval, then the safe state's 0 V."""
+    card = ScriptedCard(config, hv_reading_V=0.8)
+    down = shut_down(make_bench(config, card), Run())
+    ramp_ends(down, "ramped", "on-demand")
+    assert card.writes == [0.0, 0.0]
+    assert down.ending.ramp_s == pytest.approx(ON_DEMAND_STEP_S)
+    assert down.ending.from_hv_V == pytest.approx(0.8)
+
+
+def test_on_demand_a_failure_after_a_failed_stream_states_the_streams_failure(config) -> None:
+    """The stream failed, then a hold failed mid-ramp on demand: 0 V at once, and the
+    ending's problem is still the stream's failure."""
+    card = ScriptedCard(config, hv_reading_V=100.0, fail_hold_at=1)
+    gone = DaqFault("Onboard device memory overflow", -200361)
+    acq = Run(failed=False, blocks=[block(110.0, 100.0)], raises=gone)
+    down = shut_down(make_bench(config, card), acq)
+    ramp_ends(down, "dropped: DAQ unavailable", "none")
+    assert down.problem == f"the stream failed during the ramp-down ({gone})"
+    numbers_are(down, 100.0, 60.0, 80.0)
+
+
+def test_the_streamed_ending_records_the_last_command_whatever_it_was(config) -> None:
+    """The ending states the last command read before the 0 V write, not an assumed 0 V:
+    a ramp whose last block still commanded 2 V shows it."""
+    card = ScriptedCard(config)
+    acq = Run(failed=False, blocks=[block(2.0, 3.0)], samples=500)
+    down = shut_down(make_bench(config, card), acq)
+    ramp_ends(down, "ramped", "stream")
+    assert (down.ending.commanded_hv_V, down.ending.monitor_hv_V) == (2.0, 3.0)
