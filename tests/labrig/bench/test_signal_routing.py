@@ -111,11 +111,19 @@ class Target:
         self.dropped.set()
 
 
-def deliver(sig: int) -> None:
-    """The signal as Python delivers it: to the handler installed for it."""
+def deliver(sig: int, *, may_raise: bool = False) -> None:
+    """The signal as Python delivers it: to the handler installed for it. Unless
+    `may_raise`, an interrupt from the handler fails the test (a KeyboardInterrupt would
+    end the whole run instead)."""
     handler = signal.getsignal(sig)
     assert callable(handler)
-    handler(sig, None)
+    if may_raise:
+        handler(sig, None)
+        return
+    try:
+        handler(sig, None)
+    except BaseException as exc:
+        raise AssertionError(f"{sig!r} raised {type(exc).__name__} where it should ask") from exc
 
 
 # -- install and uninstall ---------------------------------------------------------------
@@ -209,7 +217,7 @@ def test_first_asks_second_drops_from_a_helper_thread_third_raises(routing, sig)
         assert a.emergencies == b.emergencies == [(why, "labrig-0V", True)]
         assert len(a.requests) == 1  # the second signal asks nothing more
         with raises(interrupt_of(sig)) as raised:
-            deliver(sig)
+            deliver(sig, may_raise=True)
     if sig != signal.SIGINT:
         assert raised.value.code == 128 + sig and raised.value.name == sig.name
     assert [c.signum for c in routing.received] == [sig] * 3
@@ -226,7 +234,7 @@ def test_a_third_signal_raises_the_first_ones_interrupt(routing, sig) -> None:
         assert target.dropped.wait(10)
         assert target.emergencies[0][0] == f"0 V at once on a second {OTHER[sig].name}"
         with raises(interrupt_of(sig)) as raised:
-            deliver(OTHER[sig])
+            deliver(OTHER[sig], may_raise=True)
     if sig != signal.SIGINT:
         assert raised.value.signum == sig and raised.value.code == 128 + sig
 
@@ -236,7 +244,7 @@ def test_a_first_signal_while_nothing_drives_raises_at_once(routing, sig) -> Non
     """Nothing to ramp: the signal ends the program as it would without the guard."""
     routing.install()
     with raises(interrupt_of(sig)) as raised:
-        deliver(sig)
+        deliver(sig, may_raise=True)
     if sig != signal.SIGINT:
         assert raised.value.code == 128 + sig and raised.value.name == sig.name
     assert routing.first_reason() == reason_of(sig)
