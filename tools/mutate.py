@@ -75,13 +75,28 @@ MODULES: dict[str, tuple[str, ...]] = {
         "tests/labrig/measure/test_fit_quality.py",
         "tests/labrig/measure/test_fit_stated_errors.py",
     ),
+    # the in-process tests only: the SIGKILL, follower and subprocess runs of these files
+    # take 2-30 s each and reach every writer function (mutmut would rerun them per mutant)
     "labrig/session/store.py": (
-        "tests/labrig/session/test_store.py",
-        "tests/labrig/session/test_format2.py",
-        "tests/labrig/session/test_storage_failures.py",
+        "tests/labrig/session/test_store_oracles.py",
+        "tests/labrig/session/test_store.py::test_round_trip_of_the_documented_layout",
+        "tests/labrig/session/test_store.py::test_context_manager_records_the_exit_status",
+        "tests/labrig/session/test_store.py::test_never_overwrites_and_refuses_foreign_files",
+        "tests/labrig/session/test_store.py::test_a_reader_follows_the_file_while_it_is_written",
+        "tests/labrig/session/test_store.py::test_a_failed_last_write_still_marks_the_file_failed",
+        "tests/labrig/session/test_store.py::test_an_unwritable_location_is_one_clear_error",
+        "tests/labrig/session/test_format2.py::test_a_version_1_file_is_still_read",
+        "tests/labrig/session/test_storage_failures.py::"
+        "test_a_file_removed_while_recording_is_a_storage_error",
+        "tests/labrig/session/test_storage_failures.py::"
+        "test_an_append_cut_short_leaves_no_blank_event_row",
+        "tests/labrig/session/test_storage_failures.py::test_no_room_to_start_writes_no_file",
+        "tests/labrig/session/test_storage_failures.py::"
+        "test_a_disk_filling_up_stops_recording_but_still_takes_the_ending",
     ),
     "drivers/sim/daqmx/triggering.py": (
         "tests/drivers/test_daqmx_reference_trigger.py",
+        "tests/drivers/test_daqmx_trigger_oracles.py",
         "tests/drivers/test_daqmx_semantics.py",
     ),
     "drivers/sim/daqmx/streams.py": (
@@ -94,7 +109,7 @@ MODULES: dict[str, tuple[str, ...]] = {
         "tests/models/test_hb_period_doubling.py",
         "tests/models/test_floquet.py",
     ),
-    "models/creep.py": ("tests/models/test_creep.py",),
+    "models/creep.py": ("tests/models/test_creep.py", "tests/models/test_creep_oracles.py"),
 }
 
 #: mutmut's exit codes per mutant (mutmut.stats.status_by_exit_code), grouped

@@ -700,7 +700,10 @@ def _check_bytes(path: Path) -> None:
 
 
 def _superblock_end(head: bytes) -> int | None:
-    """The byte at which the file should end (base + end-of-file address), or None."""
+    """The byte at which the file should end, or None. The HDF5 format specification
+    (superblock, "End of File Address"): the *absolute* address of the first byte past the
+    HDF5 data, so a user block before the superblock is already counted in it (the other
+    addresses are relative to the base address; this one is not)."""
     if len(head) < 12:
         return None
     version, offsets = head[8], head[13] if head[8] < 2 else head[9]
@@ -715,12 +718,10 @@ def _superblock_end(head: bytes) -> int | None:
         fields = [at, at + offsets, at + 2 * offsets]
     if len(head) < fields[2] + offsets:
         return None
-    base = struct.unpack_from(fmt, head, fields[0])[0]
     eof = struct.unpack_from(fmt, head, fields[2])[0]
-    undefined = (1 << (8 * offsets)) - 1
-    if eof == undefined or base == undefined:
+    if eof == (1 << (8 * offsets)) - 1:  # the undefined address
         return None
-    return int(base + eof)
+    return int(eof)
 
 
 def _open_hdf5(path: Path) -> h5py.File:

@@ -1,0 +1,360 @@
+"""The virtual card's analog and digital triggers against NI-DAQmx's documented semantics.
+
+NI-DAQmx Help ("Analog Edge Triggering", "Analog Window Triggering", "Reference
+Triggers"): an analog edge trigger occurs when the source crosses the level in the chosen
+direction (with hysteresis, a rising trigger re-arms only once the signal has been below
+level − hysteresis, a falling one above level + hysteresis); a window trigger when the
+signal enters (or leaves) the window bottom..top; a start trigger's first sample is the
+first one at or after the trigger; a reference trigger's record holds `pretrigger` samples
+before the first sample at or after the trigger, then the rest of `samps_per_chan`.
+
+The signal tells each sample's index: every AI pin reads OFFSET + SLOPE × the number of
+the conversion (a ramp; the card converts the clock edges in order), so the sample at
+which a level is first met is known before the test runs, and the card's clock is moved
+by the test (no sleeps: every edge time is exact).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterator, Sequence
+
+import grpc
+import nidaqmx
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, Phase, given, settings
+from hypothesis import strategies as st
+from nidaqmx.constants import (
+    READ_ALL_AVAILABLE,
+    AcquisitionType,
+    Edge,
+    Slope,
+    WindowTriggerCondition1,
+)
+
+from labrig.drivers.sim.daqmx import VirtualDevice, serve
+
+DEVICE = "PXI1Slot2"
+FS = 10_000.0
+STEP_V = 1e-3  # per sample
+RECORD = 50
+
+#: no "explain" phase (its tracer makes each example's gRPC server start take seconds)
+PROPERTY = settings(
+    max_examples=25,
+    deadline=None,
+    suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture],
+    phases=(Phase.explicit, Phase.reuse, Phase.generate, Phase.shrink),
+)
+
+
+class Ramp:
+    """AI pins read offset + slope × the conversion's index (and ai1 the negated ramp)."""
+
+    def __init__(self, offset_V: float, slope_V: float) -> None:
+        self.offset_V, self.slope_V = offset_V, slope_V
+        self.converted = 0
+
+    def value(self, index: int | np.ndarray) -> float | np.ndarray:
+        return self.offset_V + self.slope_V * index
+
+    def __call__(self, ao_V: np.ndarray, ai_pins: Sequence[int]) -> np.ndarray:
+        ramp = self.value(self.converted + np.arange(ao_V.shape[1]))
+        self.converted += ao_V.shape[1]
+        return np.vstack([ramp if pin != 1 else -ramp for pin in ai_pins])
+
+
+class ManualClock:
+    def __init__(self) -> None:
+        self.now_s = 50.0
+
+    def __call__(self) -> float:
+        return self.now_s
+
+
+class Card:
+    def __init__(self, offset_V: float = -2.0, slope_V: float = STEP_V,
+                 max_chunk: int | None = None) -> None:
+        self.clock = ManualClock()
+        self.source = Ramp(offset_V, slope_V)
+        kw = {} if max_chunk is None else {"max_chunk": max_chunk}
+        self.device = VirtualDevice(DEVICE, self.source, noise_V=0.0, clock=self.clock, **kw)
+        self.server = serve(self.device, "127.0.0.1", 0)
+        self.channel = grpc.insecure_channel(self.server.address)
+        self.tasks: list[nidaqmx.Task] = []
+
+    def task(self) -> nidaqmx.Task:
+        name = f"t{len(self.tasks)}"
+        t = nidaqmx.Task(name, grpc_options=nidaqmx.GrpcSessionOptions(self.channel, name))
+        self.tasks.append(t)
+        return t
+
+    def ai(self, channels: str = "ai0") -> nidaqmx.Task:
+        ai = self.task()
+        ai.ai_channels.add_ai_voltage_chan(f"{DEVICE}/{channels}", min_val=-10.0, max_val=10.0)
+        ai.timing.cfg_samp_clk_timing(FS, sample_mode=AcquisitionType.FINITE,
+                                      samps_per_chan=RECORD)
+        ai.in_stream.read_all_avail_samp = True  # a read returns what is there, never waits
+        return ai
+
+    def run(self, ai: nidaqmx.Task, *polls_s: float, end_s: float = 1.0) -> np.ndarray:
+        """Start, bring the card up to each poll time (no trigger need be there), then read
+        what is there at `end_s`: the record's first channel as sample numbers (the
+        conversions since the start)."""
+        t0, base = self.clock.now_s, self.source.converted
+        ai.start()
+        for poll in polls_s:
+            self.clock.now_s = t0 + poll
+            ai.is_task_done()
+        self.clock.now_s = t0 + end_s
+        data = np.atleast_2d(np.asarray(ai.read(READ_ALL_AVAILABLE)))
+        ai.stop()
+        index = np.rint((data[0] - self.source.offset_V) / self.source.slope_V).astype(int)
+        return index - base
+
+    def close(self) -> None:
+        for t in self.tasks:
+            t.close()
+        self.channel.close()
+        self.server.stop(0)
+
+
+@pytest.fixture
+def card() -> Iterator[Card]:
+    c = Card()
+    try:
+        yield c
+    finally:
+        c.close()
+
+
+def _first_at_or_above(card: Card, level_V: float) -> int:
+    """The first conversion whose value is >= level (the ramp's own arithmetic)."""
+    k = math.ceil((level_V - card.source.offset_V) / card.source.slope_V - 1e-9)
+    while card.source.value(k) < level_V:
+        k += 1
+    while k > 0 and card.source.value(k - 1) >= level_V:
+        k -= 1
+    return k
+
+
+# -- analog reference triggers: where the record starts ---------------------------------------
+@PROPERTY
+@given(pretrigger=st.integers(2, 45), after=st.integers(1, 600), poll=st.integers(0, 700))
+def test_property_the_record_starts_where_the_analog_trigger_was(
+    pretrigger: int, after: int, poll: int
+) -> None:
+    """For any pretrigger count, any crossing after the pretrigger samples (the signal is
+    still below the level when they are in) and any read of the card before or after it:
+    the record is the RECORD consecutive samples from the crossing's sample − pretrigger on."""
+    card = Card()
+    try:
+        crossing = pretrigger + after
+        level = card.source.value(crossing) - 0.5 * STEP_V  # first met by sample `crossing`
+        ai = card.ai()
+        ai.triggers.reference_trigger.cfg_anlg_edge_ref_trig(
+            f"{DEVICE}/ai0", pretrigger_samples=pretrigger, trigger_slope=Slope.RISING,
+            trigger_level=level,
+        )
+        got = card.run(ai, poll / FS)
+    finally:
+        card.close()
+    start = crossing - pretrigger
+    np.testing.assert_array_equal(got, np.arange(start, start + RECORD))
+
+
+def test_a_crossing_inside_the_pretrigger_samples_is_not_the_trigger(card: Card) -> None:
+    """The ramp crosses the level at sample 5, but 20 pretrigger samples come first: DAQmx
+    ignores a reference trigger until they are in, and the ramp never crosses again, so
+    the record never comes. A crossing at sample 21 (one after them) is the trigger."""
+    for crossing, want in ((5, np.array([])), (21, np.arange(1, 1 + RECORD))):
+        ai = card.ai()
+        ai.triggers.reference_trigger.cfg_anlg_edge_ref_trig(
+            f"{DEVICE}/ai0", pretrigger_samples=20, trigger_slope=Slope.RISING,
+            trigger_level=card.source.value(card.source.converted + crossing) - 0.5 * STEP_V,
+        )
+        np.testing.assert_array_equal(card.run(ai, 0.001, 0.0015), want)
+
+
+def test_a_falling_reference_trigger_on_the_negated_ramp(card: Card) -> None:
+    """ai1 reads the negated ramp (falling): a falling edge at −(value(300)) + ½ step is
+    first met by sample 300, with the trigger source named by its physical channel."""
+    ai = card.ai("ai0:1")
+    level = -card.source.value(300) + 0.5 * STEP_V
+    ai.triggers.reference_trigger.cfg_anlg_edge_ref_trig(
+        f"/{DEVICE}/ai1", pretrigger_samples=10, trigger_slope=Slope.FALLING,
+        trigger_level=level,
+    )
+    np.testing.assert_array_equal(card.run(ai, 0.01), np.arange(290, 290 + RECORD))
+
+
+def test_a_rising_trigger_arms_only_below_level_minus_hysteresis() -> None:
+    """The ramp starts 5 mV below the level: without hysteresis it is armed at once and
+    fires where it reaches the level; with 10 mV of hysteresis it never went below
+    level − 10 mV, so it never arms and no record comes (the read finds nothing)."""
+    for hyst_V, want in ((0.0, np.arange(10 - 3, 10 - 3 + RECORD)), (0.010, np.array([]))):
+        card = Card(offset_V=0.0)
+        try:
+            ai = card.ai()
+            trig = ai.triggers.reference_trigger
+            trig.cfg_anlg_edge_ref_trig(
+                f"{DEVICE}/ai0", pretrigger_samples=3, trigger_slope=Slope.RISING,
+                trigger_level=0.0095,
+            )
+            trig.anlg_edge_hyst = hyst_V
+            got = card.run(ai, 0.005)
+        finally:
+            card.close()
+        np.testing.assert_array_equal(got, want)
+
+
+def test_a_falling_trigger_arms_only_above_level_plus_hysteresis() -> None:
+    """Falling ramp (negative slope) from 0 V, level −9.5 mV: armed at once without
+    hysteresis; with 10 mV it needs the signal above +0.5 mV first, which it never is."""
+    for hyst_V, want in ((0.0, np.arange(7, 7 + RECORD)), (0.010, np.array([]))):
+        card = Card(offset_V=0.0, slope_V=-STEP_V)
+        try:
+            ai = card.ai()
+            trig = ai.triggers.reference_trigger
+            trig.cfg_anlg_edge_ref_trig(
+                f"{DEVICE}/ai0", pretrigger_samples=3, trigger_slope=Slope.FALLING,
+                trigger_level=-0.0095,
+            )
+            trig.anlg_edge_hyst = hyst_V
+            got = card.run(ai, 0.005)
+        finally:
+            card.close()
+        np.testing.assert_array_equal(got, want)
+
+
+def test_hysteresis_rearms_a_rising_trigger_that_started_above_its_level() -> None:
+    """The ramp starts above level − hysteresis but below the level... then a second,
+    independent check: starting 20 mV below a 10 mV hysteresis arms it and the crossing
+    itself (not the arming sample) is the trigger."""
+    card = Card(offset_V=-0.020)
+    try:
+        ai = card.ai()
+        trig = ai.triggers.reference_trigger
+        trig.cfg_anlg_edge_ref_trig(
+            f"{DEVICE}/ai0", pretrigger_samples=3, trigger_slope=Slope.RISING,
+            trigger_level=0.0005,
+        )
+        trig.anlg_edge_hyst = 0.010
+        got = card.run(ai, 0.002)
+    finally:
+        card.close()
+    np.testing.assert_array_equal(got, np.arange(21 - 3, 21 - 3 + RECORD))
+
+
+@pytest.mark.parametrize(
+    ("when", "bottom_V", "first"),
+    [
+        # entering −1.5005 … −1.3995 V from below: first inside at sample 500 (−1.500 V)
+        (WindowTriggerCondition1.ENTERING_WINDOW, -1.5005, 500),
+        # leaving −2.0005 … −1.3995 V, inside from the start: first outside at 601 (−1.399 V)
+        (WindowTriggerCondition1.LEAVING_WINDOW, -2.0005, 601),
+    ],
+)
+def test_a_window_reference_trigger_enters_or_leaves_the_window(
+    card, when, bottom_V, first
+) -> None:
+    ai = card.ai()
+    ai.triggers.reference_trigger.cfg_anlg_window_ref_trig(
+        f"{DEVICE}/ai0", window_top=-1.3995, window_bottom=bottom_V, pretrigger_samples=10,
+        trigger_when=when,
+    )
+    got = card.run(ai, 0.02, 0.055)
+    np.testing.assert_array_equal(got, np.arange(first - 10, first - 10 + RECORD))
+
+
+def test_a_trigger_on_an_unwired_apfi_terminal_never_comes(card: Card) -> None:
+    """APFI0 is not a channel of the task and nothing drives it here (0 V): a rising edge
+    at +1 V never occurs, the record never completes and the read finds nothing."""
+    ai = card.ai()
+    ai.triggers.reference_trigger.cfg_anlg_edge_ref_trig(
+        "APFI0", pretrigger_samples=5, trigger_slope=Slope.RISING, trigger_level=1.0
+    )
+    assert len(card.run(ai, 0.01)) == 0
+    ai2 = card.ai()
+    ai2.triggers.reference_trigger.cfg_anlg_edge_ref_trig(  # falling through −1 V: neither
+        "APFI0", pretrigger_samples=5, trigger_slope=Slope.FALLING, trigger_level=-1.0
+    )
+    assert len(card.run(ai2, 0.01)) == 0
+
+
+# -- analog start triggers: where the acquisition starts ------------------------------------
+@PROPERTY
+@given(crossing=st.integers(1, 900), chunk=st.sampled_from([None, 7, 64]),
+       polls=st.lists(st.integers(0, 1000), max_size=3))
+def test_property_an_analog_start_trigger_starts_at_the_crossing(
+    crossing: int, chunk: int | None, polls: list[int]
+) -> None:
+    """The first sample is the first that meets the level, however the card is polled
+    while it waits and however it converts (in chunks of any size)."""
+    card = Card(max_chunk=chunk)
+    try:
+        ai = card.ai()
+        ai.triggers.start_trigger.cfg_anlg_edge_start_trig(
+            f"{DEVICE}/ai0", Slope.RISING, card.source.value(crossing) - 0.5 * STEP_V
+        )
+        got = card.run(ai, *sorted(p / FS for p in polls))
+    finally:
+        card.close()
+    np.testing.assert_array_equal(got, np.arange(crossing, crossing + RECORD))
+
+
+def test_an_analog_start_trigger_keeps_waiting_until_its_crossing(card: Card) -> None:
+    """Before the crossing (sample 400 = 40 ms) the task has no samples; the time stamps
+    of the record then begin at the crossing's own time (t0 + 40 ms)."""
+    ai = card.ai()
+    ai.triggers.start_trigger.cfg_anlg_edge_start_trig(
+        f"{DEVICE}/ai0", Slope.RISING, card.source.value(400) - 0.5 * STEP_V
+    )
+    t0 = card.clock.now_s
+    ai.start()
+    card.clock.now_s = t0 + 0.0395
+    assert ai.in_stream.total_samp_per_chan_acquired == 0
+    card.clock.now_s = t0 + 0.0450  # 50 samples after the crossing: the whole record
+    assert ai.in_stream.total_samp_per_chan_acquired == RECORD
+    idx = np.rint((np.asarray(ai.read(RECORD)) - card.source.offset_V) / STEP_V).astype(int)
+    np.testing.assert_array_equal(idx, np.arange(400, 400 + RECORD))
+    ai.stop()
+
+
+def test_a_window_start_trigger_fires_on_entering(card: Card) -> None:
+    ai = card.ai()
+    ai.triggers.start_trigger.cfg_anlg_window_start_trig(
+        window_top=-1.6995, window_bottom=-1.7505, trigger_source=f"{DEVICE}/ai0",
+        trigger_when=WindowTriggerCondition1.ENTERING_WINDOW,
+    )
+    np.testing.assert_array_equal(card.run(ai, 0.01), np.arange(250, 250 + RECORD))
+
+
+# -- digital start triggers ---------------------------------------------------------------
+def _digital_start(card: Card, edge: Edge, levels: Sequence[tuple[float, bool]]) -> float:
+    """Arm a finite AI task on PFI3's `edge`, drive PFI3 through `levels` (time after the
+    start, level), and return the time of the record's first sample after the start
+    (from the waveform's t0)."""
+    ai, do = card.ai(), card.task()
+    do.do_channels.add_do_chan(f"{DEVICE}/port1/line3")  # PFI3
+    do.write(edge == Edge.RISING)  # the idle level: the first change is the other edge
+    ai.triggers.start_trigger.cfg_dig_edge_start_trig("PFI3", edge)
+    t0 = card.clock.now_s
+    ai.start()
+    for at, level in levels:
+        card.clock.now_s = t0 + at
+        do.write(level)
+    card.clock.now_s = t0 + 1.0
+    acquired = ai.in_stream.total_samp_per_chan_acquired
+    ai.stop()
+    return acquired
+
+
+def test_a_digital_start_trigger_fires_on_its_own_edge_only(card: Card) -> None:
+    """A falling-edge trigger ignores the rising edge and starts at the falling one; a
+    rising-edge trigger fired by a rising one; both record the whole record."""
+    assert _digital_start(card, Edge.FALLING, [(0.01, True), (0.02, False)]) == RECORD
+    assert _digital_start(card, Edge.FALLING, [(0.01, True)]) == 0  # no falling edge yet
+    assert _digital_start(card, Edge.RISING, [(0.01, False)]) == 0
+    assert _digital_start(card, Edge.RISING, [(0.01, False), (0.03, True)]) == RECORD
