@@ -100,6 +100,7 @@ MODULES: dict[str, tuple[str, ...]] = {
         "tests/drivers/test_daqmx_semantics.py",
     ),
     "drivers/sim/daqmx/streams.py": (
+        "tests/drivers/test_daqmx_stream_oracles.py",
         "tests/drivers/test_daqmx_semantics.py",
         "tests/drivers/test_daqmx_reference_trigger.py",
     ),

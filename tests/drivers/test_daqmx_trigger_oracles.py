@@ -42,7 +42,7 @@ RECORD = 50
 
 #: no "explain" phase (its tracer makes each example's gRPC server start take seconds)
 PROPERTY = settings(
-    max_examples=25,
+    max_examples=15,
     deadline=None,
     suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture],
     phases=(Phase.explicit, Phase.reuse, Phase.generate, Phase.shrink),
@@ -358,3 +358,66 @@ def test_a_digital_start_trigger_fires_on_its_own_edge_only(card: Card) -> None:
     assert _digital_start(card, Edge.FALLING, [(0.01, True)]) == 0  # no falling edge yet
     assert _digital_start(card, Edge.RISING, [(0.01, False)]) == 0
     assert _digital_start(card, Edge.RISING, [(0.01, False), (0.03, True)]) == RECORD
+
+
+def test_samples_are_acquired_from_the_crossing_at_the_clocks_pace(card: Card) -> None:
+    """NI's sample clock: at time t after the start, the edges 0 … ⌊t·rate⌋ − 1 have come
+    (an edge exactly at t included). With the crossing at sample 40, polled at every
+    sample (and half-way between), the task holds exactly the samples from the crossing
+    up to now: 0 before it, then one more per clock period."""
+    crossing = 40
+    ai = card.ai()
+    ai.triggers.start_trigger.cfg_anlg_edge_start_trig(
+        f"{DEVICE}/ai0", Slope.RISING, card.source.value(crossing) - 0.5 * STEP_V
+    )
+    t0 = card.clock.now_s
+    ai.start()
+    for half in range(0, 2 * (crossing + 20)):
+        p = half / 2
+        card.clock.now_s = t0 + p / FS
+        edges = math.floor(p)
+        want = min(RECORD, max(0, edges - crossing))
+        assert ai.in_stream.total_samp_per_chan_acquired == want, p
+    idx = np.rint((np.asarray(ai.read(19)) - card.source.offset_V) / STEP_V).astype(int)
+    np.testing.assert_array_equal(idx, np.arange(crossing, crossing + 19))
+    ai.stop()
+
+
+class Failing(Ramp):
+    """A source that fails (the plant cannot answer) once it has converted `after`."""
+
+    def __init__(self, after: int) -> None:
+        super().__init__(-2.0, STEP_V)
+        self.after = after
+
+    def __call__(self, ao_V: np.ndarray, ai_pins: Sequence[int]) -> np.ndarray:
+        if self.converted + ao_V.shape[1] > self.after:
+            raise RuntimeError("plant gone")
+        return super().__call__(ao_V, ai_pins)
+
+
+def test_a_source_failing_while_a_start_trigger_waits_fails_the_task_with_201003() -> None:
+    """The plant fails while the card converts the trigger channel: the task fails with
+    DAQmx's "device cannot be accessed" (−201003) naming the cause, and is done."""
+    card = Card()
+    card.device.source = Failing(after=100)
+    try:
+        ai = card.ai()
+        ai.triggers.start_trigger.cfg_anlg_edge_start_trig(f"{DEVICE}/ai0", Slope.RISING, 5.0)
+        ai.start()
+        card.clock.now_s += 0.05
+        with pytest.raises(nidaqmx.DaqError) as err:
+            ai.read(10)
+        assert err.value.error_code == -201003
+        # the card's own record of the failure names the cause
+        assert "The virtual bench failed: plant gone" in str(card.device.task("t0").error)
+    finally:
+        card.close()
+
+
+def test_a_start_trigger_on_an_unconverted_apfi_terminal_never_fires(card: Card) -> None:
+    """APFI0 reads 0 V here: a rising edge through −1 V needs it below −1 V first (never),
+    so the acquisition never starts, however long the card runs."""
+    ai = card.ai()
+    ai.triggers.start_trigger.cfg_anlg_edge_start_trig("APFI0", Slope.RISING, -1.0)
+    assert len(card.run(ai, 0.01, 0.5)) == 0

@@ -1,0 +1,388 @@
+"""DAQmx Read and Write on the virtual card against NI-DAQmx's documented semantics.
+
+NI-DAQmx Help: "Controlling Where in the Buffer to Read" (RelativeTo: current read
+position, first sample, most recent sample, reference trigger, first pretrigger sample;
+Offset added to it), "Read All Available Samples", the read timeout (−200284 with the
+samples read so far), a read past a finite acquisition's last sample (−200278), samples
+already overwritten (−200279), implicit start and stop of a read or write, AO values
+outside the channel's range (−200561), Write RelativeTo/Offset, and the channel count of
+the data (−200524).
+
+AI reads the ramp of test_daqmx_trigger_oracles (each sample tells its index); AO is seen
+at the card's pins, and through AI channels wired back to them (`Loop`).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterator, Sequence
+
+import nidaqmx
+import numpy as np
+import pytest
+from nidaqmx.constants import (
+    READ_ALL_AVAILABLE,
+    AcquisitionType,
+    ReadRelativeTo,
+    WriteRelativeTo,
+)
+from nidaqmx.errors import DaqError
+
+from tests.drivers.test_daqmx_trigger_oracles import DEVICE, FS, RECORD, STEP_V, Card
+
+__all__ = ["Card"]
+
+
+@pytest.fixture
+def card() -> Iterator[Card]:
+    c = Card(offset_V=0.0)
+    try:
+        yield c
+    finally:
+        c.close()
+
+
+def _index(card: Card, data: object) -> np.ndarray:
+    return np.rint(np.atleast_1d(np.asarray(data)) / STEP_V).astype(int)
+
+
+def _running(card: Card, samples: int, mode: AcquisitionType = AcquisitionType.FINITE,
+             n: int = RECORD, buffer: int | None = None) -> nidaqmx.Task:
+    """An AI task started and brought `samples` clock periods on (no read yet)."""
+    ai = card.task()
+    ai.ai_channels.add_ai_voltage_chan(f"{DEVICE}/ai0", min_val=-10.0, max_val=10.0)
+    ai.timing.cfg_samp_clk_timing(FS, sample_mode=mode, samps_per_chan=n)
+    if buffer is not None:
+        ai.in_stream.input_buf_size = buffer
+    ai.start()
+    card.clock.now_s += samples / FS
+    return ai
+
+
+def _code(exc: pytest.ExceptionInfo) -> int:
+    return int(exc.value.error_code)
+
+
+# -- where a read starts ----------------------------------------------------------------------
+def test_reads_continue_from_the_current_read_position_plus_the_offset(card: Card) -> None:
+    ai = _running(card, 40)
+    np.testing.assert_array_equal(_index(card, ai.read(5)), np.arange(0, 5))
+    np.testing.assert_array_equal(_index(card, ai.read(5)), np.arange(5, 10))
+    ai.in_stream.offset = 3
+    np.testing.assert_array_equal(_index(card, ai.read(4)), np.arange(13, 17))
+    ai.stop()
+
+
+def test_reads_relative_to_the_first_and_the_most_recent_sample(card: Card) -> None:
+    ai = _running(card, 40)
+    ai.in_stream.relative_to = ReadRelativeTo.FIRST_SAMPLE
+    ai.in_stream.offset = 10
+    for _ in range(2):  # the read position does not matter
+        np.testing.assert_array_equal(_index(card, ai.read(5)), np.arange(10, 15))
+    ai.in_stream.relative_to = ReadRelativeTo.MOST_RECENT_SAMPLE
+    ai.in_stream.offset = -6
+    np.testing.assert_array_equal(_index(card, ai.read(6)), np.arange(34, 40))
+    ai.stop()
+
+
+def test_reads_relative_to_the_reference_trigger_and_its_first_pretrigger_sample() -> None:
+    card = Card(offset_V=-2.0)
+    try:
+        ai = card.ai()
+        level = card.source.value(300) - 0.5 * STEP_V
+        ai.triggers.reference_trigger.cfg_anlg_edge_ref_trig(
+            f"{DEVICE}/ai0", pretrigger_samples=10, trigger_level=level
+        )
+        t0 = card.clock.now_s
+        ai.start()
+        card.clock.now_s = t0 + 0.05
+        first = lambda data: int(np.rint((np.asarray(data)[0] + 2.0) / STEP_V))  # noqa: E731
+        ai.in_stream.relative_to = ReadRelativeTo.REFERENCE_TRIGGER
+        assert first(ai.read(5)) == 300
+        ai.in_stream.offset = 4
+        assert first(ai.read(5)) == 304
+        ai.in_stream.relative_to = ReadRelativeTo.FIRST_PRETRIGGER_SAMPLE
+        assert first(ai.read(5)) == 294
+        ai.in_stream.offset = 0
+        assert first(ai.read(5)) == 290
+        ai.stop()
+    finally:
+        card.close()
+
+
+# -- how much a read returns ------------------------------------------------------------------
+def test_read_all_available_of_a_running_finite_task_waits_for_the_rest(card: Card) -> None:
+    """Without read_all_avail_samp, READ_ALL_AVAILABLE on a running finite task reads to
+    the end of the acquisition: with 20 of 50 in and the clock stopped, it times out with
+    −200284 and the 20 it has; with read_all_avail_samp it returns the 20 at once."""
+    ai = _running(card, 20)
+    with pytest.raises(DaqError) as err:
+        ai.read(READ_ALL_AVAILABLE, timeout=0.0)
+    assert _code(err) == -200284 and err.value.samps_per_chan_read == 20
+    ai.stop()
+    ai2 = _running(card, 20)
+    ai2.in_stream.read_all_avail_samp = True
+    assert len(ai2.read(READ_ALL_AVAILABLE)) == 20
+    assert len(ai2.read(READ_ALL_AVAILABLE)) == 0  # nothing new
+    card.clock.now_s += 7 / FS
+    assert len(ai2.read(READ_ALL_AVAILABLE)) == 7
+    ai2.stop()
+
+
+def test_read_all_available_of_a_continuous_task_is_what_is_buffered(card: Card) -> None:
+    ai = _running(card, 30, AcquisitionType.CONTINUOUS, n=1000)
+    np.testing.assert_array_equal(_index(card, ai.read(READ_ALL_AVAILABLE)), np.arange(30))
+    assert len(ai.read(READ_ALL_AVAILABLE)) == 0
+    card.clock.now_s += 12 / FS
+    np.testing.assert_array_equal(_index(card, ai.read(READ_ALL_AVAILABLE)), np.arange(30, 42))
+    ai.stop()
+
+
+def test_a_read_that_times_out_returns_what_it_read_with_200284(card: Card) -> None:
+    ai = _running(card, 30, AcquisitionType.CONTINUOUS, n=1000)
+    with pytest.raises(DaqError) as err:
+        ai.read(45, timeout=0.0)
+    assert _code(err) == -200284 and err.value.samps_per_chan_read == 30
+    ai.stop()
+
+
+def test_a_read_beyond_the_last_sample_of_a_finite_task_is_200278(card: Card) -> None:
+    ai = _running(card, 100)  # 50 samples, all in
+    assert len(ai.read(50)) == 50
+    with pytest.raises(DaqError) as err:
+        ai.read(1)
+    assert _code(err) == -200278 and "beyond the final sample acquired" in str(err.value)
+    ai.stop()
+    ai2 = _running(card, 100)
+    assert len(ai2.read(40)) == 40
+    assert len(ai2.read(30)) == 10  # only the last 10 exist: read to the end, no error
+    ai2.stop()
+
+
+def test_samples_already_overwritten_are_200279(card: Card) -> None:
+    """A continuous task with a 100-sample buffer, 250 samples on, set to overwrite unread
+    samples: the first sample is gone (−200279); a read starting before sample 0 is too;
+    the most recent 100 are there."""
+    ai = card.task()
+    ai.ai_channels.add_ai_voltage_chan(f"{DEVICE}/ai0", min_val=-10.0, max_val=10.0)
+    ai.timing.cfg_samp_clk_timing(FS, sample_mode=AcquisitionType.CONTINUOUS,
+                                  samps_per_chan=100)
+    ai.in_stream.input_buf_size = 100
+    ai.in_stream.overwrite = nidaqmx.constants.OverwriteMode.OVERWRITE_UNREAD_SAMPLES
+    ai.start()
+    card.clock.now_s += 250 / FS
+    ai.in_stream.relative_to = ReadRelativeTo.FIRST_SAMPLE
+    with pytest.raises(DaqError) as err:
+        ai.read(5)
+    assert _code(err) == -200279
+    ai.in_stream.relative_to = ReadRelativeTo.MOST_RECENT_SAMPLE
+    ai.in_stream.offset = -100
+    np.testing.assert_array_equal(_index(card, ai.read(100)), np.arange(150, 250))
+    ai.in_stream.offset = -101
+    with pytest.raises(DaqError) as err:
+        ai.read(5)
+    assert _code(err) == -200279
+    ai.stop()
+
+
+def test_a_read_before_sample_zero_is_200279(card: Card) -> None:
+    ai = _running(card, 10)
+    ai.in_stream.relative_to = ReadRelativeTo.MOST_RECENT_SAMPLE
+    ai.in_stream.offset = -11
+    with pytest.raises(DaqError) as err:
+        ai.read(5)
+    assert _code(err) == -200279 and err.value.samps_per_chan_read == 0
+    ai.stop()
+
+
+# -- implicit start, on-demand reads ----------------------------------------------------------
+def test_a_read_of_a_task_not_started_starts_and_stops_it(card: Card) -> None:
+    """DAQmx starts a task for a read (AutoStart) and returns it to its former state after:
+    the task is not running once the read is back; with AutoStart false it is −200473."""
+    ai = card.ai()
+    ai.in_stream.read_all_avail_samp = False
+    with pytest.raises(DaqError) as err:  # started, but the clock does not move: no samples
+        ai.read(5, timeout=0.0)
+    assert _code(err) == -200284
+    assert ai.is_task_done()  # stopped again after the read
+    ai.in_stream.auto_start = False
+    with pytest.raises(DaqError) as err:
+        ai.read(1)
+    assert _code(err) == -200473
+
+
+def test_on_demand_reads_convert_one_sample_per_read(card: Card) -> None:
+    ai = card.task()
+    ai.ai_channels.add_ai_voltage_chan(f"{DEVICE}/ai0:1", min_val=-10.0, max_val=10.0)
+    np.testing.assert_array_equal(_index(card, ai.read()), [0, 0])  # ai1: −ramp, still 0
+    assert _index(card, ai.read(READ_ALL_AVAILABLE)[0]).tolist() == [1]
+    data = ai.read(3)
+    np.testing.assert_array_equal(_index(card, data[0]), [2, 3, 4])
+    np.testing.assert_array_equal(_index(card, data[1]), [-2, -3, -4])
+
+
+# -- writes -----------------------------------------------------------------------------------
+class Loop:
+    """AI pins read AO pin k (ai k ← ao k): the card's outputs seen by its inputs."""
+
+    def __call__(self, ao_V: np.ndarray, ai_pins: Sequence[int]) -> np.ndarray:
+        return np.vstack([ao_V[pin % ao_V.shape[0]] for pin in ai_pins])
+
+
+@pytest.fixture
+def loop() -> Iterator[Card]:
+    c = Card()
+    c.device.source = Loop()
+    try:
+        yield c
+    finally:
+        c.close()
+
+
+def _ao(card: Card, lo: float = -5.0, hi: float = 5.0, channels: str = "ao0") -> nidaqmx.Task:
+    ao = card.task()
+    ao.ao_channels.add_ao_voltage_chan(f"{DEVICE}/{channels}", min_val=lo, max_val=hi)
+    return ao
+
+
+def test_an_on_demand_write_sets_the_pin_to_its_last_value_now(loop: Card) -> None:
+    ao = _ao(loop)
+    assert ao.write([1.0, 2.0, 3.5], auto_start=True) == 3
+    assert loop.device.ao_pin_V[0] == 3.5
+    ai = loop.task()
+    ai.ai_channels.add_ai_voltage_chan(f"{DEVICE}/ai0")
+    assert ai.read() == pytest.approx(3.5)
+    ao2 = _ao(loop, channels="ao1")
+    ao2.out_stream.auto_start = False  # not part of nidaqmx's write(): the property only
+    with pytest.raises(DaqError) as err:
+        ao2.write(1.0, auto_start=False)
+    assert _code(err) == -200846
+    assert loop.device.ao_pin_V[1] == 0.0  # nothing reached the pin
+
+
+@pytest.mark.parametrize("bad", [5.001, -5.001, float("nan"), float("inf")])
+def test_ao_values_outside_the_range_are_refused_before_any_pin_changes(loop, bad) -> None:
+    """−200561 names the channel, the value, its sample and the limits; nothing is written
+    (the pin keeps its value, the other channel's too)."""
+    ao = _ao(loop, channels="ao0:1")
+    ao.write([[1.0], [2.0]])
+    with pytest.raises(DaqError) as err:
+        ao.write([[0.5, 0.5, 0.5], [0.5, bad, 0.5]])
+    assert _code(err) == -200561
+    text = str(err.value)
+    assert f"Channel Name: {DEVICE}/ao1" in text and "(sample 1)" in text
+    assert "Minimum Value: -5" in text and "Maximum Value: 5" in text
+    assert "Nothing was written." in text and repr(bad) in text
+    assert loop.device.ao_pin_V[:2].tolist() == [1.0, 2.0]
+
+
+def test_ao_values_at_the_limits_are_accepted_within_a_rounding(loop: Card) -> None:
+    ao = _ao(loop, lo=0.0, hi=5.0)
+    ao.write([0.0, 5.0, 5.0 + 4e-9], auto_start=True)  # within 1e-9 of the 10 V range: a rounding
+    assert loop.device.ao_pin_V[0] == pytest.approx(5.0)
+    with pytest.raises(DaqError):
+        ao.write(5.0 + 1e-7)
+    with pytest.raises(DaqError):
+        ao.write(-1e-7)
+
+
+def test_data_for_the_wrong_number_of_channels_is_200524(loop: Card) -> None:
+    ao = _ao(loop, channels="ao0:1")
+    with pytest.raises(DaqError) as err:
+        ao.write([[1.0, 2.0]])
+    assert _code(err) == -200524
+    assert "Number of Channels in Task: 2" in str(err.value)
+    assert "Number of Channels in Data: 1" in str(err.value)
+
+
+def test_a_write_to_an_input_task_is_refused(card: Card) -> None:
+    ai = card.ai()
+    with pytest.raises(DaqError):
+        ai.write([1.0, 2.0])
+
+
+def _generated(card: Card, ao: nidaqmx.Task, n: int) -> np.ndarray:
+    """What AO0 drives at each of the next n sample-clock edges of a follower AI task
+    (AO clocked by the AI sample clock, read back through the loop)."""
+    ai = card.task()
+    ai.ai_channels.add_ai_voltage_chan(f"{DEVICE}/ai0")
+    ai.timing.cfg_samp_clk_timing(FS, sample_mode=AcquisitionType.FINITE, samps_per_chan=n)
+    ao.start()
+    ai.start()
+    card.clock.now_s += (n + 5) / FS
+    data = np.asarray(ai.read(n))
+    ai.stop()
+    ao.stop()
+    return data
+
+
+def _clocked_ao(card: Card, n: int) -> nidaqmx.Task:
+    ao = _ao(card)
+    ao.timing.cfg_samp_clk_timing(FS, source=f"/{DEVICE}/ai/SampleClock",
+                                  sample_mode=AcquisitionType.FINITE, samps_per_chan=n)
+    return ao
+
+
+def test_writes_before_the_start_fill_the_buffer_in_order(loop: Card) -> None:
+    ao = _clocked_ao(loop, 8)
+    assert ao.write([0.1, 0.2, 0.3], auto_start=False) == 3
+    assert ao.write([0.4, 0.5, 0.6, 0.7, 0.8], auto_start=False) == 5
+    np.testing.assert_allclose(_generated(loop, ao, 8),
+                               [0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8])
+
+
+def test_write_offsets_place_samples_before_the_start(loop: Card) -> None:
+    """Write RelativeTo first sample, Offset 4: the block lands at samples 4…; a write that
+    ends beyond the buffer is refused naming DAQmx_Write_Offset; a negative position is
+    −200287."""
+    ao = _clocked_ao(loop, 8)
+    ao.out_stream.output_buf_size = 8
+    ao.write([0.1] * 8, auto_start=False)
+    ao.out_stream.relative_to = WriteRelativeTo.FIRST_SAMPLE
+    ao.out_stream.offset = 4
+    ao.write([0.9, 0.8], auto_start=False)
+    with pytest.raises(DaqError) as err:
+        ao.write([1.0] * 5, auto_start=False)
+    assert "DAQmx_Write_Offset" in str(err.value) and "beyond the buffer (8 samples)" in str(
+        err.value)
+    ao.out_stream.offset = -1
+    with pytest.raises(DaqError) as err:
+        ao.write([1.0], auto_start=False)
+    assert _code(err) == -200287
+    ao.out_stream.offset = 0
+    ao.out_stream.relative_to = WriteRelativeTo.CURRENT_WRITE_POSITION
+    np.testing.assert_allclose(_generated(loop, ao, 8),
+                               [0.1, 0.1, 0.1, 0.1, 0.9, 0.8, 0.1, 0.1])
+
+
+def test_a_write_at_an_offset_while_generating_is_refused(loop: Card) -> None:
+    ao = _ao(loop)
+    ao.timing.cfg_samp_clk_timing(FS, sample_mode=AcquisitionType.CONTINUOUS,
+                                  samps_per_chan=100)
+    ao.write(np.zeros(100), auto_start=False)
+    ao.out_stream.relative_to = WriteRelativeTo.FIRST_SAMPLE
+    ao.out_stream.offset = 5  # (a property not settable while the task runs)
+    ao.start()
+    with pytest.raises(DaqError) as err:
+        ao.write(np.zeros(10))
+    assert "DAQmx_Write_RelativeTo" in str(err.value)
+    assert "writes at the current position only" in str(err.value)
+    ao.stop()
+
+
+def test_a_full_output_buffer_is_200292_after_the_timeout(loop: Card) -> None:
+    """Regeneration off, 100-sample buffer, clock stopped: 100 fit, the next write cannot
+    (−200292, with the samples it did write)."""
+    ao = _ao(loop)
+    ao.timing.cfg_samp_clk_timing(FS, sample_mode=AcquisitionType.CONTINUOUS,
+                                  samps_per_chan=100)
+    ao.out_stream.regen_mode = nidaqmx.constants.RegenerationMode.DONT_ALLOW_REGENERATION
+    ao.out_stream.output_buf_size = 100
+    ao.write(np.zeros(60), auto_start=False)
+    ao.start()
+    ao.write(np.zeros(40), timeout=0.0)
+    with pytest.raises(DaqError) as err:
+        ao.write(np.zeros(10), timeout=0.0)
+    assert _code(err) == -200292
+    loop.clock.now_s += 30 / FS  # 30 generated: room for 30
+    assert ao.write(np.zeros(30), timeout=0.0) == 30
+    ao.stop()
