@@ -421,3 +421,74 @@ def test_a_start_trigger_on_an_unconverted_apfi_terminal_never_fires(card: Card)
     ai = card.ai()
     ai.triggers.start_trigger.cfg_anlg_edge_start_trig("APFI0", Slope.RISING, -1.0)
     assert len(card.run(ai, 0.01, 0.5)) == 0
+
+
+class Sawtooth(Ramp):
+    """offset + slope × (index mod period): one rising crossing of any level per period."""
+
+    def __init__(self, period: int) -> None:
+        super().__init__(-2.0, STEP_V)
+        self.period = period
+
+    def __call__(self, ao_V: np.ndarray, ai_pins: Sequence[int]) -> np.ndarray:
+        index = (self.converted + np.arange(ao_V.shape[1])) % self.period
+        self.converted += ao_V.shape[1]
+        return np.vstack([self.value(index) for _ in ai_pins])
+
+
+@pytest.mark.parametrize("polled", [False, True])
+def test_a_retriggerable_analog_start_trigger_restarts_at_each_crossing(polled: bool) -> None:
+    """A 200-sample sawtooth crosses the level at sample 50 of every period: each 50-sample
+    record starts at a crossing (50, 250, 450: the one at 100…199 is missed, the signal
+    is above the level until it falls back), polled while it runs or not."""
+    card = Card()
+    card.device.source = Sawtooth(200)
+    try:
+        ai = card.ai()
+        ai.triggers.start_trigger.cfg_anlg_edge_start_trig(
+            f"{DEVICE}/ai0", Slope.RISING, card.device.source.value(50) - 0.5 * STEP_V
+        )
+        ai.triggers.start_trigger.retriggerable = True
+        ai.in_stream.input_buf_size = 1000  # (the default: one record) three records
+        t0 = card.clock.now_s
+        ai.start()
+        if polled:
+            for k in range(1, 60):
+                card.clock.now_s = t0 + 10 * k / FS
+                ai.is_task_done()
+        card.clock.now_s = t0 + 600 / FS
+        data = np.asarray(ai.read(150, timeout=0.0))
+        ai.stop()
+    finally:
+        card.close()
+    index = np.rint((data + 2.0) / STEP_V).astype(int)
+    np.testing.assert_array_equal(index, np.tile(np.arange(50, 100), 3))
+    assert data.size == 150
+
+
+class Unwired:
+    """A source that drives no AI pin (`wired` says so)."""
+
+    def wired(self, pin: int) -> bool:
+        return False
+
+    def __call__(self, ao_V: np.ndarray, ai_pins: Sequence[int]) -> np.ndarray:
+        return np.zeros((len(ai_pins), ao_V.shape[1]))
+
+
+def test_an_analog_start_trigger_on_a_simulated_unwired_channel_fires() -> None:
+    """With unwired pins reading NI's simulated sine, a rising trigger through its middle
+    fires and the first sample is at or above the level."""
+    card = Card()
+    card.device.unwired_ai = "simulated"
+    card.device.source = Unwired()
+    try:
+        ai = card.ai()
+        ai.triggers.start_trigger.cfg_anlg_edge_start_trig(f"{DEVICE}/ai0", Slope.RISING, 0.0)
+        ai.start()
+        card.clock.now_s += 0.2
+        data = np.asarray(ai.read(RECORD, timeout=0.0))
+        ai.stop()
+    finally:
+        card.close()
+    assert data.shape == (RECORD,) and data[0] >= 0.0
