@@ -671,3 +671,47 @@ def test_a_session_that_cannot_be_set_up_leaves_no_file(tmp_path, monkeypatch) -
     with pytest.raises(StorageError, match=r"s\.h5: cannot set up the session file \("):
         _writer(path)
     assert not path.exists()
+
+
+def test_after_a_recovered_write_failure_the_ending_still_fits_in_half_the_reserve(
+    tmp_path, monkeypatch, caplog
+) -> None:
+    """An I/O error inside a flush (once): the failure is logged at debug level with its
+    traceback, nothing pending is left (it counts for no room any more), so the
+    run's ending still goes in from half the reserve; a disk with less than that refuses
+    it with the one StorageError, not a crash."""
+    path = tmp_path / "s.h5"
+    w = _writer(path, flush_interval_s=3600.0, track=True)
+    real = w._h5.flush
+    state = {"fail": True}
+
+    def flaky() -> None:
+        if state.pop("fail", False):
+            raise OSError(errno.EIO, "Input/output error")
+        real()
+
+    w.append_raw(*(np.ones(10),) * 4)
+    monkeypatch.setattr(w._h5, "flush", flaky)
+    with caplog.at_level(logging.DEBUG, logger="labrig.session.store"), pytest.raises(
+        StorageError
+    ):
+        w.flush()
+    (record,) = [r for r in caplog.records if r.getMessage() == "session write failed"]
+    assert record.levelno == logging.DEBUG and record.exc_info[1].errno == errno.EIO
+    event = 64 * store.EVENT_DTYPE.itemsize  # the first row of /events starts a chunk
+    monkeypatch.setattr(os, "statvfs", lambda p: _Disk(event + RESERVE_BYTES // 2 + 4096))
+    w.append_event(1.0, "ending", "ramped (stream): from_hv_V=0 ramp_s=0 commanded_hv_V=0 "
+                                  "monitor_hv_V=0")
+    monkeypatch.setattr(os, "statvfs", lambda p: _Disk(RESERVE_BYTES // 2))
+    for k in range(63):  # inside the chunk: half the reserve is enough
+        w.append_event(2.0, "info", f"{k}")
+    with pytest.raises(StorageError, match="cannot write the session file"):
+        w.append_event(3.0, "info", "no room")
+    monkeypatch.setattr(os, "statvfs", lambda p: _Disk(10 * RESERVE_BYTES))
+    with pytest.raises(StorageError):
+        w.close("success")
+    s = open_session(path)
+    assert s.ending is not None and s.attrs["exit_status"] == "failed"
+    # the block was in HDF5 when its flush failed; the flush from the re-pointed
+    # descriptor completed, so the file holds it
+    assert len(s.raw["drive_V"]) == 10
