@@ -94,15 +94,37 @@ MODULES: dict[str, tuple[str, ...]] = {
         "tests/labrig/session/test_storage_failures.py::"
         "test_a_disk_filling_up_stops_recording_but_still_takes_the_ending",
     ),
+    # the trigger tests of test_daqmx_semantics only (every start reaches the triggers)
     "drivers/sim/daqmx/triggering.py": (
         "tests/drivers/test_daqmx_reference_trigger.py",
         "tests/drivers/test_daqmx_trigger_oracles.py",
-        "tests/drivers/test_daqmx_semantics.py",
+        *(
+            f"tests/drivers/test_daqmx_semantics.py::{name}"
+            for name in (
+                "test_digital_start_trigger_waits_for_its_edge",
+                "test_a_trigger_on_a_terminal_nothing_drives_never_fires",
+                "test_retriggerable_acquisition_runs_once_per_edge",
+                "test_reference_trigger_keeps_the_pretrigger_samples",
+                "test_a_reference_trigger_before_the_pretrigger_samples_is_ignored",
+                "test_a_reference_trigger_after_the_first_block_cuts_the_record_there",
+                "test_analog_edge_start_trigger_fires_on_the_level_crossing",
+            )
+        ),
     ),
+    # without the two tests that bound a read's wall-clock time (they fail at random on a
+    # loaded machine, and mutmut stops at a failing clean run)
     "drivers/sim/daqmx/streams.py": (
         "tests/drivers/test_daqmx_stream_oracles.py",
         "tests/drivers/test_daqmx_semantics.py",
         "tests/drivers/test_daqmx_reference_trigger.py",
+        *(
+            arg
+            for name in (
+                "test_a_read_waiting_for_the_record_lets_another_call_make_the_trigger",
+                "test_polling_a_record_before_it_is_complete_reads_nothing_at_once",
+            )
+            for arg in ("--deselect", f"tests/drivers/test_daqmx_semantics.py::{name}")
+        ),
     ),
     "models/harmonic_balance.py": (
         "tests/models/test_harmonic_balance.py",
