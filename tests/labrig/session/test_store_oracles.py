@@ -715,3 +715,35 @@ def test_after_a_recovered_write_failure_the_ending_still_fits_in_half_the_reser
     # the block was in HDF5 when its flush failed; the flush from the re-pointed
     # descriptor completed, so the file holds it
     assert len(s.raw["drive_V"]) == 10
+
+
+def test_a_write_failing_after_the_file_was_replaced_never_writes_into_the_other_file(
+    tmp_path, monkeypatch
+) -> None:
+    """The path is replaced by another file and the next flush fails: the writer must not
+    re-point its descriptor at the path (that would write HDF5 metadata into the other
+    file); it flushes into /dev/null and closes, and the other file keeps its bytes."""
+    path = tmp_path / "s.h5"
+    w = _writer(path)
+    w.append_raw(*(np.ones(10),) * 4)
+    real = w._h5.flush
+    state = {"fail": True}
+
+    def replaced_then_failing() -> None:
+        if state.pop("fail", False):
+            other = tmp_path / "other"
+            other.write_bytes(b"someone else's data" * 100)
+            os.replace(other, path)
+            raise OSError(errno.EIO, "Input/output error")
+        real()
+
+    monkeypatch.setattr(w._h5, "flush", replaced_then_failing)
+    with pytest.raises(StorageError, match="Input/output error"):
+        w.append_point(_point(1))
+    assert path.read_bytes() == b"someone else's data" * 100
+    assert not w._h5.id.valid  # closed from /dev/null
+    with pytest.raises(StorageError, match="Input/output error"):
+        w.append_event(1.0, "info", "after the failure")
+    with pytest.raises(StorageError):
+        w.close("success")
+    assert path.read_bytes() == b"someone else's data" * 100 and not w.marked
