@@ -86,17 +86,17 @@ def test_a_linear_dashpot_relaxes_as_one_pole_with_its_time_constant(one_pole, f
     for zeta0, given in ((full.zeta_default, None), (3.4, 3.4)):
         got = zeta_after(one_pole, 2150.0, t, zeta0=given)
         want = lam + (zeta0 - lam) * np.exp(-t / TAU_S)
-        np.testing.assert_allclose(got, want, rtol=0, atol=2e-7)
+        np.testing.assert_allclose(got, want, rtol=0, atol=3e-8)  # rtol 1e-8 of ζ ≈ 3
     # one time constant: 1 − 1/e of the way, whatever the starting point
     z = zeta_after(one_pole, 2150.0, [TAU_S], zeta0=2.0)[0]
-    assert (z - 2.0) / (lam - 2.0) == pytest.approx(1.0 - math.exp(-1.0), abs=1e-7)
+    assert (z - 2.0) / (lam - 2.0) == pytest.approx(1.0 - math.exp(-1.0), abs=3e-8)
 
 
 def test_a_scalar_time_gives_one_value_and_time_zero_is_the_start(one_pole, full) -> None:
     z = zeta_after(one_pole, 2150.0, 7.5, zeta0=2.9)
     lam = _stretch(full, 2150.0, full.zeta_default)
     assert z.shape == (1,)
-    assert z[0] == pytest.approx(lam + (2.9 - lam) * math.exp(-7.5 / TAU_S), abs=2e-7)
+    assert z[0] == pytest.approx(lam + (2.9 - lam) * math.exp(-7.5 / TAU_S), abs=3e-8)
     np.testing.assert_array_equal(zeta_after(one_pole, 2150.0, [0.0, 0.0], zeta0=2.9), [2.9, 2.9])
     np.testing.assert_array_equal(zeta_after(one_pole, 2150.0, 0.0), [full.zeta_default])
 
@@ -121,7 +121,7 @@ def test_the_resonance_after_creep_is_the_small_signal_one_at_the_crept_state(fu
 
 
 def test_negative_times_are_refused_and_zero_is_not(one_pole) -> None:
-    with pytest.raises(ModelError, match="creep times must be >= 0 s"):
+    with pytest.raises(ModelError, match=r"^creep times must be >= 0 s$"):
         zeta_after(one_pole, 2150.0, [5.0, -1e-9])
     assert zeta_after(one_pole, 2150.0, [0.0, 1.0]).shape == (2,)
 
