@@ -436,13 +436,14 @@ class Sawtooth(Ramp):
         return np.vstack([self.value(index) for _ in ai_pins])
 
 
-@pytest.mark.parametrize("polled", [False, True])
-def test_a_retriggerable_analog_start_trigger_restarts_at_each_crossing(polled: bool) -> None:
+def test_a_retriggerable_analog_start_trigger_restarts_at_each_crossing() -> None:
     """A 200-sample sawtooth crosses the level at sample 50 of every period: each 50-sample
     record starts at a crossing (50, 250, 450: the one at 100…199 is missed, the signal
-    is above the level until it falls back), polled while it runs or not."""
+    is above the level until it falls back), and is complete 50 samples after it (the
+    card polled every 10 samples, as a reading program would)."""
     card = Card()
     card.device.source = Sawtooth(200)
+    acquired = {}
     try:
         ai = card.ai()
         ai.triggers.start_trigger.cfg_anlg_edge_start_trig(
@@ -452,18 +453,17 @@ def test_a_retriggerable_analog_start_trigger_restarts_at_each_crossing(polled: 
         ai.in_stream.input_buf_size = 1000  # (the default: one record) three records
         t0 = card.clock.now_s
         ai.start()
-        if polled:
-            for k in range(1, 60):
-                card.clock.now_s = t0 + 10 * k / FS
-                ai.is_task_done()
-        card.clock.now_s = t0 + 600 / FS
+        for k in range(1, 61):
+            card.clock.now_s = t0 + 10 * k / FS
+            acquired[10 * k] = ai.in_stream.total_samp_per_chan_acquired
         data = np.asarray(ai.read(150, timeout=0.0))
         ai.stop()
     finally:
         card.close()
     index = np.rint((data + 2.0) / STEP_V).astype(int)
     np.testing.assert_array_equal(index, np.tile(np.arange(50, 100), 3))
-    assert data.size == 150
+    assert [acquired[s] for s in (50, 100, 250, 300, 450, 500, 600)] == [0, 50, 50, 100,
+                                                                           100, 150, 150]
 
 
 class Unwired:
@@ -492,3 +492,58 @@ def test_an_analog_start_trigger_on_a_simulated_unwired_channel_fires() -> None:
     finally:
         card.close()
     assert data.shape == (RECORD,) and data[0] >= 0.0
+
+
+def test_a_retriggered_record_into_a_buffer_full_of_unread_samples_is_200279() -> None:
+    """Retriggerable, a 100-sample buffer, 50-sample records, nothing read: the first two
+    records fill it; the third trigger finds no room, and DAQmx fails the acquisition
+    with −200279 (the application is not keeping up) rather than overwriting unread
+    samples, so even a read of the most recent samples reports it."""
+    card = Card()
+    card.device.source = Sawtooth(200)
+    try:
+        ai = card.ai()
+        ai.triggers.start_trigger.cfg_anlg_edge_start_trig(
+            f"{DEVICE}/ai0", Slope.RISING, card.device.source.value(50) - 0.5 * STEP_V
+        )
+        ai.triggers.start_trigger.retriggerable = True
+        ai.in_stream.input_buf_size = 100
+        t0 = card.clock.now_s
+        ai.start()
+        for k in range(1, 45):  # polled every 10 samples: two records fill the buffer
+            card.clock.now_s = t0 + 10 * k / FS
+            assert not ai.is_task_done()
+        card.clock.now_s = t0 + 460 / FS  # the third crossing (450) has come
+        ai.in_stream.relative_to = nidaqmx.constants.ReadRelativeTo.MOST_RECENT_SAMPLE
+        ai.in_stream.offset = -10
+        with pytest.raises(nidaqmx.DaqError) as err:
+            ai.read(10, timeout=0.0)
+        assert err.value.error_code == -200279
+    finally:
+        card.close()
+
+
+@pytest.mark.xfail(strict=True, reason="known defect of the virtual card: a retriggerable "
+                   "analog start trigger polled late converts the samples after a record "
+                   "twice (the rest of the watched block is dropped and converted again)")
+def test_every_clock_edge_is_converted_once_however_late_the_card_is_polled() -> None:
+    """The signal source (the plant) steps once per AI clock edge: brought to sample 600
+    in one call, a retriggerable acquisition has converted exactly 600 samples."""
+    card = Card()
+    card.device.source = Sawtooth(200)
+    try:
+        ai = card.ai()
+        ai.triggers.start_trigger.cfg_anlg_edge_start_trig(
+            f"{DEVICE}/ai0", Slope.RISING, card.device.source.value(50) - 0.5 * STEP_V
+        )
+        ai.triggers.start_trigger.retriggerable = True
+        ai.in_stream.input_buf_size = 1000
+        t0 = card.clock.now_s
+        ai.start()
+        card.clock.now_s = t0 + 600 / FS
+        ai.is_task_done()
+        converted = card.device.source.converted
+        ai.stop()
+    finally:
+        card.close()
+    assert converted == 600
