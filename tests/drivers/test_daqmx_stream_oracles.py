@@ -386,3 +386,25 @@ def test_a_full_output_buffer_is_200292_after_the_timeout(loop: Card) -> None:
     loop.clock.now_s += 30 / FS  # 30 generated: room for 30
     assert ao.write(np.zeros(30), timeout=0.0) == 30
     ao.stop()
+
+
+def test_on_demand_digital_reads_of_a_simulated_card_count_samples() -> None:
+    """NI's simulated devices read a counter on undriven lines (line k = bit k of the
+    sample number): successive on-demand reads of port0 as one channel give 0, 1, 2, …,
+    with no warning."""
+    import warnings
+
+    from nidaqmx.constants import LineGrouping
+
+    card = Card()
+    card.device.unwired_ai = "simulated"
+    try:
+        di = card.task()
+        di.di_channels.add_di_chan(f"{DEVICE}/port0/line0:7",
+                                   line_grouping=LineGrouping.CHAN_FOR_ALL_LINES)
+        with warnings.catch_warnings():
+            warnings.simplefilter("error")
+            assert [di.read() for _ in range(3)] == [0, 1, 2]
+            assert di.read(4) == [3, 4, 5, 6]
+    finally:
+        card.close()
