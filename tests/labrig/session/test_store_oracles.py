@@ -328,6 +328,15 @@ def test_a_negative_step_reads_back_and_its_stated_step_is_positive(tmp_path) ->
     np.testing.assert_allclose(s.raw["displacement_m"], 2e-6, rtol=0, atol=1e-15)
 
 
+def test_codes_without_add_offset_unpack_with_offset_zero(good) -> None:
+    """CF conventions: an absent add_offset is 0 (unpacked = packed · scale_factor)."""
+    with h5py.File(good, "r") as f:
+        codes = f["raw/drive_V"][()]
+    _edit(good, lambda f: f["raw/drive_V"].attrs.__delitem__("add_offset"))
+    np.testing.assert_allclose(open_session(good).raw["drive_V"], codes * 1e-3, rtol=0,
+                               atol=1e-15)
+
+
 def test_channels_grown_unequally_by_a_killed_writer_read_as_the_shortest(good) -> None:
     _edit(good, lambda f: f["raw/current_monitor_A"].resize((250,)))
     s = open_session(good)
@@ -454,7 +463,7 @@ def test_raw_blocks_wait_for_the_flush_interval_and_must_match_in_length(tmp_pat
     assert w.samples == 7
     w.flush()
     assert len(open_session(path).raw["drive_V"]) == 7
-    with pytest.raises(ValueError, match="raw blocks differ in length"):
+    with pytest.raises(ValueError, match=r"^raw blocks differ in length$"):
         w.append_raw(np.ones(3), np.ones(3), np.ones(2), np.ones(3))
     w.close("success")
     assert len(open_session(path).raw["drive_V"]) == 7
