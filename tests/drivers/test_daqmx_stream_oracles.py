@@ -408,3 +408,42 @@ def test_on_demand_digital_reads_of_a_simulated_card_count_samples() -> None:
             assert di.read(4) == [3, 4, 5, 6]
     finally:
         card.close()
+
+
+class Hooked:
+    """A source with the optional `on_demand` hook (PlantSource makes its plant there) that
+    drives AI pins 0 and 1 only; it records each hook call before the conversion."""
+
+    def __init__(self) -> None:
+        self.calls: list[str] = []
+
+    def wired(self, pin: int) -> bool:
+        return pin in (0, 1)
+
+    def on_demand(self) -> None:
+        self.calls.append("hook")
+
+    def __call__(self, ao_V: np.ndarray, ai_pins: Sequence[int]) -> np.ndarray:
+        self.calls.append("convert")
+        return np.full((len(ai_pins), ao_V.shape[1]), 1.25)
+
+
+def test_an_on_demand_read_of_a_wired_pin_calls_the_sources_hook_first() -> None:
+    """The source protocol: before an on-demand conversion of a pin the source drives, the
+    card calls its `on_demand` (once per read); a read of undriven pins only does not."""
+    card = Card()
+    source = Hooked()
+    card.device.source = source
+    try:
+        ai = card.task()
+        ai.ai_channels.add_ai_voltage_chan(f"{DEVICE}/ai1", min_val=-10.0, max_val=10.0)
+        assert ai.read() == pytest.approx(1.25)
+        assert ai.read(3) == pytest.approx([1.25] * 3)
+        assert source.calls == ["hook", "convert", "hook", "convert"]
+        other = card.task()
+        other.ai_channels.add_ai_voltage_chan(f"{DEVICE}/ai5", min_val=-10.0, max_val=10.0)
+        source.calls.clear()
+        assert other.read() == pytest.approx(0.0)  # undriven: ground
+        assert "hook" not in source.calls
+    finally:
+        card.close()
