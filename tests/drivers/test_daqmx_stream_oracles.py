@@ -269,9 +269,9 @@ def test_ao_values_outside_the_range_are_refused_before_any_pin_changes(loop, ba
         ao.write([[0.5, 0.5, 0.5], [0.5, bad, 0.5]])
     assert _code(err) == -200561
     text = str(err.value)
-    assert f"Channel Name: {DEVICE}/ao1" in text and "(sample 1)" in text
-    assert "Minimum Value: -5" in text and "Maximum Value: 5" in text
-    assert "Nothing was written." in text and repr(bad) in text
+    assert (f"\n\nChannel Name: {DEVICE}/ao1\n\nValue Requested: {np.float64(bad)!r} "
+            "(sample 1)\n\nMinimum Value: -5\n\nMaximum Value: 5\n\nNothing was written."
+            f"\n\nTask Name: {ao.name}\n") in text
     assert loop.device.ao_pin_V[:2].tolist() == [1.0, 2.0]
 
 
@@ -290,8 +290,8 @@ def test_data_for_the_wrong_number_of_channels_is_200524(loop: Card) -> None:
     with pytest.raises(DaqError) as err:
         ao.write([[1.0, 2.0]])
     assert _code(err) == -200524
-    assert "Number of Channels in Task: 2" in str(err.value)
-    assert "Number of Channels in Data: 1" in str(err.value)
+    # (nidaqmx checks this itself before the call reaches the card: its own message)
+    assert "Number of Channels in Task: 2\nNumber of Channels in Data: 1" in str(err.value)
 
 
 def test_a_write_to_an_input_task_is_refused(card: Card) -> None:
@@ -342,16 +342,18 @@ def test_write_offsets_place_samples_before_the_start(loop: Card) -> None:
     ao.write([0.9, 0.8], auto_start=False)
     with pytest.raises(DaqError) as err:
         ao.write([1.0] * 5, auto_start=False)
-    assert "DAQmx_Write_Offset" in str(err.value) and "beyond the buffer (8 samples)" in str(
-        err.value)
+    assert ("\n\nProperty: DAQmx_Write_Offset\n\nRequested Value: 4\n\nthe write ends "
+            f"beyond the buffer (8 samples)\n\nTask Name: {ao.name}\n") in str(err.value)
     ao.out_stream.offset = -1
     with pytest.raises(DaqError) as err:
         ao.write([1.0], auto_start=False)
-    assert _code(err) == -200287
-    ao.out_stream.offset = 0
+    assert _code(err) == -200287 and err.value.samps_per_chan_written == 0
+    assert f"Task Name: {ao.name}\n" in str(err.value)
+    ao.out_stream.offset = 0  # the first sample itself: allowed, it is not negative
+    ao.write([0.3], auto_start=False)
     ao.out_stream.relative_to = WriteRelativeTo.CURRENT_WRITE_POSITION
     np.testing.assert_allclose(_generated(loop, ao, 8),
-                               [0.1, 0.1, 0.1, 0.1, 0.9, 0.8, 0.1, 0.1])
+                               [0.3, 0.1, 0.1, 0.1, 0.9, 0.8, 0.1, 0.1])
 
 
 def test_a_write_at_an_offset_while_generating_is_refused(loop: Card) -> None:
@@ -359,13 +361,17 @@ def test_a_write_at_an_offset_while_generating_is_refused(loop: Card) -> None:
     ao.timing.cfg_samp_clk_timing(FS, sample_mode=AcquisitionType.CONTINUOUS,
                                   samps_per_chan=100)
     ao.write(np.zeros(100), auto_start=False)
-    ao.out_stream.relative_to = WriteRelativeTo.FIRST_SAMPLE
     ao.out_stream.offset = 5  # (a property not settable while the task runs)
     ao.start()
     with pytest.raises(DaqError) as err:
         ao.write(np.zeros(10))
-    assert "DAQmx_Write_RelativeTo" in str(err.value)
-    assert "writes at the current position only" in str(err.value)
+    text = str(err.value)
+    assert _code(err) == -200077  # the property's value is not supported
+    current = WriteRelativeTo.CURRENT_WRITE_POSITION.value
+    assert f"Property: DAQmx_Write_RelativeTo\n\nRequested Value: {current}\n\n" in text
+    assert ("\n\nwhile a generation runs the virtual card writes at the current position "
+            "only\n") in text
+    assert f"Task Name: {ao.name}\n" in text
     ao.stop()
 
 
