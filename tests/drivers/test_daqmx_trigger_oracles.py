@@ -410,7 +410,7 @@ def test_a_source_failing_while_a_start_trigger_waits_fails_the_task_with_201003
             ai.read(10)
         assert err.value.error_code == -201003
         # the card's own record of the failure names the cause
-        assert "The virtual bench failed: plant gone" in str(card.device.task("t0").error)
+        assert "\n\nThe virtual bench failed: plant gone\n\n" in str(card.device.task("t0").error)
     finally:
         card.close()
 
