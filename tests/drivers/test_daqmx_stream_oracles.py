@@ -27,7 +27,7 @@ from nidaqmx.constants import (
 )
 from nidaqmx.errors import DaqError
 
-from tests.drivers.test_daqmx_trigger_oracles import DEVICE, FS, RECORD, STEP_V, Card
+from tests.drivers.test_daqmx_trigger_oracles import DEVICE, FS, RECORD, STEP_V, Card, Unwired
 
 __all__ = ["Card"]
 
@@ -412,6 +412,11 @@ def test_on_demand_digital_reads_of_a_simulated_card_count_samples() -> None:
             warnings.simplefilter("error")
             assert [di.read() for _ in range(3)] == [0, 1, 2]
             assert di.read(4) == [3, 4, 5, 6]
+            ai = card.task()  # and an undriven AI pin reads NI's simulated sine, in range
+            ai.ai_channels.add_ai_voltage_chan(f"{DEVICE}/ai7", min_val=-1.0, max_val=1.0)
+            card.device.source = Unwired()
+            values = np.asarray(ai.read(20))
+            assert np.all(np.abs(values) <= 0.98) and np.ptp(values) > 0.1
     finally:
         card.close()
 
