@@ -547,3 +547,26 @@ def test_every_clock_edge_is_converted_once_however_late_the_card_is_polled() ->
     finally:
         card.close()
     assert converted == 600
+
+
+@pytest.mark.parametrize(
+    ("when", "bottom", "top", "first"),
+    [
+        # entering [value(500), …]: sample 500 equals the bottom, so it is inside
+        (WindowTriggerCondition1.ENTERING_WINDOW, 500, 900, 500),
+        # leaving [value(0) − ½ step, value(600)]: sample 600 equals the top, still inside
+        (WindowTriggerCondition1.LEAVING_WINDOW, None, 600, 601),
+    ],
+)
+def test_the_window_includes_its_limits(card, when, bottom, top, first) -> None:
+    """A window trigger's window is bottom ≤ signal ≤ top, its limits included (as an edge
+    trigger's level is met by a value equal to it)."""
+    src = card.source
+    ai = card.ai()
+    ai.triggers.reference_trigger.cfg_anlg_window_ref_trig(
+        f"{DEVICE}/ai0", window_top=src.value(top),
+        window_bottom=src.value(bottom) if bottom is not None else src.value(0) - STEP_V / 2,
+        pretrigger_samples=10, trigger_when=when,
+    )
+    got = card.run(ai, 0.02, 0.055)
+    np.testing.assert_array_equal(got, np.arange(first - 10, first - 10 + RECORD))
