@@ -436,23 +436,30 @@ class Sawtooth(Ramp):
         return np.vstack([self.value(index) for _ in ai_pins])
 
 
+def _retriggered(card: Card, buffer: int) -> tuple[nidaqmx.Task, float]:
+    """A retriggerable 50-sample acquisition on a 200-sample sawtooth crossing the level at
+    sample 50 of each period, with a `buffer`-sample buffer, started: (task, start time)."""
+    card.device.source = Sawtooth(200)
+    ai = card.ai()
+    ai.triggers.start_trigger.cfg_anlg_edge_start_trig(
+        f"{DEVICE}/ai0", Slope.RISING, card.device.source.value(50) - 0.5 * STEP_V
+    )
+    ai.triggers.start_trigger.retriggerable = True
+    ai.in_stream.input_buf_size = buffer
+    t0 = card.clock.now_s
+    ai.start()
+    return ai, t0
+
+
 def test_a_retriggerable_analog_start_trigger_restarts_at_each_crossing() -> None:
     """A 200-sample sawtooth crosses the level at sample 50 of every period: each 50-sample
     record starts at a crossing (50, 250, 450: the one at 100…199 is missed, the signal
     is above the level until it falls back), and is complete 50 samples after it (the
     card polled every 10 samples, as a reading program would)."""
     card = Card()
-    card.device.source = Sawtooth(200)
     acquired = {}
     try:
-        ai = card.ai()
-        ai.triggers.start_trigger.cfg_anlg_edge_start_trig(
-            f"{DEVICE}/ai0", Slope.RISING, card.device.source.value(50) - 0.5 * STEP_V
-        )
-        ai.triggers.start_trigger.retriggerable = True
-        ai.in_stream.input_buf_size = 1000  # (the default: one record) three records
-        t0 = card.clock.now_s
-        ai.start()
+        ai, t0 = _retriggered(card, buffer=1000)  # (the default: one record) three records
         for k in range(1, 61):
             card.clock.now_s = t0 + 10 * k / FS
             acquired[10 * k] = ai.in_stream.total_samp_per_chan_acquired
@@ -500,16 +507,8 @@ def test_a_retriggered_record_into_a_buffer_full_of_unread_samples_is_200279() -
     with −200279 (the application is not keeping up) rather than overwriting unread
     samples, so even a read of the most recent samples reports it."""
     card = Card()
-    card.device.source = Sawtooth(200)
     try:
-        ai = card.ai()
-        ai.triggers.start_trigger.cfg_anlg_edge_start_trig(
-            f"{DEVICE}/ai0", Slope.RISING, card.device.source.value(50) - 0.5 * STEP_V
-        )
-        ai.triggers.start_trigger.retriggerable = True
-        ai.in_stream.input_buf_size = 100
-        t0 = card.clock.now_s
-        ai.start()
+        ai, t0 = _retriggered(card, buffer=100)
         for k in range(1, 45):  # polled every 10 samples: two records fill the buffer
             card.clock.now_s = t0 + 10 * k / FS
             assert not ai.is_task_done()
@@ -530,16 +529,8 @@ def test_every_clock_edge_is_converted_once_however_late_the_card_is_polled() ->
     """The signal source (the plant) steps once per AI clock edge: brought to sample 600
     in one call, a retriggerable acquisition has converted exactly 600 samples."""
     card = Card()
-    card.device.source = Sawtooth(200)
     try:
-        ai = card.ai()
-        ai.triggers.start_trigger.cfg_anlg_edge_start_trig(
-            f"{DEVICE}/ai0", Slope.RISING, card.device.source.value(50) - 0.5 * STEP_V
-        )
-        ai.triggers.start_trigger.retriggerable = True
-        ai.in_stream.input_buf_size = 1000
-        t0 = card.clock.now_s
-        ai.start()
+        ai, t0 = _retriggered(card, buffer=1000)
         card.clock.now_s = t0 + 600 / FS
         ai.is_task_done()
         converted = card.device.source.converted

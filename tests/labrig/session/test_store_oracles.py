@@ -16,6 +16,7 @@ import logging
 import os
 import resource
 import struct
+from collections.abc import Callable
 from pathlib import Path
 
 import h5py
@@ -644,6 +645,24 @@ def test_a_file_replaced_while_recording_is_a_storage_error(tmp_path) -> None:
     assert path.read_bytes() == b"x"  # the other file is not touched
 
 
+def _fail_next_flush(
+    w: SessionWriter, monkeypatch: pytest.MonkeyPatch, before: Callable[[], None] | None = None
+) -> None:
+    """The writer's next HDF5 flush fails with EIO (after `before()`, if given); later
+    flushes work."""
+    real = w._h5.flush
+    state = {"fail": True}
+
+    def flaky() -> None:
+        if state.pop("fail", False):
+            if before is not None:
+                before()
+            raise OSError(errno.EIO, "Input/output error")
+        real()
+
+    monkeypatch.setattr(w._h5, "flush", flaky)
+
+
 def test_a_write_failing_inside_hdf5_is_one_storage_error_and_the_file_stays_intact(
     tmp_path, monkeypatch
 ) -> None:
@@ -652,15 +671,7 @@ def test_a_write_failing_inside_hdf5_is_one_storage_error_and_the_file_stays_int
     path = tmp_path / "s.h5"
     w = _writer(path)
     w.append_raw(*(np.ones(10),) * 4)
-    real = w._h5.flush
-    state = {"fail": True}
-
-    def flaky() -> None:
-        if state.pop("fail", False):
-            raise OSError(errno.EIO, "Input/output error")
-        real()
-
-    monkeypatch.setattr(w._h5, "flush", flaky)
+    _fail_next_flush(w, monkeypatch)
     with pytest.raises(StorageError, match=r"cannot write the session file \(\[Errno 5\] "
                                            r"Input/output error\)$"):
         w.append_point(_point(1))
@@ -691,16 +702,8 @@ def test_after_a_recovered_write_failure_the_ending_still_fits_in_half_the_reser
     it with the one StorageError, not a crash."""
     path = tmp_path / "s.h5"
     w = _writer(path, flush_interval_s=3600.0, track=True)
-    real = w._h5.flush
-    state = {"fail": True}
-
-    def flaky() -> None:
-        if state.pop("fail", False):
-            raise OSError(errno.EIO, "Input/output error")
-        real()
-
     w.append_raw(*(np.ones(10),) * 4)
-    monkeypatch.setattr(w._h5, "flush", flaky)
+    _fail_next_flush(w, monkeypatch)
     with caplog.at_level(logging.DEBUG, logger="labrig.session.store"), pytest.raises(
         StorageError
     ):
@@ -735,18 +738,13 @@ def test_a_write_failing_after_the_file_was_replaced_never_writes_into_the_other
     path = tmp_path / "s.h5"
     w = _writer(path)
     w.append_raw(*(np.ones(10),) * 4)
-    real = w._h5.flush
-    state = {"fail": True}
 
-    def replaced_then_failing() -> None:
-        if state.pop("fail", False):
-            other = tmp_path / "other"
-            other.write_bytes(b"someone else's data" * 100)
-            os.replace(other, path)
-            raise OSError(errno.EIO, "Input/output error")
-        real()
+    def replace_the_file() -> None:
+        other = tmp_path / "other"
+        other.write_bytes(b"someone else's data" * 100)
+        os.replace(other, path)
 
-    monkeypatch.setattr(w._h5, "flush", replaced_then_failing)
+    _fail_next_flush(w, monkeypatch, before=replace_the_file)
     with pytest.raises(StorageError, match="Input/output error"):
         w.append_point(_point(1))
     assert path.read_bytes() == b"someone else's data" * 100
