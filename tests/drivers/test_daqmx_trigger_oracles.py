@@ -561,3 +561,33 @@ def test_the_window_includes_its_limits(card, when, bottom, top, first) -> None:
     )
     got = card.run(ai, 0.02, 0.055)
     np.testing.assert_array_equal(got, np.arange(first - 10, first - 10 + RECORD))
+
+
+def test_a_retriggerable_window_trigger_waits_for_the_next_entering() -> None:
+    """On a 200-sample sawtooth the window value(50) … value(150) is entered at sample 50
+    of every period. A 50-sample record ends at 100 with the signal still inside: the
+    trigger re-arms there but fires only when the signal next *enters* (250, 450), not at
+    once because it is inside."""
+    card = Card()
+    card.device.source = Sawtooth(200)
+    src = card.device.source
+    try:
+        ai = card.ai()
+        ai.triggers.start_trigger.cfg_anlg_window_start_trig(
+            window_top=src.value(150), window_bottom=src.value(50) - 0.5 * STEP_V,
+            trigger_source=f"{DEVICE}/ai0",
+            trigger_when=WindowTriggerCondition1.ENTERING_WINDOW,
+        )
+        ai.triggers.start_trigger.retriggerable = True
+        ai.in_stream.input_buf_size = 1000
+        t0 = card.clock.now_s
+        ai.start()
+        for k in range(1, 61):  # polled every 10 samples
+            card.clock.now_s = t0 + 10 * k / FS
+            ai.is_task_done()
+        data = np.asarray(ai.read(150, timeout=0.0))
+        ai.stop()
+    finally:
+        card.close()
+    index = np.rint((data + 2.0) / STEP_V).astype(int)
+    np.testing.assert_array_equal(index, np.tile(np.arange(50, 100), 3))
