@@ -267,7 +267,7 @@ def test_ao_values_outside_the_range_are_refused_before_any_pin_changes(loop, ba
     ao.write([[1.0], [2.0]])
     with pytest.raises(DaqError) as err:
         ao.write([[0.5, 0.5, 0.5], [0.5, bad, 0.5]])
-    assert _code(err) == -200561
+    assert _code(err) == -200561 and err.value.samps_per_chan_written == 0
     text = str(err.value)
     assert (f"\n\nChannel Name: {DEVICE}/ao1\n\nValue Requested: {np.float64(bad)!r} "
             "(sample 1)\n\nMinimum Value: -5\n\nMaximum Value: 5\n\nNothing was written."
@@ -456,5 +456,34 @@ def test_an_on_demand_read_of_a_wired_pin_calls_the_sources_hook_first() -> None
         source.calls.clear()
         assert other.read() == pytest.approx(0.0)  # undriven: ground
         assert "hook" not in source.calls
+    finally:
+        card.close()
+
+
+def test_a_record_not_yet_complete_reads_nothing_or_waits_for_all_of_it() -> None:
+    """NI-DAQmx reads a reference-triggered record only once it is complete: before the
+    trigger, READ_ALL_AVAILABLE with read_all_avail_samp returns nothing at once; without
+    it the read wants the whole record and times out with −200284 and 0 samples; after
+    the trigger and the post-trigger samples the whole record comes."""
+    card = Card(offset_V=-2.0)
+    try:
+        ai = card.ai()
+        ai.triggers.reference_trigger.cfg_anlg_edge_ref_trig(
+            f"{DEVICE}/ai0", pretrigger_samples=10,
+            trigger_level=card.source.value(300) - 0.5 * STEP_V,
+        )
+        t0 = card.clock.now_s
+        ai.start()
+        card.clock.now_s = t0 + 0.02  # 200 samples: no trigger yet
+        assert len(ai.read(READ_ALL_AVAILABLE)) == 0
+        ai.in_stream.read_all_avail_samp = False
+        with pytest.raises(DaqError) as err:
+            ai.read(READ_ALL_AVAILABLE, timeout=0.0)
+        assert _code(err) == -200284 and err.value.samps_per_chan_read == 0
+        card.clock.now_s = t0 + 0.05
+        data = np.asarray(ai.read(READ_ALL_AVAILABLE, timeout=0.0))
+        np.testing.assert_array_equal(np.rint((data + 2.0) / STEP_V).astype(int),
+                                      np.arange(290, 290 + RECORD))
+        ai.stop()
     finally:
         card.close()
