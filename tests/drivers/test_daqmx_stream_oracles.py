@@ -487,3 +487,21 @@ def test_a_record_not_yet_complete_reads_nothing_or_waits_for_all_of_it() -> Non
         ai.stop()
     finally:
         card.close()
+
+
+def test_read_all_relative_to_the_first_sample_before_the_reference_trigger(card) -> None:
+    """Relative to the first sample (the caller's explicit choice, served as samples come)
+    and before the reference trigger, READ_ALL_AVAILABLE of a finite task wants the
+    record's length: 20 samples in, it times out with −200284 and those 20."""
+    ai = card.ai()
+    ai.triggers.reference_trigger.cfg_anlg_edge_ref_trig(
+        f"{DEVICE}/ai0", pretrigger_samples=10, trigger_level=5.0
+    )
+    ai.in_stream.read_all_avail_samp = False
+    ai.in_stream.relative_to = ReadRelativeTo.FIRST_SAMPLE
+    ai.start()
+    card.clock.now_s += 20 / FS
+    with pytest.raises(DaqError) as err:
+        ai.read(READ_ALL_AVAILABLE, timeout=0.0)
+    assert _code(err) == -200284 and err.value.samps_per_chan_read == 20
+    ai.stop()
