@@ -464,10 +464,13 @@ def test_raw_blocks_wait_for_the_flush_interval_and_must_match_in_length(tmp_pat
     assert w.samples == 7
     w.flush()
     assert len(open_session(path).raw["drive_V"]) == 7
+    w.append_raw(*(np.arange(3.0),) * 4)
+    assert w.samples == 10  # every sample appended, flushed or not
+    w.flush()
     with pytest.raises(ValueError, match=r"^raw blocks differ in length$"):
         w.append_raw(np.ones(3), np.ones(3), np.ones(2), np.ones(3))
     w.close("success")
-    assert len(open_session(path).raw["drive_V"]) == 7
+    assert len(open_session(path).raw["drive_V"]) == 10
 
 
 def test_points_plot_is_nexus_nxdata(good) -> None:
