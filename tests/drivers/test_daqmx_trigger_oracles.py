@@ -332,14 +332,15 @@ def test_a_window_start_trigger_fires_on_entering(card: Card) -> None:
 
 
 # -- digital start triggers ---------------------------------------------------------------
-def _digital_start(card: Card, edge: Edge, levels: Sequence[tuple[float, bool]]) -> float:
+def _digital_start(card: Card, edge: Edge, levels: Sequence[tuple[float, bool]],
+                   terminal: str = "PFI3") -> float:
     """Arm a finite AI task on PFI3's `edge`, drive PFI3 through `levels` (time after the
     start, level), and return the time of the record's first sample after the start
     (from the waveform's t0)."""
     ai, do = card.ai(), card.task()
     do.do_channels.add_do_chan(f"{DEVICE}/port1/line3")  # PFI3
     do.write(edge == Edge.RISING)  # the idle level: the first change is the other edge
-    ai.triggers.start_trigger.cfg_dig_edge_start_trig("PFI3", edge)
+    ai.triggers.start_trigger.cfg_dig_edge_start_trig(terminal, edge)
     t0 = card.clock.now_s
     ai.start()
     for at, level in levels:
@@ -358,6 +359,33 @@ def test_a_digital_start_trigger_fires_on_its_own_edge_only(card: Card) -> None:
     assert _digital_start(card, Edge.FALLING, [(0.01, True)]) == 0  # no falling edge yet
     assert _digital_start(card, Edge.RISING, [(0.01, False)]) == 0
     assert _digital_start(card, Edge.RISING, [(0.01, False), (0.03, True)]) == RECORD
+    # the terminal by its full name, as DAQmx also accepts it
+    assert _digital_start(card, Edge.RISING, [(0.01, False), (0.03, True)],
+                          f"/{DEVICE}/PFI3") == RECORD
+
+
+@pytest.mark.parametrize("source", ["Xdrive", "xDRIVE", f"{DEVICE}/ai1", f"/{DEVICE}/AI1"])
+def test_an_analog_trigger_source_is_the_channel_by_its_name_or_its_terminal(source) -> None:
+    """DAQmx names an analog trigger source by the virtual channel's name or by its
+    physical channel, in any case: ai1 (named "Xdrive") reads the negated ramp, so the
+    falling trigger there fires where it, not ai0, crosses the level."""
+    card = Card()
+    try:
+        ai = card.task()
+        ai.ai_channels.add_ai_voltage_chan(f"{DEVICE}/ai0", min_val=-10.0, max_val=10.0)
+        ai.ai_channels.add_ai_voltage_chan(f"{DEVICE}/ai1", name_to_assign_to_channel="Xdrive",
+                                           min_val=-10.0, max_val=10.0)
+        ai.timing.cfg_samp_clk_timing(FS, sample_mode=AcquisitionType.FINITE,
+                                      samps_per_chan=RECORD)
+        ai.in_stream.read_all_avail_samp = True
+        ai.triggers.reference_trigger.cfg_anlg_edge_ref_trig(
+            source, pretrigger_samples=10, trigger_slope=Slope.FALLING,
+            trigger_level=-card.source.value(300) + 0.5 * STEP_V,
+        )
+        got = card.run(ai, 0.01)
+    finally:
+        card.close()
+    np.testing.assert_array_equal(got, np.arange(290, 290 + RECORD))
 
 
 def test_samples_are_acquired_from_the_crossing_at_the_clocks_pace(card: Card) -> None:
