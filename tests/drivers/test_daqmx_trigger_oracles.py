@@ -619,3 +619,79 @@ def test_a_retriggerable_window_trigger_waits_for_the_next_entering() -> None:
         card.close()
     index = np.rint((data + 2.0) / STEP_V).astype(int)
     np.testing.assert_array_equal(index, np.tile(np.arange(50, 100), 3))
+
+
+@pytest.mark.parametrize("slope", [Slope.RISING, Slope.FALLING])
+def test_a_sample_equal_to_the_level_meets_it(slope) -> None:
+    """An analog edge is the first sample that reaches the level: a sample exactly at it
+    is the trigger (rising ramp on ai0, falling on ai1), not the one after."""
+    card = Card()
+    try:
+        ai = card.ai("ai0:1")
+        rising = slope == Slope.RISING
+        ai.triggers.reference_trigger.cfg_anlg_edge_ref_trig(
+            f"{DEVICE}/ai{0 if rising else 1}", pretrigger_samples=10, trigger_slope=slope,
+            trigger_level=card.source.value(300) if rising else -card.source.value(300),
+        )
+        got = card.run(ai, 0.01)
+    finally:
+        card.close()
+    np.testing.assert_array_equal(got, np.arange(290, 290 + RECORD))
+
+
+@pytest.mark.parametrize("slope", [Slope.RISING, Slope.FALLING])
+def test_hysteresis_arms_only_strictly_beyond_level_minus_hysteresis(slope) -> None:
+    """NI: the trigger re-arms once the signal is *below* level − hysteresis (above
+    level + hysteresis when falling). A ramp that starts exactly there and moves towards
+    the level never arms, so no record comes."""
+    rising = slope == Slope.RISING
+    card = Card(offset_V=0.0, slope_V=STEP_V if rising else -STEP_V)
+    try:
+        ai = card.ai()
+        trig = ai.triggers.start_trigger  # (watched from sample 0: no pretrigger samples)
+        trig.cfg_anlg_edge_start_trig(f"{DEVICE}/ai0", slope, 0.0095 if rising else -0.0095)
+        trig.anlg_edge_hyst = 0.0095  # level ∓ hysteresis = 0 V = the first sample
+        got = card.run(ai, 0.005)
+    finally:
+        card.close()
+    assert len(got) == 0
+
+
+def test_a_falling_retriggerable_trigger_needs_a_new_crossing_each_time() -> None:
+    """The falling sawtooth (2 V down one step per sample, period 200) crosses the level
+    at sample 50 of each period; after each 50-sample record the trigger needs the signal
+    back above the level first, so the records start at 50, 250, 450."""
+    card = Card()
+    saw = Sawtooth(200)
+    saw.offset_V, saw.slope_V = 2.0, -STEP_V
+    card.device.source = saw
+    try:
+        ai = card.ai()
+        ai.triggers.start_trigger.cfg_anlg_edge_start_trig(
+            f"{DEVICE}/ai0", Slope.FALLING, saw.value(50) + 0.5 * STEP_V
+        )
+        ai.triggers.start_trigger.retriggerable = True
+        ai.in_stream.input_buf_size = 1000
+        t0 = card.clock.now_s
+        ai.start()
+        for k in range(1, 61):
+            card.clock.now_s = t0 + 10 * k / FS
+            ai.is_task_done()
+        data = np.asarray(ai.read(150, timeout=0.0))
+        ai.stop()
+    finally:
+        card.close()
+    index = np.rint((2.0 - data) / STEP_V).astype(int)
+    np.testing.assert_array_equal(index, np.tile(np.arange(50, 100), 3))
+
+
+def test_a_window_start_trigger_polled_at_every_sample(card: Card) -> None:
+    """The same entering as above with the card brought on one sample at a time (blocks of
+    one sample): the acquisition still starts at sample 250."""
+    ai = card.ai()
+    ai.triggers.start_trigger.cfg_anlg_window_start_trig(
+        window_top=-1.6995, window_bottom=-1.7505, trigger_source=f"{DEVICE}/ai0",
+        trigger_when=WindowTriggerCondition1.ENTERING_WINDOW,
+    )
+    np.testing.assert_array_equal(card.run(ai, *(k / FS for k in range(1, 300))),
+                                  np.arange(250, 250 + RECORD))
