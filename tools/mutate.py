@@ -95,18 +95,56 @@ MODULES: dict[str, tuple[str, ...]] = {
         "tests/labrig/measure/test_fit_points.py",
         "tests/labrig/measure/test_fit_terms.py",
     ),
+    # the in-process tests only: the SIGKILL, follower and subprocess runs of these files
+    # take 2-30 s each and reach every writer function (mutmut would rerun them per mutant)
     "labrig/session/store.py": (
-        "tests/labrig/session/test_store.py",
-        "tests/labrig/session/test_format2.py",
-        "tests/labrig/session/test_storage_failures.py",
+        "tests/labrig/session/test_store_oracles.py",
+        "tests/labrig/session/test_store.py::test_round_trip_of_the_documented_layout",
+        "tests/labrig/session/test_store.py::test_context_manager_records_the_exit_status",
+        "tests/labrig/session/test_store.py::test_never_overwrites_and_refuses_foreign_files",
+        "tests/labrig/session/test_store.py::test_a_reader_follows_the_file_while_it_is_written",
+        "tests/labrig/session/test_store.py::test_a_failed_last_write_still_marks_the_file_failed",
+        "tests/labrig/session/test_store.py::test_an_unwritable_location_is_one_clear_error",
+        "tests/labrig/session/test_format2.py::test_a_version_1_file_is_still_read",
+        "tests/labrig/session/test_storage_failures.py::"
+        "test_a_file_removed_while_recording_is_a_storage_error",
+        "tests/labrig/session/test_storage_failures.py::"
+        "test_an_append_cut_short_leaves_no_blank_event_row",
+        "tests/labrig/session/test_storage_failures.py::test_no_room_to_start_writes_no_file",
+        "tests/labrig/session/test_storage_failures.py::"
+        "test_a_disk_filling_up_stops_recording_but_still_takes_the_ending",
     ),
+    # the trigger tests of test_daqmx_semantics only (every start reaches the triggers)
     "drivers/sim/daqmx/triggering.py": (
         "tests/drivers/test_daqmx_reference_trigger.py",
-        "tests/drivers/test_daqmx_semantics.py",
+        "tests/drivers/test_daqmx_trigger_oracles.py",
+        *(
+            f"tests/drivers/test_daqmx_semantics.py::{name}"
+            for name in (
+                "test_digital_start_trigger_waits_for_its_edge",
+                "test_a_trigger_on_a_terminal_nothing_drives_never_fires",
+                "test_retriggerable_acquisition_runs_once_per_edge",
+                "test_reference_trigger_keeps_the_pretrigger_samples",
+                "test_a_reference_trigger_before_the_pretrigger_samples_is_ignored",
+                "test_a_reference_trigger_after_the_first_block_cuts_the_record_there",
+                "test_analog_edge_start_trigger_fires_on_the_level_crossing",
+            )
+        ),
     ),
+    # without the two tests that bound a read's wall-clock time (they fail at random on a
+    # loaded machine, and mutmut stops at a failing clean run)
     "drivers/sim/daqmx/streams.py": (
+        "tests/drivers/test_daqmx_stream_oracles.py",
         "tests/drivers/test_daqmx_semantics.py",
         "tests/drivers/test_daqmx_reference_trigger.py",
+        *(
+            arg
+            for name in (
+                "test_a_read_waiting_for_the_record_lets_another_call_make_the_trigger",
+                "test_polling_a_record_before_it_is_complete_reads_nothing_at_once",
+            )
+            for arg in ("--deselect", f"tests/drivers/test_daqmx_semantics.py::{name}")
+        ),
     ),
     "models/harmonic_balance.py": (
         "tests/models/test_harmonic_balance.py",
@@ -114,7 +152,7 @@ MODULES: dict[str, tuple[str, ...]] = {
         "tests/models/test_hb_period_doubling.py",
         "tests/models/test_floquet.py",
     ),
-    "models/creep.py": ("tests/models/test_creep.py",),
+    "models/creep.py": ("tests/models/test_creep.py", "tests/models/test_creep_oracles.py"),
 }
 
 #: mutmut's exit codes per mutant (mutmut.stats.status_by_exit_code), grouped
