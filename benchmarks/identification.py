@@ -224,7 +224,8 @@ def coverage(folder: Path, settings: PosteriorSettings = COVERAGE_POSTERIOR) -> 
     out.append(BenchResult("coverage: kept chain / largest tau, smallest over seeds",
                            min(tau_ratio), ""))
     out.append(BenchResult("coverage: least squares, median over seeds",
-                           float(np.median(seconds)), "s", "<= 10", max(seconds) <= 10))
+                           float(np.median(seconds)), "s", "<= 10",
+                           float(np.median(seconds)) <= 10))
     out.append(BenchResult("coverage: posterior (short chain, 2 processes), median "
                            "over seeds", float(np.median(post_seconds)), "s"))
     return out

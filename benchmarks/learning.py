@@ -1,5 +1,6 @@
-"""Learning pays: a campaign that refits the film after each sweep (`[fit] after_each`)
-against the same campaign planned from the start model, on a film the model does not know.
+"""Learning pays: refitting the film after each sweep (`[fit] after_each`) saves sweep time.
+
+Against the same campaign planned from the start model, on a film the model does not know.
 
 The plant's film is a seeded hidden draw about the paper's values (labrig.identify.
 hidden_film, seeds `SEEDS`) made `STIFFER` in μ_α, so that its resonance is ≈ 34 Hz above
@@ -16,7 +17,7 @@ measurement time to there is the DAQ time up to that point's end (the DC ramp in
 The campaign's figure is the sum over its five sweeps (a sweep that never gets there
 counts whole, and the figure says so). Also: each campaign's whole DAQ time and points as
 run. The ratios pool the three films' sweeps (and the worst film's is given too). Takes
-about 5–8 min on the shared machine.
+about 4 min on a quiet 2-core machine (25 min at a load of 25–38).
 """
 
 from __future__ import annotations

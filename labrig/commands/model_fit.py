@@ -169,8 +169,9 @@ def _posterior_settings(args: argparse.Namespace) -> PosteriorSettings | None:
              if getattr(args, k) is not None}
     if not args.posterior:
         if given:
-            name = next(iter(given))
-            raise ConfigError(f"labrig model fit: --{name} needs --posterior")
+            flag = {"walkers": "--walkers", "steps": "--chain-steps",
+                    "processes": "--processes"}[next(iter(given))]
+            raise ConfigError(f"labrig model fit: {flag} needs --posterior")
         return None
     from labrig.identify.posterior import PosteriorSettings
 

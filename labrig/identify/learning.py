@@ -172,8 +172,8 @@ class Learner:
             why = str(exc).removeprefix("labrig model fit: ")
             step = LearnStep(session, (), {}, None, time.perf_counter() - began,
                              f"refit after {session.name} skipped ({why}); {kept} stays in use")
-        except (FitFailed, ModelError, ValueError, ArithmeticError,
-                np.linalg.LinAlgError) as exc:
+        except (FitFailed, ModelError, ValueError, ArithmeticError, OSError,
+                np.linalg.LinAlgError) as exc:  # OSError: a session h5py cannot read
             why = str(exc).removeprefix("labrig model fit: ")
             step = LearnStep(session, (), {}, None, time.perf_counter() - began,
                              f"refit after {session.name} failed ({why}); {kept} stays in use",

@@ -62,11 +62,16 @@ def run(capsys, *args: str) -> tuple[int, str]:
     return rc, capsys.readouterr().err.strip()
 
 
-def test_a_sampler_option_without_posterior_is_refused(hidden_run, tmp_path, capsys) -> None:
+@pytest.mark.parametrize("option", ["--walkers", "--chain-steps", "--processes"])
+def test_a_sampler_option_without_posterior_is_refused(
+    hidden_run, tmp_path, capsys, option: str
+) -> None:
+    """The line names the flag as typed (`--chain-steps`, never its dest `--steps`, which
+    is the tracker's voltage programme)."""
     out = tmp_path / "f.toml"
     rc, err = run(capsys, str(hidden_run.sweep), "--actuator", str(hidden_run.start),
-                  "--out", str(out), "--walkers", "40")
-    assert rc == 2 and len(err.splitlines()) == 1 and "--walkers needs --posterior" in err
+                  "--out", str(out), option, "60")
+    assert rc == 2 and len(err.splitlines()) == 1 and f"{option} needs --posterior" in err
     assert not out.exists()
 
 

@@ -28,8 +28,10 @@ def test_the_report_holds_every_point_with_the_fitted_models_band(
     f_track = [r for r in rows if r["data_set"].startswith("f_track")]
     value = np.array([float(r["value"]) for r in f_track])
     fitted = np.array([float(r["fitted_model"]) for r in f_track])
-    band = np.array([float(r["fitted_sigma"]) for r in f_track])
-    assert np.all(np.isfinite(band)) and np.all(band > 0)
+    lo = np.array([float(r["band_68_lo"]) for r in f_track])
+    hi = np.array([float(r["band_68_hi"]) for r in f_track])
+    assert np.all(np.isfinite(lo) & np.isfinite(hi)) and np.all(hi > lo)
+    assert np.all((lo <= fitted) & (fitted <= hi))  # the band is about the fitted model
     # the fitted model lies on the data (well within 0.1 Hz), the start model does not
     start = np.array([float(r["start_model"]) for r in f_track])
     assert np.max(np.abs(fitted - value)) < 0.1 < np.max(np.abs(start - value))
