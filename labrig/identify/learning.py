@@ -243,7 +243,11 @@ class Learner:
         planned = replace(settings, start_resonance_hz=f)
         if self.settings.window_linewidths > 0:
             sigma = self.prediction_sigma_hz(settings.dc_V)
-            half = max(self.settings.window_linewidths * f / prediction.q, WINDOW_SIGMAS * sigma)
+            # the refitted film's own Q: on a real bench the planning Q is a default, and
+            # on the virtual one the plant's truth, which a refit must not lean on
+            zeta = self.film.damping_ratio
+            q = 1.0 / (2.0 * zeta) if zeta > 0 else prediction.q
+            half = max(self.settings.window_linewidths * f / q, WINDOW_SIGMAS * sigma)
             if math.isfinite(half):
                 narrowed = replace(
                     planned,

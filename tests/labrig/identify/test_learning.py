@@ -139,7 +139,9 @@ def test_the_next_sweep_is_planned_about_the_refitted_resonance(
     assert learner.plan_sweep(campaign, prediction) == campaign  # nothing learned yet
     learner.refit(hidden_run.sweep)
     planned = learner.plan_sweep(campaign, prediction)
-    half = WINDOW_LINEWIDTHS * 250.0 / 10.0
+    # the window's linewidth is the refitted film's (Q = 1/2ζ_d), not the planning Q
+    assert learner.film is not None
+    half = WINDOW_LINEWIDTHS * 250.0 * 2.0 * learner.film.damping_ratio
     assert planned.start_resonance_hz == 250.0
     assert planned.start_hz == pytest.approx(250.0 - half)
     assert planned.stop_hz == pytest.approx(250.0 + half)
