@@ -35,6 +35,8 @@ from labrig.models import ActuatorParams
 
 #: Points of the fitted curves over 0 … the bench's HV limit.
 CURVE_POINTS = 41
+#: Polls (window timer ticks) a result may still arrive in after the fit's process ended.
+POLLS_AFTER_END = 5
 #: The fit's stages, as the child reports them.
 STAGES = ("reading the sessions", "least squares", "identifiability and the band")
 
@@ -242,6 +244,7 @@ class FitJob:
     def __init__(self, request: FitRequest) -> None:
         self.request = request
         self.started = time.monotonic()
+        self._polls_since_end = 0
         self.stage: FitStage | None = None
         self.outcome: FilmFit | FitError | None = None
         self.cancelled = False
@@ -278,15 +281,14 @@ class FitJob:
                 self._process.join(0)  # reaped if it has ended; never waited for
                 return out
         if not self._process.is_alive():
-            try:  # a result put just before the end may reach the queue after it
-                msg = self._queue.get(timeout=0.2)
-            except queue.Empty:
+            # a result put just before the end may reach the queue a moment after it: give
+            # it a few more polls (the window's timer ticks) instead of waiting here
+            self._polls_since_end += 1
+            if self._polls_since_end > POLLS_AFTER_END:
                 code = self._process.exitcode
-                msg = FitError(f"the fit's process ended without a result (exit code {code})")
-            self.outcome = msg if not isinstance(msg, FitStage) else FitError(
-                "the fit's process ended without a result"
-            )
-            out.append(self.outcome)
+                self.outcome = FitError(
+                    f"the fit's process ended without a result (exit code {code})")
+                out.append(self.outcome)
         return out
 
     def cancel(self) -> None:
@@ -295,7 +297,7 @@ class FitJob:
             return
         self.cancelled = True
         self._process.terminate()
-        self._process.join(5.0)
+        self._process.join(0)  # reaped now if it has ended, else by the next process start
         self.outcome = FitError("the fit was cancelled")
         self._queue.close()
 
