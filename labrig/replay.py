@@ -283,7 +283,7 @@ def recorded_sweep(session: Session) -> SweepSettings:
     if "\n[sweep]" not in text:
         raise SessionFileError(f"{session.path}: no [sweep] settings recorded; cannot re-run")
     doc = ConfigReader.parse(text[text.index("\n[sweep]") :], f"{session.path} [sweep]")
-    return read_sweep(doc.table("sweep"))
+    return read_sweep(doc.table("sweep"), recorded=True)
 
 
 def rerun(path: str | Path, speed: float = 0.0) -> list[Point]:

@@ -169,8 +169,11 @@ def sweep_problem(
     return None
 
 
-def read_sweep(table: ConfigReader) -> SweepSettings:
-    """Validate one sweep table into `SweepSettings` (types here, sense in `sweep_problem`)."""
+def read_sweep(table: ConfigReader, recorded: bool = False) -> SweepSettings:
+    """Validate one sweep table into `SweepSettings` (types here, sense in `sweep_problem`).
+
+    `recorded`: the table is a session's own; one without `search_span_hz` was recorded
+    before the search beyond the range existed, and its sweep searched nothing (0 Hz)."""
     base = SweepSettings(0.0, 0.0, 1.0, 2.0)
     settings = SweepSettings(
         dc_V=table.number("dc_V"),
@@ -185,7 +188,8 @@ def read_sweep(table: ConfigReader) -> SweepSettings:
         resolution_hz=table.number("resolution_hz", default=base.resolution_hz),
         max_points=table.integer("max_points", default=base.max_points),
         start_resonance_hz=table.number("start_resonance_hz", default=None),
-        search_span_hz=table.number("search_span_hz", default=base.search_span_hz),
+        search_span_hz=table.number("search_span_hz",
+                                    default=0.0 if recorded else base.search_span_hz),
     )
     table.done()
     problem = sweep_problem(settings)

@@ -230,3 +230,18 @@ def test_a_peak_far_from_the_plan_is_crossed_twice() -> None:
     close = _requests(s, TRUE)
     near_close = {f for r, f in close if r == "refine" and abs(f - TRUE.resonance_hz) <= half}
     assert len(near_close) <= 7
+
+
+def test_a_recorded_sweep_table_without_a_search_span_searched_nothing() -> None:
+    """A session recorded before the search existed replays without one (0 Hz); a config
+    file's sweep table without the key gets the default search."""
+    from labrig.measure.sweep_config import read_sweep
+    from labrig.models.config_reader import ConfigReader
+
+    text = ('[sweep]\ndc_V = 2150.0\nac_V = 150.0\nstart_hz = 1.0\nstop_hz = 500.0\n'
+            'mode = "adaptive"\n')
+    recorded = read_sweep(ConfigReader.parse(text, "old.h5 [sweep]").table("sweep"),
+                          recorded=True)
+    assert recorded.search_span_hz == 0.0
+    config = read_sweep(ConfigReader.parse(text, "bench.toml").table("sweep"))
+    assert config.search_span_hz == 100.0
