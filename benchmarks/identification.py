@@ -57,10 +57,12 @@ def bench_recovery() -> list[BenchResult]:
         run = measure_hidden_film(Path(tmp), seed=7, hold_s=60.0)
         problem, result = _fit(run)
         truth = Film(run.truth, PLANT_DAMPING)
-        pulls = [
-            abs(result.film.value(n) - truth.value(n)) / err
+        pull_of = {
+            n: (result.film.value(n) - truth.value(n)) / err
             for n in DEFAULT_FREE if (err := result.stderr(n)) is not None
-        ]
+        }
+        pulls = [abs(v) for v in pull_of.values()]
+        worst = max(pull_of, key=lambda n: abs(pull_of[n]))
         bench = plan_bench(load_bench(run.config))
         try:
             assert bench.plant is not None
@@ -89,8 +91,10 @@ def bench_recovery() -> list[BenchResult]:
         return [
             BenchResult("recovery: parameters identified (of 7)", sum(
                 result.identified(n) for n in DEFAULT_FREE), ""),
-            BenchResult("recovery: largest |pull| of an identified parameter", max(pulls),
-                        "σ", "< 2.5", max(pulls) < 2.5),
+            BenchResult(f"recovery: largest |pull| of an identified parameter ({worst})",
+                        max(pulls), "σ", "< 2.5", max(pulls) < 2.5),
+            *(BenchResult(f"recovery: pull of {n}, (fitted - truth) / σ", v, "σ")
+              for n, v in pull_of.items()),
             BenchResult("recovery: largest f_r error at 1/2/4 kV, fitted model", max(errors),
                         "Hz", "<= 0.2", max(errors) <= 0.2),
             BenchResult("recovery: largest f_r error at 1/2/4 kV, start model",
