@@ -62,11 +62,15 @@ def test_the_summary_names_what_was_identified_and_what_not(hidden_fit) -> None:
 
 
 def test_a_cancelled_fit_ends_at_once(hidden_run) -> None:
+    """Cancel returns without waiting for the process (the Qt thread calls it); the
+    terminated process has ended within 5 s."""
     job = FitJob(FitRequest(hidden_run.start, (hidden_run.track, hidden_run.sweep), 5000.0))
     began = time.monotonic()
     job.cancel()
-    assert time.monotonic() - began < 5.0
+    assert time.monotonic() - began < 1.0
     assert isinstance(job.outcome, FitError) and "cancelled" in job.outcome.message
+    while job._process.is_alive() and time.monotonic() - began < 5.0:
+        time.sleep(0.05)
     assert not job._process.is_alive()
     assert job.poll() == []
 

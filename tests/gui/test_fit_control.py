@@ -154,7 +154,9 @@ def test_cancel_in_the_window_ends_the_fit_and_shows_nothing(
     job = window.fits.job
     assert job is not None and window.fits.busy
     qtbot.mouseClick(window.fit_panel.cancel_button, Qt.MouseButton.LeftButton)
-    assert job.cancelled and not job._process.is_alive()
+    assert job.cancelled
+    # terminated, not waited for on the Qt thread: it ends moments later
+    qtbot.waitUntil(lambda: not job._process.is_alive(), timeout=5000)
     window.tick()
     assert not window.fits.busy and window.fits.fit is None
     assert window.fit_panel.status.text() == "cancelled"
