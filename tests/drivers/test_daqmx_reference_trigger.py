@@ -18,17 +18,14 @@ from __future__ import annotations
 import math
 from collections.abc import Iterator, Sequence
 
-import grpc
-import nidaqmx
 import numpy as np
 import pytest
 from hypothesis import HealthCheck, Phase, given, settings
 from hypothesis import strategies as st
 from nidaqmx.constants import READ_ALL_AVAILABLE, AcquisitionType, Slope
 
-from labrig.drivers.sim.daqmx import VirtualDevice, serve
+from tests.drivers.served_card import DEVICE, ServedCard
 
-DEVICE = "PXI1Slot2"
 FS = 10_000.0
 SCALE_V = 1e-4  # per sample: the first 40 000 samples stay inside AI0's ±5 V
 RECORD = 100
@@ -48,37 +45,11 @@ class SampleCounter:
         return np.vstack([ramp for _ in ai_pins])
 
 
-class ManualClock:
-    """The card's time, moved only by the test."""
-
-    def __init__(self) -> None:
-        self.now_s = 100.0
-
-    def __call__(self) -> float:
-        return self.now_s
-
-
-class Card:
+class Card(ServedCard):
     """A virtual card with the ramp source and the manual clock, served on loopback."""
 
     def __init__(self) -> None:
-        self.clock = ManualClock()
-        self.device = VirtualDevice(DEVICE, SampleCounter(), noise_V=0.0, clock=self.clock)
-        self.server = serve(self.device, "127.0.0.1", 0)
-        self.channel = grpc.insecure_channel(self.server.address)
-        self.tasks: list[nidaqmx.Task] = []
-
-    def task(self) -> nidaqmx.Task:
-        name = f"t{len(self.tasks)}"
-        t = nidaqmx.Task(name, grpc_options=nidaqmx.GrpcSessionOptions(self.channel, name))
-        self.tasks.append(t)
-        return t
-
-    def close(self) -> None:
-        for t in self.tasks:
-            t.close()
-        self.channel.close()
-        self.server.stop(0)
+        super().__init__(SampleCounter(), start_s=100.0)
 
 
 @pytest.fixture

@@ -19,7 +19,6 @@ from __future__ import annotations
 import math
 from collections.abc import Iterator, Sequence
 
-import grpc
 import nidaqmx
 import numpy as np
 import pytest
@@ -33,9 +32,8 @@ from nidaqmx.constants import (
     WindowTriggerCondition1,
 )
 
-from labrig.drivers.sim.daqmx import VirtualDevice, serve
+from tests.drivers.served_card import DEVICE, ServedCard
 
-DEVICE = "PXI1Slot2"
 FS = 10_000.0
 STEP_V = 1e-3  # per sample
 RECORD = 50
@@ -65,30 +63,12 @@ class Ramp:
         return np.vstack([ramp if pin != 1 else -ramp for pin in ai_pins])
 
 
-class ManualClock:
-    def __init__(self) -> None:
-        self.now_s = 50.0
-
-    def __call__(self) -> float:
-        return self.now_s
-
-
-class Card:
+class Card(ServedCard):
     def __init__(self, offset_V: float = -2.0, slope_V: float = STEP_V,
                  max_chunk: int | None = None) -> None:
-        self.clock = ManualClock()
         self.source = Ramp(offset_V, slope_V)
         kw = {} if max_chunk is None else {"max_chunk": max_chunk}
-        self.device = VirtualDevice(DEVICE, self.source, noise_V=0.0, clock=self.clock, **kw)
-        self.server = serve(self.device, "127.0.0.1", 0)
-        self.channel = grpc.insecure_channel(self.server.address)
-        self.tasks: list[nidaqmx.Task] = []
-
-    def task(self) -> nidaqmx.Task:
-        name = f"t{len(self.tasks)}"
-        t = nidaqmx.Task(name, grpc_options=nidaqmx.GrpcSessionOptions(self.channel, name))
-        self.tasks.append(t)
-        return t
+        super().__init__(self.source, start_s=50.0, **kw)
 
     def ai(self, channels: str = "ai0") -> nidaqmx.Task:
         ai = self.task()
@@ -112,12 +92,6 @@ class Card:
         ai.stop()
         index = np.rint((data[0] - self.source.offset_V) / self.source.slope_V).astype(int)
         return index - base
-
-    def close(self) -> None:
-        for t in self.tasks:
-            t.close()
-        self.channel.close()
-        self.server.stop(0)
 
 
 @pytest.fixture
