@@ -553,3 +553,122 @@ def bench_hb_grid_share_cubic_002() -> list[BenchResult]:
 
 def bench_hb_grid_share_cubic_005() -> list[BenchResult]:
     return share_table("cubic", 0.05)
+
+
+# -- the speed of the peak search at the share's cells inside the film -------------------------
+#: The share's cells (0 < Φ_AC ≤ Φ_DC) inside the film where harmonic balance answers (full
+#: model, ζ_d = 0.02): from 10 kV up the field at rest is already past the film's, and
+#: 5 kV + 1.6 kV, 5 kV + 2 kV and 7.5 kV + 1.2 kV to 2 kV give no peak below the film's
+#: stretch limit (or none at the harmonic cap).
+FILM_CELLS: tuple[tuple[float, float], ...] = (
+    (2500.0, 400.0), (2500.0, 800.0), (2500.0, 1200.0), (2500.0, 1600.0), (2500.0, 2000.0),
+    (5000.0, 400.0), (5000.0, 800.0), (5000.0, 1200.0), (7500.0, 400.0), (7500.0, 800.0))
+#: Each candidate's peak within this of the previous code's at every cell.
+_SAME_PEAK_HZ = 1e-3
+#: Runs of each side per cell (the best is kept; the machine is shared).
+_CANDIDATE_REPEAT = 3
+
+
+def _best_of(repeat: int, fns: tuple[Callable[[], HBPeak], ...]
+             ) -> list[tuple[float, HBPeak]]:
+    """(seconds, peak) of the fastest of `repeat` runs of each function, run alternately so
+    the load falls on all of them alike."""
+    runs: list[list[tuple[float, HBPeak]]] = [[] for _ in fns]
+    for _ in range(repeat):
+        for runs_of, fn in zip(runs, fns, strict=True):
+            start = time.perf_counter()
+            peak = fn()
+            runs_of.append((time.perf_counter() - start, peak))
+    return [min(r, key=lambda run: run[0]) for r in runs]
+
+
+def bench_hb_grid_candidate_speed() -> list[BenchResult]:
+    """`find_peak` of this checkout against a baseline revision's, at the film's cells.
+
+    The baseline is `LABRIG_HB_BASELINE` (a git revision; default `main`), its
+    `models/harmonic_balance.py` imported beside this one. Alternately in one process, best
+    of three each. Target: the same peak within 1 mHz at every cell; the speed-up per cell
+    and over the cells' summed time are reported (a candidate is kept when it pays).
+    """
+    revision = os.environ.get("LABRIG_HB_BASELINE", "main")
+    old = _baseline_module(revision)
+    out: list[BenchResult] = []
+    old_total = new_total = 0.0
+    ratios = []
+    for dc_V, ac_V in FILM_CELLS:
+        (old_s, old_peak), (new_s, new_peak) = _best_of(_CANDIDATE_REPEAT, (
+            lambda d=dc_V, a=ac_V: old.find_peak(_FULL, d, a, _DAMPING),
+            lambda d=dc_V, a=ac_V: find_peak(_FULL, d, a, _DAMPING)))
+        diff = new_peak.freq_hz - old_peak.freq_hz
+        old_total, new_total = old_total + old_s, new_total + new_s
+        ratios.append(old_s / new_s)
+        out.append(BenchResult(
+            f"{dc_V / 1000:g} kV + {ac_V / 1000:g} kV: {revision} {old_s:.3f} s "
+            f"({len(old_peak.curve.points)} nodes), this checkout {new_s:.3f} s "
+            f"({len(new_peak.curve.points)} nodes, H {new_peak.curve.max_harmonics_used}), "
+            f"{old_s / new_s:.2f}x (load {os.getloadavg()[0]:.1f}); peak difference",
+            diff, "Hz", f"|.| <= {_SAME_PEAK_HZ:g} Hz", abs(diff) <= _SAME_PEAK_HZ))
+    out += [BenchResult(f"speed-up over {revision}, summed time of the {len(FILM_CELLS)} cells "
+                        f"({old_total:.2f} s -> {new_total:.2f} s)", old_total / new_total, "x"),
+            BenchResult(f"speed-up over {revision}, median cell / worst cell "
+                        f"{min(ratios):.2f}x", float(np.median(ratios)), "x")]
+    return out
+
+
+def bench_hb_grid_ode_ratio() -> list[BenchResult]:
+    """Compiled ODE sweep time ÷ harmonic balance's at each share cell inside the film.
+
+    Every cell of the map with 0 < Φ_AC ≤ Φ_DC (full model, ζ_d = 0.02). A cell whose
+    equilibrium is already beyond the film is listed and not counted; elsewhere harmonic
+    balance's peak (best of three) decides: a peak the film survives counts, with the ODE
+    sweep (`find_resonance` at its default settings, the `ode-sweep` method, compiled right-
+    hand side) timed once in the same process. Target: the median and the worst ≥ 100×.
+    """
+    from labrig.models.dynamics import start_state
+
+    out: list[BenchResult] = []
+    ratios: list[float] = []
+    for dc_V in STABILITY_DC_V:
+        for ac_V in (a for a in STABILITY_AC_V if 0 < a <= dc_V):
+            case = f"{dc_V / 1000:g} kV + {ac_V / 1000:g} kV"
+            if start_state(_FULL, dc_V).film_warnings:
+                out.append(BenchResult(f"{case}: beyond the film at rest; not counted",
+                                       math.nan, "x"))
+                continue
+            peak, why, hb_s = _hb_best(dc_V, ac_V)
+            if peak is None or not is_physical(peak.curve.warnings):
+                text = f"HB failed: {why[:200]}" if peak is None else "HB's peak beyond the film"
+                out.append(BenchResult(f"{case}: {text}; not counted", math.nan, "x"))
+                continue
+            try:
+                ode_s, found = wall_seconds(lambda d=dc_V, a=ac_V: find_resonance(
+                    _FULL, d, a, _DAMPING, SweepSettings()))
+            except ModelError as exc:
+                out.append(BenchResult(f"{case}: HB {peak.freq_hz:.4f} Hz in {hb_s:.3g} s; "
+                                       f"ODE sweep failed ({str(exc)[:120]}); not counted",
+                                       math.nan, "x"))
+                continue
+            ratio = ode_s / hb_s
+            ratios.append(ratio)
+            out.append(BenchResult(
+                f"{case}: HB {peak.freq_hz:.4f} Hz in {hb_s:.3g} s "
+                f"(H {peak.curve.max_harmonics_used}); ODE sweep {found.freq_hz:.4f} Hz in "  # type: ignore[attr-defined]
+                f"{ode_s:.3g} s (load {os.getloadavg()[0]:.1f}); ODE sweep / HB", ratio, "x",
+                f">= {_SPEED_RATIO:g}x", ratio >= _SPEED_RATIO))
+    if ratios:
+        out += [BenchResult(f"compiled ODE sweep / HB, median of {len(ratios)} cells inside "
+                            "the film", float(np.median(ratios)), "x", f">= {_SPEED_RATIO:g}x",
+                            float(np.median(ratios)) >= _SPEED_RATIO),
+                BenchResult("compiled ODE sweep / HB, worst cell inside the film", min(ratios),
+                            "x", f">= {_SPEED_RATIO:g}x", min(ratios) >= _SPEED_RATIO)]
+    return out
+
+
+def _hb_best(dc_V: float, ac_V: float) -> tuple[HBPeak | None, str, float]:
+    """(peak or None, why not, best of three seconds) at one cell."""
+    try:
+        (seconds, peak), = _best_of(_CANDIDATE_REPEAT, (
+            lambda: find_peak(_FULL, dc_V, ac_V, _DAMPING),))
+    except ModelError as exc:
+        return None, str(exc), math.nan
+    return peak, "", seconds
