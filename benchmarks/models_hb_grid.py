@@ -565,30 +565,35 @@ FILM_CELLS: tuple[tuple[float, float], ...] = (
     (5000.0, 400.0), (5000.0, 800.0), (5000.0, 1200.0), (7500.0, 400.0), (7500.0, 800.0))
 #: Each candidate's peak within this of the previous code's at every cell.
 _SAME_PEAK_HZ = 1e-3
-#: Runs of each side per cell (the best is kept; the machine is shared).
-_CANDIDATE_REPEAT = 3
+#: Runs of each side per cell (the least CPU time is kept; the machine is shared).
+_CANDIDATE_REPEAT = 5
 
 
 def _best_of(repeat: int, fns: tuple[Callable[[], HBPeak], ...]
-             ) -> list[tuple[float, HBPeak]]:
-    """(seconds, peak) of the fastest of `repeat` runs of each function, run alternately so
-    the load falls on all of them alike."""
-    runs: list[list[tuple[float, HBPeak]]] = [[] for _ in fns]
+             ) -> list[tuple[float, float, HBPeak]]:
+    """(wall seconds, CPU seconds, peak) of the run of each function with the least CPU
+    time, of `repeat` runs each, alternating so the load falls on all of them alike.
+
+    CPU time (this process's, one BLAS thread) is the measure on a shared machine: under a
+    load of 10–18 on 2 cores the wall time of the same call varied by 0.6–1.5× between
+    runs, its CPU time far less."""
+    runs: list[list[tuple[float, float, HBPeak]]] = [[] for _ in fns]
     for _ in range(repeat):
         for runs_of, fn in zip(runs, fns, strict=True):
-            start = time.perf_counter()
+            wall, cpu = time.perf_counter(), time.process_time()
             peak = fn()
-            runs_of.append((time.perf_counter() - start, peak))
-    return [min(r, key=lambda run: run[0]) for r in runs]
+            runs_of.append((time.perf_counter() - wall, time.process_time() - cpu, peak))
+    return [min(r, key=lambda run: run[1]) for r in runs]
 
 
 def bench_hb_grid_candidate_speed() -> list[BenchResult]:
     """`find_peak` of this checkout against a baseline revision's, at the film's cells.
 
     The baseline is `LABRIG_HB_BASELINE` (a git revision; default `main`), its
-    `models/harmonic_balance.py` imported beside this one. Alternately in one process, best
-    of three each. Target: the same peak within 1 mHz at every cell; the speed-up per cell
-    and over the cells' summed time are reported (a candidate is kept when it pays).
+    `models/harmonic_balance.py` imported beside this one. Alternately in one process, the
+    least CPU time of five runs each. Target: the same peak within 1 mHz at every cell; the
+    speed-up per cell and over the cells' summed time are reported (a candidate is kept
+    when it pays).
     """
     revision = os.environ.get("LABRIG_HB_BASELINE", "main")
     old = _baseline_module(revision)
@@ -596,14 +601,14 @@ def bench_hb_grid_candidate_speed() -> list[BenchResult]:
     old_total = new_total = 0.0
     ratios = []
     for dc_V, ac_V in FILM_CELLS:
-        (old_s, old_peak), (new_s, new_peak) = _best_of(_CANDIDATE_REPEAT, (
+        (_, old_s, old_peak), (_, new_s, new_peak) = _best_of(_CANDIDATE_REPEAT, (
             lambda d=dc_V, a=ac_V: old.find_peak(_FULL, d, a, _DAMPING),
             lambda d=dc_V, a=ac_V: find_peak(_FULL, d, a, _DAMPING)))
         diff = new_peak.freq_hz - old_peak.freq_hz
         old_total, new_total = old_total + old_s, new_total + new_s
         ratios.append(old_s / new_s)
         out.append(BenchResult(
-            f"{dc_V / 1000:g} kV + {ac_V / 1000:g} kV: {revision} {old_s:.3f} s "
+            f"{dc_V / 1000:g} kV + {ac_V / 1000:g} kV: {revision} {old_s:.3f} s CPU "
             f"({len(old_peak.curve.points)} nodes), this checkout {new_s:.3f} s "
             f"({len(new_peak.curve.points)} nodes, H {new_peak.curve.max_harmonics_used}), "
             f"{old_s / new_s:.2f}x (load {os.getloadavg()[0]:.1f}); peak difference",
@@ -620,9 +625,10 @@ def bench_hb_grid_ode_ratio() -> list[BenchResult]:
 
     Every cell of the map with 0 < Φ_AC ≤ Φ_DC (full model, ζ_d = 0.02). A cell whose
     equilibrium is already beyond the film is listed and not counted; elsewhere harmonic
-    balance's peak (best of three) decides: a peak the film survives counts, with the ODE
-    sweep (`find_resonance` at its default settings, the `ode-sweep` method, compiled right-
-    hand side) timed once in the same process. Target: the median and the worst ≥ 100×.
+    balance's peak decides (the run of least CPU time of five; its wall time is the
+    figure): a peak the film survives counts, with the ODE sweep (`find_resonance` at its
+    default settings, the `ode-sweep` method, compiled right-hand side) timed once in the
+    same process, wall time (its two worker processes). Target: the median and the worst ≥ 100×.
     """
     from labrig.models.dynamics import start_state
 
@@ -665,9 +671,9 @@ def bench_hb_grid_ode_ratio() -> list[BenchResult]:
 
 
 def _hb_best(dc_V: float, ac_V: float) -> tuple[HBPeak | None, str, float]:
-    """(peak or None, why not, best of three seconds) at one cell."""
+    """(peak or None, why not, wall seconds of the best of five) at one cell."""
     try:
-        (seconds, peak), = _best_of(_CANDIDATE_REPEAT, (
+        (seconds, _, peak), = _best_of(_CANDIDATE_REPEAT, (
             lambda: find_peak(_FULL, dc_V, ac_V, _DAMPING),))
     except ModelError as exc:
         return None, str(exc), math.nan
