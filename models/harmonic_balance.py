@@ -10,10 +10,10 @@ the nonlinearity feeds every harmonic, and near the Gent lock it feeds them stro
 **Discretisation.** Alternating frequency/time by FFT: coefficients → N samples (N a power
 of two ≥ 4(2H + 1)) → g → coefficients. The Jacobian P·diag(∂g/∂λ)·Γ is assembled from the
 Fourier coefficients of ∂g/∂λ (a Toeplitz-plus-Hankel matrix in the real basis, read by
-index tables), O(H²) rather than O(H²N), written straight into the bordered matrix with
-the linear part on its 2 × 2 blocks; Newton solves R = 0, one LU factorisation giving the
-step and the curve's tangent, and keeps the factors once the steps are small (chord steps
-at the cost of a residual).
+one compiled loop, `models.hb_compiled`), O(H²) rather than O(H²N), written straight into
+the bordered matrix with the linear part on its 2 × 2 blocks; Newton solves R = 0, one LU
+factorisation giving the step and the curve's tangent, and keeps the factors once the
+steps are small (chord steps at the cost of a residual).
 
 **Number of harmonics from an error estimate.** After every converged solution the
 residual of the *time-domain* equation is evaluated on a grid twice as fine as the
@@ -71,6 +71,7 @@ from labrig.models.actuator_bounds import STRETCH_LIMIT_FRACTION
 from labrig.models.dynamics import StartState, beyond_film, check_damping, start_state
 from labrig.models.errors import ModelError, NoConvergenceError, StretchLimitError
 from labrig.models.floquet import Multipliers, monodromy, multipliers
+from labrig.models.hb_compiled import assemble
 from labrig.models.methods import OperatingPoint, register_method
 from labrig.models.protocol import ActuatorModel
 from labrig.models.resonance import Resonance
@@ -280,19 +281,9 @@ def _tables_for(h: int) -> dict[str, object]:
     N = _size_for(h)
     tau = 2.0 * math.pi * np.arange(N) / N
     k = np.arange(1, h + 1, dtype=float)
-    j = np.arange(h + 1)[:, None]
-    kk = np.arange(1, h + 1)[None, :]
-    minus = j - kk  # harmonic indices of the products (j − k may be negative)
-    m = n + 1  # row stride of the bordered matrix
-    rows_a, rows_b = 2 * np.arange(1, h + 1) - 1, 2 * np.arange(1, h + 1)
     return {
         "h": h, "n": n, "N": N, "tau": tau, "_sin": np.sin(tau),
         "_k": k, "_k2": -k * k,  # d/dτ and d²/dτ² of harmonic k
-        "_minus_abs": np.abs(minus), "_minus_sign": np.sign(minus).astype(float),
-        "_plus": j + kk,
-        # where the linear part Ω²D² + 2ζ_dΩD sits in the bordered matrix (flat indices)
-        "_diag_a": rows_a * (m + 1), "_diag_b": rows_b * (m + 1),
-        "_upper": rows_a * m + rows_b, "_lower": rows_b * m + rows_a,
     }
 
 
@@ -307,13 +298,6 @@ class HarmonicBalance:
     _sin: np.ndarray
     _k: np.ndarray
     _k2: np.ndarray
-    _minus_abs: np.ndarray
-    _minus_sign: np.ndarray
-    _plus: np.ndarray
-    _diag_a: np.ndarray
-    _diag_b: np.ndarray
-    _upper: np.ndarray
-    _lower: np.ndarray
 
     def __init__(self, model: ActuatorModel, dc_V: float, ac_V: float, damping: float,
                  settings: HBSettings | None = None, start: StartState | None = None,
@@ -405,37 +389,14 @@ class HarmonicBalance:
         return ((om * om) * self.deriv2(x) + 2.0 * self.damping * om * self.deriv1(x)
                 + self.project(g))
 
-    def _multiplication(self, dg: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
-        """The Galerkin matrix of multiplication by dg (real basis), from dg's spectrum.
-
-        With the spectrum c_m of dg (c_{−m} = conj c_m), cos jτ·cos kτ etc. give a
-        Toeplitz part (index j − k) plus a Hankel part (j + k); both are read from c by
-        index tables, in real arithmetic. `out` (at least n × n) receives it in place.
-        """
-        spec = np.fft.rfft(dg) / dg.size
-        re, im = spec.real, spec.imag
-        a_re, a_im = re[self._minus_abs], self._minus_sign * im[self._minus_abs]
-        b_re, b_im = re[self._plus], im[self._plus]
-        h, n = self.h, self.n
-        if out is None:
-            out = np.empty((n, n))
-        out[0, 0] = re[0]
-        out[0, 1:n:2] = 0.5 * (a_re[0] + b_re[0])
-        out[0, 2:n:2] = 0.5 * (a_im[0] - b_im[0])
-        out[1:n:2, 0], out[2:n:2, 0] = 2.0 * re[1 : h + 1], -2.0 * im[1 : h + 1]
-        out[1:n:2, 1:n:2] = a_re[1:] + b_re[1:]
-        out[1:n:2, 2:n:2] = a_im[1:] - b_im[1:]
-        out[2:n:2, 1:n:2] = -(a_im[1:] + b_im[1:])
-        out[2:n:2, 2:n:2] = a_re[1:] - b_re[1:]
-        return out
-
     def bordered(self, x: np.ndarray, om: float, border: np.ndarray
                  ) -> tuple[np.ndarray, np.ndarray]:
         """(R, [[∂R/∂X, ∂R/∂Ω], [borderᵀ]]): the residual and the bordered Jacobian.
 
         The Jacobian is analytic: the linear part Ω²D² + 2ζ_dΩD (2 × 2 blocks per
-        harmonic) plus the Galerkin matrix of ∂g/∂λ, written straight into the bordered
-        matrix.
+        harmonic) plus the Galerkin matrix of ∂g/∂λ (from its spectrum c_m: a Toeplitz
+        part, index j − k, plus a Hankel part, j + k, in the real basis), written straight
+        into the bordered matrix by one compiled loop (`models.hb_compiled.assemble`).
         """
         n = self.n
         lam = self.samples(x)
@@ -443,13 +404,8 @@ class HarmonicBalance:
         d1x, d2x = self.deriv1(x), self.deriv2(x)
         r = (om * om) * d2x + (2.0 * self.damping * om) * d1x + self.project(g)
         big = np.empty((n + 1, n + 1))
-        self._multiplication(dg, big)
-        flat = big.reshape(-1)
-        lin_diag, lin_off = (om * om) * self._k2, (2.0 * self.damping * om) * self._k
-        flat[self._diag_a] += lin_diag
-        flat[self._diag_b] += lin_diag
-        flat[self._upper] += lin_off
-        flat[self._lower] -= lin_off
+        spec = np.fft.rfft(dg) / dg.size
+        assemble(spec.real, spec.imag, self.h, float(om), self.damping, big)
         big[:n, n] = 2.0 * om * d2x + 2.0 * self.damping * d1x
         big[n] = border
         return r, big

@@ -1,0 +1,98 @@
+"""Harmonic balance's two inner loops, compiled by numba: the Jacobian's assembly and the
+Floquet monodromy product.
+
+Both are loops over small arrays that numpy runs as many vectorised operations, each
+paying its call overhead: the Galerkin matrix of ∂g/∂λ read from its spectrum by index
+tables (twelve fancy-indexed passes over an n × n matrix) and the monodromy's exact
+exponentials of thousands of 2 × 2 steps, multiplied by pairwise reduction. Here each is
+one pass. The arithmetic is the numpy path's, operation for operation (no `fastmath`):
+the assembled matrix is the same to the bit, the monodromy the same product taken in
+sequence instead of pairwise, so the same to rounding (tests/models/test_hb_compiled.py;
+docs/decisions/0053-harmonic-balance-speed-candidates.md measures what each saves).
+`cache=True` keeps the machine code where `models.full_compiled` keeps its own.
+"""
+
+from __future__ import annotations
+
+import cmath
+import math
+
+import numba.core.config
+import numpy as np
+from numba import njit
+
+from labrig.models.full_compiled import numba_cache_folder
+
+_NUMBA_CACHE_DIR_BEFORE = numba.core.config.CACHE_DIR
+numba.core.config.CACHE_DIR = numba_cache_folder()
+
+
+@njit(cache=True, error_model="numpy")
+def assemble(re: np.ndarray, im: np.ndarray, h: int, om: float, damping: float,
+             big: np.ndarray) -> None:  # pragma: no cover - compiled
+    """Write the Jacobian ∂R/∂X (n = 2h + 1 rows and columns) into `big[:n, :n]`.
+
+    `re`, `im`: the spectrum of ∂g/∂λ (rfft / N, at least 2h + 1 entries). The Galerkin
+    matrix of multiplication by it in the real basis (1, cos τ, sin τ, ..., cos hτ,
+    sin hτ): a Toeplitz part (harmonic j − k) plus a Hankel part (j + k); then the
+    linear part Ω²D² + 2ζ_dΩD on the 2 × 2 blocks of each harmonic.
+    """
+    big[0, 0] = re[0]
+    for k in range(1, h + 1):
+        # row 0 (j = 0): |j − k| = k, sign −1, and j + k = k
+        big[0, 2 * k - 1] = 0.5 * (re[k] + re[k])
+        big[0, 2 * k] = 0.5 * (-im[k] - im[k])
+        big[2 * k - 1, 0] = 2.0 * re[k]
+        big[2 * k, 0] = -2.0 * im[k]
+    for j in range(1, h + 1):
+        for k in range(1, h + 1):
+            d = j - k
+            m = d if d >= 0 else -d
+            sign = 1.0 if d > 0 else (-1.0 if d < 0 else 0.0)
+            a_re, a_im = re[m], sign * im[m]
+            b_re, b_im = re[j + k], im[j + k]
+            big[2 * j - 1, 2 * k - 1] = a_re + b_re
+            big[2 * j - 1, 2 * k] = a_im - b_im
+            big[2 * j, 2 * k - 1] = -(a_im + b_im)
+            big[2 * j, 2 * k] = a_re - b_re
+    for k in range(1, h + 1):
+        lin_diag = (om * om) * (-float(k) * k)
+        lin_off = (2.0 * damping * om) * float(k)
+        big[2 * k - 1, 2 * k - 1] += lin_diag
+        big[2 * k, 2 * k] += lin_diag
+        big[2 * k - 1, 2 * k] += lin_off
+        big[2 * k, 2 * k - 1] -= lin_off
+
+
+@njit(cache=True, error_model="numpy")
+def monodromy(stiffness: np.ndarray, oms: np.ndarray,
+              damping: float) -> np.ndarray:  # pragma: no cover - compiled
+    """Monodromy matrices (P, 2, 2) of P solutions from k(τ) (P, steps) at the midpoints
+    of equal steps and Ω (P,): `models.floquet.monodromy`'s exponential midpoint rule,
+    exp(A h) = e^{−βh} [cosh(wh) I + sinh(wh)/w · (A + β I)] with A = [[0, 1], [−q, −2β]],
+    the steps' exponentials multiplied in order E_{m−1} ··· E_0."""
+    p_count, steps = stiffness.shape
+    h = 2.0 * math.pi / steps
+    out = np.empty((p_count, 2, 2))
+    for p in range(p_count):
+        om = oms[p]
+        beta = damping / om
+        decay = math.exp(-beta * h)
+        m00, m01, m10, m11 = 1.0, 0.0, 0.0, 1.0
+        for j in range(steps):
+            q = stiffness[p, j] / (om * om)
+            w = cmath.sqrt(complex(beta * beta - q))
+            wh = w * h
+            ch = cmath.cosh(wh)
+            sh_over_w = complex(h) if abs(wh) < 1e-8 else cmath.sinh(wh) / w
+            e00 = decay * (ch + beta * sh_over_w).real
+            e01 = decay * sh_over_w.real
+            e10 = decay * (-q * sh_over_w).real
+            e11 = decay * (ch - beta * sh_over_w).real
+            m00, m01, m10, m11 = (e00 * m00 + e01 * m10, e00 * m01 + e01 * m11,
+                                  e10 * m00 + e11 * m10, e10 * m01 + e11 * m11)
+        out[p, 0, 0], out[p, 0, 1], out[p, 1, 0], out[p, 1, 1] = m00, m01, m10, m11
+    return out
+
+
+numba.core.config.CACHE_DIR = _NUMBA_CACHE_DIR_BEFORE  # the kernels above keep their folder
