@@ -34,7 +34,8 @@ on through a fold in d, where the response at Ω jumps to a large branch as the 
 (near the Gent lock at 15 and 20 kV + 2 kV AC; plain steps in Φ_AC stalled there).
 
 **Stability** of every solution from its Floquet multipliers (`models.floquet`, the
-monodromy matrix of the variational equation); branches are labelled stable/unstable, and
+monodromy matrix of the variational equation, its product taken by the compiled loop of
+`models.hb_compiled`); branches are labelled stable/unstable, and
 a real multiplier leaving the unit circle names the bifurcation: through +1 a fold, through
 −1 period doubling (the period-1 branch then loses stability to an f/2 response, which
 this method does not follow). A fold is then located at the extremum of Ω along the
@@ -70,8 +71,9 @@ from scipy.optimize import minimize_scalar
 from labrig.models.actuator_bounds import STRETCH_LIMIT_FRACTION
 from labrig.models.dynamics import StartState, beyond_film, check_damping, start_state
 from labrig.models.errors import ModelError, NoConvergenceError, StretchLimitError
-from labrig.models.floquet import Multipliers, monodromy, multipliers
+from labrig.models.floquet import Multipliers, multipliers
 from labrig.models.hb_compiled import assemble
+from labrig.models.hb_compiled import monodromy as compiled_monodromy
 from labrig.models.methods import OperatingPoint, register_method
 from labrig.models.protocol import ActuatorModel
 from labrig.models.resonance import Resonance
@@ -487,7 +489,7 @@ class HarmonicBalance:
         tau = 2.0 * math.pi * (np.arange(steps) + 0.5) / steps
         phi = self.dc_V + self.drive * self.ac_V * np.sin(tau)
         stiffness = self.model.daccel(lam, phi, self.zeta) * self.scale
-        mats = monodromy(stiffness, oms, self.damping)
+        mats = compiled_monodromy(np.ascontiguousarray(stiffness), oms, self.damping)
         return [multipliers(m) for m in mats]
 
     # -- Newton solves ----------------------------------------------------------------------
