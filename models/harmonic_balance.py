@@ -19,9 +19,10 @@ steps are small (chord steps at the cost of a residual).
 residual of the *time-domain* equation is evaluated on a grid twice as fine as the
 one the balance was solved on; relative to the solution's amplitude it measures what the
 truncation (and aliasing) leaves out. Above `residual_tol` the number of harmonics grows by
-half and the point is solved again; where the solution truncated to H/1.5 harmonics is
-below a quarter of the tolerance, H is lowered again (past a peak). So H follows the Gent
-stiffening along the curve both ways (8 at small drive, a hundred and more near the lock).
+a quarter (HARMONIC_FACTOR) and the point is solved again; where the solution truncated to
+H/1.25 harmonics is below a quarter of the tolerance, H is lowered again (past a peak).
+So H follows the Gent stiffening along the curve both ways (8 at small drive, a hundred
+and more near the lock).
 
 **Continuation** in frequency is pseudo-arclength: the unknowns are (X, Ω), the tangent
 comes from the bordered Jacobian, the predictor is of second order (the bend from the last
@@ -108,7 +109,12 @@ REUSE_BELOW = 1e-4
 #: Arclength tolerance of a fold's refinement: Ω is stationary there, so its error is
 #: quadratic in this (≈ ½|Ω''|·1e-6 ≈ 1e-6 Ω, 3e-4 Hz at 300 Hz).
 FOLD_XTOL = 1e-3
-#: H is lowered (by 1.5) only where the truncated solution's estimate is below this
+#: H grows (and is lowered) by this factor at a time: the factorisations cost H³, and H
+#: overshoots what the estimate needs by up to this factor. 1.25 against 1.5: 1.25–1.33×
+#: at the cells needing 100–200 harmonics, the small ones unchanged; 1.15 cost more in
+#: resizes than it saved (decision 0053).
+HARMONIC_FACTOR = 1.25
+#: H is lowered (by HARMONIC_FACTOR) only where the truncated solution's estimate is below this
 #: fraction of the tolerance: a margin against growing and shrinking on alternate nodes.
 SHRINK_MARGIN = 0.25
 
@@ -697,20 +703,20 @@ class HarmonicBalance:
                 raise _Failed(f"{s.max_harmonics} harmonics leave a residual of {err:.2g} "
                               f"(tolerance {s.residual_tol:g})")
             om = float(y[self.n])
-            self.resize(min(s.max_harmonics, math.ceil(1.5 * self.h)))
+            self.resize(min(s.max_harmonics, math.ceil(HARMONIC_FACTOR * self.h)))
             y = np.concatenate([self.solve_at(om, y[:-1]), [om]])
             err = self.estimate(y[: self.n], om)
         return y, err
 
     def _shrink(self, y: np.ndarray, err: float) -> tuple[np.ndarray, float]:
-        """One size down (H/1.5) where the truncated solution's estimate is below
+        """One size down (H/HARMONIC_FACTOR) where the truncated solution's estimate is below
         SHRINK_MARGIN × `residual_tol` and the solution at that size meets the tolerance;
         else the point unchanged. Past a peak the waveform needs far fewer harmonics.
         """
         s = self.settings
         if not s.shrink:
             return y, err
-        h = max(s.harmonics, math.floor(self.h / 1.5))
+        h = max(s.harmonics, math.floor(self.h / HARMONIC_FACTOR))
         om = float(y[self.n])
         if h >= self.h or self.estimate(y[: self.n], om, h) > SHRINK_MARGIN * s.residual_tol:
             return y, err
