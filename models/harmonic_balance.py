@@ -1140,8 +1140,9 @@ def _maximise_along(hb: HarmonicBalance, pts: Sequence[HBPoint], i: int,
 
     Parametrised by the chord between the two nodes: each trial point is corrected onto
     the curve within the hyperplane normal to the chord (Brent's bounded search, to
-    `xtol` in arclength units); a trial that does not converge counts as `failed`
-    (below any value).
+    `xtol` in arclength units), from the quadratic through the three nearest solutions
+    known (the nodes, the trial points before it); a trial that does not converge counts
+    as `failed` (below any value).
     `_Failed` if the best one does not converge.
     """
     hb.resize(max(p.harmonics for p in pts[i - 1 : i + 2]))
@@ -1156,14 +1157,13 @@ def _maximise_along(hb: HarmonicBalance, pts: Sequence[HBPoint], i: int,
     length = float(np.linalg.norm(chord))
     t = chord / length
     cache: dict[float, np.ndarray] = {}
+    # the nodes between the two ends lie on the curve and on their own hyperplanes: with
+    # the trial points solved so far they give each new trial its first guess
+    known = {float(t @ (y - y0)): y for y in (node(j) for j in range(a, b + 1))}
 
     def on_curve(s: float) -> np.ndarray:
         if s not in cache:
-            guess = y0 + s * t
-            near = min(cache, key=lambda k: abs(k - s), default=None)
-            if near is not None:
-                guess = cache[near] + (s - near) * t
-            cache[s] = hb.correct(guess, t)[0]
+            cache[s] = hb.correct(_interpolated({**known, **cache}, s), t)[0]
         return cache[s]
 
     def negative(s: float) -> float:
@@ -1175,6 +1175,20 @@ def _maximise_along(hb: HarmonicBalance, pts: Sequence[HBPoint], i: int,
     best = minimize_scalar(negative, bounds=(0.0, length), method="bounded",
                            options={"xatol": xtol})
     return on_curve(float(best.x))
+
+
+def _interpolated(points: dict[float, np.ndarray], s: float) -> np.ndarray:
+    """The quadratic through the three solutions nearest s (by their chord parameter),
+    at s: a trial point's first guess (the curve is smooth in s between the nodes)."""
+    near = sorted(points, key=lambda k: abs(k - s))[:3]
+    out = np.zeros_like(points[near[0]])
+    for k in near:
+        weight = 1.0
+        for m in near:
+            if m != k:
+                weight *= (s - m) / (k - m)
+        out += weight * points[k]
+    return out
 
 
 def _refine_fold(hb: HarmonicBalance, points: Sequence[HBPoint], q: int
