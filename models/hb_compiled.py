@@ -28,8 +28,9 @@ numba.core.config.CACHE_DIR = numba_cache_folder()
 
 
 @njit(cache=True, error_model="numpy")
-def assemble(re: np.ndarray, im: np.ndarray, h: int, om: float, damping: float,
-             big: np.ndarray) -> None:  # pragma: no cover - compiled
+def assemble(
+    re: np.ndarray, im: np.ndarray, h: int, om: float, damping: float, big: np.ndarray
+) -> None:  # pragma: no cover - compiled
     """Write the Jacobian ∂R/∂X (n = 2h + 1 rows and columns) into `big[:n, :n]`.
 
     `re`, `im`: the spectrum of ∂g/∂λ (rfft / N, at least 2h + 1 entries). The Galerkin
@@ -65,8 +66,9 @@ def assemble(re: np.ndarray, im: np.ndarray, h: int, om: float, damping: float,
 
 
 @njit(cache=True, error_model="numpy")
-def monodromy(stiffness: np.ndarray, oms: np.ndarray,
-              damping: float) -> np.ndarray:  # pragma: no cover - compiled
+def monodromy(
+    stiffness: np.ndarray, oms: np.ndarray, damping: float
+) -> np.ndarray:  # pragma: no cover - compiled
     """Monodromy matrices (P, 2, 2) of P solutions from k(τ) (P, steps) at the midpoints
     of equal steps and Ω (P,): `models.floquet.monodromy`'s exponential midpoint rule,
     exp(A h) = e^{−βh} [cosh(wh) I + sinh(wh)/w · (A + β I)] with A = [[0, 1], [−q, −2β]],
@@ -89,8 +91,12 @@ def monodromy(stiffness: np.ndarray, oms: np.ndarray,
             e01 = decay * sh_over_w.real
             e10 = decay * (-q * sh_over_w).real
             e11 = decay * (ch - beta * sh_over_w).real
-            m00, m01, m10, m11 = (e00 * m00 + e01 * m10, e00 * m01 + e01 * m11,
-                                  e10 * m00 + e11 * m10, e10 * m01 + e11 * m11)
+            m00, m01, m10, m11 = (
+                e00 * m00 + e01 * m10,
+                e00 * m01 + e01 * m11,
+                e10 * m00 + e11 * m10,
+                e10 * m01 + e11 * m11,
+            )
         out[p, 0, 0], out[p, 0, 1], out[p, 1, 0], out[p, 1, 1] = m00, m01, m10, m11
     return out
 
