@@ -12,7 +12,8 @@ of two ≥ 4(2H + 1)) → g → coefficients. The Jacobian P·diag(∂g/∂λ)·
 Fourier coefficients of ∂g/∂λ (a Toeplitz-plus-Hankel matrix in the real basis, read by
 one compiled loop, `models.hb_compiled`), O(H²) rather than O(H²N), written straight into
 the bordered matrix with the linear part on its 2 × 2 blocks; Newton solves R = 0, one LU
-factorisation giving the step and the curve's tangent, and keeps the factors once the
+factorisation (single precision: it only steers the steps) giving the step and the curve's
+tangent, and keeps the factors once the
 steps are small (chord steps at the cost of a residual).
 
 **Number of harmonics from an error estimate.** After every converged solution the
@@ -743,23 +744,29 @@ def _converged(step: float, previous: float, tol: float) -> bool:
                           and step * step / previous < tol)
 
 
-#: LU factors and pivots of a matrix's transpose (LAPACK getrf on the C-ordered matrix).
+#: LU factors and pivots of a matrix's transpose (LAPACK getrf on the C-ordered matrix),
+#: in single precision: the factors only steer Newton, whose residual (and so its answer)
+#: stays in double precision; a step from rounded factors differs by ~1e-7 relative, far
+#: below what the next step corrects. Half the cost of a double factorisation; the same
+#: iterations and nodes at the film cells, the same peaks to 1e-6 Hz over 40 map cells of
+#: both models, failures alike (decision 0053).
 _Factors = tuple[np.ndarray, np.ndarray]
-_GETRF, _GETRS = get_lapack_funcs(("getrf", "getrs"), (np.zeros(1),))
+_GETRF, _GETRS = get_lapack_funcs(("getrf", "getrs"), (np.zeros(1, dtype=np.float32),))
 
 
 def _factor(a: np.ndarray) -> _Factors:
-    """LU factors of a (C-ordered): its transpose is Fortran-ordered, so no copy; `a`
-    is overwritten."""
-    lu, piv, info = _GETRF(a.T, overwrite_a=True)
+    """Single-precision LU factors of a (C-ordered; its transpose is Fortran-ordered)."""
+    lu, piv, info = _GETRF(a.T.astype(np.float32, order="F"), overwrite_a=True)
     if info != 0:
         raise _Failed("singular Jacobian")
     return lu, piv
 
 
 def _back(lu: _Factors, b: np.ndarray) -> np.ndarray:
-    """x with a x = b from `_factor(a)`."""
-    out, info = _GETRS(lu[0], lu[1], b, trans=1)
+    """x with a x = b from `_factor(a)` (b rounded to single precision, x returned in
+    double)."""
+    out, info = _GETRS(lu[0], lu[1], b.astype(np.float32), trans=1)
+    out = out.astype(float)
     if info != 0 or not np.all(np.isfinite(out)):
         raise _Failed("non-finite Newton step")
     return out
