@@ -13,8 +13,8 @@ Fourier coefficients of ∂g/∂λ (a Toeplitz-plus-Hankel matrix in the real ba
 one compiled loop, `models.hb_compiled`), O(H²) rather than O(H²N), written straight into
 the bordered matrix with the linear part on its 2 × 2 blocks; Newton solves R = 0, one LU
 factorisation (single precision: it only steers the steps) giving the step and the curve's
-tangent, and keeps the factors once the
-steps are small (chord steps at the cost of a residual).
+tangent, and keeps the factors once the steps are small (chord steps at the cost of a
+residual).
 
 **Number of harmonics from an error estimate.** After every converged solution the
 residual of the *time-domain* equation is evaluated on a grid twice as fine as the
