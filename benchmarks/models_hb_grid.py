@@ -634,12 +634,12 @@ def bench_hb_grid_ode_ratio() -> list[BenchResult]:
 
     out: list[BenchResult] = []
     ratios: list[float] = []
+    beyond: list[str] = []
     for dc_V in STABILITY_DC_V:
         for ac_V in (a for a in STABILITY_AC_V if 0 < a <= dc_V):
             case = f"{dc_V / 1000:g} kV + {ac_V / 1000:g} kV"
             if start_state(_FULL, dc_V).film_warnings:
-                out.append(BenchResult(f"{case}: beyond the film at rest; not counted",
-                                       math.nan, "x"))
+                beyond.append(case)
                 continue
             peak, why, hb_s = _hb_best(dc_V, ac_V)
             if peak is None or not is_physical(peak.curve.warnings):
@@ -661,6 +661,9 @@ def bench_hb_grid_ode_ratio() -> list[BenchResult]:
                 f"(H {peak.curve.max_harmonics_used}); ODE sweep {found.freq_hz:.4f} Hz in "  # type: ignore[attr-defined]
                 f"{ode_s:.3g} s (load {os.getloadavg()[0]:.1f}); ODE sweep / HB", ratio, "x",
                 f">= {_SPEED_RATIO:g}x", ratio >= _SPEED_RATIO))
+    dcs = sorted({c.split(" + ")[0] for c in beyond}, key=lambda c: float(c.split()[0]))
+    out.append(BenchResult(f"cells beyond the film at rest, not counted (every AC at "
+                           f"{', '.join(dcs)})", len(beyond), "cells"))
     if ratios:
         out += [BenchResult(f"compiled ODE sweep / HB, median of {len(ratios)} cells inside "
                             "the film", float(np.median(ratios)), "x", f">= {_SPEED_RATIO:g}x",

@@ -260,6 +260,8 @@ class _Node:
     amplitude: float
     residual: float
     freq_hz: float
+    min_stretch: float
+    max_stretch: float
 
 
 @dataclass(frozen=True)
@@ -320,6 +322,7 @@ class HarmonicBalance:
         self.scale = 1.0 / self.omega_n**2
         self.drive = 1.0  # fraction of Φ_AC applied (the start-up homotopy lowers it)
         self._tables: dict[int, dict[str, object]] = {}  # resize's tables, by H
+        self._fine_sin: dict[int, np.ndarray] = {}  # sin τ on the estimate's grids, by size
         self.resize(harmonics or self.settings.harmonics)
 
     # -- sizes ----------------------------------------------------------------------------
@@ -467,15 +470,17 @@ class HarmonicBalance:
         if harmonics is not None and harmonics < self.h:
             x = x.copy()
             x[2 * harmonics + 1 :] = 0.0
-        dx, ddx = self.deriv1(x), self.deriv2(x)
         lam = self.synth(x, m)
         low, high = self.start.limits
         if not (lam.min() > low and lam.max() < high):
             return math.inf
-        tau = 2.0 * math.pi * np.arange(m) / m
-        phi = self.dc_V + self.drive * self.ac_V * np.sin(tau)
-        r = ((om * om) * self.synth(ddx, m) + 2.0 * self.damping * om * self.synth(dx, m)
-             + self.model.accel(lam, phi, self.zeta) * self.scale)
+        sin = self._fine_sin.get(m)
+        if sin is None:
+            sin = self._fine_sin[m] = np.sin(2.0 * math.pi * np.arange(m) / m)
+        phi = self.dc_V + self.drive * self.ac_V * sin
+        # the linear part Ω²λ'' + 2ζ_dΩλ' synthesised at once (one inverse FFT, not two)
+        linear = (om * om) * self.deriv2(x) + (2.0 * self.damping * om) * self.deriv1(x)
+        r = self.synth(linear, m) + self.model.accel(lam, phi, self.zeta) * self.scale
         amp = 0.5 * (lam.max() - lam.min())
         return float(np.abs(r).max() / max(amp, 1e-12))
 
@@ -577,9 +582,10 @@ class HarmonicBalance:
     def node(self, y: np.ndarray, estimate: float | None = None) -> _Node:
         """A converged solution (X, Ω) at this size, with its amplitude and estimate."""
         x, om = y[: self.n], float(y[self.n])
-        return _Node(y.copy(), self.h, self.amplitude(x),
+        lo, hi = self._extrema(x)
+        return _Node(y.copy(), self.h, 0.5 * (hi - lo),
                      self.estimate(x, om) if estimate is None else estimate,
-                     float(om * self.omega_n / (2.0 * math.pi)))
+                     float(om * self.omega_n / (2.0 * math.pi)), lo, hi)
 
     def points(self, nodes: Sequence[_Node]) -> list[HBPoint]:
         """HBPoints of nodes, their Floquet multipliers computed in batches of one size."""
@@ -596,8 +602,7 @@ class HarmonicBalance:
 
     def _point(self, nd: _Node, fl: Multipliers) -> HBPoint:
         x = nd.y[:-1]
-        wave = self.synth(x, max(1024, 2 * self.N))
-        hi, lo = _extremum(wave, True), _extremum(wave, False)
+        lo, hi = nd.min_stretch, nd.max_stretch
         return HBPoint(
             freq_hz=nd.freq_hz, amplitude=0.5 * (hi - lo),
             harmonic_f=float(math.hypot(x[1], x[2])),
@@ -611,8 +616,13 @@ class HarmonicBalance:
         return self.points([self.node(y)])[0]
 
     def amplitude(self, x: np.ndarray) -> float:
+        lo, hi = self._extrema(x)
+        return 0.5 * (hi - lo)
+
+    def _extrema(self, x: np.ndarray) -> tuple[float, float]:
+        """(min, max) of λ over a period, from a fine synthesis refined by parabolas."""
         wave = self.synth(x, max(1024, 2 * self.N))
-        return 0.5 * (_extremum(wave, True) - _extremum(wave, False))
+        return _extremum(wave, False), _extremum(wave, True)
 
     def initial(self, om: float) -> np.ndarray:
         """The periodic solution at Ω: Newton from the equilibrium, else a continuation in
