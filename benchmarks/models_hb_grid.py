@@ -625,15 +625,19 @@ def bench_hb_grid_ode_ratio() -> list[BenchResult]:
 
     Every cell of the map with 0 < Φ_AC ≤ Φ_DC (full model, ζ_d = 0.02). A cell whose
     equilibrium is already beyond the film is listed and not counted; elsewhere harmonic
-    balance's peak decides (the run of least CPU time of five; its wall time is the
-    figure): a peak the film survives counts, with the ODE sweep (`find_resonance` at its
-    default settings, the `ode-sweep` method, compiled right-hand side) timed once in the
-    same process, wall time (its two worker processes). Target: the median and the worst ≥ 100×.
+    balance's peak decides (the run of least CPU time of five): a peak the film survives
+    counts, with the ODE sweep (`find_resonance` at its default settings, the `ode-sweep`
+    method, compiled right-hand side, its two worker processes) run once in the same
+    process. Target: the wall-time ratio's median and worst ≥ 100×. Beside it the CPU-time
+    ratio (the sweep's own and its workers' CPU over harmonic balance's): on a shared
+    machine the wall times measure the scheduler as much as the code, the CPU times the
+    work.
     """
     from labrig.models.dynamics import start_state
 
     out: list[BenchResult] = []
     ratios: list[float] = []
+    cpu_ratios: list[float] = []
     beyond: list[str] = []
     for dc_V in STABILITY_DC_V:
         for ac_V in (a for a in STABILITY_AC_V if 0 < a <= dc_V):
@@ -641,11 +645,12 @@ def bench_hb_grid_ode_ratio() -> list[BenchResult]:
             if start_state(_FULL, dc_V).film_warnings:
                 beyond.append(case)
                 continue
-            peak, why, hb_s = _hb_best(dc_V, ac_V)
+            peak, why, hb_s, hb_cpu = _hb_best(dc_V, ac_V)
             if peak is None or not is_physical(peak.curve.warnings):
                 text = f"HB failed: {why[:200]}" if peak is None else "HB's peak beyond the film"
                 out.append(BenchResult(f"{case}: {text}; not counted", math.nan, "x"))
                 continue
+            cpu_before = _cpu_with_children()
             try:
                 ode_s, found = wall_seconds(lambda d=dc_V, a=ac_V: find_resonance(
                     _FULL, d, a, _DAMPING, SweepSettings()))
@@ -654,12 +659,15 @@ def bench_hb_grid_ode_ratio() -> list[BenchResult]:
                                        f"ODE sweep failed ({str(exc)[:120]}); not counted",
                                        math.nan, "x"))
                 continue
+            ode_cpu = _cpu_with_children() - cpu_before
             ratio = ode_s / hb_s
             ratios.append(ratio)
+            cpu_ratios.append(ode_cpu / hb_cpu)
             out.append(BenchResult(
-                f"{case}: HB {peak.freq_hz:.4f} Hz in {hb_s:.3g} s "
-                f"(H {peak.curve.max_harmonics_used}); ODE sweep {found.freq_hz:.4f} Hz in "  # type: ignore[attr-defined]
-                f"{ode_s:.3g} s (load {os.getloadavg()[0]:.1f}); ODE sweep / HB", ratio, "x",
+                f"{case}: HB {peak.freq_hz:.4f} Hz in {hb_s:.3g} s ({hb_cpu:.3g} s CPU, H "
+                f"{peak.curve.max_harmonics_used}); ODE sweep {found.freq_hz:.4f} Hz in "  # type: ignore[attr-defined]
+                f"{ode_s:.3g} s ({ode_cpu:.3g} s CPU; CPU ratio {ode_cpu / hb_cpu:.0f}x; load "
+                f"{os.getloadavg()[0]:.1f}); ODE sweep / HB, wall", ratio, "x",
                 f">= {_SPEED_RATIO:g}x", ratio >= _SPEED_RATIO))
     dcs = sorted({c.split(" + ")[0] for c in beyond}, key=lambda c: float(c.split()[0]))
     out.append(BenchResult(f"cells beyond the film at rest, not counted (every AC at "
@@ -669,15 +677,28 @@ def bench_hb_grid_ode_ratio() -> list[BenchResult]:
                             "the film", float(np.median(ratios)), "x", f">= {_SPEED_RATIO:g}x",
                             float(np.median(ratios)) >= _SPEED_RATIO),
                 BenchResult("compiled ODE sweep / HB, worst cell inside the film", min(ratios),
-                            "x", f">= {_SPEED_RATIO:g}x", min(ratios) >= _SPEED_RATIO)]
+                            "x", f">= {_SPEED_RATIO:g}x", min(ratios) >= _SPEED_RATIO),
+                BenchResult(f"the same in CPU time, median of {len(cpu_ratios)} cells",
+                            float(np.median(cpu_ratios)), "x"),
+                BenchResult("the same in CPU time, worst cell", min(cpu_ratios), "x")]
     return out
 
 
-def _hb_best(dc_V: float, ac_V: float) -> tuple[HBPeak | None, str, float]:
-    """(peak or None, why not, wall seconds of the best of five) at one cell."""
+def _cpu_with_children() -> float:
+    """CPU seconds of this process and of its children that have ended (the sweep's
+    worker processes end with its pool)."""
+    import resource
+
+    kids = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return time.process_time() + kids.ru_utime + kids.ru_stime
+
+
+def _hb_best(dc_V: float, ac_V: float) -> tuple[HBPeak | None, str, float, float]:
+    """(peak or None, why not, wall and CPU seconds of the run of least CPU time of five)
+    at one cell."""
     try:
-        (seconds, _, peak), = _best_of(_CANDIDATE_REPEAT, (
+        (seconds, cpu, peak), = _best_of(_CANDIDATE_REPEAT, (
             lambda: find_peak(_FULL, dc_V, ac_V, _DAMPING),))
     except ModelError as exc:
-        return None, str(exc), math.nan
-    return peak, "", seconds
+        return None, str(exc), math.nan, math.nan
+    return peak, "", seconds, cpu
