@@ -41,8 +41,17 @@ _SPEED_RATIO = 100.0
 #: 2 kV and 7.5 kV + 1.2 kV to 2 kV give no peak below the film's stretch limit (or none at
 #: the harmonic cap).
 FILM_CELLS: tuple[tuple[float, float], ...] = (
-    (2500.0, 400.0), (2500.0, 800.0), (2500.0, 1200.0), (2500.0, 1600.0), (2500.0, 2000.0),
-    (5000.0, 400.0), (5000.0, 800.0), (5000.0, 1200.0), (7500.0, 400.0), (7500.0, 800.0))
+    (2500.0, 400.0),
+    (2500.0, 800.0),
+    (2500.0, 1200.0),
+    (2500.0, 1600.0),
+    (2500.0, 2000.0),
+    (5000.0, 400.0),
+    (5000.0, 800.0),
+    (5000.0, 1200.0),
+    (7500.0, 400.0),
+    (7500.0, 800.0),
+)
 #: Each candidate's peak within this of the baseline's at every cell.
 _SAME_PEAK_HZ = 1e-3
 #: Runs of each side per cell (the least CPU time is kept; the machine is shared).
@@ -53,8 +62,9 @@ def _case(dc_V: float, ac_V: float) -> str:
     return f"{dc_V / 1000:g} kV + {ac_V / 1000:g} kV"
 
 
-def _best_of(repeat: int, fns: tuple[Callable[[], HBPeak], ...]
-             ) -> list[tuple[float, float, HBPeak]]:
+def _best_of(
+    repeat: int, fns: tuple[Callable[[], HBPeak], ...]
+) -> list[tuple[float, float, HBPeak]]:
     """(wall seconds, CPU seconds, peak) of the run of each function with the least CPU
     time, of `repeat` runs each, alternating so the load falls on all of them alike.
 
@@ -84,31 +94,57 @@ def bench_hb_speed_candidate() -> list[BenchResult]:
     old_total = new_total = worst_diff = 0.0
     ratios = []
     for dc_V, ac_V in FILM_CELLS:
-        (_, old_s, old_peak), (_, new_s, new_peak) = _best_of(_REPEAT, (
-            lambda d=dc_V, a=ac_V: old.find_peak(_FULL, d, a, _DAMPING),
-            lambda d=dc_V, a=ac_V: find_peak(_FULL, d, a, _DAMPING)))
+        (_, old_s, old_peak), (_, new_s, new_peak) = _best_of(
+            _REPEAT,
+            (
+                lambda d=dc_V, a=ac_V: old.find_peak(_FULL, d, a, _DAMPING),
+                lambda d=dc_V, a=ac_V: find_peak(_FULL, d, a, _DAMPING),
+            ),
+        )
         diff = new_peak.freq_hz - old_peak.freq_hz
         old_total, new_total = old_total + old_s, new_total + new_s
         worst_diff = max(worst_diff, abs(diff))
         ratios.append(old_s / new_s)
-        cells.append({"cell": _case(dc_V, ac_V), "baseline_cpu_s": old_s, "cpu_s": new_s,
-                      "speed_up": old_s / new_s, "peak_difference_Hz": diff,
-                      "baseline_nodes": len(old_peak.curve.points),
-                      "nodes": len(new_peak.curve.points),
-                      "harmonics": new_peak.curve.max_harmonics_used,
-                      "load": os.getloadavg()[0]})
-        print(f"{_case(dc_V, ac_V)}: {revision} {old_s:.3f} s, this checkout {new_s:.3f} s "
-              f"CPU, {old_s / new_s:.2f}x, peak {diff:+.2e} Hz", flush=True)
+        cells.append(
+            {
+                "cell": _case(dc_V, ac_V),
+                "baseline_cpu_s": old_s,
+                "cpu_s": new_s,
+                "speed_up": old_s / new_s,
+                "peak_difference_Hz": diff,
+                "baseline_nodes": len(old_peak.curve.points),
+                "nodes": len(new_peak.curve.points),
+                "harmonics": new_peak.curve.max_harmonics_used,
+                "load": os.getloadavg()[0],
+            }
+        )
+        print(
+            f"{_case(dc_V, ac_V)}: {revision} {old_s:.3f} s, this checkout {new_s:.3f} s "
+            f"CPU, {old_s / new_s:.2f}x, peak {diff:+.2e} Hz",
+            flush=True,
+        )
     record_details("baseline", revision)
     record_details("cells", cells)
     return [
-        BenchResult(f"speed-up over {revision}, summed CPU time of the {len(FILM_CELLS)} film "
-                    f"cells ({old_total:.2f} s -> {new_total:.2f} s)", old_total / new_total,
-                    "x"),
-        BenchResult(f"speed-up over {revision}, median cell (least {min(ratios):.2f}x, most "
-                    f"{max(ratios):.2f}x)", float(np.median(ratios)), "x"),
-        BenchResult(f"largest peak difference from {revision} over the cells", worst_diff, "Hz",
-                    f"<= {_SAME_PEAK_HZ:g} Hz", worst_diff <= _SAME_PEAK_HZ),
+        BenchResult(
+            f"speed-up over {revision}, summed CPU time of the {len(FILM_CELLS)} film "
+            f"cells ({old_total:.2f} s -> {new_total:.2f} s)",
+            old_total / new_total,
+            "x",
+        ),
+        BenchResult(
+            f"speed-up over {revision}, median cell (least {min(ratios):.2f}x, most "
+            f"{max(ratios):.2f}x)",
+            float(np.median(ratios)),
+            "x",
+        ),
+        BenchResult(
+            f"largest peak difference from {revision} over the cells",
+            worst_diff,
+            "Hz",
+            f"<= {_SAME_PEAK_HZ:g} Hz",
+            worst_diff <= _SAME_PEAK_HZ,
+        ),
     ]
 
 
@@ -137,44 +173,70 @@ def bench_hb_speed_ode_ratio() -> list[BenchResult]:
                 continue
             peak, why, hb_s, hb_cpu = _hb_best(dc_V, ac_V)
             if peak is None or not is_physical(peak.curve.warnings):
-                not_counted.append(f"{case} (HB: "
-                                   + ("beyond the film" if peak is not None else why[:90])
-                                   + ")")
+                not_counted.append(
+                    f"{case} (HB: " + ("beyond the film" if peak is not None else why[:90]) + ")"
+                )
                 continue
             cpu_before = _cpu_with_children()
             try:
-                ode_s, found = wall_seconds(lambda d=dc_V, a=ac_V: find_resonance(
-                    _FULL, d, a, _DAMPING, SweepSettings()))
+                ode_s, found = wall_seconds(
+                    lambda d=dc_V, a=ac_V: find_resonance(_FULL, d, a, _DAMPING, SweepSettings())
+                )
             except ModelError as exc:
                 not_counted.append(f"{case} (ODE sweep: {str(exc)[:90]})")
                 continue
             ode_cpu = _cpu_with_children() - cpu_before
             ratios.append(ode_s / hb_s)
             cpu_ratios.append(ode_cpu / hb_cpu)
-            cells.append({"cell": case, "hb_Hz": peak.freq_hz, "hb_s": hb_s, "hb_cpu_s": hb_cpu,
-                          "harmonics": peak.curve.max_harmonics_used,
-                          "ode_Hz": found.freq_hz,  # type: ignore[attr-defined]
-                          "ode_s": ode_s, "ode_cpu_s": ode_cpu, "ratio": ode_s / hb_s,
-                          "cpu_ratio": ode_cpu / hb_cpu, "load": os.getloadavg()[0]})
-            print(f"{case}: HB {hb_s:.3g} s ({hb_cpu:.3g} s CPU, H "
-                  f"{peak.curve.max_harmonics_used}), ODE sweep {ode_s:.3g} s ({ode_cpu:.3g} s "
-                  f"CPU): {ode_s / hb_s:.1f}x wall, {ode_cpu / hb_cpu:.1f}x CPU", flush=True)
+            cells.append(
+                {
+                    "cell": case,
+                    "hb_Hz": peak.freq_hz,
+                    "hb_s": hb_s,
+                    "hb_cpu_s": hb_cpu,
+                    "harmonics": peak.curve.max_harmonics_used,
+                    "ode_Hz": found.freq_hz,  # type: ignore[attr-defined]
+                    "ode_s": ode_s,
+                    "ode_cpu_s": ode_cpu,
+                    "ratio": ode_s / hb_s,
+                    "cpu_ratio": ode_cpu / hb_cpu,
+                    "load": os.getloadavg()[0],
+                }
+            )
+            print(
+                f"{case}: HB {hb_s:.3g} s ({hb_cpu:.3g} s CPU, H "
+                f"{peak.curve.max_harmonics_used}), ODE sweep {ode_s:.3g} s ({ode_cpu:.3g} s "
+                f"CPU): {ode_s / hb_s:.1f}x wall, {ode_cpu / hb_cpu:.1f}x CPU",
+                flush=True,
+            )
     record_details("cells", cells)
     record_details("not_counted", not_counted)
     record_details("beyond_the_film_at_rest", beyond)
     if not ratios:
-        return [BenchResult("cells where both answer inside the film", 0, "cells", ">= 1",
-                            False)]
+        return [BenchResult("cells where both answer inside the film", 0, "cells", ">= 1", False)]
     worst = cells[int(np.argmin(ratios))]["cell"]
     return [
-        BenchResult(f"compiled ODE sweep / HB wall time, median of {len(ratios)} cells inside "
-                    f"the film ({len(not_counted)} not counted, {len(beyond)} beyond the film "
-                    "at rest)", float(np.median(ratios)), "x", f">= {_SPEED_RATIO:g}x",
-                    float(np.median(ratios)) >= _SPEED_RATIO),
-        BenchResult(f"compiled ODE sweep / HB wall time, worst cell ({worst})", min(ratios),
-                    "x", f">= {_SPEED_RATIO:g}x", min(ratios) >= _SPEED_RATIO),
-        BenchResult(f"the same in CPU time, median (worst {min(cpu_ratios):.1f}x)",
-                    float(np.median(cpu_ratios)), "x"),
+        BenchResult(
+            f"compiled ODE sweep / HB wall time, median of {len(ratios)} cells inside "
+            f"the film ({len(not_counted)} not counted, {len(beyond)} beyond the film "
+            "at rest)",
+            float(np.median(ratios)),
+            "x",
+            f">= {_SPEED_RATIO:g}x",
+            float(np.median(ratios)) >= _SPEED_RATIO,
+        ),
+        BenchResult(
+            f"compiled ODE sweep / HB wall time, worst cell ({worst})",
+            min(ratios),
+            "x",
+            f">= {_SPEED_RATIO:g}x",
+            min(ratios) >= _SPEED_RATIO,
+        ),
+        BenchResult(
+            f"the same in CPU time, median (worst {min(cpu_ratios):.1f}x)",
+            float(np.median(cpu_ratios)),
+            "x",
+        ),
     ]
 
 
@@ -182,8 +244,9 @@ def _hb_best(dc_V: float, ac_V: float) -> tuple[HBPeak | None, str, float, float
     """(peak or None, why not, wall and CPU seconds of the run of least CPU time of five)
     at one cell."""
     try:
-        (seconds, cpu, peak), = _best_of(_REPEAT, (
-            lambda: find_peak(_FULL, dc_V, ac_V, _DAMPING),))
+        ((seconds, cpu, peak),) = _best_of(
+            _REPEAT, (lambda: find_peak(_FULL, dc_V, ac_V, _DAMPING),)
+        )
     except ModelError as exc:
         return None, str(exc), math.nan, math.nan
     return peak, "", seconds, cpu

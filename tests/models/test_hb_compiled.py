@@ -33,8 +33,9 @@ def test_assemble_is_the_galerkin_matrix_plus_the_linear_part(h: int) -> None:
     samples = 8 * (2 * h + 1) + 16
     tau = 2.0 * math.pi * np.arange(samples) / samples
     # a smooth periodic ∂g/∂λ with harmonics up to 2h (every entry of the matrix is exact)
-    dg = 3.0 + sum(rng.normal() * np.cos(m * tau) + rng.normal() * np.sin(m * tau)
-                   for m in range(1, 2 * h + 1))
+    dg = 3.0 + sum(
+        rng.normal() * np.cos(m * tau) + rng.normal() * np.sin(m * tau) for m in range(1, 2 * h + 1)
+    )
     om, damping = 1.3, 0.04
     n = 2 * h + 1
     basis = _basis(h, samples)
@@ -55,10 +56,12 @@ def test_assemble_is_the_galerkin_matrix_plus_the_linear_part(h: int) -> None:
     assert np.isnan(big[n]).all() and np.isnan(big[:, n]).all()  # the border is left alone
 
 
-@pytest.mark.parametrize(("k", "om", "zeta"), [(1.0, 1.0, 0.02), (0.2, 1.7, 0.1),
-                                              (-0.3, 0.9, 0.05), (4.0, 0.5, 0.0)])
-def test_monodromy_of_a_constant_system_is_its_exponential(k: float, om: float,
-                                                           zeta: float) -> None:
+@pytest.mark.parametrize(
+    ("k", "om", "zeta"), [(1.0, 1.0, 0.02), (0.2, 1.7, 0.1), (-0.3, 0.9, 0.05), (4.0, 0.5, 0.0)]
+)
+def test_monodromy_of_a_constant_system_is_its_exponential(
+    k: float, om: float, zeta: float
+) -> None:
     """k constant: y' = A y with A = [[0, 1], [−k/Ω², −2ζ/Ω]] over 2π, exactly expm."""
     a = np.array([[0.0, 1.0], [-k / om**2, -2.0 * zeta / om]])
     got = monodromy(np.full((1, 256), k), np.array([om]), zeta)[0]
@@ -69,8 +72,9 @@ def test_monodromy_is_the_numpy_paths_to_rounding() -> None:
     rng = np.random.default_rng(7)
     steps = 1024
     tau = 2.0 * math.pi * (np.arange(steps) + 0.5) / steps
-    stiff = np.stack([0.8 + 0.5 * np.cos(tau + rng.uniform(0, 6)) + 0.1 * np.sin(3 * tau)
-                      for _ in range(4)])
+    stiff = np.stack(
+        [0.8 + 0.5 * np.cos(tau + rng.uniform(0, 6)) + 0.1 * np.sin(3 * tau) for _ in range(4)]
+    )
     oms = np.array([0.9, 1.0, 1.1, 2.05])
     got = monodromy(stiff, oms, 0.03)
     want = numpy_monodromy(stiff, oms, 0.03)

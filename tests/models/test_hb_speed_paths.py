@@ -53,8 +53,7 @@ def balance() -> HarmonicBalance:
     return HarmonicBalance(FullModel(load_actuator()), 5000.0, 800.0, 0.02, harmonics=24)
 
 
-def test_newton_with_single_precision_factors_meets_the_equations(
-        balance: HarmonicBalance) -> None:
+def test_newton_with_single_precision_factors_meets_the_equations(balance: HarmonicBalance) -> None:
     """Rounded factors steer the steps only: the solution satisfies R = 0 in double
     precision, far below what single-precision factors alone could resolve (~1e-7)."""
     om = 300.0 * 2.0 * math.pi / balance.omega_n
