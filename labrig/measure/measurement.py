@@ -191,6 +191,7 @@ def sweep_text(settings: SweepSettings) -> str:
         "max_points",
         "start_resonance_hz",
         "search_span_hz",
+        "search_span_low_hz",
     ):
         value = getattr(settings, key)
         if value is None:  # not given: TOML has no null

@@ -64,6 +64,17 @@ class SweepSettings:
     #: response at an edge) searches this far beyond that edge (Hz; 0: never). Cut to
     #: what the bench allows at the sweep's drive before the run, and recorded so.
     search_span_hz: float = 100.0
+    #: adaptive: the low edge's own span (Hz; None: `search_span_hz`, as a session
+    #: recorded before the two spans were separate searched). Each edge's span is cut by
+    #: its own limit before the run (labrig.measure.sweep_limits) and both are recorded, so
+    #: a window whose top is at the bench's limit still searches below its bottom.
+    search_span_low_hz: float | None = None
+
+    def span_beyond(self, side: str) -> float:
+        """How far the search may step beyond the window's `side` ("high", "low") edge."""
+        if side == "low" and self.search_span_low_hz is not None:
+            return self.search_span_low_hz
+        return self.search_span_hz
 
 
 @dataclass(frozen=True)
@@ -198,7 +209,7 @@ def adaptive_plan(settings: SweepSettings, resonator: Resonator) -> Plan:
     # 3. a first pass whose largest response is at an edge of the window has not seen the
     #    peak (a film the model does not know): search beyond that edge
     side = _edge(measured, lo, hi, settings.ac_V)
-    if side is not None and settings.search_span_hz > 0:
+    if side is not None and settings.span_beyond(side) > 0:
         reached = yield from _search(
             side, lo, hi, settings, resonator, measured, lambda f: measure(f, "search")
         )
@@ -219,9 +230,7 @@ def adaptive_plan(settings: SweepSettings, resonator: Resonator) -> Plan:
             if located and round_ >= (1 if crossed else 2):
                 return
             fit_width = fit.resonance_Hz / fit.q
-            targets = _cluster(
-                fit.resonance_Hz, fit_width, REFINE_OFFSETS[round_ % 2], lo, hi
-            )
+            targets = _cluster(fit.resonance_Hz, fit_width, REFINE_OFFSETS[round_ % 2], lo, hi)
         before = len(measured)
         for f in targets:
             yield from measure(f, "refine")
@@ -249,7 +258,7 @@ def lowest_hz(settings: SweepSettings) -> float:
 
 
 def _edge(measured: list[Point], lo: float, hi: float, ac_V: float) -> str | None:
-    """"high" or "low" when the largest response is at that end of what was measured (or
+    """ "high" or "low" when the largest response is at that end of what was measured (or
     the fit puts the resonance beyond that end of the window); None when the peak is
     inside."""
     if len(measured) < 2:
@@ -275,13 +284,12 @@ def _search(
 ) -> Generator[PointRequest, Point | None, float]:
     """Step beyond the window's `side` edge in `SEARCH_STEP_LINEWIDTHS` (the linewidth
     f/Q at constant Q grows with f) until the response falls below `SEARCH_FALL` of the
-    largest seen (the peak is passed) or `search_span_hz` is reached; returns the last
-    frequency measured (the window's new edge)."""
+    largest seen (the peak is passed) or that edge's span (`span_beyond`) is reached;
+    returns the last frequency measured (the window's new edge)."""
     sign = 1.0 if side == "high" else -1.0
     edge = hi if side == "high" else lo
-    limit = hi + settings.search_span_hz if side == "high" else max(
-        lowest_hz(settings), lo - settings.search_span_hz
-    )
+    span = settings.span_beyond(side)
+    limit = hi + span if side == "high" else max(lowest_hz(settings), lo - span)
     best = max(p.amplitude_m for p in measured)
     f, reached = edge, edge
     while True:

@@ -142,6 +142,14 @@ def sweep_problem(
             s.search_span_hz,
             f"must be 0 … {MAX_SEARCH_SPAN_HZ:g} Hz (0: no search beyond the window)",
         )
+    low = s.search_span_low_hz
+    if low is not None and not (math.isfinite(low) and 0 <= low <= MAX_SEARCH_SPAN_HZ):
+        return (
+            "search_span_low_hz",
+            low,
+            f"must be 0 … {MAX_SEARCH_SPAN_HZ:g} Hz (0: no search below the window; "
+            "left out: search_span_hz)",
+        )
     for table, bounds in RULE_BOUNDS.items():
         rules = getattr(s, table)
         for name, (lo, hi, why) in bounds.items():
@@ -173,7 +181,9 @@ def read_sweep(table: ConfigReader, recorded: bool = False) -> SweepSettings:
     """Validate one sweep table into `SweepSettings` (types here, sense in `sweep_problem`).
 
     `recorded`: the table is a session's own; one without `search_span_hz` was recorded
-    before the search beyond the range existed, and its sweep searched nothing (0 Hz)."""
+    before the search beyond the range existed, and its sweep searched nothing (0 Hz); one
+    without `search_span_low_hz` was recorded before each edge had its own span, and its
+    one span served both edges (None: the same)."""
     base = SweepSettings(0.0, 0.0, 1.0, 2.0)
     settings = SweepSettings(
         dc_V=table.number("dc_V"),
@@ -188,8 +198,10 @@ def read_sweep(table: ConfigReader, recorded: bool = False) -> SweepSettings:
         resolution_hz=table.number("resolution_hz", default=base.resolution_hz),
         max_points=table.integer("max_points", default=base.max_points),
         start_resonance_hz=table.number("start_resonance_hz", default=None),
-        search_span_hz=table.number("search_span_hz",
-                                    default=0.0 if recorded else base.search_span_hz),
+        search_span_hz=table.number(
+            "search_span_hz", default=0.0 if recorded else base.search_span_hz
+        ),
+        search_span_low_hz=table.number("search_span_low_hz", default=None),
     )
     table.done()
     problem = sweep_problem(settings)
