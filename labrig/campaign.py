@@ -34,6 +34,7 @@ from labrig.bench.safety import (
 )
 from labrig.campaign_result import CampaignResult
 from labrig.identify.learning import Learner, LearnSettings, LearnStep, read_learn
+from labrig.identify.step_learning import StepLearning
 from labrig.measure.acquisition import Block
 from labrig.measure.measurement import (
     SweepOutcome,
@@ -220,6 +221,9 @@ def _run_tracks(
                 outcome = run_track(
                     bench, settings, folder / f"track-{i + 1:02d}.h5", record_sinks=record_sinks,
                     block_sinks=block_sinks_for(bench) if block_sinks_for else (),
+                    refits_for=_step_learning(campaign, config, learner).refits_for
+                    if settings.refit_each_step
+                    else None,
                 )
         finally:
             bench.close()
@@ -229,6 +233,19 @@ def _run_tracks(
         if learner is not None:
             learner.refit(outcome.path)
     return None
+
+
+def _step_learning(campaign: Campaign, config: BenchConfig, learning: _Learning | None
+                   ) -> StepLearning:
+    """A `[[track]]` table's refits between its steps: from the campaign's film so far and
+    its sessions so far (with `[fit] after_each`), else from the start file; the `[fit]`
+    table's free names either way."""
+    if learning is None or learning.learner.start is None:
+        return StepLearning.prepare(config.actuator_path, [], campaign.fit.free)
+    learner = learning.learner
+    assert learner.start is not None
+    return StepLearning(learner.start, learner.film or learner.start, campaign.fit.free,
+                        list(learner.sessions))
 
 
 class _Learning:

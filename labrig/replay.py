@@ -28,7 +28,13 @@ from labrig.measure.lockin import analyse_many, hv_lag_rad, transfer_stderr
 from labrig.measure.measurement import make_plan, planning_resonator, predict
 from labrig.measure.sweep import SweepSettings
 from labrig.measure.sweep_config import read_sweep
-from labrig.measure.tracking import BANDWIDTH_SETTING, TrackPlan, read_track_table
+from labrig.measure.tracking import (
+    BAND_OFFSET_SETTING,
+    BANDWIDTH_SETTING,
+    PROGRAMME_HELD_SETTING,
+    TrackPlan,
+    read_track_table,
+)
 from labrig.models import FullModel
 from labrig.models.config_reader import ConfigReader
 from labrig.session.records import Point, SessionStart, TrackUpdate
@@ -224,11 +230,13 @@ def replay_track(session: Session) -> list[TrackUpdate]:
     raw = session.raw
     pauses = {round(t * fs): None for t, kind, _ in session.events if kind == "pause"}
     resumes = sorted(round(t * fs) for t, kind, _ in session.events if kind == "resume")
-    changes = {
-        round(t * fs): float(message.partition("=")[2])
-        for t, kind, message in session.events
-        if kind == "setting" and message.startswith(f"{BANDWIDTH_SETTING}=")
-    }
+    # the settings changed during the run (a GUI's bandwidth, a refit between steps), each
+    # at the block it was applied at
+    changes: dict[int, list[tuple[str, float]]] = {}
+    for t, kind, message in session.events:
+        key, equals, value = message.partition("=")
+        if kind == "setting" and equals and key in _TRACK_SETTINGS:
+            changes.setdefault(round(t * fs), []).append((key, float(value)))
     rows: list[TrackUpdate] = []
     step = (session.raw_steps or {}).get("drive_V", 0.0)
     plan.begin(drive)
@@ -266,8 +274,8 @@ def replay_track(session: Session) -> list[TrackUpdate]:
                 plan.interrupted(drive)
                 paused_until = None
             continue
-        if block.start_index in changes:
-            plan.set_bandwidth(changes[block.start_index])
+        for key, value in changes.get(block.start_index, ()):
+            _TRACK_SETTINGS[key](plan, value)
         try:
             records = plan.step(block, drive)
         except PlanStop as stop:
@@ -275,6 +283,14 @@ def replay_track(session: Session) -> list[TrackUpdate]:
             break
         rows += [r for r in records if isinstance(r, TrackUpdate)]
     return rows
+
+
+#: How a recorded "setting" event is applied to the plan.
+_TRACK_SETTINGS = {
+    BANDWIDTH_SETTING: TrackPlan.set_bandwidth,
+    BAND_OFFSET_SETTING: TrackPlan.set_band_offset,
+    PROGRAMME_HELD_SETTING: lambda plan, value: plan.hold_programme(bool(value)),
+}
 
 
 def recorded_sweep(session: Session) -> SweepSettings:

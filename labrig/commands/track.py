@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+from dataclasses import replace
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -67,6 +68,14 @@ def register(sub: argparse._SubParsersAction) -> None:
                    "either side (0: fail at once; default 100)")
     p.add_argument("--windows-per-block", type=whole_number, default=2, metavar="N",
                    help="loop updates per DAQ block")
+    p.add_argument("--refit-each-step", action="store_true",
+                   help="with --steps or --list: refit the film after each step's hold from the "
+                   "run so far (and --refit-from) and centre the next step's band on it; the "
+                   "programme waits at the hold's end, the DC held, until the refit is in")
+    p.add_argument("--refit-from", nargs="+", default=[], metavar="SESSION",
+                   help="sessions (or campaign folders) measured before on this film: fitted "
+                   "before the run (the acquisition starts at the fitted film's resonance, "
+                   "unless --start-Hz) and, with --refit-each-step, in every refit")
     p.add_argument("--out", type=Path, default=None, metavar="FILE",
                    help="the session FILE to write (default: recordings/track-<time>.h5)")
     p.add_argument(
@@ -115,6 +124,11 @@ def settings_from(args: argparse.Namespace, dc_ramp_V_per_s: float) -> TrackSett
             "labrig track: give a programme: --ramp, --steps (with --hold-s) or --list")
     if args.hold is not None and not args.steps:
         raise ConfigError("labrig track: --hold-s goes with --steps")
+    if getattr(args, "refit_each_step", False) and args.ramp:
+        raise ConfigError(
+            "labrig track: --refit-each-step goes with --steps or --list (a ramp has no holds "
+            "to refit after)"
+        )
     return TrackSettings(
         ac_V=args.ac,
         programme=programme,
@@ -124,6 +138,7 @@ def settings_from(args: argparse.Namespace, dc_ramp_V_per_s: float) -> TrackSett
         windows_per_block=args.windows_per_block,
         start_hz=args.start_Hz,
         search_span_Hz=args.search_span_Hz,
+        refit_each_step=getattr(args, "refit_each_step", False),
     )
 
 
@@ -149,9 +164,22 @@ def run(args: argparse.Namespace) -> int:
     for warning in late_fault_warnings(args.fault, expected_s, "the lock is lost and "
                                        "re-acquired, which holds the programme's clock"):
         print(f"labrig track: warning: {warning}", file=sys.stderr)
+    learning = None
+    if settings.refit_each_step or args.refit_from:
+        from labrig.identify.step_learning import StepLearning
+
+        learning = StepLearning.prepare(config.actuator_path, list(args.refit_from))
+        if learning.before:
+            print(f"labrig track: {learning.before}", file=sys.stderr)
+        start_hz = learning.start_hz(settings.programme.start_V)
+        if settings.start_hz is None and start_hz is not None:
+            settings = replace(settings, start_hz=start_hz)
+    refits_for = learning.refits_for if learning and settings.refit_each_step else None
     outcome = run_on_bench(
         config, args.fault,
-        lambda bench, progress: run_track(bench, settings, path, record_sinks=[progress]),
+        lambda bench, progress: run_track(
+            bench, settings, path, record_sinks=[progress], refits_for=refits_for
+        ),
     )
     summary = outcome.summary()
     film_note = plant_film_note(config)
@@ -181,6 +209,8 @@ def run(args: argparse.Namespace) -> int:
                     f"model {r['model_resonance_Hz']:.3f} Hz",
                 )
             )
+        for line in summary.get("refits", []):
+            rows.append(("refit", line))
         if film_note:
             rows.append(("plant's film", film_note))
         print_table(rows, title="Tracking")

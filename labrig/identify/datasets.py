@@ -158,7 +158,13 @@ def session_files(paths: list[str] | list[Path]) -> list[tuple[Path, bool]]:
 
 def read_session(path: Path) -> SessionData:
     """Every data set one session holds (possibly none: the caller refuses that)."""
-    session = open_session(path)
+    return session_data(open_session(path))
+
+
+def session_data(session: Session) -> SessionData:
+    """Every data set of a session read back, or of one held in memory (a tracking run's
+    own data so far, refitted between its steps: labrig.identify.step_learning)."""
+    path = session.path
     config = str(session.attrs.get("config", ""))
     text = str(session.attrs.get("actuator", ""))
     if not text:

@@ -128,6 +128,31 @@ def determinable(film: Film, candidates: tuple[str, ...], sessions: list[Session
 
 
 @dataclass(frozen=True)
+class Refit:
+    """A refit's film (the start film with the identified values), its fit and those values
+    (value, σ)."""
+
+    film: Film
+    result: FitResult
+    values: dict[str, tuple[float, float]]
+
+
+def refit_film(start: Film, present: Film, free: tuple[str, ...], sessions: list[SessionData]
+               ) -> Refit | None:
+    """Fit the `free` names the sessions determine at `present` (`determinable`), from
+    there; what is not identified keeps its start value. None: they determine none.
+    Raises as `fit_film` does (FitFailed, ModelError, …)."""
+    chosen = determinable(present, free, sessions)
+    if not chosen:
+        return None
+    base = start.with_values({n: present.value(n) for n in chosen})
+    result = fit_film(base, chosen, sessions)
+    kept = {n: result.film.value(n) for n in chosen if result.identified(n)}
+    values = {n: (v, result.stderr(n) or math.nan) for n, v in kept.items()}
+    return Refit(start.with_values(kept), result, values)
+
+
+@dataclass(frozen=True)
 class LearnStep:
     """One refit: after which session, what it fitted (value, σ), and its verdict."""
 
@@ -186,21 +211,16 @@ class Learner:
         if self.start is None:
             self.start = problem.start
         self.sessions += problem.sessions
-        present = self.film or self.start
-        chosen = determinable(present, self.settings.free, self.sessions)
-        if not chosen:
+        refit = refit_film(self.start, self.film or self.start, self.settings.free,
+                           self.sessions)
+        if refit is None:
             return LearnStep(
                 session, (), {}, None, time.perf_counter() - began,
                 f"refit after {session.name}: the sessions so far determine none of "
                 f"{', '.join(self.settings.free)}; the film is unchanged",
             )
-        base = self.start.with_values({n: present.value(n) for n in chosen})
-        result = fit_film(base, chosen, self.sessions)
-        kept = {n: result.film.value(n) for n in chosen if result.identified(n)}
-        self.film = self.start.with_values(kept)
-        self.result = result
-        values = {n: (v, result.stderr(n) or math.nan) for n, v in kept.items()}
-        return LearnStep(session, tuple(kept), values, result.chi2_red,
+        self.film, self.result = refit.film, refit.result
+        return LearnStep(session, tuple(refit.values), refit.values, refit.result.chi2_red,
                          time.perf_counter() - began)
 
     # -- planning the next run ---------------------------------------------------------------

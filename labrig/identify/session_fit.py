@@ -50,7 +50,7 @@ def load_problem(
     """Sessions (files or campaign folders) and published-points CSVs (`series`: the rows
     whose series contains it) against the start actuator."""
     params = load_actuator(start_path)
-    start_damping = damping if damping is not None else _fitted_damping(start_path)
+    start_damping = damping if damping is not None else fitted_damping(start_path)
     if not 0 < start_damping < 1:
         raise ConfigError(f"labrig model fit: --damping {start_damping!r}: must be in (0, 1)")
     csvs = [Path(p) for p in paths if str(p).endswith(".csv")]
@@ -81,7 +81,8 @@ def load_problem(
     )
 
 
-def _fitted_damping(path: Path) -> float:
+def fitted_damping(path: Path) -> float:
+    """The start file's `[fit] damping_ratio` (a fitted film's), else `DEFAULT_DAMPING`."""
     doc = ConfigReader.open(path)
     if doc.has("fit"):
         value = doc.mapping("fit").get("damping_ratio")

@@ -6,6 +6,7 @@
     shape = "updown"           #     or: list = "1000@30,2000@60"
     bandwidth_Hz = 1.0
     on_lock_loss = "reacquire" # hold, reacquire or stop
+    refit_each_step = true     # refit the film after each step's hold (steps and lists)
 
 Every other field of `TrackSettings` may be given too; bad values are one-line errors.
 """
@@ -46,9 +47,15 @@ def read_track(table: ConfigReader, dc_ramp_V_per_s: float) -> TrackSettings:
             continue
         if f.type == "str":
             values[f.name] = table.string(f.name)
+        elif f.type == "bool":
+            values[f.name] = table.boolean(f.name)
         elif f.type == "int":
             values[f.name] = table.integer(f.name)
         else:
             values[f.name] = table.number(f.name)
+    if values.get("refit_each_step") and kind == "ramp":
+        raise table.fail(
+            "refit_each_step", True, "needs steps or a list (a ramp has no holds to refit after)"
+        )
     table.done()
     return TrackSettings(**values)

@@ -5,16 +5,24 @@ the tracking plan (labrig.measure.tracking) through its usual exits, the session
 `/raw`, `/track` and `/events`, and the summary reports the resonance at the programme's
 voltages. On the virtual bench it also measures the tracking error against the plant's
 true resonance at the time of every row (drivers.sim.plant.Plant.true_resonance_series).
+
+With `refit_each_step` (steps and lists) the plan is wrapped in `RefitBetweenSteps`: near the
+end of each step's hold the film is refitted from the run so far (in a worker that a
+`StepRefits` stands for: labrig.identify.step_learning), the programme's clock waits at the
+hold's end, the DC held and the loop tracking on, until the refit is in (at most
+`REFIT_WAIT_S`), and the next step's band is centred on the refitted film. Every change is
+a "setting" event at the block it applied from, so a replay does the same.
 """
 
 from __future__ import annotations
 
 import json
 import math
+import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field, replace
 from pathlib import Path
-from typing import Any
+from typing import Any, Protocol
 
 import numpy as np
 
@@ -22,12 +30,14 @@ from labrig.bench.instruments import Bench
 from labrig.bench.plant_film import plant_actuator_text
 from labrig.bench.safety import GuardViolation, exit_reason
 from labrig.measure.acquisition import Block, raw_scales
+from labrig.measure.block_plan import PlanStop
+from labrig.measure.drive import DriveGenerator
 from labrig.measure.engine import RunEngine, RunResult
 from labrig.measure.measurement import planning_damping, predict
 from labrig.measure.model_history import history_method
-from labrig.measure.programme import Programme
+from labrig.measure.programme import Programme, Segment
 from labrig.measure.tracking import Start, TrackPlan, TrackSettings, settings_table
-from labrig.models import ModelError
+from labrig.models import ConfigError, ModelError
 from labrig.session.records import Event, Record, SessionStart, SessionStop, TrackUpdate
 from labrig.session.store import SessionWriter
 
@@ -37,6 +47,226 @@ HOLD_AVERAGE_S = 1.0
 #: (this + 1) blocks, so tracking passes the low-latency value of
 #: docs/decisions/0014-write-ahead.md, not the sweeps' default.
 TRACK_WRITE_AHEAD_BLOCKS = 2
+#: A step's refit is asked for this long before its hold ends (at most half the hold), so
+#: that it is mostly done when the hold is (s of programme).
+REFIT_LEAD_S = 5.0
+#: The programme waits at most this long at a hold's end for its refit (s of wall time: a
+#: refit's own clock; on the virtual bench, faster than real time, the wait is more of the
+#: run's acquisition time); then the next step starts with the film in use and the refit
+#: applies when it is in.
+REFIT_WAIT_S = 60.0
+#: A refit whose prediction at the voltage the loop is locked at is further than this share
+#: of the band from the loop's f_r is not used (it would move the band off the resonance).
+REFIT_AGREE_BAND = 0.25
+
+
+@dataclass(frozen=True)
+class StepRefit:
+    """A refit between steps: the band's offset from the model at each of the programme's
+    voltages (the refitted film's resonance less the start film's; None: it failed, the
+    film in use stays), its one-line account and its wall time."""
+
+    offsets_Hz: dict[float, float] | None
+    message: str
+    failed: bool
+    seconds: float
+
+
+class StepRefits(Protocol):
+    """Refits in a worker: fed the run's blocks and rows, never waited on."""
+
+    def block(self, hv_V: np.ndarray, displacement_m: np.ndarray) -> None: ...
+
+    def rows(self, rows: np.ndarray) -> None: ...
+
+    def submit(self, label: str) -> None: ...
+
+    def poll(self) -> StepRefit | None: ...
+
+    def close(self) -> None: ...
+
+
+@dataclass(frozen=True)
+class RunRecord:
+    """What a `StepRefits` needs of the run: its session file's name and settings, the film
+    it believes, the sample rate and the programme's voltages."""
+
+    path: Path
+    config_text: str
+    actuator_text: str
+    sample_rate_Hz: float
+    voltages_V: tuple[float, ...]
+
+
+def refit_holds(programme: Programme) -> list[Segment]:
+    """The holds a refit follows: every step's or list entry's but the last."""
+    return [s for s in programme.segments if s.kind == "hold"][:-1]
+
+
+class RefitBetweenSteps:
+    """A `TrackPlan` with a refit after each step's hold (a BlockPlan).
+
+    Per block, before the plan steps it: take a finished refit; ask for the present hold's
+    refit `REFIT_LEAD_S` before its end; hold the programme's clock at the hold's end while
+    that refit runs (the DC stays at the step's voltage and the loop tracks on; at most
+    `REFIT_WAIT_S`); and centre the band of the step the programme is at or goes to next on
+    the latest refit, once per refit and step. A locked loop's lock-on offset (what it
+    measured) is not second-guessed: a refit that disagrees with the lock at its present
+    voltage by more than `REFIT_AGREE_BAND` of the band is not used.
+    """
+
+    def __init__(
+        self,
+        plan: TrackPlan,
+        refits: StepRefits,
+        description: str,
+        clock: Callable[[], float] = time.monotonic,
+    ) -> None:
+        self.plan = plan
+        self.clock = clock
+        self.refits = refits
+        self.description = description
+        self.holds = refit_holds(plan.s.programme)
+        self.steps: list[StepRefit] = []
+        self.held_s = 0.0  # the programme's clock waited this long for refits (s of DAQ)
+        self._next = 0  # the next hold to ask a refit after
+        self._asked: int | None = None  # the hold whose refit is running
+        self._waited: set[int] = set()  # holds the programme has waited at
+        self._held_from: int | None = None  # sample index the programme was held from
+        self._held_since = 0.0  # and the clock's time then
+        self._offsets: dict[float, float] | None = None
+        self._generation = 0
+        self._applied: set[tuple[int, float]] = set()
+        self._unsent: list[TrackUpdate] = []
+        self._last: TrackUpdate | None = None
+
+    @property
+    def finished(self) -> bool:
+        return self.plan.finished
+
+    @property
+    def progress(self) -> tuple[int, int]:
+        return self.plan.progress
+
+    def begin(self, drive: DriveGenerator) -> Sequence[Record]:
+        records = list(self.plan.begin(drive))
+        records.append(Event(drive.samples / self.plan.fs, "info", self.description))
+        return records
+
+    def interrupted(self, drive: DriveGenerator) -> Sequence[Record]:
+        return self.plan.interrupted(drive)
+
+    def step(self, block: Block, drive: DriveGenerator) -> Sequence[Record]:
+        records = self._before(block)
+        try:
+            out = list(self.plan.step(block, drive))
+        except PlanStop as stop:
+            raise PlanStop(stop.status, stop.reason, [*records, *stop.records]) from None
+        for rec in out:
+            if isinstance(rec, TrackUpdate):
+                self._unsent.append(rec)
+                self._last = rec
+        return [*records, *out]
+
+    # -- per block ----------------------------------------------------------------------
+    def _before(self, block: Block) -> list[Record]:
+        plan, t = self.plan, self.plan.t_prog
+        now = block.start_index / plan.fs
+        records: list[Record] = []
+        result = self.refits.poll()
+        if result is not None:
+            records += self._take(result, now)
+        if self._asked is None and self._next < len(self.holds):
+            hold = self.holds[self._next]
+            if t >= hold.end_s - min(REFIT_LEAD_S, 0.5 * hold.duration_s) - 1e-9:
+                if self._unsent:
+                    self.refits.rows(track_array(self._unsent))
+                    self._unsent = []
+                self.refits.submit(f"after {hold.to_V:g} V")
+                self._asked = self._next
+                self._next += 1
+        if self._asked is not None and self._held_from is None:
+            hold = self.holds[self._asked]
+            at_end = t + plan.block_s > hold.end_s - 1e-9 and t <= hold.end_s + 1e-9
+            if at_end and self._asked not in self._waited:
+                self._waited.add(self._asked)
+                plan.hold_programme(True)
+                self._held_from = block.start_index
+                self._held_since = self.clock()
+        elif (
+            self._held_from is not None
+            and self.clock() - self._held_since > REFIT_WAIT_S
+        ):
+            records.append(Event(now, "warning", (
+                f"tracking: the refit is still running after {REFIT_WAIT_S:g} s; the "
+                "next step starts with the film in use, the refit applies when it is in"
+            )))
+            self._release_at(now)
+        self._centre()
+        return records
+
+    def _take(self, result: StepRefit, now: float) -> list[Record]:
+        self.steps.append(result)
+        self._asked = None
+        records: list[Record] = []
+        if result.failed or result.offsets_Hz is None:
+            records.append(Event(now, "warning", f"tracking: {result.message}"))
+        else:
+            problem = self._disagrees(result.offsets_Hz)
+            if problem is None:
+                self._offsets = result.offsets_Hz
+                self._generation += 1
+                records.append(Event(now, "info", f"tracking: {result.message}"))
+            else:
+                self.steps[-1] = replace(result, failed=True)
+                records.append(Event(now, "warning", f"tracking: {result.message}; not used: "
+                                     f"{problem}; the previous film stays in use"))
+        if self._held_from is not None:
+            self._release_at(now)
+        return records
+
+    def _disagrees(self, offsets: dict[float, float]) -> str | None:
+        """Why the refit contradicts the locked loop at its present voltage, or None."""
+        last = self._last
+        if last is None or not last.locked or not offsets:
+            return None
+        level = min(offsets, key=lambda v: abs(v - last.dc_V))
+        if abs(level - last.dc_V) > 2.0:  # between two voltages: nothing to compare
+            return None
+        off = last.freq_Hz - (last.model_freq_Hz + offsets[level])
+        if abs(off) <= REFIT_AGREE_BAND * self.plan.s.band_Hz:
+            return None
+        return (
+            f"its f_r at {level:g} V is {off:+.2f} Hz off the locked loop's "
+            f"{last.freq_Hz:.2f} Hz"
+        )
+
+    def _release_at(self, now: float) -> None:
+        assert self._held_from is not None
+        self.held_s += now - self._held_from / self.plan.fs
+        self._held_from = None
+        self.plan.hold_programme(False)
+
+    def _centre(self) -> None:
+        """Centre the band on the latest refit at the step the programme is at or (in a
+        hold's last block, or held at its end) goes to next."""
+        if self._offsets is None:
+            return
+        plan, t = self.plan, self.plan.t_prog
+        segments = plan.s.programme.segments
+        seg = plan.s.programme.segment_at(t)
+        target = seg.to_V
+        if seg.kind == "hold" and (
+            self._held_from is not None or t + plan.block_s > seg.end_s - 1e-9
+        ):
+            i = segments.index(seg)
+            if i + 1 < len(segments):
+                target = segments[i + 1].to_V
+        key = (self._generation, target)
+        if key in self._applied or target not in self._offsets:
+            return
+        self._applied.add(key)
+        plan.set_band_offset(self._offsets[target])
 
 
 @dataclass(frozen=True)
@@ -54,6 +284,9 @@ class TrackOutcome:
     truth_Hz: np.ndarray | None = None  # virtual bench: the plant's phase resonance per row
     truth_small_signal_Hz: np.ndarray | None = None
     resonance_at: list[dict[str, Any]] = field(default_factory=list)
+    #: with `refit_each_step`: each refit between steps, and how long the programme waited
+    refits: tuple[StepRefit, ...] = ()
+    refit_wait_s: float = 0.0
 
     @property
     def duration_s(self) -> float:
@@ -96,6 +329,9 @@ class TrackOutcome:
             "model_method": self.start.model_method,
             "resonance_at": self.resonance_at,
         }
+        if self.settings.refit_each_step:
+            out["refits"] = [r.message for r in self.refits]
+            out["refit_wait_s"] = self.refit_wait_s
         if self.truth_Hz is not None:
             out["tracking_error_rms_Hz"] = self.tracking_error_rms_Hz()
             out["tracking_error_small_signal_rms_Hz"] = self.tracking_error_rms_Hz(True)
@@ -104,9 +340,15 @@ class TrackOutcome:
 
 
 def check_track(bench: Bench, settings: TrackSettings, start_hz: float) -> None:
-    """Refuse a run the bench's limits forbid, before any file (GuardViolation, one line).
+    """Refuse a run the bench's limits forbid, before any file (GuardViolation, one line),
+    and a refit between steps of a programme without steps (ConfigError).
     `start_hz`: the model's prediction (the settings' `start_hz`, if given, wins)."""
     p = settings.programme
+    if settings.refit_each_step and p.kind == "ramp":
+        raise ConfigError(
+            "tracking: refit_each_step = true needs steps or a list (a ramp has no holds "
+            "to refit after)"
+        )
     if settings.start_hz is not None:
         start_hz = settings.start_hz
     top_hz = start_hz + settings.band_Hz
@@ -184,6 +426,7 @@ def run_track(
     truth: bool = True,
     plan_hook: Callable[[TrackPlan], None] | None = None,
     write_ahead_blocks: int = TRACK_WRITE_AHEAD_BLOCKS,
+    refits_for: Callable[[RunRecord], tuple[StepRefits, str]] | None = None,
 ) -> TrackOutcome:
     """Track the resonance through the programme into a new session file at `path`.
 
@@ -193,27 +436,46 @@ def run_track(
     emergency stop, progress) and `plan_hook` the plan (`set_bandwidth`) before the run.
     `truth`: on the virtual bench, compare every row with the plant's true resonance.
     `write_ahead_blocks`: the output's write-ahead (recorded, so a replay steps alike).
+    `refits_for`: with `settings.refit_each_step`, makes the worker that refits between
+    steps and the line that describes it (labrig.identify.step_learning); required then.
     """
+    if settings.refit_each_step and refits_for is None:
+        raise ConfigError("tracking: refit_each_step = true, but no refit was set up for it")
     start = plan_start(bench, settings)
     check_track(bench, settings, start.freq_hz)
     settings = within_guard(bench, settings, start.freq_hz)
     plan = make_plan(bench, settings, start)
     if plan_hook is not None:
         plan_hook(plan)
-    writer = SessionWriter(
-        path,
-        backend=bench.config.backend,
-        config_text=bench.config.text
-        + "\n"
-        + settings_table(settings, start, write_ahead_blocks),
-        sample_rate_Hz=bench.sample_rate_Hz,
-        actuator_text=bench.config.actuator_path.read_text(encoding="utf-8")
+    config_text = bench.config.text + "\n" + settings_table(settings, start, write_ahead_blocks)
+    actuator_text = (
+        bench.config.actuator_path.read_text(encoding="utf-8")
         if bench.config.actuator_path.is_file()
-        else "",
-        plant_actuator_text=plant_actuator_text(bench.config),
-        track=True,
-        raw_scales=raw_scales(bench),
+        else ""
     )
+    refits: StepRefits | None = None
+    stepped: TrackPlan | RefitBetweenSteps = plan
+    if settings.refit_each_step and refits_for is not None:
+        voltages = tuple(sorted({s.to_V for s in settings.programme.segments}))
+        refits, description = refits_for(
+            RunRecord(path, config_text, actuator_text, bench.sample_rate_Hz, voltages)
+        )
+        stepped = RefitBetweenSteps(plan, refits, description)
+    try:
+        writer = SessionWriter(
+            path,
+            backend=bench.config.backend,
+            config_text=config_text,
+            sample_rate_Hz=bench.sample_rate_Hz,
+            actuator_text=actuator_text,
+            plant_actuator_text=plant_actuator_text(bench.config),
+            track=True,
+            raw_scales=raw_scales(bench),
+        )
+    except BaseException:
+        if refits is not None:
+            refits.close()
+        raise
     rows: list[TrackUpdate] = []
     events: list[Event] = []
 
@@ -230,10 +492,11 @@ def run_track(
     def raw(block: Block) -> None:
         writer.append_raw(block.drive_V, block.hv_V, block.current_A, block.displacement_m)
 
+    fed = [] if refits is None else [lambda b: refits.block(b.hv_V, b.displacement_m)]
     engine = RunEngine(
         bench,
         [record, *record_sinks],
-        [raw, *block_sinks],
+        [raw, *fed, *block_sinks],
         on_laser_invalid=on_laser_invalid,
         write_ahead_blocks=write_ahead_blocks,
     )
@@ -251,10 +514,12 @@ def run_track(
     try:
         if engine_hook is not None:
             engine_hook(engine)
-        result = engine.run(plan, session_start)
+        result = engine.run(stepped, session_start)
         outcome = _outcome(
             bench, settings, start, path, result, rows, events, plan, offset_s, truth
         )
+        if isinstance(stepped, RefitBetweenSteps):
+            outcome = replace(outcome, refits=tuple(stepped.steps), refit_wait_s=stepped.held_s)
         engine.finish(_analysis(outcome))
         writer.close(result.exit_status, result.reason)
     except KeyboardInterrupt:
@@ -266,6 +531,9 @@ def run_track(
     except BaseException as exc:
         writer.close("failed", f"{type(exc).__name__}: {exc}")
         raise
+    finally:
+        if refits is not None:
+            refits.close()
     return outcome
 
 

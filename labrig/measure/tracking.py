@@ -72,6 +72,10 @@ from labrig.session.records import Event, Record, TrackUpdate
 LOCK_LOSS_ANSWERS = ("hold", "reacquire", "stop")
 #: The "setting" event's key for a loop bandwidth changed during a run.
 BANDWIDTH_SETTING = "bandwidth_Hz"
+#: The "setting" events' keys for a refit between steps (labrig.measure.track_run): the
+#: band's offset from the model, and the programme's clock held (1) or released (0).
+BAND_OFFSET_SETTING = "band_offset_Hz"
+PROGRAMME_HELD_SETTING = "programme_held"
 Q_ESTIMATORS = ("dither", "compliance")
 
 
@@ -111,6 +115,9 @@ class TrackSettings:
     #: that follows the bench's voltage history (the GUI) passes it, so the model along the
     #: history starts where the film is
     film_zeta: float | None = None
+    #: refit the film after each step's hold and centre the next step's band on the
+    #: refitted film (labrig.measure.track_run); the plan itself only takes the settings
+    refit_each_step: bool = False
 
     def __post_init__(self) -> None:
         def bad(key: str, allowed: str) -> ConfigError:
@@ -229,6 +236,10 @@ class TrackPlan:
         self.masses = (end_mass_kg, paper_mass_kg)
         self.bandwidth_Hz = settings.bandwidth_Hz
         self._pending_bandwidth: float | None = None
+        self._pending_offset: float | None = None
+        self._pending_held: bool | None = None
+        #: the programme's clock stands still (the DC held) while this is set
+        self.programme_held = False
         self.history = ModelAlongHistory(
             model, start.model_method, settings.ac_V, start.damping, settings.film_zeta
         )
@@ -317,6 +328,22 @@ class TrackPlan:
             raise ConfigError(f"tracking: bandwidth {bandwidth_Hz!r} Hz: {exc}") from None
         self._pending_bandwidth = float(bandwidth_Hz)
 
+    @property
+    def band_offset_hz(self) -> float:
+        """The band's centre less the model along the history (Hz)."""
+        return self._offset_hz
+
+    def set_band_offset(self, offset_hz: float) -> None:
+        """Centre the band `offset_hz` from the model (a refitted film's prediction); from
+        the start of the next block, recorded as a "setting" event (a replay alike). The
+        next acquisition that locks recentres it on what it measured, as before."""
+        self._pending_offset = float(offset_hz)
+
+    def hold_programme(self, held: bool) -> None:
+        """Stop (True) or restart the programme's clock from the next block, the DC where it
+        is and the loop tracking on; recorded as a "setting" event (a replay alike)."""
+        self._pending_held = bool(held)
+
     def step(self, block: Block, drive: DriveGenerator) -> Sequence[Record]:
         records: list[Record] = []
         pending, self._pending_bandwidth = self._pending_bandwidth, None
@@ -325,6 +352,18 @@ class TrackPlan:
             self.loop.retune(self._gains(self.loop.freq_hz))
             records.append(
                 Event(block.start_index / self.fs, "setting", f"{BANDWIDTH_SETTING}={pending!r}")
+            )
+        offset, self._pending_offset = self._pending_offset, None
+        if offset is not None and offset != self._offset_hz:
+            self._offset_hz = offset
+            records.append(
+                Event(block.start_index / self.fs, "setting", f"{BAND_OFFSET_SETTING}={offset!r}")
+            )
+        held, self._pending_held = self._pending_held, None
+        if held is not None and held != self.programme_held:
+            self.programme_held = held
+            records.append(
+                Event(block.start_index / self.fs, "setting", f"{PROGRAMME_HELD_SETTING}={held:d}")
             )
         planned = self._planned.pop(block.start_index, None)
         self._fill_gap(block)
@@ -836,7 +875,12 @@ class TrackPlan:
         # tracking: the programme advances while locked
         rate = None
         target = self._dc_target
-        if self.locked and self.holding_since is None and self._end_index is None:
+        if (
+            self.locked
+            and self.holding_since is None
+            and self._end_index is None
+            and not self.programme_held
+        ):
             p = s.programme
             self.t_prog = min(self.t_prog + self.block_s, p.duration_s)
             target = p.dc_at(self.t_prog)
@@ -889,6 +933,8 @@ def read_track_table(
             continue
         if f.type in ("str",):
             values[f.name] = table.string(f.name)
+        elif f.type in ("bool",):
+            values[f.name] = table.boolean(f.name)
         elif f.type in ("int",):
             values[f.name] = table.integer(f.name)
         else:
@@ -913,6 +959,9 @@ def settings_table(settings: TrackSettings, start: Start, write_ahead_blocks: in
             continue
         value = getattr(settings, f.name)
         if value is None:
+            continue
+        if isinstance(value, bool):
+            lines.append(f"{f.name} = {str(value).lower()}")
             continue
         lines.append(f'{f.name} = "{value}"' if isinstance(value, str) else f"{f.name} = {value!r}")
     lines += [
