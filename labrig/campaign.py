@@ -34,7 +34,7 @@ from labrig.bench.safety import (
 )
 from labrig.campaign_result import CampaignResult
 from labrig.identify.learning import Learner, LearnSettings, LearnStep, read_learn
-from labrig.identify.step_learning import StepLearning
+from labrig.identify.step_learning import STEP_FREE, StepLearning
 from labrig.measure.acquisition import Block
 from labrig.measure.measurement import (
     SweepOutcome,
@@ -221,7 +221,7 @@ def _run_tracks(
                 outcome = run_track(
                     bench, settings, folder / f"track-{i + 1:02d}.h5", record_sinks=record_sinks,
                     block_sinks=block_sinks_for(bench) if block_sinks_for else (),
-                    refits_for=_step_learning(campaign, config, learner).refits_for
+                    refits_for=_step_learning(config, learner).refits_for
                     if settings.refit_each_step
                     else None,
                 )
@@ -235,16 +235,16 @@ def _run_tracks(
     return None
 
 
-def _step_learning(campaign: Campaign, config: BenchConfig, learning: _Learning | None
+def _step_learning(config: BenchConfig, learning: _Learning | None
                    ) -> StepLearning:
     """A `[[track]]` table's refits between its steps: from the campaign's film so far and
-    its sessions so far (with `[fit] after_each`), else from the start file; the `[fit]`
-    table's free names either way."""
+    its sessions so far (with `[fit] after_each`), else from the start file. They free
+    `STEP_FREE` (the `[fit]` table's `free` is for the refits between runs)."""
     if learning is None or learning.learner.start is None:
-        return StepLearning.prepare(config.actuator_path, [], campaign.fit.free)
+        return StepLearning.prepare(config.actuator_path, [])
     learner = learning.learner
     assert learner.start is not None
-    return StepLearning(learner.start, learner.film or learner.start, campaign.fit.free,
+    return StepLearning(learner.start, learner.film or learner.start, STEP_FREE,
                         list(learner.sessions))
 
 

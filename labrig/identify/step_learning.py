@@ -24,6 +24,7 @@ from __future__ import annotations
 import contextlib
 import math
 import multiprocessing
+import os
 import queue
 import time
 from dataclasses import dataclass
@@ -35,7 +36,7 @@ import numpy as np
 from labrig.identify.datasets import SessionData, session_data
 from labrig.identify.fit import FitFailed
 from labrig.identify.learning import refit_film
-from labrig.identify.parameters import DEFAULT_FREE, Film
+from labrig.identify.parameters import Film
 from labrig.identify.session_fit import fitted_damping, load_problem
 from labrig.measure.track_run import RunRecord, StepRefit
 from labrig.models import ConfigError, FullModel, ModelError, load_actuator, small_signal
@@ -43,6 +44,14 @@ from labrig.session.store import POINT_DTYPE, Session
 
 #: How long `close` gives the worker to end on its own before it is terminated (s).
 CLOSE_S = 2.0
+#: What a refit between steps frees by default: the stiffness scale and the damping. One
+#: run's holds so far (f_r, Q and the stretch at one or a few voltages, seconds each) fix
+#: these two within a second; with the whole `DEFAULT_FREE` the Fisher test admits up to
+#: six from one hold, and the least squares then often fails to converge within its budget
+#: (after tens of seconds; measured on the virtual bench).
+STEP_FREE = ("mu_alpha_Pa", "damping_ratio")
+#: The worker's niceness: below the acquisition, which must never wait for the CPU.
+WORKER_NICE = 10
 
 
 @dataclass(frozen=True)
@@ -100,7 +109,7 @@ def _refit(
         if not sessions:
             raise ConfigError("no locked rows on a steady voltage yet")
         refit = refit_film(setup.start, present, setup.free, sessions)
-        if refit is None:
+        if refit is None or not refit.values:
             return StepRefit(
                 None,
                 f"refit {label}: the data so far determine none of {', '.join(setup.free)}; {kept}",
@@ -130,6 +139,9 @@ def _refit(
 
 def _worker(setup: _Setup, inbox: Any, outbox: Any) -> None:
     """The refit process: keep the run's record, refit on request, until told to stop."""
+    if hasattr(os, "nice"):  # POSIX: the acquisition comes first
+        with contextlib.suppress(OSError):
+            os.nice(WORKER_NICE)
     hv: list[np.ndarray] = []
     disp: list[np.ndarray] = []
     rows: list[np.ndarray] = []
@@ -248,7 +260,7 @@ class StepLearning:
 
     @classmethod
     def prepare(
-        cls, start_path: Path, sessions: list[str], free: tuple[str, ...] = DEFAULT_FREE
+        cls, start_path: Path, sessions: list[str], free: tuple[str, ...] = STEP_FREE
     ) -> StepLearning:
         """Read the start film and the sessions given (one-line ConfigError for a bad one,
         as `labrig model fit`) and fit those before the run; a fit that fails keeps the
@@ -264,8 +276,8 @@ class StepLearning:
         except (FitFailed, ModelError, ValueError, ArithmeticError, np.linalg.LinAlgError) as exc:
             learning.before = f"fit of {names} failed ({exc}); the start film is used"
             return learning
-        if refit is None:
-            learning.before = f"{names} determine none of {', '.join(free)}; the start film"
+        if refit is None or not refit.values:
+            learning.before = f"{names} determine none of {', '.join(free)}; the start film is used"
             return learning
         learning.present = refit.film
         shown = ", ".join(f"{n} = {v:.4g} ± {s:.2g}" for n, (v, s) in refit.values.items())
