@@ -203,3 +203,53 @@ def test_a_run_refitted_between_steps_centres_the_next_band_on_the_film(far, tmp
     assert out.truth_Hz is not None
     assert np.max(np.abs(out.rows["freq_Hz"][at] - out.truth_Hz[at])) < 0.2
     assert json.dumps(out.summary()["refits"])
+
+
+def test_the_command_line_refits_between_steps_and_refuses_a_ramp(far, tmp_path, capsys) -> None:
+    """`labrig track --refit-each-step --refit-from`: the run starts at the fitted film's
+    resonance (no search: the session given knew it) and refits after the first step; with
+    a ramp, one line and exit 2, no file."""
+    from labrig.cli import main
+
+    config, session = far
+    out = tmp_path / "t.h5"
+    args = [
+        "track",
+        "--config",
+        str(config),
+        "--ac-V",
+        "100",
+        "--steps",
+        "1000,2000",
+        "--hold-s",
+        "4",
+        "--refit-each-step",
+        "--refit-from",
+        str(session),
+        "--out",
+        str(out),
+        "--json",
+    ]
+    assert main(args) == 0
+    summary = json.loads(capsys.readouterr().out)
+    assert summary["exit_status"] == "success"
+    assert len(summary["refits"]) == 1 and "refit after 1000 V" in summary["refits"][0]
+    events = open_session(out).events
+    assert not any("searching" in m for _, _, m in events)
+    assert "refit_each_step = true" in open_session(out).attrs["config"]
+    ramp = [
+        "track",
+        "--config",
+        str(config),
+        "--ac-V",
+        "100",
+        "--ramp",
+        "1000:2000@100",
+        "--refit-each-step",
+        "--out",
+        str(tmp_path / "r.h5"),
+    ]
+    assert main(ramp) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "--refit-each-step" in err[0] and "--steps" in err[0]
+    assert not (tmp_path / "r.h5").exists()
