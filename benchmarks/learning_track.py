@@ -193,7 +193,8 @@ def bench_learning_track() -> list[BenchResult]:
         for lab in ("without", "refits", "given")
     }
     refits = [f for lab in ("refits", "given") for r in of(lab) for f in r["refits"]]  # type: ignore
-    failed = sum(f["failed"] for f in refits)
+    unused = sum("not used" in f["message"] for f in refits)
+    failed = sum(f["failed"] for f in refits) - unused
     seconds = [f["seconds"] for f in refits if math.isfinite(f["seconds"])]
     ratio_refits = know("refits") / know("without")
     ratio_given = know("given") / know("without")
@@ -256,7 +257,18 @@ def bench_learning_track() -> list[BenchResult]:
             ),
             "s",
         ),
-        BenchResult("refits that failed", failed, f"of {len(refits)}", "0", failed == 0),
+        BenchResult(
+            "refits that failed (no fit: the film in use stays)",
+            failed,
+            f"of {len(refits)}",
+            "0",
+            failed == 0,
+        ),
+        BenchResult(
+            "refits not used: f_r at the locked voltage > 1/4 band off the lock",
+            unused,
+            f"of {len(refits)}",
+        ),
         BenchResult(
             "refits' wall time, median", float(np.median(seconds)) if seconds else math.nan, "s"
         ),

@@ -193,14 +193,17 @@ class RefitBetweenSteps:
                 plan.hold_programme(True)
                 self._held_from = block.start_index
                 self._held_since = self.clock()
-        elif (
-            self._held_from is not None
-            and self.clock() - self._held_since > REFIT_WAIT_S
-        ):
-            records.append(Event(now, "warning", (
-                f"tracking: the refit is still running after {REFIT_WAIT_S:g} s; the "
-                "next step starts with the film in use, the refit applies when it is in"
-            )))
+        elif self._held_from is not None and self.clock() - self._held_since > REFIT_WAIT_S:
+            records.append(
+                Event(
+                    now,
+                    "warning",
+                    (
+                        f"tracking: the refit is still running after {REFIT_WAIT_S:g} s; the "
+                        "next step starts with the film in use, the refit applies when it is in"
+                    ),
+                )
+            )
             self._release_at(now)
         self._centre()
         return records
@@ -218,9 +221,9 @@ class RefitBetweenSteps:
                 self._generation += 1
                 records.append(Event(now, "info", f"tracking: {result.message}"))
             else:
-                self.steps[-1] = replace(result, failed=True)
-                records.append(Event(now, "warning", f"tracking: {result.message}; not used: "
-                                     f"{problem}; the previous film stays in use"))
+                message = f"{result.message}; not used: {problem}; the previous film stays in use"
+                self.steps[-1] = replace(result, failed=True, message=message)
+                records.append(Event(now, "warning", f"tracking: {message}"))
         if self._held_from is not None:
             self._release_at(now)
         return records
@@ -237,8 +240,7 @@ class RefitBetweenSteps:
         if abs(off) <= REFIT_AGREE_BAND * self.plan.s.band_Hz:
             return None
         return (
-            f"its f_r at {level:g} V is {off:+.2f} Hz off the locked loop's "
-            f"{last.freq_Hz:.2f} Hz"
+            f"its f_r at {level:g} V is {off:+.2f} Hz off the locked loop's {last.freq_Hz:.2f} Hz"
         )
 
     def _release_at(self, now: float) -> None:
@@ -394,9 +396,7 @@ def plan_start(bench: Bench, settings: TrackSettings) -> Start:
     prediction = predict(bench, p.start_V, settings.ac_V)
     damping = planning_damping(bench)
     if prediction is None:
-        raise ModelError(
-            f"tracking: the model has no resonance at {p.start_V:g} V to start from"
-        )
+        raise ModelError(f"tracking: the model has no resonance at {p.start_V:g} V to start from")
     method, _ = history_method(bench.model, p.start_V, settings.ac_V, damping)
     return Start(prediction.resonance_Hz, prediction.q, method, damping)
 
