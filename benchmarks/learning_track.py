@@ -1,5 +1,7 @@
-"""Learning within one tracking run: a refit between its voltage steps (`refit_each_step`),
-and a session measured before given to it (`--refit-from`), against the same run without.
+"""Refits between a tracking run's voltage steps, with and without a session given, timed.
+
+A refit between the steps (`refit_each_step`), and a session measured before given to it
+(`--refit-from`), against the same run without.
 
 The plant's film is a seeded hidden draw made `STIFFER` in μ_α (benchmarks/learning.py's
 `far_bench`, seeds `SEEDS`): its resonance ≈ 34 Hz above the start model's at every
