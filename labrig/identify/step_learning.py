@@ -27,13 +27,13 @@ import multiprocessing
 import os
 import queue
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from labrig.identify.datasets import SessionData, session_data
+from labrig.identify.datasets import BIN_S, SessionData, session_data
 from labrig.identify.fit import FitFailed
 from labrig.identify.learning import refit_film
 from labrig.identify.parameters import Film
@@ -78,6 +78,16 @@ def offsets_hz(start: Film, film: Film, voltages_V: tuple[float, ...]) -> dict[f
     }
 
 
+def finite(data: SessionData) -> SessionData:
+    """The run's data sets whose every value and σ is finite: a hold's first bin has no
+    scatter of its own to take σ from until the level has a few batches (a refit then
+    waits for the next hold)."""
+    kept = tuple(
+        s for s in data.datasets if np.all(np.isfinite(s.value)) and np.all(np.isfinite(s.sigma))
+    )
+    return replace(data, datasets=kept)
+
+
 def _refit(
     setup: _Setup,
     present: Film,
@@ -104,10 +114,12 @@ def _refit(
             {},
             track,
         )
-        own = session_data(session)
+        own = finite(session_data(session))
         sessions = [*setup.given, own] if own.datasets else list(setup.given)
         if not sessions:
-            raise ConfigError("no locked rows on a steady voltage yet")
+            raise ConfigError(
+                f"no {BIN_S:g} s bin of locked rows on a steady voltage with its scatter yet"
+            )
         refit = refit_film(setup.start, present, setup.free, sessions)
         if refit is None or not refit.values:
             return StepRefit(

@@ -253,3 +253,25 @@ def test_the_command_line_refits_between_steps_and_refuses_a_ramp(far, tmp_path,
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "--refit-each-step" in err[0] and "--steps" in err[0]
     assert not (tmp_path / "r.h5").exists()
+
+
+def test_a_set_without_its_own_scatter_yet_is_left_out() -> None:
+    """A hold's first bins have no σ of their own (NaN): such a set is not fitted (the
+    least squares' SVD fails on it), the others are."""
+    from labrig.identify.datasets import DataSet, History, SessionData
+    from labrig.identify.step_learning import finite
+
+    one = np.ones(2)
+
+    def data_set(kind: str, sigma: np.ndarray) -> DataSet:
+        return DataSet(kind, "run.h5", one, one, one, one, sigma)
+
+    params = load_actuator(Path(__file__).parents[3] / "configs" / "actuators" / "li2021.toml")
+    data = SessionData(
+        Path("run.h5"),
+        "tracking",
+        params,
+        History(one, one, None),
+        (data_set("f_track", np.array([np.nan, np.nan])), data_set("q", np.array([0.6, 0.6]))),
+    )
+    assert [s.kind for s in finite(data).datasets] == ["q"]
