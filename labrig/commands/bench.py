@@ -2,7 +2,8 @@
 
 Every benchmark's figures go to `<results>/<module>.json` (labrig/benchmark_results.py);
 the exit code is 1 when a target was missed, so CI fails on it. `--report` makes
-docs/performance.md from the results files and copies their charts into docs/images/.
+docs/performance.md and a page per benchmark in docs/performance/ from the results files,
+and copies their charts into docs/images/.
 """
 
 from __future__ import annotations
@@ -32,8 +33,8 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="where the results files and charts go "
                         "(default: <benchmark folder>/results)")
     p.add_argument("--report", action="store_true",
-                   help="run nothing: make docs/performance.md from the results files and copy "
-                        "their charts into docs/images/")
+                   help="run nothing: make docs/performance.md and docs/performance/*.md from "
+                        "the results files and copy their charts into docs/images/")
     p.add_argument("--docs", type=Path, default=None, metavar="DIR",
                    help="the docs folder --report writes into (default: docs/ of the checkout)")
     p.add_argument("--json", action="store_true", help="print JSON")
@@ -88,7 +89,7 @@ def run_bench(args: argparse.Namespace) -> int:
 
 
 def _report(directory: Path, results_dir: Path, docs: Path) -> int:
-    from labrig.reports.performance import copy_images, render
+    from labrig.reports.performance import copy_images, render, write_pages
 
     if not results_dir.is_dir():
         print(f"labrig bench: error: results folder {results_dir} not found (run labrig bench "
@@ -99,12 +100,9 @@ def _report(directory: Path, results_dir: Path, docs: Path) -> int:
     except ValueError as exc:  # json.JSONDecodeError too
         print(f"labrig bench: error: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
-    page = docs / "performance.md"
-    page.parent.mkdir(parents=True, exist_ok=True)
-    tmp = page.with_suffix(".md.part")
-    tmp.write_text(render(results, directory), encoding="utf-8")
-    tmp.replace(page)
+    written = write_pages(render(results, directory), docs)
     copied = copy_images(results_dir, docs / "images")
-    print(f"wrote {page} from {len(results)} results file(s); copied {len(copied)} chart(s) "
-          f"into {docs / 'images'}", file=sys.stderr)
+    print(f"wrote {docs / 'performance.md'} and {len(written) - 1} benchmark page(s) from "
+          f"{len(results)} results file(s); copied {len(copied)} chart(s) into "
+          f"{docs / 'images'}", file=sys.stderr)
     return 0

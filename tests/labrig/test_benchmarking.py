@@ -151,11 +151,20 @@ def test_the_report_is_the_results_files_and_copies_the_charts(tmp_path) -> None
     main(["bench", "--dir", str(benches), "--quick", "--results", str(results)])
     assert main(["bench", "--dir", str(benches), "--results", str(results), "--report",
                  "--docs", str(docs)]) == 0
-    page = (docs / "performance.md").read_text()
-    assert page == render(load_all(results), benches)
-    assert "| fine | 1.5 ms | < 2 ms | ok |" in page
-    assert "| missed | 3 x | >= 4 | MISSED |" in page
-    assert "A figure that meets its target." in page
+    pages = render(load_all(results), benches)
+    for relative, text in pages.items():
+        assert (docs / relative).read_text() == text
+    good = (docs / "performance" / "good.md").read_text()
+    bad = (docs / "performance" / "bad.md").read_text()
+    assert "| fine | 1.5 ms | < 2 ms | ok |" in good
+    assert "| missed | 3 x | >= 4 | MISSED |" in bad
+    assert "A figure that meets its target." in (docs / "performance.md").read_text()
+    # the first page lists the miss, and a benchmark's page left from an earlier report goes
+    assert "| missed | 3 x | >= 4 |" in (docs / "performance.md").read_text()
+    (docs / "performance" / "gone.md").write_text("left over")
+    assert main(["bench", "--dir", str(benches), "--results", str(results), "--report",
+                 "--docs", str(docs)]) == 0
+    assert not (docs / "performance" / "gone.md").exists()
     assert (docs / "images" / "chart.png").read_bytes() == b"png"
     assert main(["bench", "--dir", str(benches), "--results", str(tmp_path / "none"),
                  "--report", "--docs", str(docs)]) == 2
