@@ -92,6 +92,17 @@ class History:
 
 
 @dataclass(frozen=True)
+class Common:
+    """An error common to a data set's points with a fixed shape per point: the points are
+    moved by β·sigma·shape, β with a unit Gaussian prior (a delay of the acquisition chain,
+    a parasitic capacitance: `labrig.identify.sweep_curves`)."""
+
+    name: str
+    sigma: float  # the prior's σ, in the nuisance's own unit (s, F)
+    shape: np.ndarray  # ∂(value)/∂(nuisance) per point
+
+
+@dataclass(frozen=True)
 class DataSet:
     """One kind of recorded quantity from one session."""
 
@@ -116,6 +127,12 @@ class DataSet:
     #: film, docs/decisions/0045): a set of many points whose σ come from their own scatter;
     #: a one-point set has no scatter to fit one from
     noise_scale: bool = False
+    #: the drive frequency of each point (the response curve, the capacitance)
+    freq_Hz: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    #: common errors with a shape of their own (`Common`), fitted as nuisance parameters
+    commons: tuple[Common, ...] = ()
+    #: the model that predicts this set where it is not the kind's (`residuals.MODEL_USED`)
+    model: str = ""
 
     @property
     def levels(self) -> np.ndarray:
@@ -137,6 +154,9 @@ class SessionData:
     actuator: ActuatorParams  # the film the bench believed (recorded with the session)
     history: History
     datasets: tuple[DataSet, ...]
+    #: one line per data set the session could hold and does not give the fit: absent,
+    #: not resolved, or not predicted by a model the fit evaluates (and why)
+    notes: tuple[str, ...] = ()
 
 
 def session_files(paths: list[str] | list[Path]) -> list[tuple[Path, bool]]:

@@ -182,7 +182,9 @@ class Learner:
         return step
 
     def _refit(self, session: Path, began: float) -> LearnStep:
-        problem = load_problem(self.start_path, [str(session)], self.settings.free, None)
+        problem = load_problem(
+            self.start_path, [str(session)], self.settings.free, None, curves=False
+        )
         if self.start is None:
             self.start = problem.start
         self.sessions += problem.sessions

@@ -11,7 +11,10 @@ The cheapest adequate model per data set (the scene choice of the fit):
   extrapolates to vanishing amplitude); harmonic balance is not needed at these drives;
 - Q: 1/(2ζ_d);
 - static stretch: L1·(λ_eq(t) − λ_eq(0 V, at the laser's zero)) plus the vibration's mean
-  shift.
+  shift;
+- a sweep's response curve and capacitance: the linear response along the history, small
+  signal or about the backbone at the measured amplitude, whichever is adequate
+  (`labrig.identify.linear_curves`, chosen per set by `labrig.identify.sweep_curves`).
 """
 
 from __future__ import annotations
@@ -23,6 +26,7 @@ import numpy as np
 
 from labrig.identify.datasets import DataSet, SessionData
 from labrig.identify.history import FilmAlongHistory
+from labrig.identify.linear_curves import predict_capacitance, predict_curve
 from labrig.identify.parameters import Film
 from labrig.models import FullModel
 
@@ -34,7 +38,20 @@ MODEL_USED = {
     "q": "1/(2 ζ_d)",
     "stretch": "creep model along the voltage history, static equilibrium + vibration's mean",
     "f_published": "small-signal at the fresh film (ζ = λ1p)",
+    "curve": "linear response along the voltage history (the set says which)",
+    "capacitance": "C(λ) + Φ_DC·C′(λ)·h(ω), the linear response along the voltage history",
 }
+
+
+def models_used(sets: list[DataSet]) -> dict[str, str]:
+    """The model of each kind of data set, by kind (a set naming its own model: by name)."""
+    out: dict[str, str] = {}
+    for d in sorted(sets, key=lambda d: d.kind):
+        if d.model:
+            out[d.name] = d.model
+        else:
+            out.setdefault(d.kind, MODEL_USED[d.kind])
+    return out
 
 
 def predict(film: Film, sessions: list[SessionData]) -> list[np.ndarray]:
@@ -58,6 +75,10 @@ def _predict_one(film: Film, along: FilmAlongHistory | None, d: DataSet) -> np.n
     if d.kind == "q":
         return np.full(len(d), 1.0 / (2.0 * film.damping_ratio))
     assert along is not None
+    if d.kind == "curve":
+        return predict_curve(film, along, d)
+    if d.kind == "capacitance":
+        return predict_capacitance(film, along, d)
     ex = along.expansion(d.time_s, d.phi_rms_V)
     if d.kind == "f_track":
         return ex.backbone_Hz(d.amplitude)
@@ -79,6 +100,8 @@ class Nuisance:
     sigma: float
     relative: bool
     name: str
+    #: a fixed per-point shape: the points move by β·sigma·shape (`datasets.Common`)
+    shape: np.ndarray | None = None
 
 
 def nuisances(sets: list[DataSet]) -> list[Nuisance]:
@@ -92,6 +115,9 @@ def nuisances(sets: list[DataSet]) -> list[Nuisance]:
             for level in np.unique(d.levels):
                 out.append(Nuisance(j, d.levels == level, d.level_systematic, False,
                                     f"offset of {d.name} at {level * 100} V"))
+        for c in d.commons:
+            out.append(Nuisance(j, np.ones(len(d), bool), c.sigma, False,
+                                f"{c.name} of {d.name}", np.asarray(c.shape, float)))
     return out
 
 
@@ -160,6 +186,8 @@ class Residuals:
             p = preds[nu.dataset]
             if nu.relative:
                 p[nu.mask] *= 1 + beta * nu.sigma
+            elif nu.shape is not None:
+                p[nu.mask] += beta * nu.sigma * nu.shape[nu.mask]
             else:
                 p[nu.mask] += beta * nu.sigma
         parts = []
@@ -188,6 +216,8 @@ class Residuals:
         sigmas = self.sigmas()
         for k, nu in enumerate(self.nuisance):
             scale = preds[nu.dataset] if (nu.relative and preds is not None) else 1.0
+            if nu.shape is not None:
+                scale = nu.shape
             col = np.where(nu.mask, nu.sigma * scale / sigmas[nu.dataset], 0.0)
             jac[starts[nu.dataset] : starts[nu.dataset + 1], k] = self.whiten(nu.dataset, col)
             jac[self.n_points + k, k] = 1.0

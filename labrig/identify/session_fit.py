@@ -14,6 +14,7 @@ from labrig.identify.datasets import SessionData, read_session, session_files
 from labrig.identify.fit import FitResult, fit_film
 from labrig.identify.parameters import PARAMETERS, Film
 from labrig.identify.published import read_published
+from labrig.identify.sweep_curves import with_curves
 from labrig.models import ActuatorParams, ConfigError, load_actuator
 from labrig.models.config_reader import ConfigReader
 
@@ -46,9 +47,12 @@ def load_problem(
     free: tuple[str, ...],
     damping: float | None,
     series: str | None = None,
+    curves: bool = True,
 ) -> FitProblem:
     """Sessions (files or campaign folders) and published-points CSVs (`series`: the rows
-    whose series contains it) against the start actuator."""
+    whose series contains it) against the start actuator. `curves`: a sweep's whole
+    response curve and its capacitance too (`labrig.identify.sweep_curves`), not only its
+    f_r and Q."""
     params = load_actuator(start_path)
     start_damping = damping if damping is not None else _fitted_damping(start_path)
     if not 0 < start_damping < 1:
@@ -61,6 +65,8 @@ def load_problem(
     skipped: list[tuple[Path, str]] = []
     for f, in_folder in files:
         s = read_session(f)
+        if curves:
+            s = with_curves(s)
         if not s.datasets:
             why = ("holds no quantity the model predicts (no locked tracking rows on a "
                    "steady voltage, no successful sweep fit)")

@@ -1,0 +1,380 @@
+"""A sweep's whole response curve and its capacitance, read as data sets for the film fit.
+
+**The response curve** (`curve`): each point's displacement per volt of the measured HV
+at its frequency, X = amplitude·e^{i·phase}/ac_measured, as its in-phase and quadrature
+parts (all the in-phase parts first, then the quadrature parts, each in time order). Its
+σ per part is the point's own `stderr_m` (the lock-in's: the spread of the sub-blocks'
+ratios, so the HV monitor's noise counts) over the measured AC. Common errors: the laser's
+calibration (a scale, `LASER_SCALE_SYSTEMATIC`) and the laser's delay behind the HV monitor
+(`LASER_DELAY_S`, a rotation e^{−iωτ}, linear in τ about 0).
+
+**The capacitance** (`capacitance`): the amplifier's current monitor carries
+I = d(C·V)/dt. At each point the current's and the HV monitor's fundamentals over the
+point's own span (the same lock-in, `labrig.measure.lockin`) give C̃ = I/(iωV): with the
+film vibrating, C̃ = C(λ) + Φ_DC·C′(λ)·λ/V, the capacitance plus a motional part that at
+resonance is larger than it. σ per part: the spread of the sub-blocks' ratios I/V (the
+lock-in's `transfer_stderr`) over ωV. A point is resolved where |I| is at least
+`RESOLVED` times that σ; a sweep with no resolved point gives one line instead of a set.
+The current's delay behind the HV monitor (on the virtual bench half a sample: the plant
+differentiates the charge backwards; on a card, its channels' skew and the monitor's
+bandwidth) turns the large motional part into the quadrature; it is estimated from the
+sweep itself, model-free, and taken out: C̃·e^{iωτ} = a + b·X with a and b real (the
+capacitance, and Φ_DC·C′/L1 times the laser's scale) fixes τ (`current_delay`). What is
+left of it, the current monitor's calibration (`CURRENT_SCALE_SYSTEMATIC`) and the cable's
+capacitance (`PARASITIC_SIGMA_F`) are the set's common errors.
+
+**Which model** (`adequate_model`): the linear (small-signal) response at the point's
+effective voltage, where the vibration's backbone shift at the measured amplitude moves
+no point by more than `LINEAR_SIGMA` of its σ; else the linear response about the backbone
+at each point's measured amplitude, where the next order (that shift's effect times its
+relative size) stays below `LINEAR_SIGMA`; else the drive is large, only harmonic balance
+would predict the curve, and the set is not used (one line says so: a harmonic-balance
+solve per point and per film is more than a fit of hundreds of evaluations affords).
+The choice is made once, with the film the session recorded and the sweep's own Q.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.optimize import least_squares
+
+from labrig.identify.datasets import (
+    LASER_SCALE_SYSTEMATIC,
+    Common,
+    DataSet,
+    History,
+    SessionData,
+    _finite,
+)
+from labrig.identify.history import FilmAlongHistory
+from labrig.identify.linear_curves import (
+    MODEL_LINEAR,
+    MODEL_QUASI,
+    film_capacitance_F,
+    stretch_per_volt,
+)
+from labrig.identify.parameters import Film
+from labrig.measure.lockin import LockinError, analyse_many, transfer_stderr
+from labrig.models import ActuatorParams, FullModel, equilibrium
+from labrig.session.store import Session, open_session
+
+#: σ of the laser's delay behind the HV monitor (s): the LK-G's sampling cycle at its
+#: fastest (20 µs) doubled for its analog output ([R]: verify on the bench).
+LASER_DELAY_S = 40e-6
+#: The drive's AC as the actuator has it over the HV monitor's reading of it at f
+#: (relative): the monitor's gain at f against its gain at DC ([R]: its bandwidth). On the
+#: virtual bench the plant drives the film with the samples' linear interpolation, whose
+#: fundamental is (ω·dt)²/12 below the samples' (0.76 % at 240 Hz and 5 kS/s, 0.05 % at
+#: 20 kS/s).
+DRIVE_AC_SCALE = 0.01
+#: The current monitor's calibration (relative), unverified ([R]: 2 mA/V nominal).
+CURRENT_SCALE_SYSTEMATIC = 0.01
+#: The cable's and the amplifier output's capacitance in parallel with the film (F): a
+#: metre or two of HV cable, not measured by the bench.
+PARASITIC_SIGMA_F = 300e-12
+#: A current point is resolved where |I| ≥ this × its σ (a capacitance to 10 %).
+RESOLVED = 10.0
+#: The linear model is adequate where what it neglects moves no point by more than this
+#: many of its σ.
+LINEAR_SIGMA = 0.3
+#: The prior of the residual current delay, in units of its estimate's σ (weak: the fit
+#: determines it again from the same data).
+DELAY_PRIOR_FACTOR = 3.0
+
+
+@dataclass(frozen=True)
+class SweepPoints:
+    """A sweep's points in time order, with what each one's own span of /raw says."""
+
+    t: np.ndarray
+    freq: np.ndarray
+    dc: np.ndarray  # the HV monitor's mean over the span
+    phi: np.ndarray  # its rms: the effective static voltage
+    x: np.ndarray  # displacement per volt (complex, m/V)
+    sx: np.ndarray  # σ of each part (m/V)
+    amp: np.ndarray  # displacement amplitude (m)
+    start: np.ndarray
+    stop: np.ndarray
+
+
+def with_curves(data: SessionData) -> SessionData:
+    """A sweep's data sets with its curve and capacitance added (and a line for each that
+    is not): read only where the sweep's own fit gave its f_r (a session without that is
+    one the fit skips or refuses as before)."""
+    if data.kind != "sweep" or not any(d.kind == "f_sweep" for d in data.datasets):
+        return data
+    sets, notes = curve_sets(open_session(data.path), data.history, data.actuator)
+    return dataclasses.replace(
+        data,
+        datasets=data.datasets + tuple(d for d in sets if len(d)),
+        notes=data.notes + tuple(notes),
+    )
+
+
+def curve_sets(
+    session: Session, history: History, actuator: ActuatorParams
+) -> tuple[list[DataSet], list[str]]:
+    """The sweep's response curve and capacitance (those it resolves and a model the fit
+    evaluates predicts), and one line for each that is not given to the fit."""
+    name = str(session.path)
+    short = session.path.name
+    pts = sweep_points(session)
+    if pts is None:
+        return [], [
+            f"curve ({short}): absent: no point with a measured AC and a finite "
+            "amplitude, phase and σ (a format-1 file records no measured AC)"
+        ]
+    q = session.analysis.get("q")
+    damping = 0.5 / float(q) if _finite(q) and float(q) > 0.5 else 0.05
+    model, why = adequate_model(Film(actuator, damping), history, pts)
+    if model is None:
+        return [], [f"curve ({short}): not used: {why}", f"capacitance ({short}): not used: {why}"]
+    out = [_curve_set(name, pts, actuator.L1_m, model)]
+    notes: list[str] = []
+    cap, note = _capacitance_set(session, name, pts, actuator, model)
+    if cap is not None:
+        out.append(cap)
+    if note:
+        notes.append(f"capacitance ({short}): {note}")
+    return out, notes
+
+
+def sweep_points(session: Session) -> SweepPoints | None:
+    p = session.points
+    if p.size == 0 or "ac_measured_V" not in (p.dtype.names or ()):
+        return None
+    ok = (
+        np.isfinite(p["amplitude_m"])
+        & np.isfinite(p["phase_rad"])
+        & np.isfinite(p["stderr_m"])
+        & (p["stderr_m"] > 0)
+        & np.isfinite(p["ac_measured_V"])
+        & (p["ac_measured_V"] > 0)
+        & (p["stop_index"] > p["start_index"])
+    )
+    p = p[ok]
+    if p.size < 3:
+        return None
+    p = p[np.argsort(p["start_index"], kind="stable")]
+    fs = session.sample_rate_Hz
+    hv = session.raw["hv_monitor_V"]
+    dc = np.array(
+        [float(np.mean(hv[a:b])) for a, b in zip(p["start_index"], p["stop_index"], strict=True)]
+    )
+    phi = np.array(
+        [
+            float(np.sqrt(np.mean(hv[a:b] ** 2)))
+            for a, b in zip(p["start_index"], p["stop_index"], strict=True)
+        ]
+    )
+    v = p["ac_measured_V"]
+    return SweepPoints(
+        t=0.5 * (p["start_index"] + p["stop_index"]) / fs,
+        freq=np.asarray(p["frequency_Hz"], float),
+        dc=dc,
+        phi=phi,
+        x=p["amplitude_m"] * np.exp(1j * p["phase_rad"]) / v,
+        sx=p["stderr_m"] / v,
+        amp=np.asarray(p["amplitude_m"], float),
+        start=np.asarray(p["start_index"], int),
+        stop=np.asarray(p["stop_index"], int),
+    )
+
+
+def adequate_model(film: Film, history: History, pts: SweepPoints) -> tuple[str | None, str]:
+    """(the cheapest model adequate for the curve, why not) at `film`: `MODEL_LINEAR`,
+    `MODEL_QUASI`, or None with the reason."""
+    along = FilmAlongHistory(FullModel(film.params), history)
+    a = pts.amp / film.params.L1_m
+    lin = stretch_per_volt(film, along, pts.t, pts.phi, pts.dc, pts.freq, None)
+    quasi = stretch_per_volt(film, along, pts.t, pts.phi, pts.dc, pts.freq, a)
+    if not (np.all(np.isfinite(lin)) and np.all(np.isfinite(quasi))):
+        return None, "the recorded film has no equilibrium at the sweep's voltage"
+    shift = film.params.L1_m * np.abs(quasi - lin)
+    first = float(np.max(shift / pts.sx))
+    if first <= LINEAR_SIGMA:
+        return MODEL_LINEAR, ""
+    second = float(np.max(shift / pts.sx * np.abs(quasi - lin) / np.abs(lin)))
+    if second <= LINEAR_SIGMA:
+        return MODEL_QUASI, ""
+    return None, (
+        f"the drive is large (the vibration's backbone moves the response by up to "
+        f"{first:.3g} σ, the next order by {second:.3g} σ > {LINEAR_SIGMA:g}): only harmonic "
+        "balance would predict it, which the fit does not evaluate (one solve per point and "
+        "per film evaluation)"
+    )
+
+
+def _curve_set(name: str, pts: SweepPoints, L1_m: float, model: str) -> DataSet:
+    w = 2 * math.pi * pts.freq
+    x = pts.x
+    delay = np.concatenate([w * x.imag, -w * x.real])  # ∂(X e^{−iωτ})/∂τ at τ = 0
+    return DataSet(
+        "curve",
+        name,
+        _twice(pts.t),
+        _twice(pts.phi),
+        _twice(pts.dc),
+        np.concatenate([x.real, x.imag]),
+        _twice(pts.sx),
+        _twice(pts.amp / L1_m),
+        systematic=math.hypot(LASER_SCALE_SYSTEMATIC, DRIVE_AC_SCALE),
+        relative=True,
+        noise_scale=True,
+        freq_Hz=_twice(pts.freq),
+        commons=(Common("laser delay", LASER_DELAY_S, delay),),
+        model=model,
+    )
+
+
+@dataclass(frozen=True)
+class CurrentPoints:
+    """The current monitor's reading at each point: C̃ = I/(iωV), its σ per part, |I| and
+    the σ of I (A)."""
+
+    c: np.ndarray
+    sc: np.ndarray
+    current_A: np.ndarray
+    noise_A: np.ndarray
+
+
+def current_points(session: Session, pts: SweepPoints) -> CurrentPoints | None:
+    """The lock-in of the current and the HV monitors over each point's span."""
+    cur, hv = session.raw["current_monitor_A"], session.raw["hv_monitor_V"]
+    fs = session.sample_rate_Hz
+    c, sc, amp, noise = [], [], [], []
+    for a, b, f in zip(pts.start, pts.stop, pts.freq, strict=True):
+        seg = cur[a:b]
+        if not np.all(np.isfinite(seg)):
+            return None
+        try:
+            hc, hh = analyse_many([seg, hv[a:b]], fs, float(f), int(a))
+        except LockinError:
+            return None
+        w = 2 * math.pi * float(f)
+        s_i = transfer_stderr(hc, hh)  # A, per part, counting the HV monitor's noise
+        c.append(hc.fundamental / hh.fundamental / (1j * w))
+        sc.append(s_i / hh.amplitude / w)
+        amp.append(hc.amplitude)
+        noise.append(s_i)
+    return CurrentPoints(np.asarray(c), np.asarray(sc), np.asarray(amp), np.asarray(noise))
+
+
+@dataclass(frozen=True)
+class CurrentDelay:
+    """C̃·e^{iωτ} = a + b·X fitted: the delay τ (s) and its σ, the capacitance a (F) and
+    the motional part per displacement per volt b (F·V/m)."""
+
+    delay_s: float
+    delay_stderr_s: float
+    capacitance_F: float
+    motional: float
+
+
+def current_delay(c: np.ndarray, sc: np.ndarray, x: np.ndarray, freq: np.ndarray) -> CurrentDelay:
+    """The current's delay behind the HV monitor, from C̃·e^{iωτ} = a + b·X with a, b
+    real, by weighted least squares over (a, b, τ); σ scaled by √χ²_red where above 1."""
+    w = 2 * math.pi * freq
+
+    def fun(z: np.ndarray) -> np.ndarray:
+        r = (c * np.exp(1j * w * z[2]) - z[0] - z[1] * x) / sc
+        return np.concatenate([r.real, r.imag])
+
+    design = np.column_stack([np.ones_like(x), x])
+    design = np.vstack([design.real, design.imag]) / np.concatenate([sc, sc])[:, None]
+    ab = np.linalg.lstsq(
+        design, np.concatenate([c.real, c.imag]) / np.concatenate([sc, sc]), rcond=None
+    )[0]
+    scale = np.array([abs(ab[0]) or 1e-9, abs(ab[1]) or 1.0, 1e-5])
+    sol = least_squares(fun, np.array([ab[0], ab[1], 0.0]), x_scale=scale)
+    jac = sol.jac
+    cov = np.linalg.pinv(jac.T @ jac)
+    chi2 = float(np.sum(sol.fun**2)) / max(1, sol.fun.size - 3)
+    return CurrentDelay(
+        float(sol.x[2]),
+        float(math.sqrt(cov[2, 2] * max(1.0, chi2))),
+        float(sol.x[0]),
+        float(sol.x[1]),
+    )
+
+
+def _motional_per_displacement(actuator: ActuatorParams, pts: SweepPoints) -> np.ndarray:
+    """Φ_DC·C′(λ)/L1 at each point, with the recorded film's static stretch: the motional
+    part of C̃ per metre per volt of the measured curve (the shape of the drive's AC
+    scale in C̃; a few per cent off it moves that nuisance's direction only)."""
+    model = FullModel(actuator)
+    out = np.empty(pts.t.size)
+    for i, (phi, dc) in enumerate(zip(pts.phi, pts.dc, strict=True)):
+        lam = equilibrium(model, float(phi)).stretch
+        c = float(film_capacitance_F(actuator, np.array([lam]))[0])
+        out[i] = dc * 2 * c / lam / actuator.L1_m
+    return out
+
+
+def _capacitance_set(
+    session: Session, name: str, pts: SweepPoints, actuator: ActuatorParams, model: str
+) -> tuple[DataSet | None, str]:
+    L1_m = actuator.L1_m
+    got = current_points(session, pts)
+    if got is None:
+        return None, "absent: the current monitor has no finite reading over the points"
+    resolved = got.current_A > RESOLVED * got.noise_A
+    if not resolved.any():
+        k = int(np.argmax(got.current_A / got.noise_A))
+        return None, (
+            f"not resolved: current monitor noise {got.noise_A[k]:.3g} A > signal "
+            f"{got.current_A[k]:.3g} A / {RESOLVED:g}"
+        )
+    if resolved.sum() < 4:
+        return None, f"not resolved: {int(resolved.sum())} of {resolved.size} points (4 needed)"
+    keep = np.flatnonzero(resolved)
+    sub = SweepPoints(*(getattr(pts, f)[keep] for f in SweepPoints.__dataclass_fields__))
+    c, sc = got.c[keep], got.sc[keep]
+    found = current_delay(c, sc, sub.x, sub.freq)
+    tau, s_tau = found.delay_s, found.delay_stderr_s
+    w = 2 * math.pi * sub.freq
+    c = c * np.exp(1j * w * tau)
+    delay = np.concatenate([w * c.imag, -w * c.real])
+    parasitic = np.concatenate([np.ones(keep.size), np.zeros(keep.size)])
+    motional = _motional_per_displacement(actuator, sub) * sub.x  # Φ_DC·C′·h, from X
+    drive = np.concatenate([motional.real, motional.imag])
+    dropped = (
+        ""
+        if resolved.all()
+        else (
+            f"{int((~resolved).sum())} of {resolved.size} points not resolved (|I| < "
+            f"{RESOLVED:g} σ), left out"
+        )
+    )
+    text = (
+        f"{model}; the current's delay behind the HV monitor {tau * 1e6:.4g} ± "
+        f"{s_tau * 1e6:.2g} µs (estimated from the sweep, taken out)"
+    )
+    return DataSet(
+        "capacitance",
+        name,
+        _twice(sub.t),
+        _twice(sub.phi),
+        _twice(sub.dc),
+        np.concatenate([c.real, c.imag]),
+        _twice(sc),
+        _twice(sub.amp / L1_m),
+        systematic=CURRENT_SCALE_SYSTEMATIC,
+        relative=True,
+        noise_scale=True,
+        freq_Hz=_twice(sub.freq),
+        commons=(
+            Common("parasitic capacitance", PARASITIC_SIGMA_F, parasitic),
+            Common("current delay", max(DELAY_PRIOR_FACTOR * s_tau, 1e-9), delay),
+            Common("drive AC scale", DRIVE_AC_SCALE, drive),
+        ),
+        model=text,
+    ), dropped
+
+
+def _twice(a: np.ndarray) -> np.ndarray:
+    return np.concatenate([a, a])
