@@ -65,7 +65,7 @@ def run(args: argparse.Namespace) -> int:
         write_atomically,
     )
     from labrig.identify.parameters import PARAMETERS, parse_free
-    from labrig.identify.residuals import MODEL_USED, datasets
+    from labrig.identify.residuals import datasets, models_used
     from labrig.identify.session_fit import load_problem
     from labrig.identify.suggest import suggestions
 
@@ -105,8 +105,8 @@ def run(args: argparse.Namespace) -> int:
                   f"{posterior.acceptance:.2f}, τ up to {max(posterior.autocorr_steps):.1f} "
                   f"of {posterior.kept_steps} steps kept): raise --chain-steps", file=sys.stderr)
     advice = suggestions(result, problem_set.sessions)
-    kinds = sorted({d.kind for s in problem_set.sessions for d in s.datasets})
-    models = {k: MODEL_USED[k] for k in kinds}
+    models = models_used(datasets(problem_set.sessions))
+    notes = [n for s in problem_set.sessions for n in s.notes]
     text = fitted_text(start_path.read_text(encoding="utf-8"), result, problem_set.files,
                        posterior)
     write_atomically(out, text)
@@ -125,6 +125,7 @@ def run(args: argparse.Namespace) -> int:
         summary["measure_next"] = advice
         summary["report"] = report
         summary["skipped"] = [str(f) for f, _ in problem_set.skipped]
+        summary["not_used"] = notes
         print_json(summary)
         return 0
     rows: list[tuple[str, str]] = []
@@ -154,6 +155,7 @@ def run(args: argparse.Namespace) -> int:
         ("fit time", f"{result.seconds:.1f} s ({result.evaluations} model evaluations)"),
     ]
     rows += [(f"model for {k}", m) for k, m in models.items()]
+    rows += [("not used", n) for n in notes]
     rows += [("combination", c.text()) for c in result.fisher.combinations]
     for n, what in advice.items():
         rows.append((f"to identify {n}", what or "none of the standard measurements would"))

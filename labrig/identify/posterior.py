@@ -31,6 +31,7 @@ processes > 1 needs the usual `if __name__ == "__main__":` guard, as spawning do
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import multiprocessing
 import time
@@ -46,7 +47,8 @@ from labrig.identify.parameters import PARAMETERS, Film, Scaling
 from labrig.identify.residuals import Residuals
 from labrig.models import ConfigError
 
-#: Defaults: walkers, steps per walker and the steps discarded as burn-in.
+#: Defaults: walkers (or twice the sampled dimensions, where more), steps per walker and
+#: the steps discarded as burn-in.
 WALKERS = 20
 STEPS = 300
 BURN = 40
@@ -67,7 +69,7 @@ LN_SCALE_SPAN = 3.0
 
 @dataclass(frozen=True)
 class PosteriorSettings:
-    walkers: int = WALKERS
+    walkers: int | None = None  # None: `WALKERS`, or twice the sampled dimensions if more
     steps: int = STEPS
     burn: int = BURN
     processes: int = 1  # 1: the serial path
@@ -77,7 +79,7 @@ class PosteriorSettings:
         """One line (ConfigError) for settings emcee cannot run or that prove nothing (with
         `ndim` 0: what can be said before the fit, without the sampled dimensions)."""
         need = max(2 * ndim, MIN_WALKERS)
-        if self.walkers < need:
+        if self.walkers is not None and self.walkers < need:
             if ndim == 0:
                 raise ConfigError(f"labrig model fit: --walkers {self.walkers}: too few "
                                   f"(at least {MIN_WALKERS}, and twice the sampled dimensions)")
@@ -210,6 +212,9 @@ def sample_posterior(
             "so there is no posterior to sample"
         )
     s.check(target.ndim)
+    if s.walkers is None:
+        s = dataclasses.replace(s, walkers=max(WALKERS, 2 * target.ndim))
+    assert s.walkers is not None
     began = time.perf_counter()
     rng = np.random.default_rng(s.seed)
     proposal = _StudentT(target.laplace(result) * PROPOSAL_WIDEN**2, T_DOF)
