@@ -54,21 +54,37 @@ def test_a_start_file_whose_geometry_contradicts_the_sessions_is_refused(
     assert not out.exists()
 
 
-def test_every_parameter_free_from_one_sweep_is_refused(hidden_run, tmp_path, capsys):
+def test_more_free_parameters_than_data_points_are_refused(hidden_run, tmp_path, capsys):
+    """The paper's printed resonances (7 points) and every parameter (16) free."""
+    from labrig.bench.config import shipped_config
     from labrig.identify.parameters import PARAMETERS
 
+    csv = shipped_config("sim.toml").parent / "actuators" / "li2021-published.csv"
     out = tmp_path / "f.toml"
-    rc, err = run(capsys, str(hidden_run.sweep), "--actuator", str(hidden_run.start),
+    rc, err = run(capsys, str(csv), "--actuator", str(hidden_run.start),
                   "--free", ",".join(PARAMETERS), "--out", str(out))
     assert rc == 2 and one_line(err) and "cannot be identified" in err
     assert not out.exists()
 
 
-def test_a_request_the_data_cannot_answer_is_refused_after_the_fit(hidden_run, tmp_path, capsys):
-    """One sweep gives one f_r: two moduli that both set it are not determined apart."""
+def test_every_parameter_free_from_one_sweep_is_refused(hidden_run, tmp_path, capsys):
+    """A sweep's curve has more points than there are parameters, but geometry, mass and
+    material all set its resonance together: the data determine none of them apart."""
+    from labrig.identify.parameters import PARAMETERS
+
     out = tmp_path / "f.toml"
     rc, err = run(capsys, str(hidden_run.sweep), "--actuator", str(hidden_run.start),
-                  "--free", "mu_alpha_Pa,J_alpha", "--out", str(out))
+                  "--free", ",".join(PARAMETERS), "--out", str(out))
+    assert rc == 2 and one_line(err) and "determine none of the free parameters" in err
+    assert not out.exists()
+
+
+def test_a_request_the_data_cannot_answer_is_refused_after_the_fit(hidden_run, tmp_path, capsys):
+    """One sweep, 20 s at one voltage: neither branch β's Gent limit nor the creep's time
+    scale shows in it."""
+    out = tmp_path / "f.toml"
+    rc, err = run(capsys, str(hidden_run.sweep), "--actuator", str(hidden_run.start),
+                  "--free", "J_beta,tau_v_s", "--out", str(out))
     assert rc == 2 and one_line(err) and "determine none of the free parameters" in err
     assert not out.exists()
 

@@ -73,7 +73,8 @@ def test_a_bad_fit_table_is_one_line(table: str, key: str, needle: str) -> None:
 def test_one_sweep_determines_at_most_two_parameters(hidden_run: HiddenFilmRun) -> None:
     """A sweep's data sets are its f_r and its Q: two points, so at most two parameters;
     the first of the default order (μ_α) with the damping, which only Q sees."""
-    problem = load_problem(hidden_run.start, [str(hidden_run.sweep)], DEFAULT_FREE, None)
+    problem = load_problem(hidden_run.start, [str(hidden_run.sweep)], DEFAULT_FREE, None,
+                           curves=False)  # as a campaign's refit reads it
     chosen = determinable(problem.start, DEFAULT_FREE, problem.sessions)
     assert chosen == ("mu_alpha_Pa", "damping_ratio")
     assert determinable(problem.start, ("J_alpha", "mu_alpha_Pa"), problem.sessions) == (

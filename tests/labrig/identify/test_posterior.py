@@ -44,7 +44,7 @@ def test_the_posterior_agrees_with_the_least_squares_on_the_hidden_film(hidden_r
                            DEFAULT_FREE, None)
     result = problem.fit()
     post = sample_posterior(result, problem.sessions,
-                            PosteriorSettings(walkers=20, steps=50, burn=10, seed=1))
+                            PosteriorSettings(steps=50, burn=10, seed=1))
     assert post.parameters() == tuple(n for n in DEFAULT_FREE if result.identified(n))
     for n in post.parameters():
         lo, mid, hi = post.quantiles(n)
@@ -52,7 +52,7 @@ def test_the_posterior_agrees_with_the_least_squares_on_the_hidden_film(hidden_r
         assert err is not None
         assert abs(mid - result.film.value(n)) < 3 * err, n
         assert 0.3 < (hi - lo) / (2 * err) < 3.0, n
-    assert post.predictions.shape == (20 * 40, result.n_points)
+    assert post.predictions.shape == (post.walkers * 40, result.n_points)
     assert np.all(np.isfinite(post.predictions))
     assert 0.15 < post.acceptance < 0.98
 
