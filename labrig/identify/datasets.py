@@ -32,6 +32,9 @@ Each data set carries its own standard errors:
   the laser's calibration (`LASER_SCALE_SYSTEMATIC`), each level offset by
   `STRETCH_LEVEL_M`.
 
+A sweep's whole response curve and its capacitance (the current monitor) are read by
+`labrig.identify.sweep_curves.with_curves`, which adds them to what this module reads.
+
 Every session also gives its voltage history: the HV monitor's rms over `HISTORY_S`
 blocks, the effective static voltage √(Φ_DC² + Φ_AC²/2) that the creep and the
 electrostatic stiffness see.

@@ -4,24 +4,26 @@
 at its frequency, X = amplitude·e^{i·phase}/ac_measured, as its in-phase and quadrature
 parts (all the in-phase parts first, then the quadrature parts, each in time order). Its
 σ per part is the point's own `stderr_m` (the lock-in's: the spread of the sub-blocks'
-ratios, so the HV monitor's noise counts) over the measured AC. Common errors: the laser's
-calibration (a scale, `LASER_SCALE_SYSTEMATIC`) and the laser's delay behind the HV monitor
-(`LASER_DELAY_S`, a rotation e^{−iωτ}, linear in τ about 0).
+ratios, so the HV monitor's noise counts) over the measured AC. Common errors: a scale
+(the laser's calibration, `LASER_SCALE_SYSTEMATIC`, and the drive's AC as the film has it
+over the HV monitor's reading, `DRIVE_AC_SCALE`) and the laser's delay behind the HV
+monitor (`LASER_DELAY_S`, a rotation e^{−iωτ}, linear in τ about 0).
 
 **The capacitance** (`capacitance`): the amplifier's current monitor carries
 I = d(C·V)/dt. At each point the current's and the HV monitor's fundamentals over the
 point's own span (the same lock-in, `labrig.measure.lockin`) give C̃ = I/(iωV): with the
-film vibrating, C̃ = C(λ) + Φ_DC·C′(λ)·λ/V, the capacitance plus a motional part that at
-resonance is larger than it. σ per part: the spread of the sub-blocks' ratios I/V (the
+film vibrating, C̃ = C(λ) + Φ_DC·C′(λ)·λ_f/V_f, the capacitance plus a motional part that
+near resonance is larger than it. σ per part: the spread of the sub-blocks' ratios I/V (the
 lock-in's `transfer_stderr`) over ωV. A point is resolved where |I| is at least
 `RESOLVED` times that σ; a sweep with no resolved point gives one line instead of a set.
 The current's delay behind the HV monitor (on the virtual bench half a sample: the plant
 differentiates the charge backwards; on a card, its channels' skew and the monitor's
 bandwidth) turns the large motional part into the quadrature; it is estimated from the
 sweep itself, model-free, and taken out: C̃·e^{iωτ} = a + b·X with a and b real (the
-capacitance, and Φ_DC·C′/L1 times the laser's scale) fixes τ (`current_delay`). What is
-left of it, the current monitor's calibration (`CURRENT_SCALE_SYSTEMATIC`) and the cable's
-capacitance (`PARASITIC_SIGMA_F`) are the set's common errors.
+capacitance, and Φ_DC·C′/L1 times the laser's scale; each a line in time, the film
+creeping) fixes τ (`current_delay`). What is left of it, the current monitor's calibration
+(`CURRENT_SCALE_SYSTEMATIC`), the cable's capacitance (`PARASITIC_SIGMA_F`) and the drive's
+AC scale on the motional part are the set's common errors.
 
 **Which model** (`adequate_model`): the linear (small-signal) response at the point's
 effective voltage, where the vibration's backbone shift at the measured amplitude moves
@@ -275,25 +277,36 @@ class CurrentDelay:
     motional: float
 
 
-def current_delay(c: np.ndarray, sc: np.ndarray, x: np.ndarray, freq: np.ndarray) -> CurrentDelay:
-    """The current's delay behind the HV monitor, from C̃·e^{iωτ} = a + b·X with a, b
-    real, by weighted least squares over (a, b, τ); σ scaled by √χ²_red where above 1."""
+def current_delay(
+    c: np.ndarray, sc: np.ndarray, x: np.ndarray, freq: np.ndarray, t_s: np.ndarray | None = None
+) -> CurrentDelay:
+    """The current's delay behind the HV monitor, from C̃·e^{iωτ} = a + b·X with a, b real,
+    each a line in the points' time `t_s` (the film creeps during a sweep after its DC step:
+    its capacitance rose 1.1 % over the virtual bench's 20 s sweep, and a constant a reads
+    that drift, which runs with the frequency, as a delay: +0.8 µs at 5 kS/s, +1.2 µs, 3 σ,
+    at 20 kS/s), by weighted least squares; σ scaled by √χ²_red where above 1. `capacitance_F`
+    is a at the points' mean time."""
     w = 2 * math.pi * freq
+    t = np.zeros(c.size) if t_s is None else np.asarray(t_s, float) - float(np.mean(t_s))
+    span = float(np.ptp(t)) or 1.0
+    t = t / span
+    sigma = np.concatenate([sc, sc])
+
+    def model(z: np.ndarray) -> np.ndarray:
+        return z[0] + z[3] * t + (z[1] + z[4] * t) * x
 
     def fun(z: np.ndarray) -> np.ndarray:
-        r = (c * np.exp(1j * w * z[2]) - z[0] - z[1] * x) / sc
-        return np.concatenate([r.real, r.imag])
+        r = c * np.exp(1j * w * z[2]) - model(z)
+        return np.concatenate([r.real, r.imag]) / sigma
 
-    design = np.column_stack([np.ones_like(x), x])
-    design = np.vstack([design.real, design.imag]) / np.concatenate([sc, sc])[:, None]
-    ab = np.linalg.lstsq(
-        design, np.concatenate([c.real, c.imag]) / np.concatenate([sc, sc]), rcond=None
-    )[0]
-    scale = np.array([abs(ab[0]) or 1e-9, abs(ab[1]) or 1.0, 1e-5])
-    sol = least_squares(fun, np.array([ab[0], ab[1], 0.0]), x_scale=scale)
-    jac = sol.jac
-    cov = np.linalg.pinv(jac.T @ jac)
-    chi2 = float(np.sum(sol.fun**2)) / max(1, sol.fun.size - 3)
+    columns = np.column_stack([np.ones_like(x), x, t + 0j, t * x])
+    design = np.vstack([columns.real, columns.imag]) / sigma[:, None]
+    a, b, a1, b1 = np.linalg.lstsq(design, np.concatenate([c.real, c.imag]) / sigma, rcond=None)[0]
+    z0 = np.array([a, b, 0.0, a1, b1])
+    scale = np.array([abs(a) or 1e-9, abs(b) or 1.0, 1e-5, abs(a) or 1e-9, abs(b) or 1.0])
+    sol = least_squares(fun, z0, x_scale=scale)
+    cov = np.linalg.pinv(sol.jac.T @ sol.jac)
+    chi2 = float(np.sum(sol.fun**2)) / max(1, sol.fun.size - z0.size)
     return CurrentDelay(
         float(sol.x[2]),
         float(math.sqrt(cov[2, 2] * max(1.0, chi2))),
@@ -334,7 +347,7 @@ def _capacitance_set(
     keep = np.flatnonzero(resolved)
     sub = SweepPoints(*(getattr(pts, f)[keep] for f in SweepPoints.__dataclass_fields__))
     c, sc = got.c[keep], got.sc[keep]
-    found = current_delay(c, sc, sub.x, sub.freq)
+    found = current_delay(c, sc, sub.x, sub.freq, sub.t)
     tau, s_tau = found.delay_s, found.delay_stderr_s
     w = 2 * math.pi * sub.freq
     c = c * np.exp(1j * w * tau)

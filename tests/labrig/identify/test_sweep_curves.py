@@ -88,8 +88,9 @@ def test_the_current_gives_the_plants_capacitance_and_its_sampling_delay(hidden_
     session = open_session(hidden_run.sweep)
     pts = sweep_points(session)
     got = current_points(session, pts)
-    found = current_delay(got.c, got.sc, pts.x, pts.freq)
-    assert found.delay_s == pytest.approx(0.5 / SAMPLE_RATE_HZ, rel=0.02)
+    found = current_delay(got.c, got.sc, pts.x, pts.freq, pts.t)
+    assert found.delay_s == pytest.approx(0.5 / SAMPLE_RATE_HZ, rel=0.01)
+    assert abs(found.delay_s - 0.5 / SAMPLE_RATE_HZ) < 3 * found.delay_stderr_s
     w_dt = 2 * math.pi * pts.freq / SAMPLE_RATE_HZ
     gain = float(np.mean(np.sin(w_dt / 2) / (w_dt / 2)))
     model = FullModel(hidden_run.truth)
