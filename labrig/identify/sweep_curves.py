@@ -73,6 +73,11 @@ LASER_DELAY_S = 40e-6
 #: fundamental is (ω·dt)²/12 below the samples' (0.76 % at 240 Hz and 5 kS/s, 0.05 % at
 #: 20 kS/s).
 DRIVE_AC_SCALE = 0.01
+#: How that gain changes with frequency, d ln g/d ln f (a one-pole monitor at f_c: −(f/f_c)²,
+#: −1.4 % at 240 Hz for 2 kHz; the virtual bench's interpolation: −(ω·dt)²/6, −1.5 % at
+#: 240 Hz and 5 kS/s). Without it that tilt across the sweep moves the fitted resonance by
+#: about 0.01 Hz.
+DRIVE_AC_SLOPE = 0.02
 #: The current monitor's calibration (relative), unverified ([R]: 2 mA/V nominal).
 CURRENT_SCALE_SYSTEMATIC = 0.01
 #: The cable's and the amplifier output's capacitance in parallel with the film (F): a
@@ -228,7 +233,10 @@ def _curve_set(name: str, pts: SweepPoints, L1_m: float, model: str) -> DataSet:
         relative=True,
         noise_scale=True,
         freq_Hz=_twice(pts.freq),
-        commons=(Common("laser delay", LASER_DELAY_S, delay),),
+        commons=(
+            Common("laser delay", LASER_DELAY_S, delay),
+            Common("drive AC slope", DRIVE_AC_SLOPE, _tilt(pts.freq, x)),
+        ),
         model=model,
     )
 
@@ -384,9 +392,16 @@ def _capacitance_set(
             Common("parasitic capacitance", PARASITIC_SIGMA_F, parasitic),
             Common("current delay", max(DELAY_PRIOR_FACTOR * s_tau, 1e-9), delay),
             Common("drive AC scale", DRIVE_AC_SCALE, drive),
+            Common("drive AC slope", DRIVE_AC_SLOPE, _tilt(sub.freq, motional)),
         ),
         model=text,
     ), dropped
+
+
+def _tilt(freq: np.ndarray, x: np.ndarray) -> np.ndarray:
+    """∂/∂s of x·(1 + s·ln(f/f_mid)), parts stacked: the shape of a gain slope."""
+    t = x * np.log(freq / np.sqrt(freq.min() * freq.max()))
+    return np.concatenate([t.real, t.imag])
 
 
 def _twice(a: np.ndarray) -> np.ndarray:

@@ -125,7 +125,13 @@ def test_the_fit_names_the_model_of_each_set_and_uses_the_curve(hidden_run) -> N
     curve, cap = sets["curve"], sets["capacitance"]
     assert len(curve) == len(cap) == 2 * 21  # every point resolved, in-phase and quadrature
     names = {c.name for c in curve.commons} | {c.name for c in cap.commons}
-    assert names == {"laser delay", "parasitic capacitance", "current delay", "drive AC scale"}
+    assert names == {
+        "laser delay",
+        "parasitic capacitance",
+        "current delay",
+        "drive AC scale",
+        "drive AC slope",
+    }
     assert curve.model and cap.model.startswith(curve.model)
 
 
