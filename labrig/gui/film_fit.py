@@ -191,7 +191,7 @@ def run_fit(request: FitRequest, report: Any = None) -> FilmFit | FitError:
     from labrig.identify.fit import FitFailed
     from labrig.identify.output import fitted_text
     from labrig.identify.parameters import DEFAULT_FREE, PARAMETERS
-    from labrig.identify.residuals import MODEL_USED
+    from labrig.identify.residuals import datasets, models_used
     from labrig.identify.session_fit import load_problem
     from labrig.identify.suggest import suggestions
     from labrig.models import ConfigError, ModelError
@@ -214,7 +214,6 @@ def run_fit(request: FitRequest, report: Any = None) -> FilmFit | FitError:
         text = fitted_text(request.start.read_text(encoding="utf-8"), result, problem.files)
     except (ConfigError, FitFailed, ModelError, OSError) as exc:
         return FitError(str(exc))
-    kinds = sorted({d.kind for s in problem.sessions for d in s.datasets})
     rows = tuple(
         ParameterRow(n, PARAMETERS[n].unit, result.start.value(n), result.film.value(n),
                      result.stderr(n))
@@ -222,7 +221,8 @@ def run_fit(request: FitRequest, report: Any = None) -> FilmFit | FitError:
     )
     return FilmFit(
         request, rows, float(result.chi2_red), int(result.n_points), float(result.seconds),
-        {k: MODEL_USED[k] for k in kinds}, result.film.params, float(result.film.damping_ratio),
+        models_used(datasets(problem.sessions)), result.film.params,
+        float(result.film.damping_ratio),
         text, curves, tuple(problem.files), tuple(f"{f}: {why}" for f, why in problem.skipped),
         dict(advice), os.getpid(),
     )

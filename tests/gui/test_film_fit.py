@@ -87,8 +87,9 @@ def test_a_session_with_nothing_to_fit_is_one_line(hidden_run, tmp_path) -> None
 
 
 def test_a_fit_the_data_cannot_answer_is_one_line(hidden_run) -> None:
-    """One sweep gives one f_r: two moduli that both set it are not determined apart."""
+    """One sweep, 20 s at one voltage: neither branch β's Gent limit nor the creep's time
+    scale shows in it."""
     out = run_fit(FitRequest(hidden_run.start, (hidden_run.sweep,), 5000.0,
-                             free=("mu_alpha_Pa", "J_alpha")))
+                             free=("J_beta", "tau_v_s")))
     assert isinstance(out, FitError)
     assert "determine none of the free parameters" in out.message and "\n" not in out.message
