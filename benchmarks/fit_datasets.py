@@ -14,7 +14,7 @@ plant's own film, which the fit never reads:
   capacitance as the fit's priors state them;
 - the current monitor's delay behind the HV monitor read from the sweep, against the
   plant's (half a sample: it differentiates the charge backwards).
-About 6 min on the shared machine at a load of 20.
+About 5 min on the shared machine at a load of 22 (300 s measured).
 """
 
 from __future__ import annotations
