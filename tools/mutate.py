@@ -94,11 +94,13 @@ MODULES: dict[str, tuple[str, ...]] = {
         "tests/labrig/measure/test_fit_stated_errors.py",
         "tests/labrig/measure/test_fit_points.py",
         "tests/labrig/measure/test_fit_terms.py",
+        "tests/labrig/measure/test_fit_oracles.py",
     ),
     # the in-process tests only: the SIGKILL, follower and subprocess runs of these files
     # take 2-30 s each and reach every writer function (mutmut would rerun them per mutant)
     "labrig/session/store.py": (
         "tests/labrig/session/test_store_oracles.py",
+        "tests/labrig/session/test_store_protocol.py",
         "tests/labrig/session/test_store.py::test_round_trip_of_the_documented_layout",
         "tests/labrig/session/test_store.py::test_context_manager_records_the_exit_status",
         "tests/labrig/session/test_store.py::test_never_overwrites_and_refuses_foreign_files",

@@ -1,0 +1,262 @@
+"""The fit's pieces held to closed forms and textbook rules, and its boundaries held to
+what the data allow.
+
+Oracles from outside `labrig.measure.fit`: the SDOF transfer function's values at f = 0,
+f = f_r and f = 2f_r (H = A·e^{iφ0}, −iQ·A·e^{iφ0}, A·e^{iφ0}/(−3 + 2i/Q)); the measuring
+chain's documented form (1 + κ(f/f_ref)²)·e^{−2πifτ}; scipy's F distribution for the F-test;
+the runs test's definition (a sequence of one sign has a single run, the most structure
+there is); error propagation for k = m(2πf_r)²; the spread of the fitted Q over noise
+seeds; the documented selection rules (a term is kept only with p < TERM_P_ADD and
+MIN_TERM_DOF residual degrees of freedom left; "a tenth of the largest share or more");
+and the messages docs/identification.md shows the user.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from scipy.stats import f as f_distribution
+
+from labrig.measure import fit as fitmod
+from labrig.measure.fit import (
+    CREEP_UNRESOLVED,
+    MODEL_MISMATCH,
+    OK,
+    _added_p,
+    _chain,
+    _judge,
+    _revisited,
+    _Stage,
+    fit_resonance,
+    runs_test_p,
+    sdof,
+)
+
+FR, Q, A, PHI = 242.0, 10.0, 1.2e-6, 3.0
+
+
+def _noisy(h: np.ndarray, rel: float, seed: int) -> tuple[np.ndarray, np.ndarray]:
+    rng = np.random.default_rng(seed)
+    sigma = rel * np.abs(h)
+    return h + (rng.normal(size=h.shape) + 1j * rng.normal(size=h.shape)) * sigma, sigma
+
+
+# -- closed forms ---------------------------------------------------------------------------
+def test_the_sdof_is_its_closed_form_at_rest_at_resonance_and_at_twice_it() -> None:
+    """H(f) = A·e^{iφ0}/(1 − (f/F)² + i·f/(F·Q)): the static compliance at f = 0, −iQ times
+    it at resonance (a 90° lag, Q times the amplitude), A·e^{iφ0}/(−3 + 2i/Q) at 2F."""
+    q, a, phi = 25.0, 1e-7, 0.2
+    static = a * complex(math.cos(phi), math.sin(phi))
+    got = sdof(np.array([0.0, FR, 2 * FR]), FR, q, a, phi)
+    want = [static, -1j * q * static, static / (-3 + 2j / q)]
+    np.testing.assert_allclose(got, want, rtol=1e-12)
+
+
+def test_the_measuring_chain_is_a_phase_free_roll_off_times_a_pure_delay() -> None:
+    """(1 + κ(f/f_ref)²)·e^{−2πifτ} at half the reference frequency: magnitude 1 + κ/4,
+    phase −2πfτ (a lag growing with f)."""
+    kappa, tau, f_ref = -0.05, 100e-6, 400.0
+    got = _chain(np.array([200.0, 400.0]), kappa, tau, f_ref)
+    np.testing.assert_allclose(np.abs(got), [1 + kappa / 4, 1 + kappa], rtol=1e-12)
+    np.testing.assert_allclose(
+        np.angle(got), [-2 * math.pi * 200 * tau, -2 * math.pi * 400 * tau], rtol=1e-12
+    )
+
+
+# -- the F-test and the runs test -----------------------------------------------------------
+def _s(chi2: float, dof: int, terms: tuple[str, ...] = ()) -> _Stage:
+    empty = np.zeros(0)
+    return _Stage(terms, empty, chi2, dof, empty, empty)
+
+
+def test_the_f_test_of_a_small_gain_and_of_no_gain() -> None:
+    """A gain of χ² below one is still tested (p from the F distribution, not 1); a term that
+    does not lower χ², or that adds no degree of freedom (both stages at the one degree of
+    freedom a fit keeps), has p = 1: it is never added."""
+    assert _added_p(_s(80.5, 78), _s(80.0, 77, ("delay",))) == pytest.approx(
+        f_distribution.sf((0.5 / 1) / (80.0 / 77), 1, 77), rel=1e-12
+    )
+    assert _added_p(_s(80.0, 78), _s(80.0, 77, ("delay",))) == 1.0
+    assert _added_p(_s(80.0, 78), _s(81.0, 77, ("delay",))) == 1.0
+    assert _added_p(_s(3.0, 1), _s(1.0, 1, ("delay",))) == 1.0
+    assert _added_p(_s(3.0, 1), _s(1.0, 2, ("delay",))) == 1.0
+
+
+def test_a_sequence_of_one_sign_has_a_single_run_the_most_structure_there_is() -> None:
+    """Residuals all of one sign along f (one run) are the clearest pattern a model can
+    leave: p = 0, a mismatch. The conditional runs test has no variance there, so the value
+    is the documented limit, not the normal approximation."""
+    assert runs_test_p(np.ones(12)) == 0.0
+    assert runs_test_p(-np.linspace(1.0, 2.0, 15)) == 0.0
+
+
+def test_the_runs_test_is_symmetric_in_the_two_signs() -> None:
+    """One negative among nine positives is the textbook case of one positive among nine
+    negatives (n₊ and n₋ enter the mean and variance symmetrically): 3 runs, mean 2.8,
+    variance 0.16. Zeros carry no sign and are left out."""
+    mean = 2 * 1 * 9 / 10 + 1
+    z = (3 - mean) / math.sqrt((mean - 1) * (mean - 2) / 9)
+    want = 0.5 * math.erfc(-z / math.sqrt(2))
+    seq = np.r_[np.ones(4), -1.0, np.ones(5)]
+    assert runs_test_p(seq) == pytest.approx(want, rel=1e-12)
+    assert runs_test_p(np.r_[seq[:2], 0.0, seq[2:], 0.0]) == pytest.approx(want, rel=1e-12)
+
+
+# -- the judgement and its messages ---------------------------------------------------------
+def test_the_mismatch_message_names_the_model_with_every_term() -> None:
+    """The reason a user reads: χ²_red, how many standard errors the residuals are, and the
+    model as fitted (the SDOF plus its terms, comma separated)."""
+    calm = np.tile([1.0, -1.0], 10) * (1 + 1j)  # alternating: no pattern
+    status, reason, _ = _judge(6.25, calm, ("creep", "delay"))
+    assert status == MODEL_MISMATCH
+    assert reason == (
+        "χ²_red = 6.25 (> 3): the residuals are 2.5× the points' standard errors; "
+        "SDOF + creep, delay does not describe the data"
+    )
+    _, plain, _ = _judge(6.25, calm, ())
+    assert plain.endswith("standard errors; SDOF does not describe the data")
+
+
+def test_chi2_at_the_threshold_is_not_a_mismatch() -> None:
+    """Reduced χ² *above* CHI2_MISMATCH is a model mismatch: at it, the fit is ok."""
+    calm = np.tile([1.0, -1.0], 10) * (1 + 1j)
+    assert _judge(fitmod.CHI2_MISMATCH, calm, ())[:2] == (OK, "")
+
+
+def test_the_runs_p_is_bonferroni_over_the_two_components_and_at_most_one() -> None:
+    """min(1, 2·min(p_re, p_im)): alternating signs in both components (p near 1) give 1,
+    a pattern in one component is doubled; and a p equal to the threshold is not below it."""
+    calm = np.tile([1.0, -1.0], 10)
+    _, _, p = _judge(1.0, calm * (1 + 1j), ())
+    assert p == 1.0
+    halves = np.r_[np.ones(10), -np.ones(10)]  # 2 runs of 20: a pattern
+    p_re = runs_test_p(halves)
+    status, reason, p = _judge(1.0, halves + 1j * calm, ("delay",))
+    assert p == pytest.approx(2 * p_re, rel=1e-12)
+    assert status == MODEL_MISMATCH
+    assert reason == (
+        f"the residuals follow a pattern along the frequency axis (runs test p = {p:.2g}); "
+        "SDOF + delay does not describe the data"
+    )
+
+
+def test_a_runs_p_equal_to_the_threshold_is_not_a_mismatch(monkeypatch) -> None:
+    halves = np.r_[np.ones(10), -np.ones(10)]
+    calm = np.tile([1.0, -1.0], 10)
+    p = 2 * runs_test_p(halves)
+    monkeypatch.setattr(fitmod, "RUNS_P_MISMATCH", p)
+    assert _judge(1.0, halves + 1j * calm, ())[0] == OK
+    monkeypatch.setattr(fitmod, "RUNS_P_MISMATCH", p * (1 + 1e-9))
+    assert _judge(1.0, halves + 1j * calm, ())[0] == MODEL_MISMATCH
+
+
+def test_creep_unresolved_needs_both_a_single_pass_and_the_creep_term() -> None:
+    calm = np.tile([1.0, -1.0], 10) * (1 + 1j)
+    assert _judge(1.0, calm, ("creep",), single_pass=True)[0] == CREEP_UNRESOLVED
+    assert _judge(1.0, calm, ("delay",), single_pass=True)[:2] == (OK, "")
+    assert _judge(1.0, calm, ("creep",), single_pass=False)[:2] == (OK, "")
+    assert _judge(1.0, calm, ())[:2] == (OK, "")  # the default: not a single pass
+
+
+def test_too_few_residuals_for_the_runs_test_give_no_runs_p() -> None:
+    assert _judge(1.0, np.ones(9) * (1 + 1j), ())[2] is None
+
+
+# -- what counts as a second pass -----------------------------------------------------------
+def test_a_point_with_exactly_a_tenth_of_the_largest_information_counts() -> None:
+    """A tenth of the largest share *or more* counts: the third point, at exactly a tenth,
+    is kept, and its frequency falls after the second's: a second pass."""
+    f = np.array([240.0, 250.0, 245.0])
+    t = np.array([0.0, 1.0, 2.0])
+    assert _revisited(f, t, np.array([1.0, 1.0, 0.1]))
+    assert not _revisited(f, t, np.array([1.0, 1.0, 0.0999]))
+
+
+def test_a_fine_monotone_sweep_is_one_pass() -> None:
+    """Steps of 0.25 Hz, always upwards: one pass (only a fall in frequency is a return)."""
+    f = np.arange(230.0, 254.0, 0.25)
+    t = 0.5 * np.arange(f.size)
+    assert not _revisited(f, t, np.ones(f.size))
+    assert _revisited(f[::-1], t, np.ones(f.size))
+
+
+# -- the parameters' bounds: the truth is inside them ---------------------------------------
+def test_a_negative_phase_offset_is_recovered() -> None:
+    """φ0 = −2.5 rad (a chain that lags by more than 90° at low frequency; any φ0 in
+    (−2π, 2π) is allowed)."""
+    f = np.linspace(150.0, 350.0, 41)
+    h, s = _noisy(sdof(f, FR, Q, A, -2.5), 1e-4, seed=21)
+    fit = fit_resonance(f, h, s, 1.0, 1.0, terms=())
+    assert fit.phase_offset_rad == pytest.approx(-2.5, abs=1e-3)
+    assert abs(fit.resonance_Hz - FR) < 4 * fit.resonance_stderr_Hz
+
+
+@pytest.mark.parametrize(
+    ("f", "fr"),
+    [
+        ([240.0, 250.0, 270.0, 300.0, 330.0, 360.0, 400.0], 247.0),  # between the first two
+        ([100.0, 150.0, 180.0, 200.0, 220.0, 240.0, 250.0], 243.0),  # between the last two
+    ],
+)
+def test_a_resonance_between_the_two_end_points_is_found(f, fr) -> None:
+    """The resonance may lie anywhere between the lowest and the highest frequency, also
+    between an end point and its neighbour (the peak point is then that neighbour)."""
+    f = np.array(f)
+    h, s = _noisy(sdof(f, fr, Q, A, PHI), 1e-4, seed=3)
+    fit = fit_resonance(f, h, s, 1.0, 1.0, terms=())
+    assert fit.resonance_Hz == pytest.approx(fr, abs=0.01)
+    assert abs(fit.resonance_Hz - fr) < 4 * fit.resonance_stderr_Hz
+
+
+# -- the uncertainties of Q and of the stiffness --------------------------------------------
+def test_the_q_and_stiffness_errors_match_their_scatter_over_noise_seeds() -> None:
+    """σ(Q) against the real spread of the fitted Q over 40 seeds; σ(k) is the propagation of
+    σ(f_r) through k = m(2πf_r)² (σ_k = 2kσ_f/f_r), and matches the spread of k too."""
+    m_end = 5.35e-4
+    fits = []
+    for seed in range(40):
+        f = np.linspace(150.0, 350.0, 41)
+        rng = np.random.default_rng(seed)
+        sigma = 0.05 * 1e-7
+        h = (
+            sdof(f, 242.0, 25.0, 1e-7, 0.2)
+            + (rng.normal(size=41) + 1j * rng.normal(size=41)) * sigma
+        )
+        fits.append(fit_resonance(f, h, np.full(41, sigma), m_end, 0.01, terms=()))
+    q = np.array([x.q for x in fits])
+    assert np.mean([x.q_stderr for x in fits]) == pytest.approx(np.std(q, ddof=1), rel=0.3)
+    pulls = (q - 25.0) / np.array([x.q_stderr for x in fits])
+    assert 0.6 < np.std(pulls) < 1.5
+    for x in fits:
+        assert x.stiffness_stderr_N_per_m == pytest.approx(
+            2 * x.stiffness_N_per_m * x.resonance_stderr_Hz / x.resonance_Hz, rel=1e-12
+        )
+    k = np.array([x.stiffness_N_per_m for x in fits])
+    assert np.mean([x.stiffness_stderr_N_per_m for x in fits]) == pytest.approx(
+        np.std(k, ddof=1), rel=0.35
+    )
+
+
+# -- the selection's degrees of freedom -----------------------------------------------------
+def _lagged_rolled(n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """n points of an SDOF behind a 100 µs delay and a chain losing 5 % at the top."""
+    f = np.linspace(200.0, 290.0, n)
+    true = sdof(f, FR, Q, A, PHI) * np.exp(-2j * math.pi * f * 100e-6)
+    h, s = _noisy(true * (1 - 0.05 * (f / f[-1]) ** 2), 1e-4, seed=1)
+    return f, h, s, 0.75 * np.arange(n)
+
+
+def test_a_term_is_tried_only_while_ten_degrees_of_freedom_remain() -> None:
+    """MIN_TERM_DOF = 10 residual degrees of freedom with the term. Eight points (16
+    residuals, dof 12 for the SDOF): the creep term's three parameters would leave 9, so it
+    is not tried, but the delay may be (11 left), and then the roll-off (exactly 10 left).
+    Seven points (dof 10): no term may be tried, however badly the SDOF fits."""
+    f, h, s, t = _lagged_rolled(8)
+    fit = fit_resonance(f, h, s, 1.0, 1.0, time_s=t, terms=("creep", "delay", "roll-off"))
+    assert fit.terms == ("delay", "roll-off") and fit.dof == fitmod.MIN_TERM_DOF
+    assert fit.delay_s == pytest.approx(100e-6, rel=0.05)
+    f, h, s, t = _lagged_rolled(7)
+    plain = fit_resonance(f, h, s, 1.0, 1.0, time_s=t, terms=("creep", "delay", "roll-off"))
+    assert plain.terms == () and plain.dof == 10 and plain.status == MODEL_MISMATCH

@@ -1,0 +1,287 @@
+"""Session files: the writer's and the reader's protocol at its edges, in-process and fast
+(mirrored tests of store.py's mutation testing).
+
+Oracles from outside `labrig.session.store`: HDF5's own behaviour (a byte copy of a file
+open for writing still carries the "open for write" flag, so it is read in SWMR mode; a
+reader that asks HDF5 for a file lock is refused while someone else holds an exclusive
+flock(2), a reader that does not is not; a flipped byte inside a chunk fails its Fletcher-32
+checksum), the OS's getrlimit/setrlimit and stat(2), h5py's own error message for an
+attribute it cannot store, and the writer's documented rules (docs/recording-format.md:
+data are flushed at least every `flush_interval_s`; the final marking is retried while a
+reader holds the file and given up at once after a storage failure).
+"""
+
+from __future__ import annotations
+
+import errno
+import fcntl
+import logging
+import os
+import resource
+import shutil
+import time
+import types
+from pathlib import Path
+
+import h5py
+import numpy as np
+import pytest
+
+from labrig.session import store
+from labrig.session.errors import StorageError
+from labrig.session.records import TRACK_FIELDS, Point, TrackUpdate
+from labrig.session.store import SessionFileError, SessionWriter, open_session
+
+FS = 20_000.0
+
+
+def _writer(path: Path, **kw) -> SessionWriter:
+    kw.setdefault("flush_interval_s", 0.0)
+    return SessionWriter(path, backend="sim", config_text="[daq]\n", sample_rate_Hz=FS, **kw)
+
+
+def _point(i: int) -> Point:
+    return Point(
+        100.0 + i,
+        2150.0,
+        150.0,
+        1e-6 * i,
+        0.1,
+        1e-8,
+        1e-9,
+        2e-9 * i,
+        0.5,
+        1.0,
+        i * 100,
+        i * 100 + 99,
+        150.2,
+        0.01 * i,
+    )
+
+
+# -- reading a file still open for writing --------------------------------------------------
+def test_a_file_left_open_for_writing_is_read_without_a_file_lock(tmp_path) -> None:
+    """A byte copy of a file being written (what a killed writer leaves) is refused by a
+    plain open, so the reader opens it in SWMR mode, and without asking for a file lock:
+    with another process's exclusive flock on the file (a writer that does lock), a
+    locking reader is refused (HDF5: "unable to lock file"), this one reads."""
+    path = tmp_path / "s.h5"
+    w = _writer(path)
+    w.append_raw(*(np.arange(5.0),) * 4)
+    w.flush()
+    left = tmp_path / "left.h5"
+    shutil.copyfile(path, left)
+    w.close("success")
+    with pytest.raises(OSError, match="already open for write"):
+        h5py.File(left, "r", locking=False)
+    fd = os.open(left, os.O_RDONLY)
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        with pytest.raises(OSError, match="unable to lock file"):
+            h5py.File(left, "r", libver="latest", swmr=True, locking=True)
+        s = open_session(left)
+    finally:
+        os.close(fd)
+    assert not s.complete
+    np.testing.assert_array_equal(s.raw["drive_V"], np.arange(5.0))
+
+
+# -- a corrupted chunk of each table names the file and the dataset -------------------------
+@pytest.mark.parametrize("name", ["points", "events", "track"])
+def test_a_corrupted_chunk_of_any_table_is_refused_naming_file_and_dataset(tmp_path, name):
+    path = tmp_path / "s.h5"
+    w = _writer(path, track=True)
+    w.append_point(_point(1))
+    w.append_event(1.0, "info", "an event")
+    w.append_track(TrackUpdate(*(1.0,) * (len(TRACK_FIELDS) - 2), True, 300.0))
+    w.close("success")
+    with h5py.File(path, "r") as f:
+        info = f[name].id.get_chunk_info(0)
+    data = bytearray(path.read_bytes())
+    data[info.byte_offset + info.size // 2] ^= 0xFF
+    path.write_bytes(bytes(data))
+    with pytest.raises(SessionFileError) as caught:
+        open_session(path)
+    assert str(caught.value) == (
+        f"{path}: /{name}: checksum mismatch (the data were altered after they were written)"
+    )
+
+
+def test_a_checksum_failure_of_hdf5_metadata_is_named_a_checksum_mismatch() -> None:
+    """HDF5 reports a failed metadata checksum (a chunk index of a `libver="latest"` file)
+    as "incorrect metadata checksum after all read attempts", without the words
+    "Fletcher" or "filter": it is still a checksum mismatch to the user."""
+
+    class Dataset:
+        name = "/raw/drive_V"
+
+        def __getitem__(self, key):
+            raise OSError(
+                "Can't synchronously read data (incorrect metadata checksum after all read "
+                "attempts)"
+            )
+
+    with pytest.raises(SessionFileError) as caught:
+        store._read(Path("s.h5"), Dataset())  # type: ignore[arg-type]
+    assert str(caught.value) == (
+        "s.h5: /raw/drive_V: checksum mismatch (the data were altered after they were written)"
+    )
+
+
+# -- what cannot be read at all -------------------------------------------------------------
+def test_a_path_through_a_file_is_refused_with_the_os_reason(tmp_path) -> None:
+    """stat(2) of "file/x" fails with ENOTDIR (not "no such file"): one line, the OS's words."""
+    (tmp_path / "file").write_bytes(b"x")
+    path = tmp_path / "file" / "x.h5"
+    with pytest.raises(SessionFileError) as caught:
+        open_session(path)
+    assert str(caught.value) == (
+        f"{path}: cannot read it ([Errno {errno.ENOTDIR}] {os.strerror(errno.ENOTDIR)}: '{path}')"
+    )
+
+
+def test_a_file_that_cannot_be_opened_for_its_signature_is_one_line(tmp_path, monkeypatch):
+    path = tmp_path / "s.h5"
+    w = _writer(path)
+    w.close("success")
+
+    def refuse(*args, **kwargs):
+        raise OSError(errno.EIO, os.strerror(errno.EIO))
+
+    monkeypatch.setattr(store, "open", refuse, raising=False)
+    with pytest.raises(SessionFileError) as caught:
+        open_session(path)
+    assert str(caught.value) == f"{path}: cannot read it ([Errno 5] {os.strerror(errno.EIO)})"
+
+
+# -- the file-size limit is the process's own -----------------------------------------------
+def test_a_finite_file_size_limit_is_read_in_bytes() -> None:
+    """setrlimit(RLIMIT_FSIZE) with a finite soft limit (1 TiB, far above anything the
+    tests write): `_file_size_limit` returns it as an int; the unlimited limit gives None."""
+    soft, hard = resource.getrlimit(resource.RLIMIT_FSIZE)
+    limit = 1 << 40
+    if hard != resource.RLIM_INFINITY and hard < limit:
+        limit = hard
+    resource.setrlimit(resource.RLIMIT_FSIZE, (limit, hard))
+    try:
+        got = store._file_size_limit()
+    finally:
+        resource.setrlimit(resource.RLIMIT_FSIZE, (soft, hard))
+    assert got == limit and type(got) is int
+
+
+# -- setting up -----------------------------------------------------------------------------
+def test_a_failed_set_up_names_what_hdf5_refused(tmp_path, monkeypatch) -> None:
+    """The reason is h5py's own message for the attribute it cannot store (found by asking
+    h5py directly, in another file)."""
+    with h5py.File(tmp_path / "probe.h5", "w") as probe, pytest.raises(TypeError) as refused:
+        probe.attrs["bad"] = object()
+    why = str(refused.value).strip().splitlines()[0]
+    path = tmp_path / "s.h5"
+    monkeypatch.setattr(store, "provenance", lambda: {"bad": object()})
+    with pytest.raises(StorageError) as caught:
+        _writer(path)
+    assert str(caught.value) == f"{path}: cannot set up the session file ({why})"
+    assert not path.exists()
+
+
+# -- flushing on time -----------------------------------------------------------------------
+class _Clock:
+    """A monotonic clock the test moves (the writer reads `time.monotonic`)."""
+
+    def __init__(self) -> None:
+        self.now = 1000.0
+
+    def monotonic(self) -> float:
+        return self.now
+
+
+def test_raw_blocks_are_flushed_once_the_interval_has_passed(tmp_path, monkeypatch) -> None:
+    """flush_interval_s = 10 s on a clock the test moves: a block appended 5 s after the
+    last flush waits in memory; the next, at 10 s, is written with it."""
+    clock = _Clock()
+    monkeypatch.setattr(
+        store, "time", types.SimpleNamespace(monotonic=clock.monotonic, sleep=time.sleep)
+    )
+    path = tmp_path / "s.h5"
+    w = _writer(path, flush_interval_s=10.0)
+    clock.now += 5.0
+    w.append_raw(*(np.ones(4),) * 4)
+    assert len(open_session(path).raw["drive_V"]) == 0
+    clock.now += 5.0
+    w.append_raw(*(np.ones(3),) * 4)
+    assert len(open_session(path).raw["drive_V"]) == 7
+    w.close("success")
+
+
+# -- the final marking ----------------------------------------------------------------------
+def _refusing_h5py(times: int, calls: list[str]) -> types.SimpleNamespace:
+    """h5py whose File refuses its first `times` openings "r+" (a reader holding the file),
+    then opens as h5py does."""
+
+    def file(path, mode="r", **kwargs):
+        if mode == "r+" and times > len(calls):
+            calls.append(mode)
+            raise OSError(errno.EAGAIN, "unable to lock file")
+        return h5py.File(path, mode, **kwargs)
+
+    return types.SimpleNamespace(File=file, string_dtype=h5py.string_dtype, Dataset=h5py.Dataset)
+
+
+def test_the_marking_waits_for_a_reader_holding_the_file(tmp_path, monkeypatch) -> None:
+    """The file refused twice at close (a reader holding it): the marking is retried and
+    the file ends complete, with its status."""
+    path = tmp_path / "s.h5"
+    w = _writer(path)
+    w.append_point(_point(1))
+    calls: list[str] = []
+    monkeypatch.setattr(store, "h5py", _refusing_h5py(2, calls))
+    w.close("success")
+    monkeypatch.undo()
+    assert calls == ["r+", "r+"] and w.marked
+    s = open_session(path)
+    assert s.complete and s.attrs["exit_status"] == "success"
+
+
+def test_after_a_storage_failure_an_unmarkable_file_is_given_up_at_once(
+    tmp_path, monkeypatch, caplog
+) -> None:
+    """After a storage failure there is no reader to wait for: one refusal ends the
+    marking, the StorageError raised is the storage failure, and the marking's own failure
+    is logged (debug) with the file and the status."""
+    path = tmp_path / "s.h5"
+    w = _writer(path)
+    w.append_point(_point(1))
+    path.unlink()
+    with pytest.raises(StorageError, match="removed while recording"):
+        w.append_point(_point(2))
+    calls: list[str] = []
+    monkeypatch.setattr(store, "h5py", _refusing_h5py(20, calls))
+    with (
+        caplog.at_level(logging.DEBUG, logger="labrig.session.store"),
+        pytest.raises(StorageError, match="removed while recording"),
+    ):
+        w.close("success")
+    assert calls == ["r+"] and not w.marked
+    assert any(
+        r.getMessage().startswith(f"{path}: could not mark the session failed (")
+        for r in caplog.records
+    )
+
+
+def test_a_removed_file_cannot_be_marked_and_says_so_in_the_debug_log(tmp_path, caplog):
+    """The file removed while recording: closing raises the storage failure and logs the
+    marking's own failure (no such file) at debug level."""
+    path = tmp_path / "s.h5"
+    w = _writer(path)
+    w.append_point(_point(1))
+    path.unlink()
+    with (
+        caplog.at_level(logging.DEBUG, logger="labrig.session.store"),
+        pytest.raises(StorageError, match="removed while recording"),
+    ):
+        w.close("success")
+    assert not w.marked
+    (record,) = [r for r in caplog.records if "could not mark" in r.getMessage()]
+    assert record.getMessage().startswith(f"{path}: could not mark the session failed (")
+    assert "No such file or directory" in record.getMessage()
