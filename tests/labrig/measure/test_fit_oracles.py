@@ -260,3 +260,98 @@ def test_a_term_is_tried_only_while_ten_degrees_of_freedom_remain() -> None:
     f, h, s, t = _lagged_rolled(7)
     plain = fit_resonance(f, h, s, 1.0, 1.0, time_s=t, terms=("creep", "delay", "roll-off"))
     assert plain.terms == () and plain.dof == 10 and plain.status == MODEL_MISMATCH
+
+
+# -- the time the resonance refers to -------------------------------------------------------
+def test_a_single_pass_with_hardening_and_creep_states_the_drift_law_at_its_time() -> None:
+    """A hardening resonator (γ = 0.05, amplitudes solved self-consistently) whose small-
+    amplitude resonance drifts as F0(t) = 238 + 0.05·τ − ½·0.002·τ² (τ from the middle of
+    the span), swept once upwards: the fit keeps both terms, flags the single pass, and the
+    resonance it states is F0 at the time it states (with hardening in the model that
+    time is not the middle; the drift and the curvature both count), to 3σ."""
+    f = np.linspace(200.0, 300.0, 41)
+    t = 0.75 * np.arange(f.size)
+    mid = 0.5 * (t[0] + t[-1])
+    rate, curvature = 0.05, -0.002
+
+    def truth(time_s: np.ndarray | float) -> np.ndarray | float:
+        tau = np.asarray(time_s) - mid
+        return 238.0 + rate * tau + 0.5 * curvature * tau**2
+
+    z = np.ones(f.size)
+    for _ in range(60):  # the amplitude and the frequency it shifts, made consistent
+        big = 238.0 * np.sqrt(1 + 0.05 * z**2) + truth(t) - 238.0
+        h = A * math.e ** (1j * PHI) / (1 - (f / big) ** 2 + 1j * f / big / Q)
+        z = np.abs(h) / np.abs(h).max()
+    noisy, s = _noisy(h, 1e-6, seed=1)
+    fit = fit_resonance(
+        f, noisy, s, 1.0, 1.0, time_s=t, amplitude_m=150.0 * np.abs(h), terms=("creep", "hardening")
+    )
+    assert set(fit.terms) == {"creep", "hardening"}
+    assert fit.single_pass and not fit.drift_modelled and fit.status == CREEP_UNRESOLVED
+    assert abs(fit.reference_time_s - mid) > 0.5  # not the middle: the test means something
+    assert abs(fit.resonance_Hz - truth(fit.reference_time_s)) < 3 * fit.resonance_stderr_Hz
+    assert fit.resonance_stderr_Hz < 1e-3
+
+
+def test_without_times_nothing_is_said_about_passes_or_drift() -> None:
+    """No times: neither a single pass nor a modelled drift can be known, so both are False
+    and no reference time is stated."""
+    f = np.linspace(150.0, 350.0, 41)
+    h, s = _noisy(sdof(f, FR, Q, A, PHI), 1e-4, seed=22)
+    fit = fit_resonance(f, h, s, 1.0, 1.0)
+    assert not fit.single_pass and not fit.drift_modelled and fit.reference_time_s is None
+
+
+def test_two_passes_without_the_creep_term_do_not_model_a_drift() -> None:
+    """Two interleaved passes of a steady resonance, plain SDOF: more than one pass, but no
+    drift in the model, so the drift is not "modelled" and the resonance refers to the
+    time its estimate does (within the span)."""
+    up = np.linspace(200.0, 290.0, 21)
+    f = np.r_[up, up[::-1] + 1.5]
+    t = np.linspace(0.0, 40.0, f.size)
+    h, s = _noisy(sdof(f, FR, Q, A, PHI), 1e-4, seed=23)
+    fit = fit_resonance(f, h, s, 1.0, 1.0, time_s=t, terms=())
+    assert not fit.single_pass and not fit.drift_modelled
+    assert 0.0 < fit.reference_time_s < 40.0
+    assert abs(fit.resonance_Hz - FR) < 4 * fit.resonance_stderr_Hz
+
+
+def test_wiring_a_normal_matrix_numpy_cannot_invert_is_the_degenerate_fit_error(
+    monkeypatch,
+) -> None:
+    """Wiring only (numpy made to refuse the inversion): the user reads one FitError that
+    says the points do not constrain f_r and Q."""
+    f = np.linspace(150.0, 350.0, 41)
+    h, s = _noisy(sdof(f, FR, Q, A, PHI), 1e-4, seed=24)
+
+    def singular(matrix):
+        raise np.linalg.LinAlgError("Singular matrix")
+
+    monkeypatch.setattr(fitmod.np.linalg, "inv", singular)
+    with pytest.raises(fitmod.FitError) as caught:
+        fit_resonance(f, h, s, 1.0, 1.0, terms=())
+    assert str(caught.value) == "the fit is degenerate (the points do not constrain f_r and Q)"
+
+
+def test_a_sharp_resonance_swept_over_a_few_linewidths_is_fitted() -> None:
+    """Q = 10⁴ at 242 Hz (a linewidth of 0.024 Hz), swept over ±0.1 Hz with the start of Q
+    from the peak over the first point far below it: the fit, kept inside its bounds
+    (f_r within the sweep, Q ≥ 0.05), converges to the truth."""
+    f = np.linspace(241.9, 242.1, 41)
+    h, s = _noisy(sdof(f, FR, 1e4, 1e-9, 1.0), 1e-4, seed=5)
+    fit = fit_resonance(f, h, s, 1.0, 1.0, terms=())
+    assert fit.q == pytest.approx(1e4, rel=1e-3)
+    assert abs(fit.resonance_Hz - FR) < 4 * fit.resonance_stderr_Hz < 1e-5
+
+
+def test_a_term_whose_p_equals_the_threshold_is_not_added(monkeypatch) -> None:
+    """A term is kept only if its F-test p is *below* TERM_P_ADD: with every trial's p made
+    exactly TERM_P_ADD, data that want the delay term get none; just below, they get it."""
+    f = np.linspace(150.0, 350.0, 41)
+    lagged = sdof(f, FR, Q, A, PHI) * np.exp(-2j * math.pi * f * 100e-6)
+    h, s = _noisy(lagged, 2e-4, seed=25)
+    monkeypatch.setattr(fitmod, "_added_p", lambda before, after: fitmod.TERM_P_ADD)
+    assert fit_resonance(f, h, s, 1.0, 1.0, terms=("delay",)).terms == ()
+    monkeypatch.setattr(fitmod, "_added_p", lambda before, after: 0.999 * fitmod.TERM_P_ADD)
+    assert fit_resonance(f, h, s, 1.0, 1.0, terms=("delay",)).terms == ("delay",)
