@@ -355,3 +355,60 @@ def test_a_term_whose_p_equals_the_threshold_is_not_added(monkeypatch) -> None:
     assert fit_resonance(f, h, s, 1.0, 1.0, terms=("delay",)).terms == ()
     monkeypatch.setattr(fitmod, "_added_p", lambda before, after: 0.999 * fitmod.TERM_P_ADD)
     assert fit_resonance(f, h, s, 1.0, 1.0, terms=("delay",)).terms == ("delay",)
+
+
+# -- what the fit is given ------------------------------------------------------------------
+def test_unusable_points_are_left_out_and_the_rest_is_fitted() -> None:
+    """A point is usable with a finite frequency, transfer, stderr > 0, time, and an
+    amplitude that is finite and ≥ 0 (zero is a measured amplitude). Seven points each
+    break one rule (NaN transfer, infinite stderr, zero and negative stderr, NaN time, NaN
+    and negative amplitude) and are left out; the 41 good ones (one with amplitude 0) give
+    the truth the data were made from."""
+    f = np.linspace(150.0, 350.0, 48)
+    h, s = _noisy(sdof(f, FR, Q, A, PHI), 1e-4, seed=26)
+    t = 0.75 * np.arange(f.size)
+    amp = 150.0 * np.abs(h)
+    bad = {0: "h", 7: "s-inf", 14: "s-zero", 21: "s-negative", 28: "t", 35: "amp-nan", 42: "amp"}
+    h[0] = np.nan
+    s[7], s[14], s[21] = np.inf, 0.0, -s[21]
+    t[28] = np.nan
+    amp[35], amp[42] = np.nan, -1e-6
+    amp[3] = 0.0  # a measured zero: kept
+    fit = fit_resonance(f, h, s, 1.0, 1.0, time_s=t, amplitude_m=amp, terms=())
+    assert fit.n_points == f.size - len(bad) == 41
+    assert abs(fit.resonance_Hz - FR) < 4 * fit.resonance_stderr_Hz
+    assert fit.q == pytest.approx(Q, rel=1e-2)
+    assert 0.5 < fit.chi2_reduced < 1.6
+
+
+def test_points_at_the_ends_of_the_stated_span_are_inside_it() -> None:
+    """The span holds the points' times when span[0] ≤ every time ≤ span[1]: the first and
+    the last point may lie exactly at its ends."""
+    f = np.linspace(150.0, 350.0, 41)
+    h, s = _noisy(sdof(f, FR, Q, A, PHI), 1e-4, seed=27)
+    t = 0.75 * np.arange(f.size)
+    fit = fit_resonance(f, h, s, 1.0, 1.0, time_s=t, terms=(), time_span_s=(t[0], t[-1]))
+    assert fit.time_span_s == (t[0], t[-1])
+    same = fit_resonance(
+        f, h, s, 1.0, 1.0, time_s=np.full(f.size, 3.0), terms=(), time_span_s=(3.0, 3.0)
+    )
+    assert same.time_span_s == (3.0, 3.0)
+
+
+def test_amplitudes_all_zero_allow_no_hardening_term() -> None:
+    """Amplitudes all zero say nothing about how F depends on the amplitude: the hardening
+    term is not a candidate, and the fit is the plain SDOF's."""
+    f = np.linspace(150.0, 350.0, 41)
+    h, s = _noisy(sdof(f, FR, Q, A, PHI), 1e-4, seed=28)
+    fit = fit_resonance(f, h, s, 1.0, 1.0, amplitude_m=np.zeros(f.size), terms=("hardening",))
+    assert fit.terms == () and abs(fit.resonance_Hz - FR) < 4 * fit.resonance_stderr_Hz
+
+
+def test_a_term_name_the_fit_does_not_know_is_no_candidate() -> None:
+    """Only the names of TERMS are candidates; another name (a typo, a term of a later
+    version) is passed over, and the known ones are still tried."""
+    f = np.linspace(150.0, 350.0, 41)
+    lagged = sdof(f, FR, Q, A, PHI) * np.exp(-2j * math.pi * f * 100e-6)
+    h, s = _noisy(lagged, 2e-4, seed=29)
+    fit = fit_resonance(f, h, s, 1.0, 1.0, amplitude_m=np.abs(h), terms=("bogus", "delay"))
+    assert fit.terms == ("delay",)
