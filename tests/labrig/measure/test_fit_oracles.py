@@ -412,3 +412,36 @@ def test_a_term_name_the_fit_does_not_know_is_no_candidate() -> None:
     h, s = _noisy(lagged, 2e-4, seed=29)
     fit = fit_resonance(f, h, s, 1.0, 1.0, amplitude_m=np.abs(h), terms=("bogus", "delay"))
     assert fit.terms == ("delay",)
+
+
+@pytest.mark.parametrize("phi", [0.0, 1.6, 3.0, -1.6])
+def test_a_return_through_the_resonance_is_a_second_pass_at_any_phase_offset(phi) -> None:
+    """An upward pass 200 → 290 Hz, then three points back down through the resonance
+    (246, 243, 240 Hz): the points that tell most about f_r were measured twice, whatever
+    the chain's phase offset turns the response into (the information on f_r is the
+    squared sensitivity of both components, real and imaginary)."""
+    f = np.r_[np.linspace(200.0, 290.0, 31), [246.0, 243.0, 240.0]]
+    t = 0.75 * np.arange(f.size)
+    h, s = _noisy(sdof(f, 242.0, Q, A, phi), 1e-4, seed=30)
+    fit = fit_resonance(f, h, s, 1.0, 1.0, time_s=t, terms=())
+    assert not fit.single_pass
+
+
+def test_wiring_a_term_whose_fit_fails_is_passed_over_and_the_others_are_tried(monkeypatch) -> None:
+    """Wiring of the selection (the creep trial made to fail as a non-converging fit does):
+    the delay the data want is still tried and added."""
+    f = np.linspace(150.0, 350.0, 41)
+    lagged = sdof(f, FR, Q, A, PHI) * np.exp(-2j * math.pi * f * 100e-6)
+    h, s = _noisy(lagged, 2e-4, seed=31)
+    real = fitmod._stage
+
+    def failing_creep(d, terms, start):
+        if terms and terms[-1] == "creep":
+            raise fitmod.FitError("the fit did not converge: (made to fail)")
+        return real(d, terms, start)
+
+    monkeypatch.setattr(fitmod, "_stage", failing_creep)
+    fit = fit_resonance(
+        f, h, s, 1.0, 1.0, time_s=0.75 * np.arange(f.size), terms=("creep", "delay")
+    )
+    assert fit.terms == ("delay",)
