@@ -334,15 +334,31 @@ def test_wiring_a_normal_matrix_numpy_cannot_invert_is_the_degenerate_fit_error(
     assert str(caught.value) == "the fit is degenerate (the points do not constrain f_r and Q)"
 
 
-def test_a_sharp_resonance_swept_over_a_few_linewidths_is_fitted() -> None:
-    """Q = 10⁴ at 242 Hz (a linewidth of 0.024 Hz), swept over ±0.1 Hz with the start of Q
-    from the peak over the first point far below it: the fit, kept inside its bounds
-    (f_r within the sweep, Q ≥ 0.05), converges to the truth."""
-    f = np.linspace(241.9, 242.1, 41)
+@pytest.mark.parametrize("half_span_hz", [0.1, 0.5])
+def test_a_sharp_resonance_swept_over_a_few_linewidths_is_fitted(half_span_hz) -> None:
+    """Q = 10⁴ at 242 Hz (a linewidth of 0.024 Hz), swept over ±0.1 Hz and ±0.5 Hz, with
+    the start of Q from the peak over the first point far below it: the fit, kept inside
+    its bounds (f_r within the sweep, Q ≥ 0.05), converges to the truth."""
+    f = np.linspace(FR - half_span_hz, FR + half_span_hz, 41)
     h, s = _noisy(sdof(f, FR, 1e4, 1e-9, 1.0), 1e-4, seed=5)
     fit = fit_resonance(f, h, s, 1.0, 1.0, terms=())
     assert fit.q == pytest.approx(1e4, rel=1e-3)
     assert abs(fit.resonance_Hz - FR) < 4 * fit.resonance_stderr_Hz < 1e-5
+
+
+@pytest.mark.parametrize("unit", [1e-9, 1e6])
+def test_the_fit_does_not_depend_on_the_unit_of_the_transfer_function(unit) -> None:
+    """The same measurement in another unit (transfer and stderr both × unit: nm per kV,
+    km per V …) is the same resonance: f_r, Q, φ0 and χ² unchanged, the compliance scaled."""
+    f = np.linspace(150.0, 350.0, 41)
+    h, s = _noisy(sdof(f, FR, Q, 1e-6, 1.0), 1e-4, seed=32)
+    ref = fit_resonance(f, h, s, 1.0, 1.0, terms=())
+    other = fit_resonance(f, h * unit, s * unit, 1.0, 1.0, terms=())
+    assert other.resonance_Hz == pytest.approx(ref.resonance_Hz, abs=1e-3 * ref.resonance_stderr_Hz)
+    assert other.q == pytest.approx(ref.q, rel=1e-6)
+    assert other.phase_offset_rad == pytest.approx(ref.phase_offset_rad, abs=1e-6)
+    assert other.compliance == pytest.approx(ref.compliance * unit, rel=1e-6)
+    assert other.chi2_reduced == pytest.approx(ref.chi2_reduced, rel=1e-6)
 
 
 def test_a_term_whose_p_equals_the_threshold_is_not_added(monkeypatch) -> None:
