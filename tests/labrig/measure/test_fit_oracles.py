@@ -461,3 +461,18 @@ def test_wiring_a_term_whose_fit_fails_is_passed_over_and_the_others_are_tried(m
         f, h, s, 1.0, 1.0, time_s=0.75 * np.arange(f.size), terms=("creep", "delay")
     )
     assert fit.terms == ("delay",)
+
+
+def test_a_return_over_points_with_much_information_on_f_r_is_a_second_pass() -> None:
+    """Upwards 200 → 290 Hz, then back to 260 and 255 Hz. Their information on f_r, from the
+    closed-form sensitivity |∂H/∂F|²/σ² of the SDOF (both components), is 38 % and 53 % of
+    the largest: well above a tenth, so the resonance was measured in two passes."""
+    f = np.r_[np.linspace(200.0, 290.0, 31), [260.0, 255.0]]
+    r = f / FR
+    denominator = 1 - r * r + 1j * r / Q
+    sensitivity = A * (-2 * r + 1j / Q) / denominator**2 * r / FR  # ∂H/∂F at φ0 = 0
+    information = np.abs(sensitivity) ** 2 / (1e-4 * np.abs(A / denominator)) ** 2
+    assert np.all(information[-2:] > 0.3 * information.max())
+    h, s = _noisy(sdof(f, FR, Q, A, 0.0), 1e-4, seed=30)
+    fit = fit_resonance(f, h, s, 1.0, 1.0, time_s=0.75 * np.arange(f.size), terms=())
+    assert not fit.single_pass
