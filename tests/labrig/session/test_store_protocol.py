@@ -285,3 +285,45 @@ def test_a_removed_file_cannot_be_marked_and_says_so_in_the_debug_log(tmp_path, 
     (record,) = [r for r in caplog.records if "could not mark" in r.getMessage()]
     assert record.getMessage().startswith(f"{path}: could not mark the session failed (")
     assert "No such file or directory" in record.getMessage()
+
+
+# -- the documented layout, as h5py reads it ------------------------------------------------
+def test_every_dataset_carries_the_documented_filters_and_grows(tmp_path) -> None:
+    """docs/recording-format.md: "Every dataset is chunked with HDF5's filters shuffle, gzip
+    (level 4) and Fletcher-32" (the /points_plot copies too); the tables and channels are
+    extendible (maxshape None) and start empty; a float channel's fill value is NaN, a code
+    channel's the CF `_FillValue` −32768. Read with h5py's own dataset properties."""
+    path = tmp_path / "s.h5"
+    w = _writer(path, track=True, raw_scales={"drive_V": store.RawScale(1e-3)})
+    w.append_raw(*(np.ones(3),) * 4)
+    w.append_point(_point(1))
+    w.append_event(1.0, "info", "x")
+    w.append_track(TrackUpdate(*(1.0,) * (len(TRACK_FIELDS) - 2), True, 300.0))
+    w.close("success")
+    seen = []
+    with h5py.File(path, "r") as f:
+
+        def check(name: str, obj: object) -> None:
+            if isinstance(obj, h5py.Dataset):
+                seen.append(name)
+                assert (obj.compression, obj.compression_opts) == ("gzip", 4), name
+                assert obj.shuffle and obj.fletcher32, name
+
+        f.visititems(check)
+        for name in ("raw/drive_V", "raw/hv_monitor_V", "points", "events", "track"):
+            assert f[name].maxshape == (None,), name
+        assert f["raw/drive_V"].dtype == np.int16 and f["raw/drive_V"].fillvalue == -32768
+        assert f["raw/drive_V"].attrs["_FillValue"] == -32768
+        assert f["raw/hv_monitor_V"].dtype == np.float64
+        assert np.isnan(f["raw/hv_monitor_V"].fillvalue)
+        assert f["raw/drive_V"].attrs["sample_rate_Hz"] == FS
+        assert len(f["track"]) == 1 and len(f["points"]) == 1 and len(f["raw/drive_V"]) == 3
+    assert {
+        "raw/drive_V",
+        "points",
+        "events",
+        "track",
+        "points_plot/frequency_Hz",
+        "points_plot/amplitude_m_errors",
+    } <= set(seen)
+    assert len(seen) == 4 + 3 + 6  # the raw channels, the three tables, the plot's columns
