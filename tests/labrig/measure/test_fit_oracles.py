@@ -476,3 +476,36 @@ def test_a_return_over_points_with_much_information_on_f_r_is_a_second_pass() ->
     h, s = _noisy(sdof(f, FR, Q, A, 0.0), 1e-4, seed=30)
     fit = fit_resonance(f, h, s, 1.0, 1.0, time_s=0.75 * np.arange(f.size), terms=())
     assert not fit.single_pass
+
+
+def test_a_softening_resonator_is_fitted_with_a_negative_hardening_term() -> None:
+    """F² = F0²(1 + γ(a/a_max)²) with γ = −0.03 (the film softens at large amplitude; the
+    term allows −0.9 … 10), the amplitudes solved self-consistently: γ and F0 come back."""
+    f = np.linspace(200.0, 290.0, 37)
+    a_v = 1.2e-8  # metres per volt
+    z = np.abs(sdof(f, FR, Q, a_v, PHI))
+    for _ in range(40):
+        z = z / z.max()
+        h = sdof(f, FR * np.sqrt(1.0 - 0.03 * z**2), Q, a_v, PHI)
+        z = np.abs(h)
+    noisy, s = _noisy(h, 2e-5, seed=7)
+    fit = fit_resonance(f, noisy, s, 1.0, 1.0, amplitude_m=150.0 * np.abs(h), terms=("hardening",))
+    assert fit.terms == ("hardening",)
+    assert fit.term_values["hardening"] == pytest.approx(-0.03, rel=0.02)
+    assert abs(fit.resonance_Hz - FR) < 4 * fit.resonance_stderr_Hz < 1e-3
+
+
+def test_a_drifting_compliance_is_recovered_with_the_creep_term() -> None:
+    """|H| scaled by (1 + c·t) with c = 2·10⁻³ /s (t from the middle of the span), the
+    resonance steady, two interleaved passes: the creep term's compliance drift is c, the
+    compliance the one at the middle, and the resonance unbiased."""
+    up = np.linspace(200.0, 290.0, 31)
+    f = np.r_[up, up[::-1] + 1.5]
+    t = np.linspace(-20.0, 20.0, f.size)
+    a_v = 1.2e-8
+    h, s = _noisy(sdof(f, FR, Q, a_v, PHI) * (1 + 2e-3 * t), 1e-4, seed=8)
+    fit = fit_resonance(f, h, s, 1.0, 1.0, time_s=t, terms=("creep",))
+    assert fit.terms == ("creep",)
+    assert fit.term_values["compliance-drift"] == pytest.approx(2e-3, rel=0.01)
+    assert fit.compliance == pytest.approx(a_v, rel=1e-3)
+    assert abs(fit.resonance_Hz - FR) < 4 * fit.resonance_stderr_Hz
