@@ -32,6 +32,15 @@ from labrig.session.errors import StorageError
 from labrig.session.records import TRACK_FIELDS, Point, TrackUpdate
 from labrig.session.store import SessionFileError, SessionWriter, open_session
 
+
+class _Disk:
+    """What os.statvfs reports for a disk with `free` bytes left (4 kB blocks)."""
+
+    def __init__(self, free: int) -> None:
+        self.f_frsize = 4096
+        self.f_bavail = free // 4096
+
+
 FS = 20_000.0
 
 
@@ -327,3 +336,67 @@ def test_every_dataset_carries_the_documented_filters_and_grows(tmp_path) -> Non
         "points_plot/amplitude_m_errors",
     } <= set(seen)
     assert len(seen) == 4 + 3 + 6  # the raw channels, the three tables, the plot's columns
+
+
+# -- the writer's defaults and its first moments --------------------------------------------
+def test_by_default_raw_data_are_flushed_every_half_second(tmp_path, monkeypatch) -> None:
+    """docs/recording-format.md: "raw data are flushed at least every 0.5 s". With the
+    default interval, on a clock the test moves, a block 0.4 s after the start waits, one
+    at 0.5 s is written with it."""
+    clock = _Clock()
+    monkeypatch.setattr(
+        store, "time", types.SimpleNamespace(monotonic=clock.monotonic, sleep=time.sleep)
+    )
+    path = tmp_path / "s.h5"
+    w = SessionWriter(path, backend="sim", config_text="", sample_rate_Hz=FS)
+    assert w.flush_interval_s == 0.5
+    assert w._raw_bytes_needed() == 0  # nothing pending yet: no room needed for raw data
+    clock.now += 0.4
+    w.append_raw(*(np.ones(2),) * 4)
+    assert len(open_session(path).raw["drive_V"]) == 0
+    clock.now += 0.1
+    w.append_raw(*(np.ones(2),) * 4)
+    assert len(open_session(path).raw["drive_V"]) == 4
+    w.close("success")
+
+
+def test_a_session_without_an_actuator_or_events_is_still_complete(tmp_path) -> None:
+    """The actuator texts default to "" (the documented value where the plant simulates
+    `actuator`), the folders of a new path are made, no `/track` without tracking, and a
+    run without events ends with one stop event at time 0 (the last time seen)."""
+    path = tmp_path / "new" / "folders" / "s.h5"
+    w = SessionWriter(path, backend="sim", config_text="", sample_rate_Hz=FS)
+    w.close("success")
+    s = open_session(path)
+    assert (s.attrs["actuator"], s.attrs["plant_actuator"]) == ("", "")
+    assert s.track is None and s.events == [(0.0, "stop", "success")]
+
+
+def test_after_a_storage_stop_closing_still_writes_its_stop_event(tmp_path, monkeypatch):
+    """The disk full, events refused even from half the reserve: close's own stop event may
+    use all of the reserve, so the file still says how the run ended."""
+    path = tmp_path / "s.h5"
+    w = _writer(path)
+    w.append_event(0.5, "info", "before")  # /events' first chunk exists: the stop fits in it
+    monkeypatch.setattr(os, "statvfs", lambda p: _Disk(4096))
+    with pytest.raises(StorageError, match="the disk is full"):
+        w.append_point(_point(1))
+    with pytest.raises(StorageError, match="the disk is full"):
+        w.append_event(1.0, "info", "refused")
+    with pytest.raises(StorageError, match="the disk is full"):
+        w.close("success")
+    s = open_session(path)
+    assert s.attrs["exit_status"] == "failed"
+    assert s.stop_message is not None and s.stop_message.startswith("failed: ")
+    assert "the disk is full" in s.stop_message
+
+
+def test_a_failed_set_up_logs_the_failure_with_its_traceback(tmp_path, monkeypatch, caplog):
+    monkeypatch.setattr(store, "provenance", lambda: {"bad": object()})
+    with (
+        caplog.at_level(logging.DEBUG, logger="labrig.session.store"),
+        pytest.raises(StorageError),
+    ):
+        _writer(tmp_path / "s.h5")
+    (record,) = [r for r in caplog.records if r.getMessage() == "session write failed"]
+    assert isinstance(record.exc_info[1], TypeError)
