@@ -400,3 +400,40 @@ def test_a_failed_set_up_logs_the_failure_with_its_traceback(tmp_path, monkeypat
         _writer(tmp_path / "s.h5")
     (record,) = [r for r in caplog.records if r.getMessage() == "session write failed"]
     assert isinstance(record.exc_info[1], TypeError)
+
+
+def test_a_read_error_that_is_no_checksum_failure_is_named_by_the_os() -> None:
+    """An I/O error while reading a dataset (HDF5 names the errno) is not called a checksum
+    mismatch: the line gives the OS's own words for the errno."""
+
+    class Dataset:
+        name = "/points"
+
+        def __getitem__(self, key):
+            raise OSError(
+                "Can't synchronously read data (file read failed: time = Fri Dec 25, "
+                "filename = 's.h5', file descriptor = 5, errno = 5, error message = "
+                "'Input/output error', buf = 0x1, total read size = 512, bytes this sub-read "
+                "= 512, bytes actually read = 18446744073709551615, offset = 4096)"
+            )
+
+    with pytest.raises(SessionFileError) as caught:
+        store._read(Path("s.h5"), Dataset())  # type: ignore[arg-type]
+    assert str(caught.value) == f"s.h5: /points: {os.strerror(errno.EIO)} [errno 5]"
+
+
+def test_wiring_an_unexpected_error_while_reading_is_one_line_naming_the_file(
+    tmp_path, monkeypatch
+) -> None:
+    """Wiring (the reader made to fail inside): any error HDF5 or h5py raises while a session
+    is read becomes one SessionFileError naming the file and the error's first line."""
+    path = tmp_path / "s.h5"
+    _writer(path).close("success")
+
+    def broken(path, f):
+        raise ValueError("unreadable attribute\nsecond line")
+
+    monkeypatch.setattr(store, "_read_session", broken)
+    with pytest.raises(SessionFileError) as caught:
+        open_session(path)
+    assert str(caught.value) == f"{path}: not a readable session (unreadable attribute)"
