@@ -437,3 +437,36 @@ def test_wiring_an_unexpected_error_while_reading_is_one_line_naming_the_file(
     with pytest.raises(SessionFileError) as caught:
         open_session(path)
     assert str(caught.value) == f"{path}: not a readable session (unreadable attribute)"
+
+
+def test_a_reader_of_a_growing_file_sees_exactly_the_rows_written(tmp_path) -> None:
+    """While the file is written (and if the writer were killed now), /points and /events
+    hold exactly the rows appended so far: no blank row, not even a last one."""
+    path = tmp_path / "s.h5"
+    w = _writer(path)
+    for i in range(1, 4):
+        w.append_point(_point(i))
+        w.append_event(float(i), "info", f"point {i}")
+        s = open_session(path)
+        assert s.point_records() == [_point(k) for k in range(1, i + 1)]
+        assert [m for _, _, m in s.events] == [f"point {k}" for k in range(1, i + 1)]
+    w.close("success")
+
+
+def test_after_a_storage_stop_points_stay_refused_when_room_comes_back(tmp_path, monkeypatch):
+    """Recording stopped for a full disk stays stopped: with room again, a point is still
+    refused with the same failure (only the run's events may follow)."""
+    path = tmp_path / "s.h5"
+    w = _writer(path)
+    monkeypatch.setattr(os, "statvfs", lambda p: _Disk(4096))
+    with pytest.raises(StorageError, match="the disk is full") as first:
+        w.append_point(_point(1))
+    monkeypatch.setattr(os, "statvfs", lambda p: _Disk(1 << 30))
+    with pytest.raises(StorageError) as again:
+        w.append_point(_point(2))
+    assert again.value is first.value
+    w.append_event(1.0, "ending", "after the stop")
+    with pytest.raises(StorageError):
+        w.close("success")
+    s = open_session(path)
+    assert len(s.points) == 0 and s.events[0][2] == "after the stop"
