@@ -470,3 +470,15 @@ def test_after_a_storage_stop_points_stay_refused_when_room_comes_back(tmp_path,
         w.close("success")
     s = open_session(path)
     assert len(s.points) == 0 and s.events[0][2] == "after the stop"
+
+
+def test_a_message_cut_inside_a_character_reads_back_with_the_replacement_character(tmp_path):
+    """/events' message is 240 bytes of UTF-8: "a" then 200 "é" (2 bytes each) is cut after
+    the first byte of the 120th "é"; reading decodes what is left, the broken character as
+    U+FFFD (Python's "replace" handler), instead of refusing the file."""
+    path = tmp_path / "s.h5"
+    w = _writer(path)
+    w.append_event(1.0, "info", "a" + "é" * 200)
+    w.close("success")
+    (_, _, message), _stop = open_session(path).events
+    assert message == "a" + "é" * 119 + "\ufffd"
