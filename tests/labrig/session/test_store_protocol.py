@@ -482,3 +482,13 @@ def test_a_message_cut_inside_a_character_reads_back_with_the_replacement_charac
     w.close("success")
     (_, _, message), _stop = open_session(path).events
     assert message == "a" + "é" * 119 + "\ufffd"
+
+
+def test_the_clipped_count_adds_up_over_flushes(tmp_path) -> None:
+    """Codes of 1 mV hold ±32.767 V: 2 values beyond in one flush and 1 in the next are 3
+    clipped values in all (the count is the session's, not the last flush's)."""
+    w = _writer(tmp_path / "s.h5", raw_scales={"drive_V": store.RawScale(1e-3)})
+    w.append_raw(np.array([40.0, -40.0, 1.0]), *(np.ones(3),) * 3)
+    w.append_raw(np.array([50.0, 0.0]), *(np.ones(2),) * 3)
+    w.close("success")
+    assert w.clipped == 3
