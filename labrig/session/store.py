@@ -334,13 +334,26 @@ class SessionWriter:
             raise StorageError(f"{self.path}: the session file is closed")
 
     def _raw_bytes_needed(self) -> int:
-        """Bytes the pending raw blocks may take on disk: whole new chunks per channel."""
+        """Bytes the next flush may take on disk: whole new chunks per raw channel for the
+        pending blocks, and for the pending /track rows (a new 1024-row chunk of /track
+        is 124 kB, nearly the whole reserve, so it must be counted too)."""
+        return self._pending_raw_bytes() + self._pending_track_bytes()
+
+    def _pending_raw_bytes(self) -> int:
         if not self._pending_n:
             return 0
         start = self._raw[0].shape[0]
         chunks = -(-(start + self._pending_n) // _CHUNK) - (-(-start // _CHUNK))
         itemsize = sum(ds.dtype.itemsize for ds in self._raw)  # uncompressed: the worst case
         return max(chunks, 1) * _CHUNK * itemsize
+
+    def _pending_track_bytes(self) -> int:
+        if not self._track_pending:
+            return 0
+        ds = self._h5["track"]
+        start, chunk = ds.shape[0], ds.chunks[0]
+        chunks = -(-(start + len(self._track_pending)) // chunk) - (-(-start // chunk))
+        return max(chunks, 1) * chunk * ds.dtype.itemsize  # the open chunk is rewritten
 
     def _check_room(self, need_bytes: int, reserve: int = RESERVE_BYTES) -> None:
         """Stop writing (cleanly) when the file was removed, when the disk is about full,
@@ -357,9 +370,7 @@ class SessionWriter:
                 size = info.st_size
         limit = _file_size_limit()
         if limit is not None and size + need_bytes + reserve > limit:
-            self._stop(
-                f"the file would exceed the file-size limit ({limit // 1024} kB, ulimit -f)"
-            )
+            self._stop(f"the file would exceed the file-size limit ({limit // 1024} kB, ulimit -f)")
         try:
             fs = os.statvfs(self.path.parent)
         except (OSError, AttributeError):  # no statvfs (Windows): HDF5's own errors remain
@@ -402,9 +413,7 @@ class SessionWriter:
         self._pending_n = 0
         self._track_pending = []
         if self.failure is None:
-            self.failure = StorageError(
-                f"{self.path}: cannot write the session file ({_why(exc)})"
-            )
+            self.failure = StorageError(f"{self.path}: cannot write the session file ({_why(exc)})")
         log.debug("session write failed", exc_info=exc)
         try:
             fd = self._h5.id.get_vfd_handle()

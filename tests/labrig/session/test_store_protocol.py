@@ -492,3 +492,32 @@ def test_the_clipped_count_adds_up_over_flushes(tmp_path) -> None:
     w.append_raw(np.array([50.0, 0.0]), *(np.ones(2),) * 3)
     w.close("success")
     assert w.clipped == 3
+
+
+# -- room for the /track rows ---------------------------------------------------------------
+def test_a_flush_needs_room_for_the_track_chunk_it_starts_too(tmp_path, monkeypatch) -> None:
+    """HDF5's chunked storage: the first row of a /track chunk allocates the whole chunk,
+    1024 rows × 121 bytes (uncompressed, the worst case) = 124 kB, nearly the 128 kB
+    reserve. The room check before a flush counts it: exactly that plus the reserve free is
+    enough, one 4 kB block less stops the recording cleanly (the file is marked failed),
+    instead of HDF5 running out of disk inside the flush."""
+    row = TrackUpdate(*(1.0,) * (len(TRACK_FIELDS) - 2), True, 300.0)
+    chunk = 1024 * store.TRACK_DTYPE.itemsize
+    w = _writer(tmp_path / "ok.h5", track=True, flush_interval_s=3600.0)
+    full = tmp_path / "full.h5"
+    v = _writer(full, track=True, flush_interval_s=3600.0)
+    w.append_track(row)
+    assert w._raw_bytes_needed() == chunk
+    monkeypatch.setattr(os, "statvfs", lambda p: _Disk(chunk + store.RESERVE_BYTES + 4095))
+    w.flush()
+    w.append_track(row)  # inside the open chunk: it is rewritten, one chunk's worth again
+    assert w._raw_bytes_needed() == chunk
+    w.close("success")
+    v.append_track(row)
+    monkeypatch.setattr(os, "statvfs", lambda p: _Disk(chunk + store.RESERVE_BYTES - 4096))
+    with pytest.raises(StorageError, match="the disk is full"):
+        v.flush()
+    with pytest.raises(StorageError, match="the disk is full"):
+        v.close("success")
+    s = open_session(full)
+    assert s.attrs["exit_status"] == "failed" and s.complete and len(s.track) == 0
