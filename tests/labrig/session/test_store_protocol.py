@@ -321,6 +321,8 @@ def test_every_dataset_carries_the_documented_filters_and_grows(tmp_path) -> Non
         f.visititems(check)
         for name in ("raw/drive_V", "raw/hv_monitor_V", "points", "events", "track"):
             assert f[name].maxshape == (None,), name
+        for name in store.RAW_CHANNELS:  # the chunk the room check counts whole chunks of
+            assert f[f"raw/{name}"].chunks == (store._CHUNK,), name
         assert f["raw/drive_V"].dtype == np.int16 and f["raw/drive_V"].fillvalue == -32768
         assert f["raw/drive_V"].attrs["_FillValue"] == -32768
         assert f["raw/hv_monitor_V"].dtype == np.float64
