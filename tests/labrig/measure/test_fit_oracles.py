@@ -509,3 +509,17 @@ def test_a_drifting_compliance_is_recovered_with_the_creep_term() -> None:
     assert fit.term_values["compliance-drift"] == pytest.approx(2e-3, rel=0.01)
     assert fit.compliance == pytest.approx(a_v, rel=1e-3)
     assert abs(fit.resonance_Hz - FR) < 4 * fit.resonance_stderr_Hz
+
+
+def test_an_overdamped_response_is_refused_naming_the_fitted_q() -> None:
+    """Q = 0.3 (overdamped: no resonance peak at all), one outlier making the largest
+    response fall inside the sweep: the fit finds the true Q, below 0.5, and refuses with
+    the values it found, so the user sees why."""
+    f = np.linspace(100.0, 400.0, 21)
+    h = sdof(f, 242.0, 0.3, 1e-6, 0.0)
+    h[10] *= 3.0
+    with pytest.raises(fitmod.FitError) as caught:
+        fit_resonance(f, h, 1e-3 * np.abs(h), 1.0, 1.0, terms=())
+    message = str(caught.value)
+    assert message.startswith("the data show no resonance peak: fitted f_r = ")
+    assert float(message.rsplit("Q = ", 1)[1]) == pytest.approx(0.3, abs=0.01)
