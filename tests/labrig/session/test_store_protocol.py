@@ -96,13 +96,14 @@ def test_a_file_left_open_for_writing_is_read_without_a_file_lock(tmp_path) -> N
 
 
 # -- a corrupted chunk of each table names the file and the dataset -------------------------
-@pytest.mark.parametrize("name", ["points", "events", "track"])
+@pytest.mark.parametrize("name", ["raw/current_monitor_A", "points", "events", "track"])
 def test_a_corrupted_chunk_of_any_table_is_refused_naming_file_and_dataset(tmp_path, name):
     path = tmp_path / "s.h5"
     w = _writer(path, track=True)
     w.append_point(_point(1))
     w.append_event(1.0, "info", "an event")
     w.append_track(TrackUpdate(*(1.0,) * (len(TRACK_FIELDS) - 2), True, 300.0))
+    w.append_raw(*(np.linspace(0.0, 1.0, 5000),) * 4)
     w.close("success")
     with h5py.File(path, "r") as f:
         info = f[name].id.get_chunk_info(0)
@@ -116,19 +117,25 @@ def test_a_corrupted_chunk_of_any_table_is_refused_naming_file_and_dataset(tmp_p
     )
 
 
-def test_a_checksum_failure_of_hdf5_metadata_is_named_a_checksum_mismatch() -> None:
-    """HDF5 reports a failed metadata checksum (a chunk index of a `libver="latest"` file)
-    as "incorrect metadata checksum after all read attempts", without the words
-    "Fletcher" or "filter": it is still a checksum mismatch to the user."""
+@pytest.mark.parametrize(
+    "text",
+    [
+        "Can't synchronously read data (incorrect metadata checksum after all read attempts)",
+        "Can't synchronously read data (data error detected by Fletcher32)",
+        "Can't synchronously read data (filter returned failure during read)",
+    ],
+)
+def test_a_checksum_failure_of_hdf5_is_named_a_checksum_mismatch(text) -> None:
+    """HDF5 names a failed check in several words: a failed metadata checksum (a chunk
+    index of a `libver="latest"` file), the Fletcher-32 filter's own error, the filter
+    pipeline's failure (what h5py shows for a flipped byte in a chunk). Each, alone, is a
+    checksum mismatch to the user."""
 
     class Dataset:
         name = "/raw/drive_V"
 
         def __getitem__(self, key):
-            raise OSError(
-                "Can't synchronously read data (incorrect metadata checksum after all read "
-                "attempts)"
-            )
+            raise OSError(text)
 
     with pytest.raises(SessionFileError) as caught:
         store._read(Path("s.h5"), Dataset())  # type: ignore[arg-type]
@@ -523,3 +530,16 @@ def test_a_flush_needs_room_for_the_track_chunk_it_starts_too(tmp_path, monkeypa
         v.close("success")
     s = open_session(full)
     assert s.attrs["exit_status"] == "failed" and s.complete and len(s.track) == 0
+
+
+def test_a_file_hdf5_cannot_open_is_refused_with_hdf5s_reason(tmp_path) -> None:
+    """A signature at a user-block offset and nothing valid behind it: the line names the
+    file and HDF5's own reason for refusing it (h5py's error, asked directly)."""
+    path = tmp_path / "ub.h5"
+    path.write_bytes(bytes(1024) + b"\x89HDF\r\n\x1a\n" + bytes(200))
+    with pytest.raises(OSError) as direct:
+        h5py.File(path, "r", locking=False)
+    with pytest.raises(SessionFileError) as caught:
+        open_session(path)
+    assert str(caught.value) == f"{path}: not a readable HDF5 file ({store._why(direct.value)})"
+    assert "unknown error" not in str(caught.value)
