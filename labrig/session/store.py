@@ -713,7 +713,7 @@ def _superblock_end(head: bytes) -> int | None:
     (superblock, "End of File Address"): the *absolute* address of the first byte past the
     HDF5 data, so a user block before the superblock is already counted in it (the other
     addresses are relative to the base address; this one is not)."""
-    if len(head) < 12:
+    if len(head) < 14:  # byte 13: version 0/1's size of offsets (2/3: byte 9)
         return None
     version, offsets = head[8], head[13] if head[8] < 2 else head[9]
     if offsets not in (4, 8):

@@ -543,3 +543,15 @@ def test_a_file_hdf5_cannot_open_is_refused_with_hdf5s_reason(tmp_path) -> None:
         open_session(path)
     assert str(caught.value) == f"{path}: not a readable HDF5 file ({store._why(direct.value)})"
     assert "unknown error" not in str(caught.value)
+
+
+@pytest.mark.parametrize("size", [12, 13])
+def test_a_file_too_short_for_a_superblock_is_one_line(tmp_path, size) -> None:
+    """The HDF5 signature and a version-0 byte, then the file ends before byte 13 (the
+    size of offsets in a version-0/1 superblock): one line, not a traceback (this used to
+    raise IndexError)."""
+    path = tmp_path / "short.h5"
+    path.write_bytes((b"\x89HDF\r\n\x1a\n" + bytes(8))[:size])
+    assert store._superblock_end(path.read_bytes()) is None
+    with pytest.raises(SessionFileError, match=r"short\.h5: not a readable HDF5 file \("):
+        open_session(path)
