@@ -555,3 +555,41 @@ def test_a_file_too_short_for_a_superblock_is_one_line(tmp_path, size) -> None:
     assert store._superblock_end(path.read_bytes()) is None
     with pytest.raises(SessionFileError, match=r"short\.h5: not a readable HDF5 file \("):
         open_session(path)
+
+
+def test_a_locking_reader_does_not_keep_the_file_unmarked(tmp_path) -> None:
+    """A reader that locks (h5py's default: a shared flock while it has the file open)
+    holds the file when the writer closes: the marking opens it without asking for a lock,
+    so the file still ends complete (a locking open for writing would be refused for as
+    long as the reader holds it)."""
+    path = tmp_path / "s.h5"
+    w = _writer(path)
+    w.append_point(_point(1))
+    fd = os.open(path, os.O_RDONLY)
+    try:
+        fcntl.flock(fd, fcntl.LOCK_SH | fcntl.LOCK_NB)
+        w.close("success")
+    finally:
+        os.close(fd)
+    assert w.marked and open_session(path).attrs["exit_status"] == "success"
+
+
+def test_a_close_failing_inside_hdf5_marks_the_file_failed(tmp_path, monkeypatch) -> None:
+    """HDF5's close itself fails once (EIO): the writer recovers, and the file is marked
+    failed with the I/O error in the reason, not with the status the caller asked for."""
+    path = tmp_path / "s.h5"
+    w = _writer(path)
+    w.append_point(_point(1))
+    real = w._h5.close
+    state = {"fail": True}
+
+    def flaky() -> None:
+        if state.pop("fail", False):
+            raise OSError(errno.EIO, os.strerror(errno.EIO))
+        real()
+
+    monkeypatch.setattr(w._h5, "close", flaky)
+    with pytest.raises(StorageError, match="Input/output error"):
+        w.close("success")
+    s = open_session(path)
+    assert s.attrs["exit_status"] == "failed" and "Input/output error" in s.attrs["reason"]
