@@ -593,3 +593,10 @@ def test_a_close_failing_inside_hdf5_marks_the_file_failed(tmp_path, monkeypatch
         w.close("success")
     s = open_session(path)
     assert s.attrs["exit_status"] == "failed" and "Input/output error" in s.attrs["reason"]
+
+
+def test_a_session_read_back_knows_its_file(tmp_path) -> None:
+    """The Session names the file it was read from (as given: a str becomes that Path)."""
+    path = tmp_path / "s.h5"
+    _writer(path).close("success")
+    assert open_session(str(path)).path == path
