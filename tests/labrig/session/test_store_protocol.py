@@ -600,3 +600,11 @@ def test_a_session_read_back_knows_its_file(tmp_path) -> None:
     path = tmp_path / "s.h5"
     _writer(path).close("success")
     assert open_session(str(path)).path == path
+
+
+def test_a_sample_rate_below_one_hertz_is_a_rate(tmp_path) -> None:
+    """docs/recording-format.md: `sample_rate_Hz` must be "a finite number > 0": 0.5 Hz
+    (a slow logger) is read, not refused."""
+    path = tmp_path / "s.h5"
+    SessionWriter(path, backend="sim", config_text="", sample_rate_Hz=0.5).close("success")
+    assert open_session(path).sample_rate_Hz == 0.5
