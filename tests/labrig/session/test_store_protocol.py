@@ -21,6 +21,7 @@ import resource
 import shutil
 import time
 import types
+from datetime import datetime, timedelta
 from pathlib import Path
 
 import h5py
@@ -92,6 +93,9 @@ def test_a_file_left_open_for_writing_is_read_without_a_file_lock(tmp_path) -> N
     finally:
         os.close(fd)
     assert not s.complete
+    assert (s.attrs["exit_status"], s.attrs["reason"]) == ("", "")  # "" while open, after a kill
+    created = datetime.fromisoformat(s.attrs["created"])
+    assert created.utcoffset() == timedelta(0)  # ISO 8601, UTC
     np.testing.assert_array_equal(s.raw["drive_V"], np.arange(5.0))
 
 
@@ -608,3 +612,33 @@ def test_a_sample_rate_below_one_hertz_is_a_rate(tmp_path) -> None:
     path = tmp_path / "s.h5"
     SessionWriter(path, backend="sim", config_text="", sample_rate_Hz=0.5).close("success")
     assert open_session(path).sample_rate_Hz == 0.5
+
+
+def test_a_file_that_cannot_be_marked_is_one_storage_error(tmp_path, monkeypatch) -> None:
+    """No storage failure, but the marking refused every time (a reader that never lets go):
+    close gives up after its retries and raises one StorageError saying the session could
+    not be marked; until then the writer had not marked it."""
+    path = tmp_path / "s.h5"
+    w = _writer(path)
+    assert not w.marked
+    calls: list[str] = []
+    monkeypatch.setattr(store, "h5py", _refusing_h5py(100, calls))
+    monkeypatch.setattr(
+        store, "time", types.SimpleNamespace(monotonic=time.monotonic, sleep=lambda s: None)
+    )
+    with pytest.raises(StorageError, match=r"s\.h5: could not mark the session success \("):
+        w.close("success")
+    assert len(calls) == 20 and not w.marked
+
+
+def test_no_room_to_start_is_the_disk_full_line(tmp_path, monkeypatch) -> None:
+    """Less than twice the reserve free when the session is created: the one line is the
+    room check's own (the disk is full, with the figures), and no file is left."""
+    monkeypatch.setattr(os, "statvfs", lambda p: _Disk(store.RESERVE_BYTES))
+    path = tmp_path / "s.h5"
+    with pytest.raises(StorageError) as caught:
+        _writer(path)
+    assert str(caught.value) == (
+        f"{path}: the disk is full (128 kB free, about 256 kB needed to go on); recording stopped"
+    )
+    assert not path.exists()
