@@ -285,6 +285,20 @@ def test_ao_values_at_the_limits_are_accepted_within_a_rounding(loop: Card) -> N
         ao.write(-1e-7)
 
 
+def test_the_rounding_allowed_at_an_ao_limit_includes_its_edge(loop: Card) -> None:
+    """The card allows 1e-9 of the channel's range (here the 5 V range) beyond a limit as
+    a rounding: a value exactly that far below the minimum or above the maximum is
+    written, the next float beyond it refused."""
+    ao = _ao(loop, lo=0.0, hi=5.0)
+    tol = 1e-9 * 5.0
+    for edge, beyond in ((0.0 - tol, -np.inf), (5.0 + tol, np.inf)):
+        assert ao.write(edge, auto_start=True) == 1
+        assert loop.device.ao_pin_V[0] == edge
+        with pytest.raises(DaqError) as err:
+            ao.write(float(np.nextafter(edge, beyond)), auto_start=True)
+        assert _code(err) == -200561
+
+
 def test_data_for_the_wrong_number_of_channels_is_200524(loop: Card) -> None:
     ao = _ao(loop, channels="ao0:1")
     with pytest.raises(DaqError) as err:

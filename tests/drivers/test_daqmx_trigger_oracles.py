@@ -28,9 +28,11 @@ from nidaqmx.constants import (
     READ_ALL_AVAILABLE,
     AcquisitionType,
     Edge,
+    Level,
     Slope,
     WindowTriggerCondition1,
 )
+from nidaqmx.system.watchdog import DOExpirationState, WatchdogTask
 
 from tests.drivers.served_card import DEVICE, ServedCard
 
@@ -279,8 +281,9 @@ def test_property_an_analog_start_trigger_starts_at_the_crossing(
 
 
 def test_an_analog_start_trigger_keeps_waiting_until_its_crossing(card: Card) -> None:
-    """Before the crossing (sample 400 = 40 ms) the task has no samples; the time stamps
-    of the record then begin at the crossing's own time (t0 + 40 ms)."""
+    """Before the crossing (sample 400 = 40 ms) the task has no samples; the record's clock
+    then runs from the crossing's own time (t0 + 40 ms): 2.5 ms after it, 25 samples are
+    in, although the card found the crossing 5 samples into the block it converted."""
     ai = card.ai()
     ai.triggers.start_trigger.cfg_anlg_edge_start_trig(
         f"{DEVICE}/ai0", Slope.RISING, card.source.value(400) - 0.5 * STEP_V
@@ -289,6 +292,8 @@ def test_an_analog_start_trigger_keeps_waiting_until_its_crossing(card: Card) ->
     ai.start()
     card.clock.now_s = t0 + 0.0395
     assert ai.in_stream.total_samp_per_chan_acquired == 0
+    card.clock.now_s = t0 + 0.0425
+    assert ai.in_stream.total_samp_per_chan_acquired == 25
     card.clock.now_s = t0 + 0.0450  # 50 samples after the crossing: the whole record
     assert ai.in_stream.total_samp_per_chan_acquired == RECORD
     idx = np.rint((np.asarray(ai.read(RECORD)) - card.source.offset_V) / STEP_V).astype(int)
@@ -524,22 +529,70 @@ def test_a_retriggered_record_into_a_buffer_full_of_unread_samples_is_200279() -
         card.close()
 
 
-@pytest.mark.xfail(strict=True, reason="known defect of the virtual card: a retriggerable "
-                   "analog start trigger polled late converts the samples after a record "
-                   "twice (the rest of the watched block is dropped and converted again)")
 def test_every_clock_edge_is_converted_once_however_late_the_card_is_polled() -> None:
     """The signal source (the plant) steps once per AI clock edge: brought to sample 600
-    in one call, a retriggerable acquisition has converted exactly 600 samples."""
+    in one call, a retriggerable acquisition has converted exactly 600 samples, and its
+    three records are still the 50 samples from each crossing (50, 250, 450): the samples
+    after a record, converted in the block that held its crossing, are where the trigger
+    is looked for next."""
     card = Card()
     try:
         ai, t0 = _retriggered(card, buffer=1000)
         card.clock.now_s = t0 + 600 / FS
         ai.is_task_done()
         converted = card.device.source.converted
+        data = np.asarray(ai.read(150, timeout=0.0))
         ai.stop()
     finally:
         card.close()
     assert converted == 600
+    index = np.rint((data + 2.0) / STEP_V).astype(int)
+    np.testing.assert_array_equal(index, np.tile(np.arange(50, 100), 3))
+
+
+@PROPERTY
+@given(chunk=st.sampled_from([None, 7, 64, 130]),
+       polls=st.lists(st.integers(0, 700), max_size=4), window=st.booleans())
+def test_property_retriggered_records_start_at_each_crossing_and_each_edge_is_converted_once(
+    chunk: int | None, polls: list[int], window: bool
+) -> None:
+    """A 200-sample sawtooth enters value(50) … (an edge at value(50) − ½ step, or a
+    window from there to value(150)) at sample 50 of each period. However the card is
+    polled (any times, any conversion chunk), brought to sample 700 a retriggerable
+    50-sample acquisition holds the records from 50, 250, 450 and 650, and the source
+    has converted each of the 700 clock edges once."""
+    card = Card(max_chunk=chunk)
+    saw = Sawtooth(200)
+    card.device.source = saw
+    try:
+        ai = card.ai()
+        trig = ai.triggers.start_trigger
+        if window:
+            trig.cfg_anlg_window_start_trig(
+                window_top=saw.value(150), window_bottom=saw.value(50) - 0.5 * STEP_V,
+                trigger_source=f"{DEVICE}/ai0",
+                trigger_when=WindowTriggerCondition1.ENTERING_WINDOW,
+            )
+        else:
+            trig.cfg_anlg_edge_start_trig(f"{DEVICE}/ai0", Slope.RISING,
+                                          saw.value(50) - 0.5 * STEP_V)
+        trig.retriggerable = True
+        ai.in_stream.input_buf_size = 1000
+        t0 = card.clock.now_s
+        ai.start()
+        for p in sorted(polls):
+            card.clock.now_s = t0 + p / FS
+            ai.is_task_done()
+        card.clock.now_s = t0 + 700 / FS
+        assert ai.in_stream.total_samp_per_chan_acquired == 200
+        converted = saw.converted
+        data = np.asarray(ai.read(200, timeout=0.0))
+        ai.stop()
+    finally:
+        card.close()
+    assert converted == 700
+    index = np.rint((data + 2.0) / STEP_V).astype(int)
+    np.testing.assert_array_equal(index, np.tile(np.arange(50, 100), 4))
 
 
 @pytest.mark.parametrize(
@@ -669,3 +722,66 @@ def test_a_window_start_trigger_polled_at_every_sample(card: Card) -> None:
     )
     np.testing.assert_array_equal(card.run(ai, *(k / FS for k in range(1, 300))),
                                   np.arange(250, 250 + RECORD))
+
+
+# -- the watchdog's expired event as a digital start trigger --------------------------------
+def _acquired_after_the_expiry(card: Card, edge: Edge, expiry_s: float,
+                               polls_s: Sequence[float]) -> list[int]:
+    """A finite AI task armed on `edge` of WatchdogExpiredEvent and a watchdog of
+    `expiry_s` with a line to drive low, started together: the samples acquired at each
+    poll time after the start."""
+    ai = card.ai()
+    ai.triggers.start_trigger.cfg_dig_edge_start_trig(f"/{DEVICE}/WatchdogExpiredEvent", edge)
+    wd = WatchdogTask(DEVICE, "wd", expiry_s,
+                      grpc_options=nidaqmx.GrpcSessionOptions(card.channel, "wd"))
+    try:
+        wd.cfg_watchdog_do_expir_states([DOExpirationState(f"{DEVICE}/port0/line0",
+                                                           Level.LOW)])
+        t0 = card.clock.now_s
+        ai.start()
+        wd.start()
+        got = []
+        for p in polls_s:
+            card.clock.now_s = t0 + p
+            got.append(ai.in_stream.total_samp_per_chan_acquired)
+        ai.stop()
+    finally:
+        wd.close()
+    return got
+
+
+def test_a_start_trigger_on_the_watchdog_expired_event_starts_at_the_expiry(card) -> None:
+    """The event rises when the watchdog expires, at the start plus its timeout (20 ms,
+    sample 200), however late the card is next asked: the acquisition's clock starts there,
+    so 3.5 ms after it 35 samples are in, none before it, the whole record after 5 ms."""
+    assert _acquired_after_the_expiry(card, Edge.RISING, 0.020,
+                                      [0.0195, 0.0235, 0.050]) == [0, 35, RECORD]
+
+
+def test_a_watchdog_expiry_before_the_start_trigger_was_armed_does_not_fire_it(card) -> None:
+    """A start trigger is armed by the start: an expiry that came before (the watchdog
+    started first, expired at 20 ms; the AI task started at 30 ms) is not its edge."""
+    ai = card.ai()
+    ai.triggers.start_trigger.cfg_dig_edge_start_trig(f"/{DEVICE}/WatchdogExpiredEvent")
+    wd = WatchdogTask(DEVICE, "wd", 0.020,
+                      grpc_options=nidaqmx.GrpcSessionOptions(card.channel, "wd"))
+    try:
+        wd.cfg_watchdog_do_expir_states([DOExpirationState(f"{DEVICE}/port0/line0",
+                                                           Level.LOW)])
+        t0 = card.clock.now_s
+        wd.start()
+        card.clock.now_s = t0 + 0.030
+        assert wd.expired
+        ai.start()
+        card.clock.now_s = t0 + 0.5
+        assert ai.in_stream.total_samp_per_chan_acquired == 0
+        ai.stop()
+    finally:
+        wd.close()
+
+
+def test_the_watchdog_expired_event_has_no_falling_edge(card) -> None:
+    """The event rises at the expiry and stays (the card documents a rising edge only: an
+    expired watchdog holds until its expiration is cleared), so a falling-edge trigger on
+    it never fires."""
+    assert _acquired_after_the_expiry(card, Edge.FALLING, 0.020, [0.0235, 0.5]) == [0, 0]

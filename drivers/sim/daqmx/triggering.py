@@ -86,7 +86,11 @@ class Triggering:
         return None
 
     def _watch_analog_start(self, task: VirtualTask, now: float) -> None:
-        """Convert the trigger channel while armed; fire at the first level crossing."""
+        """Convert the trigger channel while armed; fire at the first level crossing.
+
+        Every clock edge is converted once: the samples of a watched block after the end
+        of the record its crossing started are kept (`ahead`) and are the first the
+        detector sees once a retriggerable task re-arms there, not converted again."""
         rate = task.timing.rate_Hz
         state = task.trig_state
         done = state.setdefault("watched", 0)  # edges converted while armed
@@ -96,31 +100,39 @@ class Triggering:
             task, trig.anlg_src if trig.trig_type == TRIG_ANLG_EDGE else trig.win_src
         )
         while done < target:
-            n = min(target - done, self._max_chunk)
-            ao_V = np.repeat(self.ao_pin_V[:, None], n, axis=1)
-            try:
-                y = self._convert_ai(task, ao_V, task.acquired + np.arange(n))
-            except Exception as exc:
-                task.fail(E.DEV_CANNOT_BE_ACCESSED, f"The virtual bench failed: {exc}")
-                self._done(task)
-                return
+            # (the edges after a record, converted with it, were due by the same `now`)
+            y = state.pop("ahead", None)
+            if y is None:
+                n = min(target - done, self._max_chunk)
+                ao_V = np.repeat(self.ao_pin_V[:, None], n, axis=1)
+                try:
+                    y = self._convert_ai(task, ao_V, task.acquired + np.arange(n))
+                except Exception as exc:
+                    task.fail(E.DEV_CANNOT_BE_ACCESSED, f"The virtual bench failed: {exc}")
+                    self._done(task)
+                    return
+            n = y.shape[1]
             signal = y[row] if row is not None else np.zeros(n)  # APFI0: nothing wired
             k = self._crossing(trig, signal, state)
             if k is not None:
                 state["watched"] = 0
                 self._fire(task, task.t_start + (done + k) / rate)
-                self._store_block(task, y[:, k:])
+                stored = self._store_block(task, y[:, k:])
+                if k + stored < n:  # the record ended inside the block: keep the rest
+                    state["ahead"] = y[:, k + stored :]
                 return
             done += n
             state["watched"] = done
 
-    def _store_block(self, task: VirtualTask, y: np.ndarray) -> None:
+    def _store_block(self, task: VirtualTask, y: np.ndarray) -> int:
+        """Store what of a block the record and the buffer take; return how many samples."""
         assert task.buf is not None
         n = int(min(y.shape[1], task.end_sample - task.acquired, self._room(task)))
         if n <= 0:
-            return
+            return 0
         ring_put(task.buf, task.acquired, y[:, :n])
         task.acquired += n
+        return n
 
     def _crossing(self, trig: Any, y: np.ndarray, state: dict[str, Any]) -> int | None:
         """First sample that meets an analog edge or window condition (with hysteresis)."""
@@ -130,8 +142,11 @@ class Triggering:
             prev = state.get("inside", not want)
             seq = np.concatenate(([prev], inside))
             hit = np.nonzero((seq[1:] == want) & (seq[:-1] != want))[0]
+            if hit.size:  # the detector stops at the trigger, in the trigger's state
+                state["inside"] = want
+                return int(hit[0])
             state["inside"] = bool(inside[-1]) if inside.size else prev
-            return int(hit[0]) if hit.size else None
+            return None
         level, hyst = trig.anlg_level_V, max(trig.anlg_hyst_V, 0.0)
         rising = trig.anlg_slope == SLOPE_RISING
         armed = state.get("armed", False)
