@@ -114,10 +114,12 @@ MODULES: dict[str, tuple[str, ...]] = {
         "tests/labrig/session/test_storage_failures.py::"
         "test_a_disk_filling_up_stops_recording_but_still_takes_the_ending",
     ),
-    # the trigger tests of test_daqmx_semantics only (every start reaches the triggers)
+    # the trigger tests of test_daqmx_semantics only (every start reaches the triggers),
+    # and the one counter test whose AI task is clocked by a counter output
     "drivers/sim/daqmx/triggering.py": (
         "tests/drivers/test_daqmx_reference_trigger.py",
         "tests/drivers/test_daqmx_trigger_oracles.py",
+        "tests/drivers/test_daqmx_counters.py::test_a_counter_output_clocks_ao_and_ai",
         *(
             f"tests/drivers/test_daqmx_semantics.py::{name}"
             for name in (

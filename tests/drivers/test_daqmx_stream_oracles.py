@@ -255,7 +255,7 @@ def test_an_on_demand_write_sets_the_pin_to_its_last_value_now(loop: Card) -> No
     ao2.out_stream.auto_start = False  # not part of nidaqmx's write(): the property only
     with pytest.raises(DaqError) as err:
         ao2.write(1.0, auto_start=False)
-    assert _code(err) == -200846
+    assert _code(err) == -200846 and err.value.samps_per_chan_written == 0
     assert loop.device.ao_pin_V[1] == 0.0  # nothing reached the pin
 
 
@@ -358,6 +358,8 @@ def test_write_offsets_place_samples_before_the_start(loop: Card) -> None:
         ao.write([1.0] * 5, auto_start=False)
     assert ("\n\nProperty: DAQmx_Write_Offset\n\nRequested Value: 4\n\nthe write ends "
             f"beyond the buffer (8 samples)\n\nTask Name: {ao.name}\n") in str(err.value)
+    ao.out_stream.offset = 3  # samples 3 … 7: ends at the buffer's last sample, fits
+    assert ao.write([0.1, 0.9, 0.8, 0.1, 0.1], auto_start=False) == 5
     ao.out_stream.offset = -1
     with pytest.raises(DaqError) as err:
         ao.write([1.0], auto_start=False)
@@ -403,6 +405,9 @@ def test_a_full_output_buffer_is_200292_after_the_timeout(loop: Card) -> None:
     with pytest.raises(DaqError) as err:
         ao.write(np.zeros(10), timeout=0.0)
     assert _code(err) == -200292
+    with pytest.raises(DaqError) as err:  # waiting (in real time) for room that never comes
+        ao.write(np.zeros(10), timeout=0.05)
+    assert _code(err) == -200292 and err.value.samps_per_chan_written == 0
     loop.clock.now_s += 30 / FS  # 30 generated: room for 30
     assert ao.write(np.zeros(30), timeout=0.0) == 30
     ao.stop()
@@ -519,3 +524,77 @@ def test_read_all_relative_to_the_first_sample_before_the_reference_trigger(card
         ai.read(READ_ALL_AVAILABLE, timeout=0.0)
     assert _code(err) == -200284 and err.value.samps_per_chan_read == 20
     ai.stop()
+
+
+def test_a_write_waiting_for_room_writes_all_of_its_block_once_there_is_room(loop) -> None:
+    """A write longer than the free space writes what fits and waits for the rest (DAQmx
+    Write's timeout): regeneration off, a 100-sample buffer holding 70 unwritten-out
+    samples, a 50-sample write waits; once the generation has taken 40 more (the card's
+    clock moved from another thread while the write waits), the rest goes in: the write
+    returns 50, and the buffer holds 120 written samples in all."""
+    import threading
+
+    ao = _ao(loop)
+    ao.timing.cfg_samp_clk_timing(FS, sample_mode=AcquisitionType.CONTINUOUS,
+                                  samps_per_chan=100)
+    ao.out_stream.regen_mode = nidaqmx.constants.RegenerationMode.DONT_ALLOW_REGENERATION
+    ao.out_stream.output_buf_size = 100
+    ao.write(np.zeros(70), auto_start=False)
+    ao.start()
+    moved = threading.Event()
+
+    def move_later() -> None:
+        moved.wait(0.2)
+        loop.clock.now_s += 40 / FS
+
+    mover = threading.Thread(target=move_later)
+    mover.start()
+    try:
+        moved.set()
+        assert ao.write(np.full(50, 0.5), timeout=10.0) == 50
+    finally:
+        mover.join()
+    assert ao.out_stream.curr_write_pos == 120
+    ao.stop()
+
+
+def test_a_write_to_a_line_the_expired_watchdog_holds_is_200678(card: Card) -> None:
+    """NI-DAQmx: once a watchdog has expired, its lines keep their expiration states and a
+    write to one of them is −200678 until the expiration is cleared."""
+    from nidaqmx.constants import Level
+    from nidaqmx.system.watchdog import DOExpirationState, WatchdogTask
+
+    do = card.task()
+    do.do_channels.add_do_chan(f"{DEVICE}/port0/line0")
+    do.write(True)
+    wd = WatchdogTask(DEVICE, "wd", 0.01,
+                      grpc_options=nidaqmx.GrpcSessionOptions(card.channel, "wd"))
+    try:
+        wd.cfg_watchdog_do_expir_states([DOExpirationState(f"{DEVICE}/port0/line0",
+                                                           Level.LOW)])
+        wd.start()
+        card.clock.now_s += 0.02
+        with pytest.raises(DaqError) as err:
+            do.write(True)
+        assert _code(err) == -200678
+    finally:
+        wd.close()
+
+
+def test_the_cards_own_refusal_of_data_for_another_channel_count_names_both() -> None:
+    """The card's Write (the gRPC server calls it with one row per channel; a Python
+    caller may hand it anything): data of 3 rows for a 2-channel task, or a flat array,
+    is −200524 naming the channels in the task and in the data, as DAQmx's message does."""
+    from labrig.drivers.sim.daqmx.errors import DaqmxError
+
+    card = Card()
+    try:
+        ao = _ao(card, channels="ao0:1")
+        for block, n_data in ((np.zeros((3, 4)), 3), (np.zeros(6), 1)):
+            with pytest.raises(DaqmxError) as err:
+                card.device.write(ao.name, block, True, 0.0)
+            assert err.value.code == -200524
+            assert (f"Number of Channels in Task: 2\n\nNumber of Channels in Data: {n_data}\n"
+                    in err.value.message)
+    finally:
+        card.close()

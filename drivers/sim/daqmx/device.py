@@ -613,7 +613,6 @@ class VirtualDevice(Triggering, Streams, Events, Watchdogs):
             task.error = None
             task.done_reported = False
             task.t_start = now
-            task.triggers_seen = 0
             task.ref_trigger_at = None
             for reg in task.events:
                 reg.next_count = reg.n_samples
@@ -967,7 +966,11 @@ class VirtualDevice(Triggering, Streams, Events, Watchdogs):
                 continue  # counters are read on demand from their pulse trains (counting.py)
             if task.kind == "di":
                 self._advance_input(task, now)
-            elif not task.is_input and not task.armed:
+            elif not task.is_input:
+                if task.armed:  # a trigger found now: its samples up to now go out now too
+                    self._try_fire_start(task, now)
+                    if task.armed:
+                        continue
                 if ai is not None and self._follows_ai(task):
                     continue  # moved in _convert_ai, edge by edge with the AI clock
                 target = int((now - task.t0) * task.timing.rate_Hz + 1e-9)
@@ -975,8 +978,6 @@ class VirtualDevice(Triggering, Streams, Events, Watchdogs):
                     target = min(target, task.timing.samps_per_chan)
                 if target > task.generated:
                     self._generate(task, task.generated + np.arange(target - task.generated))
-            elif not task.is_input and task.armed:
-                self._try_fire_start(task, now)
         for task in self._tasks.values():
             self._post_events(task)
 

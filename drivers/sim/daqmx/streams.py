@@ -219,10 +219,9 @@ class Streams:
         return np.concatenate(parts, axis=1)
 
     def _take(self, task: VirtualTask, start: int, m: int) -> np.ndarray:
+        """Samples start..start+m (m > 0) of the buffer; the read position moves past them."""
         assert task.buf is not None
-        data = (
-            ring_get(task.buf, start, m) if m else np.empty((len(task.channels), 0), task.buf.dtype)
-        )
+        data = ring_get(task.buf, start, m)
         task.read_pos = start + m
         return data
 

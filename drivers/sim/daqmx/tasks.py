@@ -73,7 +73,6 @@ class VirtualTask:
     t_start: float = math.nan  # wall time the task started (armed)
     edge0: int = 0  # output on the AI clock: AI edge index of output sample 0
     armed: bool = False  # waiting for a start trigger or the clock it follows
-    triggers_seen: int = 0  # retriggerable finite tasks: acquisitions started
     ref_trigger_at: int | None = None  # input: sample number of the reference trigger
     on_demand_samples: int = 0  # on-demand input: conversions done (simulated patterns)
     trig_state: dict[str, Any] = field(default_factory=dict)  # analog trigger detectors

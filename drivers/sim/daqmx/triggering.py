@@ -52,26 +52,25 @@ class Triggering:
                 self._fire(task, since)
             return
         if trig.trig_type == TRIG_DIG_EDGE:
-            src = self._start_source(task)
-            if src.endswith("/ai/starttrigger") and not task.is_input:
-                return  # fired by the AI task's start (_ai_clock_started)
-            t = self._pfi_edge_after(src, trig.dig_edge, since, now)
+            # (an output on /<dev>/ai/StartTrigger finds no edge here: the AI task's start
+            # starts it, _ai_clock_started)
+            t = self._pfi_edge_after(self._start_source(task), trig.dig_edge, since, now)
             if t is not None:
                 self._fire(task, t)
         # analog triggers are found in the converted samples (_advance_input)
 
     def _fire(self, task: VirtualTask, t: float) -> None:
-        rate = task.timing.rate_Hz
+        """The start trigger at time t: the next sample (input) or the first (output) is
+        at t. An input re-armed by a retrigger goes on counting its samples."""
         task.armed = False
-        task.triggers_seen += 1
         if task.is_input:
-            task.t0 = t - task.acquired / rate
+            task.t0 = t - task.acquired / task.timing.rate_Hz
             if task.finite and not task.ref_trigger.enabled:
                 task.end_sample = task.acquired + task.timing.samps_per_chan
             if task.kind == "ai":
                 self._ai_clock_started(task, t)
-        else:
-            task.t0 = t - task.generated / rate
+        else:  # an output is armed only by its start: nothing is generated yet
+            task.t0 = t
 
     def _pfi_edge_after(self, src: str, edge: int, since: float, now: float) -> float | None:
         local = src.strip("/").split("/", 1)[-1].lower()
