@@ -598,3 +598,28 @@ def test_the_cards_own_refusal_of_data_for_another_channel_count_names_both() ->
                     in err.value.message)
     finally:
         card.close()
+
+
+def test_a_record_whose_trigger_has_come_but_not_its_end_still_reads_nothing() -> None:
+    """NI-DAQmx begins a read of a reference-triggered record once the acquisition has
+    ended, not at the trigger: the trigger is at sample 300 (10 pretrigger samples, the
+    record 290 … 339); at sample 310 the record is not complete and READ_ALL_AVAILABLE
+    (read_all_avail_samp) returns nothing; at 400 it returns the record."""
+    card = Card(offset_V=-2.0)
+    try:
+        ai = card.ai()
+        ai.triggers.reference_trigger.cfg_anlg_edge_ref_trig(
+            f"{DEVICE}/ai0", pretrigger_samples=10,
+            trigger_level=card.source.value(300) - 0.5 * STEP_V,
+        )
+        t0 = card.clock.now_s
+        ai.start()
+        card.clock.now_s = t0 + 310.5 / FS
+        assert len(ai.read(READ_ALL_AVAILABLE)) == 0
+        card.clock.now_s = t0 + 400 / FS
+        data = np.asarray(ai.read(READ_ALL_AVAILABLE))
+        np.testing.assert_array_equal(np.rint((data + 2.0) / STEP_V).astype(int),
+                                      np.arange(290, 290 + RECORD))
+        ai.stop()
+    finally:
+        card.close()
