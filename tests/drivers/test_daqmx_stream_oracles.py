@@ -623,3 +623,93 @@ def test_a_record_whose_trigger_has_come_but_not_its_end_still_reads_nothing() -
         ai.stop()
     finally:
         card.close()
+
+
+def test_a_count_read_of_a_record_not_yet_complete_waits_even_with_read_all_avail_samp(
+    card,
+) -> None:
+    """read_all_avail_samp changes what READ_ALL_AVAILABLE means, not a read of a count
+    (NI-DAQmx Help, "Read All Available Samples"): before the reference trigger, a read of
+    the record's 50 samples waits for them and times out with −200284 and none."""
+    ai = card.ai()  # read_all_avail_samp set
+    ai.triggers.reference_trigger.cfg_anlg_edge_ref_trig(
+        f"{DEVICE}/ai0", pretrigger_samples=10, trigger_level=5.0
+    )
+    ai.start()
+    card.clock.now_s += 20 / FS
+    with pytest.raises(DaqError) as err:
+        ai.read(RECORD, timeout=0.0)
+    assert _code(err) == -200284 and err.value.samps_per_chan_read == 0
+    ai.stop()
+
+
+def test_a_retriggerable_read_past_the_current_record_waits_for_the_next_one() -> None:
+    """A retriggerable acquisition's samples go on with each trigger: 20 samples into its
+    first 50-sample record, a read at sample 60 (offset 60 from the start) is of samples
+    not yet acquired (−200284, none read), not of samples that will never come
+    (−200278, which ends a finite acquisition that is not retriggerable)."""
+    from tests.drivers.test_daqmx_trigger_oracles import _retriggered
+
+    card = Card()
+    try:
+        ai, t0 = _retriggered(card, buffer=1000)
+        card.clock.now_s = t0 + 70 / FS  # the crossing at 50: 20 samples in
+        assert ai.in_stream.total_samp_per_chan_acquired == 20
+        ai.in_stream.relative_to = ReadRelativeTo.FIRST_SAMPLE
+        ai.in_stream.offset = 60
+        with pytest.raises(DaqError) as err:
+            ai.read(5, timeout=0.0)
+        assert _code(err) == -200284 and err.value.samps_per_chan_read == 0
+        ai.stop()
+    finally:
+        card.close()
+
+
+def test_a_task_cleared_while_a_read_waits_ends_the_read_with_200088() -> None:
+    """DAQmx: a task cleared (by another thread) while a read of it waits makes the read
+    fail with −200088 (the task is not valid), naming the task. The read waits for a
+    reference-triggered record that never comes; it is cleared once the read has been
+    through its loop (the card's advance called from the reader's thread)."""
+    import threading
+
+    from labrig.drivers.sim.daqmx.errors import DaqmxError
+
+    card = Card()
+    try:
+        ai = card.ai()
+        ai.triggers.reference_trigger.cfg_anlg_edge_ref_trig(
+            f"{DEVICE}/ai0", pretrigger_samples=10, trigger_level=5.0
+        )
+        ai.start()
+        name = ai.name  # (asked of the card, which will not know it once it is cleared)
+        waiting = threading.Event()
+        advance = card.device.advance
+
+        def advance_and_tell() -> None:
+            advance()
+            if threading.current_thread() is reader:
+                waiting.set()
+
+        card.device.advance = advance_and_tell  # type: ignore[method-assign]
+        outcome: list[BaseException] = []
+
+        def read() -> None:
+            try:
+                card.device.read(name, RECORD, 30.0)
+            except BaseException as exc:  # handed to the test's thread
+                outcome.append(exc)
+
+        reader = threading.Thread(target=read)
+        reader.start()
+        assert waiting.wait(30.0)
+        card.device.clear_task(name)
+        reader.join(30.0)
+        assert len(outcome) == 1 and isinstance(outcome[0], DaqmxError)
+        assert outcome[0].code == -200088
+        assert f"Task Name: {name}" in outcome[0].message
+        card.tasks.remove(ai)
+        with pytest.raises(DaqError) as err:  # the card no longer has it
+            ai.close()
+        assert _code(err) == -200088
+    finally:
+        card.close()
