@@ -528,11 +528,12 @@ def test_read_all_relative_to_the_first_sample_before_the_reference_trigger(card
 
 def test_a_write_waiting_for_room_writes_all_of_its_block_once_there_is_room(loop) -> None:
     """A write longer than the free space writes what fits and waits for the rest (DAQmx
-    Write's timeout): regeneration off, a 100-sample buffer holding 70 unwritten-out
-    samples, a 50-sample write waits; once the generation has taken 40 more (the card's
-    clock moved from another thread while the write waits), the rest goes in: the write
-    returns 50, and the buffer holds 120 written samples in all."""
+    Write's timeout): regeneration off, a 100-sample buffer holding 70 samples not yet
+    generated, a 50-sample write puts 30 in and waits; once the generation has taken 40
+    (the card's clock moved by another thread when the buffer is full), the other 20 go
+    in: the write returns 50, and 120 samples have been written in all."""
     import threading
+    import time
 
     ao = _ao(loop)
     ao.timing.cfg_samp_clk_timing(FS, sample_mode=AcquisitionType.CONTINUOUS,
@@ -541,21 +542,40 @@ def test_a_write_waiting_for_room_writes_all_of_its_block_once_there_is_room(loo
     ao.out_stream.output_buf_size = 100
     ao.write(np.zeros(70), auto_start=False)
     ao.start()
-    moved = threading.Event()
+    task = loop.device.task(ao.name)
 
-    def move_later() -> None:
-        moved.wait(0.2)
+    def move_once_full() -> None:
+        give_up = time.monotonic() + 20.0
+        while task.written < 100 and time.monotonic() < give_up:  # the write's first part
+            time.sleep(0.001)
         loop.clock.now_s += 40 / FS
 
-    mover = threading.Thread(target=move_later)
+    mover = threading.Thread(target=move_once_full)
     mover.start()
     try:
-        moved.set()
-        assert ao.write(np.full(50, 0.5), timeout=10.0) == 50
+        assert ao.write(np.full(50, 0.5), timeout=20.0) == 50
     finally:
         mover.join()
     assert ao.out_stream.curr_write_pos == 120
     ao.stop()
+
+
+def test_a_read_failed_by_the_card_reports_the_samples_it_read() -> None:
+    """A buffered read that the card fails (the plant stops answering: −201003) is a read
+    error that says how many samples it read: none here."""
+    from tests.drivers.test_daqmx_trigger_oracles import Failing
+
+    card = Card()
+    card.device.source = Failing(after=20)
+    try:
+        ai = card.ai()
+        ai.start()
+        card.clock.now_s += 0.05
+        with pytest.raises(DaqError) as err:
+            ai.read(10)
+        assert _code(err) == -201003 and err.value.samps_per_chan_read == 0
+    finally:
+        card.close()
 
 
 def test_a_write_to_a_line_the_expired_watchdog_holds_is_200678(card: Card) -> None:
@@ -711,5 +731,24 @@ def test_a_task_cleared_while_a_read_waits_ends_the_read_with_200088() -> None:
         with pytest.raises(DaqError) as err:  # the card no longer has it
             ai.close()
         assert _code(err) == -200088
+    finally:
+        card.close()
+
+
+def test_the_cards_read_of_a_task_of_another_kind_names_both_kinds() -> None:
+    """The card's Read of a task that holds no channels, or channels of another kind than
+    the read's, is refused naming what the task holds and what the read is for (a Python
+    caller reaches it directly; nidaqmx asks the card for the channels first)."""
+    from labrig.drivers.sim.daqmx.errors import DaqmxError
+
+    card = Card()
+    try:
+        ao, empty = _ao(card), card.task()
+        for task, holds, code in ((ao, "AO", -200430), (empty, "no", -200478)):
+            with pytest.raises(DaqmxError) as err:
+                card.device.read(task.name, 1, 0.0, kind="ai")
+            assert err.value.code == code
+            assert f"\n\nThe task holds {holds} channels; this read is for AI\n\n" in (
+                err.value.message)
     finally:
         card.close()
