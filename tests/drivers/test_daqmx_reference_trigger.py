@@ -22,7 +22,7 @@ import numpy as np
 import pytest
 from hypothesis import HealthCheck, Phase, given, settings
 from hypothesis import strategies as st
-from nidaqmx.constants import READ_ALL_AVAILABLE, AcquisitionType, Slope
+from nidaqmx.constants import READ_ALL_AVAILABLE, AcquisitionType, Edge, Slope
 
 from tests.drivers.served_card import DEVICE, ServedCard
 
@@ -144,3 +144,48 @@ def test_the_record_of_an_analog_reference_trigger_starts_at_the_level_crossing(
     card.clock.now_s = t0 + 0.050
     got = _sample_numbers(ai.read(READ_ALL_AVAILABLE))
     np.testing.assert_array_equal(got, np.arange(301 - 30, 301 - 30 + RECORD))
+
+
+def _digital_record_with(card: Card, edge: Edge, levels: Sequence[tuple[float, bool]],
+                         pretrigger: int = 30) -> np.ndarray:
+    """A 100-sample record with `pretrigger` samples on `edge` of PFI8, PFI8 driven through
+    `levels` (time after the start, level) with no other call to the card between them,
+    read 50 ms after the start: the sample numbers read."""
+    ai, do = card.task(), card.task()
+    do.do_channels.add_do_chan(f"{DEVICE}/port2/line0")  # PFI8
+    do.write(False)
+    ai.ai_channels.add_ai_voltage_chan(f"{DEVICE}/ai0")
+    ai.timing.cfg_samp_clk_timing(FS, sample_mode=AcquisitionType.FINITE, samps_per_chan=RECORD)
+    ai.triggers.reference_trigger.cfg_dig_edge_ref_trig(
+        "PFI8", pretrigger_samples=pretrigger, trigger_edge=edge
+    )
+    ai.in_stream.read_all_avail_samp = True
+    t0 = card.clock.now_s
+    ai.start()
+    for at_s, level in levels:
+        card.clock.now_s = t0 + at_s
+        do.write(level)
+    card.clock.now_s = t0 + 0.050
+    data = ai.read(READ_ALL_AVAILABLE)
+    ai.stop()
+    return _sample_numbers(data)
+
+
+def test_an_edge_among_the_pretrigger_samples_is_ignored_when_a_later_block_holds_it(
+    card,
+) -> None:
+    """DAQmx ignores a reference trigger that comes before the pretrigger samples are in:
+    an edge at sample 10.5 (30 pretrigger samples) is ignored even though the block the
+    card converts next begins before it was looked for; the next rising edge, at 150.5,
+    is the trigger (sample 151: the record 121 … 220)."""
+    got = _digital_record_with(
+        card, Edge.RISING, [(0.00105, True), (0.0020, False), (0.01505, True)]
+    )
+    np.testing.assert_array_equal(got, np.arange(121, 121 + RECORD))
+
+
+def test_a_falling_edge_reference_trigger_is_the_falling_edge(card) -> None:
+    """A reference trigger on the falling edge ignores the rising one (sample 50.5) and
+    fires at the falling one (80.5, so sample 81): the record is 51 … 150."""
+    got = _digital_record_with(card, Edge.FALLING, [(0.00505, True), (0.00805, False)])
+    np.testing.assert_array_equal(got, np.arange(51, 51 + RECORD))
