@@ -256,6 +256,7 @@ def test_an_on_demand_write_sets_the_pin_to_its_last_value_now(loop: Card) -> No
     with pytest.raises(DaqError) as err:
         ao2.write(1.0, auto_start=False)
     assert _code(err) == -200846 and err.value.samps_per_chan_written == 0
+    assert f"\n\nTask Name: {ao2.name}\n" in str(err.value)
     assert loop.device.ao_pin_V[1] == 0.0  # nothing reached the pin
 
 
@@ -750,5 +751,35 @@ def test_the_cards_read_of_a_task_of_another_kind_names_both_kinds() -> None:
             assert err.value.code == code
             assert f"\n\nThe task holds {holds} channels; this read is for AI\n\n" in (
                 err.value.message)
+            assert f"\n\nTask Name: {task.name}\n" in err.value.message
+    finally:
+        card.close()
+
+
+def test_writes_before_the_start_grow_a_buffer_whose_size_is_not_set() -> None:
+    """NI-DAQmx sizes an output buffer that was not set from the samples written before
+    the start: an 8-sample finite task takes a write of 8 and then 4 more before it starts
+    (12 in the buffer), not −200292 for a buffer of 8."""
+    card = Card()
+    try:
+        ao = _clocked_ao(card, 8)
+        assert ao.write([0.1] * 8, auto_start=False) == 8
+        assert ao.write([0.2] * 4, auto_start=False) == 4
+        assert ao.out_stream.curr_write_pos == 12
+    finally:
+        card.close()
+
+
+def test_the_cards_write_to_a_task_without_channels_is_200478() -> None:
+    """DAQmx refuses an operation on a task that holds no channels with −200478 ("Task
+    contains no channels"); the card's Write, called directly, does too."""
+    from labrig.drivers.sim.daqmx.errors import DaqmxError
+
+    card = Card()
+    try:
+        empty = card.task()
+        with pytest.raises(DaqmxError) as err:
+            card.device.write(empty.name, np.zeros((1, 2)), True, 0.0)
+        assert err.value.code == -200478 and err.value.samps_per_chan_written == 0
     finally:
         card.close()
