@@ -189,3 +189,11 @@ def test_a_falling_edge_reference_trigger_is_the_falling_edge(card) -> None:
     fires at the falling one (80.5, so sample 81): the record is 51 … 150."""
     got = _digital_record_with(card, Edge.FALLING, [(0.00505, True), (0.00805, False)])
     np.testing.assert_array_equal(got, np.arange(51, 51 + RECORD))
+
+
+def test_an_edge_exactly_on_a_sample_clock_edge_is_that_sample(card) -> None:
+    """NI-DAQmx: the reference trigger's sample is the first at or after the trigger: an
+    edge exactly at the time of sample 235 (23.5 ms) is sample 235 itself, so with 30
+    pretrigger samples the record is 205 … 304."""
+    got = _digital_record(card, pretrigger=30, polled_s=0.020, edge_s=235 / FS)
+    np.testing.assert_array_equal(got, np.arange(205, 205 + RECORD))
