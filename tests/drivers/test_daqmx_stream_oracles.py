@@ -752,6 +752,7 @@ def test_the_cards_read_of_a_task_of_another_kind_names_both_kinds() -> None:
             assert f"\n\nThe task holds {holds} channels; this read is for AI\n\n" in (
                 err.value.message)
             assert f"\n\nTask Name: {task.name}\n" in err.value.message
+            assert err.value.samps_per_chan_read == 0
     finally:
         card.close()
 
@@ -781,5 +782,22 @@ def test_the_cards_write_to_a_task_without_channels_is_200478() -> None:
         with pytest.raises(DaqmxError) as err:
             card.device.write(empty.name, np.zeros((1, 2)), True, 0.0)
         assert err.value.code == -200478 and err.value.samps_per_chan_written == 0
+    finally:
+        card.close()
+
+
+def test_the_cards_write_refusals_and_an_empty_write_name_the_task_and_count() -> None:
+    """The card's Write, called directly: to an input task it is refused naming the task
+    (nothing written); an on-demand write of no samples writes none and says so."""
+    from labrig.drivers.sim.daqmx.errors import DaqmxError
+
+    card = Card()
+    try:
+        ai, ao = card.ai(), _ao(card)
+        with pytest.raises(DaqmxError) as err:
+            card.device.write(ai.name, np.zeros((1, 2)), True, 0.0)
+        assert f"\n\nTask Name: {ai.name}\n" in err.value.message
+        assert err.value.samps_per_chan_written == 0
+        assert card.device.write(ao.name, np.zeros((1, 0)), True, 0.0) == 0
     finally:
         card.close()
