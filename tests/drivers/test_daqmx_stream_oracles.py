@@ -255,7 +255,8 @@ def test_an_on_demand_write_sets_the_pin_to_its_last_value_now(loop: Card) -> No
     ao2.out_stream.auto_start = False  # not part of nidaqmx's write(): the property only
     with pytest.raises(DaqError) as err:
         ao2.write(1.0, auto_start=False)
-    assert _code(err) == -200846
+    assert _code(err) == -200846 and err.value.samps_per_chan_written == 0
+    assert f"\n\nTask Name: {ao2.name}\n" in str(err.value)
     assert loop.device.ao_pin_V[1] == 0.0  # nothing reached the pin
 
 
@@ -283,6 +284,20 @@ def test_ao_values_at_the_limits_are_accepted_within_a_rounding(loop: Card) -> N
         ao.write(5.0 + 1e-7)
     with pytest.raises(DaqError):
         ao.write(-1e-7)
+
+
+def test_the_rounding_allowed_at_an_ao_limit_includes_its_edge(loop: Card) -> None:
+    """The card allows 1e-9 of the channel's range (here the 5 V range) beyond a limit as
+    a rounding: a value exactly that far below the minimum or above the maximum is
+    written, the next float beyond it refused."""
+    ao = _ao(loop, lo=0.0, hi=5.0)
+    tol = 1e-9 * 5.0
+    for edge, beyond in ((0.0 - tol, -np.inf), (5.0 + tol, np.inf)):
+        assert ao.write(edge, auto_start=True) == 1
+        assert loop.device.ao_pin_V[0] == edge
+        with pytest.raises(DaqError) as err:
+            ao.write(float(np.nextafter(edge, beyond)), auto_start=True)
+        assert _code(err) == -200561
 
 
 def test_data_for_the_wrong_number_of_channels_is_200524(loop: Card) -> None:
@@ -344,6 +359,8 @@ def test_write_offsets_place_samples_before_the_start(loop: Card) -> None:
         ao.write([1.0] * 5, auto_start=False)
     assert ("\n\nProperty: DAQmx_Write_Offset\n\nRequested Value: 4\n\nthe write ends "
             f"beyond the buffer (8 samples)\n\nTask Name: {ao.name}\n") in str(err.value)
+    ao.out_stream.offset = 3  # samples 3 … 7: ends at the buffer's last sample, fits
+    assert ao.write([0.1, 0.9, 0.8, 0.1, 0.1], auto_start=False) == 5
     ao.out_stream.offset = -1
     with pytest.raises(DaqError) as err:
         ao.write([1.0], auto_start=False)
@@ -389,6 +406,9 @@ def test_a_full_output_buffer_is_200292_after_the_timeout(loop: Card) -> None:
     with pytest.raises(DaqError) as err:
         ao.write(np.zeros(10), timeout=0.0)
     assert _code(err) == -200292
+    with pytest.raises(DaqError) as err:  # waiting (in real time) for room that never comes
+        ao.write(np.zeros(10), timeout=0.05)
+    assert _code(err) == -200292 and err.value.samps_per_chan_written == 0
     loop.clock.now_s += 30 / FS  # 30 generated: room for 30
     assert ao.write(np.zeros(30), timeout=0.0) == 30
     ao.stop()
@@ -505,3 +525,279 @@ def test_read_all_relative_to_the_first_sample_before_the_reference_trigger(card
         ai.read(READ_ALL_AVAILABLE, timeout=0.0)
     assert _code(err) == -200284 and err.value.samps_per_chan_read == 20
     ai.stop()
+
+
+def test_a_write_waiting_for_room_writes_all_of_its_block_once_there_is_room(loop) -> None:
+    """A write longer than the free space writes what fits and waits for the rest (DAQmx
+    Write's timeout): regeneration off, a 100-sample buffer holding 70 samples not yet
+    generated, a 50-sample write puts 30 in and waits; once the generation has taken 40
+    (the card's clock moved by another thread when the buffer is full), the other 20 go
+    in: the write returns 50, and 120 samples have been written in all."""
+    import threading
+    import time
+
+    ao = _ao(loop)
+    ao.timing.cfg_samp_clk_timing(FS, sample_mode=AcquisitionType.CONTINUOUS,
+                                  samps_per_chan=100)
+    ao.out_stream.regen_mode = nidaqmx.constants.RegenerationMode.DONT_ALLOW_REGENERATION
+    ao.out_stream.output_buf_size = 100
+    ao.write(np.zeros(70), auto_start=False)
+    ao.start()
+    task = loop.device.task(ao.name)
+
+    def move_once_full() -> None:
+        give_up = time.monotonic() + 20.0
+        while task.written < 100 and time.monotonic() < give_up:  # the write's first part
+            time.sleep(0.001)
+        loop.clock.now_s += 40 / FS
+
+    mover = threading.Thread(target=move_once_full)
+    mover.start()
+    try:
+        assert ao.write(np.full(50, 0.5), timeout=20.0) == 50
+    finally:
+        mover.join()
+    assert ao.out_stream.curr_write_pos == 120
+    ao.stop()
+
+
+def test_a_read_failed_by_the_card_reports_the_samples_it_read() -> None:
+    """A buffered read that the card fails (the plant stops answering: −201003) is a read
+    error that says how many samples it read: none here."""
+    from tests.drivers.test_daqmx_trigger_oracles import Failing
+
+    card = Card()
+    card.device.source = Failing(after=20)
+    try:
+        ai = card.ai()
+        ai.start()
+        card.clock.now_s += 0.05
+        with pytest.raises(DaqError) as err:
+            ai.read(10)
+        assert _code(err) == -201003 and err.value.samps_per_chan_read == 0
+    finally:
+        card.close()
+
+
+def test_a_write_to_a_line_the_expired_watchdog_holds_is_200678(card: Card) -> None:
+    """NI-DAQmx: once a watchdog has expired, its lines keep their expiration states and a
+    write to one of them is −200678 until the expiration is cleared."""
+    from nidaqmx.constants import Level
+    from nidaqmx.system.watchdog import DOExpirationState, WatchdogTask
+
+    do = card.task()
+    do.do_channels.add_do_chan(f"{DEVICE}/port0/line0")
+    do.write(True)
+    wd = WatchdogTask(DEVICE, "wd", 0.01,
+                      grpc_options=nidaqmx.GrpcSessionOptions(card.channel, "wd"))
+    try:
+        wd.cfg_watchdog_do_expir_states([DOExpirationState(f"{DEVICE}/port0/line0",
+                                                           Level.LOW)])
+        wd.start()
+        card.clock.now_s += 0.02
+        with pytest.raises(DaqError) as err:
+            do.write(True)
+        assert _code(err) == -200678
+    finally:
+        wd.close()
+
+
+def test_the_cards_own_refusal_of_data_for_another_channel_count_names_both() -> None:
+    """The card's Write (the gRPC server calls it with one row per channel; a Python
+    caller may hand it anything): data of 3 rows for a 2-channel task, or a flat array,
+    is −200524 naming the channels in the task and in the data, as DAQmx's message does."""
+    from labrig.drivers.sim.daqmx.errors import DaqmxError
+
+    card = Card()
+    try:
+        ao = _ao(card, channels="ao0:1")
+        for block, n_data in ((np.zeros((3, 4)), 3), (np.zeros(6), 1)):
+            with pytest.raises(DaqmxError) as err:
+                card.device.write(ao.name, block, True, 0.0)
+            assert err.value.code == -200524
+            assert (f"Number of Channels in Task: 2\n\nNumber of Channels in Data: {n_data}\n"
+                    in err.value.message)
+    finally:
+        card.close()
+
+
+def test_a_record_whose_trigger_has_come_but_not_its_end_still_reads_nothing() -> None:
+    """NI-DAQmx begins a read of a reference-triggered record once the acquisition has
+    ended, not at the trigger: the trigger is at sample 300 (10 pretrigger samples, the
+    record 290 … 339); at sample 310 the record is not complete and READ_ALL_AVAILABLE
+    (read_all_avail_samp) returns nothing; at 400 it returns the record."""
+    card = Card(offset_V=-2.0)
+    try:
+        ai = card.ai()
+        ai.triggers.reference_trigger.cfg_anlg_edge_ref_trig(
+            f"{DEVICE}/ai0", pretrigger_samples=10,
+            trigger_level=card.source.value(300) - 0.5 * STEP_V,
+        )
+        t0 = card.clock.now_s
+        ai.start()
+        card.clock.now_s = t0 + 310.5 / FS
+        assert len(ai.read(READ_ALL_AVAILABLE)) == 0
+        card.clock.now_s = t0 + 400 / FS
+        data = np.asarray(ai.read(READ_ALL_AVAILABLE))
+        np.testing.assert_array_equal(np.rint((data + 2.0) / STEP_V).astype(int),
+                                      np.arange(290, 290 + RECORD))
+        ai.stop()
+    finally:
+        card.close()
+
+
+def test_a_count_read_of_a_record_not_yet_complete_waits_even_with_read_all_avail_samp(
+    card,
+) -> None:
+    """read_all_avail_samp changes what READ_ALL_AVAILABLE means, not a read of a count
+    (NI-DAQmx Help, "Read All Available Samples"): before the reference trigger, a read of
+    the record's 50 samples waits for them and times out with −200284 and none."""
+    ai = card.ai()  # read_all_avail_samp set
+    ai.triggers.reference_trigger.cfg_anlg_edge_ref_trig(
+        f"{DEVICE}/ai0", pretrigger_samples=10, trigger_level=5.0
+    )
+    ai.start()
+    card.clock.now_s += 20 / FS
+    with pytest.raises(DaqError) as err:
+        ai.read(RECORD, timeout=0.0)
+    assert _code(err) == -200284 and err.value.samps_per_chan_read == 0
+    ai.stop()
+
+
+def test_a_retriggerable_read_past_the_current_record_waits_for_the_next_one() -> None:
+    """A retriggerable acquisition's samples go on with each trigger: 20 samples into its
+    first 50-sample record, a read at sample 60 (offset 60 from the start) is of samples
+    not yet acquired (−200284, none read), not of samples that will never come
+    (−200278, which ends a finite acquisition that is not retriggerable)."""
+    from tests.drivers.test_daqmx_trigger_oracles import _retriggered
+
+    card = Card()
+    try:
+        ai, t0 = _retriggered(card, buffer=1000)
+        card.clock.now_s = t0 + 70 / FS  # the crossing at 50: 20 samples in
+        assert ai.in_stream.total_samp_per_chan_acquired == 20
+        ai.in_stream.relative_to = ReadRelativeTo.FIRST_SAMPLE
+        ai.in_stream.offset = 60
+        with pytest.raises(DaqError) as err:
+            ai.read(5, timeout=0.0)
+        assert _code(err) == -200284 and err.value.samps_per_chan_read == 0
+        ai.stop()
+    finally:
+        card.close()
+
+
+def test_a_task_cleared_while_a_read_waits_ends_the_read_with_200088() -> None:
+    """DAQmx: a task cleared (by another thread) while a read of it waits makes the read
+    fail with −200088 (the task is not valid), naming the task. The read waits for a
+    reference-triggered record that never comes; it is cleared once the read has been
+    through its loop (the card's advance called from the reader's thread)."""
+    import threading
+
+    from labrig.drivers.sim.daqmx.errors import DaqmxError
+
+    card = Card()
+    try:
+        ai = card.ai()
+        ai.triggers.reference_trigger.cfg_anlg_edge_ref_trig(
+            f"{DEVICE}/ai0", pretrigger_samples=10, trigger_level=5.0
+        )
+        ai.start()
+        name = ai.name  # (asked of the card, which will not know it once it is cleared)
+        waiting = threading.Event()
+        advance = card.device.advance
+
+        def advance_and_tell() -> None:
+            advance()
+            if threading.current_thread() is reader:
+                waiting.set()
+
+        card.device.advance = advance_and_tell  # type: ignore[method-assign]
+        outcome: list[BaseException] = []
+
+        def read() -> None:
+            try:
+                card.device.read(name, RECORD, 30.0)
+            except BaseException as exc:  # handed to the test's thread
+                outcome.append(exc)
+
+        reader = threading.Thread(target=read)
+        reader.start()
+        assert waiting.wait(30.0)
+        card.device.clear_task(name)
+        reader.join(30.0)
+        assert len(outcome) == 1 and isinstance(outcome[0], DaqmxError)
+        assert outcome[0].code == -200088
+        assert f"Task Name: {name}" in outcome[0].message
+        card.tasks.remove(ai)
+        with pytest.raises(DaqError) as err:  # the card no longer has it
+            ai.close()
+        assert _code(err) == -200088
+    finally:
+        card.close()
+
+
+def test_the_cards_read_of_a_task_of_another_kind_names_both_kinds() -> None:
+    """The card's Read of a task that holds no channels, or channels of another kind than
+    the read's, is refused naming what the task holds and what the read is for (a Python
+    caller reaches it directly; nidaqmx asks the card for the channels first)."""
+    from labrig.drivers.sim.daqmx.errors import DaqmxError
+
+    card = Card()
+    try:
+        ao, empty = _ao(card), card.task()
+        for task, holds, code in ((ao, "AO", -200430), (empty, "no", -200478)):
+            with pytest.raises(DaqmxError) as err:
+                card.device.read(task.name, 1, 0.0, kind="ai")
+            assert err.value.code == code
+            assert f"\n\nThe task holds {holds} channels; this read is for AI\n\n" in (
+                err.value.message)
+            assert f"\n\nTask Name: {task.name}\n" in err.value.message
+            assert err.value.samps_per_chan_read == 0
+    finally:
+        card.close()
+
+
+def test_writes_before_the_start_grow_a_buffer_whose_size_is_not_set() -> None:
+    """NI-DAQmx sizes an output buffer that was not set from the samples written before
+    the start: an 8-sample finite task takes a write of 8 and then 4 more before it starts
+    (12 in the buffer), not −200292 for a buffer of 8."""
+    card = Card()
+    try:
+        ao = _clocked_ao(card, 8)
+        assert ao.write([0.1] * 8, auto_start=False) == 8
+        assert ao.write([0.2] * 4, auto_start=False) == 4
+        assert ao.out_stream.curr_write_pos == 12
+    finally:
+        card.close()
+
+
+def test_the_cards_write_to_a_task_without_channels_is_200478() -> None:
+    """DAQmx refuses an operation on a task that holds no channels with −200478 ("Task
+    contains no channels"); the card's Write, called directly, does too."""
+    from labrig.drivers.sim.daqmx.errors import DaqmxError
+
+    card = Card()
+    try:
+        empty = card.task()
+        with pytest.raises(DaqmxError) as err:
+            card.device.write(empty.name, np.zeros((1, 2)), True, 0.0)
+        assert err.value.code == -200478 and err.value.samps_per_chan_written == 0
+    finally:
+        card.close()
+
+
+def test_the_cards_write_refusals_and_an_empty_write_name_the_task_and_count() -> None:
+    """The card's Write, called directly: to an input task it is refused naming the task
+    (nothing written); an on-demand write of no samples writes none and says so."""
+    from labrig.drivers.sim.daqmx.errors import DaqmxError
+
+    card = Card()
+    try:
+        ai, ao = card.ai(), _ao(card)
+        with pytest.raises(DaqmxError) as err:
+            card.device.write(ai.name, np.zeros((1, 2)), True, 0.0)
+        assert f"\n\nTask Name: {ai.name}\n" in err.value.message
+        assert err.value.samps_per_chan_written == 0
+        assert card.device.write(ao.name, np.zeros((1, 0)), True, 0.0) == 0
+    finally:
+        card.close()

@@ -28,9 +28,12 @@ from nidaqmx.constants import (
     READ_ALL_AVAILABLE,
     AcquisitionType,
     Edge,
+    Level,
     Slope,
+    TriggerType,
     WindowTriggerCondition1,
 )
+from nidaqmx.system.watchdog import DOExpirationState, WatchdogTask
 
 from tests.drivers.served_card import DEVICE, ServedCard
 
@@ -279,8 +282,9 @@ def test_property_an_analog_start_trigger_starts_at_the_crossing(
 
 
 def test_an_analog_start_trigger_keeps_waiting_until_its_crossing(card: Card) -> None:
-    """Before the crossing (sample 400 = 40 ms) the task has no samples; the time stamps
-    of the record then begin at the crossing's own time (t0 + 40 ms)."""
+    """Before the crossing (sample 400 = 40 ms) the task has no samples; the record's clock
+    then runs from the crossing's own time (t0 + 40 ms): 2.5 ms after it, 25 samples are
+    in, although the card found the crossing 5 samples into the block it converted."""
     ai = card.ai()
     ai.triggers.start_trigger.cfg_anlg_edge_start_trig(
         f"{DEVICE}/ai0", Slope.RISING, card.source.value(400) - 0.5 * STEP_V
@@ -289,6 +293,8 @@ def test_an_analog_start_trigger_keeps_waiting_until_its_crossing(card: Card) ->
     ai.start()
     card.clock.now_s = t0 + 0.0395
     assert ai.in_stream.total_samp_per_chan_acquired == 0
+    card.clock.now_s = t0 + 0.0425
+    assert ai.in_stream.total_samp_per_chan_acquired == 25
     card.clock.now_s = t0 + 0.0450  # 50 samples after the crossing: the whole record
     assert ai.in_stream.total_samp_per_chan_acquired == RECORD
     idx = np.rint((np.asarray(ai.read(RECORD)) - card.source.offset_V) / STEP_V).astype(int)
@@ -524,22 +530,70 @@ def test_a_retriggered_record_into_a_buffer_full_of_unread_samples_is_200279() -
         card.close()
 
 
-@pytest.mark.xfail(strict=True, reason="known defect of the virtual card: a retriggerable "
-                   "analog start trigger polled late converts the samples after a record "
-                   "twice (the rest of the watched block is dropped and converted again)")
 def test_every_clock_edge_is_converted_once_however_late_the_card_is_polled() -> None:
     """The signal source (the plant) steps once per AI clock edge: brought to sample 600
-    in one call, a retriggerable acquisition has converted exactly 600 samples."""
+    in one call, a retriggerable acquisition has converted exactly 600 samples, and its
+    three records are still the 50 samples from each crossing (50, 250, 450): the samples
+    after a record, converted in the block that held its crossing, are where the trigger
+    is looked for next."""
     card = Card()
     try:
         ai, t0 = _retriggered(card, buffer=1000)
         card.clock.now_s = t0 + 600 / FS
         ai.is_task_done()
         converted = card.device.source.converted
+        data = np.asarray(ai.read(150, timeout=0.0))
         ai.stop()
     finally:
         card.close()
     assert converted == 600
+    index = np.rint((data + 2.0) / STEP_V).astype(int)
+    np.testing.assert_array_equal(index, np.tile(np.arange(50, 100), 3))
+
+
+@PROPERTY
+@given(chunk=st.sampled_from([None, 7, 64, 130]),
+       polls=st.lists(st.integers(0, 700), max_size=4), window=st.booleans())
+def test_property_retriggered_records_start_at_each_crossing_and_each_edge_is_converted_once(
+    chunk: int | None, polls: list[int], window: bool
+) -> None:
+    """A 200-sample sawtooth enters value(50) … (an edge at value(50) − ½ step, or a
+    window from there to value(150)) at sample 50 of each period. However the card is
+    polled (any times, any conversion chunk), brought to sample 700 a retriggerable
+    50-sample acquisition holds the records from 50, 250, 450 and 650, and the source
+    has converted each of the 700 clock edges once."""
+    card = Card(max_chunk=chunk)
+    saw = Sawtooth(200)
+    card.device.source = saw
+    try:
+        ai = card.ai()
+        trig = ai.triggers.start_trigger
+        if window:
+            trig.cfg_anlg_window_start_trig(
+                window_top=saw.value(150), window_bottom=saw.value(50) - 0.5 * STEP_V,
+                trigger_source=f"{DEVICE}/ai0",
+                trigger_when=WindowTriggerCondition1.ENTERING_WINDOW,
+            )
+        else:
+            trig.cfg_anlg_edge_start_trig(f"{DEVICE}/ai0", Slope.RISING,
+                                          saw.value(50) - 0.5 * STEP_V)
+        trig.retriggerable = True
+        ai.in_stream.input_buf_size = 1000
+        t0 = card.clock.now_s
+        ai.start()
+        for p in sorted(polls):
+            card.clock.now_s = t0 + p / FS
+            ai.is_task_done()
+        card.clock.now_s = t0 + 700 / FS
+        assert ai.in_stream.total_samp_per_chan_acquired == 200
+        converted = saw.converted
+        data = np.asarray(ai.read(200, timeout=0.0))
+        ai.stop()
+    finally:
+        card.close()
+    assert converted == 700
+    index = np.rint((data + 2.0) / STEP_V).astype(int)
+    np.testing.assert_array_equal(index, np.tile(np.arange(50, 100), 4))
 
 
 @pytest.mark.parametrize(
@@ -669,3 +723,239 @@ def test_a_window_start_trigger_polled_at_every_sample(card: Card) -> None:
     )
     np.testing.assert_array_equal(card.run(ai, *(k / FS for k in range(1, 300))),
                                   np.arange(250, 250 + RECORD))
+
+
+# -- the watchdog's expired event as a digital start trigger --------------------------------
+def _acquired_after_the_expiry(card: Card, edge: Edge, expiry_s: float,
+                               polls_s: Sequence[float]) -> list[int]:
+    """A finite AI task armed on `edge` of WatchdogExpiredEvent and a watchdog of
+    `expiry_s` with a line to drive low, started together: the samples acquired at each
+    poll time after the start."""
+    ai = card.ai()
+    ai.triggers.start_trigger.cfg_dig_edge_start_trig(f"/{DEVICE}/WatchdogExpiredEvent", edge)
+    wd = WatchdogTask(DEVICE, "wd", expiry_s,
+                      grpc_options=nidaqmx.GrpcSessionOptions(card.channel, "wd"))
+    try:
+        wd.cfg_watchdog_do_expir_states([DOExpirationState(f"{DEVICE}/port0/line0",
+                                                           Level.LOW)])
+        t0 = card.clock.now_s
+        ai.start()
+        wd.start()
+        got = []
+        for p in polls_s:
+            card.clock.now_s = t0 + p
+            got.append(ai.in_stream.total_samp_per_chan_acquired)
+        ai.stop()
+    finally:
+        wd.close()
+    return got
+
+
+def test_a_start_trigger_on_the_watchdog_expired_event_starts_at_the_expiry(card) -> None:
+    """The event rises when the watchdog expires, at the start plus its timeout (20 ms,
+    sample 200), however late the card is next asked: the acquisition's clock starts there,
+    so 3.5 ms after it 35 samples are in, none before it, the whole record after 5 ms."""
+    assert _acquired_after_the_expiry(card, Edge.RISING, 0.020,
+                                      [0.0195, 0.0235, 0.050]) == [0, 35, RECORD]
+
+
+def test_a_watchdog_expiry_before_the_start_trigger_was_armed_does_not_fire_it(card) -> None:
+    """A start trigger is armed by the start: an expiry that came before (the watchdog
+    started first, expired at 20 ms; the AI task started at 30 ms) is not its edge."""
+    ai = card.ai()
+    ai.triggers.start_trigger.cfg_dig_edge_start_trig(f"/{DEVICE}/WatchdogExpiredEvent")
+    wd = WatchdogTask(DEVICE, "wd", 0.020,
+                      grpc_options=nidaqmx.GrpcSessionOptions(card.channel, "wd"))
+    try:
+        wd.cfg_watchdog_do_expir_states([DOExpirationState(f"{DEVICE}/port0/line0",
+                                                           Level.LOW)])
+        t0 = card.clock.now_s
+        wd.start()
+        card.clock.now_s = t0 + 0.030
+        assert wd.expired
+        ai.start()
+        card.clock.now_s = t0 + 0.5
+        assert ai.in_stream.total_samp_per_chan_acquired == 0
+        ai.stop()
+    finally:
+        wd.close()
+
+
+def test_the_watchdog_expired_event_has_no_falling_edge(card) -> None:
+    """The event rises at the expiry and stays (the card documents a rising edge only: an
+    expired watchdog holds until its expiration is cleared), so a falling-edge trigger on
+    it never fires."""
+    assert _acquired_after_the_expiry(card, Edge.FALLING, 0.020, [0.0235, 0.5]) == [0, 0]
+
+
+def test_an_edge_right_after_the_start_fires_the_trigger_in_the_same_instant(card) -> None:
+    """The trigger is armed once the start returns: a PFI3 edge made right after it, at
+    the same instant of the card's clock, is the trigger (the acquisition's clock starts
+    there: 3.5 ms later 35 samples are in)."""
+    ai, do = card.ai(), card.task()
+    do.do_channels.add_do_chan(f"{DEVICE}/port1/line3")  # PFI3
+    do.write(False)
+    ai.triggers.start_trigger.cfg_dig_edge_start_trig("PFI3", Edge.RISING)
+    t0 = card.clock.now_s
+    ai.start()
+    do.write(True)
+    card.clock.now_s = t0 + 0.0035
+    assert ai.in_stream.total_samp_per_chan_acquired == 35
+    ai.stop()
+
+
+def test_a_watchdog_expiration_trigger_expires_it_at_its_edge(card) -> None:
+    """NI's expiration trigger (a digital edge on PFI0): the watchdog expires on the edge,
+    so asked at the instant of the edge it has expired, and not before."""
+    do = card.task()
+    do.do_channels.add_do_chan(f"{DEVICE}/port1/line0")  # PFI0
+    do.write(False)
+    wd = WatchdogTask(DEVICE, "wd", 10.0,
+                      grpc_options=nidaqmx.GrpcSessionOptions(card.channel, "wd"))
+    try:
+        wd.cfg_watchdog_do_expir_states([DOExpirationState(f"{DEVICE}/port0/line0",
+                                                           Level.LOW)])
+        wd.expir_trig_trig_type = TriggerType.DIGITAL_EDGE
+        wd.expir_trig_dig_edge_src = "PFI0"
+        wd.start()
+        card.clock.now_s += 0.005
+        assert not wd.expired
+        do.write(True)
+        assert wd.expired
+    finally:
+        wd.close()
+
+
+def _pfi3(card: Card) -> nidaqmx.Task:
+    do = card.task()
+    do.do_channels.add_do_chan(f"{DEVICE}/port1/line3")  # PFI3
+    do.write(False)
+    return do
+
+
+def test_a_continuous_acquisition_on_a_start_trigger_does_not_end_after_samps_per_chan(
+    card,
+) -> None:
+    """For a continuous acquisition samps_per_chan only sizes the buffer (NI-DAQmx Help,
+    "Sample Clock Timing"): started by a PFI3 edge at 10 ms, it holds 200 samples 20 ms
+    after the edge, not 50."""
+    do = _pfi3(card)
+    ai = card.ai()
+    ai.timing.cfg_samp_clk_timing(FS, sample_mode=AcquisitionType.CONTINUOUS,
+                                  samps_per_chan=RECORD)
+    ai.in_stream.input_buf_size = 1000
+    ai.triggers.start_trigger.cfg_dig_edge_start_trig("PFI3", Edge.RISING)
+    t0 = card.clock.now_s
+    ai.start()
+    card.clock.now_s = t0 + 0.010
+    do.write(True)
+    card.clock.now_s = t0 + 0.030 + 0.5 / FS
+    assert ai.in_stream.total_samp_per_chan_acquired == 200
+    ai.stop()
+
+
+def test_a_start_and_a_reference_trigger_together(card) -> None:
+    """NI-DAQmx: the start trigger starts the acquisition, the reference trigger then ends
+    its record. Started by a PFI3 edge at 10 ms, the ramp converts from there; the analog
+    reference trigger first met by the 300th conversion, with 10 pretrigger samples, makes
+    the record conversions 290 … 339."""
+    do = _pfi3(card)
+    ai = card.ai()
+    ai.triggers.start_trigger.cfg_dig_edge_start_trig("PFI3", Edge.RISING)
+    ai.triggers.reference_trigger.cfg_anlg_edge_ref_trig(
+        f"{DEVICE}/ai0", pretrigger_samples=10, trigger_slope=Slope.RISING,
+        trigger_level=card.source.value(300) - 0.5 * STEP_V,
+    )
+    t0 = card.clock.now_s
+    ai.start()
+    card.clock.now_s = t0 + 0.010
+    do.write(True)
+    card.clock.now_s = t0 + 0.100
+    data = np.asarray(ai.read(READ_ALL_AVAILABLE))
+    ai.stop()
+    index = np.rint((data - card.source.offset_V) / STEP_V).astype(int)
+    np.testing.assert_array_equal(index, np.arange(290, 290 + RECORD))
+
+
+def test_an_ao_task_on_a_pfi_start_trigger_generates_from_the_edge(card) -> None:
+    """A generation's digital start trigger: a finite AO task armed on PFI3 generates
+    nothing before the edge (10 ms after its start) and 25 samples 2.5 ms after it."""
+    do = _pfi3(card)
+    ao = card.task()
+    ao.ao_channels.add_ao_voltage_chan(f"{DEVICE}/ao0", min_val=-5.0, max_val=5.0)
+    ao.timing.cfg_samp_clk_timing(FS, sample_mode=AcquisitionType.FINITE, samps_per_chan=1000)
+    ao.write(np.zeros(1000), auto_start=False)
+    ao.triggers.start_trigger.cfg_dig_edge_start_trig("PFI3", Edge.RISING)
+    t0 = card.clock.now_s
+    ao.start()
+    card.clock.now_s = t0 + 0.0095
+    assert ao.out_stream.total_samp_per_chan_generated == 0
+    card.clock.now_s = t0 + 0.010
+    do.write(True)
+    card.clock.now_s = t0 + 0.0125 + 0.5 / FS
+    assert ao.out_stream.total_samp_per_chan_generated == 25
+    ao.stop()
+
+
+# -- a generation started by the AI start trigger --------------------------------------------
+def _ao_on_the_ai_start_trigger(card: Card, polls_s: Sequence[float]) -> list[int]:
+    """An AO task on /Dev/ai/StartTrigger, started at 0; at 10 ms an AI task whose analog
+    start trigger crosses at its sample 400 (at 50 ms): the AO samples generated at each
+    poll time."""
+    ao = card.task()
+    ao.ao_channels.add_ao_voltage_chan(f"{DEVICE}/ao0", min_val=-5.0, max_val=5.0)
+    ao.timing.cfg_samp_clk_timing(FS, sample_mode=AcquisitionType.FINITE, samps_per_chan=1000)
+    ao.write(np.zeros(1000), auto_start=False)
+    ao.triggers.start_trigger.cfg_dig_edge_start_trig(f"/{DEVICE}/ai/StartTrigger")
+    ai = card.ai()
+    ai.triggers.start_trigger.cfg_anlg_edge_start_trig(
+        f"{DEVICE}/ai0", Slope.RISING, card.source.value(400) - 0.5 * STEP_V
+    )
+    t0 = card.clock.now_s
+    ao.start()
+    card.clock.now_s = t0 + 0.010
+    generated = [ao.out_stream.total_samp_per_chan_generated]
+    ai.start()
+    for at_s in polls_s:
+        card.clock.now_s = t0 + at_s
+        ai.is_task_done()
+        generated.append(ao.out_stream.total_samp_per_chan_generated)
+    ai.stop()
+    ao.stop()
+    return generated
+
+
+def test_an_ao_task_on_the_ai_start_trigger_starts_with_the_ai_trigger(card) -> None:
+    """NI's shared start trigger (/Dev/ai/StartTrigger as the AO task's digital edge start
+    trigger): the AO task, started first, generates nothing until the AI task's own start
+    trigger occurs (50 ms), then at its own clock from that instant: 3.5 ms after it 35
+    samples are out, 4.5 ms after it 45. (Asked at 50.5 ms too, which brings the AI task
+    to its crossing: what is out then is the xfail below.)"""
+    got = _ao_on_the_ai_start_trigger(card, [0.0495, 0.0505, 0.0535, 0.0545])
+    assert got[:2] + got[3:] == [0, 0, 35, 45]
+
+
+@pytest.mark.xfail(strict=True, reason="known defect of the virtual card: the AI samples "
+                   "converted in the block that found an analog AI start trigger are stored "
+                   "without driving the generations that follow the AI trigger (they catch "
+                   "up at the next block)")
+def test_an_ao_task_on_the_ai_start_trigger_generates_in_the_block_of_the_crossing(
+    card,
+) -> None:
+    """The same, asked at 52.5 ms only: the crossing and the 25 samples after it were
+    converted in one block, and the AO task has generated its first 25 samples."""
+    assert _ao_on_the_ai_start_trigger(card, [0.0525]) == [0, 25]
+
+
+def test_an_untriggered_ao_task_generates_from_its_start(card) -> None:
+    """Without a start trigger a hardware-timed generation starts at its start: 2.5 ms
+    later 25 samples are out."""
+    ao = card.task()
+    ao.ao_channels.add_ao_voltage_chan(f"{DEVICE}/ao0", min_val=-5.0, max_val=5.0)
+    ao.timing.cfg_samp_clk_timing(FS, sample_mode=AcquisitionType.FINITE, samps_per_chan=1000)
+    ao.write(np.zeros(1000), auto_start=False)
+    t0 = card.clock.now_s
+    ao.start()
+    card.clock.now_s = t0 + 0.0025 + 0.5 / FS
+    assert ao.out_stream.total_samp_per_chan_generated == 25
+    ao.stop()

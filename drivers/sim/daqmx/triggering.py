@@ -52,26 +52,25 @@ class Triggering:
                 self._fire(task, since)
             return
         if trig.trig_type == TRIG_DIG_EDGE:
-            src = self._start_source(task)
-            if src.endswith("/ai/starttrigger") and not task.is_input:
-                return  # fired by the AI task's start (_ai_clock_started)
-            t = self._pfi_edge_after(src, trig.dig_edge, since, now)
+            # (an output on /<dev>/ai/StartTrigger finds no edge here: the AI task's start
+            # starts it, _ai_clock_started)
+            t = self._pfi_edge_after(self._start_source(task), trig.dig_edge, since, now)
             if t is not None:
                 self._fire(task, t)
         # analog triggers are found in the converted samples (_advance_input)
 
     def _fire(self, task: VirtualTask, t: float) -> None:
-        rate = task.timing.rate_Hz
+        """The start trigger at time t: the next sample (input) or the first (output) is
+        at t. An input re-armed by a retrigger goes on counting its samples."""
         task.armed = False
-        task.triggers_seen += 1
         if task.is_input:
-            task.t0 = t - task.acquired / rate
+            task.t0 = t - task.acquired / task.timing.rate_Hz
             if task.finite and not task.ref_trigger.enabled:
                 task.end_sample = task.acquired + task.timing.samps_per_chan
             if task.kind == "ai":
                 self._ai_clock_started(task, t)
-        else:
-            task.t0 = t - task.generated / rate
+        else:  # an output is armed only by its start: nothing is generated yet
+            task.t0 = t
 
     def _pfi_edge_after(self, src: str, edge: int, since: float, now: float) -> float | None:
         local = src.strip("/").split("/", 1)[-1].lower()
@@ -86,7 +85,11 @@ class Triggering:
         return None
 
     def _watch_analog_start(self, task: VirtualTask, now: float) -> None:
-        """Convert the trigger channel while armed; fire at the first level crossing."""
+        """Convert the trigger channel while armed; fire at the first level crossing.
+
+        Every clock edge is converted once: the samples of a watched block after the end
+        of the record its crossing started are kept (`ahead`) and are the first the
+        detector sees once a retriggerable task re-arms there, not converted again."""
         rate = task.timing.rate_Hz
         state = task.trig_state
         done = state.setdefault("watched", 0)  # edges converted while armed
@@ -96,31 +99,39 @@ class Triggering:
             task, trig.anlg_src if trig.trig_type == TRIG_ANLG_EDGE else trig.win_src
         )
         while done < target:
-            n = min(target - done, self._max_chunk)
-            ao_V = np.repeat(self.ao_pin_V[:, None], n, axis=1)
-            try:
-                y = self._convert_ai(task, ao_V, task.acquired + np.arange(n))
-            except Exception as exc:
-                task.fail(E.DEV_CANNOT_BE_ACCESSED, f"The virtual bench failed: {exc}")
-                self._done(task)
-                return
+            # (the edges after a record, converted with it, were due by the same `now`)
+            y = state.pop("ahead", None)
+            if y is None:
+                n = min(target - done, self._max_chunk)
+                ao_V = np.repeat(self.ao_pin_V[:, None], n, axis=1)
+                try:
+                    y = self._convert_ai(task, ao_V, task.acquired + np.arange(n))
+                except Exception as exc:
+                    task.fail(E.DEV_CANNOT_BE_ACCESSED, f"The virtual bench failed: {exc}")
+                    self._done(task)
+                    return
+            n = y.shape[1]
             signal = y[row] if row is not None else np.zeros(n)  # APFI0: nothing wired
             k = self._crossing(trig, signal, state)
             if k is not None:
                 state["watched"] = 0
                 self._fire(task, task.t_start + (done + k) / rate)
-                self._store_block(task, y[:, k:])
+                stored = self._store_block(task, y[:, k:])
+                if k + stored < n:  # the record ended inside the block: keep the rest
+                    state["ahead"] = y[:, k + stored :]
                 return
             done += n
             state["watched"] = done
 
-    def _store_block(self, task: VirtualTask, y: np.ndarray) -> None:
+    def _store_block(self, task: VirtualTask, y: np.ndarray) -> int:
+        """Store what of a block the record and the buffer take; return how many samples."""
         assert task.buf is not None
         n = int(min(y.shape[1], task.end_sample - task.acquired, self._room(task)))
         if n <= 0:
-            return
+            return 0
         ring_put(task.buf, task.acquired, y[:, :n])
         task.acquired += n
+        return n
 
     def _crossing(self, trig: Any, y: np.ndarray, state: dict[str, Any]) -> int | None:
         """First sample that meets an analog edge or window condition (with hysteresis)."""
@@ -130,8 +141,11 @@ class Triggering:
             prev = state.get("inside", not want)
             seq = np.concatenate(([prev], inside))
             hit = np.nonzero((seq[1:] == want) & (seq[:-1] != want))[0]
+            if hit.size:  # the detector stops at the trigger, in the trigger's state
+                state["inside"] = want
+                return int(hit[0])
             state["inside"] = bool(inside[-1]) if inside.size else prev
-            return int(hit[0]) if hit.size else None
+            return None
         level, hyst = trig.anlg_level_V, max(trig.anlg_hyst_V, 0.0)
         rising = trig.anlg_slope == SLOPE_RISING
         armed = state.get("armed", False)
