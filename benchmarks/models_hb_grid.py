@@ -38,6 +38,7 @@ a shared 2-core machine): run it alone, `labrig bench --only hb_grid`.
 
 from __future__ import annotations
 
+import hashlib
 import importlib.util
 import math
 import os
@@ -46,7 +47,8 @@ import sys
 import tempfile
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 from types import ModuleType
 
@@ -58,6 +60,7 @@ from labrig.models.comparison import (
     GRID_REFERENCE_SETTINGS,
     STABILITY_AC_V,
     STABILITY_DC_V,
+    Reference,
     reference,
 )
 from labrig.models.errors import ModelError
@@ -67,6 +70,7 @@ from labrig.models.hysteresis import BranchPeak, branch_peak, updown_sweep
 from labrig.models.methods import OperatingPoint
 from labrig.models.orbit_vertex import orbit_vertex
 from labrig.models.statics import is_physical
+from labrig.result_cache import ResultCache
 
 _PARAMS = load_actuator()
 _FULL = FullModel(_PARAMS)
@@ -449,75 +453,200 @@ def bench_hb_peak_tolerance() -> list[BenchResult]:
 _SHARE_NEEDED = 0.9
 
 
+#: The cache kind of a share cell's reference (and of the ODE sweep's time beside it).
+SHARE_REFERENCE_KIND = "hb-share-reference"
+#: The one physics module the cached reference's key leaves out: harmonic balance, the code
+#: under test. The reference calls it only to classify the cell (single-valued or folded)
+#: and to give the orbit check its start states; the answer is the sweep's or the
+#: integrated orbits' (decision 0048). Set LABRIG_HB_SHARE_CACHE=off to recompute it.
+_CODE_UNDER_TEST = "harmonic_balance.py"
+#: The sweeps' settings in one process each: the cells are the parallel units (as the
+#: map's tasks, `comparison.in_one_process`), so both halves of the speed ratio run on one
+#: core each.
+_SHARE_REFERENCE_SETTINGS = replace(GRID_REFERENCE_SETTINGS, workers=1)
+_SHARE_SWEEP_SETTINGS = SweepSettings(workers=1)
+
+
+def reference_code_fingerprint() -> str:
+    """SHA-256 of the physics package's source but harmonic balance's (every other
+    models/*.py in name order): the share's cached references stand while only the code
+    under test changes."""
+    import labrig.models as physics
+
+    digest = hashlib.sha256()
+    for path in sorted(Path(physics.__file__).resolve().parent.glob("*.py")):
+        if path.name != _CODE_UNDER_TEST:
+            digest.update(path.name.encode())
+            digest.update(path.read_bytes())
+    return digest.hexdigest()
+
+
+def share_cache() -> ResultCache:
+    """The user cache folder's result cache, keyed by `reference_code_fingerprint`
+    (LABRIG_HB_SHARE_CACHE=off: nothing read or stored)."""
+    enabled = os.environ.get("LABRIG_HB_SHARE_CACHE", "").lower() not in ("off", "0", "no")
+    return ResultCache(enabled=enabled, code=reference_code_fingerprint())
+
+
+def share_reference_inputs(model_name: str, op: OperatingPoint) -> dict[str, object]:
+    """What a share cell's cached reference is computed from (its cache inputs)."""
+    from labrig.reports.compare import physics_of
+
+    return {"model": model_name, "params": physics_of(_PARAMS), "op": op,
+            "reference": _SHARE_REFERENCE_SETTINGS, "ode_sweep": _SHARE_SWEEP_SETTINGS}
+
+
+def share_reference(model_name: str, op: OperatingPoint) -> dict[str, object]:
+    """A share cell's reference (`comparison.grid_reference` of the model itself) and, where
+    it is one inside the film, the compiled ODE sweep's time there: plain JSON values."""
+    from labrig.benchmark_results import revision
+    from labrig.models.comparison import build_models, grid_reference
+
+    model = build_models(_PARAMS, (model_name,))[model_name]
+    ref = grid_reference(_PARAMS, op, _SHARE_REFERENCE_SETTINGS, model)
+    ode_s: float | None = None
+    if ref.frequency_Hz is not None and ref.status != "not-physical":
+        try:
+            ode_s = float(wall_seconds(lambda: find_resonance(
+                model, op.dc_V, op.ac_V, op.damping, _SHARE_SWEEP_SETTINGS))[0])
+        except ModelError:
+            ode_s = None
+    return {"reference": {k: v for k, v in asdict(ref).items() if k != "settings"},
+            "ode_s": ode_s, "load": round(os.getloadavg()[0], 1),
+            "revision": revision(Path(__file__).resolve().parent.parent),
+            "date": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())}
+
+
+def cached_share_reference(model_name: str, op: OperatingPoint
+                           ) -> tuple[Reference, float, str]:
+    """(reference, ODE sweep seconds or NaN, where it came from): from the cache, else
+    computed and stored."""
+    cache = share_cache()
+    inputs = share_reference_inputs(model_name, op)
+    got = cache.get(SHARE_REFERENCE_KIND, inputs)
+    origin = "cached"
+    if got is None:
+        got = share_reference(model_name, op)
+        cache.put(SHARE_REFERENCE_KIND, inputs, got)
+        origin = "computed"
+    origin += f" at {got['revision']}, load {got['load']}"
+    ref = Reference(**got["reference"], settings=_SHARE_REFERENCE_SETTINGS)
+    ode_s = math.nan if got["ode_s"] is None else float(got["ode_s"])
+    return ref, ode_s, origin
+
+
 def share_cell(model_name: str, dc_V: float, ac_V: float, damping: float
                ) -> tuple[BenchResult, str, bool | None, float]:
     """One cell of the share: harmonic balance against the model's own grid reference
     (`comparison.grid_reference`: from rest where single-valued, else the branch peak or
     the orbits' vertex), and the compiled ODE sweep's time over harmonic balance's.
 
-    Returns the row, where the cell is ("inside", "beyond" the film or "no reference"),
-    whether harmonic balance is within 0.05 Hz (None outside the count) and the ratio."""
-    from labrig.models.comparison import build_models, grid_reference
+    The reference and the ODE sweep's time come from the result cache where this code
+    (but harmonic balance) computed them before (`cached_share_reference`); harmonic
+    balance is always run. Returns the row, where the cell is ("inside", "beyond" the film
+    or "no reference"), whether harmonic balance is within 0.05 Hz (None outside the
+    count) and the ratio."""
+    from labrig.models.comparison import build_models
 
     model = build_models(_PARAMS, (model_name,))[model_name]
     case = f"{model_name}, ζ_d {damping:g}, {dc_V / 1000:g} kV + {ac_V:g} V"
     op = OperatingPoint(dc_V=dc_V, ac_V=ac_V, damping=damping)
-    ref = grid_reference(_PARAMS, op, GRID_REFERENCE_SETTINGS, model)
+    ref, ode_s, origin = cached_share_reference(model_name, op)
     target = f"|HB - reference| <= {_WITHIN_HZ} Hz"
     if ref.status == "not-physical":
-        return (BenchResult(f"{case}: beyond the film ({ref.kind}: {ref.reason[:160]}); not "
-                            "counted", ref.elapsed_s, "s"), "beyond", None, math.nan)
+        return (BenchResult(f"{case}: beyond the film ({ref.kind}, {ref.elapsed_s:.0f} s, "
+                            f"{origin}: {ref.reason[:160]}); not counted", ref.elapsed_s,
+                            "s"), "beyond", None, math.nan)
     if ref.frequency_Hz is None:
-        return (BenchResult(f"{case}: no reference ({ref.kind}, {ref.status}: "
-                            f"{ref.reason[:300]})", math.nan, "Hz", target, False),
+        return (BenchResult(f"{case}: no reference ({ref.kind}, {ref.status}, "
+                            f"{ref.elapsed_s:.0f} s, {origin}: {ref.reason[:300]})",
+                            math.nan, "Hz", target, False),
                 "no reference", False, math.nan)
     start = time.perf_counter()
     try:
         hb_s, peak = wall_seconds(lambda: find_peak(model, dc_V, ac_V, damping))
     except ModelError as exc:
         return (BenchResult(f"{case}: reference {ref.frequency_Hz:.4f} Hz ({ref.kind}, "
-                            f"{ref.elapsed_s:.0f} s); HB failed after "
+                            f"{ref.elapsed_s:.0f} s, {origin}); HB failed after "
                             f"{time.perf_counter() - start:.3g} s: {str(exc)[:200]}", math.nan,
                             "Hz", target, False), "inside", False, math.nan)
     assert isinstance(peak, HBPeak)
     if hb_s < 1.0:
         hb_s = per_call_seconds(lambda: find_peak(model, dc_V, ac_V, damping), repeat=3)
-    try:
-        ode_s, _ = wall_seconds(lambda: find_resonance(model, dc_V, ac_V, damping,
-                                                       SweepSettings()))
-    except ModelError:
-        ode_s = math.nan
     error = peak.freq_hz - ref.frequency_Hz
     ok = abs(error) <= _WITHIN_HZ
     ratio = ode_s / hb_s
     return (BenchResult(
-        f"{case}: reference {ref.frequency_Hz:.4f} Hz ({ref.kind}, {ref.elapsed_s:.0f} s); "
-        f"HB {peak.freq_hz:.4f} Hz in {hb_s:.3g} s ({peak.curve.max_harmonics_used} "
-        f"harmonics); ODE sweep {ode_s:.3g} s, {ratio:.0f}x (load "
-        f"{os.getloadavg()[0]:.1f}); HB - reference", error, "Hz", target, ok),
+        f"{case}: reference {ref.frequency_Hz:.4f} Hz ({ref.kind}, {ref.elapsed_s:.0f} s, "
+        f"{origin}); HB {peak.freq_hz:.4f} Hz in {hb_s:.3g} s (load "
+        f"{os.getloadavg()[0]:.1f}, {peak.curve.max_harmonics_used} harmonics); ODE sweep "
+        f"{ode_s:.3g} s, {ratio:.0f}x; HB - reference", error, "Hz", target, ok),
         "inside", ok, ratio)
+
+
+def share_processes() -> int:
+    """How many cells run at once: LABRIG_BENCH_PROCESSES, default min(2, cores)."""
+    text = os.environ.get("LABRIG_BENCH_PROCESSES", "")
+    if text:
+        try:
+            count = int(text)
+        except ValueError:
+            count = 0
+        if count < 1:
+            raise ModelError(f"LABRIG_BENCH_PROCESSES {text!r}: a whole number >= 1 is allowed")
+        return count
+    return max(1, min(2, os.cpu_count() or 1))
+
+
+def _print_row(row: BenchResult) -> None:
+    print(f"  {row.name} = {row.value:.4g} {row.unit} {row.verdict}", file=sys.stderr,
+          flush=True)
 
 
 def share_table(model_name: str, damping: float,
                 cells: tuple[tuple[float, float], ...] | None = None,
-                progress: Callable[[BenchResult], None] | None = None) -> list[BenchResult]:
+                progress: Callable[[BenchResult], None] | None = _print_row,
+                processes: int | None = None) -> list[BenchResult]:
     """The share at the map's cells a unipolar bench drives (0 < Φ_AC ≤ Φ_DC; or `cells`),
     one model and damping; the cells beyond the film are listed, not counted.
+
+    The cells run in `processes` processes at once (default `share_processes()`), the dear
+    ones first (`reports.compare.drive_order`); each row goes to `progress` as it arrives
+    (default: printed on stderr), the table keeps the grid's order.
 
     The Φ_DC = 0 column is left out: there the force acts at 2f only (Φ² = Φ_AC² sin²), so
     the primary resonance in the drive's frequency lies near f_n/2, below every method's
     band (0.6–3 f_n); the reference finds no peak there either
     (docs/investigations/2026-12-25-the-maps-oracle-at-the-folds.md)."""
+    from labrig.reports.compare import drive_order
+
     cells = cells or tuple((dc, ac) for dc in STABILITY_DC_V for ac in STABILITY_AC_V
                            if 0 < ac <= dc)
+    processes = processes or share_processes()
+    dear_first = sorted(range(len(cells)), key=lambda i: -drive_order(
+        OperatingPoint(dc_V=cells[i][0], ac_V=cells[i][1], damping=damping)))
+    got: dict[int, tuple[BenchResult, str, bool | None, float]] = {}
+
+    def arrived(i: int, cell: tuple[BenchResult, str, bool | None, float]) -> None:
+        got[i] = cell
+        if progress is not None:
+            progress(replace(cell[0], name=f"[{len(got)}/{len(cells)}] {cell[0].name}"))
+
+    if processes == 1:
+        for i in dear_first:
+            arrived(i, share_cell(model_name, *cells[i], damping))
+    else:
+        with ProcessPoolExecutor(max_workers=processes) as pool:
+            futures = {pool.submit(share_cell, model_name, *cells[i], damping): i
+                       for i in dear_first}
+            for future in as_completed(futures):
+                arrived(futures[future], future.result())
     out: list[BenchResult] = []
     counted: list[bool] = []
     ratios: list[float] = []
-    for dc_V, ac_V in cells:
-        row, _, ok, ratio = share_cell(model_name, dc_V, ac_V, damping)
+    for i in range(len(cells)):
+        row, _, ok, ratio = got[i]
         out.append(row)
-        if progress is not None:
-            progress(row)
         if ok is not None:
             counted.append(ok)
         if math.isfinite(ratio):
@@ -529,8 +658,9 @@ def share_table(model_name: str, damping: float,
         100.0 * share, "%", f">= {100 * _SHARE_NEEDED:g} %",
         bool(counted) and share >= _SHARE_NEEDED))
     if ratios:
-        out += [BenchResult(f"{model_name}, ζ_d {damping:g}: compiled ODE sweep / HB time, "
-                            f"median of {len(ratios)} cells", float(np.median(ratios)), "x",
+        out += [BenchResult(f"{model_name}, ζ_d {damping:g}: compiled ODE sweep / HB time "
+                            f"(one process each; HB at this revision), median of "
+                            f"{len(ratios)} cells", float(np.median(ratios)), "x",
                             f">= {_SPEED_RATIO:g}x", float(np.median(ratios)) >= _SPEED_RATIO),
                 BenchResult(f"{model_name}, ζ_d {damping:g}: compiled ODE sweep / HB time, "
                             "worst cell", min(ratios), "x", f">= {_SPEED_RATIO:g}x",

@@ -71,19 +71,27 @@ def canonical(value: Any) -> Any:
     return str(value)
 
 
-def key_of(kind: str, inputs: Any) -> str:
-    """The entry's key: SHA-256 of the version, the code fingerprint, the kind and inputs."""
-    text = json.dumps({"version": CACHE_VERSION, "code": code_fingerprint(), "kind": kind,
+def key_of(kind: str, inputs: Any, code: str | None = None) -> str:
+    """The entry's key: SHA-256 of the version, the code fingerprint (`code`, default
+    `code_fingerprint()`), the kind and inputs."""
+    code = code_fingerprint() if code is None else code
+    text = json.dumps({"version": CACHE_VERSION, "code": code, "kind": kind,
                        "inputs": canonical(inputs)}, sort_keys=True, separators=(",", ":"))
     return hashlib.sha256(text.encode()).hexdigest()
 
 
 class ResultCache:
-    """Get and put JSON-able results by (kind, inputs); `enabled=False` stores nothing."""
+    """Get and put JSON-able results by (kind, inputs); `enabled=False` stores nothing.
 
-    def __init__(self, root: Path | None = None, enabled: bool = True) -> None:
+    `code`: the fingerprint the keys hold instead of the whole physics package's, for a
+    result that depends on part of it only (it must then cover every module the result
+    depends on; its caller says which)."""
+
+    def __init__(self, root: Path | None = None, enabled: bool = True,
+                 code: str | None = None) -> None:
         self.root = cache_root() if root is None else Path(root)
         self.enabled = enabled
+        self.code = code
         self.hits = 0
         self.misses = 0
         self.notes: list[str] = []
@@ -95,7 +103,7 @@ class ResultCache:
         """The stored result, or None (missing, unreadable, or another key's content)."""
         if not self.enabled:
             return None
-        key = key_of(kind, inputs)
+        key = key_of(kind, inputs, self.code)
         path = self.path_of(key)
         if not path.is_file():
             self.misses += 1
@@ -118,10 +126,11 @@ class ResultCache:
         """Store `result` (plain JSON values) with its inputs; a failed write is a note."""
         if not self.enabled:
             return
-        key = key_of(kind, inputs)
+        key = key_of(kind, inputs, self.code)
         path = self.path_of(key)
+        code = code_fingerprint() if self.code is None else self.code
         entry = {"format": ENTRY_FORMAT, "key": key, "kind": kind, "version": CACHE_VERSION,
-                 "code": code_fingerprint(), "inputs": canonical(inputs), "result": result}
+                 "code": code, "inputs": canonical(inputs), "result": result}
         try:
             make_folder(path.parent)
             write_atomic(path, lambda fh: json.dump(entry, fh, sort_keys=True))
