@@ -467,14 +467,15 @@ _SHARE_REFERENCE_SETTINGS = replace(GRID_REFERENCE_SETTINGS, workers=1)
 _SHARE_SWEEP_SETTINGS = SweepSettings(workers=1)
 
 
-def reference_code_fingerprint() -> str:
-    """SHA-256 of the physics package's source but harmonic balance's (every other
-    models/*.py in name order): the share's cached references stand while only the code
-    under test changes."""
+def reference_code_fingerprint(folder: Path | None = None) -> str:
+    """SHA-256 of the physics package's source (or `folder`'s) but harmonic balance's
+    (every other *.py in name order): the share's cached references stand while only the
+    code under test changes."""
     import labrig.models as physics
 
+    folder = folder or Path(physics.__file__).resolve().parent
     digest = hashlib.sha256()
-    for path in sorted(Path(physics.__file__).resolve().parent.glob("*.py")):
+    for path in sorted(folder.glob("*.py")):
         if path.name != _CODE_UNDER_TEST:
             digest.update(path.name.encode())
             digest.update(path.read_bytes())

@@ -1,0 +1,101 @@
+"""The harmonic-balance share benchmark's machinery (benchmarks/models_hb_grid.py): what its
+cached references are keyed by, that a cached cell is not computed again, and that the
+cells run in processes keep the grid's order. No physics is run here: the share itself is
+`labrig bench --only hb_grid_share`."""
+
+from __future__ import annotations
+
+import math
+import shutil
+from pathlib import Path
+
+import pytest
+
+import benchmarks.models_hb_grid as hb_grid
+import labrig.models as physics
+from labrig.benchmarking import BenchResult
+from labrig.models.methods import OperatingPoint
+from labrig.result_cache import ResultCache
+
+
+def test_a_cache_with_its_own_code_fingerprint_keys_by_it(tmp_path) -> None:
+    inputs = {"op": OperatingPoint(dc_V=5000.0, ac_V=400.0)}
+    ResultCache(tmp_path, code="physics but HB, revision A").put("k", inputs, {"f": 1.0})
+    assert ResultCache(tmp_path, code="physics but HB, revision A").get("k", inputs) == {"f": 1.0}
+    assert ResultCache(tmp_path, code="physics but HB, revision B").get("k", inputs) is None
+    assert ResultCache(tmp_path).get("k", inputs) is None  # the whole package's fingerprint
+
+
+def test_the_reference_fingerprint_ignores_harmonic_balance_only(tmp_path) -> None:
+    source = Path(physics.__file__).resolve().parent
+    copy = tmp_path / "models"
+    shutil.copytree(source, copy, ignore=shutil.ignore_patterns("__pycache__"))
+    base = hb_grid.reference_code_fingerprint(copy)
+    assert base == hb_grid.reference_code_fingerprint(source)
+    with (copy / "harmonic_balance.py").open("a", encoding="utf-8") as fh:
+        fh.write("\n# a faster harmonic balance\n")
+    assert hb_grid.reference_code_fingerprint(copy) == base
+    with (copy / "hysteresis.py").open("a", encoding="utf-8") as fh:
+        fh.write("\n# another branch sweep\n")
+    assert hb_grid.reference_code_fingerprint(copy) != base
+
+
+def _fake_reference(model_name: str, op: OperatingPoint) -> dict[str, object]:
+    _fake_reference.calls += 1  # type: ignore[attr-defined]
+    return {"reference": {"dc_V": op.dc_V, "ac_V": op.ac_V, "damping": op.damping,
+                          "frequency_Hz": 250.0 + op.ac_V / 1000, "elapsed_s": 3.0,
+                          "status": "ok", "reason": "", "kind": "from-rest"},
+            "ode_s": 12.0, "load": 1.0, "revision": "abc", "date": "2026-12-25T00:00:00Z"}
+
+
+def test_a_cached_cell_reference_is_not_computed_again(monkeypatch, tmp_path) -> None:
+    """Wiring only: the reference here is a stand-in, so this proves the cache's use."""
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path))
+    monkeypatch.setattr(hb_grid, "share_reference", _fake_reference)
+    _fake_reference.calls = 0  # type: ignore[attr-defined]
+    op = OperatingPoint(dc_V=5000.0, ac_V=400.0, damping=0.05)
+    ref, ode_s, origin = hb_grid.cached_share_reference("cubic", op)
+    assert (ref.frequency_Hz, ode_s, origin) == (250.4, 12.0, "computed at abc, load 1.0")
+    again, _, origin = hb_grid.cached_share_reference("cubic", op)
+    assert again == ref and origin.startswith("cached")
+    assert _fake_reference.calls == 1  # type: ignore[attr-defined]
+    hb_grid.cached_share_reference("full", op)  # another model: another entry
+    assert _fake_reference.calls == 2  # type: ignore[attr-defined]
+    monkeypatch.setenv("LABRIG_HB_SHARE_CACHE", "off")
+    hb_grid.cached_share_reference("cubic", op)
+    assert _fake_reference.calls == 3  # type: ignore[attr-defined]
+
+
+def _fake_cell(model_name: str, dc_V: float, ac_V: float, damping: float
+               ) -> tuple[BenchResult, str, bool | None, float]:
+    if ac_V > 1000:  # beyond the film: listed, not counted
+        return BenchResult(f"{dc_V:g}+{ac_V:g} beyond", 1.0, "s"), "beyond", None, math.nan
+    ok = dc_V != 10000.0
+    return (BenchResult(f"{dc_V:g}+{ac_V:g}", 0.01 if ok else 0.2, "Hz", "t", ok), "inside",
+            ok, 100.0 + dc_V / 1000)
+
+
+@pytest.mark.parametrize("processes", [1, 2])
+def test_the_table_keeps_the_grid_order_and_counts_inside_cells_only(monkeypatch,
+                                                                      processes) -> None:
+    """Wiring only (stand-in cells): the order, the progress rows and the count."""
+    monkeypatch.setattr(hb_grid, "share_cell", _fake_cell)
+    cells = ((5000.0, 400.0), (10000.0, 400.0), (5000.0, 2000.0), (20000.0, 800.0))
+    seen: list[str] = []
+    out = hb_grid.share_table("full", 0.02, cells, lambda r: seen.append(r.name), processes)
+    assert [r.name for r in out[:4]] == ["5000+400", "10000+400", "5000+2000 beyond",
+                                         "20000+800"]
+    assert sorted(s.split("] ", 1)[1] for s in seen) == sorted(r.name for r in out[:4])
+    assert {s.split("]", 1)[0] for s in seen} == {"[1/4", "[2/4", "[3/4", "[4/4"}
+    share = out[4]
+    assert "(2 of 3)" in share.name and share.value == pytest.approx(200 / 3)
+    assert share.ok is False
+    assert (out[5].value, out[6].value) == (pytest.approx(110.0), pytest.approx(105.0))
+
+
+def test_a_bad_process_count_is_one_clear_line(monkeypatch) -> None:
+    monkeypatch.setenv("LABRIG_BENCH_PROCESSES", "two")
+    with pytest.raises(Exception, match=r"LABRIG_BENCH_PROCESSES 'two': a whole number >= 1"):
+        hb_grid.share_processes()
+    monkeypatch.setenv("LABRIG_BENCH_PROCESSES", "1")
+    assert hb_grid.share_processes() == 1
