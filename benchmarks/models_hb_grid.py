@@ -38,6 +38,7 @@ a shared 2-core machine): run it alone, `labrig bench --only hb_grid`.
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import importlib.util
 import math
@@ -467,6 +468,7 @@ _SHARE_REFERENCE_SETTINGS = replace(GRID_REFERENCE_SETTINGS, workers=1)
 _SHARE_SWEEP_SETTINGS = SweepSettings(workers=1)
 
 
+@functools.cache
 def reference_code_fingerprint(folder: Path | None = None) -> str:
     """SHA-256 of the physics package's source (or `folder`'s) but harmonic balance's
     (every other *.py in name order): the share's cached references stand while only the
@@ -548,9 +550,18 @@ def share_cell(model_name: str, dc_V: float, ac_V: float, damping: float
     or "no reference"), whether harmonic balance is within 0.05 Hz (None outside the
     count) and the ratio."""
     from labrig.models.comparison import build_models
+    from labrig.models.dynamics import start_state
 
     model = build_models(_PARAMS, (model_name,))[model_name]
     case = f"{model_name}, ζ_d {damping:g}, {dc_V / 1000:g} kV + {ac_V:g} V"
+    # The equilibrium itself beyond the film (its field past breakdown): every reference
+    # there is `not-physical` whatever its frequency (`dynamics.beyond_film` holds the
+    # equilibrium's flags first), so none is computed (half the cells, half the time)
+    equilibrium = start_state(model, dc_V).film_warnings
+    if equilibrium:
+        return (BenchResult(f"{case}: beyond the film at its equilibrium ({equilibrium[0][:160]}"
+                            "); not counted, no reference computed", 0.0, "s"),
+                "beyond", None, math.nan)
     op = OperatingPoint(dc_V=dc_V, ac_V=ac_V, damping=damping)
     ref, ode_s, origin = cached_share_reference(model_name, op)
     target = f"|HB - reference| <= {_WITHIN_HZ} Hz"
@@ -624,6 +635,7 @@ def share_table(model_name: str, damping: float,
     cells = cells or tuple((dc, ac) for dc in STABILITY_DC_V for ac in STABILITY_AC_V
                            if 0 < ac <= dc)
     processes = processes or share_processes()
+    reference_code_fingerprint()  # read once, before the workers fork: the code they run
     dear_first = sorted(range(len(cells)), key=lambda i: -drive_order(
         OperatingPoint(dc_V=cells[i][0], ac_V=cells[i][1], damping=damping)))
     got: dict[int, tuple[BenchResult, str, bool | None, float]] = {}
