@@ -33,14 +33,19 @@ from labrig.models.errors import (
     NoConvergenceError,
     StretchLimitError,
 )
-from labrig.models.frequency_sweep import REFERENCE_SETTINGS, SweepSettings, find_resonance
+from labrig.models.frequency_sweep import (
+    JUMP_WARNING,
+    REFERENCE_SETTINGS,
+    SweepSettings,
+    find_resonance,
+)
 from labrig.models.full import FullModel
 from labrig.models.harmonic_balance import HBPeak, HBSettings, find_peak, hb_resonance
 from labrig.models.methods import OperatingPoint, resonance
 from labrig.models.parameters import ActuatorParams
 from labrig.models.protocol import ActuatorModel
 from labrig.models.resonance import Resonance
-from labrig.models.statics import NOT_PHYSICAL, is_physical
+from labrig.models.statics import NOT_PHYSICAL, film_stretch_limit, is_physical
 
 log = logging.getLogger(__name__)
 
@@ -170,8 +175,9 @@ def reference(params: ActuatorParams, op: OperatingPoint,
                          status, reason, settings)
     note = "" if op.ac_V != 0 else f"Φ_AC → 0 limit, computed at {drive:g} V"
     beyond = [w for w in found.warnings if w.startswith(NOT_PHYSICAL)]
+    jump = [w for w in found.warnings if w.startswith(JUMP_WARNING)]
     status = "not-physical" if beyond else "ok"
-    note = "; ".join(x for x in (*beyond, note) if x)
+    note = "; ".join(x for x in (*beyond, *jump, note) if x)
     return Reference(op.dc_V, op.ac_V, op.damping, found.freq_hz, time.perf_counter() - start,
                      status, note, settings)
 
@@ -192,7 +198,11 @@ def grid_reference(params: ActuatorParams, op: OperatingPoint,
     harmonic balance has it). Where harmonic balance
     does not converge, the branch peak (whether the curve folds is unknown there); where it
     says the response passes the film's limits, the sweep from rest, which says the same
-    (`not-physical`) or gives the peak of a response the film survives. At Φ_AC = 0: the
+    (`not-physical`) or gives the peak of a response the film survives; but where that
+    peak is a jump (the sweep from rest fell off a branch there: a basin's edge, not a
+    top) the branch sweep decides, `not-physical` where the branch it follows passes the
+    film's stretch limit (`statics.film_stretch_limit`, where every branch sweep stops:
+    the film tears there). At Φ_AC = 0: the
     sweep from rest's Φ_AC → 0 limit. `model`: another model's own reference (default the
     full model's, the map's).
     """
@@ -203,7 +213,7 @@ def grid_reference(params: ActuatorParams, op: OperatingPoint,
     try:
         peak = find_peak(model, op.dc_V, op.ac_V, op.damping)
     except StretchLimitError as exc:
-        return _from_rest(model, op, settings, start, f"harmonic balance: {exc}")
+        return _past_film(model, op, settings, start, f"harmonic balance: {exc}")
     except ModelError as exc:
         return _branch_reference(model, op, settings, start, None,
                                  f"harmonic balance did not answer ({classify_error(exc)[0]})")
@@ -224,9 +234,24 @@ def _from_rest(model: ActuatorModel, op: OperatingPoint, settings: SweepSettings
     return replace(ref, elapsed_s=time.perf_counter() - start, reason=reason)
 
 
+def _past_film(model: ActuatorModel, op: OperatingPoint, settings: SweepSettings,
+               start: float, why: str) -> Reference:
+    """Harmonic balance's curve passes the film's limit before its peak: the sweep from
+    rest, unless its peak is a jump. There it fell off the branch harmonic balance follows
+    (a basin's edge: at 7.5 kV + 2 kV, full model, ζ_d 0.02, the sweep from rest drops from
+    3.26 to 1.44 at 306.06 Hz, where a stepped sweep carries on along the branch, 3.59 at
+    410 Hz), so the branch sweep decides: `not-physical` where it reaches the film's limit."""
+    ref = _from_rest(model, op, settings, start, why)
+    if ref.status != "ok" or JUMP_WARNING not in ref.reason:
+        return ref
+    jumped = f"the sweep from rest's peak {ref.frequency_Hz:.4f} Hz is a jump"
+    return _branch_reference(model, op, settings, start, None, f"{why}; {jumped}",
+                             fallback=False)
+
+
 def _branch_reference(model: ActuatorModel, op: OperatingPoint,
                       settings: SweepSettings, start: float, peak: HBPeak | None,
-                      why: str) -> Reference:
+                      why: str, fallback: bool = True) -> Reference:
     """A folded cell's reference: the orbits' vertex where the branch peaks inside it (a
     flat top), else the branch peak (its largest amplitude at the fold where it ends).
 
@@ -235,6 +260,10 @@ def _branch_reference(model: ActuatorModel, op: OperatingPoint,
     the top of the branch, and the stepped sweep (1e-3 settling, steps bisected from
     0.01 f_n) can fall off that branch before it gets there (7.5 kV + 0.4 kV: 2.4 Hz
     early, docs/investigations/2026-12-25-the-maps-oracle-at-the-folds.md).
+
+    A branch sweep that reaches the film's stretch limit is `not-physical` (no frequency);
+    one that fails otherwise falls back on the sweep from rest where nothing says the cell
+    folds (`peak` None, and `fallback`).
     """
     from labrig.models.hysteresis import branch_peak
     from labrig.models.orbit_vertex import orbit_vertex
@@ -251,9 +280,14 @@ def _branch_reference(model: ActuatorModel, op: OperatingPoint,
                                     f"({vertex.note})"]), settings, "orbit-vertex")
         text += f"; no orbits' vertex ({vertex.note})"
     try:
-        found = branch_peak(model, op.dc_V, op.ac_V, op.damping)
+        found = branch_peak(model, op.dc_V, op.ac_V, op.damping,
+                            stop_stretch=film_stretch_limit(model.params))
+    except StretchLimitError as exc:
+        return Reference(op.dc_V, op.ac_V, op.damping, None, time.perf_counter() - start,
+                         "not-physical", f"{NOT_PHYSICAL}{exc}; {text}", settings,
+                         "branch-peak")
     except ModelError as exc:
-        if peak is None:  # nothing says the cell folds: the sweep from rest stands
+        if peak is None and fallback:  # nothing says the cell folds: the sweep from rest
             return _from_rest(model, op, settings, start,
                               f"{text}; the branch sweep failed too: {exc}")
         status, reason = classify_error(exc)
@@ -374,6 +408,9 @@ def row_of(ans: Answer, ref: Reference) -> MethodRow:
         status = "no-reference" if ans.status == "ok" else ans.status
         reason = f"reference failed ({ref.status}): {ref.reason}" + (
             f"; {ans.reason}" if ans.reason else "")
+        if ref.status == "not-physical":  # the true response tears the film before a peak
+            status, reason = "not-physical", f"the reference: {ref.reason}" + (
+                f"; {ans.reason}" if ans.reason else "")
         return MethodRow(ans.method, ans.model, ans.dc_V, ans.ac_V, ans.damping,
                          ans.frequency_Hz, None, None, ans.elapsed_s, status, reason, ref.kind)
     status, reason = ans.status, ans.reason

@@ -100,6 +100,10 @@ class SweepSettings:
             raise ModelError("sweep: points_per_level must be >= 5 and workers >= 1")
 
 
+#: How a sweep's warning begins where its peak is a jump (the amplitude drops off a branch
+#: there, rather than turning over: a basin's edge where the response folds).
+JUMP_WARNING = "peak at a jump of the response (hysteresis)"
+
 #: The reference of every comparison: the full model at tight tolerances.
 REFERENCE_SETTINGS = SweepSettings(
     rtol=1e-10, atol=1e-12, amplitude_rtol=1e-6, freq_tol_hz=0.005
@@ -522,8 +526,7 @@ def find_resonance(
     warnings = list(dict.fromkeys(w for lev in levels for w in lev.warnings))
     drops = sorted((top[1] - top[0], top[1] - top[2]))
     if drops[0] < JUMP_DROP_RATIO * drops[1]:  # not a smooth top: the amplitude jumps here
-        warnings.append(f"peak at a jump of the response (hysteresis): located only to "
-                        f"±{freqs[1] - freqs[0]:.2g} Hz")
+        warnings.append(f"{JUMP_WARNING}: located only to ±{freqs[1] - freqs[0]:.2g} Hz")
     # beyond the film: at the equilibrium (its field), or where the orbit at the peak goes
     # (the largest stretch of the points the vertex was fitted to)
     warnings.extend(beyond_film(model, start, max(

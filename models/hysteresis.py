@@ -36,7 +36,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from labrig.models.dynamics import check_damping, start_state
-from labrig.models.errors import ModelError
+from labrig.models.errors import ModelError, StretchLimitError
 from labrig.models.frequency_sweep import SweepSettings, settle
 from labrig.models.protocol import ActuatorModel, ModelWrapper
 
@@ -271,7 +271,7 @@ class _Stepper:
 
 def _leg(stepper: _Stepper, first: _Point, sign: float, step_hz: float,
          band_hz: tuple[float, float], resolution_hz: float,
-         beyond_hz: float | None = None) -> _Leg:
+         beyond_hz: float | None = None, stop_stretch: float | None = None) -> _Leg:
     """Step from `first` in one direction until the amplitude has fallen past its peak.
 
     A step that jumps to a smaller amplitude, or does not settle, is retried from the last
@@ -279,7 +279,8 @@ def _leg(stepper: _Stepper, first: _Point, sign: float, step_hz: float,
     is recorded and the sweep goes on from where it landed. A jump to a larger amplitude is
     a step like any other (the peak lies further along the branch it lands on). An up leg
     whose largest amplitude is its last step when it reaches the band's upper end (still
-    climbing) goes on up to `beyond_hz`.
+    climbing) goes on up to `beyond_hz`. A step whose orbit reaches `stop_stretch` ends the
+    sweep with a `StretchLimitError`: a film following the branch tears there.
     """
     direction = "up" if sign > 0 else "down"
     points, jumps = [first], []
@@ -295,6 +296,12 @@ def _leg(stepper: _Stepper, first: _Point, sign: float, step_hz: float,
             break
         amp, settled, state, phase, top = stepper.run([f], cur.state, cur.phase_rad)[0]
         jump = abs(amp - cur.amplitude) > JUMP_FRACTION * max(amp, cur.amplitude)
+        if stop_stretch is not None and top >= stop_stretch:
+            raise StretchLimitError(
+                f"branch sweep: the {direction} sweep's orbit at {f:.5g} Hz reaches stretch "
+                f"{top:.4g}, past the film's limit {stop_stretch:.4g} (amplitude {amp:.4g}, "
+                f"the branch's largest so far {max(p.amplitude for p in points):.4g}): a film "
+                "following the branch tears there")
         if settled and (not jump or amp > cur.amplitude):
             points.append(_Point(f, amp, state, phase, climbed=jump, max_stretch=top))
             continue
@@ -338,6 +345,7 @@ def branch_peak(
     resolution_hz: float = BRANCH_RESOLUTION_HZ,
     band_max: float = BRANCH_BAND_MAX,
     progress: Callable[[str], None] | None = None,
+    stop_stretch: float | None = None,
 ) -> BranchPeak:
     """The resonance peak a bench sweep reaches, following each branch to its end.
 
@@ -351,8 +359,11 @@ def branch_peak(
     the two wins; a peak without a jump is zoomed to `resolution_hz`. The dashpot is frozen
     at its relaxed state, as harmonic balance has it. `band` (× f_n) bounds both sweeps,
     but an up sweep still climbing at its upper end goes on up to `band_max`·f_n (the
-    stretch limit, the Gent lock, stops it earlier with an error). `progress`, if given,
-    gets one line per integrated step (a long sweep's log).
+    stretch limit, the Gent lock, stops it earlier with an error). `stop_stretch` (e.g.
+    `statics.film_stretch_limit`): a step whose orbit reaches it ends the sweep with a
+    `StretchLimitError` (the film tears on the branch; its peak is no actuator's), instead
+    of following the branch on to the lock. `progress`, if given, gets one line per
+    integrated step (a long sweep's log).
     """
     settings = settings or BRANCH_SETTINGS
     check_damping(damping)
@@ -379,11 +390,12 @@ def branch_peak(
     f0 = start * f_n
     (amp, _, state, phase, top), = stepper.run([f0], stepper.rest(), 0.0)
     up = _leg(stepper, _Point(f0, amp, state, phase, max_stretch=top), 1.0, step_hz, band_hz,
-              resolution_hz, beyond_hz=band_max * f_n)
+              resolution_hz, beyond_hz=band_max * f_n, stop_stretch=stop_stretch)
     legs = [up]
     top = up.points[int(np.argmax([p.amplitude for p in up.points]))]
     if top is up.points[0] or top.climbed:
-        legs.append(_leg(stepper, top, -1.0, step_hz, band_hz, resolution_hz))
+        legs.append(_leg(stepper, top, -1.0, step_hz, band_hz, resolution_hz,
+                         stop_stretch=stop_stretch))
     peaks = [_peak_of(stepper, leg, step_hz, resolution_hz) for leg in legs]
     found = [p for p in peaks if p is not None]
     if not found:

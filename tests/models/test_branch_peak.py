@@ -99,3 +99,25 @@ def test_nonsense_sweeps_are_refused_with_the_reason(full, kwargs, match) -> Non
     args = {"dc_V": 2150.0, "ac_V": 800.0, "damping": ZETA}
     with pytest.raises(ModelError, match=match):
         branch_peak(full, **(args | kwargs))
+
+
+class _ClimbingStepper(_FakeStepper):
+    """Wiring only: a branch climbing without a top, its orbit's stretch f / 100."""
+
+    def run(self, freqs_hz, state, phase_rad, settings=None):
+        self.calls += 1
+        return [(f, True, np.array([f, 0.0, 0.0]), 0.0, f / 100.0) for f in freqs_hz]
+
+
+def test_a_branch_whose_orbit_reaches_the_stop_stretch_ends_with_a_stretch_limit() -> None:
+    """Wiring only: the first step whose orbit reaches `stop_stretch` ends the sweep (the
+    film tears there); without it the leg climbs on to the band's end."""
+    from labrig.models.errors import StretchLimitError
+
+    first = _Point(95.0, 95.0, np.zeros(3), 0.0)
+    with pytest.raises(StretchLimitError, match=r"at 105 Hz reaches stretch 1\.05, past "
+                                                r"the film's limit 1\.04"):
+        _leg(_ClimbingStepper(), first, 1.0, 2.0, (50.0, 200.0), 0.01,  # type: ignore[arg-type]
+             stop_stretch=1.04)
+    leg = _leg(_ClimbingStepper(), first, 1.0, 2.0, (50.0, 200.0), 0.01)  # type: ignore[arg-type]
+    assert leg.points[-1].freq_hz == pytest.approx(199.0)

@@ -11,8 +11,10 @@ import pytest
 from labrig.models import comparison
 from labrig.models.comparison import REFERENCE_KINDS, Reference, grid_reference
 from labrig.models.errors import NoConvergenceError, StretchLimitError
+from labrig.models.frequency_sweep import JUMP_WARNING
 from labrig.models.methods import OperatingPoint
 from labrig.models.orbit_vertex import OrbitVertex
+from labrig.models.statics import film_stretch_limit
 
 OP = OperatingPoint(dc_V=2500.0, ac_V=800.0, damping=0.02)
 
@@ -34,7 +36,8 @@ def calls(monkeypatch, li2021):
     replaced by stand-ins that record what was asked."""
     seen: list[str] = []
     state = {"peak": _peak((251.48, 254.83)), "branch": _branch(True),
-             "vertex": OrbitVertex(254.505, "7 orbits", 7, 1.5)}
+             "vertex": OrbitVertex(254.505, "7 orbits", 7, 1.5), "rest_reason": "",
+             "stop_stretch": None}
 
     def find_peak(model, dc, ac, damping, settings=None):
         seen.append("hb")
@@ -44,10 +47,14 @@ def calls(monkeypatch, li2021):
 
     def from_rest(params_, op, settings=comparison.GRID_REFERENCE_SETTINGS, model=None):
         seen.append("from-rest")
-        return Reference(op.dc_V, op.ac_V, op.damping, 250.0, 1.0, "ok", "", settings)
+        return Reference(op.dc_V, op.ac_V, op.damping, 250.0, 1.0, "ok", state["rest_reason"],
+                         settings)
 
     def branch_peak(model, dc, ac, damping, **kw):
         seen.append("branch")
+        state["stop_stretch"] = kw.get("stop_stretch")
+        if isinstance(state["branch"], Exception):
+            raise state["branch"]
         return state["branch"]
 
     def orbit_vertex(model, dc, ac, damping, peak):
@@ -110,3 +117,56 @@ def test_a_reference_past_the_films_limit_is_not_physical(calls) -> None:
 
 def test_reference_kinds_are_the_three_the_csv_names() -> None:
     assert REFERENCE_KINDS == ("from-rest", "branch-peak", "orbit-vertex")
+
+
+JUMPED = JUMP_WARNING + ": located only to ±0.0043 Hz"
+
+
+def test_past_the_film_a_jump_from_rest_is_decided_by_the_branch_sweep(calls) -> None:
+    """HB's curve passes the film's limit and the sweep from rest's peak is a jump (a
+    basin's edge, 7.5 kV + 2 kV): the branch sweep, stopped at the film's stretch limit,
+    says the cell is beyond the film."""
+    calls.state["peak"] = StretchLimitError("no peak below the film's stretch limit")
+    calls.state["rest_reason"] = JUMPED
+    calls.state["branch"] = StretchLimitError("the up sweep's orbit at 476 Hz reaches 7.84")
+    ref = grid_reference(calls.params, OP)
+    assert calls.seen == ["hb", "from-rest", "branch"]
+    assert calls.state["stop_stretch"] == pytest.approx(film_stretch_limit(calls.params))
+    assert (ref.status, ref.kind, ref.frequency_Hz) == ("not-physical", "branch-peak", None)
+    assert "at 476 Hz" in ref.reason and "250.0000 Hz is a jump" in ref.reason
+
+
+def test_past_the_film_a_branch_that_turns_over_first_gives_its_peak(calls) -> None:
+    calls.state["peak"] = StretchLimitError("no peak below the film's stretch limit")
+    calls.state["rest_reason"] = JUMPED
+    ref = grid_reference(calls.params, OP)
+    assert (ref.status, ref.kind, ref.frequency_Hz) == ("ok", "branch-peak", 254.51)
+
+
+def test_past_the_film_a_failed_branch_sweep_is_no_reference_not_the_jump(calls) -> None:
+    calls.state["peak"] = StretchLimitError("no peak below the film's stretch limit")
+    calls.state["rest_reason"] = JUMPED
+    calls.state["branch"] = NoConvergenceError("no peak between 155 and 774 Hz")
+    ref = grid_reference(calls.params, OP)
+    assert ref.frequency_Hz is None and ref.status == "no-convergence"
+    assert calls.seen == ["hb", "from-rest", "branch"]
+
+
+def test_a_not_physical_reference_without_a_frequency_makes_the_row_not_physical() -> None:
+    from labrig.models.comparison import Answer, row_of
+
+    ref = Reference(7500.0, 2000.0, 0.02, None, 1.0, "not-physical", "the film tears",
+                    comparison.GRID_REFERENCE_SETTINGS, "branch-peak")
+    ans = Answer("ode-sweep", "full", 7500.0, 2000.0, 0.02, 306.06, 20.0, "ok", "")
+    row = row_of(ans, ref)
+    assert (row.status, row.error_Hz) == ("not-physical", None)
+    assert "the film tears" in row.reason
+
+
+def test_the_sweep_from_rest_keeps_its_jump_warning_in_the_reason(monkeypatch, li2021) -> None:
+    """Wiring only: the warning that its peak is a jump reaches the reference's reason,
+    where the stability grid's reference reads it."""
+    found = SimpleNamespace(freq_hz=306.06, warnings=(JUMPED, "another note"))
+    monkeypatch.setattr(comparison, "find_resonance", lambda *a, **k: found)
+    ref = comparison.reference(li2021, OP)
+    assert (ref.status, ref.frequency_Hz, ref.reason) == ("ok", 306.06, JUMPED)
