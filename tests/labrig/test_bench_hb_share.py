@@ -99,3 +99,15 @@ def test_a_bad_process_count_is_one_clear_line(monkeypatch) -> None:
         hb_grid.share_processes()
     monkeypatch.setenv("LABRIG_BENCH_PROCESSES", "1")
     assert hb_grid.share_processes() == 1
+
+
+def test_a_cell_whose_equilibrium_breaks_the_film_computes_no_reference(monkeypatch) -> None:
+    """20 kV DC: the equilibrium's field (748 MV/m, statics) is past the film's breakdown
+    field (200 MV/m), so the cell is beyond the film whatever the reference's frequency."""
+    def no_reference(model_name, op):
+        raise AssertionError("no reference is needed beyond the film's breakdown field")
+
+    monkeypatch.setattr(hb_grid, "cached_share_reference", no_reference)
+    row, where, ok, ratio = hb_grid.share_cell("cubic", 20000.0, 400.0, 0.05)
+    assert (where, ok) == ("beyond", None) and math.isnan(ratio)
+    assert "breakdown field" in row.name and "not counted" in row.name
