@@ -468,14 +468,21 @@ _SHARE_REFERENCE_SETTINGS = replace(GRID_REFERENCE_SETTINGS, workers=1)
 _SHARE_SWEEP_SETTINGS = SweepSettings(workers=1)
 
 
-@functools.cache
 def reference_code_fingerprint(folder: Path | None = None) -> str:
     """SHA-256 of the physics package's source (or `folder`'s) but harmonic balance's
     (every other *.py in name order): the share's cached references stand while only the
-    code under test changes."""
+    code under test changes. The package's is read once per process (the code it runs)."""
+    return _package_fingerprint() if folder is None else _fingerprint_of(folder)
+
+
+@functools.cache
+def _package_fingerprint() -> str:
     import labrig.models as physics
 
-    folder = folder or Path(physics.__file__).resolve().parent
+    return _fingerprint_of(Path(physics.__file__).resolve().parent)
+
+
+def _fingerprint_of(folder: Path) -> str:
     digest = hashlib.sha256()
     for path in sorted(folder.glob("*.py")):
         if path.name != _CODE_UNDER_TEST:
