@@ -491,6 +491,15 @@ def _fingerprint_of(folder: Path) -> str:
     return digest.hexdigest()
 
 
+@functools.cache
+def _revision() -> str:
+    """The checkout's revision, read once per process (with the fingerprint, before the
+    workers fork): the code they run, not what the checkout holds when a cell ends."""
+    from labrig.benchmark_results import revision
+
+    return revision(Path(__file__).resolve().parent.parent)
+
+
 def share_cache() -> ResultCache:
     """The user cache folder's result cache, keyed by `reference_code_fingerprint`
     (LABRIG_HB_SHARE_CACHE=off: nothing read or stored)."""
@@ -509,7 +518,6 @@ def share_reference_inputs(model_name: str, op: OperatingPoint) -> dict[str, obj
 def share_reference(model_name: str, op: OperatingPoint) -> dict[str, object]:
     """A share cell's reference (`comparison.grid_reference` of the model itself) and, where
     it is one inside the film, the compiled ODE sweep's time there: plain JSON values."""
-    from labrig.benchmark_results import revision
     from labrig.models.comparison import build_models, grid_reference
 
     model = build_models(_PARAMS, (model_name,))[model_name]
@@ -523,7 +531,7 @@ def share_reference(model_name: str, op: OperatingPoint) -> dict[str, object]:
             ode_s = None
     return {"reference": {k: v for k, v in asdict(ref).items() if k != "settings"},
             "ode_s": ode_s, "load": round(os.getloadavg()[0], 1),
-            "revision": revision(Path(__file__).resolve().parent.parent),
+            "revision": _revision(),
             "date": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())}
 
 
@@ -643,6 +651,7 @@ def share_table(model_name: str, damping: float,
                            if 0 < ac <= dc)
     processes = processes or share_processes()
     reference_code_fingerprint()  # read once, before the workers fork: the code they run
+    _revision()
     dear_first = sorted(range(len(cells)), key=lambda i: -drive_order(
         OperatingPoint(dc_V=cells[i][0], ac_V=cells[i][1], damping=damping)))
     got: dict[int, tuple[BenchResult, str, bool | None, float]] = {}
