@@ -38,6 +38,7 @@ a shared 2-core machine): run it alone, `labrig bench --only hb_grid`.
 
 from __future__ import annotations
 
+import atexit
 import functools
 import hashlib
 import importlib.util
@@ -48,7 +49,7 @@ import sys
 import tempfile
 import time
 from collections.abc import Callable
-from concurrent.futures import ProcessPoolExecutor, as_completed
+from concurrent.futures import Future, ProcessPoolExecutor, as_completed
 from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 from types import ModuleType
@@ -630,6 +631,63 @@ def _print_row(row: BenchResult) -> None:
           flush=True)
 
 
+#: The share's four tables, in the order `labrig bench` runs their functions (file order).
+SHARE_TABLES: tuple[tuple[str, float], ...] = (
+    ("full", 0.02), ("full", 0.05), ("cubic", 0.02), ("cubic", 0.05))
+
+
+def unipolar_cells() -> tuple[tuple[float, float], ...]:
+    """The map's cells a unipolar bench drives: 0 < Φ_AC ≤ Φ_DC."""
+    return tuple((dc, ac) for dc in STABILITY_DC_V for ac in STABILITY_AC_V if 0 < ac <= dc)
+
+
+def _dear_first(cells: tuple[tuple[float, float], ...], damping: float) -> list[int]:
+    from labrig.reports.compare import drive_order
+
+    return sorted(range(len(cells)), key=lambda i: -drive_order(
+        OperatingPoint(dc_V=cells[i][0], ac_V=cells[i][1], damping=damping)))
+
+
+class _SharePool:
+    """One process pool for the share's tables: each table's cells are queued with the
+    next table's behind them, so no worker idles while a table's last dear cell runs."""
+
+    def __init__(self, processes: int) -> None:
+        self.processes = processes
+        self.pool = ProcessPoolExecutor(max_workers=processes)
+        self.futures: dict[tuple[str, float, float, float], Future] = {}
+
+    def submit(self, model_name: str, damping: float,
+               cells: tuple[tuple[float, float], ...]) -> dict[Future, int]:
+        """Queue the cells not queued yet (dear first); {future: index in cells}."""
+        for i in _dear_first(cells, damping):
+            key = (model_name, damping, *cells[i])
+            if key not in self.futures:
+                self.futures[key] = self.pool.submit(share_cell, model_name, *cells[i],
+                                                     damping)
+        return {self.futures[(model_name, damping, *c)]: i for i, c in enumerate(cells)}
+
+    def close(self) -> None:
+        """Cancel what is queued and end the workers (a run of fewer tables than queued)."""
+        self.pool.shutdown(wait=False, cancel_futures=True)
+        if any(not f.done() for f in self.futures.values()):
+            for process in list(getattr(self.pool, "_processes", {}).values()):
+                process.terminate()
+
+
+_shared: _SharePool | None = None
+
+
+def _close_shared() -> None:
+    global _shared
+    if _shared is not None:
+        _shared.close()
+        _shared = None
+
+
+atexit.register(_close_shared)
+
+
 def share_table(model_name: str, damping: float,
                 cells: tuple[tuple[float, float], ...] | None = None,
                 progress: Callable[[BenchResult], None] | None = _print_row,
@@ -639,21 +697,20 @@ def share_table(model_name: str, damping: float,
 
     The cells run in `processes` processes at once (default `share_processes()`), the dear
     ones first (`reports.compare.drive_order`); each row goes to `progress` as it arrives
-    (default: printed on stderr), the table keeps the grid's order.
+    (default: printed on stderr), the table keeps the grid's order. One of the four
+    `SHARE_TABLES` at the default cells queues the next table's cells behind its own in one
+    pool kept for the next call (the last table, or the end of the run, closes it).
 
     The Φ_DC = 0 column is left out: there the force acts at 2f only (Φ² = Φ_AC² sin²), so
     the primary resonance in the drive's frequency lies near f_n/2, below every method's
     band (0.6–3 f_n); the reference finds no peak there either
     (docs/investigations/2026-12-25-the-maps-oracle-at-the-folds.md)."""
-    from labrig.reports.compare import drive_order
-
-    cells = cells or tuple((dc, ac) for dc in STABILITY_DC_V for ac in STABILITY_AC_V
-                           if 0 < ac <= dc)
+    global _shared
+    shared = cells is None and (model_name, damping) in SHARE_TABLES
+    cells = cells or unipolar_cells()
     processes = processes or share_processes()
     reference_code_fingerprint()  # read once, before the workers fork: the code they run
     _revision()
-    dear_first = sorted(range(len(cells)), key=lambda i: -drive_order(
-        OperatingPoint(dc_V=cells[i][0], ac_V=cells[i][1], damping=damping)))
     got: dict[int, tuple[BenchResult, str, bool | None, float]] = {}
 
     def arrived(i: int, cell: tuple[BenchResult, str, bool | None, float]) -> None:
@@ -662,14 +719,26 @@ def share_table(model_name: str, damping: float,
             progress(replace(cell[0], name=f"[{len(got)}/{len(cells)}] {cell[0].name}"))
 
     if processes == 1:
-        for i in dear_first:
+        for i in _dear_first(cells, damping):
             arrived(i, share_cell(model_name, *cells[i], damping))
+    elif shared:
+        if _shared is None or _shared.processes != processes:
+            _close_shared()
+            _shared = _SharePool(processes)
+        futures = _shared.submit(model_name, damping, cells)
+        k = SHARE_TABLES.index((model_name, damping))
+        if k + 1 < len(SHARE_TABLES):
+            _shared.submit(*SHARE_TABLES[k + 1], cells)
+        for future in as_completed(futures):
+            arrived(futures[future], future.result())
+        if k + 1 == len(SHARE_TABLES):
+            _close_shared()
     else:
         with ProcessPoolExecutor(max_workers=processes) as pool:
-            futures = {pool.submit(share_cell, model_name, *cells[i], damping): i
-                       for i in dear_first}
-            for future in as_completed(futures):
-                arrived(futures[future], future.result())
+            own = {pool.submit(share_cell, model_name, *cells[i], damping): i
+                   for i in _dear_first(cells, damping)}
+            for future in as_completed(own):
+                arrived(own[future], future.result())
     out: list[BenchResult] = []
     counted: list[bool] = []
     ratios: list[float] = []

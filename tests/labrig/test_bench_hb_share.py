@@ -111,3 +111,18 @@ def test_a_cell_whose_equilibrium_breaks_the_film_computes_no_reference(monkeypa
     row, where, ok, ratio = hb_grid.share_cell("cubic", 20000.0, 400.0, 0.05)
     assert (where, ok) == ("beyond", None) and math.isnan(ratio)
     assert "breakdown field" in row.name and "not counted" in row.name
+
+
+def test_a_table_queues_the_next_tables_cells_in_one_pool(monkeypatch) -> None:
+    """Wiring only (stand-in cells): the first table leaves the second's 40 cells queued in
+    the pool it keeps; the last table closes it."""
+    monkeypatch.setattr(hb_grid, "share_cell", _fake_cell)
+    first = hb_grid.share_table("full", 0.02, progress=None, processes=2)
+    assert len(first) == len(hb_grid.unipolar_cells()) + 3
+    assert hb_grid._shared is not None
+    assert {k[:2] for k in hb_grid._shared.futures} == {("full", 0.02), ("full", 0.05)}
+    assert len(hb_grid._shared.futures) == 2 * len(hb_grid.unipolar_cells())
+    second = hb_grid.share_table("full", 0.05, progress=None, processes=2)
+    assert [r.value for r in second[:-3]] == [r.value for r in first[:-3]]
+    hb_grid.share_table("cubic", 0.05, progress=None, processes=2)
+    assert hb_grid._shared is None
