@@ -32,6 +32,17 @@ Issue 14's must-shows, measured in one run:
   the fold band (dashpot frozen, as harmonic balance has it). Target: each sweep jumps
   within 0.2 Hz of its fold.
 
+- **The share** (`bench_hb_grid_share_{full,cubic}_{002,005}`, issue 28). At the map's
+  cells a unipolar bench drives (0 < Φ_AC ≤ Φ_DC), each model against its own
+  `comparison.grid_reference`: harmonic balance within 0.05 Hz at ≥ 90 % of the cells
+  inside the film, and the compiled ODE sweep's time over harmonic balance's (both in one
+  process). A cell whose equilibrium is past the film's breakdown field needs no
+  reference (not counted). The four tables share one pool of `LABRIG_BENCH_PROCESSES`
+  processes (default 2); each cell's row is printed as it arrives. Each cell's reference
+  and the ODE sweep's time are kept in the user's result cache, keyed by the cell, the
+  settings and every models/*.py but harmonic_balance.py, so a rerun after harmonic
+  balance changes computes harmonic balance only (`LABRIG_HB_SHARE_CACHE=off`: all again).
+
 The grid costs as much as the stability grid of `labrig model compare` (tens of minutes on
 a shared 2-core machine): run it alone, `labrig bench --only hb_grid`.
 """
