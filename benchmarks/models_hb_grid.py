@@ -592,10 +592,14 @@ def share_cell(model_name: str, dc_V: float, ac_V: float, damping: float
     op = OperatingPoint(dc_V=dc_V, ac_V=ac_V, damping=damping)
     ref, ode_s, origin = cached_share_reference(model_name, op)
     target = f"|HB - reference| <= {_WITHIN_HZ} Hz"
-    if ref.status == "not-physical":
-        return (BenchResult(f"{case}: beyond the film ({ref.kind}, {ref.elapsed_s:.0f} s, "
-                            f"{origin}: {ref.reason[:160]}); not counted", ref.elapsed_s,
-                            "s"), "beyond", None, math.nan)
+    # Beyond the film: the reference's response tears it (`not-physical`), or reaches the
+    # model's own stretch limit (`stretch-limit`: the cubic's stretch running to 0 at
+    # 5-7.5 kV with 0.8-2 kV AC, where harmonic balance stops at that limit too), so no
+    # actuator's peak exists there to be within 0.05 Hz of.
+    if ref.status in ("not-physical", "stretch-limit"):
+        return (BenchResult(f"{case}: beyond the film ({ref.kind}, {ref.status}, "
+                            f"{ref.elapsed_s:.0f} s, {origin}: {ref.reason[:160]}); not "
+                            "counted", ref.elapsed_s, "s"), "beyond", None, math.nan)
     if ref.frequency_Hz is None:
         return (BenchResult(f"{case}: no reference ({ref.kind}, {ref.status}, "
                             f"{ref.elapsed_s:.0f} s, {origin}: {ref.reason[:300]})",

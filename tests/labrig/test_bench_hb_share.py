@@ -126,3 +126,22 @@ def test_a_table_queues_the_next_tables_cells_in_one_pool(monkeypatch) -> None:
     assert [r.value for r in second[:-3]] == [r.value for r in first[:-3]]
     hb_grid.share_table("cubic", 0.05, progress=None, processes=2)
     assert hb_grid._shared is None
+
+
+@pytest.mark.parametrize(("status", "where"), [("stretch-limit", "beyond"),
+                                               ("no-convergence", "no reference")])
+def test_a_reference_at_the_models_stretch_limit_is_beyond_the_film(monkeypatch, status,
+                                                                    where) -> None:
+    """Wiring only (a stand-in reference): a reference whose response reaches the model's
+    stretch limit is not counted; one that failed otherwise is a miss."""
+    from labrig.models.comparison import GRID_REFERENCE_SETTINGS, Reference
+
+    def failed(model_name, op):
+        return (Reference(op.dc_V, op.ac_V, op.damping, None, 1.0, status,
+                          "the stretch reached 0.004681", GRID_REFERENCE_SETTINGS),
+                math.nan, "computed")
+
+    monkeypatch.setattr(hb_grid, "cached_share_reference", failed)
+    row, got, ok, _ = hb_grid.share_cell("cubic", 7500.0, 800.0, 0.02)
+    assert got == where and ok is (None if where == "beyond" else False)
+    assert status in row.name
