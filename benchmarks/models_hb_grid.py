@@ -67,7 +67,7 @@ from types import ModuleType
 
 import numpy as np
 
-from labrig.benchmarking import BenchResult, per_call_seconds, wall_seconds
+from labrig.benchmarking import BenchResult, per_call_seconds, record_details, wall_seconds
 from labrig.models import FullModel, load_actuator
 from labrig.models.comparison import (
     GRID_REFERENCE_SETTINGS,
@@ -781,18 +781,35 @@ def share_table(model_name: str, damping: float,
     return out
 
 
+def share_figures(model_name: str, damping: float) -> list[BenchResult]:
+    """`share_table` as a benchmark's figures: every cell's row goes to the results file's
+    details (`cells`); the figures are the cells that missed, the share, and the median
+    speed ratio with the worst cell's in its name (docs/performance.md stays short)."""
+    rows = share_table(model_name, damping)
+    n = len(rows) - (3 if rows[-1].unit == "x" else 1)
+    cells, summary = rows[:n], rows[n:]
+    record_details("cells", [{"name": r.name, "value": r.value, "unit": r.unit,
+                              "verdict": r.verdict} for r in cells])
+    figures = [r for r in cells if r.ok is False] + [summary[0]]
+    if len(summary) == 3:
+        median, worst = summary[1], summary[2]
+        figures.append(replace(median, name=f"{median.name} (worst cell {worst.value:.1f}x)"))
+    return figures
+
+
 def bench_hb_grid_share_full_002() -> list[BenchResult]:
-    """Issue 28's share, full model, ζ_d = 0.02 (hours on a shared 2-core machine)."""
-    return share_table("full", 0.02)
+    """Issue 28's share, full model, ζ_d = 0.02 (tens of minutes cold on a shared 2-core
+    machine, seconds with the references cached)."""
+    return share_figures("full", 0.02)
 
 
 def bench_hb_grid_share_full_005() -> list[BenchResult]:
-    return share_table("full", 0.05)
+    return share_figures("full", 0.05)
 
 
 def bench_hb_grid_share_cubic_002() -> list[BenchResult]:
-    return share_table("cubic", 0.02)
+    return share_figures("cubic", 0.02)
 
 
 def bench_hb_grid_share_cubic_005() -> list[BenchResult]:
-    return share_table("cubic", 0.05)
+    return share_figures("cubic", 0.05)

@@ -145,3 +145,24 @@ def test_a_reference_at_the_models_stretch_limit_is_beyond_the_film(monkeypatch,
     row, got, ok, _ = hb_grid.share_cell("cubic", 7500.0, 800.0, 0.02)
     assert got == where and ok is (None if where == "beyond" else False)
     assert status in row.name
+
+
+def test_the_benchmarks_figures_are_the_misses_the_share_and_the_ratio(monkeypatch) -> None:
+    """Wiring only (stand-in cells): every row to the details, the misses and the summary
+    to the page."""
+    from labrig import benchmarking
+
+    monkeypatch.setattr(hb_grid, "share_cell", _fake_cell)
+    monkeypatch.setattr(hb_grid, "share_table", lambda m, d: _TABLE)
+    benchmarking._details.clear()
+    figures = hb_grid.share_figures("full", 0.02)
+    assert [f.name for f in figures] == ["10000+400", "share", "median (worst cell 105.0x)"]
+    assert len(benchmarking._details["cells"]) == 3
+
+
+_TABLE = [BenchResult("5000+400", 0.01, "Hz", "t", True),
+          BenchResult("10000+400", 0.2, "Hz", "t", False),
+          BenchResult("5000+2000 beyond", 1.0, "s"),
+          BenchResult("share", 50.0, "%", ">= 90 %", False),
+          BenchResult("median", 107.5, "x", ">= 100x", True),
+          BenchResult("worst", 105.0, "x", ">= 100x", True)]
