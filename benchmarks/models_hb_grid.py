@@ -39,9 +39,10 @@ Issue 14's must-shows, measured in one run:
   process). A cell whose equilibrium is past the film's breakdown field needs no
   reference (not counted). The four tables share one pool of `LABRIG_BENCH_PROCESSES`
   processes (default 2); each cell's row is printed as it arrives. Each cell's reference
-  and the ODE sweep's time are kept in the user's result cache, keyed by the cell, the
+  is kept in the user's result cache, keyed by the cell, the
   settings and every models/*.py but harmonic_balance.py, so a rerun after harmonic
-  balance changes computes harmonic balance only (`LABRIG_HB_SHARE_CACHE=off`: all again).
+  balance changes computes harmonic balance and the ODE sweep (the ratio's two times) only
+  (`LABRIG_HB_SHARE_CACHE=off`: all again).
 
 The grid costs as much as the stability grid of `labrig model compare` (tens of minutes on
 a shared 2-core machine): run it alone, `labrig bench --only hb_grid`.
@@ -528,29 +529,20 @@ def share_reference_inputs(model_name: str, op: OperatingPoint) -> dict[str, obj
 
 
 def share_reference(model_name: str, op: OperatingPoint) -> dict[str, object]:
-    """A share cell's reference (`comparison.grid_reference` of the model itself) and, where
-    it is one inside the film, the compiled ODE sweep's time there: plain JSON values."""
+    """A share cell's reference (`comparison.grid_reference` of the model itself): plain
+    JSON values."""
     from labrig.models.comparison import build_models, grid_reference
 
     model = build_models(_PARAMS, (model_name,))[model_name]
     ref = grid_reference(_PARAMS, op, _SHARE_REFERENCE_SETTINGS, model)
-    ode_s: float | None = None
-    if ref.frequency_Hz is not None and ref.status != "not-physical":
-        try:
-            ode_s = float(wall_seconds(lambda: find_resonance(
-                model, op.dc_V, op.ac_V, op.damping, _SHARE_SWEEP_SETTINGS))[0])
-        except ModelError:
-            ode_s = None
     return {"reference": {k: v for k, v in asdict(ref).items() if k != "settings"},
-            "ode_s": ode_s, "load": round(os.getloadavg()[0], 1),
+            "load": round(os.getloadavg()[0], 1),
             "revision": _revision(),
             "date": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())}
 
 
-def cached_share_reference(model_name: str, op: OperatingPoint
-                           ) -> tuple[Reference, float, str]:
-    """(reference, ODE sweep seconds or NaN, where it came from): from the cache, else
-    computed and stored."""
+def cached_share_reference(model_name: str, op: OperatingPoint) -> tuple[Reference, str]:
+    """(reference, where it came from): from the cache, else computed and stored."""
     cache = share_cache()
     inputs = share_reference_inputs(model_name, op)
     got = cache.get(SHARE_REFERENCE_KIND, inputs)
@@ -560,9 +552,7 @@ def cached_share_reference(model_name: str, op: OperatingPoint
         cache.put(SHARE_REFERENCE_KIND, inputs, got)
         origin = "computed"
     origin += f" at {got['revision']}, load {got['load']}"
-    ref = Reference(**got["reference"], settings=_SHARE_REFERENCE_SETTINGS)
-    ode_s = math.nan if got["ode_s"] is None else float(got["ode_s"])
-    return ref, ode_s, origin
+    return Reference(**got["reference"], settings=_SHARE_REFERENCE_SETTINGS), origin
 
 
 def share_cell(model_name: str, dc_V: float, ac_V: float, damping: float
@@ -571,11 +561,11 @@ def share_cell(model_name: str, dc_V: float, ac_V: float, damping: float
     (`comparison.grid_reference`: from rest where single-valued, else the branch peak or
     the orbits' vertex), and the compiled ODE sweep's time over harmonic balance's.
 
-    The reference and the ODE sweep's time come from the result cache where this code
-    (but harmonic balance) computed them before (`cached_share_reference`); harmonic
-    balance is always run. Returns the row, where the cell is ("inside", "beyond" the film
-    or "no reference"), whether harmonic balance is within 0.05 Hz (None outside the
-    count) and the ratio."""
+    The reference comes from the result cache where this code (but harmonic balance)
+    computed it before (`cached_share_reference`); harmonic balance and the ODE sweep
+    (the speed ratio's two times, measured in one run) are always run. Returns the row,
+    where the cell is ("inside", "beyond" the film or "no reference"), whether harmonic
+    balance is within 0.05 Hz (None outside the count) and the ratio."""
     from labrig.models.comparison import build_models
     from labrig.models.dynamics import start_state
 
@@ -590,7 +580,7 @@ def share_cell(model_name: str, dc_V: float, ac_V: float, damping: float
                             "); not counted, no reference computed", 0.0, "s"),
                 "beyond", None, math.nan)
     op = OperatingPoint(dc_V=dc_V, ac_V=ac_V, damping=damping)
-    ref, ode_s, origin = cached_share_reference(model_name, op)
+    ref, origin = cached_share_reference(model_name, op)
     target = f"|HB - reference| <= {_WITHIN_HZ} Hz"
     # Beyond the film: the reference's response tears it (`not-physical`), or reaches the
     # model's own stretch limit (`stretch-limit`: the cubic's stretch running to 0 at
@@ -616,6 +606,11 @@ def share_cell(model_name: str, dc_V: float, ac_V: float, damping: float
     assert isinstance(peak, HBPeak)
     if hb_s < 1.0:
         hb_s = per_call_seconds(lambda: find_peak(model, dc_V, ac_V, damping), repeat=3)
+    try:  # in every run, beside harmonic balance: the ratio is of one run's two times
+        ode_s = float(wall_seconds(lambda: find_resonance(model, dc_V, ac_V, damping,
+                                                          _SHARE_SWEEP_SETTINGS))[0])
+    except ModelError:
+        ode_s = math.nan
     error = peak.freq_hz - ref.frequency_Hz
     ok = abs(error) <= _WITHIN_HZ
     ratio = ode_s / hb_s

@@ -45,7 +45,7 @@ def _fake_reference(model_name: str, op: OperatingPoint) -> dict[str, object]:
     return {"reference": {"dc_V": op.dc_V, "ac_V": op.ac_V, "damping": op.damping,
                           "frequency_Hz": 250.0 + op.ac_V / 1000, "elapsed_s": 3.0,
                           "status": "ok", "reason": "", "kind": "from-rest"},
-            "ode_s": 12.0, "load": 1.0, "revision": "abc", "date": "2026-12-25T00:00:00Z"}
+            "load": 1.0, "revision": "abc", "date": "2026-12-25T00:00:00Z"}
 
 
 def test_a_cached_cell_reference_is_not_computed_again(monkeypatch, tmp_path) -> None:
@@ -54,9 +54,9 @@ def test_a_cached_cell_reference_is_not_computed_again(monkeypatch, tmp_path) ->
     monkeypatch.setattr(hb_grid, "share_reference", _fake_reference)
     _fake_reference.calls = 0  # type: ignore[attr-defined]
     op = OperatingPoint(dc_V=5000.0, ac_V=400.0, damping=0.05)
-    ref, ode_s, origin = hb_grid.cached_share_reference("cubic", op)
-    assert (ref.frequency_Hz, ode_s, origin) == (250.4, 12.0, "computed at abc, load 1.0")
-    again, _, origin = hb_grid.cached_share_reference("cubic", op)
+    ref, origin = hb_grid.cached_share_reference("cubic", op)
+    assert (ref.frequency_Hz, origin) == (250.4, "computed at abc, load 1.0")
+    again, origin = hb_grid.cached_share_reference("cubic", op)
     assert again == ref and origin.startswith("cached")
     assert _fake_reference.calls == 1  # type: ignore[attr-defined]
     hb_grid.cached_share_reference("full", op)  # another model: another entry
@@ -139,7 +139,7 @@ def test_a_reference_at_the_models_stretch_limit_is_beyond_the_film(monkeypatch,
     def failed(model_name, op):
         return (Reference(op.dc_V, op.ac_V, op.damping, None, 1.0, status,
                           "the stretch reached 0.004681", GRID_REFERENCE_SETTINGS),
-                math.nan, "computed")
+                "computed")
 
     monkeypatch.setattr(hb_grid, "cached_share_reference", failed)
     row, got, ok, _ = hb_grid.share_cell("cubic", 7500.0, 800.0, 0.02)
