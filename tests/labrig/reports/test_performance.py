@@ -52,4 +52,6 @@ def test_a_changed_figure_changes_the_page() -> None:
 
 
 def test_the_page_stays_short() -> None:
-    assert len(PAGE.read_text(encoding="utf-8").splitlines()) <= 300
+    """300 lines, and 20 for the harmonic-balance share's section (its four tables' share
+    and speed ratio each; every cell's row is in the results file's details instead)."""
+    assert len(PAGE.read_text(encoding="utf-8").splitlines()) <= 320
