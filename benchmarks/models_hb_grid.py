@@ -469,11 +469,12 @@ _SHARE_NEEDED = 0.9
 
 #: The cache kind of a share cell's reference (and of the ODE sweep's time beside it).
 SHARE_REFERENCE_KIND = "hb-share-reference"
-#: The one physics module the cached reference's key leaves out: harmonic balance, the code
-#: under test. The reference calls it only to classify the cell (single-valued or folded)
-#: and to give the orbit check its start states; the answer is the sweep's or the
-#: integrated orbits' (decision 0048). Set LABRIG_HB_SHARE_CACHE=off to recompute it.
-_CODE_UNDER_TEST = "harmonic_balance.py"
+#: The physics modules the cached reference's key leaves out: harmonic balance and its
+#: compiled assembly, the code under test. The reference calls it only to classify the
+#: cell (single-valued or folded) and to give the orbit check its start states; the answer
+#: is the sweep's or the integrated orbits' (decision 0048). LABRIG_HB_SHARE_CACHE=off
+#: recomputes it.
+_CODE_UNDER_TEST = ("harmonic_balance.py", "hb_compiled.py")
 #: The sweeps' settings in one process each: the cells are the parallel units (as the
 #: map's tasks, `comparison.in_one_process`), so both halves of the speed ratio run on one
 #: core each.
@@ -498,7 +499,7 @@ def _package_fingerprint() -> str:
 def _fingerprint_of(folder: Path) -> str:
     digest = hashlib.sha256()
     for path in sorted(folder.glob("*.py")):
-        if path.name != _CODE_UNDER_TEST:
+        if path.name not in _CODE_UNDER_TEST:
             digest.update(path.name.encode())
             digest.update(path.read_bytes())
     return digest.hexdigest()

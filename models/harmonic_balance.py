@@ -10,18 +10,20 @@ the nonlinearity feeds every harmonic, and near the Gent lock it feeds them stro
 **Discretisation.** Alternating frequency/time by FFT: coefficients → N samples (N a power
 of two ≥ 4(2H + 1)) → g → coefficients. The Jacobian P·diag(∂g/∂λ)·Γ is assembled from the
 Fourier coefficients of ∂g/∂λ (a Toeplitz-plus-Hankel matrix in the real basis, read by
-index tables), O(H²) rather than O(H²N), written straight into the bordered matrix with
-the linear part on its 2 × 2 blocks; Newton solves R = 0, one LU factorisation giving the
-step and the curve's tangent, and keeps the factors once the steps are small (chord steps
-at the cost of a residual).
+one compiled loop, `models.hb_compiled`), O(H²) rather than O(H²N), written straight into
+the bordered matrix with the linear part on its 2 × 2 blocks; Newton solves R = 0, one LU
+factorisation (single precision: it only steers the steps) giving the step and the curve's
+tangent, and keeps the factors once the steps are small (chord steps at the cost of a
+residual).
 
 **Number of harmonics from an error estimate.** After every converged solution the
 residual of the *time-domain* equation is evaluated on a grid twice as fine as the
 one the balance was solved on; relative to the solution's amplitude it measures what the
 truncation (and aliasing) leaves out. Above `residual_tol` the number of harmonics grows by
-half and the point is solved again; where the solution truncated to H/1.5 harmonics is
-below a quarter of the tolerance, H is lowered again (past a peak). So H follows the Gent
-stiffening along the curve both ways (8 at small drive, a hundred and more near the lock).
+a quarter (HARMONIC_FACTOR) and the point is solved again; where the solution truncated to
+H/1.25 harmonics is below a quarter of the tolerance, H is lowered again (past a peak).
+So H follows the Gent stiffening along the curve both ways (8 at small drive, a hundred
+and more near the lock).
 
 **Continuation** in frequency is pseudo-arclength: the unknowns are (X, Ω), the tangent
 comes from the bordered Jacobian, the predictor is of second order (the bend from the last
@@ -34,7 +36,8 @@ on through a fold in d, where the response at Ω jumps to a large branch as the 
 (near the Gent lock at 15 and 20 kV + 2 kV AC; plain steps in Φ_AC stalled there).
 
 **Stability** of every solution from its Floquet multipliers (`models.floquet`, the
-monodromy matrix of the variational equation); branches are labelled stable/unstable, and
+monodromy matrix of the variational equation, its product taken by the compiled loop of
+`models.hb_compiled`); branches are labelled stable/unstable, and
 a real multiplier leaving the unit circle names the bifurcation: through +1 a fold, through
 −1 period doubling (the period-1 branch then loses stability to an f/2 response, which
 this method does not follow). A fold is then located at the extremum of Ω along the
@@ -70,7 +73,9 @@ from scipy.optimize import minimize_scalar
 from labrig.models.actuator_bounds import STRETCH_LIMIT_FRACTION
 from labrig.models.dynamics import StartState, beyond_film, check_damping, start_state
 from labrig.models.errors import ModelError, NoConvergenceError, StretchLimitError
-from labrig.models.floquet import Multipliers, monodromy, multipliers
+from labrig.models.floquet import Multipliers, multipliers
+from labrig.models.hb_compiled import assemble
+from labrig.models.hb_compiled import monodromy as compiled_monodromy
 from labrig.models.methods import OperatingPoint, register_method
 from labrig.models.protocol import ActuatorModel
 from labrig.models.resonance import Resonance
@@ -105,7 +110,12 @@ REUSE_BELOW = 1e-4
 #: Arclength tolerance of a fold's refinement: Ω is stationary there, so its error is
 #: quadratic in this (≈ ½|Ω''|·1e-6 ≈ 1e-6 Ω, 3e-4 Hz at 300 Hz).
 FOLD_XTOL = 1e-3
-#: H is lowered (by 1.5) only where the truncated solution's estimate is below this
+#: H grows (and is lowered) by this factor at a time: the factorisations cost H³, and H
+#: overshoots what the estimate needs by up to this factor. 1.25 against 1.5: 1.25–1.33×
+#: at the cells needing 100–200 harmonics, the small ones unchanged; 1.15 cost more in
+#: resizes than it saved (decision 0053).
+HARMONIC_FACTOR = 1.25
+#: H is lowered (by HARMONIC_FACTOR) only where the truncated solution's estimate is below this
 #: fraction of the tolerance: a margin against growing and shrinking on alternate nodes.
 SHRINK_MARGIN = 0.25
 
@@ -250,6 +260,8 @@ class _Node:
     amplitude: float
     residual: float
     freq_hz: float
+    min_stretch: float
+    max_stretch: float
 
 
 @dataclass(frozen=True)
@@ -280,19 +292,9 @@ def _tables_for(h: int) -> dict[str, object]:
     N = _size_for(h)
     tau = 2.0 * math.pi * np.arange(N) / N
     k = np.arange(1, h + 1, dtype=float)
-    j = np.arange(h + 1)[:, None]
-    kk = np.arange(1, h + 1)[None, :]
-    minus = j - kk  # harmonic indices of the products (j − k may be negative)
-    m = n + 1  # row stride of the bordered matrix
-    rows_a, rows_b = 2 * np.arange(1, h + 1) - 1, 2 * np.arange(1, h + 1)
     return {
         "h": h, "n": n, "N": N, "tau": tau, "_sin": np.sin(tau),
         "_k": k, "_k2": -k * k,  # d/dτ and d²/dτ² of harmonic k
-        "_minus_abs": np.abs(minus), "_minus_sign": np.sign(minus).astype(float),
-        "_plus": j + kk,
-        # where the linear part Ω²D² + 2ζ_dΩD sits in the bordered matrix (flat indices)
-        "_diag_a": rows_a * (m + 1), "_diag_b": rows_b * (m + 1),
-        "_upper": rows_a * m + rows_b, "_lower": rows_b * m + rows_a,
     }
 
 
@@ -307,13 +309,6 @@ class HarmonicBalance:
     _sin: np.ndarray
     _k: np.ndarray
     _k2: np.ndarray
-    _minus_abs: np.ndarray
-    _minus_sign: np.ndarray
-    _plus: np.ndarray
-    _diag_a: np.ndarray
-    _diag_b: np.ndarray
-    _upper: np.ndarray
-    _lower: np.ndarray
 
     def __init__(self, model: ActuatorModel, dc_V: float, ac_V: float, damping: float,
                  settings: HBSettings | None = None, start: StartState | None = None,
@@ -327,6 +322,7 @@ class HarmonicBalance:
         self.scale = 1.0 / self.omega_n**2
         self.drive = 1.0  # fraction of Φ_AC applied (the start-up homotopy lowers it)
         self._tables: dict[int, dict[str, object]] = {}  # resize's tables, by H
+        self._fine_sin: dict[int, np.ndarray] = {}  # sin τ on the estimate's grids, by size
         self.resize(harmonics or self.settings.harmonics)
 
     # -- sizes ----------------------------------------------------------------------------
@@ -405,37 +401,14 @@ class HarmonicBalance:
         return ((om * om) * self.deriv2(x) + 2.0 * self.damping * om * self.deriv1(x)
                 + self.project(g))
 
-    def _multiplication(self, dg: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
-        """The Galerkin matrix of multiplication by dg (real basis), from dg's spectrum.
-
-        With the spectrum c_m of dg (c_{−m} = conj c_m), cos jτ·cos kτ etc. give a
-        Toeplitz part (index j − k) plus a Hankel part (j + k); both are read from c by
-        index tables, in real arithmetic. `out` (at least n × n) receives it in place.
-        """
-        spec = np.fft.rfft(dg) / dg.size
-        re, im = spec.real, spec.imag
-        a_re, a_im = re[self._minus_abs], self._minus_sign * im[self._minus_abs]
-        b_re, b_im = re[self._plus], im[self._plus]
-        h, n = self.h, self.n
-        if out is None:
-            out = np.empty((n, n))
-        out[0, 0] = re[0]
-        out[0, 1:n:2] = 0.5 * (a_re[0] + b_re[0])
-        out[0, 2:n:2] = 0.5 * (a_im[0] - b_im[0])
-        out[1:n:2, 0], out[2:n:2, 0] = 2.0 * re[1 : h + 1], -2.0 * im[1 : h + 1]
-        out[1:n:2, 1:n:2] = a_re[1:] + b_re[1:]
-        out[1:n:2, 2:n:2] = a_im[1:] - b_im[1:]
-        out[2:n:2, 1:n:2] = -(a_im[1:] + b_im[1:])
-        out[2:n:2, 2:n:2] = a_re[1:] - b_re[1:]
-        return out
-
     def bordered(self, x: np.ndarray, om: float, border: np.ndarray
                  ) -> tuple[np.ndarray, np.ndarray]:
         """(R, [[∂R/∂X, ∂R/∂Ω], [borderᵀ]]): the residual and the bordered Jacobian.
 
         The Jacobian is analytic: the linear part Ω²D² + 2ζ_dΩD (2 × 2 blocks per
-        harmonic) plus the Galerkin matrix of ∂g/∂λ, written straight into the bordered
-        matrix.
+        harmonic) plus the Galerkin matrix of ∂g/∂λ (from its spectrum c_m: a Toeplitz
+        part, index j − k, plus a Hankel part, j + k, in the real basis), written straight
+        into the bordered matrix by one compiled loop (`models.hb_compiled.assemble`).
         """
         n = self.n
         lam = self.samples(x)
@@ -443,13 +416,8 @@ class HarmonicBalance:
         d1x, d2x = self.deriv1(x), self.deriv2(x)
         r = (om * om) * d2x + (2.0 * self.damping * om) * d1x + self.project(g)
         big = np.empty((n + 1, n + 1))
-        self._multiplication(dg, big)
-        flat = big.reshape(-1)
-        lin_diag, lin_off = (om * om) * self._k2, (2.0 * self.damping * om) * self._k
-        flat[self._diag_a] += lin_diag
-        flat[self._diag_b] += lin_diag
-        flat[self._upper] += lin_off
-        flat[self._lower] -= lin_off
+        spec = np.fft.rfft(dg) / dg.size
+        assemble(spec.real, spec.imag, self.h, float(om), self.damping, big)
         big[:n, n] = 2.0 * om * d2x + 2.0 * self.damping * d1x
         big[n] = border
         return r, big
@@ -502,15 +470,17 @@ class HarmonicBalance:
         if harmonics is not None and harmonics < self.h:
             x = x.copy()
             x[2 * harmonics + 1 :] = 0.0
-        dx, ddx = self.deriv1(x), self.deriv2(x)
         lam = self.synth(x, m)
         low, high = self.start.limits
         if not (lam.min() > low and lam.max() < high):
             return math.inf
-        tau = 2.0 * math.pi * np.arange(m) / m
-        phi = self.dc_V + self.drive * self.ac_V * np.sin(tau)
-        r = ((om * om) * self.synth(ddx, m) + 2.0 * self.damping * om * self.synth(dx, m)
-             + self.model.accel(lam, phi, self.zeta) * self.scale)
+        sin = self._fine_sin.get(m)
+        if sin is None:
+            sin = self._fine_sin[m] = np.sin(2.0 * math.pi * np.arange(m) / m)
+        phi = self.dc_V + self.drive * self.ac_V * sin
+        # the linear part Ω²λ'' + 2ζ_dΩλ' synthesised at once (one inverse FFT, not two)
+        linear = (om * om) * self.deriv2(x) + (2.0 * self.damping * om) * self.deriv1(x)
+        r = self.synth(linear, m) + self.model.accel(lam, phi, self.zeta) * self.scale
         amp = 0.5 * (lam.max() - lam.min())
         return float(np.abs(r).max() / max(amp, 1e-12))
 
@@ -531,7 +501,7 @@ class HarmonicBalance:
         tau = 2.0 * math.pi * (np.arange(steps) + 0.5) / steps
         phi = self.dc_V + self.drive * self.ac_V * np.sin(tau)
         stiffness = self.model.daccel(lam, phi, self.zeta) * self.scale
-        mats = monodromy(stiffness, oms, self.damping)
+        mats = compiled_monodromy(np.ascontiguousarray(stiffness), oms, self.damping)
         return [multipliers(m) for m in mats]
 
     # -- Newton solves ----------------------------------------------------------------------
@@ -612,9 +582,10 @@ class HarmonicBalance:
     def node(self, y: np.ndarray, estimate: float | None = None) -> _Node:
         """A converged solution (X, Ω) at this size, with its amplitude and estimate."""
         x, om = y[: self.n], float(y[self.n])
-        return _Node(y.copy(), self.h, self.amplitude(x),
+        lo, hi = self._extrema(x)
+        return _Node(y.copy(), self.h, 0.5 * (hi - lo),
                      self.estimate(x, om) if estimate is None else estimate,
-                     float(om * self.omega_n / (2.0 * math.pi)))
+                     float(om * self.omega_n / (2.0 * math.pi)), lo, hi)
 
     def points(self, nodes: Sequence[_Node]) -> list[HBPoint]:
         """HBPoints of nodes, their Floquet multipliers computed in batches of one size."""
@@ -631,8 +602,7 @@ class HarmonicBalance:
 
     def _point(self, nd: _Node, fl: Multipliers) -> HBPoint:
         x = nd.y[:-1]
-        wave = self.synth(x, max(1024, 2 * self.N))
-        hi, lo = _extremum(wave, True), _extremum(wave, False)
+        lo, hi = nd.min_stretch, nd.max_stretch
         return HBPoint(
             freq_hz=nd.freq_hz, amplitude=0.5 * (hi - lo),
             harmonic_f=float(math.hypot(x[1], x[2])),
@@ -646,8 +616,13 @@ class HarmonicBalance:
         return self.points([self.node(y)])[0]
 
     def amplitude(self, x: np.ndarray) -> float:
+        lo, hi = self._extrema(x)
+        return 0.5 * (hi - lo)
+
+    def _extrema(self, x: np.ndarray) -> tuple[float, float]:
+        """(min, max) of λ over a period, from a fine synthesis refined by parabolas."""
         wave = self.synth(x, max(1024, 2 * self.N))
-        return 0.5 * (_extremum(wave, True) - _extremum(wave, False))
+        return _extremum(wave, False), _extremum(wave, True)
 
     def initial(self, om: float) -> np.ndarray:
         """The periodic solution at Ω: Newton from the equilibrium, else a continuation in
@@ -739,20 +714,20 @@ class HarmonicBalance:
                 raise _Failed(f"{s.max_harmonics} harmonics leave a residual of {err:.2g} "
                               f"(tolerance {s.residual_tol:g})")
             om = float(y[self.n])
-            self.resize(min(s.max_harmonics, math.ceil(1.5 * self.h)))
+            self.resize(min(s.max_harmonics, math.ceil(HARMONIC_FACTOR * self.h)))
             y = np.concatenate([self.solve_at(om, y[:-1]), [om]])
             err = self.estimate(y[: self.n], om)
         return y, err
 
     def _shrink(self, y: np.ndarray, err: float) -> tuple[np.ndarray, float]:
-        """One size down (H/1.5) where the truncated solution's estimate is below
+        """One size down (H/HARMONIC_FACTOR) where the truncated solution's estimate is below
         SHRINK_MARGIN × `residual_tol` and the solution at that size meets the tolerance;
         else the point unchanged. Past a peak the waveform needs far fewer harmonics.
         """
         s = self.settings
         if not s.shrink:
             return y, err
-        h = max(s.harmonics, math.floor(self.h / 1.5))
+        h = max(s.harmonics, math.floor(self.h / HARMONIC_FACTOR))
         om = float(y[self.n])
         if h >= self.h or self.estimate(y[: self.n], om, h) > SHRINK_MARGIN * s.residual_tol:
             return y, err
@@ -779,23 +754,29 @@ def _converged(step: float, previous: float, tol: float) -> bool:
                           and step * step / previous < tol)
 
 
-#: LU factors and pivots of a matrix's transpose (LAPACK getrf on the C-ordered matrix).
+#: LU factors and pivots of a matrix's transpose (LAPACK getrf on the C-ordered matrix),
+#: in single precision: the factors only steer Newton, whose residual (and so its answer)
+#: stays in double precision; a step from rounded factors differs by ~1e-7 relative, far
+#: below what the next step corrects. Half the cost of a double factorisation; the same
+#: iterations and nodes at the film cells, the same peaks to 1e-6 Hz over 40 map cells of
+#: both models, failures alike (decision 0053).
 _Factors = tuple[np.ndarray, np.ndarray]
-_GETRF, _GETRS = get_lapack_funcs(("getrf", "getrs"), (np.zeros(1),))
+_GETRF, _GETRS = get_lapack_funcs(("getrf", "getrs"), (np.zeros(1, dtype=np.float32),))
 
 
 def _factor(a: np.ndarray) -> _Factors:
-    """LU factors of a (C-ordered): its transpose is Fortran-ordered, so no copy; `a`
-    is overwritten."""
-    lu, piv, info = _GETRF(a.T, overwrite_a=True)
+    """Single-precision LU factors of a (C-ordered; its transpose is Fortran-ordered)."""
+    lu, piv, info = _GETRF(a.T.astype(np.float32, order="F"), overwrite_a=True)
     if info != 0:
         raise _Failed("singular Jacobian")
     return lu, piv
 
 
 def _back(lu: _Factors, b: np.ndarray) -> np.ndarray:
-    """x with a x = b from `_factor(a)`."""
-    out, info = _GETRS(lu[0], lu[1], b, trans=1)
+    """x with a x = b from `_factor(a)` (b rounded to single precision, x returned in
+    double)."""
+    out, info = _GETRS(lu[0], lu[1], b.astype(np.float32), trans=1)
+    out = out.astype(float)
     if info != 0 or not np.all(np.isfinite(out)):
         raise _Failed("non-finite Newton step")
     return out
@@ -1176,8 +1157,9 @@ def _maximise_along(hb: HarmonicBalance, pts: Sequence[HBPoint], i: int,
 
     Parametrised by the chord between the two nodes: each trial point is corrected onto
     the curve within the hyperplane normal to the chord (Brent's bounded search, to
-    `xtol` in arclength units); a trial that does not converge counts as `failed`
-    (below any value).
+    `xtol` in arclength units), from the quadratic through the three nearest solutions
+    known (the nodes, the trial points before it); a trial that does not converge counts
+    as `failed` (below any value).
     `_Failed` if the best one does not converge.
     """
     hb.resize(max(p.harmonics for p in pts[i - 1 : i + 2]))
@@ -1192,14 +1174,13 @@ def _maximise_along(hb: HarmonicBalance, pts: Sequence[HBPoint], i: int,
     length = float(np.linalg.norm(chord))
     t = chord / length
     cache: dict[float, np.ndarray] = {}
+    # the nodes between the two ends lie on the curve and on their own hyperplanes: with
+    # the trial points solved so far they give each new trial its first guess
+    known = {float(t @ (y - y0)): y for y in (node(j) for j in range(a, b + 1))}
 
     def on_curve(s: float) -> np.ndarray:
         if s not in cache:
-            guess = y0 + s * t
-            near = min(cache, key=lambda k: abs(k - s), default=None)
-            if near is not None:
-                guess = cache[near] + (s - near) * t
-            cache[s] = hb.correct(guess, t)[0]
+            cache[s] = hb.correct(_interpolated({**known, **cache}, s), t)[0]
         return cache[s]
 
     def negative(s: float) -> float:
@@ -1211,6 +1192,20 @@ def _maximise_along(hb: HarmonicBalance, pts: Sequence[HBPoint], i: int,
     best = minimize_scalar(negative, bounds=(0.0, length), method="bounded",
                            options={"xatol": xtol})
     return on_curve(float(best.x))
+
+
+def _interpolated(points: dict[float, np.ndarray], s: float) -> np.ndarray:
+    """The quadratic through the three solutions nearest s (by their chord parameter),
+    at s: a trial point's first guess (the curve is smooth in s between the nodes)."""
+    near = sorted(points, key=lambda k: abs(k - s))[:3]
+    out = np.zeros_like(points[near[0]])
+    for k in near:
+        weight = 1.0
+        for m in near:
+            if m != k:
+                weight *= (s - m) / (k - m)
+        out += weight * points[k]
+    return out
 
 
 def _refine_fold(hb: HarmonicBalance, points: Sequence[HBPoint], q: int

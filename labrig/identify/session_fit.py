@@ -14,6 +14,7 @@ from labrig.identify.datasets import SessionData, read_session, session_files
 from labrig.identify.fit import FitResult, fit_film
 from labrig.identify.parameters import PARAMETERS, Film
 from labrig.identify.published import read_published
+from labrig.identify.sweep_curves import with_curves
 from labrig.models import ActuatorParams, ConfigError, load_actuator
 from labrig.models.config_reader import ConfigReader
 
@@ -46,11 +47,14 @@ def load_problem(
     free: tuple[str, ...],
     damping: float | None,
     series: str | None = None,
+    curves: bool = True,
 ) -> FitProblem:
     """Sessions (files or campaign folders) and published-points CSVs (`series`: the rows
-    whose series contains it) against the start actuator."""
+    whose series contains it) against the start actuator. `curves`: a sweep's whole
+    response curve and its capacitance too (`labrig.identify.sweep_curves`), not only its
+    f_r and Q."""
     params = load_actuator(start_path)
-    start_damping = damping if damping is not None else _fitted_damping(start_path)
+    start_damping = damping if damping is not None else fitted_damping(start_path)
     if not 0 < start_damping < 1:
         raise ConfigError(f"labrig model fit: --damping {start_damping!r}: must be in (0, 1)")
     csvs = [Path(p) for p in paths if str(p).endswith(".csv")]
@@ -61,6 +65,8 @@ def load_problem(
     skipped: list[tuple[Path, str]] = []
     for f, in_folder in files:
         s = read_session(f)
+        if curves:
+            s = with_curves(s)
         if not s.datasets:
             why = ("holds no quantity the model predicts (no locked tracking rows on a "
                    "steady voltage, no successful sweep fit)")
@@ -81,7 +87,8 @@ def load_problem(
     )
 
 
-def _fitted_damping(path: Path) -> float:
+def fitted_damping(path: Path) -> float:
+    """The start file's `[fit] damping_ratio` (a fitted film's), else `DEFAULT_DAMPING`."""
     doc = ConfigReader.open(path)
     if doc.has("fit"):
         value = doc.mapping("fit").get("damping_ratio")

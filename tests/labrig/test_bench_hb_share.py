@@ -32,8 +32,9 @@ def test_the_reference_fingerprint_ignores_harmonic_balance_only(tmp_path) -> No
     shutil.copytree(source, copy, ignore=shutil.ignore_patterns("__pycache__"))
     base = hb_grid.reference_code_fingerprint(copy)
     assert base == hb_grid.reference_code_fingerprint(source)
-    with (copy / "harmonic_balance.py").open("a", encoding="utf-8") as fh:
-        fh.write("\n# a faster harmonic balance\n")
+    for name in ("harmonic_balance.py", "hb_compiled.py"):
+        with (copy / name).open("a", encoding="utf-8") as fh:
+            fh.write("\n# a faster harmonic balance\n")
     assert hb_grid.reference_code_fingerprint(copy) == base
     with (copy / "hysteresis.py").open("a", encoding="utf-8") as fh:
         fh.write("\n# another branch sweep\n")
