@@ -659,13 +659,27 @@ def _dear_first(cells: tuple[tuple[float, float], ...], damping: float) -> list[
         OperatingPoint(dc_V=cells[i][0], ac_V=cells[i][1], damping=damping)))
 
 
+def _warm_worker() -> None:
+    """Run harmonic balance and the ODE sweep once at a cheap cell in a new worker, both
+    models: their first call compiles (numba), and that once-per-process cost would land
+    in the first cell's speed ratio (0.6x where the warm ratio is 30x)."""
+    from labrig.models.comparison import build_models
+
+    for model in build_models(_PARAMS).values():
+        try:
+            find_peak(model, 2500.0, 400.0, 0.05)
+            find_resonance(model, 2500.0, 400.0, 0.05, _SHARE_SWEEP_SETTINGS)
+        except ModelError:
+            pass
+
+
 class _SharePool:
     """One process pool for the share's tables: each table's cells are queued with the
     next table's behind them, so no worker idles while a table's last dear cell runs."""
 
     def __init__(self, processes: int) -> None:
         self.processes = processes
-        self.pool = ProcessPoolExecutor(max_workers=processes)
+        self.pool = ProcessPoolExecutor(max_workers=processes, initializer=_warm_worker)
         self.futures: dict[tuple[str, float, float, float], Future] = {}
 
     def submit(self, model_name: str, damping: float,
@@ -730,6 +744,7 @@ def share_table(model_name: str, damping: float,
             progress(replace(cell[0], name=f"[{len(got)}/{len(cells)}] {cell[0].name}"))
 
     if processes == 1:
+        _warm_worker()
         for i in _dear_first(cells, damping):
             arrived(i, share_cell(model_name, *cells[i], damping))
     elif shared:
@@ -745,7 +760,7 @@ def share_table(model_name: str, damping: float,
         if k + 1 == len(SHARE_TABLES):
             _close_shared()
     else:
-        with ProcessPoolExecutor(max_workers=processes) as pool:
+        with ProcessPoolExecutor(max_workers=processes, initializer=_warm_worker) as pool:
             own = {pool.submit(share_cell, model_name, *cells[i], damping): i
                    for i in _dear_first(cells, damping)}
             for future in as_completed(own):

@@ -81,6 +81,7 @@ def test_the_table_keeps_the_grid_order_and_counts_inside_cells_only(monkeypatch
                                                                       processes) -> None:
     """Wiring only (stand-in cells): the order, the progress rows and the count."""
     monkeypatch.setattr(hb_grid, "share_cell", _fake_cell)
+    monkeypatch.setattr(hb_grid, "_warm_worker", lambda: None)
     cells = ((5000.0, 400.0), (10000.0, 400.0), (5000.0, 2000.0), (20000.0, 800.0))
     seen: list[str] = []
     out = hb_grid.share_table("full", 0.02, cells, lambda r: seen.append(r.name), processes)
@@ -118,6 +119,7 @@ def test_a_table_queues_the_next_tables_cells_in_one_pool(monkeypatch) -> None:
     """Wiring only (stand-in cells): the first table leaves the second's 40 cells queued in
     the pool it keeps; the last table closes it."""
     monkeypatch.setattr(hb_grid, "share_cell", _fake_cell)
+    monkeypatch.setattr(hb_grid, "_warm_worker", lambda: None)
     first = hb_grid.share_table("full", 0.02, progress=None, processes=2)
     assert len(first) == len(hb_grid.unipolar_cells()) + 3
     assert hb_grid._shared is not None
@@ -154,6 +156,7 @@ def test_the_benchmarks_figures_are_the_misses_the_share_and_the_ratio(monkeypat
     from labrig import benchmarking
 
     monkeypatch.setattr(hb_grid, "share_cell", _fake_cell)
+    monkeypatch.setattr(hb_grid, "_warm_worker", lambda: None)
     monkeypatch.setattr(hb_grid, "share_table", lambda m, d: _TABLE)
     benchmarking._details.clear()
     figures = hb_grid.share_figures("full", 0.02)
