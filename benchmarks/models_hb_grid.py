@@ -32,12 +32,27 @@ Issue 14's must-shows, measured in one run:
   the fold band (dashpot frozen, as harmonic balance has it). Target: each sweep jumps
   within 0.2 Hz of its fold.
 
+- **The share** (`bench_hb_grid_share_{full,cubic}_{002,005}`, issue 28). At the map's
+  cells a unipolar bench drives (0 < Φ_AC ≤ Φ_DC), each model against its own
+  `comparison.grid_reference`: harmonic balance within 0.05 Hz at ≥ 90 % of the cells
+  inside the film, and the compiled ODE sweep's time over harmonic balance's (both in one
+  process). A cell whose equilibrium is past the film's breakdown field needs no
+  reference (not counted). The four tables share one pool of `LABRIG_BENCH_PROCESSES`
+  processes (default 2); each cell's row is printed as it arrives. Each cell's reference
+  is kept in the user's result cache, keyed by the cell, the
+  settings and every models/*.py but harmonic_balance.py, so a rerun after harmonic
+  balance changes computes harmonic balance and the ODE sweep (the ratio's two times) only
+  (`LABRIG_HB_SHARE_CACHE=off`: all again).
+
 The grid costs as much as the stability grid of `labrig model compare` (tens of minutes on
 a shared 2-core machine): run it alone, `labrig bench --only hb_grid`.
 """
 
 from __future__ import annotations
 
+import atexit
+import functools
+import hashlib
 import importlib.util
 import math
 import os
@@ -46,18 +61,20 @@ import sys
 import tempfile
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
+from concurrent.futures import Future, ProcessPoolExecutor, as_completed
+from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 from types import ModuleType
 
 import numpy as np
 
-from labrig.benchmarking import BenchResult, per_call_seconds, wall_seconds
+from labrig.benchmarking import BenchResult, per_call_seconds, record_details, wall_seconds
 from labrig.models import FullModel, load_actuator
 from labrig.models.comparison import (
     GRID_REFERENCE_SETTINGS,
     STABILITY_AC_V,
     STABILITY_DC_V,
+    Reference,
     reference,
 )
 from labrig.models.errors import ModelError
@@ -67,6 +84,7 @@ from labrig.models.hysteresis import BranchPeak, branch_peak, updown_sweep
 from labrig.models.methods import OperatingPoint
 from labrig.models.orbit_vertex import orbit_vertex
 from labrig.models.statics import is_physical
+from labrig.result_cache import ResultCache
 
 _PARAMS = load_actuator()
 _FULL = FullModel(_PARAMS)
@@ -449,75 +467,310 @@ def bench_hb_peak_tolerance() -> list[BenchResult]:
 _SHARE_NEEDED = 0.9
 
 
+#: The cache kind of a share cell's reference (and of the ODE sweep's time beside it).
+SHARE_REFERENCE_KIND = "hb-share-reference"
+#: The physics modules the cached reference's key leaves out: harmonic balance and its
+#: compiled assembly, the code under test. The reference calls it only to classify the
+#: cell (single-valued or folded) and to give the orbit check its start states; the answer
+#: is the sweep's or the integrated orbits' (decision 0048). LABRIG_HB_SHARE_CACHE=off
+#: recomputes it.
+_CODE_UNDER_TEST = ("harmonic_balance.py", "hb_compiled.py")
+#: The sweeps' settings in one process each: the cells are the parallel units (as the
+#: map's tasks, `comparison.in_one_process`), so both halves of the speed ratio run on one
+#: core each.
+_SHARE_REFERENCE_SETTINGS = replace(GRID_REFERENCE_SETTINGS, workers=1)
+_SHARE_SWEEP_SETTINGS = SweepSettings(workers=1)
+
+
+def reference_code_fingerprint(folder: Path | None = None) -> str:
+    """SHA-256 of the physics package's source (or `folder`'s) but harmonic balance's
+    (every other *.py in name order): the share's cached references stand while only the
+    code under test changes. The package's is read once per process (the code it runs)."""
+    return _package_fingerprint() if folder is None else _fingerprint_of(folder)
+
+
+@functools.cache
+def _package_fingerprint() -> str:
+    import labrig.models as physics
+
+    return _fingerprint_of(Path(physics.__file__).resolve().parent)
+
+
+def _fingerprint_of(folder: Path) -> str:
+    digest = hashlib.sha256()
+    for path in sorted(folder.glob("*.py")):
+        if path.name not in _CODE_UNDER_TEST:
+            digest.update(path.name.encode())
+            digest.update(path.read_bytes())
+    return digest.hexdigest()
+
+
+@functools.cache
+def _revision() -> str:
+    """The checkout's revision, read once per process (with the fingerprint, before the
+    workers fork): the code they run, not what the checkout holds when a cell ends."""
+    from labrig.benchmark_results import revision
+
+    return revision(Path(__file__).resolve().parent.parent)
+
+
+def share_cache() -> ResultCache:
+    """The user cache folder's result cache, keyed by `reference_code_fingerprint`
+    (LABRIG_HB_SHARE_CACHE=off: nothing read or stored)."""
+    enabled = os.environ.get("LABRIG_HB_SHARE_CACHE", "").lower() not in ("off", "0", "no")
+    return ResultCache(enabled=enabled, code=reference_code_fingerprint())
+
+
+def share_reference_inputs(model_name: str, op: OperatingPoint) -> dict[str, object]:
+    """What a share cell's cached reference is computed from (its cache inputs)."""
+    from labrig.reports.compare import physics_of
+
+    return {"model": model_name, "params": physics_of(_PARAMS), "op": op,
+            "reference": _SHARE_REFERENCE_SETTINGS, "ode_sweep": _SHARE_SWEEP_SETTINGS}
+
+
+def share_reference(model_name: str, op: OperatingPoint) -> dict[str, object]:
+    """A share cell's reference (`comparison.grid_reference` of the model itself): plain
+    JSON values."""
+    from labrig.models.comparison import build_models, grid_reference
+
+    model = build_models(_PARAMS, (model_name,))[model_name]
+    ref = grid_reference(_PARAMS, op, _SHARE_REFERENCE_SETTINGS, model)
+    return {"reference": {k: v for k, v in asdict(ref).items() if k != "settings"},
+            "load": round(os.getloadavg()[0], 1),
+            "revision": _revision(),
+            "date": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())}
+
+
+def cached_share_reference(model_name: str, op: OperatingPoint) -> tuple[Reference, str]:
+    """(reference, where it came from): from the cache, else computed and stored."""
+    cache = share_cache()
+    inputs = share_reference_inputs(model_name, op)
+    got = cache.get(SHARE_REFERENCE_KIND, inputs)
+    origin = "cached"
+    if got is None:
+        got = share_reference(model_name, op)
+        cache.put(SHARE_REFERENCE_KIND, inputs, got)
+        origin = "computed"
+    origin += f" at {got['revision']}, load {got['load']}"
+    return Reference(**got["reference"], settings=_SHARE_REFERENCE_SETTINGS), origin
+
+
 def share_cell(model_name: str, dc_V: float, ac_V: float, damping: float
                ) -> tuple[BenchResult, str, bool | None, float]:
     """One cell of the share: harmonic balance against the model's own grid reference
     (`comparison.grid_reference`: from rest where single-valued, else the branch peak or
     the orbits' vertex), and the compiled ODE sweep's time over harmonic balance's.
 
-    Returns the row, where the cell is ("inside", "beyond" the film or "no reference"),
-    whether harmonic balance is within 0.05 Hz (None outside the count) and the ratio."""
-    from labrig.models.comparison import build_models, grid_reference
+    The reference comes from the result cache where this code (but harmonic balance)
+    computed it before (`cached_share_reference`); harmonic balance and the ODE sweep
+    (the speed ratio's two times, measured in one run) are always run. Returns the row,
+    where the cell is ("inside", "beyond" the film or "no reference"), whether harmonic
+    balance is within 0.05 Hz (None outside the count) and the ratio."""
+    from labrig.models.comparison import build_models
+    from labrig.models.dynamics import start_state
 
     model = build_models(_PARAMS, (model_name,))[model_name]
     case = f"{model_name}, ζ_d {damping:g}, {dc_V / 1000:g} kV + {ac_V:g} V"
+    # The equilibrium itself beyond the film (its field past breakdown): every reference
+    # there is `not-physical` whatever its frequency (`dynamics.beyond_film` holds the
+    # equilibrium's flags first), so none is computed (half the cells, half the time)
+    equilibrium = start_state(model, dc_V).film_warnings
+    if equilibrium:
+        return (BenchResult(f"{case}: beyond the film at its equilibrium ({equilibrium[0][:160]}"
+                            "); not counted, no reference computed", 0.0, "s"),
+                "beyond", None, math.nan)
     op = OperatingPoint(dc_V=dc_V, ac_V=ac_V, damping=damping)
-    ref = grid_reference(_PARAMS, op, GRID_REFERENCE_SETTINGS, model)
+    ref, origin = cached_share_reference(model_name, op)
     target = f"|HB - reference| <= {_WITHIN_HZ} Hz"
-    if ref.status == "not-physical":
-        return (BenchResult(f"{case}: beyond the film ({ref.kind}: {ref.reason[:160]}); not "
+    # Beyond the film: the reference's response tears it (`not-physical`), or reaches the
+    # model's own stretch limit (`stretch-limit`: the cubic's stretch running to 0 at
+    # 5-7.5 kV with 0.8-2 kV AC, where harmonic balance stops at that limit too), so no
+    # actuator's peak exists there to be within 0.05 Hz of.
+    if ref.status in ("not-physical", "stretch-limit"):
+        return (BenchResult(f"{case}: beyond the film ({ref.kind}, {ref.status}, "
+                            f"{ref.elapsed_s:.0f} s, {origin}: {ref.reason[:160]}); not "
                             "counted", ref.elapsed_s, "s"), "beyond", None, math.nan)
     if ref.frequency_Hz is None:
-        return (BenchResult(f"{case}: no reference ({ref.kind}, {ref.status}: "
-                            f"{ref.reason[:300]})", math.nan, "Hz", target, False),
+        return (BenchResult(f"{case}: no reference ({ref.kind}, {ref.status}, "
+                            f"{ref.elapsed_s:.0f} s, {origin}: {ref.reason[:300]})",
+                            math.nan, "Hz", target, False),
                 "no reference", False, math.nan)
     start = time.perf_counter()
     try:
         hb_s, peak = wall_seconds(lambda: find_peak(model, dc_V, ac_V, damping))
     except ModelError as exc:
         return (BenchResult(f"{case}: reference {ref.frequency_Hz:.4f} Hz ({ref.kind}, "
-                            f"{ref.elapsed_s:.0f} s); HB failed after "
+                            f"{ref.elapsed_s:.0f} s, {origin}); HB failed after "
                             f"{time.perf_counter() - start:.3g} s: {str(exc)[:200]}", math.nan,
                             "Hz", target, False), "inside", False, math.nan)
     assert isinstance(peak, HBPeak)
     if hb_s < 1.0:
         hb_s = per_call_seconds(lambda: find_peak(model, dc_V, ac_V, damping), repeat=3)
-    try:
-        ode_s, _ = wall_seconds(lambda: find_resonance(model, dc_V, ac_V, damping,
-                                                       SweepSettings()))
+    try:  # in every run, beside harmonic balance: the ratio is of one run's two times
+        ode_s = float(wall_seconds(lambda: find_resonance(model, dc_V, ac_V, damping,
+                                                          _SHARE_SWEEP_SETTINGS))[0])
     except ModelError:
         ode_s = math.nan
     error = peak.freq_hz - ref.frequency_Hz
     ok = abs(error) <= _WITHIN_HZ
     ratio = ode_s / hb_s
     return (BenchResult(
-        f"{case}: reference {ref.frequency_Hz:.4f} Hz ({ref.kind}, {ref.elapsed_s:.0f} s); "
-        f"HB {peak.freq_hz:.4f} Hz in {hb_s:.3g} s ({peak.curve.max_harmonics_used} "
-        f"harmonics); ODE sweep {ode_s:.3g} s, {ratio:.0f}x (load "
-        f"{os.getloadavg()[0]:.1f}); HB - reference", error, "Hz", target, ok),
+        f"{case}: reference {ref.frequency_Hz:.4f} Hz ({ref.kind}, {ref.elapsed_s:.0f} s, "
+        f"{origin}); HB {peak.freq_hz:.4f} Hz in {hb_s:.3g} s (load "
+        f"{os.getloadavg()[0]:.1f}, {peak.curve.max_harmonics_used} harmonics); ODE sweep "
+        f"{ode_s:.3g} s, {ratio:.0f}x; HB - reference", error, "Hz", target, ok),
         "inside", ok, ratio)
+
+
+def share_processes() -> int:
+    """How many cells run at once: LABRIG_BENCH_PROCESSES, default min(2, cores)."""
+    text = os.environ.get("LABRIG_BENCH_PROCESSES", "")
+    if text:
+        try:
+            count = int(text)
+        except ValueError:
+            count = 0
+        if count < 1:
+            raise ModelError(f"LABRIG_BENCH_PROCESSES {text!r}: a whole number >= 1 is allowed")
+        return count
+    return max(1, min(2, os.cpu_count() or 1))
+
+
+def _print_row(row: BenchResult) -> None:
+    print(f"  {row.name} = {row.value:.4g} {row.unit} {row.verdict}", file=sys.stderr,
+          flush=True)
+
+
+#: The share's four tables, in the order `labrig bench` runs their functions (file order).
+SHARE_TABLES: tuple[tuple[str, float], ...] = (
+    ("full", 0.02), ("full", 0.05), ("cubic", 0.02), ("cubic", 0.05))
+
+
+def unipolar_cells() -> tuple[tuple[float, float], ...]:
+    """The map's cells a unipolar bench drives: 0 < Φ_AC ≤ Φ_DC."""
+    return tuple((dc, ac) for dc in STABILITY_DC_V for ac in STABILITY_AC_V if 0 < ac <= dc)
+
+
+def _dear_first(cells: tuple[tuple[float, float], ...], damping: float) -> list[int]:
+    from labrig.reports.compare import drive_order
+
+    return sorted(range(len(cells)), key=lambda i: -drive_order(
+        OperatingPoint(dc_V=cells[i][0], ac_V=cells[i][1], damping=damping)))
+
+
+def _warm_worker() -> None:
+    """Run harmonic balance and the ODE sweep once at a cheap cell in a new worker, both
+    models: their first call compiles (numba), and that once-per-process cost would land
+    in the first cell's speed ratio (0.6x where the warm ratio is 30x)."""
+    from labrig.models.comparison import build_models
+
+    for model in build_models(_PARAMS).values():
+        try:
+            find_peak(model, 2500.0, 400.0, 0.05)
+            find_resonance(model, 2500.0, 400.0, 0.05, _SHARE_SWEEP_SETTINGS)
+        except ModelError:
+            pass
+
+
+class _SharePool:
+    """One process pool for the share's tables: each table's cells are queued with the
+    next table's behind them, so no worker idles while a table's last dear cell runs."""
+
+    def __init__(self, processes: int) -> None:
+        self.processes = processes
+        self.pool = ProcessPoolExecutor(max_workers=processes, initializer=_warm_worker)
+        self.futures: dict[tuple[str, float, float, float], Future] = {}
+
+    def submit(self, model_name: str, damping: float,
+               cells: tuple[tuple[float, float], ...]) -> dict[Future, int]:
+        """Queue the cells not queued yet (dear first); {future: index in cells}."""
+        for i in _dear_first(cells, damping):
+            key = (model_name, damping, *cells[i])
+            if key not in self.futures:
+                self.futures[key] = self.pool.submit(share_cell, model_name, *cells[i],
+                                                     damping)
+        return {self.futures[(model_name, damping, *c)]: i for i, c in enumerate(cells)}
+
+    def close(self) -> None:
+        """Cancel what is queued and end the workers (a run of fewer tables than queued)."""
+        self.pool.shutdown(wait=False, cancel_futures=True)
+        if any(not f.done() for f in self.futures.values()):
+            for process in list(getattr(self.pool, "_processes", {}).values()):
+                process.terminate()
+
+
+_shared: _SharePool | None = None
+
+
+def _close_shared() -> None:
+    global _shared
+    if _shared is not None:
+        _shared.close()
+        _shared = None
+
+
+atexit.register(_close_shared)
 
 
 def share_table(model_name: str, damping: float,
                 cells: tuple[tuple[float, float], ...] | None = None,
-                progress: Callable[[BenchResult], None] | None = None) -> list[BenchResult]:
+                progress: Callable[[BenchResult], None] | None = _print_row,
+                processes: int | None = None) -> list[BenchResult]:
     """The share at the map's cells a unipolar bench drives (0 < Φ_AC ≤ Φ_DC; or `cells`),
     one model and damping; the cells beyond the film are listed, not counted.
+
+    The cells run in `processes` processes at once (default `share_processes()`), the dear
+    ones first (`reports.compare.drive_order`); each row goes to `progress` as it arrives
+    (default: printed on stderr), the table keeps the grid's order. One of the four
+    `SHARE_TABLES` at the default cells queues the next table's cells behind its own in one
+    pool kept for the next call (the last table, or the end of the run, closes it).
 
     The Φ_DC = 0 column is left out: there the force acts at 2f only (Φ² = Φ_AC² sin²), so
     the primary resonance in the drive's frequency lies near f_n/2, below every method's
     band (0.6–3 f_n); the reference finds no peak there either
     (docs/investigations/2026-12-25-the-maps-oracle-at-the-folds.md)."""
-    cells = cells or tuple((dc, ac) for dc in STABILITY_DC_V for ac in STABILITY_AC_V
-                           if 0 < ac <= dc)
+    global _shared
+    shared = cells is None and (model_name, damping) in SHARE_TABLES
+    cells = cells or unipolar_cells()
+    processes = processes or share_processes()
+    reference_code_fingerprint()  # read once, before the workers fork: the code they run
+    _revision()
+    got: dict[int, tuple[BenchResult, str, bool | None, float]] = {}
+
+    def arrived(i: int, cell: tuple[BenchResult, str, bool | None, float]) -> None:
+        got[i] = cell
+        if progress is not None:
+            progress(replace(cell[0], name=f"[{len(got)}/{len(cells)}] {cell[0].name}"))
+
+    if processes == 1:
+        _warm_worker()
+        for i in _dear_first(cells, damping):
+            arrived(i, share_cell(model_name, *cells[i], damping))
+    elif shared:
+        if _shared is None or _shared.processes != processes:
+            _close_shared()
+            _shared = _SharePool(processes)
+        futures = _shared.submit(model_name, damping, cells)
+        k = SHARE_TABLES.index((model_name, damping))
+        if k + 1 < len(SHARE_TABLES):
+            _shared.submit(*SHARE_TABLES[k + 1], cells)
+        for future in as_completed(futures):
+            arrived(futures[future], future.result())
+        if k + 1 == len(SHARE_TABLES):
+            _close_shared()
+    else:
+        with ProcessPoolExecutor(max_workers=processes, initializer=_warm_worker) as pool:
+            own = {pool.submit(share_cell, model_name, *cells[i], damping): i
+                   for i in _dear_first(cells, damping)}
+            for future in as_completed(own):
+                arrived(own[future], future.result())
     out: list[BenchResult] = []
     counted: list[bool] = []
     ratios: list[float] = []
-    for dc_V, ac_V in cells:
-        row, _, ok, ratio = share_cell(model_name, dc_V, ac_V, damping)
+    for i in range(len(cells)):
+        row, _, ok, ratio = got[i]
         out.append(row)
-        if progress is not None:
-            progress(row)
         if ok is not None:
             counted.append(ok)
         if math.isfinite(ratio):
@@ -529,8 +782,9 @@ def share_table(model_name: str, damping: float,
         100.0 * share, "%", f">= {100 * _SHARE_NEEDED:g} %",
         bool(counted) and share >= _SHARE_NEEDED))
     if ratios:
-        out += [BenchResult(f"{model_name}, ζ_d {damping:g}: compiled ODE sweep / HB time, "
-                            f"median of {len(ratios)} cells", float(np.median(ratios)), "x",
+        out += [BenchResult(f"{model_name}, ζ_d {damping:g}: compiled ODE sweep / HB time "
+                            f"(one process each; HB at this revision), median of "
+                            f"{len(ratios)} cells", float(np.median(ratios)), "x",
                             f">= {_SPEED_RATIO:g}x", float(np.median(ratios)) >= _SPEED_RATIO),
                 BenchResult(f"{model_name}, ζ_d {damping:g}: compiled ODE sweep / HB time, "
                             "worst cell", min(ratios), "x", f">= {_SPEED_RATIO:g}x",
@@ -538,18 +792,35 @@ def share_table(model_name: str, damping: float,
     return out
 
 
+def share_figures(model_name: str, damping: float) -> list[BenchResult]:
+    """`share_table` as a benchmark's figures: every cell's row goes to the results file's
+    details (`cells`); the figures are the cells that missed, the share, and the median
+    speed ratio with the worst cell's in its name (docs/performance.md stays short)."""
+    rows = share_table(model_name, damping)
+    n = len(rows) - (3 if rows[-1].unit == "x" else 1)
+    cells, summary = rows[:n], rows[n:]
+    record_details("cells", [{"name": r.name, "value": r.value, "unit": r.unit,
+                              "verdict": r.verdict} for r in cells])
+    figures = [r for r in cells if r.ok is False] + [summary[0]]
+    if len(summary) == 3:
+        median, worst = summary[1], summary[2]
+        figures.append(replace(median, name=f"{median.name} (worst cell {worst.value:.1f}x)"))
+    return figures
+
+
 def bench_hb_grid_share_full_002() -> list[BenchResult]:
-    """Issue 28's share, full model, ζ_d = 0.02 (hours on a shared 2-core machine)."""
-    return share_table("full", 0.02)
+    """Issue 28's share, full model, ζ_d = 0.02 (tens of minutes cold on a shared 2-core
+    machine, seconds with the references cached)."""
+    return share_figures("full", 0.02)
 
 
 def bench_hb_grid_share_full_005() -> list[BenchResult]:
-    return share_table("full", 0.05)
+    return share_figures("full", 0.05)
 
 
 def bench_hb_grid_share_cubic_002() -> list[BenchResult]:
-    return share_table("cubic", 0.02)
+    return share_figures("cubic", 0.02)
 
 
 def bench_hb_grid_share_cubic_005() -> list[BenchResult]:
-    return share_table("cubic", 0.05)
+    return share_figures("cubic", 0.05)
