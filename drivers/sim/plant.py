@@ -120,6 +120,10 @@ class PlantConfig:
     laser_saturation_V: float = 10.0
     #: displacement noise of the sensor, m rms (LK-G400 repeatability 2 µm [R]).
     laser_noise_m: float = 0.5e-6
+    #: the laser's calibration error: its analog output reads the displacement times
+    #: (1 + this) against the bench file's `mm_per_V` (0: exact; a real laser's scaling is
+    #: known only to its calibration).
+    laser_scale_error: float = 0.0
     #: step of the controller's analog output (0: continuous).
     laser_quantum_V: float = 0.0
     #: noise at the amplifier's monitor outputs, V rms.
@@ -163,6 +167,11 @@ class PlantConfig:
                 raise ValueError(f"plant config: {name} = {getattr(self, name)!r} must be >= 0")
         if not self.breakdown_duration_s > 0:
             raise ValueError("plant config: breakdown_duration_s must be > 0")
+        if not abs(self.laser_scale_error) < 0.5:
+            raise ValueError(
+                f"plant config: laser_scale_error = {self.laser_scale_error!r} must be in "
+                "(-0.5, 0.5)"
+            )
         if not 0 < self.laser_dim_factor <= 1:
             raise ValueError(
                 f"plant config: laser_dim_factor = {self.laser_dim_factor!r} must be in (0, 1]"
@@ -777,7 +786,7 @@ class Plant:
         dim: np.ndarray | None = None,
     ) -> np.ndarray:
         cfg = self.config
-        disp = self._disp(lam)
+        disp = self._disp(lam) * (1.0 + cfg.laser_scale_error)
         if dim is not None:
             disp = np.where(dim, disp * cfg.laser_dim_factor, disp)
         if cfg.laser_noise_m > 0:

@@ -227,7 +227,7 @@ def _solve(scaling: Scaling, residuals: Residuals, betas: np.ndarray) -> tuple[o
     def jac(z: np.ndarray) -> np.ndarray:
         """Forward differences in x (each a model evaluation), exact in β."""
         base = fun(z)
-        exact = residuals.nuisance_jacobian(scaling.film(list(z[:p])))  # before the steps
+        exact = residuals.nuisance_jacobian(scaling.film(list(z[:p])), z[p:])  # before the steps
         cols = []
         for i in range(p):
             step = z.copy()
@@ -265,4 +265,6 @@ def jacobian(
         cols.append((up - down) / (2 * DIFF_STEP))
     jac = np.column_stack(cols) if cols else np.zeros((len(betas), 0))
     film = scaling.film([0.0] * len(scaling.names))
-    return np.hstack([jac, residuals.nuisance_jacobian(film)]), 2 * len(scaling.names) + 1
+    dynamic = sum(nu.session >= 0 for nu in residuals.nuisance)
+    return (np.hstack([jac, residuals.nuisance_jacobian(film, betas)]),
+            2 * len(scaling.names) + 1 + dynamic)

@@ -132,6 +132,7 @@ class LogPosterior:
 
     def __init__(self, result: FitResult, sessions: list[SessionData]) -> None:
         self.residuals = Residuals(sessions, result.noise_scales, result.noise_rhos)
+        self.residuals.linearise_start_states(result.film, result.betas)
         self.base_scales = self.residuals.scales.copy()
         self.names = tuple(n for n in result.free if result.identified(n))
         self.scaled = self.residuals.scaled_sets()
@@ -165,13 +166,14 @@ class LogPosterior:
         flat = np.concatenate(preds) if preds else blank
         if not np.all(np.isfinite(flat)):
             return -math.inf, blank
-        r = res(film)[: self.n]
+        full = res(film)
+        r, o = full[: self.n], full[self.n :]  # o: the priors' rows at β = 0 (their means)
         a = res.nuisance_jacobian(film)[: self.n]
         m = np.eye(a.shape[1]) + a.T @ a
-        b = a.T @ r
+        b = a.T @ r + o
         chol = np.linalg.cholesky(m)
         z = np.linalg.solve(chol, b)
-        chi = float(r @ r - z @ z)
+        chi = float(r @ r + o @ o - z @ z)
         log_det_m = 2.0 * float(np.sum(np.log(np.diag(chol))))
         return -0.5 * (chi + log_det_m + res.log_det()), flat
 
@@ -183,7 +185,8 @@ class LogPosterior:
         self.residuals.scales = self.base_scales.copy()
         betas = result.betas if result.betas is not None else np.zeros(
             self.residuals.n_nuisance)
-        jac, _ = jacobian(self.scaling, self.residuals, betas)
+        # a linearised start state is the departure from the least squares' (0 at it)
+        jac, _ = jacobian(self.scaling, self.residuals, betas - self.residuals.prior_offsets)
         info = jac.T @ jac
         marginal = info[:p, :p] - info[:p, p:] @ np.linalg.solve(info[p:, p:], info[p:, :p])
         cov = np.zeros((self.ndim, self.ndim))

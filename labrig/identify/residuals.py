@@ -12,10 +12,16 @@ The cheapest adequate model per data set (the scene choice of the fit):
 - Q: 1/(2ζ_d);
 - static stretch: L1·(λ_eq(t) − λ_eq(0 V, at the laser's zero)) plus the vibration's mean
   shift.
+
+The film's dashpot state at the start of a tracking session is not known exactly (the
+film crept before it, at rest or in an earlier session): it is a nuisance of its own
+(`DASHPOT_START_SIGMA`, docs/decisions/0050), which enters the model nonlinearly, through
+the creep along the history.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 
@@ -37,12 +43,28 @@ MODEL_USED = {
 }
 
 
-def predict(film: Film, sessions: list[SessionData]) -> list[np.ndarray]:
-    """The film's prediction of every data set, in the order `datasets(sessions)` lists."""
+#: σ of the film's dashpot state ζ at the start of a tracking session about the recorded
+#: one (the relaxed state where none is recorded): a prior wide against what the virtual
+#: bench's pre-session seconds leave (≈ 3e-4) and what one hold's creep resolves (≈ 1e-5),
+#: so that the data, not the prior, fix it.
+DASHPOT_START_SIGMA = 0.01
+#: The step in ζ of the finite difference that gives the start state's Jacobian column.
+DASHPOT_STEP = 1e-4
+
+
+def predict(
+    film: Film, sessions: list[SessionData], zeta_shifts: np.ndarray | None = None
+) -> list[np.ndarray]:
+    """The film's prediction of every data set, in the order `datasets(sessions)` lists;
+    `zeta_shifts[i]` moves session i's dashpot start state (0: the recorded or relaxed)."""
     model = FullModel(film.params)
     out = []
-    for s in sessions:
-        along = FilmAlongHistory(model, s.history) if any(
+    for i, s in enumerate(sessions):
+        history = s.history
+        if zeta_shifts is not None and zeta_shifts[i] != 0.0:
+            z0 = model.zeta_default if history.zeta0 is None else history.zeta0
+            history = dataclasses.replace(history, zeta0=z0 + float(zeta_shifts[i]))
+        along = FilmAlongHistory(model, history) if any(
             d.kind != "q" for d in s.datasets
         ) else None
         for d in s.datasets:
@@ -71,17 +93,24 @@ def _predict_one(film: Film, along: FilmAlongHistory | None, d: DataSet) -> np.n
 
 @dataclass(frozen=True)
 class Nuisance:
-    """One correlated error: a data set's points `mask` offset by β·sigma (or scaled by
-    1 + β·sigma), β with a unit Gaussian prior."""
+    """One correlated error, β with a unit Gaussian prior: a data set's points `mask`
+    offset by β·sigma (or scaled by 1 + β·sigma); or, with `session` ≥ 0, that session's
+    dashpot start state moved by β·sigma (nonlinear: through the creep model); or, with
+    `columns` (data set → its points' change per unit β), a fixed linear column (the
+    start state linearised, as the posterior uses it)."""
 
     dataset: int
     mask: np.ndarray
     sigma: float
     relative: bool
     name: str
+    session: int = -1
+    columns: dict[int, np.ndarray] | None = None
 
 
-def nuisances(sets: list[DataSet]) -> list[Nuisance]:
+def nuisances(sets: list[DataSet], sessions: list[SessionData] | None = None) -> list[Nuisance]:
+    """The common errors of `sets` and, for every tracking session of `sessions` that holds
+    a set of many points, its dashpot start state."""
     out = []
     for j, d in enumerate(sets):
         if d.systematic > 0:
@@ -92,6 +121,10 @@ def nuisances(sets: list[DataSet]) -> list[Nuisance]:
             for level in np.unique(d.levels):
                 out.append(Nuisance(j, d.levels == level, d.level_systematic, False,
                                     f"offset of {d.name} at {level * 100} V"))
+    for i, s in enumerate(sessions or []):
+        if s.kind == "tracking" and any(d.noise_scale and len(d) > 1 for d in s.datasets):
+            out.append(Nuisance(-1, np.zeros(0, bool), DASHPOT_START_SIGMA, False,
+                                f"dashpot start state of {s.path.name}", session=i))
     return out
 
 
@@ -115,11 +148,19 @@ class Residuals:
     ) -> None:
         self.sessions = sessions
         self.sets = datasets(sessions)
-        self.nuisance = nuisances(self.sets)
+        self.nuisance = nuisances(self.sets, sessions)
+        first = np.cumsum([0] + [len(s.datasets) for s in sessions])
+        #: each session's data set indices (the sets a start state moves)
+        self.session_sets = [range(int(a), int(b)) for a, b in zip(first[:-1], first[1:])]
         self.scales = np.ones(len(self.sets)) if scales is None else np.asarray(scales, float)
         self.rhos = np.zeros(len(self.sets)) if rhos is None else np.asarray(rhos, float)
         self._follows = [_follows(d) for d in self.sets]
-        self._last: tuple[Film, list[np.ndarray]] | None = None
+        self._last: tuple[Film, tuple[float, ...], list[np.ndarray]] | None = None
+        #: the start states' shifts the predictions are made at besides the nuisances' (set
+        #: by `linearise_start_states`), and each nuisance's prior mean in units of its σ
+        #: (its prior residual is β + offset; 0 but for a linearised start state)
+        self.fixed_shifts = np.zeros(len(sessions))
+        self.prior_offsets = np.zeros(self.n_nuisance)
 
     def whiten(self, j: int, r: np.ndarray) -> np.ndarray:
         """Data set `j`'s scaled residuals (or Jacobian columns, along axis 0) whitened."""
@@ -147,16 +188,62 @@ class Residuals:
         """Indices of the data sets that carry a fitted noise scale."""
         return tuple(j for j, d in enumerate(self.sets) if d.noise_scale and len(d) > 1)
 
-    def predict(self, film: Film) -> list[np.ndarray]:
-        """The film's predictions (the last film's kept: a Jacobian asks twice)."""
-        if self._last is None or self._last[0] != film:
-            self._last = (film, predict(film, self.sessions))
-        return self._last[1]
+    def zeta_shifts(self, betas: np.ndarray | None) -> np.ndarray:
+        """Each session's dashpot start state's shift from the start-state nuisances."""
+        out = np.zeros(len(self.sessions))
+        if betas is None:
+            return out
+        for beta, nu in zip(betas, self.nuisance, strict=True):
+            if nu.session >= 0:
+                out[nu.session] = float(beta) * nu.sigma
+        return out
+
+    def predict(self, film: Film, betas: np.ndarray | None = None) -> list[np.ndarray]:
+        """The film's predictions at the start states `betas` give (the last film's kept: a
+        Jacobian asks twice)."""
+        shifts = self.zeta_shifts(betas) + self.fixed_shifts
+        key = tuple(float(v) for v in shifts)
+        if self._last is None or self._last[0] != film or self._last[1] != key:
+            self._last = (film, key, predict(film, self.sessions, shifts))
+        return self._last[2]
+
+    def linearise_start_states(self, film: Film, betas: np.ndarray | None) -> None:
+        """Replace each start-state nuisance by a fixed linear column about its value in
+        `betas` (the least squares'): the predictions are made at that start state, the
+        nuisance becomes the departure from it (its prior mean moved by as much) with its
+        Jacobian column at (`film`, `betas`). The posterior integrates such a nuisance out
+        exactly at every draw, without a second model evaluation per draw."""
+        b = np.zeros(self.n_nuisance) if betas is None else np.asarray(betas, dtype=float)
+        base = self.predict(film, b)
+        fixed = self.zeta_shifts(b)
+        offsets = self.prior_offsets.copy()
+        out = []
+        for k, nu in enumerate(self.nuisance):
+            if nu.session < 0:
+                out.append(nu)
+                continue
+            step = b.copy()
+            step[k] += DASHPOT_STEP / nu.sigma
+            moved = self.predict(film, step)
+            cols = {j: (moved[j] - base[j]) * nu.sigma / DASHPOT_STEP
+                    for j in self.session_sets[nu.session]}
+            out.append(dataclasses.replace(nu, session=-1, columns=cols))
+            offsets[k] += b[k]
+        self.nuisance = out
+        self.fixed_shifts = self.fixed_shifts + fixed
+        self.prior_offsets = offsets
+        self._last = None
 
     def __call__(self, film: Film, betas: np.ndarray | None = None) -> np.ndarray:
         b = np.zeros(self.n_nuisance) if betas is None else np.asarray(betas, dtype=float)
-        preds = [p.copy() for p in self.predict(film)]
+        preds = [p.copy() for p in self.predict(film, b)]
         for beta, nu in zip(b, self.nuisance, strict=True):
+            if nu.session >= 0:  # in the predictions already
+                continue
+            if nu.columns is not None:
+                for j, col in nu.columns.items():
+                    preds[j] += beta * col
+                continue
             p = preds[nu.dataset]
             if nu.relative:
                 p[nu.mask] *= 1 + beta * nu.sigma
@@ -166,7 +253,7 @@ class Residuals:
         for j, (d, p, sigma) in enumerate(zip(self.sets, preds, self.sigmas(), strict=True)):
             r = self.whiten(j, (p - d.value) / sigma)
             parts.append(np.where(np.isfinite(r), r, 1e6))  # a film the model cannot solve
-        parts.append(b)
+        parts.append(b + self.prior_offsets)
         return np.concatenate(parts)
 
     @property
@@ -180,13 +267,33 @@ class Residuals:
     def nuisance_names(self) -> tuple[str, ...]:
         return tuple(nu.name for nu in self.nuisance)
 
-    def nuisance_jacobian(self, film: Film) -> np.ndarray:
-        """∂residuals/∂β (exact: an offset enters linearly, a scale times the prediction)."""
+    def nuisance_jacobian(self, film: Film, betas: np.ndarray | None = None) -> np.ndarray:
+        """∂residuals/∂β at `betas` (exact for an offset, which enters linearly, and a scale,
+        times the prediction; a start state's by a forward difference of `DASHPOT_STEP`)."""
         starts = np.cumsum([0] + [len(d) for d in self.sets])
-        preds = self.predict(film) if any(n.relative for n in self.nuisance) else None
+        b = np.zeros(self.n_nuisance) if betas is None else np.asarray(betas, dtype=float)
+        dynamic = any(n.session >= 0 for n in self.nuisance)
+        preds = self.predict(film, b) if (dynamic or any(n.relative for n in self.nuisance)) \
+            else None
         jac = np.zeros((self.n_points + self.n_nuisance, self.n_nuisance))
         sigmas = self.sigmas()
         for k, nu in enumerate(self.nuisance):
+            if nu.session >= 0 or nu.columns is not None:
+                if nu.columns is not None:
+                    cols = nu.columns
+                else:
+                    assert preds is not None
+                    base = [p.copy() for p in preds]
+                    step = b.copy()
+                    step[k] += DASHPOT_STEP / nu.sigma
+                    moved = self.predict(film, step)
+                    cols = {j: (moved[j] - base[j]) * nu.sigma / DASHPOT_STEP
+                            for j in self.session_sets[nu.session]}
+                    preds = base
+                for j, col in cols.items():
+                    jac[starts[j] : starts[j + 1], k] = self.whiten(j, col / sigmas[j])
+                jac[self.n_points + k, k] = 1.0
+                continue
             scale = preds[nu.dataset] if (nu.relative and preds is not None) else 1.0
             col = np.where(nu.mask, nu.sigma * scale / sigmas[nu.dataset], 0.0)
             jac[starts[nu.dataset] : starts[nu.dataset + 1], k] = self.whiten(nu.dataset, col)

@@ -6,12 +6,21 @@ the plant costs less per virtual second) whose `[sim] actuator` is a film drawn 
 `labrig.identify.hidden_film`; one tracking run through DC steps (the creep is seen in
 each hold) and one stepped sweep across the resonance. The bench's `[actuator]` stays the
 start film: the experiment is what a user with an unknown film would run.
+
+The virtual laser is exact unless told otherwise; `measure_hidden_film` gives it a
+calibration error drawn with the film's seed (`laser_scale_error`, spread
+`LASER_CALIBRATION`: a real laser's analog scaling is known only to its calibration), so
+that the fit's prior on the laser's scale is exercised, not merely assumed. The drawn
+error is part of the plant's truth (`HiddenFilmRun.laser_scale_error`, `[sim]
+laser_scale_error` in the bench file) and, like the film, never read by the fit.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
 from pathlib import Path
+
+import numpy as np
 
 from labrig.bench.config import load_bench, shipped_config
 from labrig.bench.instruments import open_bench
@@ -31,6 +40,9 @@ TRACK_AC_V = 100.0  # 150 V at 4.5 kV draws more than the 18 mA current limit
 MAX_AMPLITUDE_M = 2.0e-3
 SWEEP_DC_V = 3000.0
 SWEEP_AC_V = 50.0
+#: The relative σ of the virtual laser's drawn calibration error (its mm/V scaling known to
+#: 0.1 %, the calibration docs/identification.md assumes of a real laser).
+LASER_CALIBRATION = 1e-3
 
 
 @dataclass(frozen=True)
@@ -44,11 +56,22 @@ class HiddenFilmRun:
     sweep: Path
     measurement_s: float  # DAQ time of both runs
     wall_s: float
+    #: the virtual laser's calibration error (truth: it reads displacement × (1 + this))
+    laser_scale_error: float = 0.0
 
 
-def hidden_bench(folder: Path, seed: int, sample_rate_Hz: int = 20000, spread: float = 0.05
-                 ) -> tuple[Path, Path, Path, ActuatorParams]:
-    """(bench file, start film, hidden film, its values) written into `folder`."""
+def laser_scale_error(seed: int, spread: float) -> float:
+    """The virtual laser's calibration error for a seed: N(0, spread), drawn from its own
+    stream (the film's draw, `hidden_film`, is unchanged by it)."""
+    if spread == 0:
+        return 0.0
+    return float(np.random.default_rng([seed, 1]).normal(0.0, spread))
+
+
+def hidden_bench(folder: Path, seed: int, sample_rate_Hz: int = 20000, spread: float = 0.05,
+                 laser_calibration: float = 0.0) -> tuple[Path, Path, Path, ActuatorParams]:
+    """(bench file, start film, hidden film, its values) written into `folder`; with
+    `laser_calibration` > 0 the plant's laser carries `laser_scale_error(seed, …)`."""
     shipped = shipped_config("sim.toml")
     (folder / "actuators").mkdir(parents=True, exist_ok=True)
     start = folder / "actuators" / "start.toml"
@@ -60,7 +83,8 @@ def hidden_bench(folder: Path, seed: int, sample_rate_Hz: int = 20000, spread: f
         ('file = "actuators/li2021.toml"', 'file = "actuators/start.toml"'),
         ("sample_rate_Hz = 20000", f"sample_rate_Hz = {sample_rate_Hz}"),
         ("block_size = 2000", f"block_size = {sample_rate_Hz // 10}"),
-        ("[sim]\n", '[sim]\nactuator = "actuators/hidden.toml"\n'),
+        ("[sim]\n", '[sim]\nactuator = "actuators/hidden.toml"\n'
+         f"laser_scale_error = {laser_scale_error(seed, laser_calibration)!r}\n"),
     ):
         if old not in text:
             raise RuntimeError(f"configs/sim.toml no longer has {old!r}")
@@ -76,11 +100,14 @@ def measure_hidden_film(
     hold_s: float = 60.0,
     sample_rate_Hz: int = 20000,
     sweep_points: int = 31,
+    laser_calibration: float = LASER_CALIBRATION,
 ) -> HiddenFilmRun:
     """One tracking run (DC steps `LEVELS_V`, each held `hold_s`) and one sweep."""
     import time
 
-    config_path, start, hidden, truth = hidden_bench(folder, seed, sample_rate_Hz)
+    config_path, start, hidden, truth = hidden_bench(
+        folder, seed, sample_rate_Hz, laser_calibration=laser_calibration
+    )
     config = load_bench(config_path)
     began = time.perf_counter()
     track, sweep = folder / "track.h5", folder / "sweep.h5"
@@ -109,4 +136,5 @@ def measure_hidden_film(
     return HiddenFilmRun(
         folder, config_path, start, hidden, truth, track, sweep,
         t_out.duration_s + s_out.result.measurement_s, time.perf_counter() - began,
+        laser_scale_error(seed, laser_calibration),
     )
