@@ -83,10 +83,12 @@ def bench_recovery() -> list[BenchResult]:
         sets = [d for s in problem.sessions for d in s.datasets]
         scales = result.noise_scales if result.noise_scales is not None else np.ones(len(sets))
         rhos = result.noise_rhos if result.noise_rhos is not None else np.zeros(len(sets))
+        amps = result.noise_amps if result.noise_amps is not None else np.zeros(len(sets))
         noise = [
-            BenchResult(f"recovery: noise of {d.name}: scale s, within-hold rho",
-                        float(sc), f"(rho {rh:.2f})")
-            for d, sc, rh in zip(sets, scales, rhos, strict=True) if d.noise_scale
+            BenchResult(f"recovery: noise of {d.name}: white scale s; correlated part "
+                        "within a hold, amplitude and rho", float(sc),
+                        f"(correlated {am:.3g}, rho {rh:.2f})")
+            for d, sc, am, rh in zip(sets, scales, amps, rhos, strict=True) if d.noise_scale
         ]
         return [
             BenchResult("recovery: parameters identified (of 7)", sum(
@@ -162,7 +164,19 @@ def _inside_posterior(post: Posterior, name: str, truth: float) -> bool:
     return bool(lo <= truth <= hi)
 
 
+#: A folder the coverage keeps its seeds' measurements in between runs (each seed's
+#: sessions and `run.pkl`), so that a change of the fit is measured on the same data; unset,
+#: the seeds are measured into a temporary folder. The fit reads only the sessions.
+CACHE_VARIABLE = "LABRIG_IDENTIFICATION_CACHE"
+
+
 def bench_coverage() -> list[BenchResult]:
+    import os
+
+    kept = os.environ.get(CACHE_VARIABLE)
+    if kept:
+        Path(kept).mkdir(parents=True, exist_ok=True)
+        return coverage(Path(kept))
     with tempfile.TemporaryDirectory() as tmp:
         return coverage(Path(tmp))
 
@@ -189,6 +203,8 @@ def coverage(folder: Path, settings: PosteriorSettings = COVERAGE_POSTERIOR) -> 
             except RuntimeError:  # the measurement itself failed: counted, not fitted
                 failed.append(seed)
                 continue
+            with open(kept, "wb") as f:
+                pickle.dump(run, f)
         problem, result = _fit(run)
         seconds.append(result.seconds)
         truth = Film(run.truth, PLANT_DAMPING)

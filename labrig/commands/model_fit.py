@@ -146,9 +146,10 @@ def run(args: argparse.Namespace) -> int:
             f"{'converged' if posterior.converged else 'NOT converged'}, "
             f"{posterior.seconds:.0f} s")))
     for name, noise in noise_json(result, datasets(problem_set.sessions)).items():
-        if noise["scale"] != 1.0 or noise["rho"] != 0.0:
+        if noise["scale"] != 1.0 or noise["correlated"] != 0.0:
             rows.append((f"noise of {name}",
-                         f"σ × {noise['scale']:.3g}, within-hold ρ {noise['rho']:.2f}"))
+                         f"σ × {noise['scale']:.3g}, correlated {noise['correlated']:.3g} "
+                         f"within a hold (ρ {noise['rho']:.2f})"))
     rows += [
         ("χ²_red", f"{result.chi2_red:.3g} ({result.n_points} points)"),
         ("fit time", f"{result.seconds:.1f} s ({result.evaluations} model evaluations)"),

@@ -23,8 +23,9 @@ Each data set carries its own standard errors:
 - **f_r (sweep)**: the SDOF fit's `resonance_Hz` ± `resonance_stderr_Hz` at
   `fit_reference_time_s`, floored at `SWEEP_FLOOR_HZ`.
 - **Q**: one point per session: the tracker's dither Q (the mean over its bins) or the
-  sweep fit's Q, with relative floors (`TRACK_Q_FLOOR`, `SWEEP_Q_FLOOR`: the bias each
-  reads on the virtual bench, common to every bin and so not averaged down).
+  sweep fit's Q, with relative floors (`TRACK_Q_FLOOR`, `SWEEP_Q_FLOOR`: the spread of
+  the bias each reads on the virtual bench, common to every bin and so not averaged down;
+  the bias itself is in the model's prediction of the reading).
 - **static stretch**: the laser's mean over each tracking window (a least-squares fit of
   a constant plus the drive's f and 2f over the window), minus its mean at 0 V before the
   first voltage, averaged per bin; σ by batch means as for f_r, with the zero's error in
@@ -74,8 +75,11 @@ TRACK_LEVEL_HZ = 0.005  # the model's error at one voltage: −0.002 … +0.004 
 LASER_SCALE_SYSTEMATIC = 1e-3  # the laser's analog scaling (mm/V), calibrated to 0.1 %
 STRETCH_LEVEL_M = 0.5e-6  # the model's error at one voltage (the vibration's mean)
 SWEEP_FLOOR_HZ = 0.01
-TRACK_Q_FLOOR = 0.06
-SWEEP_Q_FLOOR = 0.02
+#: the Q readings' relative σ floors: the seed-to-seed spread of each estimator's bias on
+#: the virtual bench (the bias itself, 4.2 % and 0.81 % low, is modelled:
+#: `residuals.Q_READ_BIAS`, docs/decisions/0050)
+TRACK_Q_FLOOR = 0.03
+SWEEP_Q_FLOOR = 0.0007
 
 
 

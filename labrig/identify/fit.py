@@ -36,8 +36,11 @@ MAX_ROUNDS = 4
 #: Rounds of "fit the noise scales, refit the film", and when a scale counts as settled.
 SCALE_ROUNDS = 6
 SCALE_TOL = 0.01
-#: The largest |ρ| of the within-hold error (adjacent points of one level) the fit allows.
+#: The largest correlation ρ of the correlated error between adjacent bins of a hold the
+#: fit allows (1 would be an offset of the whole hold: a nuisance of its own already).
 RHO_MAX = 0.95
+#: The bounds of ln(a/σ), the correlated error's amplitude over the set's median σ.
+AMP_MIN, AMP_MAX = -7.0, 5.0
 
 
 class FitFailed(RuntimeError):
@@ -59,8 +62,11 @@ class FitResult:
     #: each data set's noise scale (its σ as fitted over its σ as stated), in
     #: `residuals.datasets(sessions)` order; 1 for a set without one
     noise_scales: np.ndarray | None = None
-    #: each data set's within-hold correlation ρ (0 for a set without one), same order
+    #: each data set's correlation ρ of its correlated error between adjacent bins of a
+    #: hold (0 for a set without one), same order
     noise_rhos: np.ndarray | None = None
+    #: each data set's correlated error's amplitude a (its unit; 0 for a set without one)
+    noise_amps: np.ndarray | None = None
 
     def identified(self, name: str) -> bool:
         return self.fisher.identified(name)
@@ -115,26 +121,29 @@ def fit_film(start: Film, free: tuple[str, ...], sessions: list[SessionData]) ->
                         "the data from this start file)")
     return FitResult(
         start, film, free, info, chi2, n, r[:n], evaluations, time.perf_counter() - began,
-        betas, residuals.scales.copy(), residuals.rhos.copy(),
+        betas, residuals.scales.copy(), residuals.rhos.copy(), residuals.amps.copy(),
     )
 
 
 def _fit_scales(
     film: Film, active: tuple[str, ...], residuals: Residuals, betas: np.ndarray
 ) -> tuple[Film, np.ndarray, int]:
-    """Each scaled data set's noise scale s and within-hold correlation ρ
-    (`noise_parameters`), alternated with the fit of the film until every s and ρ moves
-    less than `SCALE_TOL`. Sets `residuals.scales` and `residuals.rhos`."""
+    """Each scaled data set's noise model (`noise_parameters`: the white part's scale s, the
+    correlated part's amplitude a and correlation ρ), alternated with the fit of the film
+    until each moves less than `SCALE_TOL` (s and a relative to the set's σ). Sets
+    `residuals.scales`, `.amps` and `.rhos`."""
     scaled = residuals.scaled_sets()
     evaluations = 0
     if not scaled:
         return film, betas, 0
+    typical = np.array([float(np.median(d.sigma)) for d in residuals.sets])
     for _ in range(SCALE_ROUNDS):
-        old = (residuals.scales.copy(), residuals.rhos.copy())
+        old = (residuals.scales.copy(), residuals.amps.copy(), residuals.rhos.copy())
         evaluations += noise_parameters(film, active, residuals, betas)
         moved = max(
             float(np.max(np.abs(residuals.scales / old[0] - 1))),
-            float(np.max(np.abs(residuals.rhos - old[1]))),
+            float(np.max(np.abs(residuals.amps - old[1]) / typical)),
+            float(np.max(np.abs(residuals.rhos - old[2]))),
         )
         if moved < SCALE_TOL:
             break
@@ -149,53 +158,69 @@ def _fit_scales(
 def noise_parameters(
     film: Film, active: tuple[str, ...], residuals: Residuals, betas: np.ndarray
 ) -> int:
-    """Set each scaled data set's noise scale s and AR(1) correlation ρ to their restricted
-    maximum likelihood at the fit (the model linearised about it): the minimum over (s, ρ)
-    of log det C + min_δ |a + Bδ|² + log det BᵀB, with a the whitened residuals and their
-    priors' rows, B their Jacobian in the active parameters and the offsets. The last term
-    takes account of what the fit itself absorbs (the leverages), so that s and ρ are not
-    biased low by it. Returns the model evaluations spent."""
+    """Set each scaled data set's noise model to its restricted maximum likelihood at the
+    fit (the model linearised about it): the white part's scale s, the correlated part's
+    amplitude a and its correlation ρ between adjacent bins of a hold (`Residuals`), at the
+    minimum of log det C + min_δ |a + Bδ|² + log det BᵀB, with a the whitened residuals and
+    their priors' rows, B their Jacobian in the active parameters and the offsets. The last
+    term takes account of what the fit itself absorbs (the leverages), so that the noise is
+    not biased low by it. Two starts (a small, a large correlated part) guard against the
+    likelihood's second minimum, where the white part takes it all. Returns the model
+    evaluations spent."""
     from scipy.optimize import minimize
 
     scaled = list(residuals.scaled_sets())
     starts = np.cumsum([0] + [len(d) for d in residuals.sets])
-    keep = (residuals.scales.copy(), residuals.rhos.copy())
+    keep = (residuals.scales.copy(), residuals.amps.copy(), residuals.rhos.copy())
     residuals.scales = np.ones(len(residuals.sets))
+    residuals.amps = np.zeros(len(residuals.sets))
     residuals.rhos = np.zeros(len(residuals.sets))
     try:  # raw: σ-weighted, neither scaled nor whitened (the nuisance columns too)
         jac, evals = jacobian(Scaling(active, film), residuals, betas)
         raw = residuals(film, betas)
     finally:
-        residuals.scales, residuals.rhos = keep
+        residuals.scales, residuals.amps, residuals.rhos = keep
     sigma_sum = {j: float(np.sum(np.log(residuals.sets[j].sigma))) for j in scaled}
+    typical = {j: float(np.median(residuals.sets[j].sigma)) for j in scaled}
+
+    def put(u: np.ndarray) -> None:
+        for k, j in enumerate(scaled):
+            residuals.scales[j] = math.exp(u[3 * k])
+            residuals.amps[j] = typical[j] * math.exp(u[3 * k + 1])
+            residuals.rhos[j] = u[3 * k + 2]
 
     def objective(u: np.ndarray) -> float:
+        put(u)
         a, b = raw.copy(), jac.copy()
         total = 0.0
-        for k, j in enumerate(scaled):
-            sj, rho = math.exp(u[2 * k]), math.tanh(u[2 * k + 1])
+        for j in scaled:
+            sj = residuals.scales[j]
             part = slice(starts[j], starts[j + 1])
-            residuals.rhos[j] = rho
             a[part] = residuals.whiten(j, raw[part] / sj)
             b[part] = residuals.whiten(j, jac[part] / sj)
-            m = residuals._follows[j].size
             total += 2 * (starts[j + 1] - starts[j]) * math.log(sj) + 2 * sigma_sum[j]
-            total += m * math.log(1 - rho * rho)
+            total += sum(2.0 * float(np.sum(np.log(np.diag(c))))
+                         for c in residuals.hold_factors(j))
         coef = np.linalg.lstsq(b, a, rcond=None)[0]
         rest = a - b @ coef
         sign, logdet = np.linalg.slogdet(b.T @ b)
         return total + float(rest @ rest) + (logdet if sign > 0 else 1e9)
 
-    u0 = np.ravel([[math.log(residuals.scales[j]), math.atanh(residuals.rhos[j])]
-                   for j in scaled])
-    bounds = [(-7.0, 7.0), (math.atanh(-RHO_MAX), math.atanh(RHO_MAX))] * len(scaled)
+    def start(amp: float, rho: float) -> np.ndarray:
+        return np.ravel([[math.log(max(keep[0][j], 1e-3)), math.log(amp), rho]
+                         for j in scaled])
+
+    bounds = [(-7.0, 7.0), (AMP_MIN, AMP_MAX), (0.0, RHO_MAX)] * len(scaled)
+    best, value = None, math.inf
     try:
-        best = minimize(objective, u0, method="L-BFGS-B", bounds=bounds).x
+        for u0 in (start(0.1, 0.3), start(3.0, 0.7)):
+            sol = minimize(objective, u0, method="L-BFGS-B", bounds=bounds)
+            if sol.fun < value:
+                best, value = sol.x, float(sol.fun)
     finally:
-        residuals.rhos = keep[1]
-    for k, j in enumerate(scaled):
-        residuals.scales[j] = math.exp(best[2 * k])
-        residuals.rhos[j] = math.tanh(best[2 * k + 1])
+        residuals.scales, residuals.amps, residuals.rhos = keep
+    assert best is not None
+    put(best)
     return evals
 
 

@@ -121,11 +121,14 @@ def as_json(result: FitResult, models_used: dict[str, str]) -> dict[str, Any]:
 
 
 def noise_json(result: FitResult, sets: list[DataSet]) -> dict[str, dict[str, float]]:
-    """Each data set's fitted noise model: `{"scale", "rho"}` (1 and 0 where not fitted)."""
+    """Each data set's fitted noise model: `{"scale", "correlated", "rho"}`: the white
+    part's scale, the correlated part's amplitude (the data's unit) and its correlation
+    between adjacent bins of a hold (1, 0 and 0 where not fitted)."""
     scales = result.noise_scales if result.noise_scales is not None else np.ones(len(sets))
     rhos = result.noise_rhos if result.noise_rhos is not None else np.zeros(len(sets))
-    return {d.name: {"scale": float(s), "rho": float(r)}
-            for d, s, r in zip(sets, scales, rhos, strict=True)}
+    amps = result.noise_amps if result.noise_amps is not None else np.zeros(len(sets))
+    return {d.name: {"scale": float(s), "correlated": float(a), "rho": float(r)}
+            for d, s, a, r in zip(sets, scales, amps, rhos, strict=True)}
 
 
 def posterior_json(post: Posterior) -> dict[str, Any]:

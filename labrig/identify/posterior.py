@@ -1,7 +1,9 @@
 """The film's posterior by MCMC, started from the least-squares fit (docs/decisions/0044).
 
 What is sampled: x = ln(value/fitted) of every identified parameter (flat prior: the value
-log-uniform within its plausible range) and ln s of every data set's noise scale (flat),
+log-uniform within its plausible range) and ln s of every data set's noise scale (flat:
+it scales the set's whole noise, the white part and the correlated one, whose shape, its
+correlation ρ and the two parts' ratio, is held at the least squares'),
 the parameters that are not identified held at their start values, as in the least
 squares. The data sets' common errors (offsets, the laser's scale: `residuals.Nuisance`)
 enter linearly with unit Gaussian priors, so they are integrated out exactly at each
@@ -131,9 +133,11 @@ class LogPosterior:
     the common errors integrated out; with the film's predictions as the blob."""
 
     def __init__(self, result: FitResult, sessions: list[SessionData]) -> None:
-        self.residuals = Residuals(sessions, result.noise_scales, result.noise_rhos)
+        self.residuals = Residuals(sessions, result.noise_scales, result.noise_rhos,
+                                   result.noise_amps)
         self.residuals.linearise_start_states(result.film, result.betas)
         self.base_scales = self.residuals.scales.copy()
+        self.base_amps = self.residuals.amps.copy()
         self.names = tuple(n for n in result.free if result.identified(n))
         self.scaled = self.residuals.scaled_sets()
         self.scaling = Scaling(self.names, result.film)
@@ -157,10 +161,12 @@ class LogPosterior:
                 and np.all(theta < self.hi)):
             return -math.inf, blank
         res = self.residuals
-        scales = self.base_scales.copy()
-        for k, j in enumerate(self.scaled):
-            scales[j] *= math.exp(theta[len(self.names) + k])
-        res.scales = scales
+        scales, amps = self.base_scales.copy(), self.base_amps.copy()
+        for k, j in enumerate(self.scaled):  # the set's whole noise, white and correlated
+            factor = math.exp(theta[len(self.names) + k])
+            scales[j] *= factor
+            amps[j] *= factor
+        res.scales, res.amps = scales, amps
         film = self.film(theta)
         preds = res.predict(film)
         flat = np.concatenate(preds) if preds else blank
@@ -183,6 +189,7 @@ class LogPosterior:
         each ln s."""
         p = len(self.names)
         self.residuals.scales = self.base_scales.copy()
+        self.residuals.amps = self.base_amps.copy()
         betas = result.betas if result.betas is not None else np.zeros(
             self.residuals.n_nuisance)
         # a linearised start state is the departure from the least squares' (0 at it)

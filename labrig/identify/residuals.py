@@ -9,7 +9,7 @@ The cheapest adequate model per data set (the scene choice of the fit):
   drives, which hardens with amplitude: up to 0.08 Hz at 4.5 kV and 100 V AC);
 - sweep f_r: the same creep model at the fit's reference time, small-signal (the SDOF fit
   extrapolates to vanishing amplitude); harmonic balance is not needed at these drives;
-- Q: 1/(2ζ_d);
+- Q: what the estimator reads, (1 + its bias)/(2ζ_d) (`Q_READ_BIAS`);
 - static stretch: L1·(λ_eq(t) − λ_eq(0 V, at the laser's zero)) plus the vibration's mean
   shift.
 
@@ -37,7 +37,8 @@ MODEL_USED = {
     "f_track": "creep model along the voltage history, small-signal + backbone at the "
     "measured amplitude",
     "f_sweep": "creep model at the fit's reference time, small-signal",
-    "q": "1/(2 ζ_d)",
+    "q": "1/(2 ζ_d) times what the Q estimator reads of it (a sweep's SDOF fit 0.81 % low, "
+    "the dither 4.2 %)",
     "stretch": "creep model along the voltage history, static equilibrium + vibration's mean",
     "f_published": "small-signal at the fresh film (ζ = λ1p)",
 }
@@ -50,6 +51,15 @@ MODEL_USED = {
 DASHPOT_START_SIGMA = 0.01
 #: The step in ζ of the finite difference that gives the start state's Jacobian column.
 DASHPOT_STEP = 1e-4
+
+
+#: What each Q estimator reads against the plant's own Q, relative (measured on the virtual
+#: bench against its truth, Q = 10: seeds 120-149 of the identification benchmark's short
+#: experiment, disjoint from its coverage seeds): a sweep's SDOF fit reads 0.81 % low
+#: (seed-to-seed spread 0.07 %), the tracker's dither 4.2 % low (spread 3.0 %). The model
+#: predicts what the estimator reads, (1 + bias)/(2ζ_d); the spread is the readings' σ
+#: floor (`datasets.SWEEP_Q_FLOOR`, `TRACK_Q_FLOOR`). Keyed by the session's kind.
+Q_READ_BIAS = {"sweep": -0.0081, "tracking": -0.042}
 
 
 def predict(
@@ -68,7 +78,7 @@ def predict(
             d.kind != "q" for d in s.datasets
         ) else None
         for d in s.datasets:
-            out.append(_predict_one(film, along, d))
+            out.append(_predict_one(film, along, d, s.kind))
     return out
 
 
@@ -76,9 +86,12 @@ def datasets(sessions: list[SessionData]) -> list[DataSet]:
     return [d for s in sessions for d in s.datasets]
 
 
-def _predict_one(film: Film, along: FilmAlongHistory | None, d: DataSet) -> np.ndarray:
+def _predict_one(
+    film: Film, along: FilmAlongHistory | None, d: DataSet, session_kind: str = ""
+) -> np.ndarray:
     if d.kind == "q":
-        return np.full(len(d), 1.0 / (2.0 * film.damping_ratio))
+        bias = Q_READ_BIAS.get(session_kind, 0.0)
+        return np.full(len(d), (1.0 + bias) / (2.0 * film.damping_ratio))
     assert along is not None
     ex = along.expansion(d.time_s, d.phi_rms_V)
     if d.kind == "f_track":
@@ -132,19 +145,25 @@ class Residuals:
     """Weighted residuals over the data sets, then one prior residual β per correlated error
     (`Nuisance`): the sets' common errors, marginalised by the fit.
 
-    A data set's residuals are r = (prediction − data)/(s·σ), whitened for the model's
-    error within a hold (docs/decisions/0045): `scales` holds each set's noise scale s and
-    `rhos` the correlation ρ of adjacent points of one voltage level (an AR(1) error along
-    the hold), both 1 and 0 until the fit sets them (only a set with `noise_scale` gets
-    them). The whitening is Prais-Winsten's: the first point of a level as it is, each
-    next one (r_i − ρ r_{i−1})/√(1 − ρ²), so the whitened residuals are independent with
-    unit variance when the error model holds."""
+    A data set's residuals are r = (prediction − data)/(s·σ), whitened for its error
+    model (docs/decisions/0045 and 0050). A set with `noise_scale` has, besides the white
+    part s·σ (its stated σ times its noise scale s), a **correlated part** within each hold
+    (the bins of one voltage level in a row): an error of amplitude `amps` (the data's
+    unit) correlated ρ^|k| between bins k apart (`rhos`), independent between holds. That
+    is what the model's error within a hold looks like (on the virtual bench the tracked
+    f_r departs from the model in steps a few bins long, by up to 30 mHz where its stated
+    σ is 2 mHz): a white error scaled up cannot describe it, and an AR(1) of the scaled
+    white error made every point's σ as large as the steps. A hold's covariance is thus
+    C = s²·diag(σ²) + a²·R(ρ); the whitening is by its Cholesky factor, so the whitened
+    residuals are independent with unit variance when the model holds. Until the fit sets
+    them, s = 1 and a = 0 (white, as stated)."""
 
     def __init__(
         self,
         sessions: list[SessionData],
         scales: np.ndarray | None = None,
         rhos: np.ndarray | None = None,
+        amps: np.ndarray | None = None,
     ) -> None:
         self.sessions = sessions
         self.sets = datasets(sessions)
@@ -154,7 +173,10 @@ class Residuals:
         self.session_sets = [range(int(a), int(b)) for a, b in zip(first[:-1], first[1:])]
         self.scales = np.ones(len(self.sets)) if scales is None else np.asarray(scales, float)
         self.rhos = np.zeros(len(self.sets)) if rhos is None else np.asarray(rhos, float)
-        self._follows = [_follows(d) for d in self.sets]
+        self.amps = np.zeros(len(self.sets)) if amps is None else np.asarray(amps, float)
+        self._holds = [_holds(d) for d in self.sets]
+        self._factors: dict[int, tuple[tuple[float, float, float], list[np.ndarray]]] = {}
+        self._inverse: dict[int, list[np.ndarray]] = {}
         self._last: tuple[Film, tuple[float, ...], list[np.ndarray]] | None = None
         #: the start states' shifts the predictions are made at besides the nuisances' (set
         #: by `linearise_start_states`), and each nuisance's prior mean in units of its σ
@@ -162,22 +184,43 @@ class Residuals:
         self.fixed_shifts = np.zeros(len(sessions))
         self.prior_offsets = np.zeros(self.n_nuisance)
 
+    def hold_factors(self, j: int) -> list[np.ndarray]:
+        """Each hold's Cholesky factor of C/(s²) in units of the stated σ: I + a²/s² ·
+        R(ρ)/(σ_i σ_k) (kept while s, a, ρ stay)."""
+        key = (float(self.scales[j]), float(self.amps[j]), float(self.rhos[j]))
+        kept = self._factors.get(j)
+        if kept is not None and kept[0] == key:
+            return kept[1]
+        s, a, rho = key
+        sigma = self.sets[j].sigma
+        out = []
+        for idx, lag in self._holds[j]:
+            c = (a / s) ** 2 * np.power(rho, lag) / np.outer(sigma[idx], sigma[idx])
+            c[np.diag_indices_from(c)] += 1.0
+            out.append(np.linalg.cholesky(c))
+        self._factors[j] = (key, out)
+        self._inverse[j] = [np.linalg.inv(chol) for chol in out]
+        return out
+
     def whiten(self, j: int, r: np.ndarray) -> np.ndarray:
         """Data set `j`'s scaled residuals (or Jacobian columns, along axis 0) whitened."""
-        rho = float(self.rhos[j])
-        if rho == 0.0:
+        if self.amps[j] == 0.0:
             return r
+        self.hold_factors(j)  # (re)made for the present s, a, ρ
         out = np.array(r, dtype=float, copy=True)
-        k = self._follows[j]
-        out[k] = (r[k] - rho * r[k - 1]) / math.sqrt(1.0 - rho * rho)
+        for (idx, _), inverse in zip(self._holds[j], self._inverse[j], strict=True):
+            out[idx] = inverse @ r[idx]  # L⁻¹ r: small holds, a product beats a solve
         return out
 
     def log_det(self) -> float:
-        """log det of the data's covariance as weighed (Σ 2 ln(s·σ) and the AR(1) terms)."""
+        """log det of the data's covariance as weighed (Σ 2 ln(s·σ) and each hold's
+        correlated part)."""
         total = 0.0
         for j, sigma in enumerate(self.sigmas()):
             total += 2.0 * float(np.sum(np.log(sigma)))
-            total += self._follows[j].size * math.log(1.0 - float(self.rhos[j]) ** 2)
+            if self.amps[j] != 0.0:
+                for chol in self.hold_factors(j):
+                    total += 2.0 * float(np.sum(np.log(np.diag(chol))))
         return total
 
     def sigmas(self) -> list[np.ndarray]:
@@ -301,10 +344,17 @@ class Residuals:
         return jac
 
 
-def _follows(d: DataSet) -> np.ndarray:
-    """Indices of the points that follow a point of the same voltage level (in time)."""
+def _holds(d: DataSet) -> list[tuple[np.ndarray, np.ndarray]]:
+    """The holds of a data set: (indices, lags) of each run of points of one voltage level
+    in time order, with the lags |k − l| in bins (the set's median spacing) between them."""
     if len(d) < 2:
-        return np.zeros(0, dtype=int)
+        return [(np.arange(len(d)), np.zeros((len(d), len(d))))]
     levels = d.levels
     same = (levels[1:] == levels[:-1]) & (np.diff(d.time_s) > 0)
-    return np.flatnonzero(same) + 1
+    cuts = np.flatnonzero(~same) + 1
+    spacing = float(np.median(np.diff(d.time_s)[same])) if same.any() else 1.0
+    out = []
+    for idx in np.split(np.arange(len(d)), cuts):
+        t = d.time_s[idx]
+        out.append((idx, np.round(np.abs(t[:, None] - t[None, :]) / spacing)))
+    return out

@@ -50,7 +50,8 @@ def write_report(
         bands = [(p - s, p + s, p - 1.96 * s, p + 1.96 * s)
                  for p, s in zip(fitted, _prediction_sigma(result, sessions), strict=True)]
     out = [folder / "residuals.png", folder / "fig3.png", folder / "points.csv"]
-    weighed = Residuals(sessions, result.noise_scales, result.noise_rhos)
+    weighed = Residuals(sessions, result.noise_scales, result.noise_rhos,
+                     result.noise_amps)
     seen = weighed(result.film, result.betas)[: weighed.n_points]
     cuts = np.cumsum([len(d) for d in sets])[:-1]
     _residuals_figure(sets, start, np.split(seen, cuts)).savefig(out[0], dpi=120)

@@ -1,6 +1,6 @@
 """A tracked bin's σ: the standard error of its mean corrected for the rows' correlation,
 held to closed forms (white noise: σ/√n; an AR(1) record: the variance of its mean), and
-the fit's within-hold whitening held to the AR(1) covariance's own determinant."""
+the fit's within-hold whitening held to the explicit covariance's own determinant."""
 
 from __future__ import annotations
 
@@ -73,9 +73,10 @@ def test_the_sigma_is_pooled_per_voltage_level() -> None:
     assert np.median(sigma[50:]) == pytest.approx(0.05 / math.sqrt(40), rel=0.15)
 
 
-def test_the_whitening_inverts_the_ar1_covariance_of_each_hold() -> None:
-    """rᵀC⁻¹r and ln det C of the explicit AR(1) covariance (numpy's inverse and slogdet)
-    equal the whitened residuals' square sum and `Residuals.log_det`."""
+def test_the_whitening_inverts_each_holds_white_plus_correlated_covariance() -> None:
+    """rᵀC⁻¹r and ln det C of the explicit covariance, C = (s·σ)² on the diagonal plus a
+    correlated part a²·ρ^|k| within each hold (numpy's solve and slogdet), equal the
+    whitened residuals' square sum and `Residuals.log_det`."""
     actuator = load_actuator(shipped_config("sim.toml").parent / "actuators" / "li2021.toml")
     dc = np.repeat([500.0, 1500.0], 6)
     t = np.arange(12) * 2.0
@@ -84,13 +85,13 @@ def test_the_whitening_inverts_the_ar1_covariance_of_each_hold() -> None:
     d = DataSet("f_track", "s.h5", t, dc, dc, value, sigma, noise_scale=True)
     res = Residuals([SessionData(Path("s.h5"), "tracking", actuator,
                                  History(t, dc, None), (d,))],
-                    scales=np.array([1.7]), rhos=np.array([0.55]))
+                    scales=np.array([1.7]), rhos=np.array([0.55]), amps=np.array([0.006]))
     r = value / (1.7 * sigma)
     w = res.whiten(0, r)
     corr = np.zeros((12, 12))
     for block in (slice(0, 6), slice(6, 12)):
         idx = np.arange(12)[block]
         corr[np.ix_(idx, idx)] = 0.55 ** np.abs(np.subtract.outer(idx, idx))
-    cov = np.outer(1.7 * sigma, 1.7 * sigma) * corr
+    cov = np.diag((1.7 * sigma) ** 2) + 0.006**2 * corr
     assert float(w @ w) == pytest.approx(float(value @ np.linalg.solve(cov, value)), rel=1e-10)
     assert res.log_det() == pytest.approx(np.linalg.slogdet(cov)[1], rel=1e-10)
