@@ -14,8 +14,10 @@ Every figure is held to the plant's own film: a seeded draw about the paper's va
 - coverage: over 20 seeds of the short experiment (5 kS/s, 15 s holds), per parameter, how
   often the least squares' 68 % interval (±1σ) and the posterior's (16-84 %) hold the
   truth (target 55-80 % for both) and how often ±2.5σ does. The posterior per seed is
-  a chain of an eighth of the default's evaluations (`COVERAGE_POSTERIOR`) on 2 processes. Takes about
-  45 min on the shared machine (a load of 30); the recovery about 8 min.
+  a chain of an eighth of the default's evaluations (`COVERAGE_POSTERIOR`) on 2 processes.
+  With `LABRIG_IDENTIFICATION_CACHE=DIR` the seeds' measurements are kept in DIR and
+  reused by the next run (the fit reads only their sessions), so a change of the fit is
+  measured on the same data.
 """
 
 from __future__ import annotations

@@ -22,7 +22,7 @@ the creep along the history.
 from __future__ import annotations
 
 import dataclasses
-import math
+import itertools
 from dataclasses import dataclass
 
 import numpy as np
@@ -174,7 +174,7 @@ class Residuals:
             self.set_level_sigmas(level_sigmas)
         first = np.cumsum([0] + [len(s.datasets) for s in sessions])
         #: each session's data set indices (the sets a start state moves)
-        self.session_sets = [range(int(a), int(b)) for a, b in zip(first[:-1], first[1:])]
+        self.session_sets = [range(int(a), int(b)) for a, b in itertools.pairwise(first)]
         self.scales = np.ones(len(self.sets)) if scales is None else np.asarray(scales, float)
         self.rhos = np.zeros(len(self.sets)) if rhos is None else np.asarray(rhos, float)
         self.amps = np.zeros(len(self.sets)) if amps is None else np.asarray(amps, float)

@@ -427,3 +427,17 @@ def test_a_dimmed_laser_halves_the_signal_not_the_physics() -> None:
     dim = lock_in(bench.drive(230.0, 50.0, 1.0)[0], 230.0)
     assert abs(dim) / abs(bright) == pytest.approx(0.5, rel=1e-3)
     assert np.angle(dim / bright) == pytest.approx(0.0, abs=1e-3)
+
+
+def test_a_laser_calibration_error_scales_the_reading_not_the_physics() -> None:
+    """The plant's laser reads the displacement × (1 + laser_scale_error): at a DC bias,
+    noise off, the reading over the exact laser's is 1.002 (the oracle: the configured
+    error; the same ratio for both runs only if the film's stretch is unchanged)."""
+    readings = []
+    for error in (0.0, 0.002):
+        bench = Bench(replace(QUIET, dashpot_creep=False, laser_scale_error=error), 2150.0)
+        out = bench.drive(230.0, 0.0, 0.3)
+        readings.append(float(np.mean(laser_m(bench.plant.config, out))))
+    assert readings[1] / readings[0] == pytest.approx(1.002, rel=1e-6)
+    with pytest.raises(ValueError, match="laser_scale_error"):
+        PlantConfig(laser_scale_error=0.7)

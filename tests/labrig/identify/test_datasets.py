@@ -95,3 +95,55 @@ def test_the_whitening_inverts_each_holds_white_plus_correlated_covariance() -> 
     cov = np.diag((1.7 * sigma) ** 2) + 0.006**2 * corr
     assert float(w @ w) == pytest.approx(float(value @ np.linalg.solve(cov, value)), rel=1e-10)
     assert res.log_det() == pytest.approx(np.linalg.slogdet(cov)[1], rel=1e-10)
+
+
+def test_the_model_predicts_what_each_q_estimator_reads() -> None:
+    """A Q reading is predicted as (1 + the estimator's bias)/(2ζ_d): the constants measured
+    against the virtual plant's own Q (docs/decisions/0050), by session kind."""
+    from labrig.identify.parameters import Film
+    from labrig.identify.residuals import Q_READ_BIAS, predict
+
+    actuator = load_actuator(shipped_config("sim.toml").parent / "actuators" / "li2021.toml")
+    one = np.array([0.0])
+    q = DataSet("q", "s.h5", one, one, one, np.array([9.9]), np.array([0.1]))
+    film = Film(actuator, 0.05)
+    for kind in ("sweep", "tracking"):
+        session = SessionData(Path("s.h5"), kind, actuator, History(one, one, None), (q,))
+        (pred,) = predict(film, [session])
+        assert pred[0] == pytest.approx(10.0 * (1 + Q_READ_BIAS[kind]), rel=1e-12)
+
+
+def test_a_start_state_nuisance_is_the_session_recorded_from_that_state() -> None:
+    """The dashpot start state's nuisance β moves a tracking session's predictions exactly
+    as the session's history started at ζ0 + β·σ would (the creep model run from that
+    state directly); its linearised column (the posterior's) agrees to first order."""
+    import dataclasses
+
+    from labrig.identify.parameters import Film
+    from labrig.identify.residuals import DASHPOT_START_SIGMA, predict
+
+    actuator = load_actuator(shipped_config("sim.toml").parent / "actuators" / "li2021.toml")
+    t = np.arange(0.05, 30.0, 0.1)
+    phi = np.where(t < 15.0, 1500.0, 3000.0)
+    times = np.arange(1.0, 30.0, 2.0)
+    dc = np.where(times < 15.0, 1500.0, 3000.0)
+    f = DataSet("f_track", "s.h5", times, dc, dc, np.full(times.size, 240.0),
+                np.full(times.size, 0.003), np.zeros(times.size), noise_scale=True)
+    session = SessionData(Path("s.h5"), "tracking", actuator, History(t, phi, None), (f,))
+    film = Film(actuator, 0.05)
+    res = Residuals([session])
+    (k,) = [i for i, nu in enumerate(res.nuisance) if nu.session == 0]
+    betas = np.zeros(res.n_nuisance)
+    betas[k] = 0.3
+    moved = res.predict(film, betas)[0]
+    started = dataclasses.replace(session, history=dataclasses.replace(
+        session.history, zeta0=actuator.lambda1_pre + 0.3 * DASHPOT_START_SIGMA))
+    assert np.allclose(moved, predict(film, [started])[0], rtol=0, atol=1e-12)
+    assert np.ptp(moved - res.predict(film)[0]) > 1e-3  # it does move them
+    linear = Residuals([session])
+    linear.linearise_start_states(film, np.zeros(res.n_nuisance))
+    step = np.zeros(res.n_nuisance)
+    step[k] = 0.01
+    exact = res(film, step)[: res.n_points] - res(film)[: res.n_points]
+    approx = linear(film, step)[: res.n_points] - linear(film)[: res.n_points]
+    assert np.allclose(approx, exact, rtol=0.02, atol=1e-6)
