@@ -14,7 +14,7 @@ Every figure is held to the plant's own film: a seeded draw about the paper's va
 - coverage: over 20 seeds of the short experiment (5 kS/s, 15 s holds), per parameter, how
   often the least squares' 68 % interval (±1σ) and the posterior's (16-84 %) hold the
   truth (target 55-80 % for both) and how often ±2.5σ does. The posterior per seed is
-  a chain of an eighth of the default's evaluations (`COVERAGE_POSTERIOR`) on 2 processes.
+  a chain of a fifth of the default's evaluations (`COVERAGE_POSTERIOR`) on 2 processes.
   With `LABRIG_IDENTIFICATION_CACHE=DIR` the seeds' measurements are kept in DIR and
   reused by the next run (the fit reads only their sessions), so a change of the fit is
   measured on the same data.
@@ -44,9 +44,9 @@ UNMEASURED_V = (1000.0, 2000.0, 4000.0)
 PLANT_DAMPING = 0.05  # configs/sim.toml's [sim] damping_ratio
 COVERAGE_SEEDS = range(100, 120)
 POSTERIOR = PosteriorSettings(processes=2)
-#: The coverage's chains: an eighth of the default's evaluations, so that 20 seeds fit the
+#: The coverage's chains: a fifth of the default's evaluations, so that 20 seeds fit the
 #: shared machine's hour; their autocorrelation time is reported beside them.
-COVERAGE_POSTERIOR = PosteriorSettings(walkers=18, steps=40, burn=10, processes=2)
+COVERAGE_POSTERIOR = PosteriorSettings(walkers=18, steps=75, burn=15, processes=2)
 
 
 def _fit(run: HiddenFilmRun) -> tuple[FitProblem, FitResult]:

@@ -41,9 +41,6 @@ SCALE_TOL = 0.01
 RHO_MAX = 0.95
 #: The bounds of ln(a/σ), the correlated error's amplitude over the set's median σ.
 AMP_MIN, AMP_MAX = -7.0, 5.0
-#: The bounds of ln(σ_level/stated), a set's level offsets' σ over the one its data set
-#: states (`DataSet.level_systematic`, the prior's width before this fit).
-LEVEL_MIN, LEVEL_MAX = -7.0, 2.0
 
 
 class FitFailed(RuntimeError):
@@ -70,8 +67,6 @@ class FitResult:
     noise_rhos: np.ndarray | None = None
     #: each data set's correlated error's amplitude a (its unit; 0 for a set without one)
     noise_amps: np.ndarray | None = None
-    #: each data set's σ of its voltage levels' offsets as fitted (0 for a set without)
-    level_sigmas: np.ndarray | None = None
 
     def identified(self, name: str) -> bool:
         return self.fisher.identified(name)
@@ -127,7 +122,6 @@ def fit_film(start: Film, free: tuple[str, ...], sessions: list[SessionData]) ->
     return FitResult(
         start, film, free, info, chi2, n, r[:n], evaluations, time.perf_counter() - began,
         betas, residuals.scales.copy(), residuals.rhos.copy(), residuals.amps.copy(),
-        residuals.level_sigmas,
     )
 
 
@@ -144,12 +138,10 @@ def _fit_scales(
         return film, betas, 0
     typical = np.array([float(np.median(d.sigma)) for d in residuals.sets])
     for _ in range(SCALE_ROUNDS):
-        old = (residuals.scales.copy(), residuals.amps.copy(), residuals.rhos.copy(),
-               residuals.level_sigmas)
+        old = (residuals.scales.copy(), residuals.amps.copy(), residuals.rhos.copy())
         evaluations += noise_parameters(film, active, residuals, betas)
         moved = max(
             float(np.max(np.abs(residuals.scales / old[0] - 1))),
-            float(np.max(np.abs(residuals.level_sigmas - old[3]) / np.maximum(old[3], 1e-300))),
             float(np.max(np.abs(residuals.amps - old[1]) / typical)),
             float(np.max(np.abs(residuals.rhos - old[2]))),
         )
@@ -168,67 +160,44 @@ def noise_parameters(
 ) -> int:
     """Set each scaled data set's noise model to its restricted maximum likelihood at the
     fit (the model linearised about it): the white part's scale s, the correlated part's
-    amplitude a and its correlation ρ between adjacent bins of a hold (`Residuals`), and
-    the σ of its voltage levels' offsets (the model's error at one voltage, a variance
-    component like the others: docs/decisions/0050), at the minimum of log det C +
-    min_δ |a + Bδ|² + log det BᵀB, with a the whitened residuals and their priors' rows, B
-    their Jacobian in the active parameters and the offsets. The last term takes account
-    of what the fit itself absorbs (the leverages), so that the noise is not biased low by
-    it. Two starts (a small, a large correlated part) guard against the likelihood's second
-    minimum, where the white part takes it all. Returns the model evaluations spent."""
+    amplitude a and its correlation ρ between adjacent bins of a hold (`Residuals`), at the
+    minimum of log det C + min_δ |a + Bδ|² + log det BᵀB, with a the whitened residuals and
+    their priors' rows, B their Jacobian in the active parameters and the offsets. The last
+    term takes account of what the fit itself absorbs (the leverages), so that the noise is
+    not biased low by it. Two starts (a small, a large correlated part) guard against the
+    likelihood's second minimum, where the white part takes it all. Returns the model
+    evaluations spent."""
     from scipy.optimize import minimize
 
     scaled = list(residuals.scaled_sets())
     starts = np.cumsum([0] + [len(d) for d in residuals.sets])
     keep = (residuals.scales.copy(), residuals.amps.copy(), residuals.rhos.copy())
-    stated = np.array([d.level_systematic for d in residuals.sets])
-    level_now = residuals.level_sigmas
-    p = len(active)
-    levels = [k for k, nu in enumerate(residuals.nuisance) if nu.level]
-    b_stated = np.asarray(betas, dtype=float).copy()  # the level offsets in the stated σ
-    for k in levels:
-        j = residuals.nuisance[k].dataset
-        b_stated[k] *= level_now[j] / stated[j]
     residuals.scales = np.ones(len(residuals.sets))
     residuals.amps = np.zeros(len(residuals.sets))
     residuals.rhos = np.zeros(len(residuals.sets))
-    residuals.set_level_sigmas(stated)
     try:  # raw: σ-weighted, neither scaled nor whitened (the nuisance columns too)
-        jac, evals = jacobian(Scaling(active, film), residuals, b_stated)
-        raw = residuals(film, b_stated)
+        jac, evals = jacobian(Scaling(active, film), residuals, betas)
+        raw = residuals(film, betas)
     finally:
         residuals.scales, residuals.amps, residuals.rhos = keep
-        residuals.set_level_sigmas(level_now)
-    n = residuals.n_points
-    #: each scaled set's level-offset columns in `jac`
-    level_cols = {j: [p + k for k in levels if residuals.nuisance[k].dataset == j]
-                  for j in scaled}
     sigma_sum = {j: float(np.sum(np.log(residuals.sets[j].sigma))) for j in scaled}
     typical = {j: float(np.median(residuals.sets[j].sigma)) for j in scaled}
-    per = 4  # ln s, ln(a/σ), ρ, ln(σ_level/stated)
 
-    def put(u: np.ndarray) -> np.ndarray:
-        factors = np.ones(len(residuals.sets))
+    def put(u: np.ndarray) -> None:
         for k, j in enumerate(scaled):
-            residuals.scales[j] = math.exp(u[per * k])
-            residuals.amps[j] = typical[j] * math.exp(u[per * k + 1])
-            residuals.rhos[j] = u[per * k + 2]
-            factors[j] = math.exp(u[per * k + 3])
-        return factors
+            residuals.scales[j] = math.exp(u[3 * k])
+            residuals.amps[j] = typical[j] * math.exp(u[3 * k + 1])
+            residuals.rhos[j] = u[3 * k + 2]
 
     def objective(u: np.ndarray) -> float:
-        factors = put(u)
+        put(u)
         a, b = raw.copy(), jac.copy()
         total = 0.0
         for j in scaled:
-            cols = level_cols[j]
-            if cols:  # a level's offset β·σ_level: its data rows scale with σ_level
-                b[:n, cols] *= factors[j]
-                a[n + np.array(cols) - p] /= factors[j]  # the same offset, in its new σ
             sj = residuals.scales[j]
             part = slice(starts[j], starts[j + 1])
             a[part] = residuals.whiten(j, raw[part] / sj)
-            b[part] = residuals.whiten(j, b[part] / sj)
+            b[part] = residuals.whiten(j, jac[part] / sj)
             total += 2 * (starts[j + 1] - starts[j]) * math.log(sj) + 2 * sigma_sum[j]
             total += sum(2.0 * float(np.sum(np.log(np.diag(c))))
                          for c in residuals.hold_factors(j))
@@ -238,14 +207,10 @@ def noise_parameters(
         return total + float(rest @ rest) + (logdet if sign > 0 else 1e9)
 
     def start(amp: float, rho: float) -> np.ndarray:
-        return np.ravel([[math.log(max(keep[0][j], 1e-3)), math.log(amp), rho,
-                          math.log(level_now[j] / stated[j]) if stated[j] > 0 else 0.0]
+        return np.ravel([[math.log(max(keep[0][j], 1e-3)), math.log(amp), rho]
                          for j in scaled])
 
-    bounds = []
-    for j in scaled:
-        fixed = (0.0, 0.0) if stated[j] == 0 else (LEVEL_MIN, LEVEL_MAX)
-        bounds += [(-7.0, 7.0), (AMP_MIN, AMP_MAX), (0.0, RHO_MAX), fixed]
+    bounds = [(-7.0, 7.0), (AMP_MIN, AMP_MAX), (0.0, RHO_MAX)] * len(scaled)
     best, value = None, math.inf
     try:
         for u0 in (start(0.1, 0.3), start(3.0, 0.7)):
@@ -255,8 +220,7 @@ def noise_parameters(
     finally:
         residuals.scales, residuals.amps, residuals.rhos = keep
     assert best is not None
-    factors = put(best)
-    residuals.set_level_sigmas(np.where(stated > 0, stated * factors, 0.0))
+    put(best)
     return evals
 
 

@@ -134,7 +134,7 @@ class LogPosterior:
 
     def __init__(self, result: FitResult, sessions: list[SessionData]) -> None:
         self.residuals = Residuals(sessions, result.noise_scales, result.noise_rhos,
-                                   result.noise_amps, result.level_sigmas)
+                                   result.noise_amps)
         self.residuals.linearise_start_states(result.film, result.betas)
         self.base_scales = self.residuals.scales.copy()
         self.base_amps = self.residuals.amps.copy()

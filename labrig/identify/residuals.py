@@ -119,7 +119,6 @@ class Nuisance:
     name: str
     session: int = -1
     columns: dict[int, np.ndarray] | None = None
-    level: bool = False  # an offset of one voltage level's points (its σ fitted: 0050)
 
 
 def nuisances(sets: list[DataSet], sessions: list[SessionData] | None = None) -> list[Nuisance]:
@@ -134,7 +133,7 @@ def nuisances(sets: list[DataSet], sessions: list[SessionData] | None = None) ->
         if d.level_systematic > 0:
             for level in np.unique(d.levels):
                 out.append(Nuisance(j, d.levels == level, d.level_systematic, False,
-                                    f"offset of {d.name} at {level * 100} V", level=True))
+                                    f"offset of {d.name} at {level * 100} V"))
     for i, s in enumerate(sessions or []):
         if s.kind == "tracking" and any(d.noise_scale and len(d) > 1 for d in s.datasets):
             out.append(Nuisance(-1, np.zeros(0, bool), DASHPOT_START_SIGMA, False,
@@ -165,13 +164,10 @@ class Residuals:
         scales: np.ndarray | None = None,
         rhos: np.ndarray | None = None,
         amps: np.ndarray | None = None,
-        level_sigmas: np.ndarray | None = None,
     ) -> None:
         self.sessions = sessions
         self.sets = datasets(sessions)
         self.nuisance = nuisances(self.sets, sessions)
-        if level_sigmas is not None:
-            self.set_level_sigmas(level_sigmas)
         first = np.cumsum([0] + [len(s.datasets) for s in sessions])
         #: each session's data set indices (the sets a start state moves)
         self.session_sets = [range(int(a), int(b)) for a, b in itertools.pairwise(first)]
@@ -187,21 +183,6 @@ class Residuals:
         #: (its prior residual is β + offset; 0 but for a linearised start state)
         self.fixed_shifts = np.zeros(len(sessions))
         self.prior_offsets = np.zeros(self.n_nuisance)
-
-    @property
-    def level_sigmas(self) -> np.ndarray:
-        """Each data set's σ of its voltage levels' offsets (0 for a set without them)."""
-        out = np.zeros(len(self.sets))
-        for nu in self.nuisance:
-            if nu.level:
-                out[nu.dataset] = nu.sigma
-        return out
-
-    def set_level_sigmas(self, sigmas: np.ndarray) -> None:
-        """Set the σ of each data set's level offsets (a set without them is left so)."""
-        self.nuisance = [dataclasses.replace(nu, sigma=float(sigmas[nu.dataset]))
-                         if nu.level else nu for nu in self.nuisance]
-        self._last = None
 
     def hold_factors(self, j: int) -> list[np.ndarray]:
         """Each hold's Cholesky factor of C/(s²) in units of the stated σ: I + a²/s² ·

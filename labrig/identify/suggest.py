@@ -96,7 +96,7 @@ def suggestions(result: FitResult, sessions: list[SessionData]) -> dict[str, str
     if not missing:
         return {}
     data = Residuals(sessions, result.noise_scales, result.noise_rhos,
-                     result.noise_amps, result.level_sigmas)
+                     result.noise_amps)
     scaling = Scaling(result.free, result.film)
     betas = result.betas if result.betas is not None else np.zeros(data.n_nuisance)
     data_jac, _ = jacobian(scaling, data, betas)

@@ -51,7 +51,7 @@ def write_report(
                  for p, s in zip(fitted, _prediction_sigma(result, sessions), strict=True)]
     out = [folder / "residuals.png", folder / "fig3.png", folder / "points.csv"]
     weighed = Residuals(sessions, result.noise_scales, result.noise_rhos,
-                     result.noise_amps, result.level_sigmas)
+                     result.noise_amps)
     seen = weighed(result.film, result.betas)[: weighed.n_points]
     cuts = np.cumsum([len(d) for d in sets])[:-1]
     _residuals_figure(sets, start, np.split(seen, cuts)).savefig(out[0], dpi=120)
