@@ -75,11 +75,12 @@ TRACK_LEVEL_HZ = 0.005  # the model's error at one voltage: −0.002 … +0.004 
 LASER_SCALE_SYSTEMATIC = 1e-3  # the laser's analog scaling (mm/V), calibrated to 0.1 %
 STRETCH_LEVEL_M = 0.5e-6  # the model's error at one voltage (the vibration's mean)
 SWEEP_FLOOR_HZ = 0.01
-#: the Q readings' relative σ floors: the seed-to-seed spread of each estimator's bias on
-#: the virtual bench (the bias itself, 4.2 % and 0.81 % low, is modelled:
-#: `residuals.Q_READ_BIAS`, docs/decisions/0050)
+#: the Q readings' relative σ floors: the spread of each estimator's bias on the virtual
+#: bench (the bias itself, 4.2 % and 0.9 % low, is modelled: `residuals.Q_READ_BIAS`,
+#: docs/decisions/0050): the dither's over seeds; the sweep's over seeds (0.07 %) and over
+#: the two experiment designs measured (0.81 % and 1.00 % low)
 TRACK_Q_FLOOR = 0.03
-SWEEP_Q_FLOOR = 0.0007
+SWEEP_Q_FLOOR = 0.0015
 
 
 

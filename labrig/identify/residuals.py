@@ -37,7 +37,7 @@ MODEL_USED = {
     "f_track": "creep model along the voltage history, small-signal + backbone at the "
     "measured amplitude",
     "f_sweep": "creep model at the fit's reference time, small-signal",
-    "q": "1/(2 ζ_d) times what the Q estimator reads of it (a sweep's SDOF fit 0.81 % low, "
+    "q": "1/(2 ζ_d) times what the Q estimator reads of it (a sweep's SDOF fit 0.9 % low, "
     "the dither 4.2 %)",
     "stretch": "creep model along the voltage history, static equilibrium + vibration's mean",
     "f_published": "small-signal at the fresh film (ζ = λ1p)",
@@ -54,12 +54,14 @@ DASHPOT_STEP = 1e-4
 
 
 #: What each Q estimator reads against the plant's own Q, relative (measured on the virtual
-#: bench against its truth, Q = 10: seeds 120-149 of the identification benchmark's short
-#: experiment, disjoint from its coverage seeds): a sweep's SDOF fit reads 0.81 % low
-#: (seed-to-seed spread 0.07 %), the tracker's dither 4.2 % low (spread 3.0 %). The model
-#: predicts what the estimator reads, (1 + bias)/(2ζ_d); the spread is the readings' σ
-#: floor (`datasets.SWEEP_Q_FLOOR`, `TRACK_Q_FLOOR`). Keyed by the session's kind.
-Q_READ_BIAS = {"sweep": -0.0081, "tracking": -0.042}
+#: bench against its truth, Q = 10, docs/decisions/0050): a sweep's SDOF fit reads 0.81 %
+#: low in the identification benchmark's short experiment (seeds 120-149, disjoint from its
+#: coverage seeds; seed-to-seed spread 0.07 %) and 1.00 % low in its recovery run (31
+#: points at 20 kS/s): 0.9 %, the design's share in the σ floor; the tracker's dither reads
+#: 4.2 % low (spread 3.0 %; 0.9 % in the recovery run). The model predicts what the
+#: estimator reads, (1 + bias)/(2ζ_d); the spread is the readings' σ floor
+#: (`datasets.SWEEP_Q_FLOOR`, `TRACK_Q_FLOOR`). Keyed by the session's kind.
+Q_READ_BIAS = {"sweep": -0.009, "tracking": -0.042}
 
 
 def predict(
