@@ -5,13 +5,14 @@ minimises the weighted residuals over x = ln(value/start). At the optimum the Fi
 information says which parameters the data determine (labrig.identify.identifiability);
 those that are not determined are put back to their start values and the rest refitted,
 until the set is stable. A data set of many points whose σ come from its own scatter
-(`DataSet.noise_scale`) has a noise scale s and a within-hold correlation ρ fitted with
-the film (docs/decisions/0045): its σ are multiplied by s and its residuals whitened for
-an AR(1) error along each hold (`Residuals`), s and ρ at their restricted maximum
-likelihood (`noise_parameters`), alternated with the fit until they move less than
-`SCALE_TOL`. σ are then the Fisher σ, scaled by √χ²_red where χ²_red > 1 (what the
-one-point sets, which have no scale, say against the rest); a parameter not identified
-has none.
+(`DataSet.noise_scale`) has a noise model fitted with the film (docs/decisions/0045 and
+0050): a white part, its σ × a noise scale s, and a correlated part within each hold of
+amplitude a and correlation ρ between adjacent bins; its residuals are whitened for them
+(`Residuals`), s, a and ρ at their restricted maximum likelihood (`noise_parameters`),
+alternated with the fit until they move less than `SCALE_TOL`. Each tracking session's
+dashpot start state is a nuisance fitted with the film's offsets (`residuals.Nuisance`).
+σ are then the Fisher σ, scaled by √χ²_red where χ²_red > 1 (what the one-point sets,
+which have no scale, say against the rest); a parameter not identified has none.
 """
 
 from __future__ import annotations

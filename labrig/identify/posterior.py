@@ -8,8 +8,11 @@ the parameters that are not identified held at their start values, as in the lea
 squares. The data sets' common errors (offsets, the laser's scale: `residuals.Nuisance`)
 enter linearly with unit Gaussian priors, so they are integrated out exactly at each
 point rather than sampled: with r the whitened residuals at β = 0 and A their Jacobian in
-β, −2 ln L = rᵀr − bᵀM⁻¹b + ln det M + ln det C, M = I + AᵀA, b = Aᵀr, C the data's
-covariance (its σ, noise scales and within-hold correlation). That keeps the chain at
+β, −2 ln L = rᵀr + oᵀo − bᵀM⁻¹b + ln det M + ln det C, M = I + AᵀA, b = Aᵀr + o, C the
+data's covariance (its σ, noise scales and correlated parts), o the priors' means (0 but
+for a tracking session's dashpot start state, which enters through the creep model and is
+linearised about the least squares' value: `Residuals.linearise_start_states`, decision
+0050). That keeps the chain at
 seven to nine dimensions instead of twenty.
 
 The sampler is emcee's ensemble with two moves: an independence Metropolis-Hastings
