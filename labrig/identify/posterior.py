@@ -1,13 +1,18 @@
 """The film's posterior by MCMC, started from the least-squares fit (docs/decisions/0044).
 
 What is sampled: x = ln(value/fitted) of every identified parameter (flat prior: the value
-log-uniform within its plausible range) and ln s of every data set's noise scale (flat),
+log-uniform within its plausible range) and ln s of every data set's noise scale (flat:
+it scales the set's whole noise, the white part and the correlated one, whose shape, its
+correlation ρ and the two parts' ratio, is held at the least squares'),
 the parameters that are not identified held at their start values, as in the least
 squares. The data sets' common errors (offsets, the laser's scale: `residuals.Nuisance`)
 enter linearly with unit Gaussian priors, so they are integrated out exactly at each
 point rather than sampled: with r the whitened residuals at β = 0 and A their Jacobian in
-β, −2 ln L = rᵀr − bᵀM⁻¹b + ln det M + ln det C, M = I + AᵀA, b = Aᵀr, C the data's
-covariance (its σ, noise scales and within-hold correlation). That keeps the chain at
+β, −2 ln L = rᵀr + oᵀo − bᵀM⁻¹b + ln det M + ln det C, M = I + AᵀA, b = Aᵀr + o, C the
+data's covariance (its σ, noise scales and correlated parts), o the priors' means (0 but
+for a tracking session's dashpot start state, which enters through the creep model and is
+linearised about the least squares' value: `Residuals.linearise_start_states`, decision
+0050). That keeps the chain at
 seven to nine dimensions instead of twenty.
 
 The sampler is emcee's ensemble with two moves: an independence Metropolis-Hastings
@@ -133,8 +138,11 @@ class LogPosterior:
     the common errors integrated out; with the film's predictions as the blob."""
 
     def __init__(self, result: FitResult, sessions: list[SessionData]) -> None:
-        self.residuals = Residuals(sessions, result.noise_scales, result.noise_rhos)
+        self.residuals = Residuals(sessions, result.noise_scales, result.noise_rhos,
+                                   result.noise_amps)
+        self.residuals.linearise_start_states(result.film, result.betas)
         self.base_scales = self.residuals.scales.copy()
+        self.base_amps = self.residuals.amps.copy()
         self.names = tuple(n for n in result.free if result.identified(n))
         self.scaled = self.residuals.scaled_sets()
         self.scaling = Scaling(self.names, result.film)
@@ -158,22 +166,25 @@ class LogPosterior:
                 and np.all(theta < self.hi)):
             return -math.inf, blank
         res = self.residuals
-        scales = self.base_scales.copy()
-        for k, j in enumerate(self.scaled):
-            scales[j] *= math.exp(theta[len(self.names) + k])
-        res.scales = scales
+        scales, amps = self.base_scales.copy(), self.base_amps.copy()
+        for k, j in enumerate(self.scaled):  # the set's whole noise, white and correlated
+            factor = math.exp(theta[len(self.names) + k])
+            scales[j] *= factor
+            amps[j] *= factor
+        res.scales, res.amps = scales, amps
         film = self.film(theta)
         preds = res.predict(film)
         flat = np.concatenate(preds) if preds else blank
         if not np.all(np.isfinite(flat)):
             return -math.inf, blank
-        r = res(film)[: self.n]
+        full = res(film)
+        r, o = full[: self.n], full[self.n :]  # o: the priors' rows at β = 0 (their means)
         a = res.nuisance_jacobian(film)[: self.n]
         m = np.eye(a.shape[1]) + a.T @ a
-        b = a.T @ r
+        b = a.T @ r + o
         chol = np.linalg.cholesky(m)
         z = np.linalg.solve(chol, b)
-        chi = float(r @ r - z @ z)
+        chi = float(r @ r + o @ o - z @ z)
         log_det_m = 2.0 * float(np.sum(np.log(np.diag(chol))))
         return -0.5 * (chi + log_det_m + res.log_det()), flat
 
@@ -183,9 +194,11 @@ class LogPosterior:
         each ln s."""
         p = len(self.names)
         self.residuals.scales = self.base_scales.copy()
+        self.residuals.amps = self.base_amps.copy()
         betas = result.betas if result.betas is not None else np.zeros(
             self.residuals.n_nuisance)
-        jac, _ = jacobian(self.scaling, self.residuals, betas)
+        # a linearised start state is the departure from the least squares' (0 at it)
+        jac, _ = jacobian(self.scaling, self.residuals, betas - self.residuals.prior_offsets)
         info = jac.T @ jac
         marginal = info[:p, :p] - info[:p, p:] @ np.linalg.solve(info[p:, p:], info[p:, :p])
         cov = np.zeros((self.ndim, self.ndim))

@@ -9,17 +9,23 @@ The cheapest adequate model per data set (the scene choice of the fit):
   drives, which hardens with amplitude: up to 0.08 Hz at 4.5 kV and 100 V AC);
 - sweep f_r: the same creep model at the fit's reference time, small-signal (the SDOF fit
   extrapolates to vanishing amplitude); harmonic balance is not needed at these drives;
-- Q: 1/(2ζ_d);
+- Q: what the estimator reads, (1 + its bias)/(2ζ_d) (`Q_READ_BIAS`);
 - static stretch: L1·(λ_eq(t) − λ_eq(0 V, at the laser's zero)) plus the vibration's mean
   shift;
 - a sweep's response curve and capacitance: the linear response along the history, small
   signal or about the backbone at the measured amplitude, whichever is adequate
   (`labrig.identify.linear_curves`, chosen per set by `labrig.identify.sweep_curves`).
+
+The film's dashpot state at the start of a tracking session is not known exactly (the
+film crept before it, at rest or in an earlier session): it is a nuisance of its own
+(`DASHPOT_START_SIGMA`, docs/decisions/0050), which enters the model nonlinearly, through
+the creep along the history.
 """
 
 from __future__ import annotations
 
-import math
+import dataclasses
+import itertools
 from dataclasses import dataclass
 
 import numpy as np
@@ -35,7 +41,8 @@ MODEL_USED = {
     "f_track": "creep model along the voltage history, small-signal + backbone at the "
     "measured amplitude",
     "f_sweep": "creep model at the fit's reference time, small-signal",
-    "q": "1/(2 ζ_d)",
+    "q": "1/(2 ζ_d) times what the Q estimator reads of it (a sweep's SDOF fit 0.9 % low, "
+    "the dither 4.2 %)",
     "stretch": "creep model along the voltage history, static equilibrium + vibration's mean",
     "f_published": "small-signal at the fresh film (ζ = λ1p)",
     "curve": "linear response along the voltage history (the set says which)",
@@ -54,16 +61,43 @@ def models_used(sets: list[DataSet]) -> dict[str, str]:
     return out
 
 
-def predict(film: Film, sessions: list[SessionData]) -> list[np.ndarray]:
-    """The film's prediction of every data set, in the order `datasets(sessions)` lists."""
+#: σ of the film's dashpot state ζ at the start of a tracking session about the recorded
+#: one (the relaxed state where none is recorded): a prior wide against what the virtual
+#: bench's pre-session seconds leave (≈ 3e-4) and what one hold's creep resolves (≈ 1e-5),
+#: so that the data, not the prior, fix it.
+DASHPOT_START_SIGMA = 0.01
+#: The step in ζ of the finite difference that gives the start state's Jacobian column.
+DASHPOT_STEP = 1e-4
+
+
+#: What each Q estimator reads against the plant's own Q, relative (measured on the virtual
+#: bench against its truth, Q = 10, docs/decisions/0050): a sweep's SDOF fit reads 0.81 %
+#: low in the identification benchmark's short experiment (seeds 120-149, disjoint from its
+#: coverage seeds; seed-to-seed spread 0.07 %) and 1.00 % low in its recovery run (31
+#: points at 20 kS/s): 0.9 %, the design's share in the σ floor; the tracker's dither reads
+#: 4.2 % low (spread 3.0 %; 0.9 % in the recovery run). The model predicts what the
+#: estimator reads, (1 + bias)/(2ζ_d); the spread is the readings' σ floor
+#: (`datasets.SWEEP_Q_FLOOR`, `TRACK_Q_FLOOR`). Keyed by the session's kind.
+Q_READ_BIAS = {"sweep": -0.009, "tracking": -0.042}
+
+
+def predict(
+    film: Film, sessions: list[SessionData], zeta_shifts: np.ndarray | None = None
+) -> list[np.ndarray]:
+    """The film's prediction of every data set, in the order `datasets(sessions)` lists;
+    `zeta_shifts[i]` moves session i's dashpot start state (0: the recorded or relaxed)."""
     model = FullModel(film.params)
     out = []
-    for s in sessions:
-        along = FilmAlongHistory(model, s.history) if any(
+    for i, s in enumerate(sessions):
+        history = s.history
+        if zeta_shifts is not None and zeta_shifts[i] != 0.0:
+            z0 = model.zeta_default if history.zeta0 is None else history.zeta0
+            history = dataclasses.replace(history, zeta0=z0 + float(zeta_shifts[i]))
+        along = FilmAlongHistory(model, history) if any(
             d.kind != "q" for d in s.datasets
         ) else None
         for d in s.datasets:
-            out.append(_predict_one(film, along, d))
+            out.append(_predict_one(film, along, d, s.kind))
     return out
 
 
@@ -71,9 +105,12 @@ def datasets(sessions: list[SessionData]) -> list[DataSet]:
     return [d for s in sessions for d in s.datasets]
 
 
-def _predict_one(film: Film, along: FilmAlongHistory | None, d: DataSet) -> np.ndarray:
+def _predict_one(
+    film: Film, along: FilmAlongHistory | None, d: DataSet, session_kind: str = ""
+) -> np.ndarray:
     if d.kind == "q":
-        return np.full(len(d), 1.0 / (2.0 * film.damping_ratio))
+        bias = Q_READ_BIAS.get(session_kind, 0.0)
+        return np.full(len(d), (1.0 + bias) / (2.0 * film.damping_ratio))
     assert along is not None
     if d.kind == "curve":
         return predict_curve(film, along, d)
@@ -92,8 +129,11 @@ def _predict_one(film: Film, along: FilmAlongHistory | None, d: DataSet) -> np.n
 
 @dataclass(frozen=True)
 class Nuisance:
-    """One correlated error: a data set's points `mask` offset by β·sigma (or scaled by
-    1 + β·sigma), β with a unit Gaussian prior."""
+    """One correlated error, β with a unit Gaussian prior: a data set's points `mask`
+    offset by β·sigma (or scaled by 1 + β·sigma); or, with `session` ≥ 0, that session's
+    dashpot start state moved by β·sigma (nonlinear: through the creep model); or, with
+    `columns` (data set → its points' change per unit β), a fixed linear column (the
+    start state linearised, as the posterior uses it)."""
 
     dataset: int
     mask: np.ndarray
@@ -102,9 +142,13 @@ class Nuisance:
     name: str
     #: a fixed per-point shape: the points move by β·sigma·shape (`datasets.Common`)
     shape: np.ndarray | None = None
+    session: int = -1
+    columns: dict[int, np.ndarray] | None = None
 
 
-def nuisances(sets: list[DataSet]) -> list[Nuisance]:
+def nuisances(sets: list[DataSet], sessions: list[SessionData] | None = None) -> list[Nuisance]:
+    """The common errors of `sets` and, for every tracking session of `sessions` that holds
+    a set of many points, its dashpot start state."""
     out = []
     for j, d in enumerate(sets):
         if d.systematic > 0:
@@ -118,6 +162,10 @@ def nuisances(sets: list[DataSet]) -> list[Nuisance]:
         for c in d.commons:
             out.append(Nuisance(j, np.ones(len(d), bool), c.sigma, False,
                                 f"{c.name} of {d.name}", np.asarray(c.shape, float)))
+    for i, s in enumerate(sessions or []):
+        if s.kind == "tracking" and any(d.noise_scale and len(d) > 1 for d in s.datasets):
+            out.append(Nuisance(-1, np.zeros(0, bool), DASHPOT_START_SIGMA, False,
+                                f"dashpot start state of {s.path.name}", session=i))
     return out
 
 
@@ -125,44 +173,82 @@ class Residuals:
     """Weighted residuals over the data sets, then one prior residual β per correlated error
     (`Nuisance`): the sets' common errors, marginalised by the fit.
 
-    A data set's residuals are r = (prediction − data)/(s·σ), whitened for the model's
-    error within a hold (docs/decisions/0045): `scales` holds each set's noise scale s and
-    `rhos` the correlation ρ of adjacent points of one voltage level (an AR(1) error along
-    the hold), both 1 and 0 until the fit sets them (only a set with `noise_scale` gets
-    them). The whitening is Prais-Winsten's: the first point of a level as it is, each
-    next one (r_i − ρ r_{i−1})/√(1 − ρ²), so the whitened residuals are independent with
-    unit variance when the error model holds."""
+    A data set's residuals are r = (prediction − data)/(s·σ), whitened for its error
+    model (docs/decisions/0045 and 0050). A set with `noise_scale` has, besides the white
+    part s·σ (its stated σ times its noise scale s), a **correlated part** within each hold
+    (the bins of one voltage level in a row): an error of amplitude `amps` (the data's
+    unit) correlated ρ^|k| between bins k apart (`rhos`), independent between holds. That
+    is what the model's error within a hold looks like (on the virtual bench the tracked
+    f_r departs from the model in steps a few bins long, by up to 30 mHz where its stated
+    σ is 2 mHz): a white error scaled up cannot describe it, and an AR(1) of the scaled
+    white error made every point's σ as large as the steps. A hold's covariance is thus
+    C = s²·diag(σ²) + a²·R(ρ); the whitening is by its Cholesky factor, so the whitened
+    residuals are independent with unit variance when the model holds. Until the fit sets
+    them, s = 1 and a = 0 (white, as stated)."""
 
     def __init__(
         self,
         sessions: list[SessionData],
         scales: np.ndarray | None = None,
         rhos: np.ndarray | None = None,
+        amps: np.ndarray | None = None,
     ) -> None:
         self.sessions = sessions
         self.sets = datasets(sessions)
-        self.nuisance = nuisances(self.sets)
+        self.nuisance = nuisances(self.sets, sessions)
+        first = np.cumsum([0] + [len(s.datasets) for s in sessions])
+        #: each session's data set indices (the sets a start state moves)
+        self.session_sets = [range(int(a), int(b)) for a, b in itertools.pairwise(first)]
         self.scales = np.ones(len(self.sets)) if scales is None else np.asarray(scales, float)
         self.rhos = np.zeros(len(self.sets)) if rhos is None else np.asarray(rhos, float)
-        self._follows = [_follows(d) for d in self.sets]
-        self._last: tuple[Film, list[np.ndarray]] | None = None
+        self.amps = np.zeros(len(self.sets)) if amps is None else np.asarray(amps, float)
+        self._holds = [_holds(d) for d in self.sets]
+        self._factors: dict[int, tuple[tuple[float, float, float], list[np.ndarray]]] = {}
+        self._inverse: dict[int, list[np.ndarray]] = {}
+        self._last: tuple[Film, tuple[float, ...], list[np.ndarray]] | None = None
+        #: the start states' shifts the predictions are made at besides the nuisances' (set
+        #: by `linearise_start_states`), and each nuisance's prior mean in units of its σ
+        #: (its prior residual is β + offset; 0 but for a linearised start state)
+        self.fixed_shifts = np.zeros(len(sessions))
+        self.prior_offsets = np.zeros(self.n_nuisance)
+
+    def hold_factors(self, j: int) -> list[np.ndarray]:
+        """Each hold's Cholesky factor of C/(s²) in units of the stated σ: I + a²/s² ·
+        R(ρ)/(σ_i σ_k) (kept while s, a, ρ stay)."""
+        key = (float(self.scales[j]), float(self.amps[j]), float(self.rhos[j]))
+        kept = self._factors.get(j)
+        if kept is not None and kept[0] == key:
+            return kept[1]
+        s, a, rho = key
+        sigma = self.sets[j].sigma
+        out = []
+        for idx, lag in self._holds[j]:
+            c = (a / s) ** 2 * np.power(rho, lag) / np.outer(sigma[idx], sigma[idx])
+            c[np.diag_indices_from(c)] += 1.0
+            out.append(np.linalg.cholesky(c))
+        self._factors[j] = (key, out)
+        self._inverse[j] = [np.linalg.inv(chol) for chol in out]
+        return out
 
     def whiten(self, j: int, r: np.ndarray) -> np.ndarray:
         """Data set `j`'s scaled residuals (or Jacobian columns, along axis 0) whitened."""
-        rho = float(self.rhos[j])
-        if rho == 0.0:
+        if self.amps[j] == 0.0:
             return r
+        self.hold_factors(j)  # (re)made for the present s, a, ρ
         out = np.array(r, dtype=float, copy=True)
-        k = self._follows[j]
-        out[k] = (r[k] - rho * r[k - 1]) / math.sqrt(1.0 - rho * rho)
+        for (idx, _), inverse in zip(self._holds[j], self._inverse[j], strict=True):
+            out[idx] = inverse @ r[idx]  # L⁻¹ r: small holds, a product beats a solve
         return out
 
     def log_det(self) -> float:
-        """log det of the data's covariance as weighed (Σ 2 ln(s·σ) and the AR(1) terms)."""
+        """log det of the data's covariance as weighed (Σ 2 ln(s·σ) and each hold's
+        correlated part)."""
         total = 0.0
         for j, sigma in enumerate(self.sigmas()):
             total += 2.0 * float(np.sum(np.log(sigma)))
-            total += self._follows[j].size * math.log(1.0 - float(self.rhos[j]) ** 2)
+            if self.amps[j] != 0.0:
+                for chol in self.hold_factors(j):
+                    total += 2.0 * float(np.sum(np.log(np.diag(chol))))
         return total
 
     def sigmas(self) -> list[np.ndarray]:
@@ -173,16 +259,62 @@ class Residuals:
         """Indices of the data sets that carry a fitted noise scale."""
         return tuple(j for j, d in enumerate(self.sets) if d.noise_scale and len(d) > 1)
 
-    def predict(self, film: Film) -> list[np.ndarray]:
-        """The film's predictions (the last film's kept: a Jacobian asks twice)."""
-        if self._last is None or self._last[0] != film:
-            self._last = (film, predict(film, self.sessions))
-        return self._last[1]
+    def zeta_shifts(self, betas: np.ndarray | None) -> np.ndarray:
+        """Each session's dashpot start state's shift from the start-state nuisances."""
+        out = np.zeros(len(self.sessions))
+        if betas is None:
+            return out
+        for beta, nu in zip(betas, self.nuisance, strict=True):
+            if nu.session >= 0:
+                out[nu.session] = float(beta) * nu.sigma
+        return out
+
+    def predict(self, film: Film, betas: np.ndarray | None = None) -> list[np.ndarray]:
+        """The film's predictions at the start states `betas` give (the last film's kept: a
+        Jacobian asks twice)."""
+        shifts = self.zeta_shifts(betas) + self.fixed_shifts
+        key = tuple(float(v) for v in shifts)
+        if self._last is None or self._last[0] != film or self._last[1] != key:
+            self._last = (film, key, predict(film, self.sessions, shifts))
+        return self._last[2]
+
+    def linearise_start_states(self, film: Film, betas: np.ndarray | None) -> None:
+        """Replace each start-state nuisance by a fixed linear column about its value in
+        `betas` (the least squares'): the predictions are made at that start state, the
+        nuisance becomes the departure from it (its prior mean moved by as much) with its
+        Jacobian column at (`film`, `betas`). The posterior integrates such a nuisance out
+        exactly at every draw, without a second model evaluation per draw."""
+        b = np.zeros(self.n_nuisance) if betas is None else np.asarray(betas, dtype=float)
+        base = self.predict(film, b)
+        fixed = self.zeta_shifts(b)
+        offsets = self.prior_offsets.copy()
+        out = []
+        for k, nu in enumerate(self.nuisance):
+            if nu.session < 0:
+                out.append(nu)
+                continue
+            step = b.copy()
+            step[k] += DASHPOT_STEP / nu.sigma
+            moved = self.predict(film, step)
+            cols = {j: (moved[j] - base[j]) * nu.sigma / DASHPOT_STEP
+                    for j in self.session_sets[nu.session]}
+            out.append(dataclasses.replace(nu, session=-1, columns=cols))
+            offsets[k] += b[k]
+        self.nuisance = out
+        self.fixed_shifts = self.fixed_shifts + fixed
+        self.prior_offsets = offsets
+        self._last = None
 
     def __call__(self, film: Film, betas: np.ndarray | None = None) -> np.ndarray:
         b = np.zeros(self.n_nuisance) if betas is None else np.asarray(betas, dtype=float)
-        preds = [p.copy() for p in self.predict(film)]
+        preds = [p.copy() for p in self.predict(film, b)]
         for beta, nu in zip(b, self.nuisance, strict=True):
+            if nu.session >= 0:  # in the predictions already
+                continue
+            if nu.columns is not None:
+                for j, col in nu.columns.items():
+                    preds[j] += beta * col
+                continue
             p = preds[nu.dataset]
             if nu.relative:
                 p[nu.mask] *= 1 + beta * nu.sigma
@@ -194,7 +326,7 @@ class Residuals:
         for j, (d, p, sigma) in enumerate(zip(self.sets, preds, self.sigmas(), strict=True)):
             r = self.whiten(j, (p - d.value) / sigma)
             parts.append(np.where(np.isfinite(r), r, 1e6))  # a film the model cannot solve
-        parts.append(b)
+        parts.append(b + self.prior_offsets)
         return np.concatenate(parts)
 
     @property
@@ -208,13 +340,33 @@ class Residuals:
     def nuisance_names(self) -> tuple[str, ...]:
         return tuple(nu.name for nu in self.nuisance)
 
-    def nuisance_jacobian(self, film: Film) -> np.ndarray:
-        """∂residuals/∂β (exact: an offset enters linearly, a scale times the prediction)."""
+    def nuisance_jacobian(self, film: Film, betas: np.ndarray | None = None) -> np.ndarray:
+        """∂residuals/∂β at `betas` (exact for an offset, which enters linearly, and a scale,
+        times the prediction; a start state's by a forward difference of `DASHPOT_STEP`)."""
         starts = np.cumsum([0] + [len(d) for d in self.sets])
-        preds = self.predict(film) if any(n.relative for n in self.nuisance) else None
+        b = np.zeros(self.n_nuisance) if betas is None else np.asarray(betas, dtype=float)
+        dynamic = any(n.session >= 0 for n in self.nuisance)
+        preds = self.predict(film, b) if (dynamic or any(n.relative for n in self.nuisance)) \
+            else None
         jac = np.zeros((self.n_points + self.n_nuisance, self.n_nuisance))
         sigmas = self.sigmas()
         for k, nu in enumerate(self.nuisance):
+            if nu.session >= 0 or nu.columns is not None:
+                if nu.columns is not None:
+                    cols = nu.columns
+                else:
+                    assert preds is not None
+                    base = [p.copy() for p in preds]
+                    step = b.copy()
+                    step[k] += DASHPOT_STEP / nu.sigma
+                    moved = self.predict(film, step)
+                    cols = {j: (moved[j] - base[j]) * nu.sigma / DASHPOT_STEP
+                            for j in self.session_sets[nu.session]}
+                    preds = base
+                for j, col in cols.items():
+                    jac[starts[j] : starts[j + 1], k] = self.whiten(j, col / sigmas[j])
+                jac[self.n_points + k, k] = 1.0
+                continue
             scale = preds[nu.dataset] if (nu.relative and preds is not None) else 1.0
             if nu.shape is not None:
                 scale = nu.shape
@@ -224,10 +376,17 @@ class Residuals:
         return jac
 
 
-def _follows(d: DataSet) -> np.ndarray:
-    """Indices of the points that follow a point of the same voltage level (in time)."""
+def _holds(d: DataSet) -> list[tuple[np.ndarray, np.ndarray]]:
+    """The holds of a data set: (indices, lags) of each run of points of one voltage level
+    in time order, with the lags |k − l| in bins (the set's median spacing) between them."""
     if len(d) < 2:
-        return np.zeros(0, dtype=int)
+        return [(np.arange(len(d)), np.zeros((len(d), len(d))))]
     levels = d.levels
     same = (levels[1:] == levels[:-1]) & (np.diff(d.time_s) > 0)
-    return np.flatnonzero(same) + 1
+    cuts = np.flatnonzero(~same) + 1
+    spacing = float(np.median(np.diff(d.time_s)[same])) if same.any() else 1.0
+    out = []
+    for idx in np.split(np.arange(len(d)), cuts):
+        t = d.time_s[idx]
+        out.append((idx, np.round(np.abs(t[:, None] - t[None, :]) / spacing)))
+    return out

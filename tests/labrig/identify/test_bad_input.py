@@ -67,16 +67,28 @@ def test_more_free_parameters_than_data_points_are_refused(hidden_run, tmp_path,
     assert not out.exists()
 
 
-def test_every_parameter_free_from_one_sweep_is_refused(hidden_run, tmp_path, capsys):
-    """A sweep's curve has more points than there are parameters, but geometry, mass and
-    material all set its resonance together: the data determine none of them apart."""
+def test_every_parameter_free_from_one_sweep_identifies_only_the_damping(
+    hidden_run, tmp_path, capsys
+):
+    """Every parameter free from one sweep: geometry, mass and material all set its
+    resonance together, so the data determine none of them apart and each keeps its start
+    value; only the damping is determined, as a resonance's width fixes it whatever sets
+    its frequency (Q = 1/(2ζ_d)). (Before the sweep's Q readings had their measured floor
+    and the curve was a data set, the whole request was refused.)"""
+    import json
+
     from labrig.identify.parameters import PARAMETERS
 
     out = tmp_path / "f.toml"
-    rc, err = run(capsys, str(hidden_run.sweep), "--actuator", str(hidden_run.start),
-                  "--free", ",".join(PARAMETERS), "--out", str(out))
-    assert rc == 2 and one_line(err) and "determine none of the free parameters" in err
-    assert not out.exists()
+    rc = main(["model", "fit", str(hidden_run.sweep), "--actuator", str(hidden_run.start),
+               "--free", ",".join(PARAMETERS), "--out", str(out), "--json"])
+    summary = json.loads(capsys.readouterr().out)
+    assert rc == 0
+    identified = sorted(n for n, p in summary["parameters"].items() if p["identified"])
+    assert identified == ["damping_ratio"]
+    for name, p in summary["parameters"].items():
+        if name != "damping_ratio":
+            assert p["stderr"] is None and p["value"] == p["start"]
 
 
 def test_a_request_the_data_cannot_answer_is_refused_after_the_fit(hidden_run, tmp_path, capsys):

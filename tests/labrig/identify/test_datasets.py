@@ -1,6 +1,6 @@
 """A tracked bin's σ: the standard error of its mean corrected for the rows' correlation,
 held to closed forms (white noise: σ/√n; an AR(1) record: the variance of its mean), and
-the fit's within-hold whitening held to the AR(1) covariance's own determinant."""
+the fit's within-hold whitening held to the explicit covariance's own determinant."""
 
 from __future__ import annotations
 
@@ -73,9 +73,10 @@ def test_the_sigma_is_pooled_per_voltage_level() -> None:
     assert np.median(sigma[50:]) == pytest.approx(0.05 / math.sqrt(40), rel=0.15)
 
 
-def test_the_whitening_inverts_the_ar1_covariance_of_each_hold() -> None:
-    """rᵀC⁻¹r and ln det C of the explicit AR(1) covariance (numpy's inverse and slogdet)
-    equal the whitened residuals' square sum and `Residuals.log_det`."""
+def test_the_whitening_inverts_each_holds_white_plus_correlated_covariance() -> None:
+    """rᵀC⁻¹r and ln det C of the explicit covariance, C = (s·σ)² on the diagonal plus a
+    correlated part a²·ρ^|k| within each hold (numpy's solve and slogdet), equal the
+    whitened residuals' square sum and `Residuals.log_det`."""
     actuator = load_actuator(shipped_config("sim.toml").parent / "actuators" / "li2021.toml")
     dc = np.repeat([500.0, 1500.0], 6)
     t = np.arange(12) * 2.0
@@ -84,13 +85,65 @@ def test_the_whitening_inverts_the_ar1_covariance_of_each_hold() -> None:
     d = DataSet("f_track", "s.h5", t, dc, dc, value, sigma, noise_scale=True)
     res = Residuals([SessionData(Path("s.h5"), "tracking", actuator,
                                  History(t, dc, None), (d,))],
-                    scales=np.array([1.7]), rhos=np.array([0.55]))
+                    scales=np.array([1.7]), rhos=np.array([0.55]), amps=np.array([0.006]))
     r = value / (1.7 * sigma)
     w = res.whiten(0, r)
     corr = np.zeros((12, 12))
     for block in (slice(0, 6), slice(6, 12)):
         idx = np.arange(12)[block]
         corr[np.ix_(idx, idx)] = 0.55 ** np.abs(np.subtract.outer(idx, idx))
-    cov = np.outer(1.7 * sigma, 1.7 * sigma) * corr
+    cov = np.diag((1.7 * sigma) ** 2) + 0.006**2 * corr
     assert float(w @ w) == pytest.approx(float(value @ np.linalg.solve(cov, value)), rel=1e-10)
     assert res.log_det() == pytest.approx(np.linalg.slogdet(cov)[1], rel=1e-10)
+
+
+def test_the_model_predicts_what_each_q_estimator_reads() -> None:
+    """A Q reading is predicted as (1 + the estimator's bias)/(2ζ_d): the constants measured
+    against the virtual plant's own Q (docs/decisions/0050), by session kind."""
+    from labrig.identify.parameters import Film
+    from labrig.identify.residuals import Q_READ_BIAS, predict
+
+    actuator = load_actuator(shipped_config("sim.toml").parent / "actuators" / "li2021.toml")
+    one = np.array([0.0])
+    q = DataSet("q", "s.h5", one, one, one, np.array([9.9]), np.array([0.1]))
+    film = Film(actuator, 0.05)
+    for kind in ("sweep", "tracking"):
+        session = SessionData(Path("s.h5"), kind, actuator, History(one, one, None), (q,))
+        (pred,) = predict(film, [session])
+        assert pred[0] == pytest.approx(10.0 * (1 + Q_READ_BIAS[kind]), rel=1e-12)
+
+
+def test_a_start_state_nuisance_is_the_session_recorded_from_that_state() -> None:
+    """The dashpot start state's nuisance β moves a tracking session's predictions exactly
+    as the session's history started at ζ0 + β·σ would (the creep model run from that
+    state directly); its linearised column (the posterior's) agrees to first order."""
+    import dataclasses
+
+    from labrig.identify.parameters import Film
+    from labrig.identify.residuals import DASHPOT_START_SIGMA, predict
+
+    actuator = load_actuator(shipped_config("sim.toml").parent / "actuators" / "li2021.toml")
+    t = np.arange(0.05, 30.0, 0.1)
+    phi = np.where(t < 15.0, 1500.0, 3000.0)
+    times = np.arange(1.0, 30.0, 2.0)
+    dc = np.where(times < 15.0, 1500.0, 3000.0)
+    f = DataSet("f_track", "s.h5", times, dc, dc, np.full(times.size, 240.0),
+                np.full(times.size, 0.003), np.zeros(times.size), noise_scale=True)
+    session = SessionData(Path("s.h5"), "tracking", actuator, History(t, phi, None), (f,))
+    film = Film(actuator, 0.05)
+    res = Residuals([session])
+    (k,) = [i for i, nu in enumerate(res.nuisance) if nu.session == 0]
+    betas = np.zeros(res.n_nuisance)
+    betas[k] = 0.3
+    moved = res.predict(film, betas)[0]
+    started = dataclasses.replace(session, history=dataclasses.replace(
+        session.history, zeta0=actuator.lambda1_pre + 0.3 * DASHPOT_START_SIGMA))
+    assert np.allclose(moved, predict(film, [started])[0], rtol=0, atol=1e-12)
+    assert np.ptp(moved - res.predict(film)[0]) > 1e-3  # it does move them
+    linear = Residuals([session])
+    linear.linearise_start_states(film, np.zeros(res.n_nuisance))
+    step = np.zeros(res.n_nuisance)
+    step[k] = 0.01
+    exact = res(film, step)[: res.n_points] - res(film)[: res.n_points]
+    approx = linear(film, step)[: res.n_points] - linear(film)[: res.n_points]
+    assert np.allclose(approx, exact, rtol=0.02, atol=1e-6)
