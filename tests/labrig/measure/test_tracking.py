@@ -1,5 +1,11 @@
 """Tracking runs on the virtual bench: lock, accuracy against the plant's truth, loss of lock,
-exits and replay. The truth is the plant's (drivers.sim.plant), not the tracker's."""
+exits and replay. The truth is the plant's (drivers.sim.plant), not the tracker's.
+
+The bench is the shipped sim.toml at 5 kS/s (tests/labrig/fast_bench.py): the same plant,
+limits, faults and 0.1 s blocks, a quarter of the cost per virtual second, so the module's
+mutation run (tools/mutate.py) can afford these sessions for every mutant. The resonance
+(≈ 250 Hz) is far below the 5 kS/s Nyquist margin, and every oracle is the plant's truth
+at that rate."""
 
 from __future__ import annotations
 
@@ -13,6 +19,13 @@ from labrig.measure.tracking import TrackSettings
 from labrig.models.errors import ConfigError
 from labrig.replay import replay_track
 from labrig.session.store import open_session
+from tests.labrig.fast_bench import fast_config, write_fast_config
+
+
+@pytest.fixture(scope="module")
+def sim_config(tmp_path_factory):
+    """This module's `sim_bench` (tests/labrig/conftest.py) opens the 5 kS/s bench."""
+    return fast_config(tmp_path_factory.mktemp("bench"))
 
 
 def quick(**kw: object) -> TrackSettings:
@@ -171,8 +184,9 @@ def test_the_cli_tracks_and_replays(tmp_path, capsys) -> None:
     from labrig.cli import main
 
     out = tmp_path / "t.h5"
+    bench = ["--config", str(write_fast_config(tmp_path / "bench"))]
     # a fault after the programme's expected end: said in one warning line, not silently kept
-    code = main(["track", "--sim", "--ac-V", "100", "--steps", "1500", "--hold-s", "1.5",
+    code = main(["track", *bench, "--ac-V", "100", "--steps", "1500", "--hold-s", "1.5",
                  "--fault", "overcurrent@5000", "--out", str(out), "--json"])
     printed = capsys.readouterr()
     summary = json.loads(printed.out)
@@ -184,7 +198,7 @@ def test_the_cli_tracks_and_replays(tmp_path, capsys) -> None:
     assert summary["resonance_at"][0]["dc_V"] == 1500.0
     assert main(["replay", str(out), "--json"]) == 0
     assert json.loads(capsys.readouterr().out)["reproduced"] is True
-    assert main(["track", "--sim", "--ac-V", "100", "--steps", "1500", "--out",
+    assert main(["track", *bench, "--ac-V", "100", "--steps", "1500", "--out",
                  str(tmp_path / "u.h5")]) == 2
     assert "--hold-s" in capsys.readouterr().err
 

@@ -11,6 +11,9 @@
 - The rows against the protocol (the dither ±δ, the measured drive, k = m(2πf)²), Q from
   the compliance, four windows per block, and a laser delay the plant does not have, whose
   shift of the lock the SDOF phase predicts.
+
+Every run here is on the shipped sim.toml at 5 kS/s (tests/labrig/fast_bench.py): the same
+plant and 0.1 s blocks at a quarter of the cost, so the mutation run can afford them.
 """
 
 from __future__ import annotations
@@ -23,8 +26,15 @@ import pytest
 from labrig.measure.programme import steps
 from labrig.measure.track_run import run_track
 from labrig.measure.tracking import TrackSettings
+from tests.labrig.fast_bench import fast_config
 
 PLANT_Q = 10.0  # the virtual plant's damping ratio 0.05: Q = 1/(2ζ)
+
+
+@pytest.fixture(scope="module")
+def sim_config(tmp_path_factory):
+    """This module's `sim_bench` (tests/labrig/conftest.py) opens the 5 kS/s bench."""
+    return fast_config(tmp_path_factory.mktemp("bench"))
 
 
 def _sdof_phase_error(drive_hz: np.ndarray, resonance_hz: np.ndarray, q: float) -> np.ndarray:
@@ -99,11 +109,9 @@ def test_a_bandwidth_changed_during_the_run_retunes_the_loop(sim_bench, session_
     assert gains.kp / gains.ki_per_s == pytest.approx(ring_s, rel=0.02)
 
 
-# -- on the 5 kS/s virtual bench (tests/labrig/fast_bench.py): the same plant, a quarter of
-# the cost per virtual second ----------------------------------------------------------------
+# -- one hold, read against the protocol --------------------------------------------------------
 def _fast_run(tmp_path, **kw: object):
     from labrig.bench.instruments import open_bench
-    from tests.labrig.fast_bench import fast_config
 
     bench = open_bench(fast_config(tmp_path))
     try:
