@@ -151,6 +151,9 @@ MODULES: dict[str, tuple[str, ...]] = {
         "tests/models/test_harmonic_balance_numerics.py",
         "tests/models/test_hb_period_doubling.py",
         "tests/models/test_floquet.py",
+        "tests/models/test_hb_floquet.py",
+        "tests/models/test_hb_start.py",
+        "tests/models/test_hb_peak_orbits.py",
     ),
     "models/creep.py": ("tests/models/test_creep.py", "tests/models/test_creep_oracles.py"),
 }

@@ -90,3 +90,60 @@ def test_a_failed_start_leaves_the_full_drive_set(full) -> None:
     with pytest.raises(NoConvergenceError):
         hb.initial(OMEGA)
     assert hb.drive == 1.0
+
+
+def test_a_crept_film_s_start_uses_its_own_dashpot_state_throughout() -> None:
+    """A start at a crept dashpot state (`start=`, as models.phase_resonance passes it):
+    the film crept 60 s at 3.5 kV, then held at 2 kV. At 1 V AC the response is the linear
+    resonator's about *that* equilibrium: the harmonic at f is
+    |∂g/∂Φ| Φ_AC / |ω_n² − ω² + 2iζ_d ω_n ω| with ω_n² = ∂g/∂λ and ∂g/∂Φ by central
+    differences of the model's `accel` at the crept ζ, and the Floquet pair is the damped
+    linear resonator's exp(2πs), Ω² s² + 2ζ_d Ω s + 1 = 0. A relaxed film's numbers differ
+    by more than the tolerance (checked), so a dashpot state dropped anywhere fails here."""
+    import cmath
+
+    from labrig.models import FullModel, equilibrium, load_actuator
+    from labrig.models.creep import zeta_after
+
+    full = FullModel(load_actuator())
+    dc_V, ac_V, zeta_d = 2000.0, 1.0, 0.05
+    crept = float(zeta_after(full, 3500.0, 60.0)[0])
+    start = start_state(full, dc_V, zeta=crept)
+    relaxed = start_state(full, dc_V)
+    assert abs(start.zeta - relaxed.zeta) > 1e-3 * relaxed.zeta
+    assert abs(start.omega_n_rad_s / relaxed.omega_n_rad_s - 1.0) > 5e-3
+    eq = equilibrium(full, dc_V, crept)
+    dphi = 1.0
+    g_phi = (float(full.accel(eq.stretch, dc_V + dphi, crept))
+             - float(full.accel(eq.stretch, dc_V - dphi, crept))) / (2.0 * dphi)
+    wn = math.sqrt(eq.stiffness_per_s2)
+    assert wn == pytest.approx(start.omega_n_rad_s, rel=1e-9)
+    hb = HarmonicBalance(full, dc_V, ac_V, zeta_d, start=start)
+    for om in (0.9, 1.0, 1.1):
+        x = hb.initial(om)
+        assert hb.estimate(x, om) <= hb.settings.residual_tol
+        w = om * wn
+        want = abs(g_phi) * ac_V / abs(wn * wn - w * w + 2j * zeta_d * wn * w)
+        assert math.hypot(x[1], x[2]) == pytest.approx(want, rel=2e-3)
+        assert x[0] == pytest.approx(eq.stretch, abs=1e-3 * want)
+        (fl,) = hb.floquet(x, np.array([om]))
+        s = complex(-zeta_d, math.sqrt(1.0 - zeta_d * zeta_d)) / om
+        expected = sorted([cmath.exp(2 * math.pi * s), cmath.exp(2 * math.pi * s.conjugate())],
+                          key=lambda z: z.imag)
+        np.testing.assert_allclose(sorted(fl.mu, key=lambda z: z.imag), expected, atol=1e-4)
+    # the start-up's continuation in the drive at the crept state (150 V AC): its drive
+    # column is the residual's own derivative (the relaxed state's column differs)
+    hb = HarmonicBalance(full, dc_V, 150.0, zeta_d, start=start)
+    system = hb.drive_system(1.0)
+    x = np.zeros(hb.n)
+    x[0] = start.stretch
+    x[1:] = 1e-3 * np.random.default_rng(7).standard_normal(hb.n - 1)
+    y = np.concatenate([x, [0.5]])
+    _, big = system.bordered(y, np.ones(hb.n + 1))
+    h = 1e-4
+    up, down = y.copy(), y.copy()
+    up[hb.n] += h
+    down[hb.n] -= h
+    numeric = (system.residual(up) - system.residual(down)) / (2.0 * h)
+    np.testing.assert_allclose(big[: hb.n, hb.n], numeric, rtol=1e-6,
+                               atol=1e-9 * abs(numeric).max())
