@@ -6,6 +6,8 @@ beyond the band about the model's prediction."""
 
 from __future__ import annotations
 
+import itertools
+import math
 from pathlib import Path
 
 import numpy as np
@@ -255,3 +257,68 @@ def test_determinism_a_searched_run_replays_exactly(far_bench, tmp_path) -> None
     replayed = replay_track(session)
     assert len(replayed) == len(session.track)
     np.testing.assert_array_equal([r.freq_Hz for r in replayed], session.track["freq_Hz"])
+
+
+def _block_frequency_hz(block, fs: float) -> float:
+    """The drive's frequency in one block, from its own samples (rising zero crossings of
+    drive − mean, linearly interpolated): the signal the plant was driven with."""
+    x = block.drive_V - np.mean(block.drive_V)
+    i = np.flatnonzero((x[:-1] < 0) & (x[1:] >= 0))
+    if i.size < 3:
+        return float("nan")
+    t = i + x[i] / (x[i] - x[i + 1])
+    return float((i.size - 1) / ((t[-1] - t[0]) / fs))
+
+
+def test_the_search_scans_its_range_about_the_prediction_in_steps_of_0p4_linewidths(
+    far_bench, tmp_path
+) -> None:
+    """The coarse search's design (TrackPlan._begin_search): from the prediction, a grid of
+    0.4 linewidths f/Q (Q the plan's) over ±band_Hz, widened up to ±search_span_Hz. Read
+    from the drive signal itself (each dwell's frequency from its own samples), on a search
+    that cannot succeed (span = band = 20 Hz, the film ≈ 33 Hz away): one pass, symmetric
+    about the prediction, evenly spaced by 0.4 f/Q, holding every grid point within ±20 Hz
+    and none beyond. Every event of the run lies inside it in time (seconds of the run,
+    not samples)."""
+    bench = far_bench()
+    _, model_hz = plant_and_model_hz(bench)
+    q = plan_start(bench, settings()).q
+    fs = bench.sample_rate_Hz
+    span = 20.0
+    blocks: list[tuple[float, float]] = []
+    outcome = run_track(
+        bench,
+        settings(search_span_Hz=span),
+        tmp_path / "s.h5",
+        block_sinks=[lambda b: blocks.append((b.stop_index / fs, _block_frequency_hz(b, fs)))],
+    )
+    assert outcome.result.exit_status == "failed"
+    (begun,) = [e for e in outcome.events if "searching" in e.message]
+    assert not any("widening" in e.message for e in outcome.events)  # one pass held them all
+    end_s = outcome.samples / fs
+    assert all(0.0 <= e.time_s <= end_s for e in outcome.events)
+    # the dwells after the search began: runs of at least two blocks at one frequency (to
+    # 0.05 Hz; a block in which the drive moved between two dwells is neither)
+    dwells: list[float] = []
+    after = [f for t, f in blocks if t > begun.time_s + 0.2]
+    for f, g in itertools.pairwise(after):
+        if abs(f - g) < 0.05 and (not dwells or abs(f - dwells[-1]) > 0.05):
+            dwells.append(f)
+    step = 0.4 * model_hz / q
+    k = math.floor(span / step)
+    assert len(dwells) == 2 * k + 1
+    scanned = np.sort(dwells)
+    np.testing.assert_allclose(np.diff(scanned), step, rtol=0.02)
+    assert float(np.mean(scanned)) == pytest.approx(model_hz, abs=0.5)
+    assert scanned[0] - step < model_hz - span < scanned[0]
+    assert scanned[-1] < model_hz + span < scanned[-1] + step
+
+
+def test_a_search_span_below_the_band_still_searches_the_band(far_bench, tmp_path) -> None:
+    """search_span_Hz = 0.5 (> 0, below band_Hz): a search runs over the band itself (the
+    span is at least the band), so a film beyond it fails as "no resonance between", not as
+    an acquisition that never searched."""
+    outcome = run_track(far_bench(), settings(search_span_Hz=0.5), tmp_path / "s.h5")
+    assert outcome.result.exit_status == "failed"
+    assert "no resonance between" in outcome.result.reason
+    assert any("searching" in e.message for e in outcome.events)
