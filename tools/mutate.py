@@ -154,6 +154,8 @@ MODULES: dict[str, tuple[str, ...]] = {
         "tests/models/test_hb_floquet.py",
         "tests/models/test_hb_start.py",
         "tests/models/test_hb_peak_orbits.py",
+        "tests/models/test_hb_settings.py",
+        "tests/models/test_peak_band.py",
     ),
     "models/creep.py": ("tests/models/test_creep.py", "tests/models/test_creep_oracles.py"),
 }

@@ -50,15 +50,18 @@ def test_at_a_small_drive_the_multipliers_are_the_linear_resonators_closed_form(
     for p in curve.points:
         om = _omega(hb, p.freq_hz)
         s = complex(-zeta, math.sqrt(1.0 - zeta * zeta)) / om
-        want = sorted([cmath.exp(2 * math.pi * s), cmath.exp(2 * math.pi * s.conjugate())],
-                      key=lambda z: z.imag)
+        want = sorted(
+            [cmath.exp(2 * math.pi * s), cmath.exp(2 * math.pi * s.conjugate())],
+            key=lambda z: z.imag,
+        )
         got = sorted(p.floquet.mu, key=lambda z: z.imag)
         np.testing.assert_allclose(got, want, atol=2e-4, err_msg=f"{p.freq_hz} Hz")
         assert p.floquet.largest == pytest.approx(math.exp(-2 * math.pi * zeta / om), rel=1e-3)
 
 
-def _monodromy_by_integration(model, hb: HarmonicBalance, coefficients: np.ndarray,
-                              om: float) -> np.ndarray:
+def _monodromy_by_integration(
+    model, hb: HarmonicBalance, coefficients: np.ndarray, om: float
+) -> np.ndarray:
     """The variational system's monodromy from scipy, with λ(τ) summed from the Fourier
     coefficients a0 + Σ a_k cos kτ + b_k sin kτ (not harmonic balance's synthesis)."""
     a0, a, b = coefficients[0], coefficients[1::2], coefficients[2::2]
@@ -72,8 +75,9 @@ def _monodromy_by_integration(model, hb: HarmonicBalance, coefficients: np.ndarr
     def rhs(tau: float, y: np.ndarray) -> np.ndarray:
         return np.array([y[1], -(stiffness(tau) * y[0] + 2 * hb.damping * om * y[1]) / om**2])
 
-    cols = [solve_ivp(rhs, (0.0, 2 * math.pi), e, rtol=1e-10, atol=1e-12).y[:, -1]
-            for e in np.eye(2)]
+    cols = [
+        solve_ivp(rhs, (0.0, 2 * math.pi), e, rtol=1e-10, atol=1e-12).y[:, -1] for e in np.eye(2)
+    ]
     return np.column_stack(cols)
 
 
