@@ -92,20 +92,49 @@ def test_a_failed_start_leaves_the_full_drive_set(full) -> None:
     assert hb.drive == 1.0
 
 
-def test_a_crept_film_s_start_uses_its_own_dashpot_state_throughout() -> None:
+class _ProtocolOnly:
+    """The full model through exactly the `ActuatorModel` protocol (no `accel_daccel`, the
+    one-pass shortcut harmonic balance uses where a model offers it)."""
+
+    def __init__(self, model) -> None:
+        self._m = model
+        self.name, self.params, self.zeta_default = model.name, model.params, model.zeta_default
+
+    def accel(self, lam, phi_V, zeta=None):
+        return self._m.accel(lam, phi_V, zeta)
+
+    def daccel(self, lam, phi_V, zeta=None):
+        return self._m.daccel(lam, phi_V, zeta)
+
+    def dashpot_rate(self, lam, zeta):
+        return self._m.dashpot_rate(lam, zeta)
+
+    def stretch_domain(self, zeta=None):
+        return self._m.stretch_domain(zeta)
+
+    def valid_range(self):
+        return self._m.valid_range()
+
+
+@pytest.mark.parametrize("protocol_only", [False, True])
+def test_a_crept_film_s_start_uses_its_own_dashpot_state_throughout(protocol_only) -> None:
     """A start at a crept dashpot state (`start=`, as models.phase_resonance passes it):
     the film crept 60 s at 3.5 kV, then held at 2 kV. At 1 V AC the response is the linear
     resonator's about *that* equilibrium: the harmonic at f is
     |∂g/∂Φ| Φ_AC / |ω_n² − ω² + 2iζ_d ω_n ω| with ω_n² = ∂g/∂λ and ∂g/∂Φ by central
     differences of the model's `accel` at the crept ζ, and the Floquet pair is the damped
     linear resonator's exp(2πs), Ω² s² + 2ζ_d Ω s + 1 = 0. A relaxed film's numbers differ
-    by more than the tolerance (checked), so a dashpot state dropped anywhere fails here."""
+    by more than the tolerance (checked), so a dashpot state dropped anywhere fails here;
+    also for a model that offers only the protocol (g and ∂g/∂λ evaluated apart)."""
     import cmath
 
     from labrig.models import FullModel, equilibrium, load_actuator
     from labrig.models.creep import zeta_after
 
     full = FullModel(load_actuator())
+    if protocol_only:  # the same film, seen through the protocol alone
+        full = _ProtocolOnly(full)
+        assert not hasattr(full, "accel_daccel")
     dc_V, ac_V, zeta_d = 2000.0, 1.0, 0.05
     crept = float(zeta_after(full, 3500.0, 60.0)[0])
     start = start_state(full, dc_V, zeta=crept)
