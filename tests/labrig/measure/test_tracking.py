@@ -9,6 +9,8 @@ at that rate."""
 
 from __future__ import annotations
 
+import re
+
 import numpy as np
 import pytest
 
@@ -93,6 +95,16 @@ def test_loss_of_lock_is_detected_within_a_second_and_answered(
     unlock = [e for e in outcome.events if e.kind == "unlock"]
     assert unlock and at_s <= unlock[0].time_s < at_s + 1.0
     assert f"answer: {answer}" in unlock[0].message
+    # the reason, with its value beyond the stated limit: the dimmed laser's amplitude per
+    # volt below 60 % of its reference; the jumped resonance's phase error beyond 0.5 rad
+    if fault == "laser-dim":
+        why = re.search(
+            r": amplitude (\d+)% of its reference \(limit 60%\); answer", unlock[0].message
+        )
+        assert why and int(why[1]) < 60
+    else:
+        why = re.search(r": phase error ([+-][\d.]+) rad \(limit ±0\.5\)", unlock[0].message)
+        assert why and abs(float(why[1])) > 0.5
     relock = [e for e in outcome.events if e.kind == "lock" and e.time_s > unlock[0].time_s]
     assert relock  # re-acquired (directly, or after the hold timed out)
     rows = outcome.rows
@@ -280,7 +292,18 @@ def test_the_vibration_limit_and_the_frequency_band_hold(sim_bench, session_path
     # the band is about the model's course recentred on the acquired f_r (0.01 Hz above
     # the model's here): within 3 Hz of that, so within 3.05 Hz of the model
     assert np.all(np.abs(rows["freq_Hz"] - rows["model_freq_Hz"]) <= 3.05)
-    assert any(e.kind == "unlock" for e in outcome.events)
+    # the unlock names both reasons, each with its figures: the phase error beyond 0.5 rad
+    # and the loop at the edge of the 2 × 3 Hz band
+    unlock = [e for e in outcome.events if e.kind == "unlock"]
+    assert unlock
+    why = re.fullmatch(
+        r"lock lost at ([\d.]+) Hz: phase error \+([\d.]+) rad \(limit ±0\.5\); frequency "
+        r"outside ([\d.]+) … ([\d.]+) Hz \(band about the model\); answer: hold",
+        unlock[0].message,
+    )
+    assert why, unlock[0].message
+    assert float(why[2]) > 0.5
+    assert float(why[4]) - float(why[3]) == pytest.approx(6.0, abs=0.011)
 
 
 def test_the_model_along_the_history_starts_from_the_given_film_state(
