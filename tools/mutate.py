@@ -156,6 +156,14 @@ MODULES: dict[str, tuple[str, ...]] = {
         "tests/models/test_hb_peak_orbits.py",
         "tests/models/test_hb_settings.py",
         "tests/models/test_peak_band.py",
+        # the film's limits on a peak, without the two that integrate for 20-40 s each
+        *(
+            f"tests/models/test_film_limits_of_vibrations.py::{name}"
+            for name in (
+                "test_a_peak_the_film_survives_carries_no_flag",
+                "test_a_peak_above_the_breakdown_voltage_is_flagged_with_the_field",
+            )
+        ),
     ),
     "models/creep.py": ("tests/models/test_creep.py", "tests/models/test_creep_oracles.py"),
 }
