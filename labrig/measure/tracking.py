@@ -750,8 +750,13 @@ class TrackPlan:
                 records.append(Event(w.time_s, "lock", text))
                 self._update_amp_ref(amp_norm)
         limit = s.max_amplitude_m
-        if limit is not None and w.amplitude_m > limit:
-            lowered = self.ac_V * 0.9 * limit / w.amplitude_m
+        # the window was driven at its measured AC; one lowered since (still in the
+        # write-ahead) scales the response: without this every window read before the
+        # lowering took effect lowered the AC again, compounding it (to a quarter of what
+        # the limit needs)
+        at_now = w.amplitude_m * self.ac_V / w.ac_V if w.ac_V > 0 else w.amplitude_m
+        if limit is not None and at_now > limit:
+            lowered = self.ac_V * 0.9 * limit / at_now
             records.append(
                 Event(
                     w.time_s,

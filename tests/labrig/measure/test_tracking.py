@@ -289,6 +289,13 @@ def test_the_vibration_limit_and_the_frequency_band_hold(sim_bench, session_path
     assert lowered and rows["ac_V"][-1] < 150.0 * 0.95
     later = rows["time_s"] > lowered[0].time_s + 1.0
     assert rows["amplitude_m"][later].max() <= 1.5e-3
+    # the response is linear in the AC: one lowering by 0.9 × limit / amplitude puts the
+    # vibration at 0.9 × the limit (the jump at 4 s moves the drive off the resonance
+    # after that); the windows read before the lowered AC arrived must not lower it again
+    settled = (rows["time_s"] > lowered[0].time_s + 0.5) & (rows["time_s"] < 4.0)
+    assert settled.sum() >= 4
+    np.testing.assert_allclose(rows["amplitude_m"][settled], 0.9 * 1.5e-3, rtol=0.06)
+    assert len(lowered) == 1
     # the band is about the model's course recentred on the acquired f_r (0.01 Hz above
     # the model's here): within 3 Hz of that, so within 3.05 Hz of the model
     assert np.all(np.abs(rows["freq_Hz"] - rows["model_freq_Hz"]) <= 3.05)
