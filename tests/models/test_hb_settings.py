@@ -73,6 +73,7 @@ def test_a_curve_that_reaches_max_points_stops_and_says_so(cubic) -> None:
     curve = response_curve(cubic, 2150.0, 150.0, 200.0, 300.0, 0.02, HBSettings(max_points=5))
     assert curve.status == "no-convergence"
     assert curve.message == "stopped after 5 points"
+    assert (curve.dc_V, curve.ac_V, curve.damping) == (2150.0, 150.0, 0.02)  # as asked
     assert len(curve.points) == 5 and curve.points[-1].freq_hz < 300.0
 
 

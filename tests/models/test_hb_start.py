@@ -151,6 +151,8 @@ def test_a_crept_film_s_start_uses_its_own_dashpot_state_throughout(protocol_onl
     for om in (0.9, 1.0, 1.1):
         x = hb.initial(om)
         assert hb.estimate(x, om) <= hb.settings.residual_tol
+        # the balance at the crept state holds (to the scale of its amplitude, 1e-5)
+        assert np.abs(hb.residual(x, om)).max() < 1e-9
         w = om * wn
         want = abs(g_phi) * ac_V / abs(wn * wn - w * w + 2j * zeta_d * wn * w)
         assert math.hypot(x[1], x[2]) == pytest.approx(want, rel=2e-3)

@@ -59,8 +59,9 @@ def _integrated(model, freq_hz: float, state: tuple[float, float]) -> float:
 def test_peak_past_the_old_band_is_found_and_is_a_periodic_solution(duffing) -> None:
     """Old band: 'no peak', still climbing at its end; now the peak near 2 f_n, and time
     integration at that frequency, from harmonic balance's state, keeps its amplitude."""
-    with pytest.raises(NoConvergenceError, match="still climbing"):
+    with pytest.raises(NoConvergenceError, match="still climbing") as refused:
         find_peak(duffing, DC_V, AC_V, ZETA, HBSettings(peak_band_max=SEARCH_LIMITS[1]))
+    assert "(0.6–1.8 f_n)" in str(refused.value)  # the band searched, as multiples of f_n
     peak = find_peak(duffing, DC_V, AC_V, ZETA)
     assert 1.9 * F_N_HZ < peak.freq_hz < 2.1 * F_N_HZ
     assert any("beyond the usual search band" in w for w in peak.curve.warnings)
