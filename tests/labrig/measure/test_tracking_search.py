@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import itertools
 import math
+import re
 from pathlib import Path
 
 import numpy as np
@@ -312,6 +313,11 @@ def test_the_search_scans_its_range_about_the_prediction_in_steps_of_0p4_linewid
     assert float(np.mean(scanned)) == pytest.approx(model_hz, abs=0.5)
     assert scanned[0] - step < model_hz - span < scanned[0]
     assert scanned[-1] < model_hz + span < scanned[-1] + step
+    # the failure names the range it scanned: the lowest and highest dwell
+    where = re.search(r"no resonance between ([\d.]+) and ([\d.]+) Hz", outcome.result.reason)
+    assert where, outcome.result.reason
+    assert float(where[1]) == pytest.approx(scanned[0], abs=0.1)
+    assert float(where[2]) == pytest.approx(scanned[-1], abs=0.1)
 
 
 def test_a_search_span_below_the_band_still_searches_the_band(far_bench, tmp_path) -> None:
