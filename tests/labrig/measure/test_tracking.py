@@ -1,7 +1,15 @@
 """Tracking runs on the virtual bench: lock, accuracy against the plant's truth, loss of lock,
-exits and replay. The truth is the plant's (drivers.sim.plant), not the tracker's."""
+exits and replay. The truth is the plant's (drivers.sim.plant), not the tracker's.
+
+The bench is the shipped sim.toml at 5 kS/s (tests/labrig/fast_bench.py): the same plant,
+limits, faults and 0.1 s blocks, a quarter of the cost per virtual second, so the module's
+mutation run (tools/mutate.py) can afford these sessions for every mutant. The resonance
+(≈ 250 Hz) is far below the 5 kS/s Nyquist margin, and every oracle is the plant's truth
+at that rate."""
 
 from __future__ import annotations
+
+import re
 
 import numpy as np
 import pytest
@@ -13,6 +21,13 @@ from labrig.measure.tracking import TrackSettings
 from labrig.models.errors import ConfigError
 from labrig.replay import replay_track
 from labrig.session.store import open_session
+from tests.labrig.fast_bench import fast_config, write_fast_config
+
+
+@pytest.fixture(scope="module")
+def sim_config(tmp_path_factory):
+    """This module's `sim_bench` (tests/labrig/conftest.py) opens the 5 kS/s bench."""
+    return fast_config(tmp_path_factory.mktemp("bench"))
 
 
 def quick(**kw: object) -> TrackSettings:
@@ -80,6 +95,16 @@ def test_loss_of_lock_is_detected_within_a_second_and_answered(
     unlock = [e for e in outcome.events if e.kind == "unlock"]
     assert unlock and at_s <= unlock[0].time_s < at_s + 1.0
     assert f"answer: {answer}" in unlock[0].message
+    # the reason, with its value beyond the stated limit: the dimmed laser's amplitude per
+    # volt below 60 % of its reference; the jumped resonance's phase error beyond 0.5 rad
+    if fault == "laser-dim":
+        why = re.search(
+            r": amplitude (\d+)% of its reference \(limit 60%\); answer", unlock[0].message
+        )
+        assert why and int(why[1]) < 60
+    else:
+        why = re.search(r": phase error ([+-][\d.]+) rad \(limit ±0\.5\)", unlock[0].message)
+        assert why and abs(float(why[1])) > 0.5
     relock = [e for e in outcome.events if e.kind == "lock" and e.time_s > unlock[0].time_s]
     assert relock  # re-acquired (directly, or after the hold timed out)
     rows = outcome.rows
@@ -171,8 +196,9 @@ def test_the_cli_tracks_and_replays(tmp_path, capsys) -> None:
     from labrig.cli import main
 
     out = tmp_path / "t.h5"
+    bench = ["--config", str(write_fast_config(tmp_path / "bench"))]
     # a fault after the programme's expected end: said in one warning line, not silently kept
-    code = main(["track", "--sim", "--ac-V", "100", "--steps", "1500", "--hold-s", "1.5",
+    code = main(["track", *bench, "--ac-V", "100", "--steps", "1500", "--hold-s", "1.5",
                  "--fault", "overcurrent@5000", "--out", str(out), "--json"])
     printed = capsys.readouterr()
     summary = json.loads(printed.out)
@@ -184,7 +210,7 @@ def test_the_cli_tracks_and_replays(tmp_path, capsys) -> None:
     assert summary["resonance_at"][0]["dc_V"] == 1500.0
     assert main(["replay", str(out), "--json"]) == 0
     assert json.loads(capsys.readouterr().out)["reproduced"] is True
-    assert main(["track", "--sim", "--ac-V", "100", "--steps", "1500", "--out",
+    assert main(["track", *bench, "--ac-V", "100", "--steps", "1500", "--out",
                  str(tmp_path / "u.h5")]) == 2
     assert "--hold-s" in capsys.readouterr().err
 
@@ -263,10 +289,28 @@ def test_the_vibration_limit_and_the_frequency_band_hold(sim_bench, session_path
     assert lowered and rows["ac_V"][-1] < 150.0 * 0.95
     later = rows["time_s"] > lowered[0].time_s + 1.0
     assert rows["amplitude_m"][later].max() <= 1.5e-3
+    # the response is linear in the AC: one lowering by 0.9 × limit / amplitude puts the
+    # vibration at 0.9 × the limit (the jump at 4 s moves the drive off the resonance
+    # after that); the windows read before the lowered AC arrived must not lower it again
+    settled = (rows["time_s"] > lowered[0].time_s + 0.5) & (rows["time_s"] < 4.0)
+    assert settled.sum() >= 4
+    np.testing.assert_allclose(rows["amplitude_m"][settled], 0.9 * 1.5e-3, rtol=0.06)
+    assert len(lowered) == 1
     # the band is about the model's course recentred on the acquired f_r (0.01 Hz above
     # the model's here): within 3 Hz of that, so within 3.05 Hz of the model
     assert np.all(np.abs(rows["freq_Hz"] - rows["model_freq_Hz"]) <= 3.05)
-    assert any(e.kind == "unlock" for e in outcome.events)
+    # the unlock names both reasons, each with its figures: the phase error beyond 0.5 rad
+    # and the loop at the edge of the 2 × 3 Hz band
+    unlock = [e for e in outcome.events if e.kind == "unlock"]
+    assert unlock
+    why = re.fullmatch(
+        r"lock lost at ([\d.]+) Hz: phase error \+([\d.]+) rad \(limit ±0\.5\); frequency "
+        r"outside ([\d.]+) … ([\d.]+) Hz \(band about the model\); answer: hold",
+        unlock[0].message,
+    )
+    assert why, unlock[0].message
+    assert float(why[2]) > 0.5
+    assert float(why[4]) - float(why[3]) == pytest.approx(6.0, abs=0.011)
 
 
 def test_the_model_along_the_history_starts_from_the_given_film_state(
