@@ -459,6 +459,16 @@ class Hooked:
         return np.full((len(ai_pins), ao_V.shape[1]), 1.25)
 
 
+def _reference_triggered(card: Card, level_V: float):
+    """An AI task of `card` with an analog-edge reference trigger on ai0 at `level_V` and 10
+    pretrigger samples."""
+    ai = card.ai()
+    ai.triggers.reference_trigger.cfg_anlg_edge_ref_trig(
+        f"{DEVICE}/ai0", pretrigger_samples=10, trigger_level=level_V
+    )
+    return ai
+
+
 def test_an_on_demand_read_of_a_wired_pin_calls_the_sources_hook_first() -> None:
     """The source protocol: before an on-demand conversion of a pin the source drives, the
     card calls its `on_demand` (once per read); a read of undriven pins only does not."""
@@ -487,11 +497,7 @@ def test_a_record_not_yet_complete_reads_nothing_or_waits_for_all_of_it() -> Non
     the trigger and the post-trigger samples the whole record comes."""
     card = Card(offset_V=-2.0)
     try:
-        ai = card.ai()
-        ai.triggers.reference_trigger.cfg_anlg_edge_ref_trig(
-            f"{DEVICE}/ai0", pretrigger_samples=10,
-            trigger_level=card.source.value(300) - 0.5 * STEP_V,
-        )
+        ai = _reference_triggered(card, card.source.value(300) - 0.5 * STEP_V)
         t0 = card.clock.now_s
         ai.start()
         card.clock.now_s = t0 + 0.02  # 200 samples: no trigger yet
@@ -513,10 +519,7 @@ def test_read_all_relative_to_the_first_sample_before_the_reference_trigger(card
     """Relative to the first sample (the caller's explicit choice, served as samples come)
     and before the reference trigger, READ_ALL_AVAILABLE of a finite task wants the
     record's length: 20 samples in, it times out with −200284 and those 20."""
-    ai = card.ai()
-    ai.triggers.reference_trigger.cfg_anlg_edge_ref_trig(
-        f"{DEVICE}/ai0", pretrigger_samples=10, trigger_level=5.0
-    )
+    ai = _reference_triggered(card, 5.0)
     ai.in_stream.read_all_avail_samp = False
     ai.in_stream.relative_to = ReadRelativeTo.FIRST_SAMPLE
     ai.start()
@@ -628,11 +631,7 @@ def test_a_record_whose_trigger_has_come_but_not_its_end_still_reads_nothing() -
     (read_all_avail_samp) returns nothing; at 400 it returns the record."""
     card = Card(offset_V=-2.0)
     try:
-        ai = card.ai()
-        ai.triggers.reference_trigger.cfg_anlg_edge_ref_trig(
-            f"{DEVICE}/ai0", pretrigger_samples=10,
-            trigger_level=card.source.value(300) - 0.5 * STEP_V,
-        )
+        ai = _reference_triggered(card, card.source.value(300) - 0.5 * STEP_V)
         t0 = card.clock.now_s
         ai.start()
         card.clock.now_s = t0 + 310.5 / FS
@@ -652,10 +651,7 @@ def test_a_count_read_of_a_record_not_yet_complete_waits_even_with_read_all_avai
     """read_all_avail_samp changes what READ_ALL_AVAILABLE means, not a read of a count
     (NI-DAQmx Help, "Read All Available Samples"): before the reference trigger, a read of
     the record's 50 samples waits for them and times out with −200284 and none."""
-    ai = card.ai()  # read_all_avail_samp set
-    ai.triggers.reference_trigger.cfg_anlg_edge_ref_trig(
-        f"{DEVICE}/ai0", pretrigger_samples=10, trigger_level=5.0
-    )
+    ai = _reference_triggered(card, 5.0)  # read_all_avail_samp set
     ai.start()
     card.clock.now_s += 20 / FS
     with pytest.raises(DaqError) as err:
@@ -697,10 +693,7 @@ def test_a_task_cleared_while_a_read_waits_ends_the_read_with_200088() -> None:
 
     card = Card()
     try:
-        ai = card.ai()
-        ai.triggers.reference_trigger.cfg_anlg_edge_ref_trig(
-            f"{DEVICE}/ai0", pretrigger_samples=10, trigger_level=5.0
-        )
+        ai = _reference_triggered(card, 5.0)
         ai.start()
         name = ai.name  # (asked of the card, which will not know it once it is cleared)
         waiting = threading.Event()
