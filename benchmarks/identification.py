@@ -44,9 +44,11 @@ UNMEASURED_V = (1000.0, 2000.0, 4000.0)
 PLANT_DAMPING = 0.05  # configs/sim.toml's [sim] damping_ratio
 COVERAGE_SEEDS = range(100, 120)
 POSTERIOR = PosteriorSettings(processes=2)
-#: The coverage's chains: a fifth of the default's evaluations, so that 20 seeds fit the
-#: shared machine's hour; their autocorrelation time is reported beside them.
-COVERAGE_POSTERIOR = PosteriorSettings(walkers=18, steps=75, burn=15, processes=2)
+#: The coverage's chains: a quarter of the default's steps, so that 20 seeds fit the
+#: shared machine's hour; their autocorrelation time is reported beside them. The walkers
+#: are the default's (twice the sampled dimensions, at least 20: a sweep's curve and
+#: capacitance add dimensions, and 18 became too few for emcee's ensemble).
+COVERAGE_POSTERIOR = PosteriorSettings(walkers=None, steps=75, burn=15, processes=2)
 
 
 def _fit(run: HiddenFilmRun) -> tuple[FitProblem, FitResult]:
