@@ -21,6 +21,11 @@ if TYPE_CHECKING:
     from labrig.identify.posterior import PosteriorSettings
 
 
+#: A data set's fitted noise scale above this says the model misses what the data
+#: resolve, not that the stated σ were a little off: healthy fits on the virtual bench
+#: give 1.0-5.4 (docs/decisions/0045-each-points-own-standard-error-and-a-fitted-noise-model.md).
+NOISE_SCALE_WARN = 10.0
+
 def register(msub: argparse._SubParsersAction) -> None:
     p = msub.add_parser("fit", help="fit the film's material and damping to sessions")
     p.add_argument("sessions", nargs="+", metavar="SESSION",
@@ -95,6 +100,12 @@ def run(args: argparse.Namespace) -> int:
             "labrig model fit: the data determine none of the free parameters "
             f"({', '.join(free)}); free fewer (--free) or measure more"
         )
+    for d, scale in zip(datasets(problem_set.sessions), result.noise_scales
+                        if result.noise_scales is not None else (), strict=False):
+        if scale > NOISE_SCALE_WARN:
+            print(f"labrig model fit: warning: noise of {d.name}: σ × {scale:.3g}: the model, "
+                  "with the parameters these data identify, misses what they resolve (free "
+                  "what sets them, or measure as suggested below)", file=sys.stderr)
     posterior = None
     if settings is not None:
         from labrig.identify.posterior import sample_posterior

@@ -82,8 +82,11 @@ def test_every_parameter_free_from_one_sweep_identifies_only_the_damping(
     out = tmp_path / "f.toml"
     rc = main(["model", "fit", str(hidden_run.sweep), "--actuator", str(hidden_run.start),
                "--free", ",".join(PARAMETERS), "--out", str(out), "--json"])
-    summary = json.loads(capsys.readouterr().out)
+    captured = capsys.readouterr()
+    summary = json.loads(captured.out)
     assert rc == 0
+    # the rest held at the start film, the curve is missed by far more than its σ: said
+    assert "warning: noise of curve" in captured.err and "misses what they resolve" in captured.err
     identified = sorted(n for n, p in summary["parameters"].items() if p["identified"])
     assert identified == ["damping_ratio"]
     for name, p in summary["parameters"].items():
