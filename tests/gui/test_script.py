@@ -72,19 +72,6 @@ def test_an_unknown_control_is_refused_before_anything_runs(tmp_path: Path, caps
     assert not (tmp_path / "r.json").exists()
 
 
-def _compile_harmonic_balance() -> None:
-    """Harmonic balance's numba kernels compile on their first call in a fresh checkout
-    (seconds, holding the GIL), and this script's run makes that call (their cache files
-    appear after it, where none were). In two of three clean-clone CI runs the stall starved
-    the AO writer of the second sweep into an underrun (labrig then ramped to 0 V and
-    failed the sweep, as it should). This test is about the restart after an emergency
-    stop, so the kernels are compiled before it."""
-    from labrig.models import FullModel, load_actuator
-    from labrig.models.harmonic_balance import find_peak
-
-    find_peak(FullModel(load_actuator()), 2500.0, 400.0, 0.05)
-
-
 @pytest.mark.xfail(
     strict=False,
     reason="open defect since 2026-12-25: in 3 of 4 clean-clone CI runs (2 xdist workers) the "
@@ -94,8 +81,6 @@ def _compile_harmonic_balance() -> None:
 )
 def test_restart_after_an_emergency_stop(tmp_path: Path) -> None:
     from labrig.cli import main
-
-    _compile_harmonic_balance()
 
     report = tmp_path / "R.json"
     code = main(["gui", "--sim", "--script", str(SCRIPT), "--report", str(report)])
