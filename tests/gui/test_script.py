@@ -72,18 +72,25 @@ def test_an_unknown_control_is_refused_before_anything_runs(tmp_path: Path, caps
     assert not (tmp_path / "r.json").exists()
 
 
-@pytest.mark.xfail(
-    strict=False,
-    reason="open defect since 2026-12-25: in 3 of 4 clean-clone CI runs (2 xdist workers) the "
-    "second sweep met a sim-DAQ output underrun (labrig ramped to 0 V and failed the sweep, "
-    "safely); it passes alone; the stall's cause is not found yet (harmonic balance's first "
-    "compile was ruled out)",
-)
 def test_restart_after_an_emergency_stop(tmp_path: Path) -> None:
+    """The shipped script through `labrig gui --sim --script`, its virtual clock at half
+    real time.
+
+    At real time the card needs the acquisition thread back within its 0.5 s write-ahead
+    (decision 0014). A CI worker on 2 cores beside another worker's multi-process tests
+    sometimes starved it past that: the second sweep met an output underrun and failed,
+    safely (0 V, ramped). The same starvation fails the revision before the suspected
+    change too (3 of 3 runs beside two busy processes), so it is the test's margin, not a
+    regression. At half speed the margin is 1 s of wall time and the demand half: 4 of 4
+    runs passed beside two busy processes at a load average of 15. The margin under load
+    at real time is the GUI soak benchmark's to measure.
+    """
     from labrig.cli import main
 
     report = tmp_path / "R.json"
-    code = main(["gui", "--sim", "--script", str(SCRIPT), "--report", str(report)])
+    code = main(
+        ["gui", "--sim", "--speed", "0.5", "--script", str(SCRIPT), "--report", str(report)]
+    )
     entries = json.loads(report.read_text(encoding="utf-8"))["actions"]
     assert all(set(e) >= KEYS for e in entries)
     estop = next(e for e in entries if e["action"] == "estop")
