@@ -7,7 +7,10 @@
    bench's plant is given for reference (it includes simulating the physics).
 2. Locating the resonance to 0.2 Hz: the uniform 1–500 Hz sweep in 1 Hz steps against the
    adaptive sweep, with the virtual bench's noise; the figure is the measurement time (DAQ
-   time, what the bench would spend), and the ratio. Target: adaptive ≤ a tenth.
+   time, what the bench would spend), and the ratio. Target: adaptive ≤ a tenth. A sweep
+   has located f_r when its fit is within 0.2 Hz of the plant's truth (its natural
+   frequency under the drive, with the film's creep, at the fit's reference time; as in
+   benchmarks/tracking.py) and states a standard error within 0.2 Hz.
 """
 
 from __future__ import annotations
@@ -15,6 +18,8 @@ from __future__ import annotations
 import dataclasses
 import tempfile
 from pathlib import Path
+
+import numpy as np
 
 from labrig.bench.config import load_bench, shipped_config
 from labrig.bench.instruments import open_bench
@@ -35,6 +40,28 @@ def _sweep(config, settings: SweepSettings, path: Path) -> tuple[float, SweepOut
         return wall_seconds(lambda: run_sweep(bench, settings, path))  # type: ignore[return-value]
     finally:
         bench.close()
+
+
+def _sweep_with_truth(config, settings: SweepSettings, path: Path) -> tuple[SweepOutcome, float]:
+    """A sweep and the plant's true f_r at its fit's reference time (NaN without a fit)."""
+    bench = open_bench(config)
+    plant = bench.plant
+    assert plant is not None
+    record: list[tuple[float, float]] = []
+
+    def truth_sink(_block: object) -> None:
+        record.append((plant.time_s, plant.natural_frequency_Hz(settings.dc_V, settings.ac_V)))
+
+    try:
+        outcome = run_sweep(bench, settings, path, block_sinks=[truth_sink])
+    finally:
+        bench.close()
+    fit = outcome.fit
+    if fit is None:
+        return outcome, float("nan")
+    times, truth = np.array(record).T
+    t = fit.reference_time_s if fit.reference_time_s is not None else float(times[-1])
+    return outcome, float(np.interp(t, times, truth))
 
 
 @quick
@@ -88,21 +115,26 @@ def bench_adaptive_vs_uniform() -> list[BenchResult]:
     times = {}
     with tempfile.TemporaryDirectory() as tmp:
         for name, settings in (("uniform 1 Hz steps", uniform), ("adaptive", adaptive)):
-            _, outcome = _sweep(config, settings, Path(tmp) / f"{name}.h5")
-            fit, pred = outcome.fit, outcome.prediction
+            outcome, truth_hz = _sweep_with_truth(config, settings, Path(tmp) / f"{name}.h5")
+            fit = outcome.fit
             t = outcome.result.samples / config.daq.sample_rate_Hz
-            located = (
-                fit is not None
-                and pred is not None
-                and (
-                    abs(fit.resonance_Hz - pred.resonance_Hz) <= 0.2
-                    and fit.resonance_stderr_Hz <= 0.2
-                )
-            )
+            error_hz = fit.resonance_Hz - truth_hz if fit is not None else float("nan")
+            located = fit is not None and abs(error_hz) <= 0.2 and fit.resonance_stderr_Hz <= 0.2
             times[name] = t
-            out.append(
-                BenchResult(f"{name}: DAQ time to locate f_r", t, "s", "within 0.2 Hz", located)
-            )
+            if name == "adaptive":
+                out.append(
+                    BenchResult(f"{name}: DAQ time to locate f_r", t, "s", "within 0.2 Hz", located)
+                )
+            else:
+                # the baseline: its time is the ratio's denominator, not a target of ours;
+                # one that ends beyond 0.2 Hz of the truth (the film creeps through its
+                # minutes-long single crossing) would need longer, so its time is then a
+                # lower bound and the ratio an upper one
+                what = "locates f_r" if located else "a lower bound: it misses 0.2 Hz"
+                out.append(BenchResult(f"{name}: DAQ time ({what})", t, "s", "reference"))
+            out.append(BenchResult(f"{name}: fit − plant's truth", error_hz, "Hz", "reference"))
+            stderr = fit.resonance_stderr_Hz if fit is not None else float("nan")
+            out.append(BenchResult(f"{name}: the fit's standard error", stderr, "Hz", "reference"))
     ratio = times["adaptive"] / times["uniform 1 Hz steps"]
     out.append(
         BenchResult("adaptive / uniform measurement time", ratio, "ratio", "<= 0.1", ratio <= 0.1)
