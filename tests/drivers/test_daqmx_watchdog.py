@@ -2,11 +2,14 @@
 specifies (DAQmx Help, "Watchdog Timers"; X Series manual; docs/hardware.md §1.3): expiration
 states, the expired flag, reset and clear, the expiration trigger, WatchdogExpiredEvent, and
 the virtual amplifier's interlock wired to a guarded line.
+
+The card runs on a `ManualClock` the test moves (tests/drivers/served_card.py): a timeout is
+a number of seconds the test lets pass, not a sleep a loaded machine can stretch into an
+expiry nobody asked for.
 """
 
 from __future__ import annotations
 
-import time
 from collections.abc import Iterator
 
 import grpc
@@ -20,6 +23,7 @@ from nidaqmx.system.watchdog import DOExpirationState, WatchdogTask
 from labrig.drivers.sim import plant as plant_mod
 from labrig.drivers.sim.daqmx import PlantSource, VirtualDevice, serve
 from tests.drivers.conftest_grpc import DEVICE
+from tests.drivers.served_card import ManualClock
 
 FS = 20_000.0
 LINE = f"{DEVICE}/port0/line0"
@@ -28,6 +32,11 @@ LINE = f"{DEVICE}/port0/line0"
 class Card:
     def __init__(self, device: VirtualDevice, channel: grpc.Channel) -> None:
         self.device, self.channel = device, channel
+        self.clock: ManualClock = device.clock  # type: ignore[assignment]
+
+    def wait(self, seconds: float) -> None:
+        """Let `seconds` of the card's time pass."""
+        self.clock.now_s += seconds
 
     def options(self, name: str) -> nidaqmx.GrpcSessionOptions:
         return nidaqmx.GrpcSessionOptions(self.channel, name)
@@ -46,7 +55,7 @@ def _serve(device: VirtualDevice) -> Iterator[Card]:
 
 @pytest.fixture
 def card() -> Iterator[Card]:
-    yield from _serve(VirtualDevice(DEVICE, noise_V=0.0))
+    yield from _serve(VirtualDevice(DEVICE, noise_V=0.0, clock=ManualClock(100.0)))
 
 
 def test_an_unrefreshed_watchdog_drives_its_lines_to_their_expiration_states(card) -> None:
@@ -68,10 +77,11 @@ def test_an_unrefreshed_watchdog_drives_its_lines_to_their_expiration_states(car
         wd.start()
         do.write([True, False, True])
         for _ in range(3):  # refreshed: it never expires
-            time.sleep(0.05)
+            card.wait(0.05)
             wd.reset_timer()
-        assert not wd.expired
-        time.sleep(0.3)
+        card.wait(0.199)
+        assert not wd.expired  # 0.199 s after the last refresh: not yet
+        card.wait(0.002)
         assert wd.expired
         dev = card.device
         assert [int(dev.line_out[0, k]) for k in (0, 1)] == [0, 1]
@@ -94,11 +104,11 @@ def test_expiry_takes_effect_at_its_own_time_however_late_the_next_call(card) ->
     with card.watchdog(0.1) as wd:
         wd.cfg_watchdog_do_expir_states([DOExpirationState(LINE, Level.LOW)])
         wd.start()
-        t_start = time.monotonic()
-        time.sleep(0.4)  # nothing calls the card meanwhile
+        t_start = card.clock.now_s
+        card.wait(0.4)  # nothing calls the card meanwhile
         assert wd.expired
         (t_expired,) = card.device.watchdog_events
-        assert t_expired - t_start == pytest.approx(0.1, abs=0.02)
+        assert t_expired - t_start == pytest.approx(0.1, abs=1e-9)
 
 
 def test_expired_is_readable_only_while_the_task_runs(card) -> None:
@@ -111,8 +121,10 @@ def test_expired_is_readable_only_while_the_task_runs(card) -> None:
 
 
 def test_timeout_bounds_and_properties(card) -> None:
-    """-1 never expires; 0, negative or beyond the X Series range is -200668; the
-    properties NI's own watchdog tests read have NI's defaults (edge rising, source '')."""
+    """0, negative or beyond the X Series range is -200668; the properties NI's own
+    watchdog tests read have NI's defaults (edge rising, source ''), and resetting the
+    timeout restores NI's 10 s (-1, never expiring on its own, is held by the
+    expiration-trigger test)."""
     for bad in (0.0, -2.0, 40.0):
         with pytest.raises(DaqError) as err:
             card.watchdog(bad, name=f"bad{bad}")
@@ -127,9 +139,11 @@ def test_timeout_bounds_and_properties(card) -> None:
         assert wd.timeout == 2
         del wd.timeout
         assert wd.timeout == 10
-        wd.start()
-        time.sleep(0.05)
-        assert not wd.expired  # -1: only the expiration trigger expires it
+        wd.start()  # NI's default timeout again: 10 s
+        card.wait(9.99)
+        assert not wd.expired
+        card.wait(0.02)
+        assert wd.expired
 
 
 def test_the_expiration_trigger_expires_it_on_a_pfi_edge(card) -> None:
@@ -142,7 +156,7 @@ def test_the_expiration_trigger_expires_it_on_a_pfi_edge(card) -> None:
         pfi.do_channels.add_do_chan(f"{DEVICE}/port1/line0")
         pfi.write(False)
         wd.start()
-        time.sleep(0.02)
+        card.wait(3600.0)
         assert not wd.expired
         pfi.write(True)
         assert wd.expired
@@ -158,7 +172,11 @@ def test_watchdog_expired_event_starts_a_triggered_acquisition(card) -> None:
         ai.triggers.start_trigger.cfg_dig_edge_start_trig(f"/{DEVICE}/WatchdogExpiredEvent")
         ai.start()
         wd.start()
-        assert len(ai.read(10, timeout=2.0)) == 10
+        card.wait(0.099)
+        assert not wd.expired
+        assert ai.in_stream.avail_samp_per_chan == 0  # armed, not triggered
+        card.wait(0.001 + 10 / 1000.0)  # the expiry, then ten sample periods
+        assert len(ai.read(10, timeout=0.0)) == 10
         assert wd.expired
 
 
@@ -172,8 +190,8 @@ def test_the_virtual_amplifier_honours_the_guarded_interlock_line() -> None:
     cfg = plant_mod.PlantConfig()
     plant = plant_mod.Plant(cfg, load_actuator(), FS)
     source = PlantSource(plant, {"ai1": "hv_monitor"}, interlock_line=(0, 0))
-    timeout_s = 0.5  # generous: a loaded test machine must not expire it between refreshes
-    for c in _serve(VirtualDevice(DEVICE, source, noise_V=0.0)):
+    timeout_s = 0.5
+    for c in _serve(VirtualDevice(DEVICE, source, noise_V=0.0, clock=ManualClock(100.0))):
         with (
             c.watchdog(timeout_s) as wd,
             c.task("en") as en,
@@ -188,14 +206,15 @@ def test_the_virtual_amplifier_honours_the_guarded_interlock_line() -> None:
             ai.in_stream.input_buf_size = 40_000
             ao.write(0.05)  # 100 V behind the ×2000 amplifier
             ai.start()  # the line is undriven: the interlock is open, no HV
-            off = np.array(ai.read(400)) * 2000
+            c.wait(400 / FS)
+            off = np.array(ai.read(400, timeout=0.0)) * 2000
             wd.start()
             en.write(True)
-            ai.read(nidaqmx.constants.READ_ALL_AVAILABLE)  # converted before the line rose
             for _ in range(4):
-                on = np.array(ai.read(400)) * 2000
+                c.wait(400 / FS)
+                on = np.array(ai.read(400, timeout=0.0)) * 2000
                 wd.reset_timer()
-            time.sleep(timeout_s + 0.2)
+            c.wait(timeout_s + 0.2)
             after = np.array(ai.read(nidaqmx.constants.READ_ALL_AVAILABLE)) * 2000
             assert wd.expired
             timer = c.device.task("wd").watchdog
