@@ -19,8 +19,7 @@ import dataclasses
 import tempfile
 from pathlib import Path
 
-import numpy as np
-
+from benchmarks._plant_truth import NaturalFrequencyRecord
 from labrig.bench.config import load_bench, shipped_config
 from labrig.bench.instruments import open_bench
 from labrig.benchmarking import BenchResult, quick, wall_seconds
@@ -45,23 +44,14 @@ def _sweep(config, settings: SweepSettings, path: Path) -> tuple[float, SweepOut
 def _sweep_with_truth(config, settings: SweepSettings, path: Path) -> tuple[SweepOutcome, float]:
     """A sweep and the plant's true f_r at its fit's reference time (NaN without a fit)."""
     bench = open_bench(config)
-    plant = bench.plant
-    assert plant is not None
-    record: list[tuple[float, float]] = []
-
-    def truth_sink(_block: object) -> None:
-        record.append((plant.time_s, plant.natural_frequency_Hz(settings.dc_V, settings.ac_V)))
-
+    assert bench.plant is not None
+    truth = NaturalFrequencyRecord(bench.plant, settings.dc_V, settings.ac_V)
     try:
-        outcome = run_sweep(bench, settings, path, block_sinks=[truth_sink])
+        outcome = run_sweep(bench, settings, path, block_sinks=[truth])
     finally:
         bench.close()
     fit = outcome.fit
-    if fit is None:
-        return outcome, float("nan")
-    times, truth = np.array(record).T
-    t = fit.reference_time_s if fit.reference_time_s is not None else float(times[-1])
-    return outcome, float(np.interp(t, times, truth))
+    return outcome, (float("nan") if fit is None else truth.at(fit.reference_time_s))
 
 
 @quick

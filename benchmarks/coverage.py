@@ -23,11 +23,12 @@ from pathlib import Path
 
 import numpy as np
 
+from benchmarks._plant_truth import NaturalFrequencyRecord
 from labrig.bench.config import load_bench, shipped_config
 from labrig.bench.instruments import open_bench
 from labrig.benchmarking import BenchResult
 from labrig.campaign import load_campaign
-from labrig.measure.fit import OK, ResonanceFit, fit_points
+from labrig.measure.fit import OK, fit_points
 from labrig.measure.measurement import run_sweep
 from labrig.measure.sweep import SweepSettings
 
@@ -41,32 +42,21 @@ def _settings() -> SweepSettings:
     return sweeps[0]
 
 
-def _truth(fit: ResonanceFit, times_s: np.ndarray, truth_Hz: np.ndarray) -> float:
-    """What the fit claims to measure, from the plant's record of its own resonance."""
-    assert fit.reference_time_s is not None
-    return float(np.interp(fit.reference_time_s, times_s, truth_Hz))
-
-
 def _one(seed: int, settings: SweepSettings, folder: Path) -> tuple[float, ...]:
     config = load_bench(shipped_config("sim.toml"))
     assert config.plant is not None
     config = dataclasses.replace(config, plant=dataclasses.replace(config.plant, seed=seed))
     bench = open_bench(config)
-    plant = bench.plant
-    assert plant is not None
-    record: list[tuple[float, float]] = []
-
-    def truth_sink(_block: object) -> None:
-        record.append((plant.time_s, plant.natural_frequency_Hz(settings.dc_V, settings.ac_V)))
-
+    assert bench.plant is not None
+    # what the fit claims to measure: the plant's record of its own resonance
+    truth = NaturalFrequencyRecord(bench.plant, settings.dc_V, settings.ac_V)
     try:
-        outcome = run_sweep(bench, settings, folder / f"seed-{seed}.h5", block_sinks=[truth_sink])
+        outcome = run_sweep(bench, settings, folder / f"seed-{seed}.h5", block_sinks=[truth])
     finally:
         bench.close()
     fit = outcome.fit
     if fit is None:
         raise RuntimeError(f"seed {seed}: the fit was refused: {outcome.fit_error}")
-    times, truth = np.array(record).T
     params = config.actuator
     plain = fit_points(
         outcome.result.points,
@@ -77,13 +67,13 @@ def _one(seed: int, settings: SweepSettings, folder: Path) -> tuple[float, ...]:
         terms=(),
     )
     return (
-        fit.resonance_Hz - _truth(fit, times, truth),
+        fit.resonance_Hz - truth.at(fit.reference_time_s),
         fit.resonance_stderr_Hz,
         fit.chi2_reduced,
         float(fit.status != OK),
-        plain.resonance_Hz - _truth(plain, times, truth),  # against what it claims
+        plain.resonance_Hz - truth.at(plain.reference_time_s),  # against what it claims
         plain.resonance_stderr_Hz,
-        float(truth.max() - truth.min()),
+        float(np.ptp(truth.freqs_hz)),  # the creep during the sweep
     )
 
 

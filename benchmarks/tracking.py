@@ -33,6 +33,7 @@ from pathlib import Path
 
 import numpy as np
 
+from benchmarks._plant_truth import NaturalFrequencyRecord
 from labrig.bench.config import BenchConfig, load_bench, shipped_config
 from labrig.bench.instruments import Bench, open_bench
 from labrig.benchmarking import BenchResult, output_path, quick, record_details
@@ -84,24 +85,19 @@ def _sweep(dc_V: float, path: Path, resolution_hz: float = 0.05):
     block), at the fit's reference time (the middle of the sweep's span: the fit models
     the creep's drift during the sweep)."""
     bench = open_bench(_config())
-    plant = bench.plant
-    assert plant is not None
-    record: list[tuple[float, float]] = []
-
-    def truth_sink(_block: object) -> None:
-        record.append((plant.time_s, plant.natural_frequency_Hz(dc_V, AC_V)))
+    assert bench.plant is not None
+    truth = NaturalFrequencyRecord(bench.plant, dc_V, AC_V)
 
     try:
         settings = SweepSettings(dc_V=dc_V, ac_V=AC_V, start_hz=1.0, stop_hz=500.0,
                                  mode="adaptive", resolution_hz=resolution_hz)
-        outcome = run_sweep(bench, settings, path, block_sinks=[truth_sink])
+        outcome = run_sweep(bench, settings, path, block_sinks=[truth])
     finally:
         bench.close()
     fit = outcome.fit
     assert fit is not None and fit.reference_time_s is not None
-    times, truth = np.array(record).T
     t = fit.reference_time_s
-    return outcome, float(np.interp(t, times, truth)), t
+    return outcome, truth.at(t), t
 
 
 def _at_drive(fit) -> float:
