@@ -918,10 +918,32 @@ def _beyond(amps: Sequence[float], freqs: Sequence[float]) -> bool:
 
 
 def _past_peak(hb: HarmonicBalance, nodes: Sequence[_Node]) -> bool:
-    """Beyond the peak (`_beyond`), on a stable branch."""
-    if not _beyond([nd.amplitude for nd in nodes], [nd.freq_hz for nd in nodes]):
+    """Beyond the peak (`_beyond`), on a stable branch; or past the fold the peak's
+    branch ends at (`_past_fold`), on the unstable branch beyond it."""
+    amps, freqs = [nd.amplitude for nd in nodes], [nd.freq_hz for nd in nodes]
+    if _beyond(amps, freqs):
+        return hb.points([nodes[-1]])[0].stable
+    return _past_fold(amps, freqs) and not hb.points([nodes[-1]])[0].stable
+
+
+def _past_fold(amps: Sequence[float], freqs: Sequence[float]) -> bool:
+    """The curve turned back in frequency at or after its largest amplitude and has
+    come back below the peak's frequency with the amplitude falling at every node since.
+
+    That is the fold where the branch through the peak ends (the top a bench sweeping up
+    reaches, decision 0057): beyond it the unstable branch falls away from the peak, and
+    following it down to the lower fold and up the small branch again (past the peak's
+    frequency, below half its amplitude) costs as many nodes again, most of them at the
+    peak's harmonic count. Two nodes past the maximum and the turning point are kept, so
+    both refinements have their neighbours."""
+    i = int(np.argmax(amps))
+    m = len(amps)
+    if m - i < 3 or freqs[-1] >= freqs[i]:
         return False
-    return hb.points([nodes[-1]])[0].stable
+    if any(amps[k + 1] >= amps[k] for k in range(i, m - 1)):
+        return False
+    return any(freqs[j] >= freqs[j - 1] and freqs[j + 1] < freqs[j]
+               for j in range(max(i, 1), m - 1))
 
 
 def _curve(hb: HarmonicBalance, trace: _Trace) -> HBCurve:
@@ -1045,7 +1067,10 @@ def find_peak(
         i = int(np.argmax(amps))
         if amps[0] < PAST_PEAK_FRACTION * amps[i]:  # the curve starts well below the peak
             break
-    if not (0 < i < len(amps) - 1 and _beyond(amps, curve.freq_hz) and curve.points[-1].stable):
+    freqs, last_stable = curve.freq_hz, curve.points[-1].stable
+    ended = ((_beyond(amps, freqs) and last_stable)
+             or (_past_fold(amps, freqs) and not last_stable))
+    if not (0 < i < len(amps) - 1 and ended):
         _raise_past_film(curve, model)
         raise NoConvergenceError(
             f"harmonic balance ({model.name}): no resonance peak between "

@@ -72,12 +72,11 @@ def test_fast_peak_search_gives_the_fine_path_s_peak_self_consistency(full) -> N
     assert fast.freq_hz == pytest.approx(fine.freq_hz, abs=0.005)
     assert fast.amplitude == pytest.approx(fine.amplitude, rel=1e-6)
     assert len(fast.curve.points) < 0.5 * len(fine.curve.points)
-    # H follows the error estimate both ways: up towards the peak, down past it
-    assert fast.curve.points[-1].harmonics < fast.curve.max_harmonics_used
     assert all(p.residual <= fast.curve.settings.residual_tol for p in fast.curve.points)
-    assert fine.curve.points[-1].harmonics == fine.curve.max_harmonics_used
-    # the same two folds; the fine path's midpoints lie within its node spacing
-    assert len(fast.curve.folds_hz) == len(fine.curve.folds_hz) == 2
+    # both stop on the unstable branch past the fold where the peak's branch ends (decision
+    # 0057); the same fold, the fine path's midpoint within its node spacing
+    assert not fast.curve.points[-1].stable and not fine.curve.points[-1].stable
+    assert len(fast.curve.folds_hz) == len(fine.curve.folds_hz) == 1
     for a, b in zip(sorted(fast.curve.folds_hz), sorted(fine.curve.folds_hz), strict=True):
         assert a == pytest.approx(b, abs=0.05)
 
