@@ -74,7 +74,8 @@ from labrig.models.actuator_bounds import STRETCH_LIMIT_FRACTION
 from labrig.models.dynamics import StartState, beyond_film, check_damping, start_state
 from labrig.models.errors import ModelError, NoConvergenceError, StretchLimitError
 from labrig.models.floquet import Multipliers, multipliers
-from labrig.models.hb_compiled import assemble
+from labrig.models.full import FullModel
+from labrig.models.hb_compiled import assemble, full_accel, full_accel_daccel, full_daccel
 from labrig.models.hb_compiled import monodromy as compiled_monodromy
 from labrig.models.methods import OperatingPoint, register_method
 from labrig.models.protocol import ActuatorModel
@@ -321,6 +322,9 @@ class HarmonicBalance:
         self.zeta = self.start.zeta
         self.scale = 1.0 / self.omega_n**2
         self.drive = 1.0  # fraction of Φ_AC applied (the start-up homotopy lowers it)
+        # the full model's g and ∂g/∂λ by one compiled loop (`models.hb_compiled`; the same
+        # arithmetic as its numpy path), any other model's by its own numpy methods
+        self._constants = model.kernel_constants if type(model) is FullModel else None
         self._tables: dict[int, dict[str, object]] = {}  # resize's tables, by H
         self._fine_sin: dict[int, np.ndarray] = {}  # sin τ on the estimate's grids, by size
         self.resize(harmonics or self.settings.harmonics)
@@ -373,9 +377,19 @@ class HarmonicBalance:
         return lam
 
     # -- residual and Jacobian ------------------------------------------------------------
-    def _both(self, lam: np.ndarray, phi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """(g, ∂g/∂λ)/ω_n², in one pass where the model offers it."""
-        both = getattr(self.model, "accel_daccel", None)
+    def _accel(self, lam: np.ndarray, sin: np.ndarray) -> np.ndarray:
+        """g/ω_n² at the samples λ with the drive's sin τ there."""
+        ac = self.drive * self.ac_V
+        if self._constants is not None:
+            return full_accel(lam, sin, self.dc_V, ac, self.zeta, self._constants, self.scale)
+        return self.model.accel(lam, self.dc_V + ac * sin, self.zeta) * self.scale
+
+    def _both(self, lam: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(g, ∂g/∂λ)/ω_n² at the N samples λ, in one pass where the model offers it."""
+        if self._constants is not None:
+            return full_accel_daccel(lam, self._sin, self.dc_V, self.drive * self.ac_V,
+                                     self.zeta, self._constants, self.scale)
+        both, phi = getattr(self.model, "accel_daccel", None), self.phi
         if both is not None:
             g, dg = both(lam, phi, self.zeta)
         else:
@@ -397,7 +411,7 @@ class HarmonicBalance:
         return out
 
     def residual(self, x: np.ndarray, om: float) -> np.ndarray:
-        g = self.model.accel(self.samples(x), self.phi, self.zeta) * self.scale
+        g = self._accel(self.samples(x), self._sin)
         return ((om * om) * self.deriv2(x) + 2.0 * self.damping * om * self.deriv1(x)
                 + self.project(g))
 
@@ -412,7 +426,7 @@ class HarmonicBalance:
         """
         n = self.n
         lam = self.samples(x)
-        g, dg = self._both(lam, self.phi)
+        g, dg = self._both(lam)
         d1x, d2x = self.deriv1(x), self.deriv2(x)
         r = (om * om) * d2x + (2.0 * self.damping * om) * d1x + self.project(g)
         big = np.empty((n + 1, n + 1))
@@ -477,10 +491,9 @@ class HarmonicBalance:
         sin = self._fine_sin.get(m)
         if sin is None:
             sin = self._fine_sin[m] = np.sin(2.0 * math.pi * np.arange(m) / m)
-        phi = self.dc_V + self.drive * self.ac_V * sin
         # the linear part Ω²λ'' + 2ζ_dΩλ' synthesised at once (one inverse FFT, not two)
         linear = (om * om) * self.deriv2(x) + (2.0 * self.damping * om) * self.deriv1(x)
-        r = self.synth(linear, m) + self.model.accel(lam, phi, self.zeta) * self.scale
+        r = self.synth(linear, m) + self._accel(lam, sin)
         amp = 0.5 * (lam.max() - lam.min())
         return float(np.abs(r).max() / max(amp, 1e-12))
 
@@ -500,7 +513,10 @@ class HarmonicBalance:
         lam = np.fft.irfft(spec * steps, n=steps, axis=-1)
         tau = 2.0 * math.pi * (np.arange(steps) + 0.5) / steps
         phi = self.dc_V + self.drive * self.ac_V * np.sin(tau)
-        stiffness = self.model.daccel(lam, phi, self.zeta) * self.scale
+        if self._constants is not None:
+            stiffness = full_daccel(lam, phi, self.zeta, self._constants, self.scale)
+        else:
+            stiffness = self.model.daccel(lam, phi, self.zeta) * self.scale
         mats = compiled_monodromy(np.ascontiguousarray(stiffness), oms, self.damping)
         return [multipliers(m) for m in mats]
 

@@ -1,14 +1,18 @@
-"""Harmonic balance's two inner loops, compiled by numba: the Jacobian's assembly and the
-Floquet monodromy product.
+"""Harmonic balance's inner loops, compiled by numba: the Jacobian's assembly, the
+Floquet monodromy product and the full model's g and ∂g/∂λ on the samples.
 
-Both are loops over small arrays that numpy runs as many vectorised operations, each
+Each is a loop over small arrays that numpy runs as many vectorised operations, each
 paying its call overhead: the Galerkin matrix of ∂g/∂λ read from its spectrum by index
 tables (twelve fancy-indexed passes over an n × n matrix) and the monodromy's exact
 exponentials of thousands of 2 × 2 steps, multiplied by pairwise reduction. Here each is
 one pass. The arithmetic is the numpy path's, operation for operation (no `fastmath`):
 the assembled matrix is the same to the bit, the monodromy the same product taken in
 sequence instead of pairwise, so the same to rounding (tests/models/test_hb_compiled.py;
-docs/decisions/0053-harmonic-balance-speed-candidates.md measures what each saves).
+docs/decisions/0053-harmonic-balance-speed-candidates.md measures what each saves). The
+model's terms: `FullModel.accel_daccel` is some sixty numpy operations on arrays of 64–2048
+samples, each paying its call overhead (≈ 100 µs a call, more than the FFTs and, below 40
+harmonics, the factorisation); here one loop (decision 0057;
+tests/models/test_hb_compiled_model.py holds it to the numpy path).
 `cache=True` keeps the machine code where `models.full_compiled` keeps its own.
 """
 
@@ -98,6 +102,86 @@ def monodromy(
                 e10 * m01 + e11 * m11,
             )
         out[p, 0, 0], out[p, 0, 1], out[p, 1, 0], out[p, 1, 1] = m00, m01, m10, m11
+    return out
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _full_terms(
+    lam: float, phi: float, zeta: float, c: np.ndarray
+) -> tuple[float, float]:  # pragma: no cover - compiled
+    """(g, ∂g/∂λ) of the full model at one sample: `FullModel.accel_daccel`'s arithmetic,
+    operation for operation; `c` is `FullModel.kernel_constants` (the order of
+    `models.full_compiled.CONSTANTS`)."""
+    mu_a, mu_b, b, l2sq, j_a, j_b = c[0], c[1], c[2], c[3], c[4], c[5]
+    electric, membrane, spring, rest, preload = c[6], c[7], c[8], c[9], c[10]
+    inv2 = 1.0 / (lam * lam)
+    inv3 = inv2 / lam
+    inv4 = inv2 * inv2
+    na = lam - b * inv3
+    da = 1.0 - (lam * lam + l2sq + b * inv2 - 3.0) / j_a
+    r = lam / zeta
+    r2 = r * r
+    z2 = zeta * zeta
+    nb = lam / z2 - z2 * inv3
+    db = 1.0 - (r2 + 1.0 + 1.0 / r2 - 3.0) / j_b
+    field = electric * phi * phi
+    sa, sb = na / da, nb / db
+    stress = mu_a * sa + mu_b * sb - field * lam
+    dstress = (
+        mu_a * ((1.0 + 3.0 * b * inv4) / da + 2.0 * sa * sa / j_a)
+        + mu_b * ((1.0 / z2 + 3.0 * z2 * inv4) / db + 2.0 * sb * sb / j_b)
+        - field
+    )
+    g = membrane * stress + spring * (lam - rest) - preload
+    return g, membrane * dstress + spring
+
+
+@njit(cache=True, error_model="numpy")
+def full_accel(
+    lam: np.ndarray,
+    sin: np.ndarray,
+    dc_V: float,
+    ac_V: float,
+    zeta: float,
+    c: np.ndarray,
+    scale: float,
+) -> np.ndarray:  # pragma: no cover - compiled
+    """scale·g(λ_i, Φ_DC + Φ_AC sin τ_i) of the full model at the samples λ_i."""
+    out = np.empty(lam.size)
+    for i in range(lam.size):
+        out[i] = _full_terms(lam[i], dc_V + ac_V * sin[i], zeta, c)[0] * scale
+    return out
+
+
+@njit(cache=True, error_model="numpy")
+def full_accel_daccel(
+    lam: np.ndarray,
+    sin: np.ndarray,
+    dc_V: float,
+    ac_V: float,
+    zeta: float,
+    c: np.ndarray,
+    scale: float,
+) -> tuple[np.ndarray, np.ndarray]:  # pragma: no cover - compiled
+    """scale·(g, ∂g/∂λ) of the full model at the samples λ_i (see `full_accel`)."""
+    g = np.empty(lam.size)
+    dg = np.empty(lam.size)
+    for i in range(lam.size):
+        a, d = _full_terms(lam[i], dc_V + ac_V * sin[i], zeta, c)
+        g[i], dg[i] = a * scale, d * scale
+    return g, dg
+
+
+@njit(cache=True, error_model="numpy")
+def full_daccel(
+    lam: np.ndarray, phi: np.ndarray, zeta: float, c: np.ndarray, scale: float
+) -> np.ndarray:  # pragma: no cover - compiled
+    """scale·∂g/∂λ of the full model at λ (P, m) with the drive Φ (m,) along each row."""
+    rows, m = lam.shape
+    out = np.empty((rows, m))
+    for p in range(rows):
+        for j in range(m):
+            out[p, j] = _full_terms(lam[p, j], phi[j], zeta, c)[1] * scale
     return out
 
 

@@ -31,7 +31,8 @@ def test_time_integration_s_branch_peak_is_harmonic_balance_s_peak_on_a_folded_c
     """2150 V + 800 V AC, the two-fold case: the sweep up jumps at the upper fold."""
     dc_V, ac_V = 2150.0, 800.0
     hb = find_peak(full, dc_V, ac_V, ZETA)
-    assert [b.kind for b in hb.curve.bifurcations][:2] == ["fold", "fold"]
+    # the peak search stops past the upper fold, where the peak's branch ends (decision 0057)
+    assert [b.kind for b in hb.curve.bifurcations] == ["fold"]
     upper_fold = max(hb.curve.folds_hz)
     f_n = _f_n(full, dc_V)
     # start below the band (a single periodic solution there), coarse 0.32 Hz steps
