@@ -49,7 +49,12 @@ curve, refined between nodes by maximising along the arclength; its search takes
 arclength steps up to `peak_step_max` (0.3, the curve's own 0.05), since the nodes only
 have to bracket the maximum and the folds (docs/decisions/0020), and holds the error
 estimate to `peak_residual_tol` (1e-3, the curve's own 1e-6): the peak's frequency needs
-far fewer harmonics than the waveform (measured: ≤ 0.34 mHz over the map). The search band is
+far fewer harmonics than the waveform (measured: ≤ 0.34 mHz over the map). Its nodes are
+held only to `peak_node_residual_tol` (3e-2); the three around the peak are solved again
+to 1e-3 before the refinement (decision 0057). A curve through a fold stops on the
+unstable branch just past the fold where the peak's branch ends (the top a bench sweeping
+up reaches); a curve without one stops once it has come down to half the peak on a stable
+branch above it. The search band is
 0.6–1.8 f_n; a curve still climbing at its end is followed on up to 3 f_n
 (`HBSettings.peak_band_max`), every solution inside the stretch limits as everywhere, and
 a peak found there says so in a warning. The dashpot is frozen at
@@ -116,6 +121,8 @@ FOLD_XTOL = 1e-3
 #: at the cells needing 100–200 harmonics, the small ones unchanged; 1.15 cost more in
 #: resizes than it saved (decision 0053).
 HARMONIC_FACTOR = 1.25
+#: The peak search's nodes' error-estimate tolerance (`HBSettings.peak_node_residual_tol`).
+PEAK_NODE_RESIDUAL_TOL = 3e-2
 #: H is lowered (by HARMONIC_FACTOR) only where the truncated solution's estimate is below this
 #: fraction of the tolerance: a margin against growing and shrinking on alternate nodes.
 SHRINK_MARGIN = 0.25
@@ -151,6 +158,14 @@ class HBSettings:
     # (docs/investigations/2026-12-24-harmonic-balance-grid.md, "The peak search's
     # tolerance"); 1e-2 moved them by up to 1e-4 Hz at 0.02.
     peak_residual_tol: float = 1e-3
+    # The error estimate's tolerance of the peak search's nodes (decision 0057): they only
+    # bracket the peak and the folds. The three around the peak are solved again to
+    # `peak_residual_tol` before the refinement, so the peak is held to that: over the
+    # film's cells the same peaks within 1e-6 Hz as nodes at 1e-3, with up to a third
+    # fewer harmonics on the way. Never tighter than `peak_residual_tol`; None: the nodes
+    # at `peak_residual_tol` too (a curve whose nodes are used themselves, e.g. as the
+    # start states of integrated orbits, `models.orbit_vertex`).
+    peak_node_residual_tol: float | None = PEAK_NODE_RESIDUAL_TOL
     max_dfreq: float = 0.002  # largest Ω change per step (output resolution, ≈ 0.5 Hz)
     max_points: int = 5000
     peak_xtol: float = 1e-6  # arclength (Ω units): ≈ 2e-4 Hz
@@ -163,7 +178,8 @@ class HBSettings:
             raise ModelError(f"harmonic balance: need 1 <= harmonics <= max_harmonics (got "
                              f"{self.harmonics}, {self.max_harmonics})")
         if not (self.residual_tol > 0 and self.peak_residual_tol > 0 and self.tol > 0
-                and self.max_iter >= 1):
+                and self.max_iter >= 1
+                and (self.peak_node_residual_tol is None or self.peak_node_residual_tol > 0)):
             raise ModelError("harmonic balance: tolerances must be > 0 and max_iter >= 1")
         if not (math.isfinite(self.peak_band_max) and self.peak_band_max >= SEARCH_LIMITS[1]):
             raise ModelError(f"harmonic balance: peak_band_max {self.peak_band_max!r} (× f_n) "
@@ -325,6 +341,9 @@ class HarmonicBalance:
         # the full model's g and ∂g/∂λ by one compiled loop (`models.hb_compiled`; the same
         # arithmetic as its numpy path), any other model's by its own numpy methods
         self._constants = model.kernel_constants if type(model) is FullModel else None
+        # the error estimate's tolerance of the nodes a fold's refinement starts from, where
+        # tighter than the curve's (`find_peak`'s looser nodes, decision 0057)
+        self.refine_tol: float | None = None
         self._tables: dict[int, dict[str, object]] = {}  # resize's tables, by H
         self._fine_sin: dict[int, np.ndarray] = {}  # sin τ on the estimate's grids, by size
         self.resize(harmonics or self.settings.harmonics)
@@ -966,7 +985,7 @@ def _curve(hb: HarmonicBalance, trace: _Trace) -> HBCurve:
     """The curve, with its bifurcations where a multiplier leaves the unit circle."""
     points = hb.points(trace.nodes)
     bifurcations = []
-    for q, (a, b) in enumerate(itertools.pairwise(points)):
+    for q, (a, b) in enumerate(itertools.pairwise(list(points))):
         if a.stable == b.stable:
             continue
         unstable = b if a.stable else a
@@ -1060,17 +1079,23 @@ def find_peak(
     """The primary resonance: the largest amplitude along the continued curve, refined.
 
     The curve starts below the peak (0.85 f_n, else 0.6 f_n if that is not well below it)
-    and is followed up through every fold until it has come down well past its maximum.
+    and is followed up until it has come down well past its maximum (below half of it, on
+    a stable branch above it), or until it has turned back through the fold where the
+    branch through its maximum ends and is falling away on the unstable branch beyond.
     A curve still climbing at the usual band's end (1.8 f_n) is followed on, at most to
     `settings.peak_band_max`·f_n; the stretch limit (Gent lock) stops it earlier. A peak
     beyond 1.8 f_n carries a warning saying so, with its largest stretch; where none is
     found, the error names the largest amplitude the curve reached and why it stopped.
     """
     _check_drive(model, ac_V)
-    settings = settings or HBSettings()
+    settings = given = settings or HBSettings()
+    peak_tol = settings.peak_residual_tol
+    node_tol = max(peak_tol, settings.peak_node_residual_tol or peak_tol)
     settings = replace(settings, max_dfreq=max(settings.max_dfreq, PEAK_SEARCH_DFREQ),
-                       step_max=settings.peak_step_max, residual_tol=settings.peak_residual_tol)
+                       step_max=settings.peak_step_max, residual_tol=node_tol)
     hb = HarmonicBalance(model, dc_V, ac_V, damping, settings)
+    if node_tol > peak_tol:
+        hb.refine_tol = peak_tol  # the folds' refinements at the peak's tolerance too
     f_n = hb.omega_n / (2.0 * math.pi)
     for start in SEARCH_STARTS:
         hb.resize(settings.harmonics)
@@ -1093,6 +1118,14 @@ def find_peak(
             f"{SEARCH_LIMITS[0] * f_n:.4g} and {settings.peak_band_max * f_n:.4g} Hz "
             f"({SEARCH_LIMITS[0]:g}–{settings.peak_band_max:g} f_n); {_so_far(curve, f_n)}"
         )
+    if node_tol > peak_tol:
+        curve = replace(curve, points=_reconverged(hb, curve.points, i, peak_tol))
+        amps = curve.amplitude
+        if not amps[i] >= max(amps[i - 1], amps[i + 1]):
+            # solved to the peak's tolerance the nodes no longer bracket a maximum: the
+            # looser nodes misled the search; search again with every node at the peak's
+            return find_peak(model, dc_V, ac_V, damping,
+                             replace(given, peak_node_residual_tol=None))
     freq, amp, mean = _refine_peak(hb, curve, i)
     top = max(p.max_stretch for p in curve.points[max(0, i - 1) : i + 2])
     film = beyond_film(model, hb.start, top)
@@ -1106,6 +1139,38 @@ def find_peak(
             "there, " + (f"the run's limit {limit:.4g}" if math.isfinite(limit)
                          else "the model has no stretch limit"))))
     return HBPeak(freq, amp, mean, curve)
+
+
+def _reconverged(hb: HarmonicBalance, points: Sequence[HBPoint], i: int, tol: float
+                 ) -> tuple[HBPoint, ...]:
+    """The points with nodes i − 1, i, i + 1 solved again at their frequencies with H
+    grown to the error estimate's `tol` (node i first; its neighbours start at its size):
+    a refinement (the peak's, a fold's) starts from them and works at their size. A node
+    already within `tol` stays; so does one that does not converge. Their Floquet labels
+    stay the curve's (the stability changes were found on them)."""
+    settings = hb.settings
+    hb.settings = replace(settings, residual_tol=tol)
+    points = list(points)
+    to_om = 2.0 * math.pi / hb.omega_n
+    size = 0
+    try:
+        for j in (i, i - 1, i + 1):
+            p = points[j]
+            if p.residual <= tol:
+                continue
+            hb.resize(max(p.harmonics, size))
+            try:
+                y = np.concatenate([hb.fit(p.coefficients), [p.freq_hz * to_om]])
+                if hb.h != p.harmonics:
+                    y = np.concatenate([hb.solve_at(y[-1], y[:-1]), y[-1:]])
+                y, err = hb.converge_harmonics(y)
+            except _Failed:
+                continue
+            size = max(size, hb.h)
+            points[j] = hb._point(hb.node(y, err), p.floquet)
+    finally:
+        hb.settings = settings
+    return tuple(points)
 
 
 def _so_far(curve: HBCurve, f_n: float) -> str:
@@ -1249,12 +1314,13 @@ def _interpolated(points: dict[float, np.ndarray], s: float) -> np.ndarray:
     return out
 
 
-def _refine_fold(hb: HarmonicBalance, points: Sequence[HBPoint], q: int
+def _refine_fold(hb: HarmonicBalance, points: list[HBPoint], q: int
                  ) -> tuple[float, float] | None:
     """(frequency, amplitude) of the fold between points q and q + 1: the extremum of Ω
     along the curve around the node where the frequency turns; None where no node next
     to the stability change is a turning point of the frequency (then the midpoint
-    stands).
+    stands). With `hb.refine_tol` the three nodes around the turning point are first
+    solved again to it (`_reconverged`), in `points` itself.
     """
     f = [p.freq_hz for p in points]
     for j in sorted(range(max(1, q - 1), min(len(points) - 1, q + 3)),
@@ -1262,6 +1328,8 @@ def _refine_fold(hb: HarmonicBalance, points: Sequence[HBPoint], q: int
         if (f[j] - f[j - 1]) * (f[j + 1] - f[j]) < 0:
             sign = 1.0 if f[j] > f[j - 1] else -1.0  # a maximum of Ω, or a minimum
             try:
+                if hb.refine_tol is not None and hb.refine_tol < hb.settings.residual_tol:
+                    points[:] = _reconverged(hb, points, j, hb.refine_tol)
                 y = _maximise_along(hb, points, j, lambda y, sign=sign: sign * float(y[-1]),
                                     FOLD_XTOL, failed=0.0 if sign > 0 else -1e3)  # Ω ~ 1
             except _Failed:
