@@ -121,8 +121,10 @@ FOLD_XTOL = 1e-3
 #: at the cells needing 100–200 harmonics, the small ones unchanged; 1.15 cost more in
 #: resizes than it saved (decision 0053).
 HARMONIC_FACTOR = 1.25
-#: The peak search's nodes' error-estimate tolerance (`HBSettings.peak_node_residual_tol`).
+#: The peak search's nodes' error-estimate tolerance (`HBSettings.peak_node_residual_tol`),
+#: applied where the peak's own tolerance is at least PEAK_NODE_LOOSE_FROM.
 PEAK_NODE_RESIDUAL_TOL = 3e-2
+PEAK_NODE_LOOSE_FROM = 1e-4
 #: H is lowered (by HARMONIC_FACTOR) only where the truncated solution's estimate is below this
 #: fraction of the tolerance: a margin against growing and shrinking on alternate nodes.
 SHRINK_MARGIN = 0.25
@@ -159,12 +161,13 @@ class HBSettings:
     # tolerance"); 1e-2 moved them by up to 1e-4 Hz at 0.02.
     peak_residual_tol: float = 1e-3
     # The error estimate's tolerance of the peak search's nodes (decision 0057): they only
-    # bracket the peak and the folds. The three around the peak are solved again to
-    # `peak_residual_tol` before the refinement, so the peak is held to that: over the
-    # film's cells the same peaks within 1e-6 Hz as nodes at 1e-3, with up to a third
-    # fewer harmonics on the way. Never tighter than `peak_residual_tol`; None: the nodes
-    # at `peak_residual_tol` too (a curve whose nodes are used themselves, e.g. as the
-    # start states of integrated orbits, `models.orbit_vertex`).
+    # bracket the peak and the folds. The three around the peak and around each fold are
+    # solved again to `peak_residual_tol` before their refinements, so the peak and the
+    # folds are held to that: over the film's cells the same peaks within 1e-6 Hz as
+    # nodes at 1e-3, with up to a third fewer harmonics on the way. None: every node at
+    # `peak_residual_tol`; so too where `peak_residual_tol` is below
+    # PEAK_NODE_LOOSE_FROM (a search asked for a tight peak uses its curve's nodes
+    # themselves: the start states of integrated orbits, `models.orbit_vertex`).
     peak_node_residual_tol: float | None = PEAK_NODE_RESIDUAL_TOL
     max_dfreq: float = 0.002  # largest Ω change per step (output resolution, ≈ 0.5 Hz)
     max_points: int = 5000
@@ -1090,7 +1093,8 @@ def find_peak(
     _check_drive(model, ac_V)
     settings = given = settings or HBSettings()
     peak_tol = settings.peak_residual_tol
-    node_tol = max(peak_tol, settings.peak_node_residual_tol or peak_tol)
+    loose = settings.peak_node_residual_tol if peak_tol >= PEAK_NODE_LOOSE_FROM else None
+    node_tol = max(peak_tol, loose or peak_tol)
     settings = replace(settings, max_dfreq=max(settings.max_dfreq, PEAK_SEARCH_DFREQ),
                        step_max=settings.peak_step_max, residual_tol=node_tol)
     hb = HarmonicBalance(model, dc_V, ac_V, damping, settings)

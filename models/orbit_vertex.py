@@ -92,8 +92,7 @@ def orbit_vertex(model: ActuatorModel, dc_V: float, ac_V: float, damping: float,
     folds = peak.curve.folds_hz  # a node at a fold would start Newton on either branch
     try:
         tight = find_peak(model, dc_V, ac_V, damping,
-                          HBSettings(peak_residual_tol=ORBIT_RESIDUAL_TOL,
-                                     peak_node_residual_tol=None))
+                          HBSettings(peak_residual_tol=ORBIT_RESIDUAL_TOL))
     except ModelError as exc:
         return OrbitVertex(None, "no curve at the curve's tolerance to take orbits from: "
                            f"{str(exc)[:160]}", 0, math.nan)

@@ -49,8 +49,7 @@ def test_flat_top_peak_is_where_the_integrated_orbits_peak(full) -> None:
     peak = find_peak(full, DC_V, AC_V, ZETA_D)
     # the orbits come from a curve solved to the curve's tolerance (1e-6), not the peak
     # search's looser one: an orbit must hold to 1e-9 under integration to be an oracle
-    tight = find_peak(full, DC_V, AC_V, ZETA_D,
-                      HBSettings(peak_residual_tol=1e-6, peak_node_residual_tol=None))
+    tight = find_peak(full, DC_V, AC_V, ZETA_D, HBSettings(peak_residual_tol=1e-6))
     node = min((p for p in tight.curve.points if p.stable and p.amplitude > 0.9 * peak.amplitude),
                key=lambda p: abs(p.freq_hz - peak.freq_hz))
     hb = HarmonicBalance(full, DC_V, AC_V, ZETA_D, harmonics=node.harmonics)

@@ -109,3 +109,11 @@ def test_nodes_that_no_longer_bracket_the_peak_send_the_search_to_tight_nodes_wi
     assert calls  # the lowered node was seen
     assert got.freq_hz == tight.freq_hz and got.amplitude == tight.amplitude
     assert got.curve.settings.residual_tol == tight.curve.settings.residual_tol
+
+
+def test_a_search_asked_for_a_tight_peak_keeps_every_node_at_its_tolerance(full) -> None:
+    """Below PEAK_NODE_LOOSE_FROM the curve's nodes are the ones used (orbit start states),
+    so none is looser than the peak's tolerance."""
+    tight = find_peak(full, 2500.0, 800.0, 0.02, HBSettings(peak_residual_tol=1e-6))
+    assert tight.curve.settings.residual_tol == 1e-6
+    assert all(p.residual <= 1e-6 for p in tight.curve.points)
