@@ -1147,34 +1147,44 @@ def find_peak(
 
 def _reconverged(hb: HarmonicBalance, points: Sequence[HBPoint], i: int, tol: float
                  ) -> tuple[HBPoint, ...]:
-    """The points with nodes i − 1, i, i + 1 solved again at their frequencies with H
-    grown to the error estimate's `tol` (node i first; its neighbours start at its size):
-    a refinement (the peak's, a fold's) starts from them and works at their size. A node
+    """The points with nodes i − 1, i, i + 1 solved again with H grown to the error
+    estimate's `tol` (node i first; its neighbours start at its size): a refinement (the
+    peak's, a fold's) starts from them and works at their size.
+
+    Each is corrected within the hyperplane through it normal to the chord between its
+    neighbours (pseudo-arclength, as the continuation does), not at its frequency: next to
+    a fold Newton at fixed Ω is near singular and may land on the other branch. A node
     already within `tol` stays; so does one that does not converge. Their Floquet labels
     stay the curve's (the stability changes were found on them)."""
-    settings = hb.settings
-    hb.settings = replace(settings, residual_tol=tol)
-    points = list(points)
+    out = list(points)
     to_om = 2.0 * math.pi / hb.omega_n
     size = 0
-    try:
-        for j in (i, i - 1, i + 1):
-            p = points[j]
-            if p.residual <= tol:
-                continue
-            hb.resize(max(p.harmonics, size))
-            try:
-                y = np.concatenate([hb.fit(p.coefficients), [p.freq_hz * to_om]])
-                if hb.h != p.harmonics:
-                    y = np.concatenate([hb.solve_at(y[-1], y[:-1]), y[-1:]])
-                y, err = hb.converge_harmonics(y)
-            except _Failed:
-                continue
-            size = max(size, hb.h)
-            points[j] = hb._point(hb.node(y, err), p.floquet)
-    finally:
-        hb.settings = settings
-    return tuple(points)
+    for j in (i, i - 1, i + 1):
+        p = points[j]
+        if p.residual <= tol:
+            continue
+        hb.resize(max(p.harmonics, size, *(q.harmonics for q in points[max(0, j - 1) : j + 2])))
+
+        def at_size(q: HBPoint) -> np.ndarray:
+            return np.concatenate([hb.fit(q.coefficients), [q.freq_hz * to_om]])
+
+        a, b = points[max(0, j - 1)], points[min(len(points) - 1, j + 1)]
+        y, t = at_size(p), at_size(b) - at_size(a)
+        try:
+            while True:
+                y = hb.correct(y, t / float(np.linalg.norm(t)))[0]
+                err = hb.estimate(y[: hb.n], float(y[hb.n]))
+                if err <= tol:
+                    break
+                if hb.h >= hb.settings.max_harmonics:
+                    raise _Failed(f"{hb.h} harmonics leave a residual of {err:.2g}")
+                hb.resize(min(hb.settings.max_harmonics, math.ceil(HARMONIC_FACTOR * hb.h)))
+                y, t = hb.extend(y), hb.extend(t)
+        except _Failed:
+            continue
+        size = max(size, hb.h)
+        out[j] = hb._point(hb.node(y, err), p.floquet)
+    return tuple(out)
 
 
 def _so_far(curve: HBCurve, f_n: float) -> str:
