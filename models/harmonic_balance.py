@@ -142,8 +142,8 @@ class HBSettings:
     step: float = 0.02  # initial arclength step (Ω and stretch units)
     step_min: float = 1e-7
     step_max: float = 0.05
-    # Largest arclength step while searching the peak: the search follows the curve well
-    # past its peak and through every fold, and only needs nodes that bracket the maximum
+    # Largest arclength step while searching the peak: the search follows the curve past
+    # its peak and through the folds on the way, and only needs nodes that bracket the maximum
     # and the folds, both refined along the arclength afterwards (measured at the grid
     # cells: the same peaks to 1e-6 Hz as at 0.05, with a quarter of the nodes).
     peak_step_max: float = 0.3
