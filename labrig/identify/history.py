@@ -60,12 +60,17 @@ class Expansion:
 class FilmAlongHistory:
     """One film (a `FullModel`) integrated along one session's voltage history."""
 
-    def __init__(self, model: FullModel, history: History) -> None:
+    def __init__(self, model: FullModel, history: History, compiled: bool = True) -> None:
         self.model = model
         t, v, a = _merged_history(history)
         self.time_s = t
         self.phi_V = v
         self.amplitude = a
+        #: the compiled loops' constants (`history_compiled`), None: the Python loops (the
+        #: reference they are tested against, and any model other than the full one's)
+        self._constants = (
+            model.kernel_constants if (compiled and type(model) is FullModel) else None
+        )
         z0 = model.zeta_default if history.zeta0 is None else history.zeta0
         self.zeta = self._integrate(z0)
 
@@ -76,12 +81,9 @@ class FilmAlongHistory:
         """λ_eq and the expansion of g at the given times and effective voltages."""
         zeta = self.zeta_at(np.asarray(t_s, dtype=float))
         m = self.model
-        lam = np.empty(zeta.size)
-        guess = None
         order = np.argsort(t_s)
-        for i in order:
-            guess = self._solve(float(phi_V[i]), float(zeta[i]), guess)
-            lam[i] = guess
+        lam = np.empty(zeta.size)
+        lam[order] = self._solve_chain(np.asarray(phi_V, dtype=float)[order], zeta[order])
         g1 = np.asarray(m.daccel(lam, phi_V, zeta), dtype=float)
         up = np.asarray(m.daccel(lam + _H, phi_V, zeta), dtype=float)
         down = np.asarray(m.daccel(lam - _H, phi_V, zeta), dtype=float)
@@ -94,20 +96,57 @@ class FilmAlongHistory:
         return self._solve(0.0, float(self.zeta_at(np.array([t_s]))[0]), None)
 
     # -- internals -------------------------------------------------------------------------
+    def _solve_chain(self, phi: np.ndarray, zeta: np.ndarray) -> np.ndarray:
+        """λ_eq at each point in turn, each solve started from the one before (the first
+        from the bracketing search): compiled, with any point whose Newton solve fails
+        done by `_solve` (its bracketing search), the rest compiled again after it."""
+        lam = np.empty(phi.size)
+        guess = None
+        k = 0
+        while k < phi.size:
+            if self._constants is not None and guess is not None:
+                from labrig.identify.history_compiled import newton_chain
+
+                done = newton_chain(phi, zeta, lam, k, guess, self._constants)
+                if done == phi.size:
+                    break
+                if done > k:  # the failed point's guess: the last point solved
+                    guess = float(lam[done - 1])
+                k = done
+            guess = self._solve(float(phi[k]), float(zeta[k]), guess)
+            lam[k] = guess
+            k += 1
+        return lam
+
     def _integrate(self, z0: float) -> np.ndarray:
         t, v, a = self.time_s, self.phi_V, self.amplitude
         zeta = np.empty(t.size)
         zeta[0] = z0
         lam = self._solve(float(v[0]), z0, None)
-        for i in range(t.size - 1):
-            h = float(t[i + 1] - t[i])
-            z = float(zeta[i])
-            lam = self._solve(float(v[i]), z, lam)
-            k1 = self._rate(lam, float(v[i]), z, float(a[i]))
-            lam_b = self._solve(float(v[i + 1]), z + h * k1, lam)
-            k2 = self._rate(lam_b, float(v[i + 1]), z + h * k1, float(a[i + 1]))
-            zeta[i + 1] = z + 0.5 * h * (k1 + k2)
+        i = 0
+        while i < t.size - 1:
+            if self._constants is not None:  # compiled, up to a step whose Newton fails
+                from labrig.identify.history_compiled import heun
+
+                i, lam = heun(t, v, a, zeta, lam, i, self._constants, 2.0)
+                if i == t.size - 1:
+                    break
+            lam = self._step(i, zeta, lam)
+            i += 1
         return zeta
+
+    def _step(self, i: int, zeta: np.ndarray, lam: float) -> float:
+        """Heun's step i (writes `zeta[i + 1]`) from the previous step's λ_eq `lam`;
+        returns this step's."""
+        t, v, a = self.time_s, self.phi_V, self.amplitude
+        h = float(t[i + 1] - t[i])
+        z = float(zeta[i])
+        lam = self._solve(float(v[i]), z, lam)
+        k1 = self._rate(lam, float(v[i]), z, float(a[i]))
+        lam_b = self._solve(float(v[i + 1]), z + h * k1, lam)
+        k2 = self._rate(lam_b, float(v[i + 1]), z + h * k1, float(a[i + 1]))
+        zeta[i + 1] = z + 0.5 * h * (k1 + k2)
+        return lam
 
     def _rate(self, lam: float, phi: float, zeta: float, amp: float) -> float:
         """The dashpot's rate averaged over a vibration of stretch amplitude `amp` about the
@@ -143,18 +182,26 @@ class FilmAlongHistory:
 
 #: The merged steps of the histories seen last (a fit integrates one history hundreds of
 #: times; the merge does not depend on the film): id → (history, steps).
-_MERGED: dict[int, tuple[History, tuple[np.ndarray, np.ndarray, np.ndarray]]] = {}
+_MERGED: dict[tuple[int, int, int], tuple[History, tuple[np.ndarray, np.ndarray, np.ndarray]]] = {}
 
 
 def _merged_history(history: History) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    kept = _MERGED.get(id(history))
-    if kept is not None and kept[0] is history:
+    """The merged steps, kept by the history's arrays (not the `History` object: a moved
+    start state, `dataclasses.replace(history, zeta0=…)`, is a new object with the same
+    arrays, and the posterior makes one at every evaluation)."""
+    key = (id(history.time_s), id(history.phi_rms_V), id(history.amplitude))
+    kept = _MERGED.get(key)
+    if kept is not None and (
+        kept[0].time_s is history.time_s
+        and kept[0].phi_rms_V is history.phi_rms_V
+        and kept[0].amplitude is history.amplitude
+    ):
         return kept[1]
     amp = history.amplitude if history.amplitude.size else np.zeros(history.time_s.size)
     steps = _merged(history.time_s, history.phi_rms_V, amp)
     if len(_MERGED) >= 32:
         _MERGED.clear()
-    _MERGED[id(history)] = (history, steps)
+    _MERGED[key] = (history, steps)
     return steps
 
 
