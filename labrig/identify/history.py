@@ -73,17 +73,29 @@ class FilmAlongHistory:
         )
         z0 = model.zeta_default if history.zeta0 is None else history.zeta0
         self.zeta = self._integrate(z0)
+        self._expansions: dict[tuple[bytes, bytes], Expansion] = {}
 
     def zeta_at(self, t_s: np.ndarray) -> np.ndarray:
         return np.interp(t_s, self.time_s, self.zeta)
 
     def expansion(self, t_s: np.ndarray, phi_V: np.ndarray) -> Expansion:
-        """λ_eq and the expansion of g at the given times and effective voltages."""
-        zeta = self.zeta_at(np.asarray(t_s, dtype=float))
+        """λ_eq and the expansion of g at the given times and effective voltages (kept: a
+        session's sets at the same points, such as a tracking run's f_r and stretch or a
+        sweep's curve and capacitance, ask for the same one)."""
+        t_s = np.asarray(t_s, dtype=float)
+        phi_V = np.asarray(phi_V, dtype=float)
+        key = (t_s.tobytes(), phi_V.tobytes())
+        kept = self._expansions.get(key)
+        if kept is None:
+            kept = self._expansions[key] = self._expand(t_s, phi_V)
+        return kept
+
+    def _expand(self, t_s: np.ndarray, phi_V: np.ndarray) -> Expansion:
+        zeta = self.zeta_at(t_s)
         m = self.model
         order = np.argsort(t_s)
         lam = np.empty(zeta.size)
-        lam[order] = self._solve_chain(np.asarray(phi_V, dtype=float)[order], zeta[order])
+        lam[order] = self._solve_chain(phi_V[order], zeta[order])
         g1 = np.asarray(m.daccel(lam, phi_V, zeta), dtype=float)
         up = np.asarray(m.daccel(lam + _H, phi_V, zeta), dtype=float)
         down = np.asarray(m.daccel(lam - _H, phi_V, zeta), dtype=float)

@@ -203,8 +203,9 @@ class Residuals:
         self.rhos = np.zeros(len(self.sets)) if rhos is None else np.asarray(rhos, float)
         self.amps = np.zeros(len(self.sets)) if amps is None else np.asarray(amps, float)
         self._holds = [_holds(d) for d in self.sets]
-        self._factors: dict[int, tuple[tuple[float, float, float], list[np.ndarray]]] = {}
-        self._inverse: dict[int, list[np.ndarray]] = {}
+        #: each set's hold factors and their inverses, by (a/s, ρ), what they depend on
+        self._factors: dict[int, dict[tuple[float, float], tuple[list[np.ndarray],
+                                                                 list[np.ndarray]]]] = {}
         self._last: tuple[Film, tuple[float, ...], list[np.ndarray]] | None = None
         #: the start states' shifts the predictions are made at besides the nuisances' (set
         #: by `linearise_start_states`), and each nuisance's prior mean in units of its σ
@@ -214,29 +215,36 @@ class Residuals:
 
     def hold_factors(self, j: int) -> list[np.ndarray]:
         """Each hold's Cholesky factor of C/(s²) in units of the stated σ: I + a²/s² ·
-        R(ρ)/(σ_i σ_k) (kept while s, a, ρ stay)."""
-        key = (float(self.scales[j]), float(self.amps[j]), float(self.rhos[j]))
-        kept = self._factors.get(j)
-        if kept is not None and kept[0] == key:
-            return kept[1]
-        s, a, rho = key
+        R(ρ)/(σ_i σ_k)."""
+        return self._hold_factors(j)[0]
+
+    def _hold_factors(self, j: int) -> tuple[list[np.ndarray], list[np.ndarray]]:
+        """The hold factors and their inverses, kept by (a/s, ρ), all they depend on: the
+        posterior scales a set's whole noise, s and a alike, so a/s stays (to the last
+        bit, mostly) while s moves, and the factors are made once, not at every draw."""
+        ratio, rho = float(self.amps[j]) / float(self.scales[j]), float(self.rhos[j])
+        kept = self._factors.setdefault(j, {})
+        made = kept.get((ratio, rho))
+        if made is not None:
+            return made
         sigma = self.sets[j].sigma
         out = []
         for idx, lag in self._holds[j]:
-            c = (a / s) ** 2 * np.power(rho, lag) / np.outer(sigma[idx], sigma[idx])
+            c = ratio**2 * np.power(rho, lag) / np.outer(sigma[idx], sigma[idx])
             c[np.diag_indices_from(c)] += 1.0
             out.append(np.linalg.cholesky(c))
-        self._factors[j] = (key, out)
-        self._inverse[j] = [np.linalg.inv(chol) for chol in out]
-        return out
+        if len(kept) >= 16:  # a few neighbours of one a/s in the last bit, or a fit's path
+            kept.clear()
+        made = kept[(ratio, rho)] = (out, [np.linalg.inv(chol) for chol in out])
+        return made
 
     def whiten(self, j: int, r: np.ndarray) -> np.ndarray:
         """Data set `j`'s scaled residuals (or Jacobian columns, along axis 0) whitened."""
         if self.amps[j] == 0.0:
             return r
-        self.hold_factors(j)  # (re)made for the present s, a, ρ
+        _, inverses = self._hold_factors(j)  # (re)made for the present a/s, ρ
         out = np.array(r, dtype=float, copy=True)
-        for (idx, _), inverse in zip(self._holds[j], self._inverse[j], strict=True):
+        for (idx, _), inverse in zip(self._holds[j], inverses, strict=True):
             out[idx] = inverse @ r[idx]  # L⁻¹ r: small holds, a product beats a solve
         return out
 
