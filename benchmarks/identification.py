@@ -117,6 +117,8 @@ def bench_recovery() -> list[BenchResult]:
             BenchResult("recovery: posterior (MCMC), one tracking run + one sweep, "
                         f"{POSTERIOR.processes} processes", post.seconds, "s", "<= 120",
                         post.seconds <= 120),
+            BenchResult("recovery: posterior's CPU time, this process and its workers (the "
+                        "wall time's floor on 2 idle cores: half of it)", post.cpu_seconds, "s"),
             BenchResult("recovery: posterior converged (kept chain >= 50 tau, acceptance)",
                         float(post.converged), "", "1", post.converged),
             BenchResult("recovery: posterior acceptance fraction", post.acceptance, ""),

@@ -70,6 +70,11 @@ ACCEPTANCE = (0.15, 0.98)
 MIN_WALKERS = 8
 #: A noise scale's ln s is sampled within this of the least squares' value.
 LN_SCALE_SPAN = 3.0
+#: A step's walkers go to the pool in this many chunks per process: a task per walker cost
+#: the parent 0.6 ms of CPU each (pickling, the round trip) against 0.14 ms in chunks of
+#: six, and a few chunks a process still let a worker that is slowed take fewer
+#: (docs/decisions/0056).
+CHUNKS_PER_PROCESS = 2
 
 
 @dataclass(frozen=True)
@@ -116,6 +121,9 @@ class Posterior:
     evaluations: int
     processes: int
     least_squares: dict[str, float] = field(default_factory=dict)  # the start (the optimum)
+    #: CPU seconds of the sampling, this process's and its pool workers' (NaN where the
+    #: workers' cannot be read: no `resource` module, as on Windows)
+    cpu_seconds: float = math.nan
 
     @property
     def converged(self) -> bool:
@@ -229,6 +237,7 @@ def sample_posterior(
         s = dataclasses.replace(s, walkers=max(WALKERS, 2 * target.ndim))
     assert s.walkers is not None
     began = time.perf_counter()
+    cpu_began, workers_began = time.process_time(), _children_cpu_s()
     rng = np.random.default_rng(s.seed)
     proposal = _StudentT(target.laplace(result) * PROPOSAL_WIDEN**2, T_DOF)
     start = proposal.draw(rng, s.walkers)
@@ -247,7 +256,8 @@ def sample_posterior(
             s.walkers, target.ndim, _pooled if pool is not None else target,
             moves=[(emcee.moves.MHMove(proposal.propose), INDEPENDENCE_SHARE),
                    (emcee.moves.DEMove(), 1.0 - INDEPENDENCE_SHARE)],
-            pool=pool, blobs_dtype=[("prediction", float, (target.width,))],
+            pool=None if pool is None else _ChunkedPool(pool, s.processes),
+            blobs_dtype=[("prediction", float, (target.width,))],
         )
         sampler.random_state = np.random.RandomState(s.seed + done).get_state()
         for _ in sampler.sample(begin, iterations=steps):
@@ -262,8 +272,9 @@ def sample_posterior(
             state = run(proposal, start, s.burn).get_chain()[-1]
         sampler = run(proposal, state, s.steps - s.burn)
     finally:
-        if pool is not None:
+        if pool is not None:  # waits for the workers, so that their CPU time is counted
             pool.shutdown(cancel_futures=True)
+    cpu_s = time.process_time() - cpu_began + (_children_cpu_s() - workers_began)
     chain = sampler.get_chain(flat=True)
     blobs = sampler.get_blobs(flat=True)["prediction"]
     tau = sampler.get_autocorr_time(quiet=True, tol=0)
@@ -280,8 +291,33 @@ def sample_posterior(
         names, values, np.asarray(blobs), float(np.mean(sampler.acceptance_fraction)),
         np.asarray(tau, dtype=float), s.steps - s.burn, s.walkers,
         time.perf_counter() - began, s.walkers * s.steps, s.processes,
-        {n: result.film.value(n) for n in target.names},
+        {n: result.film.value(n) for n in target.names}, cpu_s,
     )
+
+
+def _children_cpu_s() -> float:
+    """CPU seconds of this process's finished children (the pool's workers, once shut
+    down); NaN without the `resource` module."""
+    try:
+        import resource
+    except ImportError:  # Windows
+        return math.nan
+    used = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return used.ru_utime + used.ru_stime
+
+
+class _ChunkedPool:
+    """emcee's pool: the executor's map, a step's walkers in `CHUNKS_PER_PROCESS` chunks a
+    process (the results in the walkers' order, as one task a walker gives them)."""
+
+    def __init__(self, executor: ProcessPoolExecutor, processes: int) -> None:
+        self.executor = executor
+        self.processes = processes
+
+    def map(self, fn: Callable, items: object) -> list:
+        todo = list(items)  # type: ignore[call-overload]
+        size = max(1, math.ceil(len(todo) / (CHUNKS_PER_PROCESS * self.processes)))
+        return list(self.executor.map(fn, todo, chunksize=size))
 
 
 class _StudentT:
