@@ -7,6 +7,9 @@ from the previous one (≈ 10 µs) instead of the statics' bracketing search (�
 the first one, and any Newton step that fails, comes from `models.statics.equilibrium`.
 The history is integrated with Heun's method on its own blocks, merged while the voltage
 stays within `MERGE_V` and for at most `MAX_STEP_S` (the creep's time scale is 50 s).
+The loops (the Heun steps, the Newton solves at the data points) run compiled
+(`labrig.identify.history_compiled`, bit for bit this module's Python loops, which stay as
+their reference): a posterior evaluates them thousands of times (docs/decisions/0056).
 Where the film vibrates (a tracking run drives it at resonance, up to 0.2 in stretch at
 4.5 kV), the dashpot follows the vibration's mean stretch and its rate is averaged over
 the vibration (second order in the amplitude): that moves the creep by as much as the
