@@ -57,6 +57,25 @@ def test_the_posterior_agrees_with_the_least_squares_on_the_hidden_film(hidden_r
     assert 0.15 < post.acceptance < 0.98
 
 
+def test_the_pooled_chain_is_the_serial_chain_bit_for_bit(hidden_run) -> None:
+    """Two processes (the walkers sent in chunks) against the serial path, the oracle, with
+    the same seed: the same samples and predictions; and the CPU time is counted, the
+    workers' included (decision 0056)."""
+    problem = load_problem(hidden_run.start, [str(hidden_run.track), str(hidden_run.sweep)],
+                           DEFAULT_FREE, None)
+    result = problem.fit()
+    settings = PosteriorSettings(steps=24, burn=8, seed=5)
+    serial = sample_posterior(result, problem.sessions, settings)
+    pooled = sample_posterior(result, problem.sessions,
+                              PosteriorSettings(steps=24, burn=8, seed=5, processes=2))
+    assert pooled.processes == 2 and serial.processes == 1
+    assert np.array_equal(pooled.samples, serial.samples)
+    assert np.array_equal(pooled.predictions, serial.predictions)
+    assert np.isfinite(serial.cpu_seconds) and serial.cpu_seconds > 0
+    # the workers evaluated the whole chain: their CPU time is counted with the parent's
+    assert pooled.cpu_seconds > 0.5 * serial.cpu_seconds
+
+
 def run(capsys, *args: str) -> tuple[int, str]:
     rc = main(["model", "fit", *args])
     return rc, capsys.readouterr().err.strip()
