@@ -7,9 +7,10 @@ from the previous one (≈ 10 µs) instead of the statics' bracketing search (�
 the first one, and any Newton step that fails, comes from `models.statics.equilibrium`.
 The history is integrated with Heun's method on its own blocks, merged while the voltage
 stays within `MERGE_V` and for at most `MAX_STEP_S` (the creep's time scale is 50 s).
-The loops (the Heun steps, the Newton solves at the data points) run compiled
-(`labrig.identify.history_compiled`, bit for bit this module's Python loops, which stay as
-their reference): a posterior evaluates them thousands of times (docs/decisions/0056).
+The loops (the Heun steps, the Newton solves at the data points, the bracketing search
+that starts each chain of them) run compiled (`labrig.identify.history_compiled`, bit for
+bit this module's Python loops and the statics' search, which stay as their reference): a
+posterior evaluates them thousands of times (docs/decisions/0056).
 Where the film vibrates (a tracking run drives it at resonance, up to 0.2 in stretch at
 4.5 kV), the dashpot follows the vibration's mean stretch and its rate is averaged over
 the vibration (second order in the amplitude): that moves the creep by as much as the
@@ -34,6 +35,9 @@ from labrig.models import FullModel, ModelError, equilibrium
 MAX_STEP_S = 1.0
 MERGE_V = 10.0
 _H = 1e-4  # stretch step of the central differences of g′
+#: The points of the statics' grid over the domain (`models.statics._roots_on_grid`'s n),
+#: which the compiled bracketing search walks
+_GRID_POINTS = 600
 
 
 @dataclass(frozen=True)
@@ -189,6 +193,14 @@ class FilmAlongHistory:
                 lam -= step
                 if abs(step) < 1e-13 * lam:
                     return lam
+        if self._constants is not None and math.isfinite(phi):
+            from labrig.identify.history_compiled import bracketed_equilibrium
+
+            lo, hi = m.stretch_domain(zeta)
+            grid = np.geomspace(lo * (1 + 1e-9), hi * (1 - 1e-12), _GRID_POINTS)
+            lam, ok = bracketed_equilibrium(grid, phi, zeta, m.params.lambda1_pre, self._constants)
+            if ok:
+                return lam
         try:
             return equilibrium(m, phi, zeta).stretch
         except ModelError:

@@ -3,17 +3,18 @@
 A film fit and, far more, its posterior evaluate the film along every session's history
 thousands of times: each evaluation runs Heun's method over some hundreds of merged steps,
 two Newton solves of the equilibrium and two dashpot rates a step, then a Newton solve per
-data point. In Python those scalar loops were three quarters of a posterior evaluation
-(≈ 30 of 43 ms, the recovery benchmark's seed); here they are plain compiled loops.
+data point, each chain of solves started by the statics' bracketing search. In Python
+those scalar loops were three quarters of a posterior evaluation (the recovery
+benchmark's seed 7); here they are plain compiled loops.
 
-They are the same arithmetic as `FullModel.accel`, `.daccel`, `.dashpot_rate` and
-`labrig.identify.history.FilmAlongHistory` in the same order (λ's negative powers by
-`pow`, as Python's `**` computes them; no `fastmath`, so nothing is reordered), so the
-results agree with the Python path to rounding (tests/labrig/identify/test_history.py).
-What the Python path does besides (the bracketing search of `models.statics.equilibrium`
-where a Newton solve fails, and the first solve, which has no guess) stays in Python: each
-loop stops at the first point or step whose Newton solve fails and returns its index; the
-caller does that point in Python, exactly as before, and resumes the loop after it.
+They are the same arithmetic as `FullModel.accel`, `.daccel`, `.dashpot_rate`,
+`labrig.identify.history.FilmAlongHistory` and `models.statics.equilibrium` (with scipy's
+`brentq` loop) in the same order: λ's powers by `pow`, as Python's `**` computes them, and
+no `fastmath`, so nothing is reordered. The results are the Python path's bit for bit
+(tests/labrig/identify/test_history.py). Where the Python path would take another branch
+(a Newton solve that fails, a bracketing search that would raise), a loop stops and
+returns where; the caller does that point in Python, exactly as before, and resumes the
+loop after it.
 
 `cache=True` keeps the machine code in labrig's numba cache folder (as
 `labrig.models.full_compiled` does), so a new process, such as a posterior's pool worker,
@@ -167,6 +168,99 @@ def newton_chain(
         out[k] = lam
         guess = lam
     return phi.size
+
+
+#: scipy's `brentq` as `models.statics` calls it: xtol 1e-13, its default rtol (4 ε) and
+#: iterations.
+BRENTQ_XTOL = 1e-13
+BRENTQ_RTOL = 4.0 * 2.220446049250313e-16
+BRENTQ_ITERATIONS = 100
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _brentq(
+    xa: float, xb: float, phi: float, zeta: float, c: np.ndarray
+) -> tuple[float, bool]:  # pragma: no cover - compiled
+    """The root of g in [xa, xb] by scipy's `brentq` (its C loop, step for step), and
+    whether it converged as scipy's would have returned (False: a NaN, no sign change or
+    no convergence, where scipy raises; the caller's Python path then does it)."""
+    xpre, xcur = xa, xb
+    xblk, fblk, spre, scur = 0.0, 0.0, 0.0, 0.0
+    fpre = _accel(xpre, phi, zeta, c)
+    fcur = _accel(xcur, phi, zeta, c)
+    if math.isnan(fpre) or math.isnan(fcur):
+        return 0.0, False
+    if fpre == 0:
+        return xpre, True
+    if fcur == 0:
+        return xcur, True
+    if (fpre < 0) == (fcur < 0):
+        return 0.0, False
+    for _ in range(BRENTQ_ITERATIONS):
+        if fpre != 0 and fcur != 0 and ((fpre < 0) != (fcur < 0)):
+            xblk = xpre
+            fblk = fpre
+            spre = scur = xcur - xpre
+        if abs(fblk) < abs(fcur):
+            xpre = xcur
+            xcur = xblk
+            xblk = xpre
+            fpre = fcur
+            fcur = fblk
+            fblk = fpre
+        delta = (BRENTQ_XTOL + BRENTQ_RTOL * abs(xcur)) / 2
+        sbis = (xblk - xcur) / 2
+        if fcur == 0 or abs(sbis) < delta:
+            return xcur, True
+        if abs(spre) > delta and abs(fcur) < abs(fpre):
+            if xpre == xblk:  # interpolate
+                stry = -fcur * (xcur - xpre) / (fcur - fpre)
+            else:  # extrapolate
+                dpre = (fpre - fcur) / (xpre - xcur)
+                dblk = (fblk - fcur) / (xblk - xcur)
+                stry = -fcur * (fblk * dblk - fpre * dpre) / (dblk * dpre * (fblk - fpre))
+            if 2 * abs(stry) < min(abs(spre), 3 * abs(sbis) - delta):  # good short step
+                spre = scur
+                scur = stry
+            else:  # bisect
+                spre = sbis
+                scur = sbis
+        else:  # bisect
+            spre = sbis
+            scur = sbis
+        xpre = xcur
+        fpre = fcur
+        if abs(scur) > delta:
+            xcur += scur
+        else:
+            xcur += delta if sbis > 0 else -delta
+        fcur = _accel(xcur, phi, zeta, c)
+        if math.isnan(fcur):
+            return 0.0, False
+    return xcur, False
+
+
+@njit(cache=True, error_model="numpy")
+def bracketed_equilibrium(
+    grid: np.ndarray, phi: float, zeta: float, pre: float, c: np.ndarray
+) -> tuple[float, bool]:  # pragma: no cover - compiled
+    """`models.statics.equilibrium(...).stretch` on its own grid (`grid`, the statics'
+    geometric grid over the domain): every sign change of g bracketed and refined by
+    `_brentq`, the stable roots (∂g/∂λ > 0) kept and the one nearest the pre-stretch `pre`
+    returned (the first of equals, as `min` does). False where the statics would raise
+    (no root, none stable, a NaN in a refinement): the caller's Python path then does it."""
+    best, found = 0.0, False
+    g_prev = _accel(grid[0], phi, zeta, c)
+    for i in range(grid.size - 1):
+        g_next = _accel(grid[i + 1], phi, zeta, c)
+        if math.isfinite(g_prev) and math.isfinite(g_next) and np.sign(g_prev) != np.sign(g_next):
+            root, ok = _brentq(grid[i], grid[i + 1], phi, zeta, c)
+            if not ok:
+                return 0.0, False
+            if _daccel(root, phi, zeta, c) > 0 and (not found or abs(root - pre) < abs(best - pre)):
+                best, found = root, True
+        g_prev = g_next
+    return best, found
 
 
 numba.core.config.CACHE_DIR = _NUMBA_CACHE_DIR_BEFORE  # the kernels above keep their folder

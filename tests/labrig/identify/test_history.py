@@ -9,6 +9,7 @@ Python path would have drawn with the same seed (decision 0056)."""
 from __future__ import annotations
 
 import dataclasses
+import math
 
 import numpy as np
 import pytest
@@ -18,8 +19,9 @@ from labrig.identify.datasets import History, read_session
 from labrig.identify.history import FilmAlongHistory, _merged_history
 from labrig.identify.parameters import Film
 from labrig.identify.residuals import predict
-from labrig.models import FullModel
+from labrig.models import FullModel, ModelError, equilibrium
 from labrig.models.parameters import load_actuator
+from labrig.models.statics import all_equilibria
 
 
 def _steps_history(seed: int) -> History:
@@ -65,6 +67,53 @@ def test_the_compiled_creep_equals_the_python_loops_bit_for_bit(seed: int) -> No
     a, b = fast.expansion(t, phi), slow.expansion(t, phi)
     for name in ("stretch", "g1", "g2", "g3"):
         assert np.array_equal(getattr(a, name), getattr(b, name)), name
+
+
+def test_the_compiled_bracketing_search_is_the_statics_equilibrium_bit_for_bit() -> None:
+    """The first solve of each chain, without a guess: the compiled walk over the statics'
+    grid with scipy's brentq loop against `models.statics.equilibrium` itself, on films
+    softened and stiffened by up to 20x and voltages up to 200 kV (where some have two
+    roots, one stable), at dashpot states about the pre-stretch."""
+    p0 = load_actuator()
+    rng = np.random.default_rng(2)
+    #: (μα, μβ, Jα, Jβ, k, Φ, ζ/λ1p) with three roots, two of them stable (found by a search)
+    fixed = [
+        (57827.14, 46781.48, 30.725, 59.482, 371.57, 130549.5, 1.29534),
+        (30273.49, 12340.97, 30.900, 118.93, 325.34, 171519.4, 1.31594),
+    ]
+    cases = fixed + [
+        (
+            p0.mu_alpha_Pa * rng.uniform(0.05, 1.5),
+            p0.mu_beta_Pa * rng.uniform(0.05, 1.5),
+            p0.J_alpha * rng.uniform(0.3, 2.0),
+            p0.J_beta * rng.uniform(0.3, 2.0),
+            p0.spring_stiffness_N_per_m * rng.uniform(0.0, 1.5),
+            float(rng.choice([rng.uniform(0.0, 6000.0), rng.uniform(0.0, 200_000.0)])),
+            float(rng.uniform(0.8, 1.6)),
+        )
+        for _ in range(300)
+    ]
+    several = 0
+    for mu_a, mu_b, j_a, j_b, k, phi, ratio in cases:
+        p = dataclasses.replace(
+            p0,
+            mu_alpha_Pa=mu_a,
+            mu_beta_Pa=mu_b,
+            J_alpha=j_a,
+            J_beta=j_b,
+            spring_stiffness_N_per_m=k,
+        )
+        model = FullModel(p)
+        zeta = model.zeta_default * ratio
+        along = FilmAlongHistory(model, History(np.zeros(1), np.zeros(1), None))
+        got = along._solve(phi, zeta, None)
+        try:
+            expected = equilibrium(model, phi, zeta).stretch
+        except ModelError:
+            expected = math.nan
+        assert got == expected or (math.isnan(got) and math.isnan(expected)), (phi, zeta)
+        several += sum(r.stable for r in all_equilibria(model, phi, zeta)) > 1
+    assert several >= 2  # the choice among stable roots was exercised
 
 
 def test_a_recorded_tracking_run_and_sweep_are_predicted_bit_for_bit(
