@@ -120,11 +120,13 @@ class Streams:
             if not task.running:
                 return task.timing.samps_per_chan
             end = task.end_sample
-            if not math.isfinite(end):
+            if not math.isfinite(end):  # the record's trigger has not come: the whole record
+                # (NI-DAQmx waits for the task to acquire all its samples; a start trigger's
+                # record is the next samps_per_chan after those acquired, as _fire sets it)
                 end = (
                     (task.ref_trigger_at or 0) + task.timing.samps_per_chan
                     if task.ref_trigger.enabled
-                    else start
+                    else task.acquired + task.timing.samps_per_chan
                 )
             return int(max(0, end - start))
         return max(0, task.acquired - start) if task.running else 0
@@ -153,8 +155,9 @@ class Streams:
                     # (the sleep below is outside the lock: the trigger may come from
                     # another client call, a DO or AO write, while this read waits)
                     now = time.monotonic()
-                    if n == 0 or (n == READ_ALL_AVAILABLE
-                                  and task.read_props.get("read_all_avail_samp")):
+                    if n == 0 or (
+                        n == READ_ALL_AVAILABLE and task.read_props.get("read_all_avail_samp")
+                    ):
                         return self._joined(task, parts), 0, 0  # nothing is readable yet
                     if now >= deadline:
                         return self._joined(task, parts), 0, E.SAMPLES_NOT_YET_AVAILABLE
