@@ -139,6 +139,7 @@ MODULES: dict[str, tuple[str, ...]] = {
     # loaded machine, and mutmut stops at a failing clean run)
     "drivers/sim/daqmx/streams.py": (
         "tests/drivers/test_daqmx_stream_oracles.py",
+        "tests/drivers/test_daqmx_stream_edges.py",
         "tests/drivers/test_daqmx_semantics.py",
         "tests/drivers/test_daqmx_reference_trigger.py",
         *(
