@@ -25,7 +25,15 @@ import numpy as np
 import pytest
 from hypothesis import given
 from hypothesis import strategies as st
-from nidaqmx.constants import READ_ALL_AVAILABLE, AcquisitionType, Slope
+from nidaqmx.constants import (
+    READ_ALL_AVAILABLE,
+    WAIT_INFINITELY,
+    AcquisitionType,
+    LineGrouping,
+    ReadRelativeTo,
+    RegenerationMode,
+    Slope,
+)
 from nidaqmx.errors import DaqError
 
 from labrig.drivers.sim.daqmx import streams
@@ -58,11 +66,15 @@ def _continuous(card: Card, channels: str = "ai0") -> nidaqmx.Task:
 
 
 # -- a read whose samples come over several waits ---------------------------------------------
-def test_a_read_gathered_over_several_waits_keeps_each_channels_samples_in_order(card) -> None:
+@pytest.mark.parametrize("timeout_s", [20.0, WAIT_INFINITELY])
+def test_a_read_gathered_over_several_waits_keeps_each_channels_samples_in_order(
+    card, timeout_s
+) -> None:
     """A two-channel read of 30 samples with 10 in when it starts: the card's clock moves 10
     samples on at each of the reader's checks, so the read is assembled from three parts.
     DAQmx returns the 30 samples of each channel in acquisition order (ai0 0 … 29, ai1 its
-    negation), as a read of samples already there would."""
+    negation), as a read of samples already there would; a timeout of −1
+    (WAIT_INFINITELY) waits as long as it takes."""
     ai = _continuous(card, "ai0:1")
     ai.start()
     card.clock.now_s += (10 + 1e-6) / FS
@@ -76,7 +88,7 @@ def test_a_read_gathered_over_several_waits_keeps_each_channels_samples_in_order
 
     card.device.advance = advance_then_move  # type: ignore[method-assign]
     got: list[object] = []
-    thread = threading.Thread(target=lambda: got.append(card.device.read(ai.name, 30, 20.0)))
+    thread = threading.Thread(target=lambda: got.append(card.device.read(ai.name, 30, timeout_s)))
     reader.append(thread)
     thread.start()
     thread.join(30.0)
@@ -230,5 +242,125 @@ def test_successive_reads_return_consecutive_samples_and_advance_the_position(
             assert ai.in_stream.curr_read_pos == pos
             assert ai.in_stream.avail_samp_per_chan == ahead - pos
         ai.stop()
+    finally:
+        card.close()
+
+
+# -- DAQmx_Read_DefaultNumberOfSamplesToRead: what READ_ALL_AVAILABLE reads --------------------
+def test_the_default_number_of_samples_to_read_follows_ni_daqmx_rules(card) -> None:
+    """What a read of −1 (READ_ALL_AVAILABLE) reads, the attribute NI's client asks for
+    before such a read (DAQmx_Read_DefaultNumberOfSamplesToRead), in closed form: a finite
+    acquisition without read_all_avail_samp reads all of its samples not yet read (the
+    record while it is not running, the rest of it from the read position while it runs),
+    with read_all_avail_samp or continuous what is in the buffer past the read position
+    (none while not running); an on-demand task one sample."""
+    dev = card.device
+    finite = card.ai()  # RECORD samples, read_all_avail_samp set
+    finite.in_stream.read_all_avail_samp = False
+    task = dev.task(finite.name)
+    assert dev.samples_to_read(task) == RECORD  # not running: the whole record
+    finite.start()
+    card.clock.now_s += (20 + 1e-6) / FS
+    assert dev.samples_to_read(task) == RECORD
+    assert len(finite.read(7)) == 7
+    assert dev.samples_to_read(task) == RECORD - 7  # the rest, from the read position
+    finite.in_stream.read_all_avail_samp = True
+    assert dev.samples_to_read(task) == 20 - 7  # what is there
+    finite.stop()
+
+    cont = _continuous(card)
+    ctask = dev.task(cont.name)
+    assert dev.samples_to_read(ctask) == 0
+    cont.start()
+    card.clock.now_s += (30 + 1e-6) / FS
+    assert len(cont.read(12)) == 12
+    assert dev.samples_to_read(ctask) == 30 - 12
+    cont.stop()
+
+    on_demand = card.task()
+    on_demand.ai_channels.add_ai_voltage_chan(f"{DEVICE}/ai2", min_val=-10.0, max_val=10.0)
+    assert dev.samples_to_read(dev.task(on_demand.name)) == 1
+
+
+def test_the_default_number_to_read_before_a_reference_trigger_is_the_record(card) -> None:
+    """Relative to the first sample (served as the samples come) and before the reference
+    trigger, READ_ALL_AVAILABLE without read_all_avail_samp of a finite acquisition wants
+    the whole record, RECORD samples, from the first sample: NI-DAQmx waits for all of the
+    acquisition's samples. (A read relative to the first pretrigger sample, the default,
+    wants the record too; with read_all_avail_samp, nothing until it is complete.)"""
+    dev = card.device
+    ai = card.ai()
+    ai.triggers.reference_trigger.cfg_anlg_edge_ref_trig(
+        f"{DEVICE}/ai0", pretrigger_samples=10, trigger_level=5.0
+    )
+    task = dev.task(ai.name)
+    ai.start()
+    card.clock.now_s += (20 + 1e-6) / FS
+    assert dev.samples_to_read(task) == 0  # read_all_avail_samp: the record is not complete
+    ai.in_stream.read_all_avail_samp = False
+    assert dev.samples_to_read(task) == RECORD
+    ai.in_stream.relative_to = ReadRelativeTo.FIRST_SAMPLE
+    assert dev.samples_to_read(task) == RECORD
+    ai.in_stream.offset = 5
+    assert dev.samples_to_read(task) == RECORD - 5
+    ai.stop()
+
+
+# -- digital reads -----------------------------------------------------------------------------
+def test_a_timed_out_read_of_inverted_digital_lines_returns_no_sample_and_200284(card) -> None:
+    """A hardware-timed DI read that times out before any sample is in is −200284 with no
+    sample read, for lines read inverted (di_invert_lines) as for any others: the empty
+    block is one of the task's words, like any block it reads."""
+    di = card.task()
+    di.di_channels.add_di_chan(
+        f"{DEVICE}/port0/line0:3", line_grouping=LineGrouping.CHAN_FOR_ALL_LINES
+    )
+    di.di_channels.all.di_invert_lines = True
+    di.timing.cfg_samp_clk_timing(FS, sample_mode=AcquisitionType.CONTINUOUS, samps_per_chan=1000)
+    di.start()
+    with pytest.raises(DaqError) as err:
+        di.read(5, timeout=0.0)
+    assert _code(err) == -200284 and err.value.samps_per_chan_read == 0
+    card.clock.now_s += (3 + 1e-6) / FS
+    assert di.read(3, timeout=0.0) == [0b1111] * 3  # undriven lines read 0, inverted 1
+    di.stop()
+
+
+# -- a write waiting for room forever ----------------------------------------------------------
+def test_a_write_with_an_infinite_timeout_waits_for_room(monkeypatch) -> None:
+    """DAQmx Write with a timeout of −1 (WAIT_INFINITELY) waits as long as room takes to
+    come: regeneration off, a 100-sample buffer full, a 40-sample write goes in once the
+    generation has taken 40 (the card's clock moved while the write sleeps between its
+    checks for room), instead of −200292 at once."""
+    from tests.drivers.test_daqmx_stream_oracles import Loop
+
+    card = Card()
+    card.device.source = Loop()
+    try:
+        ao = card.task()
+        ao.ao_channels.add_ao_voltage_chan(f"{DEVICE}/ao0", min_val=-5.0, max_val=5.0)
+        ao.timing.cfg_samp_clk_timing(
+            FS, sample_mode=AcquisitionType.CONTINUOUS, samps_per_chan=100
+        )
+        ao.out_stream.regen_mode = RegenerationMode.DONT_ALLOW_REGENERATION
+        ao.out_stream.output_buf_size = 100
+        ao.write(np.zeros(100), auto_start=False)
+        ao.start()
+        sleeps: list[float] = []
+
+        def sleep(s: float) -> None:  # the write waits for room: the generation goes on
+            sleeps.append(s)
+            if len(sleeps) == 1:
+                card.clock.now_s += (40 + 1e-6) / FS
+            time.sleep(s)
+
+        monkeypatch.setattr(
+            streams, "time", types.SimpleNamespace(monotonic=time.monotonic, sleep=sleep)
+        )
+        assert ao.write(np.full(40, 0.5), timeout=WAIT_INFINITELY) == 40
+        monkeypatch.undo()
+        assert len(sleeps) >= 1  # it did wait
+        assert ao.out_stream.curr_write_pos == 140
+        ao.stop()
     finally:
         card.close()
