@@ -45,8 +45,13 @@ def _index(card: Card, data: object) -> np.ndarray:
     return np.rint(np.atleast_1d(np.asarray(data)) / STEP_V).astype(int)
 
 
-def _running(card: Card, samples: int, mode: AcquisitionType = AcquisitionType.FINITE,
-             n: int = RECORD, buffer: int | None = None) -> nidaqmx.Task:
+def _running(
+    card: Card,
+    samples: int,
+    mode: AcquisitionType = AcquisitionType.FINITE,
+    n: int = RECORD,
+    buffer: int | None = None,
+) -> nidaqmx.Task:
     """An AI task started and brought `samples` clock periods on (no read yet)."""
     ai = card.task()
     ai.ai_channels.add_ai_voltage_chan(f"{DEVICE}/ai0", min_val=-10.0, max_val=10.0)
@@ -164,8 +169,7 @@ def test_samples_already_overwritten_are_200279(card: Card) -> None:
     the most recent 100 are there."""
     ai = card.task()
     ai.ai_channels.add_ai_voltage_chan(f"{DEVICE}/ai0", min_val=-10.0, max_val=10.0)
-    ai.timing.cfg_samp_clk_timing(FS, sample_mode=AcquisitionType.CONTINUOUS,
-                                  samps_per_chan=100)
+    ai.timing.cfg_samp_clk_timing(FS, sample_mode=AcquisitionType.CONTINUOUS, samps_per_chan=100)
     ai.in_stream.input_buf_size = 100
     ai.in_stream.overwrite = nidaqmx.constants.OverwriteMode.OVERWRITE_UNREAD_SAMPLES
     ai.start()
@@ -270,9 +274,11 @@ def test_ao_values_outside_the_range_are_refused_before_any_pin_changes(loop, ba
         ao.write([[0.5, 0.5, 0.5], [0.5, bad, 0.5]])
     assert _code(err) == -200561 and err.value.samps_per_chan_written == 0
     text = str(err.value)
-    assert (f"\n\nChannel Name: {DEVICE}/ao1\n\nValue Requested: {np.float64(bad)!r} "
-            "(sample 1)\n\nMinimum Value: -5\n\nMaximum Value: 5\n\nNothing was written."
-            f"\n\nTask Name: {ao.name}\n") in text
+    assert (
+        f"\n\nChannel Name: {DEVICE}/ao1\n\nValue Requested: {np.float64(bad)!r} "
+        "(sample 1)\n\nMinimum Value: -5\n\nMaximum Value: 5\n\nNothing was written."
+        f"\n\nTask Name: {ao.name}\n"
+    ) in text
     assert loop.device.ao_pin_V[:2].tolist() == [1.0, 2.0]
 
 
@@ -332,8 +338,9 @@ def _generated(card: Card, ao: nidaqmx.Task, n: int) -> np.ndarray:
 
 def _clocked_ao(card: Card, n: int) -> nidaqmx.Task:
     ao = _ao(card)
-    ao.timing.cfg_samp_clk_timing(FS, source=f"/{DEVICE}/ai/SampleClock",
-                                  sample_mode=AcquisitionType.FINITE, samps_per_chan=n)
+    ao.timing.cfg_samp_clk_timing(
+        FS, source=f"/{DEVICE}/ai/SampleClock", sample_mode=AcquisitionType.FINITE, samps_per_chan=n
+    )
     return ao
 
 
@@ -341,8 +348,7 @@ def test_writes_before_the_start_fill_the_buffer_in_order(loop: Card) -> None:
     ao = _clocked_ao(loop, 8)
     assert ao.write([0.1, 0.2, 0.3], auto_start=False) == 3
     assert ao.write([0.4, 0.5, 0.6, 0.7, 0.8], auto_start=False) == 5
-    np.testing.assert_allclose(_generated(loop, ao, 8),
-                               [0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8])
+    np.testing.assert_allclose(_generated(loop, ao, 8), [0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8])
 
 
 def test_write_offsets_place_samples_before_the_start(loop: Card) -> None:
@@ -357,8 +363,10 @@ def test_write_offsets_place_samples_before_the_start(loop: Card) -> None:
     ao.write([0.9, 0.8], auto_start=False)
     with pytest.raises(DaqError) as err:
         ao.write([1.0] * 5, auto_start=False)
-    assert ("\n\nProperty: DAQmx_Write_Offset\n\nRequested Value: 4\n\nthe write ends "
-            f"beyond the buffer (8 samples)\n\nTask Name: {ao.name}\n") in str(err.value)
+    assert (
+        "\n\nProperty: DAQmx_Write_Offset\n\nRequested Value: 4\n\nthe write ends "
+        f"beyond the buffer (8 samples)\n\nTask Name: {ao.name}\n"
+    ) in str(err.value)
     ao.out_stream.offset = 3  # samples 3 … 7: ends at the buffer's last sample, fits
     assert ao.write([0.1, 0.9, 0.8, 0.1, 0.1], auto_start=False) == 5
     ao.out_stream.offset = -1
@@ -369,14 +377,12 @@ def test_write_offsets_place_samples_before_the_start(loop: Card) -> None:
     ao.out_stream.offset = 0  # the first sample itself: allowed, it is not negative
     ao.write([0.3], auto_start=False)
     ao.out_stream.relative_to = WriteRelativeTo.CURRENT_WRITE_POSITION
-    np.testing.assert_allclose(_generated(loop, ao, 8),
-                               [0.3, 0.1, 0.1, 0.1, 0.9, 0.8, 0.1, 0.1])
+    np.testing.assert_allclose(_generated(loop, ao, 8), [0.3, 0.1, 0.1, 0.1, 0.9, 0.8, 0.1, 0.1])
 
 
 def test_a_write_at_an_offset_while_generating_is_refused(loop: Card) -> None:
     ao = _ao(loop)
-    ao.timing.cfg_samp_clk_timing(FS, sample_mode=AcquisitionType.CONTINUOUS,
-                                  samps_per_chan=100)
+    ao.timing.cfg_samp_clk_timing(FS, sample_mode=AcquisitionType.CONTINUOUS, samps_per_chan=100)
     ao.write(np.zeros(100), auto_start=False)
     ao.out_stream.offset = 5  # (a property not settable while the task runs)
     ao.start()
@@ -386,8 +392,9 @@ def test_a_write_at_an_offset_while_generating_is_refused(loop: Card) -> None:
     assert _code(err) == -200077  # the property's value is not supported
     current = WriteRelativeTo.CURRENT_WRITE_POSITION.value
     assert f"Property: DAQmx_Write_RelativeTo\n\nRequested Value: {current}\n\n" in text
-    assert ("\n\nwhile a generation runs the virtual card writes at the current position "
-            "only\n") in text
+    assert (
+        "\n\nwhile a generation runs the virtual card writes at the current position only\n"
+    ) in text
     assert f"Task Name: {ao.name}\n" in text
     ao.stop()
 
@@ -396,8 +403,7 @@ def test_a_full_output_buffer_is_200292_after_the_timeout(loop: Card) -> None:
     """Regeneration off, 100-sample buffer, clock stopped: 100 fit, the next write cannot
     (−200292, with the samples it did write)."""
     ao = _ao(loop)
-    ao.timing.cfg_samp_clk_timing(FS, sample_mode=AcquisitionType.CONTINUOUS,
-                                  samps_per_chan=100)
+    ao.timing.cfg_samp_clk_timing(FS, sample_mode=AcquisitionType.CONTINUOUS, samps_per_chan=100)
     ao.out_stream.regen_mode = nidaqmx.constants.RegenerationMode.DONT_ALLOW_REGENERATION
     ao.out_stream.output_buf_size = 100
     ao.write(np.zeros(60), auto_start=False)
@@ -426,8 +432,9 @@ def test_on_demand_digital_reads_of_a_simulated_card_count_samples() -> None:
     card.device.unwired_ai = "simulated"
     try:
         di = card.task()
-        di.di_channels.add_di_chan(f"{DEVICE}/port0/line0:7",
-                                   line_grouping=LineGrouping.CHAN_FOR_ALL_LINES)
+        di.di_channels.add_di_chan(
+            f"{DEVICE}/port0/line0:7", line_grouping=LineGrouping.CHAN_FOR_ALL_LINES
+        )
         with warnings.catch_warnings():
             warnings.simplefilter("error")
             assert [di.read() for _ in range(3)] == [0, 1, 2]
@@ -508,8 +515,9 @@ def test_a_record_not_yet_complete_reads_nothing_or_waits_for_all_of_it() -> Non
         assert _code(err) == -200284 and err.value.samps_per_chan_read == 0
         card.clock.now_s = t0 + 0.05
         data = np.asarray(ai.read(READ_ALL_AVAILABLE, timeout=0.0))
-        np.testing.assert_array_equal(np.rint((data + 2.0) / STEP_V).astype(int),
-                                      np.arange(290, 290 + RECORD))
+        np.testing.assert_array_equal(
+            np.rint((data + 2.0) / STEP_V).astype(int), np.arange(290, 290 + RECORD)
+        )
         ai.stop()
     finally:
         card.close()
@@ -540,8 +548,7 @@ def test_a_write_waiting_for_room_writes_all_of_its_block_once_there_is_room(loo
     import time
 
     ao = _ao(loop)
-    ao.timing.cfg_samp_clk_timing(FS, sample_mode=AcquisitionType.CONTINUOUS,
-                                  samps_per_chan=100)
+    ao.timing.cfg_samp_clk_timing(FS, sample_mode=AcquisitionType.CONTINUOUS, samps_per_chan=100)
     ao.out_stream.regen_mode = nidaqmx.constants.RegenerationMode.DONT_ALLOW_REGENERATION
     ao.out_stream.output_buf_size = 100
     ao.write(np.zeros(70), auto_start=False)
@@ -591,11 +598,11 @@ def test_a_write_to_a_line_the_expired_watchdog_holds_is_200678(card: Card) -> N
     do = card.task()
     do.do_channels.add_do_chan(f"{DEVICE}/port0/line0")
     do.write(True)
-    wd = WatchdogTask(DEVICE, "wd", 0.01,
-                      grpc_options=nidaqmx.GrpcSessionOptions(card.channel, "wd"))
+    wd = WatchdogTask(
+        DEVICE, "wd", 0.01, grpc_options=nidaqmx.GrpcSessionOptions(card.channel, "wd")
+    )
     try:
-        wd.cfg_watchdog_do_expir_states([DOExpirationState(f"{DEVICE}/port0/line0",
-                                                           Level.LOW)])
+        wd.cfg_watchdog_do_expir_states([DOExpirationState(f"{DEVICE}/port0/line0", Level.LOW)])
         wd.start()
         card.clock.now_s += 0.02
         with pytest.raises(DaqError) as err:
@@ -618,8 +625,10 @@ def test_the_cards_own_refusal_of_data_for_another_channel_count_names_both() ->
             with pytest.raises(DaqmxError) as err:
                 card.device.write(ao.name, block, True, 0.0)
             assert err.value.code == -200524
-            assert (f"Number of Channels in Task: 2\n\nNumber of Channels in Data: {n_data}\n"
-                    in err.value.message)
+            assert (
+                f"Number of Channels in Task: 2\n\nNumber of Channels in Data: {n_data}\n"
+                in err.value.message
+            )
     finally:
         card.close()
 
@@ -638,8 +647,9 @@ def test_a_record_whose_trigger_has_come_but_not_its_end_still_reads_nothing() -
         assert len(ai.read(READ_ALL_AVAILABLE)) == 0
         card.clock.now_s = t0 + 400 / FS
         data = np.asarray(ai.read(READ_ALL_AVAILABLE))
-        np.testing.assert_array_equal(np.rint((data + 2.0) / STEP_V).astype(int),
-                                      np.arange(290, 290 + RECORD))
+        np.testing.assert_array_equal(
+            np.rint((data + 2.0) / STEP_V).astype(int), np.arange(290, 290 + RECORD)
+        )
         ai.stop()
     finally:
         card.close()
@@ -732,18 +742,32 @@ def test_a_task_cleared_while_a_read_waits_ends_the_read_with_200088() -> None:
 def test_the_cards_read_of_a_task_of_another_kind_names_both_kinds() -> None:
     """The card's Read of a task that holds no channels, or channels of another kind than
     the read's, is refused naming what the task holds and what the read is for (a Python
-    caller reaches it directly; nidaqmx asks the card for the channels first)."""
+    caller reaches it directly; nidaqmx asks the card for the channels first), with NI's
+    codes for each: −200478 (no channels), −200460 (no input channels: an AO task, read
+    as AI or as its own kind, as ReadRaw does), −200525 (input channels of another type
+    than the read's: a DI task read as AI)."""
+    from nidaqmx.constants import LineGrouping
+
     from labrig.drivers.sim.daqmx.errors import DaqmxError
 
     card = Card()
     try:
-        ao, empty = _ao(card), card.task()
-        for task, holds, code in ((ao, "AO", -200430), (empty, "no", -200478)):
+        ao, empty, di = _ao(card), card.task(), card.task()
+        di.di_channels.add_di_chan(
+            f"{DEVICE}/port0/line0", line_grouping=LineGrouping.CHAN_PER_LINE
+        )
+        for task, holds, code, kind in (
+            (ao, "AO", -200460, "ai"),
+            (ao, "AO", -200460, "ao"),
+            (empty, "no", -200478, "ai"),
+            (di, "DI", -200525, "ai"),
+        ):
             with pytest.raises(DaqmxError) as err:
-                card.device.read(task.name, 1, 0.0, kind="ai")
+                card.device.read(task.name, 1, 0.0, kind=kind)
             assert err.value.code == code
-            assert f"\n\nThe task holds {holds} channels; this read is for AI\n\n" in (
-                err.value.message)
+            assert (
+                f"\n\nThe task holds {holds} channels; this read is for {kind.upper()}\n\n"
+            ) in err.value.message
             assert f"\n\nTask Name: {task.name}\n" in err.value.message
             assert err.value.samps_per_chan_read == 0
     finally:
@@ -780,8 +804,9 @@ def test_the_cards_write_to_a_task_without_channels_is_200478() -> None:
 
 
 def test_the_cards_write_refusals_and_an_empty_write_name_the_task_and_count() -> None:
-    """The card's Write, called directly: to an input task it is refused naming the task
-    (nothing written); an on-demand write of no samples writes none and says so."""
+    """The card's Write, called directly: to an input task it is refused with NI's −200459
+    (the task holds no output channels) naming the task (nothing written); an on-demand
+    write of no samples writes none and says so."""
     from labrig.drivers.sim.daqmx.errors import DaqmxError
 
     card = Card()
@@ -789,7 +814,8 @@ def test_the_cards_write_refusals_and_an_empty_write_name_the_task_and_count() -
         ai, ao = card.ai(), _ao(card)
         with pytest.raises(DaqmxError) as err:
             card.device.write(ai.name, np.zeros((1, 2)), True, 0.0)
-        assert f"\n\nTask Name: {ai.name}\n" in err.value.message
+        assert err.value.code == -200459  # NI's WriteNoOutputChansInTask
+        assert f"\n\nWrites need an output task.\n\nTask Name: {ai.name}\n" in err.value.message
         assert err.value.samps_per_chan_written == 0
         assert card.device.write(ao.name, np.zeros((1, 0)), True, 0.0) == 0
     finally:

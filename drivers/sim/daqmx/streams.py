@@ -46,11 +46,14 @@ class Streams:
         with self.lock:
             self._check_present()
             task = self.task(task_name)
-            if task.kind != kind or not task.channels:
+            if task.kind != kind or not task.is_input:
+                # NI's codes: no channels; no input channels; input of another type
                 raise DaqmxError(
-                    E.INVALID_PHYS_CHAN_TYPE
-                    if task.channels
-                    else E.CAN_NOT_PERFORM_OP_WHEN_NO_CHANS_IN_TASK,
+                    E.CAN_NOT_PERFORM_OP_WHEN_NO_CHANS_IN_TASK
+                    if not task.channels
+                    else E.READ_NO_INPUT_CHANS_IN_TASK
+                    if not task.is_input
+                    else E.READ_CHAN_TYPE_MISMATCH,
                     f"The task holds {task.kind.upper() or 'no'} channels; this read is for "
                     f"{kind.upper()}",
                     task=task.name,
@@ -241,7 +244,7 @@ class Streams:
             n_ch = len(task.channels)
             if task.is_input or not n_ch:
                 raise DaqmxError(
-                    E.INVALID_PHYS_CHAN_TYPE
+                    E.WRITE_NO_OUTPUT_CHANS_IN_TASK
                     if n_ch
                     else E.CAN_NOT_PERFORM_OP_WHEN_NO_CHANS_IN_TASK,
                     "Writes need an output task.",
