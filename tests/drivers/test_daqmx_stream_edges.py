@@ -133,6 +133,42 @@ def test_a_read_waiting_for_samples_never_sleeps_past_its_timeout(card, monkeypa
     ai.stop()
 
 
+def test_a_write_waiting_for_room_never_sleeps_past_its_timeout(card, monkeypatch) -> None:
+    """DAQmx Write waits up to its timeout for room in the buffer, then returns −200292 with
+    the samples it wrote. Regeneration off, the 100-sample buffer full and the clock
+    stopped, a write of 1000 samples (0.1 s of generation) with a 10 ms timeout: each of the
+    card's pacing sleeps ends by the deadline, and the write writes nothing."""
+    timeout_s = 0.010
+    readings: list[float] = []
+    sleeps: list[tuple[float, float]] = []
+
+    def monotonic() -> float:
+        readings.append(time.monotonic())
+        return readings[-1]
+
+    def sleep(s: float) -> None:
+        sleeps.append((s, readings[-1]))
+        time.sleep(s)
+
+    ao = card.task()
+    ao.ao_channels.add_ao_voltage_chan(f"{DEVICE}/ao0", min_val=-5.0, max_val=5.0)
+    ao.timing.cfg_samp_clk_timing(FS, sample_mode=AcquisitionType.CONTINUOUS, samps_per_chan=100)
+    ao.out_stream.regen_mode = RegenerationMode.DONT_ALLOW_REGENERATION
+    ao.out_stream.output_buf_size = 100
+    ao.write(np.zeros(100), auto_start=False)
+    ao.start()
+    monkeypatch.setattr(streams, "time", types.SimpleNamespace(monotonic=monotonic, sleep=sleep))
+    with pytest.raises(DaqmxError) as err:
+        card.device.write(ao.name, np.zeros((1, 1000)), True, timeout_s)
+    monkeypatch.undo()
+    assert err.value.code == -200292 and err.value.samps_per_chan_written == 0
+    assert sleeps, "the write gave up before its timeout"
+    deadline = readings[0] + timeout_s  # the write's first reading is when it began
+    for requested, now in sleeps:
+        assert requested <= max(1e-4, deadline - now) + 1e-12
+    ao.stop()
+
+
 # -- READ_ALL_AVAILABLE before the start trigger ----------------------------------------------
 def _waiting_for_its_trigger(card: Card, retriggerable: bool = False) -> nidaqmx.Task:
     """A finite AI task of RECORD samples on an analog edge start trigger at 9 V, which
