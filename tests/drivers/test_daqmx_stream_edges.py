@@ -400,3 +400,69 @@ def test_a_write_with_an_infinite_timeout_waits_for_room(monkeypatch) -> None:
         ao.stop()
     finally:
         card.close()
+
+
+# -- an output buffer of a set size ------------------------------------------------------------
+@PROPERTY
+@given(
+    sizes=st.integers(1, 6).flatmap(
+        lambda b: (
+            st.lists(st.integers(1, b), min_size=1, max_size=b)
+            .map(lambda parts: _fill(b, parts))
+            .map(lambda parts: (b, parts))
+        )
+    )
+)
+def test_an_output_buffer_of_a_set_size_takes_that_many_samples_before_the_start(
+    sizes: tuple[int, list[int]],
+) -> None:
+    """An AO buffer set to B samples (out_stream.output_buf_size) holds B samples per
+    channel: before the start, writes of any sizes adding up to B are each taken whole
+    (the write returns its count; the write position is their sum), and a write of one
+    more sample is refused with none of it written (−200292: no room, and a task not
+    running frees none). Then the (continuous) generation plays the B samples in the order
+    written."""
+    from tests.drivers.test_daqmx_stream_oracles import Loop
+
+    buffer, parts = sizes
+    card = Card()
+    card.device.source = Loop()
+    try:
+        ao = card.task()
+        ao.ao_channels.add_ao_voltage_chan(f"{DEVICE}/ao0", min_val=-5.0, max_val=5.0)
+        ao.timing.cfg_samp_clk_timing(
+            FS, sample_mode=AcquisitionType.CONTINUOUS, samps_per_chan=1000
+        )
+        ao.out_stream.output_buf_size = buffer
+        values = 0.1 * (1 + np.arange(buffer))
+        written = 0
+        for n in parts:
+            block = values[written : written + n]
+            assert ao.write(block if n > 1 else [float(block[0])], auto_start=False) == n
+            written += n
+            assert ao.out_stream.curr_write_pos == written
+        with pytest.raises(DaqError) as err:
+            ao.write([0.5, 0.5] if buffer == 1 else [0.5], auto_start=False, timeout=0.0)
+        assert _code(err) == -200292 and err.value.samps_per_chan_written == 0
+        ao.start()
+        played = []
+        for _ in range(buffer):  # one sample clock period at a time: the pin's value
+            card.clock.now_s += 1 / FS
+            ao.is_task_done()
+            played.append(card.device.ao_pin_V[0])
+        np.testing.assert_allclose(played, values)
+        ao.stop()
+    finally:
+        card.close()
+
+
+def _fill(total: int, parts: list[int]) -> list[int]:
+    """Write sizes from `parts`, cut or extended to add up to exactly `total`."""
+    out: list[int] = []
+    for p in parts:
+        if sum(out) + p > total:
+            break
+        out.append(p)
+    if sum(out) < total:
+        out.append(total - sum(out))
+    return out
