@@ -466,3 +466,24 @@ def _fill(total: int, parts: list[int]) -> list[int]:
     if sum(out) < total:
         out.append(total - sum(out))
     return out
+
+
+def test_a_buffered_write_with_auto_start_starts_the_generation(card) -> None:
+    """DAQmx Write's autoStart: a write to a hardware-timed AO task that is not running
+    starts it once the samples are in the buffer (a write with auto_start false leaves it
+    stopped): 2.5 ms after the write, 25 samples are out; a task written with auto_start
+    false has generated none and is not running."""
+    ao = card.task()
+    ao.ao_channels.add_ao_voltage_chan(f"{DEVICE}/ao0", min_val=-5.0, max_val=5.0)
+    ao.timing.cfg_samp_clk_timing(FS, sample_mode=AcquisitionType.FINITE, samps_per_chan=100)
+    idle = card.task()
+    idle.ao_channels.add_ao_voltage_chan(f"{DEVICE}/ao1", min_val=-5.0, max_val=5.0)
+    idle.timing.cfg_samp_clk_timing(FS, sample_mode=AcquisitionType.FINITE, samps_per_chan=100)
+    assert idle.write(np.zeros(100), auto_start=False) == 100
+    assert ao.write(np.zeros(100), auto_start=True) == 100
+    card.clock.now_s += (25 + 1e-6) / FS
+    assert ao.out_stream.total_samp_per_chan_generated == 25
+    assert not ao.is_task_done()
+    assert card.device.task(idle.name).running is False
+    assert idle.out_stream.total_samp_per_chan_generated == 0
+    ao.stop()

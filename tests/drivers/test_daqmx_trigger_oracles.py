@@ -928,23 +928,65 @@ def _ao_on_the_ai_start_trigger(card: Card, polls_s: Sequence[float]) -> list[in
 def test_an_ao_task_on_the_ai_start_trigger_starts_with_the_ai_trigger(card) -> None:
     """NI's shared start trigger (/Dev/ai/StartTrigger as the AO task's digital edge start
     trigger): the AO task, started first, generates nothing until the AI task's own start
-    trigger occurs (50 ms), then at its own clock from that instant: 3.5 ms after it 35
-    samples are out, 4.5 ms after it 45. (Asked at 50.5 ms too, which brings the AI task
-    to its crossing: what is out then is the xfail below.)"""
+    trigger occurs (50 ms), then at its own clock from that instant: 0.5 ms after it 5
+    samples are out (the call that brings the AI task to its crossing), 3.5 ms after it
+    35, 4.5 ms after it 45."""
     got = _ao_on_the_ai_start_trigger(card, [0.0495, 0.0505, 0.0535, 0.0545])
-    assert got[:2] + got[3:] == [0, 0, 35, 45]
+    assert got == [0, 0, 5, 35, 45]
 
 
-@pytest.mark.xfail(strict=True, reason="known defect of the virtual card: the AI samples "
-                   "converted in the block that found an analog AI start trigger are stored "
-                   "without driving the generations that follow the AI trigger (they catch "
-                   "up at the next block)")
 def test_an_ao_task_on_the_ai_start_trigger_generates_in_the_block_of_the_crossing(
     card,
 ) -> None:
-    """The same, asked at 52.5 ms only: the crossing and the 25 samples after it were
-    converted in one block, and the AO task has generated its first 25 samples."""
+    """The same, asked at 52.5 ms only: the crossing and the 25 samples after it come in
+    one call, and the AO task has generated its first 25 samples (it was a strict xfail:
+    the samples after the crossing were converted and stored without driving the
+    generation, which caught up one block late)."""
     assert _ao_on_the_ai_start_trigger(card, [0.0525]) == [0, 25]
+
+
+def test_the_ai_samples_after_the_crossing_see_the_generation_it_started() -> None:
+    """AO0 on /Dev/ai/StartTrigger generating a ramp (sample j = j mV), AI0 and AI1 read
+    back AO0 (the loop) and AI0's analog start trigger at 1 mV, rising: AO0 holds 0 V
+    until the trigger, so the trigger can only come from AO1, driven by an on-demand
+    write to 2 V after 5 ms. NI-DAQmx: both tasks start at the trigger's edge, so the AI
+    record reads AO0's first samples as they are generated, sample by sample, from the
+    first one after the crossing (its own clock at the same rate and timebase), and the
+    AO task has generated as many samples as the AI task has acquired."""
+    from tests.drivers.test_daqmx_stream_oracles import Loop
+
+    card = Card()
+    card.device.source = Loop()
+    try:
+        ao = card.task()
+        ao.ao_channels.add_ao_voltage_chan(f"{DEVICE}/ao0", min_val=-5.0, max_val=5.0)
+        ao.timing.cfg_samp_clk_timing(FS, sample_mode=AcquisitionType.FINITE,
+                                      samps_per_chan=1000)
+        ao.write(1e-3 * np.arange(1000), auto_start=False)
+        ao.triggers.start_trigger.cfg_dig_edge_start_trig(f"/{DEVICE}/ai/StartTrigger")
+        ai = card.task()
+        ai.ai_channels.add_ai_voltage_chan(f"{DEVICE}/ai0:1", min_val=-10.0, max_val=10.0)
+        ai.timing.cfg_samp_clk_timing(FS, sample_mode=AcquisitionType.FINITE,
+                                      samps_per_chan=RECORD)
+        ai.triggers.start_trigger.cfg_anlg_edge_start_trig(f"{DEVICE}/ai1", Slope.RISING,
+                                                           1e-3)
+        ao1 = card.task()
+        ao1.ao_channels.add_ao_voltage_chan(f"{DEVICE}/ao1", min_val=-5.0, max_val=5.0)
+        t0 = card.clock.now_s
+        ao.start()
+        ai.start()
+        card.clock.now_s = t0 + 0.005
+        ao1.write(2.0)  # on demand: AO1 at 2 V from 5 ms on, so AI1 crosses 1 mV there
+        card.clock.now_s = t0 + 0.005 + (RECORD + 10) / FS
+        data = np.asarray(ai.read(RECORD, timeout=0.0))
+        assert ao.out_stream.total_samp_per_chan_generated == RECORD + 10
+        np.testing.assert_allclose(data[1], 2.0)  # the trigger channel from its crossing
+        # AO0's samples as the AI conversions saw them: the first at the crossing's edge
+        np.testing.assert_allclose(data[0], 1e-3 * np.arange(RECORD), atol=1e-12)
+        ai.stop()
+        ao.stop()
+    finally:
+        card.close()
 
 
 def test_an_untriggered_ao_task_generates_from_its_start(card) -> None:

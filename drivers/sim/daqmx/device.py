@@ -884,6 +884,17 @@ class VirtualDevice(Triggering, Streams, Events, Watchdogs):
         trig = task.start_trigger
         return trig.dig_src.strip().lower() if trig.trig_type == TRIG_DIG_EDGE else ""
 
+    def _ai_clock_ended(self, ai: VirtualTask, out: VirtualTask) -> bool:
+        """An output on its own clock, started by the AI start trigger, whose finite AI
+        acquisition has ended: its clock goes on (by time, from its own t0) without the AI's.
+        (An output on the AI sample clock stops with it.)"""
+        return (
+            not self._uses_ai_clock(out)
+            and ai.finite
+            and not ai.start_trigger.retriggerable
+            and ai.acquired >= ai.end_sample
+        )
+
     def _follows_ai(self, task: VirtualTask) -> bool:
         return self._uses_ai_clock(task) or self._start_source(task).endswith("/ai/starttrigger")
 
@@ -971,7 +982,7 @@ class VirtualDevice(Triggering, Streams, Events, Watchdogs):
                     self._try_fire_start(task, now)
                     if task.armed:
                         continue
-                if ai is not None and self._follows_ai(task):
+                if ai is not None and self._follows_ai(task) and not self._ai_clock_ended(ai, task):
                     continue  # moved in _convert_ai, edge by edge with the AI clock
                 target = int((now - task.t0) * task.timing.rate_Hz + 1e-9)
                 if task.finite:

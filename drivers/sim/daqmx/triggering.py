@@ -98,11 +98,16 @@ class Triggering:
         row = self.trigger_source_channel(
             task, trig.anlg_src if trig.trig_type == TRIG_ANLG_EDGE else trig.win_src
         )
+        # Outputs waiting for this task's clock or start trigger generate from the crossing's
+        # edge on, and the AI conversions after it see what they generate (_drive_followers,
+        # edge by edge with the acquisition): while such an output waits, the trigger channel
+        # is converted one edge at a time, so no edge after the crossing is converted here.
+        chunk = 1 if self._outputs_waiting_for(task) else self._max_chunk
         while done < target:
             # (the edges after a record, converted with it, were due by the same `now`)
             y = state.pop("ahead", None)
             if y is None:
-                n = min(target - done, self._max_chunk)
+                n = min(target - done, chunk)
                 ao_V = np.repeat(self.ao_pin_V[:, None], n, axis=1)
                 try:
                     y = self._convert_ai(task, ao_V, task.acquired + np.arange(n))
@@ -116,12 +121,25 @@ class Triggering:
             if k is not None:
                 state["watched"] = 0
                 self._fire(task, task.t_start + (done + k) / rate)
+                first = task.acquired
                 stored = self._store_block(task, y[:, k:])
+                if stored and task.kind == "ai":  # the outputs it started generate from here
+                    held = np.repeat(self.ao_pin_V[:, None], stored, axis=1)
+                    self._drive_followers(task, first, stored, held)
                 if k + stored < n:  # the record ended inside the block: keep the rest
                     state["ahead"] = y[:, k + stored :]
                 return
             done += n
             state["watched"] = done
+
+    def _outputs_waiting_for(self, task: VirtualTask) -> bool:
+        """An AO or DO task armed on this AI task's sample clock or start trigger."""
+        if task.kind != "ai":
+            return False
+        return any(
+            out.running and out.armed and not out.is_input and self._follows_ai(out)
+            for out in self._tasks.values()
+        )
 
     def _store_block(self, task: VirtualTask, y: np.ndarray) -> int:
         """Store what of a block the record and the buffer take; return how many samples."""
