@@ -66,15 +66,15 @@ def _continuous(card: Card, channels: str = "ai0") -> nidaqmx.Task:
 
 
 # -- a read whose samples come over several waits ---------------------------------------------
-@pytest.mark.parametrize("timeout_s", [20.0, WAIT_INFINITELY])
+@pytest.mark.parametrize(("timeout_s", "n"), [(20.0, 30), (WAIT_INFINITELY, 30), (20.0, 20)])
 def test_a_read_gathered_over_several_waits_keeps_each_channels_samples_in_order(
-    card, timeout_s
+    card, timeout_s, n
 ) -> None:
-    """A two-channel read of 30 samples with 10 in when it starts: the card's clock moves 10
-    samples on at each of the reader's checks, so the read is assembled from three parts.
-    DAQmx returns the 30 samples of each channel in acquisition order (ai0 0 … 29, ai1 its
-    negation), as a read of samples already there would; a timeout of −1
-    (WAIT_INFINITELY) waits as long as it takes."""
+    """A two-channel read of n samples (20 or 30) with 10 in when it starts: the card's
+    clock moves 10 samples on at each of the reader's checks, so the read is assembled from
+    n/10 parts. DAQmx returns the n samples of each channel in acquisition order (ai0
+    0 … n − 1, ai1 its negation), as a read of samples already there would; a timeout of
+    −1 (WAIT_INFINITELY) waits as long as it takes."""
     ai = _continuous(card, "ai0:1")
     ai.start()
     card.clock.now_s += (10 + 1e-6) / FS
@@ -88,16 +88,16 @@ def test_a_read_gathered_over_several_waits_keeps_each_channels_samples_in_order
 
     card.device.advance = advance_then_move  # type: ignore[method-assign]
     got: list[object] = []
-    thread = threading.Thread(target=lambda: got.append(card.device.read(ai.name, 30, timeout_s)))
+    thread = threading.Thread(target=lambda: got.append(card.device.read(ai.name, n, timeout_s)))
     reader.append(thread)
     thread.start()
     thread.join(30.0)
     card.device.advance = advance  # type: ignore[method-assign]
     block, m, status = got[0]  # type: ignore[misc]
-    assert (m, status) == (30, 0)
-    assert np.shape(block) == (2, 30)
-    np.testing.assert_array_equal(_index(block[0]), np.arange(30))
-    np.testing.assert_array_equal(_index(block[1]), -np.arange(30))
+    assert (m, status) == (n, 0)
+    assert np.shape(block) == (2, n)
+    np.testing.assert_array_equal(_index(block[0]), np.arange(n))
+    np.testing.assert_array_equal(_index(block[1]), -np.arange(n))
     ai.stop()
 
 
@@ -291,6 +291,12 @@ def test_the_default_number_of_samples_to_read_follows_ni_daqmx_rules(card) -> N
     with read_all_avail_samp or continuous what is in the buffer past the read position
     (none while not running); an on-demand task one sample."""
     dev = card.device
+    untouched = card.task()  # read_all_avail_samp never set: DAQmx's default is false
+    untouched.ai_channels.add_ai_voltage_chan(f"{DEVICE}/ai3", min_val=-10.0, max_val=10.0)
+    untouched.timing.cfg_samp_clk_timing(
+        FS, sample_mode=AcquisitionType.FINITE, samps_per_chan=RECORD
+    )
+    assert dev.samples_to_read(dev.task(untouched.name)) == RECORD
     finite = card.ai()  # RECORD samples, read_all_avail_samp set
     finite.in_stream.read_all_avail_samp = False
     task = dev.task(finite.name)
@@ -312,10 +318,13 @@ def test_the_default_number_of_samples_to_read_follows_ni_daqmx_rules(card) -> N
     assert len(cont.read(12)) == 12
     assert dev.samples_to_read(ctask) == 30 - 12
     cont.stop()
+    assert dev.samples_to_read(ctask) == 0  # stopped: a read would start it afresh
 
     on_demand = card.task()
     on_demand.ai_channels.add_ai_voltage_chan(f"{DEVICE}/ai2", min_val=-10.0, max_val=10.0)
     assert dev.samples_to_read(dev.task(on_demand.name)) == 1
+    block, m, status = dev.read(on_demand.name, READ_ALL_AVAILABLE, 0.0)  # the card's own −1
+    assert (m, status) == (1, 0) and np.shape(block) == (1, 1)
 
 
 def test_the_default_number_to_read_before_a_reference_trigger_is_the_record(card) -> None:
@@ -357,6 +366,9 @@ def test_a_timed_out_read_of_inverted_digital_lines_returns_no_sample_and_200284
     with pytest.raises(DaqError) as err:
         di.read(5, timeout=0.0)
     assert _code(err) == -200284 and err.value.samps_per_chan_read == 0
+    block, m, status = card.device.read(di.name, 5, 0.0, kind="di")  # the card's own answer
+    assert (m, status) == (0, -200284)
+    assert block.shape == (1, 0) and block.dtype == np.uint32  # no sample, of the task's words
     card.clock.now_s += (3 + 1e-6) / FS
     assert di.read(3, timeout=0.0) == [0b1111] * 3  # undriven lines read 0, inverted 1
     di.stop()
