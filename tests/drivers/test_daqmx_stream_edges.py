@@ -162,6 +162,7 @@ def test_a_write_waiting_for_room_never_sleeps_past_its_timeout(card, monkeypatc
         card.device.write(ao.name, np.zeros((1, 1000)), True, timeout_s)
     monkeypatch.undo()
     assert err.value.code == -200292 and err.value.samps_per_chan_written == 0
+    assert f"\n\nTask Name: {ao.name}\n" in err.value.message
     assert sleeps, "the write gave up before its timeout"
     deadline = readings[0] + timeout_s  # the write's first reading is when it began
     for requested, now in sleeps:
@@ -499,3 +500,91 @@ def test_a_buffered_write_with_auto_start_starts_the_generation(card) -> None:
     assert card.device.task(idle.name).running is False
     assert idle.out_stream.total_samp_per_chan_generated == 0
     ao.stop()
+
+
+def _looped_ao(card: Card, n: int, mode: AcquisitionType) -> nidaqmx.Task:
+    ao = card.task()
+    ao.ao_channels.add_ao_voltage_chan(f"{DEVICE}/ao0", min_val=-5.0, max_val=5.0)
+    ao.timing.cfg_samp_clk_timing(FS, sample_mode=mode, samps_per_chan=n)
+    return ao
+
+
+def _played(card: Card, ao: nidaqmx.Task, n: int) -> list[float]:
+    """AO0's value at each of the next n sample clock periods."""
+    played = []
+    for _ in range(n):
+        card.clock.now_s += 1 / FS
+        ao.is_task_done()
+        played.append(float(card.device.ao_pin_V[0]))
+    return played
+
+
+def test_an_unset_buffer_grown_before_the_start_keeps_what_was_written() -> None:
+    """NI-DAQmx sizes an output buffer that was not set from the samples written before the
+    start: 8 samples, then 4 more, are all kept in order, and an 8-sample finite generation
+    plays the first 8 as written."""
+    from tests.drivers.test_daqmx_stream_oracles import Loop
+
+    card = Card()
+    card.device.source = Loop()
+    try:
+        ao = _looped_ao(card, 8, AcquisitionType.FINITE)
+        first = 0.1 * (1 + np.arange(8))
+        assert ao.write(first, auto_start=False) == 8
+        assert ao.write(np.full(4, 0.9), auto_start=False) == 4  # the buffer grows to 12
+        ao.start()
+        np.testing.assert_allclose(_played(card, ao, 8), first)
+        ao.stop()
+    finally:
+        card.close()
+
+
+def test_a_running_generations_buffer_does_not_grow() -> None:
+    """The buffer is made when the generation starts (from the samples written before it,
+    when its size is not set) and keeps that size: a non-regenerating continuous task of 100
+    samples written and started, its clock stopped, has no room for 50 more (−200292 with
+    none written, timeout 0) until 50 have been generated."""
+    from tests.drivers.test_daqmx_stream_oracles import Loop
+
+    card = Card()
+    card.device.source = Loop()
+    try:
+        ao = _looped_ao(card, 100, AcquisitionType.CONTINUOUS)
+        ao.out_stream.regen_mode = RegenerationMode.DONT_ALLOW_REGENERATION
+        ao.write(np.zeros(100), auto_start=False)
+        ao.start()
+        with pytest.raises(DaqError) as err:
+            ao.write(np.zeros(50), timeout=0.0)
+        assert _code(err) == -200292 and err.value.samps_per_chan_written == 0
+        card.clock.now_s += (50 + 1e-6) / FS
+        assert ao.write(np.zeros(50), timeout=0.0) == 50
+        ao.stop()
+    finally:
+        card.close()
+
+
+def test_a_regenerating_write_while_running_replaces_only_samples_already_generated() -> None:
+    """Regeneration allowed (DAQmx's default), a continuous task regenerating its 10
+    written samples (0.1 … 1.0): while it runs, a write can only take the place of samples
+    already generated. With the clock stopped there is no room (−200292 with none written);
+    after 4 samples are out, 4 new ones (−0.1 … −0.4) go in where the first 4 were, and the
+    waveform goes on with the old samples 5 … 10 and then the new ones."""
+    from tests.drivers.test_daqmx_stream_oracles import Loop
+
+    card = Card()
+    card.device.source = Loop()
+    try:
+        ao = _looped_ao(card, 1000, AcquisitionType.CONTINUOUS)
+        wave = 0.1 * (1 + np.arange(10))
+        ao.write(wave, auto_start=False)
+        ao.start()
+        with pytest.raises(DaqError) as err:
+            ao.write(np.full(2, -0.5), timeout=0.0)
+        assert _code(err) == -200292 and err.value.samps_per_chan_written == 0
+        np.testing.assert_allclose(_played(card, ao, 4), wave[:4])
+        new = -0.1 * (1 + np.arange(4))
+        assert ao.write(new, timeout=0.0) == 4
+        np.testing.assert_allclose(_played(card, ao, 10), np.concatenate((wave[4:], new)))
+        ao.stop()
+    finally:
+        card.close()
