@@ -66,15 +66,19 @@ def _continuous(card: Card, channels: str = "ai0") -> nidaqmx.Task:
 
 
 # -- a read whose samples come over several waits ---------------------------------------------
-@pytest.mark.parametrize(("timeout_s", "n"), [(20.0, 30), (WAIT_INFINITELY, 30), (20.0, 20)])
+@pytest.mark.parametrize(
+    ("timeout_s", "n", "step"),
+    [(20.0, 30, 10), (WAIT_INFINITELY, 30, 10), (20.0, 20, 10), (20.0, 30, 25)],
+)
 def test_a_read_gathered_over_several_waits_keeps_each_channels_samples_in_order(
-    card, timeout_s, n
+    card, timeout_s, n, step
 ) -> None:
     """A two-channel read of n samples (20 or 30) with 10 in when it starts: the card's
-    clock moves 10 samples on at each of the reader's checks, so the read is assembled from
-    n/10 parts. DAQmx returns the n samples of each channel in acquisition order (ai0
-    0 … n − 1, ai1 its negation), as a read of samples already there would; a timeout of
-    −1 (WAIT_INFINITELY) waits as long as it takes."""
+    clock moves `step` samples on at each of the reader's checks, so the read is assembled
+    from several parts (with a step of 25 the second check finds more than the read still
+    wants, and takes only those). DAQmx returns the n samples of each channel in
+    acquisition order (ai0 0 … n − 1, ai1 its negation), as a read of samples already there
+    would; a timeout of −1 (WAIT_INFINITELY) waits as long as it takes."""
     ai = _continuous(card, "ai0:1")
     ai.start()
     card.clock.now_s += (10 + 1e-6) / FS
@@ -84,7 +88,7 @@ def test_a_read_gathered_over_several_waits_keeps_each_channels_samples_in_order
     def advance_then_move() -> None:  # each check of the waiting read finds 10 more samples
         advance()
         if threading.current_thread() in reader:
-            card.clock.now_s += 10 / FS
+            card.clock.now_s += step / FS
 
     card.device.advance = advance_then_move  # type: ignore[method-assign]
     got: list[object] = []
@@ -588,3 +592,63 @@ def test_a_regenerating_write_while_running_replaces_only_samples_already_genera
         ao.stop()
     finally:
         card.close()
+
+
+# -- the card's answers to a read, called directly ---------------------------------------------
+def test_the_cards_refusals_of_a_read_name_the_task_and_read_nothing(card) -> None:
+    """The card's Read, as a Python caller sees it: past the last sample of a finite task
+    −200278 with NI's sentence, before the oldest sample kept −200279; each names the task
+    and reads no sample."""
+    ai = card.ai()  # RECORD samples
+    ai.start()
+    card.clock.now_s += (RECORD + 10) / FS
+    dev = card.device
+    assert dev.read(ai.name, RECORD, 0.0)[1] == RECORD
+    with pytest.raises(DaqmxError) as err:
+        dev.read(ai.name, 1, 0.0)
+    assert err.value.code == -200278 and err.value.samps_per_chan_read == 0
+    assert (
+        "\n\nAttempted to read a sample beyond the final sample acquired.\n\nTask Name: "
+        f"{ai.name}\n" in err.value.message
+    )
+    ai.stop()
+    cont = _continuous(card)
+    cont.in_stream.relative_to = ReadRelativeTo.MOST_RECENT_SAMPLE
+    cont.in_stream.offset = -5
+    cont.start()  # nothing acquired yet: sample −5 does not exist
+    with pytest.raises(DaqmxError) as err:
+        dev.read(cont.name, 1, 0.0)
+    assert err.value.code == -200279 and err.value.samps_per_chan_read == 0
+    assert f"\n\nTask Name: {cont.name}\n" in err.value.message
+    cont.stop()
+
+
+def test_the_cards_read_all_available_of_a_continuous_task_is_what_is_buffered(card) -> None:
+    """READ_ALL_AVAILABLE (−1) as the C API sends it to the card (nidaqmx asks the number
+    first): a continuous acquisition 30 samples on returns those 30, status 0."""
+    ai = _continuous(card)
+    ai.start()
+    card.clock.now_s += (30 + 1e-6) / FS
+    block, m, status = card.device.read(ai.name, READ_ALL_AVAILABLE, 0.0)
+    assert (m, status) == (30, 0)
+    np.testing.assert_array_equal(_index(block[0]), np.arange(30))
+    ai.stop()
+
+
+def test_a_read_of_no_samples_while_a_record_is_not_complete_returns_at_once(card) -> None:
+    """A read of 0 samples returns at once with none and no error, even while the
+    reference-triggered record it would read is not complete; a read of 1 sample waits for
+    the record (−200284 with none at a timeout of 0)."""
+    ai = card.ai()
+    ai.triggers.reference_trigger.cfg_anlg_edge_ref_trig(
+        f"{DEVICE}/ai0", pretrigger_samples=10, trigger_level=5.0
+    )
+    ai.start()
+    card.clock.now_s += (20 + 1e-6) / FS
+    began = time.monotonic()
+    block, m, status = card.device.read(ai.name, 0, 5.0)
+    assert (m, status) == (0, 0) and block.shape == (1, 0)
+    assert time.monotonic() - began < 2.5  # not the 5 s timeout
+    block, m, status = card.device.read(ai.name, 1, 0.0)
+    assert (m, status) == (0, -200284) and block.shape == (1, 0)
+    ai.stop()

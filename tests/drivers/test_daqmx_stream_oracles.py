@@ -585,6 +585,7 @@ def test_a_read_failed_by_the_card_reports_the_samples_it_read() -> None:
         with pytest.raises(DaqError) as err:
             ai.read(10)
         assert _code(err) == -201003 and err.value.samps_per_chan_read == 0
+        assert f"\n\nTask Name: {ai.name}\n" in str(err.value)
     finally:
         card.close()
 
@@ -729,7 +730,7 @@ def test_a_task_cleared_while_a_read_waits_ends_the_read_with_200088() -> None:
         card.device.clear_task(name)
         reader.join(30.0)
         assert len(outcome) == 1 and isinstance(outcome[0], DaqmxError)
-        assert outcome[0].code == -200088
+        assert outcome[0].code == -200088 and outcome[0].samps_per_chan_read == 0
         assert f"Task Name: {name}" in outcome[0].message
         card.tasks.remove(ai)
         with pytest.raises(DaqError) as err:  # the card no longer has it
