@@ -637,8 +637,9 @@ def test_the_cards_read_all_available_of_a_continuous_task_is_what_is_buffered(c
 
 def test_a_read_of_no_samples_while_a_record_is_not_complete_returns_at_once(card) -> None:
     """A read of 0 samples returns at once with none and no error, even while the
-    reference-triggered record it would read is not complete; a read of 1 sample waits for
-    the record (−200284 with none at a timeout of 0)."""
+    reference-triggered record it would read is not complete, as READ_ALL_AVAILABLE with
+    read_all_avail_samp does; a read of 1 sample, or READ_ALL_AVAILABLE without
+    read_all_avail_samp, waits for the record (−200284 with none at a timeout of 0)."""
     ai = card.ai()
     ai.triggers.reference_trigger.cfg_anlg_edge_ref_trig(
         f"{DEVICE}/ai0", pretrigger_samples=10, trigger_level=5.0
@@ -651,4 +652,12 @@ def test_a_read_of_no_samples_while_a_record_is_not_complete_returns_at_once(car
     assert time.monotonic() - began < 2.5  # not the 5 s timeout
     block, m, status = card.device.read(ai.name, 1, 0.0)
     assert (m, status) == (0, -200284) and block.shape == (1, 0)
+    # READ_ALL_AVAILABLE as the C API sends it: with read_all_avail_samp nothing, at once;
+    # without it the whole record, which is not there (−200284 with none)
+    began = time.monotonic()
+    block, m, status = card.device.read(ai.name, READ_ALL_AVAILABLE, 5.0)
+    assert (m, status) == (0, 0) and time.monotonic() - began < 2.5
+    ai.in_stream.read_all_avail_samp = False
+    block, m, status = card.device.read(ai.name, READ_ALL_AVAILABLE, 0.0)
+    assert (m, status) == (0, -200284)
     ai.stop()
