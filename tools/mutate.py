@@ -290,8 +290,11 @@ def _function_of(name: str) -> str:
 def _log_text(out: str) -> str:
     """mutmut's output without its spinner frames (one line per carriage return)."""
     lines = out.replace("\r", "\n").splitlines()
-    return "\n".join(line for line in lines if not line.startswith(("⠋", "⠙", "⠹", "⠸", "⠼",
-                                                                    "⠴", "⠦", "⠧", "⠇", "⠏")))
+    return "\n".join(
+        line
+        for line in lines
+        if not line.startswith(("⠋", "⠙", "⠹", "⠸", "⠼", "⠴", "⠦", "⠧", "⠇", "⠏"))
+    )
 
 
 #: a mutant name no module has: `mutmut run` with it makes the mutants and the test stats,
@@ -464,35 +467,53 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--only", nargs="*", default=[], help="modules whose path has a word")
     parser.add_argument("--report", default="out/mutation", help="folder for the reports")
     parser.add_argument("--min-score", type=float, default=0.9)
-    parser.add_argument("--sample", type=int, default=0,
-                        help="check a random sample of this many mutants per module")
+    parser.add_argument(
+        "--sample",
+        type=int,
+        default=0,
+        help="check a random sample of this many mutants per module",
+    )
     parser.add_argument("--seed", type=int, default=0, help="the sample's seed")
     args = parser.parse_args(argv)
     if args.sample < 0:
-        print(f"mutate: --sample {args.sample}: must be a count of mutants >= 0 (0: all)",
-              file=sys.stderr)
+        print(
+            f"mutate: --sample {args.sample}: must be a count of mutants >= 0 (0: all)",
+            file=sys.stderr,
+        )
         return 2
     chosen = [m for m in MODULES if not args.only or any(w in m for w in args.only)]
     if not chosen:
-        print(f"mutate: no module matches {args.only}; modules: {', '.join(MODULES)}",
-              file=sys.stderr)
+        print(
+            f"mutate: no module matches {args.only}; modules: {', '.join(MODULES)}", file=sys.stderr
+        )
         return 2
     equivalents = load_equivalents()
     results = []
-    print(f"{'module':<34} {'mutants':>7} {'killed':>6} {'surv':>5} {'equiv':>5} "
-          f"{'score':>6} {'time':>7}")
+    print(
+        f"{'module':<34} {'mutants':>7} {'killed':>6} {'surv':>5} {'equiv':>5} "
+        f"{'score':>6} {'time':>7}"
+    )
     for module in chosen:
         stem = module.replace("/", "_").removesuffix(".py")
-        r = run_module(module, MODULES[module], equivalents, ROOT / args.report / f"{stem}.log",
-                       args.sample, args.seed)
+        r = run_module(
+            module,
+            MODULES[module],
+            equivalents,
+            ROOT / args.report / f"{stem}.log",
+            args.sample,
+            args.seed,
+        )
         results.append(r)
         not_killed = r.mutants - r.killed
         sampled = ""
         if r.sampled_from is not None:
             low, high = r.interval()
             sampled = f"  sample of {r.sampled_from}, 95 % {low:.1%} … {high:.1%}"
-        print(f"{module:<34} {r.mutants:>7} {r.killed:>6} {not_killed:>5} {r.equivalent:>5} "
-              f"{r.score:>6.1%} {r.seconds:>6.0f}s{sampled}  {r.error}", flush=True)
+        print(
+            f"{module:<34} {r.mutants:>7} {r.killed:>6} {not_killed:>5} {r.equivalent:>5} "
+            f"{r.score:>6.1%} {r.seconds:>6.0f}s{sampled}  {r.error}",
+            flush=True,
+        )
         write_report(results, ROOT / args.report)
     return 0 if all(r.score >= args.min_score and not r.error for r in results) else 1
 

@@ -67,8 +67,9 @@ class Ramp:
 
 
 class Card(ServedCard):
-    def __init__(self, offset_V: float = -2.0, slope_V: float = STEP_V,
-                 max_chunk: int | None = None) -> None:
+    def __init__(
+        self, offset_V: float = -2.0, slope_V: float = STEP_V, max_chunk: int | None = None
+    ) -> None:
         self.source = Ramp(offset_V, slope_V)
         kw = {} if max_chunk is None else {"max_chunk": max_chunk}
         super().__init__(self.source, start_s=50.0, **kw)
@@ -76,8 +77,7 @@ class Card(ServedCard):
     def ai(self, channels: str = "ai0") -> nidaqmx.Task:
         ai = self.task()
         ai.ai_channels.add_ai_voltage_chan(f"{DEVICE}/{channels}", min_val=-10.0, max_val=10.0)
-        ai.timing.cfg_samp_clk_timing(FS, sample_mode=AcquisitionType.FINITE,
-                                      samps_per_chan=RECORD)
+        ai.timing.cfg_samp_clk_timing(FS, sample_mode=AcquisitionType.FINITE, samps_per_chan=RECORD)
         ai.in_stream.read_all_avail_samp = True  # a read returns what is there, never waits
         return ai
 
@@ -131,7 +131,9 @@ def test_property_the_record_starts_where_the_analog_trigger_was(
         level = card.source.value(crossing) - 0.5 * STEP_V  # first met by sample `crossing`
         ai = card.ai()
         ai.triggers.reference_trigger.cfg_anlg_edge_ref_trig(
-            f"{DEVICE}/ai0", pretrigger_samples=pretrigger, trigger_slope=Slope.RISING,
+            f"{DEVICE}/ai0",
+            pretrigger_samples=pretrigger,
+            trigger_slope=Slope.RISING,
             trigger_level=level,
         )
         got = card.run(ai, poll / FS)
@@ -148,7 +150,9 @@ def test_a_crossing_inside_the_pretrigger_samples_is_not_the_trigger(card: Card)
     for crossing, want in ((5, np.array([])), (21, np.arange(1, 1 + RECORD))):
         ai = card.ai()
         ai.triggers.reference_trigger.cfg_anlg_edge_ref_trig(
-            f"{DEVICE}/ai0", pretrigger_samples=20, trigger_slope=Slope.RISING,
+            f"{DEVICE}/ai0",
+            pretrigger_samples=20,
+            trigger_slope=Slope.RISING,
             trigger_level=card.source.value(card.source.converted + crossing) - 0.5 * STEP_V,
         )
         np.testing.assert_array_equal(card.run(ai, 0.001, 0.0015), want)
@@ -160,7 +164,9 @@ def test_a_falling_reference_trigger_on_the_negated_ramp(card: Card) -> None:
     ai = card.ai("ai0:1")
     level = -card.source.value(300) + 0.5 * STEP_V
     ai.triggers.reference_trigger.cfg_anlg_edge_ref_trig(
-        f"/{DEVICE}/ai1", pretrigger_samples=10, trigger_slope=Slope.FALLING,
+        f"/{DEVICE}/ai1",
+        pretrigger_samples=10,
+        trigger_slope=Slope.FALLING,
         trigger_level=level,
     )
     np.testing.assert_array_equal(card.run(ai, 0.01), np.arange(290, 290 + RECORD))
@@ -176,7 +182,9 @@ def test_a_rising_trigger_arms_only_below_level_minus_hysteresis() -> None:
             ai = card.ai()
             trig = ai.triggers.reference_trigger
             trig.cfg_anlg_edge_ref_trig(
-                f"{DEVICE}/ai0", pretrigger_samples=3, trigger_slope=Slope.RISING,
+                f"{DEVICE}/ai0",
+                pretrigger_samples=3,
+                trigger_slope=Slope.RISING,
                 trigger_level=0.0095,
             )
             trig.anlg_edge_hyst = hyst_V
@@ -195,7 +203,9 @@ def test_a_falling_trigger_arms_only_above_level_plus_hysteresis() -> None:
             ai = card.ai()
             trig = ai.triggers.reference_trigger
             trig.cfg_anlg_edge_ref_trig(
-                f"{DEVICE}/ai0", pretrigger_samples=3, trigger_slope=Slope.FALLING,
+                f"{DEVICE}/ai0",
+                pretrigger_samples=3,
+                trigger_slope=Slope.FALLING,
                 trigger_level=-0.0095,
             )
             trig.anlg_edge_hyst = hyst_V
@@ -214,7 +224,9 @@ def test_hysteresis_rearms_a_rising_trigger_that_started_above_its_level() -> No
         ai = card.ai()
         trig = ai.triggers.reference_trigger
         trig.cfg_anlg_edge_ref_trig(
-            f"{DEVICE}/ai0", pretrigger_samples=3, trigger_slope=Slope.RISING,
+            f"{DEVICE}/ai0",
+            pretrigger_samples=3,
+            trigger_slope=Slope.RISING,
             trigger_level=0.0005,
         )
         trig.anlg_edge_hyst = 0.010
@@ -238,7 +250,10 @@ def test_a_window_reference_trigger_enters_or_leaves_the_window(
 ) -> None:
     ai = card.ai()
     ai.triggers.reference_trigger.cfg_anlg_window_ref_trig(
-        f"{DEVICE}/ai0", window_top=-1.3995, window_bottom=bottom_V, pretrigger_samples=10,
+        f"{DEVICE}/ai0",
+        window_top=-1.3995,
+        window_bottom=bottom_V,
+        pretrigger_samples=10,
         trigger_when=when,
     )
     got = card.run(ai, 0.02, 0.055)
@@ -262,8 +277,11 @@ def test_a_trigger_on_an_unwired_apfi_terminal_never_comes(card: Card) -> None:
 
 # -- analog start triggers: where the acquisition starts ------------------------------------
 @PROPERTY
-@given(crossing=st.integers(1, 900), chunk=st.sampled_from([None, 7, 64]),
-       polls=st.lists(st.integers(0, 1000), max_size=3))
+@given(
+    crossing=st.integers(1, 900),
+    chunk=st.sampled_from([None, 7, 64]),
+    polls=st.lists(st.integers(0, 1000), max_size=3),
+)
 def test_property_an_analog_start_trigger_starts_at_the_crossing(
     crossing: int, chunk: int | None, polls: list[int]
 ) -> None:
@@ -305,15 +323,18 @@ def test_an_analog_start_trigger_keeps_waiting_until_its_crossing(card: Card) ->
 def test_a_window_start_trigger_fires_on_entering(card: Card) -> None:
     ai = card.ai()
     ai.triggers.start_trigger.cfg_anlg_window_start_trig(
-        window_top=-1.6995, window_bottom=-1.7505, trigger_source=f"{DEVICE}/ai0",
+        window_top=-1.6995,
+        window_bottom=-1.7505,
+        trigger_source=f"{DEVICE}/ai0",
         trigger_when=WindowTriggerCondition1.ENTERING_WINDOW,
     )
     np.testing.assert_array_equal(card.run(ai, 0.01), np.arange(250, 250 + RECORD))
 
 
 # -- digital start triggers ---------------------------------------------------------------
-def _digital_start(card: Card, edge: Edge, levels: Sequence[tuple[float, bool]],
-                   terminal: str = "PFI3") -> float:
+def _digital_start(
+    card: Card, edge: Edge, levels: Sequence[tuple[float, bool]], terminal: str = "PFI3"
+) -> float:
     """Arm a finite AI task on PFI3's `edge`, drive PFI3 through `levels` (time after the
     start, level), and return the time of the record's first sample after the start
     (from the waveform's t0)."""
@@ -340,8 +361,10 @@ def test_a_digital_start_trigger_fires_on_its_own_edge_only(card: Card) -> None:
     assert _digital_start(card, Edge.RISING, [(0.01, False)]) == 0
     assert _digital_start(card, Edge.RISING, [(0.01, False), (0.03, True)]) == RECORD
     # the terminal by its full name, as DAQmx also accepts it
-    assert _digital_start(card, Edge.RISING, [(0.01, False), (0.03, True)],
-                          f"/{DEVICE}/PFI3") == RECORD
+    assert (
+        _digital_start(card, Edge.RISING, [(0.01, False), (0.03, True)], f"/{DEVICE}/PFI3")
+        == RECORD
+    )
 
 
 @pytest.mark.parametrize("source", ["Xdrive", "xDRIVE", f"{DEVICE}/ai1", f"/{DEVICE}/AI1"])
@@ -353,13 +376,15 @@ def test_an_analog_trigger_source_is_the_channel_by_its_name_or_its_terminal(sou
     try:
         ai = card.task()
         ai.ai_channels.add_ai_voltage_chan(f"{DEVICE}/ai0", min_val=-10.0, max_val=10.0)
-        ai.ai_channels.add_ai_voltage_chan(f"{DEVICE}/ai1", name_to_assign_to_channel="Xdrive",
-                                           min_val=-10.0, max_val=10.0)
-        ai.timing.cfg_samp_clk_timing(FS, sample_mode=AcquisitionType.FINITE,
-                                      samps_per_chan=RECORD)
+        ai.ai_channels.add_ai_voltage_chan(
+            f"{DEVICE}/ai1", name_to_assign_to_channel="Xdrive", min_val=-10.0, max_val=10.0
+        )
+        ai.timing.cfg_samp_clk_timing(FS, sample_mode=AcquisitionType.FINITE, samps_per_chan=RECORD)
         ai.in_stream.read_all_avail_samp = True
         ai.triggers.reference_trigger.cfg_anlg_edge_ref_trig(
-            source, pretrigger_samples=10, trigger_slope=Slope.FALLING,
+            source,
+            pretrigger_samples=10,
+            trigger_slope=Slope.FALLING,
             trigger_level=-card.source.value(300) + 0.5 * STEP_V,
         )
         got = card.run(ai, 0.01)
@@ -477,8 +502,15 @@ def test_a_retriggerable_analog_start_trigger_restarts_at_each_crossing() -> Non
         card.close()
     index = np.rint((data + 2.0) / STEP_V).astype(int)
     np.testing.assert_array_equal(index, np.tile(np.arange(50, 100), 3))
-    assert [acquired[s] for s in (50, 100, 250, 300, 450, 500, 600)] == [0, 50, 50, 100,
-                                                                           100, 150, 150]
+    assert [acquired[s] for s in (50, 100, 250, 300, 450, 500, 600)] == [
+        0,
+        50,
+        50,
+        100,
+        100,
+        150,
+        150,
+    ]
 
 
 class Unwired:
@@ -552,8 +584,11 @@ def test_every_clock_edge_is_converted_once_however_late_the_card_is_polled() ->
 
 
 @PROPERTY
-@given(chunk=st.sampled_from([None, 7, 64, 130]),
-       polls=st.lists(st.integers(0, 700), max_size=4), window=st.booleans())
+@given(
+    chunk=st.sampled_from([None, 7, 64, 130]),
+    polls=st.lists(st.integers(0, 700), max_size=4),
+    window=st.booleans(),
+)
 def test_property_retriggered_records_start_at_each_crossing_and_each_edge_is_converted_once(
     chunk: int | None, polls: list[int], window: bool
 ) -> None:
@@ -570,13 +605,15 @@ def test_property_retriggered_records_start_at_each_crossing_and_each_edge_is_co
         trig = ai.triggers.start_trigger
         if window:
             trig.cfg_anlg_window_start_trig(
-                window_top=saw.value(150), window_bottom=saw.value(50) - 0.5 * STEP_V,
+                window_top=saw.value(150),
+                window_bottom=saw.value(50) - 0.5 * STEP_V,
                 trigger_source=f"{DEVICE}/ai0",
                 trigger_when=WindowTriggerCondition1.ENTERING_WINDOW,
             )
         else:
-            trig.cfg_anlg_edge_start_trig(f"{DEVICE}/ai0", Slope.RISING,
-                                          saw.value(50) - 0.5 * STEP_V)
+            trig.cfg_anlg_edge_start_trig(
+                f"{DEVICE}/ai0", Slope.RISING, saw.value(50) - 0.5 * STEP_V
+            )
         trig.retriggerable = True
         ai.in_stream.input_buf_size = 1000
         t0 = card.clock.now_s
@@ -611,9 +648,11 @@ def test_the_window_includes_its_limits(card, when, bottom, top, first) -> None:
     src = card.source
     ai = card.ai()
     ai.triggers.reference_trigger.cfg_anlg_window_ref_trig(
-        f"{DEVICE}/ai0", window_top=src.value(top),
+        f"{DEVICE}/ai0",
+        window_top=src.value(top),
         window_bottom=src.value(bottom) if bottom is not None else src.value(0) - STEP_V / 2,
-        pretrigger_samples=10, trigger_when=when,
+        pretrigger_samples=10,
+        trigger_when=when,
     )
     got = card.run(ai, 0.02, 0.055)
     np.testing.assert_array_equal(got, np.arange(first - 10, first - 10 + RECORD))
@@ -630,7 +669,8 @@ def test_a_retriggerable_window_trigger_waits_for_the_next_entering() -> None:
     try:
         ai = card.ai()
         ai.triggers.start_trigger.cfg_anlg_window_start_trig(
-            window_top=src.value(150), window_bottom=src.value(50) - 0.5 * STEP_V,
+            window_top=src.value(150),
+            window_bottom=src.value(50) - 0.5 * STEP_V,
             trigger_source=f"{DEVICE}/ai0",
             trigger_when=WindowTriggerCondition1.ENTERING_WINDOW,
         )
@@ -658,7 +698,9 @@ def test_a_sample_equal_to_the_level_meets_it(slope) -> None:
         ai = card.ai("ai0:1")
         rising = slope == Slope.RISING
         ai.triggers.reference_trigger.cfg_anlg_edge_ref_trig(
-            f"{DEVICE}/ai{0 if rising else 1}", pretrigger_samples=10, trigger_slope=slope,
+            f"{DEVICE}/ai{0 if rising else 1}",
+            pretrigger_samples=10,
+            trigger_slope=slope,
             trigger_level=card.source.value(300) if rising else -card.source.value(300),
         )
         got = card.run(ai, 0.01)
@@ -718,26 +760,30 @@ def test_a_window_start_trigger_polled_at_every_sample(card: Card) -> None:
     one sample): the acquisition still starts at sample 250."""
     ai = card.ai()
     ai.triggers.start_trigger.cfg_anlg_window_start_trig(
-        window_top=-1.6995, window_bottom=-1.7505, trigger_source=f"{DEVICE}/ai0",
+        window_top=-1.6995,
+        window_bottom=-1.7505,
+        trigger_source=f"{DEVICE}/ai0",
         trigger_when=WindowTriggerCondition1.ENTERING_WINDOW,
     )
-    np.testing.assert_array_equal(card.run(ai, *(k / FS for k in range(1, 300))),
-                                  np.arange(250, 250 + RECORD))
+    np.testing.assert_array_equal(
+        card.run(ai, *(k / FS for k in range(1, 300))), np.arange(250, 250 + RECORD)
+    )
 
 
 # -- the watchdog's expired event as a digital start trigger --------------------------------
-def _acquired_after_the_expiry(card: Card, edge: Edge, expiry_s: float,
-                               polls_s: Sequence[float]) -> list[int]:
+def _acquired_after_the_expiry(
+    card: Card, edge: Edge, expiry_s: float, polls_s: Sequence[float]
+) -> list[int]:
     """A finite AI task armed on `edge` of WatchdogExpiredEvent and a watchdog of
     `expiry_s` with a line to drive low, started together: the samples acquired at each
     poll time after the start."""
     ai = card.ai()
     ai.triggers.start_trigger.cfg_dig_edge_start_trig(f"/{DEVICE}/WatchdogExpiredEvent", edge)
-    wd = WatchdogTask(DEVICE, "wd", expiry_s,
-                      grpc_options=nidaqmx.GrpcSessionOptions(card.channel, "wd"))
+    wd = WatchdogTask(
+        DEVICE, "wd", expiry_s, grpc_options=nidaqmx.GrpcSessionOptions(card.channel, "wd")
+    )
     try:
-        wd.cfg_watchdog_do_expir_states([DOExpirationState(f"{DEVICE}/port0/line0",
-                                                           Level.LOW)])
+        wd.cfg_watchdog_do_expir_states([DOExpirationState(f"{DEVICE}/port0/line0", Level.LOW)])
         t0 = card.clock.now_s
         ai.start()
         wd.start()
@@ -755,8 +801,11 @@ def test_a_start_trigger_on_the_watchdog_expired_event_starts_at_the_expiry(card
     """The event rises when the watchdog expires, at the start plus its timeout (20 ms,
     sample 200), however late the card is next asked: the acquisition's clock starts there,
     so 3.5 ms after it 35 samples are in, none before it, the whole record after 5 ms."""
-    assert _acquired_after_the_expiry(card, Edge.RISING, 0.020,
-                                      [0.0195, 0.0235, 0.050]) == [0, 35, RECORD]
+    assert _acquired_after_the_expiry(card, Edge.RISING, 0.020, [0.0195, 0.0235, 0.050]) == [
+        0,
+        35,
+        RECORD,
+    ]
 
 
 def test_a_watchdog_expiry_before_the_start_trigger_was_armed_does_not_fire_it(card) -> None:
@@ -764,11 +813,11 @@ def test_a_watchdog_expiry_before_the_start_trigger_was_armed_does_not_fire_it(c
     started first, expired at 20 ms; the AI task started at 30 ms) is not its edge."""
     ai = card.ai()
     ai.triggers.start_trigger.cfg_dig_edge_start_trig(f"/{DEVICE}/WatchdogExpiredEvent")
-    wd = WatchdogTask(DEVICE, "wd", 0.020,
-                      grpc_options=nidaqmx.GrpcSessionOptions(card.channel, "wd"))
+    wd = WatchdogTask(
+        DEVICE, "wd", 0.020, grpc_options=nidaqmx.GrpcSessionOptions(card.channel, "wd")
+    )
     try:
-        wd.cfg_watchdog_do_expir_states([DOExpirationState(f"{DEVICE}/port0/line0",
-                                                           Level.LOW)])
+        wd.cfg_watchdog_do_expir_states([DOExpirationState(f"{DEVICE}/port0/line0", Level.LOW)])
         t0 = card.clock.now_s
         wd.start()
         card.clock.now_s = t0 + 0.030
@@ -810,11 +859,11 @@ def test_a_watchdog_expiration_trigger_expires_it_at_its_edge(card) -> None:
     do = card.task()
     do.do_channels.add_do_chan(f"{DEVICE}/port1/line0")  # PFI0
     do.write(False)
-    wd = WatchdogTask(DEVICE, "wd", 10.0,
-                      grpc_options=nidaqmx.GrpcSessionOptions(card.channel, "wd"))
+    wd = WatchdogTask(
+        DEVICE, "wd", 10.0, grpc_options=nidaqmx.GrpcSessionOptions(card.channel, "wd")
+    )
     try:
-        wd.cfg_watchdog_do_expir_states([DOExpirationState(f"{DEVICE}/port0/line0",
-                                                           Level.LOW)])
+        wd.cfg_watchdog_do_expir_states([DOExpirationState(f"{DEVICE}/port0/line0", Level.LOW)])
         wd.expir_trig_trig_type = TriggerType.DIGITAL_EDGE
         wd.expir_trig_dig_edge_src = "PFI0"
         wd.start()
@@ -841,8 +890,7 @@ def test_a_continuous_acquisition_on_a_start_trigger_does_not_end_after_samps_pe
     after the edge, not 50."""
     do = _pfi3(card)
     ai = card.ai()
-    ai.timing.cfg_samp_clk_timing(FS, sample_mode=AcquisitionType.CONTINUOUS,
-                                  samps_per_chan=RECORD)
+    ai.timing.cfg_samp_clk_timing(FS, sample_mode=AcquisitionType.CONTINUOUS, samps_per_chan=RECORD)
     ai.in_stream.input_buf_size = 1000
     ai.triggers.start_trigger.cfg_dig_edge_start_trig("PFI3", Edge.RISING)
     t0 = card.clock.now_s
@@ -863,7 +911,9 @@ def test_a_start_and_a_reference_trigger_together(card) -> None:
     ai = card.ai()
     ai.triggers.start_trigger.cfg_dig_edge_start_trig("PFI3", Edge.RISING)
     ai.triggers.reference_trigger.cfg_anlg_edge_ref_trig(
-        f"{DEVICE}/ai0", pretrigger_samples=10, trigger_slope=Slope.RISING,
+        f"{DEVICE}/ai0",
+        pretrigger_samples=10,
+        trigger_slope=Slope.RISING,
         trigger_level=card.source.value(300) - 0.5 * STEP_V,
     )
     t0 = card.clock.now_s
@@ -960,16 +1010,13 @@ def test_the_ai_samples_after_the_crossing_see_the_generation_it_started() -> No
     try:
         ao = card.task()
         ao.ao_channels.add_ao_voltage_chan(f"{DEVICE}/ao0", min_val=-5.0, max_val=5.0)
-        ao.timing.cfg_samp_clk_timing(FS, sample_mode=AcquisitionType.FINITE,
-                                      samps_per_chan=1000)
+        ao.timing.cfg_samp_clk_timing(FS, sample_mode=AcquisitionType.FINITE, samps_per_chan=1000)
         ao.write(1e-3 * np.arange(1000), auto_start=False)
         ao.triggers.start_trigger.cfg_dig_edge_start_trig(f"/{DEVICE}/ai/StartTrigger")
         ai = card.task()
         ai.ai_channels.add_ai_voltage_chan(f"{DEVICE}/ai0:1", min_val=-10.0, max_val=10.0)
-        ai.timing.cfg_samp_clk_timing(FS, sample_mode=AcquisitionType.FINITE,
-                                      samps_per_chan=RECORD)
-        ai.triggers.start_trigger.cfg_anlg_edge_start_trig(f"{DEVICE}/ai1", Slope.RISING,
-                                                           1e-3)
+        ai.timing.cfg_samp_clk_timing(FS, sample_mode=AcquisitionType.FINITE, samps_per_chan=RECORD)
+        ai.triggers.start_trigger.cfg_anlg_edge_start_trig(f"{DEVICE}/ai1", Slope.RISING, 1e-3)
         ao1 = card.task()
         ao1.ao_channels.add_ao_voltage_chan(f"{DEVICE}/ao1", min_val=-5.0, max_val=5.0)
         t0 = card.clock.now_s
