@@ -995,14 +995,19 @@ def test_an_ao_task_on_the_ai_start_trigger_generates_in_the_block_of_the_crossi
     assert _ao_on_the_ai_start_trigger(card, [0.0525]) == [0, 25]
 
 
-def test_the_ai_samples_after_the_crossing_see_the_generation_it_started() -> None:
-    """AO0 on /Dev/ai/StartTrigger generating a ramp (sample j = j mV), AI0 and AI1 read
-    back AO0 (the loop) and AI0's analog start trigger at 1 mV, rising: AO0 holds 0 V
-    until the trigger, so the trigger can only come from AO1, driven by an on-demand
-    write to 2 V after 5 ms. NI-DAQmx: both tasks start at the trigger's edge, so the AI
-    record reads AO0's first samples as they are generated, sample by sample, from the
-    first one after the crossing (its own clock at the same rate and timebase), and the
-    AO task has generated as many samples as the AI task has acquired."""
+@pytest.mark.parametrize("poll_at_the_crossing", [True, False])
+def test_the_ai_samples_after_the_crossing_see_the_generation_it_started(
+    poll_at_the_crossing: bool,
+) -> None:
+    """AO0 on /Dev/ai/StartTrigger generating 0.5 V + j mV at its sample j, AI0 and AI1
+    reading back AO0 and AO1 (the loop), AI0's analog start trigger at 1 mV rising on AI1:
+    AO1, driven on demand to 2 V at 5 ms (AI edge 50), makes the crossing at that edge.
+    NI-DAQmx: both tasks start at the trigger's edge (the AO on its own clock at the same
+    rate). Polled just after that edge, the AI task has its first sample and the AO task
+    has generated its first (0.5 V on the pin); later the AI record reads AO0's samples as
+    they are generated, sample k seeing AO sample k (sample 0 is the crossing's own
+    conversion, made before the trigger was known), and the AO task has generated as many
+    samples as the time since the trigger holds (asked at the crossing first, or not)."""
     from tests.drivers.test_daqmx_stream_oracles import Loop
 
     card = Card()
@@ -1011,7 +1016,8 @@ def test_the_ai_samples_after_the_crossing_see_the_generation_it_started() -> No
         ao = card.task()
         ao.ao_channels.add_ao_voltage_chan(f"{DEVICE}/ao0", min_val=-5.0, max_val=5.0)
         ao.timing.cfg_samp_clk_timing(FS, sample_mode=AcquisitionType.FINITE, samps_per_chan=1000)
-        ao.write(1e-3 * np.arange(1000), auto_start=False)
+        wave = 0.5 + 1e-3 * np.arange(1000)
+        ao.write(wave, auto_start=False)
         ao.triggers.start_trigger.cfg_dig_edge_start_trig(f"/{DEVICE}/ai/StartTrigger")
         ai = card.task()
         ai.ai_channels.add_ai_voltage_chan(f"{DEVICE}/ai0:1", min_val=-10.0, max_val=10.0)
@@ -1023,13 +1029,17 @@ def test_the_ai_samples_after_the_crossing_see_the_generation_it_started() -> No
         ao.start()
         ai.start()
         card.clock.now_s = t0 + 0.005
-        ao1.write(2.0)  # on demand: AO1 at 2 V from 5 ms on, so AI1 crosses 1 mV there
+        ao1.write(2.0)  # on demand: AO1 at 2 V from 5 ms on, so AI1 crosses 1 mV at edge 50
+        if poll_at_the_crossing:
+            card.clock.now_s = t0 + 51.5 / FS  # edge 50 converted, edge 51 not yet
+            assert ai.in_stream.total_samp_per_chan_acquired == 1
+            assert ao.out_stream.total_samp_per_chan_generated == 1
+            assert card.device.ao_pin_V[0] == pytest.approx(wave[0])
         card.clock.now_s = t0 + 0.005 + (RECORD + 10) / FS
         data = np.asarray(ai.read(RECORD, timeout=0.0))
         assert ao.out_stream.total_samp_per_chan_generated == RECORD + 10
         np.testing.assert_allclose(data[1], 2.0)  # the trigger channel from its crossing
-        # AO0's samples as the AI conversions saw them: the first at the crossing's edge
-        np.testing.assert_allclose(data[0], 1e-3 * np.arange(RECORD), atol=1e-12)
+        np.testing.assert_allclose(data[0][1:], wave[1:RECORD], atol=1e-12)
         ai.stop()
         ao.stop()
     finally:

@@ -123,7 +123,7 @@ class Triggering:
                 self._fire(task, task.t_start + (done + k) / rate)
                 first = task.acquired
                 stored = self._store_block(task, y[:, k:])
-                if stored and task.kind == "ai":  # the outputs it started generate from here
+                if task.kind == "ai":  # the outputs it started generate from the crossing on
                     held = np.repeat(self.ao_pin_V[:, None], stored, axis=1)
                     self._drive_followers(task, first, stored, held)
                 if k + stored < n:  # the record ended inside the block: keep the rest
