@@ -82,6 +82,7 @@ MODULES: dict[str, tuple[str, ...]] = {
         "tests/labrig/measure/test_shutdown_protocol.py",
     ),
     "labrig/measure/tracking.py": (
+        "tests/labrig/measure/test_tracking_units.py",
         "tests/labrig/measure/test_tracking.py",
         "tests/labrig/measure/test_tracking_oracles.py",
         "tests/labrig/measure/test_tracking_search.py",
