@@ -115,8 +115,12 @@ class Windows:
         dc_V: float = 2000.0,
         ac_V: float = 150.0,
         amplitude_m: float | None = None,
+        gap: int = 0,
     ) -> list:
-        a, b = self.index, self.index + self.width
+        """One window; `gap` samples after the last (a window not adjoining the previous
+        one carries no share of its frequency)."""
+        a = self.index + gap
+        b = a + self.width
         self.index = b
         amplitude = amp_per_drive * dc_V * ac_V if amplitude_m is None else amplitude_m
         w = _Window(
@@ -237,6 +241,8 @@ def test_the_band_offset_and_the_programme_hold_apply_at_the_next_block_as_event
 ) -> None:
     plan, w = _tracking(model)
     drive = DriveGenerator(FS, DC_RATE)
+    plan.hold_programme(False)  # not held already: no change, no event
+    assert _events(plan.step(_quiet_block(1500), drive), "setting") == []
     plan.set_band_offset(3.5)
     plan.hold_programme(True)
     assert plan.band_offset_hz == 0.0 and not plan.programme_held
@@ -323,11 +329,10 @@ def test_a_hold_freezes_the_loop_regains_the_lock_or_reacquires_after_its_timeou
     (unlock,) = _events(records, "unlock")
     held_at = plan.loop.freq_hz
     assert unlock.message.endswith("answer: hold")
-    # held: the loop does not follow the windows' estimates
-    w.feed(held_at, error_rad=0.3)
+    # held: the loop does not follow the windows' estimates (0.1 rad: a good window)
+    w.feed(held_at, error_rad=0.1)
     assert plan.loop.freq_hz == held_at
-    for _ in range(2):
-        w.feed(held_at, error_rad=0.0)
+    w.feed(held_at, error_rad=0.0)
     records = w.feed(held_at, error_rad=0.0)
     (regained,) = _events(records, "lock")
     assert regained.message == f"lock regained at {held_at:.3f} Hz"
@@ -467,25 +472,34 @@ def test_the_vibration_limit_lowers_the_ac_once_to_nine_tenths_of_it(model) -> N
 
 
 def test_a_row_carries_the_window_the_stiffness_and_the_scatter(model) -> None:
-    plan, w = _tracking(model)
+    """k = m(2πf)² for both masses, σ(k) = 2kσ_f/f, and σ_f the scatter of the last
+    `q_window_s` (2 s: 40 windows) of innovations (each window's estimate less the loop's
+    frequency before it, NaN until eight) times the loop's noise factor √(g/(2 − g)),
+    g = 1 − e^{−2πBT}. Ten windows ±1 Hz, then forty ±0.1 Hz: only the forty count at the
+    end. The windows do not adjoin, so each estimate is the window's drive frequency."""
+    _, w = _tracking(model)
     rows = []
-    for i in range(10):
-        rows += _rows(w.feed(F0 + (0.1 if i % 2 else -0.1)))
+    freqs = [F0 + (1.0 if i % 2 else -1.0) * (1.0 if i < 10 else 0.1) for i in range(50)]
+    for f in freqs:
+        rows += _rows(w.feed(f, gap=1))
+    loop_before = [F0] + [r.freq_Hz for r in rows[:-1]]
+    innovations = np.array(freqs) - np.array(loop_before)
+    g = 1.0 - math.exp(-2.0 * math.pi * 0.05)
+    noise = math.sqrt(g / (2 - g))
+    assert all(math.isnan(r.freq_stderr_Hz) for r in rows[:7])
+    assert rows[7].freq_stderr_Hz == pytest.approx(np.std(innovations[:8], ddof=1) * noise)
     row = rows[-1]
+    assert row.freq_stderr_Hz == pytest.approx(np.std(innovations[-40:], ddof=1) * noise)
     f = row.freq_Hz
     k = END_MASS * (2 * math.pi * f) ** 2
     assert row.stiffness_N_per_m == pytest.approx(k)
     assert row.stiffness_paper_N_per_m == pytest.approx(PAPER_MASS * (2 * math.pi * f) ** 2)
+    assert row.stiffness_stderr_N_per_m == pytest.approx(2 * k * row.freq_stderr_Hz / f)
     assert row.drive_freq_Hz == F0 + 0.1 and row.dc_V == 2000.0 and row.ac_V == 150.0
     assert row.amplitude_m == pytest.approx(1e-9 * 2000 * 150)
     assert row.model_freq_Hz == F0 and row.q == Q0 and row.locked
-    # σ: the innovations' scatter (NaN until eight) times the loop's noise factor √(g/(2−g))
-    assert all(math.isnan(r.freq_stderr_Hz) for r in rows[:7])
-    assert math.isfinite(rows[7].freq_stderr_Hz)
-    g = 1.0 - math.exp(-2.0 * math.pi * 0.05)
-    assert row.stiffness_stderr_N_per_m == pytest.approx(2 * k * row.freq_stderr_Hz / f)
-    innovations = list(plan._innovations)
-    assert row.freq_stderr_Hz == pytest.approx(np.std(innovations, ddof=1) * math.sqrt(g / (2 - g)))
+    # no dither regression has run: Q is the plan's, its error unknown
+    assert all(math.isnan(r.q_stderr) for r in rows)
 
 
 # -- the band follows the measured resonance ----------------------------------------------
@@ -598,11 +612,18 @@ class Plant:
         return Block(start, hv, hv, np.zeros(N), disp, np.ones(N, dtype=bool))
 
 
-def _run(plan: TrackPlan, plant: Plant, blocks: int, until=None):
+def _run(plan: TrackPlan, plant: Plant, blocks: int, until=None, ahead: int = 2, log=None):
+    """The engine's loop: `ahead` blocks generated beyond the one read (the tracking runs'
+    write-ahead), so a command the plan gives while reading block k drives block
+    k + ahead + 1. `log(plan, drive)` is called after every step."""
     drive = DriveGenerator(FS, DC_RATE)
     records = list(plan.begin(drive))
+    queue = [plant.block(drive) for _ in range(ahead)]
     for _ in range(blocks):
-        records += plan.step(plant.block(drive), drive)
+        queue.append(plant.block(drive))
+        records += plan.step(queue.pop(0), drive)
+        if log is not None:
+            log(plan, drive)
         if until is not None and until(plan):
             break
     return records, drive
@@ -657,6 +678,35 @@ def test_the_search_finds_a_resonance_beyond_the_band_and_acquires_it(model, mod
         "(6.64 µm per V of AC); acquiring there, the band now about the model -3"
     )
     assert plan.loop.freq_hz == pytest.approx(fr, rel=1e-6)
+
+
+def test_a_search_that_finds_no_peak_fails_naming_its_range_and_largest_response(
+    model, model_hz
+) -> None:
+    """The plant 150 Hz above the model, beyond the ±100 Hz search: the largest response
+    is at the range's top. The failure names the range the search measured, its centre,
+    and that response per volt of AC, scale·|H(f)|/|H(0)|/150 V, with the scale chosen to
+    put it 0.3 ppm below the rounding edge 1.235 µm/V."""
+    fr = model_hz + 150.0
+    plan = _plan(model, f0=model_hz)
+    with pytest.raises(PlanStop):
+        _run(plan, Plant(fr, 10.0), 400)
+    measured = sorted(plan._search.response)
+    top = measured[-1]
+    assert top <= model_hz + 100.0 + 1e-9 and top > model_hz + 100.0 - 10.0
+    per_volt_um = 1.235 * (1.0 - 3e-7)
+    scale_m = per_volt_um * 1e-6 * 150.0 / sdof_gain(top, fr, 10.0)
+    plan = _plan(model, f0=model_hz)
+    with pytest.raises(PlanStop) as stop:
+        _run(plan, Plant(fr, 10.0, scale_m=scale_m), 400)
+    centre = plan._search.centre_hz
+    assert stop.value.status == "failed"
+    assert stop.value.reason == (
+        f"tracking: no resonance between {measured[0]:.1f} and {top:.1f} Hz (searched from "
+        f"{centre:.2f} Hz): the largest response, 1.23 µm per V of AC at {top:.1f} Hz, "
+        "is at the edge"
+    )
+    assert measured[0] == pytest.approx(centre - 100.0, abs=0.4 * centre / 10.0)
 
 
 def test_an_acquisition_that_never_settles_fails_after_its_dwells(model, model_hz) -> None:
@@ -767,17 +817,21 @@ def test_the_programme_moves_the_dc_at_its_own_rate(model) -> None:
     assert means[1] == pytest.approx(1000.0 + 100.0 * 0.075, abs=1.5)
 
 
-def test_the_programme_ends_one_block_after_its_last_voltage_was_commanded(model) -> None:
-    """A 0.3 s hold: the programme's clock reaches its end at the third locked command;
-    that block is read, then the plan reports the programme complete."""
+def test_the_programme_ends_when_the_block_of_its_last_voltage_is_read(model, model_hz) -> None:
+    """A 0.3 s hold: the programme's clock reaches its end at a command for a block two
+    blocks beyond the one being read (the write-ahead); the plan reports the programme
+    complete when it has read that block, not before."""
     settings = _settings(programme=steps([2000.0], 0.3, DC_RATE))
-    plan = _plan(model, settings)
-    plant = Plant(200.0, 10.0)
-    records, drive = _run(plan, plant, 200, until=lambda p: p.finished)
+    plan = _plan(model, settings, f0=model_hz)
+    ends = []
+
+    def log(plan, drive):
+        if not ends and plan.t_prog >= plan.s.programme.duration_s:
+            ends.append(drive.samples)  # the block just commanded ends N samples on
+
+    records, _ = _run(plan, Plant(model_hz, 10.0), 200, until=lambda p: p.finished, log=log)
     assert plan.finished
     (done,) = [e for e in _events(records, "info") if e.message == "programme complete"]
-    locked = [r.time_s for r in _rows(records) if r.locked]
-    assert locked
-    assert plan.t_prog == pytest.approx(plan.s.programme.duration_s)
-    # the last block read ends where the last commanded block ends
-    assert done.time_s * FS == drive.samples  # nothing commanded after the end
+    assert [r for r in _rows(records) if r.locked]
+    assert plan.t_prog == pytest.approx(0.3)
+    assert done.time_s * FS == ends[0] + N
