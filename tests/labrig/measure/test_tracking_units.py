@@ -502,6 +502,21 @@ def test_a_row_carries_the_window_the_stiffness_and_the_scatter(model) -> None:
     assert all(math.isnan(r.q_stderr) for r in rows)
 
 
+def test_a_short_q_window_still_spans_eight_windows(model) -> None:
+    """q_window_s = 0.3 s is six windows of 0.05 s; the regression needs eight (labrig.
+    measure.pll), so σ_f is the scatter of the last eight innovations."""
+    _, w = _tracking(model, settings=_settings(q_window_s=0.3))
+    rows = []
+    freqs = [F0 + (1.0 if i % 2 else -1.0) * (1.0 if i < 6 else 0.1) for i in range(16)]
+    for f in freqs:
+        rows += _rows(w.feed(f, gap=1))
+    loop_before = [F0] + [r.freq_Hz for r in rows[:-1]]
+    innovations = np.array(freqs) - np.array(loop_before)
+    g = 1.0 - math.exp(-2.0 * math.pi * 0.05)
+    expected = np.std(innovations[-8:], ddof=1) * math.sqrt(g / (2 - g))
+    assert rows[-1].freq_stderr_Hz == pytest.approx(expected)
+
+
 # -- the band follows the measured resonance ----------------------------------------------
 
 
@@ -670,8 +685,11 @@ def test_the_search_finds_a_resonance_beyond_the_band_and_acquires_it(model, mod
     per_volt_um = 6.645 * (1.0 - 3e-7)
     scale_m = per_volt_um * 1e-6 * 150.0 / sdof_gain(peak, fr, 10.0)
     plant = Plant(fr, 10.0, scale_m=scale_m)
-    records, _ = _run(plan, plant, 200, until=lambda p: p.state == "track")
+    records, drive = _run(plan, plant, 200, until=lambda p: p.state == "track")
     assert plan.state == "track"
+    # every event in seconds of the run (the widening pass's too)
+    assert len(_events(records)) >= 4
+    assert all(0.0 <= e.time_s <= drive.samples / FS for e in _events(records))
     (found,) = [e for e in _events(records, "info") if "search found" in e.message]
     assert found.message.startswith(
         f"tracking: search found the largest response at {peak:.1f} Hz "
