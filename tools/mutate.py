@@ -270,11 +270,11 @@ def load_equivalents() -> list[dict[str, str]]:
     return entries
 
 
-def _added_lines(diff: str) -> list[str]:
+def _added_lines(diff: str, sign: str = "+") -> list[str]:
     return [
         line[1:].strip()
         for line in diff.splitlines()
-        if line.startswith("+") and not line.startswith("+++")
+        if line.startswith(sign) and not line.startswith(sign * 3)
     ]
 
 
@@ -390,11 +390,14 @@ def run_module(
         for survivor in result.survivors:
             survivor.diff = diffs.get(survivor.name, "(no diff)")
             added = _added_lines(survivor.diff)
+            removed = _added_lines(survivor.diff, "-")
             for e in equivalents:
                 if (
                     e["module"] == module
                     and e["function"] == survivor.function
                     and e["line"].strip() in added
+                    # a line as plain as "None," needs the line it replaced to say which
+                    and ("replaces" not in e or e["replaces"].strip() in removed)
                 ):
                     survivor.equivalent = e["why"]
                     result.equivalent += 1
