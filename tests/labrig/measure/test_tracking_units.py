@@ -781,6 +781,30 @@ def _quiet_block(start: int) -> Block:
     )
 
 
+def _constant_block(start: int, hv_V: float) -> Block:
+    hv = np.full(N, hv_V)
+    return Block(start, hv, hv, np.zeros(N), np.zeros(N), np.ones(N, dtype=bool))
+
+
+def test_the_model_along_the_history_sits_at_0_V_through_a_gap(model) -> None:
+    """Blocks the plan did not see (a pause, which ramps the drive to 0 V) are 0 V for the
+    film's dashpot; adjoining blocks are no gap. The plan's model must integrate exactly
+    what labrig.measure.model_history does for that voltage history (window midpoints at
+    the blocks' mean HV, no frequency planned)."""
+    plan = _plan(model)
+    drive = DriveGenerator(FS, DC_RATE)
+    for start in (0, N, 5 * N):
+        plan.step(_constant_block(start, 2000.0), drive)
+    ref = ModelAlongHistory(model, "small-signal", 150.0, 0.05)
+    for t, v in ((0.025, 2000.0), (0.075, 2000.0), (0.125, 2000.0), (0.175, 2000.0)):
+        ref.advance(t, v)
+    ref.advance(0.5, 0.0)  # the gap: 0.2 … 0.5 s unseen
+    for t in (0.525, 0.575):
+        ref.advance(t, 2000.0)
+    assert plan.history.zeta == ref.zeta
+    assert plan.history.time_s == ref.time_s
+
+
 # -- commands ----------------------------------------------------------------------------------
 
 
