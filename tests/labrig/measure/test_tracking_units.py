@@ -406,14 +406,14 @@ def test_a_reference_time_constant_shorter_than_a_window_keeps_the_last_amplitud
 
 
 def test_the_amplitude_is_per_volt_squared_of_drive_also_below_one_volt_squared(model) -> None:
-    """The force's fundamental is ∝ Φ_DC·Φ_AC: a drive of 0.5 V × 1 V with an eighth of the
-    response of 4 V × 1 V is the same amplitude per drive, no drop."""
+    """The force's fundamental is ∝ Φ_DC·Φ_AC: a drive of 1 V DC × 0.5 V AC with an eighth
+    of the response of 4 V × 1 V is the same amplitude per drive, no drop."""
     plan, w = _tracking(model)
     for _ in range(6):
         w.feed(F0, dc_V=4.0, ac_V=1.0)
     assert plan.locked
     for _ in range(4):
-        records = w.feed(F0, dc_V=0.5, ac_V=1.0)
+        records = w.feed(F0, dc_V=1.0, ac_V=0.5)
         assert _events(records, "unlock") == []
     assert plan.locked
 
