@@ -34,10 +34,13 @@ from labrig.measure.acquisition import Block
 from labrig.measure.block_plan import PlanStop
 from labrig.measure.drive import DriveGenerator, part_edges
 from labrig.measure.model_history import ModelAlongHistory
+from labrig.measure.pll import wrap
 from labrig.measure.programme import ramp, steps
 from labrig.measure.tracking import Start, TrackPlan, TrackSettings, _Window
 from labrig.models import FullModel
 from labrig.models.errors import ConfigError
+from labrig.models.methods import RESONANCE_METHODS
+from labrig.models.resonance import Resonance
 from labrig.session.records import Event, TrackUpdate
 
 FS = 5000.0  # the fast bench's rate (tests/labrig/fast_bench.py): 0.1 s blocks
@@ -304,6 +307,22 @@ def test_a_phase_error_beyond_the_limit_for_unlock_windows_in_a_row_loses_the_lo
     )
     assert estimate == plan.loop.freq_hz
     assert not _rows(records)[0].locked
+
+
+def test_an_error_exactly_at_a_limit_is_neither_good_nor_a_reason(model) -> None:
+    """TrackSettings: locked below `lock_rad`, lost above `unlock_rad`; a window exactly at
+    a limit (the limits set to the error the plan computes for that window) is neither."""
+    error = wrap((SETPOINT + 0.15) - SETPOINT)
+    plan, w = _tracking(model, settings=_settings(lock_rad=error))
+    for _ in range(5):
+        w.feed(F0, error_rad=0.15)
+    assert not plan.locked
+    edge = wrap((SETPOINT + 0.55) - SETPOINT)
+    plan, w = _tracking(model, settings=_settings(unlock_rad=edge))
+    w.lock(F0)
+    for _ in range(4):
+        assert _events(w.feed(F0, error_rad=0.55), "unlock") == []
+    assert plan.locked
 
 
 def test_lock_loss_answered_with_stop_ends_the_run_with_the_window_rows(model) -> None:
@@ -727,6 +746,28 @@ def test_a_search_that_finds_no_peak_fails_naming_its_range_and_largest_response
     assert measured[0] == pytest.approx(centre - 100.0, abs=0.4 * centre / 10.0)
 
 
+def test_one_window_per_block_acquires_and_tracks(model, model_hz) -> None:
+    """windows_per_block = 1 (the loop updated once a block): the same acquisition."""
+    plan = _plan(model, _settings(windows_per_block=1), f0=model_hz)
+    fr = model_hz + 5.0
+    _run(plan, Plant(fr, 10.0), 60, until=lambda p: p.state == "track")
+    assert plan.state == "track"
+    assert plan.loop.freq_hz == pytest.approx(fr, rel=1e-7)
+
+
+def test_the_search_runs_once_per_acquisition_then_fails(model, model_hz) -> None:
+    """One dwell allowed: the first acquisition gives up and searches; the acquisition at
+    the search's peak gives up too, and the plan fails then instead of searching again."""
+    settings = _settings(acquire_max_dwells=1)
+    plan = _plan(model, settings, f0=model_hz)
+    with pytest.raises(PlanStop) as stop:
+        _run(plan, Plant(model_hz - 37.0, 10.0), 300)
+    assert "could not acquire the resonance near " in stop.value.reason
+    assert "within 1 dwells" in stop.value.reason
+    # the band had moved to the search's peak, about 38.7 Hz below the model
+    assert plan.band_offset_hz == pytest.approx(-4 * 0.4 * model_hz / 10.0, abs=0.2)
+
+
 def test_an_acquisition_that_never_settles_fails_after_its_dwells(model, model_hz) -> None:
     """The phase keeps pointing beyond the band (a resonance 60 Hz up, no search): the
     plan dwells `acquire_max_dwells` times and fails on the next reading."""
@@ -779,6 +820,35 @@ def _quiet_block(start: int) -> Block:
     return Block(
         start, hv, hv, np.zeros(N), 1e-5 * np.cos(2 * math.pi * 200.0 * t), np.ones(N, dtype=bool)
     )
+
+
+def test_the_model_along_the_history_uses_the_runs_ac_and_damping(model, monkeypatch) -> None:
+    """A scene method other than small-signal is evaluated at the run's AC and the planning
+    damping: a probe method whose answer is built from them shows which the plan passed."""
+    seen = []
+
+    def probe(model, op):
+        seen.append((op.ac_V, op.damping))
+        return Resonance(op.dc_V, "probe", "m", 100.0 + op.ac_V + 1000.0 * op.damping, 1.0, 1.0)
+
+    monkeypatch.setitem(RESONANCE_METHODS, "probe", probe)
+    plan = TrackPlan(
+        _settings(ac_V=120.0),
+        Start(F0, Q0, "probe", 0.03),
+        model,
+        FS,
+        N,
+        DC_RATE,
+        END_MASS,
+        PAPER_MASS,
+    )
+    plan.step(_constant_block(0, 2000.0), DriveGenerator(FS, DC_RATE))
+    ref = ModelAlongHistory(model, "small-signal", 120.0, 0.03)
+    ref.advance(0.025, 2000.0)
+    small = ref.advance(0.075, 2000.0)
+    fresh_small = ModelAlongHistory(model, "small-signal", 0.0, 0.0).advance(0.0, 2000.0)
+    assert set(seen) == {(120.0, 0.03)}
+    assert plan._model_hz == pytest.approx(100.0 + 120.0 + 30.0 + small - fresh_small)
 
 
 def _constant_block(start: int, hv_V: float) -> Block:
