@@ -623,10 +623,25 @@ def test_the_acquisition_fit_falls_back_to_the_estimate(model, acquired) -> None
 
 class Plant:
     """An SDOF resonator driven by a DriveGenerator: every part of a block at its own
-    frequency, in steady state (the plan waits `ring_constants` ring times after a step)."""
+    frequency, in steady state (the plan waits `ring_constants` ring times after a step).
+    With `transient`, a change of frequency moves the response from the old steady state
+    to the new one with the resonator's envelope time constant τ_r = Q/(πf_r)."""
 
-    def __init__(self, fr: float, q: float, delay_s: float = 0.0, scale_m: float = 1e-4) -> None:
+    def __init__(
+        self,
+        fr: float,
+        q: float,
+        delay_s: float = 0.0,
+        scale_m: float = 1e-4,
+        transient: bool = False,
+    ) -> None:
         self.fr, self.q, self.delay_s, self.scale_m = fr, q, delay_s, scale_m
+        self.transient = transient
+        self._last: tuple[float, int, float | None] | None = None  # (f, from, previous f)
+
+    def _steady(self, f: float, ph: np.ndarray) -> np.ndarray:
+        lag = sdof_lag(f, self.fr, self.q) + 2.0 * math.pi * f * self.delay_s
+        return self.scale_m * sdof_gain(f, self.fr, self.q) * np.sin(ph - lag)
 
     def block(self, drive: DriveGenerator) -> Block:
         start = drive.samples
@@ -635,13 +650,20 @@ class Plant:
         hv = drive.block(N)
         disp = np.empty(N)
         phi = phase0
-        for f, a, b in zip(
-            parts, part_edges(N, len(parts))[:-1], part_edges(N, len(parts))[1:], strict=True
-        ):
+        edges = part_edges(N, len(parts))
+        tau_samples = self.q / (math.pi * self.fr) * FS
+        for f, a, b in zip(parts, edges[:-1], edges[1:], strict=True):
             dphi = 2.0 * math.pi * f / FS
             ph = phi + dphi * np.arange(b - a)
-            lag = sdof_lag(f, self.fr, self.q) + 2.0 * math.pi * f * self.delay_s
-            disp[a:b] = self.scale_m * sdof_gain(f, self.fr, self.q) * np.sin(ph - lag)
+            disp[a:b] = self._steady(f, ph)
+            if self._last is None or self._last[0] != f:
+                old = self._last[0] if self._last is not None else None
+                self._last = (f, start + a, old)
+            if self.transient and self._last[2] is not None:
+                k = start + a + np.arange(b - a) - self._last[1]
+                disp[a:b] += (self._steady(self._last[2], ph) - disp[a:b]) * np.exp(
+                    -k / tau_samples
+                )
             phi = math.fmod(phi + dphi * (b - a), 2.0 * math.pi)
         return Block(start, hv, hv, np.zeros(N), disp, np.ones(N, dtype=bool))
 
@@ -684,6 +706,19 @@ def test_the_acquisition_dwells_towards_the_phases_f_r_probes_either_side_and_lo
     # the band now about the measured resonance: 5 Hz above the model (which creeps a
     # little: the film's dashpot under 2000 V for the 1 s ramp and the dwells)
     assert plan.band_offset_hz == pytest.approx(5.0, abs=0.2)
+
+
+def test_the_acquisition_reads_a_dwell_only_once_the_resonator_has_settled(model, model_hz) -> None:
+    """The plant with its transient after each frequency step, Q = 30: 5 ring times
+    (5Q/(πf_r) ≈ 0.19 s) are nearly two blocks. A dwell read from the first whole block at
+    its frequency (e^{−t/τ} still ≈ 8 % at its start) would misplace f_r; read after
+    `ring_constants` = 5 ring times, the fit is the plant's f_r and Q."""
+    plan = _plan(model, f0=model_hz, q=30.0)
+    fr = model_hz + 5.0
+    _run(plan, Plant(fr, 30.0, transient=True), 120, until=lambda p: p.state == "track")
+    assert plan.state == "track"
+    assert plan.loop.freq_hz == pytest.approx(fr, abs=0.01)
+    assert plan.q == pytest.approx(30.0, rel=0.01)
 
 
 def test_the_search_finds_a_resonance_beyond_the_band_and_acquires_it(model, model_hz) -> None:
