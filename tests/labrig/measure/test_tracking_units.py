@@ -28,6 +28,7 @@ import math
 
 import numpy as np
 import pytest
+from scipy.optimize import brentq
 
 from labrig.bench.config import load_bench, shipped_config
 from labrig.measure.acquisition import Block
@@ -35,8 +36,15 @@ from labrig.measure.block_plan import PlanStop
 from labrig.measure.drive import DriveGenerator, part_edges
 from labrig.measure.model_history import ModelAlongHistory
 from labrig.measure.pll import wrap
-from labrig.measure.programme import ramp, steps
-from labrig.measure.tracking import Start, TrackPlan, TrackSettings, _Window
+from labrig.measure.programme import dwell_list, ramp, steps
+from labrig.measure.tracking import (
+    Start,
+    TrackPlan,
+    TrackSettings,
+    _Search,
+    _Window,
+    programme_from,
+)
 from labrig.models import FullModel
 from labrig.models.errors import ConfigError
 from labrig.models.methods import RESONANCE_METHODS
@@ -370,6 +378,34 @@ def test_a_hold_freezes_the_loop_regains_the_lock_or_reacquires_after_its_timeou
     # the first window more than 0.5 s after the loss (windows every 0.05 s)
     assert timeout[0].time_s == pytest.approx(lost_at + 0.55)
     assert plan.state == "reacquire-pending"
+
+
+def test_the_hold_times_out_only_after_its_timeout_and_reacquires_from_the_estimate(
+    model,
+) -> None:
+    """A window exactly `hold_timeout_s` after the loss (the timeout set to that window's
+    time less the loss's) does not re-acquire yet, the next does; the acquisition then
+    starts where the last window's phase puts f_r (the SDOF inversion of a 0.3 rad error:
+    θ = π/2 − 0.3)."""
+    t_loss = (9 * 250 + 10 * 250) / 2 / FS  # the tenth window (two bad after eight)
+    t_edge = (19 * 250 + 20 * 250) / 2 / FS
+    settings = _settings(on_lock_loss="hold", hold_timeout_s=t_edge - t_loss)
+    plan, w = _tracking(model, settings=settings)
+    for _ in range(8):
+        w.feed(F0)
+    w.feed(F0, error_rad=0.8)
+    assert _events(w.feed(F0, error_rad=0.8), "unlock")
+    assert plan.holding_since == t_loss
+    for _ in range(10):
+        assert _events(w.feed(F0, error_rad=0.3), "info") == []
+    (timeout,) = _events(w.feed(F0, error_rad=0.3), "info")
+    assert "re-acquiring" in timeout.message
+    drive = DriveGenerator(FS, DC_RATE)
+    plan._next_command(drive)
+    theta = math.pi / 2 - 0.3
+    r = brentq(lambda r: math.atan2(r / Q0, 1 - r * r) - theta, 0.5, 1.0)
+    assert plan.state == "acquire"
+    assert drive.freq_hz == pytest.approx(F0 / r, rel=1e-9)
 
 
 def test_the_amplitude_reference_is_the_lock_windows_mean_and_a_drop_loses_the_lock(
@@ -781,6 +817,29 @@ def test_a_search_that_finds_no_peak_fails_naming_its_range_and_largest_response
     assert measured[0] == pytest.approx(centre - 100.0, abs=0.4 * centre / 10.0)
 
 
+def test_begin_states_the_start_and_a_pause_ramps_back_in_to_reacquire(model, model_hz) -> None:
+    plan = _plan(model, f0=model_hz)
+    drive = DriveGenerator(FS, DC_RATE)
+    (event,) = plan.begin(drive)
+    assert event.message == (
+        "tracking: steps 2000 hold 4; ramping to 2000 V DC + 150 V AC at the model's "
+        f"{model_hz:.2f} Hz, loop bandwidth 1 Hz"
+    )
+    asked = _plan(model, _settings(start_hz=230.0), f0=model_hz)
+    (event,) = asked.begin(DriveGenerator(FS, DC_RATE))
+    assert f"at 230.00 Hz as asked (the model's {model_hz:.2f} Hz)" in event.message
+    # locked, then paused: ramp in again at the programme's voltage, re-acquire
+    _, drive = _run(plan, Plant(model_hz, 10.0), 80, until=lambda p: p.locked)
+    assert plan.locked
+    f = plan.loop.freq_hz
+    (resumed,) = plan.interrupted(drive)
+    assert resumed.kind == "info"
+    assert resumed.message == f"tracking: resumed; re-acquiring near {f:.2f} Hz at 2000 V"
+    assert resumed.time_s == drive.samples / FS
+    assert not plan.locked and plan.state == "ramp-in"
+    assert drive.freq_hz == f
+
+
 def test_one_window_per_block_acquires_and_tracks(model, model_hz) -> None:
     """windows_per_block = 1 (the loop updated once a block): the same acquisition."""
     plan = _plan(model, _settings(windows_per_block=1), f0=model_hz)
@@ -801,6 +860,16 @@ def test_the_search_runs_once_per_acquisition_then_fails(model, model_hz) -> Non
     assert "within 1 dwells" in stop.value.reason
     # the band had moved to the search's peak, about 38.7 Hz below the model
     assert plan.band_offset_hz == pytest.approx(-4 * 0.4 * model_hz / 10.0, abs=0.2)
+
+
+def test_the_search_grid_is_symmetric_about_its_centre_limits_included() -> None:
+    """centre ± i·step for |i| ≤ ⌈half width / step⌉, inside [low, high] (both included),
+    less what was measured already."""
+    search = _Search(200.0, 0.5, 199.0, 201.5, 2.0)
+    search.response[200.5] = 1.0
+    points = TrackPlan._search_grid(search)
+    assert sorted(points) == [199.0, 199.5, 200.0, 201.0, 201.5]
+    assert (search.queue_low, search.queue_high) == (199.0, 201.5)
 
 
 def test_an_acquisition_that_never_settles_fails_after_its_dwells(model, model_hz) -> None:
@@ -847,6 +916,30 @@ def test_a_window_the_lockin_refuses_is_skipped(model) -> None:
     # 2f at or above the Nyquist frequency (2.5 kHz): the lock-in refuses it
     assert plan._windows(block, (1250.0, 1250.0)) == []
     assert plan._windows(_quiet_block(N), None) == []
+
+
+def test_a_window_with_an_invalid_laser_reading_is_not_read(model) -> None:
+    """A non-finite displacement (the laser out of range) in a window: that window gives no
+    estimate (the engine answers the block); the other window of the block is read."""
+    plan = _plan(model)
+    block = _quiet_block(0)
+    block.displacement_m[10] = np.nan
+    windows = plan._windows(block, (200.0, 200.0))
+    assert [w.start_index for w in windows] == [250]
+
+
+@pytest.mark.parametrize(
+    "programme",
+    [
+        ramp(1000.0, 3000.0, 100.0),
+        ramp(1000.0, 3000.0, 100.0, "updown"),
+        steps([1000.0, 2000.0], 4.0, DC_RATE),
+        dwell_list([(1000.0, 3.0), (2500.0, 5.0)], DC_RATE),
+    ],
+)
+def test_a_programme_reads_back_from_its_kind_and_text(programme) -> None:
+    back = programme_from(programme.kind, programme.text, DC_RATE)
+    assert back == programme
 
 
 def _quiet_block(start: int) -> Block:
