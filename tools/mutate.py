@@ -82,6 +82,7 @@ MODULES: dict[str, tuple[str, ...]] = {
         "tests/labrig/measure/test_shutdown_protocol.py",
     ),
     "labrig/measure/tracking.py": (
+        "tests/labrig/measure/test_tracking_units.py",
         "tests/labrig/measure/test_tracking.py",
         "tests/labrig/measure/test_tracking_oracles.py",
         "tests/labrig/measure/test_tracking_search.py",
@@ -270,11 +271,11 @@ def load_equivalents() -> list[dict[str, str]]:
     return entries
 
 
-def _added_lines(diff: str) -> list[str]:
+def _added_lines(diff: str, sign: str = "+") -> list[str]:
     return [
         line[1:].strip()
         for line in diff.splitlines()
-        if line.startswith("+") and not line.startswith("+++")
+        if line.startswith(sign) and not line.startswith(sign * 3)
     ]
 
 
@@ -393,11 +394,14 @@ def run_module(
         for survivor in result.survivors:
             survivor.diff = diffs.get(survivor.name, "(no diff)")
             added = _added_lines(survivor.diff)
+            removed = _added_lines(survivor.diff, "-")
             for e in equivalents:
                 if (
                     e["module"] == module
                     and e["function"] == survivor.function
                     and e["line"].strip() in added
+                    # a line as plain as "None," needs the line it replaced to say which
+                    and ("replaces" not in e or e["replaces"].strip() in removed)
                 ):
                     survivor.equivalent = e["why"]
                     result.equivalent += 1
