@@ -1,0 +1,488 @@
+"""Harmonic balance's continuation, refinements and failures against oracles outside them.
+
+Each test states what the module documents or what the physics fixes, at a cell cheap
+enough for the mutation run (models/harmonic_balance.py's mirrored tests):
+
+- Newton from a point already on the curve converges in one step, and the tangent it
+  returns is the curve's own (the residual along it is of second order in the step).
+- A shrink that cannot be solved at the smaller size leaves the point and its size as
+  they were (`_shrink`'s docstring).
+- A peak node that sits on the maximum is returned, not refused as a miss: an answer a
+  rounding's worth below the node is not below it by more than BELOW_NODE_RTOL.
+- A fold at the curve's second-to-last node is still refined to the extremum of Ω.
+- A peak search stopped past the film's stretch limit names the limit, where the curve
+  passed it and its largest amplitude (`_raise_past_film`), and stays silent where the
+  curve had turned over before the limit.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+import labrig.models.harmonic_balance as hbm
+from labrig.models import StretchLimitError, load_actuator, published_cubic
+from labrig.models.floquet import Multipliers
+from labrig.models.harmonic_balance import (
+    HarmonicBalance,
+    HBCurve,
+    HBPoint,
+    HBSettings,
+    find_peak,
+    response_at,
+    response_curve,
+)
+from labrig.models.statics import film_stretch_limit
+
+DC_V, AC_V, ZETA_D = 2150.0, 150.0, 0.02
+
+
+@pytest.fixture(scope="module")
+def cubic():
+    return published_cubic(load_actuator())
+
+
+def _solution(
+    model, om: float, dc_V: float = DC_V, ac_V: float = AC_V, harmonics: int | None = None
+) -> tuple[HarmonicBalance, np.ndarray]:
+    """A converged periodic solution X at Ω (default settings) and its object."""
+    hb = HarmonicBalance(model, dc_V, ac_V, ZETA_D, harmonics=harmonics)
+    return hb, hb.initial(om)
+
+
+def test_a_point_on_the_curve_is_corrected_in_one_newton_step_along_its_tangent(cubic):
+    """From a solution itself, one Newton step (the least `max_iter` allows) converges on
+    the arclength step and at fixed Ω; the returned tangent is the curve's: the residual
+    at y ± h·t is O(h²) (checked against the O(h) of a direction off the curve)."""
+    hb, x = _solution(cubic, 0.95)
+    one = HarmonicBalance(cubic, DC_V, AC_V, ZETA_D, HBSettings(max_iter=1), harmonics=hb.h)
+    y = np.concatenate([x, [0.95]])
+    e = np.zeros(one.n + 1)
+    e[-1] = 1.0
+    t = one.tangent(y, e)
+    y_new, iterations, t_new = one.correct(y.copy(), t)
+    assert iterations == 1
+    assert np.abs(y_new - y).max() < 1e-9
+    assert t_new @ t > 0.999999 and abs(np.linalg.norm(t_new) - 1.0) < 1e-12
+    np.testing.assert_allclose(one.solve_at(0.95, x), x, atol=1e-9)
+    h = 1e-4
+    on_curve = np.abs(one.residual(x + h * t_new[:-1], 0.95 + h * t_new[-1])).max()
+    off = np.abs(one.residual(x, 0.95 + h)).max()
+    assert on_curve < 1e-3 * off
+
+
+def test_a_shrink_that_cannot_be_solved_leaves_the_point_and_its_size(cubic):
+    """1 V AC: the solution at 12 harmonics truncated to 9 meets the tolerance by far, so
+    the shrink is tried; Newton at 9 cannot meet a tolerance of 1e-300 in one step, so the
+    point comes back unchanged at its own size."""
+    hb, x = _solution(cubic, 0.95, ac_V=1.0, harmonics=12)
+    om = 0.95
+    y = np.concatenate([x, [om]])
+    err = hb.estimate(x, om)
+    assert hb.estimate(x, om, 9) < hbm.SHRINK_MARGIN * hb.settings.residual_tol
+    stuck = HarmonicBalance(
+        cubic, DC_V, 1.0, ZETA_D, HBSettings(max_iter=1, tol=1e-300), harmonics=12
+    )
+    y_back, err_back = stuck._shrink(y, err)
+    assert stuck.h == 12 and stuck.n == 25 and y_back.size == 26
+    np.testing.assert_array_equal(y_back, y)
+    assert err_back == err
+    # the same shrink with a Newton that can converge goes down one size, to 9 harmonics
+    y_small, err_small = hb._shrink(y, err)
+    assert hb.h == 9 and y_small.size == 2 * 9 + 2
+    assert err_small <= hb.settings.residual_tol
+
+
+def test_a_peak_node_that_sits_on_the_maximum_is_returned_not_refused(cubic):
+    """The curve's node i replaced by the solution at the refined peak itself: the search
+    finds the same maximum (to `peak_xtol`), at most a rounding's worth below the node, and
+    returns it instead of calling it a miss."""
+    peak = find_peak(cubic, DC_V, AC_V, ZETA_D)
+    pts = peak.curve.points
+    i = int(np.argmax([p.amplitude for p in pts]))
+    _, samples = response_at(cubic, DC_V, AC_V, [peak.freq_hz - 1.0, peak.freq_hz], ZETA_D)
+    on_top = max(samples[-1].points, key=lambda p: p.amplitude)
+    assert on_top.amplitude >= pts[i].amplitude
+    curve = replace(peak.curve, points=(*pts[:i], on_top, *pts[i + 1 :]))
+    hb = HarmonicBalance(cubic, DC_V, AC_V, ZETA_D)
+    freq, amplitude, mean = hbm._refine_peak(hb, curve, i)
+    assert amplitude >= on_top.amplitude * (1.0 - hbm.BELOW_NODE_RTOL)
+    assert freq == pytest.approx(on_top.freq_hz, abs=1e-3)
+    assert mean == pytest.approx(on_top.mean_stretch, abs=1e-6)
+
+
+def test_a_fold_at_the_curve_s_second_to_last_node_is_refined(full):
+    """800 V AC on 2150 V, followed down from 250.45 Hz for six nodes: the curve turns at
+    the lower fold on its fifth node and stops on the sixth. The fold is still placed at the
+    minimum of Ω along the arclength: below every node's frequency (the midpoint between
+    the two nodes around the stability change is not), by less than the nodes' spacing."""
+    curve = response_curve(full, DC_V, 800.0, 250.45, 250.2, ZETA_D, HBSettings(max_points=6))
+    f = [p.freq_hz for p in curve.points]
+    assert curve.status == "no-convergence" and len(f) == 6
+    j = int(np.argmin(f))
+    assert j == len(f) - 2  # the turning node: the second-to-last
+    (fold,) = curve.bifurcations
+    assert fold.kind == "fold"
+    assert fold.freq_hz < min(f) and min(f) - fold.freq_hz < f[j + 1] - f[j]
+    low, high = sorted((curve.points[j - 1].amplitude, curve.points[j + 1].amplitude))
+    assert low < fold.amplitude < high
+
+
+def _point(freq_hz: float, amplitude: float, max_stretch: float) -> HBPoint:
+    return HBPoint(
+        freq_hz=freq_hz,
+        amplitude=amplitude,
+        harmonic_f=amplitude,
+        harmonic_2f=0.0,
+        mean_stretch=max_stretch - amplitude,
+        min_stretch=max_stretch - 2 * amplitude,
+        max_stretch=max_stretch,
+        stable=True,
+        floquet=Multipliers((0.5 + 0j, 0.5 + 0j)),
+    )
+
+
+def _curve_of(cubic, points, status="ok", message="") -> HBCurve:
+    return HBCurve(
+        cubic.name,
+        20000.0,
+        1000.0,
+        ZETA_D,
+        tuple(points),
+        (),
+        status,
+        message,
+        2 * math.pi * 300.0,
+        HBSettings(),
+    )
+
+
+@pytest.mark.parametrize(
+    ("status", "message", "tail"),
+    [
+        ("ok", "", "found no turning point"),
+        (
+            "no-convergence",
+            "continuation stopped at 905.1 Hz: singular Jacobian",
+            "continuation stopped at 905.1 Hz: singular Jacobian",
+        ),
+    ],
+)
+def test_a_search_stopped_past_the_film_names_where_and_its_largest_amplitude(
+    cubic, status, message, tail
+):
+    """Stretches 0.8, 1.01, 1.05, 1.02 of the film's limit with amplitudes 0.5, 0.9, 1.2,
+    1.1: the curve passed the limit at its second point, still rising, and peaked at the
+    third (not the last): the error says so, and then why the curve stopped."""
+    limit = film_stretch_limit(cubic.params)
+    pts = [
+        _point(f, a, s * limit)
+        for f, a, s in (
+            (880.0, 0.5, 0.8),
+            (890.0, 0.9, 1.01),
+            (900.0, 1.2, 1.05),
+            (905.0, 1.1, 1.02),
+        )
+    ]
+    with pytest.raises(StretchLimitError) as caught:
+        hbm._raise_past_film(_curve_of(cubic, pts, status, message), cubic)
+    text = str(caught.value)
+    assert text.startswith(
+        f"harmonic balance ({cubic.name}) at 20000 V DC, 1000 V AC: no "
+        "peak below the film's stretch limit: the response curve passed "
+        f"stretch {limit:.4g} ("
+    )
+    assert (
+        "of the Gent lock; real films tear before it) at 890 Hz, still rising (its "
+        "largest amplitude, 1.2 at 900 Hz, lies past it), then " + tail in text
+    )
+    assert text.endswith(tail)
+    assert re.search(r"\((\d+)% of the Gent lock", text)
+
+
+def test_a_curve_that_turned_over_before_the_film_s_limit_is_not_blamed_on_it(cubic):
+    """The largest amplitude comes before the first point past the limit (or no point
+    passes it): another failure, whose own message stands; nothing is raised here."""
+    limit = film_stretch_limit(cubic.params)
+    turned = [
+        _point(880.0, 0.5, 0.8 * limit),
+        _point(890.0, 1.3, 0.99 * limit),
+        _point(900.0, 1.2, 1.01 * limit),
+        _point(905.0, 1.25, 1.02 * limit),
+    ]
+    hbm._raise_past_film(_curve_of(cubic, turned), cubic)
+    below = [_point(880.0, 0.5, 0.8 * limit), _point(890.0, 0.9, 0.99 * limit)]
+    hbm._raise_past_film(_curve_of(cubic, below), cubic)
+
+
+def _stated_grid(h: int) -> int:
+    """The FFT length the module documents: the smallest power of two ≥ 4(2H + 1), ≥ 64."""
+    n = 64
+    while n < 4 * (2 * h + 1):
+        n *= 2
+    return n
+
+
+def _time_domain_residual(hb: HarmonicBalance, x: np.ndarray, om: float, h: int) -> float:
+    """max |Ω²λ'' + 2ζ_dΩλ' + g(λ, Φ)/ω_n²| / (½(max − min) λ) on the grid twice the
+    stated FFT length for h harmonics, with λ summed here from its cosines and sines."""
+    m = 2 * _stated_grid(h)
+    tau = 2.0 * math.pi * np.arange(m) / m
+    k = np.arange(1, h + 1)[:, None]
+    a, b = x[1 : 2 * h + 1 : 2, None], x[2 : 2 * h + 1 : 2, None]
+    c, s = np.cos(k * tau), np.sin(k * tau)
+    lam = x[0] + (a * c + b * s).sum(axis=0)
+    d1 = (k * (b * c - a * s)).sum(axis=0)
+    d2 = (-k * k * (a * c + b * s)).sum(axis=0)
+    phi = hb.dc_V + hb.drive * hb.ac_V * np.sin(tau)
+    g = np.asarray(hb.model.accel(lam, phi, hb.zeta)) / hb.omega_n**2
+    r = om * om * d2 + 2.0 * hb.damping * om * d1 + g
+    return float(np.abs(r).max() / (0.5 * (lam.max() - lam.min())))
+
+
+@pytest.mark.parametrize("which", ["full", "cubic"])
+def test_the_error_estimate_is_the_time_domain_residual_relative_to_the_amplitude(which, request):
+    """The estimate against the equation of motion evaluated here, sample by sample: for
+    a converged solution, for it truncated to fewer harmonics (on that size's grid), at a
+    lowered drive fraction, and off the solution; outside the stretch domain it is inf."""
+    model = request.getfixturevalue(which)
+    om = 0.97
+    hb, x = _solution(model, om, harmonics=16)
+    assert hb.h == 16
+    rng = np.random.default_rng(3)
+    off = x + 1e-4 * rng.standard_normal(x.size)
+    for drive in (1.0, 0.6):
+        hb.drive = drive
+        for y in (x, off):
+            want = _time_domain_residual(hb, y, om, 16)
+            assert hb.estimate(y, om) == pytest.approx(want, rel=1e-9)
+            for h in (3, 7):
+                assert hb.estimate(y, om, h) == pytest.approx(
+                    _time_domain_residual(hb, y, om, h), rel=1e-9
+                )
+    hb.drive = 1.0
+    assert hb.estimate(x, om, 3) > 1e3 * hb.estimate(x, om)  # truncation shows
+    low, high = hb.start.limits
+    for edge in (low, high):
+        if math.isfinite(edge):
+            outside = x.copy()
+            outside[0] += edge - x[0] + (0.1 if edge == high else -0.1)
+            assert hb.estimate(outside, om) == math.inf
+
+
+class _ScriptedIterations:
+    """`correct` as it is, reporting a scripted number of Newton iterations, and recording
+    each call's predicted point and tangent and the solution it returned."""
+
+    def __init__(self, hb: HarmonicBalance, script: list[int]) -> None:
+        self.real, self.script, self.calls = hb.correct, script, []
+
+    def __call__(self, y_pred, tangent, system=None):
+        y, _, t = self.real(y_pred, tangent, system)
+        self.calls.append((y_pred.copy(), tangent.copy(), y.copy()))
+        return y, self.script[(len(self.calls) - 1) % len(self.script)], t
+
+
+def _factor(iterations: int) -> float:
+    """The documented step control: half again after an easy correction (≤ 3 Newton
+    iterations), 0.7 after a hard one (> 6), unchanged between."""
+    return 1.5 if iterations <= 3 else 0.7 if iterations > 6 else 1.0
+
+
+SCRIPT = [3, 4, 6, 7, 2, 7, 5, 3, 6]
+
+
+def test_the_frequency_continuation_s_step_follows_the_newton_iterations(cubic):
+    """1 V AC (no resizes, max_dfreq lifted so only the step control sets the step): each
+    predictor's arclength step is the last one times 1.5 (≤ 3 iterations), 1.0 (4–6) or
+    0.7 (> 6), capped at step_max."""
+    settings = HBSettings(max_dfreq=10.0, step=0.001, step_max=0.004, shrink=False)
+    hb = HarmonicBalance(cubic, DC_V, 1.0, ZETA_D, settings)
+    spy = _ScriptedIterations(hb, SCRIPT)
+    hb.correct = spy
+    to_hz = hb.omega_n / (2.0 * math.pi)
+    curve = hbm._continue(hb, 0.9 * to_hz, 0.95 * to_hz)
+    assert curve.status == "ok" and len(spy.calls) > len(SCRIPT)
+    steps = []
+    for i, (y_pred, t, _) in enumerate(spy.calls):
+        y_prev = curve.points[0] if i == 0 else None
+        base = (
+            np.concatenate([y_prev.coefficients, [0.9]])
+            if y_prev is not None
+            else spy.calls[i - 1][2]
+        )
+        steps.append(float(t @ (y_pred - base)))
+    assert steps[0] == pytest.approx(0.001, rel=1e-6)
+    for i in range(1, len(steps)):
+        want = min(settings.step_max, steps[i - 1] * _factor(SCRIPT[(i - 1) % len(SCRIPT)]))
+        assert steps[i] == pytest.approx(want, rel=1e-6), i
+
+
+def test_the_drive_continuation_s_step_follows_the_newton_iterations_and_its_cap(cubic):
+    """The start-up's path in the drive fraction at 150 V AC and 0.85 f_n, with step_max
+    lifted above DRIVE_STEP_MAX: each step is the last one times the documented factor, and
+    never moves the drive fraction by more than DRIVE_STEP_MAX (the step is then
+    0.25/|t_d|, t_d the tangent's drive component)."""
+    settings = HBSettings(step=0.002, step_max=1.0, shrink=False)
+    hb = HarmonicBalance(cubic, DC_V, AC_V, ZETA_D, settings)
+    script = [4, 6, 7, 2] + [3] * 40
+    spy = _ScriptedIterations(hb, script)
+    hb.correct = spy
+    x0 = np.zeros(hb.n)
+    x0[0] = hb.start.stretch
+    x = hb._raise_drive(0.85, x0)
+    assert hb.estimate(x, 0.85) <= settings.residual_tol
+    assert hb.h == 8  # no resize: every recorded point at one size
+    capped, last = 0, 0.0
+    for i, (y_pred, t, _) in enumerate(spy.calls):
+        base = np.concatenate([x0, [0.0]]) if i == 0 else spy.calls[i - 1][2]
+        step = float(t @ (y_pred - base))
+        free = 0.002 if i == 0 else min(1.0, last * _factor(script[i - 1]))
+        cap = hbm.DRIVE_STEP_MAX / abs(t[-1])
+        assert step == pytest.approx(min(free, cap), rel=1e-6), i
+        assert y_pred[-1] - base[-1] <= hbm.DRIVE_STEP_MAX * (1 + 1e-9)
+        capped += cap < free
+        last = step
+    assert capped >= 1 and abs(spy.calls[-1][1][-1]) < 0.999  # the cap bound, off-axis
+
+
+def test_a_curve_that_needs_more_harmonics_than_allowed_stops_and_says_so(full):
+    """At most 8 harmonics up the 800 V AC curve's large branch: the error estimate rises
+    past the tolerance on the way (the default curve grows H there), the curve stops with
+    status "no-convergence" and says how many harmonics left what residual; every point it
+    kept meets the tolerance."""
+    settings = HBSettings(harmonics=8, max_harmonics=8)
+    curve = response_curve(full, DC_V, 800.0, 238.0, 250.0, ZETA_D, settings)
+    assert curve.status == "no-convergence"
+    assert re.fullmatch(
+        r"continuation stopped at [\d.]+ Hz: 8 harmonics leave a residual of "
+        r"\S+ \(tolerance 1e-06\) \(step below 1e-07\)",
+        curve.message,
+    )
+    assert curve.points[-1].freq_hz < 245.0
+    assert all(p.harmonics == 8 and p.residual <= 1e-6 for p in curve.points)
+
+
+def test_an_unrefined_fold_lies_midway_between_its_two_nodes(full):
+    """With `refine_folds` off the fold is the midpoint of the nodes around the stability
+    change, in frequency and in amplitude."""
+    curve = response_curve(
+        full, DC_V, 800.0, 250.45, 250.2, ZETA_D, HBSettings(max_points=6, refine_folds=False)
+    )
+    (fold,) = curve.bifurcations
+    pts = curve.points
+    (q,) = [q for q in range(len(pts) - 1) if pts[q].stable != pts[q + 1].stable]
+    a, b = pts[q], pts[q + 1]
+    assert fold.kind == "fold"
+    assert fold.freq_hz == pytest.approx(0.5 * (a.freq_hz + b.freq_hz), rel=1e-12)
+    assert fold.amplitude == pytest.approx(0.5 * (a.amplitude + b.amplitude), rel=1e-12)
+
+
+def test_the_resonance_method_reports_the_peak_its_stiffness_and_its_folds(cubic, monkeypatch):
+    """`hb_resonance` on a peak with two folds and a warning (the peak search replaced by
+    that answer): the frequency as found, the stiffness m ω² at the end mass and at the
+    paper's actuator mass, the amplitude and stretch, the curve's warnings first, then one
+    note naming Φ_AC, the damping, the largest H and every fold."""
+    curve = replace(
+        _curve_of(cubic, [_point(240.0, 0.2, 3.8), _point(242.0, 0.3, 3.9)]),
+        bifurcations=(
+            hbm.Bifurcation("fold", 241.256, 0.31),
+            hbm.Bifurcation("period-doubling", 483.0, 0.05),
+        ),
+        warnings=("a warning of the curve",),
+    )
+    curve = replace(
+        curve,
+        points=tuple(replace(p, harmonics=h) for p, h in zip(curve.points, (12, 30), strict=True)),
+    )
+    seen = []
+
+    def peak(model, dc_V, ac_V, damping, settings=None):
+        seen.append((model, dc_V, ac_V, damping, settings))
+        return hbm.HBPeak(241.5, 0.33, 3.61, curve)
+
+    monkeypatch.setattr(hbm, "find_peak", peak)
+    settings = HBSettings(max_points=77)
+    op = hbm.OperatingPoint(dc_V=2150.0, ac_V=150.0, damping=0.05)
+    res = hbm.hb_resonance(cubic, op, settings)
+    assert seen == [(cubic, 2150.0, 150.0, 0.05, settings)]
+    omega_sq = (2 * math.pi * 241.5) ** 2
+    p = cubic.params
+    assert (res.dc_V, res.method, res.model) == (2150.0, "harmonic-balance", cubic.name)
+    assert res.frequency_hz == 241.5 and res.amplitude == 0.33 and res.stretch == 3.61
+    assert res.stiffness_N_per_m == pytest.approx(p.end_mass_kg * omega_sq, rel=1e-12)
+    assert res.stiffness_paper_N_per_m == pytest.approx(p.actuator_mass_kg * omega_sq, rel=1e-12)
+    assert res.warnings == (
+        "a warning of the curve",
+        "harmonic balance: Φ_AC = 150 V, damping 0.05, up to 30 harmonics, amplitude 0.33, "
+        "fold at 241.26 Hz, period-doubling at 483.00 Hz",
+    )
+    monkeypatch.setattr(
+        hbm,
+        "find_peak",
+        lambda *a, **k: hbm.HBPeak(241.5, 0.33, 3.61, replace(curve, bifurcations=())),
+    )
+    assert hbm.hb_resonance(cubic, op).warnings[-1] == (
+        "harmonic balance: Φ_AC = 150 V, damping 0.05, up to 30 harmonics, amplitude 0.33"
+    )
+
+
+@pytest.fixture(scope="module")
+def peak150(cubic):
+    return find_peak(cubic, DC_V, AC_V, ZETA_D)
+
+
+def test_a_peak_inside_the_usual_band_carries_no_band_warning(cubic, peak150):
+    """241 Hz ≈ 1.0 f_n: well inside 0.6–1.8 f_n, so no warning that it lies beyond."""
+    assert peak150.freq_hz < 1.1 * hbm.start_state(cubic, DC_V).omega_n_rad_s / (2 * math.pi)
+    assert not [w for w in peak150.curve.warnings if "search band" in w]
+
+
+def _linear_harmonic(model, dc_V: float, ac_V: float, zeta_d: float, freq_hz: float) -> float:
+    """|∂g/∂Φ| Φ_AC / |ω_n² − ω² + 2iζ_dω_nω|: the small-signal model's response at f, with
+    ω_n² = ∂g/∂λ and ∂g/∂Φ by central differences of `accel` at the equilibrium."""
+    from labrig.models import equilibrium
+
+    eq = equilibrium(model, dc_V)
+    g_phi = (
+        float(model.accel(eq.stretch, dc_V + 1.0)) - float(model.accel(eq.stretch, dc_V - 1.0))
+    ) / 2.0
+    wn, w = math.sqrt(eq.stiffness_per_s2), 2 * math.pi * freq_hz
+    return abs(g_phi) * ac_V / abs(wn * wn - w * w + 2j * zeta_d * wn * w)
+
+
+@pytest.mark.parametrize("which", ["full", "cubic"])
+def test_each_requested_frequency_is_solved_there_and_is_the_linear_frf(which, request):
+    """1 V AC (the linear limit): every requested frequency gets one point, solved at
+    exactly that frequency (whether it lies between two nodes, on a node inside the curve,
+    or on its first node), satisfying the balance, its harmonic at f the small-signal
+    model's frequency response and its mean the equilibrium."""
+    from labrig.models import equilibrium
+
+    model = request.getfixturevalue(which)
+    lo, hi = 225.0, 255.0
+    curve, _ = response_at(model, DC_V, 1.0, [lo, hi], 0.05)
+    inner = curve.points[len(curve.points) // 2].freq_hz
+    freqs = [lo, 231.7, inner, 241.3, 250.05, hi]
+    again, samples = response_at(model, DC_V, 1.0, freqs[::-1], 0.05)
+    assert [p.freq_hz for p in again.points] == [p.freq_hz for p in curve.points]
+    hb = HarmonicBalance(model, DC_V, 1.0, 0.05)
+    eq = equilibrium(model, DC_V)
+    assert [s.freq_hz for s in samples] == freqs
+    for s in samples:
+        assert s.status == "ok" and s.message == ""
+        (p,) = s.points
+        assert p.freq_hz == pytest.approx(s.freq_hz, rel=1e-12)
+        hb.resize(p.harmonics)
+        om = 2 * math.pi * p.freq_hz / hb.omega_n
+        assert np.abs(hb.residual(p.coefficients, om)).max() < 1e-12
+        want = _linear_harmonic(model, DC_V, 1.0, 0.05, s.freq_hz)
+        assert p.harmonic_f == pytest.approx(want, rel=2e-3)
+        assert p.mean_stretch == pytest.approx(eq.stretch, abs=1e-3 * want)
+        assert p.amplitude == pytest.approx(p.harmonic_f, rel=1e-2)
+    with pytest.raises(hbm.ModelError, match="at least two frequencies"):
+        response_at(model, DC_V, 1.0, [lo], 0.05)
