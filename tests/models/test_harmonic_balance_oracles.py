@@ -486,3 +486,125 @@ def test_each_requested_frequency_is_solved_there_and_is_the_linear_frf(which, r
         assert p.amplitude == pytest.approx(p.harmonic_f, rel=1e-2)
     with pytest.raises(hbm.ModelError, match="at least two frequencies"):
         response_at(model, DC_V, 1.0, [lo], 0.05)
+
+
+def _integrated_multipliers(hb: HarmonicBalance, x: np.ndarray, om: float) -> np.ndarray:
+    """The eigenvalues of the variational system's monodromy from scipy (rtol 1e-11), with
+    λ(τ) summed here from the coefficients and k(τ) from the model's ∂g/∂λ at each τ."""
+    from scipy.integrate import solve_ivp
+
+    a0, a, b = x[0], x[1::2], x[2::2]
+    k = np.arange(1, a.size + 1)
+
+    def rhs(tau: float, y: np.ndarray) -> list[float]:
+        lam = a0 + float(np.sum(a * np.cos(k * tau) + b * np.sin(k * tau)))
+        phi = hb.dc_V + hb.ac_V * math.sin(tau)
+        stiffness = float(hb.model.daccel(lam, phi, hb.zeta)) / hb.omega_n**2
+        return [y[1], -(stiffness * y[0] + 2.0 * hb.damping * om * y[1]) / om**2]
+
+    cols = [
+        solve_ivp(rhs, (0.0, 2 * math.pi), e, rtol=1e-11, atol=1e-13).y[:, -1] for e in np.eye(2)
+    ]
+    return np.linalg.eigvals(np.column_stack(cols))
+
+
+def test_the_multipliers_on_both_sides_of_a_fold_match_an_integrated_monodromy_closely(full):
+    """The 800 V AC lower fold, 1024 sub-intervals: the exponential midpoint rule's error
+    is second order, ≈ 1e-6 here, so each multiplier of a stable and of an unstable point
+    agrees with scipy's to 5e-6 (λ sampled off the midpoints, half a step from Φ, is
+    first order: 3e-5)."""
+    curve = response_curve(full, DC_V, 800.0, 250.45, 250.2, ZETA_D, HBSettings(max_points=6))
+    stable, unstable = curve.points[0], curve.points[-1]
+    assert stable.stable and not unstable.stable
+    for p in (stable, unstable):
+        hb = HarmonicBalance(
+            full, DC_V, 800.0, ZETA_D, HBSettings(floquet_steps=1024), harmonics=p.harmonics
+        )
+        om = 2 * math.pi * p.freq_hz / hb.omega_n
+        (fl,) = hb.floquet(p.coefficients, np.array([om]))
+        want = sorted(_integrated_multipliers(hb, p.coefficients, om), key=lambda z: z.real)
+        got = sorted(fl.mu, key=lambda z: z.real)
+        np.testing.assert_allclose(got, want, rtol=0, atol=5e-6, err_msg=f"{p.freq_hz} Hz")
+
+
+@pytest.mark.parametrize(
+    ("start_hz", "stop_hz"),
+    [(240.0, 240.0), (-1.0, 240.0), (240.0, 0.0), (math.nan, 240.0), (240.0, math.inf)],
+)
+def test_a_meaningless_frequency_range_is_refused_with_its_values(cubic, start_hz, stop_hz):
+    with pytest.raises(hbm.ModelError) as refused:
+        response_curve(cubic, DC_V, AC_V, start_hz, stop_hz, ZETA_D)
+    assert str(refused.value) == (
+        f"frequency range {start_hz!r}..{stop_hz!r} Hz must be two different positive numbers"
+    )
+
+
+@pytest.mark.parametrize("call", ["curve", "at", "peak"])
+def test_no_drive_or_a_drive_that_is_not_a_number_is_refused(cubic, call):
+    run = {
+        "curve": lambda ac: response_curve(cubic, DC_V, ac, 230.0, 250.0, ZETA_D),
+        "at": lambda ac: response_at(cubic, DC_V, ac, [230.0, 250.0], ZETA_D),
+        "peak": lambda ac: find_peak(cubic, DC_V, ac, ZETA_D),
+    }[call]
+    for ac in (math.nan, math.inf, -math.inf):
+        with pytest.raises(hbm.ModelError) as refused:
+            run(ac)
+        assert str(refused.value) == f"AC amplitude {ac!r} V is not a finite number"
+    with pytest.raises(hbm.ModelError) as refused:
+        run(0.0)
+    assert str(refused.value) == (
+        "cubic model: Φ_AC = 0 V: nothing drives a response, so harmonic balance has no peak "
+        "to find (the small-signal frequency is the Φ_AC → 0 limit)"
+    )
+
+
+def test_a_start_that_fails_both_ways_says_why_each_failed(full):
+    """15 kV + 2 kV AC at 0.85 f_n: Newton from the equilibrium leaves the domain, and a
+    path in Φ_AC allowed three steps cannot reach the full drive; the error names the
+    frequency (0.85 × the small-signal f_n), both reasons and the furthest drive reached."""
+    from labrig.models import small_signal
+
+    hb = HarmonicBalance(full, 15000.0, 2000.0, ZETA_D, HBSettings(max_points=3))
+    with pytest.raises(hbm.NoConvergenceError) as failed:
+        hb.initial(0.85)
+    f_hz = 0.85 * small_signal(full, 15000.0).frequency_hz
+    m = re.fullmatch(
+        rf"harmonic balance \(full\): no periodic solution at {f_hz:.4g} Hz, neither from the "
+        r"equilibrium \(the stretch left the model's domain\) nor by continuation in Φ_AC "
+        r"\(the path in Φ_AC did not reach the full drive in 3 steps \(the furthest: "
+        r"([\d.]+) V\)\)",
+        str(failed.value),
+    )
+    assert m and 0.0 < float(m.group(1)) < 2000.0
+    assert hb.drive == 1.0
+
+
+def test_a_curve_whose_start_needs_more_harmonics_than_allowed_is_no_solution(full):
+    """On the 800 V AC large branch at 250 Hz at most 8 harmonics: Newton from rest leaves
+    the domain, the path in Φ_AC gets to a drive below 800 V and cannot go on within the
+    cap, and the error says both (the drive where it stopped being the furthest)."""
+    with pytest.raises(hbm.NoConvergenceError) as failed:
+        response_curve(full, DC_V, 800.0, 250.0, 251.0, ZETA_D, HBSettings(max_harmonics=8))
+    m = re.fullmatch(
+        r"harmonic balance \(full\): no periodic solution at 250 Hz, neither from the "
+        r"equilibrium \(the stretch left the model's domain\) nor by continuation in Φ_AC "
+        r"\(8 harmonics leave a residual of \S+ \(tolerance 1e-06\), at ([\d.]+) V \(the "
+        r"furthest: ([\d.]+) V\)\)",
+        str(failed.value),
+    )
+    assert m and m.group(1) == m.group(2) and 0.0 < float(m.group(1)) < 800.0
+
+
+def test_a_curve_leaving_the_model_s_valid_range_says_so_with_its_stretches(cubic):
+    """The cubic fit holds on [2.08, 5.65]: 1200 V AC swings the film below it (warned,
+    with the curve's own extreme stretches), 800 V AC at 244 Hz stays inside (no warning)."""
+    vlo, vhi = cubic.valid_range()
+    wide = response_curve(cubic, DC_V, 1200.0, 250.0, 251.0, ZETA_D)
+    lo = min(p.min_stretch for p in wide.points)
+    hi = max(p.max_stretch for p in wide.points)
+    assert lo < vlo and hi < vhi
+    assert wide.warnings == (
+        f"cubic model: stretch {lo:.4g}..{hi:.4g} leaves its valid range [{vlo:.4g}, {vhi:.4g}]",
+    )
+    inside = response_curve(cubic, DC_V, 800.0, 244.0, 245.0, ZETA_D)
+    assert min(p.min_stretch for p in inside.points) > vlo and inside.warnings == ()
