@@ -608,3 +608,166 @@ def test_a_curve_leaving_the_model_s_valid_range_says_so_with_its_stretches(cubi
     )
     inside = response_curve(cubic, DC_V, 800.0, 244.0, 245.0, ZETA_D)
     assert min(p.min_stretch for p in inside.points) > vlo and inside.warnings == ()
+
+
+# -- the small pieces, each against its docstring's statement ------------------------------
+
+
+def test_newton_s_convergence_test_is_the_step_or_its_quadratic_prediction():
+    """Converged: the step below `tol`, or (with a previous step, the step below 1e-4) the
+    next step predicted below it, step²/previous < tol; every edge strict."""
+    tol = 1e-10
+    assert hbm._converged(0.9e-10, math.inf, tol)
+    assert not hbm._converged(1e-10, math.inf, tol)  # exactly tol: not below it
+    assert not hbm._converged(5e-8, math.inf, tol)  # a first step proves nothing
+    assert hbm._converged(5e-8, 1e-4, tol)  # 2.5e-15 / 1e-4 = 2.5e-11 < tol
+    # step²/previous exactly the tolerance (powers of two: no rounding): not below it
+    assert not hbm._converged(2.0**-20, 2.0**-10, 2.0**-30)
+    assert hbm._converged(2.0**-20, 2.0**-10 * 1.001, 2.0**-30)
+    assert not hbm._converged(1e-4, 1e6, tol)  # not small yet, whatever the ratio
+    assert hbm._converged(0.99e-4, 1e6, tol)
+
+
+def test_the_wave_s_extremum_is_the_vertex_of_the_parabola_through_three_samples():
+    """A sampled parabola: its vertex exactly, for a maximum and a minimum, at the array's
+    wrap-around too (periodic samples); a flat wave gives the sample itself."""
+    t = np.arange(40.0)
+    for t0 in (10.3, 17.5, 39.2, 0.4):
+        dist = (t - t0 + 20.0) % 40.0 - 20.0  # periodic distance to the vertex
+        assert hbm._extremum(2.0 - 0.01 * dist**2, True) == pytest.approx(2.0, abs=1e-12)
+        assert hbm._extremum(-3.0 + 0.02 * dist**2, False) == pytest.approx(-3.0, abs=1e-12)
+    assert hbm._extremum(np.full(40, 1.5), True) == 1.5
+    assert hbm._extremum(np.full(40, -1.5), False) == -1.5
+
+
+def test_a_trial_point_s_first_guess_is_the_quadratic_through_the_three_nearest():
+    """Solutions on a quadratic in the chord parameter: the guess is that quadratic at s,
+    from the three known solutions nearest s (a far one, off the quadratic, is not used)."""
+
+    def q(s: float) -> np.ndarray:
+        return np.array([1.0 + 2.0 * s - 3.0 * s * s, -s * s, 0.5 * s])
+
+    known = {0.0: q(0.0), 0.3: q(0.3), 0.5: q(0.5), 1.0: q(1.0) + 7.0}
+    for s in (0.1, 0.25, 0.4, 0.45):
+        np.testing.assert_allclose(hbm._interpolated(known, s), q(s), rtol=0, atol=1e-12)
+    near_far = {0.5: q(0.5), 0.8: q(0.8), 1.0: q(1.0), 0.0: q(0.0) + 7.0}
+    np.testing.assert_allclose(hbm._interpolated(near_far, 0.9), q(0.9), rtol=0, atol=1e-12)
+
+
+def test_the_single_precision_factors_solve_a_x_equal_b_not_its_transpose():
+    rng = np.random.default_rng(11)
+    a = rng.standard_normal((7, 7)) + 7.0 * np.eye(7)
+    a[0, 6] = 30.0  # far from symmetric
+    b = rng.standard_normal((7, 2))
+    lu = hbm._factor(a)
+    x = hbm._back(lu, b)
+    assert x.dtype == np.float64 and x.shape == (7, 2)
+    np.testing.assert_allclose(a @ x, b, atol=1e-5)
+    np.testing.assert_allclose(a @ hbm._back(lu, b[:, 0]), b[:, 0], atol=1e-5)
+    np.testing.assert_allclose(hbm._solve(a, b[:, 1]), np.linalg.solve(a, b[:, 1]), rtol=1e-12)
+    singular = a.copy()
+    singular[3] = 0.0
+    with pytest.raises(hbm._Failed, match=r"^singular Jacobian$"):
+        hbm._factor(singular)
+    with pytest.raises(hbm._Failed, match=r"^singular Jacobian$"):
+        hbm._solve(singular, b[:, 0])
+    with pytest.raises(hbm._Failed, match=r"^non-finite Newton step$"):
+        hbm._back(lu, np.full(7, np.inf))
+    with pytest.raises(hbm._Failed, match=r"^non-finite Newton step$"):
+        hbm._solve(np.diag([1.0, 1e-320]), np.array([1.0, 1e10]))
+
+
+def test_a_tangent_is_normalised_and_points_along_the_previous_one():
+    t = np.array([3.0, -4.0, 0.0])
+    np.testing.assert_allclose(hbm._oriented(t, np.array([1.0, 0.0, 0.0])), [0.6, -0.8, 0.0])
+    np.testing.assert_allclose(hbm._oriented(t, np.array([-1.0, 0.0, 0.0])), [-0.6, 0.8, 0.0])
+    # at right angles to the previous one it is kept as it is
+    np.testing.assert_allclose(hbm._oriented(t, np.array([0.0, 0.0, 1.0])), [0.6, -0.8, 0.0])
+
+
+def test_synthesis_projection_and_derivatives_are_the_fourier_series(cubic):
+    """λ(τ) = a0 + Σ a_k cos kτ + b_k sin kτ summed here: `synth` at any sample count,
+    `project` back to the coefficients, `deriv1`/`deriv2` the series' derivatives, `fit`
+    padding with zeros and truncating, the drive Φ = Φ_DC + d Φ_AC sin τ on the grid."""
+    hb = HarmonicBalance(cubic, DC_V, AC_V, ZETA_D, harmonics=5)
+    rng = np.random.default_rng(5)
+    x = rng.standard_normal(hb.n)
+    k = np.arange(1, 6)[:, None]
+    for m in (hb.N, 100, 256):
+        tau = 2 * math.pi * np.arange(m) / m
+        c, s = np.cos(k * tau), np.sin(k * tau)
+        a, b = x[1::2, None], x[2::2, None]
+        lam = x[0] + (a * c + b * s).sum(axis=0)
+        np.testing.assert_allclose(hb.synth(x, m), lam, atol=1e-12)
+    tau = hb.tau
+    np.testing.assert_allclose(tau, 2 * math.pi * np.arange(hb.N) / hb.N, atol=1e-15)
+    c, s = np.cos(k * tau), np.sin(k * tau)
+    a, b = x[1::2, None], x[2::2, None]
+    lam = x[0] + (a * c + b * s).sum(axis=0)
+    np.testing.assert_allclose(hb.project(lam), x, atol=1e-12)
+    d1 = (k * (b * c - a * s)).sum(axis=0)
+    d2 = (-k * k * (a * c + b * s)).sum(axis=0)
+    np.testing.assert_allclose(hb.synth(hb.deriv1(x)), d1, atol=1e-11)
+    np.testing.assert_allclose(hb.synth(hb.deriv2(x)), d2, atol=1e-10)
+    np.testing.assert_array_equal(hb.fit(x[:5]), np.concatenate([x[:5], np.zeros(6)]))
+    np.testing.assert_array_equal(hb.fit(np.arange(15.0)), np.arange(11.0))
+    hb.drive = 0.4
+    np.testing.assert_allclose(hb.phi, DC_V + 0.4 * AC_V * np.sin(tau), atol=1e-9)
+
+
+def test_a_point_reports_its_harmonics_mean_and_state_at_phase_zero(cubic):
+    """A solution's point: |harmonic| at f and at 2f, the mean a0, ½(max − min) of λ, and
+    its state at ωt = 0, λ(0) = a0 + Σ a_k and dλ/dt(0) = ω Σ k b_k; with one harmonic
+    there is no 2f."""
+    for h in (1, 6):
+        hb, x = _solution(cubic, 0.95, harmonics=h)
+        assert hb.h == h
+        p = hb.point(np.concatenate([x, [0.95]]))
+        assert p.harmonic_f == pytest.approx(math.hypot(x[1], x[2]), rel=1e-12)
+        assert p.harmonic_2f == (pytest.approx(math.hypot(x[3], x[4]), rel=1e-12) if h > 1 else 0.0)
+        assert p.mean_stretch == x[0] and p.harmonics == h
+        wave = hb.synth(x, 1 << 16)
+        assert p.max_stretch == pytest.approx(wave.max(), abs=1e-9)
+        assert p.min_stretch == pytest.approx(wave.min(), abs=1e-9)
+        assert p.amplitude == pytest.approx(0.5 * (wave.max() - wave.min()), abs=1e-9)
+        assert p.freq_hz == pytest.approx(0.95 * hb.omega_n / (2 * math.pi), rel=1e-12)
+        assert p.residual == pytest.approx(hb.estimate(x, 0.95), rel=1e-12)
+        k = np.arange(1, h + 1)
+        lam0, rate0 = p.state_at_phase_zero()
+        assert lam0 == pytest.approx(x[0] + x[1::2].sum(), rel=1e-12)
+        assert rate0 == pytest.approx(0.95 * hb.omega_n * (k * x[2::2]).sum(), rel=1e-12)
+
+
+def test_past_the_peak_means_above_it_in_frequency_and_below_half_its_amplitude():
+    assert hbm._beyond([0.1, 1.0, 0.49], [1.0, 2.0, 3.0])
+    assert not hbm._beyond([0.1, 1.0, 0.5], [1.0, 2.0, 3.0])  # exactly half: not below
+    assert not hbm._beyond([0.1, 1.0, 0.4], [1.0, 2.0, 1.5])  # back below the peak's f
+    assert not hbm._beyond([0.1, 0.4, 1.0], [1.0, 2.0, 3.0])  # the maximum is the last
+    assert not hbm._beyond([0.1, 1.0, 0.4], [1.0, 2.0, 2.0])  # not above it
+
+
+def test_a_failed_curve_s_error_says_where_it_got(cubic):
+    """`_raise_for`: a stretch-limit curve is a StretchLimitError, any other failure a
+    NoConvergenceError; both name the drive and the curve's message, and with f_n the
+    largest amplitude (where, in f_n), the curve's end and its largest stretch."""
+    pts = [_point(240.0, 0.2, 3.8), _point(480.0, 0.9, 4.4), _point(600.0, 0.5, 4.1)]
+    curve = _curve_of(cubic, pts, "stretch-limit", "continuation stopped at 600 Hz: x")
+    with pytest.raises(StretchLimitError) as caught:
+        hbm._raise_for(curve, 240.0)
+    assert str(caught.value) == (
+        f"harmonic balance ({cubic.name}) at 20000 V DC, 1000 V AC: the response reaches the "
+        "stretch limit; continuation stopped at 600 Hz: x; largest amplitude 0.9 at 480 Hz "
+        "(at 2 f_n); the curve ends at 600 Hz (2.5 f_n) with stretch up to 4.4"
+    )
+    climbing = _curve_of(cubic, pts[:2], "no-convergence", "stopped after 2 points")
+    with pytest.raises(hbm.NoConvergenceError) as caught:
+        hbm._raise_for(climbing, 240.0)
+    assert str(caught.value) == (
+        f"harmonic balance ({cubic.name}) at 20000 V DC, 1000 V AC: stopped after 2 points; "
+        "largest amplitude 0.9 at 480 Hz (at the curve's end, still climbing); the curve ends "
+        "at 480 Hz (2 f_n) with stretch up to 4.4"
+    )
+    with pytest.raises(hbm.NoConvergenceError) as caught:
+        hbm._raise_for(climbing)
+    assert str(caught.value).endswith("1000 V AC: stopped after 2 points")
+    assert hbm._so_far(_curve_of(cubic, []), 240.0) == "no solution on the curve"
