@@ -470,6 +470,7 @@ def test_each_requested_frequency_is_solved_there_and_is_the_linear_frf(which, r
     freqs = [lo, 231.7, inner, 241.3, 250.05, hi]
     again, samples = response_at(model, DC_V, 1.0, freqs[::-1], 0.05)
     assert [p.freq_hz for p in again.points] == [p.freq_hz for p in curve.points]
+    assert again.bifurcations == () and again.warnings == () and again.status == "ok"
     hb = HarmonicBalance(model, DC_V, 1.0, 0.05)
     eq = equilibrium(model, DC_V)
     assert [s.freq_hz for s in samples] == freqs
@@ -771,3 +772,28 @@ def test_a_failed_curve_s_error_says_where_it_got(cubic):
         hbm._raise_for(climbing)
     assert str(caught.value).endswith("1000 V AC: stopped after 2 points")
     assert hbm._so_far(_curve_of(cubic, []), 240.0) == "no solution on the curve"
+
+
+def test_a_period_doubling_lies_midway_between_its_nodes_and_is_warned_of(cubic):
+    """1000 V AC at ζ_d = 0.002 across the parametric tongue at 2 f_n (the damped Mathieu
+    instability, test_hb_period_doubling.py): two period doublings, each left at the
+    midpoint of the nodes around its stability change (only folds are refined), centred on
+    2 f_n, and the one warning that the f/2 response is not followed."""
+    from labrig.models import small_signal
+
+    f_n = small_signal(cubic, DC_V).frequency_hz
+    curve = response_curve(cubic, DC_V, 1000.0, 2 * f_n - 5.0, 2 * f_n + 5.0, 0.002)
+    pts = curve.points
+    changes = [q for q in range(len(pts) - 1) if pts[q].stable != pts[q + 1].stable]
+    assert [b.kind for b in curve.bifurcations] == ["period-doubling"] * 2 and len(changes) == 2
+    for b, q in zip(curve.bifurcations, changes, strict=True):
+        assert b.freq_hz == pytest.approx(0.5 * (pts[q].freq_hz + pts[q + 1].freq_hz), rel=1e-12)
+        assert b.amplitude == pytest.approx(
+            0.5 * (pts[q].amplitude + pts[q + 1].amplitude), rel=1e-12
+        )
+    centre = 0.5 * sum(b.freq_hz for b in curve.bifurcations)
+    assert centre == pytest.approx(2 * f_n, rel=2e-3)
+    assert curve.warnings == (
+        "period doubling: beyond it the steady response has an f/2 component that a period-1 "
+        "harmonic balance does not follow",
+    )
