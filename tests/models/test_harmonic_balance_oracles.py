@@ -19,10 +19,12 @@ from __future__ import annotations
 
 import math
 import re
+import warnings
 from dataclasses import replace
 
 import numpy as np
 import pytest
+from scipy.optimize import OptimizeWarning
 
 import labrig.models.harmonic_balance as hbm
 from labrig.models import StretchLimitError, load_actuator, published_cubic
@@ -99,8 +101,8 @@ def test_a_shrink_that_cannot_be_solved_leaves_the_point_and_its_size(cubic):
 
 def test_a_peak_node_that_sits_on_the_maximum_is_returned_not_refused(cubic):
     """The curve's node i replaced by the solution at the refined peak itself: the search
-    finds the same maximum (to `peak_xtol`), at most a rounding's worth below the node, and
-    returns it instead of calling it a miss."""
+    finds the same maximum (to `peak_xtol`, an option scipy takes without a warning), at
+    most a rounding's worth below the node, and returns it instead of calling it a miss."""
     peak = find_peak(cubic, DC_V, AC_V, ZETA_D)
     pts = peak.curve.points
     i = int(np.argmax([p.amplitude for p in pts]))
@@ -109,7 +111,9 @@ def test_a_peak_node_that_sits_on_the_maximum_is_returned_not_refused(cubic):
     assert on_top.amplitude >= pts[i].amplitude
     curve = replace(peak.curve, points=(*pts[:i], on_top, *pts[i + 1 :]))
     hb = HarmonicBalance(cubic, DC_V, AC_V, ZETA_D)
-    freq, amplitude, mean = hbm._refine_peak(hb, curve, i)
+    with warnings.catch_warnings():  # scipy warns of an option it does not know
+        warnings.simplefilter("error", OptimizeWarning)
+        freq, amplitude, mean = hbm._refine_peak(hb, curve, i)
     assert amplitude >= on_top.amplitude * (1.0 - hbm.BELOW_NODE_RTOL)
     assert freq == pytest.approx(on_top.freq_hz, abs=1e-3)
     assert mean == pytest.approx(on_top.mean_stretch, abs=1e-6)
