@@ -563,24 +563,33 @@ def test_no_drive_or_a_drive_that_is_not_a_number_is_refused(cubic, call):
     )
 
 
-def test_a_start_that_fails_both_ways_says_why_each_failed(full):
-    """15 kV + 2 kV AC at 0.85 f_n: Newton from the equilibrium leaves the domain, and a
-    path in Φ_AC allowed three steps cannot reach the full drive; the error names the
-    frequency (0.85 × the small-signal f_n), both reasons and the furthest drive reached."""
+@pytest.mark.parametrize(
+    ("settings", "first", "steps"),
+    [
+        (HBSettings(max_points=3), "the stretch left the model's domain", 3),
+        (HBSettings(max_iter=1, max_points=5), "Newton did not converge at Ω = 0.85", 5),
+    ],
+)
+def test_a_start_that_fails_both_ways_says_why_each_failed(full, settings, first, steps):
+    """15 kV + 2 kV AC at 0.85 f_n: Newton from the equilibrium leaves the domain (or, one
+    iteration allowed, does not converge), and a path in Φ_AC allowed a few steps cannot
+    reach the full drive; the error names the frequency (0.85 × the small-signal f_n), both
+    reasons and the furthest drive reached (none with one Newton iteration per step)."""
     from labrig.models import small_signal
 
-    hb = HarmonicBalance(full, 15000.0, 2000.0, ZETA_D, HBSettings(max_points=3))
+    hb = HarmonicBalance(full, 15000.0, 2000.0, ZETA_D, settings)
     with pytest.raises(hbm.NoConvergenceError) as failed:
         hb.initial(0.85)
     f_hz = 0.85 * small_signal(full, 15000.0).frequency_hz
     m = re.fullmatch(
         rf"harmonic balance \(full\): no periodic solution at {f_hz:.4g} Hz, neither from the "
-        r"equilibrium \(the stretch left the model's domain\) nor by continuation in Φ_AC "
-        r"\(the path in Φ_AC did not reach the full drive in 3 steps \(the furthest: "
+        rf"equilibrium \({re.escape(first)}\) nor by continuation in Φ_AC "
+        rf"\(the path in Φ_AC did not reach the full drive in {steps} steps \(the furthest: "
         r"([\d.]+) V\)\)",
         str(failed.value),
     )
-    assert m and 0.0 < float(m.group(1)) < 2000.0
+    assert m and 0.0 <= float(m.group(1)) < 2000.0
+    assert (float(m.group(1)) == 0.0) == (settings.max_iter == 1)
     assert hb.drive == 1.0
 
 
@@ -801,3 +810,46 @@ def test_a_period_doubling_lies_midway_between_its_nodes_and_is_warned_of(cubic)
         "period doubling: beyond it the steady response has an f/2 component that a period-1 "
         "harmonic balance does not follow",
     )
+
+
+def test_the_discretised_problem_is_set_up_at_the_drive_s_equilibrium(cubic):
+    """ω_n and the dashpot state are the start's (the small-signal model's ω_n at Φ_DC), the
+    residual scaled by 1/ω_n², the full drive applied, H the settings' (or the one asked);
+    a negative damping ratio is refused."""
+    from labrig.models import small_signal
+
+    hb = HarmonicBalance(cubic, 2150, 150, 0.05)
+    start = hbm.start_state(cubic, 2150.0)
+    assert (hb.dc_V, hb.ac_V, hb.damping, hb.drive) == (2150.0, 150.0, 0.05, 1.0)
+    assert isinstance(hb.dc_V, float) and isinstance(hb.ac_V, float)
+    assert hb.omega_n == start.omega_n_rad_s and hb.zeta == start.zeta
+    assert hb.omega_n == pytest.approx(
+        2 * math.pi * small_signal(cubic, 2150.0).frequency_hz, rel=1e-9
+    )
+    assert hb.scale == pytest.approx(hb.omega_n**-2, rel=1e-15)
+    assert hb.settings == HBSettings() and hb.h == 8 and hb.n == 17 and hb.N == 128
+    settings = HBSettings(harmonics=5)
+    assert HarmonicBalance(cubic, 2150.0, 150.0, 0.05, settings).h == 5
+    assert HarmonicBalance(cubic, 2150.0, 150.0, 0.05, settings, harmonics=11).h == 11
+    with pytest.raises(hbm.ModelError, match=r"damping ratio -0.01 must be a finite number >= 0"):
+        HarmonicBalance(cubic, 2150.0, 150.0, -0.01)
+
+
+def test_points_of_mixed_sizes_keep_their_order_and_own_multipliers(cubic):
+    """Nodes at 6 and 9 harmonics given together: each point is the one it would be alone
+    (its size, its Floquet pair), in the order given, and the object keeps its size."""
+    hb6, x6 = _solution(cubic, 0.95, harmonics=6)
+    hb9, x9 = _solution(cubic, 1.02, harmonics=9)
+    alone = [hb6.point(np.concatenate([x6, [0.95]])), hb9.point(np.concatenate([x9, [1.02]]))]
+    hb = HarmonicBalance(cubic, DC_V, AC_V, ZETA_D, harmonics=7)
+    nodes = []
+    for h, y in ((9, np.concatenate([x9, [1.02]])), (6, np.concatenate([x6, [0.95]]))):
+        hb.resize(h)
+        nodes.append(hb.node(y))
+    hb.resize(7)
+    together = hb.points(nodes)
+    assert hb.h == 7 and hb.n == 15
+    for got, want in zip(together, alone[::-1], strict=True):
+        assert got.harmonics == want.harmonics and got.freq_hz == want.freq_hz
+        np.testing.assert_allclose(got.floquet.mu, want.floquet.mu, rtol=1e-12, atol=1e-14)
+        np.testing.assert_array_equal(got.coefficients, want.coefficients)
