@@ -279,16 +279,21 @@ def test_the_error_estimate_is_the_time_domain_residual_relative_to_the_amplitud
 
 
 class _ScriptedIterations:
-    """`correct` as it is, reporting a scripted number of Newton iterations, and recording
-    each call's predicted point and tangent and the solution it returned."""
+    """`correct` as it is, reporting a scripted number of Newton iterations (None: a failed
+    correction instead, `_Failed`, of the domain or not), and recording each call's
+    predicted point and tangent and the solution it returned (None for a failure)."""
 
-    def __init__(self, hb: HarmonicBalance, script: list[int]) -> None:
-        self.real, self.script, self.calls = hb.correct, script, []
+    def __init__(self, hb: HarmonicBalance, script: list, domain: bool = False) -> None:
+        self.real, self.script, self.calls, self.domain = hb.correct, script, [], domain
 
     def __call__(self, y_pred, tangent, system=None):
+        entry = self.script[len(self.calls) % len(self.script)]
+        if entry is None:
+            self.calls.append((y_pred.copy(), tangent.copy(), None))
+            raise hbm._Failed("scripted failure", self.domain)
         y, _, t = self.real(y_pred, tangent, system)
         self.calls.append((y_pred.copy(), tangent.copy(), y.copy()))
-        return y, self.script[(len(self.calls) - 1) % len(self.script)], t
+        return y, entry, t
 
 
 def _factor(iterations: int) -> float:
@@ -853,3 +858,117 @@ def test_points_of_mixed_sizes_keep_their_order_and_own_multipliers(cubic):
         assert got.harmonics == want.harmonics and got.freq_hz == want.freq_hz
         np.testing.assert_allclose(got.floquet.mu, want.floquet.mu, rtol=1e-12, atol=1e-14)
         np.testing.assert_array_equal(got.coefficients, want.coefficients)
+
+
+def _steps_taken(spy: _ScriptedIterations, start: np.ndarray) -> list[float]:
+    """Each call's arclength step: its prediction from the last solution, along its tangent."""
+    steps, base = [], start
+    for y_pred, t, y in spy.calls:
+        steps.append(float(t @ (y_pred - base)))
+        base = base if y is None else y
+    return steps
+
+
+def _documented_steps(script: list, n: int, step: float, step_max: float) -> list[float]:
+    """The steps the documented control takes: after a success the last step times its
+    factor (capped at step_max), after a failure half the failed step."""
+    out, ds = [], step
+    for i in range(n):
+        out.append(ds)
+        entry = script[i % len(script)]
+        ds = ds / 2.0 if entry is None else min(step_max, ds * _factor(entry))
+    return out
+
+
+FAILING = [None, None, 3, 3, 3, 4, 3, 2, 7, 6, None, 3, 3, 3]
+
+
+def test_a_failed_step_is_retried_at_half_its_length_in_both_continuations(cubic):
+    """1 V AC, no resizes, no cap from max_dfreq: a failed correction halves the step and
+    retries from the same solution; successes follow the iteration rule."""
+    settings = HBSettings(max_dfreq=10.0, step=0.002, step_max=0.004, shrink=False)
+    hb = HarmonicBalance(cubic, DC_V, 1.0, ZETA_D, settings)
+    hb.correct = spy = _ScriptedIterations(hb, FAILING)
+    to_hz = hb.omega_n / (2.0 * math.pi)
+    curve = hbm._continue(hb, 0.9 * to_hz, 0.95 * to_hz)
+    assert curve.status == "ok" and len(spy.calls) > len(FAILING)
+    start = np.concatenate([curve.points[0].coefficients, [0.9]])
+    got = _steps_taken(spy, start)
+    want = _documented_steps(FAILING, len(got), 0.002, 0.004)
+    np.testing.assert_allclose(got, want, rtol=1e-6)
+    # the drive's path, at a small drive (its cap 0.25/|t_d| never binds)
+    hb = HarmonicBalance(cubic, DC_V, 1.0, ZETA_D, replace(settings, step_max=0.05))
+    hb.correct = spy = _ScriptedIterations(hb, FAILING)
+    x0 = np.zeros(hb.n)
+    x0[0] = hb.start.stretch
+    hb._raise_drive(0.9, x0)
+    got = _steps_taken(spy, np.concatenate([x0, [0.0]]))
+    np.testing.assert_allclose(got, _documented_steps(FAILING, len(got), 0.002, 0.05), rtol=1e-6)
+
+
+@pytest.mark.parametrize("domain", [False, True])
+def test_a_continuation_gives_up_once_the_halved_step_is_below_step_min(cubic, domain):
+    """Every correction failing from a step of 2^-9 with step_min 2^-10: the halved step
+    2^-10 is not below step_min and is tried; the next, 2^-11, is, and the curve stops with
+    the failure's status (the stretch limit for a failure of the domain) and message; the
+    drive's path raises it with where it was and the furthest drive (0 V)."""
+    settings = HBSettings(step=2.0**-9, step_min=2.0**-10)
+    hb = HarmonicBalance(cubic, DC_V, 1.0, ZETA_D, settings)
+    hb.correct = spy = _ScriptedIterations(hb, [None], domain)
+    to_hz = hb.omega_n / (2.0 * math.pi)
+    curve = hbm._continue(hb, 0.9 * to_hz, 0.95 * to_hz)
+    assert len(spy.calls) == 2 and len(curve.points) == 1
+    assert curve.status == ("stretch-limit" if domain else "no-convergence")
+    assert curve.message == (
+        f"continuation stopped at {0.9 * to_hz:.5g} Hz: scripted failure (step below 0.000976562)"
+    )
+    hb = HarmonicBalance(cubic, DC_V, 1.0, ZETA_D, settings)
+    hb.correct = spy = _ScriptedIterations(hb, [None], domain)
+    x0 = np.zeros(hb.n)
+    x0[0] = hb.start.stretch
+    with pytest.raises(hbm._Failed) as failed:
+        hb._raise_drive(0.9, x0)
+    assert len(spy.calls) == 2
+    assert str(failed.value) == "scripted failure, at 0 V (the furthest: 0 V)"
+    assert failed.value.domain is domain
+
+
+def test_a_fold_at_the_curve_s_last_node_is_left_at_the_midpoint(full):
+    """The curve of the refined-fold test stopped one node earlier, at the turning node
+    itself: nothing past the turn brackets the fold, so it stays the midpoint of the nodes
+    around the stability change."""
+    curve = response_curve(full, DC_V, 800.0, 250.45, 250.2, ZETA_D, HBSettings(max_points=5))
+    f = [p.freq_hz for p in curve.points]
+    assert int(np.argmin(f)) == len(f) - 1
+    (fold,) = curve.bifurcations
+    a, b = curve.points[-2], curve.points[-1]
+    assert a.stable and not b.stable and fold.kind == "fold"
+    assert fold.freq_hz == pytest.approx(0.5 * (a.freq_hz + b.freq_hz), rel=1e-12)
+    assert fold.amplitude == pytest.approx(0.5 * (a.amplitude + b.amplitude), rel=1e-12)
+
+
+def test_a_requested_frequency_whose_solve_fails_falls_back_to_a_node_there(cubic, monkeypatch):
+    """Every solve at a requested frequency failing (the point's measures raise): a
+    frequency within 1e-9 of a node (on either side of it) gets that node, one between
+    nodes gets no point, status "no-convergence" and the reason, the curve being fine."""
+    curve, _ = response_at(cubic, DC_V, 1.0, [225.0, 255.0], 0.05)
+    nodes = curve.points
+    k = len(nodes) // 2
+
+    def fails(self, y):
+        raise hbm._Failed("scripted failure")
+
+    monkeypatch.setattr(HarmonicBalance, "point", fails)
+    between = 0.5 * (nodes[k].freq_hz + nodes[k + 1].freq_hz)
+    freqs = [225.0, nodes[k].freq_hz * (1 + 5e-10), between, nodes[-1].freq_hz]
+    again, samples = response_at(cubic, DC_V, 1.0, freqs, 0.05)
+    assert again.status == "ok" and len(again.points) == len(nodes)
+    first, on_node, off, last = samples
+    assert [p.freq_hz for p in first.points] == [nodes[0].freq_hz]
+    assert [p.freq_hz for p in on_node.points] == [nodes[k].freq_hz]
+    assert [p.freq_hz for p in last.points] == [nodes[-1].freq_hz]
+    assert (off.points, off.status, off.message) == (
+        (),
+        "no-convergence",
+        "no solution found at this frequency",
+    )
