@@ -359,21 +359,24 @@ def test_the_drive_continuation_s_step_follows_the_newton_iterations_and_its_cap
     assert capped >= 1 and abs(spy.calls[-1][1][-1]) < 0.999  # the cap bound, off-axis
 
 
-def test_a_curve_that_needs_more_harmonics_than_allowed_stops_and_says_so(full):
-    """At most 8 harmonics up the 800 V AC curve's large branch: the error estimate rises
-    past the tolerance on the way (the default curve grows H there), the curve stops with
-    status "no-convergence" and says how many harmonics left what residual; every point it
-    kept meets the tolerance."""
-    settings = HBSettings(harmonics=8, max_harmonics=8)
+@pytest.mark.parametrize("cap", [8, 10])
+def test_a_curve_that_needs_more_harmonics_than_allowed_stops_and_says_so(full, cap):
+    """At most 8 (or 10) harmonics up the 800 V AC curve's large branch: the error estimate
+    rises past the tolerance on the way (the default curve grows H there), the curve stops
+    with status "no-convergence" and says how many harmonics left what residual; every
+    point it kept meets the tolerance. (With 10 a step first grows H from 8, then fails:
+    the curve goes on from its last node at that node's size.)"""
+    settings = HBSettings(harmonics=8, max_harmonics=cap)
     curve = response_curve(full, DC_V, 800.0, 238.0, 250.0, ZETA_D, settings)
     assert curve.status == "no-convergence"
     assert re.fullmatch(
-        r"continuation stopped at [\d.]+ Hz: 8 harmonics leave a residual of "
+        rf"continuation stopped at [\d.]+ Hz: {cap} harmonics leave a residual of "
         r"\S+ \(tolerance 1e-06\) \(step below 1e-07\)",
         curve.message,
     )
-    assert curve.points[-1].freq_hz < 245.0
-    assert all(p.harmonics == 8 and p.residual <= 1e-6 for p in curve.points)
+    assert curve.points[-1].freq_hz < 250.0
+    assert all(p.harmonics <= cap and p.residual <= 1e-6 for p in curve.points)
+    assert {p.harmonics for p in curve.points} == ({8} if cap == 8 else {8, 10})
 
 
 def test_an_unrefined_fold_lies_midway_between_its_two_nodes(full):
@@ -598,20 +601,24 @@ def test_a_start_that_fails_both_ways_says_why_each_failed(full, settings, first
     assert hb.drive == 1.0
 
 
-def test_a_curve_whose_start_needs_more_harmonics_than_allowed_is_no_solution(full):
-    """On the 800 V AC large branch at 250 Hz at most 8 harmonics: Newton from rest leaves
-    the domain, the path in Φ_AC gets to a drive below 800 V and cannot go on within the
-    cap, and the error says both (the drive where it stopped being the furthest)."""
+@pytest.mark.parametrize("cap", [8, 10])
+def test_a_curve_whose_start_needs_more_harmonics_than_allowed_is_no_solution(full, cap):
+    """On the 800 V AC large branch at 250 Hz at most 8 (or 10) harmonics: Newton from rest
+    leaves the domain, the path in Φ_AC gets to a drive below 800 V and cannot go on within
+    the cap, and the error says both (with 8 the drive where it stopped is the furthest; with
+    10, where a step that grew H and then failed went back to its last point's size, the
+    path had turned back a little)."""
     with pytest.raises(hbm.NoConvergenceError) as failed:
-        response_curve(full, DC_V, 800.0, 250.0, 251.0, ZETA_D, HBSettings(max_harmonics=8))
+        response_curve(full, DC_V, 800.0, 250.0, 251.0, ZETA_D, HBSettings(max_harmonics=cap))
     m = re.fullmatch(
         r"harmonic balance \(full\): no periodic solution at 250 Hz, neither from the "
         r"equilibrium \(the stretch left the model's domain\) nor by continuation in Φ_AC "
-        r"\(8 harmonics leave a residual of \S+ \(tolerance 1e-06\), at ([\d.]+) V \(the "
+        rf"\({cap} harmonics leave a residual of \S+ \(tolerance 1e-06\), at ([\d.]+) V \(the "
         r"furthest: ([\d.]+) V\)\)",
         str(failed.value),
     )
-    assert m and m.group(1) == m.group(2) and 0.0 < float(m.group(1)) < 800.0
+    assert m and 0.0 < float(m.group(1)) <= float(m.group(2)) < 800.0
+    assert (m.group(1) == m.group(2)) == (cap == 8)  # with 10 the path had turned back a bit
 
 
 def test_a_curve_leaving_the_model_s_valid_range_says_so_with_its_stretches(cubic):
@@ -972,3 +979,32 @@ def test_a_requested_frequency_whose_solve_fails_falls_back_to_a_node_there(cubi
         "no-convergence",
         "no solution found at this frequency",
     )
+
+
+def test_a_model_offering_only_the_protocol_gets_the_analytic_jacobian_too():
+    """The Jacobian from `accel` and `daccel` evaluated apart (no one-pass shortcut) at a
+    crept dashpot state against central differences of the residual: ∂g/∂λ at the
+    start's own ζ and drive."""
+    from labrig.models import FullModel
+    from labrig.models.creep import zeta_after
+
+    from .test_hb_start import _ProtocolOnly
+
+    full = FullModel(load_actuator())
+    crept = float(zeta_after(full, 3500.0, 60.0)[0])
+    model = _ProtocolOnly(full)
+    start = hbm.start_state(model, 2000.0, zeta=crept)
+    hb = HarmonicBalance(model, 2000.0, 600.0, ZETA_D, start=start, harmonics=6)
+    rng = np.random.default_rng(2)
+    x = np.zeros(hb.n)
+    x[0] = start.stretch
+    x[1:] = 0.05 * rng.standard_normal(hb.n - 1)
+    om = 0.93
+    _, big = hb.bordered(x, om, np.zeros(hb.n + 1))
+    jx = np.empty((hb.n, hb.n))
+    for j in range(hb.n):
+        up, down = x.copy(), x.copy()
+        up[j] += 1e-6
+        down[j] -= 1e-6
+        jx[:, j] = (hb.residual(up, om) - hb.residual(down, om)) / 2e-6
+    assert np.abs(big[: hb.n, : hb.n] - jx).max() < 1e-6 * np.abs(jx).max()
