@@ -1008,3 +1008,62 @@ def test_a_model_offering_only_the_protocol_gets_the_analytic_jacobian_too():
         down[j] -= 1e-6
         jx[:, j] = (hb.residual(up, om) - hb.residual(down, om)) / 2e-6
     assert np.abs(big[: hb.n, : hb.n] - jx).max() < 1e-6 * np.abs(jx).max()
+
+
+def test_a_range_starting_below_one_hertz_is_a_range(cubic):
+    """Any positive start is allowed: 0.5 Hz (the quasi-static response) is followed."""
+    curve = response_curve(cubic, DC_V, AC_V, 0.5, 300.0, ZETA_D, HBSettings(max_points=2))
+    assert curve.status == "no-convergence" and len(curve.points) == 2
+    assert curve.points[0].freq_hz == pytest.approx(0.5, rel=1e-12)
+
+
+def test_a_peak_search_stopped_early_says_how_far_its_curve_got(cubic):
+    """Five points allowed: the search's curve stops climbing at 0.85 f_n's side of the
+    peak; the error names why, and then the largest amplitude, the curve's end in f_n and
+    its largest stretch."""
+    with pytest.raises(hbm.NoConvergenceError) as failed:
+        find_peak(cubic, DC_V, AC_V, ZETA_D, HBSettings(max_points=5))
+    text = str(failed.value)
+    assert text.startswith(
+        f"harmonic balance ({cubic.name}) at 2150 V DC, 150 V AC: stopped after 5 points; "
+        "largest amplitude "
+    )
+    assert re.search(
+        r"\(at the curve's end, still climbing\); the curve ends at [\d.]+ Hz "
+        r"\(0\.\d+ f_n\) with stretch up to [\d.]+$",
+        text,
+    )
+
+
+class _GrowsThenFails:
+    """`converge_harmonics` as it is, except that on its `at`-th call it grows H by four
+    and then fails (as a solve at the larger size that does not converge would)."""
+
+    def __init__(self, hb: HarmonicBalance, at: int) -> None:
+        self.hb, self.real, self.at, self.count = hb, hb.converge_harmonics, at, 0
+
+    def __call__(self, y):
+        self.count += 1
+        if self.count == self.at:
+            self.hb.resize(self.hb.h + 4)
+            raise hbm._Failed("scripted failure after a resize")
+        return self.real(y)
+
+
+def test_a_step_that_fails_after_growing_h_resumes_at_the_last_node_s_size(cubic):
+    """1 V AC (8 harmonics throughout): the third step grows H, then fails; both
+    continuations go back to the size of their last solution, retry at half the step and
+    reach their end with every point at 8 harmonics."""
+    hb = HarmonicBalance(cubic, DC_V, 1.0, ZETA_D, HBSettings(shrink=False))
+    hb.converge_harmonics = spy = _GrowsThenFails(hb, 3)
+    to_hz = hb.omega_n / (2.0 * math.pi)
+    curve = hbm._continue(hb, 0.9 * to_hz, 0.95 * to_hz)
+    assert spy.count > 3 and curve.status == "ok"
+    assert {p.harmonics for p in curve.points} == {8} and hb.h == 8
+    hb = HarmonicBalance(cubic, DC_V, 1.0, ZETA_D, HBSettings(shrink=False))
+    hb.converge_harmonics = spy = _GrowsThenFails(hb, 3)
+    x0 = np.zeros(hb.n)
+    x0[0] = hb.start.stretch
+    x = hb._raise_drive(0.9, x0)
+    assert spy.count > 3 and hb.h == 8 and x.size == 17
+    assert hb.estimate(x, 0.9) <= hb.settings.residual_tol
