@@ -1067,3 +1067,53 @@ def test_a_step_that_fails_after_growing_h_resumes_at_the_last_node_s_size(cubic
     x = hb._raise_drive(0.9, x0)
     assert spy.count > 3 and hb.h == 8 and x.size == 17
     assert hb.estimate(x, 0.9) <= hb.settings.residual_tol
+
+
+def test_a_search_whose_curve_never_turns_over_names_the_band_in_hertz(cubic, monkeypatch):
+    """The search's curve (replaced by one still climbing at its end) has no peak: the
+    error names the band from 0.6 f_n to `peak_band_max` f_n in hertz and in f_n."""
+    f_n = hbm.start_state(cubic, DC_V).omega_n_rad_s / (2 * math.pi)
+    climbing = _curve_of(
+        cubic, [_point(f * f_n, a, 3.9) for f, a in ((0.85, 0.1), (1.3, 0.2), (1.8, 0.3))]
+    )
+
+    def followed(hb, start_hz, stop_hz, past_peak=False, limit=hbm.SEARCH_LIMITS[1]):
+        return climbing
+
+    monkeypatch.setattr(hbm, "_continue", followed)
+    with pytest.raises(hbm.NoConvergenceError) as refused:
+        find_peak(cubic, DC_V, AC_V, ZETA_D, HBSettings(peak_band_max=2.5))
+    assert str(refused.value).startswith(
+        f"harmonic balance ({cubic.name}): no resonance peak between {0.6 * f_n:.4g} and "
+        f"{2.5 * f_n:.4g} Hz (0.6–2.5 f_n); largest amplitude 0.3 at "
+    )
+
+
+def test_an_undamped_response_is_the_default(cubic):
+    """Damping defaults to 0 (the undamped resonator) for a curve and for requested
+    frequencies: the same points as with 0 given, well below the resonance."""
+    curve, samples = response_at(cubic, DC_V, 1.0, [200.0, 205.0])
+    _, given = response_at(cubic, DC_V, 1.0, [200.0, 205.0], 0.0)
+    assert curve.damping == 0.0
+    for a, b in zip(samples, given, strict=True):
+        assert a.points[0].harmonic_f == pytest.approx(b.points[0].harmonic_f, rel=1e-12)
+    alone = response_curve(cubic, DC_V, 1.0, 200.0, 205.0)
+    assert alone.damping == 0.0 and alone.points[-1].harmonic_f == pytest.approx(
+        response_curve(cubic, DC_V, 1.0, 200.0, 205.0, 0.0).points[-1].harmonic_f, rel=1e-12
+    )
+
+
+def test_a_stretch_outside_the_domain_is_a_failure_of_the_domain(full):
+    """`samples` refuses a waveform leaving the model's stretch domain (or not finite) with
+    a failure marked as the domain's: what a curve reports as the stretch limit."""
+    hb = HarmonicBalance(full, DC_V, AC_V, ZETA_D)
+    low, high = hb.start.limits
+    for a0 in (high + 0.01, low - 0.01, math.nan):
+        x = np.zeros(hb.n)
+        x[0] = a0
+        with pytest.raises(hbm._Failed, match=r"^the stretch left the model's domain$") as failed:
+            hb.samples(x)
+        assert failed.value.domain is True
+    x = np.zeros(hb.n)
+    x[0] = hb.start.stretch
+    np.testing.assert_allclose(hb.samples(x), hb.start.stretch)
