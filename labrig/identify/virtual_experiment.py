@@ -13,10 +13,17 @@ calibration error drawn with the film's seed (`laser_scale_error`, spread
 that the fit's prior on the laser's scale is exercised, not merely assumed. The drawn
 error is part of the plant's truth (`HiddenFilmRun.laser_scale_error`, `[sim]
 laser_scale_error` in the bench file) and, like the film, never read by the fit.
+
+Each session's noise (the laser's, the monitors') is its own draw (`noise_seed`: the film's
+seed and the session's index, the tracking run's in the bench file's `[sim] seed`): with
+the shipped file's `seed = 0` for every film, every seed of the coverage and both sessions
+of a seed had the same noise, and the coverage measured one noise realisation twenty
+times (docs/decisions/0055).
 """
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -36,8 +43,11 @@ from labrig.models import ActuatorParams
 LEVELS_V = (500.0, 1500.0, 2500.0, 3500.0, 4500.0)
 TRACK_AC_V = 100.0  # 150 V at 4.5 kV draws more than the 18 mA current limit
 #: the tracker lowers the AC to keep the vibration below this: a soft film's static
-#: stretch at 4.5 kV plus its resonant vibration would leave the laser's ±10 mm range
-MAX_AMPLITUDE_M = 2.0e-3
+#: stretch at 4.5 kV plus its resonant vibration would leave the laser's ±10 mm range.
+#: 2 mm was too much once the limit held the AC at it (it had lowered the AC to 12-25 V
+#: before): the softest of the coverage's films (seed 112, 7.1 mm static at 4.5 kV) left
+#: the range on the ramp to 4.5 kV, where the vibration overshoots the limit by up to 16 %
+MAX_AMPLITUDE_M = 1.5e-3
 SWEEP_DC_V = 3000.0
 SWEEP_AC_V = 50.0
 #: The relative σ of the virtual laser's drawn calibration error (its mm/V scaling known to
@@ -68,8 +78,20 @@ def laser_scale_error(seed: int, spread: float) -> float:
     return float(np.random.default_rng([seed, 1]).normal(0.0, spread))
 
 
-def hidden_bench(folder: Path, seed: int, sample_rate_Hz: int = 20000, spread: float = 0.05,
-                 laser_calibration: float = 0.0) -> tuple[Path, Path, Path, ActuatorParams]:
+def noise_seed(seed: int, session: int) -> int:
+    """The virtual plant's noise seed (`[sim] seed`) of a hidden film's session (0: the
+    tracking run, 1: the sweep), from its own stream: each film and each session has its
+    own noise, as two sessions on a real bench do."""
+    return int(np.random.default_rng([seed, 2, session]).integers(2**31))
+
+
+def hidden_bench(
+    folder: Path,
+    seed: int,
+    sample_rate_Hz: int = 20000,
+    spread: float = 0.05,
+    laser_calibration: float = 0.0,
+) -> tuple[Path, Path, Path, ActuatorParams]:
     """(bench file, start film, hidden film, its values) written into `folder`; with
     `laser_calibration` > 0 the plant's laser carries `laser_scale_error(seed, …)`."""
     shipped = shipped_config("sim.toml")
@@ -83,8 +105,12 @@ def hidden_bench(folder: Path, seed: int, sample_rate_Hz: int = 20000, spread: f
         ('file = "actuators/li2021.toml"', 'file = "actuators/start.toml"'),
         ("sample_rate_Hz = 20000", f"sample_rate_Hz = {sample_rate_Hz}"),
         ("block_size = 2000", f"block_size = {sample_rate_Hz // 10}"),
-        ("[sim]\n", '[sim]\nactuator = "actuators/hidden.toml"\n'
-         f"laser_scale_error = {laser_scale_error(seed, laser_calibration)!r}\n"),
+        (
+            "[sim]\n",
+            '[sim]\nactuator = "actuators/hidden.toml"\n'
+            f"laser_scale_error = {laser_scale_error(seed, laser_calibration)!r}\n",
+        ),
+        ("seed = 0\n", f"seed = {noise_seed(seed, 0)}\n"),
     ):
         if old not in text:
             raise RuntimeError(f"configs/sim.toml no longer has {old!r}")
@@ -123,7 +149,10 @@ def measure_hidden_film(
         bench.close()
     if t_out.result.exit_status != "success":
         raise RuntimeError(f"hidden film {seed}: tracking run {t_out.result.reason}")
-    bench = open_bench(config)
+    # the sweep's own noise: a second session on the bench, not the tracking run's again
+    assert config.plant is not None  # hidden_bench writes a [sim] table
+    sweep_plant = dataclasses.replace(config.plant, seed=noise_seed(seed, 1))
+    bench = open_bench(dataclasses.replace(config, plant=sweep_plant))
     try:
         sw = SweepSettings(
             dc_V=SWEEP_DC_V, ac_V=SWEEP_AC_V, start_hz=200.0, stop_hz=290.0, points=sweep_points
@@ -134,7 +163,14 @@ def measure_hidden_film(
     if s_out.result.exit_status != "success":
         raise RuntimeError(f"hidden film {seed}: sweep {s_out.result.reason}")
     return HiddenFilmRun(
-        folder, config_path, start, hidden, truth, track, sweep,
-        t_out.duration_s + s_out.result.measurement_s, time.perf_counter() - began,
+        folder,
+        config_path,
+        start,
+        hidden,
+        truth,
+        track,
+        sweep,
+        t_out.duration_s + s_out.result.measurement_s,
+        time.perf_counter() - began,
         laser_scale_error(seed, laser_calibration),
     )
