@@ -3,8 +3,10 @@
 **The response curve** (`curve`): each point's displacement per volt of the measured HV
 at its frequency, X = amplitude·e^{i·phase}/ac_measured, as its in-phase and quadrature
 parts (all the in-phase parts first, then the quadrature parts, each in time order). Its
-σ per part is the point's own `stderr_m` (the lock-in's: the spread of the sub-blocks'
-ratios, so the HV monitor's noise counts) over the measured AC. Common errors: a scale
+σ per part is the sweep's noise model at the point (`pooled_sigma`), fitted to the points'
+own `stderr_m` (the lock-in's: the spread of the sub-blocks' ratios, so the HV monitor's
+noise counts) over the measured AC: one point's own σ, from four sub-blocks, is a variance
+of 6 degrees of freedom, too noisy to weigh the point by. Common errors: a scale
 (the laser's calibration, `LASER_SCALE_SYSTEMATIC`, and the drive's AC as the film has it
 over the HV monitor's reading, `DRIVE_AC_SCALE`) and the laser's delay behind the HV
 monitor (`LASER_DELAY_S`, a rotation e^{−iωτ}, linear in τ about 0).
@@ -13,8 +15,9 @@ monitor (`LASER_DELAY_S`, a rotation e^{−iωτ}, linear in τ about 0).
 I = d(C·V)/dt. At each point the current's and the HV monitor's fundamentals over the
 point's own span (the same lock-in, `labrig.measure.lockin`) give C̃ = I/(iωV): with the
 film vibrating, C̃ = C(λ) + Φ_DC·C′(λ)·λ_f/V_f, the capacitance plus a motional part that
-near resonance is larger than it. σ per part: the spread of the sub-blocks' ratios I/V (the
-lock-in's `transfer_stderr`) over ωV. A point is resolved where |I| is at least
+near resonance is larger than it. σ per part: the sweep's noise model at the point
+(`pooled_sigma`), fitted to the spread of the sub-blocks' ratios I/V (the lock-in's
+`transfer_stderr`) over ωV. A point is resolved where |I| is at least
 `RESOLVED` times that σ; a sweep with no resolved point gives one line instead of a set.
 The current's delay behind the HV monitor (on the virtual bench half a sample: the plant
 differentiates the charge backwards; on a card, its channels' skew and the monitor's
@@ -42,7 +45,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.optimize import least_squares
+from scipy.optimize import least_squares, nnls
 
 from labrig.identify.datasets import (
     LASER_SCALE_SYSTEMATIC,
@@ -179,17 +182,54 @@ def sweep_points(session: Session) -> SweepPoints | None:
         ]
     )
     v = p["ac_measured_V"]
+    x = p["amplitude_m"] * np.exp(1j * p["phase_rad"]) / v
+    samples = np.asarray(p["stop_index"] - p["start_index"], float)
     return SweepPoints(
         t=0.5 * (p["start_index"] + p["stop_index"]) / fs,
         freq=np.asarray(p["frequency_Hz"], float),
         dc=dc,
         phi=phi,
-        x=p["amplitude_m"] * np.exp(1j * p["phase_rad"]) / v,
-        sx=p["stderr_m"] / v,
+        x=x,
+        # the response's noise (the laser's, m/V at the measured AC) and the HV monitor's
+        # (relative)
+        sx=pooled_sigma(
+            p["stderr_m"] / v, np.column_stack([np.ones(x.size), np.abs(x) ** 2]), samples
+        ),
         amp=np.asarray(p["amplitude_m"], float),
         start=np.asarray(p["start_index"], int),
         stop=np.asarray(p["stop_index"], int),
     )
+
+
+def pooled_sigma(own: np.ndarray, components: np.ndarray, samples: np.ndarray) -> np.ndarray:
+    """Each point's σ from the sweep's noise model, σ² = Σ_k θ_k·components[:, k]/samples,
+    θ ≥ 0 at its maximum likelihood given every point's own σ (`own`: the lock-in's four
+    sub-blocks in both parts, a variance of 6 degrees of freedom, σ̂² ~ σ²·χ²₆/6).
+
+    A point's own σ from four sub-blocks is 0.45-1.55 times the truth (95 %); weighing each
+    point by it gives the points whose σ happens to read low a weight several times their
+    due, so the fit's values scatter more than their Fisher σ say (a resonance's width from
+    21 points: 1.2 times, after a fitted noise scale; tests/labrig/identify/
+    test_sweep_curves.py). The noise's sources are few and smooth
+    across a sweep (a sensor's additive noise, a reference's relative noise: `components`,
+    one column each), so they are fitted once from all the points and each point weighed by
+    the model's σ. The likelihood is a gamma regression with an identity link, maximised by
+    iteratively reweighted non-negative least squares (Fisher scoring)."""
+    s2 = np.asarray(own, float) ** 2
+    a = np.asarray(components, float) / np.asarray(samples, float)[:, None]
+    norm = np.maximum(np.median(a, axis=0), 1e-300)
+    a = a / norm
+    v = np.full_like(s2, float(np.mean(s2)))
+    for _ in range(50):
+        theta, _ = nnls(a / v[:, None], s2 / v)
+        new = a @ theta
+        if not np.all(new > 0):
+            return np.sqrt(s2)  # the model cannot describe them: each point's own σ
+        done = float(np.max(np.abs(new / v - 1))) < 1e-6
+        v = new
+        if done:
+            break
+    return np.sqrt(v)
 
 
 def adequate_model(film: Film, history: History, pts: SweepPoints) -> tuple[str | None, str]:
@@ -354,10 +394,16 @@ def _capacitance_set(
         return None, f"not resolved: {int(resolved.sum())} of {resolved.size} points (4 needed)"
     keep = np.flatnonzero(resolved)
     sub = SweepPoints(*(getattr(pts, f)[keep] for f in SweepPoints.__dataclass_fields__))
-    c, sc = got.c[keep], got.sc[keep]
+    c = got.c[keep]
+    # the current monitor's noise (A: over ωV) and the HV monitor's (relative)
+    w = 2 * math.pi * sub.freq
+    sc = pooled_sigma(
+        got.sc[keep],
+        np.column_stack([w**-2.0, np.abs(c) ** 2]),
+        (sub.stop - sub.start).astype(float),
+    )
     found = current_delay(c, sc, sub.x, sub.freq, sub.t)
     tau, s_tau = found.delay_s, found.delay_stderr_s
-    w = 2 * math.pi * sub.freq
     c = c * np.exp(1j * w * tau)
     delay = np.concatenate([w * c.imag, -w * c.real])
     parasitic = np.concatenate([np.ones(keep.size), np.zeros(keep.size)])

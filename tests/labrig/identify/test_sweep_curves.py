@@ -24,6 +24,7 @@ from labrig.identify.sweep_curves import (
     adequate_model,
     current_delay,
     current_points,
+    pooled_sigma,
     sweep_points,
     with_curves,
 )
@@ -182,3 +183,55 @@ def test_an_unresolved_current_is_one_line_and_the_fit_goes_on(
     assert line.startswith("capacitance (noisy-sweep.h5): not resolved: current monitor noise")
     assert "curve (noisy-sweep.h5)" in result["models"]
     assert "capacitance (noisy-sweep.h5)" not in result["models"]
+
+
+def _lorentzian_sweeps(rng: np.random.Generator, sweeps: int):
+    """Sweeps of a resonance whose noise is known: an additive part and a relative part, and
+    each point's own σ drawn as a lock-in of four sub-blocks reads it (σ²·χ²₆/6)."""
+    f = np.linspace(200.0, 290.0, 21)
+    x = 1.0 / (240.0**2 - f**2 + 2j * 0.05 * 240.0 * f)
+    true = np.sqrt(1e-3 * np.abs(x).max() ** 2 + 1e-3 * np.abs(x) ** 2)
+    for _ in range(sweeps):
+        own = true * np.sqrt(rng.chisquare(6, f.size) / 6)
+        noisy = x + true * (rng.normal(size=f.size) + 1j * rng.normal(size=f.size))
+        yield f, x, true, own, noisy
+
+
+def test_the_pooled_sigma_is_the_noise_model_each_points_own_sigma_samples() -> None:
+    rng = np.random.default_rng(5)
+    errors, own_errors = [], []
+    for _, x, true, own, _ in _lorentzian_sweeps(rng, 50):
+        comps = np.column_stack([np.ones(x.size), np.abs(x) ** 2])
+        pooled = pooled_sigma(own, comps, np.full(x.size, 500.0))
+        errors.append(pooled / true - 1)
+        own_errors.append(own / true - 1)
+    # 21 points of 6 degrees of freedom: 126 for two parameters, a few per cent per sweep
+    assert abs(float(np.mean(errors))) < 0.02
+    assert float(np.std(errors)) < 0.1
+    # each point's own σ: 0.45-1.55 of the truth (95 %), a spread of 0.29
+    assert 0.25 < float(np.std(own_errors)) < 0.33
+
+
+def test_weighing_by_the_pooled_sigma_gives_honest_pulls_where_the_own_sigma_does_not() -> None:
+    """A resonance's width (its loss, as the curve fixes ζ_d) fitted by weighted least squares
+    from sweeps of known noise: with each point's own σ the pulls scatter more than the
+    Fisher σ (after the noise scale) say; with the pooled σ they are honest."""
+    rng = np.random.default_rng(9)
+    pulls: dict[str, list[float]] = {"own": [], "pooled": []}
+    for f, x, _, own, noisy in _lorentzian_sweeps(rng, 400):
+        comps = np.column_stack([np.ones(x.size), np.abs(x) ** 2])
+        dx = x * x * (-2j * 240.0 * f)  # ∂x/∂(ζ) at ζ = 0.05 (linear about the truth)
+        for name, sigma in (
+            ("own", own),
+            ("pooled", pooled_sigma(own, comps, np.full(f.size, 1.0))),
+        ):
+            a = np.concatenate([dx.real, dx.imag]) / np.concatenate([sigma, sigma])
+            b = np.concatenate([(noisy - x).real, (noisy - x).imag]) / np.concatenate(
+                [sigma, sigma]
+            )
+            est = float(a @ b / (a @ a))
+            chi2 = float(np.sum((b - a * est) ** 2)) / (b.size - 1)
+            pulls[name].append(est / math.sqrt(chi2 / float(a @ a)))
+    print({k: float(np.std(v)) for k, v in pulls.items()})
+    assert float(np.std(pulls["own"])) > 1.12
+    assert 0.92 < float(np.std(pulls["pooled"])) < 1.08
