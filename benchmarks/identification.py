@@ -11,7 +11,8 @@ Every figure is held to the plant's own film: a seeded draw about the paper's va
   target ≤ 120 s) with its convergence (acceptance, autocorrelation time), the tracker's
   per-row uncertainty and the bins' σ against the Allan deviation of the rows about the
   fitted model, and the fitted noise model.
-- coverage: over 20 seeds of the short experiment (5 kS/s, 15 s holds), per parameter, how
+- coverage: over 20 seeds of the short experiment (5 kS/s, 15 s holds; from seed 100 on, a
+  seed whose measurement fails counted and the next taken), per parameter, how
   often the least squares' 68 % interval (±1σ) and the posterior's (16-84 %) hold the
   truth (target 55-80 % for both) and how often ±2.5σ does. The posterior per seed is
   a chain of a fifth of the default's evaluations (`COVERAGE_POSTERIOR`) on 2 processes.
@@ -38,11 +39,16 @@ from labrig.identify.residuals import predict
 from labrig.identify.session_fit import FitProblem, load_problem
 from labrig.identify.virtual_experiment import HiddenFilmRun, measure_hidden_film
 from labrig.measure.pll import allan_deviation
-from labrig.models import FullModel, small_signal
+from labrig.models import ConfigError, FullModel, small_signal
 
 UNMEASURED_V = (1000.0, 2000.0, 4000.0)
 PLANT_DAMPING = 0.05  # configs/sim.toml's [sim] damping_ratio
-COVERAGE_SEEDS = range(100, 120)
+#: The coverage's seeds: from the first on, until `COVERAGE_COUNT` were measured and fitted
+#: (a seed whose measurement fails, or whose sweep's own fit gives no resonance, is counted
+#: and reported, and the next one taken), at most `COVERAGE_SPARE` more.
+COVERAGE_FIRST_SEED = 100
+COVERAGE_COUNT = 20
+COVERAGE_SPARE = 5
 POSTERIOR = PosteriorSettings(processes=2)
 #: The coverage's chains: a quarter of the default's steps, so that 20 seeds fit the
 #: shared machine's hour; their autocorrelation time is reported beside them. The walkers
@@ -186,7 +192,7 @@ def bench_coverage() -> list[BenchResult]:
 
 
 def coverage(folder: Path, settings: PosteriorSettings = COVERAGE_POSTERIOR) -> list[BenchResult]:
-    """The coverage over `COVERAGE_SEEDS`, measuring each seed into `folder` (a seed whose
+    """The coverage over `COVERAGE_COUNT` seeds, measuring each seed into `folder` (a seed whose
     `run.pkl` is there already is not measured again: the same experiment, kept)."""
     import pickle
 
@@ -195,7 +201,10 @@ def coverage(folder: Path, settings: PosteriorSettings = COVERAGE_POSTERIOR) -> 
     inside_post: dict[str, list[bool]] = {n: [] for n in DEFAULT_FREE}
     seconds, post_seconds, failed, unconverged = [], [], [], []
     tau_ratio: list[float] = []
-    for seed in COVERAGE_SEEDS:
+    fitted: list[int] = []
+    for seed in range(COVERAGE_FIRST_SEED, COVERAGE_FIRST_SEED + COVERAGE_COUNT + COVERAGE_SPARE):
+        if len(fitted) == COVERAGE_COUNT:
+            break
         kept = folder / str(seed) / "run.pkl"
         if kept.exists():
             with open(kept, "rb") as f:
@@ -209,7 +218,12 @@ def coverage(folder: Path, settings: PosteriorSettings = COVERAGE_POSTERIOR) -> 
                 continue
             with open(kept, "wb") as f:
                 pickle.dump(run, f)
-        problem, result = _fit(run)
+        try:
+            problem, result = _fit(run)
+        except ConfigError:  # a session without a quantity the fit reads (the sweep's fit
+            failed.append(seed)  # gave no resonance): a failed measurement
+            continue
+        fitted.append(seed)
         seconds.append(result.seconds)
         truth = Film(run.truth, PLANT_DAMPING)
         for n in DEFAULT_FREE:
@@ -241,8 +255,13 @@ def coverage(folder: Path, settings: PosteriorSettings = COVERAGE_POSTERIOR) -> 
                                "55-80", 0.55 <= post_frac <= 0.80))
         out.append(BenchResult(f"coverage: {n}, least squares, truth within ±2.5σ", 100 * float(
             np.mean(inside_25[n])), "%"))
-    out.append(BenchResult("coverage: seeds whose measurement failed", len(failed), "",
-                           "0", not failed))
+    out.append(BenchResult(f"coverage: seeds fitted (from {COVERAGE_FIRST_SEED} on)",
+                           len(fitted), "", f">= {COVERAGE_COUNT}",
+                           len(fitted) >= COVERAGE_COUNT))
+    out.append(BenchResult("coverage: seeds whose measurement failed (tracking run failed, or "
+                           "the sweep's fit gave no resonance)"
+                           + (f": {', '.join(map(str, failed))}" if failed else ""),
+                           len(failed), "", "0", not failed))
     out.append(BenchResult("coverage: seeds whose (short) chain was < 50 tau or off "
                            "in acceptance", len(unconverged), ""))
     out.append(BenchResult("coverage: kept chain / largest tau, smallest over seeds",
