@@ -262,7 +262,9 @@ def _solve(scaling: Scaling, residuals: Residuals, betas: np.ndarray) -> tuple[o
         physical = np.column_stack(cols) if cols else np.zeros((base.size, 0))
         return np.hstack([physical, exact])
 
-    z0 = np.concatenate([np.zeros(p), betas])
+    # a value that ended at its bound in the last round sits there to rounding, and x = 0
+    # may then be a hair outside it
+    z0 = np.clip(np.concatenate([np.zeros(p), betas]), lo, hi)
     try:
         sol = least_squares(
             fun, z0, jac=jac, bounds=(lo, hi), x_scale=1.0, method="trf",
