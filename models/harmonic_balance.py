@@ -49,7 +49,12 @@ curve, refined between nodes by maximising along the arclength; its search takes
 arclength steps up to `peak_step_max` (0.3, the curve's own 0.05), since the nodes only
 have to bracket the maximum and the folds (docs/decisions/0020), and holds the error
 estimate to `peak_residual_tol` (1e-3, the curve's own 1e-6): the peak's frequency needs
-far fewer harmonics than the waveform (measured: ≤ 0.34 mHz over the map). The search band is
+far fewer harmonics than the waveform (measured: ≤ 0.34 mHz over the map). Its nodes are
+held only to `peak_node_residual_tol` (3e-2); the three around the peak are solved again
+to 1e-3 before the refinement (decision 0057). A curve through a fold stops on the
+unstable branch just past the fold where the peak's branch ends (the top a bench sweeping
+up reaches); a curve without one stops once it has come down to half the peak on a stable
+branch above it. The search band is
 0.6–1.8 f_n; a curve still climbing at its end is followed on up to 3 f_n
 (`HBSettings.peak_band_max`), every solution inside the stretch limits as everywhere, and
 a peak found there says so in a warning. The dashpot is frozen at
@@ -74,7 +79,8 @@ from labrig.models.actuator_bounds import STRETCH_LIMIT_FRACTION
 from labrig.models.dynamics import StartState, beyond_film, check_damping, start_state
 from labrig.models.errors import ModelError, NoConvergenceError, StretchLimitError
 from labrig.models.floquet import Multipliers, multipliers
-from labrig.models.hb_compiled import assemble
+from labrig.models.full import FullModel
+from labrig.models.hb_compiled import assemble, full_accel, full_accel_daccel, full_daccel
 from labrig.models.hb_compiled import monodromy as compiled_monodromy
 from labrig.models.methods import OperatingPoint, register_method
 from labrig.models.protocol import ActuatorModel
@@ -115,6 +121,10 @@ FOLD_XTOL = 1e-3
 #: at the cells needing 100–200 harmonics, the small ones unchanged; 1.15 cost more in
 #: resizes than it saved (decision 0053).
 HARMONIC_FACTOR = 1.25
+#: The peak search's nodes' error-estimate tolerance (`HBSettings.peak_node_residual_tol`),
+#: applied where the peak's own tolerance is at least PEAK_NODE_LOOSE_FROM.
+PEAK_NODE_RESIDUAL_TOL = 3e-2
+PEAK_NODE_LOOSE_FROM = 1e-4
 #: H is lowered (by HARMONIC_FACTOR) only where the truncated solution's estimate is below this
 #: fraction of the tolerance: a margin against growing and shrinking on alternate nodes.
 SHRINK_MARGIN = 0.25
@@ -132,8 +142,8 @@ class HBSettings:
     step: float = 0.02  # initial arclength step (Ω and stretch units)
     step_min: float = 1e-7
     step_max: float = 0.05
-    # Largest arclength step while searching the peak: the search follows the curve well
-    # past its peak and through every fold, and only needs nodes that bracket the maximum
+    # Largest arclength step while searching the peak: the search follows the curve past
+    # its peak and through the folds on the way, and only needs nodes that bracket the maximum
     # and the folds, both refined along the arclength afterwards (measured at the grid
     # cells: the same peaks to 1e-6 Hz as at 0.05, with a quarter of the nodes).
     peak_step_max: float = 0.3
@@ -150,6 +160,15 @@ class HBSettings:
     # (docs/investigations/2026-12-24-harmonic-balance-grid.md, "The peak search's
     # tolerance"); 1e-2 moved them by up to 1e-4 Hz at 0.02.
     peak_residual_tol: float = 1e-3
+    # The error estimate's tolerance of the peak search's nodes (decision 0057): they only
+    # bracket the peak and the folds. The three around the peak and around each fold are
+    # solved again to `peak_residual_tol` before their refinements, so the peak and the
+    # folds are held to that: over the film's cells the same peaks within 1e-6 Hz as
+    # nodes at 1e-3, with up to a third fewer harmonics on the way. None: every node at
+    # `peak_residual_tol`; so too where `peak_residual_tol` is below
+    # PEAK_NODE_LOOSE_FROM (a search asked for a tight peak uses its curve's nodes
+    # themselves: the start states of integrated orbits, `models.orbit_vertex`).
+    peak_node_residual_tol: float | None = PEAK_NODE_RESIDUAL_TOL
     max_dfreq: float = 0.002  # largest Ω change per step (output resolution, ≈ 0.5 Hz)
     max_points: int = 5000
     peak_xtol: float = 1e-6  # arclength (Ω units): ≈ 2e-4 Hz
@@ -162,7 +181,8 @@ class HBSettings:
             raise ModelError(f"harmonic balance: need 1 <= harmonics <= max_harmonics (got "
                              f"{self.harmonics}, {self.max_harmonics})")
         if not (self.residual_tol > 0 and self.peak_residual_tol > 0 and self.tol > 0
-                and self.max_iter >= 1):
+                and self.max_iter >= 1
+                and (self.peak_node_residual_tol is None or self.peak_node_residual_tol > 0)):
             raise ModelError("harmonic balance: tolerances must be > 0 and max_iter >= 1")
         if not (math.isfinite(self.peak_band_max) and self.peak_band_max >= SEARCH_LIMITS[1]):
             raise ModelError(f"harmonic balance: peak_band_max {self.peak_band_max!r} (× f_n) "
@@ -321,6 +341,12 @@ class HarmonicBalance:
         self.zeta = self.start.zeta
         self.scale = 1.0 / self.omega_n**2
         self.drive = 1.0  # fraction of Φ_AC applied (the start-up homotopy lowers it)
+        # the full model's g and ∂g/∂λ by one compiled loop (`models.hb_compiled`; the same
+        # arithmetic as its numpy path), any other model's by its own numpy methods
+        self._constants = model.kernel_constants if type(model) is FullModel else None
+        # the error estimate's tolerance of the nodes a fold's refinement starts from, where
+        # tighter than the curve's (`find_peak`'s looser nodes, decision 0057)
+        self.refine_tol: float | None = None
         self._tables: dict[int, dict[str, object]] = {}  # resize's tables, by H
         self._fine_sin: dict[int, np.ndarray] = {}  # sin τ on the estimate's grids, by size
         self.resize(harmonics or self.settings.harmonics)
@@ -373,9 +399,19 @@ class HarmonicBalance:
         return lam
 
     # -- residual and Jacobian ------------------------------------------------------------
-    def _both(self, lam: np.ndarray, phi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """(g, ∂g/∂λ)/ω_n², in one pass where the model offers it."""
-        both = getattr(self.model, "accel_daccel", None)
+    def _accel(self, lam: np.ndarray, sin: np.ndarray) -> np.ndarray:
+        """g/ω_n² at the samples λ with the drive's sin τ there."""
+        ac = self.drive * self.ac_V
+        if self._constants is not None:
+            return full_accel(lam, sin, self.dc_V, ac, self.zeta, self._constants, self.scale)
+        return self.model.accel(lam, self.dc_V + ac * sin, self.zeta) * self.scale
+
+    def _both(self, lam: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(g, ∂g/∂λ)/ω_n² at the N samples λ, in one pass where the model offers it."""
+        if self._constants is not None:
+            return full_accel_daccel(lam, self._sin, self.dc_V, self.drive * self.ac_V,
+                                     self.zeta, self._constants, self.scale)
+        both, phi = getattr(self.model, "accel_daccel", None), self.phi
         if both is not None:
             g, dg = both(lam, phi, self.zeta)
         else:
@@ -397,7 +433,7 @@ class HarmonicBalance:
         return out
 
     def residual(self, x: np.ndarray, om: float) -> np.ndarray:
-        g = self.model.accel(self.samples(x), self.phi, self.zeta) * self.scale
+        g = self._accel(self.samples(x), self._sin)
         return ((om * om) * self.deriv2(x) + 2.0 * self.damping * om * self.deriv1(x)
                 + self.project(g))
 
@@ -412,7 +448,7 @@ class HarmonicBalance:
         """
         n = self.n
         lam = self.samples(x)
-        g, dg = self._both(lam, self.phi)
+        g, dg = self._both(lam)
         d1x, d2x = self.deriv1(x), self.deriv2(x)
         r = (om * om) * d2x + (2.0 * self.damping * om) * d1x + self.project(g)
         big = np.empty((n + 1, n + 1))
@@ -477,10 +513,9 @@ class HarmonicBalance:
         sin = self._fine_sin.get(m)
         if sin is None:
             sin = self._fine_sin[m] = np.sin(2.0 * math.pi * np.arange(m) / m)
-        phi = self.dc_V + self.drive * self.ac_V * sin
         # the linear part Ω²λ'' + 2ζ_dΩλ' synthesised at once (one inverse FFT, not two)
         linear = (om * om) * self.deriv2(x) + (2.0 * self.damping * om) * self.deriv1(x)
-        r = self.synth(linear, m) + self.model.accel(lam, phi, self.zeta) * self.scale
+        r = self.synth(linear, m) + self._accel(lam, sin)
         amp = 0.5 * (lam.max() - lam.min())
         return float(np.abs(r).max() / max(amp, 1e-12))
 
@@ -500,7 +535,10 @@ class HarmonicBalance:
         lam = np.fft.irfft(spec * steps, n=steps, axis=-1)
         tau = 2.0 * math.pi * (np.arange(steps) + 0.5) / steps
         phi = self.dc_V + self.drive * self.ac_V * np.sin(tau)
-        stiffness = self.model.daccel(lam, phi, self.zeta) * self.scale
+        if self._constants is not None:
+            stiffness = full_daccel(lam, phi, self.zeta, self._constants, self.scale)
+        else:
+            stiffness = self.model.daccel(lam, phi, self.zeta) * self.scale
         mats = compiled_monodromy(np.ascontiguousarray(stiffness), oms, self.damping)
         return [multipliers(m) for m in mats]
 
@@ -918,17 +956,39 @@ def _beyond(amps: Sequence[float], freqs: Sequence[float]) -> bool:
 
 
 def _past_peak(hb: HarmonicBalance, nodes: Sequence[_Node]) -> bool:
-    """Beyond the peak (`_beyond`), on a stable branch."""
-    if not _beyond([nd.amplitude for nd in nodes], [nd.freq_hz for nd in nodes]):
+    """Beyond the peak (`_beyond`), on a stable branch; or past the fold the peak's
+    branch ends at (`_past_fold`), on the unstable branch beyond it."""
+    amps, freqs = [nd.amplitude for nd in nodes], [nd.freq_hz for nd in nodes]
+    if _beyond(amps, freqs):
+        return hb.points([nodes[-1]])[0].stable
+    return _past_fold(amps, freqs) and not hb.points([nodes[-1]])[0].stable
+
+
+def _past_fold(amps: Sequence[float], freqs: Sequence[float]) -> bool:
+    """The curve turned back in frequency at or after its largest amplitude and has
+    come back below the peak's frequency with the amplitude falling at every node since.
+
+    That is the fold where the branch through the peak ends (the top a bench sweeping up
+    reaches, decision 0057): beyond it the unstable branch falls away from the peak, and
+    following it down to the lower fold and up the small branch again (past the peak's
+    frequency, below half its amplitude) costs as many nodes again, most of them at the
+    peak's harmonic count. Two nodes past the maximum and the turning point are kept, so
+    both refinements have their neighbours."""
+    i = int(np.argmax(amps))
+    m = len(amps)
+    if m - i < 3 or freqs[-1] >= freqs[i]:
         return False
-    return hb.points([nodes[-1]])[0].stable
+    if any(amps[k + 1] >= amps[k] for k in range(i, m - 1)):
+        return False
+    return any(freqs[j] >= freqs[j - 1] and freqs[j + 1] < freqs[j]
+               for j in range(max(i, 1), m - 1))
 
 
 def _curve(hb: HarmonicBalance, trace: _Trace) -> HBCurve:
     """The curve, with its bifurcations where a multiplier leaves the unit circle."""
     points = hb.points(trace.nodes)
     bifurcations = []
-    for q, (a, b) in enumerate(itertools.pairwise(points)):
+    for q, (a, b) in enumerate(itertools.pairwise(list(points))):
         if a.stable == b.stable:
             continue
         unstable = b if a.stable else a
@@ -1022,17 +1082,24 @@ def find_peak(
     """The primary resonance: the largest amplitude along the continued curve, refined.
 
     The curve starts below the peak (0.85 f_n, else 0.6 f_n if that is not well below it)
-    and is followed up through every fold until it has come down well past its maximum.
+    and is followed up until it has come down well past its maximum (below half of it, on
+    a stable branch above it), or until it has turned back through the fold where the
+    branch through its maximum ends and is falling away on the unstable branch beyond.
     A curve still climbing at the usual band's end (1.8 f_n) is followed on, at most to
     `settings.peak_band_max`·f_n; the stretch limit (Gent lock) stops it earlier. A peak
     beyond 1.8 f_n carries a warning saying so, with its largest stretch; where none is
     found, the error names the largest amplitude the curve reached and why it stopped.
     """
     _check_drive(model, ac_V)
-    settings = settings or HBSettings()
+    settings = given = settings or HBSettings()
+    peak_tol = settings.peak_residual_tol
+    loose = settings.peak_node_residual_tol if peak_tol >= PEAK_NODE_LOOSE_FROM else None
+    node_tol = max(peak_tol, loose or peak_tol)
     settings = replace(settings, max_dfreq=max(settings.max_dfreq, PEAK_SEARCH_DFREQ),
-                       step_max=settings.peak_step_max, residual_tol=settings.peak_residual_tol)
+                       step_max=settings.peak_step_max, residual_tol=node_tol)
     hb = HarmonicBalance(model, dc_V, ac_V, damping, settings)
+    if node_tol > peak_tol:
+        hb.refine_tol = peak_tol  # the folds' refinements at the peak's tolerance too
     f_n = hb.omega_n / (2.0 * math.pi)
     for start in SEARCH_STARTS:
         hb.resize(settings.harmonics)
@@ -1045,13 +1112,24 @@ def find_peak(
         i = int(np.argmax(amps))
         if amps[0] < PAST_PEAK_FRACTION * amps[i]:  # the curve starts well below the peak
             break
-    if not (0 < i < len(amps) - 1 and _beyond(amps, curve.freq_hz) and curve.points[-1].stable):
+    freqs, last_stable = curve.freq_hz, curve.points[-1].stable
+    ended = ((_beyond(amps, freqs) and last_stable)
+             or (_past_fold(amps, freqs) and not last_stable))
+    if not (0 < i < len(amps) - 1 and ended):
         _raise_past_film(curve, model)
         raise NoConvergenceError(
             f"harmonic balance ({model.name}): no resonance peak between "
             f"{SEARCH_LIMITS[0] * f_n:.4g} and {settings.peak_band_max * f_n:.4g} Hz "
             f"({SEARCH_LIMITS[0]:g}–{settings.peak_band_max:g} f_n); {_so_far(curve, f_n)}"
         )
+    if node_tol > peak_tol:
+        curve = replace(curve, points=_reconverged(hb, curve.points, i, peak_tol))
+        amps = curve.amplitude
+        if not amps[i] >= max(amps[i - 1], amps[i + 1]):
+            # solved to the peak's tolerance the nodes no longer bracket a maximum: the
+            # looser nodes misled the search; search again with every node at the peak's
+            return find_peak(model, dc_V, ac_V, damping,
+                             replace(given, peak_node_residual_tol=None))
     freq, amp, mean = _refine_peak(hb, curve, i)
     top = max(p.max_stretch for p in curve.points[max(0, i - 1) : i + 2])
     film = beyond_film(model, hb.start, top)
@@ -1065,6 +1143,48 @@ def find_peak(
             "there, " + (f"the run's limit {limit:.4g}" if math.isfinite(limit)
                          else "the model has no stretch limit"))))
     return HBPeak(freq, amp, mean, curve)
+
+
+def _reconverged(hb: HarmonicBalance, points: Sequence[HBPoint], i: int, tol: float
+                 ) -> tuple[HBPoint, ...]:
+    """The points with nodes i − 1, i, i + 1 solved again with H grown to the error
+    estimate's `tol` (node i first; its neighbours start at its size): a refinement (the
+    peak's, a fold's) starts from them and works at their size.
+
+    Each is corrected within the hyperplane through it normal to the chord between its
+    neighbours (pseudo-arclength, as the continuation does), not at its frequency: next to
+    a fold Newton at fixed Ω is near singular and may land on the other branch. A node
+    already within `tol` stays; so does one that does not converge. Their Floquet labels
+    stay the curve's (the stability changes were found on them)."""
+    out = list(points)
+    to_om = 2.0 * math.pi / hb.omega_n
+    size = 0
+    for j in (i, i - 1, i + 1):
+        p = points[j]
+        if p.residual <= tol:
+            continue
+        hb.resize(max(p.harmonics, size, *(q.harmonics for q in points[max(0, j - 1) : j + 2])))
+
+        def at_size(q: HBPoint) -> np.ndarray:
+            return np.concatenate([hb.fit(q.coefficients), [q.freq_hz * to_om]])
+
+        a, b = points[max(0, j - 1)], points[min(len(points) - 1, j + 1)]
+        y, t = at_size(p), at_size(b) - at_size(a)
+        try:
+            while True:
+                y = hb.correct(y, t / float(np.linalg.norm(t)))[0]
+                err = hb.estimate(y[: hb.n], float(y[hb.n]))
+                if err <= tol:
+                    break
+                if hb.h >= hb.settings.max_harmonics:
+                    raise _Failed(f"{hb.h} harmonics leave a residual of {err:.2g}")
+                hb.resize(min(hb.settings.max_harmonics, math.ceil(HARMONIC_FACTOR * hb.h)))
+                y, t = hb.extend(y), hb.extend(t)
+        except _Failed:
+            continue
+        size = max(size, hb.h)
+        out[j] = hb._point(hb.node(y, err), p.floquet)
+    return tuple(out)
 
 
 def _so_far(curve: HBCurve, f_n: float) -> str:
@@ -1208,12 +1328,13 @@ def _interpolated(points: dict[float, np.ndarray], s: float) -> np.ndarray:
     return out
 
 
-def _refine_fold(hb: HarmonicBalance, points: Sequence[HBPoint], q: int
+def _refine_fold(hb: HarmonicBalance, points: list[HBPoint], q: int
                  ) -> tuple[float, float] | None:
     """(frequency, amplitude) of the fold between points q and q + 1: the extremum of Ω
     along the curve around the node where the frequency turns; None where no node next
     to the stability change is a turning point of the frequency (then the midpoint
-    stands).
+    stands). With `hb.refine_tol` the three nodes around the turning point are first
+    solved again to it (`_reconverged`), in `points` itself.
     """
     f = [p.freq_hz for p in points]
     for j in sorted(range(max(1, q - 1), min(len(points) - 1, q + 3)),
@@ -1221,6 +1342,8 @@ def _refine_fold(hb: HarmonicBalance, points: Sequence[HBPoint], q: int
         if (f[j] - f[j - 1]) * (f[j + 1] - f[j]) < 0:
             sign = 1.0 if f[j] > f[j - 1] else -1.0  # a maximum of Ω, or a minimum
             try:
+                if hb.refine_tol is not None and hb.refine_tol < hb.settings.residual_tol:
+                    points[:] = _reconverged(hb, points, j, hb.refine_tol)
                 y = _maximise_along(hb, points, j, lambda y, sign=sign: sign * float(y[-1]),
                                     FOLD_XTOL, failed=0.0 if sign > 0 else -1e3)  # Ω ~ 1
             except _Failed:

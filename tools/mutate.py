@@ -82,6 +82,7 @@ MODULES: dict[str, tuple[str, ...]] = {
         "tests/labrig/measure/test_shutdown_protocol.py",
     ),
     "labrig/measure/tracking.py": (
+        "tests/labrig/measure/test_tracking_units.py",
         "tests/labrig/measure/test_tracking.py",
         "tests/labrig/measure/test_tracking_oracles.py",
         "tests/labrig/measure/test_tracking_search.py",
@@ -139,6 +140,7 @@ MODULES: dict[str, tuple[str, ...]] = {
     # loaded machine, and mutmut stops at a failing clean run)
     "drivers/sim/daqmx/streams.py": (
         "tests/drivers/test_daqmx_stream_oracles.py",
+        "tests/drivers/test_daqmx_stream_edges.py",
         "tests/drivers/test_daqmx_semantics.py",
         "tests/drivers/test_daqmx_reference_trigger.py",
         *(
@@ -269,11 +271,11 @@ def load_equivalents() -> list[dict[str, str]]:
     return entries
 
 
-def _added_lines(diff: str) -> list[str]:
+def _added_lines(diff: str, sign: str = "+") -> list[str]:
     return [
         line[1:].strip()
         for line in diff.splitlines()
-        if line.startswith("+") and not line.startswith("+++")
+        if line.startswith(sign) and not line.startswith(sign * 3)
     ]
 
 
@@ -289,8 +291,11 @@ def _function_of(name: str) -> str:
 def _log_text(out: str) -> str:
     """mutmut's output without its spinner frames (one line per carriage return)."""
     lines = out.replace("\r", "\n").splitlines()
-    return "\n".join(line for line in lines if not line.startswith(("⠋", "⠙", "⠹", "⠸", "⠼",
-                                                                    "⠴", "⠦", "⠧", "⠇", "⠏")))
+    return "\n".join(
+        line
+        for line in lines
+        if not line.startswith(("⠋", "⠙", "⠹", "⠸", "⠼", "⠴", "⠦", "⠧", "⠇", "⠏"))
+    )
 
 
 #: a mutant name no module has: `mutmut run` with it makes the mutants and the test stats,
@@ -389,11 +394,14 @@ def run_module(
         for survivor in result.survivors:
             survivor.diff = diffs.get(survivor.name, "(no diff)")
             added = _added_lines(survivor.diff)
+            removed = _added_lines(survivor.diff, "-")
             for e in equivalents:
                 if (
                     e["module"] == module
                     and e["function"] == survivor.function
                     and e["line"].strip() in added
+                    # a line as plain as "None," needs the line it replaced to say which
+                    and ("replaces" not in e or e["replaces"].strip() in removed)
                 ):
                     survivor.equivalent = e["why"]
                     result.equivalent += 1
@@ -463,35 +471,53 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--only", nargs="*", default=[], help="modules whose path has a word")
     parser.add_argument("--report", default="out/mutation", help="folder for the reports")
     parser.add_argument("--min-score", type=float, default=0.9)
-    parser.add_argument("--sample", type=int, default=0,
-                        help="check a random sample of this many mutants per module")
+    parser.add_argument(
+        "--sample",
+        type=int,
+        default=0,
+        help="check a random sample of this many mutants per module",
+    )
     parser.add_argument("--seed", type=int, default=0, help="the sample's seed")
     args = parser.parse_args(argv)
     if args.sample < 0:
-        print(f"mutate: --sample {args.sample}: must be a count of mutants >= 0 (0: all)",
-              file=sys.stderr)
+        print(
+            f"mutate: --sample {args.sample}: must be a count of mutants >= 0 (0: all)",
+            file=sys.stderr,
+        )
         return 2
     chosen = [m for m in MODULES if not args.only or any(w in m for w in args.only)]
     if not chosen:
-        print(f"mutate: no module matches {args.only}; modules: {', '.join(MODULES)}",
-              file=sys.stderr)
+        print(
+            f"mutate: no module matches {args.only}; modules: {', '.join(MODULES)}", file=sys.stderr
+        )
         return 2
     equivalents = load_equivalents()
     results = []
-    print(f"{'module':<34} {'mutants':>7} {'killed':>6} {'surv':>5} {'equiv':>5} "
-          f"{'score':>6} {'time':>7}")
+    print(
+        f"{'module':<34} {'mutants':>7} {'killed':>6} {'surv':>5} {'equiv':>5} "
+        f"{'score':>6} {'time':>7}"
+    )
     for module in chosen:
         stem = module.replace("/", "_").removesuffix(".py")
-        r = run_module(module, MODULES[module], equivalents, ROOT / args.report / f"{stem}.log",
-                       args.sample, args.seed)
+        r = run_module(
+            module,
+            MODULES[module],
+            equivalents,
+            ROOT / args.report / f"{stem}.log",
+            args.sample,
+            args.seed,
+        )
         results.append(r)
         not_killed = r.mutants - r.killed
         sampled = ""
         if r.sampled_from is not None:
             low, high = r.interval()
             sampled = f"  sample of {r.sampled_from}, 95 % {low:.1%} … {high:.1%}"
-        print(f"{module:<34} {r.mutants:>7} {r.killed:>6} {not_killed:>5} {r.equivalent:>5} "
-              f"{r.score:>6.1%} {r.seconds:>6.0f}s{sampled}  {r.error}", flush=True)
+        print(
+            f"{module:<34} {r.mutants:>7} {r.killed:>6} {not_killed:>5} {r.equivalent:>5} "
+            f"{r.score:>6.1%} {r.seconds:>6.0f}s{sampled}  {r.error}",
+            flush=True,
+        )
         write_report(results, ROOT / args.report)
     return 0 if all(r.score >= args.min_score and not r.error for r in results) else 1
 
