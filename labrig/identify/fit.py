@@ -138,9 +138,9 @@ def _fit_scales(
     if not scaled:
         return film, betas, 0
     typical = np.array([float(np.median(d.sigma)) for d in residuals.sets])
-    for _ in range(SCALE_ROUNDS):
+    for round_ in range(SCALE_ROUNDS):
         old = (residuals.scales.copy(), residuals.amps.copy(), residuals.rhos.copy())
-        evaluations += noise_parameters(film, active, residuals, betas)
+        evaluations += noise_parameters(film, active, residuals, betas, warm=round_ > 0)
         moved = max(
             float(np.max(np.abs(residuals.scales / old[0] - 1))),
             float(np.max(np.abs(residuals.amps - old[1]) / typical)),
@@ -157,7 +157,11 @@ def _fit_scales(
 
 
 def noise_parameters(
-    film: Film, active: tuple[str, ...], residuals: Residuals, betas: np.ndarray
+    film: Film,
+    active: tuple[str, ...],
+    residuals: Residuals,
+    betas: np.ndarray,
+    warm: bool = False,
 ) -> int:
     """Set each scaled data set's noise model to its restricted maximum likelihood at the
     fit (the model linearised about it): the white part's scale s, the correlated part's
@@ -166,7 +170,9 @@ def noise_parameters(
     their priors' rows, B their Jacobian in the active parameters and the offsets. The last
     term takes account of what the fit itself absorbs (the leverages), so that the noise is
     not biased low by it. Two starts (a small, a large correlated part) guard against the
-    likelihood's second minimum, where the white part takes it all. Returns the model
+    likelihood's second minimum, where the white part takes it all. A `warm` call (a later
+    round of `_fit_scales`: the film moved a little since the last) starts once, from the
+    noise model the residuals hold, in the basin the first round chose. Returns the model
     evaluations spent."""
     from scipy.optimize import minimize
 
@@ -202,19 +208,30 @@ def noise_parameters(
             total += 2 * (starts[j + 1] - starts[j]) * math.log(sj) + 2 * sigma_sum[j]
             total += sum(2.0 * float(np.sum(np.log(np.diag(c))))
                          for c in residuals.hold_factors(j))
-        coef = np.linalg.lstsq(b, a, rcond=None)[0]
-        rest = a - b @ coef
-        sign, logdet = np.linalg.slogdet(b.T @ b)
-        return total + float(rest @ rest) + (logdet if sign > 0 else 1e9)
+        # one reduced QR gives both: the residual after the best offsets (a minus its
+        # projection on B's columns) and log det BᵀB = 2 Σ log |R_ii|
+        q, r = np.linalg.qr(b)
+        diag = np.abs(np.diag(r))
+        rest = a - q @ (q.T @ a)
+        logdet = 2.0 * float(np.sum(np.log(diag))) if np.all(diag > 0) else 1e9
+        return total + float(rest @ rest) + logdet
 
     def start(amp: float, rho: float) -> np.ndarray:
         return np.ravel([[math.log(max(keep[0][j], 1e-3)), math.log(amp), rho]
                          for j in scaled])
 
+    def held() -> np.ndarray:
+        return np.ravel([[math.log(max(keep[0][j], 1e-3)),
+                          min(max(math.log(max(keep[1][j], 1e-300) / typical[j]), AMP_MIN),
+                              AMP_MAX),
+                          min(max(keep[2][j], 0.0), RHO_MAX)]
+                         for j in scaled])
+
     bounds = [(-7.0, 7.0), (AMP_MIN, AMP_MAX), (0.0, RHO_MAX)] * len(scaled)
     best, value = None, math.inf
+    starts_u = (held(),) if warm else (start(0.1, 0.3), start(3.0, 0.7))
     try:
-        for u0 in (start(0.1, 0.3), start(3.0, 0.7)):
+        for u0 in starts_u:
             sol = minimize(objective, u0, method="L-BFGS-B", bounds=bounds)
             if sol.fun < value:
                 best, value = sol.x, float(sol.fun)
