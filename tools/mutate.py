@@ -163,6 +163,7 @@ MODULES: dict[str, tuple[str, ...]] = {
         "tests/models/test_hb_settings.py",
         "tests/models/test_peak_band.py",
         "tests/models/test_harmonic_balance_oracles.py",
+        "tests/models/test_harmonic_balance_oracles2.py",
         # the film's limits on a peak, without the two that integrate for 20-40 s each
         *(
             f"tests/models/test_film_limits_of_vibrations.py::{name}"
