@@ -345,3 +345,95 @@ def test_the_numpy_path_s_jacobian_is_at_the_start_s_own_dashpot_state():
         e[k] = h
         fd = (hb.residual(x + e, om) - hb.residual(x - e, om)) / (2 * h)
         np.testing.assert_allclose(big[: hb.n, k], fd, rtol=0, atol=1e-6 * np.abs(fd).max())
+
+
+# -- seed 17's survivors ------------------------------------------------------------------------
+def test_a_flat_amplitude_step_after_the_peak_is_not_falling():
+    """`_past_fold`: "the amplitude falling at every node since" the maximum; two equal
+    amplitudes in a row are not a fall, so the curve is not yet past the fold."""
+    freqs = [1.0, 2.0, 2.5, 2.0, 1.5]
+    assert hbm._past_fold([0.5, 1.0, 0.9, 0.8, 0.7], freqs)
+    assert not hbm._past_fold([0.5, 1.0, 0.9, 0.9, 0.8], freqs)
+
+
+def test_past_the_peak_reads_the_stability_of_the_last_node():
+    """`_past_peak`: beyond the peak "on a stable branch" is the last node's stability
+    (where the curve is now), whatever the earlier nodes' (the fake object answers each
+    node's own label)."""
+    from types import SimpleNamespace
+
+    fake = SimpleNamespace(points=lambda nodes: [SimpleNamespace(stable=n.stable) for n in nodes])
+
+    def nodes(last_stable: bool) -> list:
+        amps, freqs = [0.1, 1.0, 0.8, 0.4], [1.0, 2.0, 3.0, 4.0]
+        stable = [True, True, True, last_stable]
+        return [
+            SimpleNamespace(amplitude=a, freq_hz=f, stable=s)
+            for a, f, s in zip(amps, freqs, stable, strict=True)
+        ]
+
+    assert hbm._past_peak(fake, nodes(True))
+    assert not hbm._past_peak(fake, nodes(False))
+
+
+def _film_point(freq_hz: float, amplitude: float, max_stretch: float) -> HBPoint:
+    return replace(_at(freq_hz, True), amplitude=amplitude, max_stretch=max_stretch)
+
+
+def test_a_peak_at_the_first_node_past_the_film_s_limit_is_blamed_on_it(cubic):
+    """`_raise_past_film`: the largest amplitude at the first node past the limit (the
+    curve had not turned over before it) is the film's failure, even with more nodes past
+    it; only a maximum before that first node is another failure."""
+    from labrig.models import StretchLimitError
+    from labrig.models.harmonic_balance import HBCurve
+    from labrig.models.statics import film_stretch_limit
+
+    limit = film_stretch_limit(cubic.params)
+    pts = [
+        _film_point(880.0, 0.5, 0.8 * limit),
+        _film_point(890.0, 1.3, 1.01 * limit),
+        _film_point(900.0, 1.2, 1.02 * limit),
+        _film_point(905.0, 1.1, 1.03 * limit),
+    ]
+    curve = HBCurve(
+        cubic.name,
+        20000.0,
+        1000.0,
+        ZETA_D,
+        tuple(pts),
+        (),
+        "ok",
+        "",
+        2 * math.pi * 300.0,
+        HBSettings(),
+    )
+    with pytest.raises(
+        StretchLimitError,
+        match=r"at 890 Hz, still rising \(its largest "
+        r"amplitude, 1\.3 at 890 Hz, lies past it\), then found no turning point",
+    ):
+        hbm._raise_past_film(curve, cubic)
+
+
+def test_a_turning_node_two_past_the_stability_change_is_not_refined(cubic, monkeypatch):
+    """`_refine_fold` looks at the nodes around the change between q and q + 1 (q − 1 to
+    q + 2): a turn at q + 3 is another fold's, so the midpoint stands (None)."""
+    freqs = [1.0, 2.0, 3.0, 4.0, 3.0, 2.0]
+    points = [_at(f, k == 0) for k, f in enumerate(freqs)]
+    seen = []
+    monkeypatch.setattr(hbm, "_maximise_along", lambda *a, **k: seen.append(a[2]))
+    hb = HarmonicBalance(cubic, DC_V, AC_V, ZETA_D)
+    assert hbm._refine_fold(hb, points, 0) is None and seen == []
+
+
+def test_the_peak_search_s_curve_starts_at_0_85_f_n(peak):
+    """`find_peak`: "The curve starts below the peak (0.85 f_n, …)" (here well below it, so
+    the 0.6 f_n start is not needed)."""
+    f_n = peak.curve.omega_n_rad_s / (2.0 * math.pi)
+    assert peak.curve.points[0].freq_hz == pytest.approx(0.85 * f_n, rel=1e-12)
+
+
+def test_a_single_frequency_is_refused_in_full(cubic):
+    with pytest.raises(hbm.ModelError) as caught:
+        hbm.response_at(cubic, DC_V, AC_V, [230.0], ZETA_D)
+    assert str(caught.value) == "harmonic balance needs at least two frequencies (a range)"
