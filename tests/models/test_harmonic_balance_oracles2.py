@@ -426,9 +426,11 @@ def test_a_turning_node_two_past_the_stability_change_is_not_refined(cubic, monk
     assert hbm._refine_fold(hb, points, 0) is None and seen == []
 
 
-def test_the_peak_search_s_curve_starts_at_0_85_f_n(peak):
+def test_the_peak_search_s_curve_starts_at_0_85_f_n(cubic):
     """`find_peak`: "The curve starts below the peak (0.85 f_n, …)" (here well below it, so
-    the 0.6 f_n start is not needed)."""
+    the 0.6 f_n start is not needed). Its own search, not the module's fixture: the mutation
+    run picks the tests that call `find_peak`."""
+    peak = find_peak(cubic, DC_V, AC_V, ZETA_D)
     f_n = peak.curve.omega_n_rad_s / (2.0 * math.pi)
     assert peak.curve.points[0].freq_hz == pytest.approx(0.85 * f_n, rel=1e-12)
 
