@@ -34,6 +34,7 @@ from labrig.models.harmonic_balance import (
     find_peak,
     response_curve,
 )
+from tests.models.test_harmonic_balance_oracles import _integrated_multipliers
 
 DC_V, AC_V, ZETA_D = 2150.0, 150.0, 0.02
 
@@ -91,25 +92,6 @@ def test_a_peak_past_the_band_is_warned_of_in_full_without_a_stretch_limit():
 
 
 # -- the monodromy's sub-intervals --------------------------------------------------------
-def _integrated_multipliers(hb: HarmonicBalance, x: np.ndarray, om: float) -> np.ndarray:
-    """The variational system's monodromy from scipy (rtol 1e-11), λ(τ) summed here."""
-    from scipy.integrate import solve_ivp
-
-    a0, a, b = x[0], x[1::2], x[2::2]
-    k = np.arange(1, a.size + 1)
-
-    def rhs(tau: float, y: np.ndarray) -> list[float]:
-        lam = a0 + float(np.sum(a * np.cos(k * tau) + b * np.sin(k * tau)))
-        phi = hb.dc_V + hb.ac_V * math.sin(tau)
-        stiffness = float(hb.model.daccel(lam, phi, hb.zeta)) / hb.omega_n**2
-        return [y[1], -(stiffness * y[0] + 2.0 * hb.damping * om * y[1]) / om**2]
-
-    cols = [
-        solve_ivp(rhs, (0.0, 2 * math.pi), e, rtol=1e-11, atol=1e-13).y[:, -1] for e in np.eye(2)
-    ]
-    return np.linalg.eigvals(np.column_stack(cols))
-
-
 def test_the_monodromy_uses_at_least_four_n_sub_intervals_whatever_the_setting(cubic):
     """`floquet_steps` is documented as at least 4 N: asked for 8 at 12 harmonics (N = 128)
     the monodromy still takes 512 sub-intervals, so the multipliers agree with scipy's to
