@@ -27,7 +27,7 @@ import pytest
 from scipy.optimize import OptimizeWarning
 
 import labrig.models.harmonic_balance as hbm
-from labrig.models import StretchLimitError, load_actuator, published_cubic
+from labrig.models import StretchLimitError, load_actuator
 from labrig.models.floquet import Multipliers
 from labrig.models.harmonic_balance import (
     HarmonicBalance,
@@ -41,11 +41,6 @@ from labrig.models.harmonic_balance import (
 from labrig.models.statics import film_stretch_limit
 
 DC_V, AC_V, ZETA_D = 2150.0, 150.0, 0.02
-
-
-@pytest.fixture(scope="module")
-def cubic():
-    return published_cubic(load_actuator())
 
 
 def _solution(

@@ -23,7 +23,7 @@ import numpy as np
 import pytest
 
 import labrig.models.harmonic_balance as hbm
-from labrig.models import load_actuator, published_cubic
+from labrig.models import load_actuator
 from labrig.models.cubic import CubicModel
 from labrig.models.floquet import Multipliers
 from labrig.models.harmonic_balance import (
@@ -37,11 +37,6 @@ from labrig.models.harmonic_balance import (
 from tests.models.test_harmonic_balance_oracles import _integrated_multipliers
 
 DC_V, AC_V, ZETA_D = 2150.0, 150.0, 0.02
-
-
-@pytest.fixture(scope="module")
-def cubic():
-    return published_cubic(load_actuator())
 
 
 @pytest.fixture(scope="module")
