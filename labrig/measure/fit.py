@@ -29,6 +29,13 @@ of one sign along the frequency axis, `RUNS_P_MISMATCH`) make it a "model-mismat
 the reason; a drift the fit found in a sweep that crossed the resonance only once makes it
 "creep-unresolved".
 
+A `CreepPrior` (the film's creep model's prediction of the creep term's parameters,
+`labrig.measure.creep_prior`) enters as one Gaussian pseudo-observation per parameter: the
+F-test then weighs the χ² of the data and the prior together (the prior is not data: it
+adds no degrees of freedom), and the covariance is the posterior's. Without it a single
+pass across the resonance, where time and frequency go together, lets the three creep
+parameters act as a lineshape term the noise can pay for (docs/decisions/0061).
+
 Stiffness follows from the resonance and an effective mass: k = m·(2πf_r)², for the
 free-end mass ρΩ/3 and for the paper's m.
 """
@@ -88,6 +95,41 @@ class FitError(ValueError):
 
 
 @dataclass(frozen=True)
+class CreepPrior:
+    """A Gaussian prior on the creep term's parameters at the middle of the sweep's span
+    (value and σ each; units of `_PARAMETER_SCALE`'s comments)."""
+
+    drift_Hz_per_s: float
+    drift_stderr_Hz_per_s: float
+    curvature_Hz_per_s2: float
+    curvature_stderr_Hz_per_s2: float
+    compliance_drift_per_s: float
+    compliance_drift_stderr_per_s: float
+
+    def __post_init__(self) -> None:
+        values = (
+            self.drift_Hz_per_s,
+            self.curvature_Hz_per_s2,
+            self.compliance_drift_per_s,
+        )
+        sigmas = (
+            self.drift_stderr_Hz_per_s,
+            self.curvature_stderr_Hz_per_s2,
+            self.compliance_drift_stderr_per_s,
+        )
+        if not all(np.isfinite(values)) or not all(s > 0 and np.isfinite(s) for s in sigmas):
+            raise FitError(f"a creep prior needs finite values and σ > 0: {self}")
+
+    def of(self, name: str) -> tuple[float, float]:
+        """(value, σ) of a creep parameter by its name in `TERM_PARAMETERS`."""
+        return {
+            "drift": (self.drift_Hz_per_s, self.drift_stderr_Hz_per_s),
+            "drift-curvature": (self.curvature_Hz_per_s2, self.curvature_stderr_Hz_per_s2),
+            "compliance-drift": (self.compliance_drift_per_s, self.compliance_drift_stderr_per_s),
+        }[name]
+
+
+@dataclass(frozen=True)
 class ResonanceFit:
     resonance_Hz: float
     resonance_stderr_Hz: float
@@ -134,6 +176,8 @@ class ResonanceFit:
     delay_s: float = 0.0
     #: the amplitude the hardening term is relative to (the largest measured)
     amplitude_max_m: float | None = None
+    #: the prior the creep term was fitted with, if one was given
+    creep_prior: CreepPrior | None = None
 
     @property
     def peak_Hz(self) -> float | None:
@@ -174,16 +218,23 @@ class _Data:
     t: np.ndarray | None  # seconds from the middle of the span
     z: np.ndarray | None  # amplitude / largest amplitude
     f_hi: float
+    prior: CreepPrior | None = None
 
 
 @dataclass(frozen=True)
 class _Stage:
     terms: tuple[str, ...]
     x: np.ndarray
-    chi2: float  # sum of squares
-    dof: int
-    jac: np.ndarray
+    chi2: float  # sum of squares of the data's residuals and the prior's
+    dof: int  # the data's: 2 × points − parameters (a prior adds none)
+    jac: np.ndarray  # rows: the data's real parts, imaginary parts, then the prior's
     fun: np.ndarray
+    prior_chi2: float = 0.0  # the prior's share of `chi2`
+
+    @property
+    def data_chi2(self) -> float:
+        """The data's sum of squares alone."""
+        return self.chi2 - self.prior_chi2
 
 
 def _parameters(terms: Sequence[str]) -> tuple[str, ...]:
@@ -214,22 +265,32 @@ def _solve(
     hi: np.ndarray,
     scale: np.ndarray,
 ) -> _Stage:
+    names = _parameters(terms)
+    priors = [
+        (4 + i, *d.prior.of(name))
+        for i, name in enumerate(names)
+        if d.prior is not None and name in TERM_PARAMETERS["creep"]
+    ]
+
     def residuals(p: np.ndarray) -> np.ndarray:
         r = (d.h - _model(p, terms, d)) / d.w
-        return np.concatenate([r.real, r.imag])
+        pseudo = [(p[i] - value) / sigma for i, value, sigma in priors]
+        return np.concatenate([r.real, r.imag, pseudo])
 
     result = least_squares(
         residuals, x0=np.clip(x0, lo, hi), bounds=(lo, hi), x_scale=scale, method="trf"
     )
     if not result.success:
         raise FitError(f"the fit did not converge: {result.message}")
+    n2 = 2 * len(d.f)
     return _Stage(
         terms,
         result.x,
         float(np.sum(result.fun**2)),
-        max(2 * len(d.f) - len(result.x), 1),
+        max(n2 - len(result.x), 1),
         result.jac,
         result.fun,
+        float(np.sum(result.fun[n2:] ** 2)),
     )
 
 
@@ -274,12 +335,14 @@ def _select(d: _Data, candidates: Sequence[str], first: _Stage) -> _Stage:
 
 
 def _added_p(before: _Stage, after: _Stage) -> float:
-    """F-test: how likely the χ² drop from `before` to `after` is by chance alone."""
+    """F-test: how likely the χ² drop from `before` to `after` is by chance alone (the χ²
+    with a prior's share in it: a term the prior pins buys little; the noise scale from the
+    data's χ² alone)."""
     gain = before.chi2 - after.chi2
     extra = before.dof - after.dof
     if gain <= 0 or extra <= 0:
         return 1.0
-    ratio = gain / extra / (after.chi2 / after.dof)
+    ratio = gain / extra / (after.data_chi2 / after.dof)
     return float(f_distribution.sf(ratio, extra, after.dof))
 
 
@@ -311,6 +374,7 @@ def fit_resonance(
     amplitude_m: np.ndarray | None = None,
     terms: Sequence[str] | None = None,
     time_span_s: tuple[float, float] | None = None,
+    creep_prior: CreepPrior | None = None,
 ) -> ResonanceFit:
     """Fit complex `transfer` (one per frequency) with standard errors per component.
 
@@ -319,6 +383,7 @@ def fit_resonance(
     refers to; `amplitude_m`
     (each point's vibration amplitude) allows the hardening term. `terms`: the candidate
     terms (default: all of `TERMS` the inputs allow; `()` for the plain SDOF).
+    `creep_prior`: the creep term's prior at the span's middle (`CreepPrior`).
     """
     f = np.asarray(freq_hz, dtype=float)
     h = np.asarray(transfer, dtype=complex)
@@ -367,6 +432,7 @@ def fit_resonance(
         t=None if span is None else t - 0.5 * (span[0] + span[1]),
         z=None if amp is None or amp.max() <= 0 else amp / amp.max(),
         f_hi=float(f[-1]),
+        prior=None if span is None else creep_prior,
     )
     candidates = [
         term
@@ -394,7 +460,7 @@ def _result(
     fr, q, a, phi = stage.x[:4]
     names = _parameters(stage.terms)
     values = dict(zip(names, (float(v) for v in stage.x[4:]), strict=True))
-    chi2 = stage.chi2 / stage.dof
+    chi2 = stage.data_chi2 / stage.dof
     try:
         cov = np.linalg.inv(stage.jac.T @ stage.jac) * max(chi2, 1.0)
     except np.linalg.LinAlgError:
@@ -402,7 +468,7 @@ def _result(
     if not d.f[0] < fr < d.f[-1] or q < 0.5:
         raise FitError(f"the data show no resonance peak: fitted f_r = {fr:.4g} Hz, Q = {q:.3g}")
     n = len(d.f)
-    res = stage.fun[:n] + 1j * stage.fun[n:]
+    res = stage.fun[:n] + 1j * stage.fun[n : 2 * n]
     # what the reported resonance is: F(t) = fr + drift·t + ½·curvature·t² (t from the
     # span's middle) at a stated time: the middle (F = fr) when the points that tell about
     # f_r were measured in more than one pass (the drift is then measured, not
@@ -415,7 +481,7 @@ def _result(
     modelled = single_pass = False
     if span is not None and d.t is not None:
         middle = 0.5 * (span[0] + span[1])
-        information = stage.jac[:n, 0] ** 2 + stage.jac[n:, 0] ** 2  # (∂residual/∂f_r)²
+        information = stage.jac[:n, 0] ** 2 + stage.jac[n : 2 * n, 0] ** 2  # (∂r/∂f_r)²
         single_pass = not _revisited(d.f, d.t, information)
         modelled = "creep" in stage.terms and not single_pass
         if modelled:
@@ -464,6 +530,7 @@ def _result(
         roll_off_reference_Hz=d.f_hi,
         delay_s=values.get("delay", 0.0),
         amplitude_max_m=amplitude_max,
+        creep_prior=d.prior if "creep" in stage.terms else None,
     )
 
 
@@ -524,11 +591,13 @@ def fit_points(
     paper_mass_kg: float,
     sample_rate_Hz: float | None = None,
     terms: Sequence[str] | None = None,
+    creep_prior: CreepPrior | None = None,
 ) -> ResonanceFit:
     """Fit measured sweep points: their transfer function per volt of AC drive.
 
     With `sample_rate_Hz` the points' sample indices give their times, so the fit can
-    follow a drifting resonance; their amplitudes always allow the hardening term.
+    follow a drifting resonance (with `creep_prior`, the creep model's prediction of it:
+    `labrig.measure.creep_prior`); their amplitudes always allow the hardening term.
     """
     if len(points) < MIN_POINTS:
         raise FitError(f"{len(points)} points: a resonance fit needs at least {MIN_POINTS}")
@@ -554,6 +623,7 @@ def fit_points(
         amplitude_m=amp,
         terms=terms,
         time_span_s=span,
+        creep_prior=creep_prior,
     )
 
 
@@ -566,7 +636,7 @@ def _effective_time(jac: np.ndarray, n: int, t: np.ndarray) -> float:
     which moves the weight towards the points nearest the resonance."""
     solve = np.linalg.pinv(jac)[0]
     c = solve * jac[:, 0]
-    c = c[:n] + c[n:]
+    c = c[:n] + c[n : 2 * n]  # a prior's rows do not depend on f_r
     total = float(c.sum())
     if not math.isfinite(total) or abs(total) < 1e-12:
         return float(np.mean(t))

@@ -22,6 +22,7 @@ from labrig.bench.instruments import Bench
 from labrig.bench.plant_film import plant_actuator_text
 from labrig.bench.safety import exit_reason
 from labrig.measure.acquisition import Acquisition, Block, raw_scales
+from labrig.measure.creep_prior import creep_prior
 from labrig.measure.engine import RunEngine, RunResult
 from labrig.measure.fit import FitError, ResonanceFit, fit_points
 from labrig.measure.method_choice import predict_for
@@ -74,7 +75,7 @@ class SweepOutcome:
 
     @property
     def fit_status(self) -> str:
-        """"ok" or "model-mismatch" (the fit's verdict), or "refused" (no fit)."""
+        """ "ok" or "model-mismatch" (the fit's verdict), or "refused" (no fit)."""
         return self.fit.status if self.fit is not None else "refused"
 
     def summary(self) -> dict[str, Any]:
@@ -263,7 +264,7 @@ def run_sweep(
         if engine_hook is not None:
             engine_hook(engine)
         result = engine.run(make_plan(settings, resonator), start)
-        fit, fit_error = _fit(bench, result.points, settings.ac_V)
+        fit, fit_error = _fit(bench, result.points, settings)
         if fit is not None and prediction is not None:
             prediction = _offline_prediction(bench, settings, result.points, fit, prediction)
         if result.points:
@@ -370,15 +371,26 @@ def _offline_prediction(
     )
 
 
-def _fit(bench: Bench, points: list[Point], ac_V: float) -> tuple[ResonanceFit | None, str | None]:
+def _fit(
+    bench: Bench, points: list[Point], settings: SweepSettings
+) -> tuple[ResonanceFit | None, str | None]:
+    """The sweep's resonance fit, its creep term held to the bench model's creep over the
+    points' span (`creep_prior`: the DC applied as the session starts, as the offline
+    prediction has it)."""
     params = bench.config.actuator
+    prior = None
+    if points:
+        fs = bench.sample_rate_Hz
+        span = (min(p.start_index for p in points) / fs, max(p.stop_index for p in points) / fs)
+        prior = creep_prior(bench.model, settings.dc_V, span)
     try:
         fit = fit_points(
             points,
-            ac_V,
+            settings.ac_V,
             params.end_mass_kg,
             params.actuator_mass_kg,
             sample_rate_Hz=bench.sample_rate_Hz,
+            creep_prior=prior,
         )
     except FitError as exc:
         return None, str(exc)
