@@ -1,5 +1,6 @@
-"""A sweep's creep term against the plant's creep: taken where the plant's drift is
-measurable, not taken on noise (docs/decisions/0061-a-sweeps-creep-term.md).
+"""A sweep's creep term against the plant's drift: none taken on noise, every resolved one kept.
+
+docs/decisions/0061-a-sweeps-creep-term.md says why.
 
 Two kinds of sweep, both right after the DC step, each with the virtual plant's record of
 its natural frequency (`Plant.natural_frequency_Hz` after every block,
