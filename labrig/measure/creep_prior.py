@@ -3,8 +3,8 @@
 A single pass across the resonance measures each frequency at one time, so a drift of the
 resonance in time and a change of the response's shape with frequency are the same thing
 to the data: the creep term's three parameters (drift, its curvature, the compliance's
-drift) become a lineshape term, and the F-test took them on noise in 7 % of the coverage's
-single-pass sweeps, at drifts thirty times the plant's (docs/decisions/0061). What the
+drift) become a lineshape term, and the F-test took them on noise in 16 of 189 of the
+coverage's single-pass sweeps, at drifts 18-78 times the plant's (docs/decisions/0061). What the
 film can do is known: the creep model (`models.creep`) predicts the resonance and the
 static compliance at every time after the DC was applied. The prior centres each
 parameter there, with a σ of the prediction's own size plus the parameter's typical scale
