@@ -107,51 +107,133 @@ def _hb(dc_V: float, ac_V: float) -> tuple[HBPeak | None, str, float]:
 
 
 def _ode(dc_V: float, ac_V: float, ref_hz: float, model: object = _FULL) -> tuple[float, str]:
-    """(seconds, what the ODE sweep answered) at one cell."""
+    """(seconds, what the ODE sweep answered) at one cell: `find_resonance` at the default
+    `SweepSettings` (two worker processes, the `ode-sweep` method as a user runs it; not the
+    share's one-process timing, the must-show's)."""
     try:
         seconds, found = wall_seconds(lambda: find_resonance(model, dc_V, ac_V, _DAMPING,
                                                              SweepSettings()))
     except ModelError as exc:
-        return math.nan, f"ODE failed ({str(exc)[:60]})"
-    return seconds, f"ODE {found.freq_hz - ref_hz:+.3f} Hz in {seconds:.1f} s"  # type: ignore[attr-defined]
+        return math.nan, f"ODE sweep (default settings) failed ({str(exc)[:60]})"
+    return seconds, (f"ODE sweep (default settings) {found.freq_hz - ref_hz:+.3f} Hz in "  # type: ignore[attr-defined]
+                     f"{seconds:.1f} s")
+
+
+#: How `bench_hb_grid_convergence` sorts a cell, by the map's reference there
+#: (`comparison.grid_reference`, decision 0048): the sweep from rest is the oracle only
+#: where the response is single-valued.
+SINGLE_VALUED = "single-valued"
+FOLDED = "folded"
+NOT_SORTED = "not sorted"
+BEYOND = "beyond the film"
+
+
+def convergence_sort(dc_V: float, ac_V: float) -> tuple[str, Reference | None, str]:
+    """(sort, the map's reference, why) of one convergence cell with AC drive.
+
+    The map's reference is the share's (`cached_share_reference`, the full model at this
+    damping; computed and cached where it is not yet): `from-rest` is single-valued,
+    `orbit-vertex` and `branch-peak` folded, `not-physical` and `stretch-limit` beyond the
+    film. A cell whose equilibrium is already past the film's breakdown field is beyond it
+    with no reference computed (as in the share); a cell outside the share's (Φ_AC > Φ_DC,
+    the Φ_DC = 0 column) or whose reference failed is not sorted."""
+    from labrig.models.dynamics import start_state
+
+    equilibrium = start_state(_FULL, dc_V).film_warnings
+    if equilibrium:
+        return BEYOND, None, f"at its equilibrium: {equilibrium[0][:120]}"
+    if ac_V > dc_V:
+        return NOT_SORTED, None, "outside the share's cells (Φ_AC > Φ_DC): no map reference"
+    ref, origin = cached_share_reference("full", OperatingPoint(dc_V=dc_V, ac_V=ac_V,
+                                                                damping=_DAMPING))
+    if ref.status in ("not-physical", "stretch-limit"):
+        return BEYOND, ref, f"{ref.kind}, {ref.status} ({origin}): {ref.reason[:120]}"
+    if ref.frequency_Hz is None:
+        return NOT_SORTED, ref, f"the map's reference failed ({ref.kind}, {ref.status})"
+    sort = SINGLE_VALUED if ref.kind == "from-rest" else FOLDED
+    return sort, ref, f"{ref.kind} {ref.frequency_Hz:.4f} Hz ({origin})"
 
 
 def bench_hb_grid_convergence() -> list[BenchResult]:
+    """Harmonic balance against the sweep from rest at every cell with AC drive, the cells
+    sorted by the map's reference there (`convergence_sort`).
+
+    Single-valued cells: the sweep from rest (`comparison.reference`) is the oracle, and
+    the target applies (within 0.05 Hz, and >= 100x faster than the ODE sweep at its
+    default settings) at >= 90 % of them. Folded cells: the sweep from rest measures where
+    the equilibrium's basin ends, not a peak, so HB - from rest is reported beside HB - the
+    map's reference (the orbits' vertex or the branch peak), with no target against the
+    sweep from rest. Cells beyond the film are listed, not counted. The must-show figures
+    of the map are the share tables' (`bench_hb_grid_share_*`), not these."""
     results: list[BenchResult] = []
-    met = cells = 0
+    rows: dict[str, list[tuple[bool, bool]]] = {SINGLE_VALUED: [], FOLDED: []}
+    listed: dict[str, int] = {BEYOND: 0, NOT_SORTED: 0}
+    target = f"|HB - from rest| <= {_WITHIN_HZ} Hz and >= {_SPEED_RATIO:g}x"
     for dc_V in STABILITY_DC_V:
         for ac_V in STABILITY_AC_V:
             if ac_V == 0:
                 continue
             case = f"{dc_V:g} V + {ac_V:g} V"
+            sort, grid, why = convergence_sort(dc_V, ac_V)
+            if sort == BEYOND:
+                listed[BEYOND] += 1
+                results.append(BenchResult(f"{case}: beyond the film ({why}); not counted",
+                                           0.0, "s"))
+                continue
             ref = reference(_PARAMS, OperatingPoint(dc_V=dc_V, ac_V=ac_V, damping=_DAMPING),
                             GRID_REFERENCE_SETTINGS)
-            if ref.frequency_Hz is None:
-                results.append(BenchResult(f"{case}: reference {ref.status} (not counted)",
+            if sort == NOT_SORTED or ref.frequency_Hz is None:
+                listed[NOT_SORTED] += 1
+                results.append(BenchResult(f"{case}: {sort} ({why}); from rest {ref.status}; "
+                                           "not counted",
                                            ref.elapsed_s, "s"))
                 continue
-            cells += 1
             ode_s, ode_text = _ode(dc_V, ac_V, ref.frequency_Hz)
-            peak, why, hb_s = _hb(dc_V, ac_V)
+            peak, fail, hb_s = _hb(dc_V, ac_V)
+            head = f"{case} ({sort}; map reference {why}): from rest {ref.frequency_Hz:.3f} Hz"
             if peak is None:
-                results.append(BenchResult(f"{case}: ref {ref.frequency_Hz:.3f} Hz; {ode_text};"
-                                           f" HB failed: {why}", math.nan, "Hz",
-                                           f"|error| <= {_WITHIN_HZ} Hz", False))
+                rows[sort].append((False, False))
+                results.append(BenchResult(f"{head}; {ode_text}; HB failed: {fail}", math.nan,
+                                           "Hz", target if sort == SINGLE_VALUED else "",
+                                           False if sort == SINGLE_VALUED else None))
                 continue
             error = peak.freq_hz - ref.frequency_Hz
             ratio = ode_s / hb_s
-            ok = abs(error) <= _WITHIN_HZ and ratio >= _SPEED_RATIO
-            met += ok
             folds = (", ".join(f"{f:.2f}" for f in sorted(peak.curve.folds_hz)) + " Hz"
                      if peak.curve.folds_hz else "none")
+            text = (f"{head} ({ref.elapsed_s:.0f} s); {ode_text}; HB {peak.freq_hz:.3f} Hz in "
+                    f"{hb_s:.3g} s, {peak.curve.max_harmonics_used} harmonics, folds {folds}; "
+                    f"ODE (default settings) / HB {ratio:.0f}x")
+            if sort == SINGLE_VALUED:
+                ok = abs(error) <= _WITHIN_HZ and ratio >= _SPEED_RATIO
+                rows[sort].append((ok, abs(error) <= _WITHIN_HZ))
+                results.append(BenchResult(f"{text}; HB - from rest", error, "Hz", target, ok))
+                continue
+            assert grid is not None and grid.frequency_Hz is not None
+            to_grid = peak.freq_hz - grid.frequency_Hz
+            rows[sort].append((abs(to_grid) <= _WITHIN_HZ, abs(error) <= _WITHIN_HZ))
             results.append(BenchResult(
-                f"{case}: ref {ref.frequency_Hz:.3f} Hz ({ref.elapsed_s:.0f} s); {ode_text}; "
-                f"HB {peak.freq_hz:.3f} Hz in {hb_s:.3g} s, {peak.curve.max_harmonics_used} "
-                f"harmonics, folds {folds}; ODE/HB {ratio:.0f}x; HB error",
-                error, "Hz", f"|error| <= {_WITHIN_HZ} Hz and >= {_SPEED_RATIO:g}x", ok))
-    results.append(BenchResult(f"cells within {_WITHIN_HZ} Hz and >= {_SPEED_RATIO:g}x "
-                               f"faster, of {cells} where the reference converges",
-                               met, "cells", f">= {_NEEDED}", met >= _NEEDED))
+                f"{text}; HB - map reference {to_grid:+.4f} Hz; HB - from rest (a basin's "
+                "edge here: no target)", error, "Hz"))
+    single, folded = rows[SINGLE_VALUED], rows[FOLDED]
+    met = sum(ok for ok, _ in single)
+    needed = math.ceil(_SHARE_NEEDED * len(single))
+    results += [
+        BenchResult(f"single-valued cells (the sweep from rest the oracle) within {_WITHIN_HZ} "
+                    f"Hz of it and >= {_SPEED_RATIO:g}x faster than the ODE sweep at its "
+                    f"default settings, of {len(single)}", met, "cells",
+                    f">= {needed} (90 %)", bool(single) and met >= needed),
+        BenchResult(f"folded cells where HB is within {_WITHIN_HZ} Hz of the map's reference "
+                    f"(orbits' vertex or branch peak), of {len(folded)} (reported; the "
+                    "must-show is bench_hb_grid_share_full_002)",
+                    sum(ok for ok, _ in folded), "cells"),
+        BenchResult(f"folded cells where HB is within {_WITHIN_HZ} Hz of the sweep from rest "
+                    f"(a basin's edge there, not a peak: no target), of {len(folded)}",
+                    sum(near for _, near in folded), "cells"),
+        BenchResult(f"cells with AC drive not counted: {listed[BEYOND]} beyond the film, "
+                    f"{listed[NOT_SORTED]} not sorted (no map reference, or no peak from "
+                    "rest)", listed[BEYOND] + listed[NOT_SORTED], "cells"),
+    ]
     return results
 
 
@@ -556,17 +638,73 @@ def cached_share_reference(model_name: str, op: OperatingPoint) -> tuple[Referen
     return Reference(**got["reference"], settings=_SHARE_REFERENCE_SETTINGS), origin
 
 
-def share_cell(model_name: str, dc_V: float, ac_V: float, damping: float
-               ) -> tuple[BenchResult, str, bool | None, float]:
+#: How a cell's speed ratio was timed: the compiled sweep from rest (the must-show's ODE
+#: sweep), or, where that raised, the branch-following sweep (`hysteresis.branch_peak`, the
+#: bench's own procedure at a folded cell), or not at all (the row says why).
+TIMED_BY_SWEEP = "sweep"
+TIMED_BY_BRANCH = "branch"
+
+
+@dataclass(frozen=True)
+class ShareCell:
+    """One cell of the share: its row, where it lies ("inside", "beyond" the film, "no
+    reference"), whether harmonic balance is within 0.05 Hz (None outside the count), the
+    ODE sweep's time over harmonic balance's (NaN without one) and how that time was taken
+    (`TIMED_BY_SWEEP`, `TIMED_BY_BRANCH`, else why there is no ratio; "" outside the film)."""
+
+    row: BenchResult
+    where: str
+    ok: bool | None
+    ratio: float
+    timed_by: str = ""
+
+
+def _timed_ode_sweep(model: object, dc_V: float, ac_V: float, damping: float
+                     ) -> tuple[float, str, str]:
+    """(seconds, how it was timed, what it said) of the ODE sweep at one cell.
+
+    First the compiled sweep from rest (`find_resonance` at `_SHARE_SWEEP_SETTINGS`). At a
+    folded cell its finest level can sit on the edge of the equilibrium's basin, where a
+    trajectory lingers by the unstable orbit and the amplitude does not settle within the
+    40 decay times `frequency_sweep.settle` allows: it raises, and no setting of its own
+    (tolerance, points per level) is a cure at all three such cells
+    (docs/investigations/2026-12-25-five-kV-and-1-6-kV.md). There the sweep a user runs
+    for the peak of a folded response is the branch-following one (`branch_peak`, stopped at
+    the film's stretch limit as the map's reference stops it), and that is timed instead."""
+    from labrig.models.statics import film_stretch_limit
+
+    start = time.perf_counter()
+    try:
+        seconds, found = wall_seconds(lambda: find_resonance(model, dc_V, ac_V, damping,
+                                                             _SHARE_SWEEP_SETTINGS))
+        freq_hz = found.freq_hz  # type: ignore[attr-defined]
+        return float(seconds), TIMED_BY_SWEEP, f"ODE sweep {freq_hz:.4f} Hz in {seconds:.3g} s"
+    except ModelError as exc:
+        failed = (f"compiled ODE sweep from rest raised after "
+                  f"{time.perf_counter() - start:.3g} s ({str(exc)[:150]})")
+    start = time.perf_counter()
+    try:
+        seconds, branch = wall_seconds(lambda: branch_peak(
+            model, dc_V, ac_V, damping, stop_stretch=film_stretch_limit(model.params)))  # type: ignore[attr-defined]
+    except ModelError as exc:
+        return math.nan, (f"none: {failed}; the branch-following sweep raised too after "
+                          f"{time.perf_counter() - start:.3g} s ({str(exc)[:120]})"), failed
+    assert isinstance(branch, BranchPeak)
+    return float(seconds), TIMED_BY_BRANCH, (
+        f"{failed}; timed instead: the branch-following sweep (branch_peak) {branch.freq_hz:.4f}"
+        f" Hz ({branch.direction}, {branch.steps} steps) in {seconds:.3g} s")
+
+
+def share_cell(model_name: str, dc_V: float, ac_V: float, damping: float) -> ShareCell:
     """One cell of the share: harmonic balance against the model's own grid reference
     (`comparison.grid_reference`: from rest where single-valued, else the branch peak or
-    the orbits' vertex), and the compiled ODE sweep's time over harmonic balance's.
+    the orbits' vertex), and the ODE sweep's time over harmonic balance's.
 
     The reference comes from the result cache where this code (but harmonic balance)
     computed it before (`cached_share_reference`); harmonic balance and the ODE sweep
-    (the speed ratio's two times, measured in one run) are always run. Returns the row,
-    where the cell is ("inside", "beyond" the film or "no reference"), whether harmonic
-    balance is within 0.05 Hz (None outside the count) and the ratio."""
+    (the speed ratio's two times, measured in one run) are always run. The ODE sweep is the
+    compiled sweep from rest; where it raises, the branch-following sweep
+    (`_timed_ode_sweep`), and the row says so."""
     from labrig.models.comparison import build_models
     from labrig.models.dynamics import start_state
 
@@ -577,9 +715,9 @@ def share_cell(model_name: str, dc_V: float, ac_V: float, damping: float
     # equilibrium's flags first), so none is computed (half the cells, half the time)
     equilibrium = start_state(model, dc_V).film_warnings
     if equilibrium:
-        return (BenchResult(f"{case}: beyond the film at its equilibrium ({equilibrium[0][:160]}"
-                            "); not counted, no reference computed", 0.0, "s"),
-                "beyond", None, math.nan)
+        return ShareCell(BenchResult(f"{case}: beyond the film at its equilibrium "
+                                     f"({equilibrium[0][:160]}); not counted, no reference "
+                                     "computed", 0.0, "s"), "beyond", None, math.nan)
     op = OperatingPoint(dc_V=dc_V, ac_V=ac_V, damping=damping)
     ref, origin = cached_share_reference(model_name, op)
     target = f"|HB - reference| <= {_WITHIN_HZ} Hz"
@@ -588,39 +726,39 @@ def share_cell(model_name: str, dc_V: float, ac_V: float, damping: float
     # 5-7.5 kV with 0.8-2 kV AC, where harmonic balance stops at that limit too), so no
     # actuator's peak exists there to be within 0.05 Hz of.
     if ref.status in ("not-physical", "stretch-limit"):
-        return (BenchResult(f"{case}: beyond the film ({ref.kind}, {ref.status}, "
-                            f"{ref.elapsed_s:.0f} s, {origin}: {ref.reason[:160]}); not "
-                            "counted", ref.elapsed_s, "s"), "beyond", None, math.nan)
+        return ShareCell(BenchResult(f"{case}: beyond the film ({ref.kind}, {ref.status}, "
+                                     f"{ref.elapsed_s:.0f} s, {origin}: {ref.reason[:160]}); "
+                                     "not counted", ref.elapsed_s, "s"),
+                         "beyond", None, math.nan)
     if ref.frequency_Hz is None:
-        return (BenchResult(f"{case}: no reference ({ref.kind}, {ref.status}, "
-                            f"{ref.elapsed_s:.0f} s, {origin}: {ref.reason[:300]})",
-                            math.nan, "Hz", target, False),
-                "no reference", False, math.nan)
+        return ShareCell(BenchResult(f"{case}: no reference ({ref.kind}, {ref.status}, "
+                                     f"{ref.elapsed_s:.0f} s, {origin}: {ref.reason[:300]})",
+                                     math.nan, "Hz", target, False),
+                         "no reference", False, math.nan, "none: no reference (not timed)")
     start = time.perf_counter()
     try:
         hb_s, peak = wall_seconds(lambda: find_peak(model, dc_V, ac_V, damping))
     except ModelError as exc:
-        return (BenchResult(f"{case}: reference {ref.frequency_Hz:.4f} Hz ({ref.kind}, "
-                            f"{ref.elapsed_s:.0f} s, {origin}); HB failed after "
-                            f"{time.perf_counter() - start:.3g} s: {str(exc)[:200]}", math.nan,
-                            "Hz", target, False), "inside", False, math.nan)
+        return ShareCell(BenchResult(f"{case}: reference {ref.frequency_Hz:.4f} Hz ({ref.kind},"
+                                     f" {ref.elapsed_s:.0f} s, {origin}); HB failed after "
+                                     f"{time.perf_counter() - start:.3g} s: {str(exc)[:200]}",
+                                     math.nan, "Hz", target, False),
+                         "inside", False, math.nan, "none: harmonic balance failed")
     assert isinstance(peak, HBPeak)
     if hb_s < 1.0:
         hb_s = per_call_seconds(lambda: find_peak(model, dc_V, ac_V, damping), repeat=3)
-    try:  # in every run, beside harmonic balance: the ratio is of one run's two times
-        ode_s = float(wall_seconds(lambda: find_resonance(model, dc_V, ac_V, damping,
-                                                          _SHARE_SWEEP_SETTINGS))[0])
-    except ModelError:
-        ode_s = math.nan
+    # in every run, beside harmonic balance: the ratio is of one run's two times
+    ode_s, timed_by, ode_text = _timed_ode_sweep(model, dc_V, ac_V, damping)
     error = peak.freq_hz - ref.frequency_Hz
     ok = abs(error) <= _WITHIN_HZ
     ratio = ode_s / hb_s
-    return (BenchResult(
+    ratio_text = f"{ratio:.0f}x" if math.isfinite(ratio) else "no ratio"
+    return ShareCell(BenchResult(
         f"{case}: reference {ref.frequency_Hz:.4f} Hz ({ref.kind}, {ref.elapsed_s:.0f} s, "
         f"{origin}); HB {peak.freq_hz:.4f} Hz in {hb_s:.3g} s (load "
-        f"{os.getloadavg()[0]:.1f}, {peak.curve.max_harmonics_used} harmonics); ODE sweep "
-        f"{ode_s:.3g} s, {ratio:.0f}x; HB - reference", error, "Hz", target, ok),
-        "inside", ok, ratio)
+        f"{os.getloadavg()[0]:.1f}, {peak.curve.max_harmonics_used} harmonics); {ode_text}, "
+        f"{ratio_text}; HB - reference", error, "Hz", target, ok),
+        "inside", ok, ratio, timed_by)
 
 
 def share_processes() -> int:
@@ -736,12 +874,12 @@ def share_table(model_name: str, damping: float,
     processes = processes or share_processes()
     reference_code_fingerprint()  # read once, before the workers fork: the code they run
     _revision()
-    got: dict[int, tuple[BenchResult, str, bool | None, float]] = {}
+    got: dict[int, ShareCell] = {}
 
-    def arrived(i: int, cell: tuple[BenchResult, str, bool | None, float]) -> None:
+    def arrived(i: int, cell: ShareCell) -> None:
         got[i] = cell
         if progress is not None:
-            progress(replace(cell[0], name=f"[{len(got)}/{len(cells)}] {cell[0].name}"))
+            progress(replace(cell.row, name=f"[{len(got)}/{len(cells)}] {cell.row.name}"))
 
     if processes == 1:
         _warm_worker()
@@ -765,47 +903,68 @@ def share_table(model_name: str, damping: float,
                    for i in _dear_first(cells, damping)}
             for future in as_completed(own):
                 arrived(own[future], future.result())
-    out: list[BenchResult] = []
-    counted: list[bool] = []
-    ratios: list[float] = []
-    for i in range(len(cells)):
-        row, _, ok, ratio = got[i]
-        out.append(row)
-        if ok is not None:
-            counted.append(ok)
-        if math.isfinite(ratio):
-            ratios.append(ratio)
-    share = sum(counted) / len(counted) if counted else math.nan
-    out.append(BenchResult(
-        f"{model_name}, ζ_d {damping:g}: cells inside the film with AC drive where HB is "
-        f"within {_WITHIN_HZ} Hz of the reference ({sum(counted)} of {len(counted)})",
-        100.0 * share, "%", f">= {100 * _SHARE_NEEDED:g} %",
-        bool(counted) and share >= _SHARE_NEEDED))
-    if ratios:
-        out += [BenchResult(f"{model_name}, ζ_d {damping:g}: compiled ODE sweep / HB time "
-                            f"(one process each; HB at this revision), median of "
-                            f"{len(ratios)} cells", float(np.median(ratios)), "x",
-                            f">= {_SPEED_RATIO:g}x", float(np.median(ratios)) >= _SPEED_RATIO),
-                BenchResult(f"{model_name}, ζ_d {damping:g}: compiled ODE sweep / HB time, "
-                            "worst cell", min(ratios), "x", f">= {_SPEED_RATIO:g}x",
-                            min(ratios) >= _SPEED_RATIO)]
-    return out
+    table = [got[i] for i in range(len(cells))]
+    return [c.row for c in table] + share_summary(model_name, damping, table)
+
+
+#: How many summary rows `share_table` ends with: the share, the ratio's median and worst
+#: cell, and the cells inside the film without a ratio.
+SHARE_SUMMARY_ROWS = 4
+
+
+def share_summary(model_name: str, damping: float, table: list[ShareCell]) -> list[BenchResult]:
+    """The share's summary rows (`SHARE_SUMMARY_ROWS`): the share within 0.05 Hz, the ODE
+    sweep / HB time ratio's median and worst cell over the counted cells (those inside the
+    film) that have one, and how many counted cells have none, and why.
+
+    The must-show is the ratio at each counted cell, so a cell without one is not dropped
+    silently: the worst cell's verdict fails while any counted cell has no ratio, and the
+    median's name says how many cells were timed by the compiled sweep from rest and how
+    many by the branch-following sweep where that raised."""
+    counted = [c for c in table if c.ok is not None]
+    met = sum(bool(c.ok) for c in counted)
+    share = met / len(counted) if counted else math.nan
+    label = f"{model_name}, ζ_d {damping:g}"
+    timed = [c for c in counted if math.isfinite(c.ratio)]
+    ratios = [c.ratio for c in timed]
+    by_branch = sum(c.timed_by == TIMED_BY_BRANCH for c in timed)
+    missing = [c for c in counted if not math.isfinite(c.ratio)]
+    median = float(np.median(ratios)) if ratios else math.nan
+    worst = min(ratios) if ratios else math.nan
+    how = (f"{len(timed) - by_branch} by the compiled sweep from rest (SweepSettings(workers=1)),"
+           f" {by_branch} by the branch-following sweep where that raised")
+    why = "; ".join(dict.fromkeys(
+        (c.timed_by or "none").removeprefix("none: ").split(" (")[0] for c in missing))
+    return [
+        BenchResult(f"{label}: cells inside the film with AC drive where HB is within "
+                    f"{_WITHIN_HZ} Hz of the reference ({met} of {len(counted)})",
+                    100.0 * share, "%", f">= {100 * _SHARE_NEEDED:g} %",
+                    bool(counted) and share >= _SHARE_NEEDED),
+        BenchResult(f"{label}: ODE sweep / HB time (one process each; HB at this revision), "
+                    f"median of {len(timed)} of the {len(counted)} cells inside the film "
+                    f"({how})", median, "x", f">= {_SPEED_RATIO:g}x", median >= _SPEED_RATIO),
+        BenchResult(f"{label}: ODE sweep / HB time, worst of the {len(timed)} cells with a "
+                    "ratio", worst, "x", f">= {_SPEED_RATIO:g}x at every cell",
+                    bool(timed) and worst >= _SPEED_RATIO and not missing),
+        BenchResult(f"{label}: cells inside the film with no speed ratio"
+                    + (f" ({why})" if missing else ""), len(missing), "cells", "0",
+                    not missing),
+    ]
 
 
 def share_figures(model_name: str, damping: float) -> list[BenchResult]:
     """`share_table` as a benchmark's figures: every cell's row goes to the results file's
-    details (`cells`); the figures are the cells that missed, the share, and the median
-    speed ratio with the worst cell's in its name (docs/performance.md stays short)."""
+    details (`cells`); the figures are the cells that missed, the share, the median speed
+    ratio with the worst cell's in its name, and the cells without a ratio
+    (docs/performance.md stays short)."""
     rows = share_table(model_name, damping)
-    n = len(rows) - (3 if rows[-1].unit == "x" else 1)
-    cells, summary = rows[:n], rows[n:]
+    n = len(rows) - SHARE_SUMMARY_ROWS
+    cells, (share, median, worst, missing) = rows[:n], rows[n:]
     record_details("cells", [{"name": r.name, "value": r.value, "unit": r.unit,
                               "verdict": r.verdict} for r in cells])
-    figures = [r for r in cells if r.ok is False] + [summary[0]]
-    if len(summary) == 3:
-        median, worst = summary[1], summary[2]
-        figures.append(replace(median, name=f"{median.name} (worst cell {worst.value:.1f}x)"))
-    return figures
+    worst_text = f"{worst.value:.1f}x" + ("" if worst.ok else ", MISSED")
+    return [r for r in cells if r.ok is False] + [
+        share, replace(median, name=f"{median.name} (worst cell {worst_text})"), missing]
 
 
 def bench_hb_grid_share_full_002() -> list[BenchResult]:

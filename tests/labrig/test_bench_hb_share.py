@@ -67,13 +67,14 @@ def test_a_cached_cell_reference_is_not_computed_again(monkeypatch, tmp_path) ->
     assert _fake_reference.calls == 3  # type: ignore[attr-defined]
 
 
-def _fake_cell(model_name: str, dc_V: float, ac_V: float, damping: float
-               ) -> tuple[BenchResult, str, bool | None, float]:
+def _fake_cell(model_name: str, dc_V: float, ac_V: float, damping: float) -> hb_grid.ShareCell:
     if ac_V > 1000:  # beyond the film: listed, not counted
-        return BenchResult(f"{dc_V:g}+{ac_V:g} beyond", 1.0, "s"), "beyond", None, math.nan
+        return hb_grid.ShareCell(BenchResult(f"{dc_V:g}+{ac_V:g} beyond", 1.0, "s"), "beyond",
+                                 None, math.nan)
     ok = dc_V != 10000.0
-    return (BenchResult(f"{dc_V:g}+{ac_V:g}", 0.01 if ok else 0.2, "Hz", "t", ok), "inside",
-            ok, 100.0 + dc_V / 1000)
+    return hb_grid.ShareCell(BenchResult(f"{dc_V:g}+{ac_V:g}", 0.01 if ok else 0.2, "Hz", "t",
+                                         ok), "inside", ok, 100.0 + dc_V / 1000,
+                             hb_grid.TIMED_BY_SWEEP)
 
 
 @pytest.mark.parametrize("processes", [1, 2])
@@ -93,6 +94,8 @@ def test_the_table_keeps_the_grid_order_and_counts_inside_cells_only(monkeypatch
     assert "(2 of 3)" in share.name and share.value == pytest.approx(200 / 3)
     assert share.ok is False
     assert (out[5].value, out[6].value) == (pytest.approx(110.0), pytest.approx(105.0))
+    assert "median of 3 of the 3 cells" in out[5].name and "0 by the branch" in out[5].name
+    assert (out[7].value, out[7].ok) == (0, True)
 
 
 def test_a_bad_process_count_is_one_clear_line(monkeypatch) -> None:
@@ -110,9 +113,9 @@ def test_a_cell_whose_equilibrium_breaks_the_film_computes_no_reference(monkeypa
         raise AssertionError("no reference is needed beyond the film's breakdown field")
 
     monkeypatch.setattr(hb_grid, "cached_share_reference", no_reference)
-    row, where, ok, ratio = hb_grid.share_cell("cubic", 20000.0, 400.0, 0.05)
-    assert (where, ok) == ("beyond", None) and math.isnan(ratio)
-    assert "breakdown field" in row.name and "not counted" in row.name
+    cell = hb_grid.share_cell("cubic", 20000.0, 400.0, 0.05)
+    assert (cell.where, cell.ok) == ("beyond", None) and math.isnan(cell.ratio)
+    assert "breakdown field" in cell.row.name and "not counted" in cell.row.name
 
 
 def test_a_table_queues_the_next_tables_cells_in_one_pool(monkeypatch) -> None:
@@ -121,12 +124,13 @@ def test_a_table_queues_the_next_tables_cells_in_one_pool(monkeypatch) -> None:
     monkeypatch.setattr(hb_grid, "share_cell", _fake_cell)
     monkeypatch.setattr(hb_grid, "_warm_worker", lambda: None)
     first = hb_grid.share_table("full", 0.02, progress=None, processes=2)
-    assert len(first) == len(hb_grid.unipolar_cells()) + 3
+    assert len(first) == len(hb_grid.unipolar_cells()) + hb_grid.SHARE_SUMMARY_ROWS
     assert hb_grid._shared is not None
     assert {k[:2] for k in hb_grid._shared.futures} == {("full", 0.02), ("full", 0.05)}
     assert len(hb_grid._shared.futures) == 2 * len(hb_grid.unipolar_cells())
     second = hb_grid.share_table("full", 0.05, progress=None, processes=2)
-    assert [r.value for r in second[:-3]] == [r.value for r in first[:-3]]
+    n = hb_grid.SHARE_SUMMARY_ROWS
+    assert [r.value for r in second[:-n]] == [r.value for r in first[:-n]]
     hb_grid.share_table("cubic", 0.05, progress=None, processes=2)
     assert hb_grid._shared is None
 
@@ -145,9 +149,9 @@ def test_a_reference_at_the_models_stretch_limit_is_beyond_the_film(monkeypatch,
                 "computed")
 
     monkeypatch.setattr(hb_grid, "cached_share_reference", failed)
-    row, got, ok, _ = hb_grid.share_cell("cubic", 7500.0, 800.0, 0.02)
-    assert got == where and ok is (None if where == "beyond" else False)
-    assert status in row.name
+    cell = hb_grid.share_cell("cubic", 7500.0, 800.0, 0.02)
+    assert cell.where == where and cell.ok is (None if where == "beyond" else False)
+    assert status in cell.row.name
 
 
 def test_the_benchmarks_figures_are_the_misses_the_share_and_the_ratio(monkeypatch) -> None:
@@ -160,7 +164,8 @@ def test_the_benchmarks_figures_are_the_misses_the_share_and_the_ratio(monkeypat
     monkeypatch.setattr(hb_grid, "share_table", lambda m, d: _TABLE)
     benchmarking._details.clear()
     figures = hb_grid.share_figures("full", 0.02)
-    assert [f.name for f in figures] == ["10000+400", "share", "median (worst cell 105.0x)"]
+    assert [f.name for f in figures] == ["10000+400", "share", "median (worst cell 105.0x)",
+                                         "no ratio"]
     assert len(benchmarking._details["cells"]) == 3
 
 
@@ -169,4 +174,88 @@ _TABLE = [BenchResult("5000+400", 0.01, "Hz", "t", True),
           BenchResult("5000+2000 beyond", 1.0, "s"),
           BenchResult("share", 50.0, "%", ">= 90 %", False),
           BenchResult("median", 107.5, "x", ">= 100x", True),
-          BenchResult("worst", 105.0, "x", ">= 100x", True)]
+          BenchResult("worst", 105.0, "x", ">= 100x", True),
+          BenchResult("no ratio", 0, "cells", "0", True)]
+
+
+def _cell(ok: bool | None, ratio: float, timed_by: str) -> hb_grid.ShareCell:
+    return hb_grid.ShareCell(BenchResult("c", 0.0, "Hz"), "inside" if ok is not None else
+                             "beyond", ok, ratio, timed_by)
+
+
+def test_a_counted_cell_without_a_ratio_is_counted_and_fails_the_worst_cell() -> None:
+    """The summary's arithmetic on stand-in cells: the median and worst over the cells
+    with a ratio, the branch-timed ones named, the cells without one counted with why; a
+    cell beyond the film is neither."""
+    table = [_cell(True, 150.0, hb_grid.TIMED_BY_SWEEP),
+             _cell(True, 120.0, hb_grid.TIMED_BY_SWEEP),
+             _cell(True, 9000.0, hb_grid.TIMED_BY_BRANCH),
+             _cell(False, math.nan, "none: harmonic balance failed"),
+             _cell(None, math.nan, "")]
+    share, median, worst, missing = hb_grid.share_summary("full", 0.02, table)
+    assert share.value == pytest.approx(75.0) and "(3 of 4)" in share.name
+    assert median.value == pytest.approx(150.0)
+    assert "median of 3 of the 4 cells inside the film" in median.name
+    assert "2 by the compiled sweep from rest" in median.name
+    assert "1 by the branch-following sweep" in median.name
+    assert worst.value == pytest.approx(120.0) and worst.ok is False  # one cell untimed
+    assert (missing.value, missing.ok) == (1, False)
+    assert "harmonic balance failed" in missing.name
+    complete = hb_grid.share_summary("full", 0.02, table[:3])
+    assert complete[2].ok is True and (complete[3].value, complete[3].ok) == (0, True)
+
+
+def test_the_ode_sweep_falls_back_to_the_branch_sweep_and_says_so(monkeypatch) -> None:
+    """Wiring only (stand-in sweeps): where the compiled sweep from rest raises, the
+    branch-following sweep is timed and the text names both; where both raise, no ratio."""
+    from labrig.models.errors import NoConvergenceError
+    from labrig.models.hysteresis import BranchPeak
+
+    def raises(*args, **kwargs):
+        raise NoConvergenceError("the amplitude near 251 Hz did not converge")
+
+    def branch(*args, **kwargs):
+        return BranchPeak(253.0, 1.9, "up", True, 0.01, 253.01, 0.9, (), 40, 0)
+
+    monkeypatch.setattr(hb_grid, "find_resonance", raises)
+    monkeypatch.setattr(hb_grid, "branch_peak", branch)
+    seconds, timed_by, text = hb_grid._timed_ode_sweep(hb_grid._FULL, 5000.0, 400.0, 0.02)
+    assert timed_by == hb_grid.TIMED_BY_BRANCH and seconds >= 0.0
+    assert "did not converge" in text and "branch-following sweep (branch_peak) 253.0000" in text
+    monkeypatch.setattr(hb_grid, "branch_peak", raises)
+    seconds, timed_by, _ = hb_grid._timed_ode_sweep(hb_grid._FULL, 5000.0, 400.0, 0.02)
+    assert math.isnan(seconds) and timed_by.startswith("none: compiled ODE sweep from rest")
+
+
+@pytest.mark.parametrize(("kind", "status", "frequency", "sort"), [
+    ("from-rest", "ok", 244.2, hb_grid.SINGLE_VALUED),
+    ("orbit-vertex", "ok", 253.0, hb_grid.FOLDED),
+    ("branch-peak", "ok", 480.2, hb_grid.FOLDED),
+    ("branch-peak", "not-physical", None, hb_grid.BEYOND),
+    ("from-rest", "no-convergence", None, hb_grid.NOT_SORTED),
+])
+def test_the_convergence_cells_are_sorted_by_the_maps_reference(monkeypatch, kind, status,
+                                                                frequency, sort) -> None:
+    """Wiring only (a stand-in map reference): the kind decides whether the sweep from rest
+    is the oracle (single-valued) or a folded cell's basin edge."""
+    from labrig.models.comparison import GRID_REFERENCE_SETTINGS, Reference
+
+    def stand_in(model_name, op):
+        assert (model_name, op.damping) == ("full", 0.02)
+        return (Reference(op.dc_V, op.ac_V, op.damping, frequency, 1.0, status, "r",
+                          GRID_REFERENCE_SETTINGS, kind), "cached")
+
+    monkeypatch.setattr(hb_grid, "cached_share_reference", stand_in)
+    got, ref, _ = hb_grid.convergence_sort(5000.0, 400.0)
+    assert got == sort and ref is not None and ref.kind == kind
+
+
+def test_the_convergence_sort_needs_no_reference_outside_the_share(monkeypatch) -> None:
+    """Past the film's breakdown field at rest (20 kV, statics), and at Φ_AC > Φ_DC (the
+    Φ_DC = 0 column, outside the share's cells), no map reference is asked for."""
+    def no_reference(model_name, op):
+        raise AssertionError("no map reference is needed here")
+
+    monkeypatch.setattr(hb_grid, "cached_share_reference", no_reference)
+    assert hb_grid.convergence_sort(20000.0, 400.0)[:2] == (hb_grid.BEYOND, None)
+    assert hb_grid.convergence_sort(0.0, 400.0)[:2] == (hb_grid.NOT_SORTED, None)
