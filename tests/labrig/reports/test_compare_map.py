@@ -176,3 +176,33 @@ def test_compare_csv_rows_say_why_and_stability_csv_rows_say_their_reference(tmp
     shipped.write_text("# measured by labrig model compare ...\n# at revision abc\n"
                        + stab.read_text(), encoding="utf-8")
     assert read_rows(shipped) == rows
+
+
+def test_the_shipped_method_table_names_its_revision_and_command_and_each_cells_reference(
+) -> None:
+    """configs/actuators/li2021-methods.csv (the map the scene choice reads): its header
+    says the command and the revision it was measured by; every stability row with AC drive
+    and a reference says which kind (decision 0048), and every row that is not ok says why.
+    The rows without a reference are the Φ_DC = 0 column only, where the primary resonance
+    (force at 2f) lies below every method's band."""
+    import re
+
+    from labrig.measure.method_choice import table_path
+    from labrig.models import load_actuator
+    from labrig.reports.compare import read_rows
+
+    path = table_path(load_actuator())
+    header = [line for line in path.read_text(encoding="utf-8").splitlines()
+              if line.startswith("#")]
+    assert any("labrig model compare" in line for line in header), header
+    assert any(re.search(r"at revision [0-9a-f]{7,40}\b", line) for line in header), header
+    rows = read_rows(path)
+    grid = [r for r in rows if r.reference_kind]
+    assert grid and {r.reference_kind for r in grid} <= {"from-rest", "orbit-vertex",
+                                                         "branch-peak"}
+    assert {"orbit-vertex", "branch-peak"} <= {r.reference_kind for r in grid}
+    assert all(r.reason for r in rows if r.status != "ok")
+    driven = [r for r in grid if r.ac_V > 0 and r.dc_V > 0]
+    missing = [r for r in driven if r.reference_Hz is None
+               and r.status not in ("not-physical", "stretch-limit")]
+    assert not missing, [(r.method, r.model, r.dc_V, r.ac_V, r.status) for r in missing[:5]]
