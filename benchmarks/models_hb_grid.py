@@ -2,12 +2,17 @@
 
 Issue 14's must-shows, measured in one run:
 
-- **Convergence.** On the 5 × 4 grid (`models.comparison.STABILITY_DC_V × STABILITY_AC_V`,
-  full model, ζ_d = 0.02) at every cell with AC drive: the grid reference
-  (`comparison.reference` at `GRID_REFERENCE_SETTINGS`), the ODE sweep (`find_resonance` at
-  the default `SweepSettings`, the `ode-sweep` method) and harmonic balance (`find_peak`).
-  Target: harmonic balance within 0.05 Hz of the reference at ≥ 11 of the cells where the
-  reference converges, each ≥ 100× faster than the ODE sweep there.
+- **Convergence** (`bench_hb_grid_convergence`). On the map's grid
+  (`models.comparison.STABILITY_DC_V × STABILITY_AC_V`, full model, ζ_d = 0.02) at every
+  cell with AC drive: the sweep from rest (`comparison.reference` at
+  `GRID_REFERENCE_SETTINGS`), the ODE sweep (`find_resonance` at the default
+  `SweepSettings`, the `ode-sweep` method) and harmonic balance (`find_peak`), the cells
+  sorted by the map's reference there (`convergence_sort`). Where the response is
+  single-valued the sweep from rest is the oracle: target within 0.05 Hz and ≥ 100× faster
+  at ≥ 90 % of those cells. Where it folds the sweep from rest measures the edge of the
+  equilibrium's basin, so harmonic balance's distance to it is reported beside its
+  distance to the map's reference (orbits' vertex or branch peak), with no target. The
+  map's must-show figures are the share tables' (below), not these.
 - **Against a branch-following sweep** (`bench_hb_grid_branch_reference`). At the same 12
   cells, harmonic balance's peak against the peak a stepped ODE sweep reaches by following
   its branch to its end (`models.hysteresis.branch_peak`: each step from the last one's
@@ -36,10 +41,13 @@ Issue 14's must-shows, measured in one run:
   cells a unipolar bench drives (0 < Φ_AC ≤ Φ_DC), each model against its own
   `comparison.grid_reference`: harmonic balance within 0.05 Hz at ≥ 90 % of the cells
   inside the film, and the compiled ODE sweep's time over harmonic balance's (both in one
-  process). A cell whose equilibrium is past the film's breakdown field needs no
-  reference (not counted). The four tables share one pool of `LABRIG_BENCH_PROCESSES`
-  processes (default 2); each cell's row is printed as it arrives. Each cell's reference
-  is kept in the user's result cache, keyed by the cell, the
+  process) at each of those cells: where the sweep from rest raises (at a folded cell its
+  finest level can sit on the basin's edge and not settle), the branch-following sweep is
+  timed instead and the row says so; a counted cell with no ratio is counted as such, and
+  the worst cell's verdict fails while there is one. A cell whose equilibrium is past the
+  film's breakdown field needs no reference (not counted). The four tables share one pool
+  of `LABRIG_BENCH_PROCESSES` processes (default 2); each cell's row is printed as it
+  arrives. Each cell's reference is kept in the user's result cache, keyed by the cell, the
   settings and every models/*.py but harmonic_balance.py, so a rerun after harmonic
   balance changes computes harmonic balance and the ODE sweep (the ratio's two times) only
   (`LABRIG_HB_SHARE_CACHE=off`: all again).

@@ -7,8 +7,11 @@ At the cells of the map inside the film with AC drive (0 < Φ_AC ≤ Φ_DC; full
   baseline revision's (`LABRIG_HB_BASELINE`, default `main`), alternately in one process,
   the least CPU time of five runs each; the same peak within 1 mHz at every cell.
 - **Against the ODE sweep** (`bench_hb_speed_ode_ratio`). The compiled ODE sweep's time
-  over harmonic balance's at each cell, in wall and in CPU time; target: the median and
-  the worst ≥ 100×.
+  (at the default `SweepSettings`: two worker processes) over harmonic balance's at each
+  cell, in wall and in CPU time; target: the median and the worst ≥ 100×. A speed
+  helper's figure: the map's must-show is the share tables'
+  (`models_hb_grid.bench_hb_grid_share_*`, both sweeps in one process each, every cell
+  inside the film with a ratio or counted without one).
 
 Per-cell figures go to the results file's details (the page keeps the summary).
 """
@@ -217,16 +220,16 @@ def bench_hb_speed_ode_ratio() -> list[BenchResult]:
     worst = cells[int(np.argmin(ratios))]["cell"]
     return [
         BenchResult(
-            f"compiled ODE sweep / HB wall time, median of {len(ratios)} cells inside "
-            f"the film ({len(not_counted)} not counted, {len(beyond)} beyond the film "
-            "at rest)",
+            f"compiled ODE sweep (default SweepSettings, two workers) / HB wall time, median "
+            f"of {len(ratios)} cells inside the film ({len(not_counted)} not counted, "
+            f"{len(beyond)} beyond the film at rest; the must-show is bench_hb_grid_share_*)",
             float(np.median(ratios)),
             "x",
             f">= {_SPEED_RATIO:g}x",
             float(np.median(ratios)) >= _SPEED_RATIO,
         ),
         BenchResult(
-            f"compiled ODE sweep / HB wall time, worst cell ({worst})",
+            f"compiled ODE sweep (default SweepSettings) / HB wall time, worst cell ({worst})",
             min(ratios),
             "x",
             f">= {_SPEED_RATIO:g}x",
