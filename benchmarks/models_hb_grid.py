@@ -173,6 +173,7 @@ def bench_hb_grid_convergence() -> list[BenchResult]:
     map's reference (the orbits' vertex or the branch peak), with no target against the
     sweep from rest. Cells beyond the film are listed, not counted. The must-show figures
     of the map are the share tables' (`bench_hb_grid_share_*`), not these."""
+    _warm_worker()  # the first calls compile (numba): not a cell's time
     results: list[BenchResult] = []
     rows: dict[str, list[tuple[bool, bool]]] = {SINGLE_VALUED: [], FOLDED: []}
     listed: dict[str, int] = {BEYOND: 0, NOT_SORTED: 0}
