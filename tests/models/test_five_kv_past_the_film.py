@@ -29,7 +29,8 @@ from labrig.reports.compare import read_rows
 
 DC_V, AC_V, DAMPING = 5000.0, 1600.0, 0.02
 #: The steps (× f_n) and the periods integrated at each: coarse and short, yet the branch
-#: holds (a finer run, 0.01 f_n and 40 periods, crosses the limit between the same steps).
+#: holds (a finer run, 0.01 f_n and 40 periods, crosses the limit inside the same bracket,
+#: 546.4-551.2 Hz: between 546.37 and 548.78 Hz).
 STEP, PERIODS = 0.02, 40
 #: A step whose amplitude falls by more than this fraction is a jump off the branch.
 JUMP_FRACTION = 0.15
