@@ -696,8 +696,9 @@ def _timed_ode_sweep(model: object, dc_V: float, ac_V: float, damping: float
         seconds, branch = wall_seconds(lambda: branch_peak(
             model, dc_V, ac_V, damping, stop_stretch=film_stretch_limit(model.params)))  # type: ignore[attr-defined]
     except ModelError as exc:
-        return math.nan, (f"none: {failed}; the branch-following sweep raised too after "
-                          f"{time.perf_counter() - start:.3g} s ({str(exc)[:120]})"), failed
+        return math.nan, "none: the sweep from rest and the branch-following sweep raised", (
+            f"{failed}; the branch-following sweep raised too after "
+            f"{time.perf_counter() - start:.3g} s ({str(exc)[:120]})")
     assert isinstance(branch, BranchPeak)
     return float(seconds), TIMED_BY_BRANCH, (
         f"{failed}; timed instead: the branch-following sweep (branch_peak) {branch.freq_hz:.4f}"
@@ -942,8 +943,8 @@ def share_summary(model_name: str, damping: float, table: list[ShareCell]) -> li
     worst = min(ratios) if ratios else math.nan
     how = (f"{len(timed) - by_branch} by the compiled sweep from rest (SweepSettings(workers=1)),"
            f" {by_branch} by the branch-following sweep where that raised")
-    why = "; ".join(dict.fromkeys(
-        (c.timed_by or "none").removeprefix("none: ").split(" (")[0] for c in missing))
+    why = "; ".join(dict.fromkeys((c.timed_by or "none").removeprefix("none: ")
+                                  for c in missing))
     return [
         BenchResult(f"{label}: cells inside the film with AC drive where HB is within "
                     f"{_WITHIN_HZ} Hz of the reference ({met} of {len(counted)})",

@@ -223,8 +223,9 @@ def test_the_ode_sweep_falls_back_to_the_branch_sweep_and_says_so(monkeypatch) -
     assert timed_by == hb_grid.TIMED_BY_BRANCH and seconds >= 0.0
     assert "did not converge" in text and "branch-following sweep (branch_peak) 253.0000" in text
     monkeypatch.setattr(hb_grid, "branch_peak", raises)
-    seconds, timed_by, _ = hb_grid._timed_ode_sweep(hb_grid._FULL, 5000.0, 400.0, 0.02)
-    assert math.isnan(seconds) and timed_by.startswith("none: compiled ODE sweep from rest")
+    seconds, timed_by, text = hb_grid._timed_ode_sweep(hb_grid._FULL, 5000.0, 400.0, 0.02)
+    assert math.isnan(seconds) and timed_by.startswith("none: the sweep from rest and the")
+    assert "compiled ODE sweep from rest raised" in text and "raised too" in text
 
 
 @pytest.mark.parametrize(("kind", "status", "frequency", "sort"), [
