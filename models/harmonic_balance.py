@@ -76,11 +76,23 @@ from scipy.linalg import get_lapack_funcs
 from scipy.optimize import minimize_scalar
 
 from labrig.models.actuator_bounds import STRETCH_LIMIT_FRACTION
+from labrig.models.cubic import CubicModel
 from labrig.models.dynamics import StartState, beyond_film, check_damping, start_state
 from labrig.models.errors import ModelError, NoConvergenceError, StretchLimitError
 from labrig.models.floquet import Multipliers, multipliers
 from labrig.models.full import FullModel
-from labrig.models.hb_compiled import assemble, full_accel, full_accel_daccel, full_daccel
+from labrig.models.hb_compiled import (
+    CONVERGED,
+    KIND_CUBIC,
+    KIND_FULL,
+    LEFT_DOMAIN,
+    NOT_CONVERGED,
+    assemble,
+    full_accel,
+    full_accel_daccel,
+    full_daccel,
+    newton,
+)
 from labrig.models.hb_compiled import monodromy as compiled_monodromy
 from labrig.models.methods import OperatingPoint, register_method
 from labrig.models.protocol import ActuatorModel
@@ -128,6 +140,12 @@ PEAK_NODE_LOOSE_FROM = 1e-4
 #: H is lowered (by HARMONIC_FACTOR) only where the truncated solution's estimate is below this
 #: fraction of the tolerance: a margin against growing and shrinking on alternate nodes.
 SHRINK_MARGIN = 0.25
+#: Up to this many harmonics Newton (`HarmonicBalance.correct` on the response curve,
+#: `solve_at`) runs as one compiled call, `hb_compiled.newton`, for the full and the cubic
+#: model: there the Python round trips of each iteration (FFTs, the model's terms, the
+#: assembly, the factorisation, each a call) cost more than their arithmetic
+#: (decision 0058).
+COMPILED_NEWTON_MAX_H = 40
 
 
 @dataclass(frozen=True)
@@ -318,6 +336,23 @@ def _tables_for(h: int) -> dict[str, object]:
     }
 
 
+def _dft_tables(h: int, size: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """`hb_compiled.newton`'s synthesis, projection and spectrum matrices at H = h on N =
+    `size` samples, and sin τ there (see `newton`)."""
+    n = 2 * h + 1
+    tau = 2.0 * math.pi * np.arange(size) / size
+    m = np.arange(2 * h + 1)
+    cos_m, sin_m = np.cos(np.outer(tau, m)), np.sin(np.outer(tau, m))  # (N, 2h + 1)
+    basis = np.empty((size, n))
+    basis[:, 0] = 1.0
+    basis[:, 1::2], basis[:, 2::2] = cos_m[:, 1 : h + 1], sin_m[:, 1 : h + 1]
+    weights = np.full(n, 2.0 / size)
+    weights[0] = 1.0 / size
+    projection = np.ascontiguousarray(basis.T * weights[:, None])
+    spectral = np.ascontiguousarray(np.concatenate([cos_m.T, -sin_m.T]) / size)
+    return basis, projection, spectral, np.sin(tau)
+
+
 class HarmonicBalance:
     """The discretised periodic problem of one model at one drive and damping."""
 
@@ -344,6 +379,14 @@ class HarmonicBalance:
         # the full model's g and ∂g/∂λ by one compiled loop (`models.hb_compiled`; the same
         # arithmetic as its numpy path), any other model's by its own numpy methods
         self._constants = model.kernel_constants if type(model) is FullModel else None
+        # the model's terms for the compiled Newton at few harmonics (`hb_compiled.newton`):
+        # the full model's and the cubic's, exactly those types (a subclass may change them)
+        self._newton_model: tuple[int, np.ndarray] | None = (
+            (KIND_FULL, self._constants) if self._constants is not None
+            else (KIND_CUBIC, np.array([model.C1, model.C2, model.C2_voltage, model.C3,
+                                        model.C4], dtype=float))
+            if type(model) is CubicModel else None)
+        self._dft: dict[int, tuple[np.ndarray, ...]] = {}  # the compiled Newton's, by H
         # the error estimate's tolerance of the nodes a fold's refinement starts from, where
         # tighter than the curve's (`find_peak`'s looser nodes, decision 0057)
         self.refine_tol: float | None = None
@@ -545,6 +588,10 @@ class HarmonicBalance:
     # -- Newton solves ----------------------------------------------------------------------
     def solve_at(self, om: float, x0: np.ndarray) -> np.ndarray:
         """Newton at fixed Ω (natural parameter); see `correct` for the reused factors."""
+        if self._compiled_newton():
+            y = np.concatenate([self.fit(x0), [om]])
+            return self._newton(y, np.zeros(self.n + 1), False,
+                                f"Newton did not converge at Ω = {om:.6g}")[0][: self.n]
         x = self.fit(x0).copy()
         last = math.inf
         lu: _Factors | None = None
@@ -577,6 +624,10 @@ class HarmonicBalance:
         shrinks the error by about as much as a full one, for a residual's cost).
         The curve's parameter (the last unknown) is Ω unless `system` says otherwise.
         """
+        if system is None and self._compiled_newton():
+            y, it, t = self._newton(y_pred, tangent, True,
+                                    "Newton did not converge on the arclength step")
+            return y, it, t
         system = system or self.frequency_system
         y = y_pred.copy()
         n = self.n
@@ -602,6 +653,32 @@ class HarmonicBalance:
                 lu = None
             last = size
         raise _Failed("Newton did not converge on the arclength step")
+
+    def _compiled_newton(self) -> bool:
+        """Newton by `hb_compiled.newton` here: few harmonics and a model it has."""
+        return self._newton_model is not None and self.h <= COMPILED_NEWTON_MAX_H
+
+    def _newton(self, y_pred: np.ndarray, tangent: np.ndarray, bordered: bool,
+                failed: str) -> tuple[np.ndarray, int, np.ndarray]:
+        """`hb_compiled.newton` at this size (see `correct`, `solve_at`); `_Failed` as the
+        numpy path raises it."""
+        tables = self._dft.get(self.h)
+        if tables is None:
+            tables = self._dft[self.h] = _dft_tables(self.h, self.N)
+        kind, constants = self._newton_model  # type: ignore[misc]
+        low, high = self.start.limits
+        s = self.settings
+        y, it, t, status = newton(
+            np.ascontiguousarray(y_pred, dtype=float), np.ascontiguousarray(tangent, dtype=float),
+            bordered, *tables, kind, constants, self.dc_V, self.drive * self.ac_V, self.zeta,
+            self.scale, self.damping, low, high, s.tol, s.max_iter, REUSE_BELOW)
+        if status == CONVERGED:
+            return y, it, t
+        if status == LEFT_DOMAIN:
+            raise _Failed("the stretch left the model's domain", domain=True)
+        if status == NOT_CONVERGED:
+            raise _Failed(failed)
+        raise _Failed("singular Jacobian or non-finite Newton step")
 
     def tangent(self, y: np.ndarray, previous: np.ndarray,
                 system: _System | None = None) -> np.ndarray:

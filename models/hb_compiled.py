@@ -185,4 +185,215 @@ def full_daccel(
     return out
 
 
+#: `newton`'s model kinds: the full model (its `kernel_constants`) and the cubic (C1, C2,
+#: C2_voltage, C3, C4).
+KIND_FULL = 0
+KIND_CUBIC = 1
+#: `newton`'s outcomes: converged, the stretch left the domain, a singular matrix or a
+#: non-finite step, no convergence within the iterations.
+CONVERGED = 0
+LEFT_DOMAIN = 1
+SINGULAR = 2
+NOT_CONVERGED = 3
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _terms(
+    kind: int, lam: float, phi: float, zeta: float, c: np.ndarray
+) -> tuple[float, float]:  # pragma: no cover - compiled
+    """(g, ∂g/∂λ) of the model `kind` at one sample (`CubicModel.accel`/`daccel`'s
+    arithmetic for the cubic)."""
+    if kind == KIND_FULL:
+        return _full_terms(lam, phi, zeta, c)
+    c2 = c[1] + c[2] * phi * phi
+    return c[0] + lam * (c2 + lam * (c[3] + lam * c[4])), c2 + lam * (2.0 * c[3] + 3.0 * c[4] * lam)
+
+
+@njit(cache=True, error_model="numpy")
+def _lu(a: np.ndarray, piv: np.ndarray) -> bool:  # pragma: no cover - compiled
+    """LU factors of a (in place, partial pivoting, double precision); False if singular."""
+    m = a.shape[0]
+    for k in range(m):
+        p = k
+        big = abs(a[k, k])
+        for i in range(k + 1, m):
+            v = abs(a[i, k])
+            if v > big:
+                big, p = v, i
+        if big == 0.0 or not math.isfinite(big):
+            return False
+        piv[k] = p
+        if p != k:
+            for j in range(m):
+                a[k, j], a[p, j] = a[p, j], a[k, j]
+        inv = 1.0 / a[k, k]
+        for i in range(k + 1, m):
+            f = a[i, k] * inv
+            a[i, k] = f
+            if f != 0.0:
+                for j in range(k + 1, m):
+                    a[i, j] -= f * a[k, j]
+    return True
+
+
+@njit(cache=True, error_model="numpy")
+def _lu_solve(a: np.ndarray, piv: np.ndarray, b: np.ndarray) -> None:  # pragma: no cover
+    """b ← a⁻¹ b (b: (m, r)) from `_lu`'s factors."""
+    m, r = b.shape
+    for k in range(m):
+        p = piv[k]
+        if p != k:
+            for j in range(r):
+                b[k, j], b[p, j] = b[p, j], b[k, j]
+    for i in range(m):
+        for k in range(i):
+            f = a[i, k]
+            for j in range(r):
+                b[i, j] -= f * b[k, j]
+    for i in range(m - 1, -1, -1):
+        for k in range(i + 1, m):
+            f = a[i, k]
+            for j in range(r):
+                b[i, j] -= f * b[k, j]
+        inv = 1.0 / a[i, i]
+        for j in range(r):
+            b[i, j] *= inv
+
+
+@njit(cache=True, error_model="numpy")
+def newton(
+    y_pred: np.ndarray,
+    tangent: np.ndarray,
+    bordered: bool,
+    basis: np.ndarray,
+    projection: np.ndarray,
+    spectral: np.ndarray,
+    sin: np.ndarray,
+    kind: int,
+    c: np.ndarray,
+    dc_V: float,
+    ac_V: float,
+    zeta: float,
+    scale: float,
+    damping: float,
+    low: float,
+    high: float,
+    tol: float,
+    max_iter: int,
+    reuse_below: float,
+) -> tuple[np.ndarray, int, np.ndarray, int]:  # pragma: no cover - compiled
+    """Harmonic balance's Newton corrector in one call, for few harmonics: residual,
+    Jacobian, factorisation and steps without a Python round trip per iteration.
+
+    `HarmonicBalance.correct`'s iteration (`bordered`: on the hyperplane through y_pred
+    normal to `tangent`, y = (X, Ω), the step and the tangent from one factorisation) or
+    `solve_at`'s (not `bordered`: X at the fixed Ω = y_pred[n]); the factors kept once a
+    step's max-norm is below `reuse_below`, convergence as `_converged`. Synthesis and
+    projection by matrix products in place of FFTs (at small N their call overhead
+    exceeds their arithmetic): `basis` (N, n) holds 1, cos kτ_i, sin kτ_i (k ≤ H) by
+    column (λ = basis @ X), `projection` (n, N) its transpose weighted 1/N, 2/N, 2/N, …
+    (the Galerkin projection), `spectral` (2(2H + 1), N) cos mτ_i / N and −sin mτ_i / N
+    (m ≤ 2H) by row (`spectral @ dg`: the spectrum `assemble` reads). Returns (y,
+    iterations, the unit tangent oriented along `tangent`, the outcome: CONVERGED,
+    LEFT_DOMAIN, SINGULAR or NOT_CONVERGED).
+    """
+    n = basis.shape[1]
+    h = (n - 1) // 2
+    samples = basis.shape[0]
+    m = n + 1 if bordered else n
+    om = y_pred[n]
+    y = y_pred.copy()
+    big = np.empty((n + 1, n + 1))
+    lu = np.empty((m, m))
+    piv = np.empty(m, dtype=np.int64)
+    rhs = np.empty((m, 2))
+    g = np.empty(samples)
+    dg = np.empty(samples)
+    t_new = tangent.copy()
+    have = False
+    last = math.inf
+    for it in range(1, max_iter + 1):
+        if bordered:
+            om = y[n]
+        lam = basis @ y[:n]
+        for i in range(samples):
+            v = lam[i]
+            if not (v > low and v < high):  # also catches a NaN
+                return y, it, t_new, LEFT_DOMAIN
+        for i in range(samples):
+            a, d = _terms(kind, lam[i], dc_V + ac_V * sin[i], zeta, c)
+            g[i] = a * scale
+            dg[i] = d * scale
+        proj = projection @ g
+        # the residual Ω²D²X + 2ζ_dΩDX + P g
+        r = np.empty(n)
+        r[0] = proj[0]
+        for k in range(1, h + 1):
+            a_k, b_k = y[2 * k - 1], y[2 * k]
+            kk = float(k)
+            d2a, d2b = -kk * kk * a_k, -kk * kk * b_k
+            d1a, d1b = kk * b_k, -kk * a_k
+            r[2 * k - 1] = (om * om) * d2a + (2.0 * damping * om) * d1a + proj[2 * k - 1]
+            r[2 * k] = (om * om) * d2b + (2.0 * damping * om) * d1b + proj[2 * k]
+        if not have:
+            spec = spectral @ dg
+            re = spec[: 2 * h + 1]
+            im = spec[2 * h + 1 :]
+            assemble(re, im, h, om, damping, big)
+            if bordered:
+                big[0, n] = 0.0
+                for k in range(1, h + 1):
+                    kk = float(k)
+                    a_k, b_k = y[2 * k - 1], y[2 * k]
+                    big[2 * k - 1, n] = 2.0 * om * (-kk * kk * a_k) + 2.0 * damping * (kk * b_k)
+                    big[2 * k, n] = 2.0 * om * (-kk * kk * b_k) + 2.0 * damping * (-kk * a_k)
+                for j in range(n + 1):
+                    big[n, j] = tangent[j]
+            for i in range(m):
+                for j in range(m):
+                    lu[i, j] = big[i, j]
+            if not _lu(lu, piv):
+                return y, it, t_new, SINGULAR
+            have = True
+        for i in range(n):
+            rhs[i, 0] = -r[i]
+            rhs[i, 1] = 0.0
+        if bordered:
+            s = 0.0
+            for j in range(n + 1):
+                s += tangent[j] * (y[j] - y_pred[j])
+            rhs[n, 0] = -s
+            rhs[n, 1] = 1.0
+        _lu_solve(lu, piv, rhs)
+        size = 0.0
+        for i in range(m):
+            v = rhs[i, 0]
+            if not (math.isfinite(v) and math.isfinite(rhs[i, 1])):
+                return y, it, t_new, SINGULAR
+            y[i] += v
+            if abs(v) > size:
+                size = abs(v)
+        if size < tol or (math.isfinite(last) and size < 1e-4 and size * size / last < tol):
+            lam = basis @ y[:n]
+            for i in range(samples):
+                v = lam[i]
+                if not (v > low and v < high):
+                    return y, it, t_new, LEFT_DOMAIN
+            if bordered:
+                norm = 0.0
+                dot = 0.0
+                for j in range(n + 1):
+                    norm += rhs[j, 1] * rhs[j, 1]
+                    dot += rhs[j, 1] * tangent[j]
+                sign = 1.0 if dot >= 0.0 else -1.0
+                inv = sign / math.sqrt(norm)
+                for j in range(n + 1):
+                    t_new[j] = rhs[j, 1] * inv
+            return y, it, t_new, CONVERGED
+        if size >= reuse_below:
+            have = False
+        last = size
+    return y, max_iter, t_new, NOT_CONVERGED
+
+
 numba.core.config.CACHE_DIR = _NUMBA_CACHE_DIR_BEFORE  # the kernels above keep their folder
