@@ -66,6 +66,7 @@ stretch limit a `StretchLimitError`; no silent values.
 
 from __future__ import annotations
 
+import functools
 import itertools
 import math
 from collections.abc import Callable, Sequence
@@ -145,7 +146,7 @@ SHRINK_MARGIN = 0.25
 #: model: there the Python round trips of each iteration (FFTs, the model's terms, the
 #: assembly, the factorisation, each a call) cost more than their arithmetic
 #: (decision 0058).
-COMPILED_NEWTON_MAX_H = 40
+COMPILED_NEWTON_MAX_H = 48
 
 
 @dataclass(frozen=True)
@@ -336,9 +337,11 @@ def _tables_for(h: int) -> dict[str, object]:
     }
 
 
+@functools.cache
 def _dft_tables(h: int, size: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """`hb_compiled.newton`'s synthesis, projection and spectrum matrices at H = h on N =
-    `size` samples, and sin τ there (see `newton`)."""
+    `size` samples, and sin τ there (see `newton`); built once per process and size (read
+    only)."""
     n = 2 * h + 1
     tau = 2.0 * math.pi * np.arange(size) / size
     m = np.arange(2 * h + 1)
@@ -350,7 +353,10 @@ def _dft_tables(h: int, size: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, 
     weights[0] = 1.0 / size
     projection = np.ascontiguousarray(basis.T * weights[:, None])
     spectral = np.ascontiguousarray(np.concatenate([cos_m.T, -sin_m.T]) / size)
-    return basis, projection, spectral, np.sin(tau)
+    tables = basis, projection, spectral, np.sin(tau)
+    for table in tables:
+        table.flags.writeable = False
+    return tables
 
 
 class HarmonicBalance:
@@ -386,7 +392,6 @@ class HarmonicBalance:
             else (KIND_CUBIC, np.array([model.C1, model.C2, model.C2_voltage, model.C3,
                                         model.C4], dtype=float))
             if type(model) is CubicModel else None)
-        self._dft: dict[int, tuple[np.ndarray, ...]] = {}  # the compiled Newton's, by H
         # the error estimate's tolerance of the nodes a fold's refinement starts from, where
         # tighter than the curve's (`find_peak`'s looser nodes, decision 0057)
         self.refine_tol: float | None = None
@@ -662,9 +667,7 @@ class HarmonicBalance:
                 failed: str) -> tuple[np.ndarray, int, np.ndarray]:
         """`hb_compiled.newton` at this size (see `correct`, `solve_at`); `_Failed` as the
         numpy path raises it."""
-        tables = self._dft.get(self.h)
-        if tables is None:
-            tables = self._dft[self.h] = _dft_tables(self.h, self.N)
+        tables = _dft_tables(self.h, self.N)
         kind, constants = self._newton_model  # type: ignore[misc]
         low, high = self.start.limits
         s = self.settings

@@ -23,7 +23,8 @@ import math
 
 import numba.core.config
 import numpy as np
-from numba import njit
+from numba import njit, types
+from numba.np.linalg import _LAPACK
 
 from labrig.models.full_compiled import numba_cache_folder
 
@@ -209,53 +210,42 @@ def _terms(
     return c[0] + lam * (c2 + lam * (c[3] + lam * c[4])), c2 + lam * (2.0 * c[3] + 3.0 * c[4] * lam)
 
 
-@njit(cache=True, error_model="numpy")
-def _lu(a: np.ndarray, piv: np.ndarray) -> bool:  # pragma: no cover - compiled
-    """LU factors of a (in place, partial pivoting, double precision); False if singular."""
-    m = a.shape[0]
-    for k in range(m):
-        p = k
-        big = abs(a[k, k])
-        for i in range(k + 1, m):
-            v = abs(a[i, k])
-            if v > big:
-                big, p = v, i
-        if big == 0.0 or not math.isfinite(big):
-            return False
-        piv[k] = p
-        if p != k:
-            for j in range(m):
-                a[k, j], a[p, j] = a[p, j], a[k, j]
-        inv = 1.0 / a[k, k]
-        for i in range(k + 1, m):
-            f = a[i, k] * inv
-            a[i, k] = f
-            if f != 0.0:
-                for j in range(k + 1, m):
-                    a[i, j] -= f * a[k, j]
-    return True
+#: LAPACK's dgetrf as numba's own `np.linalg` calls it (its helper library's symbol, so the
+#: machine code stays cacheable; scipy's LAPACK underneath): at 70–110 unknowns 2.7–3.8×
+#: faster than a compiled loop (decision 0058).
+_GETRF = _LAPACK().numba_xxgetrf(types.float64)
+_KIND_DOUBLE = ord("d")
 
 
 @njit(cache=True, error_model="numpy")
-def _lu_solve(a: np.ndarray, piv: np.ndarray, b: np.ndarray) -> None:  # pragma: no cover
-    """b ← a⁻¹ b (b: (m, r)) from `_lu`'s factors."""
+def _lu(ft: np.ndarray, piv: np.ndarray) -> bool:  # pragma: no cover - compiled
+    """LU factors (partial pivoting, double precision) of the matrix A whose transpose the
+    C-ordered `ft` holds (A in Fortran order), in place; False if singular."""
+    m = ft.shape[0]
+    return _GETRF(_KIND_DOUBLE, m, m, ft.ctypes, m, piv.ctypes) == 0
+
+
+@njit(cache=True, error_model="numpy")
+def _lu_solve(ft: np.ndarray, piv: np.ndarray, b: np.ndarray) -> None:  # pragma: no cover
+    """b ← A⁻¹ b (b: (m, r)) from `_lu`'s factors (L below, U on and above the diagonal
+    of A's storage, `ft[j, i]` = A's (i, j); LAPACK's pivots, 1-based row swaps)."""
     m, r = b.shape
     for k in range(m):
-        p = piv[k]
+        p = piv[k] - 1
         if p != k:
             for j in range(r):
                 b[k, j], b[p, j] = b[p, j], b[k, j]
     for i in range(m):
         for k in range(i):
-            f = a[i, k]
+            f = ft[k, i]
             for j in range(r):
                 b[i, j] -= f * b[k, j]
     for i in range(m - 1, -1, -1):
         for k in range(i + 1, m):
-            f = a[i, k]
+            f = ft[k, i]
             for j in range(r):
                 b[i, j] -= f * b[k, j]
-        inv = 1.0 / a[i, i]
+        inv = 1.0 / ft[i, i]
         for j in range(r):
             b[i, j] *= inv
 
@@ -305,7 +295,7 @@ def newton(
     y = y_pred.copy()
     big = np.empty((n + 1, n + 1))
     lu = np.empty((m, m))
-    piv = np.empty(m, dtype=np.int64)
+    piv = np.empty(m, dtype=np.int32)
     rhs = np.empty((m, 2))
     g = np.empty(samples)
     dg = np.empty(samples)
@@ -351,7 +341,7 @@ def newton(
                     big[n, j] = tangent[j]
             for i in range(m):
                 for j in range(m):
-                    lu[i, j] = big[i, j]
+                    lu[j, i] = big[i, j]  # A's transpose: A in LAPACK's column order
             if not _lu(lu, piv):
                 return y, it, t_new, SINGULAR
             have = True
