@@ -93,7 +93,10 @@ from labrig.models.hb_compiled import (
     full_accel_daccel,
     full_daccel,
     newton,
+    tangent_at,
 )
+from labrig.models.hb_compiled import estimate as estimate_compiled
+from labrig.models.hb_compiled import extrema as compiled_extrema
 from labrig.models.hb_compiled import monodromy as compiled_monodromy
 from labrig.models.methods import OperatingPoint, register_method
 from labrig.models.protocol import ActuatorModel
@@ -338,6 +341,20 @@ def _tables_for(h: int) -> dict[str, object]:
 
 
 @functools.cache
+def _synthesis_table(h: int, size: int) -> tuple[np.ndarray, np.ndarray]:
+    """(basis, sin τ): λ = basis @ X at `size` equally spaced phases for H = h (columns
+    1, cos kτ, sin kτ; see `hb_compiled.newton`), built once per process and size."""
+    tau = 2.0 * math.pi * np.arange(size) / size
+    k = np.arange(1, h + 1)
+    basis = np.empty((size, 2 * h + 1))
+    basis[:, 0] = 1.0
+    basis[:, 1::2], basis[:, 2::2] = np.cos(np.outer(tau, k)), np.sin(np.outer(tau, k))
+    sin = np.sin(tau)
+    basis.flags.writeable = sin.flags.writeable = False
+    return basis, sin
+
+
+@functools.cache
 def _dft_tables(h: int, size: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """`hb_compiled.newton`'s synthesis, projection and spectrum matrices at H = h on N =
     `size` samples, and sin τ there (see `newton`); built once per process and size (read
@@ -551,6 +568,15 @@ class HarmonicBalance:
         grid that size would use (what `resize(harmonics)` and `estimate` would give).
         """
         m = ESTIMATE_REFINEMENT * (self.N if harmonics is None else _size_for(harmonics))
+        if self._compiled_newton():  # one compiled call (`hb_compiled.estimate`)
+            h = self.h if harmonics is None else min(harmonics, self.h)
+            basis, sin = _synthesis_table(h, m)
+            kind, constants = self._newton_model  # type: ignore[misc]
+            low, high = self.start.limits
+            return estimate_compiled(
+                np.ascontiguousarray(x[: 2 * h + 1]), float(om), basis, sin, kind, constants,
+                self.dc_V, self.drive * self.ac_V, self.zeta, self.scale, self.damping, low,
+                high)
         if harmonics is not None and harmonics < self.h:
             x = x.copy()
             x[2 * harmonics + 1 :] = 0.0
@@ -687,6 +713,19 @@ class HarmonicBalance:
                 system: _System | None = None) -> np.ndarray:
         """Unit tangent of the curve at y, oriented along `previous`."""
         n = self.n
+        if system is None and self._compiled_newton():  # `hb_compiled.tangent_at`
+            basis, _, spectral, sin = _dft_tables(self.h, self.N)
+            kind, constants = self._newton_model  # type: ignore[misc]
+            low, high = self.start.limits
+            t, status = tangent_at(
+                np.ascontiguousarray(y, dtype=float), np.ascontiguousarray(previous, dtype=float),
+                basis, spectral, sin, kind, constants, self.dc_V, self.drive * self.ac_V,
+                self.zeta, self.scale, self.damping, low, high)
+            if status == LEFT_DOMAIN:
+                raise _Failed("the stretch left the model's domain", domain=True)
+            if status != CONVERGED:
+                raise _Failed("singular Jacobian or non-finite tangent")
+            return t
         _, big = (system or self.frequency_system).bordered(y, previous)
         rhs = np.zeros(n + 1)
         rhs[n] = 1.0
@@ -739,7 +778,10 @@ class HarmonicBalance:
 
     def _extrema(self, x: np.ndarray) -> tuple[float, float]:
         """(min, max) of λ over a period, from a fine synthesis refined by parabolas."""
-        wave = self.synth(x, max(1024, 2 * self.N))
+        size = max(1024, 2 * self.N)
+        if self.h <= COMPILED_NEWTON_MAX_H:  # one compiled call (`hb_compiled.extrema`)
+            return compiled_extrema(np.ascontiguousarray(x), _synthesis_table(self.h, size)[0])
+        wave = self.synth(x, size)
         return _extremum(wave, False), _extremum(wave, True)
 
     def initial(self, om: float) -> np.ndarray:

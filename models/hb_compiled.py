@@ -251,6 +251,65 @@ def _lu_solve(ft: np.ndarray, piv: np.ndarray, b: np.ndarray) -> None:  # pragma
 
 
 @njit(cache=True, error_model="numpy")
+def _inside(lam: np.ndarray, low: float, high: float) -> bool:  # pragma: no cover - compiled
+    """Every sample strictly inside (low, high) (a NaN is not)."""
+    for i in range(lam.size):
+        v = lam[i]
+        if not (v > low and v < high):
+            return False
+    return True
+
+
+@njit(cache=True, error_model="numpy")
+def _factored(
+    y: np.ndarray,
+    border: np.ndarray,
+    bordered: bool,
+    dg: np.ndarray,
+    spectral: np.ndarray,
+    damping: float,
+    big: np.ndarray,
+    lu: np.ndarray,
+    piv: np.ndarray,
+) -> bool:  # pragma: no cover - compiled
+    """The Jacobian at y = (X, Ω) from the samples of ∂g/∂λ (`assemble`), bordered by
+    ∂R/∂Ω and the row `border` where `bordered`, factored into `lu`, `piv` (`_lu`);
+    False if singular."""
+    n = y.size - 1
+    h = (n - 1) // 2
+    om = y[n]
+    spec = spectral @ dg
+    assemble(spec[: 2 * h + 1], spec[2 * h + 1 :], h, om, damping, big)
+    m = lu.shape[0]
+    if bordered:
+        big[0, n] = 0.0
+        for k in range(1, h + 1):
+            kk = float(k)
+            a_k, b_k = y[2 * k - 1], y[2 * k]
+            big[2 * k - 1, n] = 2.0 * om * (-kk * kk * a_k) + 2.0 * damping * (kk * b_k)
+            big[2 * k, n] = 2.0 * om * (-kk * kk * b_k) + 2.0 * damping * (-kk * a_k)
+        for j in range(n + 1):
+            big[n, j] = border[j]
+    for i in range(m):
+        for j in range(m):
+            lu[j, i] = big[i, j]  # A's transpose: A in LAPACK's column order
+    return _lu(lu, piv)
+
+
+@njit(cache=True, error_model="numpy")
+def _unit_along(t: np.ndarray, previous: np.ndarray, out: np.ndarray) -> None:
+    """out ← t normalised, pointing along `previous` (`harmonic_balance._oriented`)."""
+    norm = 0.0
+    dot = 0.0
+    for j in range(t.size):
+        norm += t[j] * t[j]
+        dot += t[j] * previous[j]
+    inv = (1.0 if dot >= 0.0 else -1.0) / math.sqrt(norm)
+    for j in range(t.size):
+        out[j] = t[j] * inv
+
+
+@njit(cache=True, error_model="numpy")
 def newton(
     y_pred: np.ndarray,
     tangent: np.ndarray,
@@ -299,6 +358,7 @@ def newton(
     rhs = np.empty((m, 2))
     g = np.empty(samples)
     dg = np.empty(samples)
+    r = np.empty(n)
     t_new = tangent.copy()
     have = False
     last = math.inf
@@ -306,17 +366,14 @@ def newton(
         if bordered:
             om = y[n]
         lam = basis @ y[:n]
-        for i in range(samples):
-            v = lam[i]
-            if not (v > low and v < high):  # also catches a NaN
-                return y, it, t_new, LEFT_DOMAIN
+        if not _inside(lam, low, high):
+            return y, it, t_new, LEFT_DOMAIN
         for i in range(samples):
             a, d = _terms(kind, lam[i], dc_V + ac_V * sin[i], zeta, c)
             g[i] = a * scale
             dg[i] = d * scale
         proj = projection @ g
         # the residual Ω²D²X + 2ζ_dΩDX + P g
-        r = np.empty(n)
         r[0] = proj[0]
         for k in range(1, h + 1):
             a_k, b_k = y[2 * k - 1], y[2 * k]
@@ -326,23 +383,7 @@ def newton(
             r[2 * k - 1] = (om * om) * d2a + (2.0 * damping * om) * d1a + proj[2 * k - 1]
             r[2 * k] = (om * om) * d2b + (2.0 * damping * om) * d1b + proj[2 * k]
         if not have:
-            spec = spectral @ dg
-            re = spec[: 2 * h + 1]
-            im = spec[2 * h + 1 :]
-            assemble(re, im, h, om, damping, big)
-            if bordered:
-                big[0, n] = 0.0
-                for k in range(1, h + 1):
-                    kk = float(k)
-                    a_k, b_k = y[2 * k - 1], y[2 * k]
-                    big[2 * k - 1, n] = 2.0 * om * (-kk * kk * a_k) + 2.0 * damping * (kk * b_k)
-                    big[2 * k, n] = 2.0 * om * (-kk * kk * b_k) + 2.0 * damping * (-kk * a_k)
-                for j in range(n + 1):
-                    big[n, j] = tangent[j]
-            for i in range(m):
-                for j in range(m):
-                    lu[j, i] = big[i, j]  # A's transpose: A in LAPACK's column order
-            if not _lu(lu, piv):
+            if not _factored(y, tangent, bordered, dg, spectral, damping, big, lu, piv):
                 return y, it, t_new, SINGULAR
             have = True
         for i in range(n):
@@ -364,26 +405,123 @@ def newton(
             if abs(v) > size:
                 size = abs(v)
         if size < tol or (math.isfinite(last) and size < 1e-4 and size * size / last < tol):
-            lam = basis @ y[:n]
-            for i in range(samples):
-                v = lam[i]
-                if not (v > low and v < high):
-                    return y, it, t_new, LEFT_DOMAIN
+            if not _inside(basis @ y[:n], low, high):
+                return y, it, t_new, LEFT_DOMAIN
             if bordered:
-                norm = 0.0
-                dot = 0.0
-                for j in range(n + 1):
-                    norm += rhs[j, 1] * rhs[j, 1]
-                    dot += rhs[j, 1] * tangent[j]
-                sign = 1.0 if dot >= 0.0 else -1.0
-                inv = sign / math.sqrt(norm)
-                for j in range(n + 1):
-                    t_new[j] = rhs[j, 1] * inv
+                _unit_along(rhs[:, 1].copy(), tangent, t_new)
             return y, it, t_new, CONVERGED
         if size >= reuse_below:
             have = False
         last = size
     return y, max_iter, t_new, NOT_CONVERGED
+
+
+@njit(cache=True, error_model="numpy")
+def tangent_at(
+    y: np.ndarray,
+    previous: np.ndarray,
+    basis: np.ndarray,
+    spectral: np.ndarray,
+    sin: np.ndarray,
+    kind: int,
+    c: np.ndarray,
+    dc_V: float,
+    ac_V: float,
+    zeta: float,
+    scale: float,
+    damping: float,
+    low: float,
+    high: float,
+) -> tuple[np.ndarray, int]:  # pragma: no cover - compiled
+    """`HarmonicBalance.tangent` on the response curve in one call (tables as `newton`'s):
+    the unit tangent at y = (X, Ω), oriented along `previous`, from the Jacobian bordered
+    by `previous`; and the outcome (CONVERGED, LEFT_DOMAIN or SINGULAR)."""
+    n = basis.shape[1]
+    samples = basis.shape[0]
+    out = previous.copy()
+    lam = basis @ y[:n]
+    if not _inside(lam, low, high):
+        return out, LEFT_DOMAIN
+    dg = np.empty(samples)
+    for i in range(samples):
+        dg[i] = _terms(kind, lam[i], dc_V + ac_V * sin[i], zeta, c)[1] * scale
+    big = np.empty((n + 1, n + 1))
+    lu = np.empty((n + 1, n + 1))
+    piv = np.empty(n + 1, dtype=np.int32)
+    if not _factored(y, previous, True, dg, spectral, damping, big, lu, piv):
+        return out, SINGULAR
+    rhs = np.zeros((n + 1, 1))
+    rhs[n, 0] = 1.0
+    _lu_solve(lu, piv, rhs)
+    for i in range(n + 1):
+        if not math.isfinite(rhs[i, 0]):
+            return out, SINGULAR
+    _unit_along(rhs[:, 0].copy(), previous, out)
+    return out, CONVERGED
+
+
+@njit(cache=True, error_model="numpy")
+def estimate(
+    x: np.ndarray,
+    om: float,
+    basis: np.ndarray,
+    sin: np.ndarray,
+    kind: int,
+    c: np.ndarray,
+    dc_V: float,
+    ac_V: float,
+    zeta: float,
+    scale: float,
+    damping: float,
+    low: float,
+    high: float,
+) -> float:  # pragma: no cover - compiled
+    """`HarmonicBalance.estimate` in one call: max of the time-domain residual
+    Ω²λ'' + 2ζ_dΩλ' + g/ω_n² of the coefficients x (n = 2H + 1) on the M samples of
+    `basis` (M, n) (as `newton`'s, on the finer grid), relative to the amplitude
+    ½(max − min) of λ there; inf where λ leaves (low, high)."""
+    n = x.size
+    h = (n - 1) // 2
+    lam = basis @ x
+    if not _inside(lam, low, high):
+        return math.inf
+    linear = np.zeros(n)
+    for k in range(1, h + 1):
+        kk = float(k)
+        a_k, b_k = x[2 * k - 1], x[2 * k]
+        linear[2 * k - 1] = (om * om) * (-kk * kk * a_k) + (2.0 * damping * om) * (kk * b_k)
+        linear[2 * k] = (om * om) * (-kk * kk * b_k) + (2.0 * damping * om) * (-kk * a_k)
+    lin = basis @ linear
+    worst = 0.0
+    lo, hi = math.inf, -math.inf
+    for i in range(lam.size):
+        v = lam[i]
+        lo, hi = min(lo, v), max(hi, v)
+        r = abs(lin[i] + _terms(kind, v, dc_V + ac_V * sin[i], zeta, c)[0] * scale)
+        if r > worst:
+            worst = r
+    return worst / max(0.5 * (hi - lo), 1e-12)
+
+
+@njit(cache=True, error_model="numpy")
+def extrema(x: np.ndarray, basis: np.ndarray) -> tuple[float, float]:  # pragma: no cover
+    """(min, max) of λ = basis @ x over a period, each refined by the parabola through
+    its sample and their neighbours (`harmonic_balance._extremum`'s rule, the first
+    extreme sample as numpy's argmin/argmax)."""
+    wave = basis @ x
+    size = wave.size
+    i_lo = i_hi = 0
+    for i in range(1, size):
+        if wave[i] < wave[i_lo]:
+            i_lo = i
+        if wave[i] > wave[i_hi]:
+            i_hi = i
+    out = np.empty(2)
+    for j, i in enumerate((i_lo, i_hi)):
+        a, b, c = wave[i - 1 if i > 0 else size - 1], wave[i], wave[(i + 1) % size]
+        curvature = a - 2.0 * b + c
+        out[j] = b if curvature == 0 else b - (c - a) ** 2 / (8.0 * curvature)
+    return out[0], out[1]
 
 
 numba.core.config.CACHE_DIR = _NUMBA_CACHE_DIR_BEFORE  # the kernels above keep their folder
