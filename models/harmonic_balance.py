@@ -402,12 +402,11 @@ class HarmonicBalance:
         # the full model's g and ∂g/∂λ by one compiled loop (`models.hb_compiled`; the same
         # arithmetic as its numpy path), any other model's by its own numpy methods
         self._constants = model.kernel_constants if type(model) is FullModel else None
-        # the model's terms for the compiled Newton at few harmonics (`hb_compiled.newton`):
-        # the full model's and the cubic's, exactly those types (a subclass may change them)
-        self._newton_model: tuple[int, np.ndarray] | None = (
-            (KIND_FULL, self._constants) if self._constants is not None
-            else (KIND_CUBIC, np.array([model.C1, model.C2, model.C2_voltage, model.C3,
-                                        model.C4], dtype=float))
+        # the cubic's coefficients for the compiled Newton at few harmonics
+        # (`hb_compiled.newton`, which has the full model's terms and the cubic's), exactly
+        # that type (a subclass may change them)
+        self._cubic_constants = (
+            np.array([model.C1, model.C2, model.C2_voltage, model.C3, model.C4], dtype=float)
             if type(model) is CubicModel else None)
         # the error estimate's tolerance of the nodes a fold's refinement starts from, where
         # tighter than the curve's (`find_peak`'s looser nodes, decision 0057)
@@ -685,9 +684,19 @@ class HarmonicBalance:
             last = size
         raise _Failed("Newton did not converge on the arclength step")
 
+    @property
+    def _newton_model(self) -> tuple[int, np.ndarray] | None:
+        """(kind, constants) of the model's terms in `hb_compiled.newton`; None: the numpy
+        path (another model, or `_constants` cleared)."""
+        if self._constants is not None:
+            return KIND_FULL, self._constants
+        if self._cubic_constants is not None:
+            return KIND_CUBIC, self._cubic_constants
+        return None
+
     def _compiled_newton(self) -> bool:
         """Newton by `hb_compiled.newton` here: few harmonics and a model it has."""
-        return self._newton_model is not None and self.h <= COMPILED_NEWTON_MAX_H
+        return self.h <= COMPILED_NEWTON_MAX_H and self._newton_model is not None
 
     def _newton(self, y_pred: np.ndarray, tangent: np.ndarray, bordered: bool,
                 failed: str) -> tuple[np.ndarray, int, np.ndarray]:
@@ -779,7 +788,7 @@ class HarmonicBalance:
     def _extrema(self, x: np.ndarray) -> tuple[float, float]:
         """(min, max) of λ over a period, from a fine synthesis refined by parabolas."""
         size = max(1024, 2 * self.N)
-        if self.h <= COMPILED_NEWTON_MAX_H:  # one compiled call (`hb_compiled.extrema`)
+        if self._compiled_newton():  # one compiled call (`hb_compiled.extrema`)
             return compiled_extrema(np.ascontiguousarray(x), _synthesis_table(self.h, size)[0])
         wave = self.synth(x, size)
         return _extremum(wave, False), _extremum(wave, True)
