@@ -106,6 +106,47 @@ def monodromy(
     return out
 
 
+@njit(cache=True, error_model="numpy")
+def monodromy_real(
+    stiffness: np.ndarray, oms: np.ndarray, damping: float
+) -> np.ndarray:  # pragma: no cover - compiled
+    """`monodromy` in real arithmetic: each step's exponential from w² = β² − q, by cos and
+    sin of √(−w²) where the step oscillates (w² < 0, the usual case), cosh and sinh of √w²
+    where not, sinh(wh)/w = h where |wh| < 1e-8 as there. The same matrices to rounding
+    at a third of the cost (no complex square roots and hyperbolics; decision 0058)."""
+    p_count, steps = stiffness.shape
+    h = 2.0 * math.pi / steps
+    out = np.empty((p_count, 2, 2))
+    for p in range(p_count):
+        om = oms[p]
+        beta = damping / om
+        decay = math.exp(-beta * h)
+        m00, m01, m10, m11 = 1.0, 0.0, 0.0, 1.0
+        for j in range(steps):
+            q = stiffness[p, j] / (om * om)
+            w2 = beta * beta - q
+            w = math.sqrt(abs(w2))
+            wh = w * h
+            if wh < 1e-8:
+                ch, sh_over_w = 1.0, h
+            elif w2 < 0.0:
+                ch, sh_over_w = math.cos(wh), math.sin(wh) / w
+            else:
+                ch, sh_over_w = math.cosh(wh), math.sinh(wh) / w
+            e00 = decay * (ch + beta * sh_over_w)
+            e01 = decay * sh_over_w
+            e10 = decay * (-q * sh_over_w)
+            e11 = decay * (ch - beta * sh_over_w)
+            m00, m01, m10, m11 = (
+                e00 * m00 + e01 * m10,
+                e00 * m01 + e01 * m11,
+                e10 * m00 + e11 * m10,
+                e10 * m01 + e11 * m11,
+            )
+        out[p, 0, 0], out[p, 0, 1], out[p, 1, 0], out[p, 1, 1] = m00, m01, m10, m11
+    return out
+
+
 @njit(cache=True, error_model="numpy", inline="always")
 def _full_terms(
     lam: float, phi: float, zeta: float, c: np.ndarray
