@@ -412,8 +412,6 @@ class HarmonicBalance:
         # tighter than the curve's (`find_peak`'s looser nodes, decision 0057)
         self.refine_tol: float | None = None
         self._tables: dict[int, dict[str, object]] = {}  # resize's tables, by H
-        # the Floquet multipliers of nodes computed so far, by identity (`points`)
-        self._multipliers: dict[int, tuple[_Node, Multipliers]] = {}
         self._fine_sin: dict[int, np.ndarray] = {}  # sin τ on the estimate's grids, by size
         self.resize(harmonics or self.settings.harmonics)
 
@@ -756,22 +754,15 @@ class HarmonicBalance:
                      float(om * self.omega_n / (2.0 * math.pi)), lo, hi)
 
     def points(self, nodes: Sequence[_Node]) -> list[HBPoint]:
-        """HBPoints of nodes, their Floquet multipliers computed in batches of one size;
-        a node's multipliers once (the peak search's stop asks for the last node's, the
-        curve then for every node's)."""
+        """HBPoints of nodes, their Floquet multipliers computed in batches of one size."""
         out: list[HBPoint | None] = [None] * len(nodes)
-        for i, nd in enumerate(nodes):
-            known = self._multipliers.get(id(nd))
-            if known is not None and known[0] is nd:
-                out[i] = self._point(nd, known[1])
         h_now = self.h
-        for h in sorted({nd.harmonics for nd, p in zip(nodes, out, strict=True) if p is None}):
-            idx = [i for i, nd in enumerate(nodes) if nd.harmonics == h and out[i] is None]
+        for h in sorted({nd.harmonics for nd in nodes}):
+            idx = [i for i, nd in enumerate(nodes) if nd.harmonics == h]
             self.resize(h)
             ys = np.array([nodes[i].y for i in idx])
             for i, fl in zip(idx, self.floquet(ys[:, : self.n], ys[:, self.n]), strict=True):
                 out[i] = self._point(nodes[i], fl)
-                self._multipliers[id(nodes[i])] = (nodes[i], fl)
         self.resize(h_now)
         return out  # type: ignore[return-value]
 
