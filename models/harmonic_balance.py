@@ -14,7 +14,11 @@ one compiled loop, `models.hb_compiled`), O(H²) rather than O(H²N), written st
 the bordered matrix with the linear part on its 2 × 2 blocks; Newton solves R = 0, one LU
 factorisation (single precision: it only steers the steps) giving the step and the curve's
 tangent, and keeps the factors once the steps are small (chord steps at the cost of a
-residual).
+residual). Up to COMPILED_NEWTON_MAX_H harmonics (the full and the cubic model) the
+corrector runs as one compiled call instead (`hb_compiled.newton`: matrix products for the
+transforms, LAPACK's double-precision factors), as do the tangent, the error estimate and
+the extrema: there the per-call overhead of the numpy path was most of the cost
+(decision 0058).
 
 **Number of harmonics from an error estimate.** After every converged solution the
 residual of the *time-domain* equation is evaluated on a grid twice as fine as the

@@ -12,7 +12,11 @@ docs/decisions/0053-harmonic-balance-speed-candidates.md measures what each save
 model's terms: `FullModel.accel_daccel` is some sixty numpy operations on arrays of 64–2048
 samples, each paying its call overhead (≈ 100 µs a call, more than the FFTs and, below 40
 harmonics, the factorisation); here one loop (decision 0057;
-tests/models/test_hb_compiled_model.py holds it to the numpy path).
+tests/models/test_hb_compiled_model.py holds it to the numpy path). At few harmonics
+(decision 0058) the whole Newton corrector, the tangent, the error estimate and a node's
+extrema are one call each (`newton`, `tangent_at`, `estimate`, `extrema`): there each
+iteration's dozen numpy calls cost more than their arithmetic; the monodromy is also taken
+in real arithmetic (`monodromy_real`; tests/models/test_hb_compiled_newton.py).
 `cache=True` keeps the machine code where `models.full_compiled` keeps its own.
 """
 
