@@ -148,6 +148,9 @@ PEAK_NODE_LOOSE_FROM = 1e-4
 #: H is lowered (by HARMONIC_FACTOR) only where the truncated solution's estimate is below this
 #: fraction of the tolerance: a margin against growing and shrinking on alternate nodes.
 SHRINK_MARGIN = 0.25
+#: A curve asked to end at a frequency ends at a node this close below it (relative): a
+#: node's own frequency given back as the end (Hz → Ω, a few roundings) reaches it.
+STOP_RTOL = 1e-12
 #: Up to this many harmonics Newton (`HarmonicBalance.correct` on the response curve,
 #: `solve_at`) runs as one compiled call, `hb_compiled.newton`, for the full and the cubic
 #: model: there the Python round trips of each iteration (FFTs, the model's terms, the
@@ -345,39 +348,30 @@ def _tables_for(h: int) -> dict[str, object]:
 
 
 @functools.cache
-def _synthesis_table(h: int, size: int) -> tuple[np.ndarray, np.ndarray]:
-    """(basis, sin τ): λ = basis @ X at `size` equally spaced phases for H = h (columns
-    1, cos kτ, sin kτ; see `hb_compiled.newton`), built once per process and size."""
-    tau = 2.0 * math.pi * np.arange(size) / size
-    k = np.arange(1, h + 1)
-    basis = np.empty((size, 2 * h + 1))
-    basis[:, 0] = 1.0
-    basis[:, 1::2], basis[:, 2::2] = np.cos(np.outer(tau, k)), np.sin(np.outer(tau, k))
-    sin = np.sin(tau)
-    basis.flags.writeable = sin.flags.writeable = False
-    return basis, sin
+def _synthesis_table(h: int, size: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(cos kτ_i, sin kτ_i, sin τ): the half tables (size/2 + 1, H) of the compiled
+    synthesis at `size` equally spaced phases for H = h (k = 1..h, i ≤ size/2; see
+    `hb_compiled._synthesis`), and sin τ at every phase; built once per process and size
+    (read only)."""
+    return _dft_tables(h, size, spectrum=False)  # type: ignore[return-value]
 
 
 @functools.cache
-def _dft_tables(h: int, size: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """`hb_compiled.newton`'s synthesis, projection and spectrum matrices at H = h on N =
-    `size` samples, and sin τ there (see `newton`); built once per process and size (read
-    only)."""
-    n = 2 * h + 1
+def _dft_tables(h: int, size: int, spectrum: bool = True) -> tuple[np.ndarray, ...]:
+    """`hb_compiled.newton`'s tables at H = h on N = `size` samples: cos kτ_i and sin kτ_i
+    (k = 1..h), with `spectrum` cos mτ_i and sin mτ_i (m = 0..2h), all for i ≤ N/2, and
+    sin τ at every sample (see `newton`); built once per process and size (read only)."""
     tau = 2.0 * math.pi * np.arange(size) / size
-    m = np.arange(2 * h + 1)
-    cos_m, sin_m = np.cos(np.outer(tau, m)), np.sin(np.outer(tau, m))  # (N, 2h + 1)
-    basis = np.empty((size, n))
-    basis[:, 0] = 1.0
-    basis[:, 1::2], basis[:, 2::2] = cos_m[:, 1 : h + 1], sin_m[:, 1 : h + 1]
-    weights = np.full(n, 2.0 / size)
-    weights[0] = 1.0 / size
-    projection = np.ascontiguousarray(basis.T * weights[:, None])
-    spectral = np.ascontiguousarray(np.concatenate([cos_m.T, -sin_m.T]) / size)
-    tables = basis, projection, spectral, np.sin(tau)
+    half = tau[: size // 2 + 1]
+    m = np.arange(2 * h + 1 if spectrum else h + 1)
+    c2, s2 = np.cos(np.outer(half, m)), np.sin(np.outer(half, m))
+    tables = [np.ascontiguousarray(c2[:, 1 : h + 1]), np.ascontiguousarray(s2[:, 1 : h + 1])]
+    if spectrum:
+        tables += [c2, s2]
+    tables.append(np.sin(tau))
     for table in tables:
         table.flags.writeable = False
-    return tables
+    return tuple(tables)
 
 
 class HarmonicBalance:
@@ -573,11 +567,11 @@ class HarmonicBalance:
         m = ESTIMATE_REFINEMENT * (self.N if harmonics is None else _size_for(harmonics))
         if self._compiled_newton():  # one compiled call (`hb_compiled.estimate`)
             h = self.h if harmonics is None else min(harmonics, self.h)
-            basis, sin = _synthesis_table(h, m)
+            ch, sh, sin = _synthesis_table(h, m)
             kind, constants = self._newton_model  # type: ignore[misc]
             low, high = self.start.limits
             return estimate_compiled(
-                np.ascontiguousarray(x[: 2 * h + 1]), float(om), basis, sin, kind, constants,
+                np.ascontiguousarray(x[: 2 * h + 1]), float(om), ch, sh, sin, kind, constants,
                 self.dc_V, self.drive * self.ac_V, self.zeta, self.scale, self.damping, low,
                 high)
         if harmonics is not None and harmonics < self.h:
@@ -727,12 +721,12 @@ class HarmonicBalance:
         """Unit tangent of the curve at y, oriented along `previous`."""
         n = self.n
         if system is None and self._compiled_newton():  # `hb_compiled.tangent_at`
-            basis, _, spectral, sin = _dft_tables(self.h, self.N)
+            ch, sh, c2, s2, sin = _dft_tables(self.h, self.N)
             kind, constants = self._newton_model  # type: ignore[misc]
             low, high = self.start.limits
             t, status = tangent_at(
                 np.ascontiguousarray(y, dtype=float), np.ascontiguousarray(previous, dtype=float),
-                basis, spectral, sin, kind, constants, self.dc_V, self.drive * self.ac_V,
+                ch, sh, c2, s2, sin, kind, constants, self.dc_V, self.drive * self.ac_V,
                 self.zeta, self.scale, self.damping, low, high)
             if status == LEFT_DOMAIN:
                 raise _Failed("the stretch left the model's domain", domain=True)
@@ -793,7 +787,8 @@ class HarmonicBalance:
         """(min, max) of λ over a period, from a fine synthesis refined by parabolas."""
         size = max(1024, 2 * self.N)
         if self._compiled_newton():  # one compiled call (`hb_compiled.extrema`)
-            return compiled_extrema(np.ascontiguousarray(x), _synthesis_table(self.h, size)[0])
+            ch, sh, _ = _synthesis_table(self.h, size)
+            return compiled_extrema(np.ascontiguousarray(x), ch, sh)
         wave = self.synth(x, size)
         return _extremum(wave, False), _extremum(wave, True)
 
@@ -1047,7 +1042,8 @@ def _continue(hb: HarmonicBalance, start_hz: float, stop_hz: float,
     trace.nodes.append(hb.node(y, err))
     ds = s.step
     bend: np.ndarray | None = None  # d²y/ds² from the last two tangents
-    while not (_past_peak(hb, trace.nodes) if past_peak else (y[hb.n] - om1) * direction >= 0):
+    while not (_past_peak(hb, trace.nodes) if past_peak
+               else (y[hb.n] - om1) * direction >= -STOP_RTOL * om1):
         if len(trace.nodes) >= s.max_points:
             trace.status, trace.message = "no-convergence", f"stopped after {s.max_points} points"
             break

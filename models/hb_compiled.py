@@ -306,12 +306,71 @@ def _inside(lam: np.ndarray, low: float, high: float) -> bool:  # pragma: no cov
 
 
 @njit(cache=True, error_model="numpy")
+def _synthesis(
+    x: np.ndarray, ch: np.ndarray, sh: np.ndarray, out: np.ndarray
+) -> None:  # pragma: no cover - compiled
+    """out ← λ at its M equally spaced phases from the coefficients x (1, cos kτ, sin kτ,
+    …) by the half tables `ch`, `sh` (M/2 + 1, H): cos kτ_i and sin kτ_i for i ≤ M/2; the
+    other half by symmetry (cos kτ_{M−i} = cos kτ_i, sin kτ_{M−i} = −sin kτ_i), so half
+    the products of a full table."""
+    h = ch.shape[1]
+    a = np.empty(h)
+    b = np.empty(h)
+    for k in range(h):
+        a[k] = x[2 * k + 1]
+        b[k] = x[2 * k + 2]
+    c = ch @ a
+    s = sh @ b
+    half = ch.shape[0] - 1
+    m = out.size
+    out[0] = x[0] + c[0] + s[0]
+    for i in range(1, half):
+        out[i] = x[0] + c[i] + s[i]
+        out[m - i] = x[0] + c[i] - s[i]
+    out[half] = x[0] + c[half] + s[half]
+
+
+@njit(cache=True, error_model="numpy")
+def _folded(g: np.ndarray, e: np.ndarray, o: np.ndarray) -> None:  # pragma: no cover
+    """e_i ← g_i + g_{M−i} and o_i ← g_i − g_{M−i} for 0 < i < M/2 (e_0 = g_0,
+    e_{M/2} = g_{M/2}, o zero there): Σ_i g_i cos mτ_i = Σ_{i ≤ M/2} e_i cos mτ_i and
+    Σ_i g_i sin mτ_i = Σ_{i ≤ M/2} o_i sin mτ_i (the half tables' sums)."""
+    m = g.size
+    half = m // 2
+    e[0], o[0] = g[0], 0.0
+    for i in range(1, half):
+        e[i] = g[i] + g[m - i]
+        o[i] = g[i] - g[m - i]
+    e[half], o[half] = g[half], 0.0
+
+
+@njit(cache=True, error_model="numpy")
+def _projected(
+    g: np.ndarray, ch: np.ndarray, sh: np.ndarray, e: np.ndarray, o: np.ndarray, out: np.ndarray
+) -> None:  # pragma: no cover - compiled
+    """out ← the Galerkin projection of the samples g on 1, cos kτ, sin kτ (k ≤ H): the
+    numpy path's `project` (1/M, 2/M, 2/M, … times the sums), by the half tables."""
+    _folded(g, e, o)
+    m = g.size
+    total = 0.0
+    for i in range(e.size):
+        total += e[i]
+    pc = ch.T @ e
+    ps = sh.T @ o
+    out[0] = total / m
+    for k in range(ch.shape[1]):
+        out[2 * k + 1] = 2.0 * pc[k] / m
+        out[2 * k + 2] = 2.0 * ps[k] / m
+
+
+@njit(cache=True, error_model="numpy")
 def _factored(
     y: np.ndarray,
     border: np.ndarray,
     bordered: bool,
     dg: np.ndarray,
-    spectral: np.ndarray,
+    c2: np.ndarray,
+    s2: np.ndarray,
     damping: float,
     big: np.ndarray,
     lu: np.ndarray,
@@ -323,8 +382,13 @@ def _factored(
     n = y.size - 1
     h = (n - 1) // 2
     om = y[n]
-    spec = spectral @ dg
-    assemble(spec[: 2 * h + 1], spec[2 * h + 1 :], h, om, damping, big)
+    half = c2.shape[0]
+    e = np.empty(half)
+    o = np.empty(half)
+    _folded(dg, e, o)
+    re = (c2.T @ e) / dg.size  # the spectrum of ∂g/∂λ, harmonics 0..2H (rfft / M)
+    im = (s2.T @ o) / (-dg.size)
+    assemble(re, im, h, om, damping, big)
     m = lu.shape[0]
     if bordered:
         big[0, n] = 0.0
@@ -359,9 +423,10 @@ def newton(
     y_pred: np.ndarray,
     tangent: np.ndarray,
     bordered: bool,
-    basis: np.ndarray,
-    projection: np.ndarray,
-    spectral: np.ndarray,
+    ch: np.ndarray,
+    sh: np.ndarray,
+    c2: np.ndarray,
+    s2: np.ndarray,
     sin: np.ndarray,
     kind: int,
     c: np.ndarray,
@@ -384,16 +449,16 @@ def newton(
     `solve_at`'s (not `bordered`: X at the fixed Ω = y_pred[n]); the factors kept once a
     step's max-norm is below `reuse_below`, convergence as `_converged`. Synthesis and
     projection by matrix products in place of FFTs (at small N their call overhead
-    exceeds their arithmetic): `basis` (N, n) holds 1, cos kτ_i, sin kτ_i (k ≤ H) by
-    column (λ = basis @ X), `projection` (n, N) its transpose weighted 1/N, 2/N, 2/N, …
-    (the Galerkin projection), `spectral` (2(2H + 1), N) cos mτ_i / N and −sin mτ_i / N
-    (m ≤ 2H) by row (`spectral @ dg`: the spectrum `assemble` reads). Returns (y,
+    exceeds their arithmetic), over half the period by symmetry: `ch`, `sh` (N/2 + 1, H)
+    hold cos kτ_i and sin kτ_i (k = 1..H, i ≤ N/2; `_synthesis`, `_projected`), `c2`,
+    `s2` (N/2 + 1, 2H + 1) cos mτ_i and sin mτ_i (m = 0..2H: the spectrum of ∂g/∂λ that
+    `assemble` reads), `sin` sin τ_i at all N samples. Returns (y,
     iterations, the unit tangent oriented along `tangent`, the outcome: CONVERGED,
     LEFT_DOMAIN, SINGULAR or NOT_CONVERGED).
     """
-    n = basis.shape[1]
-    h = (n - 1) // 2
-    samples = basis.shape[0]
+    h = ch.shape[1]
+    n = 2 * h + 1
+    samples = sin.size
     m = n + 1 if bordered else n
     om = y_pred[n]
     y = y_pred.copy()
@@ -404,20 +469,24 @@ def newton(
     g = np.empty(samples)
     dg = np.empty(samples)
     r = np.empty(n)
+    proj = np.empty(n)
+    lam = np.empty(samples)
+    e = np.empty(ch.shape[0])
+    o = np.empty(ch.shape[0])
     t_new = tangent.copy()
     have = False
     last = math.inf
     for it in range(1, max_iter + 1):
         if bordered:
             om = y[n]
-        lam = basis @ y[:n]
+        _synthesis(y, ch, sh, lam)
         if not _inside(lam, low, high):
             return y, it, t_new, LEFT_DOMAIN
         for i in range(samples):
             a, d = _terms(kind, lam[i], dc_V + ac_V * sin[i], zeta, c)
             g[i] = a * scale
             dg[i] = d * scale
-        proj = projection @ g
+        _projected(g, ch, sh, e, o, proj)
         # the residual Ω²D²X + 2ζ_dΩDX + P g
         r[0] = proj[0]
         for k in range(1, h + 1):
@@ -428,7 +497,7 @@ def newton(
             r[2 * k - 1] = (om * om) * d2a + (2.0 * damping * om) * d1a + proj[2 * k - 1]
             r[2 * k] = (om * om) * d2b + (2.0 * damping * om) * d1b + proj[2 * k]
         if not have:
-            if not _factored(y, tangent, bordered, dg, spectral, damping, big, lu, piv):
+            if not _factored(y, tangent, bordered, dg, c2, s2, damping, big, lu, piv):
                 return y, it, t_new, SINGULAR
             have = True
         for i in range(n):
@@ -450,7 +519,8 @@ def newton(
             if abs(v) > size:
                 size = abs(v)
         if size < tol or (math.isfinite(last) and size < 1e-4 and size * size / last < tol):
-            if not _inside(basis @ y[:n], low, high):
+            _synthesis(y, ch, sh, lam)
+            if not _inside(lam, low, high):
                 return y, it, t_new, LEFT_DOMAIN
             if bordered:
                 _unit_along(rhs[:, 1].copy(), tangent, t_new)
@@ -465,8 +535,10 @@ def newton(
 def tangent_at(
     y: np.ndarray,
     previous: np.ndarray,
-    basis: np.ndarray,
-    spectral: np.ndarray,
+    ch: np.ndarray,
+    sh: np.ndarray,
+    c2: np.ndarray,
+    s2: np.ndarray,
     sin: np.ndarray,
     kind: int,
     c: np.ndarray,
@@ -481,10 +553,11 @@ def tangent_at(
     """`HarmonicBalance.tangent` on the response curve in one call (tables as `newton`'s):
     the unit tangent at y = (X, Ω), oriented along `previous`, from the Jacobian bordered
     by `previous`; and the outcome (CONVERGED, LEFT_DOMAIN or SINGULAR)."""
-    n = basis.shape[1]
-    samples = basis.shape[0]
+    n = 2 * ch.shape[1] + 1
+    samples = sin.size
     out = previous.copy()
-    lam = basis @ y[:n]
+    lam = np.empty(samples)
+    _synthesis(y, ch, sh, lam)
     if not _inside(lam, low, high):
         return out, LEFT_DOMAIN
     dg = np.empty(samples)
@@ -493,7 +566,7 @@ def tangent_at(
     big = np.empty((n + 1, n + 1))
     lu = np.empty((n + 1, n + 1))
     piv = np.empty(n + 1, dtype=np.int32)
-    if not _factored(y, previous, True, dg, spectral, damping, big, lu, piv):
+    if not _factored(y, previous, True, dg, c2, s2, damping, big, lu, piv):
         return out, SINGULAR
     rhs = np.zeros((n + 1, 1))
     rhs[n, 0] = 1.0
@@ -509,7 +582,8 @@ def tangent_at(
 def estimate(
     x: np.ndarray,
     om: float,
-    basis: np.ndarray,
+    ch: np.ndarray,
+    sh: np.ndarray,
     sin: np.ndarray,
     kind: int,
     c: np.ndarray,
@@ -522,12 +596,13 @@ def estimate(
     high: float,
 ) -> float:  # pragma: no cover - compiled
     """`HarmonicBalance.estimate` in one call: max of the time-domain residual
-    Ω²λ'' + 2ζ_dΩλ' + g/ω_n² of the coefficients x (n = 2H + 1) on the M samples of
-    `basis` (M, n) (as `newton`'s, on the finer grid), relative to the amplitude
-    ½(max − min) of λ there; inf where λ leaves (low, high)."""
+    Ω²λ'' + 2ζ_dΩλ' + g/ω_n² of the coefficients x (n = 2H + 1) at the M samples of
+    `sin` (the half tables `ch`, `sh` as `newton`'s, on the finer grid), relative to the
+    amplitude ½(max − min) of λ there; inf where λ leaves (low, high)."""
     n = x.size
     h = (n - 1) // 2
-    lam = basis @ x
+    lam = np.empty(sin.size)
+    _synthesis(x, ch, sh, lam)
     if not _inside(lam, low, high):
         return math.inf
     linear = np.zeros(n)
@@ -536,7 +611,8 @@ def estimate(
         a_k, b_k = x[2 * k - 1], x[2 * k]
         linear[2 * k - 1] = (om * om) * (-kk * kk * a_k) + (2.0 * damping * om) * (kk * b_k)
         linear[2 * k] = (om * om) * (-kk * kk * b_k) + (2.0 * damping * om) * (-kk * a_k)
-    lin = basis @ linear
+    lin = np.empty(sin.size)
+    _synthesis(linear, ch, sh, lin)
     worst = 0.0
     lo, hi = math.inf, -math.inf
     for i in range(lam.size):
@@ -549,11 +625,15 @@ def estimate(
 
 
 @njit(cache=True, error_model="numpy")
-def extrema(x: np.ndarray, basis: np.ndarray) -> tuple[float, float]:  # pragma: no cover
-    """(min, max) of λ = basis @ x over a period, each refined by the parabola through
-    its sample and their neighbours (`harmonic_balance._extremum`'s rule, the first
-    extreme sample as numpy's argmin/argmax)."""
-    wave = basis @ x
+def extrema(
+    x: np.ndarray, ch: np.ndarray, sh: np.ndarray
+) -> tuple[float, float]:  # pragma: no cover - compiled
+    """(min, max) of λ over a period at the 2(len(ch) − 1) samples of the half tables,
+    each refined by the parabola through its sample and their neighbours
+    (`harmonic_balance._extremum`'s rule, the first extreme sample as numpy's
+    argmin/argmax)."""
+    wave = np.empty(2 * (ch.shape[0] - 1))
+    _synthesis(x, ch, sh, wave)
     size = wave.size
     i_lo = i_hi = 0
     for i in range(1, size):

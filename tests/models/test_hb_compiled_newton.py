@@ -21,8 +21,11 @@ from labrig.models.harmonic_balance import HarmonicBalance, _dft_tables, find_pe
 from labrig.models.hb_compiled import (
     LEFT_DOMAIN,
     NOT_CONVERGED,
+    _folded,
     _lu,
     _lu_solve,
+    _projected,
+    _synthesis,
     extrema,
     monodromy,
     monodromy_real,
@@ -67,17 +70,24 @@ def test_a_singular_matrix_is_reported() -> None:
     assert not _lu(np.ascontiguousarray(a.T), np.empty(4, dtype=np.int32))
 
 
-def test_dft_tables_synthesise_and_project_as_the_ffts(full_model) -> None:
+def test_half_tables_synthesise_and_project_as_the_ffts(full_model) -> None:
+    """Synthesis, projection and the spectrum of the samples over half the period by
+    symmetry (`hb_compiled._synthesis`, `_projected`, `_folded`) against numpy's FFTs."""
     hb = HarmonicBalance(full_model, 2500.0, 800.0, 0.02, harmonics=13)
-    basis, projection, spectral, sin = _dft_tables(hb.h, hb.N)
+    ch, sh, c2, s2, sin = _dft_tables(hb.h, hb.N)
     x = np.random.default_rng(1).normal(size=hb.n) * 0.01
-    np.testing.assert_allclose(basis @ x, hb.synth(x), atol=1e-15)
+    lam = np.empty(hb.N)
+    _synthesis(x, ch, sh, lam)
+    np.testing.assert_allclose(lam, hb.synth(x), atol=1e-15)
     g = np.random.default_rng(2).normal(size=hb.N)
-    np.testing.assert_allclose(projection @ g, hb.project(g), atol=1e-15)
+    half = ch.shape[0]
+    e, o, proj = np.empty(half), np.empty(half), np.empty(hb.n)
+    _projected(g, ch, sh, e, o, proj)
+    np.testing.assert_allclose(proj, hb.project(g), atol=1e-15)
     spec = np.fft.rfft(g) / g.size
-    half = 2 * hb.h + 1
-    np.testing.assert_allclose(spectral[:half] @ g, spec[:half].real, atol=1e-15)
-    np.testing.assert_allclose(spectral[half:] @ g, spec[:half].imag, atol=1e-15)
+    _folded(g, e, o)
+    np.testing.assert_allclose(c2.T @ e / g.size, spec[: 2 * hb.h + 1].real, atol=1e-15)
+    np.testing.assert_allclose(-(s2.T @ o) / g.size, spec[: 2 * hb.h + 1].imag, atol=1e-15)
     np.testing.assert_allclose(sin, np.sin(hb.tau), atol=0)
 
 
@@ -138,7 +148,7 @@ def test_compiled_extrema_match_a_dense_synthesis(full_model) -> None:
     # the first extreme sample of a flat wave, as numpy's argmin/argmax
     flat = np.zeros(hb.n)
     flat[0] = 1.2
-    assert extrema(flat, hbm._synthesis_table(hb.h, 1024)[0]) == (1.2, 1.2)
+    assert extrema(flat, *hbm._synthesis_table(hb.h, 1024)[:2]) == (1.2, 1.2)
 
 
 def test_compiled_failures_are_the_numpy_path_s_kinds(full_model) -> None:
@@ -154,16 +164,13 @@ def test_compiled_failures_are_the_numpy_path_s_kinds(full_model) -> None:
     with pytest.raises(hbm._Failed) as left_at:
         hb.solve_at(0.9, far[: hb.n])
     assert left_at.value.domain
-    basis, projection, spectral, sin = _dft_tables(hb.h, hb.N)
+    tables = _dft_tables(hb.h, hb.N)
     kind, constants = hb._newton_model
     out = hbm.newton(
         y + 0.01,
         t,
         True,
-        basis,
-        projection,
-        spectral,
-        sin,
+        *tables,
         kind,
         constants,
         hb.dc_V,
@@ -181,10 +188,7 @@ def test_compiled_failures_are_the_numpy_path_s_kinds(full_model) -> None:
         far,
         t,
         True,
-        basis,
-        projection,
-        spectral,
-        sin,
+        *tables,
         kind,
         constants,
         hb.dc_V,
