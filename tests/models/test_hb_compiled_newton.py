@@ -1,11 +1,13 @@
 """Harmonic balance's compiled Newton for few harmonics held to oracles of its own.
 
 `hb_compiled.newton`, `tangent_at`, `estimate` and `extrema` (decision 0058) replace the
-numpy path's FFTs by matrix products and its per-iteration calls by one. Held to: numpy's
-dense solve (the factors), the equations themselves evaluated by the FFT path (the
+numpy path's FFTs by products with half-period cosine/sine tables and its per-iteration
+calls by one. Held to: numpy's FFTs (the half tables' synthesis, projection and spectrum),
+numpy's dense solve (the factors), the equations themselves evaluated by the FFT path (the
 converged residual of the compiled solution), the FFT path's estimate and tangent (an
 implementation by other means: FFTs, numpy's model terms for the cubic), a brute-force
-synthesis on a dense grid (the extrema); then the peak search on both paths (wiring).
+synthesis on a dense grid (the extrema), scipy's matrix exponential and the complex
+monodromy (`monodromy_real`); then the peak search on both paths (wiring).
 """
 
 from __future__ import annotations
