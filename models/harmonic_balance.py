@@ -14,7 +14,11 @@ one compiled loop, `models.hb_compiled`), O(H²) rather than O(H²N), written st
 the bordered matrix with the linear part on its 2 × 2 blocks; Newton solves R = 0, one LU
 factorisation (single precision: it only steers the steps) giving the step and the curve's
 tangent, and keeps the factors once the steps are small (chord steps at the cost of a
-residual).
+residual). Up to COMPILED_NEWTON_MAX_H harmonics (the full and the cubic model) the
+corrector runs as one compiled call instead (`hb_compiled.newton`: matrix products for the
+transforms, LAPACK's double-precision factors), as do the tangent, the error estimate and
+the extrema: there the per-call overhead of the numpy path was most of the cost
+(decision 0058).
 
 **Number of harmonics from an error estimate.** After every converged solution the
 residual of the *time-domain* equation is evaluated on a grid twice as fine as the
@@ -66,6 +70,7 @@ stretch limit a `StretchLimitError`; no silent values.
 
 from __future__ import annotations
 
+import functools
 import itertools
 import math
 from collections.abc import Callable, Sequence
@@ -76,12 +81,27 @@ from scipy.linalg import get_lapack_funcs
 from scipy.optimize import minimize_scalar
 
 from labrig.models.actuator_bounds import STRETCH_LIMIT_FRACTION
+from labrig.models.cubic import CubicModel
 from labrig.models.dynamics import StartState, beyond_film, check_damping, start_state
 from labrig.models.errors import ModelError, NoConvergenceError, StretchLimitError
 from labrig.models.floquet import Multipliers, multipliers
 from labrig.models.full import FullModel
-from labrig.models.hb_compiled import assemble, full_accel, full_accel_daccel, full_daccel
-from labrig.models.hb_compiled import monodromy as compiled_monodromy
+from labrig.models.hb_compiled import (
+    CONVERGED,
+    KIND_CUBIC,
+    KIND_FULL,
+    LEFT_DOMAIN,
+    NOT_CONVERGED,
+    assemble,
+    full_accel,
+    full_accel_daccel,
+    full_daccel,
+    newton,
+    tangent_at,
+)
+from labrig.models.hb_compiled import estimate as estimate_compiled
+from labrig.models.hb_compiled import extrema as compiled_extrema
+from labrig.models.hb_compiled import monodromy_real as compiled_monodromy
 from labrig.models.methods import OperatingPoint, register_method
 from labrig.models.protocol import ActuatorModel
 from labrig.models.resonance import Resonance
@@ -128,6 +148,15 @@ PEAK_NODE_LOOSE_FROM = 1e-4
 #: H is lowered (by HARMONIC_FACTOR) only where the truncated solution's estimate is below this
 #: fraction of the tolerance: a margin against growing and shrinking on alternate nodes.
 SHRINK_MARGIN = 0.25
+#: A curve asked to end at a frequency ends at a node this close below it (relative): a
+#: node's own frequency given back as the end (Hz → Ω, a few roundings) reaches it.
+STOP_RTOL = 1e-12
+#: Up to this many harmonics Newton (`HarmonicBalance.correct` on the response curve,
+#: `solve_at`) runs as one compiled call, `hb_compiled.newton`, for the full and the cubic
+#: model: there the Python round trips of each iteration (FFTs, the model's terms, the
+#: assembly, the factorisation, each a call) cost more than their arithmetic
+#: (decision 0058).
+COMPILED_NEWTON_MAX_H = 48
 
 
 @dataclass(frozen=True)
@@ -318,6 +347,33 @@ def _tables_for(h: int) -> dict[str, object]:
     }
 
 
+@functools.cache
+def _synthesis_table(h: int, size: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(cos kτ_i, sin kτ_i, sin τ): the half tables (size/2 + 1, H) of the compiled
+    synthesis at `size` equally spaced phases for H = h (k = 1..h, i ≤ size/2; see
+    `hb_compiled._synthesis`), and sin τ at every phase; built once per process and size
+    (read only)."""
+    return _dft_tables(h, size, spectrum=False)  # type: ignore[return-value]
+
+
+@functools.cache
+def _dft_tables(h: int, size: int, spectrum: bool = True) -> tuple[np.ndarray, ...]:
+    """`hb_compiled.newton`'s tables at H = h on N = `size` samples: cos kτ_i and sin kτ_i
+    (k = 1..h), with `spectrum` cos mτ_i and sin mτ_i (m = 0..2h), all for i ≤ N/2, and
+    sin τ at every sample (see `newton`); built once per process and size (read only)."""
+    tau = 2.0 * math.pi * np.arange(size) / size
+    half = tau[: size // 2 + 1]
+    m = np.arange(2 * h + 1 if spectrum else h + 1)
+    c2, s2 = np.cos(np.outer(half, m)), np.sin(np.outer(half, m))
+    tables = [np.ascontiguousarray(c2[:, 1 : h + 1]), np.ascontiguousarray(s2[:, 1 : h + 1])]
+    if spectrum:
+        tables += [c2, s2]
+    tables.append(np.sin(tau))
+    for table in tables:
+        table.flags.writeable = False
+    return tuple(tables)
+
+
 class HarmonicBalance:
     """The discretised periodic problem of one model at one drive and damping."""
 
@@ -344,6 +400,12 @@ class HarmonicBalance:
         # the full model's g and ∂g/∂λ by one compiled loop (`models.hb_compiled`; the same
         # arithmetic as its numpy path), any other model's by its own numpy methods
         self._constants = model.kernel_constants if type(model) is FullModel else None
+        # the cubic's coefficients for the compiled Newton at few harmonics
+        # (`hb_compiled.newton`, which has the full model's terms and the cubic's), exactly
+        # that type (a subclass may change them)
+        self._cubic_constants = (
+            np.array([model.C1, model.C2, model.C2_voltage, model.C3, model.C4], dtype=float)
+            if type(model) is CubicModel else None)
         # the error estimate's tolerance of the nodes a fold's refinement starts from, where
         # tighter than the curve's (`find_peak`'s looser nodes, decision 0057)
         self.refine_tol: float | None = None
@@ -503,6 +565,15 @@ class HarmonicBalance:
         grid that size would use (what `resize(harmonics)` and `estimate` would give).
         """
         m = ESTIMATE_REFINEMENT * (self.N if harmonics is None else _size_for(harmonics))
+        if self._compiled_newton():  # one compiled call (`hb_compiled.estimate`)
+            h = self.h if harmonics is None else min(harmonics, self.h)
+            ch, sh, sin = _synthesis_table(h, m)
+            kind, constants = self._newton_model  # type: ignore[misc]
+            low, high = self.start.limits
+            return estimate_compiled(
+                np.ascontiguousarray(x[: 2 * h + 1]), float(om), ch, sh, sin, kind, constants,
+                self.dc_V, self.drive * self.ac_V, self.zeta, self.scale, self.damping, low,
+                high)
         if harmonics is not None and harmonics < self.h:
             x = x.copy()
             x[2 * harmonics + 1 :] = 0.0
@@ -545,6 +616,10 @@ class HarmonicBalance:
     # -- Newton solves ----------------------------------------------------------------------
     def solve_at(self, om: float, x0: np.ndarray) -> np.ndarray:
         """Newton at fixed Ω (natural parameter); see `correct` for the reused factors."""
+        if self._compiled_newton():
+            y = np.concatenate([self.fit(x0), [om]])
+            return self._newton(y, np.zeros(self.n + 1), False,
+                                f"Newton did not converge at Ω = {om:.6g}")[0][: self.n]
         x = self.fit(x0).copy()
         last = math.inf
         lu: _Factors | None = None
@@ -577,6 +652,10 @@ class HarmonicBalance:
         shrinks the error by about as much as a full one, for a residual's cost).
         The curve's parameter (the last unknown) is Ω unless `system` says otherwise.
         """
+        if system is None and self._compiled_newton():
+            y, it, t = self._newton(y_pred, tangent, True,
+                                    "Newton did not converge on the arclength step")
+            return y, it, t
         system = system or self.frequency_system
         y = y_pred.copy()
         n = self.n
@@ -603,10 +682,57 @@ class HarmonicBalance:
             last = size
         raise _Failed("Newton did not converge on the arclength step")
 
+    @property
+    def _newton_model(self) -> tuple[int, np.ndarray] | None:
+        """(kind, constants) of the model's terms in `hb_compiled.newton`; None: the numpy
+        path (another model, or `_constants` cleared)."""
+        if self._constants is not None:
+            return KIND_FULL, self._constants
+        if self._cubic_constants is not None:
+            return KIND_CUBIC, self._cubic_constants
+        return None
+
+    def _compiled_newton(self) -> bool:
+        """Newton by `hb_compiled.newton` here: few harmonics and a model it has."""
+        return self.h <= COMPILED_NEWTON_MAX_H and self._newton_model is not None
+
+    def _newton(self, y_pred: np.ndarray, tangent: np.ndarray, bordered: bool,
+                failed: str) -> tuple[np.ndarray, int, np.ndarray]:
+        """`hb_compiled.newton` at this size (see `correct`, `solve_at`); `_Failed` as the
+        numpy path raises it."""
+        tables = _dft_tables(self.h, self.N)
+        kind, constants = self._newton_model  # type: ignore[misc]
+        low, high = self.start.limits
+        s = self.settings
+        y, it, t, status = newton(
+            np.ascontiguousarray(y_pred, dtype=float), np.ascontiguousarray(tangent, dtype=float),
+            bordered, *tables, kind, constants, self.dc_V, self.drive * self.ac_V, self.zeta,
+            self.scale, self.damping, low, high, s.tol, s.max_iter, REUSE_BELOW)
+        if status == CONVERGED:
+            return y, it, t
+        if status == LEFT_DOMAIN:
+            raise _Failed("the stretch left the model's domain", domain=True)
+        if status == NOT_CONVERGED:
+            raise _Failed(failed)
+        raise _Failed("singular Jacobian or non-finite Newton step")
+
     def tangent(self, y: np.ndarray, previous: np.ndarray,
                 system: _System | None = None) -> np.ndarray:
         """Unit tangent of the curve at y, oriented along `previous`."""
         n = self.n
+        if system is None and self._compiled_newton():  # `hb_compiled.tangent_at`
+            ch, sh, c2, s2, sin = _dft_tables(self.h, self.N)
+            kind, constants = self._newton_model  # type: ignore[misc]
+            low, high = self.start.limits
+            t, status = tangent_at(
+                np.ascontiguousarray(y, dtype=float), np.ascontiguousarray(previous, dtype=float),
+                ch, sh, c2, s2, sin, kind, constants, self.dc_V, self.drive * self.ac_V,
+                self.zeta, self.scale, self.damping, low, high)
+            if status == LEFT_DOMAIN:
+                raise _Failed("the stretch left the model's domain", domain=True)
+            if status != CONVERGED:
+                raise _Failed("singular Jacobian or non-finite tangent")
+            return t
         _, big = (system or self.frequency_system).bordered(y, previous)
         rhs = np.zeros(n + 1)
         rhs[n] = 1.0
@@ -659,7 +785,11 @@ class HarmonicBalance:
 
     def _extrema(self, x: np.ndarray) -> tuple[float, float]:
         """(min, max) of λ over a period, from a fine synthesis refined by parabolas."""
-        wave = self.synth(x, max(1024, 2 * self.N))
+        size = max(1024, 2 * self.N)
+        if self._compiled_newton():  # one compiled call (`hb_compiled.extrema`)
+            ch, sh, _ = _synthesis_table(self.h, size)
+            return compiled_extrema(np.ascontiguousarray(x), ch, sh)
+        wave = self.synth(x, size)
         return _extremum(wave, False), _extremum(wave, True)
 
     def initial(self, om: float) -> np.ndarray:
@@ -912,7 +1042,8 @@ def _continue(hb: HarmonicBalance, start_hz: float, stop_hz: float,
     trace.nodes.append(hb.node(y, err))
     ds = s.step
     bend: np.ndarray | None = None  # d²y/ds² from the last two tangents
-    while not (_past_peak(hb, trace.nodes) if past_peak else (y[hb.n] - om1) * direction >= 0):
+    while not (_past_peak(hb, trace.nodes) if past_peak
+               else (y[hb.n] - om1) * direction >= -STOP_RTOL * om1):
         if len(trace.nodes) >= s.max_points:
             trace.status, trace.message = "no-convergence", f"stopped after {s.max_points} points"
             break
