@@ -80,6 +80,7 @@ import numpy as np
 from scipy.linalg import get_lapack_funcs
 from scipy.optimize import minimize_scalar
 
+from labrig.models import hb_compiled
 from labrig.models.actuator_bounds import STRETCH_LIMIT_FRACTION
 from labrig.models.cubic import CubicModel
 from labrig.models.dynamics import StartState, beyond_film, check_damping, start_state
@@ -694,7 +695,8 @@ class HarmonicBalance:
 
     def _compiled_newton(self) -> bool:
         """Newton by `hb_compiled.newton` here: few harmonics and a model it has."""
-        return self.h <= COMPILED_NEWTON_MAX_H and self._newton_model is not None
+        return (self.h <= COMPILED_NEWTON_MAX_H and self._newton_model is not None
+                and hb_compiled.LAPACK_IN_NUMBA)
 
     def _newton(self, y_pred: np.ndarray, tangent: np.ndarray, bordered: bool,
                 failed: str) -> tuple[np.ndarray, int, np.ndarray]:

@@ -28,7 +28,6 @@ import math
 import numba.core.config
 import numpy as np
 from numba import njit, types
-from numba.np.linalg import _LAPACK
 
 from labrig.models.full_compiled import numba_cache_folder
 
@@ -258,7 +257,16 @@ def _terms(
 #: LAPACK's dgetrf as numba's own `np.linalg` calls it (its helper library's symbol, so the
 #: machine code stays cacheable; scipy's LAPACK underneath): at 70–110 unknowns 2.7–3.8×
 #: faster than a compiled loop (decision 0058).
-_GETRF = _LAPACK().numba_xxgetrf(types.float64)
+#: It is numba's internal binding, not a public API: where a numba release has moved or
+#: changed it, `LAPACK_IN_NUMBA` is False and harmonic balance takes its numpy path at every
+#: harmonic count (the same answers, slower at few harmonics), rather than failing to import.
+try:
+    from numba.np.linalg import _LAPACK
+
+    _GETRF = _LAPACK().numba_xxgetrf(types.float64)
+except (ImportError, AttributeError, TypeError):  # pragma: no cover - numba 0.59-0.68 have it
+    _GETRF = None
+LAPACK_IN_NUMBA = _GETRF is not None
 _KIND_DOUBLE = ord("d")
 
 

@@ -266,3 +266,16 @@ def test_real_monodromy_is_the_complex_one_s_to_rounding() -> None:
     np.testing.assert_allclose(
         monodromy_real(stiff, oms, 0.03), want, rtol=1e-12, atol=1e-13 * np.abs(want).max()
     )
+
+
+def test_without_numbas_lapack_binding_the_numpy_path_runs(full_model, monkeypatch) -> None:
+    """A numba without its internal LAPACK binding (`hb_compiled.LAPACK_IN_NUMBA` False):
+    harmonic balance takes the numpy path at few harmonics too, and answers the same peak."""
+    import labrig.models.hb_compiled as hbc
+
+    fast = find_peak(full_model, 2500.0, 800.0, 0.05)
+    monkeypatch.setattr(hbc, "LAPACK_IN_NUMBA", False)
+    hb = HarmonicBalance(full_model, 2500.0, 800.0, 0.05, hbm.HBSettings(), harmonics=8)
+    assert not hb._compiled_newton()
+    slow = find_peak(full_model, 2500.0, 800.0, 0.05)
+    assert slow.freq_hz == pytest.approx(fast.freq_hz, abs=1e-6)
