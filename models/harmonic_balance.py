@@ -810,11 +810,24 @@ def _factor(a: np.ndarray) -> _Factors:
     return lu, piv
 
 
+#: From this size on `_back` solves two right-hand sides one column at a time: OpenBLAS's
+#: getrs on two columns costs 1.2–2× as much as two one-column calls at n = 175–347
+#: (decision 0059); below, the call's overhead dominates and the two-column call stays
+#: (so the solves below 75 harmonics are the same to the bit as before).
+BACK_BY_COLUMN_FROM = 150
+
+
 def _back(lu: _Factors, b: np.ndarray) -> np.ndarray:
     """x with a x = b from `_factor(a)` (b rounded to single precision, x returned in
-    double)."""
-    out, info = _GETRS(lu[0], lu[1], b.astype(np.float32), trans=1)
-    out = out.astype(float)
+    double); two right-hand sides of a large system column by column."""
+    if b.ndim == 1 or b.shape[0] < BACK_BY_COLUMN_FROM:
+        out, info = _GETRS(lu[0], lu[1], b.astype(np.float32), trans=1)
+        out = out.astype(float)
+    else:
+        out, info = np.empty(b.shape), 0
+        for j in range(b.shape[1]):
+            col, info_j = _GETRS(lu[0], lu[1], b[:, j].astype(np.float32), trans=1)
+            out[:, j], info = col, info or info_j
     if info != 0 or not np.all(np.isfinite(out)):
         raise _Failed("non-finite Newton step")
     return out

@@ -18,7 +18,6 @@ tests/models/test_hb_compiled_model.py holds it to the numpy path).
 
 from __future__ import annotations
 
-import cmath
 import math
 
 import numba.core.config
@@ -49,17 +48,31 @@ def assemble(
         big[0, 2 * k] = 0.5 * (-im[k] - im[k])
         big[2 * k - 1, 0] = 2.0 * re[k]
         big[2 * k, 0] = -2.0 * im[k]
+    # the Toeplitz index |j − k| and its sign by k below, at and above j: no branch in the
+    # inner loops (1.6× faster at 55–172 harmonics than one loop with the sign computed
+    # per entry, the same matrix to the bit; decision 0059)
     for j in range(1, h + 1):
-        for k in range(1, h + 1):
-            d = j - k
-            m = d if d >= 0 else -d
-            sign = 1.0 if d > 0 else (-1.0 if d < 0 else 0.0)
-            a_re, a_im = re[m], sign * im[m]
+        r1, r2 = big[2 * j - 1], big[2 * j]
+        for k in range(1, j):  # j − k > 0: sign +1
+            a_re, a_im = re[j - k], im[j - k]
             b_re, b_im = re[j + k], im[j + k]
-            big[2 * j - 1, 2 * k - 1] = a_re + b_re
-            big[2 * j - 1, 2 * k] = a_im - b_im
-            big[2 * j, 2 * k - 1] = -(a_im + b_im)
-            big[2 * j, 2 * k] = a_re - b_re
+            r1[2 * k - 1] = a_re + b_re
+            r1[2 * k] = a_im - b_im
+            r2[2 * k - 1] = -(a_im + b_im)
+            r2[2 * k] = a_re - b_re
+        a_re, a_im = re[0], 0.0 * im[0]  # j = k: sign 0
+        b_re, b_im = re[2 * j], im[2 * j]
+        r1[2 * j - 1] = a_re + b_re
+        r1[2 * j] = a_im - b_im
+        r2[2 * j - 1] = -(a_im + b_im)
+        r2[2 * j] = a_re - b_re
+        for k in range(j + 1, h + 1):  # j − k < 0: sign −1
+            a_re, a_im = re[k - j], -im[k - j]
+            b_re, b_im = re[j + k], im[j + k]
+            r1[2 * k - 1] = a_re + b_re
+            r1[2 * k] = a_im - b_im
+            r2[2 * k - 1] = -(a_im + b_im)
+            r2[2 * k] = a_re - b_re
     for k in range(1, h + 1):
         lin_diag = (om * om) * (-float(k) * k)
         lin_off = (2.0 * damping * om) * float(k)
@@ -76,7 +89,12 @@ def monodromy(
     """Monodromy matrices (P, 2, 2) of P solutions from k(τ) (P, steps) at the midpoints
     of equal steps and Ω (P,): `models.floquet.monodromy`'s exponential midpoint rule,
     exp(A h) = e^{−βh} [cosh(wh) I + sinh(wh)/w · (A + β I)] with A = [[0, 1], [−q, −2β]],
-    the steps' exponentials multiplied in order E_{m−1} ··· E_0."""
+    w² = β² − q, the steps' exponentials multiplied in order E_{m−1} ··· E_0.
+
+    In real arithmetic: w is real where w² > 0 (cosh, sinh) and imaginary where w² < 0
+    (cosh(wh) = cos(|w|h), sinh(wh)/w = sin(|w|h)/|w|), the same values as the complex
+    functions' to rounding at a third of their cost (decision 0059: the monodromy of
+    4 N = 8192 steps is 5–9 % of a peak search at 109–172 harmonics)."""
     p_count, steps = stiffness.shape
     h = 2.0 * math.pi / steps
     out = np.empty((p_count, 2, 2))
@@ -87,14 +105,21 @@ def monodromy(
         m00, m01, m10, m11 = 1.0, 0.0, 0.0, 1.0
         for j in range(steps):
             q = stiffness[p, j] / (om * om)
-            w = cmath.sqrt(complex(beta * beta - q))
-            wh = w * h
-            ch = cmath.cosh(wh)
-            sh_over_w = complex(h) if abs(wh) < 1e-8 else cmath.sinh(wh) / w
-            e00 = decay * (ch + beta * sh_over_w).real
-            e01 = decay * sh_over_w.real
-            e10 = decay * (-q * sh_over_w).real
-            e11 = decay * (ch - beta * sh_over_w).real
+            w2 = beta * beta - q
+            if w2 >= 0.0:
+                w = math.sqrt(w2)
+                wh = w * h
+                ch = math.cosh(wh)
+                sh_over_w = h if wh < 1e-8 else math.sinh(wh) / w
+            else:
+                w = math.sqrt(-w2)
+                wh = w * h
+                ch = math.cos(wh)
+                sh_over_w = h if wh < 1e-8 else math.sin(wh) / w
+            e00 = decay * (ch + beta * sh_over_w)
+            e01 = decay * sh_over_w
+            e10 = decay * (-q * sh_over_w)
+            e11 = decay * (ch - beta * sh_over_w)
             m00, m01, m10, m11 = (
                 e00 * m00 + e01 * m10,
                 e00 * m01 + e01 * m11,

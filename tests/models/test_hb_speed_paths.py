@@ -15,6 +15,7 @@ import pytest
 
 from labrig.models import FullModel, load_actuator
 from labrig.models.harmonic_balance import (
+    BACK_BY_COLUMN_FROM,
     HarmonicBalance,
     _back,
     _factor,
@@ -45,6 +46,20 @@ def test_single_precision_factors_solve_to_single_precision() -> None:
     x = rng.normal(size=n)
     got = _back(_factor(a.copy()), a @ x)
     assert got.dtype == np.float64
+    np.testing.assert_allclose(got, x, rtol=0, atol=1e-5)
+
+
+def test_a_large_system_s_two_right_hand_sides_solved_column_by_column() -> None:
+    """At BACK_BY_COLUMN_FROM unknowns and more `_back` solves the step's and the
+    tangent's right-hand sides one at a time: each to single precision against the
+    planted solution."""
+    rng = np.random.default_rng(5)
+    n = BACK_BY_COLUMN_FROM + 31
+    a = rng.normal(size=(n, n)) + n * np.eye(n)
+    a[0, n - 1] = 3.0 * n  # far from symmetric: a solve of the transpose would miss
+    x = rng.normal(size=(n, 2))
+    got = _back(_factor(a.copy()), a @ x)
+    assert got.dtype == np.float64 and got.shape == (n, 2)
     np.testing.assert_allclose(got, x, rtol=0, atol=1e-5)
 
 
