@@ -27,7 +27,7 @@ def _basis(h: int, samples: int) -> np.ndarray:
     return np.stack(cols, axis=1)
 
 
-@pytest.mark.parametrize("h", [1, 5, 24])
+@pytest.mark.parametrize("h", [1, 5, 24, 90])
 def test_assemble_is_the_galerkin_matrix_plus_the_linear_part(h: int) -> None:
     rng = np.random.default_rng(h)
     samples = 8 * (2 * h + 1) + 16
@@ -52,7 +52,8 @@ def test_assemble_is_the_galerkin_matrix_plus_the_linear_part(h: int) -> None:
     spec = np.fft.rfft(dg) / samples
     big = np.full((n + 1, n + 1), np.nan)
     assemble(spec.real, spec.imag, h, om, damping, big)
-    np.testing.assert_allclose(big[:n, :n], want, rtol=0, atol=1e-12)
+    # rounding of the linear part's Ω²k² (1.4e4 at 90 harmonics) sets the scale
+    np.testing.assert_allclose(big[:n, :n], want, rtol=0, atol=1e-12 * max(1.0, (om * h) ** 2))
     assert np.isnan(big[n]).all() and np.isnan(big[:, n]).all()  # the border is left alone
 
 
