@@ -102,7 +102,7 @@ from labrig.models.hb_compiled import (
 )
 from labrig.models.hb_compiled import estimate as estimate_compiled
 from labrig.models.hb_compiled import extrema as compiled_extrema
-from labrig.models.hb_compiled import monodromy_real as compiled_monodromy
+from labrig.models.hb_compiled import monodromy as compiled_monodromy
 from labrig.models.methods import OperatingPoint, register_method
 from labrig.models.protocol import ActuatorModel
 from labrig.models.resonance import Resonance

@@ -16,7 +16,7 @@ tests/models/test_hb_compiled_model.py holds it to the numpy path). At few harmo
 (decision 0058) the whole Newton corrector, the tangent, the error estimate and a node's
 extrema are one call each (`newton`, `tangent_at`, `estimate`, `extrema`): there each
 iteration's dozen numpy calls cost more than their arithmetic; the monodromy is also taken
-in real arithmetic (`monodromy_real`; tests/models/test_hb_compiled_newton.py).
+in real arithmetic (`monodromy`; tests/models/test_hb_compiled.py).
 `cache=True` keeps the machine code where `models.full_compiled` keeps its own.
 """
 
@@ -95,53 +95,11 @@ def monodromy(
     exp(A h) = e^{−βh} [cosh(wh) I + sinh(wh)/w · (A + β I)] with A = [[0, 1], [−q, −2β]],
     w² = β² − q, the steps' exponentials multiplied in order E_{m−1} ··· E_0.
 
-    In real arithmetic: w is real where w² > 0 (cosh, sinh) and imaginary where w² < 0
-    (cosh(wh) = cos(|w|h), sinh(wh)/w = sin(|w|h)/|w|), the same values as the complex
-    functions' to rounding at a third of their cost (decision 0059: the monodromy of
-    4 N = 8192 steps is 5–9 % of a peak search at 109–172 harmonics)."""
-    p_count, steps = stiffness.shape
-    h = 2.0 * math.pi / steps
-    out = np.empty((p_count, 2, 2))
-    for p in range(p_count):
-        om = oms[p]
-        beta = damping / om
-        decay = math.exp(-beta * h)
-        m00, m01, m10, m11 = 1.0, 0.0, 0.0, 1.0
-        for j in range(steps):
-            q = stiffness[p, j] / (om * om)
-            w2 = beta * beta - q
-            if w2 >= 0.0:
-                w = math.sqrt(w2)
-                wh = w * h
-                ch = math.cosh(wh)
-                sh_over_w = h if wh < 1e-8 else math.sinh(wh) / w
-            else:
-                w = math.sqrt(-w2)
-                wh = w * h
-                ch = math.cos(wh)
-                sh_over_w = h if wh < 1e-8 else math.sin(wh) / w
-            e00 = decay * (ch + beta * sh_over_w)
-            e01 = decay * sh_over_w
-            e10 = decay * (-q * sh_over_w)
-            e11 = decay * (ch - beta * sh_over_w)
-            m00, m01, m10, m11 = (
-                e00 * m00 + e01 * m10,
-                e00 * m01 + e01 * m11,
-                e10 * m00 + e11 * m10,
-                e10 * m01 + e11 * m11,
-            )
-        out[p, 0, 0], out[p, 0, 1], out[p, 1, 0], out[p, 1, 1] = m00, m01, m10, m11
-    return out
-
-
-@njit(cache=True, error_model="numpy")
-def monodromy_real(
-    stiffness: np.ndarray, oms: np.ndarray, damping: float
-) -> np.ndarray:  # pragma: no cover - compiled
-    """`monodromy` in real arithmetic: each step's exponential from w² = β² − q, by cos and
-    sin of √(−w²) where the step oscillates (w² < 0, the usual case), cosh and sinh of √w²
-    where not, sinh(wh)/w = h where |wh| < 1e-8 as there. The same matrices to rounding
-    at a third of the cost (no complex square roots and hyperbolics; decision 0058)."""
+    In real arithmetic: cos and sin of √(−w²) where the step oscillates (w² < 0, the usual
+    case), cosh and sinh of √w² where not, sinh(wh)/w = h where |wh| < 1e-8. The same
+    matrices as the complex functions' to rounding at a third of their cost (decisions
+    0058 and 0059: the monodromy of 4 N = 8192 steps was 5–9 % of a peak search at 109–172
+    harmonics)."""
     p_count, steps = stiffness.shape
     h = 2.0 * math.pi / steps
     out = np.empty((p_count, 2, 2))

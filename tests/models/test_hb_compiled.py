@@ -58,12 +58,14 @@ def test_assemble_is_the_galerkin_matrix_plus_the_linear_part(h: int) -> None:
 
 
 @pytest.mark.parametrize(
-    ("k", "om", "zeta"), [(1.0, 1.0, 0.02), (0.2, 1.7, 0.1), (-0.3, 0.9, 0.05), (4.0, 0.5, 0.0)]
+    ("k", "om", "zeta"),
+    [(1.0, 1.0, 0.02), (0.2, 1.7, 0.1), (-0.3, 0.9, 0.05), (4.0, 0.5, 0.0), (0.0025, 1.0, 0.05)],
 )
 def test_monodromy_of_a_constant_system_is_its_exponential(
     k: float, om: float, zeta: float
 ) -> None:
-    """k constant: y' = A y with A = [[0, 1], [−k/Ω², −2ζ/Ω]] over 2π, exactly expm."""
+    """k constant: y' = A y with A = [[0, 1], [−k/Ω², −2ζ/Ω]] over 2π, exactly expm:
+    oscillating steps, growing ones (k < 0), and k = ζ² (w = 0, the limit h)."""
     a = np.array([[0.0, 1.0], [-k / om**2, -2.0 * zeta / om]])
     got = monodromy(np.full((1, 256), k), np.array([om]), zeta)[0]
     np.testing.assert_allclose(got, expm(2.0 * math.pi * a), rtol=1e-9, atol=1e-12)
@@ -80,3 +82,19 @@ def test_monodromy_is_the_numpy_paths_to_rounding() -> None:
     got = monodromy(stiff, oms, 0.03)
     want = numpy_monodromy(stiff, oms, 0.03)
     np.testing.assert_allclose(got, want, rtol=1e-10, atol=1e-12)
+
+
+def test_monodromy_with_both_kinds_of_step_is_the_numpy_paths_to_rounding() -> None:
+    """q < 0 on part of the period: the real arithmetic's cos/sin and cosh/sinh branches
+    against the numpy path's complex functions."""
+    rng = np.random.default_rng(11)
+    steps = 2048
+    tau = 2.0 * math.pi * (np.arange(steps) + 0.5) / steps
+    stiff = np.stack(
+        [0.8 + 0.9 * np.cos(tau + rng.uniform(0, 6)) + 0.1 * np.sin(3 * tau) for _ in range(5)]
+    )
+    oms = np.array([0.85, 0.9, 1.0, 1.1, 2.05])
+    want = numpy_monodromy(stiff, oms, 0.03)
+    np.testing.assert_allclose(
+        monodromy(stiff, oms, 0.03), want, rtol=1e-10, atol=1e-12 * np.abs(want).max()
+    )

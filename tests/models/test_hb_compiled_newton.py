@@ -6,8 +6,7 @@ calls by one. Held to: numpy's FFTs (the half tables' synthesis, projection and 
 numpy's dense solve (the factors), the equations themselves evaluated by the FFT path (the
 converged residual of the compiled solution), the FFT path's estimate and tangent (an
 implementation by other means: FFTs, numpy's model terms for the cubic), a brute-force
-synthesis on a dense grid (the extrema), scipy's matrix exponential and the complex
-monodromy (`monodromy_real`); then the peak search on both paths (wiring).
+synthesis on a dense grid (the extrema), then the peak search on both paths (wiring).
 """
 
 from __future__ import annotations
@@ -29,8 +28,6 @@ from labrig.models.hb_compiled import (
     _projected,
     _synthesis,
     extrema,
-    monodromy,
-    monodromy_real,
 )
 
 
@@ -238,34 +235,6 @@ def test_peak_by_the_compiled_newton_is_the_numpy_path_s_wiring(
     assert [p.stable for p in fast.curve.points] == [p.stable for p in slow.curve.points]
     assert [b.kind for b in fast.curve.bifurcations] == [b.kind for b in slow.curve.bifurcations]
     assert fast.curve.folds_hz == pytest.approx(slow.curve.folds_hz, abs=1e-5)
-
-
-@pytest.mark.parametrize(
-    ("k", "om", "zeta"),
-    [(1.0, 1.0, 0.02), (0.2, 1.7, 0.1), (-0.3, 0.9, 0.05), (4.0, 0.5, 0.0), (0.0025, 1.0, 0.05)],
-)
-def test_real_monodromy_of_a_constant_system_is_its_exponential(k, om, zeta) -> None:
-    """k constant: y' = A y with A = [[0, 1], [−k/Ω², −2ζ/Ω]] over 2π, exactly scipy's
-    expm: oscillating steps, growing ones (k < 0), and k = ζ² (w = 0, the limit h)."""
-    from scipy.linalg import expm
-
-    a = np.array([[0.0, 1.0], [-k / om**2, -2.0 * zeta / om]])
-    got = monodromy_real(np.full((1, 256), k), np.array([om]), zeta)[0]
-    np.testing.assert_allclose(got, expm(2.0 * math.pi * a), rtol=1e-9, atol=1e-12)
-
-
-def test_real_monodromy_is_the_complex_one_s_to_rounding() -> None:
-    rng = np.random.default_rng(11)
-    steps = 2048
-    tau = 2.0 * math.pi * (np.arange(steps) + 0.5) / steps
-    stiff = np.stack(
-        [0.8 + 0.9 * np.cos(tau + rng.uniform(0, 6)) + 0.1 * np.sin(3 * tau) for _ in range(5)]
-    )  # q < 0 on part of the period: both kinds of step
-    oms = np.array([0.85, 0.9, 1.0, 1.1, 2.05])
-    want = monodromy(stiff, oms, 0.03)
-    np.testing.assert_allclose(
-        monodromy_real(stiff, oms, 0.03), want, rtol=1e-12, atol=1e-13 * np.abs(want).max()
-    )
 
 
 def test_without_numbas_lapack_binding_the_numpy_path_runs(full_model, monkeypatch) -> None:
