@@ -19,7 +19,11 @@ Each data set carries its own standard errors:
   voltage level by `TRACK_LEVEL_HZ` (the model's error there, common to the level's bins),
   and its σ scaled by a fitted noise scale (`DataSet.noise_scale`).
   The drive's vibration amplitude (`amplitude_m`) goes with each point: the model's
-  backbone correction needs it.
+  backbone correction needs it. The recorded f_r is the phase loop's output, which follows
+  a drifting f_r a fixed time behind (`loop_lag_s`, the set's `lag_s`: the model is read
+  that much earlier), and which settles from its start after each lock and each DC step:
+  rows closer than `SETTLE_TIME_CONSTANTS` of the loop's time constant to either are not
+  read (`settled_rows`; docs/decisions/0060).
 - **f_r (sweep)**: the SDOF fit's `resonance_Hz` ± `resonance_stderr_Hz` at
   `fit_reference_time_s`, floored at `SWEEP_FLOOR_HZ`.
 - **Q**: one point per session: the tracker's dither Q (the mean over its bins) or the
@@ -68,6 +72,11 @@ DITHER_WINDOWS = 2
 STEADY_V = 20.0
 #: Length of the blocks of the voltage history (s).
 HISTORY_S = 0.1
+#: The phase loop's settling after it locks or after a DC step, in its time constants
+#: 1/(2πB): e⁻⁷ of the loop's error then (0.1 mHz of a 100 mHz lag at a ramp's end) is left.
+SETTLE_TIME_CONSTANTS = 7.0
+#: A tracking run's loop bandwidth where its settings do not say (`TrackSettings`' default).
+LOOP_BANDWIDTH_HZ = 1.0
 #: Below this |HV| (V) the drive counts as off (the laser's zero before the first voltage).
 ZERO_V = 20.0
 #: Systematic errors (measured on the virtual bench against the plant's truth:
@@ -84,7 +93,6 @@ SWEEP_FLOOR_HZ = 0.01
 #: the two experiment designs measured (0.81 % and 1.00 % low)
 TRACK_Q_FLOOR = 0.03
 SWEEP_Q_FLOOR = 0.0015
-
 
 
 @dataclass(frozen=True)
@@ -141,6 +149,9 @@ class DataSet:
     commons: tuple[Common, ...] = ()
     #: the model that predicts this set where it is not the kind's (`residuals.MODEL_USED`)
     model: str = ""
+    #: how long the recorded value lags the quantity (s): the model is read at
+    #: `time_s − lag_s` (a tracking run's f_r: the phase loop's lag, `loop_lag_s`)
+    lag_s: float = 0.0
 
     @property
     def levels(self) -> np.ndarray:
@@ -203,18 +214,23 @@ def session_data(session: Session) -> SessionData:
         table = tomllib.loads("[track]" + config.split("\n[track]", 1)[1])["track"]
         zeta0 = table.get("film_zeta")
         dither = int(table.get("dither_windows", DITHER_WINDOWS))
+        bandwidth = float(table.get("bandwidth_Hz", LOOP_BANDWIDTH_HZ))
     elif "\n[sweep]" in config:
-        kind, zeta0, dither = "sweep", None, DITHER_WINDOWS
+        kind, zeta0, dither, bandwidth = "sweep", None, DITHER_WINDOWS, LOOP_BANDWIDTH_HZ
     else:
         raise ConfigError(f"{path}: neither a sweep nor a tracking session")
     history = _history(session, zeta0)
     if kind == "tracking" and session.track is not None and session.track.size:
         rows = session.track
-        a = np.interp(history.time_s, rows["time_s"], rows["amplitude_m"] / actuator.L1_m,
-                      left=0.0, right=0.0)
+        a = np.interp(
+            history.time_s, rows["time_s"], rows["amplitude_m"] / actuator.L1_m, left=0.0, right=0.0
+        )
         history = dataclasses.replace(history, amplitude=a)
-    sets = (_tracking_sets(session, history, dither) if kind == "tracking"
-            else _sweep_sets(session, history))
+    sets = (
+        _tracking_sets(session, history, dither, bandwidth)
+        if kind == "tracking"
+        else _sweep_sets(session, history)
+    )
     return SessionData(path, kind, actuator, history, tuple(s for s in sets if len(s)))
 
 
@@ -237,16 +253,55 @@ def _phi_rms(session: Session, t0: float, t1: float) -> float:
 
 
 # -- tracking --------------------------------------------------------------------------------
-def _tracking_sets(session: Session, history: History, dither_windows: int) -> list[DataSet]:
+def loop_lag_s(bandwidth_Hz: float, window_s: float) -> float:
+    """How far the phase loop's output lags a steadily drifting f_r (s).
+
+    The loop (`labrig.measure.pll.PiLoop`, updated once a window T) moves its output u by
+    Kp·Δε + g·ε with ε = f̂ − u and g = 1 − e^{−2πBT}; on a ramp of f̂ it settles where
+    g·ε = ṙT, and the output it reports after the update is f̂ − ṙ·T·(1/g − 1): a lag of
+    T·(1/g − 1), whatever Kp: 0.136 s at 1 Hz and 50 ms windows, 4.3 mHz where the creep
+    moves f_r by 32 mHz/s (the 500 V hold's start in the recovery run), 1.1 mHz at 8 mHz/s."""
+    g = 1.0 - math.exp(-2.0 * math.pi * bandwidth_Hz * window_s)
+    return window_s * (1.0 / g - 1.0)
+
+
+def settled_rows(rows: np.ndarray, window_s: float, settle_s: float) -> np.ndarray:
+    """Which rows the loop had settled for: locked for at least `settle_s` without a break
+    (a row missing or unlocked), with the DC within `STEADY_V` of the row's own all along."""
+    t = np.asarray(rows["time_s"], dtype=float)
+    dc = np.asarray(rows["dc_V"], dtype=float)
+    locked = np.asarray(rows["locked"], dtype=bool) & np.isfinite(rows["freq_Hz"])
+    out = np.zeros(t.size, dtype=bool)
+    run_start = math.nan  # the first row of the present locked run
+    for i in range(t.size):
+        if not locked[i]:
+            run_start = math.nan
+            continue
+        if math.isnan(run_start) or t[i] - t[i - 1] > 2.5 * window_s:
+            run_start = t[i]
+        if t[i] - run_start < settle_s:
+            continue
+        j = int(np.searchsorted(t, t[i] - settle_s))
+        out[i] = bool(np.all(np.abs(dc[j : i + 1] - dc[i]) <= STEADY_V))
+    return out
+
+
+def _tracking_sets(
+    session: Session,
+    history: History,
+    dither_windows: int,
+    bandwidth_Hz: float = LOOP_BANDWIDTH_HZ,
+) -> list[DataSet]:
     rows = session.track
     if rows is None or rows.size == 0:
         return []
-    rows = rows[rows["locked"] & np.isfinite(rows["freq_Hz"])]
+    times = session.track["time_s"]
+    window_s = float(np.median(np.diff(times))) if times.size > 1 else 0.05
+    settle_s = SETTLE_TIME_CONSTANTS / (2.0 * math.pi * bandwidth_Hz)
+    rows = rows[settled_rows(rows, window_s, settle_s)]
     if rows.size == 0:
         return []
     name = str(session.path)
-    times = session.track["time_s"]
-    window_s = float(np.median(np.diff(times))) if times.size > 1 else 0.05
     batch = batch_rows(window_s, dither_windows)
     means = _window_means(session, rows, window_s)
     zero = _laser_zero(session)
@@ -277,17 +332,35 @@ def _tracking_sets(session: Session, history: History, dither_windows: int) -> l
     sf = bin_sigma(f_batches, levels)
     L1 = _l1(session)
     out = [
-        DataSet("f_track", name, c["t"], c["phi"], c["dc"], c["f"], sf, c["a"] / L1,
-                systematic=TRACK_SYSTEMATIC_HZ, level_systematic=TRACK_LEVEL_HZ,
-                noise_scale=True),
+        DataSet(
+            "f_track",
+            name,
+            c["t"],
+            c["phi"],
+            c["dc"],
+            c["f"],
+            sf,
+            c["a"] / L1,
+            systematic=TRACK_SYSTEMATIC_HZ,
+            level_systematic=TRACK_LEVEL_HZ,
+            noise_scale=True,
+            lag_s=loop_lag_s(bandwidth_Hz, window_s),
+        ),
     ]
     ok = np.isfinite(c["q"])
     if ok.any():  # one point: the dither's bias is common to every bin, so it is not averaged
         q = c["q"][ok]
         sq = math.hypot(float(np.std(q)) / math.sqrt(q.size), TRACK_Q_FLOOR * float(np.mean(q)))
         out.append(
-            DataSet("q", name, c["t"][ok][:1], c["phi"][ok][:1], c["dc"][ok][:1],
-                    np.array([float(np.mean(q))]), np.array([sq]))
+            DataSet(
+                "q",
+                name,
+                c["t"][ok][:1],
+                c["phi"][ok][:1],
+                c["dc"][ok][:1],
+                np.array([float(np.mean(q))]),
+                np.array([sq]),
+            )
         )
     if zero is not None:
         x = np.array([float(np.mean(xb)) if xb.size else math.nan for _, xb in x_batches])
@@ -295,10 +368,19 @@ def _tracking_sets(session: Session, history: History, dither_windows: int) -> l
         ok = np.isfinite(x) & np.isfinite(sx)
         out.append(
             DataSet(
-                "stretch", name, c["t"][ok], c["phi"][ok], c["dc"][ok], x[ok] - zero[0],
-                sx[ok], c["a"][ok] / L1, ref_time_s=zero[2],
-                systematic=LASER_SCALE_SYSTEMATIC, relative=True,
-                level_systematic=STRETCH_LEVEL_M, noise_scale=True,
+                "stretch",
+                name,
+                c["t"][ok],
+                c["phi"][ok],
+                c["dc"][ok],
+                x[ok] - zero[0],
+                sx[ok],
+                c["a"][ok] / L1,
+                ref_time_s=zero[2],
+                systematic=LASER_SCALE_SYSTEMATIC,
+                relative=True,
+                level_systematic=STRETCH_LEVEL_M,
+                noise_scale=True,
             )
         )
     return out
@@ -310,9 +392,7 @@ def batch_rows(window_s: float, dither_windows: int) -> int:
     return period * max(1, math.ceil(BATCH_S / (period * window_s) - 1e-9))
 
 
-def batch_means(
-    t: np.ndarray, y: np.ndarray, rows: int
-) -> tuple[np.ndarray, np.ndarray]:
+def batch_means(t: np.ndarray, y: np.ndarray, rows: int) -> tuple[np.ndarray, np.ndarray]:
     """(mid-times, means) of consecutive batches of `rows` rows (a last partial batch and a
     batch with a non-finite value are left out)."""
     k = t.size // rows

@@ -93,9 +93,7 @@ def predict(
         if zeta_shifts is not None and zeta_shifts[i] != 0.0:
             z0 = model.zeta_default if history.zeta0 is None else history.zeta0
             history = dataclasses.replace(history, zeta0=z0 + float(zeta_shifts[i]))
-        along = FilmAlongHistory(model, history) if any(
-            d.kind != "q" for d in s.datasets
-        ) else None
+        along = FilmAlongHistory(model, history) if any(d.kind != "q" for d in s.datasets) else None
         for d in s.datasets:
             out.append(_predict_one(film, along, d, s.kind))
     return out
@@ -116,9 +114,9 @@ def _predict_one(
         return predict_curve(film, along, d)
     if d.kind == "capacitance":
         return predict_capacitance(film, along, d)
+    if d.kind == "f_track":  # the loop's output: the film as it was `lag_s` before
+        return along.expansion(d.time_s - d.lag_s, d.phi_rms_V).backbone_Hz(d.amplitude)
     ex = along.expansion(d.time_s, d.phi_rms_V)
-    if d.kind == "f_track":
-        return ex.backbone_Hz(d.amplitude)
     if d.kind in ("f_sweep", "f_published"):
         return ex.small_signal_Hz()
     if d.kind == "stretch":
@@ -153,19 +151,43 @@ def nuisances(sets: list[DataSet], sessions: list[SessionData] | None = None) ->
     for j, d in enumerate(sets):
         if d.systematic > 0:
             what = "scale" if d.relative else "offset"
-            out.append(Nuisance(j, np.ones(len(d), bool), d.systematic, d.relative,
-                                f"{what} of {d.name}"))
+            out.append(
+                Nuisance(j, np.ones(len(d), bool), d.systematic, d.relative, f"{what} of {d.name}")
+            )
         if d.level_systematic > 0:
             for level in np.unique(d.levels):
-                out.append(Nuisance(j, d.levels == level, d.level_systematic, False,
-                                    f"offset of {d.name} at {level * 100} V"))
+                out.append(
+                    Nuisance(
+                        j,
+                        d.levels == level,
+                        d.level_systematic,
+                        False,
+                        f"offset of {d.name} at {level * 100} V",
+                    )
+                )
         for c in d.commons:
-            out.append(Nuisance(j, np.ones(len(d), bool), c.sigma, False,
-                                f"{c.name} of {d.name}", np.asarray(c.shape, float)))
+            out.append(
+                Nuisance(
+                    j,
+                    np.ones(len(d), bool),
+                    c.sigma,
+                    False,
+                    f"{c.name} of {d.name}",
+                    np.asarray(c.shape, float),
+                )
+            )
     for i, s in enumerate(sessions or []):
         if s.kind == "tracking" and any(d.noise_scale and len(d) > 1 for d in s.datasets):
-            out.append(Nuisance(-1, np.zeros(0, bool), DASHPOT_START_SIGMA, False,
-                                f"dashpot start state of {s.path.name}", session=i))
+            out.append(
+                Nuisance(
+                    -1,
+                    np.zeros(0, bool),
+                    DASHPOT_START_SIGMA,
+                    False,
+                    f"dashpot start state of {s.path.name}",
+                    session=i,
+                )
+            )
     return out
 
 
@@ -204,8 +226,9 @@ class Residuals:
         self.amps = np.zeros(len(self.sets)) if amps is None else np.asarray(amps, float)
         self._holds = [_holds(d) for d in self.sets]
         #: each set's hold factors and their inverses, by (a/s, ρ), what they depend on
-        self._factors: dict[int, dict[tuple[float, float], tuple[list[np.ndarray],
-                                                                 list[np.ndarray]]]] = {}
+        self._factors: dict[
+            int, dict[tuple[float, float], tuple[list[np.ndarray], list[np.ndarray]]]
+        ] = {}
         self._last: tuple[Film, tuple[float, ...], list[np.ndarray]] | None = None
         #: the start states' shifts the predictions are made at besides the nuisances' (set
         #: by `linearise_start_states`), and each nuisance's prior mean in units of its σ
@@ -304,8 +327,10 @@ class Residuals:
             step = b.copy()
             step[k] += DASHPOT_STEP / nu.sigma
             moved = self.predict(film, step)
-            cols = {j: (moved[j] - base[j]) * nu.sigma / DASHPOT_STEP
-                    for j in self.session_sets[nu.session]}
+            cols = {
+                j: (moved[j] - base[j]) * nu.sigma / DASHPOT_STEP
+                for j in self.session_sets[nu.session]
+            }
             out.append(dataclasses.replace(nu, session=-1, columns=cols))
             offsets[k] += b[k]
         self.nuisance = out
@@ -354,8 +379,9 @@ class Residuals:
         starts = np.cumsum([0] + [len(d) for d in self.sets])
         b = np.zeros(self.n_nuisance) if betas is None else np.asarray(betas, dtype=float)
         dynamic = any(n.session >= 0 for n in self.nuisance)
-        preds = self.predict(film, b) if (dynamic or any(n.relative for n in self.nuisance)) \
-            else None
+        preds = (
+            self.predict(film, b) if (dynamic or any(n.relative for n in self.nuisance)) else None
+        )
         jac = np.zeros((self.n_points + self.n_nuisance, self.n_nuisance))
         sigmas = self.sigmas()
         for k, nu in enumerate(self.nuisance):
@@ -368,8 +394,10 @@ class Residuals:
                     step = b.copy()
                     step[k] += DASHPOT_STEP / nu.sigma
                     moved = self.predict(film, step)
-                    cols = {j: (moved[j] - base[j]) * nu.sigma / DASHPOT_STEP
-                            for j in self.session_sets[nu.session]}
+                    cols = {
+                        j: (moved[j] - base[j]) * nu.sigma / DASHPOT_STEP
+                        for j in self.session_sets[nu.session]
+                    }
                     preds = base
                 for j, col in cols.items():
                     jac[starts[j] : starts[j + 1], k] = self.whiten(j, col / sigmas[j])
