@@ -21,9 +21,7 @@ Each data set carries its own standard errors:
   The drive's vibration amplitude (`amplitude_m`) goes with each point: the model's
   backbone correction needs it. The recorded f_r is the phase loop's output, which follows
   a drifting f_r a fixed time behind (`loop_lag_s`, the set's `lag_s`: the model is read
-  that much earlier), and which settles from its start after each lock and each DC step:
-  rows closer than `SETTLE_TIME_CONSTANTS` of the loop's time constant to either are not
-  read (`settled_rows`; docs/decisions/0060).
+  that much earlier; docs/decisions/0060).
 - **f_r (sweep)**: the SDOF fit's `resonance_Hz` ± `resonance_stderr_Hz` at
   `fit_reference_time_s`, floored at `SWEEP_FLOOR_HZ`.
 - **Q**: one point per session: the tracker's dither Q (the mean over its bins) or the
@@ -72,9 +70,6 @@ DITHER_WINDOWS = 2
 STEADY_V = 20.0
 #: Length of the blocks of the voltage history (s).
 HISTORY_S = 0.1
-#: The phase loop's settling after it locks or after a DC step, in its time constants
-#: 1/(2πB): e⁻⁷ of the loop's error then (0.1 mHz of a 100 mHz lag at a ramp's end) is left.
-SETTLE_TIME_CONSTANTS = 7.0
 #: A tracking run's loop bandwidth where its settings do not say (`TrackSettings`' default).
 LOOP_BANDWIDTH_HZ = 1.0
 #: Below this |HV| (V) the drive counts as off (the laser's zero before the first voltage).
@@ -265,27 +260,6 @@ def loop_lag_s(bandwidth_Hz: float, window_s: float) -> float:
     return window_s * (1.0 / g - 1.0)
 
 
-def settled_rows(rows: np.ndarray, window_s: float, settle_s: float) -> np.ndarray:
-    """Which rows the loop had settled for: locked for at least `settle_s` without a break
-    (a row missing or unlocked), with the DC within `STEADY_V` of the row's own all along."""
-    t = np.asarray(rows["time_s"], dtype=float)
-    dc = np.asarray(rows["dc_V"], dtype=float)
-    locked = np.asarray(rows["locked"], dtype=bool) & np.isfinite(rows["freq_Hz"])
-    out = np.zeros(t.size, dtype=bool)
-    run_start = math.nan  # the first row of the present locked run
-    for i in range(t.size):
-        if not locked[i]:
-            run_start = math.nan
-            continue
-        if math.isnan(run_start) or t[i] - t[i - 1] > 2.5 * window_s:
-            run_start = t[i]
-        if t[i] - run_start < settle_s:
-            continue
-        j = int(np.searchsorted(t, t[i] - settle_s))
-        out[i] = bool(np.all(np.abs(dc[j : i + 1] - dc[i]) <= STEADY_V))
-    return out
-
-
 def _tracking_sets(
     session: Session,
     history: History,
@@ -297,8 +271,7 @@ def _tracking_sets(
         return []
     times = session.track["time_s"]
     window_s = float(np.median(np.diff(times))) if times.size > 1 else 0.05
-    settle_s = SETTLE_TIME_CONSTANTS / (2.0 * math.pi * bandwidth_Hz)
-    rows = rows[settled_rows(rows, window_s, settle_s)]
+    rows = rows[rows["locked"] & np.isfinite(rows["freq_Hz"])]
     if rows.size == 0:
         return []
     name = str(session.path)

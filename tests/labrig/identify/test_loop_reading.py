@@ -1,8 +1,8 @@
-"""The tracked f_r as the phase loop reports it: the loop's lag on a drifting f_r and its
-settling after a lock or a DC step (docs/decisions/0060).
+"""The tracked f_r as the phase loop reports it: the loop's lag on a drifting f_r
+(docs/decisions/0060).
 
-Oracles: the loop itself (`labrig.measure.pll.PiLoop`, the code the tracker runs, not the
-fit's), fed a known f_r; and hand-stated row tables whose settled rows are counted by hand.
+Oracle: the loop itself (`labrig.measure.pll.PiLoop`, the code the tracker runs, not the
+fit's), fed a known f_r.
 """
 
 from __future__ import annotations
@@ -14,18 +14,15 @@ import pytest
 
 from labrig.bench.config import shipped_config
 from labrig.identify.datasets import (
-    SETTLE_TIME_CONSTANTS,
     DataSet,
     History,
     SessionData,
     loop_lag_s,
-    settled_rows,
 )
 from labrig.identify.parameters import Film
 from labrig.identify.residuals import predict
 from labrig.measure.pll import LoopGains, PiLoop
 from labrig.models import load_actuator
-from labrig.session.store import TRACK_DTYPE
 
 
 @pytest.mark.parametrize(
@@ -79,34 +76,3 @@ def test_the_f_track_prediction_is_what_the_loop_reports_along_the_creep() -> No
     size = np.max(np.abs(reported[late] - unlagged))
     assert size > 1e-3  # the creep at 500 V: a lag of more than a millihertz
     assert np.max(np.abs(reported[late] - lagged)) < 0.05 * size
-
-
-def _rows(t: np.ndarray, dc: np.ndarray, locked: np.ndarray) -> np.ndarray:
-    rows = np.zeros(t.size, dtype=TRACK_DTYPE)
-    rows["time_s"], rows["dc_V"], rows["locked"] = t, dc, locked
-    rows["freq_Hz"] = 240.0
-    return rows
-
-
-def test_rows_count_once_the_loop_has_settled_after_a_lock_and_a_step() -> None:
-    settle_s = SETTLE_TIME_CONSTANTS / (2 * np.pi * 1.0)  # 1.11 s at 1 Hz
-    t = np.round(np.arange(0.0, 10.0, 0.05), 10)
-    locked = t >= 1.0  # the lock at 1 s
-    dc = np.where(t < 5.0, 500.0, np.minimum(500.0 + (t - 5.0) * 1000.0, 1500.0))  # to 6 s
-    unlock = (t >= 8.0) & (t < 8.2)  # a loss of lock at 8.0-8.2 s
-    ok = settled_rows(_rows(t, dc, locked & ~unlock), 0.05, settle_s)
-    # by hand: locked for settle_s (from 1.0 s, and again from 8.2 s after the loss of lock);
-    # no row more than 20 V off within the last settle_s (the ramp's last such row: 5.95 s)
-    expected = (
-        ((t - 1.0 >= settle_s) & (t <= 5.0))
-        | ((t - settle_s > 5.95) & (t < 8.0))
-        | (t - 8.2 >= settle_s)
-    )
-    assert np.array_equal(ok, expected)
-    assert ok.sum() == 58 + 18 + 13  # 2.15-5.0 s, 7.1-7.95 s, 9.35-9.95 s
-
-
-def test_a_gap_in_the_rows_restarts_the_settling() -> None:
-    t = np.round(np.concatenate((np.arange(0.0, 3.0, 0.05), np.arange(5.0, 8.0, 0.05))), 10)
-    ok = settled_rows(_rows(t, np.full(t.size, 500.0), np.ones(t.size, bool)), 0.05, 1.0)
-    assert np.array_equal(ok, ((t >= 1.0) & (t < 3.0)) | (t >= 6.0))
