@@ -23,7 +23,13 @@ truncation (and aliasing) leaves out. Above `residual_tol` the number of harmoni
 a quarter (HARMONIC_FACTOR) and the point is solved again; where the solution truncated to
 H/1.25 harmonics is below a quarter of the tolerance, H is lowered again (past a peak).
 So H follows the Gent stiffening along the curve both ways (8 at small drive, a hundred
-and more near the lock).
+and more near the lock). The peak search (`find_peak`) fits H from RMS_FROM_HARMONICS on to
+the estimate's RMS norm instead of its max norm (NODE_RMS_RATIO, PEAK_RMS_RATIO) wherever
+a bound on the waveform's largest stretch stays below RMS_BELOW_FRACTION of the film's
+stretch limit: the max norm is set by the Gent lock's spike once a period, which the
+peak's frequency hardly feels but the largest stretch, and so where the film ends, does;
+near the limit and beyond it the max norm decides as before, so the film's verdicts stay
+its (decision 0063).
 
 **Continuation** in frequency is pseudo-arclength: the unknowns are (X, Ω), the tangent
 comes from the bordered Jacobian, the predictor is of second order (the bend from the last
@@ -128,6 +134,19 @@ PEAK_NODE_LOOSE_FROM = 1e-4
 #: H is lowered (by HARMONIC_FACTOR) only where the truncated solution's estimate is below this
 #: fraction of the tolerance: a margin against growing and shrinking on alternate nodes.
 SHRINK_MARGIN = 0.25
+#: The peak search's harmonic count (decision 0063): from RMS_FROM_HARMONICS on, and where
+#: the bound on the waveform's largest stretch (`HarmonicBalance.rms_estimate`) stays below
+#: RMS_BELOW_FRACTION of the film's stretch limit, H follows the error estimate's RMS norm
+#: counted at 1/NODE_RMS_RATIO of its value (so the nodes' RMS within 2 × 3e-2), and the
+#: peak's and the folds' re-solved nodes are held to PEAK_RMS_RATIO × the peak's tolerance
+#: in that measure (their RMS within 2e-2); elsewhere the max norm as before. Below 55
+#: harmonics the count is cheap and the RMS norm a poor guide to the peak's frequency
+#: (applied from 8 harmonics on, peaks moved by up to 1.9 mHz where 17–28 harmonics became
+#: 8–13); over the map these values keep every peak within 5.9e-4 Hz of the max norm's.
+RMS_BELOW_FRACTION = 0.99
+RMS_FROM_HARMONICS = 55
+PEAK_RMS_RATIO = 10.0
+NODE_RMS_RATIO = 2.0
 
 
 @dataclass(frozen=True)
@@ -203,7 +222,7 @@ class HBPoint:
     stable: bool  # from the Floquet multipliers
     floquet: Multipliers = field(compare=False)
     harmonics: int = 0
-    residual: float = 0.0  # the fine-grid estimate, relative to the amplitude
+    residual: float = 0.0  # the fine-grid estimate H was fitted to (`error`), relative
     coefficients: np.ndarray = field(default_factory=lambda: np.zeros(1), repr=False,
                                      compare=False)
 
@@ -329,6 +348,9 @@ class HarmonicBalance:
     _sin: np.ndarray
     _k: np.ndarray
     _k2: np.ndarray
+    #: Below this largest stretch the harmonic count follows `rms_estimate`, not
+    #: `estimate` (`find_peak`: the film's stretch limit less a margin, decision 0063).
+    rms_below: float | None = None
 
     def __init__(self, model: ActuatorModel, dc_V: float, ac_V: float, damping: float,
                  settings: HBSettings | None = None, start: StartState | None = None,
@@ -518,6 +540,51 @@ class HarmonicBalance:
         r = self.synth(linear, m) + self._accel(lam, sin)
         amp = 0.5 * (lam.max() - lam.min())
         return float(np.abs(r).max() / max(amp, 1e-12))
+
+    def error(self, x: np.ndarray, om: float, harmonics: int | None = None
+              ) -> tuple[float, bool]:
+        """(The estimate the harmonic count is fitted to, whether it is the RMS one):
+        `estimate` (max norm), or `rms_estimate` where `rms_below` is set and the
+        waveform's largest stretch, with the highest harmonics' share of it counted twice
+        over, stays below it (decision 0063)."""
+        h = self.h if harmonics is None else min(harmonics, self.h)
+        if self.rms_below is not None and h >= RMS_FROM_HARMONICS:
+            rms, top = self.rms_estimate(x, om, harmonics)
+            if top < self.rms_below:
+                return rms / NODE_RMS_RATIO, True
+        return self.estimate(x, om, harmonics), False
+
+    def rms_estimate(self, x: np.ndarray, om: float, harmonics: int | None = None
+                     ) -> tuple[float, float]:
+        """(The time-domain residual's RMS over the period relative to the amplitude, a
+        bound on the largest stretch), on the grid of `estimate` (`harmonics` as there).
+
+        The RMS is what the truncation leaves out in the mean square (by Parseval, the
+        out-of-band part of the residual); the max norm of `estimate` is set by the Gent
+        lock's spike once a period, which the peak's frequency hardly feels but the largest
+        stretch does. The bound is the fine grid's largest λ plus twice the part of it the
+        top fifth of the harmonics (those above H/HARMONIC_FACTOR) make: what the harmonics
+        left out could add, were they to decay no faster than the last ones kept.
+        """
+        h = self.h if harmonics is None else min(harmonics, self.h)
+        m = ESTIMATE_REFINEMENT * _size_for(h)
+        if h < self.h:
+            x = x.copy()
+            x[2 * h + 1 :] = 0.0
+        lam = self.synth(x, m)
+        low, high = self.start.limits
+        if not (lam.min() > low and lam.max() < high):
+            return math.inf, math.inf
+        sin = self._fine_sin.get(m)
+        if sin is None:
+            sin = self._fine_sin[m] = np.sin(2.0 * math.pi * np.arange(m) / m)
+        linear = (om * om) * self.deriv2(x) + (2.0 * self.damping * om) * self.deriv1(x)
+        r = self.synth(linear, m) + self._accel(lam, sin)
+        amp = 0.5 * (lam.max() - lam.min())
+        cut = x.copy()
+        cut[2 * math.floor(h / HARMONIC_FACTOR) + 1 :] = 0.0
+        top = float(lam.max()) + 2.0 * float(np.abs(lam - self.synth(cut, m)).max())
+        return float(np.sqrt(np.mean(r * r)) / max(amp, 1e-12)), top
 
     def floquet(self, xs: np.ndarray, oms: np.ndarray) -> list[Multipliers]:
         """Floquet multipliers of solutions `xs` (P, n) at `oms` (P,), in one batch."""
@@ -744,7 +811,7 @@ class HarmonicBalance:
         allowed is not enough.
         """
         s = self.settings
-        err = self.estimate(y[: self.n], float(y[self.n]))
+        err = self.error(y[: self.n], float(y[self.n]))[0]
         if err <= s.residual_tol:
             return self._shrink(y, err)
         while err > s.residual_tol:
@@ -754,7 +821,7 @@ class HarmonicBalance:
             om = float(y[self.n])
             self.resize(min(s.max_harmonics, math.ceil(HARMONIC_FACTOR * self.h)))
             y = np.concatenate([self.solve_at(om, y[:-1]), [om]])
-            err = self.estimate(y[: self.n], om)
+            err = self.error(y[: self.n], om)[0]
         return y, err
 
     def _shrink(self, y: np.ndarray, err: float) -> tuple[np.ndarray, float]:
@@ -767,13 +834,13 @@ class HarmonicBalance:
             return y, err
         h = max(s.harmonics, math.floor(self.h / HARMONIC_FACTOR))
         om = float(y[self.n])
-        if h >= self.h or self.estimate(y[: self.n], om, h) > SHRINK_MARGIN * s.residual_tol:
+        if h >= self.h or self.error(y[: self.n], om, h)[0] > SHRINK_MARGIN * s.residual_tol:
             return y, err
         h_before = self.h
         self.resize(h)
         try:
             x = self.solve_at(om, y[: self.n])
-            small = self.estimate(x, om)
+            small = self.error(x, om)[0]
         except _Failed:
             small = math.inf
         if small > s.residual_tol:
@@ -1113,6 +1180,7 @@ def find_peak(
     hb = HarmonicBalance(model, dc_V, ac_V, damping, settings)
     if node_tol > peak_tol:
         hb.refine_tol = peak_tol  # the folds' refinements at the peak's tolerance too
+    hb.rms_below = RMS_BELOW_FRACTION * film_stretch_limit(model.params)
     f_n = hb.omega_n / (2.0 * math.pi)
     for start in SEARCH_STARTS:
         hb.resize(settings.harmonics)
@@ -1186,8 +1254,8 @@ def _reconverged(hb: HarmonicBalance, points: Sequence[HBPoint], i: int, tol: fl
         try:
             while True:
                 y = hb.correct(y, t / float(np.linalg.norm(t)))[0]
-                err = hb.estimate(y[: hb.n], float(y[hb.n]))
-                if err <= tol:
+                err, rms = hb.error(y[: hb.n], float(y[hb.n]))
+                if err <= (PEAK_RMS_RATIO * tol if rms else tol):
                     break
                 if hb.h >= hb.settings.max_harmonics:
                     raise _Failed(f"{hb.h} harmonics leave a residual of {err:.2g}")

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import pytest
 
-from labrig.models.harmonic_balance import HBSettings, _past_fold, find_peak
+from labrig.models.harmonic_balance import PEAK_RMS_RATIO, HBSettings, _past_fold, find_peak
 
 #: a hardening peak: up to the fold at 480.3 Hz, back down the unstable branch
 UP = [400.0, 440.0, 470.0, 479.0, 480.1]
@@ -66,12 +66,16 @@ def test_looser_nodes_give_the_peak_of_nodes_at_the_peak_s_tolerance_self_consis
 ) -> None:
     loose = find_peak(full, dc_V, ac_V, 0.02)
     tight = find_peak(full, dc_V, ac_V, 0.02, HBSettings(peak_node_residual_tol=None))
-    assert loose.freq_hz == pytest.approx(tight.freq_hz, abs=1e-5)
-    assert loose.amplitude == pytest.approx(tight.amplitude, rel=1e-9)
+    # the peak's re-solved nodes are held to PEAK_RMS_RATIO × its tolerance in the RMS
+    # measure, the tight search's nodes to its tolerance itself (decision 0063): 87 against
+    # 137 harmonics at 5 kV + 1.2 kV, 55 against 87 at 2.5 kV + 2 kV (measured 3.9e-5 and
+    # 1.1e-4 Hz apart; before 0063, with both at the max norm's 1e-3, within 1e-5)
+    assert loose.freq_hz == pytest.approx(tight.freq_hz, abs=3e-4)
+    assert loose.amplitude == pytest.approx(tight.amplitude, rel=1e-5)
     # fewer harmonics away from the peak; the three nodes around it at the peak's tolerance
     pts = loose.curve.points
     top = max(range(len(pts)), key=lambda k: pts[k].amplitude)
-    assert all(p.residual <= 1e-3 for p in pts[top - 1 : top + 2])
+    assert all(p.residual <= PEAK_RMS_RATIO * 1e-3 for p in pts[top - 1 : top + 2])
     assert sum(p.harmonics for p in pts) < sum(p.harmonics for p in tight.curve.points)
     assert loose.curve.settings.residual_tol == pytest.approx(3e-2)
 
