@@ -1180,7 +1180,8 @@ def find_peak(
     hb = HarmonicBalance(model, dc_V, ac_V, damping, settings)
     if node_tol > peak_tol:
         hb.refine_tol = peak_tol  # the folds' refinements at the peak's tolerance too
-    hb.rms_below = RMS_BELOW_FRACTION * film_stretch_limit(model.params)
+    if peak_tol >= PEAK_NODE_LOOSE_FROM:  # a search asked for a tight peak keeps the max norm
+        hb.rms_below = RMS_BELOW_FRACTION * film_stretch_limit(model.params)
     f_n = hb.omega_n / (2.0 * math.pi)
     for start in SEARCH_STARTS:
         hb.resize(settings.harmonics)
