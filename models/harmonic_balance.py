@@ -1231,7 +1231,9 @@ def _reconverged(hb: HarmonicBalance, points: Sequence[HBPoint], i: int, tol: fl
                  ) -> tuple[HBPoint, ...]:
     """The points with nodes i − 1, i, i + 1 solved again with H grown to the error
     estimate's `tol` (node i first; its neighbours start at its size): a refinement (the
-    peak's, a fold's) starts from them and works at their size.
+    peak's, a fold's) starts from them and works at their size. Where `hb.error` hands the
+    RMS measure (`find_peak` below the film's limit, decision 0063) the tolerance is
+    PEAK_RMS_RATIO × `tol`.
 
     Each is corrected within the hyperplane through it normal to the chord between its
     neighbours (pseudo-arclength, as the continuation does), not at its frequency: next to
