@@ -941,6 +941,7 @@ def share_summary(model_name: str, damping: float, table: list[ShareCell]) -> li
     missing = [c for c in counted if not math.isfinite(c.ratio)]
     median = float(np.median(ratios)) if ratios else math.nan
     worst = min(ratios) if ratios else math.nan
+    slowest = f" ({min(timed, key=lambda c: c.ratio).row.name.split(':')[0]})" if timed else ""
     how = (f"{len(timed) - by_branch} by the compiled sweep from rest (SweepSettings(workers=1)),"
            f" {by_branch} by the branch-following sweep where that raised")
     why = "; ".join(dict.fromkeys((c.timed_by or "none").removeprefix("none: ")
@@ -954,7 +955,7 @@ def share_summary(model_name: str, damping: float, table: list[ShareCell]) -> li
                     f"median of {len(timed)} of the {len(counted)} cells inside the film "
                     f"({how})", median, "x", f">= {_SPEED_RATIO:g}x", median >= _SPEED_RATIO),
         BenchResult(f"{label}: ODE sweep / HB time, worst of the {len(timed)} cells with a "
-                    "ratio", worst, "x", f">= {_SPEED_RATIO:g}x at every cell",
+                    f"ratio{slowest}", worst, "x", f">= {_SPEED_RATIO:g}x at every cell",
                     bool(timed) and worst >= _SPEED_RATIO and not missing),
         BenchResult(f"{label}: cells inside the film with no speed ratio"
                     + (f" ({why})" if missing else ""), len(missing), "cells", "0",
@@ -965,16 +966,15 @@ def share_summary(model_name: str, damping: float, table: list[ShareCell]) -> li
 def share_figures(model_name: str, damping: float) -> list[BenchResult]:
     """`share_table` as a benchmark's figures: every cell's row goes to the results file's
     details (`cells`); the figures are the cells that missed, the share, the median speed
-    ratio with the worst cell's in its name, and the cells without a ratio
-    (docs/performance.md stays short)."""
+    ratio, the worst cell's (a figure of its own with its own verdict: the must-show is the
+    ratio at every cell, so a worst cell below it is a missed target on the performance
+    page, not a remark in the median's name) and the cells without a ratio."""
     rows = share_table(model_name, damping)
     n = len(rows) - SHARE_SUMMARY_ROWS
     cells, (share, median, worst, missing) = rows[:n], rows[n:]
     record_details("cells", [{"name": r.name, "value": r.value, "unit": r.unit,
                               "verdict": r.verdict} for r in cells])
-    worst_text = f"{worst.value:.1f}x" + ("" if worst.ok else ", MISSED")
-    return [r for r in cells if r.ok is False] + [
-        share, replace(median, name=f"{median.name} (worst cell {worst_text})"), missing]
+    return [r for r in cells if r.ok is False] + [share, median, worst, missing]
 
 
 def bench_hb_grid_share_full_002() -> list[BenchResult]:

@@ -156,7 +156,7 @@ def test_a_reference_at_the_models_stretch_limit_is_beyond_the_film(monkeypatch,
 
 def test_the_benchmarks_figures_are_the_misses_the_share_and_the_ratio(monkeypatch) -> None:
     """Wiring only (stand-in cells): every row to the details, the misses and the summary
-    to the page."""
+    to the page, the worst cell a figure of its own (its verdict on the page)."""
     from labrig import benchmarking
 
     monkeypatch.setattr(hb_grid, "share_cell", _fake_cell)
@@ -164,8 +164,8 @@ def test_the_benchmarks_figures_are_the_misses_the_share_and_the_ratio(monkeypat
     monkeypatch.setattr(hb_grid, "share_table", lambda m, d: _TABLE)
     benchmarking._details.clear()
     figures = hb_grid.share_figures("full", 0.02)
-    assert [f.name for f in figures] == ["10000+400", "share", "median (worst cell 105.0x)",
-                                         "no ratio"]
+    assert [f.name for f in figures] == ["10000+400", "share", "median", "worst", "no ratio"]
+    assert figures[3].target == ">= 100x" and figures[3].ok is True
     assert len(benchmarking._details["cells"]) == 3
 
 
@@ -199,6 +199,7 @@ def test_a_counted_cell_without_a_ratio_is_counted_and_fails_the_worst_cell() ->
     assert "2 by the compiled sweep from rest" in median.name
     assert "1 by the branch-following sweep" in median.name
     assert worst.value == pytest.approx(120.0) and worst.ok is False  # one cell untimed
+    assert worst.name.endswith("cells with a ratio (c)")  # the slowest cell named
     assert (missing.value, missing.ok) == (1, False)
     assert "harmonic balance failed" in missing.name
     complete = hb_grid.share_summary("full", 0.02, table[:3])
