@@ -186,6 +186,9 @@ class _Window:
     phase_rad: float  # displacement relative to the HV, delay-corrected
     stderr_m: float
     model_hz: float
+    #: the span the lock-in demodulated (s): whole periods of f/2 from the window's start,
+    #: so up to one such period shorter than the window (None: the whole window)
+    analysed_s: float | None = None
 
 
 @dataclass
@@ -446,6 +449,7 @@ class TrackPlan:
                     phase,
                     d.stderr,
                     self._model_hz,
+                    d.n_samples / self.fs,
                 )
             )
         return out
@@ -690,7 +694,12 @@ class TrackPlan:
         # the share of the previous window's frequency still in this one (a step between)
         before = self._previous_window
         step_hz = w.freq_hz - before[1] if before and before[0] == w.start_index else 0.0
-        weight = transient_weight(self.window_s, ring_time_s(fr_now, self.q))
+        # over the span actually demodulated, not the nominal window: at 238 Hz a 50 ms window
+        # holds 5 periods of f/2 (42 ms) below 240 Hz and 6 (50 ms) above, and a dither whose
+        # two sides fall either side of that edge was corrected unevenly, moving the loop's
+        # mean by δ·(w(50 ms) − w(42 ms))/2 ≈ −26 mHz (the tracker's "two states")
+        span_s = w.analysed_s if w.analysed_s is not None else self.window_s
+        weight = transient_weight(span_s, ring_time_s(fr_now, self.q))
         phase_now = w.phase_rad - weight * slope * step_hz  # as if settled at w.freq_hz
         estimate = natural_frequency(w.freq_hz, w.phase_rad, self.q) - weight * step_hz
         self._previous_window = (w.stop_index, w.freq_hz)
