@@ -11,7 +11,8 @@ whose two sides fell either side of 240 Hz moved the mean estimate by
 
 The oracle is the resonator's own natural frequency: the displacement is the response of
 x'' + (ω_r/Q)x' + ω_r²x = ω_r²F to the drive the plan's generator makes, integrated by
-scipy's `lsim`, which the tracker does not use.
+scipy's `lsim`, which the tracker does not use; and, closed-loop on the virtual bench, the
+plant's own phase resonance (`run_track`'s truth per row).
 """
 
 from __future__ import annotations
@@ -26,8 +27,10 @@ from labrig.bench.config import load_bench, shipped_config
 from labrig.measure.acquisition import Block
 from labrig.measure.drive import DriveGenerator
 from labrig.measure.programme import steps
+from labrig.measure.track_run import run_track
 from labrig.measure.tracking import Start, TrackPlan, TrackSettings
 from labrig.models import FullModel
+from tests.labrig.fast_bench import fast_config
 
 FS = 5000.0
 N = 500  # two 250-sample windows per block
@@ -101,3 +104,42 @@ def test_the_dithered_estimate_is_the_resonators_either_side_of_the_span_edge(mo
     assert dithered.size % 4 == 0
     # the uneven correction was ≈ −26 mHz here; the first-order correction leaves < 0.5 mHz
     assert np.mean(dithered) == pytest.approx(fr_hz, abs=2e-3)
+
+
+def _closed_loop_error_hz(tmp_path, dither_linewidths: float) -> tuple[float, float, float]:
+    """One 8 s hold at 4000 V on the fast virtual bench: mean f_r − the plant's phase
+    resonance over the locked rows from 2 s after the lock, and the dither's two sides."""
+    from labrig.bench.instruments import open_bench
+
+    bench = open_bench(fast_config(tmp_path))
+    try:
+        settings = TrackSettings(
+            ac_V=AC_V,
+            programme=steps([4000.0], 8.0, 2000.0),
+            dither_linewidths=dither_linewidths,
+        )
+        outcome = run_track(bench, settings, tmp_path / "s.h5")
+    finally:
+        bench.close()
+    assert outcome.result.exit_status == "success", outcome.result.reason
+    rows = outcome.rows
+    locked = rows["locked"].astype(bool)
+    assert locked.sum() > 120
+    locked[: int(np.argmax(locked)) + 40] = False
+    error = float(np.mean(rows["freq_Hz"][locked] - outcome.truth_Hz[locked]))
+    drive, loop = rows["drive_freq_Hz"][locked], rows["freq_Hz"][locked]
+    return error, float(drive[drive < loop].mean()), float(drive[drive > loop].mean())
+
+
+def test_closed_loop_a_dither_across_the_span_edge_moves_the_tracked_f_r_no_further(
+    tmp_path,
+) -> None:
+    """At 4000 V the plant's resonance is ≈ 241.5 Hz: a dither of 0.05 linewidths stays above
+    240 Hz, one of 0.08 reaches below it. Measured against the plant's truth, before the fix
+    the wider dither read 44 mHz lower than the narrow one (−52.9 against −9.1 mHz, the
+    closed form −42 mHz); the loop's lag behind the film's creep is common to both."""
+    narrow, low, _ = _closed_loop_error_hz(tmp_path / "narrow", 0.05)
+    assert _periods_of_half_f(low) == _periods_of_half_f(low + 2.4)  # no straddle
+    wide, low, high = _closed_loop_error_hz(tmp_path / "wide", 0.08)
+    assert _periods_of_half_f(low) < _periods_of_half_f(high)  # the straddle
+    assert abs(wide - narrow) < 10e-3
