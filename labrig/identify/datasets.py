@@ -77,8 +77,9 @@ ZERO_V = 20.0
 #: Systematic errors (measured on the virtual bench against the plant's truth:
 #: docs/identification.md, "What the data can tell"). A data set of many points carries
 #: its own as a common offset (`DataSet.systematic`); a one-point set adds it in quadrature.
-TRACK_SYSTEMATIC_HZ = 0.02  # the loop's bias against the model: −0.02 … +0.005 Hz
-TRACK_LEVEL_HZ = 0.005  # the model's error at one voltage: −0.002 … +0.004 Hz
+TRACK_SYSTEMATIC_HZ = 0.003  # the loop's bias against the model: +0.9 … +2.7 mHz (0064;
+#: −0.02 Hz before the tracker's step transient was corrected over the demodulated span)
+TRACK_LEVEL_HZ = 0.0025  # the model's error at one voltage: −2.3 … +2.3 mHz (0064; was 5 mHz)
 LASER_SCALE_SYSTEMATIC = 1e-3  # the laser's analog scaling (mm/V), calibrated to 0.1 %
 STRETCH_LEVEL_M = 0.5e-6  # the model's error at one voltage (the vibration's mean)
 SWEEP_FLOOR_HZ = 0.01
