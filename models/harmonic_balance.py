@@ -597,21 +597,31 @@ class HarmonicBalance:
                 np.ascontiguousarray(x[: 2 * h + 1]), float(om), ch, sh, sin, kind, constants,
                 self.dc_V, self.drive * self.ac_V, self.zeta, self.scale, self.damping, low,
                 high)
-        if harmonics is not None and harmonics < self.h:
+        h = self.h if harmonics is None else min(harmonics, self.h)
+        got = self._fine_residual(x, om, h, m)
+        if got is None:
+            return math.inf
+        lam, r = got
+        amp = 0.5 * (lam.max() - lam.min())
+        return float(np.abs(r).max() / max(amp, 1e-12))
+
+    def _fine_residual(self, x: np.ndarray, om: float, h: int, m: int
+                       ) -> tuple[np.ndarray, np.ndarray] | None:
+        """(λ, the time-domain residual) of x truncated to h harmonics on m samples, the
+        error estimates' finer grid; None where λ leaves the stretch limits."""
+        if h < self.h:
             x = x.copy()
-            x[2 * harmonics + 1 :] = 0.0
+            x[2 * h + 1 :] = 0.0
         lam = self.synth(x, m)
         low, high = self.start.limits
         if not (lam.min() > low and lam.max() < high):
-            return math.inf
+            return None
         sin = self._fine_sin.get(m)
         if sin is None:
             sin = self._fine_sin[m] = np.sin(2.0 * math.pi * np.arange(m) / m)
         # the linear part Ω²λ'' + 2ζ_dΩλ' synthesised at once (one inverse FFT, not two)
         linear = (om * om) * self.deriv2(x) + (2.0 * self.damping * om) * self.deriv1(x)
-        r = self.synth(linear, m) + self._accel(lam, sin)
-        amp = 0.5 * (lam.max() - lam.min())
-        return float(np.abs(r).max() / max(amp, 1e-12))
+        return lam, self.synth(linear, m) + self._accel(lam, sin)
 
     def error(self, x: np.ndarray, om: float, harmonics: int | None = None
               ) -> tuple[float, bool]:
@@ -640,18 +650,10 @@ class HarmonicBalance:
         """
         h = self.h if harmonics is None else min(harmonics, self.h)
         m = ESTIMATE_REFINEMENT * _size_for(h)
-        if h < self.h:
-            x = x.copy()
-            x[2 * h + 1 :] = 0.0
-        lam = self.synth(x, m)
-        low, high = self.start.limits
-        if not (lam.min() > low and lam.max() < high):
+        got = self._fine_residual(x, om, h, m)
+        if got is None:
             return math.inf, math.inf
-        sin = self._fine_sin.get(m)
-        if sin is None:
-            sin = self._fine_sin[m] = np.sin(2.0 * math.pi * np.arange(m) / m)
-        linear = (om * om) * self.deriv2(x) + (2.0 * self.damping * om) * self.deriv1(x)
-        r = self.synth(linear, m) + self._accel(lam, sin)
+        lam, r = got
         amp = 0.5 * (lam.max() - lam.min())
         cut = x.copy()
         cut[2 * math.floor(h / HARMONIC_FACTOR) + 1 :] = 0.0
