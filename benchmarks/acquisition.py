@@ -19,10 +19,10 @@ import dataclasses
 import tempfile
 from pathlib import Path
 
-from benchmarks._plant_truth import NaturalFrequencyRecord
+from benchmarks._plant_truth import sweep_with_truth
 from labrig.bench.config import load_bench, shipped_config
 from labrig.bench.instruments import open_bench
-from labrig.benchmarking import BenchResult, quick, wall_seconds
+from labrig.benchmarking import BenchResult, wall_seconds
 from labrig.measure.measurement import SweepOutcome, run_sweep
 from labrig.measure.sweep import IntegrateRules, SettleRules, SweepSettings
 from labrig.replay import open_replay
@@ -43,18 +43,11 @@ def _sweep(config, settings: SweepSettings, path: Path) -> tuple[float, SweepOut
 
 def _sweep_with_truth(config, settings: SweepSettings, path: Path) -> tuple[SweepOutcome, float]:
     """A sweep and the plant's true f_r at its fit's reference time (NaN without a fit)."""
-    bench = open_bench(config)
-    assert bench.plant is not None
-    truth = NaturalFrequencyRecord(bench.plant, settings.dc_V, settings.ac_V)
-    try:
-        outcome = run_sweep(bench, settings, path, block_sinks=[truth])
-    finally:
-        bench.close()
+    outcome, truth, _ = sweep_with_truth(config, settings, path)
     fit = outcome.fit
     return outcome, (float("nan") if fit is None else truth.at(fit.reference_time_s))
 
 
-@quick
 def bench_pipeline_throughput() -> list[BenchResult]:
     config = load_bench(shipped_config("sim.toml"))
     settings = SweepSettings(2150.0, 20.0, 200.0, 280.0, points=30)

@@ -16,20 +16,17 @@ reference the scatter, the stated σ, χ²_red and the plain SDOF fit of the sam
 
 from __future__ import annotations
 
-import dataclasses
 import sys
 import tempfile
 from pathlib import Path
 
 import numpy as np
 
-from benchmarks._plant_truth import NaturalFrequencyRecord
+from benchmarks._plant_truth import sweep_with_truth
 from labrig.bench.config import load_bench, shipped_config
-from labrig.bench.instruments import open_bench
 from labrig.benchmarking import BenchResult
 from labrig.campaign import load_campaign
 from labrig.measure.fit import OK, fit_points
-from labrig.measure.measurement import run_sweep
 from labrig.measure.sweep import SweepSettings
 
 SEEDS = range(1, 25)  # 24 sweeps, seeds distinct from sim.toml's 0
@@ -44,16 +41,9 @@ def _settings() -> SweepSettings:
 
 def _one(seed: int, settings: SweepSettings, folder: Path) -> tuple[float, ...]:
     config = load_bench(shipped_config("sim.toml"))
-    assert config.plant is not None
-    config = dataclasses.replace(config, plant=dataclasses.replace(config.plant, seed=seed))
-    bench = open_bench(config)
-    assert bench.plant is not None
     # what the fit claims to measure: the plant's record of its own resonance
-    truth = NaturalFrequencyRecord(bench.plant, settings.dc_V, settings.ac_V)
-    try:
-        outcome = run_sweep(bench, settings, folder / f"seed-{seed}.h5", block_sinks=[truth])
-    finally:
-        bench.close()
+    outcome, truth, sample_rate_Hz = sweep_with_truth(config, settings,
+                                                      folder / f"seed-{seed}.h5", seed)
     fit = outcome.fit
     if fit is None:
         raise RuntimeError(f"seed {seed}: the fit was refused: {outcome.fit_error}")
@@ -63,7 +53,7 @@ def _one(seed: int, settings: SweepSettings, folder: Path) -> tuple[float, ...]:
         settings.ac_V,
         params.end_mass_kg,
         params.actuator_mass_kg,
-        sample_rate_Hz=bench.sample_rate_Hz,
+        sample_rate_Hz=sample_rate_Hz,
         terms=(),
     )
     return (

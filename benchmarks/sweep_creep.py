@@ -28,9 +28,8 @@ from pathlib import Path
 
 import numpy as np
 
-from benchmarks._plant_truth import NaturalFrequencyRecord
+from benchmarks._plant_truth import sweep_with_truth
 from labrig.bench.config import load_bench, shipped_config
-from labrig.bench.instruments import open_bench
 from labrig.benchmarking import BenchResult
 from labrig.identify.virtual_experiment import (
     LASER_CALIBRATION,
@@ -40,7 +39,6 @@ from labrig.identify.virtual_experiment import (
     noise_seed,
 )
 from labrig.measure.fit import ResonanceFit, fit_points
-from labrig.measure.measurement import run_sweep
 from labrig.measure.sweep import SweepSettings
 
 FILMS = range(100, 121)  # the identification coverage's seeds
@@ -59,17 +57,8 @@ class _Sweep:
 
 def _measure(config_path: Path, seed: int, settings: SweepSettings, out: Path) -> _Sweep:
     config = load_bench(config_path)
-    assert config.plant is not None
-    config = dataclasses.replace(config, plant=dataclasses.replace(config.plant, seed=seed))
-    bench = open_bench(config)
-    assert bench.plant is not None
-    truth = NaturalFrequencyRecord(bench.plant, settings.dc_V, settings.ac_V)
-    try:
-        outcome = run_sweep(bench, settings, out, block_sinks=[truth])
-    finally:
-        bench.close()
+    outcome, truth, fs = sweep_with_truth(config, settings, out, seed)
     points = outcome.result.points
-    fs = bench.sample_rate_Hz
     params = config.actuator
     unheld = fit_points(
         points, settings.ac_V, params.end_mass_kg, params.actuator_mass_kg, sample_rate_Hz=fs
